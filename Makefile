@@ -1,0 +1,38 @@
+# The two front-door commands: `make run` (the main job) and `make test` (the checks).
+# Each sets itself up on a fresh machine: it creates .venv when missing and installs twolip into it.
+PYTHON ?= python3
+VENV ?= .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.twolip-installed
+
+.PHONY: test run lint typecheck unit slow bench clean
+
+$(STAMP): pyproject.toml
+	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[dev]'
+	touch $(STAMP)
+
+test: $(STAMP) lint typecheck unit
+
+lint: $(STAMP)
+	$(BIN)/ruff check src tests benchmarks
+	$(BIN)/ruff format --check src tests benchmarks
+
+typecheck: $(STAMP)
+	$(BIN)/mypy
+
+unit: $(STAMP)
+	$(BIN)/pytest -q -m "not slow"
+
+slow: $(STAMP)
+	$(BIN)/pytest -q -m slow
+
+run: $(STAMP)
+	$(BIN)/twolip run
+
+bench: $(STAMP)
+	$(BIN)/python benchmarks/bench_games.py
+
+clean:
+	rm -rf $(VENV) build dist src/*.egg-info .pytest_cache .mypy_cache .ruff_cache

@@ -1,0 +1,251 @@
+"""The game interface every task implements.
+
+The public API speaks tokens: a state is a 2-D numpy array of token strings (row 0 at the top)
+and an action is a click ``(row, col)``. Internally every game works on integer-coded grids
+(``int8`` codes indexing :attr:`Game.tokens`), which is what the hot loops use: subclasses only
+implement the ``*_codes`` methods, and the token-level methods are thin wrappers around them.
+"""
+
+from __future__ import annotations
+
+from abc import ABC, abstractmethod
+from collections.abc import Sequence
+from typing import Any, ClassVar
+
+import numpy as np
+import numpy.typing as npt
+
+from twolip.errors import InvalidActionError, InvalidGridError
+
+Action = tuple[int, int]
+CodeGrid = npt.NDArray[np.int8]
+TokenGrid = npt.NDArray[np.object_]
+
+MAX_SIDE = 64
+"""Largest grid side accepted anywhere (instance files, the gymnasium env, generators)."""
+
+SYMBOLS: dict[str, str] = {
+    "empty": ".",
+    "token": "o",
+    "black_king": "k",
+    "white_king": "K",
+    "white_queen": "Q",
+    "highlighted_white_queen": "@",
+    "highlighted_white_king": "&",
+    "highlighted_black_king": "%",
+    "falling_token": "F",
+    "red_token": "R",
+    "static_token": "#",
+    "advance_token": "A",
+    "drawn_token": "D",
+    "agent": "a",
+    "drawn": "D",
+    "star": "*",
+    "left_arrow": "<",
+    "right_arrow": ">",
+    "up_arrow": "^",
+    "down_arrow": "v",
+    "target": "T",
+    "wall": "#",
+}
+"""One character per token for :meth:`Game.to_text`; unique within every game."""
+
+
+class Game(ABC):
+    """A Generalization Grid Game: tokens, dynamics, expert, instances.
+
+    Games hold no state: every method is a pure function of its arguments, and ``step`` never
+    mutates its input. Get the shared instance of a task with :func:`twolip.games.get_game`.
+    """
+
+    name: ClassVar[str]
+    tokens: ClassVar[tuple[str, ...]]
+    """Token strings in the original module's order; a token's code is its index here."""
+    rules: ClassVar[str]
+    """A few sentences on what a click does and what wins, for docs and LLM prompts."""
+    versus_computer: ClassVar[bool] = False
+    """True when a built-in opponent replies inside ``step`` (TwoPileNim, CheckmateTactic, Chase)."""
+    required_pieces: ClassVar[dict[str, tuple[int, int | None]]] = {}
+    """Token -> (min count, max count or None) that every valid state of the task satisfies."""
+
+    def __init__(self) -> None:
+        self.code: dict[str, int] = {tok: i for i, tok in enumerate(self.tokens)}
+        self._token_array: TokenGrid = np.array(self.tokens, dtype=object)
+        order = np.argsort(np.array(self.tokens, dtype=str))
+        self._sorted_tokens = np.array(self.tokens, dtype=str)[order]
+        self._sorted_codes = order.astype(np.int8)
+
+    # ----------------------------------------------------------------- hot path (codes)
+    @abstractmethod
+    def step_codes(self, codes: CodeGrid, action: Action) -> tuple[CodeGrid, float, bool]:
+        """Apply a click (and the opponent's reply, if any); never mutates ``codes``.
+
+        ``action`` is already checked to lie on the grid.
+        """
+
+    @abstractmethod
+    def expert_codes(self, codes: CodeGrid) -> Action:
+        """The expert's click in this state."""
+
+    @abstractmethod
+    def canonical_codes(self) -> list[CodeGrid]:
+        """The 20 canonical instances of the original benchmark, in order (fresh copies)."""
+
+    @abstractmethod
+    def generate_codes(self, n: int, rng: np.random.Generator) -> list[CodeGrid]:
+        """``n`` fresh instances, each solvable by the expert within 200 steps."""
+
+    def check_pieces(self, codes: CodeGrid) -> list[str]:
+        """Problems that make ``codes`` an invalid state of this task (empty when valid).
+
+        The default checks :attr:`required_pieces`; games add task-specific checks.
+        """
+        problems = []
+        counts = np.bincount(codes.ravel(), minlength=len(self.tokens))
+        for tok, (lo, hi) in self.required_pieces.items():
+            n = int(counts[self.code[tok]])
+            if n < lo:
+                problems.append(f"needs at least {lo} {tok!r} cell(s), found {n}")
+            elif hi is not None and n > hi:
+                problems.append(f"allows at most {hi} {tok!r} cell(s), found {n}")
+        return problems
+
+    # ------------------------------------------------------------------ encode / decode
+    def encode(self, grid: Any) -> CodeGrid:
+        """Token grid (nested lists or array of strings) -> ``int8`` codes; checks tokens and shape."""
+        if isinstance(grid, np.ndarray) and grid.dtype == np.int8:
+            raise InvalidGridError(
+                f"{self.name}: expected a grid of token strings, got an int8 array; "
+                "integer-coded grids go to the *_codes methods directly"
+            )
+        arr = _as_string_grid(grid, self.name)
+        idx = np.searchsorted(self._sorted_tokens, arr)
+        idx = np.clip(idx, 0, len(self._sorted_tokens) - 1)
+        bad = self._sorted_tokens[idx] != arr
+        if bad.any():
+            unknown = sorted({str(t) for t in arr[bad]})
+            raise InvalidGridError(
+                f"{self.name}: unknown token(s) {', '.join(map(repr, unknown[:5]))}; "
+                f"expected one of {', '.join(self.tokens)}"
+            )
+        return self._sorted_codes[idx]
+
+    def decode(self, codes: CodeGrid) -> TokenGrid:
+        """``int8`` codes -> a new 2-D object array of token strings."""
+        out: TokenGrid = self._token_array[codes]
+        return out
+
+    def validate(self, grid: Any) -> CodeGrid:
+        """Encode ``grid`` and check it is a valid state of this task; returns the codes."""
+        codes = self.encode(grid)
+        problems = self.check_pieces(codes)
+        if problems:
+            raise InvalidGridError(f"{self.name}: invalid grid: {'; '.join(problems)}")
+        return codes
+
+    def check_action(self, codes: CodeGrid, action: Any) -> Action:
+        """Normalise ``action`` to a ``(row, col)`` tuple of ints on the grid, or raise."""
+        try:
+            r, c = action
+            if isinstance(r, bool) or isinstance(c, bool):
+                raise TypeError
+            ri, ci = int(r), int(c)
+            if ri != r or ci != c:
+                raise TypeError
+        except (TypeError, ValueError):
+            raise InvalidActionError(
+                f"{self.name}: expected an action (row, col) of two integers, got {action!r}"
+            ) from None
+        h, w = codes.shape
+        if not (0 <= ri < h and 0 <= ci < w):
+            raise InvalidActionError(
+                f"{self.name}: action {(ri, ci)} is off the {h}x{w} grid; "
+                f"rows are 0..{h - 1} and columns 0..{w - 1}"
+            )
+        return ri, ci
+
+    # ------------------------------------------------------------------ public token API
+    def step(self, grid: Any, action: Any) -> tuple[TokenGrid, float, bool]:
+        """Apply a click to a token grid: ``(next_grid, reward, done)``; the input is untouched."""
+        codes = self.encode(grid)
+        nxt, reward, done = self.step_codes(codes, self.check_action(codes, action))
+        return self.decode(nxt), reward, done
+
+    def expert(self, grid: Any) -> Action:
+        """The expert's click on a token grid."""
+        return self.expert_codes(self.encode(grid))
+
+    def canonical_instances(self) -> list[TokenGrid]:
+        """The 20 canonical instances (0-9 train the paper's policies, 10-19 test them)."""
+        return [self.decode(c) for c in self.canonical_codes()]
+
+    def generate(self, n: int, seed: int) -> list[TokenGrid]:
+        """``n`` fresh instances, deterministic per ``seed``, each solvable by the expert."""
+        if n < 0:
+            raise ValueError(f"n must be >= 0, got {n}")
+        return [self.decode(c) for c in self.generate_codes(n, np.random.default_rng(seed))]
+
+    def to_text(self, grid: Any) -> str:
+        """The grid as lines of one symbol per cell (see :meth:`legend`)."""
+        codes = grid if _is_code_grid(grid) else self.encode(grid)
+        sym = np.array([SYMBOLS[t] for t in self.tokens], dtype="<U1")
+        return "\n".join("".join(row) for row in sym[codes])
+
+    def legend(self) -> dict[str, str]:
+        """Symbol -> token for :meth:`to_text`."""
+        return {SYMBOLS[t]: t for t in self.tokens}
+
+    def render(self, grid: Any, action: Action | None = None) -> npt.NDArray[np.uint8]:
+        """An RGB image (``uint8``, H x W x 3) of the grid, with the clicked cell outlined."""
+        from twolip.games.render import render_codes
+
+        codes = grid if _is_code_grid(grid) else self.encode(grid)
+        return render_codes(self.tokens, codes, action)
+
+    def __repr__(self) -> str:
+        return f"{type(self).__name__}()"
+
+
+def _is_code_grid(grid: Any) -> bool:
+    return isinstance(grid, np.ndarray) and grid.dtype == np.int8
+
+
+def _as_string_grid(grid: Any, task: str) -> npt.NDArray[np.str_]:
+    """Check the shape of a token grid and return it as a numpy unicode array."""
+    if isinstance(grid, np.ndarray):
+        if grid.ndim != 2:
+            raise InvalidGridError(f"{task}: expected a 2-D grid, got an array of shape {grid.shape}")
+        rows: Sequence[Any] = grid.tolist()
+    elif isinstance(grid, Sequence) and not isinstance(grid, str):
+        rows = grid
+    else:
+        raise InvalidGridError(f"{task}: expected a grid (a list of rows), got {type(grid).__name__}")
+    if len(rows) == 0:
+        raise InvalidGridError(f"{task}: the grid has no rows; expected at least one row")
+    width = None
+    for i, row in enumerate(rows):
+        if not isinstance(row, Sequence) or isinstance(row, str):
+            raise InvalidGridError(
+                f"{task}: row {i} is a {type(row).__name__}, expected a list of token strings"
+            )
+        if len(row) == 0:
+            raise InvalidGridError(f"{task}: row {i} is empty; every row needs at least one cell")
+        if width is None:
+            width = len(row)
+        elif len(row) != width:
+            raise InvalidGridError(
+                f"{task}: ragged grid: row 0 has {width} cells but row {i} has {len(row)}; "
+                "every row must have the same length"
+            )
+        for cell in row:
+            if not isinstance(cell, str):
+                raise InvalidGridError(
+                    f"{task}: row {i} holds {cell!r} ({type(cell).__name__}); "
+                    "expected token strings such as 'empty'"
+                )
+    assert width is not None
+    if len(rows) > MAX_SIDE or width > MAX_SIDE:
+        raise InvalidGridError(
+            f"{task}: the grid is {len(rows)}x{width}, larger than the {MAX_SIDE}x{MAX_SIDE} limit"
+        )
+    return np.array(rows, dtype=str)

@@ -1,0 +1,94 @@
+"""JSON instance files: ``{"task": ..., "instances": [{"id": 0, "grid": [[...], ...]}, ...]}``.
+
+Loading checks everything a later step relies on, and every error names the file, the instance
+and the problem, so the command line can print it without a traceback.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from twolip.errors import InstanceFileError, TwolipError
+from twolip.games.base import CodeGrid, TokenGrid
+
+
+@dataclass
+class InstanceSet:
+    """The instances of one task read from a file: ids and token grids, in file order."""
+
+    task: str
+    ids: list[int]
+    grids: list[TokenGrid]
+    codes: list[CodeGrid]
+
+
+def load_instances(path: str | Path) -> InstanceSet:
+    """Read and validate an instance file."""
+    from twolip.games import TASKS, get_game
+
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InstanceFileError(f"{p}: no such instance file") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise InstanceFileError(f"{p}: cannot read the instance file ({exc})") from None
+    try:
+        data = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise InstanceFileError(
+            f"{p}: not JSON (line {exc.lineno}, column {exc.colno}: {exc.msg}); expected "
+            '{"task": "<Task>", "instances": [{"id": 0, "grid": [[...], ...]}, ...]}'
+        ) from None
+    if not isinstance(data, dict):
+        raise InstanceFileError(
+            f"{p}: expected a JSON object with keys 'task' and 'instances', got {type(data).__name__}"
+        )
+    task = data.get("task")
+    if task not in TASKS:
+        raise InstanceFileError(f"{p}: unknown task {task!r}; expected one of {', '.join(TASKS)}")
+    instances = data.get("instances")
+    if not isinstance(instances, list) or not instances:
+        raise InstanceFileError(f"{p}: 'instances' must be a non-empty list of {{'id', 'grid'}} objects")
+    game = get_game(task)
+    ids: list[int] = []
+    codes: list[CodeGrid] = []
+    for pos, inst in enumerate(instances):
+        where = f"{p}: instance #{pos}"
+        if not isinstance(inst, dict) or "grid" not in inst:
+            raise InstanceFileError(f"{where}: expected an object with a 'grid' (and an 'id')")
+        inst_id = inst.get("id", pos)
+        if not isinstance(inst_id, int) or isinstance(inst_id, bool):
+            raise InstanceFileError(f"{where}: 'id' must be an integer, got {inst_id!r}")
+        if inst_id in ids:
+            raise InstanceFileError(f"{where}: duplicate id {inst_id}; ids must be unique")
+        where = f"{p}: instance id {inst_id}"
+        try:
+            codes.append(game.validate(inst["grid"]))
+        except TwolipError as exc:
+            raise InstanceFileError(f"{where}: {exc}") from None
+        ids.append(inst_id)
+    return InstanceSet(task=task, ids=ids, grids=[game.decode(c) for c in codes], codes=codes)
+
+
+def save_instances(
+    path: str | Path, task: str, grids: Sequence[Any], ids: Sequence[int] | None = None
+) -> None:
+    """Write ``grids`` (token grids) of ``task`` as an instance file, after validating them."""
+    from twolip.games import get_game
+
+    game = get_game(task)
+    ids = list(range(len(grids))) if ids is None else list(ids)
+    if len(ids) != len(grids):
+        raise ValueError(f"got {len(grids)} grids but {len(ids)} ids")
+    records = []
+    for inst_id, grid in zip(ids, grids, strict=True):
+        codes = game.validate(grid)
+        records.append({"id": int(inst_id), "grid": game.decode(codes).tolist()})
+    Path(path).write_text(
+        json.dumps({"task": task, "instances": records}, indent=None) + "\n", encoding="utf-8"
+    )

@@ -1,0 +1,121 @@
+"""Contract tests over every registered task: a new game is tested the day it is added."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from twolip.errors import InvalidActionError, InvalidGridError, UnknownTaskError
+from twolip.games import MAX_SIDE, TASKS, get_game, rollout_codes
+from twolip.games.base import SYMBOLS
+
+GENERATED_PER_TASK = 200
+
+
+def test_unknown_task_names_the_choices() -> None:
+    with pytest.raises(UnknownTaskError, match="StopTheFall"):
+        get_game("StopTheFal")
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_basic_attributes(task: str) -> None:
+    game = get_game(task)
+    assert game.name == task
+    assert len(set(game.tokens)) == len(game.tokens)
+    assert "empty" in game.tokens
+    assert len({SYMBOLS[t] for t in game.tokens}) == len(game.tokens), "symbols must be unique"
+    assert game.rules.strip()
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_canonical_instances_are_valid_and_fresh(task: str) -> None:
+    game = get_game(task)
+    a = game.canonical_instances()
+    assert len(a) == 20
+    for grid in a:
+        game.validate(grid)
+    a[0][0, 0] = "junk"
+    assert game.canonical_instances()[0][0, 0] != "junk", "canonical instances must be copies"
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_expert_wins_every_canonical_instance(task: str) -> None:
+    game = get_game(task)
+    for i, codes in enumerate(game.canonical_codes()):
+        ro = rollout_codes(game, codes, game.expert_codes, horizon=200)
+        assert ro.success, f"{task} instance {i}: expert failed"
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_step_is_pure(task: str) -> None:
+    game = get_game(task)
+    rng = np.random.default_rng(0)
+    for codes in game.canonical_codes()[:5]:
+        for _ in range(20):
+            before = codes.copy()
+            action = (int(rng.integers(codes.shape[0])), int(rng.integers(codes.shape[1])))
+            nxt, reward, done = game.step_codes(codes, action)
+            assert (codes == before).all(), "step_codes mutated its input"
+            assert nxt is not codes
+            assert nxt.dtype == np.int8 and nxt.shape == codes.shape
+            assert isinstance(reward, float) and isinstance(done, bool)
+            if done:
+                break
+            codes = nxt
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_generate_is_deterministic_and_solvable(task: str) -> None:
+    game = get_game(task)
+    first = game.generate(GENERATED_PER_TASK, seed=7)
+    again = game.generate(GENERATED_PER_TASK, seed=7)
+    other = game.generate(GENERATED_PER_TASK, seed=8)
+    assert len(first) == GENERATED_PER_TASK
+    assert all((a == b).all() for a, b in zip(first, again, strict=True))
+    assert any(a.shape != b.shape or (a != b).any() for a, b in zip(first, other, strict=True))
+    for i, grid in enumerate(first):
+        codes = game.validate(grid)
+        assert max(codes.shape) <= MAX_SIDE
+        ro = rollout_codes(game, codes, game.expert_codes, horizon=200)
+        assert ro.success, f"{task} generated instance {i} (seed 7) not solved by the expert"
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_bad_grids_and_actions_are_refused(task: str) -> None:
+    game = get_game(task)
+    grid = game.canonical_instances()[0]
+    with pytest.raises(InvalidGridError, match="unknown token"):
+        bad = grid.copy()
+        bad[0, 0] = "dragon"
+        game.step(bad, (0, 0))
+    with pytest.raises(InvalidGridError, match="ragged"):
+        rows = grid.tolist()
+        rows[1] = rows[1][:-1]
+        game.step(rows, (0, 0))
+    with pytest.raises(InvalidGridError):
+        game.step([], (0, 0))
+    with pytest.raises(InvalidActionError, match="off the"):
+        game.step(grid, (grid.shape[0], 0))
+    with pytest.raises(InvalidActionError):
+        game.step(grid, (-1, 0))
+    with pytest.raises(InvalidActionError):
+        game.step(grid, "a1")
+    empty = np.full_like(grid, "empty")
+    if game.required_pieces:
+        with pytest.raises(InvalidGridError):
+            game.validate(empty)
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_text_and_render(task: str) -> None:
+    game = get_game(task)
+    grid = game.canonical_instances()[0]
+    text = game.to_text(grid)
+    lines = text.splitlines()
+    assert len(lines) == grid.shape[0] and all(len(line) == grid.shape[1] for line in lines)
+    legend = game.legend()
+    assert [[legend[ch] for ch in line] for line in lines] == grid.tolist()
+    img = game.render(grid, action=(0, 0))
+    assert img.dtype == np.uint8 and img.ndim == 3 and img.shape[2] == 3
+    assert img.shape[0] % grid.shape[0] == 0 and img.shape[1] % grid.shape[1] == 0
+    assert len(np.unique(img.reshape(-1, 3), axis=0)) > 2
