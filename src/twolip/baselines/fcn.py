@@ -1,0 +1,364 @@
+"""The FCN baseline (paper Section 4.2): behavioural cloning with a fully convolutional network.
+
+Eight 3x3 convolutions (stride 1, padding 1) with a ReLU between consecutive ones map the one-hot
+token channels of a state to one logit per cell; the softmax over the cells is the policy, and it
+is trained on the demonstrated states by the cross-entropy of the expert's click. Having no dense
+layer, the same weights act on grids of any size.
+
+Off the grid is zeros in every channel (plain zero padding, no "off-board" channel). Each real
+cell's one-hot channels sum to 1, so an all-zero neighbour already tells the first convolution
+"border", and an off-board indicator would just be the sum of the token channels: an extra channel
+would add nothing the network cannot compute, on any grid size. States of different sizes are
+trained together by padding them (top-left aligned) to a common shape and re-zeroing the padding
+after every layer, which computes exactly what the network computes on each grid alone; the
+softmax runs over real cells only.
+
+Training budget: full-batch AdamW for at most ``epochs`` passes, stopping early once the mean
+training cross-entropy falls below ``stop_loss``. On 2 CPU cores this fits 10 demonstrations of
+any paper task in seconds, so a sweep of tasks x demo counts x seeds stays affordable.
+
+PyTorch is an optional extra: this module imports without it, and using :class:`FCNPolicy`
+without it raises an :class:`ImportError` that says ``pip install 'twolip[fcn]'``.
+"""
+
+from __future__ import annotations
+
+import base64
+import math
+import time
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
+from dataclasses import asdict, dataclass, fields
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+import numpy.typing as npt
+
+from twolip.data import Demonstration
+from twolip.errors import InvalidGridError, ModelFileError
+from twolip.games import Action
+
+if TYPE_CHECKING:
+    import torch
+
+FORMAT = "twolip-fcn"
+FORMAT_VERSION = 1
+INSTALL_HINT = "pip install 'twolip[fcn]'"
+
+
+def _torch() -> Any:
+    """The torch module, or an ImportError that says how to install it."""
+    try:
+        import torch
+    except ImportError as exc:
+        raise ImportError(
+            f"the FCN baseline needs PyTorch, which is not installed; install it with {INSTALL_HINT}"
+        ) from exc
+    return torch
+
+
+@dataclass
+class FCNSettings:
+    """Architecture and training budget of :class:`FCNPolicy`."""
+
+    channels: int = 32
+    """Width of every hidden layer (the paper does not give it; 32 is enough to fit 10 demos)."""
+    layers: int = 8
+    """Convolutions in all: in -> channels, ``layers - 2`` x channels -> channels, -> 1 logit."""
+    epochs: int = 300
+    """Most passes over the demonstrated states."""
+    learning_rate: float = 3e-3
+    weight_decay: float = 0.0
+    """AdamW's decoupled weight decay."""
+    batch_size: int | None = None
+    """States per gradient step; None is the whole training set in one step (full batch)."""
+    stop_loss: float = 0.01
+    """Stop once an epoch's mean training cross-entropy (nats per state) is below this."""
+    seed: int = 0
+    threads: int = 1
+    """torch threads while fitting and acting; 1 keeps many runs in parallel processes cheap."""
+
+    def __post_init__(self) -> None:
+        for name in ("channels", "layers", "epochs", "threads"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"FCNSettings.{name} must be a positive integer, got {value!r}")
+        if self.batch_size is not None and (
+            isinstance(self.batch_size, bool)
+            or not isinstance(self.batch_size, int)
+            or self.batch_size < 1
+        ):
+            raise ValueError(
+                f"FCNSettings.batch_size must be a positive integer or None, got {self.batch_size!r}"
+            )
+        for name in ("learning_rate", "weight_decay", "stop_loss"):
+            value = getattr(self, name)
+            if not isinstance(value, int | float) or not math.isfinite(value) or value < 0:
+                raise ValueError(f"FCNSettings.{name} must be a finite number >= 0, got {value!r}")
+        if self.learning_rate <= 0:
+            raise ValueError(f"FCNSettings.learning_rate must be > 0, got {self.learning_rate!r}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
+            raise ValueError(f"FCNSettings.seed must be an integer, got {self.seed!r}")
+
+
+class FCNPolicy:
+    """Behavioural cloning with a fully convolutional network over one-hot token channels.
+
+    ``FCNPolicy(game.tokens, settings).fit(demos)`` trains; ``act`` is then an
+    :data:`twolip.evaluation.ActFn`.
+    """
+
+    def __init__(self, tokens: Sequence[str], settings: FCNSettings | None = None) -> None:
+        _torch()
+        self.tokens: tuple[str, ...] = tuple(tokens)
+        if not self.tokens:
+            raise ValueError("FCNPolicy needs the game's tokens, got none")
+        self.settings = settings if settings is not None else FCNSettings()
+        self.net: torch.nn.Sequential | None = None
+        self.training_seconds: float = 0.0
+        self.final_loss: float = math.nan
+        self.epochs_run: int = 0
+        self.num_states: int = 0
+
+    # ------------------------------------------------------------------ network
+    def _build(self) -> torch.nn.Sequential:
+        """The conv stack, initialised from ``settings.seed`` without touching torch's global RNG."""
+        torch = _torch()
+        s = self.settings
+        widths = [len(self.tokens)] + [s.channels] * (s.layers - 1) + [1]
+        modules: list[torch.nn.Module] = []
+        for i in range(s.layers):
+            if i > 0:
+                modules.append(torch.nn.ReLU())
+            modules.append(
+                torch.nn.Conv2d(
+                    widths[i], widths[i + 1], kernel_size=3, stride=1, padding=1, device="meta"
+                )
+            )
+        net = torch.nn.Sequential(*modules).to_empty(device="cpu")
+        gen = torch.Generator().manual_seed(s.seed)
+        for m in net:
+            if isinstance(m, torch.nn.Conv2d):
+                torch.nn.init.kaiming_normal_(m.weight, nonlinearity="relu", generator=gen)
+                torch.nn.init.zeros_(m.bias)
+        return net
+
+    def _forward(self, x: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
+        """(B, C, H, W) one-hot -> (B, H, W) logits; ``mask`` re-zeroes padding after each layer."""
+        if self.net is None:
+            raise RuntimeError("FCNPolicy: call fit(demos) (or from_json) before using the policy")
+        relu = _torch().nn.ReLU
+        for m in self.net:
+            x = m(x)
+            if mask is not None and isinstance(m, relu):
+                x = x * mask
+        return x[:, 0]
+
+    def _one_hot(self, codes: npt.NDArray[Any]) -> npt.NDArray[np.float32]:
+        """(H, W) codes -> (C, H, W) float32 one-hot, checking the codes against the tokens."""
+        arr = np.asarray(codes)
+        if arr.ndim != 2 or arr.size == 0 or not np.issubdtype(arr.dtype, np.integer):
+            raise InvalidGridError(
+                f"FCNPolicy: expected a non-empty 2-D integer code grid, got {arr.dtype} "
+                f"array of shape {arr.shape}"
+            )
+        if arr.min() < 0 or arr.max() >= len(self.tokens):
+            raise InvalidGridError(
+                f"FCNPolicy: codes must index the {len(self.tokens)} tokens "
+                f"(0..{len(self.tokens) - 1}), got values {int(arr.min())}..{int(arr.max())}"
+            )
+        onehot = np.zeros((len(self.tokens), *arr.shape), dtype=np.float32)
+        np.put_along_axis(onehot, arr[None].astype(np.intp), 1.0, axis=0)
+        return onehot
+
+    @contextmanager
+    def _torch_settings(self) -> Iterator[Any]:
+        """Our thread count and deterministic kernels while inside; the caller's afterwards."""
+        torch = _torch()
+        threads = torch.get_num_threads()
+        deterministic = torch.are_deterministic_algorithms_enabled()
+        torch.set_num_threads(self.settings.threads)
+        torch.use_deterministic_algorithms(True)
+        try:
+            yield torch
+        finally:
+            torch.use_deterministic_algorithms(deterministic)
+            torch.set_num_threads(threads)
+
+    # ------------------------------------------------------------------ training
+    def fit(self, demos: Sequence[Demonstration]) -> FCNPolicy:
+        """Train on every (state, expert click) of ``demos``; deterministic given the settings."""
+        states: list[npt.NDArray[Any]] = []
+        targets: list[Action] = []
+        for demo in demos:
+            if len(demo.states) != len(demo.actions):
+                raise ValueError(
+                    f"demonstration {demo.instance_id}: {len(demo.states)} states but "
+                    f"{len(demo.actions)} actions; expected one action per state"
+                )
+            states.extend(demo.states)
+            targets.extend(demo.actions)
+        if not states:
+            raise ValueError("no demonstrated states: the demonstrations are empty")
+        onehots = [self._one_hot(s) for s in states]
+        for s, (r, c) in zip(states, targets, strict=True):
+            if not (0 <= r < s.shape[0] and 0 <= c < s.shape[1]):
+                raise ValueError(f"expert click {(r, c)} is off its {s.shape[0]}x{s.shape[1]} state")
+        n = len(states)
+        heights = np.array([s.shape[0] for s in states])
+        widths = np.array([s.shape[1] for s in states])
+        H, W = int(heights.max()), int(widths.max())
+        x_np = np.zeros((n, len(self.tokens), H, W), dtype=np.float32)
+        mask_np = np.zeros((n, 1, H, W), dtype=np.float32)
+        for i, oh in enumerate(onehots):
+            x_np[i, :, : heights[i], : widths[i]] = oh
+            mask_np[i, :, : heights[i], : widths[i]] = 1.0
+        rows = np.array([r for r, _ in targets])
+        cols = np.array([c for _, c in targets])
+
+        s = self.settings
+        start = time.perf_counter()
+        with self._torch_settings() as torch:
+            self.net = self._build()
+            x_all = torch.from_numpy(x_np)
+            mask_all = torch.from_numpy(mask_np)
+            optimizer = torch.optim.AdamW(
+                self.net.parameters(), lr=s.learning_rate, weight_decay=s.weight_decay
+            )
+            gen = torch.Generator().manual_seed(s.seed)
+            batch = n if s.batch_size is None else min(s.batch_size, n)
+            self.epochs_run = 0
+            for _ in range(s.epochs):
+                order = torch.arange(n) if batch == n else torch.randperm(n, generator=gen)
+                total = 0.0
+                for lo in range(0, n, batch):
+                    idx = order[lo : lo + batch].numpy()
+                    loss = self._loss(torch, x_all, mask_all, heights, widths, rows, cols, idx)
+                    optimizer.zero_grad(set_to_none=True)
+                    loss.backward()
+                    optimizer.step()
+                    total += float(loss.detach()) * len(idx)
+                self.epochs_run += 1
+                if total / n < s.stop_loss:
+                    break
+            with torch.no_grad():
+                everything = np.arange(n)
+                final = self._loss(torch, x_all, mask_all, heights, widths, rows, cols, everything)
+            self.final_loss = float(final)
+        self.training_seconds = time.perf_counter() - start
+        self.num_states = n
+        return self
+
+    def _loss(
+        self,
+        torch: Any,
+        x_all: torch.Tensor,
+        mask_all: torch.Tensor,
+        heights: npt.NDArray[np.int_],
+        widths: npt.NDArray[np.int_],
+        rows: npt.NDArray[np.int_],
+        cols: npt.NDArray[np.int_],
+        idx: npt.NDArray[np.int_],
+    ) -> torch.Tensor:
+        """Mean cross-entropy of the expert's cell over states ``idx``, softmax over real cells."""
+        h, w = int(heights[idx].max()), int(widths[idx].max())
+        sel = torch.from_numpy(np.asarray(idx, dtype=np.int64))
+        x = x_all[sel, :, :h, :w]
+        mask = mask_all[sel, :, :h, :w]
+        logits = self._forward(x, mask).reshape(len(idx), h * w)
+        logits = logits.masked_fill(mask.reshape(len(idx), h * w) == 0, -math.inf)
+        target = torch.from_numpy((rows[idx] * w + cols[idx]).astype(np.int64))
+        return torch.nn.functional.cross_entropy(logits, target)
+
+    # ------------------------------------------------------------------ acting
+    def logits(self, codes: npt.NDArray[Any]) -> npt.NDArray[np.float64]:
+        """One logit per cell of ``codes`` (H, W); the policy is their softmax."""
+        x_np = self._one_hot(codes)
+        with self._torch_settings() as torch, torch.inference_mode():
+            out = self._forward(torch.from_numpy(x_np)[None], None)[0]
+            result: npt.NDArray[np.float64] = out.numpy().astype(np.float64)
+        return result
+
+    def act(self, codes: npt.NDArray[Any], rng: np.random.Generator) -> Action:
+        """The cell of highest logit; exact ties broken uniformly by ``rng`` (one draw per call)."""
+        scores = self.logits(codes)
+        best = np.flatnonzero(scores == scores.max())
+        r, c = divmod(int(best[int(rng.integers(len(best)))]), scores.shape[1])
+        return r, c
+
+    # ------------------------------------------------------------------ persistence
+    def to_json(self) -> dict[str, Any]:
+        """Settings, tokens, stats and float32 weights (base64, little-endian): JSON, no pickle."""
+        if self.net is None:
+            raise RuntimeError("FCNPolicy: nothing to save; call fit(demos) first")
+        params = []
+        for name, tensor in self.net.state_dict().items():
+            arr = np.ascontiguousarray(tensor.detach().numpy(), dtype="<f4")
+            params.append(
+                {
+                    "name": name,
+                    "shape": list(arr.shape),
+                    "float32_base64": base64.b64encode(arr.tobytes()).decode("ascii"),
+                }
+            )
+        return {
+            "format": FORMAT,
+            "format_version": FORMAT_VERSION,
+            "tokens": list(self.tokens),
+            "settings": asdict(self.settings),
+            "stats": {
+                "training_seconds": self.training_seconds,
+                "final_loss": self.final_loss,
+                "epochs_run": self.epochs_run,
+                "num_states": self.num_states,
+            },
+            "parameters": params,
+        }
+
+    @classmethod
+    def from_json(cls, data: Any, where: str = "model") -> FCNPolicy:
+        """Inverse of :meth:`to_json`; raises :class:`ModelFileError` on anything malformed."""
+        if not isinstance(data, dict) or data.get("format") != FORMAT:
+            raise ModelFileError(f'{where}: not an FCN model (expected "format": "{FORMAT}")')
+        if data.get("format_version") != FORMAT_VERSION:
+            raise ModelFileError(
+                f"{where}: FCN format version {data.get('format_version')!r}; "
+                f"this twolip reads version {FORMAT_VERSION}"
+            )
+        try:
+            known = {f.name for f in fields(FCNSettings)}
+            raw = dict(data["settings"])
+            unknown = sorted(set(raw) - known)
+            if unknown:
+                raise ValueError(f"unknown settings {', '.join(unknown)}")
+            policy = cls([str(t) for t in data["tokens"]], FCNSettings(**raw))
+            stats = dict(data.get("stats", {}))
+            arrays = {
+                str(p["name"]): np.frombuffer(
+                    base64.b64decode(p["float32_base64"], validate=True), dtype="<f4"
+                ).reshape([int(d) for d in p["shape"]])
+                for p in data["parameters"]
+            }
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ModelFileError(f"{where}: malformed FCN model ({exc})") from None
+        torch = _torch()
+        net = policy._build()
+        expected = net.state_dict()
+        if set(arrays) != set(expected):
+            raise ModelFileError(
+                f"{where}: parameters {sorted(arrays)} do not match the settings' network "
+                f"{sorted(expected)}"
+            )
+        for name, ref in expected.items():
+            if tuple(arrays[name].shape) != tuple(ref.shape):
+                raise ModelFileError(
+                    f"{where}: parameter {name} has shape {list(arrays[name].shape)}, "
+                    f"expected {list(ref.shape)}"
+                )
+        net.load_state_dict({k: torch.from_numpy(v.copy()) for k, v in arrays.items()})
+        policy.net = net
+        policy.training_seconds = float(stats.get("training_seconds", 0.0))
+        policy.final_loss = float(stats.get("final_loss", math.nan))
+        policy.epochs_run = int(stats.get("epochs_run", 0))
+        policy.num_states = int(stats.get("num_states", 0))
+        return policy

@@ -1,0 +1,276 @@
+"""The ``twolip`` command line. Bad arguments and bad files exit with status 2 and one message."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from twolip.errors import TwolipError
+
+DEFAULT_PROGRAMS = 2000
+
+
+class CliError(TwolipError):
+    """A command-line usage problem found after parsing."""
+
+
+def _parse_ids(text: str) -> list[int]:
+    try:
+        ids = [int(part) for part in text.split(",") if part.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"expected comma-separated instance numbers such as 0,1,2; got {text!r}"
+        ) from None
+    if not ids:
+        raise argparse.ArgumentTypeError("expected at least one instance number")
+    return ids
+
+
+def _positive(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {n}")
+    return n
+
+
+class Reporter:
+    """Progress messages on stderr unless ``--quiet``."""
+
+    def __init__(self, quiet: bool) -> None:
+        self.quiet = quiet
+
+    def __call__(self, msg: str) -> None:
+        if not self.quiet:
+            print(msg, file=sys.stderr, flush=True)
+
+    def bar(self, total: int, desc: str) -> Any:
+        from tqdm import tqdm
+
+        return tqdm(total=total, desc=desc, disable=self.quiet, file=sys.stderr, leave=False)
+
+
+# ---------------------------------------------------------------------- learn
+def add_learning_options(p: argparse.ArgumentParser) -> None:
+    """Options shared by ``learn`` and ``run``."""
+    demo = p.add_mutually_exclusive_group()
+    demo.add_argument("--demos", type=_parse_ids, help="training instances, e.g. 0,1,2")
+    demo.add_argument("--num-demos", type=_positive, help="draw N of the training instances 0-9")
+    p.add_argument("--seed", type=int, default=0, help="seed of the run (demo draw, ties, sampling)")
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--features", type=Path, help="a feature library JSON file to learn from")
+    src.add_argument("--programs", type=_positive, help="the first N programs of the oracle DSL")
+    p.add_argument("--particles", type=_positive, default=25, help="posterior particles K")
+    p.add_argument(
+        "--negatives", choices=["all", "sampled"], default="all", help="negative examples"
+    )
+    p.add_argument("--num-negatives", type=_positive, default=40, help="K for sampled negatives")
+    p.add_argument("--weights", choices=["uniform", "state-balanced"], default="uniform")
+    p.add_argument("--workers", type=_positive, default=2, help="sandbox worker processes")
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+
+
+def _learn(args: argparse.Namespace, say: Reporter) -> Any:
+    from twolip.data import choose_demonstrations, collect_demonstrations
+    from twolip.features.library import FeatureLibrary
+    from twolip.games import get_game
+    from twolip.induction.oracle import oracle_library
+    from twolip.learner import PolicyLearner
+
+    game = get_game(args.task)
+    if args.demos is not None:
+        bad = [i for i in args.demos if not 0 <= i < 20]
+        if bad:
+            raise CliError(f"--demos: no canonical instance {bad[0]}; expected numbers 0..19")
+        demo_ids = sorted(set(args.demos))
+    else:
+        demo_ids = choose_demonstrations(args.num_demos or 3, args.seed)
+    demos = collect_demonstrations(game, demo_ids)
+    say(f"{game.name}: demonstrations {demo_ids} ({sum(len(d.actions) for d in demos)} steps)")
+    if args.features is not None:
+        library = FeatureLibrary.load(args.features)
+        source = f"library {args.features}"
+    else:
+        n = args.programs or DEFAULT_PROGRAMS
+        library = oracle_library(game, n)
+        source = f"oracle DSL, first {n} programs"
+    say(f"features: {source} ({len(library)} features)")
+    learner = PolicyLearner(
+        num_particles=args.particles,
+        negatives=args.negatives,
+        num_negatives=args.num_negatives,
+        weights=args.weights,
+        seed=args.seed,
+        workers=args.workers,
+    )
+    learner.fit(game, demos, library, progress=say, extra_stats={"feature_source": source})
+    assert learner.policy_ is not None
+    return learner.policy_
+
+
+def cmd_learn(args: argparse.Namespace) -> int:
+    say = Reporter(args.quiet)
+    policy = _learn(args, say)
+    out = args.out or Path("runs") / f"{args.task}-policy.json"
+    policy.save(out)
+    print(f"learned rule: {policy}")
+    print(f"saved {out} ({policy.stats['learn_seconds']} s)")
+    return 0
+
+
+# ---------------------------------------------------------------------- evaluate
+def _instances(args: argparse.Namespace, task: str) -> tuple[str, list[int], list[Any]]:
+    from twolip.data import TEST_SPLIT, TRAIN_POOL
+    from twolip.games import get_game, load_instances
+
+    game = get_game(task)
+    if args.instances is not None:
+        inst = load_instances(args.instances)
+        if inst.task != task:
+            raise CliError(f"{args.instances} holds {inst.task} instances but the model is for {task}")
+        return str(args.instances), inst.ids, inst.codes
+    if args.generated is not None:
+        rng = np.random.default_rng(args.gen_seed)
+        generated = game.generate_codes(args.generated, rng)
+        return f"generated(n={args.generated}, seed={args.gen_seed})", list(range(args.generated)), generated
+    canonical = game.canonical_codes()
+    ids = list(TEST_SPLIT if args.split == "test" else TRAIN_POOL)
+    return args.split, ids, [canonical[i] for i in ids]
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from twolip.evaluation import evaluate
+    from twolip.games import get_game
+    from twolip.policy.learned import LearnedPolicy
+
+    say = Reporter(args.quiet or args.json)
+    policy = LearnedPolicy.load(args.model).with_map(args.map)
+    game = get_game(policy.task)
+    split, ids, codes = _instances(args, policy.task)
+    try:
+        with say.bar(len(ids), f"evaluating on {split}") as bar:
+            report = evaluate(
+                game, policy.act, codes, ids, split=split, horizon=args.horizon,
+                seed=policy.seed, progress=bar.update,
+            )
+    finally:
+        policy.close()
+    if args.json:
+        print(json.dumps(report.to_json()))
+    else:
+        for e in report.episodes:
+            status = "success" if e.success else "failure"
+            extra = f" ({e.error})" if e.error else ""
+            print(f"instance {e.instance:>3}: {status:<7} in {e.steps:>3} steps{extra}")
+        print(f"{policy.task} on {split}: {report.success}/{report.total} = {report.rate:.2f}")
+    return 0
+
+
+# ---------------------------------------------------------------------- show
+def cmd_show(args: argparse.Namespace) -> int:
+    from twolip.policy.learned import LearnedPolicy
+
+    policy = LearnedPolicy.load(args.model)
+    print(policy.explain(top=args.top))
+    stats = policy.stats
+    if stats:
+        print("stats: " + ", ".join(f"{k}={v}" for k, v in stats.items()))
+    return 0
+
+
+# ---------------------------------------------------------------------- features check
+def cmd_features_check(args: argparse.Namespace) -> int:
+    from twolip.data import build_dataset, collect_demonstrations
+    from twolip.features.library import FeatureLibrary
+    from twolip.games import get_game
+    from twolip.learner import featurize_and_filter
+
+    game = get_game(args.task)
+    library = FeatureLibrary.load(args.file)
+    demos = collect_demonstrations(game, args.demos)
+    data = build_dataset(game, demos)
+    result = featurize_and_filter(game, data, library, workers=args.workers)
+    for v in result.verdicts:
+        print(v)
+    c = result.collisions
+    print(
+        f"kept {len(result.library)} of {len(library)}; mixed buckets {c.n_mixed}; "
+        f"pairs {c.n_pairs}; R* = {c.r_star:.6f} on {c.n_examples} examples"
+    )
+    return 0
+
+
+# ---------------------------------------------------------------------- parser
+def build_parser() -> argparse.ArgumentParser:
+    from twolip.games import TASKS
+
+    parser = argparse.ArgumentParser(
+        prog="twolip", description="Few-shot imitation by programmatic feature induction (TwoLIP)."
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("learn", help="learn a policy from expert demonstrations")
+    p.add_argument("task", choices=TASKS)
+    add_learning_options(p)
+    p.add_argument("--out", type=Path, help="where to write the model (JSON)")
+    p.set_defaults(func=cmd_learn)
+
+    p = sub.add_parser("evaluate", help="roll a learned policy out on instances")
+    p.add_argument("model", type=Path)
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--split", choices=["test", "train"], default="test")
+    where.add_argument("--instances", type=Path, help="an instance file (JSON)")
+    where.add_argument("--generated", type=_positive, help="N freshly generated instances")
+    p.add_argument("--gen-seed", type=int, default=0)
+    p.add_argument("--horizon", type=_positive, default=200)
+    p.add_argument("--map", action="store_true", help="act by the MAP particle alone")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser("show", help="print a learned policy: the MAP rule, particles, features")
+    p.add_argument("model", type=Path)
+    p.add_argument("--top", type=_positive, default=5)
+    p.set_defaults(func=cmd_show)
+
+    p = sub.add_parser("features", help="feature library tools")
+    fsub = p.add_subparsers(dest="features_command", required=True)
+    c = fsub.add_parser("check", help="filter a library on demonstrations and report collisions")
+    c.add_argument("file", type=Path)
+    c.add_argument("--task", required=True, choices=TASKS)
+    c.add_argument("--demos", type=_parse_ids, default=[0, 1, 2])
+    c.add_argument("--workers", type=_positive, default=2)
+    c.set_defaults(func=cmd_features_check)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        code: int = args.func(args)
+        return code
+    except TwolipError as exc:
+        print(f"twolip: error: {exc}", file=sys.stderr)
+        return 2
+    except ValueError as exc:
+        if os.environ.get("TWOLIP_DEBUG"):
+            raise
+        print(f"twolip: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("twolip: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

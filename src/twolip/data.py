@@ -1,0 +1,208 @@
+"""Demonstrations and the contrastive state-action dataset (paper Section 3.1).
+
+A demonstration is the expert's rollout on one training instance. Each demonstrated state gives
+one positive (the expert's click) and negatives drawn from the other cells: every other cell by
+default, or K sampled cells mixing nearby cells, cells holding the expert cell's token, and random
+cells. A click whose next state equals the expert's next state is the same move as the expert's
+(every wall click in Chase is the same "wait" as the expert's click on (0, 0)), so by default it
+is dropped: it is neither a positive nor a negative.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+
+from twolip.games import Action, CodeGrid, Game, rollout_codes
+from twolip.games.rollout import DEFAULT_HORIZON
+
+TRAIN_POOL: tuple[int, ...] = tuple(range(10))
+"""Canonical instances demonstrations are drawn from (the paper's protocol)."""
+TEST_SPLIT: tuple[int, ...] = tuple(range(10, 20))
+"""Held-out canonical instances."""
+
+NegativeMode = Literal["all", "sampled"]
+WeightMode = Literal["uniform", "state-balanced"]
+EquivalentMode = Literal["drop", "positive", "negative"]
+
+
+@dataclass
+class Demonstration:
+    """The expert's rollout on one instance: ``actions[t]`` is taken in ``states[t]``."""
+
+    instance_id: int
+    states: list[CodeGrid]
+    actions: list[Action]
+    success: bool
+
+
+def choose_demonstrations(num_demos: int, seed: int, pool: Sequence[int] = TRAIN_POOL) -> list[int]:
+    """The training instances a run with ``num_demos`` demonstrations and ``seed`` uses (sorted)."""
+    if not 1 <= num_demos <= len(pool):
+        raise ValueError(f"the number of demonstrations must be 1..{len(pool)}, got {num_demos}")
+    if num_demos == len(pool):
+        return sorted(pool)
+    rng = np.random.default_rng(seed)
+    return sorted(int(i) for i in rng.choice(np.asarray(pool), size=num_demos, replace=False))
+
+
+def collect_demonstrations(
+    game: Game, instance_ids: Sequence[int], horizon: int = DEFAULT_HORIZON
+) -> list[Demonstration]:
+    """Expert rollouts on the given canonical instances."""
+    canonical = game.canonical_codes()
+    demos = []
+    for i in instance_ids:
+        if not 0 <= i < len(canonical):
+            raise ValueError(f"{game.name}: no canonical instance {i}; expected 0..{len(canonical) - 1}")
+        ro = rollout_codes(game, canonical[i], game.expert_codes, horizon=horizon)
+        demos.append(
+            Demonstration(instance_id=i, states=ro.states[:-1], actions=ro.actions, success=ro.success)
+        )
+    return demos
+
+
+@dataclass
+class ContrastiveDataset:
+    """Labelled (state, action) examples: row ``i`` is cell ``cells[i]`` of ``states[state_of[i]]``."""
+
+    states: list[CodeGrid]
+    state_demo: npt.NDArray[np.int64]
+    """Index of the demonstration each state comes from."""
+    state_of: npt.NDArray[np.int64]
+    cells: npt.NDArray[np.int64]
+    """(n, 2) clicked cells."""
+    y: npt.NDArray[np.bool_]
+    w: npt.NDArray[np.float64]
+    equivalent_dropped: int = 0
+    settings: dict[str, object] = field(default_factory=dict)
+
+    def __len__(self) -> int:
+        return len(self.y)
+
+    @property
+    def num_positive(self) -> int:
+        return int(self.y.sum())
+
+    def rows_of_state(self, s: int) -> npt.NDArray[np.int64]:
+        return np.flatnonzero(self.state_of == s)
+
+
+def _sample_negatives(
+    codes: CodeGrid, expert: Action, k: int, rng: np.random.Generator
+) -> npt.NDArray[np.int64]:
+    """K cells other than the expert's: ~55% within Manhattan distance 2, ~30% with the expert
+    cell's token, the rest uniform; without replacement, topped up from the remaining cells."""
+    h, w = codes.shape
+    rr, cc = np.divmod(np.arange(h * w), w)
+    er, ec = expert
+    others = (rr != er) | (cc != ec)
+    local = others & (np.abs(rr - er) + np.abs(cc - ec) <= 2)
+    same = others & (codes.ravel() == codes[er, ec])
+    quotas = np.floor(np.array([0.55, 0.30, 0.15]) * k).astype(int)
+    remainder = k - quotas.sum()
+    fractions = np.array([0.55, 0.30, 0.15]) * k - quotas
+    quotas[np.argsort(-fractions, kind="stable")[:remainder]] += 1
+    chosen = np.zeros(h * w, dtype=bool)
+    for pool, quota in zip((local, same, others), quotas, strict=True):
+        candidates = np.flatnonzero(pool & ~chosen)
+        take = rng.choice(candidates, size=min(quota, len(candidates)), replace=False)
+        chosen[take] = True
+    missing = k - int(chosen.sum())
+    if missing > 0:
+        candidates = np.flatnonzero(others & ~chosen)
+        chosen[rng.choice(candidates, size=min(missing, len(candidates)), replace=False)] = True
+    return np.flatnonzero(chosen)
+
+
+def build_dataset(
+    game: Game,
+    demos: Sequence[Demonstration],
+    *,
+    negatives: NegativeMode = "all",
+    num_negatives: int = 40,
+    weights: WeightMode = "uniform",
+    equivalent: EquivalentMode = "drop",
+    rng: np.random.Generator | None = None,
+) -> ContrastiveDataset:
+    """The contrastive dataset D_sa of the demonstrations.
+
+    ``equivalent`` says how a click with the same next state as the expert's is labelled:
+    ``"drop"`` (default) leaves it out, ``"positive"`` counts it as another expert action,
+    ``"negative"`` keeps it as a negative as a naive reading of the protocol would.
+    ``rng`` is needed only for sampled negatives.
+    """
+    if negatives == "sampled" and rng is None:
+        raise ValueError("sampled negatives need a seeded numpy Generator (rng=...)")
+    states: list[CodeGrid] = []
+    state_demo: list[int] = []
+    state_of: list[npt.NDArray[np.int64]] = []
+    cells: list[npt.NDArray[np.int64]] = []
+    labels: list[npt.NDArray[np.bool_]] = []
+    example_w: list[npt.NDArray[np.float64]] = []
+    dropped = 0
+    for d, demo in enumerate(demos):
+        for codes, expert in zip(demo.states, demo.actions, strict=True):
+            h, w = codes.shape
+            expert_flat = expert[0] * w + expert[1]
+            if negatives == "all":
+                cand = np.delete(np.arange(h * w), expert_flat)
+            else:
+                assert rng is not None
+                cand = _sample_negatives(codes, expert, num_negatives, rng)
+            same = _same_outcome(game, codes, expert, cand) if equivalent != "negative" else None
+            extra_pos = np.empty(0, dtype=np.int64)
+            if same is not None:
+                dropped += int(same.sum())
+                if equivalent == "positive":
+                    extra_pos = cand[same]
+                cand = cand[~same]
+            pos = np.concatenate([[expert_flat], extra_pos]).astype(np.int64)
+            flat = np.concatenate([pos, cand])
+            y = np.zeros(len(flat), dtype=bool)
+            y[: len(pos)] = True
+            if weights == "state-balanced":
+                wt = np.where(y, 1.0 / len(pos), 1.0 / max(len(cand), 1))
+            else:
+                wt = np.ones(len(flat))
+            s = len(states)
+            states.append(codes)
+            state_demo.append(d)
+            state_of.append(np.full(len(flat), s, dtype=np.int64))
+            cells.append(np.stack(np.divmod(flat, w), axis=1))
+            labels.append(y)
+            example_w.append(wt)
+    if not states:
+        raise ValueError("no demonstrated states: the demonstrations are empty")
+    return ContrastiveDataset(
+        states=states,
+        state_demo=np.asarray(state_demo, dtype=np.int64),
+        state_of=np.concatenate(state_of),
+        cells=np.concatenate(cells).astype(np.int64),
+        y=np.concatenate(labels),
+        w=np.concatenate(example_w),
+        equivalent_dropped=dropped,
+        settings={
+            "negatives": negatives,
+            "num_negatives": num_negatives if negatives == "sampled" else None,
+            "weights": weights,
+            "equivalent": equivalent,
+        },
+    )
+
+
+def _same_outcome(
+    game: Game, codes: CodeGrid, expert: Action, candidates: npt.NDArray[np.int64]
+) -> npt.NDArray[np.bool_]:
+    """Which candidate clicks lead to exactly the expert's next state, reward and done."""
+    w = codes.shape[1]
+    target, t_reward, t_done = game.step_codes(codes, expert)
+    out = np.zeros(len(candidates), dtype=bool)
+    for i, flat in enumerate(candidates):
+        nxt, reward, done = game.step_codes(codes, (int(flat // w), int(flat % w)))
+        out[i] = reward == t_reward and done == t_done and np.array_equal(nxt, target)
+    return out

@@ -1,0 +1,138 @@
+"""Featurizing: a library evaluated on states, as Boolean matrices and whole-grid masks.
+
+DSL programs are evaluated vectorized over every cell of a state at once; source features run in
+the sandbox's worker processes, one batch per call. Both give the same thing: for a dataset, a
+Boolean matrix (examples x features); for one state at test time, masks (features x H x W).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import replace
+
+import numpy as np
+import numpy.typing as npt
+
+from twolip.data import ContrastiveDataset
+from twolip.features.dsl import ProgramEvaluator, parse_program
+from twolip.features.library import Feature, FeatureLibrary
+from twolip.features.sandbox import FeatureSandbox, SandboxLimits, check_source
+from twolip.games import CodeGrid, Game
+
+BoolMatrix = npt.NDArray[np.bool_]
+
+
+class FeatureEngine:
+    """Evaluates one library on states of one game.
+
+    Source features need worker processes: use the engine as a context manager (or call
+    :meth:`close`) so they are stopped. A library of DSL programs alone starts no process.
+    """
+
+    def __init__(
+        self,
+        game: Game,
+        library: FeatureLibrary,
+        *,
+        limits: SandboxLimits | None = None,
+        workers: int = 2,
+    ) -> None:
+        self.game = game
+        self.library = FeatureLibrary([_with_prior(f, game) for f in library])
+        self._dsl_idx = [i for i, f in enumerate(self.library) if f.kind == "dsl"]
+        self._src_idx = [i for i, f in enumerate(self.library) if f.kind == "source"]
+        programs = [parse_program(self.library[i].source, game.tokens) for i in self._dsl_idx]
+        self._dsl = ProgramEvaluator(programs, game.tokens) if programs else None
+        self._static_errors: dict[int, str] = {}
+        for i in self._src_idx:
+            check = check_source(self.library[i].source)
+            if not check.ok:
+                self._static_errors[i] = str(check.reason)
+        self._limits = limits or SandboxLimits()
+        self._workers = workers
+        self._sandbox: FeatureSandbox | None = None
+
+    # ------------------------------------------------------------------ lifecycle
+    def __enter__(self) -> FeatureEngine:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        if self._sandbox is not None:
+            self._sandbox.close()
+            self._sandbox = None
+
+    def _box(self) -> FeatureSandbox:
+        if self._sandbox is None:
+            self._sandbox = FeatureSandbox(self._limits, workers=self._workers)
+        return self._sandbox
+
+    @property
+    def log_priors(self) -> npt.NDArray[np.float64]:
+        return np.array([f.log_prior for f in self.library], dtype=np.float64)
+
+    # ------------------------------------------------------------------ evaluation
+    def matrix(self, data: ContrastiveDataset) -> tuple[BoolMatrix, list[str | None]]:
+        """The (examples x features) matrix and, per feature, why it could not be evaluated."""
+        n, m = len(data), len(self.library)
+        X = np.zeros((n, m), dtype=bool)
+        errors: list[str | None] = [None] * m
+        if self._dsl is not None:
+            cols = np.asarray(self._dsl_idx)
+            for s, codes in enumerate(data.states):
+                rows = data.rows_of_state(s)
+                masks = self._dsl.masks(codes)
+                cells = data.cells[rows]
+                X[np.ix_(rows, cols)] = masks[:, cells[:, 0], cells[:, 1]].T
+        runnable = [i for i in self._src_idx if i not in self._static_errors]
+        for i, reason in self._static_errors.items():
+            errors[i] = reason
+        if runnable:
+            grids = [self.game.decode(c) for c in data.states]
+            actions = [data.cells[data.rows_of_state(s)] for s in range(len(data.states))]
+            order = np.concatenate([data.rows_of_state(s) for s in range(len(data.states))])
+            outcomes = self._box().evaluate(
+                [self.library[i].source for i in runnable], grids, actions
+            )
+            for i, out in zip(runnable, outcomes, strict=True):
+                if out.values is None:
+                    errors[i] = out.error or "failed"
+                else:
+                    X[order, i] = out.values
+        return X, errors
+
+    def masks(self, codes: CodeGrid) -> BoolMatrix:
+        """(features x H x W) values for a click on every cell of one state.
+
+        A source feature that fails on this state is False everywhere (it cannot vote).
+        """
+        h, w = codes.shape
+        out = np.zeros((len(self.library), h, w), dtype=bool)
+        if self._dsl is not None:
+            out[self._dsl_idx] = self._dsl.masks(codes)
+        runnable = [i for i in self._src_idx if i not in self._static_errors]
+        if runnable:
+            outcomes = self._box().evaluate_grid(
+                [self.library[i].source for i in runnable], self.game.decode(codes)
+            )
+            for i, res in zip(runnable, outcomes, strict=True):
+                if res.values is not None:
+                    out[i] = res.values.reshape(h, w)
+        return out
+
+
+def _with_prior(feature: Feature, game: Game) -> Feature:
+    """Fill a DSL feature's missing prior from the grammar."""
+    if feature.kind == "dsl" and (feature.log_prior == 0.0 or math.isnan(feature.log_prior)):
+        return replace(feature, log_prior=parse_program(feature.source, game.tokens).log_prior)
+    return feature
+
+
+def subset_engine(engine: FeatureEngine, indices: Sequence[int]) -> FeatureEngine:
+    """An engine over some features of ``engine``'s library (what a learned policy uses)."""
+    return FeatureEngine(
+        engine.game, engine.library.subset(indices), limits=engine._limits, workers=engine._workers
+    )

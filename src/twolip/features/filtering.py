@@ -1,0 +1,72 @@
+"""Feature filtering (paper Section 3.4): every feature gets a verdict with its reason.
+
+A feature is rejected when it fails to compile, breaks the sandbox rules, raises or times out on
+an example, returns a non-Boolean, is constant on the dataset, or duplicates the column of a
+feature kept before it (library order is prior order, so the simpler twin survives).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from twolip.features.library import FeatureLibrary
+
+
+@dataclass(frozen=True)
+class Verdict:
+    feature_id: str
+    kept: bool
+    reason: str
+
+    def __str__(self) -> str:
+        return f"{self.feature_id}\t{'kept' if self.kept else 'rejected'}\t{self.reason}"
+
+
+def filter_features(
+    library: FeatureLibrary,
+    X: npt.NDArray[np.bool_],
+    errors: Sequence[str | None],
+    *,
+    existing: npt.NDArray[np.bool_] | None = None,
+) -> tuple[list[int], list[Verdict]]:
+    """Indices of the kept features (in library order) and one verdict per feature.
+
+    ``existing`` holds columns of an already-accepted library that new features must not
+    duplicate (the repair loop uses it).
+    """
+    n, m = X.shape
+    if len(library) != m or len(errors) != m:
+        raise ValueError(
+            f"library has {len(library)} features, X has {m} columns, {len(errors)} errors"
+        )
+    seen: dict[bytes, str] = {}
+    if existing is not None:
+        for j in range(existing.shape[1]):
+            seen.setdefault(np.packbits(existing[:, j]).tobytes(), f"existing column {j}")
+    kept: list[int] = []
+    verdicts: list[Verdict] = []
+    for j, feature in enumerate(library):
+        err = errors[j]
+        col = X[:, j]
+        if err is not None:
+            verdicts.append(Verdict(feature.id, False, err))
+            continue
+        ones = int(col.sum())
+        if ones in (0, n):
+            verdicts.append(
+                Verdict(feature.id, False, f"constant: always {ones == n} on the {n} examples")
+            )
+            continue
+        key = np.packbits(col).tobytes()
+        twin = seen.get(key)
+        if twin is not None:
+            verdicts.append(Verdict(feature.id, False, f"duplicates {twin} on the dataset"))
+            continue
+        seen[key] = feature.id
+        kept.append(j)
+        verdicts.append(Verdict(feature.id, True, f"fires on {ones} of {n} examples"))
+    return kept, verdicts

@@ -1,0 +1,169 @@
+"""Feature libraries: Boolean state-action features of two kinds behind one interface.
+
+``source`` features are untrusted Python ``def f(s, a): ...`` (what an LLM or a user writes);
+``dsl`` features are programs of the built-in grammar. A library file is JSON
+``{"features": [{"id", "name", "source", "description"?, "kind"?, "origin"?}]}``, the paper's
+output format (Appendix E) with optional extras. Loading one never executes code: sources are
+only parsed, and run later inside the sandbox.
+"""
+
+from __future__ import annotations
+
+import ast
+import json
+from collections.abc import Iterator, Sequence
+from dataclasses import asdict, dataclass, replace
+from pathlib import Path
+from typing import Any, Literal
+
+from twolip.errors import FeatureFileError
+
+FeatureKind = Literal["dsl", "source"]
+DSL_ROOTS = ("at_action_cell(", "at_cell_with_value(")
+"""How a DSL program's text starts; anything else without a ``kind`` is Python source."""
+
+SOURCE_PRIOR_PER_NODE = 0.1
+"""Size-based log prior of a source feature: -0.1 per AST node (a 100-node feature: -10)."""
+
+
+@dataclass(frozen=True)
+class Feature:
+    """One Boolean feature. ``source`` is Python for ``kind="source"``, program text for ``"dsl"``."""
+
+    id: str
+    name: str
+    kind: FeatureKind
+    source: str
+    description: str = ""
+    origin: str = "initial"
+    """Where it came from: ``initial``, ``repair-<k>``, ``dsl``, ``guided-<k>``, ``user``..."""
+    log_prior: float = 0.0
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def source_log_prior(source: str) -> float:
+    """The size-based prior of a Python feature (parse only, never executed)."""
+    try:
+        nodes = sum(1 for _ in ast.walk(ast.parse(source)))
+    except SyntaxError:
+        return float("-inf")
+    return -SOURCE_PRIOR_PER_NODE * nodes
+
+
+def dsl_feature(program_text: str, log_prior: float, index: int, origin: str = "dsl") -> Feature:
+    """A DSL program as a library feature."""
+    return Feature(
+        id=f"p{index}",
+        name=program_text,
+        kind="dsl",
+        source=program_text,
+        origin=origin,
+        log_prior=log_prior,
+    )
+
+
+class FeatureLibrary(Sequence[Feature]):
+    """An ordered set of features with unique ids (order = prior order for particle proposals)."""
+
+    def __init__(self, features: Sequence[Feature] = ()) -> None:
+        self._features: list[Feature] = []
+        self._ids: set[str] = set()
+        for f in features:
+            self.add(f)
+
+    def add(self, feature: Feature) -> None:
+        if feature.id in self._ids:
+            raise FeatureFileError(f"duplicate feature id {feature.id!r}; ids must be unique")
+        self._features.append(feature)
+        self._ids.add(feature.id)
+
+    def __len__(self) -> int:
+        return len(self._features)
+
+    def __getitem__(self, i: int) -> Feature:  # type: ignore[override]
+        return self._features[i]
+
+    def __iter__(self) -> Iterator[Feature]:
+        return iter(self._features)
+
+    def subset(self, indices: Sequence[int]) -> FeatureLibrary:
+        return FeatureLibrary([self._features[i] for i in indices])
+
+    def fresh_id(self, prefix: str = "f") -> str:
+        n = len(self._features) + 1
+        while f"{prefix}{n}" in self._ids:
+            n += 1
+        return f"{prefix}{n}"
+
+    def to_json(self) -> dict[str, Any]:
+        return {"features": [f.to_json() for f in self._features]}
+
+    def save(self, path: str | Path) -> None:
+        Path(path).write_text(json.dumps(self.to_json(), indent=2) + "\n", encoding="utf-8")
+
+    @classmethod
+    def from_json(cls, data: Any, where: str = "feature library") -> FeatureLibrary:
+        if not isinstance(data, dict) or not isinstance(data.get("features"), list):
+            raise FeatureFileError(
+                f'{where}: expected a JSON object {{"features": [{{"id", "name", "source"}}, ...]}}'
+            )
+        lib = cls()
+        for pos, item in enumerate(data["features"]):
+            feature = _feature_from_json(item, f"{where}: feature #{pos}")
+            try:
+                lib.add(feature)
+            except FeatureFileError as exc:
+                raise FeatureFileError(f"{where}: feature #{pos}: {exc}") from None
+        return lib
+
+    @classmethod
+    def load(cls, path: str | Path) -> FeatureLibrary:
+        p = Path(path)
+        try:
+            data = json.loads(p.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise FeatureFileError(f"{p}: no such feature library file") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise FeatureFileError(f"{p}: cannot read the feature library ({exc})") from None
+        except json.JSONDecodeError as exc:
+            raise FeatureFileError(
+                f"{p}: not JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})"
+            ) from None
+        return cls.from_json(data, str(p))
+
+
+def _feature_from_json(item: Any, where: str) -> Feature:
+    if not isinstance(item, dict):
+        raise FeatureFileError(f"{where}: expected an object with 'id', 'name' and 'source'")
+    for key in ("id", "source"):
+        if not isinstance(item.get(key), str) or not item[key].strip():
+            raise FeatureFileError(f"{where}: {key!r} must be a non-empty string")
+    kind = item.get("kind")
+    if kind is None:
+        kind = "dsl" if item["source"].lstrip().startswith(DSL_ROOTS) else "source"
+    if kind not in ("dsl", "source"):
+        raise FeatureFileError(f"{where}: 'kind' must be 'dsl' or 'source', got {kind!r}")
+    name = item.get("name", item["id"])
+    if not isinstance(name, str):
+        raise FeatureFileError(f"{where}: 'name' must be a string")
+    log_prior = item.get("log_prior")
+    if log_prior is None:
+        log_prior = source_log_prior(item["source"]) if kind == "source" else 0.0
+    if not isinstance(log_prior, int | float):
+        raise FeatureFileError(f"{where}: 'log_prior' must be a number")
+    return Feature(
+        id=item["id"],
+        name=name,
+        kind=kind,
+        source=item["source"],
+        description=str(item.get("description", "")),
+        origin=str(item.get("origin", "user")),
+        log_prior=float(log_prior),
+    )
+
+
+def renumbered(features: Sequence[Feature], prefix: str = "f", start: int = 1) -> list[Feature]:
+    """Copies with ids ``f1, f2, ...`` (merging proposals from several sources)."""
+    return [replace(f, id=f"{prefix}{start + i}") for i, f in enumerate(features)]

@@ -1,0 +1,296 @@
+"""StopTheFall: stack blocks under a falling token so that it does not land next to fire.
+
+Clicking an empty cell places a block (``drawn_token``) that stays in the air; clicking the
+advance token turns it static and lets everything fall: the faller and the blocks drop through
+``empty`` cells only. The game is won when no advance token is left and the faller does not
+touch fire (``red_token``) on any of its four sides; landing next to fire is a dead end.
+
+Clicks that draw a block change one cell, so the hot loop works on a ``bytearray`` copy where
+scalar reads and writes are cheap; gravity (whole grid, numpy) runs only after an advance.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+from importlib import resources
+from typing import ClassVar
+
+import numpy as np
+
+from twolip.errors import ExpertError
+from twolip.games.base import SYMBOLS, Action, CodeGrid, Game
+from twolip.games.gravity import Gravity
+
+EMPTY, FALLING, RED, STATIC, ADVANCE, DRAWN = range(6)
+_TOKENS = (
+    "empty",
+    "falling_token",
+    "red_token",
+    "static_token",
+    "advance_token",
+    "drawn_token",
+)
+_BYTE = [bytes([i]) for i in range(6)]
+_INT8 = np.dtype(np.int8)
+GRAVITY = Gravity(len(_TOKENS), (FALLING, DRAWN))
+_LAYOUTS = "stopthefall.txt"
+_HORIZON = 200
+_MAX_TRIES = 100
+
+
+# --------------------------------------------------------------------------- dynamics
+def _won(buf: bytearray, h: int, w: int) -> bool:
+    """The original's reward test: no advance token left and no faller touching fire."""
+    if buf.find(_BYTE[ADVANCE]) >= 0:
+        return False
+    p = buf.find(_BYTE[FALLING])
+    while p >= 0:
+        r, c = divmod(p, w)
+        if (
+            (r > 0 and buf[p - w] == RED)
+            or (r < h - 1 and buf[p + w] == RED)
+            or (c > 0 and buf[p - 1] == RED)
+            or (c < w - 1 and buf[p + 1] == RED)
+        ):
+            return False
+        p = buf.find(_BYTE[FALLING], p + 1)
+    return True
+
+
+def _click(buf: bytearray, i: int, h: int, w: int) -> None:
+    """Apply a click at flat index ``i``, in place."""
+    tok = buf[i]
+    if tok == EMPTY:
+        buf[i] = DRAWN
+    elif tok == ADVANCE:
+        buf[i] = STATIC
+        GRAVITY.settle_inplace(np.ndarray((h, w), _INT8, buf))
+
+
+def _expert_buf(buf: bytes | bytearray, h: int, w: int) -> int:
+    """The expert's click as a flat index (RULES.md, "Expert policies"), quirks included."""
+    p = buf.find(_BYTE[FALLING])
+    if p < 0:
+        raise ExpertError("StopTheFall expert: there is no 'falling_token' on the board")
+    r, c = divmod(p, w)
+    # Predict the landing: walk down until the cell below is static or drawn, looking through
+    # fire, advance tokens and everything else, as the original does.
+    below = buf[p + w :: w]
+    stops = [k for k in (below.find(_BYTE[STATIC]), below.find(_BYTE[DRAWN])) if k >= 0]
+    if not stops:
+        raise ExpertError(
+            f"StopTheFall expert: nothing static or drawn below the faller in column {c}, so "
+            "the original's landing search runs off the bottom of the board"
+        )
+    r += min(stops)
+    if c == w - 1:
+        raise ExpertError(
+            f"StopTheFall expert: the faller lands in the last column ({c}), where the "
+            "original reads the cell to its right off the board"
+        )
+    left = buf[r * w + (c - 1) % w]  # the original's c-1 wraps to the last column at c = 0
+    if left == RED or buf[r * w + c + 1] == RED:
+        return r * w + c
+    a = buf.find(_BYTE[ADVANCE])
+    if a < 0:
+        raise ExpertError(
+            "StopTheFall expert: there is no 'advance_token' to press (the original crashes here)"
+        )
+    return a
+
+
+def _solves(codes: CodeGrid, horizon: int = _HORIZON) -> bool:
+    """Whether the expert wins within ``horizon`` steps (expert errors count as no)."""
+    h, w = codes.shape
+    buf = bytearray(codes.tobytes())
+    try:
+        for _ in range(horizon):
+            _click(buf, _expert_buf(buf, h, w), h, w)
+            if _won(buf, h, w):
+                return True
+    except ExpertError:
+        return False
+    return False
+
+
+# --------------------------------------------------------------------------- layouts
+@cache
+def _canonical() -> tuple[CodeGrid, ...]:
+    """Parse layouts/stopthefall.txt once: '= <id> <H>x<W>' headers, then H rows of symbols."""
+    text = (resources.files("twolip.games") / "layouts" / _LAYOUTS).read_text("utf-8")
+    code_of = {SYMBOLS[tok]: i for i, tok in enumerate(_TOKENS)}
+    grids: list[CodeGrid] = []
+    blocks: list[tuple[str, list[str]]] = []
+    for line in text.splitlines():
+        if not line or line.startswith(";"):
+            continue
+        if line.startswith("= "):
+            blocks.append((line, []))
+        elif blocks:
+            blocks[-1][1].append(line)
+        else:
+            raise RuntimeError(f"layouts/{_LAYOUTS}: a grid row comes before the first header")
+    for header, rows in blocks:
+        ident, size = header[2:].split()
+        h, w = (int(x) for x in size.split("x"))
+        try:
+            arr = np.array([[code_of[ch] for ch in row] for row in rows], dtype=np.int8)
+        except KeyError as exc:
+            raise RuntimeError(
+                f"layouts/{_LAYOUTS}: instance {ident}: unknown symbol {exc}"
+            ) from None
+        if int(ident) != len(grids) or arr.shape != (h, w):
+            raise RuntimeError(f"layouts/{_LAYOUTS}: instance {ident} is malformed")
+        arr.setflags(write=False)
+        grids.append(arr)
+    return tuple(grids)
+
+
+def _put(grid: CodeGrid, keep: np.ndarray, rows: slice, cols: slice, code: int) -> None:
+    """Write ``code`` over the empty, unprotected cells of a rectangle."""
+    sub = grid[rows, cols]
+    sub[(sub == EMPTY) & ~keep[rows, cols]] = code
+
+
+def _draw_layout(rng: np.random.Generator) -> CodeGrid | None:
+    """One random layout the expert solves by construction, or None to redraw.
+
+    The faller's column (never a border column) is empty from the top down to a static
+    surface, so the expert's landing search (which looks through fire) is right. Fire beside
+    that column makes the expert stack blocks on the surface; the faller starts at or above the
+    first row free of side fire, so the stack never reaches it.
+    """
+    h, w = int(rng.integers(8, 41)), int(rng.integers(5, 25))
+    grid = np.zeros((h, w), dtype=np.int8)
+    thick = int(rng.integers(1, 4))
+    under = int(rng.integers(1, 5)) if h >= 16 and rng.random() < 0.2 else 0
+    ground = h - under - thick  # top row of the ground, sometimes hanging over empty rows
+    grid[ground : ground + thick] = STATIC
+    c = int(rng.integers(1, w - 1))
+    surface = ground
+    if ground >= 10 and rng.random() < 0.5:
+        surface = int(rng.integers(ground // 3 + 2, ground - 1))
+        left, right = int(rng.integers(0, c + 1)), int(rng.integers(c, w))
+        grid[surface : surface + int(rng.integers(1, 3)), left : right + 1] = STATIC
+    land = surface - 1
+    keep = np.zeros((h, w), dtype=bool)
+    keep[: surface + 1, c] = True  # the faller's path and what it lands on
+
+    # Fire right beside the landing cell: the expert must build up past it.
+    for side in (c - 1, c + 1):
+        if rng.random() < 0.75:
+            top = land - int(rng.integers(0, min(12, land - 1) + 1))
+            if rng.random() < 0.3:
+                top = max(1, top - int(rng.integers(1, 6)))
+                bottom = land - int(rng.integers(0, land - top + 1))
+            else:
+                bottom = land
+            _put(grid, keep, slice(top, bottom + 1), slice(side, side + 1), RED)
+    # Distractors: ledges (some with fire on top), fire pools on the ground, full-width bands.
+    for _ in range(int(rng.integers(0, 2 + h * w // 80))):
+        y = int(rng.integers(2, ground))
+        x0 = int(rng.integers(0, w))
+        x1 = x0 + int(rng.integers(1, max(2, w // 2)))
+        if rng.random() < 0.3:
+            x1 = x0 + 1
+            _put(
+                grid, keep, slice(max(0, y - int(rng.integers(1, 5))), y + 1), slice(x0, x1), STATIC
+            )
+        else:
+            _put(grid, keep, slice(y, y + int(rng.integers(1, 3))), slice(x0, x1), STATIC)
+            if rng.random() < 0.4:
+                _put(grid, keep, slice(max(0, y - int(rng.integers(1, 4))), y), slice(x0, x1), RED)
+    for _ in range(int(rng.integers(0, 2 + h * w // 150))):
+        tall = int(rng.integers(1, min(7, ground)))
+        if rng.random() < 0.2:
+            x0, x1 = 0, w
+        else:
+            x0 = int(rng.integers(0, w))
+            x1 = x0 + int(rng.integers(1, max(2, w // 2)))
+        y = ground if rng.random() < 0.7 else int(rng.integers(tall + 1, ground + 1))
+        _put(grid, keep, slice(max(0, y - tall), y), slice(x0, x1), RED)
+
+    # The advance token: boxed in, in the ground or a ledge, in the air, or in the top row.
+    mode = rng.random()
+    spot: tuple[int, int] | None = None
+    if mode < 0.2 and ground >= 6:
+        by, bx = int(rng.integers(1, ground - 2)), int(rng.integers(1, w - 1))
+        if not keep[by - 1 : by + 2, bx - 1 : bx + 2].any():
+            grid[by - 1 : by + 2, bx - 1 : bx + 2] = STATIC
+            spot = by, bx
+    if spot is None:
+        if mode < 0.65:
+            pool = grid == STATIC
+        elif mode < 0.9:
+            pool = grid == EMPTY
+        else:
+            pool = np.zeros((h, w), dtype=bool)
+            pool[0] = True
+        cells = np.argwhere(pool & ~keep)
+        if len(cells) == 0:
+            return None
+        spot = cells[int(rng.integers(len(cells)))]
+    grid[spot[0], spot[1]] = ADVANCE
+
+    # The faller starts at or above the first row, going up from the landing, free of side fire.
+    free = land
+    while free >= 0 and RED in (grid[free, c - 1], grid[free, c + 1]):
+        free -= 1
+    if free < 1:
+        return None
+    start = int(rng.integers(0, free)) if rng.random() < 0.9 else free
+    grid[start, c] = FALLING
+    if start >= 2 and rng.random() < 0.15:
+        # A ceiling right above the faller (as in canonical layout 8).
+        ceiling = grid[start - 1, int(rng.integers(0, c + 1)) : int(rng.integers(c, w)) + 1]
+        ceiling[ceiling == EMPTY] = STATIC
+    return grid
+
+
+# --------------------------------------------------------------------------- the game
+class StopTheFall(Game):
+    """StopTheFall: one faller, fire, static floors and ledges, one advance token."""
+
+    name = "StopTheFall"
+    tokens = _TOKENS
+    rules = (
+        "Clicking an empty cell places a block (drawn_token) that stays in the air for now. "
+        "Clicking the advance token turns it into a static token and then everything falls: "
+        "the falling token and the blocks drop through empty cells until they rest on "
+        "something. You win once no advance token is left and the falling token has no fire "
+        "(red_token) directly above, below, left or right of it; if it lands next to fire, the "
+        "game is lost for good. Clicking anything else does nothing."
+    )
+    required_pieces: ClassVar[dict[str, tuple[int, int | None]]] = {
+        "falling_token": (1, 1),
+        "advance_token": (0, 1),
+    }
+
+    def step_codes(self, codes: CodeGrid, action: Action) -> tuple[CodeGrid, float, bool]:
+        h, w = codes.shape
+        buf = bytearray(codes.tobytes())
+        _click(buf, action[0] * w + action[1], h, w)
+        won = _won(buf, h, w)
+        out: CodeGrid = np.ndarray((h, w), _INT8, buf)
+        return out, 1.0 if won else 0.0, won
+
+    def expert_codes(self, codes: CodeGrid) -> Action:
+        h, w = codes.shape
+        i = _expert_buf(codes.tobytes(), h, w)
+        return i // w, i % w
+
+    def canonical_codes(self) -> list[CodeGrid]:
+        return [g.copy() for g in _canonical()]
+
+    def generate_codes(self, n: int, rng: np.random.Generator) -> list[CodeGrid]:
+        """New layouts (H 8..40, W 5..24), solvable by construction and checked by a rollout."""
+        out: list[CodeGrid] = []
+        for _ in range(n):
+            for _ in range(_MAX_TRIES):
+                grid = _draw_layout(rng)
+                if grid is not None and _solves(grid):
+                    out.append(grid)
+                    break
+            else:  # pragma: no cover - the construction makes failures rare
+                raise RuntimeError(f"StopTheFall: no solvable layout in {_MAX_TRIES} draws")
+        return out

@@ -1,0 +1,187 @@
+"""TwoPileNim: two piles of tokens, take from one pile per turn, whoever takes the last token wins.
+
+Column 0 is the left pile and column 1 the right pile, each a solid stack at the bottom of its
+column. Clicking a token removes it and every token above it; the built-in opponent then
+equalises the piles (or, with equal piles, takes one token from the left pile). The expert plays
+that same rule, and since the piles start unequal it always wins.
+
+Only tokens and empty cells exist, so codes are 0/1 and "no token left" is ``not grid.any()``.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+from typing import ClassVar
+
+import numpy as np
+
+from twolip.errors import ExpertError, UnsupportedStateError
+from twolip.games.base import Action, CodeGrid, Game
+
+EMPTY, TOKEN = 0, 1
+_NUM_CANONICAL = 20
+_MIN_GEN_HEIGHT = 3
+_MAX_GEN_HEIGHT = 41
+_HORIZON = 200
+_MAX_TRIES = 100
+
+
+# --------------------------------------------------------------------------- dynamics
+def _lowest_empty_row(codes: CodeGrid) -> int | None:
+    """Largest row index holding an ``empty`` cell in any column (None when there is none)."""
+    rows = np.flatnonzero(codes.min(axis=1) == EMPTY)
+    return int(rows[-1]) if rows.size else None
+
+
+def _reply(codes: CodeGrid) -> Action:
+    """The rule shared by the opponent and the expert: equalise, else take one from the left.
+
+    Raises ``IndexError`` or ``LookupError`` where the original's rule breaks (no empty cell, a
+    one-column grid, or nothing to take below the lowest empty row).
+    """
+    r1 = _lowest_empty_row(codes)
+    if r1 is None:
+        raise LookupError("there is no empty cell, so the rule has no lowest empty row")
+    if codes[r1, 0] == TOKEN:
+        return r1, 0
+    if codes.shape[1] < 2:
+        raise IndexError("the grid has one column, so the rule reads off the board")
+    if codes[r1, 1] == TOKEN:
+        return r1, 1
+    if r1 + 1 >= codes.shape[0]:
+        raise IndexError(f"row {r1} is the bottom row and empty, so the rule clicks below the board")
+    return r1 + 1, 0
+
+
+def _take(codes: CodeGrid, r: int, c: int) -> None:
+    """Remove the token at (r, c) and every token above it, in place."""
+    codes[: r + 1, c] = EMPTY
+
+
+def _reward(before: CodeGrid, action: Action, done: bool) -> float:
+    """1 iff the board is now empty and the click took the last tokens, as the original tests it."""
+    r, c = action
+    if not done or r != before.shape[0] - 1:
+        return 0.0
+    if c == 0:
+        if before.shape[1] < 2:
+            raise UnsupportedStateError(
+                "TwoPileNim: the board is empty on a one-column grid and the original's reward "
+                "reads the missing right pile; use a grid exactly 2 columns wide"
+            )
+        return 1.0 if not before[:, 1].any() else 0.0
+    if c == 1:
+        return 1.0 if not before[:, 0].any() else 0.0
+    return 0.0
+
+
+# --------------------------------------------------------------------------- instances
+def _layout(height: int, left_empty: int, right_empty: int) -> CodeGrid:
+    codes = np.full((height, 2), TOKEN, dtype=np.int8)
+    codes[:left_empty, 0] = EMPTY
+    codes[:right_empty, 1] = EMPTY
+    return codes
+
+
+@cache
+def _canonical() -> tuple[CodeGrid, ...]:
+    """The original's 20 layouts, drawn from ``RandomState(0)`` in the original's order."""
+    rng = np.random.RandomState(0)
+    out = []
+    for _ in range(_NUM_CANONICAL):
+        height = rng.randint(2, 20)
+        left = rng.randint(1, height)
+        while True:  # never spins for the first 20 draws (RULES.md quirk 13)
+            right = rng.randint(1, height)
+            if right != left:
+                break
+        codes = _layout(height, left, right)
+        codes.flags.writeable = False
+        out.append(codes)
+    return tuple(out)
+
+
+def _draw(rng: np.random.Generator) -> CodeGrid:
+    """One new layout: height 3..41, two unequal piles of 1..height-1 tokens."""
+    height = int(rng.integers(_MIN_GEN_HEIGHT, _MAX_GEN_HEIGHT + 1))
+    left, right = (int(x) for x in rng.choice(np.arange(1, height), size=2, replace=False))
+    return _layout(height, height - left, height - right)
+
+
+class TwoPileNim(Game):
+    """Two-pile Nim against the computer; see the module docstring."""
+
+    name: ClassVar[str] = "TwoPileNim"
+    tokens: ClassVar[tuple[str, ...]] = ("empty", "token")
+    rules: ClassVar[str] = (
+        "Two piles of tokens stand in the two columns, stacked at the bottom. Clicking a token "
+        "removes it and every token above it in that column; clicking an empty cell does "
+        "nothing and the computer does not reply. After each real move the computer replies: "
+        "it cuts the larger pile down to the size of the smaller one, or with equal piles takes "
+        "one token from the left pile. Taking the last token yourself wins (reward 1); if the "
+        "computer takes it, the game ends with reward 0."
+    )
+    versus_computer: ClassVar[bool] = True
+    required_pieces: ClassVar[dict[str, tuple[int, int | None]]] = {"token": (1, None)}
+
+    def check_pieces(self, codes: CodeGrid) -> list[str]:
+        """Besides a token to take: exactly two columns, each a solid stack at the bottom."""
+        problems = super().check_pieces(codes)
+        if codes.shape[1] != 2:
+            problems.append(
+                f"needs exactly 2 columns (the left and the right pile), found {codes.shape[1]}"
+            )
+            return problems
+        for c, side in enumerate(("left", "right")):
+            col = codes[:, c]
+            n = int(col.sum())
+            if n and not col[col.shape[0] - n :].all():
+                problems.append(
+                    f"the {side} pile (column {c}) must be a solid stack of tokens at the bottom "
+                    "with only empty cells above it"
+                )
+        return problems
+
+    def step_codes(self, codes: CodeGrid, action: Action) -> tuple[CodeGrid, float, bool]:
+        """The agent's click, then the opponent's reply if the click took something."""
+        r, c = action
+        new = codes.copy()
+        if codes[r, c] == TOKEN:
+            _take(new, r, c)
+            if new.any():
+                try:
+                    orow, ocol = _reply(new)
+                except (IndexError, LookupError) as exc:
+                    raise UnsupportedStateError(
+                        f"TwoPileNim: the opponent cannot move here ({exc}); the original "
+                        "crashes. Use two solid piles stacked at the bottom of a 2-column grid"
+                    ) from None
+                _take(new, orow, ocol)
+        done = not new.any()
+        return new, _reward(codes, action, done), done
+
+    def expert_codes(self, codes: CodeGrid) -> Action:
+        """The opponent's own rule (equalise the piles), which wins from unequal piles."""
+        try:
+            r, c = _reply(codes)
+        except (IndexError, LookupError) as exc:
+            raise ExpertError(f"TwoPileNim: the expert cannot act here: {exc}") from None
+        return int(r), int(c)
+
+    def canonical_codes(self) -> list[CodeGrid]:
+        return [c.copy() for c in _canonical()]
+
+    def generate_codes(self, n: int, rng: np.random.Generator) -> list[CodeGrid]:
+        """Heights up to 41 (piles up to 40), piles unequal so the expert wins."""
+        from twolip.games.rollout import rollout_codes
+
+        out = []
+        for _ in range(n):
+            for _ in range(_MAX_TRIES):
+                codes = _draw(rng)
+                if rollout_codes(self, codes, self.expert_codes, horizon=_HORIZON).success:
+                    break
+            else:  # pragma: no cover - unequal piles are always won
+                raise RuntimeError("TwoPileNim: could not draw an instance the expert wins")
+            out.append(codes)
+        return out

@@ -1,0 +1,214 @@
+"""SQLite cache of LLM replies, so reruns cost nothing and offline runs are reproducible.
+
+One row per request key. The file is shared by every process of an experiment: the database
+runs in WAL mode with a busy timeout and every write is a single autocommit statement, so
+concurrent writers wait for each other instead of failing or losing rows. The first reply
+stored under a key wins; later writes of the same key are ignored, so every reader of a key
+sees the same text.
+"""
+
+from __future__ import annotations
+
+import json
+import sqlite3
+import threading
+import time
+from dataclasses import dataclass
+from datetime import UTC, datetime
+from pathlib import Path
+from types import TracebackType
+from typing import Any
+
+from twolip.errors import TwolipError
+
+SCHEMA_VERSION = 1
+BUSY_TIMEOUT_S = 60.0
+
+_SCHEMA = """
+CREATE TABLE IF NOT EXISTS responses (
+    key TEXT PRIMARY KEY,
+    model TEXT NOT NULL,
+    request TEXT NOT NULL,
+    response TEXT NOT NULL,
+    prompt_tokens INTEGER NOT NULL,
+    completion_tokens INTEGER NOT NULL,
+    created TEXT NOT NULL
+)
+"""
+
+
+class CacheFileError(TwolipError, OSError):
+    """The cache file cannot be opened, read or written (not a database, no permission...)."""
+
+
+@dataclass(frozen=True)
+class CachedResponse:
+    """One stored reply and the request that produced it."""
+
+    key: str
+    model: str
+    request: dict[str, Any]
+    text: str
+    prompt_tokens: int
+    completion_tokens: int
+    created: str  # ISO 8601, UTC
+
+
+class ResponseCache:
+    """A key -> reply store in one SQLite file, safe to share between threads and processes."""
+
+    def __init__(self, path: Path | str) -> None:
+        self.path = Path(path)
+        self._lock = threading.Lock()
+        self._conn: sqlite3.Connection | None = self._open()
+
+    def _open(self) -> sqlite3.Connection:
+        try:
+            self.path.parent.mkdir(parents=True, exist_ok=True)
+            conn = sqlite3.connect(
+                self.path,
+                timeout=BUSY_TIMEOUT_S,
+                isolation_level=None,  # autocommit: each statement is its own transaction
+                check_same_thread=False,  # guarded by self._lock
+            )
+        except (OSError, sqlite3.Error) as exc:
+            raise self._error("cannot open", exc) from exc
+        try:
+            self._setup(conn)
+        except sqlite3.Error as exc:
+            conn.close()
+            raise self._error("cannot use", exc) from exc
+        return conn
+
+    @staticmethod
+    def _setup(conn: sqlite3.Connection) -> None:
+        conn.execute(f"PRAGMA busy_timeout = {int(BUSY_TIMEOUT_S * 1000)}")
+        # Switching to WAL needs a moment of exclusive access, which a busy peer can deny even
+        # with the busy timeout set; the mode is stored in the file, so whoever wins sets it.
+        deadline = time.monotonic() + BUSY_TIMEOUT_S
+        while True:
+            try:
+                mode = conn.execute("PRAGMA journal_mode").fetchone()[0]
+                if str(mode).lower() != "wal":
+                    conn.execute("PRAGMA journal_mode = WAL")
+                conn.execute(_SCHEMA)
+                if conn.execute("PRAGMA user_version").fetchone()[0] == 0:
+                    conn.execute(f"PRAGMA user_version = {SCHEMA_VERSION}")
+                break
+            except sqlite3.OperationalError as exc:
+                if "locked" not in str(exc) or time.monotonic() > deadline:
+                    raise
+                time.sleep(0.01)
+        version = conn.execute("PRAGMA user_version").fetchone()[0]
+        if version != SCHEMA_VERSION:
+            raise sqlite3.DatabaseError(
+                f"schema version {version}, expected {SCHEMA_VERSION} (written by another "
+                "twolip version)"
+            )
+
+    def _error(self, what: str, exc: BaseException) -> CacheFileError:
+        if "locked" in str(exc):
+            return CacheFileError(
+                f"{what} the LLM response cache {self.path}: {exc}; expected other processes "
+                f"to release it within {BUSY_TIMEOUT_S:g} s; look for a hung process using it, "
+                "and keep the file on a local disk (SQLite's WAL mode does not work over NFS)"
+            )
+        return CacheFileError(
+            f"{what} the LLM response cache {self.path}: {exc}; expected an SQLite file written "
+            "by twolip in a writable folder; delete the file (the replies in it are lost) or "
+            "set LLMConfig.cache_path to another file"
+        )
+
+    def _connection(self) -> sqlite3.Connection:
+        if self._conn is None:
+            self._conn = self._open()
+        return self._conn
+
+    def get(self, key: str) -> CachedResponse | None:
+        """The reply stored under ``key``, or None."""
+        with self._lock:
+            try:
+                row = (
+                    self._connection()
+                    .execute(
+                        "SELECT key, model, request, response, prompt_tokens, completion_tokens,"
+                        " created FROM responses WHERE key = ?",
+                        (key,),
+                    )
+                    .fetchone()
+                )
+            except sqlite3.Error as exc:
+                raise self._error("cannot read", exc) from exc
+        if row is None:
+            return None
+        return CachedResponse(
+            key=row[0],
+            model=row[1],
+            request=json.loads(row[2]),
+            text=row[3],
+            prompt_tokens=int(row[4]),
+            completion_tokens=int(row[5]),
+            created=row[6],
+        )
+
+    def put(
+        self,
+        key: str,
+        request: dict[str, Any],
+        text: str,
+        prompt_tokens: int,
+        completion_tokens: int,
+    ) -> None:
+        """Store a reply; a key already present keeps its first reply."""
+        row = (
+            key,
+            str(request.get("model", "")),
+            json.dumps(request, sort_keys=True, ensure_ascii=False),
+            text,
+            int(prompt_tokens),
+            int(completion_tokens),
+            datetime.now(UTC).isoformat(timespec="seconds"),
+        )
+        with self._lock:
+            try:
+                self._connection().execute(
+                    "INSERT INTO responses (key, model, request, response, prompt_tokens,"
+                    " completion_tokens, created) VALUES (?, ?, ?, ?, ?, ?, ?)"
+                    " ON CONFLICT (key) DO NOTHING",
+                    row,
+                )
+            except sqlite3.Error as exc:
+                raise self._error("cannot write", exc) from exc
+
+    def __len__(self) -> int:
+        with self._lock:
+            try:
+                return int(
+                    self._connection().execute("SELECT COUNT(*) FROM responses").fetchone()[0]
+                )
+            except sqlite3.Error as exc:
+                raise self._error("cannot read", exc) from exc
+
+    def __contains__(self, key: object) -> bool:
+        return isinstance(key, str) and self.get(key) is not None
+
+    def close(self) -> None:
+        """Close the file (idempotent); a later call reopens it."""
+        with self._lock:
+            if self._conn is not None:
+                self._conn.close()
+                self._conn = None
+
+    def __enter__(self) -> ResponseCache:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return f"ResponseCache({str(self.path)!r})"

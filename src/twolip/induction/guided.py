@@ -1,0 +1,142 @@
+"""The offline guided proposer: collision-guided repair with a grammar search instead of an LLM.
+
+It starts from the grammar's first few programs and, each round, searches a larger pool of
+programs (best first by prior, evaluated vectorized over whole grids) for those that split the
+top collision buckets. A candidate's score trades the training errors it removes from R*'s
+numerator against its prior, ``gain * gain_weight + log_prior`` (a description-length view:
+an error is worth ``gain_weight`` nats), so simple programs win ties and a complex one must
+remove several errors to be chosen. Several features are picked greedily per round, each
+scored on the buckets as split by the ones before it.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+
+from twolip.data import ContrastiveDataset
+from twolip.features.dsl import Program, ProgramEvaluator, enumerate_programs
+from twolip.features.library import Feature, dsl_feature
+from twolip.games import Game
+from twolip.induction.loop import RepairRequest
+
+
+@dataclass
+class GuidedProposer:
+    """Grammar search for bucket-splitting programs (no network, no API key)."""
+
+    initial_programs: int = 20
+    pool_size: int = 5000
+    per_round: int = 4
+    gain_weight: float = math.log(100.0)
+    name: str = "guided"
+    _pool: list[Program] = field(default_factory=list, init=False, repr=False)
+    _evaluator: ProgramEvaluator | None = field(default=None, init=False, repr=False)
+    _state_masks: dict[int, npt.NDArray[np.uint8]] = field(
+        default_factory=dict, init=False, repr=False
+    )
+    _used: set[str] = field(default_factory=set, init=False, repr=False)
+    _data_id: int = field(default=-1, init=False, repr=False)
+
+    def _prepare(self, game: Game, data: ContrastiveDataset) -> None:
+        if self._evaluator is not None and self._data_id == id(data):
+            return
+        n = max(self.pool_size, self.initial_programs)
+        self._pool = enumerate_programs(game.tokens, n)
+        self._evaluator = ProgramEvaluator(self._pool, game.tokens)
+        self._state_masks = {}
+        self._data_id = id(data)
+
+    def initial(self, game: Game, data: ContrastiveDataset) -> list[Feature]:
+        self._prepare(game, data)
+        feats = [
+            dsl_feature(p.text, p.log_prior, i, origin="initial")
+            for i, p in enumerate(self._pool[: self.initial_programs], 1)
+        ]
+        self._used = {f.source for f in feats}
+        return feats
+
+    def _masks(self, data: ContrastiveDataset, s: int) -> npt.NDArray[np.uint8]:
+        """Pool values on every cell of state ``s``, bit-packed (pool x H*W/8), cached."""
+        cached = self._state_masks.get(s)
+        if cached is None:
+            assert self._evaluator is not None
+            masks = self._evaluator.masks(data.states[s])
+            cached = np.packbits(masks.reshape(len(self._pool), -1), axis=1)
+            self._state_masks[s] = cached
+        return cached
+
+    def _columns(
+        self, data: ContrastiveDataset, rows: npt.NDArray[np.int64]
+    ) -> npt.NDArray[np.bool_]:
+        """Pool values on the given dataset rows: (len(rows) x pool)."""
+        out = np.zeros((len(rows), len(self._pool)), dtype=bool)
+        states = data.state_of[rows]
+        for s in np.unique(states):
+            sel = np.flatnonzero(states == s)
+            w = data.states[s].shape[1]
+            h = data.states[s].shape[0]
+            bits = np.unpackbits(self._masks(data, int(s)), axis=1, count=h * w)
+            cells = data.cells[rows[sel]]
+            out[sel] = bits[:, cells[:, 0] * w + cells[:, 1]].T.astype(bool)
+        return out
+
+    def repair(self, request: RepairRequest) -> list[Feature]:
+        data = request.data
+        self._prepare(request.game, data)
+        self._used |= {f.source for f in request.library}
+        buckets = request.collisions.mixed[: request.top_buckets]
+        if not buckets:
+            return []
+        rows = np.concatenate([b.rows for b in buckets]).astype(np.int64)
+        bucket_of = np.concatenate([np.full(len(b.rows), i) for i, b in enumerate(buckets)])
+        C = self._columns(data, rows)
+        y = data.y[rows]
+        priors = np.array([p.log_prior for p in self._pool])
+        usable = np.array([p.text not in self._used for p in self._pool])
+        chosen: list[Feature] = []
+        for _ in range(self.per_round):
+            gain = _split_gain(C, y, bucket_of)
+            score = np.where(usable & (gain > 0), gain * self.gain_weight + priors, -np.inf)
+            best = int(np.argmax(score))
+            if not np.isfinite(score[best]):
+                break
+            p = self._pool[best]
+            index = len(request.library) + len(chosen) + 1
+            chosen.append(dsl_feature(p.text, p.log_prior, index, origin=f"guided-{request.round}"))
+            usable[best] = False
+            self._used.add(p.text)
+            bucket_of = bucket_of * 2 + C[:, best]
+        return chosen
+
+
+def _split_gain(
+    C: npt.NDArray[np.bool_], y: npt.NDArray[np.bool_], bucket_of: npt.NDArray[np.int64]
+) -> npt.NDArray[np.int64]:
+    """For each candidate column, how many errors of R*'s numerator splitting by it removes."""
+    order = np.lexsort((~y, bucket_of))
+    b, yy, Cs = bucket_of[order], y[order], C[order].view(np.uint8)
+    key = b * 2 + (~yy)
+    starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
+    ones = np.add.reduceat(Cs, starts, axis=0, dtype=np.int64)
+    sizes = np.diff(np.r_[starts, len(key)])
+    group_bucket = b[starts]
+    group_pos = yy[starts]
+    _, gb = np.unique(group_bucket, return_inverse=True)
+    nb = int(gb.max()) + 1
+    m = C.shape[1]
+    p1 = np.zeros((nb, m), dtype=np.int64)
+    n1 = np.zeros((nb, m), dtype=np.int64)
+    p_tot = np.zeros(nb, dtype=np.int64)
+    n_tot = np.zeros(nb, dtype=np.int64)
+    p1[gb[group_pos]] = ones[group_pos]
+    n1[gb[~group_pos]] = ones[~group_pos]
+    p_tot[gb[group_pos]] = sizes[group_pos]
+    n_tot[gb[~group_pos]] = sizes[~group_pos]
+    before = np.minimum(p_tot, n_tot).sum()
+    after = np.minimum(p1, n1) + np.minimum(p_tot[:, None] - p1, n_tot[:, None] - n1)
+    gain: npt.NDArray[np.int64] = before - after.sum(axis=0)
+    return gain

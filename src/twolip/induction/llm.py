@@ -1,0 +1,665 @@
+"""The LLM client: one chat-completion call at a time, cached, retried, budgeted and counted.
+
+It talks to any OpenAI-compatible chat endpoint through the ``openai`` SDK: OpenAI itself
+(the default, model gpt-4.1) or a local vLLM / Ollama / llama.cpp server given by
+``LLMConfig.base_url`` (e.g. ``http://127.0.0.1:8000/v1``). Local servers accept any non-empty
+key, so set e.g. ``OPENAI_API_KEY=local`` for them.
+
+Every reply is stored in a :class:`~twolip.induction.cache.ResponseCache` under a key that
+covers everything that shapes it (model, messages, sampling settings), so a rerun of an
+experiment makes no request and ``offline=True`` reproduces it with no network or key at all.
+The SDK's own retries are switched off: retries happen here so they are counted in
+:class:`Usage` and their backoff is reproducible (jitter from a seeded numpy Generator).
+"""
+
+from __future__ import annotations
+
+import email.utils
+import functools
+import hashlib
+import json
+import logging
+import math
+import os
+import ssl
+import threading
+import time
+from dataclasses import asdict, dataclass, field, fields
+from datetime import UTC, datetime
+from pathlib import Path
+from types import EllipsisType, TracebackType
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from twolip.errors import TwolipError
+from twolip.induction.cache import ResponseCache
+
+if TYPE_CHECKING:
+    import openai
+
+__all__ = [
+    "BudgetExhaustedError",
+    "InvalidMessagesError",
+    "LLMAuthenticationError",
+    "LLMClient",
+    "LLMConfig",
+    "LLMConfigError",
+    "LLMConnectionError",
+    "LLMError",
+    "LLMReply",
+    "LLMResponseError",
+    "MissingAPIKeyError",
+    "OfflineCacheMissError",
+    "UnknownModelError",
+    "Usage",
+    "cache_key",
+    "default_cache_path",
+    "describe_messages",
+]
+
+log = logging.getLogger(__name__)
+
+OPENAI_BASE_URL = "https://api.openai.com/v1"
+CACHE_KEY_VERSION = 1
+MAX_RETRY_AFTER_S = 60.0  # a longer Retry-After is ignored in favour of our own backoff
+MAX_BACKOFF_S = 60.0
+_RETRYABLE_STATUS = frozenset({408, 409, 429})  # and every 5xx
+
+
+# --- errors -----------------------------------------------------------------------------------
+
+
+class LLMError(TwolipError):
+    """Base of every error the LLM client raises."""
+
+
+class LLMConfigError(LLMError, ValueError):
+    """An LLMConfig field out of range."""
+
+
+class InvalidMessagesError(LLMError, ValueError):
+    """Messages that are not a non-empty list of OpenAI chat messages."""
+
+
+class MissingAPIKeyError(LLMError):
+    """A real request is needed but the API key's environment variable is unset or empty."""
+
+
+class LLMAuthenticationError(LLMError):
+    """The server rejected the API key (401) or denied it access (403)."""
+
+
+class LLMConnectionError(LLMError):
+    """The server could not be reached, dropped the connection or timed out (after retries)."""
+
+
+class UnknownModelError(LLMError):
+    """The server does not serve the configured model."""
+
+
+class BudgetExhaustedError(LLMError):
+    """The client already made ``LLMConfig.max_requests`` real requests."""
+
+
+class OfflineCacheMissError(LLMError):
+    """Offline mode, and the cache has no reply for this request."""
+
+
+class LLMResponseError(LLMError):
+    """Any other API error (400, 422, 5xx after retries, quota) or a malformed reply."""
+
+
+# --- configuration and results ----------------------------------------------------------------
+
+
+def default_cache_path() -> Path:
+    """``$XDG_CACHE_HOME/twolip/llm-cache.sqlite``, else ``~/.cache/twolip/llm-cache.sqlite``."""
+    root = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(root) / "twolip" / "llm-cache.sqlite"
+
+
+@dataclass(frozen=True)
+class LLMConfig:
+    """How to reach the model and how to sample from it.
+
+    ``base_url`` None means the SDK default: ``$OPENAI_BASE_URL`` or OpenAI. ``api_key_env`` names
+    the environment variable that holds the key (local servers take any non-empty value, e.g.
+    ``OPENAI_API_KEY=local``). ``max_retries`` retries follow 429, 408/409, 5xx, dropped
+    connections and timeouts, waiting ``backoff_s * 2**i`` with jitter (or a short Retry-After).
+    ``max_requests`` caps the requests sent to the server (cache hits are free; the retries of
+    one request count once). ``cache_path`` None means :func:`default_cache_path`.
+    """
+
+    model: str = "gpt-4.1"
+    base_url: str | None = None
+    api_key_env: str = "OPENAI_API_KEY"
+    temperature: float = 0.0
+    top_p: float = 1.0
+    seed: int | None = 0
+    max_tokens: int = 4096
+    timeout_s: float = 120.0
+    max_retries: int = 4
+    backoff_s: float = 1.0
+    cache_path: Path | None = None
+    offline: bool = False
+    max_requests: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.cache_path is not None and not isinstance(self.cache_path, Path):
+            object.__setattr__(self, "cache_path", Path(self.cache_path))
+        problems = []
+        if not isinstance(self.model, str) or not self.model.strip():
+            problems.append(f"model must be a non-empty model name, got {self.model!r}")
+        if not isinstance(self.api_key_env, str) or not self.api_key_env.strip():
+            problems.append(
+                f"api_key_env must name an environment variable, got {self.api_key_env!r}"
+            )
+        if not 0.0 <= self.temperature <= 2.0:
+            problems.append(f"temperature must be in [0, 2], got {self.temperature}")
+        if not 0.0 < self.top_p <= 1.0:
+            problems.append(f"top_p must be in (0, 1], got {self.top_p}")
+        if self.seed is not None and (
+            isinstance(self.seed, bool) or not isinstance(self.seed, int)
+        ):
+            problems.append(f"seed must be an int or None, got {self.seed!r}")
+        if self.max_tokens < 1:
+            problems.append(f"max_tokens must be >= 1, got {self.max_tokens}")
+        if not self.timeout_s > 0:
+            problems.append(f"timeout_s must be > 0, got {self.timeout_s}")
+        if self.max_retries < 0:
+            problems.append(f"max_retries must be >= 0, got {self.max_retries}")
+        if not self.backoff_s >= 0:
+            problems.append(f"backoff_s must be >= 0, got {self.backoff_s}")
+        if self.max_requests is not None and self.max_requests < 0:
+            problems.append(f"max_requests must be >= 0 or None, got {self.max_requests}")
+        if problems:
+            raise LLMConfigError("invalid LLMConfig: " + "; ".join(problems))
+
+    def resolved_base_url(self) -> str:
+        """The URL requests go to, as the SDK resolves it."""
+        return (self.base_url or os.environ.get("OPENAI_BASE_URL") or OPENAI_BASE_URL).rstrip("/")
+
+    def resolved_cache_path(self) -> Path:
+        return self.cache_path if self.cache_path is not None else default_cache_path()
+
+
+@dataclass
+class Usage:
+    """What a client spent. ``requests`` are successful HTTP calls, ``failures`` failed attempts
+    (each retry counts), tokens are those the server reported for real requests only."""
+
+    requests: int = 0
+    cache_hits: int = 0
+    prompt_tokens: int = 0
+    completion_tokens: int = 0
+    failures: int = 0
+
+    def to_json(self) -> dict[str, int]:
+        return asdict(self)
+
+    def add(self, other: Usage) -> None:
+        """Add ``other``'s counts to these (e.g. to total several clients)."""
+        for f in fields(self):
+            setattr(self, f.name, getattr(self, f.name) + getattr(other, f.name))
+
+
+@dataclass(frozen=True)
+class LLMReply:
+    """A reply's text; the token counts are the original request's, also for cache hits."""
+
+    text: str
+    cached: bool
+    prompt_tokens: int
+    completion_tokens: int
+    key: str
+
+
+# --- cache key --------------------------------------------------------------------------------
+
+
+def _canonical_json(value: Any) -> str:
+    try:
+        return json.dumps(
+            value, sort_keys=True, separators=(",", ":"), ensure_ascii=False, allow_nan=False
+        )
+    except (TypeError, ValueError) as exc:
+        raise InvalidMessagesError(
+            f"messages must be plain JSON (dicts, lists, strings, numbers): {exc}"
+        ) from exc
+
+
+def cache_key(
+    model: str,
+    messages: list[dict[str, Any]],
+    temperature: float,
+    top_p: float,
+    seed: int | None,
+    max_tokens: int,
+) -> str:
+    """sha256 (hex) of the canonical JSON of everything that shapes the reply.
+
+    Dict key order does not matter and ``0`` equals ``0.0``; anything else that differs
+    (a single character of a message, an image's bytes, the seed) gives another key.
+    """
+    payload = {
+        "v": CACHE_KEY_VERSION,
+        "model": model,
+        "messages": messages,
+        "temperature": float(temperature),
+        "top_p": float(top_p),
+        "seed": seed,
+        "max_tokens": int(max_tokens),
+    }
+    return hashlib.sha256(_canonical_json(payload).encode("utf-8")).hexdigest()
+
+
+def _check_messages(messages: Any) -> None:
+    if not isinstance(messages, list) or not messages:
+        raise InvalidMessagesError(
+            f"expected a non-empty list of chat messages, got {type(messages).__name__} "
+            f"{messages!r:.80}; pass e.g. [{{'role': 'user', 'content': 'hello'}}]"
+        )
+    for i, message in enumerate(messages):
+        if (
+            not isinstance(message, dict)
+            or not isinstance(message.get("role"), str)
+            or not isinstance(message.get("content"), str | list)
+        ):
+            raise InvalidMessagesError(
+                f"message {i} is {message!r:.120}: expected a dict with a string 'role' and a "
+                "'content' that is a string or a list of parts "
+                "(e.g. {'type': 'text', 'text': ...} or {'type': 'image_url', ...})"
+            )
+
+
+def _message_text(message: dict[str, Any]) -> str:
+    content = message.get("content")
+    if isinstance(content, str):
+        return content
+    parts = []
+    for part in content or []:
+        if isinstance(part, dict) and part.get("type") == "text":
+            parts.append(str(part.get("text", "")))
+        elif isinstance(part, dict):
+            parts.append(f"<{part.get('type', 'part')}>")
+    return " ".join(parts)
+
+
+def describe_messages(messages: list[dict[str, Any]], width: int = 60) -> str:
+    """A one-line digest of a conversation for error messages: roles and the last message."""
+    roles = ",".join(str(m.get("role")) for m in messages)
+    last = " ".join(_message_text(messages[-1]).split())
+    if len(last) > width:
+        last = last[: width - 3] + "..."
+    return f"{len(messages)} message(s) [{roles}], last: {last!r}"
+
+
+# --- client -----------------------------------------------------------------------------------
+
+
+@dataclass
+class _Attempt:
+    """Why one HTTP attempt failed, and whether another is worth making."""
+
+    error: LLMError
+    retryable: bool
+    retry_after: float | None = None
+
+
+@dataclass
+class _State:
+    sdk: openai.OpenAI | None = None
+    cache: ResponseCache | None = None
+    sent: int = 0  # requests sent to the server, for the budget
+    lock: threading.Lock = field(default_factory=threading.Lock)
+
+
+class LLMClient:
+    """Chat completions with cache, retries, budget and usage counts; thread-safe.
+
+    Construction has no side effects: the SDK client (and the key check) and the cache file
+    are created on the first call that needs them.
+    """
+
+    def __init__(self, config: LLMConfig) -> None:
+        self.config = config
+        self.usage = Usage()
+        self._state = _State()
+        self._rng = np.random.default_rng(config.seed if config.seed is not None else 0)
+        self._sleep = time.sleep
+
+    # -- lazily created resources --
+
+    def _cache(self) -> ResponseCache:
+        with self._state.lock:
+            if self._state.cache is None:
+                self._state.cache = ResponseCache(self.config.resolved_cache_path())
+            return self._state.cache
+
+    def _sdk(self) -> openai.OpenAI:
+        with self._state.lock:
+            if self._state.sdk is None:
+                self._state.sdk = self._make_sdk()
+            return self._state.sdk
+
+    def _make_sdk(self) -> openai.OpenAI:
+        env = self.config.api_key_env
+        key = os.environ.get(env, "").strip()
+        if not key:
+            raise MissingAPIKeyError(
+                f"no API key: expected the environment variable {env} to hold the key for "
+                f"{self.config.resolved_base_url()}, but it is unset or empty; set it "
+                f"(export {env}=sk-...), or for a local vLLM/Ollama/llama.cpp server any "
+                f"non-empty value (export {env}=local); replies already in the cache need no key "
+                "(LLMConfig.offline=True answers from the cache only)"
+            )
+        import openai  # deferred: importing the SDK takes seconds and offline runs never need it
+
+        url = self.config.resolved_base_url()
+        http_client = None
+        if url.startswith("http://"):
+            # Plain HTTP (a local server) needs no TLS, but every SDK client would still load
+            # the CA bundle (~0.1 s); share one verifying context for a redirect to https.
+            http_client = openai.DefaultHttpxClient(verify=_shared_ssl_context())
+        return openai.OpenAI(
+            api_key=key,
+            base_url=url,
+            timeout=self.config.timeout_s,
+            max_retries=0,
+            http_client=http_client,
+        )
+
+    # -- the call --
+
+    def complete(
+        self, messages: list[dict[str, Any]], *, seed: int | EllipsisType | None = ...
+    ) -> LLMReply:
+        """The model's reply to ``messages`` (OpenAI chat format), from the cache if there.
+
+        ``seed`` overrides ``LLMConfig.seed`` for this call (None sends no seed).
+        """
+        cfg = self.config
+        _check_messages(messages)
+        call_seed = cfg.seed if isinstance(seed, EllipsisType) else seed
+        key = cache_key(cfg.model, messages, cfg.temperature, cfg.top_p, call_seed, cfg.max_tokens)
+
+        cache = self._cache()
+        hit = cache.get(key)
+        if hit is not None:
+            with self._state.lock:
+                self.usage.cache_hits += 1
+            return LLMReply(hit.text, True, hit.prompt_tokens, hit.completion_tokens, key)
+
+        if cfg.offline:
+            raise OfflineCacheMissError(
+                f"offline mode and no cached reply for model {cfg.model!r}, "
+                f"{describe_messages(messages)}, key {key} in "
+                f"{cache.path}; run once with LLMConfig.offline=False to fill the cache, or "
+                "point LLMConfig.cache_path at the cache that holds this request"
+            )
+        sdk = self._sdk()  # raises MissingAPIKeyError before any budget is spent
+        self._reserve_request()
+
+        request: dict[str, Any] = {
+            "model": cfg.model,
+            "messages": messages,
+            "temperature": cfg.temperature,
+            "top_p": cfg.top_p,
+            "max_tokens": cfg.max_tokens,
+        }
+        if call_seed is not None:
+            request["seed"] = call_seed
+        text, prompt_tokens, completion_tokens = self._send(sdk, request)
+        cache.put(key, request, text, prompt_tokens, completion_tokens)
+        return LLMReply(text, False, prompt_tokens, completion_tokens, key)
+
+    def _reserve_request(self) -> None:
+        limit = self.config.max_requests
+        with self._state.lock:
+            if limit is not None and self._state.sent >= limit:
+                raise BudgetExhaustedError(
+                    f"request budget exhausted: this client already sent {self._state.sent} "
+                    f"request(s), expected at most LLMConfig.max_requests={limit}; raise "
+                    "max_requests (or set it to None), or rerun with the cache filled"
+                )
+            self._state.sent += 1
+
+    def _send(self, sdk: openai.OpenAI, request: dict[str, Any]) -> tuple[str, int, int]:
+        """One request, retried; returns (text, prompt tokens, completion tokens)."""
+        import openai
+
+        attempts = self.config.max_retries + 1
+        for attempt in range(attempts):
+            try:
+                response = sdk.chat.completions.create(**request)
+            except openai.APIError as exc:
+                failure = self._classify(exc)
+            except ValueError as exc:  # a 200 whose body is not JSON / not a chat.completion
+                with self._state.lock:
+                    self.usage.failures += 1
+                raise LLMResponseError(
+                    f"malformed reply from {self.config.resolved_base_url()}: {exc}; expected "
+                    "chat.completion JSON; check that base_url points at an OpenAI-compatible "
+                    "chat endpoint"
+                ) from exc
+            else:
+                try:
+                    text, prompt_tokens, completion_tokens = self._parse(response)
+                except LLMResponseError:
+                    with self._state.lock:
+                        self.usage.failures += 1
+                    raise
+                with self._state.lock:
+                    self.usage.requests += 1
+                    self.usage.prompt_tokens += prompt_tokens
+                    self.usage.completion_tokens += completion_tokens
+                return text, prompt_tokens, completion_tokens
+            with self._state.lock:
+                self.usage.failures += 1
+            if not failure.retryable:
+                raise failure.error
+            if attempt + 1 == attempts:
+                raise type(failure.error)(
+                    f"{failure.error} (gave up after {attempts} attempt(s); raise "
+                    "LLMConfig.max_retries to keep trying longer)"
+                ) from failure.error.__cause__
+            delay = self._delay(attempt, failure.retry_after)
+            log.warning(
+                "LLM request failed (%s); retry %d/%d in %.2f s",
+                failure.error,
+                attempt + 1,
+                attempts - 1,
+                delay,
+            )
+            self._sleep(delay)
+        raise AssertionError("unreachable")  # pragma: no cover
+
+    def _delay(self, attempt: int, retry_after: float | None) -> float:
+        if retry_after is not None and 0 <= retry_after <= MAX_RETRY_AFTER_S:
+            return retry_after
+        base = min(self.config.backoff_s * 2.0**attempt, MAX_BACKOFF_S)
+        with self._state.lock:
+            jitter = float(self._rng.uniform(0.5, 1.0))
+        return base * jitter
+
+    def _classify(self, exc: Exception) -> _Attempt:
+        """Our typed error for an SDK error, and whether to retry it."""
+        import openai
+
+        cfg = self.config
+        url = cfg.resolved_base_url()
+        if isinstance(exc, openai.APITimeoutError):
+            error: LLMError = LLMConnectionError(
+                f"no reply from {url} within timeout_s={cfg.timeout_s:g} s (model {cfg.model!r}); "
+                "expected a reply in time; raise LLMConfig.timeout_s for slow (local) models, "
+                "or check that the server is not overloaded"
+            )
+            error.__cause__ = exc
+            return _Attempt(error, retryable=True)
+        if isinstance(exc, openai.APIConnectionError):
+            cause = exc.__cause__ or exc
+            what = "cannot connect to" if "Connect" in type(cause).__name__ else "lost the reply of"
+            error = LLMConnectionError(
+                f"{what} the LLM server at {url}: {type(cause).__name__}: {cause}; "
+                "expected an OpenAI-compatible server there; check LLMConfig.base_url "
+                "(e.g. http://127.0.0.1:8000/v1) and that the server is running"
+            )
+            error.__cause__ = exc
+            return _Attempt(error, retryable=True)
+        if not isinstance(exc, openai.APIStatusError):
+            error = LLMResponseError(f"unexpected reply from {url}: {exc}")
+            error.__cause__ = exc
+            return _Attempt(error, retryable=False)
+
+        status = exc.status_code
+        message = _server_message(exc)
+        code = str(exc.code or "")
+        said = f"(HTTP {status}, {code + ': ' if code else ''}{message})"
+        retryable = False
+        retry_after = None
+        if status in (401, 403):
+            verb = "rejected" if status == 401 else "denied access to"
+            error = LLMAuthenticationError(
+                f"the server at {url} {verb} the API key in ${cfg.api_key_env} {said}; "
+                f"expected a valid key; set {cfg.api_key_env} to a current key "
+                "(local servers: check the key the server was started with)"
+            )
+        elif code == "model_not_found" or (status == 404 and "model" in message.lower()):
+            error = UnknownModelError(
+                f"the server at {url} does not serve model {cfg.model!r} {said}; expected one of "
+                f"{self._served_models()}; set LLMConfig.model to a model the server serves "
+                "(local servers: the name it was started with or pulled)"
+            )
+        elif status == 404:
+            error = LLMResponseError(
+                f"{url}/chat/completions was not found {said}; expected an OpenAI-compatible "
+                "base URL, which usually ends with /v1; check LLMConfig.base_url"
+            )
+        elif status == 429 and code == "insufficient_quota":
+            error = LLMResponseError(
+                f"the account behind ${cfg.api_key_env} has no quota left at {url} {said}; "
+                "add credit or use another key; waiting will not help"
+            )
+        else:
+            retryable = status in _RETRYABLE_STATUS or status >= 500
+            hint = (
+                "the server is busy or failing; retried with backoff"
+                if retryable
+                else "the server refused the request; check the message and the LLMConfig"
+            )
+            error = LLMResponseError(
+                f"request to {url} (model {cfg.model!r}) failed {said}; {hint}"
+            )
+            if retryable:
+                retry_after = _retry_after(exc)
+        error.__cause__ = exc
+        return _Attempt(error, retryable=retryable, retry_after=retry_after)
+
+    def _served_models(self) -> str:
+        """The server's model list for an error message, best effort."""
+        try:
+            names = sorted(m.id for m in self._sdk().models.list())
+        except Exception:  # the list is a hint only; the error being reported matters more
+            return "the models it lists at /models (could not list them)"
+        if not names:
+            return "the models it serves (it lists none)"
+        shown = ", ".join(repr(n) for n in names[:20])
+        return shown + (f" and {len(names) - 20} more" if len(names) > 20 else "")
+
+    def _parse(self, response: Any) -> tuple[str, int, int]:
+        url = self.config.resolved_base_url()
+        try:
+            choice = response.choices[0]
+            text = choice.message.content
+            finish = getattr(choice, "finish_reason", None)
+        except (AttributeError, IndexError, TypeError) as exc:
+            raise LLMResponseError(
+                f"malformed reply from {url}: expected a chat.completion with at least one "
+                f"choice, got {response!r:.200}; check that base_url points at an "
+                "OpenAI-compatible chat endpoint"
+            ) from exc
+        if not isinstance(text, str):
+            raise LLMResponseError(
+                f"the reply from {url} has no text content (finish_reason={finish!r}, "
+                f"message {choice.message!r:.200}); expected a plain text answer"
+            )
+        if finish == "length":
+            log.warning(
+                "LLM reply was cut at max_tokens=%d (finish_reason=length); raise "
+                "LLMConfig.max_tokens if the text is incomplete",
+                self.config.max_tokens,
+            )
+        usage = getattr(response, "usage", None)
+        prompt_tokens = int(getattr(usage, "prompt_tokens", 0) or 0)
+        completion_tokens = int(getattr(usage, "completion_tokens", 0) or 0)
+        return text, prompt_tokens, completion_tokens
+
+    # -- lifetime --
+
+    def close(self) -> None:
+        """Release the HTTP connections and the cache file (idempotent)."""
+        with self._state.lock:
+            sdk, self._state.sdk = self._state.sdk, None
+            cache, self._state.cache = self._state.cache, None
+        if sdk is not None:
+            sdk.close()
+        if cache is not None:
+            cache.close()
+
+    def __enter__(self) -> LLMClient:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        self.close()
+
+    def __repr__(self) -> str:
+        return f"LLMClient(model={self.config.model!r}, base_url={self.config.base_url!r})"
+
+
+@functools.cache
+def _shared_ssl_context() -> ssl.SSLContext:
+    return ssl.create_default_context()
+
+
+def _server_message(exc: Any) -> str:
+    body = getattr(exc, "body", None)
+    if isinstance(body, dict) and isinstance(body.get("message"), str):
+        return str(body["message"])
+    if isinstance(body, str) and body.strip():
+        return body.strip()[:300]
+    return str(getattr(exc, "message", exc))
+
+
+def _retry_after(exc: Any) -> float | None:
+    """The wait a 429/503 asks for, in seconds (Retry-After-Ms, Retry-After seconds or date)."""
+    headers = getattr(getattr(exc, "response", None), "headers", None)
+    if headers is None:
+        return None
+    ms = headers.get("retry-after-ms")
+    if ms is not None:
+        try:
+            value = float(ms) / 1000.0
+        except ValueError:
+            value = math.nan
+        if math.isfinite(value):
+            return value
+    raw = headers.get("retry-after")
+    if raw is None:
+        return None
+    try:
+        value = float(raw)
+    except ValueError:
+        try:
+            when = email.utils.parsedate_to_datetime(raw)
+        except (TypeError, ValueError):
+            return None
+        if when.tzinfo is None:
+            when = when.replace(tzinfo=UTC)
+        return max(0.0, (when - datetime.now(UTC)).total_seconds())
+    return value if math.isfinite(value) else None

@@ -1,0 +1,199 @@
+"""A learned TwoLIP policy: the feature library, the posterior's particles and weights.
+
+``str(policy)`` is the MAP rule; :meth:`LearnedPolicy.explain` shows the top particles with each
+feature's source. It saves to readable, diffable JSON (no pickle) and loads back exactly.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from twolip import __version__
+from twolip.errors import FeatureFileError, ModelFileError
+from twolip.features.engine import FeatureEngine
+from twolip.features.library import FeatureLibrary
+from twolip.games import Action, CodeGrid, get_game
+from twolip.policy.dnf import DNF
+from twolip.policy.mixture import MixturePolicy
+
+FORMAT_VERSION = 1
+
+
+@dataclass
+class LearnedPolicy:
+    """What ``twolip learn`` produces. Particles index into ``library``."""
+
+    task: str
+    library: FeatureLibrary
+    particles: list[DNF]
+    weights: npt.NDArray[np.float64]
+    demonstrations: list[int]
+    seed: int
+    settings: dict[str, Any] = field(default_factory=dict)
+    stats: dict[str, Any] = field(default_factory=dict)
+    use_map: bool = False
+    _engine: FeatureEngine | None = field(default=None, repr=False, compare=False)
+    _mixture: MixturePolicy | None = field(default=None, repr=False, compare=False)
+
+    # ------------------------------------------------------------------ acting
+    def _ready(self) -> tuple[FeatureEngine, MixturePolicy]:
+        if self._engine is None or self._mixture is None:
+            used = sorted({i for p in self.particles for i in p.features})
+            local = {g: k for k, g in enumerate(used)}
+            mapping = [local.get(i, -1) for i in range(len(self.library))]
+            remapped = [p.remap(mapping) for p in self.particles]
+            self._engine = FeatureEngine(get_game(self.task), self.library.subset(used))
+            self._mixture = MixturePolicy(remapped, self.weights, use_map=self.use_map)
+        return self._engine, self._mixture
+
+    def scores(self, codes: CodeGrid) -> npt.NDArray[np.float64]:
+        """S_q(s, a) for every cell (posterior expected admissibility, or the MAP's 0/1)."""
+        engine, mixture = self._ready()
+        return mixture.scores(engine.masks(codes))
+
+    def act(self, codes: CodeGrid, rng: np.random.Generator) -> Action:
+        """argmax_a S_q(s, a); ties (including no cell above zero) broken uniformly by ``rng``."""
+        _, mixture = self._ready()
+        return mixture.choose(self.scores(codes), rng)
+
+    def with_map(self, use_map: bool = True) -> LearnedPolicy:
+        """The same posterior acting by its MAP particle alone (the ablation of Figure 4b)."""
+        return LearnedPolicy(
+            task=self.task,
+            library=self.library,
+            particles=self.particles,
+            weights=self.weights,
+            demonstrations=self.demonstrations,
+            seed=self.seed,
+            settings=self.settings,
+            stats=self.stats,
+            use_map=use_map,
+        )
+
+    def close(self) -> None:
+        if self._engine is not None:
+            self._engine.close()
+        self._engine = None
+        self._mixture = None
+
+    # ------------------------------------------------------------------ reading
+    @property
+    def map_particle(self) -> DNF:
+        return self.particles[int(np.argmax(self.weights))]
+
+    def feature_names(self) -> list[str]:
+        return [f.id for f in self.library]
+
+    def __str__(self) -> str:
+        return self.map_particle.to_str(self.feature_names())
+
+    def explain(self, top: int = 5) -> str:
+        """The MAP rule, the top particles with their weights, and the features they use."""
+        names = self.feature_names()
+        lines = [
+            f"{self.task} policy learned from demonstrations {self.demonstrations} (seed {self.seed})"
+        ]
+        lines.append(f"MAP rule: {self.map_particle.to_str(names)}")
+        order = np.argsort(-self.weights, kind="stable")[:top]
+        lines.append(f"top {len(order)} of {len(self.particles)} particles:")
+        for rank, k in enumerate(order, 1):
+            lines.append(f"  {rank}. w={self.weights[k]:.3f}  {self.particles[k].to_str(names)}")
+        used = sorted({i for k in order for i in self.particles[k].features})
+        lines.append("features:")
+        for i in used:
+            f = self.library[i]
+            lines.append(f"  {f.id} [{f.kind}, {f.origin}, log prior {f.log_prior:.2f}] {f.name}")
+            if f.description:
+                lines.append(f"      {f.description}")
+            if f.kind == "source":
+                lines.extend("      " + line for line in f.source.rstrip().splitlines())
+        return "\n".join(lines)
+
+    # ------------------------------------------------------------------ persistence
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "format": "twolip-policy",
+            "format_version": FORMAT_VERSION,
+            "task": self.task,
+            "features": self.library.to_json()["features"],
+            "particles": [p.to_json() for p in self.particles],
+            "weights": [float(w) for w in self.weights],
+            "demonstrations": list(self.demonstrations),
+            "seed": self.seed,
+            "settings": self.settings,
+            "stats": self.stats,
+            "versions": _versions(),
+        }
+
+    def save(self, path: str | Path) -> None:
+        p = Path(path)
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(json.dumps(self.to_json(), indent=1) + "\n", encoding="utf-8")
+
+    @classmethod
+    def from_json(cls, data: Any, where: str = "model") -> LearnedPolicy:
+        if not isinstance(data, dict) or data.get("format") != "twolip-policy":
+            raise ModelFileError(
+                f'{where}: not a twolip policy file (expected "format": "twolip-policy")'
+            )
+        try:
+            library = FeatureLibrary.from_json({"features": data["features"]}, where)
+            particles = [DNF.from_json(p) for p in data["particles"]]
+            weights = np.asarray(data["weights"], dtype=np.float64)
+            task = data["task"]
+            get_game(task)
+            demos = [int(i) for i in data["demonstrations"]]
+            seed = int(data["seed"])
+        except (KeyError, TypeError, ValueError, FeatureFileError) as exc:
+            raise ModelFileError(f"{where}: malformed policy file ({exc})") from None
+        if len(weights) != len(particles) or not particles:
+            raise ModelFileError(f"{where}: {len(particles)} particles but {len(weights)} weights")
+        for p in particles:
+            if any(i >= len(library) for i in p.features):
+                raise ModelFileError(f"{where}: a particle uses a feature index beyond the library")
+        return cls(
+            task=task,
+            library=library,
+            particles=particles,
+            weights=weights,
+            demonstrations=demos,
+            seed=seed,
+            settings=dict(data.get("settings", {})),
+            stats=dict(data.get("stats", {})),
+        )
+
+    @classmethod
+    def load(cls, path: str | Path) -> LearnedPolicy:
+        p = Path(path)
+        try:
+            data = json.loads(p.read_text(encoding="utf-8"))
+        except FileNotFoundError:
+            raise ModelFileError(f"{p}: no such model file") from None
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise ModelFileError(f"{p}: cannot read the model file ({exc})") from None
+        return cls.from_json(data, str(p))
+
+
+def _versions() -> dict[str, str]:
+    import gymnasium
+    import sklearn
+
+    return {
+        "twolip": __version__,
+        "python": platform.python_version(),
+        "numpy": np.__version__,
+        "scikit-learn": sklearn.__version__,
+        "gymnasium": gymnasium.__version__,
+    }
+
+
+def particles_from_json(data: Sequence[Any]) -> list[DNF]:
+    return [DNF.from_json(p) for p in data]

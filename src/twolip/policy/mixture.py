@@ -1,0 +1,104 @@
+"""Acting with a particle posterior: posterior-weighted admissibility and argmax (Appendix A.5)."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+from twolip.policy.dnf import DNF
+
+FloatArray = npt.NDArray[np.float64]
+
+
+class MixturePolicy:
+    """``S_q(s, a) = sum_k w_k h_k(x(s, a))`` over every cell, then a random argmax.
+
+    With ``use_map`` only the highest-weight particle (the first one on a tie) acts, with
+    weight 1: the MAP ablation of Section 4.6.
+    """
+
+    def __init__(self, particles: Sequence[DNF], weights: np.ndarray, *, use_map: bool = False):
+        w = np.asarray(weights, dtype=np.float64)
+        if len(particles) == 0:
+            raise ValueError("a mixture policy needs at least one particle")
+        if w.shape != (len(particles),):
+            raise ValueError(f"need one weight per particle ({len(particles)}), got {w.shape}")
+        if not np.all(np.isfinite(w)) or np.any(w < 0) or w.sum() <= 0:
+            raise ValueError("particle weights must be finite, non-negative and not all zero")
+        self.particles: list[DNF] = list(particles)
+        self.weights: FloatArray = w / w.sum()
+        self.use_map = use_map
+        top = int(np.argmax(self.weights))
+        if use_map:
+            self._active: list[tuple[DNF, float]] = [(self.particles[top], 1.0)]
+        else:
+            self._active = [
+                (p, float(wk)) for p, wk in zip(self.particles, self.weights, strict=True)
+            ]
+        self._map = self.particles[top]
+
+    @property
+    def map_particle(self) -> DNF:
+        return self._map
+
+    @property
+    def features(self) -> tuple[int, ...]:
+        """Features the scores read: of every particle, or of the MAP alone with ``use_map``."""
+        return tuple(sorted({j for p, _ in self._active for j in p.features}))
+
+    def scores(self, F: np.ndarray) -> FloatArray:
+        """Admissibility of every cell from one state's feature masks ``F`` ``(m, H, W)``.
+
+        Rows of ``F`` for features no active particle reads are never looked at. Particles are
+        accumulated one at a time in a fixed order, so cells allowed by the same particles get
+        bit-identical scores and tie exactly in :meth:`choose`.
+        """
+        F = np.asarray(F)
+        if F.ndim != 3:
+            raise ValueError(f"feature masks must have shape (m, H, W), got {F.shape}")
+        out = np.zeros(F.shape[1:], dtype=np.float64)
+        for particle, wk in self._active:
+            out += wk * particle.evaluate_masks(F)
+        return out
+
+    def choose(self, scores: np.ndarray, rng: np.random.Generator) -> tuple[int, int]:
+        """A cell of maximum score, uniformly at random among exact ties.
+
+        Exactly one ``rng.integers`` draw is made per call, with or without a tie, so the same
+        generator state always gives the same choice. When every score is 0 (no particle allows
+        anything) every cell ties and the choice is uniform over the grid.
+        """
+        s = np.asarray(scores, dtype=np.float64)
+        if s.ndim != 2 or s.size == 0:
+            raise ValueError(f"scores must be a non-empty (H, W) array, got shape {s.shape}")
+        if not np.all(np.isfinite(s)):
+            raise ValueError("scores must be finite")
+        best = np.flatnonzero(s == s.max())
+        flat = int(best[int(rng.integers(len(best)))])
+        r, c = divmod(flat, s.shape[1])
+        return r, c
+
+    def act(self, F: np.ndarray, rng: np.random.Generator) -> tuple[int, int]:
+        """``choose(scores(F), rng)``."""
+        return self.choose(self.scores(F), rng)
+
+    def explain(self, names: Sequence[str], top: int = 5) -> str:
+        """The MAP rule and the ``top`` heaviest particles with their weights, as readable logic."""
+        order = sorted(range(len(self.particles)), key=lambda k: (-self.weights[k], k))
+        shown = order[: max(top, 0)]
+        K = len(self.particles)
+        plural = "s" if K != 1 else ""
+        if self.use_map:
+            head = f"MAP rule alone (of {K} particle{plural})"
+        else:
+            head = f"posterior mixture of {K} particle{plural}"
+        lines = [
+            f"policy: {head}",
+            f"MAP rule: {self._map.to_str(names)}",
+            f"top {len(shown)} of {K} particle{plural}:",
+        ]
+        for rank, k in enumerate(shown, start=1):
+            lines.append(f"  {rank}. w={self.weights[k]:.4f}  {self.particles[k].to_str(names)}")
+        return "\n".join(lines)

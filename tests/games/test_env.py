@@ -1,0 +1,190 @@
+"""The gymnasium environment over every registered task (a registry-driven contract)."""
+
+from __future__ import annotations
+
+import warnings
+from typing import Any
+
+import gymnasium
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+from twolip.errors import InvalidActionError, InvalidGridError, TwolipError
+from twolip.games import TASKS, get_game
+from twolip.games.env import GridGameEnv
+from twolip.games.render import CELL
+
+
+def _make(task: str, **kwargs: Any) -> Any:
+    return gymnasium.make(f"twolip/{task}-v0", **kwargs)
+
+
+@pytest.mark.parametrize("render_mode", [None, "rgb_array"])
+@pytest.mark.parametrize("task", TASKS)
+def test_check_env(task: str, render_mode: str | None) -> None:
+    env = _make(task, instance=3, render_mode=render_mode)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        check_env(env.unwrapped)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        warnings.filterwarnings("ignore", message=".*different from the unwrapped version")
+        check_env(env)
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_spaces_fit_the_instance(task: str) -> None:
+    game = get_game(task)
+    for i in (0, 7, 19):
+        codes = game.canonical_codes()[i]
+        env = _make(task, instance=i)
+        h, w = codes.shape
+        assert env.observation_space.shape == (h, w)
+        assert (env.observation_space.nvec == len(game.tokens)).all()
+        assert env.action_space.nvec.tolist() == [h, w]
+        assert env.unwrapped.tokens == game.tokens
+        obs, info = env.reset()
+        assert obs.dtype == np.int64
+        assert obs.shape == (h, w)
+        assert (obs == codes).all()
+        assert info["grid"].tolist() == game.decode(codes).tolist()
+        assert obs in env.observation_space
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_reset_restores_the_initial_grid_whatever_the_seed(task: str) -> None:
+    env = _make(task, instance=5)
+    first, _ = env.reset(seed=1)
+    env.action_space.seed(0)
+    for _ in range(10):
+        env.step(env.action_space.sample())
+    again, _ = env.reset(seed=2)
+    assert (first == again).all()
+    assert (env.reset()[0] == first).all()
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_same_actions_same_observations(task: str) -> None:
+    space = _make(task, instance=2).action_space
+    space.seed(123)
+    actions = [space.sample() for _ in range(40)]
+    runs = []
+    for _ in range(2):
+        env = _make(task, instance=2)
+        obs, _ = env.reset(seed=0)
+        trace = [obs]
+        for a in actions:
+            obs, reward, terminated, truncated, _ = env.step(a)
+            trace.append(obs)
+            trace.append(np.array([reward, terminated, truncated], dtype=float))
+            if terminated:
+                break
+        runs.append(trace)
+    assert len(runs[0]) == len(runs[1])
+    assert all(np.array_equal(a, b) for a, b in zip(*runs, strict=True))
+
+
+def _never_ending_click(task: str, instance: int) -> tuple[int, int]:
+    """A cell whose click, repeated 200 times, never ends the game."""
+    game = get_game(task)
+    start = game.canonical_codes()[instance]
+    h, w = start.shape
+    for r in range(h):
+        for c in range(w):
+            codes = start
+            try:
+                for _ in range(200):
+                    codes, _, done = game.step_codes(codes, (r, c))
+                    if done:
+                        break
+                else:
+                    return r, c
+            except TwolipError:
+                continue
+    raise AssertionError(f"{task}: no cell can be clicked 200 times without ending the game")
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_registered_envs_truncate_at_200(task: str) -> None:
+    env = _make(task, instance=0)
+    action = _never_ending_click(task, 0)
+    env.reset()
+    for t in range(1, 201):
+        _, _, terminated, truncated, _ = env.step(action)
+        assert not terminated
+        assert truncated == (t == 200), f"step {t}"
+    raw = GridGameEnv(task, instance=0)
+    raw.reset()
+    for _ in range(250):
+        assert raw.step(action)[3] is False
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_expert_wins_through_the_env(task: str) -> None:
+    game = get_game(task)
+    env = _make(task, instance=4)
+    _, info = env.reset()
+    for _ in range(200):
+        _, reward, terminated, truncated, info = env.step(game.expert(info["grid"]))
+        if terminated or truncated:
+            break
+    assert terminated
+    assert not truncated
+    assert float(reward) > 0
+
+
+def test_bad_instance_index_is_a_clear_error() -> None:
+    with pytest.raises(ValueError, match=r"instances 0\.\.19, got instance=20"):
+        _make("Chase", instance=20)
+    with pytest.raises(ValueError, match="got instance=-1"):
+        _make("Chase", instance=-1)
+    with pytest.raises(ValueError, match="integer"):
+        _make("Chase", instance="3")
+    with pytest.raises(ValueError, match="not both"):
+        _make("Chase", instance=1, grid=get_game("Chase").canonical_instances()[0].tolist())
+    with pytest.raises(ValueError, match="render_mode"):
+        GridGameEnv("Chase", render_mode="ansi")
+
+
+def test_grid_keyword_takes_any_valid_layout() -> None:
+    game = get_game("Chase")
+    grid = game.generate(1, seed=5)[0]
+    env = _make("Chase", grid=grid.tolist())
+    obs, info = env.reset()
+    assert obs.shape == grid.shape
+    assert env.action_space.nvec.tolist() == list(grid.shape)
+    assert (info["grid"] == grid).all()
+    assert env.unwrapped.instance is None
+    bad = grid.copy()
+    bad[bad == "agent"] = "empty"
+    with pytest.raises(InvalidGridError, match="agent"):
+        _make("Chase", grid=bad.tolist())
+
+
+def test_default_instance_is_0() -> None:
+    env = _make("Chase")
+    obs, _ = env.reset()
+    assert (obs == get_game("Chase").canonical_codes()[0]).all()
+
+
+def test_off_grid_click_is_refused() -> None:
+    env = _make("Chase", instance=1)
+    env.reset()
+    with pytest.raises(InvalidActionError, match="off the"):
+        env.step(np.array([9, 0]))
+
+
+def test_render() -> None:
+    game = get_game("Chase")
+    env = _make("Chase", instance=1, render_mode="rgb_array")
+    env.reset()
+    h, w = game.canonical_codes()[1].shape
+    img = env.render()
+    assert img.shape == (h * CELL, w * CELL, 3)
+    assert img.dtype == np.uint8
+    env.step((0, 0))
+    assert not np.array_equal(env.render(), img)
+    quiet = _make("Chase", instance=1)
+    quiet.reset()
+    assert quiet.render() is None

@@ -1,0 +1,124 @@
+"""Rendering: sprite shapes and uniqueness, tiling, the click outline, GIF and PNG output."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from twolip.games import get_game, rollout_codes
+from twolip.games.base import SYMBOLS
+from twolip.games.render import (
+    CELL,
+    STYLES,
+    render_codes,
+    render_rollout,
+    save_frames_png,
+    save_gif,
+    sprite,
+)
+
+
+def test_every_token_has_a_style() -> None:
+    assert set(SYMBOLS) <= set(STYLES)
+
+
+def test_sprites_differ_except_for_aliases() -> None:
+    seen: dict[bytes, str] = {}
+    for tok in SYMBOLS:
+        key = sprite(tok).tobytes()
+        if key in seen:
+            # Only tokens that never meet in one game may look alike (same symbol, same meaning).
+            assert SYMBOLS[tok] == SYMBOLS[seen[key]], f"{tok} looks like {seen[key]}"
+        seen[key] = tok
+    for tok in SYMBOLS:
+        img = sprite(tok)
+        assert img.shape == (CELL, CELL, 3)
+        assert img.dtype == np.uint8
+        assert not img.flags.writeable
+
+
+def test_arrows_point_the_right_way() -> None:
+    right, left = sprite("right_arrow"), sprite("left_arrow")
+    up, down = sprite("up_arrow"), sprite("down_arrow")
+    inner = (slice(1, -1), slice(1, -1))  # skip the grid lines on the top and left edges
+    assert np.array_equal(left[inner], right[inner][:, ::-1])
+    assert np.array_equal(up[inner], down[inner][::-1, :])
+    assert np.array_equal(down[inner], np.rot90(right, k=-1)[inner])
+    # The head (the wide end) is on the pointing side: more purple on the right half of ">".
+    purple = (right[..., 0] < 160) & (right[..., 2] > 150)
+    assert purple[:, CELL // 2 :].sum() > purple[:, : CELL // 2].sum()
+
+
+def test_render_tiles_sprites_and_outlines_the_click() -> None:
+    game = get_game("Chase")
+    codes = game.canonical_codes()[1]
+    h, w = codes.shape
+    img = render_codes(game.tokens, codes)
+    assert img.shape == (h * CELL, w * CELL, 3)
+    assert img.dtype == np.uint8
+    r, c = 5, 3  # the rabbit
+    cell = img[r * CELL : (r + 1) * CELL, c * CELL : (c + 1) * CELL]
+    assert np.array_equal(cell[:-1, :-1], sprite("target")[:-1, :-1])
+    clicked = render_codes(game.tokens, codes, action=(r, c))
+    diff = np.argwhere((clicked != img).any(axis=2))
+    assert len(diff) > 0
+    assert diff[:, 0].min() >= r * CELL
+    assert diff[:, 0].max() < (r + 1) * CELL
+    assert diff[:, 1].min() >= c * CELL
+    assert diff[:, 1].max() < (c + 1) * CELL
+    assert np.array_equal(game.render(game.decode(codes), (r, c)), clicked)
+
+
+def test_render_refuses_bad_input() -> None:
+    tokens = get_game("Chase").tokens
+    with pytest.raises(ValueError, match=r"0\.\.8"):
+        render_codes(tokens, np.full((2, 2), 9, dtype=np.int8))
+    with pytest.raises(ValueError, match="2-D"):
+        render_codes(tokens, np.zeros(3, dtype=np.int8))
+    with pytest.raises(ValueError, match="off the"):
+        render_codes(tokens, np.zeros((2, 2), dtype=np.int8), action=(2, 0))
+    with pytest.raises(ValueError, match="no drawing style"):
+        render_codes(("empty", "dragon"), np.zeros((2, 2), dtype=np.int8))
+
+
+def _frames() -> list[np.ndarray]:
+    game = get_game("Chase")
+    ro = rollout_codes(game, game.canonical_codes()[11], game.expert_codes)
+    return render_rollout(game, ro)
+
+
+def test_render_rollout_has_one_frame_per_state() -> None:
+    game = get_game("Chase")
+    ro = rollout_codes(game, game.canonical_codes()[11], game.expert_codes)
+    frames = render_rollout(game, ro)
+    assert len(frames) == len(ro.states) == ro.num_steps + 1
+    assert np.array_equal(frames[-1], game.render(ro.states[-1]))
+    assert np.array_equal(frames[0], game.render(ro.states[0], ro.actions[0]))
+
+
+def test_save_gif(tmp_path: Path) -> None:
+    frames = _frames()
+    path = save_gif(frames, tmp_path / "sub" / "chase.gif", fps=5)
+    with Image.open(path) as im:
+        assert im.format == "GIF"
+        assert im.size == (frames[0].shape[1], frames[0].shape[0])
+        assert 1 < getattr(im, "n_frames", 1) <= len(frames)
+        assert im.info["duration"] == 200
+    with pytest.raises(ValueError, match="fps"):
+        save_gif(frames, tmp_path / "x.gif", fps=0)
+    with pytest.raises(ValueError, match="no frames"):
+        save_gif([], tmp_path / "x.gif")
+    with pytest.raises(ValueError, match="must match"):
+        save_gif([frames[0], frames[0][:-1]], tmp_path / "x.gif")
+
+
+def test_save_frames_png(tmp_path: Path) -> None:
+    frames = _frames()
+    paths = save_frames_png(frames, tmp_path / "frames")
+    assert [p.name for p in paths[:2]] == ["frame_0000.png", "frame_0001.png"]
+    assert len(paths) == len(frames)
+    with Image.open(paths[3]) as im:
+        assert np.array_equal(np.asarray(im.convert("RGB")), frames[3])

@@ -1,0 +1,97 @@
+"""The contrastive dataset: positives, negatives, equivalent clicks, weights, demo draws."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from twolip.data import (
+    TRAIN_POOL,
+    build_dataset,
+    choose_demonstrations,
+    collect_demonstrations,
+)
+from twolip.games import get_game
+
+
+def test_choose_demonstrations_is_seeded_and_in_pool() -> None:
+    a = choose_demonstrations(3, seed=1)
+    assert a == choose_demonstrations(3, seed=1)
+    assert len(set(a)) == 3 and set(a) <= set(TRAIN_POOL)
+    assert choose_demonstrations(10, seed=5) == list(range(10))
+    assert len({tuple(choose_demonstrations(3, seed=s)) for s in range(10)}) > 1
+    with pytest.raises(ValueError):
+        choose_demonstrations(0, seed=0)
+    with pytest.raises(ValueError):
+        choose_demonstrations(11, seed=0)
+
+
+def test_demonstrations_are_expert_rollouts() -> None:
+    game = get_game("StopTheFall")
+    (demo,) = collect_demonstrations(game, [1])
+    assert demo.success and demo.instance_id == 1
+    assert len(demo.states) == len(demo.actions) == 7  # RULES.md: 7 expert steps on instance 1
+    for s, a in zip(demo.states, demo.actions, strict=True):
+        assert game.expert_codes(s) == a
+
+
+def test_all_cells_dataset_has_one_positive_per_state() -> None:
+    game = get_game("StopTheFall")
+    demos = collect_demonstrations(game, [0, 1])
+    data = build_dataset(game, demos, equivalent="negative")
+    n_states = sum(len(d.actions) for d in demos)
+    assert len(data.states) == n_states
+    assert data.num_positive == n_states
+    assert len(data) == sum(s.size for s in data.states)
+    for s, codes in enumerate(data.states):
+        rows = data.rows_of_state(s)
+        cells = {tuple(c) for c in data.cells[rows]}
+        assert len(cells) == codes.size, "every cell exactly once"
+        (pos,) = rows[data.y[rows]]
+        assert tuple(data.cells[pos]) == game.expert_codes(codes)
+
+
+def test_equivalent_clicks_are_dropped_in_chase() -> None:
+    game = get_game("Chase")
+    demos = collect_demonstrations(game, [0])
+    dropped = build_dataset(game, demos)
+    naive = build_dataset(game, demos, equivalent="negative")
+    assert dropped.equivalent_dropped > 0
+    assert len(naive) - len(dropped) == dropped.equivalent_dropped
+    # every wall click is the same "wait" as the expert's (0, 0): none of them is a negative
+    wall = game.code["wall"]
+    for s, codes in enumerate(dropped.states):
+        if game.expert_codes(codes) != (0, 0):
+            continue
+        rows = dropped.rows_of_state(s)
+        neg = rows[~dropped.y[rows]]
+        cells = dropped.cells[neg]
+        assert not (codes[cells[:, 0], cells[:, 1]] == wall).any()
+    positive = build_dataset(game, demos, equivalent="positive")
+    assert positive.num_positive == dropped.num_positive + dropped.equivalent_dropped
+
+
+def test_sampled_negatives_mix_local_same_token_and_random() -> None:
+    game = get_game("ReachForTheStar")
+    demos = collect_demonstrations(game, [0])
+    with pytest.raises(ValueError, match="Generator"):
+        build_dataset(game, demos, negatives="sampled")
+    a = build_dataset(game, demos, negatives="sampled", num_negatives=40, rng=np.random.default_rng(3))
+    b = build_dataset(game, demos, negatives="sampled", num_negatives=40, rng=np.random.default_rng(3))
+    assert (a.cells == b.cells).all()
+    for s in range(len(a.states)):
+        rows = a.rows_of_state(s)
+        assert a.y[rows].sum() >= 1
+        assert (~a.y[rows]).sum() <= 40
+        assert len({tuple(c) for c in a.cells[rows]}) == len(rows), "no cell twice"
+
+
+def test_state_balanced_weights_sum_to_one_per_side() -> None:
+    game = get_game("TwoPileNim")
+    data = build_dataset(game, collect_demonstrations(game, [0, 1]), weights="state-balanced")
+    for s in range(len(data.states)):
+        rows = data.rows_of_state(s)
+        pos, neg = rows[data.y[rows]], rows[~data.y[rows]]
+        assert data.w[pos].sum() == pytest.approx(1.0)
+        if len(neg):
+            assert data.w[neg].sum() == pytest.approx(1.0)

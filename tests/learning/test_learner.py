@@ -1,0 +1,87 @@
+"""End to end: demonstrations + the oracle DSL -> a posterior policy that acts, saves and loads."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from twolip.data import collect_demonstrations
+from twolip.errors import ModelFileError
+from twolip.evaluation import evaluate
+from twolip.games import get_game
+from twolip.induction.oracle import oracle_library
+from twolip.learner import PolicyLearner
+from twolip.policy.learned import LearnedPolicy
+
+
+@pytest.fixture(scope="module")
+def stf_policy() -> LearnedPolicy:
+    game = get_game("StopTheFall")
+    demos = collect_demonstrations(game, [0, 1, 2])
+    learner = PolicyLearner(seed=3).fit(game, demos, oracle_library(game, 2000))
+    assert learner.policy_ is not None
+    return learner.policy_
+
+
+def test_policy_reproduces_its_demonstrations(stf_policy: LearnedPolicy) -> None:
+    game = get_game("StopTheFall")
+    canonical = game.canonical_codes()
+    report = evaluate(game, stf_policy.act, [canonical[i] for i in (0, 1, 2)], [0, 1, 2], split="train")
+    assert report.success == 3
+    assert abs(stf_policy.weights.sum() - 1) < 1e-9
+    assert len(stf_policy.particles) <= 25
+    assert stf_policy.stats["features_kept"] <= 2000
+    assert stf_policy.stats["r_star"] == 0.0
+
+
+def test_learning_is_deterministic() -> None:
+    game = get_game("TwoPileNim")
+    demos = collect_demonstrations(game, [0, 1])
+    a = PolicyLearner(seed=1).fit(game, demos, oracle_library(game, 100)).policy_
+    b = PolicyLearner(seed=1).fit(game, demos, oracle_library(game, 100)).policy_
+    assert a is not None and b is not None
+    assert a.particles == b.particles
+    assert np.array_equal(a.weights, b.weights)
+
+
+def test_save_load_round_trip(stf_policy: LearnedPolicy, tmp_path: Path) -> None:
+    path = tmp_path / "policy.json"
+    stf_policy.save(path)
+    back = LearnedPolicy.load(path)
+    assert back.particles == stf_policy.particles
+    assert np.allclose(back.weights, stf_policy.weights)
+    assert str(back) == str(stf_policy)
+    assert [f.source for f in back.library] == [f.source for f in stf_policy.library]
+    text = path.read_text()
+    for key in ("task", "features", "particles", "weights", "demonstrations", "seed", "settings", "versions"):
+        assert f'"{key}"' in text
+    game = get_game("StopTheFall")
+    codes = game.canonical_codes()[12]
+    assert np.array_equal(back.scores(codes), stf_policy.scores(codes))
+
+
+def test_explain_shows_rule_and_programs(stf_policy: LearnedPolicy) -> None:
+    text = stf_policy.explain(top=3)
+    assert text.splitlines()[1] == f"MAP rule: {stf_policy}"
+    for i in stf_policy.map_particle.features:
+        assert stf_policy.library[i].source in text
+
+
+def test_map_policy_scores_are_zero_one(stf_policy: LearnedPolicy) -> None:
+    game = get_game("StopTheFall")
+    s = stf_policy.with_map().scores(game.canonical_codes()[0])
+    assert set(np.unique(s)) <= {0.0, 1.0}
+
+
+@pytest.mark.parametrize(
+    ("content", "match"),
+    [("{", "cannot read"), ('{"format": "x"}', "not a twolip policy"),
+     ('{"format": "twolip-policy", "task": "StopTheFall"}', "malformed")],
+)
+def test_bad_model_files(tmp_path: Path, content: str, match: str) -> None:
+    path = tmp_path / "m.json"
+    path.write_text(content)
+    with pytest.raises(ModelFileError, match=match):
+        LearnedPolicy.load(path)

@@ -1,0 +1,159 @@
+"""Likelihood, prior and particle posterior."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from twolip.errors import TwolipError
+from twolip.policy.dnf import DNF, FALSE, TRUE
+from twolip.policy.posterior import (
+    InvalidSettingsError,
+    PosteriorSettings,
+    infer_posterior,
+    log_likelihood,
+    log_prior,
+)
+from twolip.policy.trees import propose_particles
+
+RULE = DNF((((0, True), (3, False)),))
+
+
+def naive_log_likelihood(
+    d: DNF, X: np.ndarray, y: np.ndarray, w: np.ndarray, efn: float, efp: float
+) -> float:
+    prob = {(True, True): 1 - efn, (True, False): efn, (False, True): efp, (False, False): 1 - efp}
+    total = 0.0
+    for row, label, weight in zip(X.tolist(), y.tolist(), w.tolist(), strict=True):
+        h = any(all(row[j] == p for j, p in c) for c in d.clauses)
+        total += weight * math.log(prob[(bool(label), h)])
+    return total
+
+
+def test_log_likelihood_matches_naive_loop() -> None:
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        X = rng.random((60, 5)) < 0.5
+        X = X[rng.integers(0, 60, 80)]
+        y = rng.random(80) < 0.4
+        w = rng.uniform(0, 2, 80)
+        particles = [
+            DNF(
+                tuple(
+                    tuple(
+                        (int(rng.integers(5)), bool(rng.integers(2)))
+                        for _ in range(rng.integers(0, 3))
+                    )
+                    for _ in range(rng.integers(0, 3))
+                )
+            )
+            for _ in range(8)
+        ]
+        efn, efp = rng.uniform(0.001, 0.3, 2)
+        got = log_likelihood(particles, X, y, w, efn, efp)
+        want = [naive_log_likelihood(p, X, y, w, efn, efp) for p in particles]
+        np.testing.assert_allclose(got, want, rtol=1e-10, atol=1e-9)
+
+
+def test_log_likelihood_edge_cases() -> None:
+    X = np.zeros((0, 2), dtype=bool)
+    one = DNF((((1, True),),))
+    assert log_likelihood([one], X, X[:, 0], np.zeros(0), 0.1, 0.1).tolist() == [0.0]
+    X = np.ones((3, 2), dtype=bool)
+    y = np.array([1, 1, 0], dtype=bool)
+    got = log_likelihood([TRUE, FALSE], X, y, np.ones(3), 0.1, 0.2)
+    np.testing.assert_allclose(
+        got, [2 * math.log(0.9) + math.log(0.2), 2 * math.log(0.1) + math.log(0.8)]
+    )
+    with pytest.raises(ValueError, match="feature 3"):
+        log_likelihood([RULE], X, y, np.ones(3), 0.1, 0.1)
+
+
+def test_log_prior() -> None:
+    lp = np.array([-1.0, -2.0, -3.0, -4.0])
+    s = PosteriorSettings(alpha=0.5, feature_prior_weight=2.0)
+    d = DNF((((0, True), (3, False)), ((0, True), (1, True))))
+    # complexity = 4 literals + 2 clauses; literal occurrences: f0 twice, f1, f3
+    assert log_prior(d, lp, s) == pytest.approx(-0.5 * 6 + 2.0 * (-1 - 1 - 2 - 4))
+    assert log_prior(FALSE, lp, s) == 0.0
+    assert log_prior(TRUE, lp, s) == -0.5
+
+
+def synthetic(rng: np.random.Generator, n: int = 600, m: int = 10) -> tuple:
+    X = rng.random((n, m)) < 0.4
+    y = X[:, 0] & ~X[:, 3]
+    return X, y
+
+
+def test_posterior_finds_the_true_rule() -> None:
+    rng = np.random.default_rng(1)
+    X, y = synthetic(rng)
+    w = np.ones(len(y))
+    priors = np.full(X.shape[1], -1.0)
+    candidates = propose_particles(X, y, w, list(range(X.shape[1])))
+    post = infer_posterior(candidates, X, y, w, priors, PosteriorSettings(num_particles=5))
+    assert post.map_particle() == RULE
+    assert post.weights.sum() == pytest.approx(1.0)
+    assert np.all(np.diff(post.log_posteriors) <= 0)
+    assert np.all(np.diff(post.weights) <= 1e-15)
+    assert len(post.particles) == min(5, len(set(candidates)))
+    np.testing.assert_allclose(post.log_posteriors, post.log_likelihoods + post.log_priors)
+
+
+def test_posterior_prefers_the_simple_rule_under_label_noise() -> None:
+    rng = np.random.default_rng(2)
+    X, y = synthetic(rng, n=800)
+    y = y ^ (rng.random(len(y)) < 0.03)
+    w = np.ones(len(y))
+    candidates = [*propose_particles(X, y, w, list(range(10))), RULE]
+    post = infer_posterior(candidates, X, y, w, np.full(10, -1.0), PosteriorSettings())
+    assert post.map_particle() == RULE
+
+
+def test_weights_are_stable_for_huge_scores() -> None:
+    rng = np.random.default_rng(3)
+    X, y = synthetic(rng, n=20000)
+    w = np.full(len(y), 100.0)
+    post = infer_posterior([RULE, TRUE, FALSE], X, y, w, np.zeros(10), PosteriorSettings())
+    assert post.log_posteriors[-1] < -1e5  # exp() of this underflows without the max shift
+    assert post.weights.tolist() == [1.0, 0.0, 0.0]
+    assert post.map_particle() == RULE
+
+
+def test_ties_are_resolved_deterministically() -> None:
+    rng = np.random.default_rng(4)
+    X = rng.random((100, 4)) < 0.5
+    X[:, 2] = X[:, 1]  # f1 and f2 are indistinguishable on the data
+    y = X[:, 1].copy()
+    a, b = DNF((((1, True),),)), DNF((((2, True),),))
+    long = DNF((((1, True), (0, True)), ((1, True), (0, False))))  # same predictions, longer
+    s = PosteriorSettings(alpha=0.0, feature_prior_weight=0.0)  # only the likelihood counts
+    for cands in ([a, b, long], [long, b, a], [b, long, a, b]):
+        post = infer_posterior(cands, X, y, np.ones(100), np.zeros(4), s)
+        assert post.particles == [a, b, long]
+        assert post.weights.tolist() == pytest.approx([1 / 3] * 3)
+    assert infer_posterior([b, long, a], X, y, np.ones(100), np.zeros(4), s).map_particle() == a
+
+
+def test_settings_and_input_errors() -> None:
+    for bad in (
+        {"eps_fn": 0.0},
+        {"eps_fp": 0.5},
+        {"alpha": -1.0},
+        {"alpha": math.inf},
+        {"num_particles": 0},
+        {"feature_prior_weight": -0.1},
+    ):
+        with pytest.raises(InvalidSettingsError):
+            PosteriorSettings(**bad)
+    assert issubclass(InvalidSettingsError, TwolipError)
+    X = np.zeros((2, 1), dtype=bool)
+    y = np.array([True, False])
+    with pytest.raises(ValueError, match="no candidate"):
+        infer_posterior([], X, y, np.ones(2), np.zeros(1), PosteriorSettings())
+    with pytest.raises(ValueError, match="log-priors"):
+        infer_posterior([TRUE], X, y, np.ones(2), np.array([np.nan]), PosteriorSettings())
+    with pytest.raises(ValueError, match="shape"):
+        infer_posterior([TRUE], X, y[:1], np.ones(2), np.zeros(1), PosteriorSettings())

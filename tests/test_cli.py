@@ -1,0 +1,104 @@
+"""The command line: learn -> evaluate -> show, and clear errors (exit 2, no traceback)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from twolip.cli import main
+from twolip.games import get_game, save_instances
+
+
+@pytest.fixture(scope="module")
+def model(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("cli") / "nim.json"
+    assert main(["learn", "TwoPileNim", "--demos", "0,1", "--programs", "200", "--out", str(out), "--quiet"]) == 0
+    return out
+
+
+def test_learn_writes_a_model(model: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    data = json.loads(model.read_text())
+    assert data["task"] == "TwoPileNim" and data["demonstrations"] == [0, 1]
+
+
+def test_evaluate_json(model: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["evaluate", str(model), "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert set(out) >= {"task", "success", "total", "rate", "instances"}
+    assert out["total"] == 10 and out["task"] == "TwoPileNim"
+    assert out["rate"] == out["success"] / 10
+    assert [i["instance"] for i in out["instances"]] == list(range(10, 20))
+
+
+def test_evaluate_generated_and_instance_file(model: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["evaluate", str(model), "--generated", "5", "--gen-seed", "1", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["total"] == 5
+    game = get_game("TwoPileNim")
+    path = tmp_path / "inst.json"
+    save_instances(path, "TwoPileNim", game.generate(3, seed=4), ids=[7, 8, 9])
+    assert main(["evaluate", str(model), "--instances", str(path)]) == 0
+    text = capsys.readouterr().out
+    assert "instance   7" in text and "TwoPileNim on" in text
+
+
+def test_show_prints_the_rule(model: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["show", str(model)]) == 0
+    text = capsys.readouterr().out
+    assert "MAP rule:" in text and "at_" in text
+
+
+def test_features_check(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    lib = {
+        "features": [
+            {"id": "f1", "name": "token", "source": "def f(s, a):\n    return s[a[0]][a[1]] == 'token'\n"},
+            {"id": "f2", "name": "same", "source": "def g(s, a):\n    return 'token' == s[a[0]][a[1]]\n"},
+            {"id": "f3", "name": "evil", "source": "def h(s, a):\n    import os\n    return True\n"},
+            {"id": "f4", "name": "const", "source": "def k(s, a):\n    return True\n"},
+        ]
+    }
+    path = tmp_path / "lib.json"
+    path.write_text(json.dumps(lib))
+    assert main(["features", "check", str(path), "--task", "TwoPileNim", "--demos", "0,1"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0].startswith("f1\tkept")
+    assert lines[1].startswith("f2\trejected\tduplicates f1")
+    assert lines[2].startswith("f3\trejected") and "import" in lines[2]
+    assert lines[3].startswith("f4\trejected\tconstant")
+    assert lines[4].startswith("kept 1 of 4; mixed buckets")
+    assert "R* = " in lines[4]
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["learn", "NoSuchTask"],
+        ["learn", "TwoPileNim", "--demos", "0,x"],
+        ["learn", "TwoPileNim", "--demos", "25"],
+        ["learn", "TwoPileNim", "--features", "/nonexistent.json"],
+        ["evaluate", "/nonexistent-model.json"],
+        ["learn", "TwoPileNim", "--num-demos", "0"],
+    ],
+)
+def test_bad_arguments_exit_2_without_traceback(argv: list[str]) -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "twolip.cli", *argv], capture_output=True, text=True, timeout=120
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr
+    assert "error" in proc.stderr
+
+
+def test_bad_instance_file_is_named(model: Path, tmp_path: Path) -> None:
+    path = tmp_path / "broken.json"
+    path.write_text('{"task": "TwoPileNim", "instances": [{"id": 0, "grid": [["empty", "token", "token"]]}]}')
+    proc = subprocess.run(
+        [sys.executable, "-m", "twolip.cli", "evaluate", str(model), "--instances", str(path)],
+        capture_output=True, text=True, timeout=120,
+    )
+    assert proc.returncode == 2
+    assert "broken.json" in proc.stderr and "instance id 0" in proc.stderr
+    assert "Traceback" not in proc.stderr
