@@ -6,14 +6,16 @@ X is sparse-ish Boolean; y = (f0 and not f3) or (f7 and f11) with ``--noise`` of
 flipped, and every ``--dup``-th row a copy of an earlier row with the opposite label (feature
 collisions, as real contrastive data has). It times :func:`find_collisions`,
 :func:`propose_particles` (columns ordered by a random prior) and :func:`infer_posterior`, and
-checks the MAP recovers the planted rule. ``--wide-rows/--wide-features`` also time
-``find_collisions`` alone at the size the brief asks to stay fast on (100k x 3000).
+checks the MAP against the planted rule on fresh rows. ``--wide-rows/--wide-features`` also
+time ``find_collisions`` alone on a large library (default 100k x 3000).
 """
 
 from __future__ import annotations
 
 import argparse
 import time
+from collections.abc import Callable
+from typing import ParamSpec, TypeVar
 
 import numpy as np
 
@@ -23,6 +25,8 @@ from twolip.policy.mixture import MixturePolicy
 from twolip.policy.posterior import PosteriorSettings, infer_posterior
 from twolip.policy.trees import default_prefix_sizes, propose_particles
 
+P = ParamSpec("P")
+T = TypeVar("T")
 PLANTED = DNF((((0, True), (3, False)), ((7, True), (11, True))))
 
 
@@ -32,15 +36,18 @@ def synthetic(
     X = rng.random((n, m)) < density
     X[:, [0, 3, 7, 11]] = rng.random((n, 4)) < 0.3
     y = PLANTED.evaluate(X) ^ (rng.random(n) < noise)
-    if dup > 0:
+    if dup > 0:  # a row and its copy with the other label: one 1-1 collision each
         copies = np.arange(dup, n, dup)
-        src = rng.integers(0, dup, len(copies))
-        X[copies] = X[src]
-        y[copies] = ~y[src]
+        X[copies] = X[copies - 1]
+        y[copies] = ~y[copies - 1]
     return X, y
 
 
-def timed(label: str, fn, *args, **kwargs):  # type: ignore[no-untyped-def]
+def _short(text: str, limit: int = 160) -> str:
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+def timed(label: str, fn: Callable[P, T], *args: P.args, **kwargs: P.kwargs) -> T:
     t = time.perf_counter()
     out = fn(*args, **kwargs)
     print(f"{label:<42} {time.perf_counter() - t:8.3f} s")
@@ -64,7 +71,6 @@ def main() -> None:
     X, y = synthetic(rng, n, m, args.density, args.noise, args.dup)
     w = np.ones(n)
     log_priors = -rng.uniform(0.5, 3.0, m)
-    log_priors[[0, 3, 7, 11]] = -rng.uniform(0.5, 3.0, 4)
     order = np.argsort(-log_priors, kind="stable").tolist()
     print(f"X: {n} rows x {m} features, density {args.density}, {int(y.sum())} positives")
 
@@ -81,11 +87,15 @@ def main() -> None:
     settings = PosteriorSettings()
     post = timed("infer_posterior", infer_posterior, candidates, X, y, w, log_priors, settings)
     names = [f"f{j}" for j in range(m)]
-    print(f"  MAP recovers the planted rule: {post.map_particle() == PLANTED}")
+    Xt, _ = synthetic(rng, n, m, args.density, 0.0, 0)
+    yt = PLANTED.evaluate(Xt)
+    map_rule = post.map_particle()
     print(
-        "  "
-        + MixturePolicy(post.particles, post.weights).explain(names, top=3).replace("\n", "\n  ")
+        f"  MAP agrees with the planted rule on fresh rows: {np.mean(map_rule.evaluate(Xt) == yt):.4f}"
     )
+    print(f"  MAP: {_short(map_rule.to_str(names))}  (complexity {map_rule.complexity():.0f})")
+    for k in range(min(3, len(post.particles))):
+        print(f"  w={post.weights[k]:.4f}  {_short(post.particles[k].to_str(names))}")
 
     policy = MixturePolicy(post.particles, post.weights)
     F = rng.random((m, 20, 20)) < args.density
@@ -98,7 +108,7 @@ def main() -> None:
 
     if args.wide_rows > 0:
         Xw = rng.random((args.wide_rows, args.wide_features), dtype=np.float32) < args.density
-        Xw[1::3] = Xw[0 : len(Xw[1::3]) * 3 : 3][: len(Xw[1::3])]
+        Xw[1::3] = Xw[0::3][: len(Xw[1::3])]  # a third of the rows repeat the one before
         yw = rng.random(args.wide_rows) < 0.1
         label = f"find_collisions {args.wide_rows} x {args.wide_features}"
         wide = timed(label, find_collisions, Xw, yw)

@@ -16,7 +16,22 @@ from twolip.games import get_game, save_instances
 @pytest.fixture(scope="module")
 def model(tmp_path_factory: pytest.TempPathFactory) -> Path:
     out = tmp_path_factory.mktemp("cli") / "nim.json"
-    assert main(["learn", "TwoPileNim", "--demos", "0,1", "--programs", "200", "--out", str(out), "--quiet"]) == 0
+    assert (
+        main(
+            [
+                "learn",
+                "TwoPileNim",
+                "--demos",
+                "0,1",
+                "--programs",
+                "200",
+                "--out",
+                str(out),
+                "--quiet",
+            ]
+        )
+        == 0
+    )
     return out
 
 
@@ -34,7 +49,9 @@ def test_evaluate_json(model: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert [i["instance"] for i in out["instances"]] == list(range(10, 20))
 
 
-def test_evaluate_generated_and_instance_file(model: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+def test_evaluate_generated_and_instance_file(
+    model: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     assert main(["evaluate", str(model), "--generated", "5", "--gen-seed", "1", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["total"] == 5
     game = get_game("TwoPileNim")
@@ -54,9 +71,21 @@ def test_show_prints_the_rule(model: Path, capsys: pytest.CaptureFixture[str]) -
 def test_features_check(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     lib = {
         "features": [
-            {"id": "f1", "name": "token", "source": "def f(s, a):\n    return s[a[0]][a[1]] == 'token'\n"},
-            {"id": "f2", "name": "same", "source": "def g(s, a):\n    return 'token' == s[a[0]][a[1]]\n"},
-            {"id": "f3", "name": "evil", "source": "def h(s, a):\n    import os\n    return True\n"},
+            {
+                "id": "f1",
+                "name": "token",
+                "source": "def f(s, a):\n    return s[a[0]][a[1]] == 'token'\n",
+            },
+            {
+                "id": "f2",
+                "name": "same",
+                "source": "def g(s, a):\n    return 'token' == s[a[0]][a[1]]\n",
+            },
+            {
+                "id": "f3",
+                "name": "evil",
+                "source": "def h(s, a):\n    import os\n    return True\n",
+            },
             {"id": "f4", "name": "const", "source": "def k(s, a):\n    return True\n"},
         ]
     }
@@ -94,10 +123,14 @@ def test_bad_arguments_exit_2_without_traceback(argv: list[str]) -> None:
 
 def test_bad_instance_file_is_named(model: Path, tmp_path: Path) -> None:
     path = tmp_path / "broken.json"
-    path.write_text('{"task": "TwoPileNim", "instances": [{"id": 0, "grid": [["empty", "token", "token"]]}]}')
+    path.write_text(
+        '{"task": "TwoPileNim", "instances": [{"id": 0, "grid": [["empty", "token", "token"]]}]}'
+    )
     proc = subprocess.run(
         [sys.executable, "-m", "twolip.cli", "evaluate", str(model), "--instances", str(path)],
-        capture_output=True, text=True, timeout=120,
+        capture_output=True,
+        text=True,
+        timeout=120,
     )
     assert proc.returncode == 2
     assert "broken.json" in proc.stderr and "instance id 0" in proc.stderr

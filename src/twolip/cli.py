@@ -7,6 +7,7 @@ import json
 import os
 import sys
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -56,7 +57,7 @@ class Reporter:
     def bar(self, total: int, desc: str) -> Any:
         from tqdm import tqdm
 
-        return tqdm(total=total, desc=desc, disable=self.quiet, file=sys.stderr, leave=False)
+        return tqdm(total=total, desc=desc, disable=True if self.quiet else None, file=sys.stderr, leave=False)
 
 
 # ---------------------------------------------------------------------- learn
@@ -65,10 +66,20 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
     demo = p.add_mutually_exclusive_group()
     demo.add_argument("--demos", type=_parse_ids, help="training instances, e.g. 0,1,2")
     demo.add_argument("--num-demos", type=_positive, help="draw N of the training instances 0-9")
-    p.add_argument("--seed", type=int, default=0, help="seed of the run (demo draw, ties, sampling)")
+    p.add_argument(
+        "--seed", type=int, default=0, help="seed of the run (demo draw, ties, sampling)"
+    )
+    p.add_argument(
+        "--proposer",
+        choices=["guided", "llm", "dsl"],
+        help="who writes the features: guided (offline grammar search, the default when no LLM "
+        "is configured), llm, or dsl (the oracle grammar's first --programs programs)",
+    )
     src = p.add_mutually_exclusive_group()
-    src.add_argument("--features", type=Path, help="a feature library JSON file to learn from")
+    src.add_argument("--features", type=Path, help="start from a feature library JSON file")
     src.add_argument("--programs", type=_positive, help="the first N programs of the oracle DSL")
+    p.add_argument("--rounds", type=_positive, default=25, help="repair rounds R")
+    p.add_argument("--queries", type=_positive, help="repair query budget Q")
     p.add_argument("--particles", type=_positive, default=25, help="posterior particles K")
     p.add_argument(
         "--negatives", choices=["all", "sampled"], default="all", help="negative examples"
@@ -76,34 +87,63 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--num-negatives", type=_positive, default=40, help="K for sampled negatives")
     p.add_argument("--weights", choices=["uniform", "state-balanced"], default="uniform")
     p.add_argument("--workers", type=_positive, default=2, help="sandbox worker processes")
+    llm = p.add_argument_group("LLM (any OpenAI-compatible endpoint)")
+    llm.add_argument("--base-url", help="endpoint, e.g. http://localhost:8000/v1 (vLLM, Ollama...)")
+    llm.add_argument("--model", help="model name (default gpt-4.1 when --proposer llm)")
+    llm.add_argument("--api-key-env", default="OPENAI_API_KEY", help="variable holding the key")
+    llm.add_argument("--llm-cache", type=Path, help="SQLite response cache (default: user cache)")
+    llm.add_argument("--offline", action="store_true", help="answer only from the LLM cache")
+    llm.add_argument("--max-requests", type=_positive, help="budget of real LLM requests")
     p.add_argument("--quiet", action="store_true", help="no progress output")
 
 
-def _learn(args: argparse.Namespace, say: Reporter) -> Any:
-    from twolip.data import choose_demonstrations, collect_demonstrations
-    from twolip.features.library import FeatureLibrary
-    from twolip.games import get_game
-    from twolip.induction.oracle import oracle_library
-    from twolip.learner import PolicyLearner
+def _llm_configured(args: argparse.Namespace) -> bool:
+    return bool(args.base_url or args.model or args.offline)
 
-    game = get_game(args.task)
+
+def _resolve_proposer(args: argparse.Namespace) -> str:
+    if args.proposer is not None:
+        if args.proposer == "dsl" and args.features is not None:
+            raise CliError("--proposer dsl enumerates the grammar; it cannot start from --features")
+        return str(args.proposer)
+    if args.programs is not None:
+        return "dsl"
+    if args.features is not None:
+        return "none"
+    return "llm" if _llm_configured(args) else "guided"
+
+
+def _demo_ids(args: argparse.Namespace, default_count: int) -> list[int]:
+    from twolip.data import choose_demonstrations
+
     if args.demos is not None:
         bad = [i for i in args.demos if not 0 <= i < 20]
         if bad:
             raise CliError(f"--demos: no canonical instance {bad[0]}; expected numbers 0..19")
-        demo_ids = sorted(set(args.demos))
-    else:
-        demo_ids = choose_demonstrations(args.num_demos or 3, args.seed)
-    demos = collect_demonstrations(game, demo_ids)
-    say(f"{game.name}: demonstrations {demo_ids} ({sum(len(d.actions) for d in demos)} steps)")
-    if args.features is not None:
-        library = FeatureLibrary.load(args.features)
-        source = f"library {args.features}"
-    else:
-        n = args.programs or DEFAULT_PROGRAMS
-        library = oracle_library(game, n)
-        source = f"oracle DSL, first {n} programs"
-    say(f"features: {source} ({len(library)} features)")
+        return sorted(set(args.demos))
+    return choose_demonstrations(args.num_demos or default_count, args.seed)
+
+
+@dataclass
+class LearningSetup:
+    settings: Any
+    library: Any
+    proposer: Any
+    client: Any
+    description: str
+
+
+def _setup_learning(
+    args: argparse.Namespace, demo_ids: list[int], out_dir: Path | None
+) -> LearningSetup:
+    """Settings, starting library and proposer from the command line."""
+    from twolip.data import collect_demonstrations
+    from twolip.features.library import FeatureLibrary
+    from twolip.games import get_game
+    from twolip.learner import PolicyLearner
+    from twolip.pipeline import LearnSettings
+
+    which = _resolve_proposer(args)
     learner = PolicyLearner(
         num_particles=args.particles,
         negatives=args.negatives,
@@ -112,18 +152,128 @@ def _learn(args: argparse.Namespace, say: Reporter) -> Any:
         seed=args.seed,
         workers=args.workers,
     )
-    learner.fit(game, demos, library, progress=say, extra_stats={"feature_source": source})
-    assert learner.policy_ is not None
-    return learner.policy_
+    settings = LearnSettings(
+        proposer="guided" if which == "none" else which,  # type: ignore[arg-type]
+        programs=args.programs or DEFAULT_PROGRAMS,
+        rounds=args.rounds,
+        queries=args.queries,
+        repair=which != "none",
+        learner=learner,
+    )
+    library = FeatureLibrary.load(args.features) if args.features is not None else None
+    proposer = client = None
+    if which == "llm":
+        from twolip.induction.llm import LLMClient, LLMConfig
+        from twolip.induction.llm_proposer import LLMProposer
+
+        client = LLMClient(
+            LLMConfig(
+                model=args.model or "gpt-4.1",
+                base_url=args.base_url,
+                api_key_env=args.api_key_env,
+                seed=args.seed,
+                cache_path=args.llm_cache,
+                offline=args.offline,
+                max_requests=args.max_requests,
+            )
+        )
+        demos = collect_demonstrations(get_game(args.task), demo_ids)
+        proposer = LLMProposer(
+            client,
+            demos,
+            transcript_dir=None if out_dir is None else out_dir / "llm",
+            seed=args.seed,
+        )
+        description = f"llm ({client.config.model})"
+    elif which == "guided":
+        description = "guided (offline grammar search; no LLM configured)"
+        if args.proposer == "guided":
+            description = "guided (offline grammar search)"
+    elif which == "dsl":
+        description = f"dsl (oracle grammar, first {settings.programs} programs)"
+    else:
+        description = f"the library in {args.features}, without repair"
+    return LearningSetup(settings, library, proposer, client, description)
 
 
 def cmd_learn(args: argparse.Namespace) -> int:
+    from twolip.pipeline import learn_policy
+
     say = Reporter(args.quiet)
-    policy = _learn(args, say)
+    demo_ids = _demo_ids(args, 3)
     out = args.out or Path("runs") / f"{args.task}-policy.json"
+    setup = _setup_learning(args, demo_ids, out.parent / (out.stem + "-llm"))
+    say(f"{args.task}: demonstrations {demo_ids}; proposer: {setup.description}")
+    try:
+        result = learn_policy(
+            args.task,
+            demo_ids,
+            setup.settings,
+            library=setup.library,
+            proposer=setup.proposer,
+            progress=say,
+        )
+    finally:
+        if setup.client is not None:
+            setup.client.close()
+    policy = result.policy
+    if setup.client is not None:
+        policy.stats["llm_usage"] = setup.client.usage.to_json()
     policy.save(out)
+    print(f"proposer: {setup.description}")
     print(f"learned rule: {policy}")
-    print(f"saved {out} ({policy.stats['learn_seconds']} s)")
+    print(f"saved {out} ({len(policy.library)} features, {policy.stats['learn_seconds']} s)")
+    return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from twolip.experiments.main_job import default_out_dir, format_table, run_main_job
+
+    say = Reporter(args.quiet)
+    demo_ids = _demo_ids(args, 3)
+    out_dir = args.out or default_out_dir(args.task)
+    setup = _setup_learning(args, demo_ids, out_dir)
+    say(f"{args.task}: demonstrations {demo_ids}; proposer: {setup.description}")
+    client = setup.client
+    try:
+        result = run_main_job(
+            args.task,
+            demo_ids,
+            setup.settings,
+            seed=args.seed,
+            out_dir=out_dir,
+            generated=args.generated,
+            gen_seed=args.gen_seed,
+            library=setup.library,
+            proposer=setup.proposer,
+            usage=(lambda: client.usage.to_json()) if client is not None else None,
+            progress=say,
+            bar=say.bar,
+        )
+    finally:
+        if client is not None:
+            client.close()
+    policy = result.learned.policy
+    print(
+        f"{args.task}: learned from demonstrations {demo_ids} with the {setup.description} proposer"
+    )
+    print(f"features: {len(policy.library)}; learning took {policy.stats['learn_seconds']} s")
+    print()
+    print(policy.explain(top=3))
+    print()
+    print(format_table(result.table()))
+    print()
+    print(f"report: {result.report_path}")
+    print(f"model:  {result.policy_path}")
+    return 0
+
+
+def cmd_features_export(args: argparse.Namespace) -> int:
+    from twolip.policy.learned import LearnedPolicy
+
+    policy = LearnedPolicy.load(args.model)
+    policy.library.save(args.output)
+    print(f"wrote {len(policy.library)} features of {args.model} to {args.output}")
     return 0
 
 
@@ -136,12 +286,18 @@ def _instances(args: argparse.Namespace, task: str) -> tuple[str, list[int], lis
     if args.instances is not None:
         inst = load_instances(args.instances)
         if inst.task != task:
-            raise CliError(f"{args.instances} holds {inst.task} instances but the model is for {task}")
+            raise CliError(
+                f"{args.instances} holds {inst.task} instances but the model is for {task}"
+            )
         return str(args.instances), inst.ids, inst.codes
     if args.generated is not None:
         rng = np.random.default_rng(args.gen_seed)
         generated = game.generate_codes(args.generated, rng)
-        return f"generated(n={args.generated}, seed={args.gen_seed})", list(range(args.generated)), generated
+        return (
+            f"generated(n={args.generated}, seed={args.gen_seed})",
+            list(range(args.generated)),
+            generated,
+        )
     canonical = game.canonical_codes()
     ids = list(TEST_SPLIT if args.split == "test" else TRAIN_POOL)
     return args.split, ids, [canonical[i] for i in ids]
@@ -159,8 +315,14 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     try:
         with say.bar(len(ids), f"evaluating on {split}") as bar:
             report = evaluate(
-                game, policy.act, codes, ids, split=split, horizon=args.horizon,
-                seed=policy.seed, progress=bar.update,
+                game,
+                policy.act,
+                codes,
+                ids,
+                split=split,
+                horizon=args.horizon,
+                seed=policy.seed,
+                progress=bar.update,
             )
     finally:
         policy.close()
@@ -224,6 +386,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, help="where to write the model (JSON)")
     p.set_defaults(func=cmd_learn)
 
+    p = sub.add_parser("run", help="the main job: learn, evaluate, print the rule, write a report")
+    p.add_argument("task", nargs="?", default="StopTheFall", choices=TASKS)
+    add_learning_options(p)
+    p.add_argument("--generated", type=int, default=100, help="generated held-out instances")
+    p.add_argument("--gen-seed", type=int, default=2026)
+    p.add_argument("--out", type=Path, help="output folder (default runs/<task>-<time>)")
+    p.set_defaults(func=cmd_run)
+
     p = sub.add_parser("evaluate", help="roll a learned policy out on instances")
     p.add_argument("model", type=Path)
     where = p.add_mutually_exclusive_group()
@@ -250,6 +420,10 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--demos", type=_parse_ids, default=[0, 1, 2])
     c.add_argument("--workers", type=_positive, default=2)
     c.set_defaults(func=cmd_features_check)
+    e = fsub.add_parser("export", help="write a learned policy's feature library to a file")
+    e.add_argument("model", type=Path)
+    e.add_argument("-o", "--output", type=Path, required=True)
+    e.set_defaults(func=cmd_features_export)
     return parser
 
 

@@ -58,10 +58,14 @@ def collect_demonstrations(
     demos = []
     for i in instance_ids:
         if not 0 <= i < len(canonical):
-            raise ValueError(f"{game.name}: no canonical instance {i}; expected 0..{len(canonical) - 1}")
+            raise ValueError(
+                f"{game.name}: no canonical instance {i}; expected 0..{len(canonical) - 1}"
+            )
         ro = rollout_codes(game, canonical[i], game.expert_codes, horizon=horizon)
         demos.append(
-            Demonstration(instance_id=i, states=ro.states[:-1], actions=ro.actions, success=ro.success)
+            Demonstration(
+                instance_id=i, states=ro.states[:-1], actions=ro.actions, success=ro.success
+            )
         )
     return demos
 

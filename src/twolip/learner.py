@@ -130,7 +130,9 @@ class PolicyLearner:
         say = progress or (lambda _msg: None)
         t0 = time.perf_counter()
         data = dataset if dataset is not None else self.build_dataset(game, demos)
-        say(f"dataset: {len(data)} examples ({data.num_positive} positive) from {len(data.states)} states")
+        say(
+            f"dataset: {len(data)} examples ({data.num_positive} positive) from {len(data.states)} states"
+        )
         if featurized is None:
             featurized = featurize_and_filter(game, data, library, workers=self.workers)
         kept = featurized.library

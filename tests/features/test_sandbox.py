@@ -238,8 +238,11 @@ def test_good_features_match_plain_python(box: FeatureSandbox) -> None:
 def test_evaluate_grid_is_row_major_with_the_grid_shape(box: FeatureSandbox) -> None:
     grid = random_grids(1, seed=3)[0]
     cells = np.argwhere(np.ones(grid.shape, dtype=bool))
-    outcomes = box.evaluate_grid(GOOD_FEATURES, grid)
-    for source, out in zip(GOOD_FEATURES, outcomes, strict=True):
+    first = box.evaluate_grid(GOOD_FEATURES, grid)
+    outcomes = box.evaluate_grid(GOOD_FEATURES, grid)  # split by the costs measured just before
+    for source, out, before in zip(GOOD_FEATURES, outcomes, first, strict=True):
+        assert before.values is not None
+        np.testing.assert_array_equal(out.values, before.values)
         assert out.error is None
         assert out.values is not None
         assert out.values.shape == grid.shape

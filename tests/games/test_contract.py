@@ -84,13 +84,13 @@ def test_generate_is_deterministic_and_solvable(task: str) -> None:
 def test_bad_grids_and_actions_are_refused(task: str) -> None:
     game = get_game(task)
     grid = game.canonical_instances()[0]
+    bad = grid.copy()
+    bad[0, 0] = "dragon"
     with pytest.raises(InvalidGridError, match="unknown token"):
-        bad = grid.copy()
-        bad[0, 0] = "dragon"
         game.step(bad, (0, 0))
+    rows = grid.tolist()
+    rows[1] = rows[1][:-1]
     with pytest.raises(InvalidGridError, match="ragged"):
-        rows = grid.tolist()
-        rows[1] = rows[1][:-1]
         game.step(rows, (0, 0))
     with pytest.raises(InvalidGridError):
         game.step([], (0, 0))

@@ -76,8 +76,12 @@ def test_sampled_negatives_mix_local_same_token_and_random() -> None:
     demos = collect_demonstrations(game, [0])
     with pytest.raises(ValueError, match="Generator"):
         build_dataset(game, demos, negatives="sampled")
-    a = build_dataset(game, demos, negatives="sampled", num_negatives=40, rng=np.random.default_rng(3))
-    b = build_dataset(game, demos, negatives="sampled", num_negatives=40, rng=np.random.default_rng(3))
+    a = build_dataset(
+        game, demos, negatives="sampled", num_negatives=40, rng=np.random.default_rng(3)
+    )
+    b = build_dataset(
+        game, demos, negatives="sampled", num_negatives=40, rng=np.random.default_rng(3)
+    )
     assert (a.cells == b.cells).all()
     for s in range(len(a.states)):
         rows = a.rows_of_state(s)

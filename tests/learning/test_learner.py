@@ -28,7 +28,9 @@ def stf_policy() -> LearnedPolicy:
 def test_policy_reproduces_its_demonstrations(stf_policy: LearnedPolicy) -> None:
     game = get_game("StopTheFall")
     canonical = game.canonical_codes()
-    report = evaluate(game, stf_policy.act, [canonical[i] for i in (0, 1, 2)], [0, 1, 2], split="train")
+    report = evaluate(
+        game, stf_policy.act, [canonical[i] for i in (0, 1, 2)], [0, 1, 2], split="train"
+    )
     assert report.success == 3
     assert abs(stf_policy.weights.sum() - 1) < 1e-9
     assert len(stf_policy.particles) <= 25
@@ -55,7 +57,16 @@ def test_save_load_round_trip(stf_policy: LearnedPolicy, tmp_path: Path) -> None
     assert str(back) == str(stf_policy)
     assert [f.source for f in back.library] == [f.source for f in stf_policy.library]
     text = path.read_text()
-    for key in ("task", "features", "particles", "weights", "demonstrations", "seed", "settings", "versions"):
+    for key in (
+        "task",
+        "features",
+        "particles",
+        "weights",
+        "demonstrations",
+        "seed",
+        "settings",
+        "versions",
+    ):
         assert f'"{key}"' in text
     game = get_game("StopTheFall")
     codes = game.canonical_codes()[12]
@@ -77,8 +88,11 @@ def test_map_policy_scores_are_zero_one(stf_policy: LearnedPolicy) -> None:
 
 @pytest.mark.parametrize(
     ("content", "match"),
-    [("{", "cannot read"), ('{"format": "x"}', "not a twolip policy"),
-     ('{"format": "twolip-policy", "task": "StopTheFall"}', "malformed")],
+    [
+        ("{", "cannot read"),
+        ('{"format": "x"}', "not a twolip policy"),
+        ('{"format": "twolip-policy", "task": "StopTheFall"}', "malformed"),
+    ],
 )
 def test_bad_model_files(tmp_path: Path, content: str, match: str) -> None:
     path = tmp_path / "m.json"

@@ -19,8 +19,13 @@ def test_round_trip(tmp_path: Path) -> None:
     lib = FeatureLibrary(
         [
             Feature("f1", "is empty", "source", GOOD, "clicked cell is empty", log_prior=-3.0),
-            Feature("p2", "at_action_cell(cell_is_value('empty'))", "dsl",
-                    "at_action_cell(cell_is_value('empty'))", log_prior=-1.5),
+            Feature(
+                "p2",
+                "at_action_cell(cell_is_value('empty'))",
+                "dsl",
+                "at_action_cell(cell_is_value('empty'))",
+                log_prior=-1.5,
+            ),
         ]
     )
     path = tmp_path / "lib.json"
@@ -77,9 +82,7 @@ def test_missing_file() -> None:
 
 
 def test_filter_verdicts() -> None:
-    lib = FeatureLibrary(
-        [Feature(f"f{i}", f"f{i}", "source", GOOD) for i in range(1, 6)]
-    )
+    lib = FeatureLibrary([Feature(f"f{i}", f"f{i}", "source", GOOD) for i in range(1, 6)])
     X = np.array(
         [
             [1, 0, 1, 1, 0],

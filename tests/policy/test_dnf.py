@@ -139,3 +139,21 @@ def test_bad_input_errors() -> None:
         DNF((((-1, True),),))
     with pytest.raises(ValueError, match="literal"):
         DNF((((0, 1),),))  # type: ignore[arg-type]
+
+
+def test_evaluate_many_in_small_chunks(monkeypatch: pytest.MonkeyPatch) -> None:
+    import twolip.policy.dnf as dnf_module
+
+    rng = np.random.default_rng(5)
+    dnfs = [random_dnf(rng, 7) for _ in range(60)]
+    X = rng.random((45, 7)) < 0.5  # 45 rows: a partial last byte when packed
+    want = evaluate_many(dnfs, X)
+    monkeypatch.setattr(dnf_module, "_CHUNK_BYTES", 7)
+    assert np.array_equal(evaluate_many(dnfs, X), want)
+
+
+def test_empty_shapes() -> None:
+    assert evaluate_many([], np.zeros((4, 2), dtype=bool)).shape == (4, 0)
+    assert evaluate_many([TRUE, FALSE], np.zeros((0, 2), dtype=bool)).shape == (0, 2)
+    assert TRUE.evaluate_masks(np.zeros((0, 2, 3), dtype=bool)).tolist() == [[True] * 3] * 2
+    assert FALSE.evaluate(np.zeros((3, 0), dtype=bool)).tolist() == [False] * 3

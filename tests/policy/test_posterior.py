@@ -107,7 +107,10 @@ def test_posterior_prefers_the_simple_rule_under_label_noise() -> None:
     X, y = synthetic(rng, n=800)
     y = y ^ (rng.random(len(y)) < 0.03)
     w = np.ones(len(y))
-    candidates = [*propose_particles(X, y, w, list(range(10))), RULE]
+    order = [4, 5, 6, 7, 8, 9, 1, 2, 0, 3]  # f0 and f3 only enter with the full set
+    untruncated = propose_particles(X, y, w, order, cut_depth=0)
+    assert RULE not in untruncated  # unpruned trees also isolate the flipped labels
+    candidates = propose_particles(X, y, w, order)
     post = infer_posterior(candidates, X, y, w, np.full(10, -1.0), PosteriorSettings())
     assert post.map_particle() == RULE
 

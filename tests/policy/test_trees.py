@@ -58,6 +58,29 @@ def test_tied_leaf_is_negative_like_predict() -> None:
     assert tree_to_dnf(tree, [7]) == DNF((((7, True),),))
 
 
+def test_all_positive_subtree_becomes_one_clause() -> None:
+    # Under f0 the tree still splits on f1 (it lowers impurity), but both sides are positive.
+    X = np.array([[0, 0], [0, 1], [1, 1], [1, 1], [1, 1], [1, 0], [1, 0], [1, 0]], dtype=bool)
+    y = np.array([0, 0, 1, 1, 1, 1, 1, 0], dtype=bool)
+    tree = DecisionTreeClassifier(random_state=0).fit(X, y)
+    assert tree.get_depth() == 2
+    assert tree_to_dnf(tree, [0, 1]) == DNF((((0, True),),))
+
+
+def test_truncated_tree_reads_the_node_at_the_cut() -> None:
+    rng = np.random.default_rng(5)
+    X, y = noisy_data(rng, 300, 6)
+    tree = DecisionTreeClassifier(random_state=0).fit(X, y)
+    t = tree.tree_
+    positive = t.value[:, 0, 1] > t.value[:, 0, 0]
+    paths = tree.decision_path(X).toarray().astype(bool)  # node ids grow along a path
+    assert tree.get_depth() > 3
+    for d in range(tree.get_depth() + 2):
+        want = [positive[np.flatnonzero(p)[min(d, p.sum() - 1)]] for p in paths]
+        assert tree_to_dnf(tree, range(6), depth=d).evaluate(X).tolist() == want
+    assert tree_to_dnf(tree, range(6), depth=tree.get_depth()) == tree_to_dnf(tree, range(6))
+
+
 def test_single_class_and_constant_trees() -> None:
     X = np.array([[0], [1]], dtype=bool)
     assert tree_to_dnf(DecisionTreeClassifier().fit(X, [True, True]), [0]) == TRUE
@@ -116,11 +139,17 @@ def test_proposals_are_deterministic_and_fit_separable_data() -> None:
     a = propose_particles(X, y, w, order, seeds=(0, 1))
     b = propose_particles(X, y, w, order, seeds=(0, 1))
     assert a == b
-    assert len(propose_particles(X, y, w, order, prefix_sizes=[8], seeds=(0,))) == 1
+    one = propose_particles(X, y, w, order, prefix_sizes=[8], seeds=(0,), cut_depth=0)
+    assert len(one) == 1
+    cuts = propose_particles(X, y, w, order, prefix_sizes=[8], seeds=(0,))
+    assert cuts[0] == one[0]
+    assert len(cuts) > 1
     # Collision-free data (R* = 0): an unbounded tree on the full prefix fits it exactly.
     Xc, yc = X[:200], X[:200, 0] ^ X[:200, 5]
     assert r_star(Xc, yc) == 0.0
-    clean = propose_particles(Xc, yc, np.ones(200), order, prefix_sizes=[8], seeds=(0,))
+    clean = propose_particles(
+        Xc, yc, np.ones(200), order, prefix_sizes=[8], seeds=(0,), cut_depth=0
+    )
     assert np.array_equal(clean[0].evaluate(Xc), yc)
 
 
@@ -131,7 +160,7 @@ def test_merged_rows_give_the_same_rule_as_sklearn_on_all_rows() -> None:
     y = base[rng.integers(0, 40, 400), 0] & X[:, 1]
     y ^= rng.random(400) < 0.1
     w = np.ones(400)
-    got = propose_particles(X, y, w, [0, 1, 2, 3, 4], prefix_sizes=[5], seeds=(0,))[0]
+    got = propose_particles(X, y, w, [0, 1, 2, 3, 4], prefix_sizes=[5], seeds=(0,))[0]  # full tree
     tree = DecisionTreeClassifier(random_state=0).fit(X, y, sample_weight=balanced_weights(y, w))
     assert np.array_equal(got.evaluate(X), tree.predict(X).astype(bool))
 

@@ -5,17 +5,18 @@ token channels of a state to one logit per cell; the softmax over the cells is t
 is trained on the demonstrated states by the cross-entropy of the expert's click. Having no dense
 layer, the same weights act on grids of any size.
 
-Off the grid is zeros in every channel (plain zero padding, no "off-board" channel). Each real
-cell's one-hot channels sum to 1, so an all-zero neighbour already tells the first convolution
-"border", and an off-board indicator would just be the sum of the token channels: an extra channel
-would add nothing the network cannot compute, on any grid size. States of different sizes are
-trained together by padding them (top-left aligned) to a common shape and re-zeroing the padding
-after every layer, which computes exactly what the network computes on each grid alone; the
-softmax runs over real cells only.
+Off the grid is zeros in every channel (the convolutions' own zero padding, no "off-board"
+channel). Every real cell's one-hot channels sum to 1, so an all-zero neighbour already tells the
+first convolution "border", on any grid size; an off-board indicator would be the sum of the token
+channels, which that convolution can already compute, so it would add nothing. Training batches
+hold states of one shape each, so each state's softmax runs over exactly its own cells and no
+padding ever enters a batch.
 
-Training budget: full-batch AdamW for at most ``epochs`` passes, stopping early once the mean
-training cross-entropy falls below ``stop_loss``. On 2 CPU cores this fits 10 demonstrations of
-any paper task in seconds, so a sweep of tasks x demo counts x seeds stays affordable.
+Training budget: AdamW for at most ``steps`` gradient steps (one step per shape group and epoch
+by default), stopping early once the training cross-entropy is below ``stop_loss`` (0.01 nats per
+state, i.e. the expert's cell gets ~99% of the probability). On one CPU thread, 10 TwoPileNim or
+CheckmateTactic demonstrations fit exactly in 1-2 seconds; Chase, whose 170 states the network
+cannot fit, uses the whole budget (~10-15 s). Lower ``steps`` or ``channels`` for cheaper sweeps.
 
 PyTorch is an optional extra: this module imports without it, and using :class:`FCNPolicy`
 without it raises an :class:`ImportError` that says ``pip install 'twolip[fcn]'``.
@@ -62,24 +63,27 @@ class FCNSettings:
     """Architecture and training budget of :class:`FCNPolicy`."""
 
     channels: int = 32
-    """Width of every hidden layer (the paper does not give it; 32 is enough to fit 10 demos)."""
+    """Width of every hidden layer. The paper does not give it; 32 fits 10 demonstrations of
+    TwoPileNim and CheckmateTactic exactly, and halving it halves the cost on large grids."""
     layers: int = 8
     """Convolutions in all: in -> channels, ``layers - 2`` x channels -> channels, -> 1 logit."""
-    epochs: int = 300
-    """Most passes over the demonstrated states."""
+    steps: int = 200
+    """Most gradient steps: the compute budget, whatever the number of demonstrations."""
     learning_rate: float = 3e-3
+    """AdamW's step size; 1e-3 fits more slowly within the budget, 1e-2 sometimes overshoots."""
     weight_decay: float = 0.0
     """AdamW's decoupled weight decay."""
     batch_size: int | None = None
-    """States per gradient step; None is the whole training set in one step (full batch)."""
+    """Most states per gradient step, always of one shape; None is all states of a shape."""
     stop_loss: float = 0.01
-    """Stop once an epoch's mean training cross-entropy (nats per state) is below this."""
+    """Stop once the mean training cross-entropy (nats per state) after an epoch is below this."""
     seed: int = 0
+    """Seeds the weights and the batch order (through torch Generators, not the global RNG)."""
     threads: int = 1
     """torch threads while fitting and acting; 1 keeps many runs in parallel processes cheap."""
 
     def __post_init__(self) -> None:
-        for name in ("channels", "layers", "epochs", "threads"):
+        for name in ("channels", "layers", "steps", "threads"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
                 raise ValueError(f"FCNSettings.{name} must be a positive integer, got {value!r}")
@@ -117,7 +121,7 @@ class FCNPolicy:
         self.net: torch.nn.Sequential | None = None
         self.training_seconds: float = 0.0
         self.final_loss: float = math.nan
-        self.epochs_run: int = 0
+        self.steps_run: int = 0
         self.num_states: int = 0
 
     # ------------------------------------------------------------------ network
@@ -143,16 +147,12 @@ class FCNPolicy:
                 torch.nn.init.zeros_(m.bias)
         return net
 
-    def _forward(self, x: torch.Tensor, mask: torch.Tensor | None) -> torch.Tensor:
-        """(B, C, H, W) one-hot -> (B, H, W) logits; ``mask`` re-zeroes padding after each layer."""
+    def _forward(self, x: torch.Tensor) -> torch.Tensor:
+        """(B, C, H, W) one-hot -> (B, H, W) logits."""
         if self.net is None:
             raise RuntimeError("FCNPolicy: call fit(demos) (or from_json) before using the policy")
-        relu = _torch().nn.ReLU
-        for m in self.net:
-            x = m(x)
-            if mask is not None and isinstance(m, relu):
-                x = x * mask
-        return x[:, 0]
+        out: torch.Tensor = self.net(x)[:, 0]
+        return out
 
     def _one_hot(self, codes: npt.NDArray[Any]) -> npt.NDArray[np.float32]:
         """(H, W) codes -> (C, H, W) float32 one-hot, checking the codes against the tokens."""
@@ -200,82 +200,81 @@ class FCNPolicy:
             targets.extend(demo.actions)
         if not states:
             raise ValueError("no demonstrated states: the demonstrations are empty")
-        onehots = [self._one_hot(s) for s in states]
-        for s, (r, c) in zip(states, targets, strict=True):
-            if not (0 <= r < s.shape[0] and 0 <= c < s.shape[1]):
-                raise ValueError(f"expert click {(r, c)} is off its {s.shape[0]}x{s.shape[1]} state")
+        for codes, (r, c) in zip(states, targets, strict=True):
+            if not (0 <= r < codes.shape[0] and 0 <= c < codes.shape[1]):
+                raise ValueError(
+                    f"expert click {(r, c)} is off its {codes.shape[0]}x{codes.shape[1]} state"
+                )
+        by_shape: dict[tuple[int, int], list[int]] = {}
+        for i, codes in enumerate(states):
+            by_shape.setdefault((codes.shape[0], codes.shape[1]), []).append(i)
         n = len(states)
-        heights = np.array([s.shape[0] for s in states])
-        widths = np.array([s.shape[1] for s in states])
-        H, W = int(heights.max()), int(widths.max())
-        x_np = np.zeros((n, len(self.tokens), H, W), dtype=np.float32)
-        mask_np = np.zeros((n, 1, H, W), dtype=np.float32)
-        for i, oh in enumerate(onehots):
-            x_np[i, :, : heights[i], : widths[i]] = oh
-            mask_np[i, :, : heights[i], : widths[i]] = 1.0
-        rows = np.array([r for r, _ in targets])
-        cols = np.array([c for _, c in targets])
-
         s = self.settings
         start = time.perf_counter()
         with self._torch_settings() as torch:
+            groups = []
+            for (_, w), members in sorted(by_shape.items()):
+                x = torch.from_numpy(np.stack([self._one_hot(states[i]) for i in members]))
+                flat = [targets[i][0] * w + targets[i][1] for i in members]
+                groups.append((x, torch.tensor(flat, dtype=torch.int64)))
             self.net = self._build()
-            x_all = torch.from_numpy(x_np)
-            mask_all = torch.from_numpy(mask_np)
             optimizer = torch.optim.AdamW(
                 self.net.parameters(), lr=s.learning_rate, weight_decay=s.weight_decay
             )
             gen = torch.Generator().manual_seed(s.seed)
-            batch = n if s.batch_size is None else min(s.batch_size, n)
-            self.epochs_run = 0
-            for _ in range(s.epochs):
-                order = torch.arange(n) if batch == n else torch.randperm(n, generator=gen)
+            self.steps_run = 0
+            while self.steps_run < s.steps:
+                epoch = self._epoch_batches(torch, groups, gen)
                 total = 0.0
-                for lo in range(0, n, batch):
-                    idx = order[lo : lo + batch].numpy()
-                    loss = self._loss(torch, x_all, mask_all, heights, widths, rows, cols, idx)
+                for g, idx in epoch[: s.steps - self.steps_run]:
+                    x, y = groups[g]
+                    loss = self._loss(torch, x[idx], y[idx])
                     optimizer.zero_grad(set_to_none=True)
                     loss.backward()
                     optimizer.step()
                     total += float(loss.detach()) * len(idx)
-                self.epochs_run += 1
-                if total / n < s.stop_loss:
+                self.steps_run += min(len(epoch), s.steps - self.steps_run)
+                # An epoch's losses come from weights it has since moved on from, so confirm
+                # on the final weights before stopping (a step can overshoot).
+                if total / n < s.stop_loss and self._dataset_loss(torch, groups, n) < s.stop_loss:
                     break
-            with torch.no_grad():
-                everything = np.arange(n)
-                final = self._loss(torch, x_all, mask_all, heights, widths, rows, cols, everything)
-            self.final_loss = float(final)
+            self.final_loss = self._dataset_loss(torch, groups, n)
         self.training_seconds = time.perf_counter() - start
         self.num_states = n
         return self
 
-    def _loss(
-        self,
-        torch: Any,
-        x_all: torch.Tensor,
-        mask_all: torch.Tensor,
-        heights: npt.NDArray[np.int_],
-        widths: npt.NDArray[np.int_],
-        rows: npt.NDArray[np.int_],
-        cols: npt.NDArray[np.int_],
-        idx: npt.NDArray[np.int_],
-    ) -> torch.Tensor:
-        """Mean cross-entropy of the expert's cell over states ``idx``, softmax over real cells."""
-        h, w = int(heights[idx].max()), int(widths[idx].max())
-        sel = torch.from_numpy(np.asarray(idx, dtype=np.int64))
-        x = x_all[sel, :, :h, :w]
-        mask = mask_all[sel, :, :h, :w]
-        logits = self._forward(x, mask).reshape(len(idx), h * w)
-        logits = logits.masked_fill(mask.reshape(len(idx), h * w) == 0, -math.inf)
-        target = torch.from_numpy((rows[idx] * w + cols[idx]).astype(np.int64))
-        return torch.nn.functional.cross_entropy(logits, target)
+    def _epoch_batches(
+        self, torch: Any, groups: list[tuple[torch.Tensor, torch.Tensor]], gen: torch.Generator
+    ) -> list[tuple[int, torch.Tensor]]:
+        """One pass over the states: same-shape batches, shuffled within and across shapes."""
+        size = self.settings.batch_size
+        batches = []
+        for g, (x, _) in enumerate(groups):
+            order = torch.randperm(len(x), generator=gen)
+            step = len(x) if size is None else size
+            batches.extend((g, order[lo : lo + step]) for lo in range(0, len(x), step))
+        shuffle = torch.randperm(len(batches), generator=gen).tolist()
+        return [batches[i] for i in shuffle]
+
+    def _loss(self, torch: Any, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+        """Mean cross-entropy of the expert's cells ``y`` (flat indices) under the cell softmax."""
+        logits = self._forward(x).reshape(len(x), -1)
+        loss: torch.Tensor = torch.nn.functional.cross_entropy(logits, y)
+        return loss
+
+    def _dataset_loss(
+        self, torch: Any, groups: list[tuple[torch.Tensor, torch.Tensor]], n: int
+    ) -> float:
+        """Mean cross-entropy over every training state with the current weights."""
+        with torch.no_grad():
+            return sum(float(self._loss(torch, x, y)) * len(x) for x, y in groups) / n
 
     # ------------------------------------------------------------------ acting
     def logits(self, codes: npt.NDArray[Any]) -> npt.NDArray[np.float64]:
         """One logit per cell of ``codes`` (H, W); the policy is their softmax."""
         x_np = self._one_hot(codes)
         with self._torch_settings() as torch, torch.inference_mode():
-            out = self._forward(torch.from_numpy(x_np)[None], None)[0]
+            out = self._forward(torch.from_numpy(x_np)[None])[0]
             result: npt.NDArray[np.float64] = out.numpy().astype(np.float64)
         return result
 
@@ -309,7 +308,7 @@ class FCNPolicy:
             "stats": {
                 "training_seconds": self.training_seconds,
                 "final_loss": self.final_loss,
-                "epochs_run": self.epochs_run,
+                "steps_run": self.steps_run,
                 "num_states": self.num_states,
             },
             "parameters": params,
@@ -359,6 +358,6 @@ class FCNPolicy:
         policy.net = net
         policy.training_seconds = float(stats.get("training_seconds", 0.0))
         policy.final_loss = float(stats.get("final_loss", math.nan))
-        policy.epochs_run = int(stats.get("epochs_run", 0))
+        policy.steps_run = int(stats.get("steps_run", 0))
         policy.num_states = int(stats.get("num_states", 0))
         return policy

@@ -78,23 +78,24 @@ def _check_xy(X: np.ndarray, y: np.ndarray) -> tuple[BoolMatrix, npt.NDArray[np.
     return X.astype(np.bool_, copy=False), y.astype(np.bool_, copy=False)
 
 
-def bucket_ids(X: np.ndarray) -> tuple[IntArray, int]:
-    """Bucket index of every row (buckets numbered in sorted order of the packed rows), count."""
+def bucket_ids(X: np.ndarray) -> tuple[IntArray, IntArray]:
+    """Bucket of every row, and the first row of every bucket (buckets in packed-row order)."""
     n, m = X.shape
     if n == 0:
-        return np.zeros(0, dtype=np.int64), 0
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
     if m == 0:
-        return np.zeros(n, dtype=np.int64), 1
+        return np.zeros(n, dtype=np.int64), np.zeros(1, dtype=np.int64)
     packed = np.packbits(np.ascontiguousarray(X, dtype=np.bool_), axis=1)
     keys = np.ascontiguousarray(packed).view(np.dtype((np.void, packed.shape[1]))).ravel()
-    uniq, inverse = np.unique(keys, return_inverse=True)
-    return inverse.reshape(-1).astype(np.int64, copy=False), len(uniq)
+    _, first, inverse = np.unique(keys, return_index=True, return_inverse=True)
+    return inverse.reshape(-1).astype(np.int64), first.astype(np.int64)
 
 
 def _bucket_counts(X: np.ndarray, y: np.ndarray) -> tuple[IntArray, IntArray, IntArray]:
     """Bucket id per row, then positives and examples per bucket."""
     X, y = _check_xy(X, y)
-    ids, n_buckets = bucket_ids(X)
+    ids, first = bucket_ids(X)
+    n_buckets = len(first)
     n_pos = np.bincount(ids[y], minlength=n_buckets).astype(np.int64)
     n_all = np.bincount(ids, minlength=n_buckets).astype(np.int64)
     return ids, n_pos, n_all

@@ -22,9 +22,11 @@ recursion limit, restricted builtins and a fresh empty working directory; the pa
 worker whose feature overruns its wall-clock budget and starts a new one. Results come back as
 raw bytes and JSON, never as objects.
 
-Known limits: the static check is the real barrier (rlimits do not stop reading files or sockets
-if a feature ever escaped to ``os``); features are trusted not to need recursion deeper than
-:data:`~twolip.features.sandbox_worker.RECURSION_LIMIT` frames; the limits are Linux rlimits.
+Known limits: the static check is the real barrier (rlimits do not stop reading files or opening
+sockets if a feature ever escaped to ``os``; there is no seccomp or namespace isolation); a
+feature may recurse at most :data:`~twolip.features.sandbox_worker.RECURSION_LIMIT` frames; the
+limits are Linux rlimits (``/proc`` is read for the worker's footprint); the grid a feature sees is
+read-only but attributes are checked by name, not by the type of the object they are read from.
 """
 
 from __future__ import annotations
@@ -82,6 +84,9 @@ MAX_SOURCE_CHARS = 20_000
 MAX_AST_NODES = 5_000
 MAX_AST_DEPTH = 100
 """Nesting beyond this could overflow the C stack of the compiler; real features stay far below."""
+
+_DISPATCH_SECONDS = 1e-4
+"""Rough fixed cost of one feature in a worker (define it, answer), for splitting work."""
 
 STARTUP_SECONDS = 60.0
 """How long a new worker may take to import numpy and report ready before the sandbox gives up."""
@@ -520,7 +525,9 @@ class FeatureSandbox:
     """Evaluates untrusted source features in worker processes (see the module docstring).
 
     Workers start on first use and stay alive between calls; use the sandbox as a context manager
-    or call :meth:`close`. Calls are serialised by a lock (one evaluation at a time).
+    or call :meth:`close`. Each call sends its states to each worker once, then shares the
+    features out among them; a worker that dies or overruns is replaced at once, so one feature
+    never costs the others their results. Calls are serialised by a lock.
     """
 
     def __init__(self, limits: SandboxLimits = SandboxLimits(), workers: int = 2) -> None:
@@ -531,6 +538,8 @@ class FeatureSandbox:
         self._pool = _Pool(limits)
         self._lock = threading.Lock()
         self._closed = False
+        self._costs: dict[str, float] = {}
+        """Seconds per (state, action) pair of each source seen, to split later calls evenly."""
         self._finalizer = weakref.finalize(self, self._pool.shutdown)
 
     # -------------------------------------------------------------------------- lifecycle
@@ -559,6 +568,12 @@ class FeatureSandbox:
     def worker_pids(self) -> list[int]:
         """Process ids of the live workers (for monitoring and tests)."""
         return [w.proc.pid for w in self._pool.procs if w.proc.poll() is None]
+
+    def _record_cost(self, source: str, seconds: Any, pairs: int) -> None:
+        if isinstance(seconds, int | float) and seconds >= 0:
+            if len(self._costs) > 10_000:
+                self._costs.clear()
+            self._costs[source] = float(seconds) / max(1, pairs)
 
     def _check_open(self) -> None:
         if self._closed:
@@ -686,26 +701,44 @@ class _Loop:
 
     # ------------------------------------------------------------------ dispatch
     def begin(self, w: _Proc) -> None:
-        """Give a ready worker this call's states, then features."""
-        if self.call is None:
-            return
-        if w.send(self.call.payload):
-            self.dispatch(w)
-        else:
-            self.retire(w, self.death_reason(w))
+        """Give a ready worker this call's states and its first features, in one write."""
+        if self.call is not None:
+            self.dispatch(w, self.call.payload)
 
-    def dispatch(self, w: _Proc) -> None:
-        """Hand an idle worker its next share of features (a shrinking share: guided scheduling)."""
+    def dispatch(self, w: _Proc, prefix: bytes = b"") -> None:
+        """Hand an idle worker its next share of the features still pending."""
         call = self.call
-        if call is None or w.inflight or not call.pending:
+        if call is None or w.inflight:
             return
-        n = max(1, -(-len(call.pending) // (2 * max(1, len(self.active)))))
-        chunk = [call.pending.popleft() for _ in range(min(n, len(call.pending)))]
+        chunk = self.share(call)
+        if not chunk and not prefix:
+            return
         w.inflight.extend(chunk)
         w.deadline = time.monotonic() + self.limits.wall_seconds_per_feature
-        body = ("features", [(j, *call.jobs[j]) for j in chunk])
-        if not w.send(_frame(pickle.dumps(body, protocol=5))):
+        msg = _frame(pickle.dumps(("features", [(j, *call.jobs[j]) for j in chunk]), protocol=5))
+        if not w.send(prefix + msg):
             self.retire(w, self.death_reason(w))
+
+    def share(self, call: _Call) -> list[int]:
+        """The next features for one worker.
+
+        When the cost of every pending feature is known from earlier calls (the test-time case:
+        the same features on one state after another), a fair share of the estimated time, so
+        each worker needs about one round trip; otherwise a shrinking share (guided scheduling),
+        which balances features of unknown cost.
+        """
+        pending = call.pending
+        costs = [self.box._costs.get(call.jobs[j][0]) for j in pending]
+        if any(c is None for c in costs):
+            n = -(-len(pending) // (2 * max(1, len(self.active))))
+        else:
+            idle = max(1, sum(1 for w in self.active if not w.inflight))
+            est = [_DISPATCH_SECONDS + c * call.total for c in costs if c is not None]
+            fair, n, acc = sum(est) / idle, 0, 0.0
+            while n < len(est) and (acc < fair * 0.999 or n == 0):
+                acc += est[n]
+                n += 1
+        return [pending.popleft() for _ in range(min(n, len(pending)))]
 
     # ------------------------------------------------------------------ receiving
     def on_readable(self, w: _Proc) -> None:
@@ -756,6 +789,7 @@ class _Loop:
         if kind == "ok" and len(body) == call.total:
             values = np.frombuffer(body, dtype=np.uint8).astype(bool)
             call.results[w.inflight[0]] = (values, None)
+            self.box._record_cost(call.jobs[w.inflight[0]][0], header.get("dt"), call.total)
         elif kind == "err":
             call.results[w.inflight[0]] = (None, str(header.get("error"))[:500])
         else:

@@ -1,13 +1,14 @@
 """The sandbox's worker process, and the allowlists both sides share.
 
-:mod:`twolip.features.sandbox` starts this file as a script (``python sandbox_worker.py CONFIG``)
-(with ``-P``, so its own directory is not on ``sys.path``) and talks to it over stdin/stdout. It
+:mod:`twolip.features.sandbox` starts this file as a script (``python -P sandbox_worker.py
+CONFIG``, so its own directory is not on ``sys.path``) and talks to it over stdin/stdout. It
 imports only the standard library and numpy: no twolip code is loaded where untrusted code runs.
 
 Protocol: every message is an 8-byte big-endian length and a body. Parent -> worker bodies are
 pickles (the trusted direction): ``("states", vocab, codes, shapes, cells, counts)``, then
-``("features", [(i, source, function_name), ...])``; the worker answers each feature in turn. Worker -> parent bodies are a 4-byte JSON header length, the JSON
-header and a raw payload: plain data only, so nothing the untrusted code built crosses back.
+``("features", [(i, source, function_name), ...])``; the worker answers each feature in turn.
+Worker -> parent bodies are a 4-byte JSON header length, a 4-byte payload length, the JSON header
+and a raw payload: plain data only, so nothing the untrusted code built crosses back.
 """
 
 from __future__ import annotations
@@ -21,6 +22,7 @@ import resource
 import signal
 import struct
 import sys
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -216,10 +218,8 @@ class _Worker:
                     out[k] = 1
                 elif v is not False:
                     if not isinstance(v, np_bool):
-                        return (
-                            f"returned non-Boolean {_clip(type(v).__name__)} at state {i} action {a}",
-                            b"",
-                        )
+                        kind = _clip(type(v).__name__)
+                        return f"returned non-Boolean {kind} at state {i} action {a}", b""
                     out[k] = 1 if v else 0
                 k += 1
         return None, bytes(out)
@@ -281,9 +281,10 @@ def main() -> None:
             worker.set_states(*msg[1:])
         elif msg[0] == "features":
             for i, source, name in msg[1]:
+                start = time.perf_counter()
                 error, values = worker.run(source, name)
                 if error is None:
-                    _send(fd_out, {"t": "ok", "i": i}, values)
+                    _send(fd_out, {"t": "ok", "i": i, "dt": time.perf_counter() - start}, values)
                 else:
                     _send(fd_out, {"t": "err", "i": i, "error": _clip(error)})
         else:

@@ -214,12 +214,16 @@ def _as_string_grid(grid: Any, task: str) -> npt.NDArray[np.str_]:
     """Check the shape of a token grid and return it as a numpy unicode array."""
     if isinstance(grid, np.ndarray):
         if grid.ndim != 2:
-            raise InvalidGridError(f"{task}: expected a 2-D grid, got an array of shape {grid.shape}")
+            raise InvalidGridError(
+                f"{task}: expected a 2-D grid, got an array of shape {grid.shape}"
+            )
         rows: Sequence[Any] = grid.tolist()
     elif isinstance(grid, Sequence) and not isinstance(grid, str):
         rows = grid
     else:
-        raise InvalidGridError(f"{task}: expected a grid (a list of rows), got {type(grid).__name__}")
+        raise InvalidGridError(
+            f"{task}: expected a grid (a list of rows), got {type(grid).__name__}"
+        )
     if len(rows) == 0:
         raise InvalidGridError(f"{task}: the grid has no rows; expected at least one row")
     width = None

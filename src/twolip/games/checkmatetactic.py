@@ -3,13 +3,12 @@
 A move takes two clicks: select one of your pieces (it turns into its ``highlighted_*`` form and
 the selection sticks), then click one of its legal destinations. The queen's line of attack
 passes through the black king (x-ray). After a white move the built-in black king selects
-itself and steps to its first legal square in the direction order below; when it has none
-(stalemate) its turn is silently skipped.
+itself and steps to its first legal square in the original's direction order; when it has none
+(stalemate) its turn is silently skipped and white moves again.
 
-The board holds three pieces, so the hot loop works on a sparse ``{(row, col): code}`` dict taken
-from one ``np.flatnonzero`` and asks "is this square attacked?" only for the few squares a king
-could step to, instead of building whole attack masks as the original does. Only the cells that
-changed are written back.
+The board holds three pieces, so the hot loop works on a sparse ``{(row, col): code}`` dict and
+asks "is this square attacked?" only for the few squares a king could step to, instead of
+building whole attack masks as the original does. Only the cells that changed are written back.
 """
 
 from __future__ import annotations
@@ -66,27 +65,23 @@ def _first(pieces: Pieces, code: int) -> Square | None:
     return best
 
 
-def _ray_clear(src: Square, dst: Square, side: frozenset[int], pieces: Pieces) -> bool:
-    """Whether a queen of ``side`` on ``src`` sees ``dst`` along one of its 8 lines.
+def _ray_clear(sr: int, sc: int, dr: int, dc: int, side: frozenset[int], pieces: Pieces) -> bool:
+    """Whether a queen of ``side`` on (sr, sc) sees the square (dr, dc) away along a line.
 
-    The ray stops before a piece of its own side, passes through an enemy king (x-ray) and
-    stops on any other enemy piece, so only pieces strictly between the two squares matter;
-    with three pieces on the board, testing each piece is cheaper than walking the ray.
+    (dr, dc) must be a nonzero offset along one of the 8 lines. The ray stops before a piece of
+    its own side, passes through an enemy king (x-ray) and stops on any other enemy piece, so
+    only pieces strictly between the two squares matter; with three pieces on the board,
+    testing each piece is cheaper than walking the ray.
     """
-    dr, dc = dst[0] - src[0], dst[1] - src[1]
-    if dr == 0:
-        if dc == 0:
-            return False
-    elif dc != 0 and abs(dr) != abs(dc):
-        return False
-    n = max(abs(dr), abs(dc))
-    ur, uc = (dr > 0) - (dr < 0), (dc > 0) - (dc < 0)
-    sr, sc = src
+    ur = (dr > 0) - (dr < 0)
+    uc = (dc > 0) - (dc < 0)
+    n = dr * ur if ur else dc * uc
     for (pr, pc), code in pieces.items():
         if code in _KINGS and code not in side:
             continue
-        qr, qc = pr - sr, pc - sc
-        t = max(abs(qr), abs(qc))
+        qr = pr - sr
+        qc = pc - sc
+        t = qr * ur if ur else qc * uc
         if 0 < t < n and qr == t * ur and qc == t * uc:
             return False
     return True
@@ -96,28 +91,26 @@ def _attacked(sq: Square, side: frozenset[int], pieces: Pieces, captured: bool =
     """Whether ``side`` attacks ``sq``: a piece's own square, a king's neighbours, queen moves.
 
     ``captured`` asks the question with the piece on ``sq`` taken off the board, as the
-    original does before letting a king capture.
+    original does before letting a king capture (that piece never blocks a ray to ``sq``).
     """
     tr, tc = sq
-    for pos, code in pieces.items():
+    for (pr, pc), code in pieces.items():
         if code not in side:
             continue
-        if pos == sq:
+        dr = tr - pr
+        dc = tc - pc
+        if dr == 0 and dc == 0:
             if captured:
                 continue
             return True
         if code in _KINGS:
-            if -1 <= pos[0] - tr <= 1 and -1 <= pos[1] - tc <= 1:
+            if -1 <= dr <= 1 and -1 <= dc <= 1:
                 return True
-        elif _ray_clear(pos, sq, side, pieces if not captured else _without(pieces, sq)):
+        elif (dr == 0 or dc == 0 or dr == dc or dr == -dc) and _ray_clear(
+            pr, pc, dr, dc, side, pieces
+        ):
             return True
     return False
-
-
-def _without(pieces: Pieces, sq: Square) -> Pieces:
-    out = dict(pieces)
-    del out[sq]
-    return out
 
 
 def _king_may_go(src: Square, dst: Square, pieces: Pieces) -> bool:
@@ -131,32 +124,50 @@ def _king_may_go(src: Square, dst: Square, pieces: Pieces) -> bool:
     return not _attacked(dst, _ENEMY[code], pieces, captured=True)
 
 
-def _first_king_move(src: Square, pieces: Pieces, h: int, w: int) -> Square | None:
-    """The king's first legal move in the original's direction order, or None."""
+Memo = dict[tuple[object, ...], Square | None]
+
+
+def _first_king_move(src: Square, pieces: Pieces, h: int, w: int, memo: Memo) -> Square | None:
+    """The king's first legal move in the original's direction order, or None.
+
+    One step asks this several times about the same position, so answers are kept in ``memo``.
+    """
+    key = (src, *pieces.items())
+    if key in memo:
+        return memo[key]
     r, c = src
+    move = None
     for dr, dc in _DIRECTIONS:
         nr, nc = r + dr, c + dc
         if 0 <= nr < h and 0 <= nc < w and _king_may_go(src, (nr, nc), pieces):
-            return nr, nc
-    return None
+            move = (nr, nc)
+            break
+    memo[key] = move
+    return move
 
 
 def _is_legal(src: Square, dst: Square, pieces: Pieces) -> bool:
-    code = pieces[src]
-    if code in _KINGS:
-        if max(abs(dst[0] - src[0]), abs(dst[1] - src[1])) != 1:
-            return False
-        return _king_may_go(src, dst, pieces)
-    return pieces.get(dst, EMPTY) not in _WHITE and _ray_clear(src, dst, _WHITE, pieces)
+    """Whether the piece on ``src`` may move to ``dst``."""
+    dr, dc = dst[0] - src[0], dst[1] - src[1]
+    if pieces[src] in _KINGS:
+        return (
+            -1 <= dr <= 1
+            and -1 <= dc <= 1
+            and (dr != 0 or dc != 0)
+            and _king_may_go(src, dst, pieces)
+        )
+    if (dr == 0 and dc == 0) or not (dr == 0 or dc == 0 or dr == dc or dr == -dc):
+        return False
+    return pieces.get(dst, EMPTY) not in _WHITE and _ray_clear(*src, dr, dc, _WHITE, pieces)
 
 
-def _checkmate(pieces: Pieces, h: int, w: int) -> bool:
+def _checkmate(pieces: Pieces, h: int, w: int, memo: Memo) -> bool:
     """The original's ``checkmate``: only unhighlighted kings count, black first, then white."""
     for king in (BK, WK):
         pos = _first(pieces, king)
         if pos is None:
             return False
-        if _first_king_move(pos, pieces, h, w) is not None:
+        if _first_king_move(pos, pieces, h, w, memo) is not None:
             continue
         if _attacked(pos, _ENEMY[king], pieces):
             return True
@@ -174,10 +185,9 @@ def _black_king(pieces: Pieces) -> Square:
     return min(found)
 
 
-def _stalemate(pieces: Pieces, h: int, w: int, player: int) -> bool:
-    """Black to move without a legal move; raises when there is no black king at all."""
-    pos = _black_king(pieces)
-    return player == 1 and _first_king_move(pos, pieces, h, w) is None
+def _stalemate(pieces: Pieces, h: int, w: int, memo: Memo) -> bool:
+    """Black, to move, has no legal move; raises when there is no black king at all."""
+    return _first_king_move(_black_king(pieces), pieces, h, w, memo) is None
 
 
 # --------------------------------------------------------------------------- dynamics
@@ -203,13 +213,13 @@ def _transition(pieces: Pieces, player: int, action: Square) -> int:
     return player
 
 
-def _black_reply(pieces: Pieces, h: int, w: int) -> Square:
+def _black_reply(pieces: Pieces, h: int, w: int, memo: Memo) -> Square:
     """The built-in opponent: select the black king, then take its first legal move."""
     pos = _first(pieces, BK)
     if pos is not None:
         return pos
     pos = _first(pieces, HBK)
-    move = None if pos is None else _first_king_move(pos, pieces, h, w)
+    move = None if pos is None else _first_king_move(pos, pieces, h, w, memo)
     if move is None:  # the stalemate test before each reply rules this out
         raise UnsupportedStateError("CheckmateTactic: the black king has no move to make")
     return move
@@ -330,18 +340,25 @@ class CheckmateTactic(Game):
         pieces = _pieces(codes)
         before = dict(pieces)
         player = _transition(pieces, 0, action)
+        memo: Memo = {}
+        mate = None
         clicks = 0
-        while player == 1 and not (
-            _checkmate(pieces, h, w) or _stalemate(pieces, h, w, player)
-        ):
-            player = _transition(pieces, player, _black_reply(pieces, h, w))
+        while player == 1:
+            if _checkmate(pieces, h, w, memo):
+                mate = True
+                break
+            if _stalemate(pieces, h, w, memo):  # black's turn is skipped
+                mate = False
+                break
+            player = _transition(pieces, player, _black_reply(pieces, h, w, memo))
             clicks += 1
             if clicks > _MAX_OPPONENT_CLICKS:
                 raise UnsupportedStateError(
                     "CheckmateTactic: the black king's reply is stuck (the original stops in "
                     "the debugger after 100 clicks)"
                 )
-        mate = _checkmate(pieces, h, w)
+        if mate is None:
+            mate = _checkmate(pieces, h, w, memo)
         if not mate:
             _black_king(pieces)  # the original's done test crashes without a black king
         new = codes.copy()

@@ -53,7 +53,9 @@ def load_instances(path: str | Path) -> InstanceSet:
         raise InstanceFileError(f"{p}: unknown task {task!r}; expected one of {', '.join(TASKS)}")
     instances = data.get("instances")
     if not isinstance(instances, list) or not instances:
-        raise InstanceFileError(f"{p}: 'instances' must be a non-empty list of {{'id', 'grid'}} objects")
+        raise InstanceFileError(
+            f"{p}: 'instances' must be a non-empty list of {{'id', 'grid'}} objects"
+        )
     game = get_game(task)
     ids: list[int] = []
     codes: list[CodeGrid] = []

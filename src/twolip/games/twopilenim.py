@@ -5,7 +5,8 @@ column. Clicking a token removes it and every token above it; the built-in oppon
 equalises the piles (or, with equal piles, takes one token from the left pile). The expert plays
 that same rule, and since the piles start unequal it always wins.
 
-Only tokens and empty cells exist, so codes are 0/1 and "no token left" is ``not grid.any()``.
+Only tokens and empty cells exist (codes 0 and 1), so emptying a stretch of a column removes
+exactly the tokens in it.
 """
 
 from __future__ import annotations
@@ -27,51 +28,54 @@ _MAX_TRIES = 100
 
 
 # --------------------------------------------------------------------------- dynamics
-def _lowest_empty_row(codes: CodeGrid) -> int | None:
-    """Largest row index holding an ``empty`` cell in any column (None when there is none)."""
-    rows = np.flatnonzero(codes.min(axis=1) == EMPTY)
-    return int(rows[-1]) if rows.size else None
+# The grid is handled as a bytearray of its row-major codes: ``bytes.rfind`` (memchr) finds the
+# lowest empty cell and ``in`` finds a token, far cheaper than numpy calls on a 2 x 41 grid.
+_EMPTY_BYTE = bytes([EMPTY])
+_TOKEN_BYTE = bytes([TOKEN])
 
 
-def _reply(codes: CodeGrid) -> Action:
+def _reply(buf: bytes | bytearray, h: int, w: int) -> Action:
     """The rule shared by the opponent and the expert: equalise, else take one from the left.
 
-    Raises ``IndexError`` or ``LookupError`` where the original's rule breaks (no empty cell, a
-    one-column grid, or nothing to take below the lowest empty row).
+    Raises ``LookupError`` where the original's rule breaks (no empty cell, a one-column grid,
+    or nothing to take below the lowest empty row).
     """
-    r1 = _lowest_empty_row(codes)
-    if r1 is None:
+    last = buf.rfind(_EMPTY_BYTE)
+    if last < 0:
         raise LookupError("there is no empty cell, so the rule has no lowest empty row")
-    if codes[r1, 0] == TOKEN:
+    r1 = last // w
+    if buf[r1 * w] == TOKEN:
         return r1, 0
-    if codes.shape[1] < 2:
-        raise IndexError("the grid has one column, so the rule reads off the board")
-    if codes[r1, 1] == TOKEN:
+    if w < 2:
+        raise LookupError("the grid has one column, so the rule reads off the board")
+    if buf[r1 * w + 1] == TOKEN:
         return r1, 1
-    if r1 + 1 >= codes.shape[0]:
-        raise IndexError(f"row {r1} is the bottom row and empty, so the rule clicks below the board")
+    if r1 + 1 >= h:
+        raise LookupError(
+            f"row {r1} is the bottom row and empty, so the rule clicks below the board"
+        )
     return r1 + 1, 0
 
 
-def _take(codes: CodeGrid, r: int, c: int) -> None:
+def _take(buf: bytearray, r: int, c: int, w: int) -> None:
     """Remove the token at (r, c) and every token above it, in place."""
-    codes[: r + 1, c] = EMPTY
+    buf[c : (r + 1) * w : w] = bytes(r + 1)
 
 
-def _reward(before: CodeGrid, action: Action, done: bool) -> float:
+def _reward(before: bytes, h: int, w: int, action: Action, done: bool) -> float:
     """1 iff the board is now empty and the click took the last tokens, as the original tests it."""
     r, c = action
-    if not done or r != before.shape[0] - 1:
+    if not done or r != h - 1:
         return 0.0
     if c == 0:
-        if before.shape[1] < 2:
+        if w < 2:
             raise UnsupportedStateError(
                 "TwoPileNim: the board is empty on a one-column grid and the original's reward "
                 "reads the missing right pile; use a grid exactly 2 columns wide"
             )
-        return 1.0 if not before[:, 1].any() else 0.0
+        return 0.0 if _TOKEN_BYTE in before[1::w] else 1.0
     if c == 1:
-        return 1.0 if not before[:, 0].any() else 0.0
+        return 0.0 if _TOKEN_BYTE in before[0::w] else 1.0
     return 0.0
 
 
@@ -144,29 +148,31 @@ class TwoPileNim(Game):
 
     def step_codes(self, codes: CodeGrid, action: Action) -> tuple[CodeGrid, float, bool]:
         """The agent's click, then the opponent's reply if the click took something."""
+        h, w = codes.shape
         r, c = action
-        new = codes.copy()
-        if codes[r, c] == TOKEN:
-            _take(new, r, c)
-            if new.any():
+        before = codes.tobytes()
+        buf = bytearray(before)
+        if buf[r * w + c] == TOKEN:
+            _take(buf, r, c, w)
+            if _TOKEN_BYTE in buf:
                 try:
-                    orow, ocol = _reply(new)
-                except (IndexError, LookupError) as exc:
+                    orow, ocol = _reply(buf, h, w)
+                except LookupError as exc:
                     raise UnsupportedStateError(
                         f"TwoPileNim: the opponent cannot move here ({exc}); the original "
                         "crashes. Use two solid piles stacked at the bottom of a 2-column grid"
                     ) from None
-                _take(new, orow, ocol)
-        done = not new.any()
-        return new, _reward(codes, action, done), done
+                _take(buf, orow, ocol, w)
+        done = _TOKEN_BYTE not in buf
+        new = np.frombuffer(buf, dtype=np.int8).reshape(h, w)
+        return new, _reward(before, h, w, action, done), done
 
     def expert_codes(self, codes: CodeGrid) -> Action:
         """The opponent's own rule (equalise the piles), which wins from unequal piles."""
         try:
-            r, c = _reply(codes)
-        except (IndexError, LookupError) as exc:
+            return _reply(codes.tobytes(), *codes.shape)
+        except LookupError as exc:
             raise ExpertError(f"TwoPileNim: the expert cannot act here: {exc}") from None
-        return int(r), int(c)
 
     def canonical_codes(self) -> list[CodeGrid]:
         return [c.copy() for c in _canonical()]

@@ -2,16 +2,17 @@
 
 It starts from the grammar's first few programs and, each round, searches a larger pool of
 programs (best first by prior, evaluated vectorized over whole grids) for those that split the
-top collision buckets. A candidate's score trades the training errors it removes from R*'s
-numerator against its prior, ``gain * gain_weight + log_prior`` (a description-length view:
-an error is worth ``gain_weight`` nats), so simple programs win ties and a complex one must
-remove several errors to be chosen. Several features are picked greedily per round, each
-scored on the buckets as split by the ones before it.
+top collision buckets. A candidate's gain is the number of errors it removes from R*'s
+numerator on those buckets; when no single program removes one (a conjunction is needed), the
+gain is the Gini impurity it removes instead, which rewards any separation of positives from
+negatives. Among the candidates whose gain is at least ``near_best`` times the best gain, the
+one with the highest prior wins, so a simple program beats a slightly better complex one.
+Several features are picked greedily per round, each on the buckets as split by the ones
+before it; the loop then keeps the round only if R* fell.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -31,7 +32,7 @@ class GuidedProposer:
     initial_programs: int = 20
     pool_size: int = 5000
     per_round: int = 4
-    gain_weight: float = math.log(100.0)
+    near_best: float = 0.5
     name: str = "guided"
     _pool: list[Program] = field(default_factory=list, init=False, repr=False)
     _evaluator: ProgramEvaluator | None = field(default=None, init=False, repr=False)
@@ -99,11 +100,15 @@ class GuidedProposer:
         usable = np.array([p.text not in self._used for p in self._pool])
         chosen: list[Feature] = []
         for _ in range(self.per_round):
-            gain = _split_gain(C, y, bucket_of)
-            score = np.where(usable & (gain > 0), gain * self.gain_weight + priors, -np.inf)
-            best = int(np.argmax(score))
-            if not np.isfinite(score[best]):
+            errors, gini = _split_gain(C, y, bucket_of)
+            errors = np.where(usable, errors, 0)
+            gini = np.where(usable, gini, 0.0)
+            gain = errors.astype(np.float64) if errors.max() > 0 else gini
+            top = gain.max()
+            if top <= 1e-12:
                 break
+            near_best = usable & (gain >= self.near_best * top)
+            best = int(np.argmax(np.where(near_best, priors, -np.inf)))
             p = self._pool[best]
             index = len(request.library) + len(chosen) + 1
             chosen.append(dsl_feature(p.text, p.log_prior, index, origin=f"guided-{request.round}"))
@@ -113,19 +118,25 @@ class GuidedProposer:
         return chosen
 
 
+def _impurity(p: npt.NDArray[np.int64], n: npt.NDArray[np.int64]) -> npt.NDArray[np.float64]:
+    """Gini impurity of a bucket in example units: 2 p n / (p + n); 0 for an empty bucket."""
+    tot = p + n
+    out: npt.NDArray[np.float64] = np.divide(2.0 * p * n, tot, out=np.zeros(p.shape), where=tot > 0)
+    return out
+
+
 def _split_gain(
     C: npt.NDArray[np.bool_], y: npt.NDArray[np.bool_], bucket_of: npt.NDArray[np.int64]
-) -> npt.NDArray[np.int64]:
-    """For each candidate column, how many errors of R*'s numerator splitting by it removes."""
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:
+    """For each candidate column: errors of R*'s numerator removed, and Gini impurity removed."""
     order = np.lexsort((~y, bucket_of))
     b, yy, Cs = bucket_of[order], y[order], C[order].view(np.uint8)
     key = b * 2 + (~yy)
     starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
     ones = np.add.reduceat(Cs, starts, axis=0, dtype=np.int64)
     sizes = np.diff(np.r_[starts, len(key)])
-    group_bucket = b[starts]
     group_pos = yy[starts]
-    _, gb = np.unique(group_bucket, return_inverse=True)
+    _, gb = np.unique(b[starts], return_inverse=True)
     nb = int(gb.max()) + 1
     m = C.shape[1]
     p1 = np.zeros((nb, m), dtype=np.int64)
@@ -136,7 +147,7 @@ def _split_gain(
     n1[gb[~group_pos]] = ones[~group_pos]
     p_tot[gb[group_pos]] = sizes[group_pos]
     n_tot[gb[~group_pos]] = sizes[~group_pos]
-    before = np.minimum(p_tot, n_tot).sum()
-    after = np.minimum(p1, n1) + np.minimum(p_tot[:, None] - p1, n_tot[:, None] - n1)
-    gain: npt.NDArray[np.int64] = before - after.sum(axis=0)
-    return gain
+    p0, n0 = p_tot[:, None] - p1, n_tot[:, None] - n1
+    errors = np.minimum(p_tot, n_tot).sum() - (np.minimum(p1, n1) + np.minimum(p0, n0)).sum(axis=0)
+    gini = _impurity(p_tot, n_tot).sum() - (_impurity(p1, n1) + _impurity(p0, n0)).sum(axis=0)
+    return errors, gini

@@ -137,9 +137,9 @@ def induce_library(
         f"R* = {report.r_star:.4f}, {report.n_mixed} mixed buckets"
     )
     result = InducedLibrary(library, X, report, verdicts)
-    queries = 0
     refusals = 0
     for k in range(1, rounds + 1):
+        queries = k - 1
         if report.n_mixed == 0:
             result.stopped_because = "no collisions remain"
             break
@@ -151,7 +151,6 @@ def induce_library(
             break
         t0 = time.perf_counter()
         request = RepairRequest(k, game, data, library, X, report, top_buckets)
-        queries += 1
         try:
             new = _unique_ids(proposer.repair(request), library, f"repair-{k}")
         except TwolipError as exc:

@@ -17,6 +17,4 @@ def oracle_library(game: Game, num_programs: int) -> FeatureLibrary:
     if num_programs < 1:
         raise ValueError(f"the number of programs must be >= 1, got {num_programs}")
     programs = enumerate_programs(LPP_OBJECT_TYPES.get(game.name, game.tokens), num_programs)
-    return FeatureLibrary(
-        [dsl_feature(p.text, p.log_prior, i) for i, p in enumerate(programs, 1)]
-    )
+    return FeatureLibrary([dsl_feature(p.text, p.log_prior, i) for i, p in enumerate(programs, 1)])

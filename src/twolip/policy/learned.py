@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import json
 import platform
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -25,6 +24,7 @@ from twolip.policy.dnf import DNF
 from twolip.policy.mixture import MixturePolicy
 
 FORMAT_VERSION = 1
+SCORE_CACHE_SIZE = 4096
 
 
 @dataclass
@@ -42,6 +42,9 @@ class LearnedPolicy:
     use_map: bool = False
     _engine: FeatureEngine | None = field(default=None, repr=False, compare=False)
     _mixture: MixturePolicy | None = field(default=None, repr=False, compare=False)
+    _score_cache: dict[tuple[tuple[int, ...], bytes], npt.NDArray[np.float64]] = field(
+        default_factory=dict, repr=False, compare=False
+    )
 
     # ------------------------------------------------------------------ acting
     def _ready(self) -> tuple[FeatureEngine, MixturePolicy]:
@@ -55,9 +58,21 @@ class LearnedPolicy:
         return self._engine, self._mixture
 
     def scores(self, codes: CodeGrid) -> npt.NDArray[np.float64]:
-        """S_q(s, a) for every cell (posterior expected admissibility, or the MAP's 0/1)."""
-        engine, mixture = self._ready()
-        return mixture.scores(engine.masks(codes))
+        """S_q(s, a) for every cell (posterior expected admissibility, or the MAP's 0/1).
+
+        Scores are a pure function of the state, so a state seen again (a policy stuck
+        clicking a no-op cell) is answered from a small cache.
+        """
+        key = (codes.shape, codes.tobytes())
+        hit = self._score_cache.get(key)
+        if hit is None:
+            engine, mixture = self._ready()
+            hit = mixture.scores(engine.masks(codes))
+            hit.flags.writeable = False
+            if len(self._score_cache) >= SCORE_CACHE_SIZE:
+                self._score_cache.pop(next(iter(self._score_cache)))
+            self._score_cache[key] = hit
+        return hit
 
     def act(self, codes: CodeGrid, rng: np.random.Generator) -> Action:
         """argmax_a S_q(s, a); ties (including no cell above zero) broken uniformly by ``rng``."""
@@ -83,6 +98,7 @@ class LearnedPolicy:
             self._engine.close()
         self._engine = None
         self._mixture = None
+        self._score_cache.clear()
 
     # ------------------------------------------------------------------ reading
     @property
@@ -193,7 +209,3 @@ def _versions() -> dict[str, str]:
         "scikit-learn": sklearn.__version__,
         "gymnasium": gymnasium.__version__,
     }
-
-
-def particles_from_json(data: Sequence[Any]) -> list[DNF]:
-    return [DNF.from_json(p) for p in data]

@@ -7,7 +7,7 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 
-from twolip.policy.dnf import DNF
+from twolip.policy.dnf import DNF, evaluate_feature_major
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -58,10 +58,12 @@ class MixturePolicy:
         F = np.asarray(F)
         if F.ndim != 3:
             raise ValueError(f"feature masks must have shape (m, H, W), got {F.shape}")
-        out = np.zeros(F.shape[1:], dtype=np.float64)
-        for particle, wk in self._active:
-            out += wk * particle.evaluate_masks(F)
-        return out
+        cells = F.reshape(F.shape[0], F.shape[1] * F.shape[2])
+        H = evaluate_feature_major([p for p, _ in self._active], cells)
+        out = np.zeros(H.shape[1], dtype=np.float64)
+        for (_, wk), allowed in zip(self._active, H, strict=True):
+            out += wk * allowed
+        return out.reshape(F.shape[1:])
 
     def choose(self, scores: np.ndarray, rng: np.random.Generator) -> tuple[int, int]:
         """A cell of maximum score, uniformly at random among exact ties.

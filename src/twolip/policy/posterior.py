@@ -103,20 +103,22 @@ def log_likelihood(
     if used and used[-1] >= X.shape[1]:
         raise ValueError(f"a particle reads feature {used[-1]} but X has {X.shape[1]} columns")
     Xu = X[:, used]
-    ids, n_buckets = bucket_ids(Xu)
-    first = np.full(n_buckets, max(len(y), 1), dtype=np.int64)
-    np.minimum.at(first, ids, np.arange(len(y)))
+    ids, first = bucket_ids(Xu)
+    n_buckets = len(first)
     w_pos = np.bincount(ids, weights=w * y, minlength=n_buckets)
     w_neg = np.bincount(ids, weights=w * ~y, minlength=n_buckets)
-    to_local = np.zeros(used[-1] + 1 if used else 0, dtype=np.int64)
-    to_local[used] = np.arange(len(used))
-    local = [p.remap(to_local) for p in particles]
-    H = evaluate_many(local, Xu[first]).astype(np.float64)  # (buckets, K)
-    fn = w_pos @ (1.0 - H)  # weight of positives each particle rejects
-    fp = w_neg @ H  # weight of negatives each particle allows
+    H = evaluate_many(particles, X[first])  # (buckets, K) bool
+    W_pos, W_neg = float(w_pos.sum()), float(w_neg.sum())
+    tp = np.empty(len(particles))
+    fp = np.empty(len(particles))
+    step = max(1, (1 << 22) // max(1, n_buckets))  # bounds the float copy of H to 32 MB
+    for k0 in range(0, len(particles), step):
+        Hk = H[:, k0 : k0 + step].astype(np.float64)
+        tp[k0 : k0 + step] = w_pos @ Hk
+        fp[k0 : k0 + step] = w_neg @ Hk  # weight of negatives each particle allows
+    fn = np.maximum(W_pos - tp, 0.0)  # weight of positives each particle rejects
     log_fn, log_tp = math.log(eps_fn), math.log1p(-eps_fn)
     log_fp, log_tn = math.log(eps_fp), math.log1p(-eps_fp)
-    W_pos, W_neg = float(w_pos.sum()), float(w_neg.sum())
     out: FloatArray = (
         W_pos * log_tp + fn * (log_fn - log_tp) + W_neg * log_tn + fp * (log_fp - log_tn)
     )

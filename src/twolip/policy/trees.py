@@ -25,35 +25,57 @@ from twolip.policy.dnf import DNF, FALSE, TRUE, Clause, Literal
 FloatArray = npt.NDArray[np.float64]
 
 
-def tree_to_dnf(tree: DecisionTreeClassifier, columns: Sequence[int]) -> DNF:
+def tree_to_dnf(
+    tree: DecisionTreeClassifier, columns: Sequence[int], *, depth: int | None = None
+) -> DNF:
     """The positive region of a fitted Boolean-feature tree as a DNF over ``columns``.
 
     Tree feature ``i`` becomes literal index ``columns[i]``; a split sends ``feature <= 0.5``
-    (False) left. Each root-to-leaf path to a *positive* leaf is one clause. A leaf is positive
-    when its positive-class value strictly exceeds its negative-class value. ``tree_.value``
-    holds the class totals weighted by ``class_weight`` and ``sample_weight`` (as fractions in
-    recent scikit-learn), which is what ``predict`` takes the argmax of, and argmax resolves an
-    exact tie to ``classes_[0]`` (False); so the DNF equals ``predict`` on every Boolean input,
-    tied leaves included.
+    (False) left. A node is *positive* when its positive-class value strictly exceeds its
+    negative-class value. ``tree_.value`` holds the class totals weighted by ``class_weight``
+    and ``sample_weight`` (as fractions in recent scikit-learn), which is what ``predict`` takes
+    the argmax of, and argmax resolves an exact tie to ``classes_[0]`` (False); so the DNF
+    equals ``predict`` on every Boolean input, tied leaves included.
+
+    One clause per root path to a positive leaf, except that a subtree whose leaves are all
+    positive gives one clause for its root (same function, fewer literals). With ``depth``, the
+    tree is read as if cut there: nodes at that depth act as leaves, labelled by their own
+    weighted majority.
     """
     classes = [bool(c) for c in tree.classes_]
     if any(c not in (0, 1) for c in tree.classes_) or len(set(classes)) != len(classes):
         raise ValueError(f"tree must be fit on Boolean labels, got classes {tree.classes_!r}")
     if len(classes) == 1:
         return TRUE if classes[0] else FALSE
+    if depth is not None and depth < 0:
+        raise ValueError(f"depth must be >= 0, got {depth}")
     pos, neg = classes.index(True), classes.index(False)
     t = tree.tree_
     if t.n_features > len(columns):
         raise ValueError(f"tree reads {t.n_features} features but {len(columns)} columns given")
+    left, right = t.children_left, t.children_right
+    n_nodes = t.node_count
+    positive = t.value[:, 0, pos] > t.value[:, 0, neg]
+    level = np.zeros(n_nodes, dtype=np.int64)
+    for node in range(n_nodes):  # sklearn numbers a node before its children
+        if left[node] != -1:
+            level[left[node]] = level[right[node]] = level[node] + 1
+    stop = left == -1
+    if depth is not None:
+        stop |= level >= depth
+    all_pos = positive.copy()
+    for node in range(n_nodes - 1, -1, -1):
+        if not stop[node]:
+            all_pos[node] = all_pos[left[node]] and all_pos[right[node]]
+
     clauses: list[Clause] = []
     stack: list[tuple[int, tuple[Literal, ...]]] = [(0, ())]
     while stack:
         node, path = stack.pop()
-        left, right = int(t.children_left[node]), int(t.children_right[node])
-        if left == right:  # a leaf: sklearn marks both children -1
-            value = t.value[node, 0]
-            if value[pos] > value[neg]:
-                clauses.append(path)
+        if all_pos[node]:
+            clauses.append(path)
+            continue
+        if stop[node]:
             continue
         threshold = float(t.threshold[node])
         if not 0.0 <= threshold < 1.0:
@@ -62,8 +84,8 @@ def tree_to_dnf(tree: DecisionTreeClassifier, columns: Sequence[int]) -> DNF:
                 "the tree was not fit on Boolean features"
             )
         col = int(columns[int(t.feature[node])])
-        stack.append((right, (*path, (col, True))))
-        stack.append((left, (*path, (col, False))))
+        stack.append((int(right[node]), (*path, (col, True))))
+        stack.append((int(left[node]), (*path, (col, False))))
     return DNF(tuple(clauses))
 
 
@@ -122,9 +144,7 @@ def _useful_positions(Xo: npt.NDArray[np.bool_]) -> npt.NDArray[np.int64]:
     """Positions of the first copy of each distinct non-constant column, increasing."""
     if Xo.shape[1] == 0:
         return np.zeros(0, dtype=np.int64)
-    ids, n_unique = bucket_ids(Xo.T)
-    first = np.full(n_unique, Xo.shape[1], dtype=np.int64)
-    np.minimum.at(first, ids, np.arange(Xo.shape[1]))
+    _, first = bucket_ids(Xo.T)
     keep = np.sort(first)
     varies = Xo[:, keep].any(axis=0) & ~Xo[:, keep].all(axis=0)
     return keep[varies]
@@ -140,6 +160,7 @@ def propose_particles(
     seeds: Sequence[int] = (0, 1, 2, 3, 4),
     max_depth: int | None = None,
     min_samples_leaf: int = 1,
+    cut_depth: int = 8,
 ) -> list[DNF]:
     """Distinct tree rules (first-seen order) from every prefix of ``order`` and every seed.
 
@@ -150,6 +171,12 @@ def propose_particles(
     refit. With ``min_samples_leaf == 1``, identical (row, label) examples are merged and their
     weights summed, which gives the same splits in less time. A seed only changes how a tree
     breaks ties between equally good splits.
+
+    Every fitted tree also proposes itself cut at each depth from 1 to ``cut_depth`` that is
+    above its own (:func:`tree_to_dnf` with ``depth``; ``cut_depth=0`` turns this off): a fit
+    "producing one or more candidate classifiers" (A.4). Unpruned trees isolate every noisy or colliding
+    example, so without the cuts no candidate may be the simple rule the prior is meant to
+    prefer; the cuts need no extra fits, and deeper cuts would rarely beat the full tree.
     """
     X, y, w, cols = _check_inputs(X, y, w, order)
     L = len(cols)
@@ -159,6 +186,8 @@ def propose_particles(
         sizes = sorted({int(k) for k in prefix_sizes})
         if sizes and (sizes[0] < 1 or sizes[-1] > L):
             raise ValueError(f"prefix sizes must lie in 1..{L} (the length of order), got {sizes}")
+    if cut_depth < 0:
+        raise ValueError(f"cut_depth must be >= 0, got {cut_depth}")
     if min_samples_leaf < 1:
         raise ValueError(f"min_samples_leaf must be >= 1, got {min_samples_leaf}")
 
@@ -170,9 +199,8 @@ def propose_particles(
     Xk = Xo[:, keep]
     yk = y
     if min_samples_leaf == 1:
-        ids, n_rows = bucket_ids(np.column_stack([Xk, y]))
-        first = np.full(n_rows, len(y), dtype=np.int64)
-        np.minimum.at(first, ids, np.arange(len(y)))
+        ids, first = bucket_ids(np.column_stack([Xk, y]))
+        n_rows = len(first)
         Xk, yk = Xk[first], y[first]
         sw = np.bincount(ids, weights=sw, minlength=n_rows).astype(np.float64)
     Xf = np.asfortranarray(Xk, dtype=np.float32)  # column-major: several times faster to fit
@@ -194,4 +222,6 @@ def propose_particles(
             )
             tree.fit(Xf[:, :width], yk, sample_weight=sw)
             particles.setdefault(tree_to_dnf(tree, columns), None)
+            for d in range(1, min(cut_depth + 1, tree.get_depth())):
+                particles.setdefault(tree_to_dnf(tree, columns, depth=d), None)
     return list(particles)

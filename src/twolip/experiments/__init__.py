@@ -1,0 +1,1 @@
+"""Running and reporting experiments: the HTML run report written by ``twolip run``."""

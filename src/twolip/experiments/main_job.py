@@ -1,0 +1,144 @@
+"""``twolip run``: learn one task, evaluate it, print the rule and a table, write the report."""
+
+from __future__ import annotations
+
+import datetime as dt
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from twolip.data import TEST_SPLIT, TRAIN_POOL
+from twolip.evaluation import EvaluationReport, evaluate
+from twolip.features.library import FeatureLibrary
+from twolip.games import Rollout, get_game, rollout_codes
+from twolip.induction.loop import Proposer
+from twolip.pipeline import LearnResult, LearnSettings, learn_policy
+
+DEFAULT_TASK = "StopTheFall"
+DEFAULT_GENERATED = 100
+DEFAULT_GEN_SEED = 2026
+"""Seed of the generated held-out instances (fixed, so every run faces the same ones)."""
+
+
+@dataclass
+class MainJobResult:
+    learned: LearnResult
+    evaluations: list[EvaluationReport]
+    out_dir: Path
+    report_path: Path
+    policy_path: Path
+
+    def table(self) -> list[dict[str, Any]]:
+        return [
+            {"split": e.split, "success": e.success, "total": e.total, "rate": round(e.rate, 3)}
+            for e in self.evaluations
+        ]
+
+
+def default_out_dir(task: str) -> Path:
+    stamp = dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+    return Path("runs") / f"{task}-{stamp}"
+
+
+def run_main_job(
+    task: str,
+    demo_ids: Sequence[int],
+    settings: LearnSettings,
+    *,
+    seed: int,
+    out_dir: Path,
+    generated: int = DEFAULT_GENERATED,
+    gen_seed: int = DEFAULT_GEN_SEED,
+    library: FeatureLibrary | None = None,
+    proposer: Proposer | None = None,
+    usage: Callable[[], dict[str, Any]] | None = None,
+    progress: Callable[[str], None] | None = None,
+    bar: Callable[[int, str], Any] | None = None,
+) -> MainJobResult:
+    """Learn, evaluate on the held-out canonical and generated instances, save everything."""
+    from twolip.experiments.report import write_report
+
+    say = progress or (lambda _m: None)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    learned = learn_policy(
+        task,
+        demo_ids,
+        settings,
+        library=library,
+        proposer=proposer,
+        progress=say,
+    )
+    policy = learned.policy
+    if usage is not None:
+        policy.stats["llm_usage"] = usage()
+    game = get_game(task)
+    canonical = game.canonical_codes()
+    splits: list[tuple[str, list[int], list[Any], bool]] = [
+        ("train (canonical 0-9)", list(TRAIN_POOL), [canonical[i] for i in TRAIN_POOL], False),
+        ("test (canonical 10-19)", list(TEST_SPLIT), [canonical[i] for i in TEST_SPLIT], True),
+    ]
+    if generated > 0:
+        gen = game.generate_codes(generated, np.random.default_rng(gen_seed))
+        splits.append(
+            (f"generated ({generated}, seed {gen_seed})", list(range(generated)), gen, False)
+        )
+    evaluations = []
+    try:
+        for name, ids, codes, keep in splits:
+            progress_bar = bar(len(ids), f"evaluating {name}") if bar else None
+            evaluations.append(
+                evaluate(
+                    game,
+                    policy.act,
+                    codes,
+                    ids,
+                    split=name,
+                    seed=seed,
+                    keep_rollouts=keep,
+                    progress=progress_bar.update if progress_bar is not None else None,
+                )
+            )
+            if progress_bar is not None:
+                progress_bar.close()
+    finally:
+        policy.close()
+    policy_path = out_dir / "policy.json"
+    policy.save(policy_path)
+    demos: list[tuple[int, Rollout]] = [
+        (i, rollout_codes(game, canonical[i], game.expert_codes))
+        for i in learned.policy.demonstrations
+    ]
+    result = MainJobResult(learned, evaluations, out_dir, out_dir / "report.html", policy_path)
+    write_report(
+        result.report_path,
+        title=f"twolip: {task} from {len(demo_ids)} demonstrations",
+        game=game,
+        policy=policy,
+        demonstrations=demos,
+        evaluations=evaluations,
+        rounds=learned.induced.rounds if learned.induced else [],
+        verdicts=learned.induced.verdicts if learned.induced else [],
+        settings={
+            "task": task,
+            "demonstrations": list(demo_ids),
+            "seed": seed,
+            **settings.to_json(),
+            **policy.settings,
+        },
+        usage=policy.stats.get("llm_usage"),
+        results=result.table(),
+    )
+    return result
+
+
+def format_table(rows: Sequence[dict[str, Any]]) -> str:
+    """A plain-text results table."""
+    width = max(len(r["split"]) for r in rows)
+    lines = [f"{'split':<{width}}  success  rate", f"{'-' * width}  -------  ----"]
+    lines += [
+        f"{r['split']:<{width}}  {r['success']:>3}/{r['total']:<3}  {r['rate']:.2f}" for r in rows
+    ]
+    return "\n".join(lines)

@@ -1,0 +1,150 @@
+"""Algorithm 1 end to end: demonstrations -> feature library -> posterior policy.
+
+One function serves ``twolip learn``, ``twolip run`` and the experiment sweeps, so every entry
+point learns the same way from the same recorded settings.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+from twolip.data import Demonstration, collect_demonstrations
+from twolip.features.library import FeatureLibrary
+from twolip.games import get_game
+from twolip.induction.loop import InducedLibrary, Proposer, induce_library
+from twolip.learner import Featurized, PolicyLearner, featurize_and_filter
+from twolip.policy.learned import LearnedPolicy
+
+ProposerName = Literal["guided", "llm", "dsl"]
+
+
+@dataclass
+class LearnSettings:
+    """Everything that shapes a learned policy besides the task and the demonstrations."""
+
+    proposer: ProposerName = "guided"
+    programs: int = 2000
+    """Oracle DSL budget (``proposer="dsl"``)."""
+    rounds: int = 25
+    """Repair rounds (guided: each adds up to ``guided_per_round`` programs; llm: one query each)."""
+    queries: int | None = None
+    guided_initial: int = 20
+    guided_pool: int = 5000
+    guided_per_round: int = 4
+    top_buckets: int = 3
+    r_star_threshold: float = 0.0
+    repair: bool = True
+    """False reuses a given library as it is (the transfer experiment)."""
+    learner: PolicyLearner = field(default_factory=PolicyLearner)
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "proposer": self.proposer,
+            "programs": self.programs if self.proposer == "dsl" else None,
+            "rounds": self.rounds,
+            "queries": self.queries,
+            "guided_initial": self.guided_initial,
+            "guided_pool": self.guided_pool,
+            "guided_per_round": self.guided_per_round,
+            "top_buckets": self.top_buckets,
+            "r_star_threshold": self.r_star_threshold,
+            "repair": self.repair,
+        }
+
+
+@dataclass
+class LearnResult:
+    policy: LearnedPolicy
+    demos: list[Demonstration]
+    induced: InducedLibrary | None
+    seconds: float
+    usage: dict[str, Any] | None = None
+
+
+def learn_policy(
+    task: str,
+    demo_ids: Sequence[int],
+    settings: LearnSettings,
+    *,
+    library: FeatureLibrary | None = None,
+    proposer: Proposer | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> LearnResult:
+    """Learn ``task`` from the expert's demonstrations on canonical instances ``demo_ids``.
+
+    ``library`` starts from a given library (``--features``): with ``settings.repair`` it is
+    repaired by the proposer, without it is used as is. ``proposer`` overrides the one named in
+    ``settings`` (the LLM proposer needs a configured client, so callers build it).
+    """
+    say = progress or (lambda _m: None)
+    t0 = time.perf_counter()
+    game = get_game(task)
+    demos = collect_demonstrations(game, demo_ids)
+    learner = settings.learner
+    data = learner.build_dataset(game, demos)
+    induced: InducedLibrary | None = None
+    if settings.proposer == "dsl" and library is None:
+        from twolip.induction.oracle import oracle_library
+
+        featurized = featurize_and_filter(
+            game, data, oracle_library(game, settings.programs), workers=learner.workers
+        )
+        source = f"oracle DSL, first {settings.programs} programs"
+    elif library is not None and not settings.repair:
+        featurized = featurize_and_filter(game, data, library, workers=learner.workers)
+        source = "given library, no repair"
+    else:
+        if proposer is None:
+            proposer = make_proposer(settings)
+        induced = induce_library(
+            game,
+            data,
+            proposer,
+            initial=library,
+            rounds=settings.rounds,
+            max_queries=settings.queries,
+            r_star_threshold=settings.r_star_threshold,
+            top_buckets=settings.top_buckets,
+            workers=learner.workers,
+            progress=say,
+        )
+        featurized = Featurized(induced.library, induced.X, induced.verdicts, induced.collisions)
+        source = f"{proposer.name} proposer, {len(induced.rounds)} repair rounds ({induced.stopped_because})"
+    say(f"features: {source}")
+    learner.fit(
+        game,
+        demos,
+        featurized.library,
+        dataset=data,
+        featurized=featurized,
+        progress=say,
+        extra_stats={
+            "feature_source": source,
+            "repair_rounds": len(induced.rounds) if induced else 0,
+            "rounds": [r.to_json() for r in induced.rounds] if induced else [],
+        },
+    )
+    policy = learner.policy_
+    assert policy is not None
+    policy.settings["learning"] = settings.to_json()
+    seconds = time.perf_counter() - t0
+    policy.stats["learn_seconds"] = round(seconds, 3)
+    return LearnResult(policy=policy, demos=demos, induced=induced, seconds=seconds)
+
+
+def make_proposer(settings: LearnSettings) -> Proposer:
+    """The offline proposers; the LLM one needs a client and is built by the caller."""
+    if settings.proposer == "guided":
+        from twolip.induction.guided import GuidedProposer
+
+        return GuidedProposer(
+            initial_programs=settings.guided_initial,
+            pool_size=settings.guided_pool,
+            per_round=settings.guided_per_round,
+        )
+    raise ValueError(
+        f"proposer {settings.proposer!r} needs to be built by the caller (an LLM client is required)"
+    )
