@@ -6,6 +6,7 @@ import argparse
 import json
 import os
 import sys
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -57,7 +58,13 @@ class Reporter:
     def bar(self, total: int, desc: str) -> Any:
         from tqdm import tqdm
 
-        return tqdm(total=total, desc=desc, disable=True if self.quiet else None, file=sys.stderr, leave=False)
+        return tqdm(
+            total=total,
+            desc=desc,
+            disable=True if self.quiet else None,
+            file=sys.stderr,
+            leave=False,
+        )
 
 
 # ---------------------------------------------------------------------- learn
@@ -371,6 +378,179 @@ def cmd_features_check(args: argparse.Namespace) -> int:
     return 0
 
 
+# ---------------------------------------------------------------------- experiments
+def _sweep(args: argparse.Namespace, units: list[Any], say: Reporter) -> list[dict[str, Any]]:
+    from twolip.experiments.sweep import ResultStore, run_sweep
+
+    store = ResultStore(args.out / "results.sqlite")
+    done = store.done()
+    todo = [u for u in units if u.key not in done]
+    say(f"{len(units)} units, {len(units) - len(todo)} already finished, {len(todo)} to run")
+    with say.bar(len(todo), "units") as bar:
+
+        def on_result(unit: Any, record: dict[str, Any]) -> None:
+            bar.update(1)
+            if record.get("status") != "ok":
+                say(f"unit {unit.key} failed: {record.get('error')}")
+
+        run_sweep(todo, store, jobs=args.jobs, on_result=on_result)
+    return [r for r in store.records() if r.get("status") is not None]
+
+
+def _skip_llm_methods(methods: list[str], say: Reporter) -> list[str]:
+    from twolip.experiments.units import LLM_METHODS
+
+    llm = [m for m in methods if m in LLM_METHODS]
+    if llm:
+        say(f"skipping {', '.join(llm)}: no LLM endpoint is configured for sweeps in this version")
+    return [m for m in methods if m not in LLM_METHODS]
+
+
+def cmd_curves(args: argparse.Namespace) -> int:
+    from twolip.experiments import outputs
+    from twolip.experiments.sweep import grid_units
+
+    say = Reporter(args.quiet)
+    methods = _skip_llm_methods(args.methods, say)
+    units = grid_units(args.tasks, methods, args.demos, args.seeds, generated=args.generated)
+    keys = {u.key for u in units}
+    t0 = time.perf_counter()
+    records = [r for r in _sweep(args, units, say) if _unit_key(r) in keys]
+    rows = outputs.summarize(records)
+    outputs.write_summary_csv(rows, args.out / "summary.csv")
+    (args.out / "results.md").write_text(
+        "## Held-out success (canonical test instances 10-19)\n\n"
+        + outputs.markdown_table(rows, "test")
+        + "\n\n## Generated instances\n\n"
+        + outputs.markdown_table(rows, "generated")
+        + "\n\n## Training instances\n\n"
+        + outputs.markdown_table(rows, "train")
+        + "\n"
+    )
+    outputs.plot_curves(
+        rows, args.out / "fig3_test_success.png", "test", "Held-out success (Figure 3)"
+    )
+    outputs.plot_curves(
+        rows, args.out / "figA2_train_success.png", "train", "Training success (Figure A.2)"
+    )
+    outputs.plot_features(rows, args.out / "fig2_features.png")
+    print(outputs.markdown_table(rows, "test"))
+    print(
+        f"\n{len(records)} records in {args.out}; this call took {time.perf_counter() - t0:.0f} s"
+    )
+    return 0
+
+
+def _unit_key(record: dict[str, Any]) -> str:
+    from twolip.experiments.units import Unit
+
+    fields = ("task", "method", "num_demos", "seed", "generated", "gen_seed", "horizon", "options")
+    return Unit.from_json({k: record[k] for k in fields}).key
+
+
+def cmd_ablate(args: argparse.Namespace) -> int:
+    from twolip.experiments import outputs
+    from twolip.experiments.units import Unit
+
+    say = Reporter(args.quiet)
+    units = [
+        Unit(task, "twolip-guided", n, s, generated=args.generated, options=(("use_map", m),))
+        for task in args.tasks
+        for n in args.demos
+        for s in range(args.seeds)
+        for m in (False, True)
+    ]
+    units += [
+        Unit(
+            args.repair_task,
+            "twolip-guided",
+            10,
+            s,
+            generated=args.generated,
+            options=(("rounds", r),),
+        )
+        for r in range(args.max_rounds + 1)
+        for s in range(args.seeds)
+    ]
+    keys = {u.key for u in units}
+    records = [r for r in _sweep(args, units, say) if _unit_key(r) in keys]
+    mixture = [r for r in records if "use_map" in (r.get("options") or {})]
+    rows = outputs.summarize(mixture)
+    outputs.plot_curves(
+        rows, args.out / "fig4b_map_vs_mixture.png", "test", "MAP vs mixture (Figure 4b)"
+    )
+    rounds = [r for r in records if "rounds" in (r.get("options") or {})]
+    outputs.plot_rounds(rounds, args.out / "figA3_repair_rounds.png")
+    table = outputs.markdown_table(rows, "test")
+    (args.out / "ablation.md").write_text(table + "\n")
+    print(table)
+    return 0
+
+
+def cmd_transfer(args: argparse.Namespace) -> int:
+    from twolip.experiments import outputs
+    from twolip.experiments.units import Unit
+
+    say = Reporter(args.quiet)
+    units = [
+        Unit(
+            "ReachTheCorner",
+            m,
+            args.num_demos,
+            s,
+            generated=args.generated,
+            options=(("source", "ReachForTheStar"),) if m == "twolip-transfer" else (),
+        )
+        for m in ("twolip-transfer", "twolip-guided")
+        for s in range(args.seeds)
+    ]
+    keys = {u.key for u in units}
+    records = [r for r in _sweep(args, units, say) if _unit_key(r) in keys]
+    rows = outputs.summarize(records, method_key="method")
+    groups: dict[str, dict[str, tuple[float, float]]] = {}
+    for split in ("train", "test", "generated"):
+        groups[split] = {r["method"]: (r[f"{split}_mean"], r[f"{split}_se"]) for r in rows}
+    outputs.plot_bars(
+        groups,
+        args.out / "fig4a_transfer.png",
+        "success",
+        f"ReachTheCorner, {args.num_demos} demos (Figure 4a)",
+    )
+    table = outputs.markdown_table(rows, "test")
+    (args.out / "transfer.md").write_text(table + "\n")
+    print(table)
+    return 0
+
+
+def cmd_unit(args: argparse.Namespace) -> int:
+    from twolip.experiments.units import Unit, run_unit
+
+    try:
+        unit = Unit.from_json(json.loads(args.unit))
+    except (json.JSONDecodeError, TypeError) as exc:
+        raise CliError(
+            f"expected a unit as JSON (see `twolip curves --list-units`), got: {exc}"
+        ) from None
+    print(json.dumps(run_unit(unit), default=str))
+    return 0
+
+
+def add_sweep_options(p: argparse.ArgumentParser, demos: str = "1,2,3,4,5,10") -> None:
+    from twolip.games import PAPER_TASKS
+
+    p.add_argument(
+        "--tasks", nargs="+", default=list(PAPER_TASKS), choices=(*PAPER_TASKS, "ReachTheCorner")
+    )
+    p.add_argument("--demos", type=_parse_ids, default=_parse_ids(demos))
+    p.add_argument("--seeds", type=_positive, default=10)
+    p.add_argument(
+        "--generated", type=int, default=20, help="generated held-out instances per unit"
+    )
+    p.add_argument("--jobs", type=_positive, default=os.cpu_count() or 1)
+    p.add_argument("--out", type=Path, required=True, help="results folder (results.sqlite inside)")
+    p.add_argument("--quiet", action="store_true")
+
+
 # ---------------------------------------------------------------------- parser
 def build_parser() -> argparse.ArgumentParser:
     from twolip.games import TASKS
@@ -393,6 +573,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--gen-seed", type=int, default=2026)
     p.add_argument("--out", type=Path, help="output folder (default runs/<task>-<time>)")
     p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("curves", help="success vs demonstrations for several methods (Figure 3)")
+    add_sweep_options(p)
+    p.add_argument("--methods", nargs="+", default=["twolip-guided", "oracle-dsl", "fcn"])
+    p.set_defaults(func=cmd_curves)
+
+    p = sub.add_parser("ablate", help="MAP vs mixture (Figure 4b) and repair rounds (Figure A.3)")
+    add_sweep_options(p, demos="1,2,3,5,10")
+    p.add_argument("--repair-task", default="ReachForTheStar")
+    p.add_argument("--max-rounds", type=int, default=8)
+    p.set_defaults(func=cmd_ablate)
+
+    p = sub.add_parser(
+        "transfer", help="reuse a ReachForTheStar library on ReachTheCorner (Fig. 4a)"
+    )
+    add_sweep_options(p, demos="10")
+    p.add_argument("--num-demos", type=_positive, default=10)
+    p.set_defaults(func=cmd_transfer)
+
+    p = sub.add_parser("unit", help="run one sweep unit given as JSON (for other executors)")
+    p.add_argument("unit")
+    p.set_defaults(func=cmd_unit)
 
     p = sub.add_parser("evaluate", help="roll a learned policy out on instances")
     p.add_argument("model", type=Path)

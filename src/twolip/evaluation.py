@@ -22,6 +22,8 @@ class EpisodeResult:
     steps: int
     error: str | None = None
     """Why the episode stopped early, if the game refused a state the policy reached."""
+    dead_end: bool = False
+    """Stopped before the horizon because the game can no longer be won."""
 
 
 @dataclass
@@ -51,7 +53,13 @@ class EvaluationReport:
             "total": self.total,
             "rate": self.rate,
             "instances": [
-                {"instance": e.instance, "success": e.success, "steps": e.steps, "error": e.error}
+                {
+                    "instance": e.instance,
+                    "success": e.success,
+                    "steps": e.steps,
+                    "error": e.error,
+                    "dead_end": e.dead_end,
+                }
                 for e in self.episodes
             ],
         }
@@ -60,7 +68,11 @@ class EvaluationReport:
 def run_episode(
     game: Game, codes: CodeGrid, act: ActFn, rng: np.random.Generator, horizon: int
 ) -> tuple[Rollout, str | None]:
-    """One episode of ``act``; a state the game refuses ends it as a failure, with the reason."""
+    """One episode of ``act``; a state the game refuses ends it as a failure, with the reason.
+
+    An episode also ends early, as a failure, in a state the game proves can never be won
+    (StopTheFall after a bad landing): the remaining steps could not change the outcome.
+    """
     ro = Rollout(states=[codes])
     state = codes
     for _ in range(horizon):
@@ -73,7 +85,7 @@ def run_episode(
         ro.rewards.append(reward)
         ro.dones.append(done)
         ro.states.append(state)
-        if done:
+        if done or game.is_dead_end_codes(state):
             break
     return ro, None
 
@@ -95,7 +107,8 @@ def evaluate(
     for inst_id, codes in zip(ids, instances, strict=True):
         rng = np.random.default_rng([seed, inst_id])
         ro, error = run_episode(game, codes, act, rng, horizon)
-        report.episodes.append(EpisodeResult(inst_id, ro.success, ro.num_steps, error))
+        dead = not ro.success and error is None and ro.num_steps < horizon
+        report.episodes.append(EpisodeResult(inst_id, ro.success, ro.num_steps, error, dead))
         if keep_rollouts:
             report.rollouts.append(ro)
         if progress is not None:

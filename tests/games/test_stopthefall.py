@@ -185,3 +185,20 @@ def test_generated_layouts_are_new_safe_and_varied() -> None:
     assert fire > 0.9 * len(grids)
     assert max(blocks) >= 8
     assert min(blocks) == 0
+
+
+def test_dead_end_after_a_bad_landing() -> None:
+    from twolip.games import get_game
+
+    game = get_game("StopTheFall")
+    codes = game.canonical_codes()[1]
+    assert not game.is_dead_end_codes(codes)
+    adv = np.argwhere(codes == game.code["advance_token"])[0]
+    lost, reward, done = game.step_codes(codes, (int(adv[0]), int(adv[1])))
+    assert reward == 0.0 and not done
+    assert game.is_dead_end_codes(lost)
+    # no click changes anything any more: every next state is still lost
+    for r in range(lost.shape[0]):
+        for c in range(lost.shape[1]):
+            nxt, reward, _ = game.step_codes(lost, (r, c))
+            assert reward == 0.0 and game.is_dead_end_codes(nxt)

@@ -46,7 +46,7 @@ def test_opponent_cuts_the_right_pile_when_it_is_larger() -> None:
 
 
 def test_opponent_takes_one_from_the_left_with_equal_piles() -> None:
-    nxt, reward, done = GAME.step_codes(piles(7, 5, 2), (2, 0))  # left 5 -> 2 = right
+    nxt, reward, done = GAME.step_codes(piles(7, 5, 2), (4, 0))  # left 5 -> 2 = right
     assert pile_sizes(nxt) == (1, 2)
     assert (reward, done) == (0.0, False)
 
@@ -59,15 +59,16 @@ def test_empty_click_is_a_free_no_op() -> None:
 
 
 def test_taking_the_last_token_wins_but_losing_it_to_the_opponent_pays_nothing() -> None:
-    nxt, reward, done = GAME.step_codes(piles(4, 2, 0), (2, 0))
+    nxt, reward, done = GAME.step_codes(piles(4, 2, 0), (3, 0))
     assert not nxt.any() and (reward, done) == (1.0, True)
     nxt, reward, done = GAME.step_codes(piles(4, 2, 1), (3, 1))  # opponent takes the left pile
     assert not nxt.any() and (reward, done) == (0.0, True)
 
 
 def test_reward_needs_a_bottom_row_click_on_the_only_pile() -> None:
-    _, reward, done = GAME.step_codes(piles(4, 2, 1), (3, 0))  # other pile still there
-    assert (reward, done) == (0.0, False)
+    nxt, reward, done = GAME.step_codes(piles(4, 2, 1), (2, 0))  # 1-1, opponent takes the left
+    assert pile_sizes(nxt) == (0, 1) and (reward, done) == (0.0, False)
+    assert GAME.step_codes(nxt, (3, 1))[1:] == (1.0, True)
     # The original's test ignores whether the click took anything: on an empty board a
     # bottom-row click in column 0 or 1 "wins" again.
     assert GAME.step_codes(piles(3, 0, 0), (2, 1))[1:] == (1.0, True)
@@ -81,8 +82,8 @@ def test_opponent_without_a_move_is_refused() -> None:
 
 
 def test_expert_is_the_opponent_rule_and_wins_quickly() -> None:
-    assert GAME.expert_codes(piles(6, 5, 3)) == (3, 0)
-    assert GAME.expert_codes(piles(6, 2, 4)) == (4, 1)
+    assert GAME.expert_codes(piles(6, 5, 3)) == (2, 0)
+    assert GAME.expert_codes(piles(6, 2, 4)) == (3, 1)
     assert GAME.expert_codes(piles(6, 3, 3)) == (3, 0)
     action = GAME.expert_codes(piles(6, 5, 3))
     assert all(type(x) is int for x in action)
@@ -121,7 +122,7 @@ def test_generator_reaches_the_new_ranges_and_the_expert_wins() -> None:
     assert max(max(pile_sizes(g)) for g in grids) > 30
     for g in grids:
         left, right = pile_sizes(g)
-        assert left != right and 1 <= min(left, right) and max(left, right) <= g.shape[0] - 1
+        assert left != right and min(left, right) >= 1 and max(left, right) <= g.shape[0] - 1
         assert GAME.check_pieces(g) == []
         ro = rollout_codes(GAME, g, GAME.expert_codes, horizon=200)
         assert ro.success and ro.num_steps == min(left, right) + 1

@@ -102,7 +102,12 @@ def test_initial_prompt_is_messages_with_the_demonstrations(demos: list[Demonstr
     messages = initial_prompt(NIM, demos, prompt_chars=24_000)
     assert [m["role"] for m in messages] == ["system", "user"]
     user = messages[1]["content"]
-    for section in ("# ENVIRONMENT", "# TEMPLATE CONSTRAINTS", "# DEMONSTRATIONS", "# OUTPUT FORMAT"):
+    for section in (
+        "# ENVIRONMENT",
+        "# TEMPLATE CONSTRAINTS",
+        "# DEMONSTRATIONS",
+        "# OUTPUT FORMAT",
+    ):
         assert section in user
     assert NIM.rules in user
     assert "the expert clicks (5, 1), which holds token" in user
@@ -122,7 +127,10 @@ def test_well_formed_reply(
         proposer = LLMProposer(client, demos, transcript_dir=tmp_path / "tr")
         features = proposer.initial(NIM, data)
         assert client.usage.requests == 1
-    assert [f.name for f in features] == ["clicked_token[token=empty]", "clicked_token[token=token]"]
+    assert [f.name for f in features] == [
+        "clicked_token[token=empty]",
+        "clicked_token[token=token]",
+    ]
     assert [f.id for f in features] == ["f1", "f2"]
     assert {f.origin for f in features} == {"initial"}
     assert features[1].source == "def f(s, a):\n    r, c = a\n    return s[r][c] == 'token'\n"
@@ -155,7 +163,9 @@ def test_malformed_then_good_reprompts_with_the_error(
     assert [m["role"] for m in second] == ["system", "user", "assistant", "user"]
     assert second[2]["content"] == bad
     assert "features[0].source must be a non-empty string" in second[3]["content"]
-    records = [json.loads(line) for line in (transcripts / "transcript.jsonl").read_text().splitlines()]
+    records = [
+        json.loads(line) for line in (transcripts / "transcript.jsonl").read_text().splitlines()
+    ]
     assert [(r["round"], r["attempt"]) for r in records] == [(0, 1), (0, 2)]
     assert "features[0].source" in records[0]["error"] and records[1]["error"] is None
     assert records[1]["reply"] == GOOD
@@ -197,10 +207,10 @@ def test_llm_errors_propagate(
 ) -> None:
     server.script([{"status": 500}])
     transcripts = tmp_path / "tr"
-    with make_client(server, tmp_path) as client:
-        with pytest.raises(LLMResponseError):
-            LLMProposer(client, demos, transcript_dir=transcripts).initial(NIM, data)
-    (record,) = [json.loads(x) for x in (transcripts / "transcript.jsonl").read_text().splitlines()]
+    with make_client(server, tmp_path) as client, pytest.raises(LLMResponseError):
+        LLMProposer(client, demos, transcript_dir=transcripts).initial(NIM, data)
+    lines = (transcripts / "transcript.jsonl").read_text().splitlines()
+    (record,) = [json.loads(x) for x in lines]
     assert record["error"].startswith("LLMResponseError")
     offline = LLMClient(LLMConfig(cache_path=tmp_path / "empty.sqlite", offline=True))
     with offline, pytest.raises(OfflineCacheMissError):
@@ -233,9 +243,9 @@ def token_feature(fid: str, token: str) -> Feature:
 def nim_request(game: Game, data: ContrastiveDataset, round_no: int = 1) -> RepairRequest:
     """A repair request under a one-feature library, evaluated by hand (no sandbox needed)."""
     library = FeatureLibrary([token_feature("f1", "token")])
-    clicked = np.array([s[tuple(c)] for s, c in zip(
-        [data.states[i] for i in data.state_of], data.cells, strict=True
-    )])  # fmt: skip
+    clicked = np.array(
+        [data.states[s][r, c] for s, (r, c) in zip(data.state_of, data.cells, strict=True)]
+    )
     X = (clicked == game.code["token"])[:, None]
     return RepairRequest(round_no, game, data, library, X, find_collisions(X, data.y), 3)
 
@@ -292,11 +302,12 @@ def test_collision_evidence_respects_its_budget(
     request = nim_request(NIM, data)
     full, notes = encode_collisions(request, demos, 10**6)
     assert notes == [] and full.count("|01") == full.count("\nState ") >= 2  # grid per state
-    for budget in (5_000, 3_000, 1_500, 200):
+    for budget in (len(full) - 1, 3_000, 1_500, 200):
         text, notes = encode_collisions(request, demos, budget)
         assert len(text) <= budget and notes, budget
-    text, notes = encode_collisions(request, demos, 5_000)
+    text, notes = encode_collisions(request, demos, 3_000)
     assert "no full grids shown" in notes and "Omitted to fit the prompt budget" in text
+    assert "at most 1 positive and 2 negative example(s) per bucket" in notes
 
 
 def test_repair_prompt_fits_prompt_chars(

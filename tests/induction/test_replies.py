@@ -170,7 +170,9 @@ def test_direction_and_k_expansions() -> None:
 
 
 def test_quoted_and_bare_placeholders_are_normalized() -> None:
-    out, _ = expand_template(spec("def f(s, a):\n    return s[0][0] == '${TOKEN}' or $K > 2\n"), NIM)
+    out, _ = expand_template(
+        spec("def f(s, a):\n    return s[0][0] == '${TOKEN}' or $K > 2\n"), NIM
+    )
     assert out[0].source == "def f(s, a):\n    return s[0][0] == 'empty' or 1 > 2\n"
     assert len(out) == 2 * 5
 
@@ -242,8 +244,9 @@ SHORTCUT_CASES = {
             "def f(s, a):\n    pos = None\n    for i, row in enumerate(s):\n"
             "        for j, v in enumerate(row):\n            if v == 'star':\n"
             "                pos = (i, j)\n                break\n    return pos is not None\n",
-            "def f(s, a):\n    h, w = s.shape\n    p = next(((i, j) for i in range(h) for j in range(w)"
-            " if s[i][j] == 'agent'), None)\n    return p is not None and p[1] < a[1]\n",
+            "def f(s, a):\n    h, w = s.shape\n    p = next(((i, j) for i in range(h)"
+            " for j in range(w) if s[i][j] == 'agent'), None)\n"
+            "    return p is not None and p[1] < a[1]\n",
             "def f(s, a):\n    cells = [(i, j) for i in range(len(s)) for j in range(len(s[0]))"
             " if s[i][j] == 'agent']\n    return bool(cells) and cells[0][0] == a[0]\n",
             "def f(s, a):\n    return (s == 'agent').argmax() == 0\n",
@@ -253,8 +256,9 @@ SHORTCUT_CASES = {
             "        for j in range(len(s[0])):\n"
             "            if s[i][j] == 'agent' and abs(i - r) + abs(j - c) == 1:\n"
             "                return True\n    return False\n",
-            "def f(s, a):\n    r, c = a\n    return min([abs(i - r) + abs(j - c) for i in range(len(s))"
-            " for j in range(len(s[0])) if s[i][j] == 'agent'] or [99]) <= 2\n",
+            "def f(s, a):\n    r, c = a\n    return min([abs(i - r) + abs(j - c)"
+            " for i in range(len(s)) for j in range(len(s[0])) if s[i][j] == 'agent']"
+            " or [99]) <= 2\n",
             "def f(s, a):\n    r, c = a\n    for i in range(len(s)):\n"
             "        if s[i][c] != 'empty':\n            return i == r\n    return False\n",
         ],

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -13,6 +14,7 @@ from twolip.policy.posterior import (
     InvalidSettingsError,
     PosteriorSettings,
     infer_posterior,
+    likelihood_bound,
     log_likelihood,
     log_prior,
 )
@@ -160,3 +162,65 @@ def test_settings_and_input_errors() -> None:
         infer_posterior([TRUE], X, y, np.ones(2), np.array([np.nan]), PosteriorSettings())
     with pytest.raises(ValueError, match="shape"):
         infer_posterior([TRUE], X, y[:1], np.ones(2), np.zeros(1), PosteriorSettings())
+
+
+def test_likelihood_bound_is_the_best_any_rule_reaches() -> None:
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        X = rng.random((25, 3)) < 0.5
+        y = rng.random(25) < 0.5
+        w = rng.uniform(0.1, 2.0, 25)
+        efn, efp = rng.uniform(0.01, 0.3, 2)
+        distinct = sorted(set(map(tuple, X.tolist())))
+        rules = []
+        for labels in itertools.product((False, True), repeat=len(distinct)):
+            minterms = [
+                tuple((j, bool(v)) for j, v in enumerate(x))
+                for x, lab in zip(distinct, labels, strict=True)
+                if lab
+            ]
+            rules.append(DNF(tuple(minterms)))
+        best = log_likelihood(rules, X, y, w, efn, efp).max()
+        assert likelihood_bound(X, y, w, efn, efp) == pytest.approx(best, rel=1e-12)
+
+
+def exhaustive(
+    cands: list[DNF],
+    X: np.ndarray,
+    y: np.ndarray,
+    w: np.ndarray,
+    lfp: np.ndarray,
+    s: PosteriorSettings,
+) -> list[DNF]:
+    unique = list(dict.fromkeys(cands))
+    lpost = log_likelihood(unique, X, y, w, s.eps_fn, s.eps_fp) + np.array(
+        [log_prior(p, lfp, s) for p in unique]
+    )
+    order = sorted(
+        range(len(unique)), key=lambda i: (-lpost[i], unique[i].complexity(), unique[i].clauses)
+    )
+    return [unique[i] for i in order[: s.num_particles]]
+
+
+def test_early_stopping_gives_the_exhaustive_answer(monkeypatch: pytest.MonkeyPatch) -> None:
+    import twolip.policy.posterior as posterior_module
+
+    rng = np.random.default_rng(6)
+    X = rng.random((300, 30)) < 0.5
+    y = (X[:, 0] & ~X[:, 3]) ^ (rng.random(300) < 0.05)
+    w = np.ones(300)
+    order = rng.permutation(30).tolist()
+    cands = propose_particles(X, y, w, order, prefix_sizes=range(1, 31), seeds=(0, 1))
+    lfp = -rng.uniform(0.5, 2.0, 30)
+    scored: list[int] = []
+
+    def counting(particles: list[DNF], *args: object) -> np.ndarray:
+        scored.append(len(particles))
+        return log_likelihood(particles, *args)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(posterior_module, "log_likelihood", counting)
+    for s in (PosteriorSettings(), PosteriorSettings(num_particles=3, alpha=0.2)):
+        scored.clear()
+        got = infer_posterior(cands, X, y, w, lfp, s).particles
+        assert got == exhaustive(cands, X, y, w, lfp, s)
+        assert sum(scored) < len(set(cands)), "expected the bound to skip some candidates"

@@ -14,9 +14,10 @@ padding ever enters a batch.
 
 Training budget: AdamW for at most ``steps`` gradient steps (one step per shape group and epoch
 by default), stopping early once the training cross-entropy is below ``stop_loss`` (0.01 nats per
-state, i.e. the expert's cell gets ~99% of the probability). On one CPU thread, 10 TwoPileNim or
-CheckmateTactic demonstrations fit exactly in 1-2 seconds; Chase, whose 170 states the network
-cannot fit, uses the whole budget (~10-15 s). Lower ``steps`` or ``channels`` for cheaper sweeps.
+state, i.e. the expert's cell gets ~99% of the probability). On one CPU thread, 10 TwoPileNim,
+CheckmateTactic or StopTheFall demonstrations fit exactly in 1-5 s; Chase and ReachForTheStar
+(~170 states each, not fitted within the budget) use all of it, ~15-20 s. ``channels=16`` costs
+about 2.5x less there; lower it or ``steps`` for cheaper sweeps.
 
 PyTorch is an optional extra: this module imports without it, and using :class:`FCNPolicy`
 without it raises an :class:`ImportError` that says ``pip install 'twolip[fcn]'``.
@@ -127,24 +128,24 @@ class FCNPolicy:
     # ------------------------------------------------------------------ network
     def _build(self) -> torch.nn.Sequential:
         """The conv stack, initialised from ``settings.seed`` without touching torch's global RNG."""
-        torch = _torch()
+        th = _torch()
         s = self.settings
         widths = [len(self.tokens)] + [s.channels] * (s.layers - 1) + [1]
-        modules: list[torch.nn.Module] = []
+        modules: list[Any] = []
         for i in range(s.layers):
             if i > 0:
-                modules.append(torch.nn.ReLU())
+                modules.append(th.nn.ReLU())
             modules.append(
-                torch.nn.Conv2d(
+                th.nn.Conv2d(
                     widths[i], widths[i + 1], kernel_size=3, stride=1, padding=1, device="meta"
                 )
             )
-        net = torch.nn.Sequential(*modules).to_empty(device="cpu")
-        gen = torch.Generator().manual_seed(s.seed)
+        net = th.nn.Sequential(*modules).to_empty(device="cpu")
+        gen = th.Generator().manual_seed(s.seed)
         for m in net:
-            if isinstance(m, torch.nn.Conv2d):
-                torch.nn.init.kaiming_normal_(m.weight, nonlinearity="relu", generator=gen)
-                torch.nn.init.zeros_(m.bias)
+            if isinstance(m, th.nn.Conv2d):
+                th.nn.init.kaiming_normal_(m.weight, nonlinearity="relu", generator=gen)
+                th.nn.init.zeros_(m.bias)
         return net
 
     def _forward(self, x: torch.Tensor) -> torch.Tensor:
@@ -174,16 +175,16 @@ class FCNPolicy:
     @contextmanager
     def _torch_settings(self) -> Iterator[Any]:
         """Our thread count and deterministic kernels while inside; the caller's afterwards."""
-        torch = _torch()
-        threads = torch.get_num_threads()
-        deterministic = torch.are_deterministic_algorithms_enabled()
-        torch.set_num_threads(self.settings.threads)
-        torch.use_deterministic_algorithms(True)
+        th = _torch()
+        threads = th.get_num_threads()
+        deterministic = th.are_deterministic_algorithms_enabled()
+        th.set_num_threads(self.settings.threads)
+        th.use_deterministic_algorithms(True)
         try:
-            yield torch
+            yield th
         finally:
-            torch.use_deterministic_algorithms(deterministic)
-            torch.set_num_threads(threads)
+            th.use_deterministic_algorithms(deterministic)
+            th.set_num_threads(threads)
 
     # ------------------------------------------------------------------ training
     def fit(self, demos: Sequence[Demonstration]) -> FCNPolicy:
@@ -211,24 +212,24 @@ class FCNPolicy:
         n = len(states)
         s = self.settings
         start = time.perf_counter()
-        with self._torch_settings() as torch:
+        with self._torch_settings() as th:
             groups = []
             for (_, w), members in sorted(by_shape.items()):
-                x = torch.from_numpy(np.stack([self._one_hot(states[i]) for i in members]))
+                x = th.from_numpy(np.stack([self._one_hot(states[i]) for i in members]))
                 flat = [targets[i][0] * w + targets[i][1] for i in members]
-                groups.append((x, torch.tensor(flat, dtype=torch.int64)))
+                groups.append((x, th.tensor(flat, dtype=th.int64)))
             self.net = self._build()
-            optimizer = torch.optim.AdamW(
+            optimizer = th.optim.AdamW(
                 self.net.parameters(), lr=s.learning_rate, weight_decay=s.weight_decay
             )
-            gen = torch.Generator().manual_seed(s.seed)
+            gen = th.Generator().manual_seed(s.seed)
             self.steps_run = 0
             while self.steps_run < s.steps:
-                epoch = self._epoch_batches(torch, groups, gen)
+                epoch = self._epoch_batches(groups, gen)
                 total = 0.0
                 for g, idx in epoch[: s.steps - self.steps_run]:
                     x, y = groups[g]
-                    loss = self._loss(torch, x[idx], y[idx])
+                    loss = self._loss(x[idx], y[idx])
                     optimizer.zero_grad(set_to_none=True)
                     loss.backward()
                     optimizer.step()
@@ -236,51 +237,51 @@ class FCNPolicy:
                 self.steps_run += min(len(epoch), s.steps - self.steps_run)
                 # An epoch's losses come from weights it has since moved on from, so confirm
                 # on the final weights before stopping (a step can overshoot).
-                if total / n < s.stop_loss and self._dataset_loss(torch, groups, n) < s.stop_loss:
+                if total / n < s.stop_loss and self._dataset_loss(groups, n) < s.stop_loss:
                     break
-            self.final_loss = self._dataset_loss(torch, groups, n)
+            self.final_loss = self._dataset_loss(groups, n)
         self.training_seconds = time.perf_counter() - start
         self.num_states = n
         return self
 
     def _epoch_batches(
-        self, torch: Any, groups: list[tuple[torch.Tensor, torch.Tensor]], gen: torch.Generator
+        self, groups: list[tuple[torch.Tensor, torch.Tensor]], gen: torch.Generator
     ) -> list[tuple[int, torch.Tensor]]:
         """One pass over the states: same-shape batches, shuffled within and across shapes."""
+        th = _torch()
         size = self.settings.batch_size
-        batches = []
+        batches: list[tuple[int, torch.Tensor]] = []
         for g, (x, _) in enumerate(groups):
-            order = torch.randperm(len(x), generator=gen)
+            order = th.randperm(len(x), generator=gen)
             step = len(x) if size is None else size
             batches.extend((g, order[lo : lo + step]) for lo in range(0, len(x), step))
-        shuffle = torch.randperm(len(batches), generator=gen).tolist()
+        shuffle = th.randperm(len(batches), generator=gen).tolist()
         return [batches[i] for i in shuffle]
 
-    def _loss(self, torch: Any, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
+    def _loss(self, x: torch.Tensor, y: torch.Tensor) -> torch.Tensor:
         """Mean cross-entropy of the expert's cells ``y`` (flat indices) under the cell softmax."""
         logits = self._forward(x).reshape(len(x), -1)
-        loss: torch.Tensor = torch.nn.functional.cross_entropy(logits, y)
+        loss: torch.Tensor = _torch().nn.functional.cross_entropy(logits, y)
         return loss
 
-    def _dataset_loss(
-        self, torch: Any, groups: list[tuple[torch.Tensor, torch.Tensor]], n: int
-    ) -> float:
+    def _dataset_loss(self, groups: list[tuple[torch.Tensor, torch.Tensor]], n: int) -> float:
         """Mean cross-entropy over every training state with the current weights."""
-        with torch.no_grad():
-            return sum(float(self._loss(torch, x, y)) * len(x) for x, y in groups) / n
+        with _torch().no_grad():
+            return sum(float(self._loss(x, y)) * len(x) for x, y in groups) / n
 
     # ------------------------------------------------------------------ acting
     def logits(self, codes: npt.NDArray[Any]) -> npt.NDArray[np.float64]:
         """One logit per cell of ``codes`` (H, W); the policy is their softmax."""
         x_np = self._one_hot(codes)
-        with self._torch_settings() as torch, torch.inference_mode():
-            out = self._forward(torch.from_numpy(x_np)[None])[0]
+        with self._torch_settings() as th, th.inference_mode():
+            out = self._forward(th.from_numpy(x_np)[None])[0]
             result: npt.NDArray[np.float64] = out.numpy().astype(np.float64)
         return result
 
     def act(self, codes: npt.NDArray[Any], rng: np.random.Generator) -> Action:
         """The cell of highest logit; exact ties broken uniformly by ``rng`` (one draw per call)."""
         scores = self.logits(codes)
+        scores[np.isnan(scores)] = -np.inf  # a diverged network still acts (uniformly)
         best = np.flatnonzero(scores == scores.max())
         r, c = divmod(int(best[int(rng.integers(len(best)))]), scores.shape[1])
         return r, c
@@ -340,7 +341,7 @@ class FCNPolicy:
             }
         except (KeyError, TypeError, ValueError) as exc:
             raise ModelFileError(f"{where}: malformed FCN model ({exc})") from None
-        torch = _torch()
+        th = _torch()
         net = policy._build()
         expected = net.state_dict()
         if set(arrays) != set(expected):
@@ -354,7 +355,7 @@ class FCNPolicy:
                     f"{where}: parameter {name} has shape {list(arrays[name].shape)}, "
                     f"expected {list(ref.shape)}"
                 )
-        net.load_state_dict({k: torch.from_numpy(v.copy()) for k, v in arrays.items()})
+        net.load_state_dict({k: th.from_numpy(v.copy()) for k, v in arrays.items()})
         policy.net = net
         policy.training_seconds = float(stats.get("training_seconds", 0.0))
         policy.final_loss = float(stats.get("final_loss", math.nan))

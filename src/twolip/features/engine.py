@@ -10,12 +10,13 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import replace
+from functools import lru_cache
 
 import numpy as np
 import numpy.typing as npt
 
 from twolip.data import ContrastiveDataset
-from twolip.features.dsl import ProgramEvaluator, parse_program
+from twolip.features.dsl import Program, ProgramEvaluator, parse_program
 from twolip.features.library import Feature, FeatureLibrary
 from twolip.features.sandbox import FeatureSandbox, SandboxLimits, check_source
 from twolip.games import CodeGrid, Game
@@ -42,7 +43,7 @@ class FeatureEngine:
         self.library = FeatureLibrary([_with_prior(f, game) for f in library])
         self._dsl_idx = [i for i, f in enumerate(self.library) if f.kind == "dsl"]
         self._src_idx = [i for i, f in enumerate(self.library) if f.kind == "source"]
-        programs = [parse_program(self.library[i].source, game.tokens) for i in self._dsl_idx]
+        programs = [_parse(self.library[i].source, game.tokens) for i in self._dsl_idx]
         self._dsl = ProgramEvaluator(programs, game.tokens) if programs else None
         self._static_errors: dict[int, str] = {}
         for i in self._src_idx:
@@ -124,10 +125,27 @@ class FeatureEngine:
         return out
 
 
+_KNOWN_PROGRAMS: dict[str, Program] = {}
+"""Programs whose text was produced by the enumerator in this process (no need to parse)."""
+
+
+def remember_programs(programs: Sequence[Program]) -> None:
+    """Let engines reuse enumerated programs instead of parsing their text again."""
+    for p in programs:
+        _KNOWN_PROGRAMS.setdefault(p.text, p)
+
+
+@lru_cache(maxsize=65536)
+def _parse(text: str, tokens: tuple[str, ...]) -> Program:
+    """Parsing is pure; libraries are re-parsed often (every engine, every repair round)."""
+    known = _KNOWN_PROGRAMS.get(text)
+    return known if known is not None else parse_program(text, tokens)
+
+
 def _with_prior(feature: Feature, game: Game) -> Feature:
     """Fill a DSL feature's missing prior from the grammar."""
     if feature.kind == "dsl" and (feature.log_prior == 0.0 or math.isnan(feature.log_prior)):
-        return replace(feature, log_prior=parse_program(feature.source, game.tokens).log_prior)
+        return replace(feature, log_prior=_parse(feature.source, game.tokens).log_prior)
     return feature
 
 

@@ -43,25 +43,26 @@ def filter_features(
         raise ValueError(
             f"library has {len(library)} features, X has {m} columns, {len(errors)} errors"
         )
+    packed = np.packbits(X, axis=0).T  # one row of bytes per feature column
+    ones_per_col = X.sum(axis=0)
     seen: dict[bytes, str] = {}
     if existing is not None:
-        for j in range(existing.shape[1]):
-            seen.setdefault(np.packbits(existing[:, j]).tobytes(), f"existing column {j}")
+        for j, col in enumerate(np.packbits(existing, axis=0).T):
+            seen.setdefault(col.tobytes(), f"existing column {j}")
     kept: list[int] = []
     verdicts: list[Verdict] = []
     for j, feature in enumerate(library):
         err = errors[j]
-        col = X[:, j]
         if err is not None:
             verdicts.append(Verdict(feature.id, False, err))
             continue
-        ones = int(col.sum())
+        ones = int(ones_per_col[j])
         if ones in (0, n):
             verdicts.append(
                 Verdict(feature.id, False, f"constant: always {ones == n} on the {n} examples")
             )
             continue
-        key = np.packbits(col).tobytes()
+        key = packed[j].tobytes()
         twin = seen.get(key)
         if twin is not None:
             verdicts.append(Verdict(feature.id, False, f"duplicates {twin} on the dataset"))

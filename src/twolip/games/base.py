@@ -95,6 +95,13 @@ class Game(ABC):
     def generate_codes(self, n: int, rng: np.random.Generator) -> list[CodeGrid]:
         """``n`` fresh instances, each solvable by the expert within 200 steps."""
 
+    def is_dead_end_codes(self, codes: CodeGrid) -> bool:
+        """True when no sequence of clicks can win from here (evaluation stops early).
+
+        The default never claims it; a game overrides it only where it is provable.
+        """
+        return False
+
     def check_pieces(self, codes: CodeGrid) -> list[str]:
         """Problems that make ``codes`` an invalid state of this task (empty when valid).
 

@@ -274,6 +274,13 @@ class StopTheFall(Game):
         out: CodeGrid = np.ndarray((h, w), _INT8, buf)
         return out, 1.0 if won else 0.0, won
 
+    def is_dead_end_codes(self, codes: CodeGrid) -> bool:
+        """Lost for good: the advance token is used up and the faller did not land safely.
+
+        Without an advance token nothing falls again, so no click can change the reward.
+        """
+        return not (codes == ADVANCE).any() and not _won(bytearray(codes.tobytes()), *codes.shape)
+
     def expert_codes(self, codes: CodeGrid) -> Action:
         h, w = codes.shape
         i = _expert_buf(codes.tobytes(), h, w)

@@ -217,9 +217,7 @@ def click_text(game: Game, codes: CodeGrid, cell: Action, indent: str = "    ") 
     )
 
 
-def state_differences(
-    game: Game, a: CodeGrid, b: CodeGrid, limit: int = MAX_LISTED_CHANGES
-) -> str:
+def state_differences(game: Game, a: CodeGrid, b: CodeGrid, limit: int = MAX_LISTED_CHANGES) -> str:
     """The cells where two states differ, as ``(r, c) tokA/tokB`` (or their sizes if unequal)."""
     if a.shape != b.shape:
         return f"different sizes ({a.shape[0]}x{a.shape[1]} vs {b.shape[0]}x{b.shape[1]})"
@@ -383,8 +381,8 @@ HOW_TO_READ = (
     "directions the first non-empty cell met walking from the click, as direction=token@steps, "
     "or border@steps when the walk leaves the grid first; nearest rare tokens (tokens with at "
     f"most {RARE_MAX_CELLS} cells): Manhattan distance, position and offset (dr, dc) of the "
-    "nearest one other than the clicked cell; effect: the cells the transition changed (old->new), the reward and whether "
-    "the game ended."
+    "nearest one other than the clicked cell; effect: the cells the transition changed "
+    "(old->new), the reward and whether the game ended."
 )
 
 
@@ -465,9 +463,7 @@ def _assemble(
     return "\n".join(parts), notes, shown
 
 
-def encode_demonstrations(
-    game: Game, demos: Sequence[Demonstration], budget: int
-) -> EncodedDemos:
+def encode_demonstrations(game: Game, demos: Sequence[Demonstration], budget: int) -> EncodedDemos:
     """The demonstrations as text of at most ``budget`` characters.
 
     Cuts, in this order, until the text fits: (1) full grids for every state but the first of

@@ -20,6 +20,7 @@ import numpy.typing as npt
 
 from twolip.data import ContrastiveDataset
 from twolip.features.dsl import Program, ProgramEvaluator, enumerate_programs
+from twolip.features.engine import remember_programs
 from twolip.features.library import Feature, dsl_feature
 from twolip.games import Game
 from twolip.induction.loop import RepairRequest
@@ -47,6 +48,7 @@ class GuidedProposer:
             return
         n = max(self.pool_size, self.initial_programs)
         self._pool = enumerate_programs(game.tokens, n)
+        remember_programs(self._pool)
         self._evaluator = ProgramEvaluator(self._pool, game.tokens)
         self._state_masks = {}
         self._data_id = id(data)

@@ -349,6 +349,8 @@ class LLMProposer:
         ):
             if isinstance(value, bool) or not isinstance(value, int) or value < low:
                 raise ValueError(f"{label} must be an integer >= {low}, got {value!r}")
+        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
+            raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
         if not demos:
             raise ValueError("the proposer needs at least one demonstration to show the LLM")
         self.client = client
@@ -547,14 +549,10 @@ class LLMProposer:
         values["round"] = str(request.round)
         memory = self._memory_text()
         system = system_t.substitute(values)
-        fixed = len(system) + len(
-            user_t.substitute(values, library="", memory=memory, evidence="")
-        )
+        fixed = len(system) + len(user_t.substitute(values, library="", memory=memory, evidence=""))
         free = max(0, self.prompt_chars - fixed)
         library = library_text(request.library, max(200, int(free * LIBRARY_SHARE)))
-        evidence, omitted = encode_collisions(
-            request, self.demos, max(0, free - len(library))
-        )
+        evidence, omitted = encode_collisions(request, self.demos, max(0, free - len(library)))
         user = user_t.substitute(values, library=library, memory=memory, evidence=evidence)
         return _messages(system, user), omitted
 

@@ -8,6 +8,7 @@ programs, in the same order, as the original code's.
 from __future__ import annotations
 
 from twolip.features.dsl import LPP_OBJECT_TYPES, enumerate_programs
+from twolip.features.engine import remember_programs
 from twolip.features.library import FeatureLibrary, dsl_feature
 from twolip.games import Game
 
@@ -17,4 +18,5 @@ def oracle_library(game: Game, num_programs: int) -> FeatureLibrary:
     if num_programs < 1:
         raise ValueError(f"the number of programs must be >= 1, got {num_programs}")
     programs = enumerate_programs(LPP_OBJECT_TYPES.get(game.name, game.tokens), num_programs)
+    remember_programs(programs)
     return FeatureLibrary([dsl_feature(p.text, p.log_prior, i) for i, p in enumerate(programs, 1)])

@@ -70,7 +70,7 @@ def extract_json(text: str) -> Any:
     An object with a ``features`` key wins over other objects found on the way.
     """
     if not isinstance(text, str) or not text.strip():
-        raise ReplyError("the reply is empty; expected a JSON object {\"features\": [...]}")
+        raise ReplyError('the reply is empty; expected a JSON object {"features": [...]}')
     found: list[Any] = []
     first_error: str | None = None
 
@@ -109,8 +109,8 @@ def extract_json(text: str) -> Any:
     raise ReplyError(
         "the reply holds no valid JSON object"
         + (f" (JSON error at {first_error})" if first_error else "")
-        + "; expected a JSON object {\"features\": [...]}, with strings escaped as JSON requires "
-        "(newlines in a source as \\n, quotes as \\\")"
+        + '; expected a JSON object {"features": [...]}, with strings escaped as JSON requires '
+        '(newlines in a source as \\n, quotes as \\")'
     )
 
 
@@ -489,7 +489,7 @@ class _Shortcuts:
         )
 
     def axis(self, it: ast.AST) -> str | None:
-        """"axis" for an iterable over a whole row or column, "all" for one over every cell."""
+        """ "axis" for an iterable over a whole row or column, "all" for one over every cell."""
         if isinstance(it, ast.Call) and _call_name(it) == "range":
             args = it.args
             stop = args[0] if len(args) == 1 else args[1] if len(args) == 2 else None
@@ -530,8 +530,10 @@ class _Shortcuts:
                 for t, v in zip(elts, value.elts, strict=True):
                     self._bind(t, v)
             elif self.is_coord_pair(value) or (
-                _call_name(value) == "map" and isinstance(value, ast.Call)
-                and len(value.args) == 2 and self.is_coord_pair(value.args[1])
+                _call_name(value) == "map"
+                and isinstance(value, ast.Call)
+                and len(value.args) == 2
+                and self.is_coord_pair(value.args[1])
             ):
                 self.coords.update(e.id for e in elts if isinstance(e, ast.Name))
             elif (
@@ -582,10 +584,8 @@ class _Shortcuts:
 
     def _scan_inner(self, node: ast.For) -> list[ast.For]:
         """Full-axis loops nested in ``node``."""
-        return [
-            n for n in ast.walk(node)
-            if isinstance(n, ast.For) and n is not node and self.axis(n.iter) is not None
-        ]  # fmt: skip
+        loops = [n for n in ast.walk(node) if isinstance(n, ast.For) and n is not node]
+        return [n for n in loops if self.axis(n.iter) is not None]
 
     def _in_scan_loop(self, node: ast.For) -> bool:
         """Whether a full-axis loop is part of a whole-grid scan (nested full-axis loops)."""

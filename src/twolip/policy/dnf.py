@@ -12,6 +12,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 from functools import cached_property
+from itertools import chain
 from typing import Any
 
 import numpy as np
@@ -75,9 +76,15 @@ class DNF:
 
     # ------------------------------------------------------------------ structure
     @cached_property
+    def literal_array(self) -> npt.NDArray[np.intp]:
+        """Every literal occurrence as a row ``(feature, polarity 0/1)``, clause after clause."""
+        flat = chain.from_iterable(chain.from_iterable(self.clauses))
+        return np.fromiter(flat, dtype=np.intp, count=2 * self.num_literals).reshape(-1, 2)
+
+    @cached_property
     def features(self) -> tuple[int, ...]:
         """Sorted feature indices the rule reads."""
-        return tuple(sorted({j for clause in self.clauses for j, _ in clause}))
+        return tuple(np.unique(self.literal_array[:, 0]).tolist())
 
     @cached_property
     def num_literals(self) -> int:
@@ -187,68 +194,100 @@ FALSE = DNF(())
 
 
 _CHUNK_BYTES = 1 << 25
-"""Bound on the temporary gathered at once by :func:`evaluate_feature_major`."""
+"""Bound on the temporary one numpy call of :class:`RuleSet` gathers."""
+
+_Plan = list[tuple[npt.NDArray[np.intp], npt.NDArray[np.intp] | None]]
+
+
+def _plan(lengths: npt.NDArray[np.intp], members: npt.NDArray[np.intp]) -> _Plan:
+    """Groups of equal length as ``(group ids, member matrix)``; ``None`` for empty groups.
+
+    ``members`` lists every group's members one group after the other.
+    """
+    starts = np.concatenate([[0], np.cumsum(lengths)[:-1]]).astype(np.intp)
+    plan: _Plan = []
+    for length in np.unique(lengths):
+        ids = np.flatnonzero(lengths == length)
+        idx = members[starts[ids, None] + np.arange(length)] if length else None
+        plan.append((ids, idx))
+    return plan
+
+
+def _run(
+    plan: _Plan, table: npt.NDArray[np.uint8], out: npt.NDArray[np.uint8], op: np.ufunc
+) -> None:
+    """``out[g] = op.reduce(table[members of g])``, many groups per numpy call."""
+    for ids, idx in plan:
+        if idx is None:
+            out[ids] = op.identity & 0xFF  # AND of nothing is all True, OR of nothing False
+            continue
+        step = max(1, _CHUNK_BYTES // (idx.shape[1] * max(1, table.shape[1])))
+        for s0 in range(0, len(ids), step):
+            out[ids[s0 : s0 + step]] = op.reduce(table[idx[s0 : s0 + step]], axis=1)
+
+
+class RuleSet:
+    """Several rules compiled once for fast repeated evaluation (scoring, acting).
+
+    Each used feature row is bit-packed together with its negation; a clause is the bitwise
+    AND of its literal rows and a rule the bitwise OR of its clause rows, computed for all
+    clauses (rules) of one length per numpy call. Clauses shared between rules are computed
+    once, which matters for trees grown on nested feature prefixes.
+    """
+
+    def __init__(self, dnfs: Sequence[DNF]) -> None:
+        self.rules = list(dnfs)
+        clause_index: dict[Clause, int] = {}
+        rule_members: list[int] = []
+        for d in self.rules:
+            rule_members.extend(clause_index.setdefault(c, len(clause_index)) for c in d.clauses)
+        clauses = list(clause_index)
+        lengths = np.fromiter(map(len, clauses), dtype=np.intp, count=len(clauses))
+        flat = np.fromiter(
+            chain.from_iterable(chain.from_iterable(clauses)),
+            dtype=np.intp,
+            count=2 * int(lengths.sum()),
+        ).reshape(-1, 2)
+        self.used: npt.NDArray[np.intp] = np.unique(flat[:, 0])
+        u = len(self.used)
+        literal_rows = np.searchsorted(self.used, flat[:, 0]) + u * (1 - flat[:, 1])
+        self._n_clauses = len(clauses)
+        self._clause_plan = _plan(lengths, literal_rows.astype(np.intp))
+        n_clauses = np.fromiter((d.num_clauses for d in self.rules), dtype=np.intp)
+        self._rule_plan = _plan(n_clauses, np.array(rule_members, dtype=np.intp))
+
+    def evaluate_feature_major(self, F: np.ndarray) -> BoolArray:
+        """Every rule on every column of a feature-major ``(m, n)`` matrix: ``(K, n)`` bool."""
+        F = np.asarray(F)
+        if F.ndim != 2:
+            raise ValueError(f"feature-major matrix must be 2-D (features, items), got {F.shape}")
+        m, n = F.shape
+        if len(self.used) and self.used[-1] >= m:
+            raise ValueError(
+                f"a rule reads feature {self.used[-1]} but only {m} features were given"
+            )
+        packed = np.packbits(np.asarray(F[self.used], dtype=np.bool_), axis=1)
+        nb = packed.shape[1]
+        literals = np.concatenate([packed, ~packed])  # rows of (j, True), then of (j, False)
+        masks = np.empty((self._n_clauses, nb), dtype=np.uint8)
+        _run(self._clause_plan, literals, masks, np.bitwise_and)
+        out = np.empty((len(self.rules), nb), dtype=np.uint8)
+        _run(self._rule_plan, masks, out, np.bitwise_or)
+        return np.unpackbits(out, axis=1, count=n).view(np.bool_)
+
+    def evaluate(self, X: np.ndarray) -> BoolArray:
+        """Every rule on every row of ``X`` ``(n, m)``: ``(n, K)`` bool."""
+        X = np.asarray(X)
+        if X.ndim != 2:
+            raise ValueError(f"X must be a 2-D (examples, features) matrix, got shape {X.shape}")
+        return self.evaluate_feature_major(X.T).T
 
 
 def evaluate_feature_major(dnfs: Sequence[DNF], F: np.ndarray) -> BoolArray:
-    """Predictions of every rule on every column of a feature-major ``(m, n)`` matrix: ``(K, n)``.
-
-    Each used feature row is bit-packed once together with its negation; a clause is then the
-    bitwise AND of its literal rows and a rule the bitwise OR of its clause rows, both done for
-    many clauses (rules) per numpy call. Clauses shared between rules are computed once.
-    """
-    F = np.asarray(F)
-    if F.ndim != 2:
-        raise ValueError(f"feature-major matrix must be 2-D (features, items), got {F.shape}")
-    m, n = F.shape
-    for d in dnfs:
-        d._check_width(m)
-    used = sorted({j for d in dnfs for j in d.features})
-    local = {j: i for i, j in enumerate(used)}
-    u = len(used)
-    packed = np.packbits(np.asarray(F[used], dtype=np.bool_).reshape(u, n), axis=1)
-    nb = packed.shape[1]
-    ones = np.full((1, nb), 0xFF, dtype=np.uint8)
-    rows = np.concatenate([packed, ~packed, ones])  # rows of (j, True), of (j, False), all-True
-
-    clause_index: dict[Clause, int] = {}
-    for d in dnfs:
-        for c in d.clauses:
-            clause_index.setdefault(c, len(clause_index))
-    literal_rows = [[local[j] if p else u + local[j] for j, p in c] for c in clause_index]
-    masks = _reduce_groups(rows, literal_rows, 2 * u, np.bitwise_and)
-    masks = np.concatenate([masks, np.zeros((1, nb), dtype=np.uint8)])  # all-False padding
-    clause_rows = [[clause_index[c] for c in d.clauses] for d in dnfs]
-    out = _reduce_groups(masks, clause_rows, len(clause_index), np.bitwise_or)
-    return np.unpackbits(out, axis=1, count=n).view(np.bool_)
-
-
-def _reduce_groups(
-    table: npt.NDArray[np.uint8], groups: list[list[int]], neutral: int, op: np.ufunc
-) -> npt.NDArray[np.uint8]:
-    """``op.reduce(table[g])`` for every group ``g`` of row indices, many groups per numpy call.
-
-    Groups of equal length are stacked into one index matrix (so nothing is padded); an empty
-    group gives row ``neutral`` (all ones for AND, all zeros for OR).
-    """
-    out = np.empty((len(groups), table.shape[1]), dtype=np.uint8)
-    by_len: dict[int, list[int]] = {}
-    for g, members in enumerate(groups):
-        by_len.setdefault(len(members), []).append(g)
-    for length, gs in by_len.items():
-        if length == 0:
-            out[gs] = table[neutral]
-            continue
-        idx = np.array([groups[g] for g in gs], dtype=np.intp)
-        step = max(1, _CHUNK_BYTES // (length * max(1, table.shape[1])))
-        for s0 in range(0, len(gs), step):
-            out[gs[s0 : s0 + step]] = op.reduce(table[idx[s0 : s0 + step]], axis=1)
-    return out
+    """Predictions of every rule on every column of a feature-major ``(m, n)`` matrix: ``(K, n)``."""
+    return RuleSet(dnfs).evaluate_feature_major(F)
 
 
 def evaluate_many(dnfs: Sequence[DNF], X: np.ndarray) -> BoolArray:
     """Predictions of every rule on every row of ``X`` ``(n, m)``, shape ``(n, K)``."""
-    X = np.asarray(X)
-    if X.ndim != 2:
-        raise ValueError(f"X must be a 2-D (examples, features) matrix, got shape {X.shape}")
-    return evaluate_feature_major(dnfs, X.T).T
+    return RuleSet(dnfs).evaluate(X)

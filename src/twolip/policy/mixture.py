@@ -7,7 +7,7 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 
-from twolip.policy.dnf import DNF, evaluate_feature_major
+from twolip.policy.dnf import DNF, RuleSet
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -19,7 +19,9 @@ class MixturePolicy:
     weight 1: the MAP ablation of Section 4.6.
     """
 
-    def __init__(self, particles: Sequence[DNF], weights: np.ndarray, *, use_map: bool = False):
+    def __init__(
+        self, particles: Sequence[DNF], weights: np.ndarray, *, use_map: bool = False
+    ) -> None:
         w = np.asarray(weights, dtype=np.float64)
         if len(particles) == 0:
             raise ValueError("a mixture policy needs at least one particle")
@@ -34,10 +36,12 @@ class MixturePolicy:
         if use_map:
             self._active: list[tuple[DNF, float]] = [(self.particles[top], 1.0)]
         else:
+            # A particle whose weight underflowed to 0 cannot change any score.
             self._active = [
-                (p, float(wk)) for p, wk in zip(self.particles, self.weights, strict=True)
+                (p, float(wk)) for p, wk in zip(self.particles, self.weights, strict=True) if wk > 0
             ]
         self._map = self.particles[top]
+        self._rules = RuleSet([p for p, _ in self._active])
 
     @property
     def map_particle(self) -> DNF:
@@ -45,7 +49,7 @@ class MixturePolicy:
 
     @property
     def features(self) -> tuple[int, ...]:
-        """Features the scores read: of every particle, or of the MAP alone with ``use_map``."""
+        """Features the scores read: those of particles with weight > 0 (the MAP's with use_map)."""
         return tuple(sorted({j for p, _ in self._active for j in p.features}))
 
     def scores(self, F: np.ndarray) -> FloatArray:
@@ -59,7 +63,7 @@ class MixturePolicy:
         if F.ndim != 3:
             raise ValueError(f"feature masks must have shape (m, H, W), got {F.shape}")
         cells = F.reshape(F.shape[0], F.shape[1] * F.shape[2])
-        H = evaluate_feature_major([p for p, _ in self._active], cells)
+        H = self._rules.evaluate_feature_major(cells)
         out = np.zeros(H.shape[1], dtype=np.float64)
         for (_, wk), allowed in zip(self._active, H, strict=True):
             out += wk * allowed

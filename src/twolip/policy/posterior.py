@@ -128,10 +128,12 @@ def log_likelihood(
 def log_prior(particle: DNF, feature_log_priors: np.ndarray, settings: PosteriorSettings) -> float:
     """``-alpha * complexity + feature_prior_weight * sum`` of literal feature log-priors."""
     lp = np.asarray(feature_log_priors, dtype=np.float64)
-    idx = np.array([j for c in particle.clauses for j, _ in c], dtype=np.int64)
-    if len(idx) and idx.max() >= len(lp):
-        raise ValueError(f"the rule reads feature {idx.max()} but only {len(lp)} priors given")
-    feature_term = float(lp[idx].sum()) if len(idx) else 0.0
+    idx = particle.literal_array[:, 0]
+    if len(idx) and particle.features[-1] >= len(lp):
+        raise ValueError(
+            f"the rule reads feature {particle.features[-1]} but only {len(lp)} priors given"
+        )
+    feature_term = float(lp[idx].sum())
     return -settings.alpha * particle.complexity() + settings.feature_prior_weight * feature_term
 
 
@@ -150,6 +152,25 @@ class Posterior:
         return self.particles[0]
 
 
+def likelihood_bound(
+    X: np.ndarray, y: np.ndarray, w: np.ndarray, eps_fn: float, eps_fp: float
+) -> float:
+    """The highest :func:`log_likelihood` any rule over the columns of ``X`` can reach.
+
+    A rule labels a whole bucket of identical rows alike, so each bucket costs at least the
+    cheaper of rejecting its positives and allowing its negatives (the weighted, soft form of
+    the collision bound R*).
+    """
+    X, y, w = _check_data(X, y, w)
+    log_fn, log_tp = math.log(eps_fn), math.log1p(-eps_fn)
+    log_fp, log_tn = math.log(eps_fp), math.log1p(-eps_fp)
+    ids, first = bucket_ids(X)
+    w_pos = np.bincount(ids, weights=w * y, minlength=len(first))
+    w_neg = np.bincount(ids, weights=w * ~y, minlength=len(first))
+    cost = np.minimum(w_pos * (log_tp - log_fn), w_neg * (log_tn - log_fp))
+    return float(w_pos.sum() * log_tp + w_neg.sum() * log_tn - cost.sum())
+
+
 def infer_posterior(
     candidates: Sequence[DNF],
     X: np.ndarray,
@@ -162,6 +183,11 @@ def infer_posterior(
 
     Order (and so the MAP and which particles survive the cut) is by log-posterior descending,
     then complexity ascending, then the canonical clause order (the order of ``to_json``).
+
+    Candidates are scored in batches, most promising prior first, and scoring stops once even
+    :func:`likelihood_bound` added to the best remaining prior cannot reach the current
+    ``num_particles``-th best posterior: the result is the same as scoring everything, but the
+    huge rules unpruned trees grow on weak feature prefixes are rarely evaluated.
     """
     unique = list(dict.fromkeys(candidates))
     if not unique:
@@ -169,13 +195,27 @@ def infer_posterior(
     lfp = np.asarray(feature_log_priors, dtype=np.float64)
     if lfp.ndim != 1 or not np.all(np.isfinite(lfp)):
         raise ValueError("feature log-priors must be a 1-D array of finite numbers")
-    ll = log_likelihood(unique, X, y, w, settings.eps_fn, settings.eps_fp)
+    X, y, w = _check_data(X, y, w)
+    K = settings.num_particles
     lpr = np.array([log_prior(p, lfp, settings) for p in unique], dtype=np.float64)
+    best_ll = likelihood_bound(X, y, w, settings.eps_fn, settings.eps_fp)
+    queue = sorted(range(len(unique)), key=lambda i: (-lpr[i], unique[i].complexity()))
+    ll = np.full(len(unique), -np.inf)
+    scored: list[int] = []
+    batch = max(64, K)
+    for start in range(0, len(queue), batch):
+        if len(scored) >= K:
+            kth = np.partition(ll[scored] + lpr[scored], -K)[-K]
+            ceiling = lpr[queue[start]] + best_ll
+            if ceiling + 1e-9 * (1.0 + abs(ceiling)) < kth:
+                break
+        chunk = queue[start : start + batch]
+        ll[chunk] = log_likelihood(
+            [unique[i] for i in chunk], X, y, w, settings.eps_fn, settings.eps_fp
+        )
+        scored.extend(chunk)
     lpost = ll + lpr
-    rank = sorted(
-        range(len(unique)),
-        key=lambda i: (-lpost[i], unique[i].complexity(), unique[i].clauses),
-    )[: settings.num_particles]
+    rank = sorted(scored, key=lambda i: (-lpost[i], unique[i].complexity(), unique[i].clauses))[:K]
     kept = lpost[rank]
     z = np.exp(kept - kept.max())
     return Posterior(

@@ -1,0 +1,235 @@
+"""Tables and figures from sweep records: summary CSV, markdown table, the paper's plots."""
+
+from __future__ import annotations
+
+import csv
+import math
+from collections import defaultdict
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+SUMMARY_FIELDS = (
+    "task",
+    "method",
+    "num_demos",
+    "seeds",
+    "errors",
+    "test_mean",
+    "test_se",
+    "train_mean",
+    "train_se",
+    "generated_mean",
+    "generated_se",
+    "features_mean",
+    "learn_seconds_mean",
+)
+
+
+def _mean_se(values: Sequence[float]) -> tuple[float, float]:
+    if not values:
+        return math.nan, math.nan
+    arr = np.asarray(values, dtype=np.float64)
+    se = float(arr.std(ddof=1) / math.sqrt(len(arr))) if len(arr) > 1 else 0.0
+    return float(arr.mean()), se
+
+
+def summarize(
+    records: Iterable[dict[str, Any]], method_key: str = "method"
+) -> list[dict[str, Any]]:
+    """Mean and standard error over seeds per (task, method, demonstrations)."""
+    groups: dict[tuple[str, str, int], list[dict[str, Any]]] = defaultdict(list)
+    for r in records:
+        groups[(r["task"], _label(r, method_key), r["num_demos"])].append(r)
+    rows = []
+    for (task, method, n), recs in sorted(groups.items()):
+        ok = [r for r in recs if r.get("status") == "ok"]
+        row: dict[str, Any] = {
+            "task": task,
+            "method": method,
+            "num_demos": n,
+            "seeds": len(ok),
+            "errors": len(recs) - len(ok),
+        }
+        for split in ("test", "train", "generated"):
+            vals = [r[f"{split}_rate"] for r in ok if f"{split}_rate" in r]
+            row[f"{split}_mean"], row[f"{split}_se"] = _mean_se(vals)
+        feats = [r["features"] for r in ok if r.get("features") is not None]
+        row["features_mean"] = float(np.mean(feats)) if feats else math.nan
+        secs = [r["learn_seconds"] for r in ok]
+        row["learn_seconds_mean"] = float(np.mean(secs)) if secs else math.nan
+        rows.append(row)
+    return rows
+
+
+def _label(record: dict[str, Any], method_key: str) -> str:
+    label = str(record[method_key])
+    opts = record.get("options") or {}
+    if opts:
+        label += "[" + ",".join(f"{k}={v}" for k, v in sorted(opts.items())) + "]"
+    return label
+
+
+def write_summary_csv(rows: Sequence[dict[str, Any]], path: Path) -> None:
+    with path.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=SUMMARY_FIELDS)
+        writer.writeheader()
+        for row in rows:
+            writer.writerow({k: row.get(k) for k in SUMMARY_FIELDS})
+
+
+def markdown_table(rows: Sequence[dict[str, Any]], split: str = "test") -> str:
+    """Task x method rows, one column per demonstration count: 'mean ± se' success."""
+    demos = sorted({r["num_demos"] for r in rows})
+    by_key = {(r["task"], r["method"], r["num_demos"]): r for r in rows}
+    pairs = sorted({(r["task"], r["method"]) for r in rows})
+    head = ["task", "method", *(f"{n} demo{'s' if n > 1 else ''}" for n in demos), "features"]
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for task, method in pairs:
+        cells = []
+        feats = []
+        for n in demos:
+            r = by_key.get((task, method, n))
+            if r is None or r["seeds"] == 0:
+                cells.append("–")
+                continue
+            cells.append(f"{r[f'{split}_mean']:.2f} ± {r[f'{split}_se']:.2f}")
+            if not math.isnan(r["features_mean"]):
+                feats.append(r["features_mean"])
+        feat = f"{np.mean(feats):.0f}" if feats else "–"
+        lines.append("| " + " | ".join([task, method, *cells, feat]) + " |")
+    return "\n".join(lines)
+
+
+def plot_curves(
+    rows: Sequence[dict[str, Any]], path: Path, split: str = "test", title: str = ""
+) -> None:
+    """Figure 3 (held-out) / Figure A.2 (train): success vs demonstrations, SE bands."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tasks = sorted({r["task"] for r in rows})
+    methods = sorted({r["method"] for r in rows})
+    fig, axes = plt.subplots(1, len(tasks), figsize=(3.2 * len(tasks), 3.0), squeeze=False)
+    for ax, task in zip(axes[0], tasks, strict=True):
+        for method in methods:
+            pts = sorted(
+                (r["num_demos"], r[f"{split}_mean"], r[f"{split}_se"])
+                for r in rows
+                if r["task"] == task and r["method"] == method and r["seeds"]
+            )
+            if not pts:
+                continue
+            x, m, se = (np.array(v, dtype=float) for v in zip(*pts, strict=True))
+            ax.plot(x, m, marker="o", label=method)
+            ax.fill_between(x, m - se, m + se, alpha=0.2)
+        ax.set_title(task, fontsize=10)
+        ax.set_xlabel("demonstrations")
+        ax.set_ylim(-0.05, 1.05)
+    axes[0][0].set_ylabel(f"{split} success")
+    axes[0][-1].legend(fontsize=7, loc="lower right")
+    if title:
+        fig.suptitle(title, fontsize=11)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_features(rows: Sequence[dict[str, Any]], path: Path, split: str = "test") -> None:
+    """Figure 2: success vs number of features (guided/LLM libraries vs oracle budgets)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    tasks = sorted({r["task"] for r in rows})
+    fig, axes = plt.subplots(1, len(tasks), figsize=(3.2 * len(tasks), 3.0), squeeze=False)
+    for ax, task in zip(axes[0], tasks, strict=True):
+        oracle = sorted(
+            (r["features_mean"], r[f"{split}_mean"])
+            for r in rows
+            if r["task"] == task
+            and r["method"].startswith("oracle-dsl")
+            and r["seeds"]
+            and not math.isnan(r["features_mean"])
+        )
+        if oracle:
+            ax.plot(*zip(*oracle, strict=True), marker="s", label="oracle DSL (kept programs)")
+        for method in sorted({r["method"] for r in rows if r["method"].startswith("twolip")}):
+            pts = [
+                (r["features_mean"], r[f"{split}_mean"])
+                for r in rows
+                if r["task"] == task and r["method"] == method and r["seeds"]
+            ]
+            if pts:
+                ax.scatter(*zip(*pts, strict=True), label=method, zorder=3)
+        ax.set_xscale("log")
+        ax.set_title(task, fontsize=10)
+        ax.set_xlabel("features")
+        ax.set_ylim(-0.05, 1.05)
+    axes[0][0].set_ylabel(f"{split} success")
+    axes[0][-1].legend(fontsize=7, loc="lower right")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_bars(
+    groups: dict[str, dict[str, tuple[float, float]]], path: Path, ylabel: str, title: str
+) -> None:
+    """Grouped bars with SE whiskers (Figure 4a's transfer comparison)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    names = list(groups)
+    series = sorted({s for g in groups.values() for s in g})
+    fig, ax = plt.subplots(figsize=(1.6 + 1.4 * len(names), 3.0))
+    width = 0.8 / max(len(series), 1)
+    for k, s in enumerate(series):
+        xs = np.arange(len(names)) + k * width
+        vals = [groups[n].get(s, (math.nan, 0.0)) for n in names]
+        ax.bar(xs, [v[0] for v in vals], width, yerr=[v[1] for v in vals], label=s, capsize=3)
+    ax.set_xticks(np.arange(len(names)) + width * (len(series) - 1) / 2, names)
+    ax.set_ylim(0, 1.05)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_rounds(records: Sequence[dict[str, Any]], path: Path) -> None:
+    """Figure A.3: accuracy and collision metrics vs the repair-round budget."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    by_r: dict[int, list[dict[str, Any]]] = defaultdict(list)
+    for r in records:
+        if r.get("status") == "ok":
+            by_r[int((r.get("options") or {}).get("rounds", 0))].append(r)
+    xs = sorted(by_r)
+    fig, (a, b) = plt.subplots(1, 2, figsize=(8, 3))
+    for split in ("train", "test", "generated"):
+        m = [np.mean([r[f"{split}_rate"] for r in by_r[x]]) for x in xs]
+        a.plot(xs, m, marker="o", label=split)
+    a.set_xlabel("repair rounds (budget)")
+    a.set_ylabel("success")
+    a.set_ylim(-0.05, 1.05)
+    a.legend(fontsize=7)
+    for key in ("mixed_buckets", "collision_pairs"):
+        b.plot(xs, [np.mean([r[key] for r in by_r[x]]) for x in xs], marker="o", label=key)
+    b.set_xlabel("repair rounds (budget)")
+    b.set_yscale("symlog")
+    b.legend(fontsize=7)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)

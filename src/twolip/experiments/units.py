@@ -1,0 +1,197 @@
+"""Units of work of the experiment sweeps and the methods that run them.
+
+A unit is one (task, method, number of demonstrations, seed) with its settings; running it is a
+pure function of those settings that returns one JSON-able result record. Any executor can run
+units (the local process pool of :mod:`twolip.experiments.sweep`, or another machine via
+``twolip unit '<json>'``), and the results are the same.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+import traceback
+from collections.abc import Callable
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from twolip.data import TEST_SPLIT, TRAIN_POOL, choose_demonstrations
+from twolip.evaluation import ActFn, evaluate
+from twolip.games import get_game
+
+OFFLINE_METHODS = ("twolip-guided", "oracle-dsl", "fcn")
+LLM_METHODS = ("twolip-llm", "cap", "vlm")
+METHODS = OFFLINE_METHODS + LLM_METHODS
+"""Method names; ``oracle-dsl:N`` selects a program budget (default 2000)."""
+
+
+@dataclass(frozen=True)
+class Unit:
+    task: str
+    method: str
+    num_demos: int
+    seed: int
+    generated: int = 20
+    gen_seed: int = 2026
+    horizon: int = 200
+    options: tuple[tuple[str, Any], ...] = ()
+    """Method options, e.g. (("rounds", 5),) or (("use_map", True),)."""
+
+    @property
+    def key(self) -> str:
+        return json.dumps(self.to_json(), sort_keys=True)
+
+    def to_json(self) -> dict[str, Any]:
+        data = asdict(self)
+        data["options"] = dict(self.options)
+        return data
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> Unit:
+        d = dict(data)
+        d["options"] = tuple(sorted(dict(d.get("options", {})).items()))
+        return cls(**d)
+
+    def option(self, name: str, default: Any) -> Any:
+        return dict(self.options).get(name, default)
+
+
+@dataclass
+class MethodOutput:
+    """What a method hands back: a way to act, and what it learned from."""
+
+    act: ActFn
+    features: int | None = None
+    repair_rounds: int | None = None
+    learn_seconds: float = 0.0
+    usage: dict[str, Any] | None = None
+    extra: dict[str, Any] = field(default_factory=dict)
+    close: Callable[[], None] = lambda: None
+
+
+def _twolip(unit: Unit, demo_ids: list[int]) -> MethodOutput:
+    from twolip.pipeline import LearnSettings, learn_policy
+
+    method, _, budget = unit.method.partition(":")
+    if method == "oracle-dsl":
+        settings = LearnSettings(proposer="dsl", programs=int(budget or 2000))
+    else:
+        settings = LearnSettings(proposer="guided", rounds=int(unit.option("rounds", 25)))
+    settings.learner.seed = unit.seed
+    settings.learner.workers = 1
+    result = learn_policy(unit.task, demo_ids, settings)
+    policy = result.policy.with_map(bool(unit.option("use_map", False)))
+    induced = result.induced
+    return MethodOutput(
+        act=policy.act,
+        features=len(result.policy.library),
+        repair_rounds=len(induced.rounds) if induced else 0,
+        learn_seconds=result.seconds,
+        extra={
+            "r_star": result.policy.stats["r_star"],
+            "mixed_buckets": result.policy.stats["mixed_buckets"],
+            "collision_pairs": result.policy.stats["collision_pairs"],
+            "rule": str(result.policy),
+        },
+        close=policy.close,
+    )
+
+
+def _transfer(unit: Unit, demo_ids: list[int]) -> MethodOutput:
+    """Figure 4a: induce a library on ``source`` (same demos and seed), reuse it without repair."""
+    from twolip.pipeline import LearnSettings, learn_policy
+
+    source = str(unit.option("source", "ReachForTheStar"))
+    induce = LearnSettings(proposer="guided")
+    induce.learner.seed = unit.seed
+    induce.learner.workers = 1
+    library = learn_policy(source, demo_ids, induce).policy.library
+    reuse = LearnSettings(proposer="guided", repair=False)
+    reuse.learner.seed = unit.seed
+    reuse.learner.workers = 1
+    result = learn_policy(unit.task, demo_ids, reuse, library=library)
+    return MethodOutput(
+        act=result.policy.act,
+        features=len(result.policy.library),
+        repair_rounds=0,
+        learn_seconds=result.seconds,
+        extra={"rule": str(result.policy), "library_from": source, "library_size": len(library)},
+        close=result.policy.close,
+    )
+
+
+def _fcn(unit: Unit, demo_ids: list[int]) -> MethodOutput:
+    from twolip.baselines.fcn import FCNPolicy, FCNSettings
+    from twolip.data import collect_demonstrations
+
+    game = get_game(unit.task)
+    t0 = time.perf_counter()
+    policy = FCNPolicy(game.tokens, FCNSettings(seed=unit.seed)).fit(
+        collect_demonstrations(game, demo_ids)
+    )
+    return MethodOutput(act=policy.act, learn_seconds=time.perf_counter() - t0)
+
+
+RUNNERS: dict[str, Callable[[Unit, list[int]], MethodOutput]] = {
+    "twolip-guided": _twolip,
+    "oracle-dsl": _twolip,
+    "fcn": _fcn,
+    "twolip-transfer": _transfer,
+}
+
+
+def register_method(name: str, runner: Callable[[Unit, list[int]], MethodOutput]) -> None:
+    """Add a method to the sweeps (tests and plug-ins use this)."""
+    RUNNERS[name] = runner
+
+
+def run_unit(unit: Unit) -> dict[str, Any]:
+    """Learn and evaluate one unit; never raises for a method's failure (the record says why)."""
+    record: dict[str, Any] = {**unit.to_json(), "status": "ok", "pid": os.getpid()}
+    method = unit.method.partition(":")[0]
+    runner = RUNNERS.get(method)
+    if runner is None:
+        return {**record, "status": "error", "error": f"unknown method {unit.method!r}"}
+    game = get_game(unit.task)
+    demo_ids = choose_demonstrations(unit.num_demos, unit.seed)
+    record["demonstrations"] = demo_ids
+    try:
+        out = runner(unit, demo_ids)
+    except Exception as exc:  # a unit's failure is a result, never the end of a sweep
+        return {
+            **record,
+            "status": "error",
+            "error": f"{type(exc).__name__}: {exc}",
+            "traceback": traceback.format_exc(limit=8),
+        }
+    t0 = time.perf_counter()
+    canonical = game.canonical_codes()
+    splits = {
+        "train": (list(TRAIN_POOL), [canonical[i] for i in TRAIN_POOL]),
+        "test": (list(TEST_SPLIT), [canonical[i] for i in TEST_SPLIT]),
+    }
+    if unit.generated > 0:
+        gen = game.generate_codes(unit.generated, np.random.default_rng(unit.gen_seed))
+        splits["generated"] = (list(range(unit.generated)), gen)
+    try:
+        for name, (ids, codes) in splits.items():
+            rep = evaluate(
+                game, out.act, codes, ids, split=name, horizon=unit.horizon, seed=unit.seed
+            )
+            record[f"{name}_success"] = rep.success
+            record[f"{name}_total"] = rep.total
+            record[f"{name}_rate"] = rep.rate
+    finally:
+        out.close()
+    record.update(
+        features=out.features,
+        repair_rounds=out.repair_rounds,
+        learn_seconds=round(out.learn_seconds, 3),
+        eval_seconds=round(time.perf_counter() - t0, 3),
+        llm_usage=out.usage,
+        **out.extra,
+    )
+    return record
