@@ -31,7 +31,9 @@ def main() -> None:
     ap.add_argument("--tasks", nargs="+", default=["StopTheFall", "ReachForTheStar"])
     ap.add_argument("--programs", type=int, default=2000)
     ap.add_argument("--demos", type=int, nargs="+", default=[0, 1, 2, 3, 4])
-    ap.add_argument("--sample", type=int, default=200, help="examples timed for the plain interpreter")
+    ap.add_argument(
+        "--sample", type=int, default=200, help="examples timed for the plain interpreter"
+    )
     args = ap.parse_args()
     print(f"{'task':<16} {'stage':<34} {'seconds':>9}")
     for task in args.tasks:

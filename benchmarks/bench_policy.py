@@ -90,9 +90,8 @@ def main() -> None:
     Xt, _ = synthetic(rng, n, m, args.density, 0.0, 0)
     yt = PLANTED.evaluate(Xt)
     map_rule = post.map_particle()
-    print(
-        f"  MAP agrees with the planted rule on fresh rows: {np.mean(map_rule.evaluate(Xt) == yt):.4f}"
-    )
+    agree = np.mean(map_rule.evaluate(Xt) == yt)
+    print(f"  MAP agrees with the planted rule on fresh rows: {agree:.4f}")
     print(f"  MAP: {_short(map_rule.to_str(names))}  (complexity {map_rule.complexity():.0f})")
     for k in range(min(3, len(post.particles))):
         print(f"  w={post.weights[k]:.4f}  {_short(post.particles[k].to_str(names))}")

@@ -43,7 +43,9 @@ def main() -> None:
             data = base.build_dataset(game, demos)
             feats = featurize_and_filter(game, data, library)
             for combo in combos:
-                learner = PolicyLearner(**combo).fit(game, demos, library, dataset=data, featurized=feats)
+                learner = PolicyLearner(**combo).fit(
+                    game, demos, library, dataset=data, featurized=feats
+                )
                 policy = learner.policy_
                 assert policy is not None
                 rep = evaluate(game, policy.act, tests, list(range(len(tests))), split="gen")

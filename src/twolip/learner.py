@@ -23,7 +23,7 @@ from twolip.data import (
     WeightMode,
     build_dataset,
 )
-from twolip.features.collisions import CollisionReport, find_collisions
+from twolip.features.collisions import CollisionReport, bucket_ids, find_collisions
 from twolip.features.engine import FeatureEngine
 from twolip.features.filtering import Verdict, filter_features
 from twolip.features.library import FeatureLibrary
@@ -58,12 +58,28 @@ def featurize_and_filter(
     return Featurized(full.subset(kept), X, verdicts, find_collisions(X, data.y))
 
 
+def aggregate_rows(
+    X: npt.NDArray[np.bool_], y: npt.NDArray[np.bool_], w: npt.NDArray[np.float64]
+) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_], npt.NDArray[np.float64]]:
+    """Merge examples with the same feature vector and label, summing their weights.
+
+    Trees, likelihoods and priors only see (x, y, weight), so the merged data give the same
+    posterior; on all-cells datasets it is often ten times smaller.
+    """
+    ids, _ = bucket_ids(np.concatenate([X, y[:, None]], axis=1))
+    _, first, inverse = np.unique(ids, return_index=True, return_inverse=True)
+    weights = np.bincount(inverse.ravel(), weights=w)
+    return X[first], y[first], weights
+
+
 @dataclass
 class PolicyLearner:
     """Bayesian inference over DNF policies of a feature library (paper Section 3.3, App. A)."""
 
     num_particles: int = 25
-    eps_fn: float = 0.01
+    eps_fn: float = 1e-4
+    """Rejecting the expert's click is the costly mistake (A.2); chosen on generated
+    instances by scripts/tune_posterior.py, never on the canonical test split."""
     eps_fp: float = 0.01
     alpha: float = 1.0
     feature_prior_weight: float = 1.0
@@ -147,10 +163,12 @@ class PolicyLearner:
             )
         log_priors = np.array([f.log_prior for f in kept], dtype=np.float64)
         order = np.argsort(-log_priors, kind="stable")
+        Xa, ya, wa = aggregate_rows(featurized.X, data.y, data.w)
+        say(f"rows: {len(data)} examples, {len(ya)} distinct (feature vector, label) rows")
         candidates = propose_particles(
-            featurized.X,
-            data.y,
-            data.w,
+            Xa,
+            ya,
+            wa,
             order.tolist(),
             prefix_sizes=self.prefix_sizes,
             seeds=self.tree_seeds,
@@ -159,9 +177,9 @@ class PolicyLearner:
         say(f"particles: {len(candidates)} distinct candidate policies")
         posterior = infer_posterior(
             candidates,
-            featurized.X,
-            data.y,
-            data.w,
+            Xa,
+            ya,
+            wa,
             log_priors,
             PosteriorSettings(
                 eps_fn=self.eps_fn,

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from twolip.errors import ModelFileError
-from twolip.policy.dnf import DNF, FALSE, TRUE, evaluate_many
+from twolip.policy.dnf import DNF, FALSE, TRUE, RuleSet, evaluate_many
 
 
 def random_dnf(rng: np.random.Generator, m: int) -> DNF:
@@ -157,3 +157,19 @@ def test_empty_shapes() -> None:
     assert evaluate_many([TRUE, FALSE], np.zeros((0, 2), dtype=bool)).shape == (0, 2)
     assert TRUE.evaluate_masks(np.zeros((0, 2, 3), dtype=bool)).tolist() == [[True] * 3] * 2
     assert FALSE.evaluate(np.zeros((3, 0), dtype=bool)).tolist() == [False] * 3
+
+
+def test_rule_set_on_a_column_subset() -> None:
+    rng = np.random.default_rng(6)
+    dnfs = [random_dnf(rng, 9) for _ in range(20)]
+    X = rng.random((30, 9)) < 0.5
+    rules = RuleSet(dnfs)
+    used = rules.used.tolist()
+    assert np.array_equal(rules.evaluate(X[:, used], features=used), rules.evaluate(X))
+    wider = sorted({*used, 8})
+    assert np.array_equal(rules.evaluate(X[:, wider], features=wider), rules.evaluate(X))
+    if used:
+        with pytest.raises(ValueError, match="do not include"):
+            rules.evaluate(X[:, used[1:]], features=used[1:])
+        with pytest.raises(ValueError, match="do not include"):
+            rules.evaluate(X[:, :0], features=[])

@@ -41,6 +41,7 @@ def test_tree_to_dnf_agrees_with_predict(mode: str) -> None:
             kwargs["max_depth"] = 2
         tree = DecisionTreeClassifier(**kwargs).fit(X, y, sample_weight=weights)
         d = tree_to_dnf(tree, cols.tolist())
+        assert d == DNF(d.clauses)  # already canonical
         wide = np.zeros((len(X), 10), dtype=bool)
         wide[:, cols] = X
         assert np.array_equal(d.evaluate(wide), tree.predict(X).astype(bool))
@@ -92,10 +93,15 @@ def test_single_class_and_constant_trees() -> None:
 def test_default_prefix_sizes_cover_the_full_set() -> None:
     assert default_prefix_sizes(0) == []
     assert default_prefix_sizes(1) == [1]
+    assert default_prefix_sizes(2) == [1, 2]
     assert default_prefix_sizes(8) == [1, 2, 3, 5, 8]
-    assert default_prefix_sizes(10) == [1, 2, 3, 5, 8, 10]
+    assert default_prefix_sizes(10) == [1, 2, 3, 5, 10]
+    assert default_prefix_sizes(2000)[-3:] == [610, 987, 2000]
     for m in range(1, 300):
-        assert default_prefix_sizes(m)[-1] == m
+        sizes = default_prefix_sizes(m)
+        assert sizes[-1] == m
+        assert sizes == sorted(set(sizes))
+        assert len(sizes) == 1 or 1.5 * sizes[-2] <= m
 
 
 def test_balanced_weights_give_each_class_half() -> None:

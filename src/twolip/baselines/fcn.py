@@ -44,6 +44,7 @@ if TYPE_CHECKING:
     import torch
 
 FORMAT = "twolip-fcn"
+_ACT_CACHE_SIZE = 4096
 FORMAT_VERSION = 1
 INSTALL_HINT = "pip install 'twolip[fcn]'"
 
@@ -124,6 +125,7 @@ class FCNPolicy:
         self.final_loss: float = math.nan
         self.steps_run: int = 0
         self.num_states: int = 0
+        self._best_cache: dict[tuple[tuple[int, ...], bytes], npt.NDArray[np.intp]] = {}
 
     # ------------------------------------------------------------------ network
     def _build(self) -> torch.nn.Sequential:
@@ -219,6 +221,7 @@ class FCNPolicy:
                 flat = [targets[i][0] * w + targets[i][1] for i in members]
                 groups.append((x, th.tensor(flat, dtype=th.int64)))
             self.net = self._build()
+            self._best_cache.clear()
             optimizer = th.optim.AdamW(
                 self.net.parameters(), lr=s.learning_rate, weight_decay=s.weight_decay
             )
@@ -279,11 +282,20 @@ class FCNPolicy:
         return result
 
     def act(self, codes: npt.NDArray[Any], rng: np.random.Generator) -> Action:
-        """The cell of highest logit; exact ties broken uniformly by ``rng`` (one draw per call)."""
-        scores = self.logits(codes)
-        scores[np.isnan(scores)] = -np.inf  # a diverged network still acts (uniformly)
-        best = np.flatnonzero(scores == scores.max())
-        r, c = divmod(int(best[int(rng.integers(len(best)))]), scores.shape[1])
+        """The cell of highest logit; exact ties broken uniformly by ``rng`` (one draw per call).
+
+        The best cells of a state are cached: a stuck policy revisits the same state often.
+        """
+        key = (codes.shape, np.ascontiguousarray(codes).tobytes())
+        best = self._best_cache.get(key)
+        if best is None:
+            scores = self.logits(codes)
+            scores[np.isnan(scores)] = -np.inf  # a diverged network still acts (uniformly)
+            best = np.flatnonzero(scores == scores.max())
+            if len(self._best_cache) >= _ACT_CACHE_SIZE:
+                self._best_cache.pop(next(iter(self._best_cache)))
+            self._best_cache[key] = best
+        r, c = divmod(int(best[int(rng.integers(len(best)))]), codes.shape[1])
         return r, c
 
     # ------------------------------------------------------------------ persistence

@@ -140,11 +140,12 @@ def _feature_from_json(item: Any, where: str) -> Feature:
     for key in ("id", "source"):
         if not isinstance(item.get(key), str) or not item[key].strip():
             raise FeatureFileError(f"{where}: {key!r} must be a non-empty string")
-    kind = item.get("kind")
-    if kind is None:
-        kind = "dsl" if item["source"].lstrip().startswith(DSL_ROOTS) else "source"
-    if kind not in ("dsl", "source"):
-        raise FeatureFileError(f"{where}: 'kind' must be 'dsl' or 'source', got {kind!r}")
+    raw_kind = item.get("kind")
+    if raw_kind is None:
+        raw_kind = "dsl" if item["source"].lstrip().startswith(DSL_ROOTS) else "source"
+    if raw_kind not in ("dsl", "source"):
+        raise FeatureFileError(f"{where}: 'kind' must be 'dsl' or 'source', got {raw_kind!r}")
+    kind: FeatureKind = "dsl" if raw_kind == "dsl" else "source"
     name = item.get("name", item["id"])
     if not isinstance(name, str):
         raise FeatureFileError(f"{where}: 'name' must be a string")

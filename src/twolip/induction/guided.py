@@ -19,6 +19,7 @@ import numpy as np
 import numpy.typing as npt
 
 from twolip.data import ContrastiveDataset
+from twolip.features.collisions import bucket_ids
 from twolip.features.dsl import Program, ProgramEvaluator, enumerate_programs
 from twolip.features.engine import remember_programs
 from twolip.features.library import Feature, dsl_feature
@@ -96,13 +97,13 @@ class GuidedProposer:
             return []
         rows = np.concatenate([b.rows for b in buckets]).astype(np.int64)
         bucket_of = np.concatenate([np.full(len(b.rows), i) for i, b in enumerate(buckets)])
-        C = self._columns(data, rows)
-        y = data.y[rows]
+        C, y, bucket_of, counts = _merge_rows(self._columns(data, rows), data.y[rows], bucket_of)
+        Cf = C.astype(np.float32)
         priors = np.array([p.log_prior for p in self._pool])
         usable = np.array([p.text not in self._used for p in self._pool])
         chosen: list[Feature] = []
         for _ in range(self.per_round):
-            errors, gini = _split_gain(C, y, bucket_of)
+            errors, gini = _split_gain(Cf, y, bucket_of, counts)
             errors = np.where(usable, errors, 0)
             gini = np.where(usable, gini, 0.0)
             gain = errors.astype(np.float64) if errors.max() > 0 else gini
@@ -127,28 +128,40 @@ def _impurity(p: npt.NDArray[np.int64], n: npt.NDArray[np.int64]) -> npt.NDArray
     return out
 
 
-def _split_gain(
+def _merge_rows(
     C: npt.NDArray[np.bool_], y: npt.NDArray[np.bool_], bucket_of: npt.NDArray[np.int64]
+) -> tuple[
+    npt.NDArray[np.bool_], npt.NDArray[np.bool_], npt.NDArray[np.int64], npt.NDArray[np.int64]
+]:
+    """Merge rows equal in every pool column, label and bucket (counts kept): most negatives are
+    alike, and every later split depends on those columns only, so merged rows stay together."""
+    bits = max(1, int(bucket_of.max()).bit_length())
+    tag = np.stack([y, *(((bucket_of >> k) & 1).astype(bool) for k in range(bits))], axis=1)
+    ids, first = bucket_ids(np.concatenate([C, tag], axis=1))
+    counts = np.bincount(ids, minlength=len(first)).astype(np.int64)
+    return C[first], y[first], bucket_of[first], counts
+
+
+def _split_gain(
+    Cf: npt.NDArray[np.float32],
+    y: npt.NDArray[np.bool_],
+    bucket_of: npt.NDArray[np.int64],
+    counts: npt.NDArray[np.int64],
 ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:
-    """For each candidate column: errors of R*'s numerator removed, and Gini impurity removed."""
-    order = np.lexsort((~y, bucket_of))
-    b, yy, Cs = bucket_of[order], y[order], C[order].view(np.uint8)
-    key = b * 2 + (~yy)
-    starts = np.flatnonzero(np.r_[True, key[1:] != key[:-1]])
-    ones = np.add.reduceat(Cs, starts, axis=0, dtype=np.int64)
-    sizes = np.diff(np.r_[starts, len(key)])
-    group_pos = yy[starts]
-    _, gb = np.unique(b[starts], return_inverse=True)
-    nb = int(gb.max()) + 1
-    m = C.shape[1]
-    p1 = np.zeros((nb, m), dtype=np.int64)
-    n1 = np.zeros((nb, m), dtype=np.int64)
-    p_tot = np.zeros(nb, dtype=np.int64)
-    n_tot = np.zeros(nb, dtype=np.int64)
-    p1[gb[group_pos]] = ones[group_pos]
-    n1[gb[~group_pos]] = ones[~group_pos]
-    p_tot[gb[group_pos]] = sizes[group_pos]
-    n_tot[gb[~group_pos]] = sizes[~group_pos]
+    """For each candidate column: errors of R*'s numerator removed, and Gini impurity removed.
+
+    Rows are weighted by ``counts``; group sums are one matrix product (exact in float32 for
+    the counts of any dataset twolip builds, well below 2**24).
+    """
+    _, b = np.unique(bucket_of, return_inverse=True)
+    nb = int(b.max()) + 1
+    group = b * 2 + y
+    G = np.zeros((2 * nb, len(y)), dtype=np.float32)
+    G[group, np.arange(len(y))] = counts
+    ones = np.rint(G @ Cf).astype(np.int64)
+    sizes = np.bincount(group, weights=counts, minlength=2 * nb).astype(np.int64)
+    n1, p1 = ones[0::2], ones[1::2]
+    n_tot, p_tot = sizes[0::2], sizes[1::2]
     p0, n0 = p_tot[:, None] - p1, n_tot[:, None] - n1
     errors = np.minimum(p_tot, n_tot).sum() - (np.minimum(p1, n1) + np.minimum(p0, n0)).sum(axis=0)
     gini = _impurity(p_tot, n_tot).sum() - (_impurity(p1, n1) + _impurity(p0, n0)).sum(axis=0)

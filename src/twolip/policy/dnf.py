@@ -47,7 +47,7 @@ def _canonical(clauses: Sequence[Sequence[Literal]]) -> tuple[Clause, ...]:
             lits = set(clause)
         except TypeError:  # an unhashable literal such as a list
             lits = {_checked_literal(lit) for lit in clause}
-        # Trees give plain (int, bool) tuples; anything else takes the slow, checked path.
+        # Plain (int, bool) tuples pass at once; anything else takes the slow, checked path.
         if not all(type(lit) is tuple and len(lit) == 2 for lit in lits) or not all(
             type(j) is int and type(p) is bool and j >= 0 for j, p in lits
         ):
@@ -66,6 +66,14 @@ class DNF:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "clauses", _canonical(self.clauses))
+
+    @classmethod
+    def _unchecked(cls, clauses: Sequence[Sequence[Literal]]) -> DNF:
+        """Skip validation for callers whose clauses are plain ``(int, bool)`` literals, one per
+        feature per clause, and pairwise different (root paths of a tree)."""
+        rule = object.__new__(cls)
+        object.__setattr__(rule, "clauses", tuple(sorted(tuple(sorted(c)) for c in clauses)))
+        return rule
 
     def __hash__(self) -> int:
         # Rules from unpruned trees can hold 10^5 literals; hash them once.
@@ -138,7 +146,7 @@ class DNF:
         return DNF(tuple(tuple((int(mapping[j]), p) for j, p in c) for c in self.clauses))
 
     def to_str(self, names: Sequence[str]) -> str:
-        """Readable logic, e.g. ``(f1 and not f2) or (f3)``; ``False`` and ``True`` for constants."""
+        """Readable logic such as ``(f1 and not f2) or (f3)``; ``False``, ``True`` for constants."""
         if not self.clauses:
             return "False"
         if self.clauses == ((),):
@@ -256,17 +264,34 @@ class RuleSet:
         n_clauses = np.fromiter((d.num_clauses for d in self.rules), dtype=np.intp)
         self._rule_plan = _plan(n_clauses, np.array(rule_members, dtype=np.intp))
 
-    def evaluate_feature_major(self, F: np.ndarray) -> BoolArray:
-        """Every rule on every column of a feature-major ``(m, n)`` matrix: ``(K, n)`` bool."""
+    def evaluate_feature_major(
+        self, F: np.ndarray, features: Sequence[int] | None = None
+    ) -> BoolArray:
+        """Every rule on every column of a feature-major ``(m, n)`` matrix: ``(K, n)`` bool.
+
+        With ``features`` (sorted), row ``i`` of ``F`` holds feature ``features[i]``, so a
+        caller can pass just the rows the rules read.
+        """
         F = np.asarray(F)
         if F.ndim != 2:
             raise ValueError(f"feature-major matrix must be 2-D (features, items), got {F.shape}")
         m, n = F.shape
-        if len(self.used) and self.used[-1] >= m:
-            raise ValueError(
-                f"a rule reads feature {self.used[-1]} but only {m} features were given"
-            )
-        packed = np.packbits(np.asarray(F[self.used], dtype=np.bool_), axis=1)
+        if features is None:
+            if len(self.used) and self.used[-1] >= m:
+                raise ValueError(
+                    f"a rule reads feature {self.used[-1]} but only {m} features were given"
+                )
+            rows = self.used
+        else:
+            have = np.asarray(features, dtype=np.intp)
+            if len(have) != m:
+                raise ValueError(f"{len(have)} feature ids given for {m} rows")
+            rows = np.searchsorted(have, self.used)
+            if len(self.used) and (
+                m == 0 or not np.array_equal(have[np.minimum(rows, m - 1)], self.used)
+            ):
+                raise ValueError("the rows given do not include every feature the rules read")
+        packed = np.packbits(np.asarray(F[rows], dtype=np.bool_), axis=1)
         nb = packed.shape[1]
         literals = np.concatenate([packed, ~packed])  # rows of (j, True), then of (j, False)
         masks = np.empty((self._n_clauses, nb), dtype=np.uint8)
@@ -275,16 +300,17 @@ class RuleSet:
         _run(self._rule_plan, masks, out, np.bitwise_or)
         return np.unpackbits(out, axis=1, count=n).view(np.bool_)
 
-    def evaluate(self, X: np.ndarray) -> BoolArray:
-        """Every rule on every row of ``X`` ``(n, m)``: ``(n, K)`` bool."""
+    def evaluate(self, X: np.ndarray, features: Sequence[int] | None = None) -> BoolArray:
+        """Every rule on every row of ``X`` ``(n, m)``: ``(n, K)`` bool (``features``: as above,
+        for the columns of ``X``)."""
         X = np.asarray(X)
         if X.ndim != 2:
             raise ValueError(f"X must be a 2-D (examples, features) matrix, got shape {X.shape}")
-        return self.evaluate_feature_major(X.T).T
+        return self.evaluate_feature_major(X.T, features).T
 
 
 def evaluate_feature_major(dnfs: Sequence[DNF], F: np.ndarray) -> BoolArray:
-    """Predictions of every rule on every column of a feature-major ``(m, n)`` matrix: ``(K, n)``."""
+    """Every rule on every column of a feature-major ``(m, n)`` matrix, shape ``(K, n)``."""
     return RuleSet(dnfs).evaluate_feature_major(F)
 
 

@@ -21,7 +21,7 @@ import numpy.typing as npt
 
 from twolip.errors import TwolipError
 from twolip.features.collisions import bucket_ids
-from twolip.policy.dnf import DNF, evaluate_many
+from twolip.policy.dnf import DNF, RuleSet
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -107,7 +107,7 @@ def log_likelihood(
     n_buckets = len(first)
     w_pos = np.bincount(ids, weights=w * y, minlength=n_buckets)
     w_neg = np.bincount(ids, weights=w * ~y, minlength=n_buckets)
-    H = evaluate_many(particles, X[first])  # (buckets, K) bool
+    H = RuleSet(particles).evaluate(Xu[first], features=used)  # (buckets, K) bool
     W_pos, W_neg = float(w_pos.sum()), float(w_neg.sum())
     tp = np.empty(len(particles))
     fp = np.empty(len(particles))

@@ -54,50 +54,60 @@ def tree_to_dnf(
     if t.n_features > len(columns):
         raise ValueError(f"tree reads {t.n_features} features but {len(columns)} columns given")
     left, right = t.children_left, t.children_right
-    n_nodes = t.node_count
-    positive = t.value[:, 0, pos] > t.value[:, 0, neg]
-    level = np.zeros(n_nodes, dtype=np.int64)
-    for node in range(n_nodes):  # sklearn numbers a node before its children
-        if left[node] != -1:
-            level[left[node]] = level[right[node]] = level[node] + 1
+    internal = np.flatnonzero(left != -1)
+    thresholds = t.threshold[internal]
+    if len(internal) and not np.all((thresholds >= 0.0) & (thresholds < 1.0)):
+        raise ValueError(
+            "a split threshold is not between False and True: the tree was not fit on Boolean "
+            "features"
+        )
+    parent = np.full(t.node_count, -1, dtype=np.intp)
+    parent[left[internal]] = parent[right[internal]] = internal
+    # Node levels, one tree level per numpy step.
+    level = np.zeros(t.node_count, dtype=np.intp)
+    frontier, lv = np.array([0], dtype=np.intp), 0
+    while len(frontier):
+        level[frontier] = lv
+        inner = frontier[left[frontier] != -1]
+        frontier, lv = np.concatenate([left[inner], right[inner]]), lv + 1
     stop = left == -1
     if depth is not None:
         stop |= level >= depth
-    all_pos = positive.copy()
-    for node in range(n_nodes - 1, -1, -1):
-        if not stop[node]:
-            all_pos[node] = all_pos[left[node]] and all_pos[right[node]]
-
+    # A node is all-positive when every (effective) leaf below it is positive.
+    all_pos = t.value[:, 0, pos] > t.value[:, 0, neg]
+    for lv in range(int(level.max()), -1, -1):
+        nodes = np.flatnonzero((level == lv) & ~stop)
+        all_pos[nodes] = all_pos[left[nodes]] & all_pos[right[nodes]]
+    # Clauses come from the all-positive nodes with no all-positive or cut node above them.
+    blocked = np.zeros(t.node_count, dtype=np.bool_)
+    for lv in range(1, int(level.max()) + 1):
+        nodes = np.flatnonzero(level == lv)
+        ups = parent[nodes]
+        blocked[nodes] = blocked[ups] | all_pos[ups] | stop[ups]
+    feature_col = np.asarray(columns, dtype=np.int64)[np.maximum(t.feature, 0)].tolist()
+    parent_of, right_of = parent.tolist(), right.tolist()  # lists: fast scalar access
     clauses: list[Clause] = []
-    stack: list[tuple[int, tuple[Literal, ...]]] = [(0, ())]
-    while stack:
-        node, path = stack.pop()
-        if all_pos[node]:
-            clauses.append(path)
-            continue
-        if stop[node]:
-            continue
-        threshold = float(t.threshold[node])
-        if not 0.0 <= threshold < 1.0:
-            raise ValueError(
-                f"split threshold {threshold} at node {node} is not between False and True: "
-                "the tree was not fit on Boolean features"
-            )
-        col = int(columns[int(t.feature[node])])
-        stack.append((int(right[node]), (*path, (col, True))))
-        stack.append((int(left[node]), (*path, (col, False))))
-    return DNF(tuple(clauses))
+    for node in np.flatnonzero(all_pos & ~blocked).tolist():
+        lits: list[Literal] = []
+        while node != 0:
+            up = parent_of[node]
+            lits.append((feature_col[up], node == right_of[up]))
+            node = up
+        clauses.append(tuple(lits))
+    return DNF._unchecked(clauses)  # root paths: one literal per feature, pairwise different
 
 
 def default_prefix_sizes(m: int) -> list[int]:
-    """Fibonacci-spaced prefix sizes 1, 2, 3, 5, 8, ... below ``m``, then ``m`` itself.
+    """Fibonacci sizes 1, 2, 3, 5, 8, ... then ``m`` itself, which is always included.
 
-    About ``log_1.6(m)`` fits per seed, and their total width is under 2.7 ``m``.
+    A Fibonacci size within a factor 1.5 of ``m`` is skipped: its trees would nearly repeat the
+    full set's, at almost the same cost (the widest prefixes dominate the fitting time). About
+    ``log_1.6(m)`` fits per seed, of total width under 2.75 ``m``.
     """
     if m <= 0:
         return []
     sizes, a, b = [], 1, 2
-    while a < m:
+    while 1.5 * a <= m and a < m:
         sizes.append(a)
         a, b = b, a + b
     sizes.append(m)
@@ -140,14 +150,21 @@ def _check_inputs(
     return X.astype(np.bool_, copy=False), y.astype(np.bool_, copy=False), w, cols
 
 
-def _useful_positions(Xo: npt.NDArray[np.bool_]) -> npt.NDArray[np.int64]:
-    """Positions of the first copy of each distinct non-constant column, increasing."""
-    if Xo.shape[1] == 0:
-        return np.zeros(0, dtype=np.int64)
-    _, first = bucket_ids(Xo.T)
-    keep = np.sort(first)
-    varies = Xo[:, keep].any(axis=0) & ~Xo[:, keep].all(axis=0)
-    return keep[varies]
+def _useful_columns(
+    X: npt.NDArray[np.bool_], cols: npt.NDArray[np.int64]
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.bool_]]:
+    """Positions in ``cols`` of the first copy of each distinct non-constant column (increasing),
+    and those columns of ``X``."""
+    if len(cols) == 0 or X.shape[0] == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros((X.shape[0], 0), dtype=np.bool_)
+    # Pack down the rows (cheap on a row-major X), then compare the packed columns as keys.
+    packed = np.ascontiguousarray(np.packbits(X, axis=0)[:, cols].T)
+    keys = packed.view(np.dtype((np.void, packed.shape[1]))).ravel()
+    _, first = np.unique(keys, return_index=True)
+    keep = np.sort(first).astype(np.int64)
+    sub = X[:, cols[keep]]
+    varies = sub.any(axis=0) & ~sub.all(axis=0)
+    return keep[varies], sub[:, varies]
 
 
 def propose_particles(
@@ -174,9 +191,10 @@ def propose_particles(
 
     Every fitted tree also proposes itself cut at each depth from 1 to ``cut_depth`` that is
     above its own (:func:`tree_to_dnf` with ``depth``; ``cut_depth=0`` turns this off): a fit
-    "producing one or more candidate classifiers" (A.4). Unpruned trees isolate every noisy or colliding
-    example, so without the cuts no candidate may be the simple rule the prior is meant to
-    prefer; the cuts need no extra fits, and deeper cuts would rarely beat the full tree.
+    "producing one or more candidate classifiers" (A.4). Unpruned trees isolate every noisy or
+    colliding example, so without the cuts no candidate may be the simple rule the prior is
+    meant to prefer; the cuts need no extra fits, and deeper cuts would rarely beat the full
+    tree.
     """
     X, y, w, cols = _check_inputs(X, y, w, order)
     L = len(cols)
@@ -191,12 +209,10 @@ def propose_particles(
     if min_samples_leaf < 1:
         raise ValueError(f"min_samples_leaf must be >= 1, got {min_samples_leaf}")
 
-    Xo = X[:, cols]
-    keep = _useful_positions(Xo)
+    keep, Xk = _useful_columns(X, cols)
     if len(keep) == 0:
         return [FALSE, TRUE]
     sw = balanced_weights(y, w)
-    Xk = Xo[:, keep]
     yk = y
     if min_samples_leaf == 1:
         ids, first = bucket_ids(np.column_stack([Xk, y]))
