@@ -68,7 +68,7 @@ def aggregate_rows(
     """
     ids, _ = bucket_ids(np.concatenate([X, y[:, None]], axis=1))
     _, first, inverse = np.unique(ids, return_index=True, return_inverse=True)
-    weights = np.bincount(inverse.ravel(), weights=w)
+    weights = np.bincount(inverse.ravel(), weights=w).astype(np.float64)
     return X[first], y[first], weights
 
 

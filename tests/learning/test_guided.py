@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 
 from twolip.data import build_dataset, collect_demonstrations
@@ -43,7 +45,7 @@ def test_guided_loop_separates_stopthefall_with_few_features() -> None:
     assert result.stopped_because == "no collisions remain"
     assert len(result.library) <= 40
     r_stars = [r.r_star_after for r in result.rounds]
-    assert all(b <= a for a, b in zip(r_stars, r_stars[1:], strict=False))
+    assert all(b <= a for a, b in itertools.pairwise(r_stars))
     for record in result.rounds:
         if record.accepted:
             assert record.r_star_after < record.r_star_before
