@@ -66,6 +66,11 @@ def test_show_prints_the_rule(model: Path, capsys: pytest.CaptureFixture[str]) -
     assert main(["show", str(model)]) == 0
     text = capsys.readouterr().out
     assert "MAP rule:" in text and "at_" in text
+    data = json.loads(model.read_text())
+    n = len(data["features"])
+    assert f"library: {n} features ({n} dsl)" in text
+    for f in data["features"]:
+        assert f"  {f['id']:<8} dsl" in text
 
 
 def test_features_check(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:

@@ -350,6 +350,13 @@ def cmd_show(args: argparse.Namespace) -> int:
 
     policy = LearnedPolicy.load(args.model)
     print(policy.explain(top=args.top))
+    origins: dict[str, int] = {}
+    for f in policy.library:
+        origins[f.origin] = origins.get(f.origin, 0) + 1
+    summary = ", ".join(f"{n} {o}" for o, n in origins.items())
+    print(f"library: {len(policy.library)} features ({summary})")
+    for f in policy.library:
+        print(f"  {f.id:<8} {f.origin:<12} {f.kind:<6} {f.name}")
     stats = policy.stats
     if stats:
         print("stats: " + ", ".join(f"{k}={v}" for k, v in stats.items()))

@@ -1,0 +1,96 @@
+"""Instance files: round trip, and every broken file named with its instance and problem."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from twolip.errors import InstanceFileError
+from twolip.games import get_game, load_instances, save_instances
+
+
+def test_round_trip(tmp_path: Path) -> None:
+    game = get_game("StopTheFall")
+    grids = game.generate(4, seed=1)
+    path = tmp_path / "stf.json"
+    save_instances(path, "StopTheFall", grids, ids=[3, 5, 8, 13])
+    inst = load_instances(path)
+    assert inst.task == "StopTheFall" and inst.ids == [3, 5, 8, 13]
+    assert all((a == b).all() for a, b in zip(inst.grids, grids, strict=True))
+    assert all((game.decode(c) == g).all() for c, g in zip(inst.codes, grids, strict=True))
+
+
+def _write(tmp_path: Path, data: object) -> Path:
+    path = tmp_path / "broken.json"
+    path.write_text(data if isinstance(data, str) else json.dumps(data))
+    return path
+
+
+STF = get_game("StopTheFall").canonical_instances()[0].tolist()
+CHASE = get_game("Chase").canonical_instances()[0].tolist()
+
+
+def _two_agents() -> list[list[str]]:
+    rows = [row[:] for row in CHASE]
+    for r, row in enumerate(rows):
+        for c, tok in enumerate(row):
+            if tok == "empty" and "agent" in {rows[r][c - 1], rows[r - 1][c]}:
+                rows[r][c] = "agent"
+                return rows
+    raise AssertionError("no free cell next to the agent")
+
+
+@pytest.mark.parametrize(
+    ("data", "match"),
+    [
+        ("{not json", "not JSON"),
+        ([1, 2], "expected a JSON object"),
+        ({"task": "Tetris", "instances": []}, "unknown task 'Tetris'"),
+        ({"task": "StopTheFall", "instances": []}, "non-empty list"),
+        ({"task": "StopTheFall", "instances": [{"id": 0}]}, "instance #0"),
+        ({"task": "StopTheFall", "instances": [{"id": 0, "grid": [["lava"]]}]}, "unknown token"),
+        (
+            {"task": "StopTheFall", "instances": [{"id": 0, "grid": [["empty"], []]}]},
+            "row 1 is empty",
+        ),
+        (
+            {
+                "task": "StopTheFall",
+                "instances": [{"id": 0, "grid": [["empty"], ["empty", "empty"]]}],
+            },
+            "ragged",
+        ),
+        (
+            {"task": "StopTheFall", "instances": [{"id": 0, "grid": [["empty"] * 65] * 2}]},
+            "larger than the 64x64",
+        ),
+        (
+            {"task": "StopTheFall", "instances": [{"id": 0, "grid": [["empty"] * 3] * 3}]},
+            "falling_token",
+        ),
+        (
+            {"task": "Chase", "instances": [{"id": 7, "grid": _two_agents()}]},
+            "instance id 7.*agent",
+        ),
+        (
+            {"task": "StopTheFall", "instances": [{"id": 0, "grid": STF}, {"id": 0, "grid": STF}]},
+            "duplicate id 0",
+        ),
+        (
+            {"task": "StopTheFall", "instances": [{"id": "a", "grid": STF}]},
+            "'id' must be an integer",
+        ),
+    ],
+)
+def test_broken_files_are_named(tmp_path: Path, data: object, match: str) -> None:
+    path = _write(tmp_path, data)
+    with pytest.raises(InstanceFileError, match=match) as info:
+        load_instances(path)
+    assert str(path) in str(info.value)
+
+
+def test_missing_file() -> None:
+    with pytest.raises(InstanceFileError, match="no such instance file"):
+        load_instances("/nonexistent/instances.json")
