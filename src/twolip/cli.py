@@ -404,22 +404,56 @@ def _sweep(args: argparse.Namespace, units: list[Any], say: Reporter) -> list[di
     return [r for r in store.records() if r.get("status") is not None]
 
 
-def _skip_llm_methods(methods: list[str], say: Reporter) -> list[str]:
+def _llm_options(args: argparse.Namespace) -> dict[str, Any]:
+    """Unit options naming the LLM (the key stays in the environment)."""
+    if not (args.base_url or args.model or args.offline):
+        return {}
+    opts: dict[str, Any] = {
+        "llm_model": args.model or "gpt-4.1",
+        "llm_api_key_env": args.api_key_env,
+    }
+    if args.base_url:
+        opts["llm_base_url"] = args.base_url
+    if args.llm_cache:
+        opts["llm_cache"] = str(args.llm_cache.resolve())
+    if args.offline:
+        opts["llm_offline"] = True
+    return opts
+
+
+def _skip_llm_methods(methods: list[str], llm: dict[str, Any], say: Reporter) -> list[str]:
     from twolip.experiments.units import LLM_METHODS
 
-    llm = [m for m in methods if m in LLM_METHODS]
-    if llm:
-        say(f"skipping {', '.join(llm)}: no LLM endpoint is configured for sweeps in this version")
-    return [m for m in methods if m not in LLM_METHODS]
+    wanted = [m for m in methods if m in LLM_METHODS]
+    if wanted and not llm:
+        say(f"skipping {', '.join(wanted)}: no LLM is configured (give --model and/or --base-url)")
+        return [m for m in methods if m not in LLM_METHODS]
+    return methods
 
 
 def cmd_curves(args: argparse.Namespace) -> int:
     from twolip.experiments import outputs
     from twolip.experiments.sweep import grid_units
+    from twolip.experiments.units import LLM_METHODS
 
     say = Reporter(args.quiet)
-    methods = _skip_llm_methods(args.methods, say)
-    units = grid_units(args.tasks, methods, args.demos, args.seeds, generated=args.generated)
+    llm = _llm_options(args)
+    methods = _skip_llm_methods(args.methods, llm, say)
+    units = grid_units(
+        args.tasks,
+        [m for m in methods if m not in LLM_METHODS],
+        args.demos,
+        args.seeds,
+        generated=args.generated,
+    )
+    units += grid_units(
+        args.tasks,
+        [m for m in methods if m in LLM_METHODS],
+        args.demos,
+        args.seeds,
+        generated=args.generated,
+        options=llm,
+    )
     keys = {u.key for u in units}
     t0 = time.perf_counter()
     records = [r for r in _sweep(args, units, say) if _unit_key(r) in keys]
@@ -556,6 +590,12 @@ def add_sweep_options(p: argparse.ArgumentParser, demos: str = "1,2,3,4,5,10") -
     p.add_argument("--jobs", type=_positive, default=os.cpu_count() or 1)
     p.add_argument("--out", type=Path, required=True, help="results folder (results.sqlite inside)")
     p.add_argument("--quiet", action="store_true")
+    llm = p.add_argument_group("LLM methods (twolip-llm, cap, vlm)")
+    llm.add_argument("--base-url", help="OpenAI-compatible endpoint")
+    llm.add_argument("--model", help="model name (default gpt-4.1 once an LLM is configured)")
+    llm.add_argument("--api-key-env", default="OPENAI_API_KEY")
+    llm.add_argument("--llm-cache", type=Path, help="SQLite response cache")
+    llm.add_argument("--offline", action="store_true", help="answer only from the LLM cache")
 
 
 # ---------------------------------------------------------------------- parser

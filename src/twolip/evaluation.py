@@ -12,7 +12,9 @@ from twolip.errors import TwolipError
 from twolip.games import Action, CodeGrid, Game, Rollout
 from twolip.games.rollout import DEFAULT_HORIZON
 
-ActFn = Callable[[CodeGrid, np.random.Generator], Action]
+ActFn = Callable[[CodeGrid, np.random.Generator], Action | None]
+"""A policy: the click for a state, or None for a wasted step (a baseline whose code raised or
+named no valid cell): the step counts toward the horizon and the state does not change."""
 
 
 @dataclass
@@ -24,6 +26,8 @@ class EpisodeResult:
     """Why the episode stopped early, if the game refused a state the policy reached."""
     dead_end: bool = False
     """Stopped before the horizon because the game can no longer be won."""
+    wasted: int = 0
+    """Steps where the policy named no valid click (counted in ``steps``)."""
 
 
 @dataclass
@@ -59,6 +63,7 @@ class EvaluationReport:
                     "steps": e.steps,
                     "error": e.error,
                     "dead_end": e.dead_end,
+                    "wasted": e.wasted,
                 }
                 for e in self.episodes
             ],
@@ -67,27 +72,33 @@ class EvaluationReport:
 
 def run_episode(
     game: Game, codes: CodeGrid, act: ActFn, rng: np.random.Generator, horizon: int
-) -> tuple[Rollout, str | None]:
-    """One episode of ``act``; a state the game refuses ends it as a failure, with the reason.
+) -> tuple[Rollout, str | None, int]:
+    """One episode of ``act``: the rollout, why the game refused a state (ending the episode as
+    a failure) or None, and the number of wasted steps (``act`` returned None).
 
     An episode also ends early, as a failure, in a state the game proves can never be won
     (StopTheFall after a bad landing): the remaining steps could not change the outcome.
     """
     ro = Rollout(states=[codes])
     state = codes
+    wasted = 0
     for _ in range(horizon):
+        choice = act(state, rng)
+        if choice is None:
+            wasted += 1
+            continue
         try:
-            action = game.check_action(state, act(state, rng))
+            action = game.check_action(state, choice)
             state, reward, done = game.step_codes(state, action)
         except TwolipError as exc:
-            return ro, str(exc)
+            return ro, str(exc), wasted
         ro.actions.append(action)
         ro.rewards.append(reward)
         ro.dones.append(done)
         ro.states.append(state)
         if done or game.is_dead_end_codes(state):
             break
-    return ro, None
+    return ro, None, wasted
 
 
 def evaluate(
@@ -106,9 +117,10 @@ def evaluate(
     report = EvaluationReport(task=game.name, split=split, episodes=[])
     for inst_id, codes in zip(ids, instances, strict=True):
         rng = np.random.default_rng([seed, inst_id])
-        ro, error = run_episode(game, codes, act, rng, horizon)
-        dead = not ro.success and error is None and ro.num_steps < horizon
-        report.episodes.append(EpisodeResult(inst_id, ro.success, ro.num_steps, error, dead))
+        ro, error, wasted = run_episode(game, codes, act, rng, horizon)
+        steps = ro.num_steps + wasted
+        dead = not ro.success and error is None and steps < horizon
+        report.episodes.append(EpisodeResult(inst_id, ro.success, steps, error, dead, wasted))
         if keep_rollouts:
             report.rollouts.append(ro)
         if progress is not None:

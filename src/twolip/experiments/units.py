@@ -100,6 +100,93 @@ def _twolip(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     )
 
 
+def _llm_client(unit: Unit) -> Any:
+    """The unit's LLM client: model, endpoint and cache come from the unit's options, the key
+    from the environment (never stored in a record)."""
+    from pathlib import Path
+
+    from twolip.induction.llm import LLMClient, LLMConfig
+
+    cache = unit.option("llm_cache", None)
+    return LLMClient(
+        LLMConfig(
+            model=str(unit.option("llm_model", "gpt-4.1")),
+            base_url=unit.option("llm_base_url", None),
+            api_key_env=str(unit.option("llm_api_key_env", "OPENAI_API_KEY")),
+            seed=unit.seed,
+            cache_path=Path(cache) if cache else None,
+            offline=bool(unit.option("llm_offline", False)),
+        )
+    )
+
+
+def _twolip_llm(unit: Unit, demo_ids: list[int]) -> MethodOutput:
+    from twolip.data import collect_demonstrations
+    from twolip.induction.llm_proposer import LLMProposer
+    from twolip.pipeline import LearnSettings, learn_policy
+
+    client = _llm_client(unit)
+    try:
+        demos = collect_demonstrations(get_game(unit.task), demo_ids)
+        settings = LearnSettings(proposer="llm", rounds=int(unit.option("rounds", 8)))
+        settings.learner.seed = unit.seed
+        settings.learner.workers = 1
+        result = learn_policy(
+            unit.task, demo_ids, settings, proposer=LLMProposer(client, demos, seed=unit.seed)
+        )
+    finally:
+        client.close()
+    policy = result.policy
+    return MethodOutput(
+        act=policy.act,
+        features=len(policy.library),
+        repair_rounds=len(result.induced.rounds) if result.induced else 0,
+        learn_seconds=result.seconds,
+        usage=client.usage.to_json(),
+        extra={"rule": str(policy), "r_star": policy.stats["r_star"]},
+        close=policy.close,
+    )
+
+
+def _cap(unit: Unit, demo_ids: list[int]) -> MethodOutput:
+    from twolip.baselines.cap import CaPPolicy
+    from twolip.data import collect_demonstrations
+    from twolip.features.sandbox import SandboxLimits
+
+    client = _llm_client(unit)
+    game = get_game(unit.task)
+    t0 = time.perf_counter()
+    policy = CaPPolicy(
+        client,
+        game,
+        collect_demonstrations(game, demo_ids),
+        seed=unit.seed,
+        limits=SandboxLimits(wall_seconds_per_feature=0.5),
+    ).fit()
+
+    def close() -> None:
+        policy.close()
+        client.close()
+
+    return MethodOutput(
+        act=policy.act,
+        learn_seconds=time.perf_counter() - t0,
+        usage=client.usage.to_json(),
+        extra={"policy_source": policy.source, "cap": policy.summary()},
+        close=close,
+    )
+
+
+def _vlm(unit: Unit, demo_ids: list[int]) -> MethodOutput:
+    from twolip.baselines.vlm import VLMPolicy
+    from twolip.data import collect_demonstrations
+
+    client = _llm_client(unit)
+    game = get_game(unit.task)
+    policy = VLMPolicy(client, game, collect_demonstrations(game, demo_ids), seed=unit.seed)
+    return MethodOutput(act=policy.act, usage=None, close=client.close)
+
+
 def _transfer(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     """Figure 4a: induce a library on ``source`` (same demos and seed), reuse it without repair."""
     from twolip.pipeline import LearnSettings, learn_policy
@@ -140,6 +227,9 @@ RUNNERS: dict[str, Callable[[Unit, list[int]], MethodOutput]] = {
     "oracle-dsl": _twolip,
     "fcn": _fcn,
     "twolip-transfer": _transfer,
+    "twolip-llm": _twolip_llm,
+    "cap": _cap,
+    "vlm": _vlm,
 }
 
 

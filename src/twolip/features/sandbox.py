@@ -11,6 +11,10 @@ a tuple of ints. Besides its own locals a feature sees only:
   ``neighbors4(r, c, s)`` and ``neighbors8(r, c, s)`` (lists of on-grid neighbour cells);
 * attributes named in :data:`~twolip.features.sandbox_worker.SAFE_ATTRIBUTES` (read only).
 
+A source *policy* (:meth:`FeatureSandbox.call_policy`, for the CAP+Demo baseline) is
+``def policy(s): ... return (row, col)`` under the same rules and limits
+(:func:`check_policy_source`); what it returns must be a pair of ints on the grid.
+
 Two layers keep it contained. :func:`check_source` refuses, before anything runs, every construct
 that could reach the interpreter's internals: imports, names or attributes with ``__``, any name
 that is neither a local nor allowlisted (so no ``eval``, ``getattr``, ``open``, ``type``...), any
@@ -74,6 +78,7 @@ __all__ = [
     "SandboxError",
     "SandboxLimits",
     "SourceCheck",
+    "check_policy_source",
     "check_source",
     "neighbors4",
     "neighbors8",
@@ -168,19 +173,33 @@ class FeatureOutcome:
 # ------------------------------------------------------------------------------ static check
 def check_source(source: str, max_chars: int = MAX_SOURCE_CHARS) -> SourceCheck:
     """Decide, without running it, whether ``source`` is a feature the sandbox may execute."""
+    return _check(source, max_chars, policy=False)
+
+
+def check_policy_source(source: str, max_chars: int = MAX_SOURCE_CHARS) -> SourceCheck:
+    """Decide, without running it, whether ``source`` is a policy the sandbox may execute.
+
+    The rules are those of :func:`check_source`, except that the one top-level function must be
+    ``def policy(s)``: one positional parameter, the grid (see :meth:`FeatureSandbox.call_policy`).
+    """
+    return _check(source, max_chars, policy=True)
+
+
+def _check(source: str, max_chars: int, *, policy: bool) -> SourceCheck:
     if not isinstance(source, str):
         return SourceCheck(False, f"source must be a str, got {type(source).__name__}")
     if len(source) > max_chars:
         return SourceCheck(False, f"too long: {len(source)} characters, the limit is {max_chars}")
     with warnings.catch_warnings():  # e.g. SyntaxWarning for `x is 1`: not our business
         warnings.simplefilter("ignore")
-        return _check_cached(source)
+        return _check_cached(source, policy)
 
 
 @lru_cache(maxsize=4096)
-def _check_cached(source: str) -> SourceCheck:
+def _check_cached(source: str, policy: bool = False) -> SourceCheck:
+    filename = "<policy>" if policy else "<feature>"
     try:
-        tree = ast.parse(source, "<feature>", "exec")
+        tree = ast.parse(source, filename, "exec")
     except SyntaxError as exc:
         return SourceCheck(False, f"SyntaxError line {exc.lineno}: {exc.msg}")
     except (ValueError, MemoryError, RecursionError) as exc:
@@ -203,23 +222,29 @@ def _check_cached(source: str) -> SourceCheck:
     body = tree.body
     if body and _is_docstring(body[0]):
         body = body[1:]
+    signature = "def policy(s): ..." if policy else "def f(s, a): ..."
     if len(body) != 1 or not isinstance(body[0], ast.FunctionDef):
         kinds = ", ".join(type(stmt).__name__ for stmt in body) or "nothing"
+        hint = " (define helper functions inside policy)" if policy else ""
         return SourceCheck(
             False,
-            f"expected exactly one top-level function definition `def f(s, a): ...`, got {kinds}",
+            f"expected exactly one top-level function definition `{signature}`, got {kinds}" + hint,
         )
     fn = body[0]
     args = fn.args
     params = args.posonlyargs + args.args
-    if len(params) != 2 or args.vararg or args.kwarg or args.kwonlyargs or args.defaults:
+    if policy and fn.name != "policy":
         return SourceCheck(
-            False,
-            f"line {fn.lineno}: {fn.name} must take exactly two positional parameters (s, a) "
-            "with no defaults",
+            False, f"line {fn.lineno}: the function must be named policy, not {fn.name}"
+        )
+    wanted = 1 if policy else 2
+    what = "one positional parameter (s)" if policy else "two positional parameters (s, a)"
+    if len(params) != wanted or args.vararg or args.kwarg or args.kwonlyargs or args.defaults:
+        return SourceCheck(
+            False, f"line {fn.lineno}: {fn.name} must take exactly {what} with no defaults"
         )
     try:
-        compile(tree, "<feature>", "exec", dont_inherit=True)
+        compile(tree, filename, "exec", dont_inherit=True)
     except SyntaxError as exc:
         return SourceCheck(False, f"SyntaxError line {exc.lineno}: {exc.msg}")
     except (ValueError, MemoryError, RecursionError) as exc:
@@ -608,6 +633,103 @@ class FeatureSandbox:
                 out.values = out.values.reshape(h, w)
         return outcomes
 
+    def call_policy(
+        self, source: str, grid: np.ndarray
+    ) -> tuple[tuple[int, int] | None, str | None]:
+        """The cell ``policy(grid)`` returns, or None and why: refused by
+        :func:`check_policy_source`, raised, timed out, not a pair of ints, or off the grid.
+
+        The policy runs in one worker under the features' limits (``wall_seconds_per_feature``
+        per call); the worker keeps it defined, so each step of an episode is one round trip.
+        Only bad arguments raise.
+        """
+        self._check_open()
+        if not isinstance(source, str):
+            raise ValueError(f"source must be a str, got {type(source).__name__}")
+        g = _as_grid(grid, "grid")
+        check = check_policy_source(source, self.limits.max_source_chars)
+        if not check.ok:
+            return None, check.reason
+        h, w = g.shape
+        packed = _pack(
+            [g],
+            np.array([[h, w]], dtype=np.int64),
+            np.zeros((0, 2), np.int32),
+            np.zeros(1, np.int64),
+        )
+        body = ("policy", source, str(check.function_name), packed.vocab, packed.codes, (h, w))
+        payload = _frame(pickle.dumps(body, protocol=5))
+        with self._lock:
+            self._check_open()
+            self._pool.reap()
+            worker = next((p for p in self._pool.procs if p.ready), None)
+            if worker is None:
+                worker = self._pool.procs[0] if self._pool.procs else self._pool.spawn()
+                self._loop([worker], None)
+            return self._ask_policy(worker, payload, (h, w))
+
+    def _ask_policy(
+        self, w: _Proc, payload: bytes, shape: tuple[int, int]
+    ) -> tuple[tuple[int, int] | None, str | None]:
+        """One policy exchange with ``w``; a worker that overruns, dies or garbles is killed (the
+        next call starts another)."""
+        wall = self.limits.wall_seconds_per_feature
+        if not w.send(payload):
+            reason = _death_reason(w, self.limits)
+            self._pool.discard(w)
+            return None, reason
+        deadline = time.monotonic() + wall
+        sel = selectors.DefaultSelector()
+        try:
+            sel.register(w.fd, selectors.EVENT_READ)
+            while True:
+                if len(w.buf) >= 8:
+                    head_len, body_len = struct.unpack(">II", w.buf[:8])
+                    if head_len > 65536 or body_len:
+                        self._pool.discard(w)
+                        return None, "worker broke the protocol"
+                    if len(w.buf) >= 8 + head_len:
+                        break
+                left = deadline - time.monotonic()
+                if left <= 0:
+                    self._pool.discard(w)
+                    return None, f"timed out after {wall:g} s"
+                if not sel.select(left):
+                    continue
+                try:
+                    data = os.read(w.fd, 1 << 16)
+                except OSError:
+                    data = b""
+                if not data:
+                    reason = _death_reason(w, self.limits)
+                    self._pool.discard(w)
+                    return None, reason
+                w.buf += data
+        except BaseException:
+            self._pool.discard(w)  # interrupted mid-exchange: out of step
+            raise
+        finally:
+            sel.close()
+        try:
+            header = json.loads(bytes(w.buf[8 : 8 + head_len]))
+        except ValueError:
+            header = None
+        del w.buf[: 8 + head_len]
+        return self._policy_answer(w, header, shape)
+
+    def _policy_answer(
+        self, w: _Proc, header: Any, shape: tuple[int, int]
+    ) -> tuple[tuple[int, int] | None, str | None]:
+        """Check the worker's answer again here, where nothing untrusted runs."""
+        if isinstance(header, dict) and header.get("t") == "perr":
+            return None, str(header.get("error"))[:500]
+        if isinstance(header, dict) and header.get("t") == "act":
+            r, c = header.get("r"), header.get("c")
+            if type(r) is int and type(c) is int and 0 <= r < shape[0] and 0 <= c < shape[1]:
+                return (r, c), None
+        self._pool.discard(w)
+        return None, "worker broke the protocol"
+
     def _evaluate(self, sources: Sequence[str], batch: _Batch) -> list[FeatureOutcome]:
         outcomes: list[FeatureOutcome | None] = [None] * len(sources)
         where: dict[str, list[int]] = {}
@@ -830,18 +952,23 @@ class _Loop:
         raise SandboxError(message)
 
     def death_reason(self, w: _Proc) -> str:
-        try:
-            rc = w.proc.wait(timeout=2.0)
-        except subprocess.TimeoutExpired:
-            return "worker stopped answering"
-        if rc >= 0:
-            return f"worker died (exit status {rc})"
-        try:
-            name = signal.Signals(-rc).name
-        except ValueError:
-            name = f"signal {-rc}"
-        if -rc == signal.SIGXCPU:
-            return f"exceeded the CPU time limit ({self.limits.cpu_seconds:g} s)"
-        if -rc in (signal.SIGKILL, signal.SIGSEGV, signal.SIGABRT, signal.SIGBUS):
-            return f"worker died ({name}; memory limit {self.limits.memory_mb} MB?)"
-        return f"worker died ({name})"
+        return _death_reason(w, self.limits)
+
+
+def _death_reason(w: _Proc, limits: SandboxLimits) -> str:
+    """Why ``w`` stopped, from its exit status."""
+    try:
+        rc = w.proc.wait(timeout=2.0)
+    except subprocess.TimeoutExpired:
+        return "worker stopped answering"
+    if rc >= 0:
+        return f"worker died (exit status {rc})"
+    try:
+        name = signal.Signals(-rc).name
+    except ValueError:
+        name = f"signal {-rc}"
+    if -rc == signal.SIGXCPU:
+        return f"exceeded the CPU time limit ({limits.cpu_seconds:g} s)"
+    if -rc in (signal.SIGKILL, signal.SIGSEGV, signal.SIGABRT, signal.SIGBUS):
+        return f"worker died ({name}; memory limit {limits.memory_mb} MB?)"
+    return f"worker died ({name})"

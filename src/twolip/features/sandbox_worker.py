@@ -7,6 +7,8 @@ imports only the standard library and numpy: no twolip code is loaded where untr
 Protocol: every message is an 8-byte big-endian length and a body. Parent -> worker bodies are
 pickles (the trusted direction): ``("states", vocab, codes, shapes, cells, counts)``, then
 ``("features", [(i, source, function_name), ...])``; the worker answers each feature in turn.
+A policy call is ``("policy", source, function_name, vocab, codes, (h, w))``, answered by one
+``act`` (the cell) or ``perr`` (why not) message; the defined policy stays cached for the next.
 Worker -> parent bodies are a 4-byte JSON header length, a 4-byte payload length, the JSON header
 and a raw payload: plain data only, so nothing the untrusted code built crosses back.
 """
@@ -150,6 +152,8 @@ class _Worker:
         self.pairs: list[list[tuple[int, int]]] = []
         self.total = 0
         self.codes: dict[str, Any] = {}
+        self.policies: dict[str, Callable[..., Any]] = {}
+        """Defined policies by source: an episode calls the same one on every step."""
         self.builtins = {name: getattr(builtins, name) for name in SAFE_BUILTIN_NAMES}
         self.builtins.update({name: getattr(builtins, name) for name in SAFE_EXCEPTION_NAMES})
         self.builtins["__import__"] = _numpy_import
@@ -189,11 +193,63 @@ class _Worker:
             raise ValueError(f"the source does not define {name}")
         return f
 
-    def run(self, source: str, name: str) -> tuple[str | None, bytes]:
-        """(error, values): evaluate one feature on every pair of the batch."""
+    def _arm_cpu_limit(self) -> None:
+        """Let the next piece of untrusted code use ``cpu_seconds`` more CPU time, no more."""
         used = sum(resource.getrusage(resource.RUSAGE_SELF)[:2])
         soft = math.ceil(used + self.cpu_seconds)
         resource.setrlimit(resource.RLIMIT_CPU, (soft, resource.getrlimit(resource.RLIMIT_CPU)[1]))
+
+    def act(
+        self, source: str, name: str, vocab: list[str], codes: Any, shape: tuple[int, int]
+    ) -> tuple[str | None, tuple[int, int] | None]:
+        """(error, cell): the policy's click on one grid, checked to be a pair of ints on it."""
+        self._arm_cpu_limit()
+        f = self.policies.get(source)
+        if f is None:
+            try:
+                f = self._function(source, name)
+            except MemoryError:
+                return f"ran out of memory (limit {self.memory_mb} MB) defining the policy", None
+            except BaseException as exc:
+                return _raised(exc, "while defining the policy"), None
+            if len(self.policies) >= 16:
+                self.policies.clear()
+            self.policies[source] = f
+        grid = self.np.array(vocab, dtype=object)[codes].reshape(shape)
+        grid.setflags(write=False)
+        try:
+            value = f(grid)
+        except MemoryError:
+            return f"ran out of memory (limit {self.memory_mb} MB)", None
+        except BaseException as exc:
+            return _raised(exc, "while choosing an action"), None
+        return self._cell(value, shape)
+
+    def _cell(
+        self, value: Any, shape: tuple[int, int]
+    ) -> tuple[str | None, tuple[int, int] | None]:
+        """A returned value as a cell on the grid, or why it is none."""
+        np = self.np
+        if isinstance(value, np.ndarray) and value.shape == (2,) and value.dtype.kind in "iu":
+            value = tuple(value.tolist())
+        if type(value) not in (tuple, list) or len(value) != 2:
+            kind = type(value).__name__
+            size = f" of length {len(value)}" if type(value) in (tuple, list) else ""
+            return _clip(f"returned {kind}{size}, not a pair (row, col)"), None
+        cell = []
+        for x in value:
+            if type(x) is bool or not isinstance(x, int | np.integer):
+                return _clip(f"returned a pair holding {type(x).__name__}, not two ints"), None
+            cell.append(int(x))
+        (r, c), (h, w) = cell, shape
+        if not (0 <= r < h and 0 <= c < w):
+            shown = ", ".join(str(x) if abs(x) < 10**9 else "<huge int>" for x in cell)
+            return f"returned ({shown}), off the {h}x{w} grid", None
+        return None, (r, c)
+
+    def run(self, source: str, name: str) -> tuple[str | None, bytes]:
+        """(error, values): evaluate one feature on every pair of the batch."""
+        self._arm_cpu_limit()
         try:
             f = self._function(source, name)
         except MemoryError:
@@ -287,6 +343,12 @@ def main() -> None:
                     _send(fd_out, {"t": "ok", "i": i, "dt": time.perf_counter() - start}, values)
                 else:
                     _send(fd_out, {"t": "err", "i": i, "error": _clip(error)})
+        elif msg[0] == "policy":
+            error, cell = worker.act(*msg[1:])
+            if cell is not None:
+                _send(fd_out, {"t": "act", "r": cell[0], "c": cell[1]})
+            else:
+                _send(fd_out, {"t": "perr", "error": _clip(str(error))})
         else:
             return
 

@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# Every number and figure in the README's "Results" section comes from these commands.
+# Each sweep resumes where it stopped (results.sqlite in its folder); delete a folder to redo it.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+TWOLIP=${TWOLIP:-.venv/bin/twolip}
+TASKS="TwoPileNim CheckmateTactic StopTheFall ReachForTheStar Chase"
+
+# Figure 3 / A.2 and the main table: the offline methods, 1-10 demonstrations, 10 seeds.
+time $TWOLIP curves --tasks $TASKS --methods twolip-guided oracle-dsl fcn \
+  --demos 1,2,3,4,5,10 --seeds 10 --generated 10 --jobs 2 --out results/offline --quiet
+
+# The oracle DSL and the guided proposer with 10 demonstrations on 100 generated instances.
+time $TWOLIP curves --tasks $TASKS --methods oracle-dsl twolip-guided \
+  --demos 10 --seeds 5 --generated 100 --jobs 2 --out results/generated100 --quiet
+
+# Figure 2: held-out success against the number of features (oracle DSL program budgets).
+time $TWOLIP curves --tasks $TASKS --methods twolip-guided oracle-dsl:100 oracle-dsl:500 \
+  oracle-dsl:1000 oracle-dsl:2000 oracle-dsl:5000 --demos 10 --seeds 5 --generated 10 \
+  --jobs 2 --out results/features --quiet
+
+# Figure 4b (MAP vs mixture) and Figure A.3 (repair-round budget on ReachForTheStar, 10 demos).
+time $TWOLIP ablate --tasks $TASKS --demos 1,2,3,5,10 --seeds 5 --generated 10 --max-rounds 8 \
+  --jobs 2 --out results/ablation --quiet
+
+# Figure 4a: a ReachForTheStar library reused on ReachTheCorner without repair.
+time $TWOLIP transfer --seeds 10 --num-demos 10 --generated 10 --jobs 2 --out results/transfer --quiet

@@ -1,0 +1,39 @@
+"""Evaluation: outcomes, wasted steps, dead ends, refused states, reproducible tie-breaking."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from twolip.evaluation import evaluate
+from twolip.games import get_game
+
+
+def test_expert_wins_and_wasted_steps_count_toward_the_horizon() -> None:
+    game = get_game("TwoPileNim")
+    codes = game.canonical_codes()[:3]
+    rep = evaluate(game, lambda s, rng: game.expert_codes(s), codes, [0, 1, 2], split="x")
+    assert rep.success == 3 and rep.rate == 1.0
+    never = evaluate(game, lambda s, rng: None, codes, [0, 1, 2], split="x", horizon=7)
+    assert never.success == 0
+    assert all(e.steps == 7 and e.wasted == 7 and not e.dead_end for e in never.episodes)
+
+
+def test_dead_end_stops_stopthefall_early() -> None:
+    game = get_game("StopTheFall")
+    codes = game.canonical_codes()[1]
+    adv = tuple(int(v) for v in np.argwhere(codes == game.code["advance_token"])[0])
+    rep = evaluate(game, lambda s, rng: adv, [codes], [1], split="x")
+    (e,) = rep.episodes
+    assert not e.success and e.dead_end and e.steps == 1
+
+
+def test_random_policy_is_reproducible_per_seed() -> None:
+    game = get_game("ReachForTheStar")
+    codes = game.canonical_codes()[:4]
+
+    def rand(s: np.ndarray, rng: np.random.Generator) -> tuple[int, int]:
+        return int(rng.integers(s.shape[0])), int(rng.integers(s.shape[1]))
+
+    a = evaluate(game, rand, codes, [0, 1, 2, 3], split="x", seed=5, horizon=30)
+    b = evaluate(game, rand, codes, [0, 1, 2, 3], split="x", seed=5, horizon=30)
+    assert a.to_json() == b.to_json()
