@@ -95,3 +95,31 @@ def test_curves_command_writes_outputs(tmp_path: Path, cmd: str) -> None:
     ):
         assert (out / name).exists(), name
     assert main(argv) == 0  # rerun: nothing left to do, outputs rewritten
+
+
+def test_ablate_and_transfer_commands_write_figures(tmp_path: Path) -> None:
+    out = tmp_path / "abl"
+    common = ["--seeds", "1", "--generated", "1", "--jobs", "1", "--quiet"]
+    argv = [
+        "ablate",
+        "--tasks",
+        "TwoPileNim",
+        "--demos",
+        "1",
+        "--repair-task",
+        "TwoPileNim",
+        "--max-rounds",
+        "1",
+        "--out",
+        str(out),
+        *common,
+    ]
+    assert main(argv) == 0
+    assert (out / "fig4b_map_vs_mixture.png").exists()
+    assert (out / "figA3_repair_rounds.png").exists()
+    assert "use_map=True" in (out / "ablation.md").read_text()
+    out = tmp_path / "tr"
+    assert main(["transfer", "--num-demos", "1", "--out", str(out), *common]) == 0
+    assert (out / "fig4a_transfer.png").exists()
+    text = (out / "transfer.md").read_text()
+    assert "twolip-transfer" in text and "twolip-guided" in text

@@ -145,6 +145,7 @@ def plot_features(rows: Sequence[dict[str, Any]], path: Path, split: str = "test
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    from matplotlib.ticker import NullFormatter
 
     tasks = sorted({r["task"] for r in rows})
     fig, axes = plt.subplots(1, len(tasks), figsize=(3.2 * len(tasks), 3.0), squeeze=False)
@@ -168,8 +169,10 @@ def plot_features(rows: Sequence[dict[str, Any]], path: Path, split: str = "test
             if pts:
                 ax.scatter(*zip(*pts, strict=True), label=method, zorder=3)
         ax.set_xscale("log")
+        ax.set_xlim(5, 5000)
+        ax.xaxis.set_minor_formatter(NullFormatter())
         ax.set_title(task, fontsize=10)
-        ax.set_xlabel("features")
+        ax.set_xlabel("features (log scale)")
         ax.set_ylim(-0.05, 1.05)
     axes[0][0].set_ylabel(f"{split} success")
     axes[0][-1].legend(fontsize=7, loc="lower right")

@@ -42,17 +42,17 @@ class GuidedProposer:
         default_factory=dict, init=False, repr=False
     )
     _used: set[str] = field(default_factory=set, init=False, repr=False)
-    _data_id: int = field(default=-1, init=False, repr=False)
+    _data: ContrastiveDataset | None = field(default=None, init=False, repr=False)
 
     def _prepare(self, game: Game, data: ContrastiveDataset) -> None:
-        if self._evaluator is not None and self._data_id == id(data):
+        if self._evaluator is not None and self._data is data:
             return
         n = max(self.pool_size, self.initial_programs)
         self._pool = enumerate_programs(game.tokens, n)
         remember_programs(self._pool)
         self._evaluator = ProgramEvaluator(self._pool, game.tokens)
         self._state_masks = {}
-        self._data_id = id(data)
+        self._data = data  # held, so the cached masks can never belong to another dataset
 
     def initial(self, game: Game, data: ContrastiveDataset) -> list[Feature]:
         self._prepare(game, data)
