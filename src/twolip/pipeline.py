@@ -61,7 +61,6 @@ class LearnResult:
     demos: list[Demonstration]
     induced: InducedLibrary | None
     seconds: float
-    usage: dict[str, Any] | None = None
 
 
 def learn_policy(
