@@ -85,7 +85,7 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
     src = p.add_mutually_exclusive_group()
     src.add_argument("--features", type=Path, help="start from a feature library JSON file")
     src.add_argument("--programs", type=_positive, help="the first N programs of the oracle DSL")
-    p.add_argument("--rounds", type=_positive, default=25, help="repair rounds R")
+    p.add_argument("--rounds", type=_positive, default=8, help="repair rounds R")
     p.add_argument("--queries", type=_positive, help="repair query budget Q")
     p.add_argument("--particles", type=_positive, default=25, help="posterior particles K")
     p.add_argument(

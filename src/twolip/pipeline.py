@@ -28,8 +28,10 @@ class LearnSettings:
     proposer: ProposerName = "guided"
     programs: int = 2000
     """Oracle DSL budget (``proposer="dsl"``)."""
-    rounds: int = 25
-    """Repair rounds (guided: each adds up to ``guided_per_round`` programs; llm: one query each)."""
+    rounds: int = 8
+    """Repair rounds R (guided: each adds up to ``guided_per_round`` programs; llm: one query
+    each). 8, as in the authors' code; scripts/tune_guided.py chose it over 25 on generated
+    instances (longer repair over-specializes ReachForTheStar's library)."""
     queries: int | None = None
     guided_initial: int = 20
     guided_pool: int = 5000

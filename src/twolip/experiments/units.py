@@ -79,7 +79,7 @@ def _twolip(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     if method == "oracle-dsl":
         settings = LearnSettings(proposer="dsl", programs=int(budget or 2000))
     else:
-        settings = LearnSettings(proposer="guided", rounds=int(unit.option("rounds", 25)))
+        settings = LearnSettings(proposer="guided", rounds=int(unit.option("rounds", 8)))
     settings.learner.seed = unit.seed
     settings.learner.workers = 1
     result = learn_policy(unit.task, demo_ids, settings)
