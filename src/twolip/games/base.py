@@ -91,9 +91,43 @@ class Game(ABC):
     def canonical_codes(self) -> list[CodeGrid]:
         """The 20 canonical instances of the original benchmark, in order (fresh copies)."""
 
+    GENERATE_TRIES: ClassVar[int] = 100
+    """Draws per generated instance before giving up (the generators almost never redraw)."""
+
     @abstractmethod
+    def draw_codes(self, rng: np.random.Generator) -> CodeGrid | None:
+        """One random layout of the task's generator, or None when the draw does not fit."""
+
+    def solves_codes(self, codes: CodeGrid, horizon: int = 200) -> bool:
+        """Whether the expert wins ``codes`` within ``horizon`` steps (its errors count as no).
+
+        Games with a faster byte-level rollout override this.
+        """
+        from twolip.errors import ExpertError, UnsupportedStateError
+        from twolip.games.rollout import rollout_codes
+
+        try:
+            return rollout_codes(self, codes, self.expert_codes, horizon=horizon).success
+        except (ExpertError, UnsupportedStateError):
+            return False
+
     def generate_codes(self, n: int, rng: np.random.Generator) -> list[CodeGrid]:
-        """``n`` fresh instances, each solvable by the expert within 200 steps."""
+        """``n`` fresh instances, each solvable by the expert within 200 steps.
+
+        Draws with :meth:`draw_codes` and keeps a layout only if :meth:`solves_codes`.
+        """
+        out: list[CodeGrid] = []
+        for _ in range(n):
+            for _ in range(self.GENERATE_TRIES):
+                codes = self.draw_codes(rng)
+                if codes is not None and self.solves_codes(codes):
+                    out.append(codes)
+                    break
+            else:
+                raise RuntimeError(
+                    f"{self.name}: no layout the expert solves in {self.GENERATE_TRIES} draws"
+                )
+        return out
 
     def is_dead_end_codes(self, codes: CodeGrid) -> bool:
         """True when no sequence of clicks can win from here (evaluation stops early).

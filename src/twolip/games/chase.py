@@ -38,7 +38,6 @@ _TARGET_BYTE, _AGENT_BYTE = _BYTE[TARGET], _BYTE[AGENT]
 _I8 = np.dtype(np.int8)
 _ARROW_DELTA = {LEFT: (0, -1), RIGHT: (0, 1), UP: (-1, 0), DOWN: (1, 0)}
 _HORIZON = 200
-_MAX_TRIES = 100
 
 
 # --------------------------------------------------------------------------- dynamics
@@ -353,15 +352,9 @@ class Chase(Game):
     def canonical_codes(self) -> list[CodeGrid]:
         return [g.copy() for g in _canonical()]
 
-    def generate_codes(self, n: int, rng: np.random.Generator) -> list[CodeGrid]:
-        """Random walled rooms; each is kept only if the expert wins it within 200 steps."""
-        out: list[CodeGrid] = []
-        for _ in range(n):
-            for _ in range(_MAX_TRIES):
-                grid = _draw_layout(rng)
-                if grid is not None and _solves(grid):
-                    break
-            else:  # pragma: no cover - a safety net; redraws essentially never run out
-                grid = _canonical()[int(rng.integers(20))].copy()
-            out.append(grid)
-        return out
+    def draw_codes(self, rng: np.random.Generator) -> CodeGrid | None:
+        """A random walled room; :meth:`generate_codes` keeps it only if the expert wins."""
+        return _draw_layout(rng)
+
+    def solves_codes(self, codes: CodeGrid, horizon: int = _HORIZON) -> bool:
+        return _solves(codes, horizon)

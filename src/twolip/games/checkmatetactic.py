@@ -44,7 +44,6 @@ _NUM_CANONICAL = 20
 _MIN_GEN_SIDE = 5
 _MAX_GEN_SIDE = 25
 _HORIZON = 200
-_MAX_TRIES = 100
 _MAX_OPPONENT_CLICKS = 100
 
 Square = tuple[int, int]
@@ -389,17 +388,6 @@ class CheckmateTactic(Game):
     def canonical_codes(self) -> list[CodeGrid]:
         return [c.copy() for c in _canonical()]
 
-    def generate_codes(self, n: int, rng: np.random.Generator) -> list[CodeGrid]:
-        """Mate-in-one boards of 5..25 squares a side in any rotation, checked by a rollout."""
-        from twolip.games.rollout import rollout_codes
-
-        out = []
-        for _ in range(n):
-            for _ in range(_MAX_TRIES):
-                codes = _draw(rng)
-                if rollout_codes(self, codes, self.expert_codes, horizon=_HORIZON).success:
-                    break
-            else:  # pragma: no cover - the construction is always mate in one
-                raise RuntimeError("CheckmateTactic: could not draw an instance the expert wins")
-            out.append(codes)
-        return out
+    def draw_codes(self, rng: np.random.Generator) -> CodeGrid | None:
+        """A mate-in-one board of 5..25 squares a side, in any rotation."""
+        return _draw(rng)

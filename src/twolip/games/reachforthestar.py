@@ -27,7 +27,6 @@ _INT8 = np.dtype(np.int8)
 GRAVITY = Gravity(len(_TOKENS), (AGENT, DRAWN))
 _NUM_CANONICAL = 20
 _HORIZON = 200
-_MAX_TRIES = 100
 
 
 # --------------------------------------------------------------------------- dynamics
@@ -224,16 +223,12 @@ class ReachForTheStar(Game):
     def canonical_codes(self) -> list[CodeGrid]:
         return [g.copy() for g in _canonical()]
 
-    def generate_codes(self, n: int, rng: np.random.Generator) -> list[CodeGrid]:
-        """Staircase layouts beyond the original ranges, each checked against the expert."""
-        return [self._draw_solved(rng) for _ in range(n)]
+    def draw_codes(self, rng: np.random.Generator) -> CodeGrid | None:
+        """A staircase layout beyond the original ranges."""
+        return self._draw(rng)
 
-    def _draw_solved(self, rng: np.random.Generator) -> CodeGrid:
-        for _ in range(_MAX_TRIES):
-            grid = self._draw(rng)
-            if _solves(grid):
-                return grid
-        raise RuntimeError(f"{self.name}: no layout the expert solves in {_MAX_TRIES} draws")
+    def solves_codes(self, codes: CodeGrid, horizon: int = _HORIZON) -> bool:
+        return _solves(codes, horizon)
 
     def _draw(self, rng: np.random.Generator) -> CodeGrid:
         return _draw_layout(rng)

@@ -35,7 +35,6 @@ _INT8 = np.dtype(np.int8)
 GRAVITY = Gravity(len(_TOKENS), (FALLING, DRAWN))
 _LAYOUTS = "stopthefall.txt"
 _HORIZON = 200
-_MAX_TRIES = 100
 
 
 # --------------------------------------------------------------------------- dynamics
@@ -289,15 +288,9 @@ class StopTheFall(Game):
     def canonical_codes(self) -> list[CodeGrid]:
         return [g.copy() for g in _canonical()]
 
-    def generate_codes(self, n: int, rng: np.random.Generator) -> list[CodeGrid]:
-        """New layouts (H 8..40, W 5..24), solvable by construction and checked by a rollout."""
-        out: list[CodeGrid] = []
-        for _ in range(n):
-            for _ in range(_MAX_TRIES):
-                grid = _draw_layout(rng)
-                if grid is not None and _solves(grid):
-                    out.append(grid)
-                    break
-            else:  # pragma: no cover - the construction makes failures rare
-                raise RuntimeError(f"StopTheFall: no solvable layout in {_MAX_TRIES} draws")
-        return out
+    def draw_codes(self, rng: np.random.Generator) -> CodeGrid | None:
+        """A new layout (H 8..40, W 5..24), solvable by construction (and checked by a rollout)."""
+        return _draw_layout(rng)
+
+    def solves_codes(self, codes: CodeGrid, horizon: int = _HORIZON) -> bool:
+        return _solves(codes, horizon)

@@ -24,7 +24,6 @@ _NUM_CANONICAL = 20
 _MIN_GEN_HEIGHT = 3
 _MAX_GEN_HEIGHT = 41
 _HORIZON = 200
-_MAX_TRIES = 100
 
 
 # --------------------------------------------------------------------------- dynamics
@@ -177,17 +176,6 @@ class TwoPileNim(Game):
     def canonical_codes(self) -> list[CodeGrid]:
         return [c.copy() for c in _canonical()]
 
-    def generate_codes(self, n: int, rng: np.random.Generator) -> list[CodeGrid]:
+    def draw_codes(self, rng: np.random.Generator) -> CodeGrid | None:
         """Heights up to 41 (piles up to 40), piles unequal so the expert wins."""
-        from twolip.games.rollout import rollout_codes
-
-        out = []
-        for _ in range(n):
-            for _ in range(_MAX_TRIES):
-                codes = _draw(rng)
-                if rollout_codes(self, codes, self.expert_codes, horizon=_HORIZON).success:
-                    break
-            else:  # pragma: no cover - unequal piles are always won
-                raise RuntimeError("TwoPileNim: could not draw an instance the expert wins")
-            out.append(codes)
-        return out
+        return _draw(rng)
