@@ -147,10 +147,3 @@ def _with_prior(feature: Feature, game: Game) -> Feature:
     if feature.kind == "dsl" and (feature.log_prior == 0.0 or math.isnan(feature.log_prior)):
         return replace(feature, log_prior=_parse(feature.source, game.tokens).log_prior)
     return feature
-
-
-def subset_engine(engine: FeatureEngine, indices: Sequence[int]) -> FeatureEngine:
-    """An engine over some features of ``engine``'s library (what a learned policy uses)."""
-    return FeatureEngine(
-        engine.game, engine.library.subset(indices), limits=engine._limits, workers=engine._workers
-    )

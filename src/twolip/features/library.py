@@ -12,7 +12,7 @@ from __future__ import annotations
 import ast
 import json
 from collections.abc import Iterator, Sequence
-from dataclasses import asdict, dataclass, replace
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Literal
 
@@ -91,12 +91,6 @@ class FeatureLibrary(Sequence[Feature]):
     def subset(self, indices: Sequence[int]) -> FeatureLibrary:
         return FeatureLibrary([self._features[i] for i in indices])
 
-    def fresh_id(self, prefix: str = "f") -> str:
-        n = len(self._features) + 1
-        while f"{prefix}{n}" in self._ids:
-            n += 1
-        return f"{prefix}{n}"
-
     def to_json(self) -> dict[str, Any]:
         return {"features": [f.to_json() for f in self._features]}
 
@@ -163,8 +157,3 @@ def _feature_from_json(item: Any, where: str) -> Feature:
         origin=str(item.get("origin", "user")),
         log_prior=float(log_prior),
     )
-
-
-def renumbered(features: Sequence[Feature], prefix: str = "f", start: int = 1) -> list[Feature]:
-    """Copies with ids ``f1, f2, ...`` (merging proposals from several sources)."""
-    return [replace(f, id=f"{prefix}{start + i}") for i, f in enumerate(features)]
