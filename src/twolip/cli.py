@@ -35,6 +35,18 @@ def _parse_ids(text: str) -> list[int]:
     return ids
 
 
+def _parse_strategies(text: str) -> tuple[str, ...]:
+    from twolip.induction.guided import STRATEGIES
+
+    names = tuple(part.strip() for part in text.split(",") if part.strip())
+    unknown = [n for n in names if n not in STRATEGIES]
+    if unknown or not names:
+        raise argparse.ArgumentTypeError(
+            f"expected comma-separated guided strategies from {', '.join(STRATEGIES)}; got {text!r}"
+        )
+    return names
+
+
 def _positive(text: str) -> int:
     try:
         n = int(text)
@@ -87,6 +99,13 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
     src.add_argument("--programs", type=_positive, help="the first N programs of the oracle DSL")
     p.add_argument("--rounds", type=_positive, default=8, help="repair rounds R")
     p.add_argument("--queries", type=_positive, help="repair query budget Q")
+    p.add_argument(
+        "--strategies",
+        type=_parse_strategies,
+        help="guided search strategies to run, comma-separated (split, screen-map, "
+        "screen-top3; default split,screen-map); the library that best predicts held-out "
+        "demonstrations is kept",
+    )
     p.add_argument("--particles", type=_positive, default=25, help="posterior particles K")
     p.add_argument(
         "--negatives", choices=["all", "sampled"], default="all", help="negative examples"
@@ -165,6 +184,7 @@ def _setup_learning(
         rounds=args.rounds,
         queries=args.queries,
         repair=which != "none",
+        guided_strategies=args.strategies or LearnSettings.guided_strategies,
         learner=learner,
     )
     library = FeatureLibrary.load(args.features) if args.features is not None else None

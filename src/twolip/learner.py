@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -29,7 +29,7 @@ from twolip.features.filtering import Verdict, filter_features
 from twolip.features.library import FeatureLibrary
 from twolip.games import Game
 from twolip.policy.learned import LearnedPolicy
-from twolip.policy.posterior import PosteriorSettings, infer_posterior
+from twolip.policy.posterior import Posterior, PosteriorSettings, infer_posterior
 from twolip.policy.trees import propose_particles
 
 Progress = Callable[[str], None]
@@ -125,6 +125,52 @@ class PolicyLearner:
             rng=np.random.default_rng(self.seed),
         )
 
+    def single_seed(self) -> PolicyLearner:
+        """This learner with only its first tree seed, for the many quick posteriors of
+        screening and validation: seeds only break ties between equally good splits."""
+        return replace(self, tree_seeds=self.tree_seeds[:1])
+
+    def infer(
+        self,
+        X: npt.NDArray[np.bool_],
+        y: npt.NDArray[np.bool_],
+        w: npt.NDArray[np.float64],
+        log_priors: npt.NDArray[np.float64],
+        progress: Progress | None = None,
+    ) -> tuple[Posterior, int]:
+        """The posterior over rules of the columns of ``X`` (and how many candidates were
+        scored): tree particles on prefixes in prior order, kept by the soft likelihood and the
+        prior. ``fit`` and the guided proposer's screening and validation all use this."""
+        say = progress or (lambda _msg: None)
+        order = np.argsort(-log_priors, kind="stable")
+        Xa, ya, wa = aggregate_rows(X, y, w)
+        say(f"rows: {len(y)} examples, {len(ya)} distinct (feature vector, label) rows")
+        candidates = propose_particles(
+            Xa,
+            ya,
+            wa,
+            order.tolist(),
+            prefix_sizes=self.prefix_sizes,
+            seeds=self.tree_seeds,
+            max_depth=self.max_depth,
+        )
+        say(f"particles: {len(candidates)} distinct candidate policies")
+        posterior = infer_posterior(
+            candidates,
+            Xa,
+            ya,
+            wa,
+            log_priors,
+            PosteriorSettings(
+                eps_fn=self.eps_fn,
+                eps_fp=self.eps_fp,
+                alpha=self.alpha,
+                num_particles=self.num_particles,
+                feature_prior_weight=self.feature_prior_weight,
+            ),
+        )
+        return posterior, len(candidates)
+
     def fit(
         self,
         game: Game,
@@ -162,33 +208,7 @@ class PolicyLearner:
                 "on the demonstrations; see the verdicts"
             )
         log_priors = np.array([f.log_prior for f in kept], dtype=np.float64)
-        order = np.argsort(-log_priors, kind="stable")
-        Xa, ya, wa = aggregate_rows(featurized.X, data.y, data.w)
-        say(f"rows: {len(data)} examples, {len(ya)} distinct (feature vector, label) rows")
-        candidates = propose_particles(
-            Xa,
-            ya,
-            wa,
-            order.tolist(),
-            prefix_sizes=self.prefix_sizes,
-            seeds=self.tree_seeds,
-            max_depth=self.max_depth,
-        )
-        say(f"particles: {len(candidates)} distinct candidate policies")
-        posterior = infer_posterior(
-            candidates,
-            Xa,
-            ya,
-            wa,
-            log_priors,
-            PosteriorSettings(
-                eps_fn=self.eps_fn,
-                eps_fp=self.eps_fp,
-                alpha=self.alpha,
-                num_particles=self.num_particles,
-                feature_prior_weight=self.feature_prior_weight,
-            ),
-        )
+        posterior, num_candidates = self.infer(featurized.X, data.y, data.w, log_priors, say)
         stats: dict[str, Any] = {
             "examples": len(data),
             "positives": data.num_positive,
@@ -199,7 +219,7 @@ class PolicyLearner:
             "r_star": featurized.collisions.r_star,
             "mixed_buckets": featurized.collisions.n_mixed,
             "collision_pairs": featurized.collisions.n_pairs,
-            "candidates": len(candidates),
+            "candidates": num_candidates,
             "learn_seconds": round(time.perf_counter() - t0, 3),
         }
         stats.update(extra_stats or {})

@@ -15,6 +15,7 @@ from twolip.data import Demonstration, collect_demonstrations
 from twolip.features.library import FeatureLibrary
 from twolip.games import get_game
 from twolip.induction.loop import InducedLibrary, Proposer, induce_library
+from twolip.induction.portfolio import induce_validated
 from twolip.learner import Featurized, PolicyLearner, featurize_and_filter
 from twolip.policy.learned import LearnedPolicy
 
@@ -29,18 +30,33 @@ class LearnSettings:
     programs: int = 2000
     """Oracle DSL budget (``proposer="dsl"``)."""
     rounds: int = 8
-    """Repair rounds R (guided: each adds up to ``guided_per_round`` programs; llm: one query
-    each). 8, as in the authors' code; scripts/tune_guided.py chose it over 25 on generated
+    """Repair rounds R (guided: each adds a few programs; llm: one query each). 8, as in the authors' code; scripts/tune_guided.py chose it over 25 on generated
     instances (longer repair over-specializes ReachForTheStar's library)."""
     queries: int | None = None
-    guided_initial: int = 20
+    guided_initial: int | None = None
+    """None: the token library (what is clicked, what is present); N: the grammar's first N."""
     guided_pool: int = 5000
-    guided_per_round: int = 4
+    guided_strategies: tuple[str, ...] = ("split", "screen-map")
+    """Guided search strategies (:data:`twolip.induction.guided.STRATEGIES`), run in turn; the
+    library that best predicts held-out demonstrations is kept (ties: the earlier one)."""
+    cv_folds: int = 5
     top_buckets: int = 3
     r_star_threshold: float = 0.0
     repair: bool = True
     """False reuses a given library as it is (the transfer experiment)."""
     learner: PolicyLearner = field(default_factory=PolicyLearner)
+
+    def __post_init__(self) -> None:
+        from twolip.induction.guided import STRATEGIES
+
+        unknown = [s for s in self.guided_strategies if s not in STRATEGIES]
+        if unknown or not self.guided_strategies:
+            raise ValueError(
+                f"guided strategies must be a non-empty list of {', '.join(STRATEGIES)}; "
+                f"got {', '.join(self.guided_strategies) or 'none'}"
+            )
+        if self.cv_folds < 2:
+            raise ValueError(f"cv_folds must be >= 2, got {self.cv_folds}")
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -50,7 +66,8 @@ class LearnSettings:
             "queries": self.queries,
             "guided_initial": self.guided_initial,
             "guided_pool": self.guided_pool,
-            "guided_per_round": self.guided_per_round,
+            "guided_strategies": list(self.guided_strategies),
+            "cv_folds": self.cv_folds,
             "top_buckets": self.top_buckets,
             "r_star_threshold": self.r_star_threshold,
             "repair": self.repair,
@@ -87,6 +104,7 @@ def learn_policy(
     learner = settings.learner
     data = learner.build_dataset(game, demos)
     induced: InducedLibrary | None = None
+    trials: list[dict[str, Any]] = []
     if settings.proposer == "dsl" and library is None:
         from twolip.induction.oracle import oracle_library
 
@@ -98,22 +116,37 @@ def learn_policy(
         featurized = featurize_and_filter(game, data, library, workers=learner.workers)
         source = "given library, no repair"
     else:
+        loop: dict[str, Any] = {
+            "rounds": settings.rounds,
+            "max_queries": settings.queries,
+            "r_star_threshold": settings.r_star_threshold,
+            "top_buckets": settings.top_buckets,
+            "workers": learner.workers,
+        }
+        if proposer is None and settings.proposer != "guided":
+            raise ValueError(
+                f"proposer {settings.proposer!r} needs to be built by the caller "
+                "(an LLM client is required)"
+            )
         if proposer is None:
-            proposer = make_proposer(settings)
-        induced = induce_library(
-            game,
-            data,
-            proposer,
-            initial=library,
-            rounds=settings.rounds,
-            max_queries=settings.queries,
-            r_star_threshold=settings.r_star_threshold,
-            top_buckets=settings.top_buckets,
-            workers=learner.workers,
-            progress=say,
-        )
+            validated = induce_validated(
+                game,
+                data,
+                guided_strategies(settings),
+                learner,
+                folds=settings.cv_folds,
+                initial=library,
+                progress=say,
+                **loop,
+            )
+            induced = validated.induced
+            trials = [t.to_json() for t in validated.trials]
+            name = f"guided proposer, strategy {validated.chosen}"
+        else:
+            induced = induce_library(game, data, proposer, initial=library, progress=say, **loop)
+            name = f"{proposer.name} proposer"
         featurized = Featurized(induced.library, induced.X, induced.verdicts, induced.collisions)
-        source = f"{proposer.name} proposer, {len(induced.rounds)} repair rounds ({induced.stopped_because})"
+        source = f"{name}, {len(induced.rounds)} repair rounds ({induced.stopped_because})"
     say(f"features: {source}")
     learner.fit(
         game,
@@ -126,6 +159,7 @@ def learn_policy(
             "feature_source": source,
             "repair_rounds": len(induced.rounds) if induced else 0,
             "rounds": [r.to_json() for r in induced.rounds] if induced else [],
+            "strategies": trials,
         },
     )
     policy = learner.policy_
@@ -136,16 +170,22 @@ def learn_policy(
     return LearnResult(policy=policy, demos=demos, induced=induced, seconds=seconds)
 
 
-def make_proposer(settings: LearnSettings) -> Proposer:
-    """The offline proposers; the LLM one needs a client and is built by the caller."""
-    if settings.proposer == "guided":
-        from twolip.induction.guided import GuidedProposer
+def guided_strategies(settings: LearnSettings) -> list[tuple[str, Proposer]]:
+    """A fresh guided proposer per strategy named in ``settings``, sharing the run's learner."""
+    from twolip.induction.guided import STRATEGIES, GuidedProposer, ProgramPool
 
-        return GuidedProposer(
-            initial_programs=settings.guided_initial,
-            pool_size=settings.guided_pool,
-            per_round=settings.guided_per_round,
+    pool = ProgramPool(max(settings.guided_pool, settings.guided_initial or 0))
+    return [
+        (
+            name,
+            GuidedProposer(
+                initial_programs=settings.guided_initial,
+                pool_size=settings.guided_pool,
+                learner=settings.learner,
+                pool=pool,
+                name=f"guided[{name}]",
+                **STRATEGIES[name],
+            ),
         )
-    raise ValueError(
-        f"proposer {settings.proposer!r} needs to be built by the caller (an LLM client is required)"
-    )
+        for name in settings.guided_strategies
+    ]

@@ -27,7 +27,8 @@ def test_split_gain_matches_brute_force_r_star() -> None:
         from twolip.features.collisions import bucket_ids
 
         bucket_of, _ = bucket_ids(base)
-        Cm, ym, bm, counts = _merge_rows(C, y, bucket_of)
+        first, counts = _merge_rows(np.packbits(C, axis=1), y, bucket_of)
+        Cm, ym, bm = C[first], y[first], bucket_of[first]
         assert counts.sum() == n
         errors, gini = _split_gain(Cm.astype(np.float32), ym, bm, counts)
         before = _brute_errors(base, y)

@@ -1,14 +1,26 @@
 """The offline guided proposer: collision-guided repair with a grammar search instead of an LLM.
 
-It starts from the grammar's first few programs and, each round, searches a larger pool of
-programs (best first by prior, evaluated vectorized over whole grids) for those that split the
-top collision buckets. A candidate's gain is the number of errors it removes from R*'s
-numerator on those buckets; when no single program removes one (a conjunction is needed), the
-gain is the Gini impurity it removes instead, which rewards any separation of positives from
-negatives. Among the candidates whose gain is at least ``near_best`` times the best gain, the
-one with the highest prior wins, so a simple program beats a slightly better complex one.
-Several features are picked greedily per round, each on the buckets as split by the ones
-before it; the loop then keeps the round only if R* fell.
+It starts from the smallest library that says anything about a click: which token is at the
+clicked cell, and which tokens are present in the state (a state-level gate such as "a piece
+is selected", which the two-click games need to tell a selection step from a move). Each round
+it searches a larger pool of programs (best first by prior, evaluated vectorized over whole
+grids) for those that split the top collision buckets:
+
+* **Splitting.** A candidate's gain is the number of errors it removes from R*'s numerator on
+  those buckets; when no single program removes one (a conjunction is needed), the gain is the
+  Gini impurity it removes instead. Among the candidates whose gain is at least ``near_best``
+  times the best gain, the one with the highest prior wins, so a simple program beats a
+  slightly better complex one. ``per_round`` features are picked greedily, each on the buckets
+  as split by the ones before it.
+* **Screening** (``screen_particles > 0``). The ``shortlist`` best splitters are offered, with
+  the library, to the learner's own posterior, and the programs its ``screen_particles`` best
+  rules use are proposed too (up to ``per_round``): the programs a compact rule wants, which
+  the greedy gain cannot see.
+
+Programs that test whether a cell two or more steps away is off the grid are never proposed:
+they locate the click by its distance to the board's edge, a coordinate anchor that fits the
+demonstrations' board sizes and nothing else (the DSL form of Appendix G's shortcuts). The loop
+keeps a round only if R* fell.
 """
 
 from __future__ import annotations
@@ -20,73 +32,199 @@ import numpy.typing as npt
 
 from twolip.data import ContrastiveDataset
 from twolip.features.collisions import bucket_ids
-from twolip.features.dsl import Program, ProgramEvaluator, enumerate_programs
+from twolip.features.dsl import (
+    AtActionCell,
+    AtCellWithValue,
+    CellIsValue,
+    LocalProgram,
+    Program,
+    ProgramEvaluator,
+    Scanning,
+    Shifted,
+    enumerate_programs,
+)
 from twolip.features.engine import remember_programs
 from twolip.features.library import Feature, dsl_feature
 from twolip.games import Game
 from twolip.induction.loop import RepairRequest
+from twolip.learner import PolicyLearner
+
+STRATEGIES: dict[str, dict[str, int]] = {
+    "split": {"per_round": 4, "screen_particles": 0},
+    "screen-map": {"per_round": 2, "screen_particles": 1},
+    "screen-top3": {"per_round": 4, "screen_particles": 3},
+}
+"""The guided search strategies ``twolip learn`` validates against each other (see
+:mod:`twolip.induction.portfolio`): greedy splitting alone, and splitting plus the programs of
+the posterior's best rule or best three rules."""
+
+
+def is_token_program(program: Program) -> bool:
+    """``at_action_cell(cell_is_value(t))`` (what is clicked) or
+    ``at_cell_with_value(t, cell_is_value(t))`` (t is present in the state)."""
+    tree = program.tree
+    if isinstance(tree, AtActionCell):
+        return isinstance(tree.local_program, CellIsValue)
+    inner = tree.local_program
+    return isinstance(inner, CellIsValue) and inner.value == tree.value
+
+
+def _anchored(node: LocalProgram) -> bool:
+    if isinstance(node, Shifted):
+        far = max(abs(node.direction[0]), abs(node.direction[1])) >= 2
+        cond = node.condition
+        if far and isinstance(cond, CellIsValue) and cond.value is None:
+            return True
+        return _anchored(cond)
+    if isinstance(node, Scanning):
+        return _anchored(node.true_condition) or _anchored(node.false_condition)
+    return False
+
+
+def is_position_anchor(program: Program) -> bool:
+    """True if the program tests a cell two or more steps away for being off the grid."""
+    tree = program.tree
+    root = tree.local_program if isinstance(tree, AtActionCell | AtCellWithValue) else tree
+    return _anchored(root)
+
+
+class ProgramPool:
+    """The grammar's first ``size`` programs and their values on one dataset's states.
+
+    The values are computed once per state (bit-packed, vectorized over whole grids) and can be
+    shared by every proposer of a run, since they depend only on the programs and the states.
+    """
+
+    def __init__(self, size: int) -> None:
+        if size < 1:
+            raise ValueError(f"the program pool needs at least one program, got size {size}")
+        self.size = size
+        self.programs: list[Program] = []
+        self.anchored = np.zeros(0, dtype=bool)
+        """Which programs are coordinate anchors (:func:`is_position_anchor`), never proposed."""
+        self._tokens: tuple[str, ...] | None = None
+        self._evaluator: ProgramEvaluator | None = None
+        self._data: ContrastiveDataset | None = None
+        self._masks: dict[int, npt.NDArray[np.uint8]] = {}
+        self._packed: npt.NDArray[np.uint8] | None = None
+
+    def prepare(self, game: Game, data: ContrastiveDataset) -> None:
+        """Enumerate for ``game`` (once) and bind to ``data`` (dropping masks of other data)."""
+        if self._tokens != tuple(game.tokens):
+            self.programs = enumerate_programs(game.tokens, self.size)
+            self.anchored = np.array([is_position_anchor(p) for p in self.programs], dtype=bool)
+            remember_programs(self.programs)
+            self._evaluator = ProgramEvaluator(self.programs, game.tokens)
+            self._tokens = tuple(game.tokens)
+            self._data = None
+        if self._data is not data:
+            self._data = data  # held, so the cached masks can never belong to another dataset
+            self._masks = {}
+            self._packed = None
+
+    def _state(self, s: int) -> npt.NDArray[np.uint8]:
+        """Values on every cell of state ``s``, bit-packed (programs x H*W/8), cached."""
+        cached = self._masks.get(s)
+        if cached is None:
+            assert self._evaluator is not None and self._data is not None
+            masks = self._evaluator.masks(self._data.states[s])
+            cached = np.packbits(masks.reshape(len(self.programs), -1), axis=1)
+            self._masks[s] = cached
+        return cached
+
+    def packed_rows(self, rows: npt.NDArray[np.int64]) -> npt.NDArray[np.uint8]:
+        """All programs' values on the given rows, bit-packed along the programs:
+        (rows x ceil(programs / 8)). The whole dataset is packed once, on first use."""
+        if self._data is None:
+            raise RuntimeError("ProgramPool.packed_rows called before prepare(game, data)")
+        if self._packed is None:
+            every = np.arange(len(self._data), dtype=np.int64)
+            self._packed = np.packbits(self.columns(every), axis=1)
+        return self._packed[rows]
+
+    def columns(
+        self, rows: npt.NDArray[np.int64], programs: npt.NDArray[np.int64] | None = None
+    ) -> npt.NDArray[np.bool_]:
+        """Values of ``programs`` (default: all) on the bound dataset's rows: (rows x programs)."""
+        data = self._data
+        if data is None:
+            raise RuntimeError("ProgramPool.columns called before prepare(game, data)")
+        cols = np.arange(len(self.programs)) if programs is None else programs
+        out = np.zeros((len(rows), len(cols)), dtype=bool)
+        states = data.state_of[rows]
+        for s in np.unique(states):
+            sel = np.flatnonzero(states == s)
+            h, w = data.states[s].shape
+            bits = np.unpackbits(self._state(int(s))[cols], axis=1, count=h * w)
+            cells = data.cells[rows[sel]]
+            out[sel] = bits[:, cells[:, 0] * w + cells[:, 1]].T.astype(bool)
+        return out
 
 
 @dataclass
 class GuidedProposer:
     """Grammar search for bucket-splitting programs (no network, no API key)."""
 
-    initial_programs: int = 20
+    initial_programs: int | None = None
+    """None: the token library (see the module doc); N: the grammar's first N programs."""
     pool_size: int = 5000
     per_round: int = 4
     near_best: float = 0.5
+    screen_particles: int = 0
+    shortlist: int = 50
+    learner: PolicyLearner = field(default_factory=PolicyLearner)
+    """Whose posterior screens candidates (the run's learner, for the same priors)."""
+    pool: ProgramPool | None = None
+    """Shared with other proposers of the run to evaluate the programs once; None: its own."""
     name: str = "guided"
-    _pool: list[Program] = field(default_factory=list, init=False, repr=False)
-    _evaluator: ProgramEvaluator | None = field(default=None, init=False, repr=False)
-    _state_masks: dict[int, npt.NDArray[np.uint8]] = field(
-        default_factory=dict, init=False, repr=False
-    )
     _used: set[str] = field(default_factory=set, init=False, repr=False)
     _data: ContrastiveDataset | None = field(default=None, init=False, repr=False)
 
+    def __post_init__(self) -> None:
+        if self.per_round < 1:
+            raise ValueError(f"per_round must be >= 1, got {self.per_round}")
+        if self.screen_particles < 0 or self.shortlist < 1:
+            raise ValueError(
+                f"screen_particles must be >= 0 and shortlist >= 1, got "
+                f"{self.screen_particles} and {self.shortlist}"
+            )
+
+    @property
+    def _pool(self) -> list[Program]:
+        assert self.pool is not None
+        return self.pool.programs
+
     def _prepare(self, game: Game, data: ContrastiveDataset) -> None:
-        if self._evaluator is not None and self._data is data:
-            return
-        n = max(self.pool_size, self.initial_programs)
-        self._pool = enumerate_programs(game.tokens, n)
-        remember_programs(self._pool)
-        self._evaluator = ProgramEvaluator(self._pool, game.tokens)
-        self._state_masks = {}
-        self._data = data  # held, so the cached masks can never belong to another dataset
+        n = max(self.pool_size, self.initial_programs or 0)
+        if self.pool is None or self.pool.size < n:
+            self.pool = ProgramPool(n)
+        self.pool.prepare(game, data)
+        if self._data is not data:
+            self._data = data
+            self._used = set()
 
     def initial(self, game: Game, data: ContrastiveDataset) -> list[Feature]:
         self._prepare(game, data)
+        if self.initial_programs is None:
+            start = [p for p in self._pool if is_token_program(p)]
+        else:
+            start = self._pool[: self.initial_programs]
         feats = [
-            dsl_feature(p.text, p.log_prior, i, origin="initial")
-            for i, p in enumerate(self._pool[: self.initial_programs], 1)
+            dsl_feature(p.text, p.log_prior, i, origin="initial") for i, p in enumerate(start, 1)
         ]
         self._used = {f.source for f in feats}
         return feats
 
-    def _masks(self, data: ContrastiveDataset, s: int) -> npt.NDArray[np.uint8]:
-        """Pool values on every cell of state ``s``, bit-packed (pool x H*W/8), cached."""
-        cached = self._state_masks.get(s)
-        if cached is None:
-            assert self._evaluator is not None
-            masks = self._evaluator.masks(data.states[s])
-            cached = np.packbits(masks.reshape(len(self._pool), -1), axis=1)
-            self._state_masks[s] = cached
-        return cached
-
     def _columns(
-        self, data: ContrastiveDataset, rows: npt.NDArray[np.int64]
+        self, rows: npt.NDArray[np.int64], programs: npt.NDArray[np.int64] | None = None
     ) -> npt.NDArray[np.bool_]:
-        """Pool values on the given dataset rows: (len(rows) x pool)."""
-        out = np.zeros((len(rows), len(self._pool)), dtype=bool)
-        states = data.state_of[rows]
-        for s in np.unique(states):
-            sel = np.flatnonzero(states == s)
-            w = data.states[s].shape[1]
-            h = data.states[s].shape[0]
-            bits = np.unpackbits(self._masks(data, int(s)), axis=1, count=h * w)
-            cells = data.cells[rows[sel]]
-            out[sel] = bits[:, cells[:, 0] * w + cells[:, 1]].T.astype(bool)
-        return out
+        assert self.pool is not None
+        return self.pool.columns(rows, programs)
+
+    def _usable(self) -> npt.NDArray[np.bool_]:
+        assert self.pool is not None
+        fresh = np.array([p.text not in self._used for p in self._pool], dtype=bool)
+        return fresh & ~self.pool.anchored
 
     def repair(self, request: RepairRequest) -> list[Feature]:
         data = request.data
@@ -97,11 +235,42 @@ class GuidedProposer:
             return []
         rows = np.concatenate([b.rows for b in buckets]).astype(np.int64)
         bucket_of = np.concatenate([np.full(len(b.rows), i) for i, b in enumerate(buckets)])
-        C, y, bucket_of, counts = _merge_rows(self._columns(data, rows), data.y[rows], bucket_of)
+        assert self.pool is not None
+        packed = self.pool.packed_rows(rows)
+        first, counts = _merge_rows(packed, data.y[rows], bucket_of)
+        C = np.unpackbits(packed[first], axis=1, count=len(self._pool)).astype(bool)
+        y, bucket_of = data.y[rows][first], bucket_of[first]
+        usable = self._usable()
+        errors, gini = _split_gain(C.astype(np.float32), y, bucket_of, counts)
+        shortlist = _rank_splitters(errors, gini, usable)
+        picks = self._split(C, y, bucket_of, counts, usable.copy())
+        self._used |= {self._pool[i].text for i in picks}
+        if self.screen_particles:
+            screened = self._screen(request, [i for i in shortlist if i not in picks])
+            picks += screened
+            self._used |= {self._pool[i].text for i in screened}
+        return [
+            dsl_feature(
+                self._pool[i].text,
+                self._pool[i].log_prior,
+                len(request.library) + k + 1,
+                origin=f"guided-{request.round}",
+            )
+            for k, i in enumerate(picks)
+        ]
+
+    def _split(
+        self,
+        C: npt.NDArray[np.bool_],
+        y: npt.NDArray[np.bool_],
+        bucket_of: npt.NDArray[np.int64],
+        counts: npt.NDArray[np.int64],
+        usable: npt.NDArray[np.bool_],
+    ) -> list[int]:
+        """Greedy splitting: ``per_round`` picks, each on the buckets split by those before."""
         Cf = C.astype(np.float32)
         priors = np.array([p.log_prior for p in self._pool])
-        usable = np.array([p.text not in self._used for p in self._pool])
-        chosen: list[Feature] = []
+        picks: list[int] = []
         for _ in range(self.per_round):
             errors, gini = _split_gain(Cf, y, bucket_of, counts)
             errors = np.where(usable, errors, 0)
@@ -112,13 +281,49 @@ class GuidedProposer:
                 break
             near_best = usable & (gain >= self.near_best * top)
             best = int(np.argmax(np.where(near_best, priors, -np.inf)))
-            p = self._pool[best]
-            index = len(request.library) + len(chosen) + 1
-            chosen.append(dsl_feature(p.text, p.log_prior, index, origin=f"guided-{request.round}"))
+            picks.append(best)
             usable[best] = False
-            self._used.add(p.text)
             bucket_of = bucket_of * 2 + C[:, best]
-        return chosen
+        return picks
+
+    def _screen(self, request: RepairRequest, ranked: list[int]) -> list[int]:
+        """Pool programs (from ``ranked``, best splitters first) that the posterior's best
+        ``screen_particles`` rules over library + shortlist use, at most ``per_round``."""
+        data = request.data
+        candidates = np.asarray(ranked[: 3 * self.shortlist], dtype=np.int64)
+        if len(candidates) == 0:
+            return []
+        Xc = self._columns(np.arange(len(data), dtype=np.int64), candidates)
+        varies = Xc.any(axis=0) & ~Xc.all(axis=0)
+        by_prior = np.argsort([-self._pool[i].log_prior for i in candidates], kind="stable")
+        _, first = bucket_ids(Xc.T[by_prior])  # identical columns: keep the simplest copy
+        distinct = np.zeros(len(candidates), dtype=bool)
+        distinct[by_prior[first]] = True
+        keep = np.flatnonzero(varies & distinct)[: self.shortlist]
+        if len(keep) == 0:
+            return []
+        lib_priors = np.array([f.log_prior for f in request.library], dtype=np.float64)
+        priors = np.concatenate([lib_priors, [self._pool[i].log_prior for i in candidates[keep]]])
+        X = np.concatenate([request.X, Xc[:, keep]], axis=1)
+        posterior, _ = self.learner.single_seed().infer(X, data.y, data.w, priors)
+        n_lib = request.X.shape[1]
+        picks: list[int] = []
+        for rule in posterior.particles[: self.screen_particles]:
+            for j in rule.features:
+                pick = int(candidates[keep[j - n_lib]]) if j >= n_lib else -1
+                if pick >= 0 and pick not in picks and len(picks) < self.per_round:
+                    picks.append(pick)
+        return picks
+
+
+def _rank_splitters(
+    errors: npt.NDArray[np.int64], gini: npt.NDArray[np.float64], usable: npt.NDArray[np.bool_]
+) -> list[int]:
+    """Usable programs with a positive gain, most errors removed first, then most impurity."""
+    ok = usable & ((errors > 0) | (gini > 1e-12))
+    idx = np.flatnonzero(ok)
+    order = np.lexsort((-gini[idx], -errors[idx]))
+    return [int(i) for i in idx[order]]
 
 
 def _impurity(p: npt.NDArray[np.int64], n: npt.NDArray[np.int64]) -> npt.NDArray[np.float64]:
@@ -129,17 +334,21 @@ def _impurity(p: npt.NDArray[np.int64], n: npt.NDArray[np.int64]) -> npt.NDArray
 
 
 def _merge_rows(
-    C: npt.NDArray[np.bool_], y: npt.NDArray[np.bool_], bucket_of: npt.NDArray[np.int64]
-) -> tuple[
-    npt.NDArray[np.bool_], npt.NDArray[np.bool_], npt.NDArray[np.int64], npt.NDArray[np.int64]
-]:
-    """Merge rows equal in every pool column, label and bucket (counts kept): most negatives are
-    alike, and every later split depends on those columns only, so merged rows stay together."""
+    packed: npt.NDArray[np.uint8], y: npt.NDArray[np.bool_], bucket_of: npt.NDArray[np.int64]
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.int64]]:
+    """Rows equal in every pool column (``packed``: bit-packed rows), label and bucket, merged:
+    the first row of each group and the group sizes. Most negatives are alike, and every later
+    split depends on those columns only, so merged rows stay together."""
     bits = max(1, int(bucket_of.max()).bit_length())
     tag = np.stack([y, *(((bucket_of >> k) & 1).astype(bool) for k in range(bits))], axis=1)
-    ids, first = bucket_ids(np.concatenate([C, tag], axis=1))
-    counts = np.bincount(ids, minlength=len(first)).astype(np.int64)
-    return C[first], y[first], bucket_of[first], counts
+    keys = np.ascontiguousarray(np.concatenate([packed, np.packbits(tag, axis=1)], axis=1))
+    _, first, ids = np.unique(
+        keys.view(np.dtype((np.void, keys.shape[1]))).ravel(),
+        return_index=True,
+        return_inverse=True,
+    )
+    counts = np.bincount(ids.ravel(), minlength=len(first)).astype(np.int64)
+    return first.astype(np.int64), counts
 
 
 def _split_gain(

@@ -236,7 +236,8 @@ def propose_particles(
                 max_depth=max_depth,
                 min_samples_leaf=min_samples_leaf,
             )
-            tree.fit(Xf[:, :width], yk, sample_weight=sw)
+            # Inputs are built here (float32, finite, 0/1): skip scikit-learn's re-validation.
+            tree.fit(Xf[:, :width], yk, sample_weight=sw, check_input=False)
             particles.setdefault(tree_to_dnf(tree, columns), None)
             for d in range(1, min(cut_depth + 1, tree.get_depth())):
                 particles.setdefault(tree_to_dnf(tree, columns, depth=d), None)

@@ -1,0 +1,99 @@
+"""Choosing among repair strategies by held-out demonstrations.
+
+Every strategy runs the same collision-guided loop (:func:`~twolip.induction.loop.induce_library`)
+and drives R* down; they differ in which programs they reach for, and so in how well the
+posterior learned on their library generalizes. Which one suits a task is not known in advance
+(greedy splitting alone wins on some games, screening by the posterior on others), so each
+library is scored by :func:`~twolip.validation.held_out_accuracy` (k-fold over the
+demonstrations) and the best one is kept; ties go to the earlier strategy. With a single
+demonstration nothing can be held out and only the first strategy runs.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import asdict, dataclass, field
+from typing import Any
+
+import numpy as np
+
+from twolip.data import ContrastiveDataset
+from twolip.features.library import FeatureLibrary
+from twolip.games import Game
+from twolip.induction.loop import InducedLibrary, Proposer, induce_library
+from twolip.learner import PolicyLearner
+from twolip.validation import held_out_accuracy
+
+
+@dataclass
+class StrategyTrial:
+    """One strategy's library and its held-out score, stored with the model."""
+
+    strategy: str
+    features: int
+    r_star: float
+    rounds: int
+    held_out_accuracy: float | None
+    seconds: float
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+@dataclass
+class ValidatedLibrary:
+    chosen: str
+    induced: InducedLibrary
+    trials: list[StrategyTrial] = field(default_factory=list)
+
+
+def induce_validated(
+    game: Game,
+    data: ContrastiveDataset,
+    strategies: Sequence[tuple[str, Proposer]],
+    learner: PolicyLearner,
+    *,
+    folds: int = 5,
+    initial: FeatureLibrary | None = None,
+    progress: Callable[[str], None] | None = None,
+    **loop: Any,
+) -> ValidatedLibrary:
+    """Run :func:`induce_library` with each ``(name, proposer)`` and keep the best library.
+
+    ``loop`` holds :func:`induce_library`'s keyword arguments (rounds, budgets, workers).
+    """
+    if not strategies:
+        raise ValueError("induce_validated needs at least one (name, proposer) strategy")
+    say = progress or (lambda _m: None)
+    several_demos = len(np.unique(data.state_demo)) >= 2
+    runs = strategies if several_demos else strategies[:1]
+    best: ValidatedLibrary | None = None
+    best_score = -np.inf
+    trials: list[StrategyTrial] = []
+    for name, proposer in runs:
+        t0 = time.perf_counter()
+        induced = induce_library(game, data, proposer, initial=initial, progress=say, **loop)
+        priors = np.array([f.log_prior for f in induced.library], dtype=np.float64)
+        score = (
+            held_out_accuracy(learner.single_seed(), data, induced.X, priors, folds=folds)
+            if several_demos and len(runs) > 1
+            else None
+        )
+        trial = StrategyTrial(
+            strategy=name,
+            features=len(induced.library),
+            r_star=induced.collisions.r_star,
+            rounds=len(induced.rounds),
+            held_out_accuracy=score,
+            seconds=round(time.perf_counter() - t0, 3),
+        )
+        trials.append(trial)
+        shown = "n/a" if score is None else f"{score:.3f}"
+        say(f"strategy {name}: {trial.features} features, held-out accuracy {shown}")
+        value = -np.inf if score is None else score
+        if best is None or value > best_score:
+            best, best_score = ValidatedLibrary(name, induced), value
+    assert best is not None
+    best.trials = trials
+    return best
