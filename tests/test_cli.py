@@ -115,6 +115,7 @@ def test_features_check(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
         ["learn", "TwoPileNim", "--features", "/nonexistent.json"],
         ["evaluate", "/nonexistent-model.json"],
         ["learn", "TwoPileNim", "--num-demos", "0"],
+        ["learn", "TwoPileNim", "--strategies", "split,bogus"],
     ],
 )
 def test_bad_arguments_exit_2_without_traceback(argv: list[str]) -> None:
@@ -140,3 +141,16 @@ def test_bad_instance_file_is_named(model: Path, tmp_path: Path) -> None:
     assert proc.returncode == 2
     assert "broken.json" in proc.stderr and "instance id 0" in proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_learn_guided_records_the_strategy_it_chose(tmp_path: Path) -> None:
+    out = tmp_path / "nim-guided.json"
+    argv = ["learn", "TwoPileNim", "--demos", "0,1,2", "--strategies", "split,screen-map"]
+    assert main([*argv, "--rounds", "2", "--out", str(out), "--quiet"]) == 0
+    stats = json.loads(out.read_text())["stats"]
+    trials = stats["strategies"]
+    assert [t["strategy"] for t in trials] == ["split", "screen-map"]
+    best = max(t["held_out_accuracy"] for t in trials)
+    first_best = next(t["strategy"] for t in trials if t["held_out_accuracy"] == best)
+    assert stats["strategy"] == first_best
+    assert f"strategy {first_best}," in stats["feature_source"]

@@ -105,6 +105,7 @@ def learn_policy(
     data = learner.build_dataset(game, demos)
     induced: InducedLibrary | None = None
     trials: list[dict[str, Any]] = []
+    chosen: str | None = None
     if settings.proposer == "dsl" and library is None:
         from twolip.induction.oracle import oracle_library
 
@@ -141,7 +142,8 @@ def learn_policy(
             )
             induced = validated.induced
             trials = [t.to_json() for t in validated.trials]
-            name = f"guided proposer, strategy {validated.chosen}"
+            chosen = validated.chosen
+            name = f"guided proposer, strategy {chosen}"
         else:
             induced = induce_library(game, data, proposer, initial=library, progress=say, **loop)
             name = f"{proposer.name} proposer"
@@ -159,6 +161,7 @@ def learn_policy(
             "feature_source": source,
             "repair_rounds": len(induced.rounds) if induced else 0,
             "rounds": [r.to_json() for r in induced.rounds] if induced else [],
+            "strategy": chosen,
             "strategies": trials,
         },
     )

@@ -95,6 +95,7 @@ def _twolip(unit: Unit, demo_ids: list[int]) -> MethodOutput:
             "mixed_buckets": result.policy.stats["mixed_buckets"],
             "collision_pairs": result.policy.stats["collision_pairs"],
             "rule": str(result.policy),
+            "strategy": result.policy.stats.get("strategy"),
         },
         close=policy.close,
     )

@@ -1,0 +1,86 @@
+"""Choosing a repair strategy by held-out demonstrations."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import pytest
+
+from twolip.data import ContrastiveDataset, build_dataset, collect_demonstrations
+from twolip.games import Game, get_game
+from twolip.induction import portfolio
+from twolip.induction.guided import GuidedProposer
+from twolip.induction.portfolio import induce_validated
+from twolip.learner import PolicyLearner
+from twolip.pipeline import LearnSettings
+
+
+def _nim(ids: list[int]) -> tuple[Game, ContrastiveDataset]:
+    game = get_game("TwoPileNim")
+    return game, build_dataset(game, collect_demonstrations(game, ids))
+
+
+def _scripted(monkeypatch: pytest.MonkeyPatch, by_size: dict[int, float]) -> list[int]:
+    """Score each library by its size; returns the sizes it was asked about."""
+    asked: list[int] = []
+
+    def fake(_learner: Any, _data: Any, X: np.ndarray, _priors: Any, *, folds: int) -> float:
+        asked.append(X.shape[1])
+        return by_size[X.shape[1]]
+
+    monkeypatch.setattr(portfolio, "held_out_accuracy", fake)
+    return asked
+
+
+def _strategies() -> list[tuple[str, GuidedProposer]]:
+    return [
+        ("first20", GuidedProposer(initial_programs=20)),
+        ("tokens", GuidedProposer()),
+    ]
+
+
+def _sizes(game: Game, data: ContrastiveDataset) -> list[int]:
+    return [
+        len(induce_validated(game, data, [s], PolicyLearner(), rounds=0).induced.library)
+        for s in _strategies()
+    ]
+
+
+def test_the_best_held_out_score_wins_and_ties_go_to_the_earlier(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    game, data = _nim([0, 1, 2])
+    a, b = _sizes(game, data)
+    assert a != b
+    for scores, winner in (
+        ((0.2, 0.9), "tokens"),
+        ((0.9, 0.2), "first20"),
+        ((0.5, 0.5), "first20"),
+    ):
+        _scripted(monkeypatch, {a: scores[0], b: scores[1]})
+        out = induce_validated(game, data, _strategies(), PolicyLearner(), rounds=0)
+        assert out.chosen == winner
+        assert [t.held_out_accuracy for t in out.trials] == list(scores)
+        assert len(out.induced.library) == (a if winner == "first20" else b)
+
+
+def test_one_demonstration_runs_only_the_first_strategy(monkeypatch: pytest.MonkeyPatch) -> None:
+    game, data = _nim([4])
+    asked = _scripted(monkeypatch, {})
+    out = induce_validated(game, data, _strategies(), PolicyLearner(), rounds=0)
+    assert out.chosen == "first20" and asked == []
+    assert [t.strategy for t in out.trials] == ["first20"]
+    assert out.trials[0].held_out_accuracy is None
+
+
+def test_settings_name_known_strategies() -> None:
+    with pytest.raises(ValueError, match="split, screen-map, screen-top3"):
+        LearnSettings(guided_strategies=("split", "nope"))
+    with pytest.raises(ValueError, match="non-empty"):
+        LearnSettings(guided_strategies=())
+    with pytest.raises(ValueError, match="cv_folds"):
+        LearnSettings(cv_folds=1)
+    game, data = _nim([0, 1])
+    with pytest.raises(ValueError, match="at least one"):
+        induce_validated(game, data, [], PolicyLearner())

@@ -1,0 +1,73 @@
+"""Held-out accuracy of a library: 1 for a rule that generalizes, chance for memorizing."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from twolip.data import ContrastiveDataset
+from twolip.learner import PolicyLearner
+from twolip.validation import demonstration_folds, held_out_accuracy
+
+CELLS = 6
+
+
+def _dataset(num_demos: int, states_per_demo: int, seed: int = 0) -> ContrastiveDataset:
+    """Every state is a 1 x CELLS strip with one expert cell; every cell is an example."""
+    rng = np.random.default_rng(seed)
+    n_states = num_demos * states_per_demo
+    experts = rng.integers(CELLS, size=n_states)
+    cells = np.array([[0, c] for _ in range(n_states) for c in range(CELLS)], dtype=np.int64)
+    state_of = np.repeat(np.arange(n_states), CELLS)
+    y = cells[:, 1] == experts[state_of]
+    return ContrastiveDataset(
+        states=[np.zeros((1, CELLS), dtype=np.int8) for _ in range(n_states)],
+        state_demo=np.repeat(np.arange(num_demos), states_per_demo),
+        state_of=state_of,
+        cells=cells,
+        y=y,
+        w=np.ones(len(y)),
+    )
+
+
+def test_a_feature_that_is_the_rule_scores_one() -> None:
+    data = _dataset(4, 3)
+    X = data.y[:, None].copy()
+    assert held_out_accuracy(PolicyLearner(), data, X, np.array([-1.0])) == 1.0
+
+
+def test_a_constant_feature_scores_chance() -> None:
+    data = _dataset(4, 3)
+    X = np.ones((len(data), 1), dtype=bool)
+    score = held_out_accuracy(PolicyLearner(), data, X, np.array([-1.0]))
+    assert score == pytest.approx(1.0 / CELLS)
+
+
+def test_a_feature_that_memorizes_each_demonstration_scores_chance() -> None:
+    """One feature per demonstration, true at its expert cells only: it separates the training
+    data perfectly but says nothing about a demonstration it was not fitted on."""
+    data = _dataset(4, 3, seed=1)
+    demo_of_row = data.state_demo[data.state_of]
+    X = np.stack([data.y & (demo_of_row == d) for d in range(4)], axis=1)
+    score = held_out_accuracy(PolicyLearner(), data, X, np.full(4, -1.0))
+    assert score == pytest.approx(1.0 / CELLS)
+    both = np.concatenate([X, data.y[:, None]], axis=1)
+    assert held_out_accuracy(PolicyLearner(), data, both, np.full(5, -1.0)) == 1.0
+
+
+def test_needs_two_demonstrations_and_a_matching_matrix() -> None:
+    one = _dataset(1, 4)
+    assert held_out_accuracy(PolicyLearner(), one, one.y[:, None], np.array([-1.0])) is None
+    data = _dataset(3, 2)
+    with pytest.raises(ValueError, match="shape"):
+        held_out_accuracy(PolicyLearner(), data, data.y[:, None], np.array([-1.0, -2.0]))
+
+
+def test_folds_cover_every_demonstration_once() -> None:
+    data = _dataset(7, 1)
+    folds = demonstration_folds(data, 3)
+    assert len(folds) == 3
+    assert sorted(np.concatenate(folds).tolist()) == list(range(7))
+    assert len(demonstration_folds(_dataset(2, 1), 5)) == 2
+    with pytest.raises(ValueError, match="at least 2 folds"):
+        demonstration_folds(data, 1)
