@@ -1,48 +1,87 @@
-"""Choose the guided proposer's defaults on GENERATED instances (never the canonical test split).
+"""Choose the guided proposer's design on GENERATED instances (never the canonical test split).
 
-For each setting, learn each paper task from 3 and 10 demonstrations (seeds 0-1) with the guided
-proposer and count successes on 20 freshly generated instances (seed 12345, not the README's
-2026). Prints one line per (task, setting) with the total over the runs.
-Run: python scripts/tune_guided.py [--tasks ...]
+Each configuration learns each paper task from 3 and 10 demonstrations (seeds 0-1) and counts
+successes on 20 freshly generated instances (seed 12345, not the README's 2026). Prints one
+line per (configuration, task) with the successes of each run and the strategy chosen, then
+the total per configuration.
+
+The configurations are the previous default (the grammar's first 20 programs, coordinate
+anchors allowed, greedy splitting only), each change on its own, and the current default.
+Run: python scripts/tune_guided.py [--tasks ...] [--demos 3 10] [--rounds 8]
 """
 
 from __future__ import annotations
 
 import argparse
 import itertools
+from dataclasses import dataclass
 
 import numpy as np
 
 from twolip.data import choose_demonstrations
 from twolip.evaluation import evaluate
 from twolip.games import PAPER_TASKS, get_game
-from twolip.induction.guided import GuidedProposer
 from twolip.pipeline import LearnSettings, learn_policy
+
+
+@dataclass(frozen=True)
+class Config:
+    name: str
+    initial: int | None
+    anchors: bool
+    strategies: tuple[str, ...]
+
+
+CONFIGS = (
+    Config("previous: first-20, anchors, split", 20, True, ("split",)),
+    Config("token library, anchors, split", None, True, ("split",)),
+    Config("token library, split", None, False, ("split",)),
+    Config("token library, screen-map only", None, False, ("screen-map",)),
+    Config("token library, split|screen-map", None, False, ("split", "screen-map")),
+    Config(
+        "token library, split|screen-map|screen-top3",
+        None,
+        False,
+        ("split", "screen-map", "screen-top3"),
+    ),
+)
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--tasks", nargs="+", default=list(PAPER_TASKS))
+    ap.add_argument("--demos", nargs="+", type=int, default=[3, 10])
+    ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1])
     ap.add_argument("--generated", type=int, default=20)
+    ap.add_argument("--rounds", type=int, default=8)
     args = ap.parse_args()
-    grid = {"initial": [20, 100], "rounds": [8, 25]}
-    for task in args.tasks:
-        game = get_game(task)
-        tests = game.generate_codes(args.generated, np.random.default_rng(12345))
-        for initial, rounds in itertools.product(grid["initial"], grid["rounds"]):
-            wins = total = 0
-            for n, seed in itertools.product((3, 10), (0, 1)):
-                settings = LearnSettings(rounds=rounds)
-                settings.learner.seed = seed
-                proposer = GuidedProposer(initial_programs=initial)
-                result = learn_policy(
-                    task, choose_demonstrations(n, seed), settings, proposer=proposer
+    tests = {
+        t: get_game(t).generate_codes(args.generated, np.random.default_rng(12345))
+        for t in args.tasks
+    }
+    for cfg in CONFIGS:
+        wins = total = 0
+        for task in args.tasks:
+            game = get_game(task)
+            runs = []
+            for n, seed in itertools.product(args.demos, args.seeds):
+                settings = LearnSettings(
+                    rounds=args.rounds,
+                    guided_initial=cfg.initial,
+                    guided_allow_anchors=cfg.anchors,
+                    guided_strategies=cfg.strategies,
                 )
-                rep = evaluate(game, result.policy.act, tests, list(range(len(tests))), split="gen")
+                settings.learner.seed = seed
+                result = learn_policy(task, choose_demonstrations(n, seed), settings)
+                ids = list(range(len(tests[task])))
+                rep = evaluate(game, result.policy.act, tests[task], ids, split="gen")
                 result.policy.close()
                 wins += rep.success
                 total += rep.total
-            print(f"{task} initial={initial} rounds={rounds}: {wins}/{total}", flush=True)
+                chosen = result.policy.stats.get("strategy")
+                runs.append(f"{n}d/s{seed}: {rep.success} ({chosen}, {len(result.policy.library)})")
+            print(f"{cfg.name:45s} {task:16s} " + "  ".join(runs), flush=True)
+        print(f"{cfg.name:45s} TOTAL {wins}/{total}", flush=True)
 
 
 if __name__ == "__main__":

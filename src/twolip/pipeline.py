@@ -36,6 +36,8 @@ class LearnSettings:
     guided_initial: int | None = None
     """None: the token library (what is clicked, what is present); N: the grammar's first N."""
     guided_pool: int = 5000
+    guided_allow_anchors: bool = False
+    """Let the guided search propose coordinate anchors (for comparisons only)."""
     guided_strategies: tuple[str, ...] = ("split", "screen-map")
     """Guided search strategies (:data:`twolip.induction.guided.STRATEGIES`), run in turn; the
     library that best predicts held-out demonstrations is kept (ties: the earlier one)."""
@@ -66,6 +68,7 @@ class LearnSettings:
             "queries": self.queries,
             "guided_initial": self.guided_initial,
             "guided_pool": self.guided_pool,
+            "guided_allow_anchors": self.guided_allow_anchors,
             "guided_strategies": list(self.guided_strategies),
             "cv_folds": self.cv_folds,
             "top_buckets": self.top_buckets,
@@ -184,6 +187,7 @@ def guided_strategies(settings: LearnSettings) -> list[tuple[str, Proposer]]:
             GuidedProposer(
                 initial_programs=settings.guided_initial,
                 pool_size=settings.guided_pool,
+                allow_anchors=settings.guided_allow_anchors,
                 learner=settings.learner,
                 pool=pool,
                 name=f"guided[{name}]",

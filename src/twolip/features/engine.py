@@ -40,7 +40,7 @@ class FeatureEngine:
         workers: int = 2,
     ) -> None:
         self.game = game
-        self.library = FeatureLibrary([_with_prior(f, game) for f in library])
+        self.library = FeatureLibrary([with_prior(f, game) for f in library])
         self._dsl_idx = [i for i, f in enumerate(self.library) if f.kind == "dsl"]
         self._src_idx = [i for i, f in enumerate(self.library) if f.kind == "source"]
         programs = [_parse(self.library[i].source, game.tokens) for i in self._dsl_idx]
@@ -142,7 +142,7 @@ def _parse(text: str, tokens: tuple[str, ...]) -> Program:
     return known if known is not None else parse_program(text, tokens)
 
 
-def _with_prior(feature: Feature, game: Game) -> Feature:
+def with_prior(feature: Feature, game: Game) -> Feature:
     """Fill a DSL feature's missing prior from the grammar."""
     if feature.kind == "dsl" and (feature.log_prior == 0.0 or math.isnan(feature.log_prior)):
         return replace(feature, log_prior=_parse(feature.source, game.tokens).log_prior)

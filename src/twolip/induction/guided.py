@@ -17,10 +17,10 @@ grids) for those that split the top collision buckets:
   rules use are proposed too (up to ``per_round``): the programs a compact rule wants, which
   the greedy gain cannot see.
 
-Programs that test whether a cell two or more steps away is off the grid are never proposed:
-they locate the click by its distance to the board's edge, a coordinate anchor that fits the
-demonstrations' board sizes and nothing else (the DSL form of Appendix G's shortcuts). The loop
-keeps a round only if R* fell.
+Programs that test whether a cell two or more steps away is off the grid are not proposed
+(``allow_anchors`` lifts this, for comparisons): they locate the click by its distance to the
+board's edge, a coordinate anchor that fits the demonstrations' board sizes and nothing else
+(the DSL form of Appendix G's shortcuts). The loop keeps a round only if R* fell.
 """
 
 from __future__ import annotations
@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
+from scipy.sparse import csr_matrix
 
 from twolip.data import ContrastiveDataset
 from twolip.features.collisions import bucket_ids
@@ -89,10 +90,11 @@ def is_position_anchor(program: Program) -> bool:
 
 
 class ProgramPool:
-    """The grammar's first ``size`` programs and their values on one dataset's states.
+    """The grammar's first ``size`` programs and their values on one dataset's examples.
 
-    The values are computed once per state (bit-packed, vectorized over whole grids) and can be
-    shared by every proposer of a run, since they depend only on the programs and the states.
+    The values are computed once (vectorized over whole grids, state by state) and kept
+    bit-packed, one row per example; every proposer of a run can share them, since they depend
+    only on the programs and the dataset.
     """
 
     def __init__(self, size: int) -> None:
@@ -101,64 +103,56 @@ class ProgramPool:
         self.size = size
         self.programs: list[Program] = []
         self.anchored = np.zeros(0, dtype=bool)
-        """Which programs are coordinate anchors (:func:`is_position_anchor`), never proposed."""
+        """Which programs are coordinate anchors (:func:`is_position_anchor`)."""
+        self.index: dict[str, int] = {}
+        """Position of each program's text."""
         self._tokens: tuple[str, ...] | None = None
         self._evaluator: ProgramEvaluator | None = None
         self._data: ContrastiveDataset | None = None
-        self._masks: dict[int, npt.NDArray[np.uint8]] = {}
         self._packed: npt.NDArray[np.uint8] | None = None
 
     def prepare(self, game: Game, data: ContrastiveDataset) -> None:
-        """Enumerate for ``game`` (once) and bind to ``data`` (dropping masks of other data)."""
+        """Enumerate for ``game`` (once) and bind to ``data`` (dropping values of other data)."""
         if self._tokens != tuple(game.tokens):
             self.programs = enumerate_programs(game.tokens, self.size)
             self.anchored = np.array([is_position_anchor(p) for p in self.programs], dtype=bool)
+            self.index = {p.text: i for i, p in enumerate(self.programs)}
             remember_programs(self.programs)
             self._evaluator = ProgramEvaluator(self.programs, game.tokens)
             self._tokens = tuple(game.tokens)
             self._data = None
         if self._data is not data:
-            self._data = data  # held, so the cached masks can never belong to another dataset
-            self._masks = {}
+            self._data = data  # held, so the values can never belong to another dataset
             self._packed = None
 
-    def _state(self, s: int) -> npt.NDArray[np.uint8]:
-        """Values on every cell of state ``s``, bit-packed (programs x H*W/8), cached."""
-        cached = self._masks.get(s)
-        if cached is None:
-            assert self._evaluator is not None and self._data is not None
-            masks = self._evaluator.masks(self._data.states[s])
-            cached = np.packbits(masks.reshape(len(self.programs), -1), axis=1)
-            self._masks[s] = cached
-        return cached
+    def _all_packed(self) -> npt.NDArray[np.uint8]:
+        """(examples x ceil(programs / 8)): every program on every example, bit-packed."""
+        if self._packed is None:
+            data, evaluator = self._data, self._evaluator
+            if data is None or evaluator is None:
+                raise RuntimeError("ProgramPool used before prepare(game, data)")
+            packed = np.zeros((len(data), (len(self.programs) + 7) // 8), dtype=np.uint8)
+            for s, codes in enumerate(data.states):
+                rows = data.rows_of_state(s)
+                flat = data.cells[rows, 0] * codes.shape[1] + data.cells[rows, 1]
+                masks = evaluator.masks(codes).reshape(len(self.programs), -1)
+                packed[rows] = np.packbits(masks[:, flat].T, axis=1)
+            self._packed = packed
+        return self._packed
 
     def packed_rows(self, rows: npt.NDArray[np.int64]) -> npt.NDArray[np.uint8]:
-        """All programs' values on the given rows, bit-packed along the programs:
-        (rows x ceil(programs / 8)). The whole dataset is packed once, on first use."""
-        if self._data is None:
-            raise RuntimeError("ProgramPool.packed_rows called before prepare(game, data)")
-        if self._packed is None:
-            every = np.arange(len(self._data), dtype=np.int64)
-            self._packed = np.packbits(self.columns(every), axis=1)
-        return self._packed[rows]
+        """All programs' values on the given rows, bit-packed along the programs."""
+        return self._all_packed()[rows]
 
     def columns(
         self, rows: npt.NDArray[np.int64], programs: npt.NDArray[np.int64] | None = None
     ) -> npt.NDArray[np.bool_]:
         """Values of ``programs`` (default: all) on the bound dataset's rows: (rows x programs)."""
-        data = self._data
-        if data is None:
-            raise RuntimeError("ProgramPool.columns called before prepare(game, data)")
-        cols = np.arange(len(self.programs)) if programs is None else programs
-        out = np.zeros((len(rows), len(cols)), dtype=bool)
-        states = data.state_of[rows]
-        for s in np.unique(states):
-            sel = np.flatnonzero(states == s)
-            h, w = data.states[s].shape
-            bits = np.unpackbits(self._state(int(s))[cols], axis=1, count=h * w)
-            cells = data.cells[rows[sel]]
-            out[sel] = bits[:, cells[:, 0] * w + cells[:, 1]].T.astype(bool)
-        return out
+        if programs is None:
+            packed = self._all_packed()[rows]
+            return np.unpackbits(packed, axis=1, count=len(self.programs)).view(np.bool_)
+        picked = self._all_packed()[:, programs // 8][rows]  # few columns first, then rows
+        return ((picked >> (7 - programs % 8).astype(np.uint8)) & 1).view(np.bool_)
 
 
 @dataclass
@@ -172,6 +166,8 @@ class GuidedProposer:
     near_best: float = 0.5
     screen_particles: int = 0
     shortlist: int = 50
+    allow_anchors: bool = False
+    """Propose coordinate anchors too (:func:`is_position_anchor`); only for comparisons."""
     learner: PolicyLearner = field(default_factory=PolicyLearner)
     """Whose posterior screens candidates (the run's learner, for the same priors)."""
     pool: ProgramPool | None = None
@@ -221,10 +217,24 @@ class GuidedProposer:
         assert self.pool is not None
         return self.pool.columns(rows, programs)
 
+    def values_of(
+        self, features: list[Feature], data: ContrastiveDataset
+    ) -> npt.NDArray[np.bool_] | None:
+        """The values of our own programs on ``data`` (examples x features), read from the pool
+        instead of evaluated again; None for anything else (the loop then evaluates)."""
+        if self.pool is None or self._data is not data:
+            return None
+        index = self.pool.index
+        rows = [index.get(f.source, -1) if f.kind == "dsl" else -1 for f in features]
+        if not features or min(rows) < 0:
+            return None
+        every = np.arange(len(data), dtype=np.int64)
+        return self._columns(every, np.asarray(rows, dtype=np.int64))
+
     def _usable(self) -> npt.NDArray[np.bool_]:
         assert self.pool is not None
         fresh = np.array([p.text not in self._used for p in self._pool], dtype=bool)
-        return fresh & ~self.pool.anchored
+        return fresh if self.allow_anchors else fresh & ~self.pool.anchored
 
     def repair(self, request: RepairRequest) -> list[Feature]:
         data = request.data
@@ -238,12 +248,20 @@ class GuidedProposer:
         assert self.pool is not None
         packed = self.pool.packed_rows(rows)
         first, counts = _merge_rows(packed, data.y[rows], bucket_of)
-        C = np.unpackbits(packed[first], axis=1, count=len(self._pool)).astype(bool)
+        merged = packed[first]
         y, bucket_of = data.y[rows][first], bucket_of[first]
+        # Only programs that vary on these rows can split them (a constant one gains nothing).
+        varies = np.bitwise_or.reduce(merged, axis=0) & ~np.bitwise_and.reduce(merged, axis=0)
         usable = self._usable()
-        errors, gini = _split_gain(C.astype(np.float32), y, bucket_of, counts)
-        shortlist = _rank_splitters(errors, gini, usable)
-        picks = self._split(C, y, bucket_of, counts, usable.copy())
+        cols = np.flatnonzero(np.unpackbits(varies, count=len(self._pool)).view(np.bool_) & usable)
+        if len(cols) == 0:
+            return []
+        bits = np.take(np.unpackbits(merged, axis=1, count=len(self._pool)), cols, axis=1)
+        C, Cf = bits.view(np.bool_), bits.astype(np.float32)
+        gains = _split_gain(Cf, y, bucket_of, counts)
+        full = _spread(gains, cols, len(self._pool))
+        shortlist = _rank_splitters(*full, usable)
+        picks = [int(cols[j]) for j in self._split(C, Cf, y, bucket_of, counts, cols, gains)]
         self._used |= {self._pool[i].text for i in picks}
         if self.screen_particles:
             screened = self._screen(request, [i for i in shortlist if i not in picks])
@@ -262,17 +280,21 @@ class GuidedProposer:
     def _split(
         self,
         C: npt.NDArray[np.bool_],
+        Cf: npt.NDArray[np.float32],
         y: npt.NDArray[np.bool_],
         bucket_of: npt.NDArray[np.int64],
         counts: npt.NDArray[np.int64],
-        usable: npt.NDArray[np.bool_],
+        cols: npt.NDArray[np.int64],
+        gains: tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]],
     ) -> list[int]:
-        """Greedy splitting: ``per_round`` picks, each on the buckets split by those before."""
-        Cf = C.astype(np.float32)
-        priors = np.array([p.log_prior for p in self._pool])
+        """Greedy splitting over the candidate columns ``C`` (pool programs ``cols``):
+        ``per_round`` picks (column positions), each on the buckets split by those before
+        (``gains``: the split gains on the buckets as given)."""
+        priors = np.array([self._pool[i].log_prior for i in cols])
+        usable = np.ones(len(cols), dtype=bool)
         picks: list[int] = []
-        for _ in range(self.per_round):
-            errors, gini = _split_gain(Cf, y, bucket_of, counts)
+        for k in range(self.per_round):
+            errors, gini = gains if k == 0 else _split_gain(Cf, y, bucket_of, counts)
             errors = np.where(usable, errors, 0)
             gini = np.where(usable, gini, 0.0)
             gain = errors.astype(np.float64) if errors.max() > 0 else gini
@@ -314,6 +336,17 @@ class GuidedProposer:
                 if pick >= 0 and pick not in picks and len(picks) < self.per_round:
                     picks.append(pick)
         return picks
+
+
+def _spread(
+    gains: tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]],
+    cols: npt.NDArray[np.int64],
+    size: int,
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:
+    """Gains of columns ``cols`` placed in arrays over the whole pool (0 elsewhere)."""
+    errors, gini = np.zeros(size, dtype=np.int64), np.zeros(size)
+    errors[cols], gini[cols] = gains
+    return errors, gini
 
 
 def _rank_splitters(
@@ -359,15 +392,16 @@ def _split_gain(
 ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:
     """For each candidate column: errors of R*'s numerator removed, and Gini impurity removed.
 
-    Rows are weighted by ``counts``; group sums are one matrix product (exact in float32 for
-    the counts of any dataset twolip builds, well below 2**24).
+    Rows are weighted by ``counts``; group sums are one sparse-dense product, one pass over the
+    rows whatever the number of groups (exact in float32 for the counts of any dataset twolip
+    builds, well below 2**24).
     """
     _, b = np.unique(bucket_of, return_inverse=True)
     nb = int(b.max()) + 1
     group = b * 2 + y
-    G = np.zeros((2 * nb, len(y)), dtype=np.float32)
-    G[group, np.arange(len(y))] = counts
-    ones = np.rint(G @ Cf).astype(np.int64)
+    n = len(y)
+    G = csr_matrix((counts.astype(np.float32), (group, np.arange(n))), shape=(2 * nb, n))
+    ones = np.rint(np.asarray(G @ Cf)).astype(np.int64)
     sizes = np.bincount(group, weights=counts, minlength=2 * nb).astype(np.int64)
     n1, p1 = ones[0::2], ones[1::2]
     n_tot, p_tot = sizes[0::2], sizes[1::2]

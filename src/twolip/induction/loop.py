@@ -18,7 +18,7 @@ import numpy.typing as npt
 from twolip.data import ContrastiveDataset
 from twolip.errors import TwolipError
 from twolip.features.collisions import CollisionReport, find_collisions
-from twolip.features.engine import FeatureEngine
+from twolip.features.engine import FeatureEngine, with_prior
 from twolip.features.filtering import Verdict, filter_features
 from twolip.features.library import Feature, FeatureLibrary
 from twolip.games import Game
@@ -82,8 +82,22 @@ class InducedLibrary:
 
 
 def _evaluate(
-    game: Game, data: ContrastiveDataset, features: list[Feature], workers: int
+    game: Game,
+    data: ContrastiveDataset,
+    features: list[Feature],
+    workers: int,
+    proposer: Proposer | None = None,
 ) -> tuple[FeatureLibrary, npt.NDArray[np.bool_], list[str | None]]:
+    """The features' values on ``data``; a proposer that already computed them (the guided
+    search evaluates its whole program pool) may hand them over through ``values_of``."""
+    values_of = getattr(proposer, "values_of", None)
+    known = values_of(features, data) if values_of is not None else None
+    if known is not None:
+        return (
+            FeatureLibrary([with_prior(f, game) for f in features]),
+            known,
+            [None] * len(features),
+        )
     with FeatureEngine(game, FeatureLibrary(features), workers=workers) as engine:
         X, errors = engine.matrix(data)
         return engine.library, X, errors
@@ -127,7 +141,7 @@ def induce_library(
     """
     say = progress or (lambda _m: None)
     proposals = list(initial) if initial is not None else proposer.initial(game, data)
-    lib, X_all, errors = _evaluate(game, data, proposals, workers)
+    lib, X_all, errors = _evaluate(game, data, proposals, workers, proposer)
     kept, verdicts = filter_features(lib, X_all, errors)
     library = lib.subset(kept)
     X = X_all[:, kept]
@@ -172,7 +186,7 @@ def induce_library(
             seconds=0.0,
         )
         if new:
-            new_lib, X_new, new_errors = _evaluate(game, data, new, workers)
+            new_lib, X_new, new_errors = _evaluate(game, data, new, workers, proposer)
             new_kept, new_verdicts = filter_features(new_lib, X_new, new_errors, existing=X)
             verdicts.extend(new_verdicts)
             record.rejected = {v.feature_id: v.reason for v in new_verdicts if not v.kept}

@@ -17,6 +17,7 @@ from collections.abc import Sequence
 
 import numpy as np
 import numpy.typing as npt
+from sklearn import config_context
 from sklearn.tree import DecisionTreeClassifier
 
 from twolip.features.collisions import bucket_ids
@@ -223,22 +224,24 @@ def propose_particles(
 
     particles: dict[DNF, None] = {}
     done = 0
-    for k in sizes:
-        width = int(np.searchsorted(keep, k))  # kept columns among the first k of order
-        if width == done:
-            continue
-        done = width
-        columns = [int(c) for c in cols[keep[:width]]]
-        for seed in seeds:
-            tree = DecisionTreeClassifier(
-                splitter="best",
-                random_state=int(seed),
-                max_depth=max_depth,
-                min_samples_leaf=min_samples_leaf,
-            )
-            # Inputs are built here (float32, finite, 0/1): skip scikit-learn's re-validation.
-            tree.fit(Xf[:, :width], yk, sample_weight=sw, check_input=False)
-            particles.setdefault(tree_to_dnf(tree, columns), None)
-            for d in range(1, min(cut_depth + 1, tree.get_depth())):
-                particles.setdefault(tree_to_dnf(tree, columns, depth=d), None)
+    # Inputs and parameters are built here (float32, finite, 0/1): scikit-learn's checks of
+    # both (check_input, parameter validation) are a large share of a small tree's fit.
+    with config_context(skip_parameter_validation=True):
+        for k in sizes:
+            width = int(np.searchsorted(keep, k))  # kept columns among the first k of order
+            if width == done:
+                continue
+            done = width
+            columns = [int(c) for c in cols[keep[:width]]]
+            for seed in seeds:
+                tree = DecisionTreeClassifier(
+                    splitter="best",
+                    random_state=int(seed),
+                    max_depth=max_depth,
+                    min_samples_leaf=min_samples_leaf,
+                )
+                tree.fit(Xf[:, :width], yk, sample_weight=sw, check_input=False)
+                particles.setdefault(tree_to_dnf(tree, columns), None)
+                for d in range(1, min(cut_depth + 1, tree.get_depth())):
+                    particles.setdefault(tree_to_dnf(tree, columns, depth=d), None)
     return list(particles)
