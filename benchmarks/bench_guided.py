@@ -5,7 +5,8 @@ DSL (the grammar's first 2000 programs, filtered) and with the default guided pr
 library, collision-guided repair under each strategy, the strategy chosen by held-out
 demonstrations), and prints the best of ``--repeat`` wall times of the whole of
 ``learn_policy`` (dataset, features, repair, posterior), the features each learned from, and
-the guided run's time per strategy (repair loop plus its cross-validation).
+the guided run's time per strategy (repair loop plus its cross-validation; the first strategy
+also pays for evaluating the program pool; ``*`` marks the one kept).
 
 Run: python benchmarks/bench_guided.py [--tasks ...] [--repeat 3]
 """
@@ -37,8 +38,11 @@ def main() -> None:
     for task in args.tasks:
         t_oracle, oracle = _best(task, LearnSettings(proposer="dsl", programs=2000), args.repeat)
         t_guided, guided = _best(task, LearnSettings(), args.repeat)
+        chosen = guided.policy.stats["strategy"]
         trials = ", ".join(
-            f"{t['strategy']}{'*' if t['strategy'] == guided.policy.stats['strategy'] else ''}"
+            f"{t['strategy']} not run"
+            if "not_run" in t
+            else f"{t['strategy']}{'*' if t['strategy'] == chosen else ''}"
             f" {t['seconds']:.2f}s/{t['features']}/{t['held_out_accuracy']:.3f}"
             for t in guided.policy.stats["strategies"]
         )

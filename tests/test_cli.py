@@ -148,9 +148,11 @@ def test_learn_guided_records_the_strategy_it_chose(tmp_path: Path) -> None:
     argv = ["learn", "TwoPileNim", "--demos", "0,1,2", "--strategies", "split,screen-map"]
     assert main([*argv, "--rounds", "2", "--out", str(out), "--quiet"]) == 0
     stats = json.loads(out.read_text())["stats"]
-    trials = stats["strategies"]
-    assert [t["strategy"] for t in trials] == ["split", "screen-map"]
+    trials = [t for t in stats["strategies"] if "not_run" not in t]
+    assert [t["strategy"] for t in stats["strategies"]] == ["split", "screen-map"]
     best = max(t["held_out_accuracy"] for t in trials)
+    if len(trials) == 1:
+        assert best == 1.0  # the search ends at a perfect held-out score
     first_best = next(t["strategy"] for t in trials if t["held_out_accuracy"] == best)
     assert stats["strategy"] == first_best
     assert f"strategy {first_best}," in stats["feature_source"]

@@ -145,6 +145,9 @@ def learn_policy(
             )
             induced = validated.induced
             trials = [t.to_json() for t in validated.trials]
+            trials += [
+                {"strategy": n, "not_run": "an earlier one scored 1.0"} for n in validated.skipped
+            ]
             chosen = validated.chosen
             name = f"guided proposer, strategy {chosen}"
         else:

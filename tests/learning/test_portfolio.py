@@ -84,3 +84,12 @@ def test_settings_name_known_strategies() -> None:
     game, data = _nim([0, 1])
     with pytest.raises(ValueError, match="at least one"):
         induce_validated(game, data, [], PolicyLearner())
+
+
+def test_a_perfect_held_out_score_ends_the_search(monkeypatch: pytest.MonkeyPatch) -> None:
+    game, data = _nim([0, 1, 2])
+    a, b = _sizes(game, data)
+    asked = _scripted(monkeypatch, {a: 1.0, b: 1.0})
+    out = induce_validated(game, data, _strategies(), PolicyLearner(), rounds=0)
+    assert out.chosen == "first20" and asked == [a]
+    assert [t.strategy for t in out.trials] == ["first20"] and out.skipped == ["tokens"]

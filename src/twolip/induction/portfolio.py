@@ -5,8 +5,9 @@ and drives R* down; they differ in which programs they reach for, and so in how 
 posterior learned on their library generalizes. Which one suits a task is not known in advance
 (greedy splitting alone wins on some games, screening by the posterior on others), so each
 library is scored by :func:`~twolip.validation.held_out_accuracy` (k-fold over the
-demonstrations) and the best one is kept; ties go to the earlier strategy. With a single
-demonstration nothing can be held out and only the first strategy runs.
+demonstrations) and the best one is kept; ties go to the earlier strategy, so once one scores a
+perfect 1.0 the later ones are not run. With a single demonstration nothing can be held out and
+only the first strategy runs.
 """
 
 from __future__ import annotations
@@ -46,6 +47,8 @@ class ValidatedLibrary:
     chosen: str
     induced: InducedLibrary
     trials: list[StrategyTrial] = field(default_factory=list)
+    skipped: list[str] = field(default_factory=list)
+    """Strategies not run because an earlier one scored a perfect 1.0 held out."""
 
 
 def induce_validated(
@@ -94,6 +97,11 @@ def induce_validated(
         value = -np.inf if score is None else score
         if best is None or value > best_score:
             best, best_score = ValidatedLibrary(name, induced), value
+        if best_score >= 1.0:
+            break  # a perfect held-out score: no later strategy can beat it (ties go earlier)
     assert best is not None
     best.trials = trials
+    best.skipped = [name for name, _ in runs[len(trials) :]]
+    if best.skipped:
+        say(f"strategies not run (a perfect held-out score came first): {', '.join(best.skipped)}")
     return best
