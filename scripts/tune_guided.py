@@ -7,7 +7,7 @@ the total per configuration.
 
 The configurations are the previous default (the grammar's first 20 programs, coordinate
 anchors allowed, greedy splitting only), each change on its own, and the current default.
-Run: python scripts/tune_guided.py [--tasks ...] [--demos 3 10] [--rounds 8]
+Run: python scripts/tune_guided.py [--tasks ...] [--demos 3 10] [--rounds 8] [--only 4 5]
 """
 
 from __future__ import annotations
@@ -38,6 +38,7 @@ CONFIGS = (
     Config("token library, split", None, False, ("split",)),
     Config("token library, screen-map only", None, False, ("screen-map",)),
     Config("token library, split|screen-map", None, False, ("split", "screen-map")),
+    Config("token library, anchors, split|screen-map", None, True, ("split", "screen-map")),
     Config(
         "token library, split|screen-map|screen-top3",
         None,
@@ -54,12 +55,15 @@ def main() -> None:
     ap.add_argument("--seeds", nargs="+", type=int, default=[0, 1])
     ap.add_argument("--generated", type=int, default=20)
     ap.add_argument("--rounds", type=int, default=8)
+    ap.add_argument("--only", nargs="+", type=int, help="run only these configurations (0-based)")
     args = ap.parse_args()
     tests = {
         t: get_game(t).generate_codes(args.generated, np.random.default_rng(12345))
         for t in args.tasks
     }
-    for cfg in CONFIGS:
+    for k, cfg in enumerate(CONFIGS):
+        if args.only is not None and k not in args.only:
+            continue
         wins = total = 0
         for task in args.tasks:
             game = get_game(task)

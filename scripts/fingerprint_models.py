@@ -1,0 +1,52 @@
+"""Hash the models the default guided learner produces, to check that a change is output-neutral.
+
+Learns every paper task from 4 demonstration draws (3 demos seed 0, 10 seed 0, 2 seed 1, 5 seed
+2) and writes one SHA-256 prefix per model (its JSON without timings, versions and the learning
+settings block) to OUT. Run it on two commits and diff the files: identical hashes mean the
+same features, rules, weights, rounds and strategy scores.
+Run: python scripts/fingerprint_models.py OUT.json
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import sys
+from typing import Any
+
+from twolip.data import choose_demonstrations
+from twolip.games import PAPER_TASKS
+from twolip.pipeline import LearnSettings, learn_policy
+
+DRAWS = ((3, 0), (10, 0), (2, 1), (5, 2))
+
+
+def _without_timings(model: dict[str, Any]) -> dict[str, Any]:
+    model.pop("versions", None)
+    model["settings"].pop("learning", None)
+    stats = model["stats"]
+    stats.pop("learn_seconds", None)
+    for record in [*stats.get("strategies", []), *stats.get("rounds", [])]:
+        record.pop("seconds", None)
+    return model
+
+
+def main() -> None:
+    if len(sys.argv) != 2:
+        raise SystemExit("usage: python scripts/fingerprint_models.py OUT.json")
+    out: dict[str, str] = {}
+    for task in PAPER_TASKS:
+        for n, seed in DRAWS:
+            settings = LearnSettings()
+            settings.learner.seed = seed
+            result = learn_policy(task, choose_demonstrations(n, seed), settings)
+            model = _without_timings(result.policy.to_json())
+            digest = hashlib.sha256(json.dumps(model, sort_keys=True, default=str).encode())
+            out[f"{task}/{n}/{seed}"] = digest.hexdigest()[:16]
+            print(task, n, seed, out[f"{task}/{n}/{seed}"], flush=True)
+    with open(sys.argv[1], "w") as f:
+        json.dump(out, f, indent=1)
+
+
+if __name__ == "__main__":
+    main()
