@@ -510,14 +510,17 @@ class ProgramEvaluator:
         self.tokens = tuple(tokens)
         values = _value_list(self.tokens)
         code = {v: i for i, v in enumerate(values)}  # None -> len(tokens), the off-grid code
-        for p in self.programs:
-            for node in _values_of(p.tree):
-                if node not in code:
-                    raise FeatureFileError(
-                        f"program {p.text!r} uses value {node!r}, not one of the tokens "
-                        f"{', '.join(self.tokens)}"
-                    )
-        self._plan = _compile(self.programs, code, len(self.tokens))
+        try:
+            self._plan = _compile(self.programs, code, len(self.tokens))
+        except KeyError:  # a value outside the tokens: name the first program that uses one
+            for p in self.programs:
+                for node in _values_of(p.tree):
+                    if node not in code:
+                        raise FeatureFileError(
+                            f"program {p.text!r} uses value {node!r}, not one of the tokens "
+                            f"{', '.join(self.tokens)}"
+                        ) from None
+            raise
 
     def masks(self, codes: npt.NDArray[np.integer]) -> npt.NDArray[np.bool_]:
         """Boolean ``(n_programs, H, W)``: program ``i`` for the click at each cell of ``codes``."""
