@@ -36,15 +36,12 @@ def _parse_ids(text: str) -> list[int]:
 
 
 def _parse_strategies(text: str) -> tuple[str, ...]:
-    from twolip.induction.guided import STRATEGIES
+    from twolip.induction.guided import check_strategies
 
-    names = tuple(part.strip() for part in text.split(",") if part.strip())
-    unknown = [n for n in names if n not in STRATEGIES]
-    if unknown or not names:
-        raise argparse.ArgumentTypeError(
-            f"expected comma-separated guided strategies from {', '.join(STRATEGIES)}; got {text!r}"
-        )
-    return names
+    try:
+        return check_strategies([part.strip() for part in text.split(",") if part.strip()])
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"{exc} (comma-separated)") from None
 
 
 def _positive(text: str) -> int:

@@ -30,8 +30,9 @@ class LearnSettings:
     programs: int = 2000
     """Oracle DSL budget (``proposer="dsl"``)."""
     rounds: int = 8
-    """Repair rounds R (guided: each adds a few programs; llm: one query each). 8, as in the authors' code; scripts/tune_guided.py chose it over 25 on generated
-    instances (longer repair over-specializes ReachForTheStar's library)."""
+    """Repair rounds R (guided: each adds a few programs; llm: one query each). 8, as in the
+    authors' code; on generated instances it beats 25 (``scripts/tune_guided.py --rounds 25``:
+    longer repair over-specializes ReachForTheStar's library)."""
     queries: int | None = None
     guided_initial: int | None = None
     """None: the token library (what is clicked, what is present); N: the grammar's first N."""
@@ -49,14 +50,9 @@ class LearnSettings:
     learner: PolicyLearner = field(default_factory=PolicyLearner)
 
     def __post_init__(self) -> None:
-        from twolip.induction.guided import STRATEGIES
+        from twolip.induction.guided import check_strategies
 
-        unknown = [s for s in self.guided_strategies if s not in STRATEGIES]
-        if unknown or not self.guided_strategies:
-            raise ValueError(
-                f"guided strategies must be a non-empty list of {', '.join(STRATEGIES)}; "
-                f"got {', '.join(self.guided_strategies) or 'none'}"
-            )
+        check_strategies(self.guided_strategies)
         if self.cv_folds < 2:
             raise ValueError(f"cv_folds must be >= 2, got {self.cv_folds}")
 

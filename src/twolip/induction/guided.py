@@ -25,6 +25,7 @@ board's edge, a coordinate anchor that fits the demonstrations' board sizes and 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -58,6 +59,17 @@ STRATEGIES: dict[str, dict[str, int]] = {
 """The guided search strategies ``twolip learn`` validates against each other (see
 :mod:`twolip.induction.portfolio`): greedy splitting alone, and splitting plus the programs of
 the posterior's best rule or best three rules."""
+
+
+def check_strategies(names: Sequence[str]) -> tuple[str, ...]:
+    """``names`` as a tuple if it is a non-empty list of :data:`STRATEGIES`; else ValueError."""
+    unknown = [n for n in names if n not in STRATEGIES]
+    if unknown or not names:
+        raise ValueError(
+            f"guided strategies must be a non-empty list of {', '.join(STRATEGIES)}; "
+            f"got {', '.join(names) or 'none'}"
+        )
+    return tuple(names)
 
 
 def is_token_program(program: Program) -> bool:
@@ -332,8 +344,10 @@ class GuidedProposer:
         picks: list[int] = []
         for rule in posterior.particles[: self.screen_particles]:
             for j in rule.features:
-                pick = int(candidates[keep[j - n_lib]]) if j >= n_lib else -1
-                if pick >= 0 and pick not in picks and len(picks) < self.per_round:
+                if j < n_lib:
+                    continue  # a library feature, already in
+                pick = int(candidates[keep[j - n_lib]])
+                if pick not in picks and len(picks) < self.per_round:
                     picks.append(pick)
         return picks
 
