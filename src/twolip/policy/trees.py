@@ -43,13 +43,22 @@ def tree_to_dnf(
     tree is read as if cut there: nodes at that depth act as leaves, labelled by their own
     weighted majority.
     """
+    if depth is not None and depth < 0:
+        raise ValueError(f"depth must be >= 0, got {depth}")
+    return tree_to_dnfs(tree, columns, [depth])[0]
+
+
+def tree_to_dnfs(
+    tree: DecisionTreeClassifier, columns: Sequence[int], depths: Sequence[int | None]
+) -> list[DNF]:
+    """:func:`tree_to_dnf` at each of ``depths`` (None: the whole tree), reading the tree once."""
     classes = [bool(c) for c in tree.classes_]
     if any(c not in (0, 1) for c in tree.classes_) or len(set(classes)) != len(classes):
         raise ValueError(f"tree must be fit on Boolean labels, got classes {tree.classes_!r}")
     if len(classes) == 1:
-        return TRUE if classes[0] else FALSE
-    if depth is not None and depth < 0:
-        raise ValueError(f"depth must be >= 0, got {depth}")
+        return [TRUE if classes[0] else FALSE for _ in depths]
+    if any(d is not None and d < 0 for d in depths):
+        raise ValueError(f"depths must be >= 0, got {list(depths)}")
     pos, neg = classes.index(True), classes.index(False)
     t = tree.tree_
     if t.n_features > len(columns):
@@ -71,31 +80,37 @@ def tree_to_dnf(
         level[frontier] = lv
         inner = frontier[left[frontier] != -1]
         frontier, lv = np.concatenate([left[inner], right[inner]]), lv + 1
-    stop = left == -1
-    if depth is not None:
-        stop |= level >= depth
-    # A node is all-positive when every (effective) leaf below it is positive.
-    all_pos = t.value[:, 0, pos] > t.value[:, 0, neg]
-    for lv in range(int(level.max()), -1, -1):
-        nodes = np.flatnonzero((level == lv) & ~stop)
-        all_pos[nodes] = all_pos[left[nodes]] & all_pos[right[nodes]]
-    # Clauses come from the all-positive nodes with no all-positive or cut node above them.
-    blocked = np.zeros(t.node_count, dtype=np.bool_)
-    for lv in range(1, int(level.max()) + 1):
-        nodes = np.flatnonzero(level == lv)
-        ups = parent[nodes]
-        blocked[nodes] = blocked[ups] | all_pos[ups] | stop[ups]
+    top = int(level.max())
+    by_level = [np.flatnonzero(level == lv) for lv in range(top + 1)]
+    positive = t.value[:, 0, pos] > t.value[:, 0, neg]
     feature_col = np.asarray(columns, dtype=np.int64)[np.maximum(t.feature, 0)].tolist()
     parent_of, right_of = parent.tolist(), right.tolist()  # lists: fast scalar access
-    clauses: list[Clause] = []
-    for node in np.flatnonzero(all_pos & ~blocked).tolist():
-        lits: list[Literal] = []
-        while node != 0:
-            up = parent_of[node]
-            lits.append((feature_col[up], node == right_of[up]))
-            node = up
-        clauses.append(tuple(lits))
-    return DNF._unchecked(clauses)  # root paths: one literal per feature, pairwise different
+    out = []
+    for depth in depths:
+        stop = left == -1
+        if depth is not None:
+            stop |= level >= depth
+        # A node is all-positive when every (effective) leaf below it is positive.
+        all_pos = positive.copy()
+        for lv in range(top, -1, -1):
+            nodes = by_level[lv][~stop[by_level[lv]]]
+            all_pos[nodes] = all_pos[left[nodes]] & all_pos[right[nodes]]
+        # Clauses come from the all-positive nodes with no all-positive or cut node above them.
+        blocked = np.zeros(t.node_count, dtype=np.bool_)
+        for lv in range(1, top + 1):
+            nodes = by_level[lv]
+            ups = parent[nodes]
+            blocked[nodes] = blocked[ups] | all_pos[ups] | stop[ups]
+        clauses: list[Clause] = []
+        for node in np.flatnonzero(all_pos & ~blocked).tolist():
+            lits: list[Literal] = []
+            while node != 0:
+                up = parent_of[node]
+                lits.append((feature_col[up], node == right_of[up]))
+                node = up
+            clauses.append(tuple(lits))
+        out.append(DNF._unchecked(clauses))  # root paths: one literal per feature, all different
+    return out
 
 
 def default_prefix_sizes(m: int) -> list[int]:
@@ -241,7 +256,7 @@ def propose_particles(
                     min_samples_leaf=min_samples_leaf,
                 )
                 tree.fit(Xf[:, :width], yk, sample_weight=sw, check_input=False)
-                particles.setdefault(tree_to_dnf(tree, columns), None)
-                for d in range(1, min(cut_depth + 1, tree.get_depth())):
-                    particles.setdefault(tree_to_dnf(tree, columns, depth=d), None)
+                cuts = range(1, min(cut_depth + 1, tree.get_depth()))
+                for rule in tree_to_dnfs(tree, columns, [None, *cuts]):
+                    particles.setdefault(rule, None)
     return list(particles)
