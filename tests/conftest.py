@@ -8,11 +8,14 @@ from __future__ import annotations
 
 import json
 import os
+from collections.abc import Iterator
 from functools import cache
 from pathlib import Path
 from typing import Any
 
 import pytest
+
+from tests.llm_server import FakeOpenAIServer
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -31,3 +34,25 @@ def ggg_dir() -> Path:
 def load_ggg(relpath: str) -> Any:
     """Parsed JSON file under the reference data folder, e.g. ``load_ggg('layouts/Chase.json')``."""
     return json.loads((ggg_dir() / relpath).read_text())
+
+
+@pytest.fixture
+def llm_env(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+    """A key for local servers, no inherited base URL, and no default cache in the real home."""
+    monkeypatch.setenv("OPENAI_API_KEY", "local")
+    monkeypatch.delenv("OPENAI_BASE_URL", raising=False)
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+
+
+@pytest.fixture
+def server() -> Iterator[FakeOpenAIServer]:
+    """A loopback OpenAI-compatible server; unscripted requests get its default reply."""
+    with FakeOpenAIServer() as fake:
+        yield fake
+
+
+@pytest.fixture
+def silent_server() -> Iterator[FakeOpenAIServer]:
+    """A loopback OpenAI-compatible server that answers only what a test scripts."""
+    with FakeOpenAIServer(default=None) as fake:
+        yield fake

@@ -68,17 +68,12 @@ def only_on_first_height(body: str) -> str:
     )
 
 
-@pytest.fixture(autouse=True)
-def _env(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
-    monkeypatch.setenv("OPENAI_API_KEY", "test")
-    monkeypatch.delenv("OPENAI_BASE_URL", raising=False)
-    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+pytestmark = pytest.mark.usefixtures("llm_env")
 
 
 @pytest.fixture
-def server() -> Iterator[FakeOpenAIServer]:
-    with FakeOpenAIServer(default=None) as fake:
-        yield fake
+def server(silent_server: FakeOpenAIServer) -> FakeOpenAIServer:
+    return silent_server
 
 
 @pytest.fixture(scope="module")

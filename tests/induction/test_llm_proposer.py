@@ -8,7 +8,6 @@ said or a measure of how well an LLM proposes features.
 from __future__ import annotations
 
 import json
-from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -58,17 +57,12 @@ def reply(*features: tuple[str, str, str]) -> str:
 GOOD = reply(("clicked_token", "The clicked cell holds TOKEN.", TOKEN_SRC))
 
 
-@pytest.fixture(autouse=True)
-def _env(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
-    monkeypatch.setenv("OPENAI_API_KEY", "test")
-    monkeypatch.delenv("OPENAI_BASE_URL", raising=False)
-    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+pytestmark = pytest.mark.usefixtures("llm_env")
 
 
 @pytest.fixture
-def server() -> Iterator[FakeOpenAIServer]:
-    with FakeOpenAIServer(default=None) as fake:
-        yield fake
+def server(silent_server: FakeOpenAIServer) -> FakeOpenAIServer:
+    return silent_server
 
 
 @pytest.fixture(scope="module")
