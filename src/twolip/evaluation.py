@@ -28,6 +28,8 @@ class EpisodeResult:
     """Stopped before the horizon because the game can no longer be won."""
     wasted: int = 0
     """Steps where the policy named no valid click (counted in ``steps``)."""
+    abstained: int = 0
+    """States in which the policy admitted no cell at all (it then clicks at random)."""
 
 
 @dataclass
@@ -49,6 +51,12 @@ class EvaluationReport:
     def rate(self) -> float:
         return self.success / self.total if self.total else 0.0
 
+    @property
+    def abstain_rate(self) -> float:
+        """Share of all visited states in which the policy admitted no cell."""
+        steps = sum(e.steps - e.wasted for e in self.episodes)
+        return sum(e.abstained for e in self.episodes) / steps if steps else 0.0
+
     def to_json(self) -> dict[str, Any]:
         return {
             "task": self.task,
@@ -56,6 +64,7 @@ class EvaluationReport:
             "success": self.success,
             "total": self.total,
             "rate": self.rate,
+            "abstain_rate": self.abstain_rate,
             "instances": [
                 {
                     "instance": e.instance,
@@ -64,25 +73,38 @@ class EvaluationReport:
                     "error": e.error,
                     "dead_end": e.dead_end,
                     "wasted": e.wasted,
+                    "abstained": e.abstained,
                 }
                 for e in self.episodes
             ],
         }
 
 
+AbstainsFn = Callable[[CodeGrid], bool]
+"""Whether a policy admits no cell at all in a state (it then acts at random)."""
+
+
 def run_episode(
-    game: Game, codes: CodeGrid, act: ActFn, rng: np.random.Generator, horizon: int
-) -> tuple[Rollout, str | None, int]:
+    game: Game,
+    codes: CodeGrid,
+    act: ActFn,
+    rng: np.random.Generator,
+    horizon: int,
+    abstains: AbstainsFn | None = None,
+) -> tuple[Rollout, str | None, int, int]:
     """One episode of ``act``: the rollout, why the game refused a state (ending the episode as
-    a failure) or None, and the number of wasted steps (``act`` returned None).
+    a failure) or None, the number of wasted steps (``act`` returned None), and the number of
+    states in which ``abstains`` said the policy admitted nothing (0 without ``abstains``).
 
     An episode also ends early, as a failure, in a state the game proves can never be won
     (StopTheFall after a bad landing): the remaining steps could not change the outcome.
     """
     ro = Rollout(states=[codes])
     state = codes
-    wasted = 0
+    wasted = abstained = 0
     for _ in range(horizon):
+        if abstains is not None and abstains(state):
+            abstained += 1
         choice = act(state, rng)
         if choice is None:
             wasted += 1
@@ -91,14 +113,14 @@ def run_episode(
             action = game.check_action(state, choice)
             state, reward, done = game.step_codes(state, action)
         except TwolipError as exc:
-            return ro, str(exc), wasted
+            return ro, str(exc), wasted, abstained
         ro.actions.append(action)
         ro.rewards.append(reward)
         ro.dones.append(done)
         ro.states.append(state)
         if done or game.is_dead_end_codes(state):
             break
-    return ro, None, wasted
+    return ro, None, wasted, abstained
 
 
 def evaluate(
@@ -112,15 +134,19 @@ def evaluate(
     seed: int = 0,
     keep_rollouts: bool = False,
     progress: Callable[[int], None] | None = None,
+    abstains: AbstainsFn | None = None,
 ) -> EvaluationReport:
-    """Success of ``act`` on each instance; episode ``i`` breaks ties with rng ``(seed, id)``."""
+    """Success of ``act`` on each instance; episode ``i`` breaks ties with rng ``(seed, id)``.
+    With ``abstains``, each episode also counts the states where the policy admitted nothing."""
     report = EvaluationReport(task=game.name, split=split, episodes=[])
     for inst_id, codes in zip(ids, instances, strict=True):
         rng = np.random.default_rng([seed, inst_id])
-        ro, error, wasted = run_episode(game, codes, act, rng, horizon)
+        ro, error, wasted, abstained = run_episode(game, codes, act, rng, horizon, abstains)
         steps = ro.num_steps + wasted
         dead = not ro.success and error is None and steps < horizon
-        report.episodes.append(EpisodeResult(inst_id, ro.success, steps, error, dead, wasted))
+        report.episodes.append(
+            EpisodeResult(inst_id, ro.success, steps, error, dead, wasted, abstained)
+        )
         if keep_rollouts:
             report.rollouts.append(ro)
         if progress is not None:

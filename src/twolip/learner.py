@@ -29,7 +29,12 @@ from twolip.features.filtering import Verdict, filter_features
 from twolip.features.library import FeatureLibrary
 from twolip.games import Game
 from twolip.policy.learned import LearnedPolicy
-from twolip.policy.posterior import Posterior, PosteriorSettings, infer_posterior
+from twolip.policy.posterior import (
+    LikelihoodName,
+    Posterior,
+    PosteriorSettings,
+    infer_posterior,
+)
 from twolip.policy.trees import propose_particles
 
 Progress = Callable[[str], None]
@@ -72,6 +77,29 @@ def aggregate_rows(
     return X[first], y[first], weights
 
 
+def aggregate_state_rows(
+    X: npt.NDArray[np.bool_],
+    y: npt.NDArray[np.bool_],
+    w: npt.NDArray[np.float64],
+    groups: npt.NDArray[np.int64],
+) -> tuple[
+    npt.NDArray[np.bool_],
+    npt.NDArray[np.bool_],
+    npt.NDArray[np.float64],
+    npt.NDArray[np.int64],
+    npt.NDArray[np.float64],
+]:
+    """Merge examples of the same state with the same feature vector and label: rows, labels,
+    summed weights, their state, and how many examples (cells) each row stands for."""
+    ids, _ = bucket_ids(np.concatenate([X, y[:, None]], axis=1))
+    key = ids.astype(np.int64) * (int(groups.max()) + 1) + groups
+    _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
+    inverse = inverse.ravel()
+    weights = np.bincount(inverse, weights=w).astype(np.float64)
+    counts = np.bincount(inverse).astype(np.float64)
+    return X[first], y[first], weights, groups[first], counts
+
+
 @dataclass
 class PolicyLearner:
     """Bayesian inference over DNF policies of a feature library (paper Section 3.3, App. A)."""
@@ -83,13 +111,26 @@ class PolicyLearner:
     eps_fp: float = 0.01
     alpha: float = 1.0
     feature_prior_weight: float = 1.0
+    likelihood: LikelihoodName = "example"
+    """``"example"`` (A.2) or ``"state"`` (the policy likelihood; see
+    :mod:`twolip.policy.posterior`)."""
+    beta: float = 1.0
+    act: str = "admissibility"
+    """How the posterior acts: ``"admissibility"`` (A.5) or ``"normalized"`` (each particle's
+    weight spread over the cells it allows); see :class:`twolip.policy.mixture.MixturePolicy`."""
     negatives: NegativeMode = "all"
     num_negatives: int = 40
     weights: WeightMode = "uniform"
     equivalent: EquivalentMode = "drop"
     tree_seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
     prefix_sizes: tuple[int, ...] | None = None
+    prefix_step: int | None = None
+    """None: Fibonacci prefix sizes; k: every k-th prefix (the reference code's 10)."""
     max_depth: int | None = None
+    cut_depth: int = 8
+    """Each tree is also offered cut at depths 1..cut_depth (0: whole trees only)."""
+    balance: bool = True
+    """Trees fit with both classes carrying half the weight (False: plain example weights)."""
     seed: int = 0
     workers: int = 2
 
@@ -104,13 +145,19 @@ class PolicyLearner:
             "eps_fp": self.eps_fp,
             "alpha": self.alpha,
             "feature_prior_weight": self.feature_prior_weight,
+            "likelihood": self.likelihood,
+            "beta": self.beta,
+            "act": self.act,
             "negatives": self.negatives,
             "num_negatives": self.num_negatives,
             "weights": self.weights,
             "equivalent": self.equivalent,
             "tree_seeds": list(self.tree_seeds),
             "prefix_sizes": None if self.prefix_sizes is None else list(self.prefix_sizes),
+            "prefix_step": self.prefix_step,
             "max_depth": self.max_depth,
+            "cut_depth": self.cut_depth,
+            "balance": self.balance,
             "seed": self.seed,
         }
 
@@ -137,10 +184,13 @@ class PolicyLearner:
         w: npt.NDArray[np.float64],
         log_priors: npt.NDArray[np.float64],
         progress: Progress | None = None,
+        *,
+        groups: npt.NDArray[np.int64] | None = None,
     ) -> tuple[Posterior, int]:
         """The posterior over rules of the columns of ``X`` (and how many candidates were
-        scored): tree particles on prefixes in prior order, kept by the soft likelihood and the
-        prior. ``fit`` and the guided proposer's screening and validation all use this."""
+        scored): tree particles on prefixes in prior order, kept by the likelihood and the
+        prior. ``fit`` and the guided proposer's screening and validation all use this.
+        ``groups`` (the state of every example) is needed by the state likelihood."""
         say = progress or (lambda _msg: None)
         order = np.argsort(-log_priors, kind="stable")
         Xa, ya, wa = aggregate_rows(X, y, w)
@@ -151,24 +201,31 @@ class PolicyLearner:
             wa,
             order.tolist(),
             prefix_sizes=self.prefix_sizes,
+            prefix_step=self.prefix_step,
             seeds=self.tree_seeds,
             max_depth=self.max_depth,
+            cut_depth=self.cut_depth,
+            balance=self.balance,
         )
         say(f"particles: {len(candidates)} distinct candidate policies")
-        posterior = infer_posterior(
-            candidates,
-            Xa,
-            ya,
-            wa,
-            log_priors,
-            PosteriorSettings(
-                eps_fn=self.eps_fn,
-                eps_fp=self.eps_fp,
-                alpha=self.alpha,
-                num_particles=self.num_particles,
-                feature_prior_weight=self.feature_prior_weight,
-            ),
+        settings = PosteriorSettings(
+            eps_fn=self.eps_fn,
+            eps_fp=self.eps_fp,
+            alpha=self.alpha,
+            num_particles=self.num_particles,
+            feature_prior_weight=self.feature_prior_weight,
+            likelihood=self.likelihood,
+            beta=self.beta,
         )
+        if self.likelihood == "state":
+            if groups is None:
+                raise ValueError("the state likelihood needs groups= (the state of every example)")
+            Xs, ys, ws, gs, cs = aggregate_state_rows(X, y, w, np.asarray(groups))
+            posterior = infer_posterior(
+                candidates, Xs, ys, ws, log_priors, settings, groups=gs, counts=cs
+            )
+        else:
+            posterior = infer_posterior(candidates, Xa, ya, wa, log_priors, settings)
         return posterior, len(candidates)
 
     def fit(
@@ -208,7 +265,9 @@ class PolicyLearner:
                 "on the demonstrations; see the verdicts"
             )
         log_priors = np.array([f.log_prior for f in kept], dtype=np.float64)
-        posterior, num_candidates = self.infer(featurized.X, data.y, data.w, log_priors, say)
+        posterior, num_candidates = self.infer(
+            featurized.X, data.y, data.w, log_priors, say, groups=data.state_of
+        )
         stats: dict[str, Any] = {
             "examples": len(data),
             "positives": data.num_positive,

@@ -53,12 +53,18 @@ def held_out_accuracy(
     scores: list[float] = []
     for fold in demonstration_folds(data, folds):
         test = np.isin(demo_of_row, fold)
-        posterior, _ = learner.infer(X[~test], data.y[~test], data.w[~test], log_priors)
+        posterior, _ = learner.infer(
+            X[~test], data.y[~test], data.w[~test], log_priors, groups=data.state_of[~test]
+        )
         admissible = RuleSet(posterior.particles).evaluate(X[test]).astype(np.float64)
-        score = admissible @ np.asarray(posterior.weights, dtype=np.float64)
+        weights = np.asarray(posterior.weights, dtype=np.float64)
         states, y = data.state_of[test], data.y[test]
         for s in np.unique(states):
             mine = states == s
-            top = score[mine] >= score[mine].max() - 1e-12
+            allowed = admissible[mine]
+            if learner.act == "normalized":  # each particle's weight spread over its cells
+                allowed = allowed / np.maximum(allowed.sum(axis=0), 1.0)
+            score = allowed @ weights
+            top = score >= score.max() - 1e-12
             scores.append(float((y[mine] & top).sum() / top.sum()))
     return float(np.mean(scores))

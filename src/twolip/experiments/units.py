@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from twolip.data import TEST_SPLIT, TRAIN_POOL, choose_demonstrations
-from twolip.evaluation import ActFn, evaluate
+from twolip.evaluation import AbstainsFn, ActFn, evaluate
 from twolip.games import get_game
 
 OFFLINE_METHODS = ("twolip-guided", "oracle-dsl", "fcn")
@@ -64,6 +64,8 @@ class MethodOutput:
     """What a method hands back: a way to act, and what it learned from."""
 
     act: ActFn
+    abstains: AbstainsFn | None = None
+    """For rule policies: whether the policy admits no cell in a state (recorded per split)."""
     features: int | None = None
     repair_rounds: int | None = None
     learn_seconds: float = 0.0
@@ -87,6 +89,7 @@ def _twolip(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     induced = result.induced
     return MethodOutput(
         act=policy.act,
+        abstains=policy.abstains,
         features=len(result.policy.library),
         repair_rounds=len(induced.rounds) if induced else 0,
         learn_seconds=result.seconds,
@@ -270,11 +273,20 @@ def run_unit(unit: Unit) -> dict[str, Any]:
     try:
         for name, (ids, codes) in splits.items():
             rep = evaluate(
-                game, out.act, codes, ids, split=name, horizon=unit.horizon, seed=unit.seed
+                game,
+                out.act,
+                codes,
+                ids,
+                split=name,
+                horizon=unit.horizon,
+                seed=unit.seed,
+                abstains=out.abstains,
             )
             record[f"{name}_success"] = rep.success
             record[f"{name}_total"] = rep.total
             record[f"{name}_rate"] = rep.rate
+            if out.abstains is not None:
+                record[f"{name}_abstain_rate"] = round(rep.abstain_rate, 4)
     finally:
         out.close()
     record.update(

@@ -339,7 +339,9 @@ class GuidedProposer:
         lib_priors = np.array([f.log_prior for f in request.library], dtype=np.float64)
         priors = np.concatenate([lib_priors, [self._pool[i].log_prior for i in candidates[keep]]])
         X = np.concatenate([request.X, Xc[:, keep]], axis=1)
-        posterior, _ = self.learner.single_seed().infer(X, data.y, data.w, priors)
+        posterior, _ = self.learner.single_seed().infer(
+            X, data.y, data.w, priors, groups=data.state_of
+        )
         n_lib = request.X.shape[1]
         picks: list[int] = []
         for rule in posterior.particles[: self.screen_particles]:

@@ -19,6 +19,7 @@ from twolip import __version__
 from twolip.errors import FeatureFileError, ModelFileError
 from twolip.features.engine import FeatureEngine
 from twolip.features.library import FeatureLibrary
+from twolip.features.readable import readable_names
 from twolip.games import Action, CodeGrid, get_game
 from twolip.policy.dnf import DNF
 from twolip.policy.mixture import MixturePolicy
@@ -54,7 +55,12 @@ class LearnedPolicy:
             mapping = [local.get(i, -1) for i in range(len(self.library))]
             remapped = [p.remap(mapping) for p in self.particles]
             self._engine = FeatureEngine(get_game(self.task), self.library.subset(used))
-            self._mixture = MixturePolicy(remapped, self.weights, use_map=self.use_map)
+            self._mixture = MixturePolicy(
+                remapped,
+                self.weights,
+                use_map=self.use_map,
+                act=str(self.settings.get("act", "admissibility")),
+            )
         return self._engine, self._mixture
 
     def scores(self, codes: CodeGrid) -> npt.NDArray[np.float64]:
@@ -73,6 +79,10 @@ class LearnedPolicy:
                 self._score_cache.pop(next(iter(self._score_cache)))
             self._score_cache[key] = hit
         return hit
+
+    def abstains(self, codes: CodeGrid) -> bool:
+        """True when no particle (with weight) admits any cell of the state."""
+        return not bool(self.scores(codes).any())
 
     def act(self, codes: CodeGrid, rng: np.random.Generator) -> Action:
         """argmax_a S_q(s, a); ties (including no cell above zero) broken uniformly by ``rng``."""
@@ -106,7 +116,8 @@ class LearnedPolicy:
         return self.particles[int(np.argmax(self.weights))]
 
     def feature_names(self) -> list[str]:
-        return [f.id for f in self.library]
+        """Readable, unique names (a DSL program's short form, a source feature's own name)."""
+        return readable_names(self.library, get_game(self.task).tokens)
 
     def __str__(self) -> str:
         return self.map_particle.to_str(self.feature_names())
@@ -126,7 +137,11 @@ class LearnedPolicy:
         lines.append("features:")
         for i in used:
             f = self.library[i]
-            lines.append(f"  {f.id} [{f.kind}, {f.origin}, log prior {f.log_prior:.2f}] {f.name}")
+            lines.append(
+                f"  {names[i]}  ({f.id}, {f.kind}, {f.origin}, log prior {f.log_prior:.2f})"
+            )
+            if f.kind == "dsl" or f.name != names[i]:
+                lines.append(f"      {f.name}")
             if f.description:
                 lines.append(f"      {f.description}")
             if f.kind == "source":

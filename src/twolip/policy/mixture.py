@@ -12,16 +12,30 @@ from twolip.policy.dnf import DNF, RuleSet
 FloatArray = npt.NDArray[np.float64]
 
 
+ACT_MODES = ("admissibility", "normalized")
+
+
 class MixturePolicy:
     """``S_q(s, a) = sum_k w_k h_k(x(s, a))`` over every cell, then a random argmax.
 
     With ``use_map`` only the highest-weight particle (the first one on a tie) acts, with
-    weight 1: the MAP ablation of Section 4.6.
+    weight 1: the MAP ablation of Section 4.6. With ``act="normalized"`` each particle spreads
+    its weight evenly over the cells it allows (``w_k h_k / |A_k|``, the reference code's
+    policy): the probability that a click drawn from the posterior's policy is this cell, so a
+    particle that allows many cells counts for less on each.
     """
 
     def __init__(
-        self, particles: Sequence[DNF], weights: np.ndarray, *, use_map: bool = False
+        self,
+        particles: Sequence[DNF],
+        weights: np.ndarray,
+        *,
+        use_map: bool = False,
+        act: str = "admissibility",
     ) -> None:
+        if act not in ACT_MODES:
+            raise ValueError(f"act must be one of {', '.join(ACT_MODES)}, got {act!r}")
+        self.act_mode = act
         w = np.asarray(weights, dtype=np.float64)
         if len(particles) == 0:
             raise ValueError("a mixture policy needs at least one particle")
@@ -65,8 +79,12 @@ class MixturePolicy:
         cells = F.reshape(F.shape[0], F.shape[1] * F.shape[2])
         H = self._rules.evaluate_feature_major(cells)
         out = np.zeros(H.shape[1], dtype=np.float64)
+        normalized = self.act_mode == "normalized"
         for (_, wk), allowed in zip(self._active, H, strict=True):
-            out += wk * allowed
+            if normalized:
+                out += (wk / max(1, int(allowed.sum()))) * allowed
+            else:
+                out += wk * allowed
         return out.reshape(F.shape[1:])
 
     def choose(self, scores: np.ndarray, rng: np.random.Generator) -> tuple[int, int]:

@@ -2,9 +2,18 @@
 
 ``log p(h | D) = log p(D | h) + log p(h) + const`` with
 
-* the soft likelihood of A.2: a rule that rejects a positive example pays ``log eps_fn``
-  instead of ``log(1 - eps_fn)``, one that allows a negative pays ``log eps_fp`` instead of
-  ``log(1 - eps_fp)``, each scaled by the example weight;
+* the likelihood, one of two (``PosteriorSettings.likelihood``):
+
+  - ``"example"``, the soft likelihood of A.2: a rule that rejects a positive example pays
+    ``log eps_fn`` instead of ``log(1 - eps_fn)``, one that allows a negative pays
+    ``log eps_fp`` instead of ``log(1 - eps_fp)``, each scaled by the example weight;
+  - ``"state"``, the policy likelihood of the authors' code: per demonstrated state, the
+    probability that the rule's policy clicks the expert's cell. A rule that allows the
+    expert's cell among ``|A|`` allowed cells scores ``log(1 - eps) - beta * log |A|``; one
+    that rejects it scores ``log eps - log(cells it rejects)``. A rule that abstains (allows
+    nothing) in a state where the expert acted pays the full rejection price there, however
+    few literals it has. Each state counts with the weight of its positive examples;
+
 * the prior of A.3 plus the LPP feature prior: ``-alpha * complexity(h)`` plus
   ``feature_prior_weight`` times the feature log-prior of every literal occurrence. It is always
   computed (the reference code's default overwrote every prior with a constant).
@@ -15,15 +24,19 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
+from scipy import sparse
 
 from twolip.errors import TwolipError
 from twolip.features.collisions import bucket_ids
 from twolip.policy.dnf import DNF, RuleSet
 
 FloatArray = npt.NDArray[np.float64]
+LikelihoodName = Literal["example", "state"]
+LIKELIHOODS: tuple[LikelihoodName, ...] = ("example", "state")
 
 
 class InvalidSettingsError(TwolipError, ValueError):
@@ -49,8 +62,19 @@ class PosteriorSettings:
     num_particles: int = 25
     feature_prior_weight: float = 1.0
     """Multiplies the summed feature log-priors of a rule's literal occurrences."""
+    likelihood: LikelihoodName = "example"
+    """``"example"`` (A.2, per example) or ``"state"`` (per state: does the rule's policy click
+    the expert's cell?). The state likelihood reads ``eps_fn`` as its ``eps``."""
+    beta: float = 1.0
+    """State likelihood only: how strongly allowing many cells dilutes the expert's click."""
 
     def __post_init__(self) -> None:
+        if self.likelihood not in LIKELIHOODS:
+            raise InvalidSettingsError(
+                f"likelihood must be one of {', '.join(LIKELIHOODS)}, got {self.likelihood!r}"
+            )
+        if not (math.isfinite(self.beta) and self.beta >= 0):
+            raise InvalidSettingsError(f"beta must be finite and >= 0, got {self.beta}")
         for name in ("eps_fn", "eps_fp"):
             v = getattr(self, name)
             if not 0.0 < v < 0.5:
@@ -125,6 +149,102 @@ def log_likelihood(
     return out
 
 
+def _state_tables(
+    Xu: npt.NDArray[np.bool_],
+    y: npt.NDArray[np.bool_],
+    groups: np.ndarray,
+    counts: np.ndarray | None,
+) -> tuple[sparse.csr_matrix, sparse.csr_matrix, npt.NDArray[np.intp]]:
+    """Per (state, bucket of identical rows of ``Xu``): positive cells and all cells, as
+    ``(states, buckets)`` sparse count matrices, and each bucket's first row."""
+    g = np.asarray(groups)
+    if g.shape != y.shape:
+        raise ValueError(f"groups must give one state per example, shape {y.shape}, got {g.shape}")
+    _, g = np.unique(g, return_inverse=True)
+    c = np.ones(len(y)) if counts is None else np.asarray(counts, dtype=np.float64)
+    if c.shape != y.shape or not np.all(np.isfinite(c)) or np.any(c <= 0):
+        raise ValueError("counts must be one finite positive number per example")
+    ids, first = bucket_ids(Xu)
+    shape = (int(g.max()) + 1 if len(g) else 0, len(first))
+    pos = sparse.csr_matrix((c * y, (g, ids)), shape=shape)
+    every = sparse.csr_matrix((c, (g, ids)), shape=shape)
+    return pos, every, first
+
+
+def _state_weights(y: npt.NDArray[np.bool_], w: FloatArray, groups: np.ndarray) -> FloatArray:
+    """Each state's weight: the summed weight of its positive examples."""
+    _, g = np.unique(np.asarray(groups), return_inverse=True)
+    return np.bincount(g, weights=w * y).astype(np.float64)
+
+
+def state_log_likelihood(
+    particles: Sequence[DNF],
+    X: np.ndarray,
+    y: np.ndarray,
+    w: np.ndarray,
+    groups: np.ndarray,
+    eps: float,
+    beta: float,
+    counts: np.ndarray | None = None,
+) -> FloatArray:
+    """``sum_s w_s log p(expert's click in s | h)`` for every particle, shape ``(K,)``.
+
+    ``groups[i]`` is the state of example ``i``; ``counts[i]`` how many cells the example stands
+    for (default 1). With ``tp`` positive and ``na`` allowed cells of the state's ``n``, a rule
+    scores ``log(1 - eps) + log tp - beta * log na`` when ``tp > 0`` and
+    ``log eps - log max(1, n - na)`` otherwise.
+    """
+    X, y, w = _check_data(X, y, w)
+    if not 0.0 < eps < 1.0:
+        raise InvalidSettingsError(f"eps must be in (0, 1), got {eps}")
+    used = sorted({j for p in particles for j in p.features})
+    if used and used[-1] >= X.shape[1]:
+        raise ValueError(f"a particle reads feature {used[-1]} but X has {X.shape[1]} columns")
+    Xu = X[:, used]
+    pos, every, first = _state_tables(Xu, y, groups, counts)
+    H = RuleSet(particles).evaluate(Xu[first], features=used).astype(np.float64)
+    tp = np.asarray(pos @ H)  # (states, K)
+    na = np.asarray(every @ H)
+    n = np.asarray(every.sum(axis=1)).reshape(-1, 1)
+    allowed = tp > 0
+    ll = np.where(
+        allowed,
+        math.log1p(-eps) + np.log(np.where(allowed, tp, 1.0)) - beta * np.log(np.maximum(na, 1.0)),
+        math.log(eps) - np.log(np.maximum(n - na, 1.0)),
+    )
+    out: FloatArray = _state_weights(y, w, groups) @ ll
+    return out
+
+
+def state_likelihood_bound(
+    X: np.ndarray,
+    y: np.ndarray,
+    w: np.ndarray,
+    groups: np.ndarray,
+    eps: float,
+    beta: float,
+    counts: np.ndarray | None = None,
+) -> float:
+    """An upper bound on :func:`state_log_likelihood` for any rule over the columns of ``X``.
+
+    ``log tp - beta log na`` is at most ``log(tp / na)`` when ``beta >= 1`` (``na >= 1``), and
+    ``tp / na`` is at most the best positive fraction of one bucket of the state; with
+    ``beta < 1`` it is at most ``(1 - beta) log tp``. A rejection scores at most ``log eps``.
+    """
+    X, y, w = _check_data(X, y, w)
+    pos, every, _ = _state_tables(X, y, groups, counts)
+    ratio = pos.multiply(every.power(-1.0)).tocsr()
+    best = np.asarray(ratio.max(axis=1).todense()).ravel()
+    if beta >= 1.0:
+        allow = math.log1p(-eps) + np.log(np.maximum(best, 1e-300))
+    else:
+        allow = math.log1p(-eps) + (1.0 - beta) * np.log(
+            np.maximum(np.asarray(pos.sum(axis=1)).ravel(), 1.0)
+        )
+    bound = np.where(best > 0, np.maximum(allow, math.log(eps)), math.log(eps))
+    return float(_state_weights(y, w, groups) @ bound)
+
+
 def log_prior(particle: DNF, feature_log_priors: np.ndarray, settings: PosteriorSettings) -> float:
     """``-alpha * complexity + feature_prior_weight * sum`` of literal feature log-priors."""
     lp = np.asarray(feature_log_priors, dtype=np.float64)
@@ -178,6 +298,9 @@ def infer_posterior(
     w: np.ndarray,
     feature_log_priors: np.ndarray,
     settings: PosteriorSettings,
+    *,
+    groups: np.ndarray | None = None,
+    counts: np.ndarray | None = None,
 ) -> Posterior:
     """Score distinct candidates, keep the best ``num_particles``, softmax their log-posteriors.
 
@@ -188,6 +311,9 @@ def infer_posterior(
     :func:`likelihood_bound` added to the best remaining prior cannot reach the current
     ``num_particles``-th best posterior: the result is the same as scoring everything, but the
     huge rules unpruned trees grow on weak feature prefixes are rarely evaluated.
+
+    The state likelihood (``settings.likelihood == "state"``) needs ``groups``, the state of
+    every example, and optionally ``counts`` (see :func:`state_log_likelihood`).
     """
     unique = list(dict.fromkeys(candidates))
     if not unique:
@@ -198,7 +324,25 @@ def infer_posterior(
     X, y, w = _check_data(X, y, w)
     K = settings.num_particles
     lpr = np.array([log_prior(p, lfp, settings) for p in unique], dtype=np.float64)
-    best_ll = likelihood_bound(X, y, w, settings.eps_fn, settings.eps_fp)
+    if settings.likelihood == "state":
+        if groups is None:
+            raise ValueError("the state likelihood needs groups= (the state of every example)")
+        state_groups = groups
+
+        def score(rules: list[DNF]) -> FloatArray:
+            return state_log_likelihood(
+                rules, X, y, w, state_groups, settings.eps_fn, settings.beta, counts
+            )
+
+        best_ll = state_likelihood_bound(
+            X, y, w, state_groups, settings.eps_fn, settings.beta, counts
+        )
+    else:
+
+        def score(rules: list[DNF]) -> FloatArray:
+            return log_likelihood(rules, X, y, w, settings.eps_fn, settings.eps_fp)
+
+        best_ll = likelihood_bound(X, y, w, settings.eps_fn, settings.eps_fp)
     queue = sorted(range(len(unique)), key=lambda i: (-lpr[i], unique[i].complexity()))
     ll = np.full(len(unique), -np.inf)
     scored: list[int] = []
@@ -210,9 +354,7 @@ def infer_posterior(
             if ceiling + 1e-9 * (1.0 + abs(ceiling)) < kth:
                 break
         chunk = queue[start : start + batch]
-        ll[chunk] = log_likelihood(
-            [unique[i] for i in chunk], X, y, w, settings.eps_fn, settings.eps_fp
-        )
+        ll[chunk] = score([unique[i] for i in chunk])
         scored.extend(chunk)
     lpost = ll + lpr
     rank = sorted(scored, key=lambda i: (-lpost[i], unique[i].complexity(), unique[i].clauses))[:K]

@@ -130,6 +130,16 @@ def default_prefix_sizes(m: int) -> list[int]:
     return sizes
 
 
+def stepped_prefix_sizes(m: int, step: int) -> list[int]:
+    """``1, 1 + step, 1 + 2 step, ...`` then ``m`` itself: the reference code's every-10
+    schedule (``step=10``) with the whole library added, so repaired features are offered."""
+    if step < 1:
+        raise ValueError(f"prefix step must be >= 1, got {step}")
+    if m <= 0:
+        return []
+    return sorted({*range(1, m + 1, step), m})
+
+
 def balanced_weights(y: np.ndarray, w: np.ndarray) -> FloatArray:
     """``w`` rescaled so positives and negatives each carry half of the total weight."""
     w = np.asarray(w, dtype=np.float64)
@@ -190,15 +200,18 @@ def propose_particles(
     order: Sequence[int],
     *,
     prefix_sizes: Sequence[int] | None = None,
+    prefix_step: int | None = None,
     seeds: Sequence[int] = (0, 1, 2, 3, 4),
     max_depth: int | None = None,
     min_samples_leaf: int = 1,
     cut_depth: int = 8,
+    balance: bool = True,
 ) -> list[DNF]:
     """Distinct tree rules (first-seen order) from every prefix of ``order`` and every seed.
 
     ``order`` lists the candidate columns best prior first; ``prefix_sizes`` counts entries of
-    ``order`` (default :func:`default_prefix_sizes`, which always includes the whole list).
+    ``order`` (default :func:`default_prefix_sizes`, which always includes the whole list;
+    ``prefix_step`` instead gives :func:`stepped_prefix_sizes`).
     Before fitting, constant columns and later copies of identical columns are dropped (a tree
     could otherwise split on a worse-prior copy), and a prefix that adds no new column is not
     refit. With ``min_samples_leaf == 1``, identical (row, label) examples are merged and their
@@ -214,7 +227,11 @@ def propose_particles(
     """
     X, y, w, cols = _check_inputs(X, y, w, order)
     L = len(cols)
-    if prefix_sizes is None:
+    if prefix_sizes is not None and prefix_step is not None:
+        raise ValueError("give prefix_sizes or prefix_step, not both")
+    if prefix_step is not None:
+        sizes = stepped_prefix_sizes(L, prefix_step)
+    elif prefix_sizes is None:
         sizes = default_prefix_sizes(L)
     else:
         sizes = sorted({int(k) for k in prefix_sizes})
@@ -228,7 +245,7 @@ def propose_particles(
     keep, Xk = _useful_columns(X, cols)
     if len(keep) == 0:
         return [FALSE, TRUE]
-    sw = balanced_weights(y, w)
+    sw = balanced_weights(y, w) if balance else np.asarray(w, dtype=np.float64)
     yk = y
     if min_samples_leaf == 1:
         ids, first = bucket_ids(np.column_stack([Xk, y]))

@@ -1,0 +1,189 @@
+"""The few-shot study: which learning settings generalize from 2-5 demonstrations.
+
+Settings are chosen here on GENERATED instances (``game.generate_codes``, seed 12345 by default),
+never on the canonical test split. Each arm is a set of PolicyLearner fields (and, for the guided
+proposer, LearnSettings fields) given as JSON; every arm learns every (task, demonstrations, seed)
+draw of the Figure-3 protocol and is rolled out on the same generated instances. One CSV line is
+printed per run (task, n, seed, method, arm, successes, total, abstain rate, MAP literals,
+learn seconds), and a summary per arm at the end.
+
+Run:  python scripts/study_fewshot.py --methods oracle-dsl --arms ARMS.json [--jobs 2]
+ARMS.json: {"name": {"likelihood": "state", "eps_fn": 1e-6, ...}, ...}
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+import time
+from collections import defaultdict
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import fields
+from typing import Any
+
+import numpy as np
+
+from twolip.data import choose_demonstrations, collect_demonstrations
+from twolip.evaluation import evaluate
+from twolip.games import PAPER_TASKS, get_game
+from twolip.learner import PolicyLearner, featurize_and_filter
+from twolip.pipeline import LearnSettings, learn_policy
+
+LEARNER_FIELDS = {f.name for f in fields(PolicyLearner) if f.init}
+SETTINGS_FIELDS = {f.name for f in fields(LearnSettings) if f.init} - {"learner"}
+
+
+def _split(arm: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
+    learner = {
+        k: (tuple(v) if isinstance(v, list) else v) for k, v in arm.items() if k in LEARNER_FIELDS
+    }
+    settings = {
+        k: (tuple(v) if isinstance(v, list) else v) for k, v in arm.items() if k in SETTINGS_FIELDS
+    }
+    unknown = set(arm) - LEARNER_FIELDS - SETTINGS_FIELDS
+    if unknown:
+        raise SystemExit(f"unknown setting(s) {sorted(unknown)}")
+    return learner, settings
+
+
+def run_job(job: dict[str, Any]) -> list[dict[str, Any]]:
+    """Every arm on one (task, method, n, seed) draw; the oracle featurizes once per draw."""
+    task, method, n, seed = job["task"], job["method"], job["n"], job["seed"]
+    game = get_game(task)
+    tests = game.generate_codes(job["generated"], np.random.default_rng(job["gen_seed"]))
+    ids = choose_demonstrations(n, seed)
+    out = []
+    shared: Any = None
+    for name, arm in job["arms"].items():
+        learner_kw, settings_kw = _split(arm)
+        t0 = time.perf_counter()
+        if method == "oracle-dsl":
+            from twolip.induction.oracle import oracle_library
+
+            base = PolicyLearner(seed=seed, workers=1, **learner_kw)
+            demos = collect_demonstrations(game, ids)
+            data = base.build_dataset(game, demos)
+            key = (base.negatives, base.num_negatives, base.weights, base.equivalent)
+            if shared is None or shared[0] != key:
+                lib = oracle_library(game, int(settings_kw.get("programs", job["programs"])))
+                shared = (key, data, featurize_and_filter(game, data, lib, workers=1))
+            policy = base.fit(
+                game, demos, shared[2].library, dataset=shared[1], featurized=shared[2]
+            ).policy_
+        else:
+            settings = LearnSettings(proposer="guided", **settings_kw)
+            settings.learner = PolicyLearner(seed=seed, workers=1, **learner_kw)
+            policy = learn_policy(task, ids, settings).policy
+        assert policy is not None
+        seconds = time.perf_counter() - t0
+        rep = evaluate(
+            game, policy.act, tests, list(range(len(tests))), split="gen", abstains=policy.abstains
+        )
+        out.append(
+            {
+                "task": task,
+                "n": n,
+                "seed": seed,
+                "method": method,
+                "arm": name,
+                "success": rep.success,
+                "total": rep.total,
+                "abstain": round(rep.abstain_rate, 4),
+                "map_literals": policy.particles[0].num_literals,
+                "features": len(policy.library),
+                "seconds": round(seconds, 2),
+            }
+        )
+        policy.close()
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--tasks", nargs="+", default=list(PAPER_TASKS))
+    ap.add_argument("--methods", nargs="+", default=["oracle-dsl"])
+    ap.add_argument("--demos", type=int, nargs="+", default=[2, 3, 5])
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
+    ap.add_argument("--arms", required=True, help="JSON file or inline JSON of named arms")
+    ap.add_argument("--generated", type=int, default=20)
+    ap.add_argument("--gen-seed", type=int, default=12345)
+    ap.add_argument("--programs", type=int, default=2000)
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--out", help="also write the CSV rows here")
+    args = ap.parse_args()
+    text = args.arms
+    if not text.lstrip().startswith("{"):
+        with open(text) as f:
+            text = f.read()
+    arms: dict[str, dict[str, Any]] = json.loads(text)
+    for arm in arms.values():
+        _split(arm)
+    jobs = [
+        {
+            "task": t,
+            "method": m,
+            "n": n,
+            "seed": s,
+            "arms": arms,
+            "generated": args.generated,
+            "gen_seed": args.gen_seed,
+            "programs": args.programs,
+        }
+        for t in args.tasks
+        for m in args.methods
+        for n in args.demos
+        for s in args.seeds
+    ]
+    cols = [
+        "task",
+        "n",
+        "seed",
+        "method",
+        "arm",
+        "success",
+        "total",
+        "abstain",
+        "map_literals",
+        "features",
+        "seconds",
+    ]
+    writer = csv.DictWriter(sys.stdout, fieldnames=cols)
+    writer.writeheader()
+    sink = open(args.out, "w", newline="") if args.out else None  # noqa: SIM115
+    file_writer = csv.DictWriter(sink, fieldnames=cols) if sink else None
+    if file_writer:
+        file_writer.writeheader()
+    totals: dict[tuple[str, str, str, int], list[int]] = defaultdict(lambda: [0, 0])
+    rows_all = []
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        for rows in pool.map(run_job, jobs):
+            for row in rows:
+                writer.writerow(row)
+                if file_writer and sink:
+                    file_writer.writerow(row)
+                    sink.flush()
+                rows_all.append(row)
+                key = (row["method"], row["arm"], row["task"], row["n"])
+                totals[key][0] += row["success"]
+                totals[key][1] += row["total"]
+            sys.stdout.flush()
+    if sink:
+        sink.close()
+    print("\nsummary (successes on generated instances)")
+    for method in args.methods:
+        for arm in arms:
+            cells = []
+            grand = [0, 0]
+            for t in args.tasks:
+                for n in args.demos:
+                    s, tot = totals[(method, arm, t, n)]
+                    grand[0] += s
+                    grand[1] += tot
+                    cells.append(f"{t[:5]}{n}:{s}")
+            print(f"{method:12s} {arm:24s} total {grand[0]}/{grand[1]}  " + " ".join(cells))
+
+
+if __name__ == "__main__":
+    main()
