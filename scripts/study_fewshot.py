@@ -72,10 +72,17 @@ def run_job(job: dict[str, Any]) -> list[dict[str, Any]]:
             policy = base.fit(
                 game, demos, shared[2].library, dataset=shared[1], featurized=shared[2]
             ).policy_
+            cv = None
+            if job["cv"]:
+                from twolip.validation import held_out_accuracy
+
+                priors = np.array([f.log_prior for f in shared[2].library], dtype=np.float64)
+                cv = held_out_accuracy(base.single_seed(), shared[1], shared[2].X, priors)
         else:
             settings = LearnSettings(proposer="guided", **settings_kw)
             settings.learner = PolicyLearner(seed=seed, workers=1, **learner_kw)
             policy = learn_policy(task, ids, settings).policy
+            cv = None
         assert policy is not None
         seconds = time.perf_counter() - t0
         rep = evaluate(
@@ -94,6 +101,7 @@ def run_job(job: dict[str, Any]) -> list[dict[str, Any]]:
                 "map_literals": policy.particles[0].num_literals,
                 "features": len(policy.library),
                 "seconds": round(seconds, 2),
+                "cv": None if cv is None else round(cv, 4),
             }
         )
         policy.close()
@@ -112,6 +120,7 @@ def main() -> None:
     ap.add_argument("--programs", type=int, default=2000)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", help="also write the CSV rows here")
+    ap.add_argument("--cv", action="store_true", help="also score each arm by held-out demos")
     args = ap.parse_args()
     text = args.arms
     if not text.lstrip().startswith("{"):
@@ -130,6 +139,7 @@ def main() -> None:
             "generated": args.generated,
             "gen_seed": args.gen_seed,
             "programs": args.programs,
+            "cv": args.cv,
         }
         for t in args.tasks
         for m in args.methods
@@ -148,6 +158,7 @@ def main() -> None:
         "map_literals",
         "features",
         "seconds",
+        "cv",
     ]
     writer = csv.DictWriter(sys.stdout, fieldnames=cols)
     writer.writeheader()

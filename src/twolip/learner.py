@@ -28,13 +28,18 @@ from twolip.features.engine import FeatureEngine
 from twolip.features.filtering import Verdict, filter_features
 from twolip.features.library import FeatureLibrary
 from twolip.games import Game
+from twolip.policy.dnf import DNF
 from twolip.policy.learned import LearnedPolicy
 from twolip.policy.posterior import (
     LikelihoodName,
     Posterior,
     PosteriorSettings,
     infer_posterior,
+    log_likelihood,
+    log_prior,
+    state_log_likelihood,
 )
+from twolip.policy.simplify import simplify
 from twolip.policy.trees import propose_particles
 
 Progress = Callable[[str], None]
@@ -127,10 +132,13 @@ class PolicyLearner:
     prefix_step: int | None = None
     """None: Fibonacci prefix sizes; k: every k-th prefix (the reference code's 10)."""
     max_depth: int | None = None
+    simplify: int = 0
+    """Greedily shorten the best ``simplify`` particles (0: off); see :mod:`twolip.policy.simplify`."""
     cut_depth: int = 8
     """Each tree is also offered cut at depths 1..cut_depth (0: whole trees only)."""
-    balance: bool = True
-    """Trees fit with both classes carrying half the weight (False: plain example weights)."""
+    balance: str = "balanced"
+    """Class weighting of the trees: ``"balanced"``, ``"plain"`` or ``"both"``
+    (:data:`twolip.policy.trees.BALANCE_MODES`)."""
     seed: int = 0
     workers: int = 2
 
@@ -157,6 +165,7 @@ class PolicyLearner:
             "prefix_step": self.prefix_step,
             "max_depth": self.max_depth,
             "cut_depth": self.cut_depth,
+            "simplify": self.simplify,
             "balance": self.balance,
             "seed": self.seed,
         }
@@ -221,11 +230,36 @@ class PolicyLearner:
             if groups is None:
                 raise ValueError("the state likelihood needs groups= (the state of every example)")
             Xs, ys, ws, gs, cs = aggregate_state_rows(X, y, w, np.asarray(groups))
-            posterior = infer_posterior(
-                candidates, Xs, ys, ws, log_priors, settings, groups=gs, counts=cs
-            )
+
+            def run(rules: list[DNF]) -> Posterior:
+                return infer_posterior(
+                    rules, Xs, ys, ws, log_priors, settings, groups=gs, counts=cs
+                )
+
+            def likelihood(rules: list[DNF]) -> npt.NDArray[np.float64]:
+                return state_log_likelihood(rules, Xs, ys, ws, gs, self.eps_fn, self.beta, cs)
         else:
-            posterior = infer_posterior(candidates, Xa, ya, wa, log_priors, settings)
+
+            def run(rules: list[DNF]) -> Posterior:
+                return infer_posterior(rules, Xa, ya, wa, log_priors, settings)
+
+            def likelihood(rules: list[DNF]) -> npt.NDArray[np.float64]:
+                return log_likelihood(rules, Xa, ya, wa, self.eps_fn, self.eps_fp)
+
+        posterior = run(candidates)
+        if self.simplify > 0:
+
+            def objective(rules: list[DNF]) -> npt.NDArray[np.float64]:
+                priors = [log_prior(r, log_priors, settings) for r in rules]
+                return likelihood(rules) + np.asarray(priors, dtype=np.float64)
+
+            known = set(candidates)
+            shorter = simplify(posterior.particles[: self.simplify], objective)
+            extra = [r for r in dict.fromkeys(shorter) if r not in known]
+            say(f"simplified: {len(extra)} shorter rules added")
+            if extra:
+                candidates = candidates + extra
+                posterior = run(candidates)
         return posterior, len(candidates)
 
     def fit(

@@ -13,6 +13,7 @@ negatives share one unit" instead of balancing twice.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 
 import numpy as np
@@ -24,6 +25,9 @@ from twolip.features.collisions import bucket_ids
 from twolip.policy.dnf import DNF, FALSE, TRUE, Clause, Literal
 
 FloatArray = npt.NDArray[np.float64]
+BALANCE_MODES = ("balanced", "plain", "both")
+"""How trees weigh the classes: both classes half the weight (``class_weight="balanced"`` on
+weights), the plain example weights (the reference code), or one tree of each per fit."""
 
 
 def tree_to_dnf(
@@ -205,7 +209,7 @@ def propose_particles(
     max_depth: int | None = None,
     min_samples_leaf: int = 1,
     cut_depth: int = 8,
-    balance: bool = True,
+    balance: str = "balanced",
 ) -> list[DNF]:
     """Distinct tree rules (first-seen order) from every prefix of ``order`` and every seed.
 
@@ -245,13 +249,22 @@ def propose_particles(
     keep, Xk = _useful_columns(X, cols)
     if len(keep) == 0:
         return [FALSE, TRUE]
-    sw = balanced_weights(y, w) if balance else np.asarray(w, dtype=np.float64)
+    if balance not in BALANCE_MODES:
+        raise ValueError(f"balance must be one of {', '.join(BALANCE_MODES)}, got {balance!r}")
+    plain = np.asarray(w, dtype=np.float64)
+    weightings = {
+        "balanced": [balanced_weights(y, w)],
+        "plain": [plain],
+        "both": [balanced_weights(y, w), plain],
+    }[balance]
     yk = y
     if min_samples_leaf == 1:
         ids, first = bucket_ids(np.column_stack([Xk, y]))
         n_rows = len(first)
         Xk, yk = Xk[first], y[first]
-        sw = np.bincount(ids, weights=sw, minlength=n_rows).astype(np.float64)
+        weightings = [
+            np.bincount(ids, weights=sw, minlength=n_rows).astype(np.float64) for sw in weightings
+        ]
     Xf = np.asfortranarray(Xk, dtype=np.float32)  # column-major: several times faster to fit
 
     particles: dict[DNF, None] = {}
@@ -265,7 +278,7 @@ def propose_particles(
                 continue
             done = width
             columns = [int(c) for c in cols[keep[:width]]]
-            for seed in seeds:
+            for sw, seed in itertools.product(weightings, seeds):
                 tree = DecisionTreeClassifier(
                     splitter="best",
                     random_state=int(seed),
