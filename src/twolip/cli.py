@@ -15,6 +15,7 @@ from typing import Any
 import numpy as np
 
 from twolip.errors import TwolipError
+from twolip.llm.config import DEFAULT_MODEL
 
 DEFAULT_PROGRAMS = 2000
 
@@ -187,12 +188,13 @@ def _setup_learning(
     library = FeatureLibrary.load(args.features) if args.features is not None else None
     proposer = client = None
     if which == "llm":
-        from twolip.induction.llm import LLMClient, LLMConfig
         from twolip.induction.llm_proposer import LLMProposer
+        from twolip.llm.client import LLMClient
+        from twolip.llm.config import LLMConfig
 
         client = LLMClient(
             LLMConfig(
-                model=args.model or "gpt-4.1",
+                model=args.model or DEFAULT_MODEL,
                 base_url=args.base_url,
                 api_key_env=args.api_key_env,
                 seed=args.seed,
@@ -426,7 +428,7 @@ def _llm_options(args: argparse.Namespace) -> dict[str, Any]:
     if not (args.base_url or args.model or args.offline):
         return {}
     opts: dict[str, Any] = {
-        "llm_model": args.model or "gpt-4.1",
+        "llm_model": args.model or DEFAULT_MODEL,
         "llm_api_key_env": args.api_key_env,
     }
     if args.base_url:

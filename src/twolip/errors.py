@@ -48,3 +48,46 @@ class FeatureFileError(TwolipError, ValueError):
 
 class ModelFileError(TwolipError, ValueError):
     """A broken learned-model file."""
+
+
+# --- the LLM client ---------------------------------------------------------------------------
+
+
+class LLMError(TwolipError):
+    """Base of every error the LLM client raises."""
+
+
+class LLMConfigError(LLMError, ValueError):
+    """An LLMConfig field out of range."""
+
+
+class InvalidMessagesError(LLMError, ValueError):
+    """Messages that are not a non-empty list of OpenAI chat messages."""
+
+
+class MissingAPIKeyError(LLMError):
+    """A real request is needed but the API key's environment variable is unset or empty."""
+
+
+class LLMAuthenticationError(LLMError):
+    """The server rejected the API key (401) or denied it access (403)."""
+
+
+class LLMConnectionError(LLMError):
+    """The server could not be reached, dropped the connection or timed out (after retries)."""
+
+
+class UnknownModelError(LLMError):
+    """The server does not serve the configured model."""
+
+
+class BudgetExhaustedError(LLMError):
+    """The client already made ``LLMConfig.max_requests`` real requests."""
+
+
+class OfflineCacheMissError(LLMError):
+    """Offline mode, and the cache has no reply for this request."""
+
+
+class LLMResponseError(LLMError):
+    """Any other API error (400, 422, 5xx after retries, quota) or a malformed reply."""

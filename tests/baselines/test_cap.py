@@ -27,7 +27,7 @@ from twolip.baselines.cap import (
     policy_prompt,
 )
 from twolip.data import TEST_SPLIT, Demonstration, collect_demonstrations
-from twolip.errors import TwolipError
+from twolip.errors import LLMResponseError, OfflineCacheMissError, TwolipError
 from twolip.evaluation import evaluate
 from twolip.features.sandbox import (
     FeatureSandbox,
@@ -37,7 +37,8 @@ from twolip.features.sandbox import (
 )
 from twolip.features.sandbox_worker import SAFE_BUILTIN_NAMES
 from twolip.games import get_game
-from twolip.induction.llm import LLMClient, LLMConfig, LLMResponseError, OfflineCacheMissError
+from twolip.llm.client import LLMClient
+from twolip.llm.config import LLMConfig
 
 NIM = get_game("TwoPileNim")
 LIMITS = SandboxLimits(memory_mb=256, wall_seconds_per_feature=0.3)

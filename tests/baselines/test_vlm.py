@@ -20,7 +20,8 @@ from twolip.data import Demonstration, collect_demonstrations
 from twolip.evaluation import evaluate
 from twolip.games import get_game, rollout_codes
 from twolip.games.render import render_codes
-from twolip.induction.llm import LLMClient, LLMConfig
+from twolip.llm.client import LLMClient
+from twolip.llm.config import LLMConfig
 
 GAME = get_game("TwoPileNim")
 

@@ -16,11 +16,10 @@ import pytest
 
 from tests.llm_server import FakeOpenAIServer
 from twolip.data import ContrastiveDataset, Demonstration, build_dataset, collect_demonstrations
-from twolip.errors import TwolipError
+from twolip.errors import LLMResponseError, OfflineCacheMissError, TwolipError
 from twolip.features.collisions import find_collisions
 from twolip.features.library import Feature, FeatureLibrary
 from twolip.games import Game, get_game
-from twolip.induction.llm import LLMClient, LLMConfig, LLMResponseError, OfflineCacheMissError
 from twolip.induction.llm_proposer import (
     LLMProposer,
     encode_collisions,
@@ -30,6 +29,8 @@ from twolip.induction.llm_proposer import (
     source_excerpt,
 )
 from twolip.induction.loop import RepairRequest, induce_library
+from twolip.llm.client import LLMClient
+from twolip.llm.config import LLMConfig
 
 NIM = get_game("TwoPileNim")
 TOKEN_SRC = "def f(s, a):\n    r, c = a\n    return s[r][c] == ${TOKEN}\n"

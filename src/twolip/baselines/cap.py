@@ -2,7 +2,7 @@
 
 Code as Policies with demonstrations: the LLM reads the environment description and the encoded
 demonstrations (the same text TwoLIP's feature prompts use, from
-:mod:`twolip.induction.encoding`) and writes ``def policy(s)`` returning the cell to click. No
+:mod:`twolip.llm.encoding`) and writes ``def policy(s)`` returning the cell to click. No
 feature library and no learner stand between the demonstrations and the policy.
 
 The code is untrusted, so it goes through :func:`~twolip.features.sandbox.check_policy_source`
@@ -21,7 +21,6 @@ prompt budget is ``prompt_chars`` characters rather than 40 steps per trajectory
 
 from __future__ import annotations
 
-import json
 import re
 import textwrap
 from collections import Counter
@@ -45,9 +44,14 @@ from twolip.features.sandbox_worker import (
     SAFE_EXCEPTION_NAMES,
 )
 from twolip.games import Action, CodeGrid, Game
-from twolip.induction.encoding import encode_demonstrations, environment_description
-from twolip.induction.llm import LLMClient, Usage
-from twolip.induction.llm_proposer import TranscriptError
+from twolip.llm.client import LLMClient
+from twolip.llm.config import Usage
+from twolip.llm.encoding import (
+    check_demo_tokens,
+    encode_demonstrations,
+    environment_description,
+)
+from twolip.llm.transcripts import TranscriptWriter
 
 __all__ = [
     "CaPError",
@@ -217,18 +221,14 @@ class CaPPolicy:
                 "CAP+Demo needs at least one demonstration, the first with at least one step "
                 "(its first state is where a policy is test-run)"
             )
-        top = max(int(s.max()) for d in demos for s in d.states)
-        if top >= len(game.tokens):
-            raise ValueError(
-                f"the demonstrations hold token code {top} but {game.name} has only "
-                f"{len(game.tokens)} tokens; pass the game the demonstrations were recorded on"
-            )
+        check_demo_tokens(game, demos)
         self.client = client
         self.game = game
         self.demos = list(demos)
         self.prompt_chars = prompt_chars
         self.max_attempts = max_attempts
         self.transcript_dir = Path(transcript_dir) if transcript_dir is not None else None
+        self._transcript = TranscriptWriter(self.transcript_dir, TRANSCRIPT_FILE, "CAP+Demo")
         self.seed = seed
         self.limits = limits if limits is not None else SandboxLimits()
         self.source: str | None = None
@@ -242,7 +242,8 @@ class CaPPolicy:
         self.step_errors: Counter[str] = Counter()
         """Why steps were wasted, with counts."""
         self._fitted = False
-        self._sandbox: FeatureSandbox | None = None
+        self._sandbox = FeatureSandbox(self.limits, workers=1)
+        """Starts its worker on the first test run, never before."""
 
     @property
     def usage(self) -> Usage:
@@ -262,13 +263,7 @@ class CaPPolicy:
 
     def close(self) -> None:
         """Stop the sandbox worker (idempotent); the policy cannot act afterwards."""
-        if self._sandbox is not None:
-            self._sandbox.close()
-
-    def _box(self) -> FeatureSandbox:
-        if self._sandbox is None:
-            self._sandbox = FeatureSandbox(self.limits, workers=1)
-        return self._sandbox
+        self._sandbox.close()
 
     # -------------------------------------------------------------------------- fitting
     def fit(self) -> CaPPolicy:
@@ -335,7 +330,7 @@ class CaPPolicy:
         check = check_policy_source(code, self.limits.max_source_chars)
         if not check.ok:
             return f"the code was refused: {check.reason}"
-        cell, error = self._box().call_policy(code, grid)
+        cell, error = self._sandbox.call_policy(code, grid)
         if cell is None:
             return f"on the first demonstrated state (demonstration 1, step 0) the policy {error}"
         return None
@@ -349,7 +344,7 @@ class CaPPolicy:
         if self.source is None:
             self._wasted("no policy code (every attempt failed)")
             return None
-        cell, error = self._box().call_policy(self.source, self.game.decode(codes))
+        cell, error = self._sandbox.call_policy(self.source, self.game.decode(codes))
         if cell is None:
             self._wasted(str(error))
         return cell
@@ -374,14 +369,4 @@ class CaPPolicy:
 
     # -------------------------------------------------------------------------- transcripts
     def _write(self, record: dict[str, Any]) -> None:
-        if self.transcript_dir is None:
-            return
-        try:
-            self.transcript_dir.mkdir(parents=True, exist_ok=True)
-            with (self.transcript_dir / TRANSCRIPT_FILE).open("a", encoding="utf-8") as fh:
-                fh.write(json.dumps(record, ensure_ascii=False) + "\n")
-        except OSError as exc:
-            raise TranscriptError(
-                f"cannot write the CAP+Demo transcript to {self.transcript_dir}: {exc}; pass a "
-                "writable transcript_dir (or None for no transcript)"
-            ) from exc
+        self._transcript.record(record)

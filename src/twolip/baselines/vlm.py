@@ -6,7 +6,7 @@ state; the model is asked for the next click as a JSON object ``{"row": r, "col"
 feature, program or training is involved: this tests whether a multimodal model can imitate
 directly from pixels.
 
-Every call goes through :class:`~twolip.induction.llm.LLMClient`, so it is cached: the prompt is
+Every call goes through :class:`~twolip.llm.client.LLMClient`, so it is cached: the prompt is
 a pure function of the demonstrations and the state (PNG encoding is deterministic), hence a state
 seen before is answered from the cache and a rerun makes no request. A reply that names no cell,
 or a cell off the grid, is a wasted step (``act`` returns None); errors of the client itself
@@ -30,7 +30,8 @@ from twolip.data import Demonstration
 from twolip.errors import TwolipError
 from twolip.games import Action, CodeGrid, Game
 from twolip.games.render import render_codes
-from twolip.induction.llm import LLMClient, Usage
+from twolip.llm.client import LLMClient
+from twolip.llm.config import Usage
 
 __all__ = ["VLMPolicy", "allocate_frames", "encode_png", "parse_click"]
 

@@ -106,12 +106,13 @@ def _llm_client(unit: Unit) -> Any:
     from the environment (never stored in a record)."""
     from pathlib import Path
 
-    from twolip.induction.llm import LLMClient, LLMConfig
+    from twolip.llm.client import LLMClient
+    from twolip.llm.config import DEFAULT_MODEL, LLMConfig
 
     cache = unit.option("llm_cache", None)
     return LLMClient(
         LLMConfig(
-            model=str(unit.option("llm_model", "gpt-4.1")),
+            model=str(unit.option("llm_model", DEFAULT_MODEL)),
             base_url=unit.option("llm_base_url", None),
             api_key_env=str(unit.option("llm_api_key_env", "OPENAI_API_KEY")),
             seed=unit.seed,

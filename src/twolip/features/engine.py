@@ -50,9 +50,8 @@ class FeatureEngine:
             check = check_source(self.library[i].source)
             if not check.ok:
                 self._static_errors[i] = str(check.reason)
-        self._limits = limits or SandboxLimits()
-        self._workers = workers
-        self._sandbox: FeatureSandbox | None = None
+        self._sandbox = FeatureSandbox(limits or SandboxLimits(), workers=workers)
+        """Starts its workers on the first source feature it evaluates, never before."""
 
     # ------------------------------------------------------------------ lifecycle
     def __enter__(self) -> FeatureEngine:
@@ -62,18 +61,8 @@ class FeatureEngine:
         self.close()
 
     def close(self) -> None:
-        if self._sandbox is not None:
-            self._sandbox.close()
-            self._sandbox = None
-
-    def _box(self) -> FeatureSandbox:
-        if self._sandbox is None:
-            self._sandbox = FeatureSandbox(self._limits, workers=self._workers)
-        return self._sandbox
-
-    @property
-    def log_priors(self) -> npt.NDArray[np.float64]:
-        return np.array([f.log_prior for f in self.library], dtype=np.float64)
+        """Stop the sandbox's workers (idempotent); the engine cannot be used afterwards."""
+        self._sandbox.close()
 
     # ------------------------------------------------------------------ evaluation
     def matrix(self, data: ContrastiveDataset) -> tuple[BoolMatrix, list[str | None]]:
@@ -95,7 +84,7 @@ class FeatureEngine:
             grids = [self.game.decode(c) for c in data.states]
             actions = [data.cells[data.rows_of_state(s)] for s in range(len(data.states))]
             order = np.concatenate([data.rows_of_state(s) for s in range(len(data.states))])
-            outcomes = self._box().evaluate(
+            outcomes = self._sandbox.evaluate(
                 [self.library[i].source for i in runnable], grids, actions
             )
             for i, out in zip(runnable, outcomes, strict=True):
@@ -116,7 +105,7 @@ class FeatureEngine:
             out[self._dsl_idx] = self._dsl.masks(codes)
         runnable = [i for i in self._src_idx if i not in self._static_errors]
         if runnable:
-            outcomes = self._box().evaluate_grid(
+            outcomes = self._sandbox.evaluate_grid(
                 [self.library[i].source for i in runnable], self.game.decode(codes)
             )
             for i, res in zip(runnable, outcomes, strict=True):

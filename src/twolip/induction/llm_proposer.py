@@ -14,7 +14,6 @@ the loop turns into a clean stop. Every prompt and reply is written to ``transcr
 from __future__ import annotations
 
 import ast
-import json
 import re
 import string
 from collections.abc import Sequence
@@ -31,16 +30,6 @@ from twolip.errors import TwolipError
 from twolip.features.collisions import Bucket
 from twolip.features.library import Feature
 from twolip.games import CodeGrid, Game
-from twolip.induction.encoding import (
-    DIRECTIONS,
-    click_text,
-    encode_demonstrations,
-    environment_description,
-    feature_interface,
-    grid_text,
-    state_differences,
-)
-from twolip.induction.llm import LLMClient, Usage
 from twolip.induction.loop import RepairRequest
 from twolip.induction.replies import (
     K_VALUES,
@@ -51,6 +40,16 @@ from twolip.induction.replies import (
     read_reply,
     shortcut_rules_text,
 )
+from twolip.llm.client import LLMClient
+from twolip.llm.config import Usage
+from twolip.llm.encoding import (
+    check_demo_tokens,
+    encode_demonstrations,
+    environment_description,
+    feature_interface,
+)
+from twolip.llm.transcripts import TranscriptWriter
+from twolip.llm.views import DIRECTIONS, click_text, grid_text, state_differences
 
 Messages = list[dict[str, Any]]
 
@@ -61,10 +60,6 @@ LIBRARY_SHARE = 0.3
 MEMORY_CHARS = 2000
 MAX_TRUE_FEATURES_CHARS = 1200
 TRANSCRIPT_FILE = "transcript.jsonl"
-
-
-class TranscriptError(TwolipError, OSError):
-    """The transcript folder cannot be written."""
 
 
 # ------------------------------------------------------------------------------ prompts
@@ -358,6 +353,7 @@ class LLMProposer:
         self.prompt_chars = prompt_chars
         self.max_attempts = max_attempts
         self.transcript_dir = Path(transcript_dir) if transcript_dir is not None else None
+        self._transcript = TranscriptWriter(self.transcript_dir, TRANSCRIPT_FILE, "LLM")
         self.reject_shortcuts = reject_shortcuts
         self.seed = seed
         self.per_template = per_template
@@ -497,12 +493,7 @@ class LLMProposer:
         return [], [], True
 
     def _check_game(self, game: Game) -> None:
-        top = max((int(s.max()) for d in self.demos for s in d.states), default=0)
-        if top >= len(game.tokens):
-            raise ValueError(
-                f"the demonstrations hold token code {top} but {game.name} has only "
-                f"{len(game.tokens)} tokens; pass the game the demonstrations were recorded on"
-            )
+        check_demo_tokens(game, self.demos)
 
     # -------------------------------------------------------------------------- repair prompt
     def _settle(self, request: RepairRequest) -> None:
@@ -558,23 +549,12 @@ class LLMProposer:
 
     # -------------------------------------------------------------------------- transcripts
     def _write(self, record: dict[str, Any]) -> None:
-        if self.transcript_dir is None:
-            return
-        try:
-            self.transcript_dir.mkdir(parents=True, exist_ok=True)
-            with (self.transcript_dir / TRANSCRIPT_FILE).open("a", encoding="utf-8") as fh:
-                fh.write(json.dumps(record, ensure_ascii=False) + "\n")
-            name = f"round-{record['round']:02d}-attempt-{record['attempt']}.txt"
-            if record.get("messages") or record.get("reply") is not None:
-                (self.transcript_dir / name).write_text(_readable(record), encoding="utf-8")
-            else:
-                with (self.transcript_dir / name).open("a", encoding="utf-8") as fh:
-                    fh.write(f"\n=== {record['error']} ===\n")
-        except OSError as exc:
-            raise TranscriptError(
-                f"cannot write the LLM transcript to {self.transcript_dir}: {exc}; pass a "
-                "writable transcript_dir (or None for no transcript)"
-            ) from exc
+        self._transcript.record(record)
+        name = f"round-{record['round']:02d}-attempt-{record['attempt']}.txt"
+        if record.get("messages") or record.get("reply") is not None:
+            self._transcript.write_text(name, _readable(record))
+        else:
+            self._transcript.write_text(name, f"\n=== {record['error']} ===\n", append=True)
 
 
 def _reprompt(error: str) -> str:
@@ -745,7 +725,6 @@ def _cell(data: ContrastiveDataset, row: int) -> tuple[int, int]:
 
 __all__ = [
     "LLMProposer",
-    "TranscriptError",
     "encode_collisions",
     "initial_prompt",
     "library_text",

@@ -27,7 +27,7 @@ import numpy as np
 from twolip.errors import TwolipError
 from twolip.features.library import Feature, source_log_prior
 from twolip.features.sandbox import MAX_SOURCE_CHARS
-from twolip.induction.encoding import DIRECTIONS
+from twolip.llm.views import DIRECTIONS
 
 # ------------------------------------------------------------------------------ placeholders
 K_VALUES: tuple[int, ...] = (1, 2, 3, 4, 5)

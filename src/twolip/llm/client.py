@@ -5,7 +5,7 @@ It talks to any OpenAI-compatible chat endpoint through the ``openai`` SDK: Open
 ``LLMConfig.base_url`` (e.g. ``http://127.0.0.1:8000/v1``). Local servers accept any non-empty
 key, so set e.g. ``OPENAI_API_KEY=local`` for them.
 
-Every reply is stored in a :class:`~twolip.induction.cache.ResponseCache` under a key that
+Every reply is stored in a :class:`~twolip.llm.cache.ResponseCache` under a key that
 covers everything that shapes it (model, messages, sampling settings), so a rerun of an
 experiment makes no request and ``offline=True`` reproduces it with no network or key at all.
 The SDK's own retries are switched off: retries happen here so they are counted in
@@ -16,283 +16,43 @@ from __future__ import annotations
 
 import email.utils
 import functools
-import hashlib
-import json
 import logging
 import math
 import os
 import ssl
 import threading
 import time
-from dataclasses import asdict, dataclass, field, fields
+from dataclasses import dataclass, field
 from datetime import UTC, datetime
-from pathlib import Path
 from types import EllipsisType, TracebackType
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from twolip.errors import TwolipError
-from twolip.induction.cache import ResponseCache
+from twolip.errors import (
+    BudgetExhaustedError,
+    LLMAuthenticationError,
+    LLMConnectionError,
+    LLMError,
+    LLMResponseError,
+    MissingAPIKeyError,
+    OfflineCacheMissError,
+    UnknownModelError,
+)
+from twolip.llm.cache import ResponseCache
+from twolip.llm.config import LLMConfig, LLMReply, Usage
+from twolip.llm.messages import cache_key, check_messages, describe_messages
 
 if TYPE_CHECKING:
     import openai
 
-__all__ = [
-    "BudgetExhaustedError",
-    "InvalidMessagesError",
-    "LLMAuthenticationError",
-    "LLMClient",
-    "LLMConfig",
-    "LLMConfigError",
-    "LLMConnectionError",
-    "LLMError",
-    "LLMReply",
-    "LLMResponseError",
-    "MissingAPIKeyError",
-    "OfflineCacheMissError",
-    "UnknownModelError",
-    "Usage",
-    "cache_key",
-    "default_cache_path",
-    "describe_messages",
-]
+__all__ = ["LLMClient"]
 
 log = logging.getLogger(__name__)
 
-OPENAI_BASE_URL = "https://api.openai.com/v1"
-CACHE_KEY_VERSION = 1
 MAX_RETRY_AFTER_S = 60.0  # a longer Retry-After is ignored in favour of our own backoff
 MAX_BACKOFF_S = 60.0
 _RETRYABLE_STATUS = frozenset({408, 409, 429})  # and every 5xx
-
-
-# --- errors -----------------------------------------------------------------------------------
-
-
-class LLMError(TwolipError):
-    """Base of every error the LLM client raises."""
-
-
-class LLMConfigError(LLMError, ValueError):
-    """An LLMConfig field out of range."""
-
-
-class InvalidMessagesError(LLMError, ValueError):
-    """Messages that are not a non-empty list of OpenAI chat messages."""
-
-
-class MissingAPIKeyError(LLMError):
-    """A real request is needed but the API key's environment variable is unset or empty."""
-
-
-class LLMAuthenticationError(LLMError):
-    """The server rejected the API key (401) or denied it access (403)."""
-
-
-class LLMConnectionError(LLMError):
-    """The server could not be reached, dropped the connection or timed out (after retries)."""
-
-
-class UnknownModelError(LLMError):
-    """The server does not serve the configured model."""
-
-
-class BudgetExhaustedError(LLMError):
-    """The client already made ``LLMConfig.max_requests`` real requests."""
-
-
-class OfflineCacheMissError(LLMError):
-    """Offline mode, and the cache has no reply for this request."""
-
-
-class LLMResponseError(LLMError):
-    """Any other API error (400, 422, 5xx after retries, quota) or a malformed reply."""
-
-
-# --- configuration and results ----------------------------------------------------------------
-
-
-def default_cache_path() -> Path:
-    """``$XDG_CACHE_HOME/twolip/llm-cache.sqlite``, else ``~/.cache/twolip/llm-cache.sqlite``."""
-    root = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(root) / "twolip" / "llm-cache.sqlite"
-
-
-@dataclass(frozen=True)
-class LLMConfig:
-    """How to reach the model and how to sample from it.
-
-    ``base_url`` None means the SDK default: ``$OPENAI_BASE_URL`` or OpenAI. ``api_key_env`` names
-    the environment variable that holds the key (local servers take any non-empty value, e.g.
-    ``OPENAI_API_KEY=local``). ``max_retries`` retries follow 429, 408/409, 5xx, dropped
-    connections and timeouts, waiting ``backoff_s * 2**i`` with jitter (or a short Retry-After).
-    ``max_requests`` caps the requests sent to the server (cache hits are free; the retries of
-    one request count once). ``cache_path`` None means :func:`default_cache_path`.
-    """
-
-    model: str = "gpt-4.1"
-    base_url: str | None = None
-    api_key_env: str = "OPENAI_API_KEY"
-    temperature: float = 0.0
-    top_p: float = 1.0
-    seed: int | None = 0
-    max_tokens: int = 4096
-    timeout_s: float = 120.0
-    max_retries: int = 4
-    backoff_s: float = 1.0
-    cache_path: Path | None = None
-    offline: bool = False
-    max_requests: int | None = None
-
-    def __post_init__(self) -> None:
-        if self.cache_path is not None and not isinstance(self.cache_path, Path):
-            object.__setattr__(self, "cache_path", Path(self.cache_path))
-        problems = []
-        if not isinstance(self.model, str) or not self.model.strip():
-            problems.append(f"model must be a non-empty model name, got {self.model!r}")
-        if not isinstance(self.api_key_env, str) or not self.api_key_env.strip():
-            problems.append(
-                f"api_key_env must name an environment variable, got {self.api_key_env!r}"
-            )
-        if not 0.0 <= self.temperature <= 2.0:
-            problems.append(f"temperature must be in [0, 2], got {self.temperature}")
-        if not 0.0 < self.top_p <= 1.0:
-            problems.append(f"top_p must be in (0, 1], got {self.top_p}")
-        if self.seed is not None and (
-            isinstance(self.seed, bool) or not isinstance(self.seed, int)
-        ):
-            problems.append(f"seed must be an int or None, got {self.seed!r}")
-        if self.max_tokens < 1:
-            problems.append(f"max_tokens must be >= 1, got {self.max_tokens}")
-        if not self.timeout_s > 0:
-            problems.append(f"timeout_s must be > 0, got {self.timeout_s}")
-        if self.max_retries < 0:
-            problems.append(f"max_retries must be >= 0, got {self.max_retries}")
-        if not self.backoff_s >= 0:
-            problems.append(f"backoff_s must be >= 0, got {self.backoff_s}")
-        if self.max_requests is not None and self.max_requests < 0:
-            problems.append(f"max_requests must be >= 0 or None, got {self.max_requests}")
-        if problems:
-            raise LLMConfigError("invalid LLMConfig: " + "; ".join(problems))
-
-    def resolved_base_url(self) -> str:
-        """The URL requests go to, as the SDK resolves it."""
-        return (self.base_url or os.environ.get("OPENAI_BASE_URL") or OPENAI_BASE_URL).rstrip("/")
-
-    def resolved_cache_path(self) -> Path:
-        return self.cache_path if self.cache_path is not None else default_cache_path()
-
-
-@dataclass
-class Usage:
-    """What a client spent. ``requests`` are successful HTTP calls, ``failures`` failed attempts
-    (each retry counts), tokens are those the server reported for real requests only."""
-
-    requests: int = 0
-    cache_hits: int = 0
-    prompt_tokens: int = 0
-    completion_tokens: int = 0
-    failures: int = 0
-
-    def to_json(self) -> dict[str, int]:
-        return asdict(self)
-
-    def add(self, other: Usage) -> None:
-        """Add ``other``'s counts to these (e.g. to total several clients)."""
-        for f in fields(self):
-            setattr(self, f.name, getattr(self, f.name) + getattr(other, f.name))
-
-
-@dataclass(frozen=True)
-class LLMReply:
-    """A reply's text; the token counts are the original request's, also for cache hits."""
-
-    text: str
-    cached: bool
-    prompt_tokens: int
-    completion_tokens: int
-    key: str
-
-
-# --- cache key --------------------------------------------------------------------------------
-
-
-def _canonical_json(value: Any) -> str:
-    try:
-        return json.dumps(
-            value, sort_keys=True, separators=(",", ":"), ensure_ascii=False, allow_nan=False
-        )
-    except (TypeError, ValueError) as exc:
-        raise InvalidMessagesError(
-            f"messages must be plain JSON (dicts, lists, strings, numbers): {exc}"
-        ) from exc
-
-
-def cache_key(
-    model: str,
-    messages: list[dict[str, Any]],
-    temperature: float,
-    top_p: float,
-    seed: int | None,
-    max_tokens: int,
-) -> str:
-    """sha256 (hex) of the canonical JSON of everything that shapes the reply.
-
-    Dict key order does not matter and ``0`` equals ``0.0``; anything else that differs
-    (a single character of a message, an image's bytes, the seed) gives another key.
-    """
-    payload = {
-        "v": CACHE_KEY_VERSION,
-        "model": model,
-        "messages": messages,
-        "temperature": float(temperature),
-        "top_p": float(top_p),
-        "seed": seed,
-        "max_tokens": int(max_tokens),
-    }
-    return hashlib.sha256(_canonical_json(payload).encode("utf-8")).hexdigest()
-
-
-def _check_messages(messages: Any) -> None:
-    if not isinstance(messages, list) or not messages:
-        raise InvalidMessagesError(
-            f"expected a non-empty list of chat messages, got {type(messages).__name__} "
-            f"{messages!r:.80}; pass e.g. [{{'role': 'user', 'content': 'hello'}}]"
-        )
-    for i, message in enumerate(messages):
-        if (
-            not isinstance(message, dict)
-            or not isinstance(message.get("role"), str)
-            or not isinstance(message.get("content"), str | list)
-        ):
-            raise InvalidMessagesError(
-                f"message {i} is {message!r:.120}: expected a dict with a string 'role' and a "
-                "'content' that is a string or a list of parts "
-                "(e.g. {'type': 'text', 'text': ...} or {'type': 'image_url', ...})"
-            )
-
-
-def _message_text(message: dict[str, Any]) -> str:
-    content = message.get("content")
-    if isinstance(content, str):
-        return content
-    parts = []
-    for part in content or []:
-        if isinstance(part, dict) and part.get("type") == "text":
-            parts.append(str(part.get("text", "")))
-        elif isinstance(part, dict):
-            parts.append(f"<{part.get('type', 'part')}>")
-    return " ".join(parts)
-
-
-def describe_messages(messages: list[dict[str, Any]], width: int = 60) -> str:
-    """A one-line digest of a conversation for error messages: roles and the last message."""
-    roles = ",".join(str(m.get("role")) for m in messages)
-    last = " ".join(_message_text(messages[-1]).split())
-    if len(last) > width:
-        last = last[: width - 3] + "..."
-    return f"{len(messages)} message(s) [{roles}], last: {last!r}"
 
 
 # --- client -----------------------------------------------------------------------------------
@@ -380,7 +140,7 @@ class LLMClient:
         ``seed`` overrides ``LLMConfig.seed`` for this call (None sends no seed).
         """
         cfg = self.config
-        _check_messages(messages)
+        check_messages(messages)
         call_seed = cfg.seed if isinstance(seed, EllipsisType) else seed
         key = cache_key(cfg.model, messages, cfg.temperature, cfg.top_p, call_seed, cfg.max_tokens)
 

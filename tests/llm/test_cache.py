@@ -10,7 +10,7 @@ from typing import Any
 import pytest
 
 from twolip.errors import TwolipError
-from twolip.induction.cache import CachedResponse, CacheFileError, ResponseCache
+from twolip.llm.cache import CachedResponse, CacheFileError, ResponseCache
 
 REQUEST = {"model": "gpt-4.1", "messages": [{"role": "user", "content": "hi"}], "seed": 0}
 

@@ -12,25 +12,22 @@ from typing import Any
 import pytest
 
 from tests.llm_server import FakeOpenAIServer, closed_port
-from twolip.errors import TwolipError
-from twolip.induction.llm import (
+from twolip.errors import (
     BudgetExhaustedError,
     InvalidMessagesError,
     LLMAuthenticationError,
-    LLMClient,
-    LLMConfig,
     LLMConfigError,
     LLMConnectionError,
     LLMError,
     LLMResponseError,
     MissingAPIKeyError,
     OfflineCacheMissError,
+    TwolipError,
     UnknownModelError,
-    Usage,
-    _retry_after,
-    cache_key,
-    default_cache_path,
 )
+from twolip.llm.client import LLMClient, _retry_after
+from twolip.llm.config import LLMConfig, Usage, default_cache_path
+from twolip.llm.messages import cache_key
 
 HELLO = [{"role": "user", "content": "Write a feature."}]
 PNG = "data:image/png;base64,iVBORw0KGgoAAAANSUhEUgAAAAEAAAABCAYAAAAfFcSJAAAADUlEQVR42mP8z8Bg"

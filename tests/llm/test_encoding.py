@@ -7,11 +7,9 @@ import pytest
 
 from twolip.data import Demonstration, collect_demonstrations
 from twolip.games import get_game
-from twolip.induction.encoding import (
+from twolip.llm.encoding import encode_demonstrations, environment_description, feature_interface
+from twolip.llm.views import (
     Ray,
-    encode_demonstrations,
-    environment_description,
-    feature_interface,
     grid_text,
     local_view,
     nearest_text,

@@ -1,0 +1,1 @@
+"""Shared LLM tools below induction and the baselines: client, cache, text encoding, transcripts."""

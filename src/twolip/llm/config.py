@@ -1,0 +1,119 @@
+"""How to reach an LLM and what a call cost: the configuration, the usage counts, the reply.
+
+Kept apart from the client so the CLI and the experiment units can describe an LLM (and record
+it) without the SDK or the network.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import asdict, dataclass, fields
+from pathlib import Path
+
+from twolip.errors import LLMConfigError
+
+DEFAULT_MODEL = "gpt-4.1"
+"""The paper's model; every default that names a model uses this one."""
+OPENAI_BASE_URL = "https://api.openai.com/v1"
+
+
+def default_cache_path() -> Path:
+    """``$XDG_CACHE_HOME/twolip/llm-cache.sqlite``, else ``~/.cache/twolip/llm-cache.sqlite``."""
+    root = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
+    return Path(root) / "twolip" / "llm-cache.sqlite"
+
+
+@dataclass(frozen=True)
+class LLMConfig:
+    """How to reach the model and how to sample from it.
+
+    ``base_url`` None means the SDK default: ``$OPENAI_BASE_URL`` or OpenAI. ``api_key_env`` names
+    the environment variable that holds the key (local servers take any non-empty value, e.g.
+    ``OPENAI_API_KEY=local``). ``max_retries`` retries follow 429, 408/409, 5xx, dropped
+    connections and timeouts, waiting ``backoff_s * 2**i`` with jitter (or a short Retry-After).
+    ``max_requests`` caps the requests sent to the server (cache hits are free; the retries of
+    one request count once). ``cache_path`` None means :func:`default_cache_path`.
+    """
+
+    model: str = DEFAULT_MODEL
+    base_url: str | None = None
+    api_key_env: str = "OPENAI_API_KEY"
+    temperature: float = 0.0
+    top_p: float = 1.0
+    seed: int | None = 0
+    max_tokens: int = 4096
+    timeout_s: float = 120.0
+    max_retries: int = 4
+    backoff_s: float = 1.0
+    cache_path: Path | None = None
+    offline: bool = False
+    max_requests: int | None = None
+
+    def __post_init__(self) -> None:
+        if self.cache_path is not None and not isinstance(self.cache_path, Path):
+            object.__setattr__(self, "cache_path", Path(self.cache_path))
+        problems = []
+        if not isinstance(self.model, str) or not self.model.strip():
+            problems.append(f"model must be a non-empty model name, got {self.model!r}")
+        if not isinstance(self.api_key_env, str) or not self.api_key_env.strip():
+            problems.append(
+                f"api_key_env must name an environment variable, got {self.api_key_env!r}"
+            )
+        if not 0.0 <= self.temperature <= 2.0:
+            problems.append(f"temperature must be in [0, 2], got {self.temperature}")
+        if not 0.0 < self.top_p <= 1.0:
+            problems.append(f"top_p must be in (0, 1], got {self.top_p}")
+        if self.seed is not None and (
+            isinstance(self.seed, bool) or not isinstance(self.seed, int)
+        ):
+            problems.append(f"seed must be an int or None, got {self.seed!r}")
+        if self.max_tokens < 1:
+            problems.append(f"max_tokens must be >= 1, got {self.max_tokens}")
+        if not self.timeout_s > 0:
+            problems.append(f"timeout_s must be > 0, got {self.timeout_s}")
+        if self.max_retries < 0:
+            problems.append(f"max_retries must be >= 0, got {self.max_retries}")
+        if not self.backoff_s >= 0:
+            problems.append(f"backoff_s must be >= 0, got {self.backoff_s}")
+        if self.max_requests is not None and self.max_requests < 0:
+            problems.append(f"max_requests must be >= 0 or None, got {self.max_requests}")
+        if problems:
+            raise LLMConfigError("invalid LLMConfig: " + "; ".join(problems))
+
+    def resolved_base_url(self) -> str:
+        """The URL requests go to, as the SDK resolves it."""
+        return (self.base_url or os.environ.get("OPENAI_BASE_URL") or OPENAI_BASE_URL).rstrip("/")
+
+    def resolved_cache_path(self) -> Path:
+        return self.cache_path if self.cache_path is not None else default_cache_path()
+
+
+@dataclass
+class Usage:
+    """What a client spent. ``requests`` are successful HTTP calls, ``failures`` failed attempts
+    (each retry counts), tokens are those the server reported for real requests only."""
+
+    requests: int = 0
+    cache_hits: int = 0
+    prompt_tokens: int = 0
+    completion_tokens: int = 0
+    failures: int = 0
+
+    def to_json(self) -> dict[str, int]:
+        return asdict(self)
+
+    def add(self, other: Usage) -> None:
+        """Add ``other``'s counts to these (e.g. to total several clients)."""
+        for f in fields(self):
+            setattr(self, f.name, getattr(self, f.name) + getattr(other, f.name))
+
+
+@dataclass(frozen=True)
+class LLMReply:
+    """A reply's text; the token counts are the original request's, also for cache hits."""
+
+    text: str
+    cached: bool
+    prompt_tokens: int
+    completion_tokens: int
+    key: str
