@@ -17,11 +17,12 @@ import time
 
 import numpy as np
 
-from twolip.data import collect_demonstrations
+from twolip.data import build_dataset, collect_demonstrations
 from twolip.features.dsl import LPP_OBJECT_TYPES, enumerate_programs, evaluate_reference
+from twolip.features.featurize import featurize
 from twolip.games import get_game
 from twolip.induction.oracle import oracle_library
-from twolip.learner import PolicyLearner, featurize_and_filter
+from twolip.learner import PolicyLearner
 
 LPP_SECONDS = {"StopTheFall": 153.0, "ReachForTheStar": 575.0}
 
@@ -45,13 +46,13 @@ def main() -> None:
         t = time.perf_counter()
         demos = collect_demonstrations(game, args.demos)
         learner = PolicyLearner()
-        data = learner.build_dataset(game, demos)
+        data = build_dataset(game, demos)
         t_data = time.perf_counter() - t
         t = time.perf_counter()
-        feats = featurize_and_filter(game, data, library)
+        feats = featurize(game, data, library)
         t_feat = time.perf_counter() - t
         t = time.perf_counter()
-        learner.fit(game, demos, library, dataset=data, featurized=feats)
+        learner.fit(game, demos, data, feats)
         t_fit = time.perf_counter() - t
         total = time.perf_counter() - t_all
         rows = [

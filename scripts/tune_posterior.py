@@ -12,11 +12,12 @@ import itertools
 
 import numpy as np
 
-from twolip.data import choose_demonstrations, collect_demonstrations
+from twolip.data import build_dataset, choose_demonstrations, collect_demonstrations
 from twolip.evaluation import evaluate
+from twolip.features.featurize import featurize
 from twolip.games import PAPER_TASKS, get_game
 from twolip.induction.oracle import oracle_library
-from twolip.learner import PolicyLearner, featurize_and_filter
+from twolip.learner import PolicyLearner
 
 
 def main() -> None:
@@ -39,13 +40,10 @@ def main() -> None:
         tests = game.generate_codes(args.generated, np.random.default_rng(12345))
         for n in args.demos:
             demos = collect_demonstrations(game, choose_demonstrations(n, seed=0))
-            base = PolicyLearner()
-            data = base.build_dataset(game, demos)
-            feats = featurize_and_filter(game, data, library)
+            data = build_dataset(game, demos)
+            feats = featurize(game, data, library)
             for combo in combos:
-                learner = PolicyLearner(**combo).fit(
-                    game, demos, library, dataset=data, featurized=feats
-                )
+                learner = PolicyLearner(**combo).fit(game, demos, data, feats)
                 policy = learner.policy_
                 assert policy is not None
                 rep = evaluate(game, policy.act, tests, list(range(len(tests))), split="gen")

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from functools import cache
 from pathlib import Path
 from typing import Any
@@ -16,6 +16,11 @@ from typing import Any
 import pytest
 
 from tests.llm_server import FakeOpenAIServer
+from twolip.data import Demonstration, build_dataset
+from twolip.features.featurize import featurize
+from twolip.features.library import FeatureLibrary
+from twolip.games import Game
+from twolip.learner import PolicyLearner
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -56,3 +61,11 @@ def silent_server() -> Iterator[FakeOpenAIServer]:
     """A loopback OpenAI-compatible server that answers only what a test scripts."""
     with FakeOpenAIServer(default=None) as fake:
         yield fake
+
+
+def fit_library(
+    learner: PolicyLearner, game: Game, demos: Sequence[Demonstration], library: FeatureLibrary
+) -> PolicyLearner:
+    """Level 1 then level 2 on the default dataset: what the pipeline does with a fixed library."""
+    data = build_dataset(game, demos)
+    return learner.fit(game, demos, data, featurize(game, data, library))

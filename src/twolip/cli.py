@@ -161,20 +161,16 @@ def _setup_learning(
     args: argparse.Namespace, demo_ids: list[int], out_dir: Path | None
 ) -> LearningSetup:
     """Settings, starting library and proposer from the command line."""
-    from twolip.data import collect_demonstrations
+    from twolip.data import DatasetSettings, collect_demonstrations
     from twolip.features.library import FeatureLibrary
     from twolip.games import get_game
     from twolip.learner import PolicyLearner
     from twolip.pipeline import LearnSettings
 
     which = _resolve_proposer(args)
-    learner = PolicyLearner(
-        num_particles=args.particles,
-        negatives=args.negatives,
-        num_negatives=args.num_negatives,
-        weights=args.weights,
-        seed=args.seed,
-        workers=args.workers,
+    learner = PolicyLearner(num_particles=args.particles, seed=args.seed)
+    dataset = DatasetSettings(
+        negatives=args.negatives, num_negatives=args.num_negatives, weights=args.weights
     )
     settings = LearnSettings(
         proposer="guided" if which == "none" else which,  # type: ignore[arg-type]
@@ -183,6 +179,8 @@ def _setup_learning(
         queries=args.queries,
         repair=which != "none",
         guided_strategies=args.strategies or LearnSettings.guided_strategies,
+        dataset=dataset,
+        workers=args.workers,
         learner=learner,
     )
     library = FeatureLibrary.load(args.features) if args.features is not None else None
@@ -385,15 +383,15 @@ def cmd_show(args: argparse.Namespace) -> int:
 # ---------------------------------------------------------------------- features check
 def cmd_features_check(args: argparse.Namespace) -> int:
     from twolip.data import build_dataset, collect_demonstrations
+    from twolip.features.featurize import featurize
     from twolip.features.library import FeatureLibrary
     from twolip.games import get_game
-    from twolip.learner import featurize_and_filter
 
     game = get_game(args.task)
     library = FeatureLibrary.load(args.file)
     demos = collect_demonstrations(game, args.demos)
     data = build_dataset(game, demos)
-    result = featurize_and_filter(game, data, library, workers=args.workers)
+    result = featurize(game, data, library, workers=args.workers)
     for v in result.verdicts:
         print(v)
     c = result.collisions

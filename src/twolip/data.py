@@ -11,8 +11,8 @@ is dropped: it is neither a positive nor a negative.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
-from typing import Literal
+from dataclasses import asdict, dataclass, field
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
@@ -121,6 +121,31 @@ def _sample_negatives(
         candidates = np.flatnonzero(others & ~chosen)
         chosen[rng.choice(candidates, size=min(missing, len(candidates)), replace=False)] = True
     return np.flatnonzero(chosen)
+
+
+@dataclass(frozen=True)
+class DatasetSettings:
+    """How demonstrations become the contrastive dataset (see :func:`build_dataset`)."""
+
+    negatives: NegativeMode = "all"
+    num_negatives: int = 40
+    weights: WeightMode = "uniform"
+    equivalent: EquivalentMode = "drop"
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+    def build(self, game: Game, demos: Sequence[Demonstration], seed: int) -> ContrastiveDataset:
+        """The dataset of ``demos``; ``seed`` drives the sampled negatives."""
+        return build_dataset(
+            game,
+            demos,
+            negatives=self.negatives,
+            num_negatives=self.num_negatives,
+            weights=self.weights,
+            equivalent=self.equivalent,
+            rng=np.random.default_rng(seed),
+        )
 
 
 def build_dataset(

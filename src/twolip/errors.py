@@ -50,6 +50,10 @@ class ModelFileError(TwolipError, ValueError):
     """A broken learned-model file."""
 
 
+class NoFeaturesError(TwolipError, ValueError):
+    """No feature of a library survived filtering, so there is nothing to learn a rule over."""
+
+
 # --- the LLM client ---------------------------------------------------------------------------
 
 

@@ -1,8 +1,9 @@
-"""The second level of TwoLIP as an estimator: demonstrations + feature library -> policy.
+"""The second level of TwoLIP as an estimator: a featurized library -> posterior policy.
 
-``PolicyLearner(...).fit(game, demos, library)`` builds the contrastive dataset, featurizes and
-filters the library, proposes decision-tree particles on prefixes of the library in prior
-order, scores them by the soft likelihood and the structural prior, and keeps the top K.
+``PolicyLearner(...).fit(game, demos, data, featurized)`` takes the contrastive dataset and the
+library already evaluated and filtered on it (level 1, :mod:`twolip.features.featurize`),
+proposes decision-tree particles on prefixes of the library in prior order, scores them by the
+soft likelihood and the structural prior, and keeps the top K.
 """
 
 from __future__ import annotations
@@ -15,47 +16,16 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from twolip.data import (
-    ContrastiveDataset,
-    Demonstration,
-    EquivalentMode,
-    NegativeMode,
-    WeightMode,
-    build_dataset,
-)
-from twolip.features.collisions import CollisionReport, bucket_ids, find_collisions
-from twolip.features.engine import FeatureEngine
-from twolip.features.filtering import Verdict, filter_features
-from twolip.features.library import FeatureLibrary
+from twolip.data import ContrastiveDataset, Demonstration
+from twolip.errors import NoFeaturesError
+from twolip.features.collisions import bucket_ids
+from twolip.features.featurize import Featurized
 from twolip.games import Game
 from twolip.policy.learned import LearnedPolicy
 from twolip.policy.posterior import Posterior, PosteriorSettings, infer_posterior
 from twolip.policy.trees import propose_particles
 
 Progress = Callable[[str], None]
-
-
-@dataclass
-class Featurized:
-    """A library evaluated and filtered on a dataset."""
-
-    library: FeatureLibrary
-    """The kept features, in prior order."""
-    X: npt.NDArray[np.bool_]
-    verdicts: list[Verdict]
-    collisions: CollisionReport
-
-
-def featurize_and_filter(
-    game: Game, data: ContrastiveDataset, library: FeatureLibrary, *, workers: int = 2
-) -> Featurized:
-    """Evaluate ``library`` on ``data``, drop rejected features, and measure collisions."""
-    with FeatureEngine(game, library, workers=workers) as engine:
-        X, errors = engine.matrix(data)
-        full = engine.library
-    kept, verdicts = filter_features(full, X, errors)
-    X = X[:, kept]
-    return Featurized(full.subset(kept), X, verdicts, find_collisions(X, data.y))
 
 
 def aggregate_rows(
@@ -83,15 +53,10 @@ class PolicyLearner:
     eps_fp: float = 0.01
     alpha: float = 1.0
     feature_prior_weight: float = 1.0
-    negatives: NegativeMode = "all"
-    num_negatives: int = 40
-    weights: WeightMode = "uniform"
-    equivalent: EquivalentMode = "drop"
     tree_seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
     prefix_sizes: tuple[int, ...] | None = None
     max_depth: int | None = None
     seed: int = 0
-    workers: int = 2
 
     policy_: LearnedPolicy | None = field(default=None, init=False, repr=False)
     featurized_: Featurized | None = field(default=None, init=False, repr=False)
@@ -104,26 +69,11 @@ class PolicyLearner:
             "eps_fp": self.eps_fp,
             "alpha": self.alpha,
             "feature_prior_weight": self.feature_prior_weight,
-            "negatives": self.negatives,
-            "num_negatives": self.num_negatives,
-            "weights": self.weights,
-            "equivalent": self.equivalent,
             "tree_seeds": list(self.tree_seeds),
             "prefix_sizes": None if self.prefix_sizes is None else list(self.prefix_sizes),
             "max_depth": self.max_depth,
             "seed": self.seed,
         }
-
-    def build_dataset(self, game: Game, demos: Sequence[Demonstration]) -> ContrastiveDataset:
-        return build_dataset(
-            game,
-            demos,
-            negatives=self.negatives,
-            num_negatives=self.num_negatives,
-            weights=self.weights,
-            equivalent=self.equivalent,
-            rng=np.random.default_rng(self.seed),
-        )
 
     def single_seed(self) -> PolicyLearner:
         """This learner with only its first tree seed, for the many quick posteriors of
@@ -175,35 +125,23 @@ class PolicyLearner:
         self,
         game: Game,
         demos: Sequence[Demonstration],
-        library: FeatureLibrary,
+        data: ContrastiveDataset,
+        featurized: Featurized,
         *,
-        dataset: ContrastiveDataset | None = None,
-        featurized: Featurized | None = None,
         progress: Progress | None = None,
         extra_stats: dict[str, Any] | None = None,
     ) -> PolicyLearner:
-        """Learn the posterior; the result is in ``self.policy_``.
-
-        Pass ``dataset`` and ``featurized`` when the caller already built the dataset and
-        evaluated the library on it (the repair loop does).
-        """
-        if featurized is not None and dataset is None:
-            raise ValueError("featurized= needs the dataset= it was computed on")
+        """Learn the posterior from ``featurized`` (computed on ``data``, the dataset of
+        ``demos``); the result is in ``self.policy_``."""
         say = progress or (lambda _msg: None)
         t0 = time.perf_counter()
-        data = dataset if dataset is not None else self.build_dataset(game, demos)
-        say(
-            f"dataset: {len(data)} examples ({data.num_positive} positive) from {len(data.states)} states"
-        )
-        if featurized is None:
-            featurized = featurize_and_filter(game, data, library, workers=self.workers)
         kept = featurized.library
         say(
             f"features: {len(kept)} kept of {len(featurized.verdicts)}; "
             f"R* = {featurized.collisions.r_star:.4f}, {featurized.collisions.n_mixed} mixed buckets"
         )
         if len(kept) == 0:
-            raise ValueError(
+            raise NoFeaturesError(
                 "no feature survived filtering: every feature was constant, duplicated or failed "
                 "on the demonstrations; see the verdicts"
             )

@@ -11,12 +11,13 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from twolip.data import Demonstration, collect_demonstrations
+from twolip.data import DatasetSettings, Demonstration, collect_demonstrations
+from twolip.features.featurize import Featurized, featurize
 from twolip.features.library import FeatureLibrary
 from twolip.games import get_game
 from twolip.induction.loop import InducedLibrary, Proposer, induce_library
 from twolip.induction.portfolio import induce_validated
-from twolip.learner import Featurized, PolicyLearner, featurize_and_filter
+from twolip.learner import PolicyLearner
 from twolip.policy.learned import LearnedPolicy
 
 ProposerName = Literal["guided", "llm", "dsl"]
@@ -47,7 +48,11 @@ class LearnSettings:
     r_star_threshold: float = 0.0
     repair: bool = True
     """False reuses a given library as it is (the transfer experiment)."""
+    dataset: DatasetSettings = field(default_factory=DatasetSettings)
+    workers: int = 2
+    """Sandbox worker processes for source features."""
     learner: PolicyLearner = field(default_factory=PolicyLearner)
+    """Level 2: the posterior over rules (its ``seed`` also drives sampled negatives)."""
 
     def __post_init__(self) -> None:
         from twolip.induction.guided import check_strategies
@@ -101,19 +106,23 @@ def learn_policy(
     game = get_game(task)
     demos = collect_demonstrations(game, demo_ids)
     learner = settings.learner
-    data = learner.build_dataset(game, demos)
+    data = settings.dataset.build(game, demos, seed=learner.seed)
+    say(
+        f"dataset: {len(data)} examples ({data.num_positive} positive) from {len(data.states)} states"
+    )
     induced: InducedLibrary | None = None
     trials: list[dict[str, Any]] = []
     chosen: str | None = None
+    featurized: Featurized
     if settings.proposer == "dsl" and library is None:
         from twolip.induction.oracle import oracle_library
 
-        featurized = featurize_and_filter(
-            game, data, oracle_library(game, settings.programs), workers=learner.workers
+        featurized = featurize(
+            game, data, oracle_library(game, settings.programs), workers=settings.workers
         )
         source = f"oracle DSL, first {settings.programs} programs"
     elif library is not None and not settings.repair:
-        featurized = featurize_and_filter(game, data, library, workers=learner.workers)
+        featurized = featurize(game, data, library, workers=settings.workers)
         source = "given library, no repair"
     else:
         loop: dict[str, Any] = {
@@ -121,7 +130,7 @@ def learn_policy(
             "max_queries": settings.queries,
             "r_star_threshold": settings.r_star_threshold,
             "top_buckets": settings.top_buckets,
-            "workers": learner.workers,
+            "workers": settings.workers,
         }
         if proposer is None and settings.proposer != "guided":
             raise ValueError(
@@ -149,15 +158,14 @@ def learn_policy(
         else:
             induced = induce_library(game, data, proposer, initial=library, progress=say, **loop)
             name = f"{proposer.name} proposer"
-        featurized = Featurized(induced.library, induced.X, induced.verdicts, induced.collisions)
+        featurized = induced
         source = f"{name}, {len(induced.rounds)} repair rounds ({induced.stopped_because})"
     say(f"features: {source}")
     learner.fit(
         game,
         demos,
-        featurized.library,
-        dataset=data,
-        featurized=featurized,
+        data,
+        featurized,
         progress=say,
         extra_stats={
             "feature_source": source,
@@ -169,6 +177,7 @@ def learn_policy(
     )
     policy = learner.policy_
     assert policy is not None
+    policy.settings.update(settings.dataset.to_json())
     policy.settings["learning"] = settings.to_json()
     seconds = time.perf_counter() - t0
     policy.stats["learn_seconds"] = round(seconds, 3)

@@ -14,6 +14,7 @@ import pytest
 from PIL import Image
 
 from tests.browser import find_chromium, load_page
+from tests.conftest import fit_library
 from twolip.data import collect_demonstrations
 from twolip.evaluation import EvaluationReport, evaluate
 from twolip.experiments.report import MAX_STEPS, write_report
@@ -92,7 +93,7 @@ def _round(k: int, r_before: float, r_after: float, accepted: list[str]) -> Roun
 def run(tmp_path_factory: pytest.TempPathFactory) -> Run:
     game = get_game("TwoPileNim")
     demos = collect_demonstrations(game, [0, 1])
-    learned = PolicyLearner().fit(game, demos, oracle_library(game, 200)).policy_
+    learned = fit_library(PolicyLearner(), game, demos, oracle_library(game, 200)).policy_
     assert learned is not None
     canonical = game.canonical_codes()
     test_ids = list(range(10, 20))

@@ -7,6 +7,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from tests.conftest import fit_library
 from twolip.data import collect_demonstrations
 from twolip.errors import ModelFileError
 from twolip.evaluation import evaluate
@@ -20,7 +21,7 @@ from twolip.policy.learned import LearnedPolicy
 def stf_policy() -> LearnedPolicy:
     game = get_game("StopTheFall")
     demos = collect_demonstrations(game, [0, 1, 2])
-    learner = PolicyLearner(seed=3).fit(game, demos, oracle_library(game, 2000))
+    learner = fit_library(PolicyLearner(seed=3), game, demos, oracle_library(game, 2000))
     assert learner.policy_ is not None
     return learner.policy_
 
@@ -41,8 +42,8 @@ def test_policy_reproduces_its_demonstrations(stf_policy: LearnedPolicy) -> None
 def test_learning_is_deterministic() -> None:
     game = get_game("TwoPileNim")
     demos = collect_demonstrations(game, [0, 1])
-    a = PolicyLearner(seed=1).fit(game, demos, oracle_library(game, 100)).policy_
-    b = PolicyLearner(seed=1).fit(game, demos, oracle_library(game, 100)).policy_
+    a = fit_library(PolicyLearner(seed=1), game, demos, oracle_library(game, 100)).policy_
+    b = fit_library(PolicyLearner(seed=1), game, demos, oracle_library(game, 100)).policy_
     assert a is not None and b is not None
     assert a.particles == b.particles
     assert np.array_equal(a.weights, b.weights)

@@ -81,7 +81,7 @@ def _twolip(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     else:
         settings = LearnSettings(proposer="guided", rounds=int(unit.option("rounds", 8)))
     settings.learner.seed = unit.seed
-    settings.learner.workers = 1
+    settings.workers = 1
     result = learn_policy(unit.task, demo_ids, settings)
     policy = result.policy.with_map(bool(unit.option("use_map", False)))
     induced = result.induced
@@ -132,7 +132,7 @@ def _twolip_llm(unit: Unit, demo_ids: list[int]) -> MethodOutput:
         demos = collect_demonstrations(get_game(unit.task), demo_ids)
         settings = LearnSettings(proposer="llm", rounds=int(unit.option("rounds", 8)))
         settings.learner.seed = unit.seed
-        settings.learner.workers = 1
+        settings.workers = 1
         result = learn_policy(
             unit.task, demo_ids, settings, proposer=LLMProposer(client, demos, seed=unit.seed)
         )
@@ -196,11 +196,11 @@ def _transfer(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     source = str(unit.option("source", "ReachForTheStar"))
     induce = LearnSettings(proposer="guided")
     induce.learner.seed = unit.seed
-    induce.learner.workers = 1
+    induce.workers = 1
     library = learn_policy(source, demo_ids, induce).policy.library
     reuse = LearnSettings(proposer="guided", repair=False)
     reuse.learner.seed = unit.seed
-    reuse.learner.workers = 1
+    reuse.workers = 1
     result = learn_policy(unit.task, demo_ids, reuse, library=library)
     return MethodOutput(
         act=result.policy.act,

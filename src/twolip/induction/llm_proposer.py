@@ -416,6 +416,12 @@ class LLMProposer:
         )
         return features
 
+    def values_of(
+        self, features: list[Feature], data: ContrastiveDataset
+    ) -> npt.NDArray[np.bool_] | None:
+        """None: the LLM's features are evaluated by the loop, in the sandbox."""
+        return None
+
     # -------------------------------------------------------------------------- asking
     def _ask(
         self,

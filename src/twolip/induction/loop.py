@@ -17,9 +17,8 @@ import numpy.typing as npt
 
 from twolip.data import ContrastiveDataset
 from twolip.errors import TwolipError
-from twolip.features.collisions import CollisionReport, find_collisions
-from twolip.features.engine import FeatureEngine, with_prior
-from twolip.features.filtering import Verdict, filter_features
+from twolip.features.collisions import CollisionReport
+from twolip.features.featurize import Featurized, extend, featurize
 from twolip.features.library import Feature, FeatureLibrary
 from twolip.games import Game
 
@@ -46,6 +45,13 @@ class Proposer(Protocol):
 
     def repair(self, request: RepairRequest) -> list[Feature]: ...
 
+    def values_of(
+        self, features: list[Feature], data: ContrastiveDataset
+    ) -> npt.NDArray[np.bool_] | None:
+        """The features' values on ``data`` when the proposer already computed them (the
+        guided search evaluates its whole program pool), else None: the loop evaluates."""
+        ...
+
 
 @dataclass
 class RoundRecord:
@@ -70,37 +76,12 @@ class RoundRecord:
 
 
 @dataclass
-class InducedLibrary:
-    """The loop's result: the accepted library evaluated on the dataset, and its history."""
+class InducedLibrary(Featurized):
+    """The loop's result: the accepted library featurized on the dataset (``verdicts`` holds
+    every feature offered in any round), and its history."""
 
-    library: FeatureLibrary
-    X: npt.NDArray[np.bool_]
-    collisions: CollisionReport
-    verdicts: list[Verdict]
     rounds: list[RoundRecord] = field(default_factory=list)
     stopped_because: str = ""
-
-
-def _evaluate(
-    game: Game,
-    data: ContrastiveDataset,
-    features: list[Feature],
-    workers: int,
-    proposer: Proposer | None = None,
-) -> tuple[FeatureLibrary, npt.NDArray[np.bool_], list[str | None]]:
-    """The features' values on ``data``; a proposer that already computed them (the guided
-    search evaluates its whole program pool) may hand them over through ``values_of``."""
-    values_of = getattr(proposer, "values_of", None)
-    known = values_of(features, data) if values_of is not None else None
-    if known is not None:
-        return (
-            FeatureLibrary([with_prior(f, game) for f in features]),
-            known,
-            [None] * len(features),
-        )
-    with FeatureEngine(game, FeatureLibrary(features), workers=workers) as engine:
-        X, errors = engine.matrix(data)
-        return engine.library, X, errors
 
 
 def _unique_ids(features: list[Feature], taken: FeatureLibrary, origin: str) -> list[Feature]:
@@ -141,16 +122,16 @@ def induce_library(
     """
     say = progress or (lambda _m: None)
     proposals = list(initial) if initial is not None else proposer.initial(game, data)
-    lib, X_all, errors = _evaluate(game, data, proposals, workers, proposer)
-    kept, verdicts = filter_features(lib, X_all, errors)
-    library = lib.subset(kept)
-    X = X_all[:, kept]
-    report = find_collisions(X, data.y)
+    current = featurize(
+        game, data, proposals, workers=workers, values=proposer.values_of(proposals, data)
+    )
+    report = current.collisions
     say(
-        f"initial library: {len(library)} of {len(proposals)} features kept, "
+        f"initial library: {len(current.library)} of {len(proposals)} features kept, "
         f"R* = {report.r_star:.4f}, {report.n_mixed} mixed buckets"
     )
-    result = InducedLibrary(library, X, report, verdicts)
+    verdicts = list(current.verdicts)
+    result = InducedLibrary(current.library, current.X, verdicts, report)
     refusals = 0
     for k in range(1, rounds + 1):
         queries = k - 1
@@ -164,9 +145,9 @@ def induce_library(
             result.stopped_because = f"query budget {max_queries} used"
             break
         t0 = time.perf_counter()
-        request = RepairRequest(k, game, data, library, X, report, top_buckets)
+        request = RepairRequest(k, game, data, current.library, current.X, report, top_buckets)
         try:
-            new = _unique_ids(proposer.repair(request), library, f"repair-{k}")
+            new = _unique_ids(proposer.repair(request), current.library, f"repair-{k}")
         except TwolipError as exc:
             result.stopped_because = f"proposer failed in round {k}: {exc}"
             say(result.stopped_because)
@@ -182,31 +163,30 @@ def induce_library(
             mixed_after=report.n_mixed,
             pairs_before=report.n_pairs,
             pairs_after=report.n_pairs,
-            library_size=len(library),
+            library_size=len(current.library),
             seconds=0.0,
         )
         if new:
-            new_lib, X_new, new_errors = _evaluate(game, data, new, workers, proposer)
-            new_kept, new_verdicts = filter_features(new_lib, X_new, new_errors, existing=X)
-            verdicts.extend(new_verdicts)
-            record.rejected = {v.feature_id: v.reason for v in new_verdicts if not v.kept}
-            if new_kept:
-                X_try = np.concatenate([X, X_new[:, new_kept]], axis=1)
-                trial = find_collisions(X_try, data.y)
-                if trial.r_star < report.r_star:
-                    library = FeatureLibrary([*library, *new_lib.subset(new_kept)])
-                    X, report = X_try, trial
-                    record.accepted = [new_lib[i].id for i in new_kept]
+            offer = extend(
+                current, game, data, new, workers=workers, values=proposer.values_of(new, data)
+            )
+            verdicts.extend(offer.verdicts)
+            record.rejected = {v.feature_id: v.reason for v in offer.verdicts if not v.kept}
+            trial = offer.extended
+            if trial is not None:
+                if trial.collisions.r_star < report.r_star:
+                    current, report = trial, trial.collisions
+                    record.accepted = offer.added
                 else:
                     record.note = "rejected: the proposal does not lower R*"
-                    for i in new_kept:
-                        record.rejected[new_lib[i].id] = "proposal did not lower R*"
+                    for fid in offer.added:
+                        record.rejected[fid] = "proposal did not lower R*"
         else:
             record.note = "the proposer had nothing to add"
         record.r_star_after = report.r_star
         record.mixed_after = report.n_mixed
         record.pairs_after = report.n_pairs
-        record.library_size = len(library)
+        record.library_size = len(current.library)
         record.seconds = round(time.perf_counter() - t0, 3)
         result.rounds.append(record)
         say(
@@ -222,5 +202,5 @@ def induce_library(
         result.stopped_because = (
             "no collisions remain" if report.n_mixed == 0 else f"{rounds} rounds done"
         )
-    result.library, result.X, result.collisions = library, X, report
+    result.library, result.X, result.collisions = current.library, current.X, report
     return result

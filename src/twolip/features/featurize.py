@@ -1,0 +1,108 @@
+"""The featurize step, written once: a library evaluated on a dataset, filtered with a verdict
+for every feature offered, and its collisions measured.
+
+The learner, the repair loop's initial library and each repair round all go through here, so
+every path evaluates, filters and measures the same way.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from twolip.data import ContrastiveDataset
+from twolip.features.collisions import CollisionReport, find_collisions
+from twolip.features.engine import FeatureEngine, with_prior
+from twolip.features.filtering import Verdict, filter_features
+from twolip.features.library import Feature, FeatureLibrary
+from twolip.games import Game
+
+BoolMatrix = npt.NDArray[np.bool_]
+
+
+@dataclass
+class Featurized:
+    """A library evaluated and filtered on a dataset."""
+
+    library: FeatureLibrary
+    """The kept features, in prior order."""
+    X: BoolMatrix
+    """Their values on the dataset (examples x kept features)."""
+    verdicts: list[Verdict]
+    """One per feature offered, kept or not, with the reason."""
+    collisions: CollisionReport
+
+
+@dataclass
+class Extension:
+    """New features offered to a featurized library."""
+
+    verdicts: list[Verdict]
+    """One per new feature."""
+    added: list[str]
+    """Ids of the new features that survived filtering."""
+    extended: Featurized | None
+    """The library with the survivors appended and its collisions; None when none survived."""
+
+
+def evaluate_features(
+    game: Game,
+    data: ContrastiveDataset,
+    features: Sequence[Feature],
+    *,
+    workers: int = 2,
+    values: BoolMatrix | None = None,
+) -> tuple[FeatureLibrary, BoolMatrix, list[str | None]]:
+    """The features (priors filled in), their values on ``data`` and, per feature, why it could
+    not be evaluated. ``values`` are the features' columns when the caller already computed
+    them (the guided search evaluates its whole program pool once)."""
+    if values is not None:
+        library = FeatureLibrary([with_prior(f, game) for f in features])
+        return library, values, [None] * len(features)
+    with FeatureEngine(game, FeatureLibrary(features), workers=workers) as engine:
+        X, errors = engine.matrix(data)
+        return engine.library, X, errors
+
+
+def featurize(
+    game: Game,
+    data: ContrastiveDataset,
+    features: Sequence[Feature],
+    *,
+    workers: int = 2,
+    values: BoolMatrix | None = None,
+) -> Featurized:
+    """Evaluate ``features`` on ``data``, drop the rejected ones, and measure collisions."""
+    library, X, errors = evaluate_features(game, data, features, workers=workers, values=values)
+    kept, verdicts = filter_features(library, X, errors)
+    X = X[:, kept]
+    return Featurized(library.subset(kept), X, verdicts, find_collisions(X, data.y))
+
+
+def extend(
+    current: Featurized,
+    game: Game,
+    data: ContrastiveDataset,
+    features: Sequence[Feature],
+    *,
+    workers: int = 2,
+    values: BoolMatrix | None = None,
+) -> Extension:
+    """Offer ``features`` to ``current``: they are filtered against its columns too (a new
+    feature that duplicates a kept one is rejected), and the survivors appended."""
+    library, X_new, errors = evaluate_features(game, data, features, workers=workers, values=values)
+    kept, verdicts = filter_features(library, X_new, errors, existing=current.X)
+    if not kept:
+        return Extension(verdicts, [], None)
+    X = np.concatenate([current.X, X_new[:, kept]], axis=1)
+    survivors = library.subset(kept)
+    extended = Featurized(
+        FeatureLibrary([*current.library, *survivors]),
+        X,
+        [*current.verdicts, *verdicts],
+        find_collisions(X, data.y),
+    )
+    return Extension(verdicts, [f.id for f in survivors], extended)
