@@ -50,6 +50,10 @@ class ModelFileError(TwolipError, ValueError):
     """A broken learned-model file."""
 
 
+class SandboxError(TwolipError, RuntimeError):
+    """The sandbox itself cannot run (a worker fails to start, or it is used after close)."""
+
+
 class NoFeaturesError(TwolipError, ValueError):
     """No feature of a library survived filtering, so there is nothing to learn a rule over."""
 

@@ -29,13 +29,10 @@ from twolip.baselines.cap import (
 from twolip.data import TEST_SPLIT, Demonstration, collect_demonstrations
 from twolip.errors import LLMResponseError, OfflineCacheMissError, TwolipError
 from twolip.evaluation import evaluate
-from twolip.features.sandbox import (
-    FeatureSandbox,
-    SandboxLimits,
-    check_policy_source,
-    check_source,
-)
+from twolip.features.sandbox import FeatureSandbox
 from twolip.features.sandbox_worker import SAFE_BUILTIN_NAMES
+from twolip.features.source_check import check_policy_source, check_source
+from twolip.features.workers import SandboxLimits
 from twolip.games import get_game
 from twolip.llm.client import LLMClient
 from twolip.llm.config import LLMConfig

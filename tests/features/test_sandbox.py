@@ -17,16 +17,11 @@ from typing import Any
 import numpy as np
 import pytest
 
-from twolip.errors import InvalidActionError, InvalidGridError, TwolipError
-from twolip.features.sandbox import (
-    FeatureSandbox,
-    SandboxError,
-    SandboxLimits,
-    check_source,
-    neighbors4,
-    neighbors8,
-    out_of_bounds,
-)
+from twolip.errors import InvalidActionError, InvalidGridError, SandboxError, TwolipError
+from twolip.features.sandbox import FeatureSandbox
+from twolip.features.sandbox_worker import neighbors4, neighbors8, out_of_bounds
+from twolip.features.source_check import check_source
+from twolip.features.workers import SandboxLimits
 
 LIMITS = SandboxLimits(memory_mb=256, wall_seconds_per_feature=0.5)
 TOKENS = np.array(["empty", "agent", "wall", "star"], dtype=object)

@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from twolip.features.sandbox import check_source
+from twolip.features.source_check import check_source
 from twolip.games import get_game
 from twolip.induction.replies import (
     SHORTCUT_RULES,

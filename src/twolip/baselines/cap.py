@@ -32,17 +32,15 @@ import numpy as np
 
 from twolip.data import Demonstration
 from twolip.errors import TwolipError
-from twolip.features.sandbox import (
-    FeatureSandbox,
-    SandboxLimits,
-    check_policy_source,
-)
+from twolip.features.sandbox import FeatureSandbox
 from twolip.features.sandbox_worker import (
     HELPERS,
     SAFE_ATTRIBUTES,
     SAFE_BUILTIN_NAMES,
     SAFE_EXCEPTION_NAMES,
 )
+from twolip.features.source_check import check_policy_source
+from twolip.features.workers import SandboxLimits
 from twolip.games import Action, CodeGrid, Game
 from twolip.llm.client import LLMClient
 from twolip.llm.config import Usage

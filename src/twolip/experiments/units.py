@@ -153,7 +153,7 @@ def _twolip_llm(unit: Unit, demo_ids: list[int]) -> MethodOutput:
 def _cap(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     from twolip.baselines.cap import CaPPolicy
     from twolip.data import collect_demonstrations
-    from twolip.features.sandbox import SandboxLimits
+    from twolip.features.workers import SandboxLimits
 
     client = _llm_client(unit)
     game = get_game(unit.task)

@@ -18,7 +18,9 @@ import numpy.typing as npt
 from twolip.data import ContrastiveDataset
 from twolip.features.dsl import Program, ProgramEvaluator, parse_program
 from twolip.features.library import Feature, FeatureLibrary
-from twolip.features.sandbox import FeatureSandbox, SandboxLimits, check_source
+from twolip.features.sandbox import FeatureSandbox
+from twolip.features.source_check import check_source
+from twolip.features.workers import SandboxLimits
 from twolip.games import CodeGrid, Game
 
 BoolMatrix = npt.NDArray[np.bool_]

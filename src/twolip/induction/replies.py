@@ -26,7 +26,7 @@ import numpy as np
 
 from twolip.errors import TwolipError
 from twolip.features.library import Feature, source_log_prior
-from twolip.features.sandbox import MAX_SOURCE_CHARS
+from twolip.features.source_check import MAX_SOURCE_CHARS
 from twolip.llm.views import DIRECTIONS
 
 # ------------------------------------------------------------------------------ placeholders
