@@ -17,13 +17,11 @@ from pathlib import Path
 
 import numpy as np
 
-from twolip.features.dsl import (
-    LPP_OBJECT_TYPES,
-    Program,
-    ProgramEvaluator,
-    enumerate_programs,
-    evaluate_reference,
-)
+from twolip.features.dsl.compiler import ProgramEvaluator
+from twolip.features.dsl.grammar import enumerate_programs
+from twolip.features.dsl.reference import evaluate_reference
+from twolip.features.dsl.syntax import Program
+from twolip.games import get_game
 
 LAYOUTS = Path(__file__).resolve().parents[2] / "shared" / "ggg" / "layouts"
 
@@ -105,7 +103,7 @@ def main() -> None:
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
     for task in ("TwoPileNim", "StopTheFall", "Chase"):
-        tokens = LPP_OBJECT_TYPES[task]
+        tokens = get_game(task).dsl_tokens
         t0 = time.perf_counter()
         programs = enumerate_programs(tokens, args.programs)
         t_enum = time.perf_counter() - t0

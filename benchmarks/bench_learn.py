@@ -18,7 +18,8 @@ import time
 import numpy as np
 
 from twolip.data import build_dataset, collect_demonstrations
-from twolip.features.dsl import LPP_OBJECT_TYPES, enumerate_programs, evaluate_reference
+from twolip.features.dsl.grammar import enumerate_programs
+from twolip.features.dsl.reference import evaluate_reference
 from twolip.features.featurize import featurize
 from twolip.games import get_game
 from twolip.induction.oracle import oracle_library
@@ -65,7 +66,7 @@ def main() -> None:
         for stage, secs in rows:
             print(f"{task:<16} {stage:<34} {secs:>9.2f}")
         # the plain interpreter on a sample of (state, action) examples, all programs
-        programs = enumerate_programs(LPP_OBJECT_TYPES.get(task, game.tokens), args.programs)
+        programs = enumerate_programs(game.dsl_tokens, args.programs)
         rng = np.random.default_rng(0)
         pick = rng.choice(len(data), size=min(args.sample, len(data)), replace=False)
         grids = {s: game.decode(data.states[s]) for s in set(data.state_of[pick].tolist())}

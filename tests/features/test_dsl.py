@@ -10,26 +10,25 @@ import pytest
 
 from tests.conftest import load_ggg
 from twolip.errors import FeatureFileError, InvalidGridError
-from twolip.features.dsl import (
-    LPP_OBJECT_TYPES,
+from twolip.features.dsl.compiler import ProgramEvaluator
+from twolip.features.dsl.grammar import enumerate_programs
+from twolip.features.dsl.parser import parse_program, program_from_tree
+from twolip.features.dsl.reference import evaluate_reference
+from twolip.features.dsl.syntax import (
     AtActionCell,
     AtCellWithValue,
     CellIsValue,
     LocalProgram,
     Program,
-    ProgramEvaluator,
     Scanning,
     Shifted,
     Value,
-    enumerate_programs,
-    evaluate_reference,
-    parse_program,
-    program_from_tree,
 )
+from twolip.games import get_game
 
-STF = LPP_OBJECT_TYPES["StopTheFall"]
+STF = get_game("StopTheFall").dsl_tokens
 NIM = ("empty", "token")
-CHASE = LPP_OBJECT_TYPES["Chase"]
+CHASE = get_game("Chase").dsl_tokens
 TOKEN_SETS = [NIM, STF, CHASE]
 
 
@@ -113,7 +112,7 @@ def test_parse_round_trip() -> None:
     text = (
         "at_cell_with_value('agent', scanning((1, 0), cell_is_value('star'), cell_is_value(None)))"
     )
-    p = parse_program(text, LPP_OBJECT_TYPES["ReachForTheStar"])
+    p = parse_program(text, get_game("ReachForTheStar").dsl_tokens)
     assert p.text == text
     assert p.tree == AtCellWithValue(
         "agent", Scanning((1, 0), CellIsValue("star"), CellIsValue(None))
@@ -175,7 +174,7 @@ def test_masks_match_reference_on_random_grids(tokens: tuple[str, ...]) -> None:
 
 def test_masks_match_reference_on_real_layouts() -> None:
     for task in ("StopTheFall", "Chase", "TwoPileNim"):
-        tokens = LPP_OBJECT_TYPES[task]
+        tokens = get_game(task).dsl_tokens
         programs = enumerate_programs(tokens, 700)
         grid = load_ggg(f"layouts/{task}.json")[0]["grid"]
         codes = np.array([[tokens.index(t) for t in row] for row in grid], dtype=np.int8)

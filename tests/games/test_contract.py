@@ -25,6 +25,8 @@ def test_basic_attributes(task: str) -> None:
     assert "empty" in game.tokens
     assert len({SYMBOLS[t] for t in game.tokens}) == len(game.tokens), "symbols must be unique"
     assert game.rules.strip()
+    dsl = game.dsl_tokens
+    assert len(set(dsl)) == len(dsl) and set(dsl) <= set(game.tokens), "DSL values are tokens"
 
 
 @pytest.mark.parametrize("task", TASKS)

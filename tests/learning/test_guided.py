@@ -9,7 +9,8 @@ import pytest
 
 from twolip.data import ContrastiveDataset, build_dataset, collect_demonstrations
 from twolip.features.collisions import find_collisions
-from twolip.features.dsl import ProgramEvaluator, parse_program
+from twolip.features.dsl.compiler import ProgramEvaluator
+from twolip.features.dsl.parser import parse_program
 from twolip.games import Game, get_game
 from twolip.induction.guided import (
     GuidedProposer,

@@ -16,7 +16,9 @@ import numpy as np
 import numpy.typing as npt
 
 from twolip.data import ContrastiveDataset
-from twolip.features.dsl import Program, ProgramEvaluator, parse_program
+from twolip.features.dsl.compiler import ProgramEvaluator
+from twolip.features.dsl.parser import parse_program
+from twolip.features.dsl.syntax import Program
 from twolip.features.library import Feature, FeatureLibrary
 from twolip.features.sandbox import FeatureSandbox
 from twolip.features.source_check import check_source

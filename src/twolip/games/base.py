@@ -67,6 +67,15 @@ class Game(ABC):
     """True when a built-in opponent replies inside ``step`` (TwoPileNim, CheckmateTactic, Chase)."""
     required_pieces: ClassVar[dict[str, tuple[int, int | None]]] = {}
     """Token -> (min count, max count or None) that every valid state of the task satisfies."""
+    dsl_values: ClassVar[tuple[str, ...] | None] = None
+    """The original's DSL VALUE list (``env_settings.get_object_types``, None omitted), which
+    fixes the oracle DSL's enumeration order: it differs from the token order for Chase and
+    ReachForTheStar, and CheckmateTactic's lacks ``highlighted_black_king``. None: the tokens."""
+
+    @property
+    def dsl_tokens(self) -> tuple[str, ...]:
+        """The tokens in the order the oracle DSL enumerates them (see :attr:`dsl_values`)."""
+        return self.dsl_values if self.dsl_values is not None else self.tokens
 
     def __init__(self) -> None:
         self.code: dict[str, int] = {tok: i for i, tok in enumerate(self.tokens)}

@@ -318,6 +318,17 @@ class Chase(Game):
 
     name = "Chase"
     tokens = _TOKENS
+    dsl_values: ClassVar[tuple[str, ...] | None] = (
+        "empty",
+        "target",
+        "agent",
+        "wall",
+        "drawn",
+        "left_arrow",
+        "right_arrow",
+        "up_arrow",
+        "down_arrow",
+    )
     versus_computer = True
     rules = (
         "You are the agent and must catch the rabbit (target). Clicking an arrow cell moves the "

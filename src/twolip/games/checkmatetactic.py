@@ -300,6 +300,14 @@ class CheckmateTactic(Game):
 
     name: ClassVar[str] = "CheckmateTactic"
     tokens: ClassVar[tuple[str, ...]] = _TOKENS
+    dsl_values: ClassVar[tuple[str, ...] | None] = (
+        "empty",
+        "highlighted_white_queen",
+        "black_king",
+        "highlighted_white_king",
+        "white_king",
+        "white_queen",
+    )
     rules: ClassVar[str] = (
         "You play white (a king and a queen) against a lone black king moved by the computer. "
         "A move takes two clicks: click one of your pieces to select it (the selection cannot be "

@@ -176,6 +176,14 @@ class ReachForTheStar(Game):
 
     name = "ReachForTheStar"
     tokens = _TOKENS
+    dsl_values: ClassVar[tuple[str, ...] | None] = (
+        "empty",
+        "agent",
+        "star",
+        "drawn",
+        "left_arrow",
+        "right_arrow",
+    )
     rules = (
         "Clicking an empty cell drops a block (drawn) that falls until it lands on something. "
         "Clicking the left or right arrow moves the agent one cell that way if that cell is "

@@ -56,6 +56,8 @@ class ReachTheCorner(ReachForTheStar):
     """ReachTheCorner: climb a full-height staircase to the star in a top corner."""
 
     name = "ReachTheCorner"
+    dsl_values = None
+    """Not a task of the original: the oracle DSL enumerates over the tokens in their order."""
     rules = (
         "The goal is the star in a top corner of the grid, on the far side from where the agent "
         "starts. Clicking an empty cell drops a block (drawn) that falls until it lands on "

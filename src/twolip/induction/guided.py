@@ -34,16 +34,16 @@ from scipy.sparse import csr_matrix
 
 from twolip.data import ContrastiveDataset
 from twolip.features.collisions import bucket_ids
-from twolip.features.dsl import (
+from twolip.features.dsl.compiler import ProgramEvaluator
+from twolip.features.dsl.grammar import enumerate_programs
+from twolip.features.dsl.syntax import (
     AtActionCell,
     AtCellWithValue,
     CellIsValue,
     LocalProgram,
     Program,
-    ProgramEvaluator,
     Scanning,
     Shifted,
-    enumerate_programs,
 )
 from twolip.features.engine import remember_programs
 from twolip.features.library import Feature, dsl_feature

@@ -1,6 +1,6 @@
 """Numpy kernel that evaluates a compiled set of DSL programs at every cell of a state at once.
 
-:class:`twolip.features.dsl.ProgramEvaluator` compiles programs into a :class:`MaskPlan`: every
+:class:`twolip.features.dsl.compiler.ProgramEvaluator` compiles programs into a :class:`MaskPlan`: every
 distinct local program becomes one *slot*, a Boolean plane over the grid padded by a margin, and
 slots are grouped (by dependency level, kind and direction) so that each group is a few whole-stack
 numpy operations. This module knows nothing of program syntax.

@@ -1,0 +1,1 @@
+"""The oracle DSL of Logical Program Policies: syntax, grammar, parser, compiler, kernel."""

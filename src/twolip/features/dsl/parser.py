@@ -1,0 +1,132 @@
+"""Parsing canonical DSL program text back into a :class:`Program`, without evaluating it."""
+
+from __future__ import annotations
+
+import ast
+from collections.abc import Sequence
+
+from twolip.errors import FeatureFileError
+from twolip.features.dsl.grammar import log_prior_of
+from twolip.features.dsl.syntax import (
+    AtActionCell,
+    AtCellWithValue,
+    CellIsValue,
+    Condition,
+    Direction,
+    LocalProgram,
+    Program,
+    Root,
+    Scanning,
+    Shifted,
+    Value,
+    format_tree,
+    format_value,
+    value_list,
+    values_of,
+)
+
+MAX_STEP = 64
+"""Largest direction component accepted by the parser (grids are at most 64 wide)."""
+
+
+class _Parser:
+    def __init__(self, text: str, values: tuple[Value, ...]) -> None:
+        self.text = text
+        self.values = values
+
+    def error(self, why: str) -> FeatureFileError:
+        return FeatureFileError(f"bad DSL program {self.text!r}: {why}")
+
+    def call(self, node: ast.expr, names: tuple[str, ...]) -> tuple[str, list[ast.expr]]:
+        if not (isinstance(node, ast.Call) and isinstance(node.func, ast.Name)):
+            raise self.error(f"expected a call to one of {', '.join(names)}")
+        name = node.func.id
+        if name not in names:
+            raise self.error(f"{name!r} is not allowed here; expected one of {', '.join(names)}")
+        if node.keywords:
+            raise self.error(f"{name} takes positional arguments only")
+        arity = {"at_cell_with_value": 2, "at_action_cell": 1, "shifted": 2, "cell_is_value": 1}
+        want = arity.get(name, 3)
+        if len(node.args) != want:
+            raise self.error(f"{name} takes {want} argument(s), got {len(node.args)}")
+        return name, list(node.args)
+
+    def root(self, node: ast.expr) -> Root:
+        name, args = self.call(node, ("at_action_cell", "at_cell_with_value"))
+        if name == "at_action_cell":
+            return AtActionCell(self.local(args[0]))
+        return AtCellWithValue(self.value(args[0]), self.local(args[1]))
+
+    def local(self, node: ast.expr) -> LocalProgram:
+        name, args = self.call(node, ("cell_is_value", "scanning", "shifted"))
+        if name == "shifted":
+            return Shifted(self.direction(args[0]), self.condition(args[1]))
+        return self.condition(node)
+
+    def condition(self, node: ast.expr) -> Condition:
+        name, args = self.call(node, ("cell_is_value", "scanning"))
+        if name == "cell_is_value":
+            return CellIsValue(self.value(args[0]))
+        return Scanning(self.direction(args[0]), self.local(args[1]), self.local(args[2]))
+
+    def value(self, node: ast.expr) -> Value:
+        if (
+            isinstance(node, ast.Constant)
+            and (node.value is None or isinstance(node.value, str))
+            and node.value in self.values
+        ):
+            value: Value = node.value
+            return value
+        shown = ast.unparse(node)
+        allowed = ", ".join(format_value(v) for v in self.values)
+        raise self.error(f"unknown value {shown}; expected one of {allowed}")
+
+    def integer(self, node: ast.expr) -> int:
+        sign = 1
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub | ast.UAdd):
+            sign = -1 if isinstance(node.op, ast.USub) else 1
+            node = node.operand
+        if (
+            isinstance(node, ast.Constant)
+            and isinstance(node.value, int)
+            and not isinstance(node.value, bool)
+        ):
+            return sign * node.value
+        raise self.error(f"expected an integer direction component, got {ast.unparse(node)}")
+
+    def direction(self, node: ast.expr) -> Direction:
+        if not (isinstance(node, ast.Tuple) and len(node.elts) == 2):
+            raise self.error(f"expected a direction (row, col), got {ast.unparse(node)}")
+        d = (self.integer(node.elts[0]), self.integer(node.elts[1]))
+        if d == (0, 0) or max(abs(d[0]), abs(d[1])) > MAX_STEP:
+            raise self.error(f"direction {d} must be nonzero with components within ±{MAX_STEP}")
+        return d
+
+
+def program_from_tree(tree: Root, tokens: Sequence[str]) -> Program:
+    """The :class:`Program` of a hand-built syntax tree (its text and prior computed)."""
+    values = value_list(tokens)
+    bad = [v for v in values_of(tree) if v not in values]
+    if bad:
+        raise FeatureFileError(f"value {bad[0]!r} is not one of the tokens {', '.join(tokens)}")
+    return Program(format_tree(tree), log_prior_of(tree, values), tree)
+
+
+def parse_program(text: str, tokens: Sequence[str]) -> Program:
+    """Parse canonical program text (the inverse of :attr:`Program.text`); never evaluates it.
+
+    Raises :class:`FeatureFileError` on text outside the grammar or a value not in ``tokens``.
+    """
+    values = value_list(tokens)
+    if not isinstance(text, str):
+        raise FeatureFileError(f"bad DSL program {text!r}: expected a string")
+    parser = _Parser(text, values)
+    try:
+        expr = ast.parse(text.strip(), mode="eval").body
+    except (SyntaxError, ValueError, RecursionError, MemoryError) as exc:
+        raise parser.error(f"not a valid expression ({type(exc).__name__})") from None
+    try:
+        tree = parser.root(expr)
+    except RecursionError:
+        raise parser.error("nested too deeply") from None
+    return Program(format_tree(tree), log_prior_of(tree, values), tree)

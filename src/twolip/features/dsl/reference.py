@@ -1,0 +1,58 @@
+"""A plain interpreter of DSL programs for one (state, click): the semantics, line by line.
+
+Slow on purpose; the tests and the benchmark hold the compiled evaluator against it.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+from twolip.features.dsl.kernel import SCAN_TIMEOUT
+from twolip.features.dsl.syntax import AtActionCell, CellIsValue, LocalProgram, Program, Shifted
+
+
+def evaluate_reference(program: Program, grid: Any, action: tuple[int, int]) -> bool:
+    """Plain interpreter for one (state, click), mirroring the original primitives line by line.
+
+    ``grid`` holds token strings. Slow; the tests and the benchmark compare
+    :class:`ProgramEvaluator` against it.
+    """
+    obs = np.asarray(grid, dtype=object)
+    tree = program.tree
+    if isinstance(tree, AtActionCell):
+        return _ref_local(tree.local_program, (int(action[0]), int(action[1])), obs)
+    cell: tuple[int, int] | None = None
+    if tree.value is not None:
+        matches = np.argwhere(obs == tree.value)
+        if len(matches):
+            cell = (int(matches[0][0]), int(matches[0][1]))
+    return _ref_local(tree.local_program, cell, obs)
+
+
+def _out_of_bounds(cell: tuple[int, int], shape: tuple[int, ...]) -> bool:
+    return cell[0] < 0 or cell[1] < 0 or cell[0] >= shape[0] or cell[1] >= shape[1]
+
+
+def _ref_local(node: LocalProgram, cell: tuple[int, int] | None, obs: npt.NDArray[Any]) -> bool:
+    if isinstance(node, CellIsValue):
+        focus = None if cell is None or _out_of_bounds(cell, obs.shape) else obs[cell]
+        return bool(focus == node.value)
+    dr, dc = node.direction
+    if isinstance(node, Shifted):
+        return _ref_local(
+            node.condition, None if cell is None else (cell[0] + dr, cell[1] + dc), obs
+        )
+    if cell is None:
+        return False
+    for _ in range(SCAN_TIMEOUT):
+        cell = (cell[0] + dr, cell[1] + dc)
+        if _ref_local(node.true_condition, cell, obs):
+            return True
+        if _ref_local(node.false_condition, cell, obs):
+            return False
+        if _out_of_bounds(cell, obs.shape):
+            return False
+    return False
