@@ -14,7 +14,7 @@ from pathlib import Path
 
 from twolip.data import collect_demonstrations
 from twolip.games import TASKS, get_game
-from twolip.induction.llm_proposer import initial_prompt
+from twolip.induction.prompting import initial_prompt
 
 DEMOS = (0, 1, 2)
 PROMPT_CHARS = 24_000

@@ -20,15 +20,10 @@ from twolip.errors import LLMResponseError, OfflineCacheMissError, TwolipError
 from twolip.features.collisions import find_collisions
 from twolip.features.library import Feature, FeatureLibrary
 from twolip.games import Game, get_game
-from twolip.induction.llm_proposer import (
-    LLMProposer,
-    encode_collisions,
-    initial_prompt,
-    library_text,
-    representatives,
-    source_excerpt,
-)
+from twolip.induction.evidence import encode_collisions, representatives
+from twolip.induction.llm_proposer import LLMProposer
 from twolip.induction.loop import RepairRequest, induce_library
+from twolip.induction.prompting import initial_prompt, library_text, source_excerpt
 from twolip.llm.client import LLMClient
 from twolip.llm.config import LLMConfig
 

@@ -13,12 +13,8 @@ the loop turns into a clean stop. Every prompt and reply is written to ``transcr
 
 from __future__ import annotations
 
-import ast
-import re
-import string
 from collections.abc import Sequence
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Any
 
@@ -27,274 +23,38 @@ import numpy.typing as npt
 
 from twolip.data import ContrastiveDataset, Demonstration
 from twolip.errors import TwolipError
-from twolip.features.collisions import Bucket
 from twolip.features.library import Feature
-from twolip.games import CodeGrid, Game
+from twolip.games import Game
+from twolip.induction.evidence import encode_collisions
 from twolip.induction.loop import RepairRequest
+from twolip.induction.prompting import (
+    Messages,
+    chat,
+    common_values,
+    initial_messages,
+    library_text,
+    load_prompt,
+    names_text,
+    reprompt,
+)
 from twolip.induction.replies import (
-    K_VALUES,
     MAX_EXPANSIONS_PER_TEMPLATE,
     MAX_FEATURES_PER_REPLY,
     Proposal,
     ReplyError,
     read_reply,
-    shortcut_rules_text,
 )
 from twolip.llm.client import LLMClient
 from twolip.llm.config import Usage
 from twolip.llm.encoding import (
     check_demo_tokens,
-    encode_demonstrations,
-    environment_description,
-    feature_interface,
 )
 from twolip.llm.transcripts import TranscriptWriter
-from twolip.llm.views import DIRECTIONS, click_text, grid_text, state_differences
 
-Messages = list[dict[str, Any]]
-
-POSITIVES_PER_BUCKET = 2
-NEGATIVES_PER_BUCKET = 3
 LIBRARY_SHARE = 0.3
 """Largest part of the repair prompt's free budget the current-library listing may take."""
 MEMORY_CHARS = 2000
-MAX_TRUE_FEATURES_CHARS = 1200
 TRANSCRIPT_FILE = "transcript.jsonl"
-
-
-# ------------------------------------------------------------------------------ prompts
-def load_prompt(name: str) -> tuple[string.Template, string.Template]:
-    """The (system, user) templates of a prompt file shipped in ``induction/prompts``."""
-    text = resources.files("twolip.induction").joinpath("prompts", name).read_text("utf-8")
-    parts = re.split(r"^\[(system|user)\][ \t]*\n", text, flags=re.MULTILINE)
-    sections = dict(zip(parts[1::2], parts[2::2], strict=True))
-    if set(sections) != {"system", "user"}:
-        raise ValueError(f"prompt {name}: expected a [system] and a [user] section")
-    return string.Template(sections["system"].strip()), string.Template(sections["user"].strip())
-
-
-def placeholders_text(game: Game) -> str:
-    """What each template placeholder ranges over in this game."""
-    tokens = ", ".join(repr(t) for t in game.tokens)
-    dirs = ", ".join(f"({dr}, {dc}) {name}" for name, dr, dc in DIRECTIONS)
-    ks = ", ".join(str(k) for k in K_VALUES)
-    return "\n".join(
-        [
-            f"- ${{TOKEN}}, ${{TOKEN_A}}, ${{TOKEN_B}}: a token as a quoted string literal, one of "
-            f"{tokens}; e.g. s[r][c] == ${{TOKEN}}. TOKEN_A and TOKEN_B never take the same token.",
-            f"- ${{DIR}}: a direction as a tuple literal (dr, dc), one of {dirs}; e.g. "
-            "dr, dc = ${DIR}.",
-            f"- ${{K}}: a small integer, one of {ks}; e.g. for k in range(1, ${{K}} + 1).",
-        ]
-    )
-
-
-def _common(game: Game, demos: Sequence[Demonstration]) -> dict[str, str]:
-    return {
-        "environment": environment_description(game, demos),
-        "interface": feature_interface(),
-        "placeholders": placeholders_text(game),
-        "shortcut_rules": shortcut_rules_text("  - "),
-        "max_per_template": str(MAX_EXPANSIONS_PER_TEMPLATE),
-        "max_total": str(MAX_FEATURES_PER_REPLY),
-    }
-
-
-def _messages(system: str, user: str) -> Messages:
-    return [{"role": "system", "content": system}, {"role": "user", "content": user}]
-
-
-def _initial(
-    game: Game, demos: Sequence[Demonstration], prompt_chars: int
-) -> tuple[Messages, list[str]]:
-    system_t, user_t = load_prompt("feature_generation.txt")
-    values = _common(game, demos)
-    system = system_t.substitute(values)
-    fixed = len(system) + len(user_t.substitute(values, demonstrations=""))
-    encoded = encode_demonstrations(game, demos, max(0, prompt_chars - fixed))
-    user = user_t.substitute(values, demonstrations=encoded.text)
-    return _messages(system, user), encoded.omitted
-
-
-def initial_prompt(
-    game: Game, demos: Sequence[Demonstration], prompt_chars: int = 24_000
-) -> Messages:
-    """The initial feature-generation prompt (E.1) as chat messages.
-
-    The demonstrations get what ``prompt_chars`` leaves after the fixed text, so the messages
-    stay within ``prompt_chars`` characters unless the fixed text alone is longer.
-    """
-    return _initial(game, demos, prompt_chars)[0]
-
-
-# ------------------------------------------------------------------------------ library text
-def _family(name: str) -> tuple[str, str]:
-    """``name[token=empty]`` -> (``name``, ``token=empty``)."""
-    if name.endswith("]") and "[" in name:
-        base, _, rest = name.partition("[")
-        return base, rest[:-1]
-    return name, ""
-
-
-def source_excerpt(source: str, limit: int = 160) -> str:
-    """The body of a feature on one line (def line and docstring left out)."""
-    lines = source.strip().splitlines()
-    start = 1 if lines and lines[0].lstrip().startswith("def ") else 0
-    try:
-        fn = next(n for n in ast.parse(source).body if isinstance(n, ast.FunctionDef))
-    except (SyntaxError, ValueError, RecursionError, MemoryError, StopIteration):
-        fn = None
-    if fn is not None and fn.body:
-        body = fn.body
-        if (
-            len(body) > 1
-            and isinstance(body[0], ast.Expr)
-            and isinstance(body[0].value, ast.Constant)
-            and isinstance(body[0].value.value, str)
-        ):
-            body = body[1:]
-        lines = source.splitlines()
-        start = body[0].lineno - 1
-    text = "; ".join(ln.strip() for ln in lines[start:] if ln.strip())
-    return text if len(text) <= limit else text[: limit - 3] + "..."
-
-
-def _families(n: int) -> str:
-    return "family" if n == 1 else "families"
-
-
-def library_text(library: Sequence[Feature], budget: int) -> str:
-    """The current library by family: name, variants, description and a code excerpt."""
-    if not library:
-        return "The library is empty."
-    families: dict[str, list[Feature]] = {}
-    for f in library:
-        families.setdefault(_family(f.name)[0], []).append(f)
-    head = (
-        f"{len(library)} feature(s) in {len(families)} {_families(len(families))}; "
-        "name[variants]: description."
-    )
-    lines = [head]
-    used = len(head)
-    for shown, (base, members) in enumerate(families.items()):
-        variants = "|".join(v for v in (_family(f.name)[1] for f in members) if v)
-        if len(variants) > 120:
-            variants = variants[:117] + "..."
-        first = members[0]
-        label = f"{base}[{variants}]" if variants else base
-        count = f" ({len(members)} variants)" if len(members) > 1 else ""
-        desc = (first.description or "(no description)").strip()
-        desc = desc if len(desc) <= 200 else desc[:197] + "..."
-        code = source_excerpt(first.source) if first.kind == "source" else first.source[:160]
-        line = f"- {label}{count}: {desc} Code: `{code}`"
-        left = len(families) - shown
-        tail = f"(and {left} more {_families(left)} not shown)"
-        if used + len(line) + 1 + len(tail) + 1 > budget and shown:
-            lines.append(tail)
-            break
-        lines.append(line)
-        used += len(line) + 1
-    return "\n".join(lines)
-
-
-def _names_text(names: Sequence[str], budget: int) -> str:
-    out: list[str] = []
-    used = 0
-    for i, name in enumerate(names):
-        if used + len(name) + 2 > budget:
-            out.append(f"and {len(names) - i} more")
-            break
-        out.append(name)
-        used += len(name) + 2
-    return ", ".join(out) if out else "none"
-
-
-# ------------------------------------------------------------------------------ examples
-@dataclass(frozen=True)
-class _Example:
-    label: str  # P1, N2...
-    row: int
-    state: int
-    cell: tuple[int, int]
-    positive: bool
-
-
-def _state_distance(a: CodeGrid, b: CodeGrid) -> int:
-    """Cells that differ; boards of different sizes count as differing everywhere and more."""
-    if a.shape != b.shape:
-        return max(a.size, b.size) + 1
-    return int(np.count_nonzero(a != b))
-
-
-def representatives(
-    data: ContrastiveDataset,
-    bucket: Bucket,
-    n_pos: int = POSITIVES_PER_BUCKET,
-    n_neg: int = NEGATIVES_PER_BUCKET,
-) -> tuple[list[int], list[int]]:
-    """Representative positive and negative rows of a mixed bucket.
-
-    Positives: the bucket's first, then the one from another state that differs most from its
-    state. Negatives: first those in the same state as a chosen positive (the click nearest to
-    that positive's click, then clicks far from those already chosen), leaving one slot when
-    other states have negatives; then negatives from the states that differ most from the first
-    positive's state. Ties go to the lower row, so the choice is deterministic.
-    """
-    rows = bucket.rows
-    pos = [int(r) for r in rows[data.y[rows]]]
-    neg = [int(r) for r in rows[~data.y[rows]]]
-    if not pos or not neg:
-        return pos[:n_pos], neg[:n_neg]
-    first = pos[0]
-    s0 = int(data.state_of[first])
-    chosen_pos = [first]
-    distance_cache: dict[int, int] = {}
-
-    def dist(s: int) -> int:
-        if s not in distance_cache:
-            distance_cache[s] = _state_distance(data.states[s0], data.states[s])
-        return distance_cache[s]
-
-    others = [r for r in pos[1:] if int(data.state_of[r]) != s0]
-    if others:
-        chosen_pos.append(max(others, key=lambda r: (dist(int(data.state_of[r])), -r)))
-    for r in pos[1:]:
-        if len(chosen_pos) >= n_pos:
-            break
-        if r not in chosen_pos:
-            chosen_pos.append(r)
-    chosen_pos = chosen_pos[:n_pos]
-
-    pos_state = {int(data.state_of[r]): r for r in reversed(chosen_pos)}
-    same = [r for r in neg if int(data.state_of[r]) in pos_state]
-    other = [r for r in neg if int(data.state_of[r]) not in pos_state]
-    room = n_neg - 1 if other else n_neg
-    chosen: list[int] = []
-    if same:
-        cells = data.cells
-
-        def gap(r: int, to: int) -> int:
-            return int(np.abs(cells[r] - cells[to]).sum())
-
-        nearest = min(same, key=lambda r: (gap(r, pos_state[int(data.state_of[r])]), r))
-        chosen.append(nearest)
-        while len(chosen) < min(room, len(same)):
-            rest = [r for r in same if r not in chosen]
-            chosen.append(max(rest, key=lambda r: (min(gap(r, c) for c in chosen), -r)))
-    ranked = sorted(other, key=lambda r: (-dist(int(data.state_of[r])), r))
-    picked_states: set[int] = set()
-    for r in ranked:  # one per state first, so the examples show different boards
-        if len(chosen) >= n_neg:
-            break
-        if int(data.state_of[r]) not in picked_states:
-            chosen.append(r)
-            picked_states.add(int(data.state_of[r]))
-    for r in [*ranked, *same]:
-        if len(chosen) >= n_neg:
-            break
-        if r not in chosen:
-            chosen.append(r)
-    return chosen_pos, chosen[:n_neg]
 
 
 # ------------------------------------------------------------------------------ transcripts
@@ -371,7 +131,7 @@ class LLMProposer:
     def initial(self, game: Game, data: ContrastiveDataset) -> list[Feature]:
         """Prompt E.1 with the encoded demonstrations; the features' origin is ``initial``."""
         self._check_game(game)
-        messages, omitted = _initial(game, self.demos, self.prompt_chars)
+        messages, omitted = initial_messages(game, self.demos, self.prompt_chars)
         features, proposals, gave_up = self._ask(
             0, messages, game, origin="initial", id_prefix="f", taken=(), existing=(), notes=omitted
         )
@@ -392,7 +152,7 @@ class LLMProposer:
         game = request.game
         self._check_game(game)
         self._settle(request)
-        messages, omitted = self._repair_messages(request)
+        messages, omitted = self._repairchat(request)
         k = request.round
         features, proposals, gave_up = self._ask(
             k,
@@ -478,7 +238,7 @@ class LLMProposer:
                 conversation = [
                     *conversation,
                     {"role": "assistant", "content": reply.text},
-                    {"role": "user", "content": _reprompt(str(exc))},
+                    {"role": "user", "content": reprompt(str(exc))},
                 ]
                 continue
             record["reply_notes"] = read.notes
@@ -515,7 +275,7 @@ class LLMProposer:
         for m in self._memory[-8:]:
             what = f"proposed {len(m.ids)} feature(s)"
             if m.names:
-                what += f" ({_names_text(m.names, 240)})"
+                what += f" ({names_text(m.names, 240)})"
             if m.gave_up:
                 line = f"no usable reply after {self.max_attempts} attempt(s)"
             elif m.round == 0:
@@ -532,17 +292,16 @@ class LLMProposer:
                 )
             if m.shortcut_rejected:
                 line += (
-                    f"; rejected by the anti-shortcut rules: "
-                    f"{_names_text(m.shortcut_rejected, 200)}"
+                    f"; rejected by the anti-shortcut rules: {names_text(m.shortcut_rejected, 200)}"
                 )
             label = "Initial library" if m.round == 0 else f"Round {m.round}"
             lines.append(f"- {label}: {line}.")
         text = "\n".join(lines) if lines else "This is the first repair round."
         return text if len(text) <= MEMORY_CHARS else "..." + text[-(MEMORY_CHARS - 3) :]
 
-    def _repair_messages(self, request: RepairRequest) -> tuple[Messages, list[str]]:
+    def _repairchat(self, request: RepairRequest) -> tuple[Messages, list[str]]:
         system_t, user_t = load_prompt("collision_repair.txt")
-        values = _common(request.game, self.demos)
+        values = common_values(request.game, self.demos)
         values["round"] = str(request.round)
         memory = self._memory_text()
         system = system_t.substitute(values)
@@ -551,7 +310,7 @@ class LLMProposer:
         library = library_text(request.library, max(200, int(free * LIBRARY_SHARE)))
         evidence, omitted = encode_collisions(request, self.demos, max(0, free - len(library)))
         user = user_t.substitute(values, library=library, memory=memory, evidence=evidence)
-        return _messages(system, user), omitted
+        return chat(system, user), omitted
 
     # -------------------------------------------------------------------------- transcripts
     def _write(self, record: dict[str, Any]) -> None:
@@ -561,14 +320,6 @@ class LLMProposer:
             self._transcript.write_text(name, _readable(record))
         else:
             self._transcript.write_text(name, f"\n=== {record['error']} ===\n", append=True)
-
-
-def _reprompt(error: str) -> str:
-    return (
-        f"Your reply could not be used: {error}\n"
-        'Reply again with only one JSON object {"features": [{"id": "...", "name": "...", '
-        '"description": "...", "source": "def f(s, a):\\n    ..."}]} and no other text.'
-    )
 
 
 def _readable(record: dict[str, Any]) -> str:
@@ -589,153 +340,3 @@ def _readable(record: dict[str, Any]) -> str:
         ]
         parts.append("--- proposals ---\n" + "\n".join(lines))
     return "\n\n".join(parts) + "\n"
-
-
-# ------------------------------------------------------------------------------ evidence
-def _demo_steps(data: ContrastiveDataset) -> npt.NDArray[np.int64]:
-    """Step index of every state within its demonstration."""
-    steps = np.zeros(len(data.states), dtype=np.int64)
-    for s in range(1, len(data.states)):
-        same = data.state_demo[s] == data.state_demo[s - 1]
-        steps[s] = steps[s - 1] + 1 if same else 0
-    return steps
-
-
-def encode_collisions(
-    request: RepairRequest, demos: Sequence[Demonstration], budget: int
-) -> tuple[str, list[str]]:
-    """The top buckets' examples as text of at most ``budget`` characters, and what was cut.
-
-    Cuts, in order, until it fits: full grids but the first of each bucket; all full grids;
-    examples down to 1 positive and 2 negatives, then 1 and 1; buckets from the last; the text.
-    """
-    buckets = request.collisions.mixed[: max(1, request.top_buckets)]
-    if not buckets:
-        return "No mixed buckets remain.", []
-    levels: list[tuple[str, int, int, int]] = [
-        ("all", POSITIVES_PER_BUCKET, NEGATIVES_PER_BUCKET, len(buckets)),
-        ("first", POSITIVES_PER_BUCKET, NEGATIVES_PER_BUCKET, len(buckets)),
-        ("none", POSITIVES_PER_BUCKET, NEGATIVES_PER_BUCKET, len(buckets)),
-        ("none", 1, 2, len(buckets)),
-        ("none", 1, 1, len(buckets)),
-    ]
-    levels.extend(("none", 1, 1, m) for m in range(len(buckets) - 1, 0, -1))
-    notes_for = {
-        "first": "full grids shown only for the first state of each bucket",
-        "none": "no full grids shown",
-    }
-    steps = _demo_steps(request.data)
-    text = ""
-    notes: list[str] = []
-    for grids, n_pos, n_neg, n_buckets in levels:
-        notes = []
-        if grids in notes_for:
-            notes.append(notes_for[grids])
-        if (n_pos, n_neg) != (POSITIVES_PER_BUCKET, NEGATIVES_PER_BUCKET):
-            notes.append(f"at most {n_pos} positive and {n_neg} negative example(s) per bucket")
-        if n_buckets < len(buckets):
-            notes.append(f"only the first {n_buckets} of {len(buckets)} buckets shown")
-        blocks = [
-            _bucket_text(request, demos, steps, i, b, grids, n_pos, n_neg)
-            for i, b in enumerate(buckets[:n_buckets])
-        ]
-        header = (
-            f"{request.collisions.n_mixed} mixed bucket(s) in all, {request.collisions.n_pairs} "
-            f"positive-negative pair(s), R* = {request.collisions.r_star:.4f}. The top "
-            f"{len(buckets)} by pairs follow."
-        )
-        if notes:
-            header += " Omitted to fit the prompt budget: " + "; ".join(notes) + "."
-        text = "\n\n".join([header, *blocks])
-        if len(text) <= budget:
-            return text, notes
-    marker = "\n[... collision evidence cut here to fit the prompt budget]"
-    cut = max(0, budget - len(marker))
-    notes.append(f"the text after character {cut} was cut")
-    return (text[:cut] + marker)[: max(0, budget)], notes
-
-
-def _bucket_text(
-    request: RepairRequest,
-    demos: Sequence[Demonstration],
-    steps: npt.NDArray[np.int64],
-    index: int,
-    bucket: Bucket,
-    grids: str,
-    n_pos: int,
-    n_neg: int,
-) -> str:
-    data, game, library = request.data, request.game, request.library
-    pos, neg = representatives(data, bucket, n_pos, n_neg)
-    examples = [
-        _Example(f"P{i + 1}", r, int(data.state_of[r]), _cell(data, r), True)
-        for i, r in enumerate(pos)
-    ] + [
-        _Example(f"N{i + 1}", r, int(data.state_of[r]), _cell(data, r), False)
-        for i, r in enumerate(neg)
-    ]
-    true_names = [library[int(j)].name for j in np.flatnonzero(request.X[bucket.rows[0]])]
-    lines = [
-        f"## Bucket {index + 1}: {bucket.n_pos} expert click(s) and {bucket.n_neg} other "
-        f"click(s) share one feature vector ({bucket.pairs} pair(s)).",
-        "Features true on every example of this bucket: "
-        + _names_text(true_names, MAX_TRUE_FEATURES_CHARS)
-        + ("; every other feature is false." if true_names else " (all features are false)."),
-    ]
-    letters: dict[int, str] = {}
-    n_demos = int(data.state_demo.max()) + 1 if len(data.state_demo) else 0
-    for ex in examples:
-        if ex.state not in letters:
-            letters[ex.state] = chr(ord("A") + len(letters))
-            d = int(data.state_demo[ex.state])
-            where = f"demonstration {d + 1}, step {int(steps[ex.state])}"
-            if len(demos) == n_demos:
-                where += f" (instance {demos[d].instance_id})"
-            codes = data.states[ex.state]
-            lines.append(
-                f"State {letters[ex.state]} = {where}, {codes.shape[0]}x{codes.shape[1]} grid."
-            )
-            if grids == "all" or (grids == "first" and len(letters) == 1):
-                lines.append(grid_text(game, codes))
-        codes = data.states[ex.state]
-        tok = game.tokens[int(codes[ex.cell])]
-        kind = "positive: the expert's click" if ex.positive else "negative: not the expert's"
-        lines.append(
-            f"{ex.label} ({kind}) in state {letters[ex.state]}: click "
-            f"({ex.cell[0]}, {ex.cell[1]}), which holds {tok}"
-        )
-        lines.append(click_text(game, codes, ex.cell))
-        if ex is not examples[0]:
-            ref = examples[0]
-            ref_tok = game.tokens[int(data.states[ref.state][ref.cell])]
-            if ex.state == ref.state:
-                diff = (
-                    f"same state as {ref.label}; clicked {tok} vs {ref_tok}; offset from "
-                    f"{ref.label}'s click ({ex.cell[0] - ref.cell[0]:+d}, "
-                    f"{ex.cell[1] - ref.cell[1]:+d})"
-                )
-            else:
-                a, b = letters[ref.state], letters[ex.state]
-                states_diff = state_differences(game, data.states[ref.state], codes)
-                if codes.shape == data.states[ref.state].shape:
-                    states_diff = f"(as token in {a}/token in {b}) {states_diff}"
-                diff = f"clicked {tok} vs {ref_tok}; board {b} vs board {a}: {states_diff}"
-            lines.append(f"    compared with {ref.label}: {diff}")
-    return "\n".join(lines)
-
-
-def _cell(data: ContrastiveDataset, row: int) -> tuple[int, int]:
-    r, c = data.cells[row]
-    return int(r), int(c)
-
-
-__all__ = [
-    "LLMProposer",
-    "encode_collisions",
-    "initial_prompt",
-    "library_text",
-    "load_prompt",
-    "placeholders_text",
-    "representatives",
-    "source_excerpt",
-]
