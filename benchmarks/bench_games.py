@@ -13,7 +13,7 @@ from collections.abc import Callable
 from functools import partial
 
 from twolip.games import TASKS, Game, get_game, rollout_codes
-from twolip.games.base import Action, CodeGrid
+from twolip.games.grids import Action, CodeGrid
 
 Episode = tuple[CodeGrid, list[Action]]
 

@@ -156,3 +156,46 @@ def test_learn_guided_records_the_strategy_it_chose(tmp_path: Path) -> None:
     first_best = next(t["strategy"] for t in trials if t["held_out_accuracy"] == best)
     assert stats["strategy"] == first_best
     assert f"strategy {first_best}," in stats["feature_source"]
+
+
+def _broken_show(args: object) -> int:
+    raise RuntimeError("a deliberate bug")
+
+
+def test_a_bug_is_not_a_usage_error(
+    model: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Only TwolipError means bad input (exit 2); anything else says it is a bug and where its
+    traceback went (exit 1), or raises with TWOLIP_DEBUG=1."""
+    import twolip.cli
+
+    monkeypatch.setattr(twolip.cli, "cmd_show", _broken_show)
+    monkeypatch.delenv("TWOLIP_DEBUG", raising=False)
+    assert main(["show", str(model)]) == 1
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "internal error" in err and "a deliberate bug" in err
+    log = Path(err.split("traceback is in ")[1].split(" ")[0])
+    try:
+        assert "Traceback" in log.read_text() and "_broken_show" in log.read_text()
+    finally:
+        log.unlink()
+    monkeypatch.setenv("TWOLIP_DEBUG", "1")
+    with pytest.raises(RuntimeError, match="deliberate"):
+        main(["show", str(model)])
+
+
+def test_a_typed_error_is_one_line_and_exit_2(
+    model: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from twolip.errors import InvalidSettingsError
+
+    def bad(args: object) -> int:
+        raise InvalidSettingsError("expected a count >= 1, got 0; pass --top 1 or more")
+
+    import twolip.cli
+
+    monkeypatch.setattr(twolip.cli, "cmd_show", bad)
+    assert main(["show", str(model)]) == 2
+    assert capsys.readouterr().err == (
+        "twolip: error: expected a count >= 1, got 0; pass --top 1 or more\n"
+    )

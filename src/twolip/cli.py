@@ -1,4 +1,5 @@
-"""The ``twolip`` command line. Bad arguments and bad files exit with status 2 and one message."""
+"""The ``twolip`` command line. Bad arguments and bad files exit with status 2 and one message;
+anything else is a bug and says so (see :func:`main`)."""
 
 from __future__ import annotations
 
@@ -14,14 +15,10 @@ from typing import Any
 
 import numpy as np
 
-from twolip.errors import TwolipError
+from twolip.errors import TwolipError, UsageError
 from twolip.llm.config import DEFAULT_MODEL
 
 DEFAULT_PROGRAMS = 2000
-
-
-class CliError(TwolipError):
-    """A command-line usage problem found after parsing."""
 
 
 def _parse_ids(text: str) -> list[int]:
@@ -128,7 +125,9 @@ def _llm_configured(args: argparse.Namespace) -> bool:
 def _resolve_proposer(args: argparse.Namespace) -> str:
     if args.proposer is not None:
         if args.proposer == "dsl" and args.features is not None:
-            raise CliError("--proposer dsl enumerates the grammar; it cannot start from --features")
+            raise UsageError(
+                "--proposer dsl enumerates the grammar; it cannot start from --features"
+            )
         return str(args.proposer)
     if args.programs is not None:
         return "dsl"
@@ -143,7 +142,7 @@ def _demo_ids(args: argparse.Namespace, default_count: int) -> list[int]:
     if args.demos is not None:
         bad = [i for i in args.demos if not 0 <= i < 20]
         if bad:
-            raise CliError(f"--demos: no canonical instance {bad[0]}; expected numbers 0..19")
+            raise UsageError(f"--demos: no canonical instance {bad[0]}; expected numbers 0..19")
         return sorted(set(args.demos))
     return choose_demonstrations(args.num_demos or default_count, args.seed)
 
@@ -310,7 +309,7 @@ def _instances(args: argparse.Namespace, task: str) -> tuple[str, list[int], lis
     if args.instances is not None:
         inst = load_instances(args.instances)
         if inst.task != task:
-            raise CliError(
+            raise UsageError(
                 f"{args.instances} holds {inst.task} instances but the model is for {task}"
             )
         return str(args.instances), inst.ids, inst.codes
@@ -586,7 +585,7 @@ def cmd_unit(args: argparse.Namespace) -> int:
     try:
         unit = Unit.from_json(json.loads(args.unit))
     except (json.JSONDecodeError, TypeError) as exc:
-        raise CliError(
+        raise UsageError(
             f"expected a unit as JSON (see `twolip curves --list-units`), got: {exc}"
         ) from None
     print(json.dumps(run_unit(unit), default=str))
@@ -694,6 +693,10 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command. A :class:`~twolip.errors.TwolipError` (bad input, a bad file, an
+    unreachable LLM) is one line and exit 2, as are argument errors (argparse); anything else is
+    a bug: one line naming a log file that holds the traceback, exit 1, or the traceback itself
+    with ``TWOLIP_DEBUG=1``."""
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
@@ -702,14 +705,30 @@ def main(argv: Sequence[str] | None = None) -> int:
     except TwolipError as exc:
         print(f"twolip: error: {exc}", file=sys.stderr)
         return 2
-    except ValueError as exc:
-        if os.environ.get("TWOLIP_DEBUG"):
-            raise
-        print(f"twolip: error: {exc}", file=sys.stderr)
-        return 2
     except KeyboardInterrupt:
         print("twolip: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:
+        if os.environ.get("TWOLIP_DEBUG"):
+            raise
+        log = _crash_log()
+        print(
+            f"twolip: internal error ({type(exc).__name__}: {exc}); this is a bug, the "
+            f"traceback is in {log} (rerun with TWOLIP_DEBUG=1 to see it here)",
+            file=sys.stderr,
+        )
+        return 1
+
+
+def _crash_log() -> str:
+    """Write the current exception's traceback to a fresh file; its path."""
+    import tempfile
+    import traceback
+
+    fd, path = tempfile.mkstemp(prefix="twolip-crash-", suffix=".log")
+    with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        fh.write(traceback.format_exc())
+    return path
 
 
 if __name__ == "__main__":

@@ -17,6 +17,7 @@ from typing import Any, Literal
 import numpy as np
 import numpy.typing as npt
 
+from twolip.errors import InvalidSettingsError
 from twolip.games import Action, CodeGrid, Game, rollout_codes
 from twolip.games.rollout import DEFAULT_HORIZON
 
@@ -43,7 +44,9 @@ class Demonstration:
 def choose_demonstrations(num_demos: int, seed: int, pool: Sequence[int] = TRAIN_POOL) -> list[int]:
     """The training instances a run with ``num_demos`` demonstrations and ``seed`` uses (sorted)."""
     if not 1 <= num_demos <= len(pool):
-        raise ValueError(f"the number of demonstrations must be 1..{len(pool)}, got {num_demos}")
+        raise InvalidSettingsError(
+            f"the number of demonstrations must be 1..{len(pool)}, got {num_demos}"
+        )
     if num_demos == len(pool):
         return sorted(pool)
     rng = np.random.default_rng(seed)
@@ -58,7 +61,7 @@ def collect_demonstrations(
     demos = []
     for i in instance_ids:
         if not 0 <= i < len(canonical):
-            raise ValueError(
+            raise InvalidSettingsError(
                 f"{game.name}: no canonical instance {i}; expected 0..{len(canonical) - 1}"
             )
         ro = rollout_codes(game, canonical[i], game.expert_codes, horizon=horizon)
@@ -166,7 +169,7 @@ def build_dataset(
     ``rng`` is needed only for sampled negatives.
     """
     if negatives == "sampled" and rng is None:
-        raise ValueError("sampled negatives need a seeded numpy Generator (rng=...)")
+        raise InvalidSettingsError("sampled negatives need a seeded numpy Generator (rng=...)")
     states: list[CodeGrid] = []
     state_demo: list[int] = []
     state_of: list[npt.NDArray[np.int64]] = []
@@ -206,7 +209,7 @@ def build_dataset(
             labels.append(y)
             example_w.append(wt)
     if not states:
-        raise ValueError("no demonstrated states: the demonstrations are empty")
+        raise InvalidSettingsError("no demonstrated states: the demonstrations are empty")
     return ContrastiveDataset(
         states=states,
         state_demo=np.asarray(state_demo, dtype=np.int64),

@@ -22,6 +22,14 @@ class UnknownTaskError(TwolipError, KeyError):
         return str(self.args[0])
 
 
+class InvalidSettingsError(TwolipError, ValueError):
+    """A setting or argument outside what is accepted (a count below 1, an unknown name...)."""
+
+
+class UsageError(TwolipError):
+    """A command-line usage problem found after parsing (the CLI's own checks)."""
+
+
 class InvalidGridError(TwolipError, ValueError):
     """A grid that is not a valid state of its task (bad token, ragged rows, missing pieces...)."""
 
@@ -52,6 +60,22 @@ class ModelFileError(TwolipError, ValueError):
 
 class SandboxError(TwolipError, RuntimeError):
     """The sandbox itself cannot run (a worker fails to start, or it is used after close)."""
+
+
+class TranscriptError(TwolipError, OSError):
+    """The transcript folder cannot be written."""
+
+
+class CacheFileError(TwolipError, OSError):
+    """The cache file cannot be opened, read or written (not a database, no permission...)."""
+
+
+class CaPError(TwolipError, RuntimeError):
+    """The CAP+Demo baseline is used out of order (``act`` before ``fit``)."""
+
+
+class CodeExtractionError(TwolipError, ValueError):
+    """A CAP+Demo reply holds no ``def policy`` code; the message is sent back to the LLM."""
 
 
 class NoFeaturesError(TwolipError, ValueError):

@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from twolip.data import DatasetSettings, Demonstration, collect_demonstrations
+from twolip.errors import InvalidSettingsError
 from twolip.features.featurize import Featurized, featurize
 from twolip.features.library import FeatureLibrary
 from twolip.games import get_game
@@ -59,7 +60,7 @@ class LearnSettings:
 
         check_strategies(self.guided_strategies)
         if self.cv_folds < 2:
-            raise ValueError(f"cv_folds must be >= 2, got {self.cv_folds}")
+            raise InvalidSettingsError(f"cv_folds must be >= 2, got {self.cv_folds}")
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -133,7 +134,7 @@ def learn_policy(
             "workers": settings.workers,
         }
         if proposer is None and settings.proposer != "guided":
-            raise ValueError(
+            raise InvalidSettingsError(
                 f"proposer {settings.proposer!r} needs to be built by the caller "
                 "(an LLM client is required)"
             )

@@ -15,6 +15,7 @@ import numpy as np
 import numpy.typing as npt
 
 from twolip.data import ContrastiveDataset
+from twolip.errors import InvalidSettingsError
 from twolip.learner import PolicyLearner
 from twolip.policy.dnf import RuleSet
 
@@ -22,7 +23,7 @@ from twolip.policy.dnf import RuleSet
 def demonstration_folds(data: ContrastiveDataset, folds: int) -> list[npt.NDArray[np.int64]]:
     """Demonstration indices split round-robin into ``min(folds, demonstrations)`` folds."""
     if folds < 2:
-        raise ValueError(f"cross-validation needs at least 2 folds, got {folds}")
+        raise InvalidSettingsError(f"cross-validation needs at least 2 folds, got {folds}")
     demos = np.unique(data.state_demo)
     k = min(folds, len(demos))
     return [demos[i::k] for i in range(k)]
@@ -43,7 +44,7 @@ def held_out_accuracy(
     sampled negatives the argmax runs over the sampled cells only.
     """
     if X.shape != (len(data), len(log_priors)):
-        raise ValueError(
+        raise InvalidSettingsError(
             f"X must have shape ({len(data)}, {len(log_priors)}) (examples, features), "
             f"got {X.shape}"
         )

@@ -19,15 +19,15 @@ import numpy as np
 import pytest
 
 from tests.llm_server import FakeOpenAIServer
-from twolip.baselines.cap import (
-    CaPError,
-    CaPPolicy,
-    CodeExtractionError,
-    extract_code,
-    policy_prompt,
-)
+from twolip.baselines.cap import CaPPolicy, extract_code, policy_prompt
 from twolip.data import TEST_SPLIT, Demonstration, collect_demonstrations
-from twolip.errors import LLMResponseError, OfflineCacheMissError, TwolipError
+from twolip.errors import (
+    CaPError,
+    CodeExtractionError,
+    LLMResponseError,
+    OfflineCacheMissError,
+    TwolipError,
+)
 from twolip.evaluation import evaluate
 from twolip.features.sandbox import FeatureSandbox
 from twolip.features.sandbox_worker import SAFE_BUILTIN_NAMES

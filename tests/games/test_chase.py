@@ -8,7 +8,8 @@ import pytest
 from tests.conftest import load_ggg
 from twolip.errors import ExpertError, InvalidGridError, UnsupportedStateError
 from twolip.games import get_game, rollout_codes
-from twolip.games.base import MAX_SIDE, SYMBOLS
+from twolip.games.base import SYMBOLS
+from twolip.games.grids import MAX_SIDE
 
 GAME = get_game("Chase")
 SYM = {SYMBOLS[t]: t for t in GAME.tokens}

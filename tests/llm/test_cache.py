@@ -9,8 +9,8 @@ from typing import Any
 
 import pytest
 
-from twolip.errors import TwolipError
-from twolip.llm.cache import CachedResponse, CacheFileError, ResponseCache
+from twolip.errors import CacheFileError, TwolipError
+from twolip.llm.cache import CachedResponse, ResponseCache
 
 REQUEST = {"model": "gpt-4.1", "messages": [{"role": "user", "content": "hi"}], "seed": 0}
 

@@ -8,10 +8,9 @@ import math
 import numpy as np
 import pytest
 
-from twolip.errors import TwolipError
+from twolip.errors import InvalidSettingsError, TwolipError
 from twolip.policy.dnf import DNF, FALSE, TRUE
 from twolip.policy.posterior import (
-    InvalidSettingsError,
     PosteriorSettings,
     infer_posterior,
     likelihood_bound,

@@ -31,7 +31,7 @@ from typing import Any
 import numpy as np
 
 from twolip.data import Demonstration
-from twolip.errors import TwolipError
+from twolip.errors import CaPError, CodeExtractionError, InvalidSettingsError, TwolipError
 from twolip.features.sandbox import FeatureSandbox
 from twolip.features.sandbox_worker import (
     HELPERS,
@@ -52,9 +52,7 @@ from twolip.llm.encoding import (
 from twolip.llm.transcripts import TranscriptWriter
 
 __all__ = [
-    "CaPError",
     "CaPPolicy",
-    "CodeExtractionError",
     "extract_code",
     "policy_interface",
     "policy_prompt",
@@ -72,14 +70,6 @@ SYSTEM = (
     "function that is then run, step by step, on new instances of the same game with other grid "
     "sizes and layouts."
 )
-
-
-class CaPError(TwolipError, RuntimeError):
-    """The baseline is used out of order (``act`` before ``fit``)."""
-
-
-class CodeExtractionError(TwolipError, ValueError):
-    """A reply holds no ``def policy`` code; the message is sent back to the LLM."""
 
 
 # ------------------------------------------------------------------------------ prompt
@@ -211,11 +201,11 @@ class CaPPolicy:
     ) -> None:
         for label, value in (("prompt_chars", prompt_chars), ("max_attempts", max_attempts)):
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"{label} must be an integer >= 1, got {value!r}")
+                raise InvalidSettingsError(f"{label} must be an integer >= 1, got {value!r}")
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+            raise InvalidSettingsError(f"seed must be an integer >= 0, got {seed!r}")
         if not demos or not demos[0].states:
-            raise ValueError(
+            raise InvalidSettingsError(
                 "CAP+Demo needs at least one demonstration, the first with at least one step "
                 "(its first state is where a policy is test-run)"
             )

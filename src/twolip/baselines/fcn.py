@@ -37,7 +37,7 @@ import numpy as np
 import numpy.typing as npt
 
 from twolip.data import Demonstration
-from twolip.errors import InvalidGridError, ModelFileError
+from twolip.errors import InvalidGridError, InvalidSettingsError, ModelFileError
 from twolip.games import Action
 
 if TYPE_CHECKING:
@@ -88,23 +88,29 @@ class FCNSettings:
         for name in ("channels", "layers", "steps", "threads"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"FCNSettings.{name} must be a positive integer, got {value!r}")
+                raise InvalidSettingsError(
+                    f"FCNSettings.{name} must be a positive integer, got {value!r}"
+                )
         if self.batch_size is not None and (
             isinstance(self.batch_size, bool)
             or not isinstance(self.batch_size, int)
             or self.batch_size < 1
         ):
-            raise ValueError(
+            raise InvalidSettingsError(
                 f"FCNSettings.batch_size must be a positive integer or None, got {self.batch_size!r}"
             )
         for name in ("learning_rate", "weight_decay", "stop_loss"):
             value = getattr(self, name)
             if not isinstance(value, int | float) or not math.isfinite(value) or value < 0:
-                raise ValueError(f"FCNSettings.{name} must be a finite number >= 0, got {value!r}")
+                raise InvalidSettingsError(
+                    f"FCNSettings.{name} must be a finite number >= 0, got {value!r}"
+                )
         if self.learning_rate <= 0:
-            raise ValueError(f"FCNSettings.learning_rate must be > 0, got {self.learning_rate!r}")
+            raise InvalidSettingsError(
+                f"FCNSettings.learning_rate must be > 0, got {self.learning_rate!r}"
+            )
         if isinstance(self.seed, bool) or not isinstance(self.seed, int):
-            raise ValueError(f"FCNSettings.seed must be an integer, got {self.seed!r}")
+            raise InvalidSettingsError(f"FCNSettings.seed must be an integer, got {self.seed!r}")
 
 
 class FCNPolicy:
@@ -118,7 +124,7 @@ class FCNPolicy:
         _torch()
         self.tokens: tuple[str, ...] = tuple(tokens)
         if not self.tokens:
-            raise ValueError("FCNPolicy needs the game's tokens, got none")
+            raise InvalidSettingsError("FCNPolicy needs the game's tokens, got none")
         self.settings = settings if settings is not None else FCNSettings()
         self.net: torch.nn.Sequential | None = None
         self.training_seconds: float = 0.0
@@ -195,17 +201,17 @@ class FCNPolicy:
         targets: list[Action] = []
         for demo in demos:
             if len(demo.states) != len(demo.actions):
-                raise ValueError(
+                raise InvalidSettingsError(
                     f"demonstration {demo.instance_id}: {len(demo.states)} states but "
                     f"{len(demo.actions)} actions; expected one action per state"
                 )
             states.extend(demo.states)
             targets.extend(demo.actions)
         if not states:
-            raise ValueError("no demonstrated states: the demonstrations are empty")
+            raise InvalidSettingsError("no demonstrated states: the demonstrations are empty")
         for codes, (r, c) in zip(states, targets, strict=True):
             if not (0 <= r < codes.shape[0] and 0 <= c < codes.shape[1]):
-                raise ValueError(
+                raise InvalidSettingsError(
                     f"expert click {(r, c)} is off its {codes.shape[0]}x{codes.shape[1]} state"
                 )
         by_shape: dict[tuple[int, int], list[int]] = {}
@@ -342,7 +348,7 @@ class FCNPolicy:
             raw = dict(data["settings"])
             unknown = sorted(set(raw) - known)
             if unknown:
-                raise ValueError(f"unknown settings {', '.join(unknown)}")
+                raise InvalidSettingsError(f"unknown settings {', '.join(unknown)}")
             policy = cls([str(t) for t in data["tokens"]], FCNSettings(**raw))
             stats = dict(data.get("stats", {}))
             arrays = {

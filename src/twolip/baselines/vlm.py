@@ -27,7 +27,7 @@ import numpy as np
 import numpy.typing as npt
 
 from twolip.data import Demonstration
-from twolip.errors import TwolipError
+from twolip.errors import InvalidSettingsError, TwolipError
 from twolip.games import Action, CodeGrid, Game
 from twolip.games.render import render_codes
 from twolip.llm.client import LLMClient
@@ -176,16 +176,18 @@ class VLMPolicy:
         if isinstance(max_demo_images, bool) or not isinstance(max_demo_images, int):
             raise TypeError(f"max_demo_images must be an int, got {max_demo_images!r}")
         if max_demo_images < 0:
-            raise ValueError(f"max_demo_images must be >= 0, got {max_demo_images}")
+            raise InvalidSettingsError(f"max_demo_images must be >= 0, got {max_demo_images}")
         if isinstance(cell_px, bool) or not isinstance(cell_px, int):
             raise TypeError(f"cell_px must be an int, got {cell_px!r}")
         if not MIN_CELL_PX <= cell_px <= MAX_CELL_PX:
-            raise ValueError(f"cell_px must be in {MIN_CELL_PX}..{MAX_CELL_PX}, got {cell_px}")
+            raise InvalidSettingsError(
+                f"cell_px must be in {MIN_CELL_PX}..{MAX_CELL_PX}, got {cell_px}"
+            )
         if isinstance(seed, bool) or not isinstance(seed, int):
             raise TypeError(f"seed must be an int, got {seed!r}")
         for i, demo in enumerate(demos):
             if len(demo.states) != len(demo.actions):
-                raise ValueError(
+                raise InvalidSettingsError(
                     f"demonstration {i} has {len(demo.states)} states but "
                     f"{len(demo.actions)} actions; expected one action per state"
                 )

@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from twolip.errors import InvalidActionError, InvalidGridError
+from twolip.errors import InvalidActionError, InvalidGridError, InvalidSettingsError
 
 
 # ------------------------------------------------------------------------------ batches
@@ -42,7 +42,7 @@ class Batch:
 def prepare_batch(states: Sequence[Any], actions: Sequence[Any]) -> Batch:
     """Check the arguments of :meth:`FeatureSandbox.evaluate` and pack them."""
     if len(states) != len(actions):
-        raise ValueError(f"got {len(states)} states but {len(actions)} action arrays")
+        raise InvalidSettingsError(f"got {len(states)} states but {len(actions)} action arrays")
     grids: list[npt.NDArray[Any]] = []
     acts: list[npt.NDArray[Any]] = []
     for i, (state, act) in enumerate(zip(states, actions, strict=True)):
@@ -104,10 +104,10 @@ def pack(
 
 def check_sources(sources: Sequence[str]) -> None:
     if isinstance(sources, str):
-        raise ValueError("sources must be a sequence of source strings, got a single str")
+        raise InvalidSettingsError("sources must be a sequence of source strings, got a single str")
     for i, src in enumerate(sources):
         if not isinstance(src, str):
-            raise ValueError(f"sources[{i}] is a {type(src).__name__}, expected a str")
+            raise InvalidSettingsError(f"sources[{i}] is a {type(src).__name__}, expected a str")
 
 
 def frame(body: bytes) -> bytes:

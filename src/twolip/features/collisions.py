@@ -17,6 +17,8 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from twolip.errors import InvalidSettingsError
+
 IntArray = npt.NDArray[np.int64]
 BoolMatrix = npt.NDArray[np.bool_]
 
@@ -72,9 +74,11 @@ def _check_xy(X: np.ndarray, y: np.ndarray) -> tuple[BoolMatrix, npt.NDArray[np.
     X = np.asarray(X)
     y = np.asarray(y)
     if X.ndim != 2:
-        raise ValueError(f"X must be a 2-D (examples, features) matrix, got shape {X.shape}")
+        raise InvalidSettingsError(
+            f"X must be a 2-D (examples, features) matrix, got shape {X.shape}"
+        )
     if y.shape != (X.shape[0],):
-        raise ValueError(f"y must have shape ({X.shape[0]},) to match X, got {y.shape}")
+        raise InvalidSettingsError(f"y must have shape ({X.shape[0]},) to match X, got {y.shape}")
     return X.astype(np.bool_, copy=False), y.astype(np.bool_, copy=False)
 
 

@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from twolip.errors import InvalidSettingsError
 from twolip.features.library import FeatureLibrary
 
 
@@ -40,7 +41,7 @@ def filter_features(
     """
     n, m = X.shape
     if len(library) != m or len(errors) != m:
-        raise ValueError(
+        raise InvalidSettingsError(
             f"library has {len(library)} features, X has {m} columns, {len(errors)} errors"
         )
     packed = np.packbits(X, axis=0).T  # one row of bytes per feature column

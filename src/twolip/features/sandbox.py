@@ -48,7 +48,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from twolip.errors import SandboxError
+from twolip.errors import InvalidSettingsError, SandboxError
 from twolip.features.batches import Batch, as_grid, check_sources, frame, pack, prepare_batch
 from twolip.features.dispatch import Call, CostTable, Dispatch, Result
 from twolip.features.source_check import check_policy_source, check_source
@@ -74,7 +74,7 @@ class FeatureSandbox:
 
     def __init__(self, limits: SandboxLimits | None = None, workers: int = 2) -> None:
         if isinstance(workers, bool) or not isinstance(workers, int) or workers < 1:
-            raise ValueError(f"workers must be a positive integer, got {workers!r}")
+            raise InvalidSettingsError(f"workers must be a positive integer, got {workers!r}")
         limits = limits if limits is not None else SandboxLimits()
         self.limits = limits
         self.workers = workers
@@ -156,7 +156,7 @@ class FeatureSandbox:
         """
         self._check_open()
         if not isinstance(source, str):
-            raise ValueError(f"source must be a str, got {type(source).__name__}")
+            raise InvalidSettingsError(f"source must be a str, got {type(source).__name__}")
         g = as_grid(grid, "grid")
         check = check_policy_source(source, self.limits.max_source_chars)
         if not check.ok:

@@ -16,7 +16,7 @@ from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from twolip.errors import SandboxError
+from twolip.errors import InvalidSettingsError, SandboxError
 from twolip.features.source_check import MAX_SOURCE_CHARS
 
 STARTUP_SECONDS = 60.0
@@ -40,11 +40,13 @@ class SandboxLimits:
 
     def __post_init__(self) -> None:
         if int(self.memory_mb) != self.memory_mb or self.memory_mb < 64:
-            raise ValueError(f"memory_mb must be an integer >= 64, got {self.memory_mb!r}")
+            raise InvalidSettingsError(
+                f"memory_mb must be an integer >= 64, got {self.memory_mb!r}"
+            )
         for name in ("cpu_seconds", "wall_seconds_per_feature", "max_source_chars"):
             value = getattr(self, name)
             if not value > 0:
-                raise ValueError(f"{name} must be > 0, got {value!r}")
+                raise InvalidSettingsError(f"{name} must be > 0, got {value!r}")
 
 
 @dataclass(eq=False)

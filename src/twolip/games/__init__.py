@@ -10,7 +10,8 @@ import importlib
 from functools import cache
 
 from twolip.errors import UnknownTaskError
-from twolip.games.base import MAX_SIDE, Action, CodeGrid, Game, TokenGrid
+from twolip.games.base import Game
+from twolip.games.grids import MAX_SIDE, Action, CodeGrid, TokenGrid
 from twolip.games.instances import InstanceSet, load_instances, save_instances
 from twolip.games.rollout import Rollout, rollout_codes
 

@@ -15,14 +15,16 @@ from typing import Any, ClassVar
 import numpy as np
 import numpy.typing as npt
 
-from twolip.errors import InvalidActionError, InvalidGridError
-
-Action = tuple[int, int]
-CodeGrid = npt.NDArray[np.int8]
-TokenGrid = npt.NDArray[np.object_]
-
-MAX_SIDE = 64
-"""Largest grid side accepted anywhere (instance files, the gymnasium env, generators)."""
+from twolip.errors import (
+    ExpertError,
+    InvalidActionError,
+    InvalidGridError,
+    InvalidSettingsError,
+    UnsupportedStateError,
+)
+from twolip.games.grids import MAX_SIDE, Action, CodeGrid, TokenGrid
+from twolip.games.render import render_codes
+from twolip.games.rollout import DEFAULT_HORIZON, rollout_codes
 
 SYMBOLS: dict[str, str] = {
     "empty": ".",
@@ -107,14 +109,11 @@ class Game(ABC):
     def draw_codes(self, rng: np.random.Generator) -> CodeGrid | None:
         """One random layout of the task's generator, or None when the draw does not fit."""
 
-    def solves_codes(self, codes: CodeGrid, horizon: int = 200) -> bool:
+    def solves_codes(self, codes: CodeGrid, horizon: int = DEFAULT_HORIZON) -> bool:
         """Whether the expert wins ``codes`` within ``horizon`` steps (its errors count as no).
 
         Games with a faster byte-level rollout override this.
         """
-        from twolip.errors import ExpertError, UnsupportedStateError
-        from twolip.games.rollout import rollout_codes
-
         try:
             return rollout_codes(self, codes, self.expert_codes, horizon=horizon).success
         except (ExpertError, UnsupportedStateError):
@@ -232,7 +231,7 @@ class Game(ABC):
     def generate(self, n: int, seed: int) -> list[TokenGrid]:
         """``n`` fresh instances, deterministic per ``seed``, each solvable by the expert."""
         if n < 0:
-            raise ValueError(f"n must be >= 0, got {n}")
+            raise InvalidSettingsError(f"n must be >= 0, got {n}")
         return [self.decode(c) for c in self.generate_codes(n, np.random.default_rng(seed))]
 
     def to_text(self, grid: Any) -> str:
@@ -247,8 +246,6 @@ class Game(ABC):
 
     def render(self, grid: Any, action: Action | None = None) -> npt.NDArray[np.uint8]:
         """An RGB image (``uint8``, H x W x 3) of the grid, with the clicked cell outlined."""
-        from twolip.games.render import render_codes
-
         codes = grid if _is_code_grid(grid) else self.encode(grid)
         return render_codes(self.tokens, codes, action)
 

@@ -19,7 +19,8 @@ from typing import ClassVar
 import numpy as np
 
 from twolip.errors import ExpertError, UnsupportedStateError
-from twolip.games.base import MAX_SIDE, SYMBOLS, Action, CodeGrid, Game
+from twolip.games.base import SYMBOLS, Game
+from twolip.games.grids import MAX_SIDE, Action, CodeGrid
 
 EMPTY, TARGET, AGENT, DRAWN, WALL, LEFT, RIGHT, UP, DOWN = range(9)
 _TOKENS = (

@@ -19,7 +19,8 @@ from typing import ClassVar
 import numpy as np
 
 from twolip.errors import ExpertError, UnsupportedStateError
-from twolip.games.base import Action, CodeGrid, Game
+from twolip.games.base import Game
+from twolip.games.grids import Action, CodeGrid
 
 EMPTY, BK, WK, WQ, HWQ, HWK, HBK = range(7)
 _TOKENS = (

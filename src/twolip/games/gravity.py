@@ -17,7 +17,7 @@ from collections.abc import Iterable
 import numpy as np
 import numpy.typing as npt
 
-from twolip.games.base import CodeGrid
+from twolip.games.grids import CodeGrid
 
 EMPTY = 0
 _FIXED, _GAP, _FALLS = 0, 1, 2

@@ -12,8 +12,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from twolip.errors import InstanceFileError, TwolipError
-from twolip.games.base import CodeGrid, TokenGrid
+from twolip.errors import InstanceFileError, InvalidSettingsError, TwolipError
+from twolip.games.grids import CodeGrid, TokenGrid
 
 
 @dataclass
@@ -86,7 +86,7 @@ def save_instances(
     game = get_game(task)
     ids = list(range(len(grids))) if ids is None else list(ids)
     if len(ids) != len(grids):
-        raise ValueError(f"got {len(grids)} grids but {len(ids)} ids")
+        raise InvalidSettingsError(f"got {len(grids)} grids but {len(ids)} ids")
     records = []
     for inst_id, grid in zip(ids, grids, strict=True):
         codes = game.validate(grid)

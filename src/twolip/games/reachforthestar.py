@@ -17,8 +17,9 @@ from typing import ClassVar
 import numpy as np
 
 from twolip.errors import ExpertError, UnsupportedStateError
-from twolip.games.base import Action, CodeGrid, Game
+from twolip.games.base import Game
 from twolip.games.gravity import Gravity
+from twolip.games.grids import Action, CodeGrid
 
 EMPTY, AGENT, DRAWN, STAR, LEFT, RIGHT = range(6)
 _TOKENS = ("empty", "agent", "drawn", "star", "left_arrow", "right_arrow")

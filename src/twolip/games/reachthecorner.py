@@ -15,7 +15,7 @@ from functools import cache
 
 import numpy as np
 
-from twolip.games.base import CodeGrid
+from twolip.games.grids import CodeGrid
 from twolip.games.reachforthestar import STAR, ReachForTheStar, build_layout
 
 CANONICAL_SEED = 2020

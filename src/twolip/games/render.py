@@ -11,14 +11,14 @@ from __future__ import annotations
 from collections.abc import Callable, Sequence
 from functools import cache
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any, Protocol
 
 import numpy as np
 import numpy.typing as npt
 
-if TYPE_CHECKING:
-    from twolip.games.base import Action, Game
-    from twolip.games.rollout import Rollout
+from twolip.errors import InvalidSettingsError
+from twolip.games.grids import Action
+from twolip.games.rollout import Rollout
 
 Image = npt.NDArray[np.uint8]
 Mask = Callable[[npt.NDArray[np.float64], npt.NDArray[np.float64]], npt.NDArray[np.bool_]]
@@ -246,7 +246,7 @@ def sprite(token: str, cell: int = CELL) -> Image:
     try:
         style = STYLES[token]
     except KeyError:
-        raise ValueError(
+        raise InvalidSettingsError(
             f"no drawing style for token {token!r}; known: {', '.join(STYLES)}"
         ) from None
     out = _draw_sprite(style, cell)
@@ -265,9 +265,11 @@ def render_codes(
     """RGB image (``uint8``, (H*cell) x (W*cell) x 3) of a code grid; ``action``'s cell outlined."""
     arr = np.asarray(codes)
     if arr.ndim != 2 or arr.size == 0 or arr.dtype.kind not in "iu":
-        raise ValueError(f"expected a non-empty 2-D integer code grid, got {arr.dtype} {arr.shape}")
+        raise InvalidSettingsError(
+            f"expected a non-empty 2-D integer code grid, got {arr.dtype} {arr.shape}"
+        )
     if arr.min() < 0 or arr.max() >= len(tokens):
-        raise ValueError(f"codes must lie in 0..{len(tokens) - 1} (one per token)")
+        raise InvalidSettingsError(f"codes must lie in 0..{len(tokens) - 1} (one per token)")
     h, w = arr.shape
     tiles = _sheet(tuple(tokens), cell)[arr]
     img: Image = tiles.transpose(0, 2, 1, 3, 4).reshape(h * cell, w * cell, 3)
@@ -276,7 +278,7 @@ def render_codes(
     if action is not None:
         r, c = (int(v) for v in action)
         if not (0 <= r < h and 0 <= c < w):
-            raise ValueError(f"action {(r, c)} is off the {h}x{w} grid")
+            raise InvalidSettingsError(f"action {(r, c)} is off the {h}x{w} grid")
         y0, x0 = r * cell, c * cell
         box = img[y0 : y0 + cell, x0 : x0 + cell]
         box[:2, :] = _OUTLINE
@@ -287,7 +289,14 @@ def render_codes(
 
 
 # --------------------------------------------------------------------------- rollouts
-def render_rollout(game: Game, rollout: Rollout) -> list[Image]:
+class HasTokens(Protocol):
+    """What drawing needs of a game: its tokens (every :class:`~twolip.games.base.Game`)."""
+
+    @property
+    def tokens(self) -> tuple[str, ...]: ...
+
+
+def render_rollout(game: HasTokens, rollout: Rollout) -> list[Image]:
     """One frame per state; each frame but the last outlines the click made from it."""
     frames = [
         render_codes(game.tokens, state, action)
@@ -300,16 +309,18 @@ def render_rollout(game: Game, rollout: Rollout) -> list[Image]:
 
 def _check_frames(frames: Sequence[Image]) -> list[Image]:
     if len(frames) == 0:
-        raise ValueError("no frames to write")
+        raise InvalidSettingsError("no frames to write")
     out = [np.asarray(f) for f in frames]
     shape = out[0].shape
     for i, f in enumerate(out):
         if f.dtype != np.uint8 or f.ndim != 3 or f.shape[2] != 3:
-            raise ValueError(
+            raise InvalidSettingsError(
                 f"frame {i}: expected a uint8 H x W x 3 image, got {f.dtype} {f.shape}"
             )
         if f.shape != shape:
-            raise ValueError(f"frame {i} is {f.shape}, frame 0 is {shape}; all frames must match")
+            raise InvalidSettingsError(
+                f"frame {i} is {f.shape}, frame 0 is {shape}; all frames must match"
+            )
     return out
 
 
@@ -318,7 +329,7 @@ def save_gif(frames: Sequence[Image], path: str | Path, fps: float = 4.0) -> Pat
     from PIL import Image as PILImage
 
     if not fps > 0:
-        raise ValueError(f"fps must be positive, got {fps}")
+        raise InvalidSettingsError(f"fps must be positive, got {fps}")
     images = [PILImage.fromarray(f) for f in _check_frames(frames)]
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -4,10 +4,20 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass, field
+from typing import Any, Protocol
 
-from twolip.games.base import Action, CodeGrid, Game
+from twolip.games.grids import Action, CodeGrid
 
 DEFAULT_HORIZON = 200
+"""Steps an episode may take before it counts as lost (demonstrations, evaluation, generation)."""
+
+
+class Steppable(Protocol):
+    """What a rollout needs of a game (every :class:`~twolip.games.base.Game` is one)."""
+
+    def check_action(self, codes: CodeGrid, action: Any) -> Action: ...
+
+    def step_codes(self, codes: CodeGrid, action: Action) -> tuple[CodeGrid, float, bool]: ...
 
 
 @dataclass
@@ -30,7 +40,7 @@ class Rollout:
 
 
 def rollout_codes(
-    game: Game,
+    game: Steppable,
     codes: CodeGrid,
     policy: Callable[[CodeGrid], Action],
     horizon: int = DEFAULT_HORIZON,

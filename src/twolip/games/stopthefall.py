@@ -18,8 +18,9 @@ from typing import ClassVar
 import numpy as np
 
 from twolip.errors import ExpertError
-from twolip.games.base import SYMBOLS, Action, CodeGrid, Game
+from twolip.games.base import SYMBOLS, Game
 from twolip.games.gravity import Gravity
+from twolip.games.grids import Action, CodeGrid
 
 EMPTY, FALLING, RED, STATIC, ADVANCE, DRAWN = range(6)
 _TOKENS = (

@@ -17,7 +17,8 @@ from typing import ClassVar
 import numpy as np
 
 from twolip.errors import ExpertError, UnsupportedStateError
-from twolip.games.base import Action, CodeGrid, Game
+from twolip.games.base import Game
+from twolip.games.grids import Action, CodeGrid
 
 EMPTY, TOKEN = 0, 1
 _NUM_CANONICAL = 20

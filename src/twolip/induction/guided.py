@@ -33,6 +33,7 @@ import numpy.typing as npt
 from scipy.sparse import csr_matrix
 
 from twolip.data import ContrastiveDataset
+from twolip.errors import InvalidSettingsError
 from twolip.features.collisions import bucket_ids
 from twolip.features.dsl.compiler import ProgramEvaluator
 from twolip.features.dsl.grammar import enumerate_programs
@@ -65,7 +66,7 @@ def check_strategies(names: Sequence[str]) -> tuple[str, ...]:
     """``names`` as a tuple if it is a non-empty list of :data:`STRATEGIES`; else ValueError."""
     unknown = [n for n in names if n not in STRATEGIES]
     if unknown or not names:
-        raise ValueError(
+        raise InvalidSettingsError(
             f"guided strategies must be a non-empty list of {', '.join(STRATEGIES)}; "
             f"got {', '.join(names) or 'none'}"
         )
@@ -111,7 +112,9 @@ class ProgramPool:
 
     def __init__(self, size: int) -> None:
         if size < 1:
-            raise ValueError(f"the program pool needs at least one program, got size {size}")
+            raise InvalidSettingsError(
+                f"the program pool needs at least one program, got size {size}"
+            )
         self.size = size
         self.programs: list[Program] = []
         self.anchored = np.zeros(0, dtype=bool)
@@ -190,9 +193,9 @@ class GuidedProposer:
 
     def __post_init__(self) -> None:
         if self.per_round < 1:
-            raise ValueError(f"per_round must be >= 1, got {self.per_round}")
+            raise InvalidSettingsError(f"per_round must be >= 1, got {self.per_round}")
         if self.screen_particles < 0 or self.shortlist < 1:
-            raise ValueError(
+            raise InvalidSettingsError(
                 f"screen_particles must be >= 0 and shortlist >= 1, got "
                 f"{self.screen_particles} and {self.shortlist}"
             )

@@ -22,7 +22,7 @@ import numpy as np
 import numpy.typing as npt
 
 from twolip.data import ContrastiveDataset, Demonstration
-from twolip.errors import TwolipError
+from twolip.errors import InvalidSettingsError, TwolipError
 from twolip.features.library import Feature
 from twolip.games import Game
 from twolip.induction.evidence import encode_collisions
@@ -103,11 +103,13 @@ class LLMProposer:
             ("max_features", max_features, 1),
         ):
             if isinstance(value, bool) or not isinstance(value, int) or value < low:
-                raise ValueError(f"{label} must be an integer >= {low}, got {value!r}")
+                raise InvalidSettingsError(f"{label} must be an integer >= {low}, got {value!r}")
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+            raise InvalidSettingsError(f"seed must be an integer >= 0, got {seed!r}")
         if not demos:
-            raise ValueError("the proposer needs at least one demonstration to show the LLM")
+            raise InvalidSettingsError(
+                "the proposer needs at least one demonstration to show the LLM"
+            )
         self.client = client
         self.demos = list(demos)
         self.prompt_chars = prompt_chars

@@ -7,6 +7,7 @@ programs, in the same order, as the original code's.
 
 from __future__ import annotations
 
+from twolip.errors import InvalidSettingsError
 from twolip.features.dsl.grammar import enumerate_programs
 from twolip.features.engine import remember_programs
 from twolip.features.library import FeatureLibrary, dsl_feature
@@ -16,7 +17,7 @@ from twolip.games import Game
 def oracle_library(game: Game, num_programs: int) -> FeatureLibrary:
     """The grammar's first ``num_programs`` programs over ``game``'s tokens, as features."""
     if num_programs < 1:
-        raise ValueError(f"the number of programs must be >= 1, got {num_programs}")
+        raise InvalidSettingsError(f"the number of programs must be >= 1, got {num_programs}")
     programs = enumerate_programs(game.dsl_tokens, num_programs)
     remember_programs(programs)
     return FeatureLibrary([dsl_feature(p.text, p.log_prior, i) for i, p in enumerate(programs, 1)])

@@ -20,6 +20,7 @@ from typing import Any
 import numpy as np
 
 from twolip.data import ContrastiveDataset
+from twolip.errors import InvalidSettingsError
 from twolip.features.library import FeatureLibrary
 from twolip.games import Game
 from twolip.induction.loop import InducedLibrary, Proposer, induce_library
@@ -67,7 +68,7 @@ def induce_validated(
     ``loop`` holds :func:`induce_library`'s keyword arguments (rounds, budgets, workers).
     """
     if not strategies:
-        raise ValueError("induce_validated needs at least one (name, proposer) strategy")
+        raise InvalidSettingsError("induce_validated needs at least one (name, proposer) strategy")
     say = progress or (lambda _m: None)
     several_demos = len(np.unique(data.state_demo)) >= 2
     runs = strategies if several_demos else strategies[:1]

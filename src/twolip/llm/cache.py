@@ -19,7 +19,7 @@ from pathlib import Path
 from types import TracebackType
 from typing import Any
 
-from twolip.errors import TwolipError
+from twolip.errors import CacheFileError
 
 SCHEMA_VERSION = 1
 BUSY_TIMEOUT_S = 60.0
@@ -35,10 +35,6 @@ CREATE TABLE IF NOT EXISTS responses (
     created TEXT NOT NULL
 )
 """
-
-
-class CacheFileError(TwolipError, OSError):
-    """The cache file cannot be opened, read or written (not a database, no permission...)."""
 
 
 @dataclass(frozen=True)

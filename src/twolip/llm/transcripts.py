@@ -12,11 +12,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from twolip.errors import TwolipError
-
-
-class TranscriptError(TwolipError, OSError):
-    """The transcript folder cannot be written."""
+from twolip.errors import TranscriptError
 
 
 class TranscriptWriter:

@@ -19,15 +19,11 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from twolip.errors import TwolipError
+from twolip.errors import InvalidSettingsError
 from twolip.features.collisions import bucket_ids
 from twolip.policy.dnf import DNF, RuleSet
 
 FloatArray = npt.NDArray[np.float64]
-
-
-class InvalidSettingsError(TwolipError, ValueError):
-    """A posterior setting outside its meaningful range."""
 
 
 @dataclass(frozen=True)

@@ -35,6 +35,7 @@ from functools import cache
 
 import numpy as np
 
+from twolip.errors import InvalidSettingsError
 from twolip.features.dsl.syntax import (
     AtActionCell,
     AtCellWithValue,
@@ -230,5 +231,5 @@ def enumerate_programs(tokens: Sequence[str], n: int) -> list[Program]:
     The order of ``tokens`` matters for ties; see :attr:`twolip.games.Game.dsl_values`.
     """
     if n < 0:
-        raise ValueError(f"n must be >= 0, got {n}")
+        raise InvalidSettingsError(f"n must be >= 0, got {n}")
     return list(_enumerate(value_list(tokens), n))

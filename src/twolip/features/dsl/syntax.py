@@ -8,6 +8,8 @@ from __future__ import annotations
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 
+from twolip.errors import InvalidSettingsError
+
 Value = str | None
 Direction = tuple[int, int]
 
@@ -79,7 +81,7 @@ def value_list(tokens: Sequence[str]) -> tuple[Value, ...]:
     """The grammar's VALUE list: ``tokens`` in order, then None."""
     toks = tuple(tokens)
     if not toks or any(not isinstance(t, str) for t in toks) or len(set(toks)) != len(toks):
-        raise ValueError(f"tokens must be distinct strings (at least one), got {toks!r}")
+        raise InvalidSettingsError(f"tokens must be distinct strings (at least one), got {toks!r}")
     return (*toks, None)
 
 

@@ -1,0 +1,19 @@
+"""The shapes every game module shares: a click, an integer-coded grid, a token grid.
+
+Kept below the game interface so that rollouts and rendering need no game class to name them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import numpy.typing as npt
+
+Action = tuple[int, int]
+"""A click ``(row, col)``; row 0 is the top row."""
+CodeGrid = npt.NDArray[np.int8]
+"""A state as ``int8`` codes indexing the game's tokens."""
+TokenGrid = npt.NDArray[np.object_]
+"""A state as token strings."""
+
+MAX_SIDE = 64
+"""Largest grid side accepted anywhere (instance files, the gymnasium env, generators)."""
