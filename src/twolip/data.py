@@ -20,11 +20,7 @@ import numpy.typing as npt
 from twolip.errors import InvalidSettingsError
 from twolip.games import Action, CodeGrid, Game, rollout_codes
 from twolip.games.rollout import DEFAULT_HORIZON
-
-TRAIN_POOL: tuple[int, ...] = tuple(range(10))
-"""Canonical instances demonstrations are drawn from (the paper's protocol)."""
-TEST_SPLIT: tuple[int, ...] = tuple(range(10, 20))
-"""Held-out canonical instances."""
+from twolip.splits import TRAIN_POOL
 
 NegativeMode = Literal["all", "sampled"]
 WeightMode = Literal["uniform", "state-balanced"]

@@ -20,7 +20,7 @@ import pytest
 
 from tests.llm_server import FakeOpenAIServer
 from twolip.baselines.cap import CaPPolicy, extract_code, policy_prompt
-from twolip.data import TEST_SPLIT, Demonstration, collect_demonstrations
+from twolip.data import Demonstration, collect_demonstrations
 from twolip.errors import (
     CaPError,
     CodeExtractionError,
@@ -36,6 +36,7 @@ from twolip.features.workers import SandboxLimits
 from twolip.games import get_game
 from twolip.llm.client import LLMClient
 from twolip.llm.config import LLMConfig
+from twolip.splits import TEST_SPLIT
 
 NIM = get_game("TwoPileNim")
 LIMITS = SandboxLimits(memory_mb=256, wall_seconds_per_feature=0.3)

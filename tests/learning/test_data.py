@@ -5,13 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from twolip.data import (
-    TRAIN_POOL,
-    build_dataset,
-    choose_demonstrations,
-    collect_demonstrations,
-)
+from twolip.data import build_dataset, choose_demonstrations, collect_demonstrations
 from twolip.games import get_game
+from twolip.splits import TRAIN_POOL
 
 
 def test_choose_demonstrations_is_seeded_and_in_pool() -> None:

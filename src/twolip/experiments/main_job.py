@@ -8,19 +8,14 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from twolip.data import TEST_SPLIT, TRAIN_POOL
 from twolip.evaluation import EvaluationReport, evaluate
 from twolip.features.library import FeatureLibrary
 from twolip.games import Rollout, get_game, rollout_codes
 from twolip.induction.loop import Proposer
 from twolip.pipeline import LearnResult, LearnSettings, learn_policy
+from twolip.splits import GENERATED_SEED, evaluation_splits
 
-DEFAULT_TASK = "StopTheFall"
 DEFAULT_GENERATED = 100
-DEFAULT_GEN_SEED = 2026
-"""Seed of the generated held-out instances (fixed, so every run faces the same ones)."""
 
 
 @dataclass
@@ -51,7 +46,7 @@ def run_main_job(
     seed: int,
     out_dir: Path,
     generated: int = DEFAULT_GENERATED,
-    gen_seed: int = DEFAULT_GEN_SEED,
+    gen_seed: int = GENERATED_SEED,
     library: FeatureLibrary | None = None,
     proposer: Proposer | None = None,
     usage: Callable[[], dict[str, Any]] | None = None,
@@ -76,28 +71,19 @@ def run_main_job(
         policy.stats["llm_usage"] = usage()
     game = get_game(task)
     canonical = game.canonical_codes()
-    splits: list[tuple[str, list[int], list[Any], bool]] = [
-        ("train (canonical 0-9)", list(TRAIN_POOL), [canonical[i] for i in TRAIN_POOL], False),
-        ("test (canonical 10-19)", list(TEST_SPLIT), [canonical[i] for i in TEST_SPLIT], True),
-    ]
-    if generated > 0:
-        gen = game.generate_codes(generated, np.random.default_rng(gen_seed))
-        splits.append(
-            (f"generated ({generated}, seed {gen_seed})", list(range(generated)), gen, False)
-        )
     evaluations = []
     try:
-        for name, ids, codes, keep in splits:
-            progress_bar = bar(len(ids), f"evaluating {name}") if bar else None
+        for split in evaluation_splits(game, generated, gen_seed):
+            progress_bar = bar(len(split.ids), f"evaluating {split.label}") if bar else None
             evaluations.append(
                 evaluate(
                     game,
                     policy.act,
-                    codes,
-                    ids,
-                    split=name,
+                    split.codes,
+                    split.ids,
+                    split=split.label,
                     seed=seed,
-                    keep_rollouts=keep,
+                    keep_rollouts=split.name == "test",
                     progress=progress_bar.update if progress_bar is not None else None,
                 )
             )

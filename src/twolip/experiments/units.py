@@ -13,14 +13,14 @@ import os
 import time
 import traceback
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
-import numpy as np
-
-from twolip.data import TEST_SPLIT, TRAIN_POOL, choose_demonstrations
+from twolip.data import choose_demonstrations
 from twolip.evaluation import ActFn, evaluate
 from twolip.games import get_game
+from twolip.games.rollout import DEFAULT_HORIZON
+from twolip.splits import GENERATED_SEED, evaluation_splits
 
 OFFLINE_METHODS = ("twolip-guided", "oracle-dsl", "fcn")
 LLM_METHODS = ("twolip-llm", "cap", "vlm")
@@ -35,8 +35,8 @@ class Unit:
     num_demos: int
     seed: int
     generated: int = 20
-    gen_seed: int = 2026
-    horizon: int = 200
+    gen_seed: int = GENERATED_SEED
+    horizon: int = DEFAULT_HORIZON
     options: tuple[tuple[str, Any], ...] = ()
     """Method options, e.g. (("rounds", 5),) or (("use_map", True),)."""
 
@@ -54,6 +54,11 @@ class Unit:
         d = dict(data)
         d["options"] = tuple(sorted(dict(d.get("options", {})).items()))
         return cls(**d)
+
+    @classmethod
+    def of_record(cls, record: dict[str, Any]) -> Unit:
+        """The unit a result record was made by (records hold the unit's fields and more)."""
+        return cls.from_json({f.name: record[f.name] for f in fields(cls)})
 
     def option(self, name: str, default: Any) -> Any:
         return dict(self.options).get(name, default)
@@ -260,22 +265,20 @@ def run_unit(unit: Unit) -> dict[str, Any]:
             "traceback": traceback.format_exc(limit=8),
         }
     t0 = time.perf_counter()
-    canonical = game.canonical_codes()
-    splits = {
-        "train": (list(TRAIN_POOL), [canonical[i] for i in TRAIN_POOL]),
-        "test": (list(TEST_SPLIT), [canonical[i] for i in TEST_SPLIT]),
-    }
-    if unit.generated > 0:
-        gen = game.generate_codes(unit.generated, np.random.default_rng(unit.gen_seed))
-        splits["generated"] = (list(range(unit.generated)), gen)
     try:
-        for name, (ids, codes) in splits.items():
+        for split in evaluation_splits(game, unit.generated, unit.gen_seed):
             rep = evaluate(
-                game, out.act, codes, ids, split=name, horizon=unit.horizon, seed=unit.seed
+                game,
+                out.act,
+                split.codes,
+                split.ids,
+                split=split.name,
+                horizon=unit.horizon,
+                seed=unit.seed,
             )
-            record[f"{name}_success"] = rep.success
-            record[f"{name}_total"] = rep.total
-            record[f"{name}_rate"] = rep.rate
+            record[f"{split.name}_success"] = rep.success
+            record[f"{split.name}_total"] = rep.total
+            record[f"{split.name}_rate"] = rep.rate
     finally:
         out.close()
     record.update(

@@ -1,0 +1,144 @@
+"""The ``twolip`` command line. Bad arguments and bad files exit with status 2 and one message;
+anything else is a bug and says so (see :func:`main`)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+from twolip.cli.common import parse_ids, positive
+from twolip.cli.learning import add_learning_options, cmd_learn, cmd_run
+from twolip.cli.sweeps import add_sweep_options, cmd_ablate, cmd_curves, cmd_transfer
+from twolip.cli.tools import (
+    cmd_evaluate,
+    cmd_features_check,
+    cmd_features_export,
+    cmd_show,
+    cmd_unit,
+)
+from twolip.errors import TwolipError
+from twolip.games.rollout import DEFAULT_HORIZON
+from twolip.splits import GENERATED_SEED
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from twolip.games import TASKS
+
+    parser = argparse.ArgumentParser(
+        prog="twolip", description="Few-shot imitation by programmatic feature induction (TwoLIP)."
+    )
+    sub = parser.add_subparsers(dest="command", required=True)
+
+    p = sub.add_parser("learn", help="learn a policy from expert demonstrations")
+    p.add_argument("task", choices=TASKS)
+    add_learning_options(p)
+    p.add_argument("--out", type=Path, help="where to write the model (JSON)")
+    p.set_defaults(func=cmd_learn)
+
+    p = sub.add_parser("run", help="the main job: learn, evaluate, print the rule, write a report")
+    p.add_argument("task", nargs="?", default="StopTheFall", choices=TASKS)
+    add_learning_options(p)
+    p.add_argument("--generated", type=int, default=100, help="generated held-out instances")
+    p.add_argument("--gen-seed", type=int, default=GENERATED_SEED)
+    p.add_argument("--out", type=Path, help="output folder (default runs/<task>-<time>)")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("curves", help="success vs demonstrations for several methods (Figure 3)")
+    add_sweep_options(p)
+    p.add_argument("--methods", nargs="+", default=["twolip-guided", "oracle-dsl", "fcn"])
+    p.set_defaults(func=cmd_curves)
+
+    p = sub.add_parser("ablate", help="MAP vs mixture (Figure 4b) and repair rounds (Figure A.3)")
+    add_sweep_options(p, demos="1,2,3,5,10")
+    p.add_argument("--repair-task", default="ReachForTheStar")
+    p.add_argument("--max-rounds", type=int, default=8)
+    p.set_defaults(func=cmd_ablate)
+
+    p = sub.add_parser(
+        "transfer", help="reuse a ReachForTheStar library on ReachTheCorner (Fig. 4a)"
+    )
+    add_sweep_options(p, demos="10")
+    p.add_argument("--num-demos", type=positive, default=10)
+    p.set_defaults(func=cmd_transfer)
+
+    p = sub.add_parser("unit", help="run one sweep unit given as JSON (for other executors)")
+    p.add_argument("unit")
+    p.set_defaults(func=cmd_unit)
+
+    p = sub.add_parser("evaluate", help="roll a learned policy out on instances")
+    p.add_argument("model", type=Path)
+    where = p.add_mutually_exclusive_group()
+    where.add_argument("--split", choices=["test", "train"], default="test")
+    where.add_argument("--instances", type=Path, help="an instance file (JSON)")
+    where.add_argument("--generated", type=positive, help="N freshly generated instances")
+    p.add_argument("--gen-seed", type=int, default=0)
+    p.add_argument("--horizon", type=positive, default=DEFAULT_HORIZON)
+    p.add_argument("--map", action="store_true", help="act by the MAP particle alone")
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--quiet", action="store_true")
+    p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser("show", help="print a learned policy: the MAP rule, particles, features")
+    p.add_argument("model", type=Path)
+    p.add_argument("--top", type=positive, default=5)
+    p.set_defaults(func=cmd_show)
+
+    p = sub.add_parser("features", help="feature library tools")
+    fsub = p.add_subparsers(dest="features_command", required=True)
+    c = fsub.add_parser("check", help="filter a library on demonstrations and report collisions")
+    c.add_argument("file", type=Path)
+    c.add_argument("--task", required=True, choices=TASKS)
+    c.add_argument("--demos", type=parse_ids, default=[0, 1, 2])
+    c.add_argument("--workers", type=positive, default=2)
+    c.set_defaults(func=cmd_features_check)
+    e = fsub.add_parser("export", help="write a learned policy's feature library to a file")
+    e.add_argument("model", type=Path)
+    e.add_argument("-o", "--output", type=Path, required=True)
+    e.set_defaults(func=cmd_features_export)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command. A :class:`~twolip.errors.TwolipError` (bad input, a bad file, an
+    unreachable LLM) is one line and exit 2, as are argument errors (argparse); anything else is
+    a bug: one line naming a log file that holds the traceback, exit 1, or the traceback itself
+    with ``TWOLIP_DEBUG=1``."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        code: int = args.func(args)
+        return code
+    except TwolipError as exc:
+        print(f"twolip: error: {exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("twolip: interrupted", file=sys.stderr)
+        return 130
+    except Exception as exc:
+        if os.environ.get("TWOLIP_DEBUG"):
+            raise
+        log = _crash_log()
+        print(
+            f"twolip: internal error ({type(exc).__name__}: {exc}); this is a bug, the "
+            f"traceback is in {log} (rerun with TWOLIP_DEBUG=1 to see it here)",
+            file=sys.stderr,
+        )
+        return 1
+
+
+def _crash_log() -> str:
+    """Write the current exception's traceback to a fresh file; its path."""
+    import tempfile
+    import traceback
+
+    fd, path = tempfile.mkstemp(prefix="twolip-crash-", suffix=".log")
+    with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        fh.write(traceback.format_exc())
+    return path
+
+
+if __name__ == "__main__":
+    sys.exit(main())

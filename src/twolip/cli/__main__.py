@@ -1,0 +1,7 @@
+"""``python -m twolip.cli``."""
+
+import sys
+
+from twolip.cli import main
+
+sys.exit(main())

@@ -1,0 +1,239 @@
+"""``twolip learn`` and ``twolip run``: learning options, the proposer they choose, the run."""
+
+from __future__ import annotations
+
+import argparse
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from twolip.cli.common import (
+    Reporter,
+    add_llm_options,
+    llm_configured,
+    parse_ids,
+    parse_strategies,
+    positive,
+)
+from twolip.errors import UsageError
+from twolip.llm.config import DEFAULT_MODEL
+
+if TYPE_CHECKING:
+    from twolip.pipeline import ProposerName
+
+DEFAULT_PROGRAMS = 2000
+
+
+def add_learning_options(p: argparse.ArgumentParser) -> None:
+    """Options shared by ``learn`` and ``run``."""
+    demo = p.add_mutually_exclusive_group()
+    demo.add_argument("--demos", type=parse_ids, help="training instances, e.g. 0,1,2")
+    demo.add_argument("--num-demos", type=positive, help="draw N of the training instances 0-9")
+    p.add_argument(
+        "--seed", type=int, default=0, help="seed of the run (demo draw, ties, sampling)"
+    )
+    p.add_argument(
+        "--proposer",
+        choices=["guided", "llm", "dsl"],
+        help="who writes the features: guided (offline grammar search, the default when no LLM "
+        "is configured), llm, or dsl (the oracle grammar's first --programs programs)",
+    )
+    src = p.add_mutually_exclusive_group()
+    src.add_argument("--features", type=Path, help="start from a feature library JSON file")
+    src.add_argument("--programs", type=positive, help="the first N programs of the oracle DSL")
+    p.add_argument("--rounds", type=positive, default=8, help="repair rounds R")
+    p.add_argument("--queries", type=positive, help="repair query budget Q")
+    p.add_argument(
+        "--strategies",
+        type=parse_strategies,
+        help="guided search strategies to run, comma-separated (split, screen-map, "
+        "screen-top3; default split,screen-map); the library that best predicts held-out "
+        "demonstrations is kept",
+    )
+    p.add_argument("--particles", type=positive, default=25, help="posterior particles K")
+    p.add_argument(
+        "--negatives", choices=["all", "sampled"], default="all", help="negative examples"
+    )
+    p.add_argument("--num-negatives", type=positive, default=40, help="K for sampled negatives")
+    p.add_argument("--weights", choices=["uniform", "state-balanced"], default="uniform")
+    p.add_argument("--workers", type=positive, default=2, help="sandbox worker processes")
+    add_llm_options(p, "LLM (any OpenAI-compatible endpoint)", budget=True)
+    p.add_argument("--quiet", action="store_true", help="no progress output")
+
+
+@dataclass(frozen=True)
+class ProposerChoice:
+    """Who writes the features, and whether a given library is repaired (``--features`` alone
+    reuses it as it is)."""
+
+    name: ProposerName
+    repair: bool = True
+
+
+def _resolve_proposer(args: argparse.Namespace) -> ProposerChoice:
+    if args.proposer is not None:
+        if args.proposer == "dsl" and args.features is not None:
+            raise UsageError(
+                "--proposer dsl enumerates the grammar; it cannot start from --features"
+            )
+        return ProposerChoice(args.proposer)
+    if args.programs is not None:
+        return ProposerChoice("dsl")
+    if args.features is not None:
+        return ProposerChoice("guided", repair=False)
+    return ProposerChoice("llm" if llm_configured(args) else "guided")
+
+
+def _demo_ids(args: argparse.Namespace, default_count: int) -> list[int]:
+    from twolip.data import choose_demonstrations
+
+    if args.demos is not None:
+        bad = [i for i in args.demos if not 0 <= i < 20]
+        if bad:
+            raise UsageError(f"--demos: no canonical instance {bad[0]}; expected numbers 0..19")
+        return sorted(set(args.demos))
+    return choose_demonstrations(args.num_demos or default_count, args.seed)
+
+
+@dataclass
+class LearningSetup:
+    settings: Any
+    library: Any
+    proposer: Any
+    client: Any
+    description: str
+
+
+def _setup_learning(
+    args: argparse.Namespace, demo_ids: list[int], out_dir: Path | None
+) -> LearningSetup:
+    """Settings, starting library and proposer from the command line."""
+    from twolip.data import DatasetSettings, collect_demonstrations
+    from twolip.features.library import FeatureLibrary
+    from twolip.games import get_game
+    from twolip.learner import PolicyLearner
+    from twolip.pipeline import LearnSettings
+
+    choice = _resolve_proposer(args)
+    learner = PolicyLearner(num_particles=args.particles, seed=args.seed)
+    dataset = DatasetSettings(
+        negatives=args.negatives, num_negatives=args.num_negatives, weights=args.weights
+    )
+    settings = LearnSettings(
+        proposer=choice.name,
+        programs=args.programs or DEFAULT_PROGRAMS,
+        rounds=args.rounds,
+        queries=args.queries,
+        repair=choice.repair,
+        guided_strategies=args.strategies or LearnSettings.guided_strategies,
+        dataset=dataset,
+        workers=args.workers,
+        learner=learner,
+    )
+    library = FeatureLibrary.load(args.features) if args.features is not None else None
+    proposer = client = None
+    if not choice.repair:
+        description = f"the library in {args.features}, without repair"
+    elif choice.name == "llm":
+        from twolip.induction.llm_proposer import LLMProposer
+        from twolip.llm.client import LLMClient
+        from twolip.llm.config import LLMConfig
+
+        client = LLMClient(
+            LLMConfig(
+                model=args.model or DEFAULT_MODEL,
+                base_url=args.base_url,
+                api_key_env=args.api_key_env,
+                seed=args.seed,
+                cache_path=args.llm_cache,
+                offline=args.offline,
+                max_requests=args.max_requests,
+            )
+        )
+        demos = collect_demonstrations(get_game(args.task), demo_ids)
+        proposer = LLMProposer(
+            client,
+            demos,
+            transcript_dir=None if out_dir is None else out_dir / "llm",
+            seed=args.seed,
+        )
+        description = f"llm ({client.config.model})"
+    elif choice.name == "guided":
+        description = "guided (offline grammar search; no LLM configured)"
+        if args.proposer == "guided":
+            description = "guided (offline grammar search)"
+    else:
+        description = f"dsl (oracle grammar, first {settings.programs} programs)"
+    return LearningSetup(settings, library, proposer, client, description)
+
+
+def cmd_learn(args: argparse.Namespace) -> int:
+    from twolip.pipeline import learn_policy
+
+    say = Reporter(args.quiet)
+    demo_ids = _demo_ids(args, 3)
+    out = args.out or Path("runs") / f"{args.task}-policy.json"
+    setup = _setup_learning(args, demo_ids, out.parent / (out.stem + "-llm"))
+    say(f"{args.task}: demonstrations {demo_ids}; proposer: {setup.description}")
+    try:
+        result = learn_policy(
+            args.task,
+            demo_ids,
+            setup.settings,
+            library=setup.library,
+            proposer=setup.proposer,
+            progress=say,
+        )
+    finally:
+        if setup.client is not None:
+            setup.client.close()
+    policy = result.policy
+    if setup.client is not None:
+        policy.stats["llm_usage"] = setup.client.usage.to_json()
+    policy.save(out)
+    print(f"proposer: {setup.description}")
+    print(f"learned rule: {policy}")
+    print(f"saved {out} ({len(policy.library)} features, {policy.stats['learn_seconds']} s)")
+    return 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from twolip.experiments.main_job import default_out_dir, format_table, run_main_job
+
+    say = Reporter(args.quiet)
+    demo_ids = _demo_ids(args, 3)
+    out_dir = args.out or default_out_dir(args.task)
+    setup = _setup_learning(args, demo_ids, out_dir)
+    say(f"{args.task}: demonstrations {demo_ids}; proposer: {setup.description}")
+    client = setup.client
+    try:
+        result = run_main_job(
+            args.task,
+            demo_ids,
+            setup.settings,
+            seed=args.seed,
+            out_dir=out_dir,
+            generated=args.generated,
+            gen_seed=args.gen_seed,
+            library=setup.library,
+            proposer=setup.proposer,
+            usage=(lambda: client.usage.to_json()) if client is not None else None,
+            progress=say,
+            bar=say.bar,
+        )
+    finally:
+        if client is not None:
+            client.close()
+    policy = result.learned.policy
+    print(
+        f"{args.task}: learned from demonstrations {demo_ids} with the {setup.description} proposer"
+    )
+    print(f"features: {len(policy.library)}; learning took {policy.stats['learn_seconds']} s")
+    print()
+    print(policy.explain(top=3))
+    print()
+    print(format_table(result.table()))
+    print()
+    print(f"report: {result.report_path}")
+    print(f"model:  {result.policy_path}")
+    return 0

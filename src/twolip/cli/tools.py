@@ -1,0 +1,124 @@
+"""Commands on a learned model or a library: evaluate, show, features check/export, unit."""
+
+from __future__ import annotations
+
+import argparse
+import json
+from typing import Any
+
+from twolip.cli.common import Reporter
+from twolip.errors import UsageError
+
+
+def cmd_features_export(args: argparse.Namespace) -> int:
+    from twolip.policy.learned import LearnedPolicy
+
+    policy = LearnedPolicy.load(args.model)
+    policy.library.save(args.output)
+    print(f"wrote {len(policy.library)} features of {args.model} to {args.output}")
+    return 0
+
+
+def _instances(args: argparse.Namespace, task: str) -> tuple[str, list[int], list[Any]]:
+    from twolip.games import get_game, load_instances
+    from twolip.splits import canonical_split, generated_split
+
+    game = get_game(task)
+    if args.instances is not None:
+        inst = load_instances(args.instances)
+        if inst.task != task:
+            raise UsageError(
+                f"{args.instances} holds {inst.task} instances but the model is for {task}"
+            )
+        return str(args.instances), inst.ids, inst.codes
+    if args.generated is not None:
+        gen = generated_split(game, args.generated, args.gen_seed)
+        return f"generated(n={args.generated}, seed={args.gen_seed})", gen.ids, gen.codes
+    split = canonical_split(game, args.split)
+    return args.split, split.ids, split.codes
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from twolip.evaluation import evaluate
+    from twolip.games import get_game
+    from twolip.policy.learned import LearnedPolicy
+
+    say = Reporter(args.quiet or args.json)
+    policy = LearnedPolicy.load(args.model).with_map(args.map)
+    game = get_game(policy.task)
+    split, ids, codes = _instances(args, policy.task)
+    try:
+        with say.bar(len(ids), f"evaluating on {split}") as bar:
+            report = evaluate(
+                game,
+                policy.act,
+                codes,
+                ids,
+                split=split,
+                horizon=args.horizon,
+                seed=policy.seed,
+                progress=bar.update,
+            )
+    finally:
+        policy.close()
+    if args.json:
+        print(json.dumps(report.to_json()))
+    else:
+        for e in report.episodes:
+            status = "success" if e.success else "failure"
+            extra = f" ({e.error})" if e.error else ""
+            print(f"instance {e.instance:>3}: {status:<7} in {e.steps:>3} steps{extra}")
+        print(f"{policy.task} on {split}: {report.success}/{report.total} = {report.rate:.2f}")
+    return 0
+
+
+def cmd_show(args: argparse.Namespace) -> int:
+    from twolip.policy.learned import LearnedPolicy
+
+    policy = LearnedPolicy.load(args.model)
+    print(policy.explain(top=args.top))
+    origins: dict[str, int] = {}
+    for f in policy.library:
+        origins[f.origin] = origins.get(f.origin, 0) + 1
+    summary = ", ".join(f"{n} {o}" for o, n in origins.items())
+    print(f"library: {len(policy.library)} features ({summary})")
+    for f in policy.library:
+        print(f"  {f.id:<8} {f.origin:<12} {f.kind:<6} {f.name}")
+    stats = policy.stats
+    if stats:
+        print("stats: " + ", ".join(f"{k}={v}" for k, v in stats.items()))
+    return 0
+
+
+def cmd_features_check(args: argparse.Namespace) -> int:
+    from twolip.data import build_dataset, collect_demonstrations
+    from twolip.features.featurize import featurize
+    from twolip.features.library import FeatureLibrary
+    from twolip.games import get_game
+
+    game = get_game(args.task)
+    library = FeatureLibrary.load(args.file)
+    demos = collect_demonstrations(game, args.demos)
+    data = build_dataset(game, demos)
+    result = featurize(game, data, library, workers=args.workers)
+    for v in result.verdicts:
+        print(v)
+    c = result.collisions
+    print(
+        f"kept {len(result.library)} of {len(library)}; mixed buckets {c.n_mixed}; "
+        f"pairs {c.n_pairs}; R* = {c.r_star:.6f} on {c.n_examples} examples"
+    )
+    return 0
+
+
+def cmd_unit(args: argparse.Namespace) -> int:
+    from twolip.experiments.units import Unit, run_unit
+
+    try:
+        unit = Unit.from_json(json.loads(args.unit))
+    except (json.JSONDecodeError, TypeError) as exc:
+        raise UsageError(
+            f"expected a unit as JSON (see `twolip curves --list-units`), got: {exc}"
+        ) from None
+    print(json.dumps(run_unit(unit), default=str))
+    return 0

@@ -1,0 +1,136 @@
+"""The paper's experiments as sweeps: which units each one runs, and what it writes.
+
+``twolip curves`` (Figures 3, A.2 and 2), ``twolip ablate`` (Figures 4b and A.3) and
+``twolip transfer`` (Figure 4a) are each a list of units and a function of their records; the
+command line only parses arguments and runs the units.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from twolip.experiments import outputs
+from twolip.experiments.sweep import grid_units
+from twolip.experiments.units import LLM_METHODS, Unit
+
+TRANSFER_SOURCE = "ReachForTheStar"
+TRANSFER_TARGET = "ReachTheCorner"
+
+
+def curve_units(
+    tasks: Sequence[str],
+    methods: Sequence[str],
+    demos: Sequence[int],
+    seeds: int,
+    *,
+    generated: int,
+    llm: dict[str, Any],
+) -> list[Unit]:
+    """Success against the number of demonstrations; LLM methods carry the ``llm`` options."""
+    offline = [m for m in methods if m not in LLM_METHODS]
+    online = [m for m in methods if m in LLM_METHODS]
+    return [
+        *grid_units(tasks, offline, demos, seeds, generated=generated),
+        *grid_units(tasks, online, demos, seeds, generated=generated, options=llm),
+    ]
+
+
+def write_curves(records: list[dict[str, Any]], out: Path) -> str:
+    """summary.csv, results.md and Figures 3, A.2 and 2 in ``out``; the test-split table."""
+    rows = outputs.summarize(records)
+    outputs.write_summary_csv(rows, out / "summary.csv")
+    (out / "results.md").write_text(
+        "## Held-out success (canonical test instances 10-19)\n\n"
+        + outputs.markdown_table(rows, "test")
+        + "\n\n## Generated instances\n\n"
+        + outputs.markdown_table(rows, "generated")
+        + "\n\n## Training instances\n\n"
+        + outputs.markdown_table(rows, "train")
+        + "\n"
+    )
+    outputs.plot_curves(rows, out / "fig3_test_success.png", "test", "Held-out success (Figure 3)")
+    outputs.plot_curves(
+        rows, out / "figA2_train_success.png", "train", "Training success (Figure A.2)"
+    )
+    outputs.plot_features(rows, out / "fig2_features.png")
+    return outputs.markdown_table(rows, "test")
+
+
+def ablation_units(
+    tasks: Sequence[str],
+    demos: Sequence[int],
+    seeds: int,
+    *,
+    generated: int,
+    repair_task: str,
+    max_rounds: int,
+) -> list[Unit]:
+    """MAP against mixture on every task, and 0..max_rounds repair rounds on one task."""
+    units = [
+        Unit(task, "twolip-guided", n, s, generated=generated, options=(("use_map", m),))
+        for task in tasks
+        for n in demos
+        for s in range(seeds)
+        for m in (False, True)
+    ]
+    units += [
+        Unit(repair_task, "twolip-guided", 10, s, generated=generated, options=(("rounds", r),))
+        for r in range(max_rounds + 1)
+        for s in range(seeds)
+    ]
+    return units
+
+
+def write_ablation(records: list[dict[str, Any]], out: Path) -> str:
+    """Figures 4b and A.3 and ablation.md in ``out``; the MAP/mixture table."""
+    mixture = [r for r in records if "use_map" in (r.get("options") or {})]
+    rows = outputs.summarize(mixture)
+    outputs.plot_curves(
+        rows, out / "fig4b_map_vs_mixture.png", "test", "MAP vs mixture (Figure 4b)"
+    )
+    rounds = [r for r in records if "rounds" in (r.get("options") or {})]
+    outputs.plot_rounds(rounds, out / "figA3_repair_rounds.png")
+    table = outputs.markdown_table(rows, "test")
+    (out / "ablation.md").write_text(table + "\n")
+    return table
+
+
+def transfer_units(num_demos: int, seeds: int, *, generated: int) -> list[Unit]:
+    """A ReachForTheStar library reused on ReachTheCorner, against learning it there."""
+    return [
+        Unit(
+            TRANSFER_TARGET,
+            m,
+            num_demos,
+            s,
+            generated=generated,
+            options=(("source", TRANSFER_SOURCE),) if m == "twolip-transfer" else (),
+        )
+        for m in ("twolip-transfer", "twolip-guided")
+        for s in range(seeds)
+    ]
+
+
+def write_transfer(records: list[dict[str, Any]], out: Path, num_demos: int) -> str:
+    """Figure 4a and transfer.md in ``out``; the test-split table."""
+    rows = outputs.summarize(records, method_key="method")
+    groups: dict[str, dict[str, tuple[float, float]]] = {}
+    for split in ("train", "test", "generated"):
+        groups[split] = {r["method"]: (r[f"{split}_mean"], r[f"{split}_se"]) for r in rows}
+    outputs.plot_bars(
+        groups,
+        out / "fig4a_transfer.png",
+        "success",
+        f"{TRANSFER_TARGET}, {num_demos} demos (Figure 4a)",
+    )
+    table = outputs.markdown_table(rows, "test")
+    (out / "transfer.md").write_text(table + "\n")
+    return table
+
+
+def records_of(units: Sequence[Unit], records: list[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The records (of a store that may hold other sweeps too) that belong to ``units``."""
+    keys = {u.key for u in units}
+    return [r for r in records if Unit.of_record(r).key in keys]
