@@ -8,7 +8,6 @@ Boolean matrix (examples x features); for one state at test time, masks (feature
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
 from dataclasses import replace
 from functools import lru_cache
 
@@ -19,7 +18,7 @@ from twolip.data import ContrastiveDataset
 from twolip.features.dsl.compiler import ProgramEvaluator
 from twolip.features.dsl.parser import parse_program
 from twolip.features.dsl.syntax import Program
-from twolip.features.library import Feature, FeatureLibrary
+from twolip.features.library import Feature, FeatureLibrary, source_log_prior
 from twolip.features.sandbox import FeatureSandbox
 from twolip.features.source_check import check_source
 from twolip.features.workers import SandboxLimits
@@ -118,25 +117,18 @@ class FeatureEngine:
         return out
 
 
-_KNOWN_PROGRAMS: dict[str, Program] = {}
-"""Programs whose text was produced by the enumerator in this process (no need to parse)."""
-
-
-def remember_programs(programs: Sequence[Program]) -> None:
-    """Let engines reuse enumerated programs instead of parsing their text again."""
-    for p in programs:
-        _KNOWN_PROGRAMS.setdefault(p.text, p)
-
-
 @lru_cache(maxsize=65536)
 def _parse(text: str, tokens: tuple[str, ...]) -> Program:
     """Parsing is pure; libraries are re-parsed often (every engine, every repair round)."""
-    known = _KNOWN_PROGRAMS.get(text)
-    return known if known is not None else parse_program(text, tokens)
+    return parse_program(text, tokens)
 
 
 def with_prior(feature: Feature, game: Game) -> Feature:
-    """Fill a DSL feature's missing prior from the grammar."""
-    if feature.kind == "dsl" and (feature.log_prior == 0.0 or math.isnan(feature.log_prior)):
+    """Fill a missing prior: a DSL program's from the grammar, a source feature's from its
+    size. A prior that is not a number (None, NaN) is missing; 0.0 is not."""
+    prior = feature.log_prior
+    if prior is not None and not math.isnan(prior):
+        return feature
+    if feature.kind == "dsl":
         return replace(feature, log_prior=_parse(feature.source, game.tokens).log_prior)
-    return feature
+    return replace(feature, log_prior=source_log_prior(feature.source))

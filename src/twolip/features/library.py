@@ -37,7 +37,9 @@ class Feature:
     description: str = ""
     origin: str = "initial"
     """Where it came from: ``initial``, ``repair-<k>``, ``dsl``, ``guided-<k>``, ``user``..."""
-    log_prior: float = 0.0
+    log_prior: float | None = None
+    """Log prior; None until known (:func:`twolip.features.engine.with_prior` fills it in: a DSL
+    program's from the grammar, a source feature's from its size). 0.0 is a prior like any other."""
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -145,8 +147,8 @@ def _feature_from_json(item: Any, where: str) -> Feature:
         raise FeatureFileError(f"{where}: 'name' must be a string")
     log_prior = item.get("log_prior")
     if log_prior is None:
-        log_prior = source_log_prior(item["source"]) if kind == "source" else 0.0
-    if not isinstance(log_prior, int | float):
+        log_prior = source_log_prior(item["source"]) if kind == "source" else None
+    elif not isinstance(log_prior, int | float) or isinstance(log_prior, bool):
         raise FeatureFileError(f"{where}: 'log_prior' must be a number")
     return Feature(
         id=item["id"],
@@ -155,5 +157,5 @@ def _feature_from_json(item: Any, where: str) -> Feature:
         source=item["source"],
         description=str(item.get("description", "")),
         origin=str(item.get("origin", "user")),
-        log_prior=float(log_prior),
+        log_prior=None if log_prior is None else float(log_prior),
     )

@@ -46,7 +46,6 @@ from twolip.features.dsl.syntax import (
     Scanning,
     Shifted,
 )
-from twolip.features.engine import remember_programs
 from twolip.features.library import Feature, dsl_feature
 from twolip.games import Game
 from twolip.induction.loop import RepairRequest
@@ -132,7 +131,6 @@ class ProgramPool:
             self.programs = enumerate_programs(game.tokens, self.size)
             self.anchored = np.array([is_position_anchor(p) for p in self.programs], dtype=bool)
             self.index = {p.text: i for i, p in enumerate(self.programs)}
-            remember_programs(self.programs)
             self._evaluator = ProgramEvaluator(self.programs, game.tokens)
             self._tokens = tuple(game.tokens)
             self._data = None

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from twolip.errors import InvalidSettingsError
 from twolip.features.dsl.grammar import enumerate_programs
-from twolip.features.engine import remember_programs
 from twolip.features.library import FeatureLibrary, dsl_feature
 from twolip.games import Game
 
@@ -19,5 +18,4 @@ def oracle_library(game: Game, num_programs: int) -> FeatureLibrary:
     if num_programs < 1:
         raise InvalidSettingsError(f"the number of programs must be >= 1, got {num_programs}")
     programs = enumerate_programs(game.dsl_tokens, num_programs)
-    remember_programs(programs)
     return FeatureLibrary([dsl_feature(p.text, p.log_prior, i) for i, p in enumerate(programs, 1)])
