@@ -11,13 +11,14 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from twolip.data import DatasetSettings, Demonstration, collect_demonstrations
+from twolip.data import ContrastiveDataset, DatasetSettings, Demonstration, collect_demonstrations
 from twolip.errors import InvalidSettingsError
 from twolip.features.featurize import Featurized, featurize
 from twolip.features.library import FeatureLibrary
-from twolip.games import get_game
+from twolip.games import Game, get_game
 from twolip.induction.loop import InducedLibrary, Proposer, induce_library
 from twolip.induction.portfolio import induce_validated
+from twolip.induction.strategies import STRATEGIES, check_strategies
 from twolip.learner import PolicyLearner
 from twolip.policy.learned import LearnedPolicy
 
@@ -42,7 +43,7 @@ class LearnSettings:
     guided_allow_anchors: bool = False
     """Let the guided search propose coordinate anchors (for comparisons only)."""
     guided_strategies: tuple[str, ...] = ("split", "screen-map")
-    """Guided search strategies (:data:`twolip.induction.guided.STRATEGIES`), run in turn; the
+    """Guided search strategies (:data:`twolip.induction.strategies.STRATEGIES`), run in turn; the
     library that best predicts held-out demonstrations is kept (ties: the earlier one)."""
     cv_folds: int = 5
     top_buckets: int = 3
@@ -56,9 +57,11 @@ class LearnSettings:
     """Level 2: the posterior over rules (its ``seed`` also drives sampled negatives)."""
 
     def __post_init__(self) -> None:
-        from twolip.induction.guided import check_strategies
-
         check_strategies(self.guided_strategies)
+        if self.proposer not in PROPOSERS:
+            raise InvalidSettingsError(
+                f"unknown proposer {self.proposer!r}: expected one of {', '.join(PROPOSERS)}"
+            )
         if self.cv_folds < 2:
             raise InvalidSettingsError(f"cv_folds must be >= 2, got {self.cv_folds}")
 
@@ -111,69 +114,28 @@ def learn_policy(
     say(
         f"dataset: {len(data)} examples ({data.num_positive} positive) from {len(data.states)} states"
     )
-    induced: InducedLibrary | None = None
-    trials: list[dict[str, Any]] = []
-    chosen: str | None = None
-    featurized: Featurized
-    if settings.proposer == "dsl" and library is None:
-        from twolip.induction.oracle import oracle_library
-
-        featurized = featurize(
-            game, data, oracle_library(game, settings.programs), workers=settings.workers
+    if library is not None and not settings.repair:
+        got = FeatureSourcing(
+            featurize(game, data, library, workers=settings.workers), "given library, no repair"
         )
-        source = f"oracle DSL, first {settings.programs} programs"
-    elif library is not None and not settings.repair:
-        featurized = featurize(game, data, library, workers=settings.workers)
-        source = "given library, no repair"
+    elif proposer is not None:
+        got = _induce(game, data, settings, library, proposer, say)
     else:
-        loop: dict[str, Any] = {
-            "rounds": settings.rounds,
-            "max_queries": settings.queries,
-            "r_star_threshold": settings.r_star_threshold,
-            "top_buckets": settings.top_buckets,
-            "workers": settings.workers,
-        }
-        if proposer is None and settings.proposer != "guided":
-            raise InvalidSettingsError(
-                f"proposer {settings.proposer!r} needs to be built by the caller "
-                "(an LLM client is required)"
-            )
-        if proposer is None:
-            validated = induce_validated(
-                game,
-                data,
-                guided_strategies(settings),
-                learner,
-                folds=settings.cv_folds,
-                initial=library,
-                progress=say,
-                **loop,
-            )
-            induced = validated.induced
-            trials = [t.to_json() for t in validated.trials]
-            trials += [
-                {"strategy": n, "not_run": "an earlier one scored 1.0"} for n in validated.skipped
-            ]
-            chosen = validated.chosen
-            name = f"guided proposer, strategy {chosen}"
-        else:
-            induced = induce_library(game, data, proposer, initial=library, progress=say, **loop)
-            name = f"{proposer.name} proposer"
-        featurized = induced
-        source = f"{name}, {len(induced.rounds)} repair rounds ({induced.stopped_because})"
+        got = PROPOSERS[settings.proposer](game, data, settings, library, say)
+    induced, source, chosen = got.induced, got.source, got.chosen
     say(f"features: {source}")
     learner.fit(
         game,
         demos,
         data,
-        featurized,
+        got.featurized,
         progress=say,
         extra_stats={
             "feature_source": source,
             "repair_rounds": len(induced.rounds) if induced else 0,
             "rounds": [r.to_json() for r in induced.rounds] if induced else [],
             "strategy": chosen,
-            "strategies": trials,
+            "strategies": got.trials,
         },
     )
     policy = learner.policy_
@@ -185,9 +147,121 @@ def learn_policy(
     return LearnResult(policy=policy, demos=demos, induced=induced, seconds=seconds)
 
 
+@dataclass
+class FeatureSourcing:
+    """What level 1 hands the learner: the featurized library and how it was made."""
+
+    featurized: Featurized
+    source: str
+    """One line for the model's stats, e.g. "oracle DSL, first 2000 programs"."""
+    induced: InducedLibrary | None = None
+    """The repair loop's result and history, when a loop ran."""
+    trials: list[dict[str, Any]] = field(default_factory=list)
+    chosen: str | None = None
+    """The guided strategy kept by held-out validation."""
+
+
+Sourcing = Callable[
+    [Game, ContrastiveDataset, LearnSettings, FeatureLibrary | None, Callable[[str], None]],
+    FeatureSourcing,
+]
+
+
+def _loop_options(settings: LearnSettings) -> dict[str, Any]:
+    return {
+        "rounds": settings.rounds,
+        "max_queries": settings.queries,
+        "r_star_threshold": settings.r_star_threshold,
+        "top_buckets": settings.top_buckets,
+        "workers": settings.workers,
+    }
+
+
+def _repaired(induced: InducedLibrary, name: str) -> str:
+    return f"{name}, {len(induced.rounds)} repair rounds ({induced.stopped_because})"
+
+
+def _induce(
+    game: Game,
+    data: ContrastiveDataset,
+    settings: LearnSettings,
+    library: FeatureLibrary | None,
+    proposer: Proposer,
+    say: Callable[[str], None],
+) -> FeatureSourcing:
+    """The repair loop with a proposer the caller built."""
+    options = _loop_options(settings)
+    induced = induce_library(game, data, proposer, initial=library, progress=say, **options)
+    return FeatureSourcing(induced, _repaired(induced, f"{proposer.name} proposer"), induced)
+
+
+def _guided(
+    game: Game,
+    data: ContrastiveDataset,
+    settings: LearnSettings,
+    library: FeatureLibrary | None,
+    say: Callable[[str], None],
+) -> FeatureSourcing:
+    """The repair loop once per guided strategy; the library that best predicts held-out
+    demonstrations is kept."""
+    validated = induce_validated(
+        game,
+        data,
+        guided_strategies(settings),
+        settings.learner,
+        folds=settings.cv_folds,
+        initial=library,
+        progress=say,
+        **_loop_options(settings),
+    )
+    trials = [t.to_json() for t in validated.trials]
+    trials += [{"strategy": n, "not_run": "an earlier one scored 1.0"} for n in validated.skipped]
+    induced = validated.induced
+    name = f"guided proposer, strategy {validated.chosen}"
+    return FeatureSourcing(induced, _repaired(induced, name), induced, trials, validated.chosen)
+
+
+def _oracle(
+    game: Game,
+    data: ContrastiveDataset,
+    settings: LearnSettings,
+    library: FeatureLibrary | None,
+    say: Callable[[str], None],
+) -> FeatureSourcing:
+    """The grammar's first ``settings.programs`` programs, filtered; no repair loop."""
+    from twolip.induction.oracle import oracle_library
+
+    if library is not None:
+        raise InvalidSettingsError(
+            "the oracle DSL enumerates the grammar; it cannot start from a given library "
+            "(pass repair=False to use the library as it is)"
+        )
+    programs = oracle_library(game, settings.programs)
+    featurized = featurize(game, data, programs, workers=settings.workers)
+    return FeatureSourcing(featurized, f"oracle DSL, first {settings.programs} programs")
+
+
+def _built_by_caller(
+    game: Game,
+    data: ContrastiveDataset,
+    settings: LearnSettings,
+    library: FeatureLibrary | None,
+    say: Callable[[str], None],
+) -> FeatureSourcing:
+    raise InvalidSettingsError(
+        f"proposer {settings.proposer!r} needs to be built by the caller "
+        "(an LLM client is required): pass proposer=..."
+    )
+
+
+PROPOSERS: dict[str, Sourcing] = {"guided": _guided, "llm": _built_by_caller, "dsl": _oracle}
+"""How each named proposer gets the learner its features (``learn_policy``'s ``proposer``
+argument, when given, runs the repair loop with it instead)."""
+
+
 def guided_strategies(settings: LearnSettings) -> list[tuple[str, Proposer]]:
     """A fresh guided proposer per strategy named in ``settings``, sharing the run's learner."""
-    from twolip.induction.guided import STRATEGIES, GuidedProposer, ProgramPool
+    from twolip.induction.guided import GuidedProposer, ProgramPool
 
     pool = ProgramPool(max(settings.guided_pool, settings.guided_initial or 0))
     return [
@@ -200,7 +274,8 @@ def guided_strategies(settings: LearnSettings) -> list[tuple[str, Proposer]]:
                 learner=settings.learner,
                 pool=pool,
                 name=f"guided[{name}]",
-                **STRATEGIES[name],
+                per_round=STRATEGIES[name].per_round,
+                screen_particles=STRATEGIES[name].screen_particles,
             ),
         )
         for name in settings.guided_strategies

@@ -23,7 +23,7 @@ def parse_ids(text: str) -> list[int]:
 
 
 def parse_strategies(text: str) -> tuple[str, ...]:
-    from twolip.induction.guided import check_strategies
+    from twolip.induction.strategies import check_strategies
 
     try:
         return check_strategies([part.strip() for part in text.split(",") if part.strip()])

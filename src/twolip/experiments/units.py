@@ -22,11 +22,6 @@ from twolip.games import get_game
 from twolip.games.rollout import DEFAULT_HORIZON
 from twolip.splits import GENERATED_SEED, evaluation_splits
 
-OFFLINE_METHODS = ("twolip-guided", "oracle-dsl", "fcn")
-LLM_METHODS = ("twolip-llm", "cap", "vlm")
-METHODS = OFFLINE_METHODS + LLM_METHODS
-"""Method names; ``oracle-dsl:N`` selects a program budget (default 2000)."""
-
 
 @dataclass(frozen=True)
 class Unit:
@@ -229,34 +224,47 @@ def _fcn(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     return MethodOutput(act=policy.act, learn_seconds=time.perf_counter() - t0)
 
 
-RUNNERS: dict[str, Callable[[Unit, list[int]], MethodOutput]] = {
-    "twolip-guided": _twolip,
-    "oracle-dsl": _twolip,
-    "fcn": _fcn,
-    "twolip-transfer": _transfer,
-    "twolip-llm": _twolip_llm,
-    "cap": _cap,
-    "vlm": _vlm,
+Runner = Callable[[Unit, list[int]], MethodOutput]
+
+
+@dataclass(frozen=True)
+class Method:
+    """A sweep method: how it learns and acts from a unit and its demonstrations."""
+
+    name: str
+    run: Runner
+    needs_llm: bool = False
+    """It asks an LLM (its units carry the LLM options; skipped when none is configured)."""
+
+
+METHODS: dict[str, Method] = {
+    m.name: m
+    for m in (
+        Method("twolip-guided", _twolip),
+        Method("oracle-dsl", _twolip),
+        Method("fcn", _fcn),
+        Method("twolip-transfer", _transfer),
+        Method("twolip-llm", _twolip_llm, needs_llm=True),
+        Method("cap", _cap, needs_llm=True),
+        Method("vlm", _vlm, needs_llm=True),
+    )
 }
-
-
-def register_method(name: str, runner: Callable[[Unit, list[int]], MethodOutput]) -> None:
-    """Add a method to the sweeps (tests and plug-ins use this)."""
-    RUNNERS[name] = runner
+"""Every method a unit may name; ``oracle-dsl:N`` selects a program budget (default 2000)."""
+LLM_METHODS = tuple(name for name, m in METHODS.items() if m.needs_llm)
 
 
 def run_unit(unit: Unit) -> dict[str, Any]:
     """Learn and evaluate one unit; never raises for a method's failure (the record says why)."""
     record: dict[str, Any] = {**unit.to_json(), "status": "ok", "pid": os.getpid()}
     method = unit.method.partition(":")[0]
-    runner = RUNNERS.get(method)
-    if runner is None:
+    found = METHODS.get(method)
+    if found is None:
         return {**record, "status": "error", "error": f"unknown method {unit.method!r}"}
     game = get_game(unit.task)
     demo_ids = choose_demonstrations(unit.num_demos, unit.seed)
     record["demonstrations"] = demo_ids
     try:
-        out = runner(unit, demo_ids)
+        out = found.run(unit, demo_ids)
     except Exception as exc:  # a unit's failure is a result, never the end of a sweep
         return {
             **record,

@@ -25,7 +25,6 @@ board's edge, a coordinate anchor that fits the demonstrations' board sizes and 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -50,26 +49,6 @@ from twolip.features.library import Feature, dsl_feature
 from twolip.games import Game
 from twolip.induction.loop import RepairRequest
 from twolip.learner import PolicyLearner
-
-STRATEGIES: dict[str, dict[str, int]] = {
-    "split": {"per_round": 4, "screen_particles": 0},
-    "screen-map": {"per_round": 2, "screen_particles": 1},
-    "screen-top3": {"per_round": 4, "screen_particles": 3},
-}
-"""The guided search strategies ``twolip learn`` validates against each other (see
-:mod:`twolip.induction.portfolio`): greedy splitting alone, and splitting plus the programs of
-the posterior's best rule or best three rules."""
-
-
-def check_strategies(names: Sequence[str]) -> tuple[str, ...]:
-    """``names`` as a tuple if it is a non-empty list of :data:`STRATEGIES`; else ValueError."""
-    unknown = [n for n in names if n not in STRATEGIES]
-    if unknown or not names:
-        raise InvalidSettingsError(
-            f"guided strategies must be a non-empty list of {', '.join(STRATEGIES)}; "
-            f"got {', '.join(names) or 'none'}"
-        )
-    return tuple(names)
 
 
 def is_token_program(program: Program) -> bool:
