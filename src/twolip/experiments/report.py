@@ -9,196 +9,34 @@ hash) run and blocks every network request.
 
 from __future__ import annotations
 
-import base64
-import hashlib
-import html
-import json
 import math
-import tempfile
 from collections import Counter
-from collections.abc import Iterable, Mapping, Sequence
-from dataclasses import dataclass
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
 from twolip.evaluation import EvaluationReport
+from twolip.experiments.clips import MAX_STEPS, clips, gallery
+from twolip.experiments.html import (
+    CSP,
+    CSS,
+    SCRIPT,
+    Markup,
+    escape,
+    format_value,
+    kv_table,
+    pre,
+    section,
+    table,
+)
 from twolip.features.filtering import Verdict
 from twolip.games import Game, Rollout
-from twolip.games.render import Image, render_codes, save_gif
 from twolip.induction.loop import RoundRecord
 from twolip.policy.learned import LearnedPolicy
 
-MAX_STEPS = 60
-"""Steps animated per episode; longer episodes show their first ``MAX_STEPS`` clicks."""
-FPS = 4.0
-MAX_IMAGE_SIDE = 320
-"""Longest side of an animation in pixels; the cell size shrinks to fit (down to ``MIN_CELL``)."""
-MIN_CELL = 8
-MAX_CELL = 20
 TOP_PARTICLES = 10
-_HOLD_FRAMES = 3
-"""Extra copies of the last frame, so the loop pauses on the outcome (Pillow merges them)."""
-
-
-class Markup(str):
-    """Text that is already safe HTML (built here from escaped parts); never wrap run data."""
-
-
-def _e(value: object) -> str:
-    return html.escape(str(value), quote=True)
-
-
-def _cell(value: object) -> str:
-    return value if isinstance(value, Markup) else _e(_fmt(value))
-
-
-def _fmt(value: object) -> str:
-    if isinstance(value, bool) or value is None:
-        return str(value)
-    if isinstance(value, float | np.floating):
-        f = float(value)
-        return f"{f:.4g}" if math.isfinite(f) else str(f)
-    if isinstance(value, str | int | np.integer):
-        return str(value)
-    return json.dumps(value, default=str, ensure_ascii=False)
-
-
-def _table(headers: Sequence[str], rows: Iterable[Sequence[object]], cls: str = "") -> Markup:
-    attr = f' class="{_e(cls)}"' if cls else ""
-    head = "".join(f"<th>{_e(h)}</th>" for h in headers)
-    body = "".join("<tr>" + "".join(f"<td>{_cell(v)}</td>" for v in row) + "</tr>" for row in rows)
-    return Markup(f"<table{attr}><thead><tr>{head}</tr></thead><tbody>{body}</tbody></table>")
-
-
-def _kv_table(data: Mapping[str, Any], key: str = "setting") -> Markup:
-    return _table([key, "value"], ((str(k), v) for k, v in data.items()), "kv")
-
-
-def _pre(text: str, cls: str = "") -> Markup:
-    attr = f' class="{_e(cls)}"' if cls else ""
-    return Markup(f"<pre{attr}>{_e(text)}</pre>")
-
-
-# --------------------------------------------------------------------------- animations
-@dataclass
-class _Clip:
-    """One animated episode, ready to embed."""
-
-    label: str
-    caption: str
-    gif: bytes
-    outcome: str
-    """``success``, ``failure`` or ``demo`` (the CSS class of its frame)."""
-
-
-def _cell_size(shape: tuple[int, ...]) -> int:
-    return max(MIN_CELL, min(MAX_CELL, MAX_IMAGE_SIDE // max(shape)))
-
-
-def _frames(game: Game, rollout: Rollout, max_steps: int) -> list[Image]:
-    """The first ``max_steps`` clicks as frames (click outlined), then the state they lead to."""
-    n = min(len(rollout.states), max_steps + 1)
-    cell = _cell_size(rollout.states[0].shape)
-    frames = [
-        render_codes(
-            game.tokens,
-            rollout.states[t],
-            rollout.actions[t] if t < len(rollout.actions) else None,
-            cell=cell,
-        )
-        for t in range(n)
-    ]
-    return frames + [frames[-1]] * _HOLD_FRAMES
-
-
-def _gif(game: Game, rollout: Rollout, folder: Path, max_steps: int) -> bytes:
-    path = save_gif(_frames(game, rollout, max_steps), folder / "clip.gif", fps=FPS)
-    return path.read_bytes()
-
-
-def _steps_caption(rollout: Rollout, max_steps: int) -> str:
-    steps = rollout.num_steps
-    shown = f" (first {max_steps} shown)" if steps > max_steps else ""
-    return f"{steps} step{'s' if steps != 1 else ''}{shown}"
-
-
-def _held_out_order(report: EvaluationReport) -> list[int]:
-    """Episode indices to animate: failures first (the interesting ones), then successes."""
-    n = min(len(report.episodes), len(report.rollouts))
-    fails = [i for i in range(n) if not report.episodes[i].success]
-    wins = [i for i in range(n) if report.episodes[i].success]
-    return fails + wins
-
-
-def _clips(
-    game: Game,
-    demonstrations: Sequence[tuple[int, Rollout]],
-    evaluations: Sequence[EvaluationReport],
-    budget: int,
-    max_steps: int,
-) -> tuple[list[_Clip], list[_Clip], set[tuple[int, int]]]:
-    """Demonstrations first, then held-out episodes round-robin over the splits."""
-    demo_clips: list[_Clip] = []
-    held: list[_Clip] = []
-    shown: set[tuple[int, int]] = set()
-    with tempfile.TemporaryDirectory(prefix="twolip-report-") as tmp:
-        folder = Path(tmp)
-        for inst, ro in demonstrations:
-            if len(demo_clips) >= budget:
-                break
-            if not ro.states:
-                continue
-            demo_clips.append(
-                _Clip(
-                    f"demonstration: instance {inst}",
-                    _steps_caption(ro, max_steps),
-                    _gif(game, ro, folder, max_steps),
-                    "demo",
-                )
-            )
-        queues = [(k, _held_out_order(r)) for k, r in enumerate(evaluations)]
-        left = budget - len(demo_clips)
-        while left > 0 and any(q for _, q in queues):
-            for k, queue in queues:
-                if not queue or left <= 0:
-                    continue
-                i = queue.pop(0)
-                report, ro = evaluations[k], evaluations[k].rollouts[i]
-                if not ro.states:
-                    continue
-                ep = report.episodes[i]
-                outcome = "success" if ep.success else "failure"
-                caption = f"{outcome}, {_steps_caption(ro, max_steps)}"
-                if ep.error:
-                    caption += f"; stopped: {ep.error}"
-                held.append(
-                    _Clip(
-                        f"{report.split}: instance {ep.instance}",
-                        caption,
-                        _gif(game, ro, folder, max_steps),
-                        outcome,
-                    )
-                )
-                shown.add((k, i))
-                left -= 1
-    return demo_clips, held, shown
-
-
-def _figure(clip: _Clip) -> str:
-    data = base64.b64encode(clip.gif).decode("ascii")
-    return (
-        f'<figure class="clip {_e(clip.outcome)}">'
-        f'<img src="data:image/gif;base64,{data}" alt="{_e(clip.label)}">'
-        f"<figcaption><b>{_e(clip.label)}</b><br>{_e(clip.caption)}</figcaption></figure>"
-    )
-
-
-def _gallery(clips: Sequence[_Clip], empty: str) -> str:
-    if not clips:
-        return f'<p class="muted">{_e(empty)}</p>'
-    return '<div class="gallery">' + "".join(_figure(c) for c in clips) + "</div>"
 
 
 # --------------------------------------------------------------------------- sections
@@ -208,7 +46,7 @@ def _results_section(results: Sequence[Mapping[str, Any]]) -> str:
     columns: list[str] = []
     for row in results:
         columns.extend(k for k in row if k not in columns)
-    return _table(columns, ([row.get(c, "") for c in columns] for row in results), "results")
+    return table(columns, ([row.get(c, "") for c in columns] for row in results), "results")
 
 
 def _feature_meta(policy: LearnedPolicy, i: int) -> str:
@@ -218,12 +56,12 @@ def _feature_meta(policy: LearnedPolicy, i: int) -> str:
 
 def _source_block(policy: LearnedPolicy, i: int) -> str:
     f = policy.library[i]
-    name = "" if f.name == f.source else f" {_e(f.name)}"
-    parts = [f'<div class="feature"><h4><code>{_e(f.id)}</code>{name}</h4>']
-    parts.append(f'<p class="muted">{_e(_feature_meta(policy, i))}</p>')
+    name = "" if f.name == f.source else f" {escape(f.name)}"
+    parts = [f'<div class="feature"><h4><code>{escape(f.id)}</code>{name}</h4>']
+    parts.append(f'<p class="muted">{escape(_feature_meta(policy, i))}</p>')
     if f.description:
-        parts.append(f"<p>{_e(f.description)}</p>")
-    parts.append(_pre(f.source, "source"))
+        parts.append(f"<p>{escape(f.description)}</p>")
+    parts.append(pre(f.source, "source"))
     parts.append("</div>")
     return "".join(parts)
 
@@ -234,7 +72,7 @@ def _rule_section(policy: LearnedPolicy) -> str:
     out = [
         "<p>MAP rule (the click is admissible when this holds; the policy acts by the "
         "posterior mixture of all particles):</p>",
-        f'<pre id="map-rule" class="rule">{_e(str(policy))}</pre>',
+        f'<pre id="map-rule" class="rule">{escape(str(policy))}</pre>',
         f'<p class="muted">MAP weight {policy.weights[map_k]:.3f} of '
         f"{len(policy.particles)} particles.</p>",
         "<h3>Features in the MAP rule</h3>",
@@ -247,7 +85,7 @@ def _rule_section(policy: LearnedPolicy) -> str:
     order = np.argsort(-policy.weights, kind="stable")[:TOP_PARTICLES]
     out.append(f"<h3>Top {len(order)} particles</h3>")
     out.append(
-        _table(
+        table(
             ["rank", "weight", "rule"],
             (
                 (rank, f"{policy.weights[k]:.3f}", policy.particles[k].to_str(names))
@@ -257,7 +95,7 @@ def _rule_section(policy: LearnedPolicy) -> str:
         )
     )
     out.append("<details><summary>explain() output</summary>")
-    out.append(_pre(policy.explain(top=TOP_PARTICLES)))
+    out.append(pre(policy.explain(top=TOP_PARTICLES)))
     out.append("</details>")
     return "".join(out)
 
@@ -268,7 +106,7 @@ def _library_section(policy: LearnedPolicy, verdicts: Sequence[Verdict]) -> str:
     origins = Counter(f.origin for f in policy.library)
     out = [
         f"<p>{len(policy.library)} features kept after filtering, by origin:</p>",
-        _table(["origin", "features"], sorted(origins.items()), "origins"),
+        table(["origin", "features"], sorted(origins.items()), "origins"),
         '<p><label>Filter features: <input id="feature-filter" type="search" '
         'placeholder="id, name, origin or source text"></label> '
         '<button type="button" id="toggle-sources">show all sources</button></p>',
@@ -276,11 +114,11 @@ def _library_section(policy: LearnedPolicy, verdicts: Sequence[Verdict]) -> str:
     rows = []
     for i, f in enumerate(policy.library):
         if f.kind == "dsl" and f.source == f.name:
-            source = Markup(f"<code>{_e(f.source)}</code>")
+            source = Markup(f"<code>{escape(f.source)}</code>")
         else:
             source = Markup(
                 f"<details class='src'><summary>{len(f.source.splitlines())} lines</summary>"
-                f"{_pre(f.source, 'source')}</details>"
+                f"{pre(f.source, 'source')}</details>"
             )
         role = "MAP" if i in map_used else (f"{uses[i]} particles" if uses[i] else "")
         name = "" if f.name == f.source else f.name
@@ -288,7 +126,7 @@ def _library_section(policy: LearnedPolicy, verdicts: Sequence[Verdict]) -> str:
             (f.id, name, f.kind, f.origin, f"{f.log_prior:.2f}", role, f.description, source)
         )
     out.append(
-        _table(
+        table(
             ["id", "name", "kind", "origin", "log prior", "used by", "description", "source"],
             rows,
             "library",
@@ -305,7 +143,7 @@ def _library_section(policy: LearnedPolicy, verdicts: Sequence[Verdict]) -> str:
         )
         if rejected:
             out.append(f"<details><summary>the {len(rejected)} rejected features</summary>")
-            out.append(_table(["id", "reason"], ((v.feature_id, v.reason) for v in rejected)))
+            out.append(table(["id", "reason"], ((v.feature_id, v.reason) for v in rejected)))
             out.append("</details>")
     return "".join(out)
 
@@ -339,18 +177,18 @@ def _svg_panel(name: str, points: Sequence[tuple[int, float]], x_max: int) -> st
     coords = [(x(r), y(v)) for (r, _), v in zip(points, values, strict=True)]
     line = " ".join(f"{a:.1f},{b:.1f}" for a, b in coords)
     dots = "".join(
-        f'<circle cx="{a:.1f}" cy="{b:.1f}" r="3"><title>round {r}: {_e(_fmt(v))}</title></circle>'
+        f'<circle cx="{a:.1f}" cy="{b:.1f}" r="3"><title>round {r}: {escape(format_value(v))}</title></circle>'
         for (a, b), (r, v) in zip(coords, points, strict=True)
     )
     return (
         f'<svg class="chart" width="{w}" height="{h}" viewBox="0 0 {w} {h}" role="img" '
-        f'xmlns="http://www.w3.org/2000/svg"><title>{_e(name)} per round</title>'
+        f'xmlns="http://www.w3.org/2000/svg"><title>{escape(name)} per round</title>'
         f'<text x="{w / 2:.0f}" y="14" text-anchor="middle" font-size="12" '
-        f'font-weight="bold">{_e(name)}</text>'
+        f'font-weight="bold">{escape(name)}</text>'
         f'<line x1="{left}" y1="{h - bottom}" x2="{w - right}" y2="{h - bottom}" stroke="#888"/>'
         f'<line x1="{left}" y1="{top}" x2="{left}" y2="{h - bottom}" stroke="#888"/>'
         f'<text x="{left - 4}" y="{top + 4}" text-anchor="end" font-size="10">'
-        f"{_e(_fmt(y_max))}</text>"
+        f"{escape(format_value(y_max))}</text>"
         f'<text x="{left - 4}" y="{h - bottom + 4}" text-anchor="end" font-size="10">0</text>'
         f'<text x="{left}" y="{h - 8}" text-anchor="middle" font-size="10">0</text>'
         f'<text x="{w - right}" y="{h - 8}" text-anchor="middle" font-size="10">{x_max}</text>'
@@ -367,7 +205,7 @@ def _collision_section(policy: LearnedPolicy, rounds: Sequence[RoundRecord]) -> 
     out = []
     if final:
         out.append("<p>Collisions of the final library on the learner's dataset:</p>")
-        out.append(_table(["measure", "value"], final, "kv"))
+        out.append(table(["measure", "value"], final, "kv"))
     if not rounds:
         out.append('<p class="muted">No repair rounds ran.</p>')
         return "".join(out)
@@ -391,7 +229,7 @@ def _collision_section(policy: LearnedPolicy, rounds: Sequence[RoundRecord]) -> 
         for r in rounds
     ]
     out.append(
-        _table(
+        table(
             [
                 "round",
                 "proposed",
@@ -411,7 +249,7 @@ def _collision_section(policy: LearnedPolicy, rounds: Sequence[RoundRecord]) -> 
     rejected = [(r.round, fid, why) for r in rounds for fid, why in r.rejected.items()]
     if rejected:
         out.append(f"<details><summary>{len(rejected)} rejected proposals</summary>")
-        out.append(_table(["round", "feature", "reason"], rejected))
+        out.append(table(["round", "feature", "reason"], rejected))
         out.append("</details>")
     return "".join(out)
 
@@ -430,98 +268,12 @@ def _episodes_section(evaluations: Sequence[EvaluationReport], shown: set[tuple[
             for i, e in enumerate(report.episodes)
         ]
         out.append(
-            f"<details><summary>{_e(report.split)}: {report.success}/{report.total} "
+            f"<details><summary>{escape(report.split)}: {report.success}/{report.total} "
             "episodes won</summary>"
         )
-        out.append(_table(["instance", "success", "steps", "error", "animated"], rows))
+        out.append(table(["instance", "success", "steps", "error", "animated"], rows))
         out.append("</details>")
     return "".join(out)
-
-
-# --------------------------------------------------------------------------- page
-_CSS = """
-body{font:14px/1.45 system-ui,sans-serif;margin:0 auto;max-width:1200px;padding:0 16px 40px;
-color:#1d1d1d}
-h1{margin:18px 0 4px}h2{border-bottom:2px solid #ddd;padding-bottom:3px;margin-top:30px}
-nav a{margin-right:12px}
-table{border-collapse:collapse;margin:8px 0}
-th,td{border:1px solid #d4d4d4;padding:3px 7px;vertical-align:top;text-align:left}
-th{background:#f1f1f1}
-pre{background:#f7f7f7;border:1px solid #e2e2e2;padding:6px 8px;overflow-x:auto;
-white-space:pre-wrap;margin:4px 0}
-pre.rule{font-size:15px;background:#eef5ff;border-color:#b9d2f5}
-code{font-size:12.5px}
-.muted{color:#666}
-.gallery{display:flex;flex-wrap:wrap;gap:12px}
-.clip{margin:0;padding:6px;border:2px solid #ccc;border-radius:4px;max-width:340px}
-.clip.success{border-color:#43a047}.clip.failure{border-color:#e53935}
-.clip.demo{border-color:#1e88e5}
-.clip img{display:block;image-rendering:pixelated}
-figcaption{font-size:12px;margin-top:4px;overflow-wrap:anywhere}
-.feature{border-left:3px solid #b9d2f5;padding-left:8px;margin:10px 0}
-.feature h4{margin:0}
-.charts{display:flex;flex-wrap:wrap;gap:10px}
-table.library td{max-width:420px;overflow-wrap:anywhere}
-table.library td:first-child{white-space:nowrap}
-#js-errors{color:#b00020;background:#fff0f0;border-color:#f3b3b3}
-"""
-
-_SCRIPT = """
-(function () {
-  "use strict";
-  var errors = [];
-  function showErrors() {
-    var box = document.getElementById("js-errors");
-    if (box) { box.textContent = errors.join("\\n"); box.hidden = errors.length === 0; }
-  }
-  window.onerror = function (message, source, line, column) {
-    errors.push(String(message) + " at " + String(source) + ":" + line + ":" + column);
-    showErrors();
-    return false;
-  };
-  window.addEventListener("unhandledrejection", function (event) {
-    errors.push("unhandled rejection: " + String(event.reason));
-    showErrors();
-  });
-  document.addEventListener("DOMContentLoaded", function () {
-    var toggle = document.getElementById("toggle-sources");
-    if (toggle) {
-      toggle.addEventListener("click", function () {
-        var open = toggle.textContent.indexOf("show") === 0;
-        document.querySelectorAll("details.src").forEach(function (d) { d.open = open; });
-        toggle.textContent = open ? "hide all sources" : "show all sources";
-      });
-    }
-    var filter = document.getElementById("feature-filter");
-    if (filter) {
-      filter.addEventListener("input", function () {
-        var needle = filter.value.toLowerCase();
-        document.querySelectorAll("table.library tbody tr").forEach(function (row) {
-          row.hidden = needle !== "" && row.textContent.toLowerCase().indexOf(needle) < 0;
-        });
-      });
-    }
-    showErrors();
-    document.body.dataset.loaded = "yes";
-  });
-})();
-"""
-
-
-def _sha256(text: str) -> str:
-    digest = hashlib.sha256(text.encode("utf-8")).digest()
-    return "'sha256-" + base64.b64encode(digest).decode("ascii") + "'"
-
-
-_CSP = (
-    "default-src 'none'; img-src data:; "
-    f"style-src {_sha256(_CSS)}; script-src {_sha256(_SCRIPT)}; "
-    "base-uri 'none'; form-action 'none'"
-)
-
-
-def _section(anchor: str, heading: str, body: str) -> str:
-    return f'<section id="{anchor}"><h2>{_e(heading)}</h2>{body}</section>'
 
 
 def render_report(
@@ -540,7 +292,7 @@ def render_report(
     max_steps: int = MAX_STEPS,
 ) -> str:
     """The report as one HTML string (see :func:`write_report`)."""
-    demo_clips, held, shown = _clips(
+    demo_clips, held, shown = clips(
         game, demonstrations, evaluations, max(0, max_animations), max_steps
     )
     animated = len(demo_clips) + len(held)
@@ -554,32 +306,32 @@ def render_report(
     if evaluations and not any(r.rollouts for r in evaluations):
         note += " Held-out rollouts were not kept, so none is animated."
     sections = [
-        _section("results", "Results", _results_section(results)),
-        _section(
+        section("results", "Results", _results_section(results)),
+        section(
             "episodes",
             "Demonstrations and held-out rollouts",
-            f'<p class="muted">{_e(note)}</p><h3>Demonstrations</h3>'
-            + _gallery(demo_clips, "No demonstration is animated.")
+            f'<p class="muted">{escape(note)}</p><h3>Demonstrations</h3>'
+            + gallery(demo_clips, "No demonstration is animated.")
             + "<h3>Held-out rollouts</h3>"
-            + _gallery(held, "No held-out rollout is animated.")
+            + gallery(held, "No held-out rollout is animated.")
             + _episodes_section(evaluations, shown),
         ),
-        _section("rule", "Learned rule", _rule_section(policy)),
-        _section("library", "Feature library", _library_section(policy, verdicts)),
-        _section("collisions", "Collision history", _collision_section(policy, rounds)),
-        _section(
+        section("rule", "Learned rule", _rule_section(policy)),
+        section("library", "Feature library", _library_section(policy, verdicts)),
+        section("collisions", "Collision history", _collision_section(policy, rounds)),
+        section(
             "settings",
             "Settings",
-            _kv_table(settings)
+            kv_table(settings)
             + "<h3>Learner settings</h3>"
-            + _kv_table(policy.settings)
+            + kv_table(policy.settings)
             + "<h3>Learning statistics</h3>"
-            + _kv_table(policy.stats, "measure"),
+            + kv_table(policy.stats, "measure"),
         ),
-        _section(
+        section(
             "usage",
             "LLM usage",
-            _kv_table(usage, "measure")
+            kv_table(usage, "measure")
             if usage
             else '<p class="muted">No LLM was used in this run.</p>',
         ),
@@ -604,10 +356,10 @@ def render_report(
     return (
         "<!DOCTYPE html>\n"
         '<html lang="en"><head><meta charset="utf-8">'
-        f'<meta http-equiv="Content-Security-Policy" content="{_e(_CSP)}">'
+        f'<meta http-equiv="Content-Security-Policy" content="{escape(CSP)}">'
         '<meta name="viewport" content="width=device-width, initial-scale=1">'
-        f"<title>{_e(title)}</title><style>{_CSS}</style><script>{_SCRIPT}</script></head>"
-        f"<body><h1>{_e(title)}</h1><p class='muted'>{_e(subtitle)}</p><nav>{nav}</nav>"
+        f"<title>{escape(title)}</title><style>{CSS}</style><script>{SCRIPT}</script></head>"
+        f"<body><h1>{escape(title)}</h1><p class='muted'>{escape(subtitle)}</p><nav>{nav}</nav>"
         '<pre id="js-errors" hidden></pre>' + "".join(sections) + "</body></html>\n"
     )
 
