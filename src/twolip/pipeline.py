@@ -118,10 +118,9 @@ def learn_policy(
         got = FeatureSourcing(
             featurize(game, data, library, workers=settings.workers), "given library, no repair"
         )
-    elif proposer is not None:
-        got = _induce(game, data, settings, library, proposer, say)
     else:
-        got = PROPOSERS[settings.proposer](game, data, settings, library, say)
+        run = SourcingRequest(game, data, settings, library, say)
+        got = _induce(run, proposer) if proposer is not None else PROPOSERS[settings.proposer](run)
     induced, source, chosen = got.induced, got.source, got.chosen
     say(f"features: {source}")
     learner.fit(
@@ -161,10 +160,19 @@ class FeatureSourcing:
     """The guided strategy kept by held-out validation."""
 
 
-Sourcing = Callable[
-    [Game, ContrastiveDataset, LearnSettings, FeatureLibrary | None, Callable[[str], None]],
-    FeatureSourcing,
-]
+@dataclass
+class SourcingRequest:
+    """What a proposer gets to source the features: the run's game, dataset and settings, the
+    library to start from (None: the proposer's own), and where progress goes."""
+
+    game: Game
+    data: ContrastiveDataset
+    settings: LearnSettings
+    library: FeatureLibrary | None
+    say: Callable[[str], None]
+
+
+Sourcing = Callable[[SourcingRequest], FeatureSourcing]
 
 
 def _loop_options(settings: LearnSettings) -> dict[str, Any]:
@@ -181,38 +189,27 @@ def _repaired(induced: InducedLibrary, name: str) -> str:
     return f"{name}, {len(induced.rounds)} repair rounds ({induced.stopped_because})"
 
 
-def _induce(
-    game: Game,
-    data: ContrastiveDataset,
-    settings: LearnSettings,
-    library: FeatureLibrary | None,
-    proposer: Proposer,
-    say: Callable[[str], None],
-) -> FeatureSourcing:
+def _induce(run: SourcingRequest, proposer: Proposer) -> FeatureSourcing:
     """The repair loop with a proposer the caller built."""
-    options = _loop_options(settings)
-    induced = induce_library(game, data, proposer, initial=library, progress=say, **options)
+    options = _loop_options(run.settings)
+    induced = induce_library(
+        run.game, run.data, proposer, initial=run.library, progress=run.say, **options
+    )
     return FeatureSourcing(induced, _repaired(induced, f"{proposer.name} proposer"), induced)
 
 
-def _guided(
-    game: Game,
-    data: ContrastiveDataset,
-    settings: LearnSettings,
-    library: FeatureLibrary | None,
-    say: Callable[[str], None],
-) -> FeatureSourcing:
+def _guided(run: SourcingRequest) -> FeatureSourcing:
     """The repair loop once per guided strategy; the library that best predicts held-out
     demonstrations is kept."""
     validated = induce_validated(
-        game,
-        data,
-        guided_strategies(settings),
-        settings.learner,
-        folds=settings.cv_folds,
-        initial=library,
-        progress=say,
-        **_loop_options(settings),
+        run.game,
+        run.data,
+        guided_strategies(run.settings),
+        run.settings.learner,
+        folds=run.settings.cv_folds,
+        initial=run.library,
+        progress=run.say,
+        **_loop_options(run.settings),
     )
     trials = [t.to_json() for t in validated.trials]
     trials += [{"strategy": n, "not_run": "an earlier one scored 1.0"} for n in validated.skipped]
@@ -221,35 +218,24 @@ def _guided(
     return FeatureSourcing(induced, _repaired(induced, name), induced, trials, validated.chosen)
 
 
-def _oracle(
-    game: Game,
-    data: ContrastiveDataset,
-    settings: LearnSettings,
-    library: FeatureLibrary | None,
-    say: Callable[[str], None],
-) -> FeatureSourcing:
+def _oracle(run: SourcingRequest) -> FeatureSourcing:
     """The grammar's first ``settings.programs`` programs, filtered; no repair loop."""
     from twolip.induction.oracle import oracle_library
 
-    if library is not None:
+    if run.library is not None:
         raise InvalidSettingsError(
             "the oracle DSL enumerates the grammar; it cannot start from a given library "
             "(pass repair=False to use the library as it is)"
         )
-    programs = oracle_library(game, settings.programs)
-    featurized = featurize(game, data, programs, workers=settings.workers)
-    return FeatureSourcing(featurized, f"oracle DSL, first {settings.programs} programs")
+    n = run.settings.programs
+    programs = oracle_library(run.game, n)
+    featurized = featurize(run.game, run.data, programs, workers=run.settings.workers)
+    return FeatureSourcing(featurized, f"oracle DSL, first {n} programs")
 
 
-def _built_by_caller(
-    game: Game,
-    data: ContrastiveDataset,
-    settings: LearnSettings,
-    library: FeatureLibrary | None,
-    say: Callable[[str], None],
-) -> FeatureSourcing:
+def _built_by_caller(run: SourcingRequest) -> FeatureSourcing:
     raise InvalidSettingsError(
-        f"proposer {settings.proposer!r} needs to be built by the caller "
+        f"proposer {run.settings.proposer!r} needs to be built by the caller "
         "(an LLM client is required): pass proposer=..."
     )
 

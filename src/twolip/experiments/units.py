@@ -14,13 +14,16 @@ import time
 import traceback
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from twolip.data import choose_demonstrations
 from twolip.evaluation import ActFn, evaluate
 from twolip.games import get_game
 from twolip.games.rollout import DEFAULT_HORIZON
 from twolip.splits import GENERATED_SEED, evaluation_splits
+
+if TYPE_CHECKING:
+    from twolip.pipeline import LearnSettings
 
 
 @dataclass(frozen=True)
@@ -72,16 +75,22 @@ class MethodOutput:
     close: Callable[[], None] = lambda: None
 
 
+def _settings(unit: Unit, **changes: Any) -> LearnSettings:
+    """A unit's learning settings: its seed, one sandbox worker (units run in parallel)."""
+    from twolip.learner import PolicyLearner
+    from twolip.pipeline import LearnSettings
+
+    return LearnSettings(workers=1, learner=PolicyLearner(seed=unit.seed), **changes)
+
+
 def _twolip(unit: Unit, demo_ids: list[int]) -> MethodOutput:
-    from twolip.pipeline import LearnSettings, learn_policy
+    from twolip.pipeline import learn_policy
 
     method, _, budget = unit.method.partition(":")
     if method == "oracle-dsl":
-        settings = LearnSettings(proposer="dsl", programs=int(budget or 2000))
+        settings = _settings(unit, proposer="dsl", programs=int(budget or 2000))
     else:
-        settings = LearnSettings(proposer="guided", rounds=int(unit.option("rounds", 8)))
-    settings.learner.seed = unit.seed
-    settings.workers = 1
+        settings = _settings(unit, proposer="guided", rounds=int(unit.option("rounds", 8)))
     result = learn_policy(unit.task, demo_ids, settings)
     policy = result.policy.with_map(bool(unit.option("use_map", False)))
     induced = result.induced
@@ -125,14 +134,12 @@ def _llm_client(unit: Unit) -> Any:
 def _twolip_llm(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     from twolip.data import collect_demonstrations
     from twolip.induction.llm_proposer import LLMProposer
-    from twolip.pipeline import LearnSettings, learn_policy
+    from twolip.pipeline import learn_policy
 
     client = _llm_client(unit)
     try:
         demos = collect_demonstrations(get_game(unit.task), demo_ids)
-        settings = LearnSettings(proposer="llm", rounds=int(unit.option("rounds", 8)))
-        settings.learner.seed = unit.seed
-        settings.workers = 1
+        settings = _settings(unit, proposer="llm", rounds=int(unit.option("rounds", 8)))
         result = learn_policy(
             unit.task, demo_ids, settings, proposer=LLMProposer(client, demos, seed=unit.seed)
         )
@@ -191,16 +198,11 @@ def _vlm(unit: Unit, demo_ids: list[int]) -> MethodOutput:
 
 def _transfer(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     """Figure 4a: induce a library on ``source`` (same demos and seed), reuse it without repair."""
-    from twolip.pipeline import LearnSettings, learn_policy
+    from twolip.pipeline import learn_policy
 
     source = str(unit.option("source", "ReachForTheStar"))
-    induce = LearnSettings(proposer="guided")
-    induce.learner.seed = unit.seed
-    induce.workers = 1
-    library = learn_policy(source, demo_ids, induce).policy.library
-    reuse = LearnSettings(proposer="guided", repair=False)
-    reuse.learner.seed = unit.seed
-    reuse.workers = 1
+    library = learn_policy(source, demo_ids, _settings(unit, proposer="guided")).policy.library
+    reuse = _settings(unit, proposer="guided", repair=False)
     result = learn_policy(unit.task, demo_ids, reuse, library=library)
     return MethodOutput(
         act=result.policy.act,

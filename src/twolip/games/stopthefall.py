@@ -253,14 +253,6 @@ class StopTheFall(Game):
 
     name = "StopTheFall"
     tokens = _TOKENS
-    dsl_values: ClassVar[tuple[str, ...] | None] = (
-        "empty",
-        "falling_token",
-        "red_token",
-        "static_token",
-        "advance_token",
-        "drawn_token",
-    )
     rules = (
         "Clicking an empty cell places a block (drawn_token) that stays in the air for now. "
         "Clicking the advance token turns it into a static token and then everything falls: "
