@@ -38,7 +38,7 @@ class ProgramEvaluator:
     """Evaluates a fixed list of programs at every cell of a state, vectorized.
 
     Each distinct local program (across all programs) is one plane computed once per state, so
-    shared subprograms cost nothing extra; see :mod:`twolip.features.dsl_eval`.
+    shared subprograms cost nothing extra; see :mod:`twolip.features.dsl.kernel`.
     """
 
     def __init__(self, programs: Sequence[Program], tokens: Sequence[str]) -> None:
