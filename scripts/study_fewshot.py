@@ -25,10 +25,11 @@ from typing import Any
 
 import numpy as np
 
-from twolip.data import choose_demonstrations, collect_demonstrations
+from twolip.data import DatasetSettings, choose_demonstrations, collect_demonstrations
 from twolip.evaluation import evaluate
+from twolip.features.featurize import featurize
 from twolip.games import PAPER_TASKS, get_game
-from twolip.learner import PolicyLearner, featurize_and_filter
+from twolip.learner import PolicyLearner
 from twolip.pipeline import LearnSettings, learn_policy
 
 LEARNER_FIELDS = {f.name for f in fields(PolicyLearner) if f.init}
@@ -62,25 +63,22 @@ def run_job(job: dict[str, Any]) -> list[dict[str, Any]]:
         if method == "oracle-dsl":
             from twolip.induction.oracle import oracle_library
 
-            base = PolicyLearner(seed=seed, workers=1, **learner_kw)
+            base = PolicyLearner(seed=seed, **learner_kw)
             demos = collect_demonstrations(game, ids)
-            data = base.build_dataset(game, demos)
-            key = (base.negatives, base.num_negatives, base.weights, base.equivalent)
-            if shared is None or shared[0] != key:
+            if shared is None:
+                data = DatasetSettings().build(game, demos, seed=seed)
                 lib = oracle_library(game, int(settings_kw.get("programs", job["programs"])))
-                shared = (key, data, featurize_and_filter(game, data, lib, workers=1))
-            policy = base.fit(
-                game, demos, shared[2].library, dataset=shared[1], featurized=shared[2]
-            ).policy_
+                shared = (data, featurize(game, data, lib, workers=1))
+            policy = base.fit(game, demos, shared[0], shared[1]).policy_
             cv = None
             if job["cv"]:
                 from twolip.validation import held_out_accuracy
 
-                priors = np.array([f.log_prior for f in shared[2].library], dtype=np.float64)
-                cv = held_out_accuracy(base.single_seed(), shared[1], shared[2].X, priors)
+                priors = np.array([f.log_prior for f in shared[1].library], dtype=np.float64)
+                cv = held_out_accuracy(base.single_seed(), shared[0], shared[1].X, priors)
         else:
-            settings = LearnSettings(proposer="guided", **settings_kw)
-            settings.learner = PolicyLearner(seed=seed, workers=1, **learner_kw)
+            settings = LearnSettings(proposer="guided", workers=1, **settings_kw)
+            settings.learner = PolicyLearner(seed=seed, **learner_kw)
             policy = learn_policy(task, ids, settings).policy
             cv = None
         assert policy is not None

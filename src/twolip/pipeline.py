@@ -11,12 +11,15 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from twolip.data import Demonstration, collect_demonstrations
+from twolip.data import ContrastiveDataset, DatasetSettings, Demonstration, collect_demonstrations
+from twolip.errors import InvalidSettingsError
+from twolip.features.featurize import Featurized, featurize
 from twolip.features.library import FeatureLibrary
-from twolip.games import get_game
+from twolip.games import Game, get_game
 from twolip.induction.loop import InducedLibrary, Proposer, induce_library
 from twolip.induction.portfolio import induce_validated
-from twolip.learner import Featurized, PolicyLearner, featurize_and_filter
+from twolip.induction.strategies import STRATEGIES, check_strategies
+from twolip.learner import PolicyLearner
 from twolip.policy.learned import LearnedPolicy
 
 ProposerName = Literal["guided", "llm", "dsl"]
@@ -40,21 +43,27 @@ class LearnSettings:
     guided_allow_anchors: bool = False
     """Let the guided search propose coordinate anchors (for comparisons only)."""
     guided_strategies: tuple[str, ...] = ("split", "screen-map")
-    """Guided search strategies (:data:`twolip.induction.guided.STRATEGIES`), run in turn; the
+    """Guided search strategies (:data:`twolip.induction.strategies.STRATEGIES`), run in turn; the
     library that best predicts held-out demonstrations is kept (ties: the earlier one)."""
     cv_folds: int = 5
     top_buckets: int = 3
     r_star_threshold: float = 0.0
     repair: bool = True
     """False reuses a given library as it is (the transfer experiment)."""
+    dataset: DatasetSettings = field(default_factory=DatasetSettings)
+    workers: int = 2
+    """Sandbox worker processes for source features."""
     learner: PolicyLearner = field(default_factory=PolicyLearner)
+    """Level 2: the posterior over rules (its ``seed`` also drives sampled negatives)."""
 
     def __post_init__(self) -> None:
-        from twolip.induction.guided import check_strategies
-
         check_strategies(self.guided_strategies)
+        if self.proposer not in PROPOSERS:
+            raise InvalidSettingsError(
+                f"unknown proposer {self.proposer!r}: expected one of {', '.join(PROPOSERS)}"
+            )
         if self.cv_folds < 2:
-            raise ValueError(f"cv_folds must be >= 2, got {self.cv_folds}")
+            raise InvalidSettingsError(f"cv_folds must be >= 2, got {self.cv_folds}")
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -101,83 +110,144 @@ def learn_policy(
     game = get_game(task)
     demos = collect_demonstrations(game, demo_ids)
     learner = settings.learner
-    data = learner.build_dataset(game, demos)
-    induced: InducedLibrary | None = None
-    trials: list[dict[str, Any]] = []
-    chosen: str | None = None
-    if settings.proposer == "dsl" and library is None:
-        from twolip.induction.oracle import oracle_library
-
-        featurized = featurize_and_filter(
-            game, data, oracle_library(game, settings.programs), workers=learner.workers
+    data = settings.dataset.build(game, demos, seed=learner.seed)
+    say(
+        f"dataset: {len(data)} examples ({data.num_positive} positive) from {len(data.states)} states"
+    )
+    if library is not None and not settings.repair:
+        got = FeatureSourcing(
+            featurize(game, data, library, workers=settings.workers), "given library, no repair"
         )
-        source = f"oracle DSL, first {settings.programs} programs"
-    elif library is not None and not settings.repair:
-        featurized = featurize_and_filter(game, data, library, workers=learner.workers)
-        source = "given library, no repair"
     else:
-        loop: dict[str, Any] = {
-            "rounds": settings.rounds,
-            "max_queries": settings.queries,
-            "r_star_threshold": settings.r_star_threshold,
-            "top_buckets": settings.top_buckets,
-            "workers": learner.workers,
-        }
-        if proposer is None and settings.proposer != "guided":
-            raise ValueError(
-                f"proposer {settings.proposer!r} needs to be built by the caller "
-                "(an LLM client is required)"
-            )
-        if proposer is None:
-            validated = induce_validated(
-                game,
-                data,
-                guided_strategies(settings),
-                learner,
-                folds=settings.cv_folds,
-                initial=library,
-                progress=say,
-                **loop,
-            )
-            induced = validated.induced
-            trials = [t.to_json() for t in validated.trials]
-            trials += [
-                {"strategy": n, "not_run": "an earlier one scored 1.0"} for n in validated.skipped
-            ]
-            chosen = validated.chosen
-            name = f"guided proposer, strategy {chosen}"
-        else:
-            induced = induce_library(game, data, proposer, initial=library, progress=say, **loop)
-            name = f"{proposer.name} proposer"
-        featurized = Featurized(induced.library, induced.X, induced.verdicts, induced.collisions)
-        source = f"{name}, {len(induced.rounds)} repair rounds ({induced.stopped_because})"
+        run = SourcingRequest(game, data, settings, library, say)
+        got = _induce(run, proposer) if proposer is not None else PROPOSERS[settings.proposer](run)
+    induced, source, chosen = got.induced, got.source, got.chosen
     say(f"features: {source}")
     learner.fit(
         game,
         demos,
-        featurized.library,
-        dataset=data,
-        featurized=featurized,
+        data,
+        got.featurized,
         progress=say,
         extra_stats={
             "feature_source": source,
             "repair_rounds": len(induced.rounds) if induced else 0,
             "rounds": [r.to_json() for r in induced.rounds] if induced else [],
             "strategy": chosen,
-            "strategies": trials,
+            "strategies": got.trials,
         },
     )
     policy = learner.policy_
     assert policy is not None
+    policy.settings.update(settings.dataset.to_json())
     policy.settings["learning"] = settings.to_json()
     seconds = time.perf_counter() - t0
     policy.stats["learn_seconds"] = round(seconds, 3)
     return LearnResult(policy=policy, demos=demos, induced=induced, seconds=seconds)
 
 
+@dataclass
+class FeatureSourcing:
+    """What level 1 hands the learner: the featurized library and how it was made."""
+
+    featurized: Featurized
+    source: str
+    """One line for the model's stats, e.g. "oracle DSL, first 2000 programs"."""
+    induced: InducedLibrary | None = None
+    """The repair loop's result and history, when a loop ran."""
+    trials: list[dict[str, Any]] = field(default_factory=list)
+    chosen: str | None = None
+    """The guided strategy kept by held-out validation."""
+
+
+@dataclass
+class SourcingRequest:
+    """What a proposer gets to source the features: the run's game, dataset and settings, the
+    library to start from (None: the proposer's own), and where progress goes."""
+
+    game: Game
+    data: ContrastiveDataset
+    settings: LearnSettings
+    library: FeatureLibrary | None
+    say: Callable[[str], None]
+
+
+Sourcing = Callable[[SourcingRequest], FeatureSourcing]
+
+
+def _loop_options(settings: LearnSettings) -> dict[str, Any]:
+    return {
+        "rounds": settings.rounds,
+        "max_queries": settings.queries,
+        "r_star_threshold": settings.r_star_threshold,
+        "top_buckets": settings.top_buckets,
+        "workers": settings.workers,
+    }
+
+
+def _repaired(induced: InducedLibrary, name: str) -> str:
+    return f"{name}, {len(induced.rounds)} repair rounds ({induced.stopped_because})"
+
+
+def _induce(run: SourcingRequest, proposer: Proposer) -> FeatureSourcing:
+    """The repair loop with a proposer the caller built."""
+    options = _loop_options(run.settings)
+    induced = induce_library(
+        run.game, run.data, proposer, initial=run.library, progress=run.say, **options
+    )
+    return FeatureSourcing(induced, _repaired(induced, f"{proposer.name} proposer"), induced)
+
+
+def _guided(run: SourcingRequest) -> FeatureSourcing:
+    """The repair loop once per guided strategy; the library that best predicts held-out
+    demonstrations is kept."""
+    validated = induce_validated(
+        run.game,
+        run.data,
+        guided_strategies(run.settings),
+        run.settings.learner,
+        folds=run.settings.cv_folds,
+        initial=run.library,
+        progress=run.say,
+        **_loop_options(run.settings),
+    )
+    trials = [t.to_json() for t in validated.trials]
+    trials += [{"strategy": n, "not_run": "an earlier one scored 1.0"} for n in validated.skipped]
+    induced = validated.induced
+    name = f"guided proposer, strategy {validated.chosen}"
+    return FeatureSourcing(induced, _repaired(induced, name), induced, trials, validated.chosen)
+
+
+def _oracle(run: SourcingRequest) -> FeatureSourcing:
+    """The grammar's first ``settings.programs`` programs, filtered; no repair loop."""
+    from twolip.induction.oracle import oracle_library
+
+    if run.library is not None:
+        raise InvalidSettingsError(
+            "the oracle DSL enumerates the grammar; it cannot start from a given library "
+            "(pass repair=False to use the library as it is)"
+        )
+    n = run.settings.programs
+    programs = oracle_library(run.game, n)
+    featurized = featurize(run.game, run.data, programs, workers=run.settings.workers)
+    return FeatureSourcing(featurized, f"oracle DSL, first {n} programs")
+
+
+def _built_by_caller(run: SourcingRequest) -> FeatureSourcing:
+    raise InvalidSettingsError(
+        f"proposer {run.settings.proposer!r} needs to be built by the caller "
+        "(an LLM client is required): pass proposer=..."
+    )
+
+
+PROPOSERS: dict[str, Sourcing] = {"guided": _guided, "llm": _built_by_caller, "dsl": _oracle}
+"""How each named proposer gets the learner its features (``learn_policy``'s ``proposer``
+argument, when given, runs the repair loop with it instead)."""
+
+
 def guided_strategies(settings: LearnSettings) -> list[tuple[str, Proposer]]:
     """A fresh guided proposer per strategy named in ``settings``, sharing the run's learner."""
-    from twolip.induction.guided import STRATEGIES, GuidedProposer, ProgramPool
+    from twolip.induction.guided import GuidedProposer, ProgramPool
 
     pool = ProgramPool(max(settings.guided_pool, settings.guided_initial or 0))
     return [
@@ -190,7 +260,8 @@ def guided_strategies(settings: LearnSettings) -> list[tuple[str, Proposer]]:
                 learner=settings.learner,
                 pool=pool,
                 name=f"guided[{name}]",
-                **STRATEGIES[name],
+                per_round=STRATEGIES[name].per_round,
+                screen_particles=STRATEGIES[name].screen_particles,
             ),
         )
         for name in settings.guided_strategies

@@ -19,25 +19,24 @@ import numpy as np
 import pytest
 
 from tests.llm_server import FakeOpenAIServer
-from twolip.baselines.cap import (
+from twolip.baselines.cap import CaPPolicy, extract_code, policy_prompt
+from twolip.data import Demonstration, collect_demonstrations
+from twolip.errors import (
     CaPError,
-    CaPPolicy,
     CodeExtractionError,
-    extract_code,
-    policy_prompt,
+    LLMResponseError,
+    OfflineCacheMissError,
+    TwolipError,
 )
-from twolip.data import TEST_SPLIT, Demonstration, collect_demonstrations
-from twolip.errors import TwolipError
 from twolip.evaluation import evaluate
-from twolip.features.sandbox import (
-    FeatureSandbox,
-    SandboxLimits,
-    check_policy_source,
-    check_source,
-)
+from twolip.features.sandbox import FeatureSandbox
 from twolip.features.sandbox_worker import SAFE_BUILTIN_NAMES
+from twolip.features.source_check import check_policy_source, check_source
+from twolip.features.workers import SandboxLimits
 from twolip.games import get_game
-from twolip.induction.llm import LLMClient, LLMConfig, LLMResponseError, OfflineCacheMissError
+from twolip.llm.client import LLMClient
+from twolip.llm.config import LLMConfig
+from twolip.splits import TEST_SPLIT
 
 NIM = get_game("TwoPileNim")
 LIMITS = SandboxLimits(memory_mb=256, wall_seconds_per_feature=0.3)

@@ -2,7 +2,7 @@
 
 Code as Policies with demonstrations: the LLM reads the environment description and the encoded
 demonstrations (the same text TwoLIP's feature prompts use, from
-:mod:`twolip.induction.encoding`) and writes ``def policy(s)`` returning the cell to click. No
+:mod:`twolip.llm.encoding`) and writes ``def policy(s)`` returning the cell to click. No
 feature library and no learner stand between the demonstrations and the policy.
 
 The code is untrusted, so it goes through :func:`~twolip.features.sandbox.check_policy_source`
@@ -21,7 +21,6 @@ prompt budget is ``prompt_chars`` characters rather than 40 steps per trajectory
 
 from __future__ import annotations
 
-import json
 import re
 import textwrap
 from collections import Counter
@@ -32,27 +31,28 @@ from typing import Any
 import numpy as np
 
 from twolip.data import Demonstration
-from twolip.errors import TwolipError
-from twolip.features.sandbox import (
-    FeatureSandbox,
-    SandboxLimits,
-    check_policy_source,
-)
+from twolip.errors import CaPError, CodeExtractionError, InvalidSettingsError, TwolipError
+from twolip.features.sandbox import FeatureSandbox
 from twolip.features.sandbox_worker import (
     HELPERS,
     SAFE_ATTRIBUTES,
     SAFE_BUILTIN_NAMES,
     SAFE_EXCEPTION_NAMES,
 )
+from twolip.features.source_check import check_policy_source
+from twolip.features.workers import SandboxLimits
 from twolip.games import Action, CodeGrid, Game
-from twolip.induction.encoding import encode_demonstrations, environment_description
-from twolip.induction.llm import LLMClient, Usage
-from twolip.induction.llm_proposer import TranscriptError
+from twolip.llm.client import LLMClient
+from twolip.llm.config import Usage
+from twolip.llm.encoding import (
+    check_demo_tokens,
+    encode_demonstrations,
+    environment_description,
+)
+from twolip.llm.transcripts import TranscriptWriter
 
 __all__ = [
-    "CaPError",
     "CaPPolicy",
-    "CodeExtractionError",
     "extract_code",
     "policy_interface",
     "policy_prompt",
@@ -70,14 +70,6 @@ SYSTEM = (
     "function that is then run, step by step, on new instances of the same game with other grid "
     "sizes and layouts."
 )
-
-
-class CaPError(TwolipError, RuntimeError):
-    """The baseline is used out of order (``act`` before ``fit``)."""
-
-
-class CodeExtractionError(TwolipError, ValueError):
-    """A reply holds no ``def policy`` code; the message is sent back to the LLM."""
 
 
 # ------------------------------------------------------------------------------ prompt
@@ -209,26 +201,22 @@ class CaPPolicy:
     ) -> None:
         for label, value in (("prompt_chars", prompt_chars), ("max_attempts", max_attempts)):
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:
-                raise ValueError(f"{label} must be an integer >= 1, got {value!r}")
+                raise InvalidSettingsError(f"{label} must be an integer >= 1, got {value!r}")
         if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
+            raise InvalidSettingsError(f"seed must be an integer >= 0, got {seed!r}")
         if not demos or not demos[0].states:
-            raise ValueError(
+            raise InvalidSettingsError(
                 "CAP+Demo needs at least one demonstration, the first with at least one step "
                 "(its first state is where a policy is test-run)"
             )
-        top = max(int(s.max()) for d in demos for s in d.states)
-        if top >= len(game.tokens):
-            raise ValueError(
-                f"the demonstrations hold token code {top} but {game.name} has only "
-                f"{len(game.tokens)} tokens; pass the game the demonstrations were recorded on"
-            )
+        check_demo_tokens(game, demos)
         self.client = client
         self.game = game
         self.demos = list(demos)
         self.prompt_chars = prompt_chars
         self.max_attempts = max_attempts
         self.transcript_dir = Path(transcript_dir) if transcript_dir is not None else None
+        self._transcript = TranscriptWriter(self.transcript_dir, TRANSCRIPT_FILE, "CAP+Demo")
         self.seed = seed
         self.limits = limits if limits is not None else SandboxLimits()
         self.source: str | None = None
@@ -242,7 +230,8 @@ class CaPPolicy:
         self.step_errors: Counter[str] = Counter()
         """Why steps were wasted, with counts."""
         self._fitted = False
-        self._sandbox: FeatureSandbox | None = None
+        self._sandbox = FeatureSandbox(self.limits, workers=1)
+        """Starts its worker on the first test run, never before."""
 
     @property
     def usage(self) -> Usage:
@@ -262,13 +251,7 @@ class CaPPolicy:
 
     def close(self) -> None:
         """Stop the sandbox worker (idempotent); the policy cannot act afterwards."""
-        if self._sandbox is not None:
-            self._sandbox.close()
-
-    def _box(self) -> FeatureSandbox:
-        if self._sandbox is None:
-            self._sandbox = FeatureSandbox(self.limits, workers=1)
-        return self._sandbox
+        self._sandbox.close()
 
     # -------------------------------------------------------------------------- fitting
     def fit(self) -> CaPPolicy:
@@ -335,7 +318,7 @@ class CaPPolicy:
         check = check_policy_source(code, self.limits.max_source_chars)
         if not check.ok:
             return f"the code was refused: {check.reason}"
-        cell, error = self._box().call_policy(code, grid)
+        cell, error = self._sandbox.call_policy(code, grid)
         if cell is None:
             return f"on the first demonstrated state (demonstration 1, step 0) the policy {error}"
         return None
@@ -349,7 +332,7 @@ class CaPPolicy:
         if self.source is None:
             self._wasted("no policy code (every attempt failed)")
             return None
-        cell, error = self._box().call_policy(self.source, self.game.decode(codes))
+        cell, error = self._sandbox.call_policy(self.source, self.game.decode(codes))
         if cell is None:
             self._wasted(str(error))
         return cell
@@ -374,14 +357,4 @@ class CaPPolicy:
 
     # -------------------------------------------------------------------------- transcripts
     def _write(self, record: dict[str, Any]) -> None:
-        if self.transcript_dir is None:
-            return
-        try:
-            self.transcript_dir.mkdir(parents=True, exist_ok=True)
-            with (self.transcript_dir / TRANSCRIPT_FILE).open("a", encoding="utf-8") as fh:
-                fh.write(json.dumps(record, ensure_ascii=False) + "\n")
-        except OSError as exc:
-            raise TranscriptError(
-                f"cannot write the CAP+Demo transcript to {self.transcript_dir}: {exc}; pass a "
-                "writable transcript_dir (or None for no transcript)"
-            ) from exc
+        self._transcript.record(record)

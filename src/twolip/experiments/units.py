@@ -13,19 +13,17 @@ import os
 import time
 import traceback
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
-from typing import Any
+from dataclasses import asdict, dataclass, field, fields
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
-
-from twolip.data import TEST_SPLIT, TRAIN_POOL, choose_demonstrations
+from twolip.data import choose_demonstrations
 from twolip.evaluation import AbstainsFn, ActFn, evaluate
 from twolip.games import get_game
+from twolip.games.rollout import DEFAULT_HORIZON
+from twolip.splits import GENERATED_SEED, evaluation_splits
 
-OFFLINE_METHODS = ("twolip-guided", "oracle-dsl", "fcn")
-LLM_METHODS = ("twolip-llm", "cap", "vlm")
-METHODS = OFFLINE_METHODS + LLM_METHODS
-"""Method names; ``oracle-dsl:N`` selects a program budget (default 2000)."""
+if TYPE_CHECKING:
+    from twolip.pipeline import LearnSettings
 
 
 @dataclass(frozen=True)
@@ -35,8 +33,8 @@ class Unit:
     num_demos: int
     seed: int
     generated: int = 20
-    gen_seed: int = 2026
-    horizon: int = 200
+    gen_seed: int = GENERATED_SEED
+    horizon: int = DEFAULT_HORIZON
     options: tuple[tuple[str, Any], ...] = ()
     """Method options, e.g. (("rounds", 5),) or (("use_map", True),)."""
 
@@ -54,6 +52,11 @@ class Unit:
         d = dict(data)
         d["options"] = tuple(sorted(dict(d.get("options", {})).items()))
         return cls(**d)
+
+    @classmethod
+    def of_record(cls, record: dict[str, Any]) -> Unit:
+        """The unit a result record was made by (records hold the unit's fields and more)."""
+        return cls.from_json({f.name: record[f.name] for f in fields(cls)})
 
     def option(self, name: str, default: Any) -> Any:
         return dict(self.options).get(name, default)
@@ -74,16 +77,22 @@ class MethodOutput:
     close: Callable[[], None] = lambda: None
 
 
+def _settings(unit: Unit, **changes: Any) -> LearnSettings:
+    """A unit's learning settings: its seed, one sandbox worker (units run in parallel)."""
+    from twolip.learner import PolicyLearner
+    from twolip.pipeline import LearnSettings
+
+    return LearnSettings(workers=1, learner=PolicyLearner(seed=unit.seed), **changes)
+
+
 def _twolip(unit: Unit, demo_ids: list[int]) -> MethodOutput:
-    from twolip.pipeline import LearnSettings, learn_policy
+    from twolip.pipeline import learn_policy
 
     method, _, budget = unit.method.partition(":")
     if method == "oracle-dsl":
-        settings = LearnSettings(proposer="dsl", programs=int(budget or 2000))
+        settings = _settings(unit, proposer="dsl", programs=int(budget or 2000))
     else:
-        settings = LearnSettings(proposer="guided", rounds=int(unit.option("rounds", 8)))
-    settings.learner.seed = unit.seed
-    settings.learner.workers = 1
+        settings = _settings(unit, proposer="guided", rounds=int(unit.option("rounds", 8)))
     result = learn_policy(unit.task, demo_ids, settings)
     policy = result.policy.with_map(bool(unit.option("use_map", False)))
     induced = result.induced
@@ -109,12 +118,13 @@ def _llm_client(unit: Unit) -> Any:
     from the environment (never stored in a record)."""
     from pathlib import Path
 
-    from twolip.induction.llm import LLMClient, LLMConfig
+    from twolip.llm.client import LLMClient
+    from twolip.llm.config import DEFAULT_MODEL, LLMConfig
 
     cache = unit.option("llm_cache", None)
     return LLMClient(
         LLMConfig(
-            model=str(unit.option("llm_model", "gpt-4.1")),
+            model=str(unit.option("llm_model", DEFAULT_MODEL)),
             base_url=unit.option("llm_base_url", None),
             api_key_env=str(unit.option("llm_api_key_env", "OPENAI_API_KEY")),
             seed=unit.seed,
@@ -127,14 +137,12 @@ def _llm_client(unit: Unit) -> Any:
 def _twolip_llm(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     from twolip.data import collect_demonstrations
     from twolip.induction.llm_proposer import LLMProposer
-    from twolip.pipeline import LearnSettings, learn_policy
+    from twolip.pipeline import learn_policy
 
     client = _llm_client(unit)
     try:
         demos = collect_demonstrations(get_game(unit.task), demo_ids)
-        settings = LearnSettings(proposer="llm", rounds=int(unit.option("rounds", 8)))
-        settings.learner.seed = unit.seed
-        settings.learner.workers = 1
+        settings = _settings(unit, proposer="llm", rounds=int(unit.option("rounds", 8)))
         result = learn_policy(
             unit.task, demo_ids, settings, proposer=LLMProposer(client, demos, seed=unit.seed)
         )
@@ -155,7 +163,7 @@ def _twolip_llm(unit: Unit, demo_ids: list[int]) -> MethodOutput:
 def _cap(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     from twolip.baselines.cap import CaPPolicy
     from twolip.data import collect_demonstrations
-    from twolip.features.sandbox import SandboxLimits
+    from twolip.features.workers import SandboxLimits
 
     client = _llm_client(unit)
     game = get_game(unit.task)
@@ -193,16 +201,11 @@ def _vlm(unit: Unit, demo_ids: list[int]) -> MethodOutput:
 
 def _transfer(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     """Figure 4a: induce a library on ``source`` (same demos and seed), reuse it without repair."""
-    from twolip.pipeline import LearnSettings, learn_policy
+    from twolip.pipeline import learn_policy
 
     source = str(unit.option("source", "ReachForTheStar"))
-    induce = LearnSettings(proposer="guided")
-    induce.learner.seed = unit.seed
-    induce.learner.workers = 1
-    library = learn_policy(source, demo_ids, induce).policy.library
-    reuse = LearnSettings(proposer="guided", repair=False)
-    reuse.learner.seed = unit.seed
-    reuse.learner.workers = 1
+    library = learn_policy(source, demo_ids, _settings(unit, proposer="guided")).policy.library
+    reuse = _settings(unit, proposer="guided", repair=False)
     result = learn_policy(unit.task, demo_ids, reuse, library=library)
     return MethodOutput(
         act=result.policy.act,
@@ -226,34 +229,47 @@ def _fcn(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     return MethodOutput(act=policy.act, learn_seconds=time.perf_counter() - t0)
 
 
-RUNNERS: dict[str, Callable[[Unit, list[int]], MethodOutput]] = {
-    "twolip-guided": _twolip,
-    "oracle-dsl": _twolip,
-    "fcn": _fcn,
-    "twolip-transfer": _transfer,
-    "twolip-llm": _twolip_llm,
-    "cap": _cap,
-    "vlm": _vlm,
+Runner = Callable[[Unit, list[int]], MethodOutput]
+
+
+@dataclass(frozen=True)
+class Method:
+    """A sweep method: how it learns and acts from a unit and its demonstrations."""
+
+    name: str
+    run: Runner
+    needs_llm: bool = False
+    """It asks an LLM (its units carry the LLM options; skipped when none is configured)."""
+
+
+METHODS: dict[str, Method] = {
+    m.name: m
+    for m in (
+        Method("twolip-guided", _twolip),
+        Method("oracle-dsl", _twolip),
+        Method("fcn", _fcn),
+        Method("twolip-transfer", _transfer),
+        Method("twolip-llm", _twolip_llm, needs_llm=True),
+        Method("cap", _cap, needs_llm=True),
+        Method("vlm", _vlm, needs_llm=True),
+    )
 }
-
-
-def register_method(name: str, runner: Callable[[Unit, list[int]], MethodOutput]) -> None:
-    """Add a method to the sweeps (tests and plug-ins use this)."""
-    RUNNERS[name] = runner
+"""Every method a unit may name; ``oracle-dsl:N`` selects a program budget (default 2000)."""
+LLM_METHODS = tuple(name for name, m in METHODS.items() if m.needs_llm)
 
 
 def run_unit(unit: Unit) -> dict[str, Any]:
     """Learn and evaluate one unit; never raises for a method's failure (the record says why)."""
     record: dict[str, Any] = {**unit.to_json(), "status": "ok", "pid": os.getpid()}
     method = unit.method.partition(":")[0]
-    runner = RUNNERS.get(method)
-    if runner is None:
+    found = METHODS.get(method)
+    if found is None:
         return {**record, "status": "error", "error": f"unknown method {unit.method!r}"}
     game = get_game(unit.task)
     demo_ids = choose_demonstrations(unit.num_demos, unit.seed)
     record["demonstrations"] = demo_ids
     try:
-        out = runner(unit, demo_ids)
+        out = found.run(unit, demo_ids)
     except Exception as exc:  # a unit's failure is a result, never the end of a sweep
         return {
             **record,
@@ -262,31 +278,23 @@ def run_unit(unit: Unit) -> dict[str, Any]:
             "traceback": traceback.format_exc(limit=8),
         }
     t0 = time.perf_counter()
-    canonical = game.canonical_codes()
-    splits = {
-        "train": (list(TRAIN_POOL), [canonical[i] for i in TRAIN_POOL]),
-        "test": (list(TEST_SPLIT), [canonical[i] for i in TEST_SPLIT]),
-    }
-    if unit.generated > 0:
-        gen = game.generate_codes(unit.generated, np.random.default_rng(unit.gen_seed))
-        splits["generated"] = (list(range(unit.generated)), gen)
     try:
-        for name, (ids, codes) in splits.items():
+        for split in evaluation_splits(game, unit.generated, unit.gen_seed):
             rep = evaluate(
                 game,
                 out.act,
-                codes,
-                ids,
-                split=name,
+                split.codes,
+                split.ids,
+                split=split.name,
                 horizon=unit.horizon,
                 seed=unit.seed,
                 abstains=out.abstains,
             )
-            record[f"{name}_success"] = rep.success
-            record[f"{name}_total"] = rep.total
-            record[f"{name}_rate"] = rep.rate
+            record[f"{split.name}_success"] = rep.success
+            record[f"{split.name}_total"] = rep.total
+            record[f"{split.name}_rate"] = rep.rate
             if out.abstains is not None:
-                record[f"{name}_abstain_rate"] = round(rep.abstain_rate, 4)
+                record[f"{split.name}_abstain_rate"] = round(rep.abstain_rate, 4)
     finally:
         out.close()
     record.update(

@@ -13,14 +13,8 @@ from collections import Counter
 from collections.abc import Sequence
 
 from twolip.errors import FeatureFileError
-from twolip.features.dsl import (
-    AtActionCell,
-    CellIsValue,
-    LocalProgram,
-    Root,
-    Shifted,
-    parse_program,
-)
+from twolip.features.dsl.parser import parse_program
+from twolip.features.dsl.syntax import AtActionCell, CellIsValue, LocalProgram, Root, Shifted
 from twolip.features.library import Feature
 
 MAX_NAME = 60

@@ -30,17 +30,13 @@ import numpy as np
 import numpy.typing as npt
 from scipy import sparse
 
-from twolip.errors import TwolipError
+from twolip.errors import InvalidSettingsError
 from twolip.features.collisions import bucket_ids
 from twolip.policy.dnf import DNF, RuleSet
 
 FloatArray = npt.NDArray[np.float64]
 LikelihoodName = Literal["example", "state"]
 LIKELIHOODS: tuple[LikelihoodName, ...] = ("example", "state")
-
-
-class InvalidSettingsError(TwolipError, ValueError):
-    """A posterior setting outside its meaningful range."""
 
 
 @dataclass(frozen=True)
