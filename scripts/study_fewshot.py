@@ -36,13 +36,14 @@ LEARNER_FIELDS = {f.name for f in fields(PolicyLearner) if f.init}
 SETTINGS_FIELDS = {f.name for f in fields(LearnSettings) if f.init} - {"learner"}
 
 
+def _tuples(value: Any) -> Any:
+    """JSON lists as (nested) tuples, the form settings take."""
+    return tuple(_tuples(v) for v in value) if isinstance(value, list) else value
+
+
 def _split(arm: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
-    learner = {
-        k: (tuple(v) if isinstance(v, list) else v) for k, v in arm.items() if k in LEARNER_FIELDS
-    }
-    settings = {
-        k: (tuple(v) if isinstance(v, list) else v) for k, v in arm.items() if k in SETTINGS_FIELDS
-    }
+    learner = {k: _tuples(v) for k, v in arm.items() if k in LEARNER_FIELDS}
+    settings = {k: _tuples(v) for k, v in arm.items() if k in SETTINGS_FIELDS}
     unknown = set(arm) - LEARNER_FIELDS - SETTINGS_FIELDS
     if unknown:
         raise SystemExit(f"unknown setting(s) {sorted(unknown)}")
@@ -60,7 +61,7 @@ def run_job(job: dict[str, Any]) -> list[dict[str, Any]]:
     for name, arm in job["arms"].items():
         learner_kw, settings_kw = _split(arm)
         t0 = time.perf_counter()
-        if method == "oracle-dsl":
+        if method == "oracle-dsl" and not settings_kw:
             from twolip.induction.oracle import oracle_library
 
             base = PolicyLearner(seed=seed, **learner_kw)
@@ -77,7 +78,10 @@ def run_job(job: dict[str, Any]) -> list[dict[str, Any]]:
                 priors = np.array([f.log_prior for f in shared[1].library], dtype=np.float64)
                 cv = held_out_accuracy(base.single_seed(), shared[0], shared[1].X, priors)
         else:
-            settings = LearnSettings(proposer="guided", workers=1, **settings_kw)
+            proposer = "dsl" if method == "oracle-dsl" else "guided"
+            settings_kw.setdefault("programs", job["programs"])
+            settings_kw.setdefault("few_shot_max_demos", 0)  # the arm's learner, as given
+            settings = LearnSettings(proposer=proposer, workers=1, **settings_kw)
             settings.learner = PolicyLearner(seed=seed, **learner_kw)
             policy = learn_policy(task, ids, settings).policy
             cv = None

@@ -75,6 +75,42 @@ def aggregate_state_rows(
     return X[first], y[first], weights, groups[first], counts
 
 
+FEW_SHOT: dict[str, Any] = {
+    "likelihood": "state",
+    "eps_fn": 1e-10,
+    "alpha": 0.0,
+    "act": "normalized",
+    "cut_depth": 0,
+    "balance": "plain",
+    "backoff": 1e-6,
+}
+"""Level-2 settings for few (2-5) demonstrations, chosen on generated instances by
+``scripts/study_fewshot.py`` (never on the canonical test split): the per-state policy
+likelihood with a near-hard eps, no structural prior beyond the features' own, whole trees fit
+on plain weights, each particle's weight spread over the cells it allows, and a backup
+posterior of balanced, cut trees where the main one admits nothing. With 10 demonstrations the
+class defaults do better, so :class:`twolip.pipeline.LearnSettings` applies these only up to
+``few_shot_max_demos``."""
+
+
+def with_backoff(
+    particles: list[DNF],
+    weights: npt.NDArray[np.float64],
+    backup: list[DNF],
+    backup_weights: npt.NDArray[np.float64],
+    share: float,
+) -> tuple[list[DNF], npt.NDArray[np.float64]]:
+    """One mixture of a posterior and a backup posterior that carries ``share`` of the weight:
+    with a tiny share the backup decides only where the posterior admits no cell at all (and
+    breaks the posterior's exact ties)."""
+    merged: dict[DNF, float] = {}
+    for rule, wk in zip(particles, weights, strict=True):
+        merged[rule] = merged.get(rule, 0.0) + (1.0 - share) * float(wk)
+    for rule, wk in zip(backup, backup_weights, strict=True):
+        merged[rule] = merged.get(rule, 0.0) + share * float(wk)
+    return list(merged), np.array(list(merged.values()), dtype=np.float64)
+
+
 @dataclass
 class PolicyLearner:
     """Bayesian inference over DNF policies of a feature library (paper Section 3.3, App. A)."""
@@ -98,6 +134,9 @@ class PolicyLearner:
     prefix_step: int | None = None
     """None: Fibonacci prefix sizes; k: every k-th prefix (the reference code's 10)."""
     max_depth: int | None = None
+    backoff: float = 0.0
+    """Share of weight given to a backup posterior of balanced, cut trees (0: none), which acts
+    where the main posterior admits no cell; see :func:`with_backoff`."""
     simplify: int = 0
     """Greedily shorten the best ``simplify`` particles (0: off); see :mod:`twolip.policy.simplify`."""
     cut_depth: int = 8
@@ -127,6 +166,7 @@ class PolicyLearner:
             "max_depth": self.max_depth,
             "cut_depth": self.cut_depth,
             "simplify": self.simplify,
+            "backoff": self.backoff,
             "balance": self.balance,
             "seed": self.seed,
         }
@@ -240,6 +280,15 @@ class PolicyLearner:
         posterior, num_candidates = self.infer(
             featurized.X, data.y, data.w, log_priors, say, groups=data.state_of
         )
+        particles = list(posterior.particles)
+        weights = np.asarray(posterior.weights, dtype=np.float64)
+        if self.backoff > 0:
+            backup, _ = replace(self, balance="balanced", cut_depth=8, backoff=0.0).infer(
+                featurized.X, data.y, data.w, log_priors, say, groups=data.state_of
+            )
+            particles, weights = with_backoff(
+                particles, weights, backup.particles, backup.weights, self.backoff
+            )
         stats: dict[str, Any] = {
             "examples": len(data),
             "positives": data.num_positive,
@@ -259,8 +308,8 @@ class PolicyLearner:
         self.policy_ = LearnedPolicy(
             task=game.name,
             library=kept,
-            particles=list(posterior.particles),
-            weights=np.asarray(posterior.weights, dtype=np.float64),
+            particles=particles,
+            weights=weights,
             demonstrations=[d.instance_id for d in demos],
             seed=self.seed,
             settings={**self.settings(), "dataset": data.settings},

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
 from twolip.data import ContrastiveDataset, DatasetSettings, Demonstration, collect_demonstrations
@@ -19,7 +19,7 @@ from twolip.games import Game, get_game
 from twolip.induction.loop import InducedLibrary, Proposer, induce_library
 from twolip.induction.portfolio import induce_validated
 from twolip.induction.strategies import STRATEGIES, check_strategies
-from twolip.learner import PolicyLearner
+from twolip.learner import FEW_SHOT, PolicyLearner
 from twolip.policy.learned import LearnedPolicy
 
 ProposerName = Literal["guided", "llm", "dsl"]
@@ -55,6 +55,10 @@ class LearnSettings:
     """Sandbox worker processes for source features."""
     learner: PolicyLearner = field(default_factory=PolicyLearner)
     """Level 2: the posterior over rules (its ``seed`` also drives sampled negatives)."""
+    few_shot_max_demos: int = 5
+    """With at most this many demonstrations, the learner's fields named in
+    :data:`twolip.learner.FEW_SHOT` take those values (0: never). Chosen on generated instances
+    by ``scripts/study_fewshot.py``: they win at 2-5 demonstrations and lose at 10."""
 
     def __post_init__(self) -> None:
         check_strategies(self.guided_strategies)
@@ -79,7 +83,16 @@ class LearnSettings:
             "top_buckets": self.top_buckets,
             "r_star_threshold": self.r_star_threshold,
             "repair": self.repair,
+            "few_shot_max_demos": self.few_shot_max_demos,
         }
+
+
+def for_demonstrations(settings: LearnSettings, num_demos: int) -> LearnSettings:
+    """``settings`` as they apply to ``num_demos`` demonstrations: the few-shot learner fields
+    (:data:`twolip.learner.FEW_SHOT`) when there are at most ``few_shot_max_demos``."""
+    if num_demos > settings.few_shot_max_demos:
+        return settings
+    return replace(settings, learner=replace(settings.learner, **FEW_SHOT))
 
 
 @dataclass
@@ -107,6 +120,7 @@ def learn_policy(
     """
     say = progress or (lambda _m: None)
     t0 = time.perf_counter()
+    settings = for_demonstrations(settings, len(demo_ids))
     game = get_game(task)
     demos = collect_demonstrations(game, demo_ids)
     learner = settings.learner
