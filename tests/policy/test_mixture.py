@@ -95,3 +95,15 @@ def test_bad_inputs() -> None:
         policy.choose(np.array([[np.nan, 1.0]]), np.random.default_rng(0))
     with pytest.raises(ValueError, match="feature 1"):
         policy.scores(np.zeros((1, 2, 2), dtype=bool))
+
+
+def test_normalized_scores_spread_each_particle_over_its_cells() -> None:
+    """``act="normalized"``: w_k h_k / |A_k|, the probability the posterior's policy clicks a
+    cell (A allows 2 cells, B 3)."""
+    policy = MixturePolicy([A, B], np.array([3.0, 1.0]), act="normalized")
+    a, b = 0.75 / 2, 0.25 / 3
+    np.testing.assert_allclose(policy.scores(masks()), [[a + b, b, 0.0], [a + b, 0.0, 0.0]])
+    nothing = MixturePolicy([FALSE], np.array([1.0]), act="normalized")
+    assert not nothing.scores(masks()).any()
+    with pytest.raises(ValueError, match="act must be one of"):
+        MixturePolicy([A], np.array([1.0]), act="sampled")

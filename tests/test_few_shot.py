@@ -1,0 +1,89 @@
+"""The few-shot learner settings: when they apply, what they record, and the backup posterior."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from twolip.data import collect_demonstrations
+from twolip.evaluation import evaluate
+from twolip.games import get_game
+from twolip.learner import FEW_SHOT, PolicyLearner, with_backoff
+from twolip.pipeline import LearnSettings, for_demonstrations, learn_policy
+from twolip.policy.dnf import DNF, FALSE, TRUE
+from twolip.policy.mixture import MixturePolicy
+from twolip.policy.trees import propose_particles, stepped_prefix_sizes
+
+
+def test_few_shot_fields_apply_up_to_the_threshold_only() -> None:
+    settings = LearnSettings()
+    few = for_demonstrations(settings, settings.few_shot_max_demos)
+    assert {k: getattr(few.learner, k) for k in FEW_SHOT} == FEW_SHOT
+    assert for_demonstrations(settings, settings.few_shot_max_demos + 1) is settings
+    never = LearnSettings(few_shot_max_demos=0)
+    assert for_demonstrations(never, 1) is never
+    assert settings.learner.likelihood == "example"  # the settings object itself is untouched
+
+
+def test_a_few_shot_model_records_the_settings_it_was_learned_with() -> None:
+    result = learn_policy("TwoPileNim", [0, 1], LearnSettings())
+    recorded = result.policy.settings
+    assert {k: recorded[k] for k in FEW_SHOT} == FEW_SHOT
+    assert recorded["learning"]["few_shot_max_demos"] == 5
+
+
+def test_backoff_keeps_the_main_posterior_in_charge() -> None:
+    main, backup = [DNF((((0, True),),)), FALSE], [TRUE, FALSE]
+    rules, w = with_backoff(main, np.array([0.7, 0.3]), backup, np.array([0.9, 0.1]), 1e-6)
+    assert rules == [main[0], FALSE, TRUE]
+    np.testing.assert_allclose(w, [0.7 * (1 - 1e-6), 0.3 * (1 - 1e-6) + 0.1e-6, 0.9e-6])
+    assert w.sum() == pytest.approx(1.0)
+
+
+def test_backoff_acts_only_where_the_main_posterior_abstains() -> None:
+    main, backup = [DNF((((0, True),),))], [DNF((((1, True),),))]  # f0 / f1
+    rules, w = with_backoff(main, np.array([1.0]), backup, np.array([1.0]), 1e-6)
+    policy = MixturePolicy(rules, w, act="normalized")
+    rng = np.random.default_rng(0)
+    F = np.zeros((2, 1, 3), dtype=bool)
+    F[0, 0, 0] = True  # the main rule admits cell 0
+    F[1, 0, 2] = True  # the backup prefers cell 2
+    assert policy.act(F, rng) == (0, 0)
+    F[0] = False  # now the main rule admits nothing: the backup decides
+    assert policy.act(F, rng) == (0, 2)
+
+
+def test_a_learned_backoff_policy_does_not_abstain_on_its_demonstrations() -> None:
+    game = get_game("TwoPileNim")
+    demos = collect_demonstrations(game, [0, 1])
+    settings = LearnSettings(few_shot_max_demos=0)
+    settings.learner = PolicyLearner(backoff=1e-6)
+    policy = learn_policy("TwoPileNim", [0, 1], settings).policy
+    states = [s for d in demos for s in d.states]
+    report = evaluate(
+        game, policy.act, states, list(range(len(states))), split="x", abstains=policy.abstains
+    )
+    assert sum(e.abstained for e in report.episodes) == 0
+
+
+def test_stepped_prefixes_are_the_reference_schedule_plus_the_whole_library() -> None:
+    assert stepped_prefix_sizes(25, 10) == [1, 11, 21, 25]
+    assert stepped_prefix_sizes(21, 10) == [1, 11, 21]
+    assert stepped_prefix_sizes(0, 10) == []
+    with pytest.raises(ValueError, match="prefix step"):
+        stepped_prefix_sizes(5, 0)
+
+
+def test_tree_weightings_propose_the_union_for_both() -> None:
+    rng = np.random.default_rng(0)
+    X = rng.random((300, 6)) < 0.3
+    y = (X[:, 0] & X[:, 1]) | (X[:, 2] & (rng.random(300) < 0.5))
+    w = np.ones(len(y))
+    order = list(range(6))
+    bal = set(propose_particles(X, y, w, order, balance="balanced"))
+    plain = set(propose_particles(X, y, w, order, balance="plain"))
+    both = set(propose_particles(X, y, w, order, balance="both"))
+    assert both == bal | plain
+    assert bal != plain
+    with pytest.raises(ValueError, match="balance must be one of"):
+        propose_particles(X, y, w, order, balance="weighted")
