@@ -3,17 +3,26 @@
 PYTHON ?= python3
 VENV ?= .venv
 BIN := $(VENV)/bin
-STAMP := $(VENV)/.twolip-installed
+CORE_STAMP := $(VENV)/.twolip-core
+DEV_STAMP := $(VENV)/.twolip-dev
+# `make run` needs only the core package (no PyTorch); `make test` adds the dev tools, the FCN
+# baseline's PyTorch and Dask (the cluster test), each stamp redone when pyproject.toml changes.
 
 .PHONY: test run lint typecheck unit slow bench clean browser
 
-$(STAMP): pyproject.toml
-	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
+$(BIN)/python:
+	$(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev,fcn]'
-	touch $(STAMP)
 
-test: $(STAMP) browser lint typecheck unit
+$(CORE_STAMP): pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e .
+	touch $(CORE_STAMP)
+
+$(DEV_STAMP): pyproject.toml | $(BIN)/python
+	$(BIN)/python -m pip install --quiet -e '.[dev,fcn,dask]'
+	touch $(DEV_STAMP) $(CORE_STAMP)
+
+test: $(DEV_STAMP) browser lint typecheck unit
 
 # The report test loads the HTML report in headless Chromium (Debian's package).
 browser:
@@ -22,23 +31,23 @@ browser:
 	    (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null) || \
 	    echo "warning: chromium could not be installed; the browser test will be skipped"; }
 
-lint: $(STAMP)
+lint: $(DEV_STAMP)
 	$(BIN)/ruff check src tests benchmarks scripts
 	$(BIN)/ruff format --check src tests benchmarks scripts
 
-typecheck: $(STAMP)
+typecheck: $(DEV_STAMP)
 	$(BIN)/mypy
 
-unit: $(STAMP)
+unit: $(DEV_STAMP)
 	$(BIN)/pytest -q -m "not slow"
 
-slow: $(STAMP)
+slow: $(DEV_STAMP)
 	$(BIN)/pytest -q -m slow
 
-run: $(STAMP)
+run: $(CORE_STAMP)
 	$(BIN)/twolip run
 
-bench: $(STAMP)
+bench: $(CORE_STAMP)
 	$(BIN)/python benchmarks/bench_games.py
 
 clean:

@@ -14,7 +14,11 @@ from typing import Any
 
 import numpy as np
 
+from twolip import __version__
+from twolip.cli_lists import add_ids_option, add_list_option
+from twolip.data import DEFAULT_GEN_SEED
 from twolip.errors import TwolipError
+from twolip.progress import NORMAL, QUIET, VERBOSE, Progress, configure_logging, log
 
 DEFAULT_PROGRAMS = 2000
 
@@ -23,25 +27,10 @@ class CliError(TwolipError):
     """A command-line usage problem found after parsing."""
 
 
-def _parse_ids(text: str) -> list[int]:
-    try:
-        ids = [int(part) for part in text.split(",") if part.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected comma-separated instance numbers such as 0,1,2; got {text!r}"
-        ) from None
-    if not ids:
-        raise argparse.ArgumentTypeError("expected at least one instance number")
-    return ids
-
-
-def _parse_strategies(text: str) -> tuple[str, ...]:
+def _check_strategies(names: list[str]) -> tuple[str, ...]:
     from twolip.induction.guided import check_strategies
 
-    try:
-        return check_strategies([part.strip() for part in text.split(",") if part.strip()])
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"{exc} (comma-separated)") from None
+    return check_strategies(names)
 
 
 def _positive(text: str) -> int:
@@ -55,32 +44,33 @@ def _positive(text: str) -> int:
 
 
 class Reporter:
-    """Progress messages on stderr unless ``--quiet``."""
+    """Progress messages through the ``twolip`` logger (``--quiet`` shows warnings only)."""
 
     def __init__(self, quiet: bool) -> None:
         self.quiet = quiet
 
     def __call__(self, msg: str) -> None:
-        if not self.quiet:
-            print(msg, file=sys.stderr, flush=True)
+        log.info(msg)
 
-    def bar(self, total: int, desc: str) -> Any:
-        from tqdm import tqdm
+    def warn(self, msg: str) -> None:
+        log.warning(msg)
 
-        return tqdm(
-            total=total,
-            desc=desc,
-            disable=True if self.quiet else None,
-            file=sys.stderr,
-            leave=False,
-        )
+    def bar(self, total: int, desc: str, interval: float = 5.0) -> Progress:
+        return Progress(total, desc, interval=interval, enabled=not self.quiet)
+
+
+def add_verbosity_options(p: argparse.ArgumentParser) -> None:
+    """``-q/--quiet`` (warnings only) and ``-v/--verbose`` (debug), on every command."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("-q", "--quiet", action="store_true", help="no progress output, warnings only")
+    g.add_argument("-v", "--verbose", action="store_true", help="debug messages too")
 
 
 # ---------------------------------------------------------------------- learn
 def add_learning_options(p: argparse.ArgumentParser) -> None:
     """Options shared by ``learn`` and ``run``."""
     demo = p.add_mutually_exclusive_group()
-    demo.add_argument("--demos", type=_parse_ids, help="training instances, e.g. 0,1,2")
+    add_ids_option(demo, "--demos", help="training instances, e.g. 0,1,2 or 0 1 2")
     demo.add_argument("--num-demos", type=_positive, help="draw N of the training instances 0-9")
     p.add_argument(
         "--seed", type=int, default=0, help="seed of the run (demo draw, ties, sampling)"
@@ -96,10 +86,12 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
     src.add_argument("--programs", type=_positive, help="the first N programs of the oracle DSL")
     p.add_argument("--rounds", type=_positive, default=8, help="repair rounds R")
     p.add_argument("--queries", type=_positive, help="repair query budget Q")
-    p.add_argument(
+    add_list_option(
+        p,
         "--strategies",
-        type=_parse_strategies,
-        help="guided search strategies to run, comma-separated (split, screen-map, "
+        check=_check_strategies,
+        metavar="NAME",
+        help="guided search strategies to run (split, screen-map, "
         "screen-top3; default split,screen-map); the library that best predicts held-out "
         "demonstrations is kept",
     )
@@ -117,7 +109,6 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
     llm.add_argument("--llm-cache", type=Path, help="SQLite response cache (default: user cache)")
     llm.add_argument("--offline", action="store_true", help="answer only from the LLM cache")
     llm.add_argument("--max-requests", type=_positive, help="budget of real LLM requests")
-    p.add_argument("--quiet", action="store_true", help="no progress output")
 
 
 def _llm_configured(args: argparse.Namespace) -> bool:
@@ -227,6 +218,8 @@ def cmd_learn(args: argparse.Namespace) -> int:
     demo_ids = _demo_ids(args, 3)
     out = args.out or Path("runs") / f"{args.task}-policy.json"
     setup = _setup_learning(args, demo_ids, out.parent / (out.stem + "-llm"))
+    if out.exists() and not args.force:
+        _refuse_overwrite(out, args.task, demo_ids, args.seed, setup.settings)
     say(f"{args.task}: demonstrations {demo_ids}; proposer: {setup.description}")
     try:
         result = learn_policy(
@@ -248,6 +241,30 @@ def cmd_learn(args: argparse.Namespace) -> int:
     print(f"learned rule: {policy}")
     print(f"saved {out} ({len(policy.library)} features, {policy.stats['learn_seconds']} s)")
     return 0
+
+
+def _refuse_overwrite(out: Path, task: str, demo_ids: list[int], seed: int, settings: Any) -> None:
+    """Raise unless ``out`` holds the model these very settings learn (a rerun, e.g. from the
+    LLM cache): a different model is never overwritten silently."""
+    try:
+        old = json.loads(out.read_text())
+        same = (
+            old["task"] == task
+            and old["demonstrations"] == demo_ids
+            and old["seed"] == seed
+            and old["settings"]["learning"] == json.loads(json.dumps(settings.to_json()))
+            and all(
+                old["settings"].get(k) == v
+                for k, v in json.loads(json.dumps(settings.learner.settings())).items()
+            )
+        )
+    except (OSError, ValueError, KeyError, TypeError):
+        same = False
+    if not same:
+        raise CliError(
+            f"{out} already holds a different model (or another file); expected a new file: "
+            "pass --out NEW.json to keep both, or --force to overwrite it"
+        )
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -404,21 +421,16 @@ def cmd_features_check(args: argparse.Namespace) -> int:
 
 # ---------------------------------------------------------------------- experiments
 def _sweep(args: argparse.Namespace, units: list[Any], say: Reporter) -> list[dict[str, Any]]:
-    from twolip.experiments.sweep import ResultStore, run_sweep
+    from twolip.experiments.drive import drive_sweep
 
-    store = ResultStore(args.out / "results.sqlite")
-    done = store.done()
-    todo = [u for u in units if u.key not in done]
-    say(f"{len(units)} units, {len(units) - len(todo)} already finished, {len(todo)} to run")
-    with say.bar(len(todo), "units") as bar:
-
-        def on_result(unit: Any, record: dict[str, Any]) -> None:
-            bar.update(1)
-            if record.get("status") != "ok":
-                say(f"unit {unit.key} failed: {record.get('error')}")
-
-        run_sweep(todo, store, jobs=args.jobs, on_result=on_result)
-    return [r for r in store.records() if r.get("status") is not None]
+    return drive_sweep(
+        units,
+        args.out,
+        jobs=args.jobs,
+        executor=args.executor,
+        scheduler=args.scheduler,
+        show_progress=not say.quiet,
+    )
 
 
 def _llm_options(args: argparse.Namespace) -> dict[str, Any]:
@@ -443,7 +455,9 @@ def _skip_llm_methods(methods: list[str], llm: dict[str, Any], say: Reporter) ->
 
     wanted = [m for m in methods if m in LLM_METHODS]
     if wanted and not llm:
-        say(f"skipping {', '.join(wanted)}: no LLM is configured (give --model and/or --base-url)")
+        say.warn(
+            f"skipping {', '.join(wanted)}: no LLM is configured (give --model and/or --base-url)"
+        )
         return [m for m in methods if m not in LLM_METHODS]
     return methods
 
@@ -454,8 +468,10 @@ def cmd_curves(args: argparse.Namespace) -> int:
     from twolip.experiments.units import LLM_METHODS
 
     say = Reporter(args.quiet)
+    from twolip.experiments.drive import skip_unavailable
+
     llm = _llm_options(args)
-    methods = _skip_llm_methods(args.methods, llm, say)
+    methods = skip_unavailable(_skip_llm_methods(args.methods, llm, say))
     units = grid_units(
         args.tasks,
         [m for m in methods if m not in LLM_METHODS],
@@ -585,34 +601,76 @@ def cmd_unit(args: argparse.Namespace) -> int:
 
     try:
         unit = Unit.from_json(json.loads(args.unit))
-    except (json.JSONDecodeError, TypeError) as exc:
+    except (json.JSONDecodeError, TypeError, AttributeError, ValueError) as exc:
         raise CliError(
-            f"expected a unit as JSON (see `twolip curves --list-units`), got: {exc}"
+            "expected a unit as a JSON object with task, method, num_demos and seed (and "
+            "optionally generated, gen_seed, horizon, options), e.g. "
+            '\'{"task": "TwoPileNim", "method": "twolip-guided", "num_demos": 2, "seed": 0}\'; '
+            f"got {args.unit!r} ({exc})"
         ) from None
     print(json.dumps(run_unit(unit), default=str))
     return 0
 
 
-def add_sweep_options(p: argparse.ArgumentParser, demos: str = "1,2,3,4,5,10") -> None:
+def add_sweep_options(
+    p: argparse.ArgumentParser,
+    demos: Sequence[int] | None = (1, 2, 3, 4, 5, 10),
+    *,
+    tasks: bool = True,
+    llm: bool = True,
+) -> None:
+    """Options of the sweep commands; ``demos``/``tasks``/``llm`` False-y: the command has none."""
+    from twolip.experiments.dask_executor import EXECUTORS
     from twolip.games import PAPER_TASKS
 
-    p.add_argument(
-        "--tasks", nargs="+", default=list(PAPER_TASKS), choices=(*PAPER_TASKS, "ReachTheCorner")
-    )
-    p.add_argument("--demos", type=_parse_ids, default=_parse_ids(demos))
+    if tasks:
+        add_list_option(
+            p,
+            "--tasks",
+            choices=(*PAPER_TASKS, "ReachTheCorner"),
+            default=list(PAPER_TASKS),
+            metavar="TASK",
+            help="tasks, e.g. Chase,TwoPileNim or Chase TwoPileNim (default: the paper's five)",
+        )
+    if demos is not None:
+        add_ids_option(
+            p,
+            "--demos",
+            default=list(demos),
+            help=f"numbers of demonstrations (default {','.join(map(str, demos))})",
+        )
     p.add_argument("--seeds", type=_positive, default=10)
     p.add_argument(
         "--generated", type=int, default=20, help="generated held-out instances per unit"
     )
-    p.add_argument("--jobs", type=_positive, default=os.cpu_count() or 1)
+    p.add_argument(
+        "--jobs",
+        type=_positive,
+        default=os.cpu_count() or 1,
+        help="local worker processes (local pool, or the local Dask cluster)",
+    )
     p.add_argument("--out", type=Path, required=True, help="results folder (results.sqlite inside)")
-    p.add_argument("--quiet", action="store_true")
-    llm = p.add_argument_group("LLM methods (twolip-llm, cap, vlm)")
-    llm.add_argument("--base-url", help="OpenAI-compatible endpoint")
-    llm.add_argument("--model", help="model name (default gpt-4.1 once an LLM is configured)")
-    llm.add_argument("--api-key-env", default="OPENAI_API_KEY")
-    llm.add_argument("--llm-cache", type=Path, help="SQLite response cache")
-    llm.add_argument("--offline", action="store_true", help="answer only from the LLM cache")
+    where = p.add_argument_group("where units run")
+    where.add_argument(
+        "--executor",
+        choices=EXECUTORS,
+        default="local",
+        help="local: a process pool on this machine; dask: a Dask distributed cluster "
+        "(pip install 'twolip[dask]')",
+    )
+    where.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="the Dask scheduler, e.g. tcp://host:8786 (default with --executor dask: a local "
+        "cluster of --jobs workers)",
+    )
+    if llm:
+        g = p.add_argument_group("LLM methods (twolip-llm, cap, vlm)")
+        g.add_argument("--base-url", help="OpenAI-compatible endpoint")
+        g.add_argument("--model", help="model name (default gpt-4.1 once an LLM is configured)")
+        g.add_argument("--api-key-env", default="OPENAI_API_KEY")
+        g.add_argument("--llm-cache", type=Path, help="SQLite response cache")
+        g.add_argument("--offline", action="store_true", help="answer only from the LLM cache")
 
 
 # ---------------------------------------------------------------------- parser
@@ -622,29 +680,41 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="twolip", description="Few-shot imitation by programmatic feature induction (TwoLIP)."
     )
+    parser.add_argument("--version", action="version", version=f"twolip {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("learn", help="learn a policy from expert demonstrations")
     p.add_argument("task", choices=TASKS)
     add_learning_options(p)
-    p.add_argument("--out", type=Path, help="where to write the model (JSON)")
+    p.add_argument(
+        "--out", type=Path, help="where to write the model (JSON; default runs/<task>-policy.json)"
+    )
+    p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     p.set_defaults(func=cmd_learn)
 
     p = sub.add_parser("run", help="the main job: learn, evaluate, print the rule, write a report")
     p.add_argument("task", nargs="?", default="StopTheFall", choices=TASKS)
     add_learning_options(p)
     p.add_argument("--generated", type=int, default=100, help="generated held-out instances")
-    p.add_argument("--gen-seed", type=int, default=2026)
+    p.add_argument(
+        "--gen-seed", type=int, default=DEFAULT_GEN_SEED, help="seed of the generated instances"
+    )
     p.add_argument("--out", type=Path, help="output folder (default runs/<task>-<time>)")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("curves", help="success vs demonstrations for several methods (Figure 3)")
     add_sweep_options(p)
-    p.add_argument("--methods", nargs="+", default=["twolip-guided", "oracle-dsl", "fcn"])
+    add_list_option(
+        p,
+        "--methods",
+        default=["twolip-guided", "oracle-dsl", "fcn"],
+        metavar="METHOD",
+        help="methods, comma- or space-separated (oracle-dsl:N sets the program budget)",
+    )
     p.set_defaults(func=cmd_curves)
 
     p = sub.add_parser("ablate", help="MAP vs mixture (Figure 4b) and repair rounds (Figure A.3)")
-    add_sweep_options(p, demos="1,2,3,5,10")
+    add_sweep_options(p, demos=(1, 2, 3, 5, 10), llm=False)
     p.add_argument("--repair-task", default="ReachForTheStar")
     p.add_argument("--max-rounds", type=int, default=8)
     p.set_defaults(func=cmd_ablate)
@@ -652,7 +722,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "transfer", help="reuse a ReachForTheStar library on ReachTheCorner (Fig. 4a)"
     )
-    add_sweep_options(p, demos="10")
+    add_sweep_options(p, demos=None, tasks=False, llm=False)
     p.add_argument("--num-demos", type=_positive, default=10)
     p.set_defaults(func=cmd_transfer)
 
@@ -666,11 +736,15 @@ def build_parser() -> argparse.ArgumentParser:
     where.add_argument("--split", choices=["test", "train"], default="test")
     where.add_argument("--instances", type=Path, help="an instance file (JSON)")
     where.add_argument("--generated", type=_positive, help="N freshly generated instances")
-    p.add_argument("--gen-seed", type=int, default=0)
+    p.add_argument(
+        "--gen-seed",
+        type=int,
+        default=DEFAULT_GEN_SEED,
+        help=f"seed of the generated instances (default {DEFAULT_GEN_SEED}, as in run)",
+    )
     p.add_argument("--horizon", type=_positive, default=200)
     p.add_argument("--map", action="store_true", help="act by the MAP particle alone")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser("show", help="print a learned policy: the MAP rule, particles, features")
@@ -683,22 +757,43 @@ def build_parser() -> argparse.ArgumentParser:
     c = fsub.add_parser("check", help="filter a library on demonstrations and report collisions")
     c.add_argument("file", type=Path)
     c.add_argument("--task", required=True, choices=TASKS)
-    c.add_argument("--demos", type=_parse_ids, default=[0, 1, 2])
+    add_ids_option(c, "--demos", default=[0, 1, 2], help="demonstrations, e.g. 0,1,2 or 0 1 2")
     c.add_argument("--workers", type=_positive, default=2)
     c.set_defaults(func=cmd_features_check)
     e = fsub.add_parser("export", help="write a learned policy's feature library to a file")
     e.add_argument("model", type=Path)
     e.add_argument("-o", "--output", type=Path, required=True)
     e.set_defaults(func=cmd_features_export)
+    for command in _leaf_parsers(parser):
+        add_verbosity_options(command)
     return parser
+
+
+def _leaf_parsers(parser: argparse.ArgumentParser) -> list[argparse.ArgumentParser]:
+    """Every (sub)command parser that runs something."""
+    subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    if not subs:
+        return [parser]
+    leaves: list[argparse.ArgumentParser] = []
+    for child in dict.fromkeys(subs[0].choices.values()):
+        leaves += _leaf_parsers(child)
+    return leaves
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except BrokenPipeError:  # --help into a closed pipe
+        return _stdout_closed()
+    quiet, verbose = getattr(args, "quiet", False), getattr(args, "verbose", False)
+    configure_logging(QUIET if quiet else VERBOSE if verbose else NORMAL)
     try:
         code: int = args.func(args)
+        sys.stdout.flush()
         return code
+    except BrokenPipeError:
+        return _stdout_closed()
     except TwolipError as exc:
         print(f"twolip: error: {exc}", file=sys.stderr)
         return 2
@@ -710,6 +805,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print("twolip: interrupted", file=sys.stderr)
         return 130
+
+
+def _stdout_closed() -> int:
+    """``twolip ... | head``: the reader left; stop quietly (no traceback at exit either)."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    return 141  # 128 + SIGPIPE, what a shell reports for a process killed by the signal
 
 
 if __name__ == "__main__":

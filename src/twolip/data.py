@@ -25,6 +25,10 @@ TRAIN_POOL: tuple[int, ...] = tuple(range(10))
 TEST_SPLIT: tuple[int, ...] = tuple(range(10, 20))
 """Held-out canonical instances."""
 
+DEFAULT_GEN_SEED = 2026
+"""Seed of generated held-out instances everywhere (run, evaluate, sweeps), so every run faces
+the same ones unless told otherwise."""
+
 NegativeMode = Literal["all", "sampled"]
 WeightMode = Literal["uniform", "state-balanced"]
 EquivalentMode = Literal["drop", "positive", "negative"]

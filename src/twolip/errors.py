@@ -48,3 +48,7 @@ class FeatureFileError(TwolipError, ValueError):
 
 class ModelFileError(TwolipError, ValueError):
     """A broken learned-model file."""
+
+
+class InvalidArgumentError(TwolipError, ValueError):
+    """A bad argument to a public function or environment (an instance index out of range...)."""

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from twolip.errors import InvalidActionError, InvalidGridError, TwolipError
+from twolip.errors import InvalidActionError, InvalidArgumentError, InvalidGridError, TwolipError
 from twolip.games import TASKS, get_game
 from twolip.games.env import GridGameEnv
 from twolip.games.render import CELL
@@ -135,16 +135,35 @@ def test_expert_wins_through_the_env(task: str) -> None:
 
 
 def test_bad_instance_index_is_a_clear_error() -> None:
-    with pytest.raises(ValueError, match=r"instances 0\.\.19, got instance=20"):
+    with pytest.raises(InvalidArgumentError, match=r"instances 0\.\.19, got instance=20"):
         _make("Chase", instance=20)
-    with pytest.raises(ValueError, match="got instance=-1"):
+    with pytest.raises(InvalidArgumentError, match="got instance=-1"):
         _make("Chase", instance=-1)
-    with pytest.raises(ValueError, match="integer"):
+    with pytest.raises(InvalidArgumentError, match="integer"):
         _make("Chase", instance="3")
-    with pytest.raises(ValueError, match="not both"):
+    with pytest.raises(InvalidArgumentError, match="not both"):
         _make("Chase", instance=1, grid=get_game("Chase").canonical_instances()[0].tolist())
-    with pytest.raises(ValueError, match="render_mode"):
+    with pytest.raises(InvalidArgumentError, match="render_mode"):
         GridGameEnv("Chase", render_mode="ansi")
+
+
+def test_import_twolip_registers_the_envs_for_gymnasium_make() -> None:
+    import subprocess
+    import sys
+
+    code = (
+        "import gymnasium, twolip\n"
+        "env = gymnasium.make('twolip/StopTheFall-v0', instance=3)\n"
+        "obs, info = env.reset(seed=0)\n"
+        "print(obs.shape)\n"
+        "env2 = gymnasium.make('twolip.games:twolip/Chase-v0')\n"
+        "print(env2.reset()[0].shape)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    game = get_game("StopTheFall")
+    h, w = game.canonical_instances()[3].shape
+    assert out.stdout.splitlines()[0] == str((h, w))
+    assert out.stdout.splitlines()[1] == str(get_game("Chase").canonical_instances()[0].shape)
 
 
 def test_grid_keyword_takes_any_valid_layout() -> None:

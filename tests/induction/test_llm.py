@@ -288,7 +288,7 @@ def test_budget_exhausted(server: FakeOpenAIServer, tmp_path: Path) -> None:
     server.script([{"status": 500}, {"content": "one", "prompt_tokens": 3}])
     with LLMClient(make_config(server.base_url, tmp_path, max_requests=1)) as client:
         assert client.complete(HELLO).text == "one"  # the retry does not spend the budget
-        with pytest.raises(BudgetExhaustedError, match="max_requests=1"):
+        with pytest.raises(BudgetExhaustedError, match="--max-requests 1"):
             client.complete([{"role": "user", "content": "another"}])
         assert client.complete(HELLO).cached  # cache hits are free
         assert client.usage == Usage(

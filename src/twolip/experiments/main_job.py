@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from twolip.data import TEST_SPLIT, TRAIN_POOL
+from twolip.data import DEFAULT_GEN_SEED, TEST_SPLIT, TRAIN_POOL
 from twolip.evaluation import EvaluationReport, evaluate
 from twolip.features.library import FeatureLibrary
 from twolip.games import Rollout, get_game, rollout_codes
@@ -19,8 +19,6 @@ from twolip.pipeline import LearnResult, LearnSettings, learn_policy
 
 DEFAULT_TASK = "StopTheFall"
 DEFAULT_GENERATED = 100
-DEFAULT_GEN_SEED = 2026
-"""Seed of the generated held-out instances (fixed, so every run faces the same ones)."""
 
 
 @dataclass

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from twolip.data import TEST_SPLIT, TRAIN_POOL, choose_demonstrations
+from twolip.data import DEFAULT_GEN_SEED, TEST_SPLIT, TRAIN_POOL, choose_demonstrations
 from twolip.evaluation import ActFn, evaluate
 from twolip.games import get_game
 
@@ -35,7 +35,7 @@ class Unit:
     num_demos: int
     seed: int
     generated: int = 20
-    gen_seed: int = 2026
+    gen_seed: int = DEFAULT_GEN_SEED
     horizon: int = 200
     options: tuple[tuple[str, Any], ...] = ()
     """Method options, e.g. (("rounds", 5),) or (("use_map", True),)."""

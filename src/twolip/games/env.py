@@ -9,6 +9,7 @@ import numpy as np
 import numpy.typing as npt
 from gymnasium import spaces
 
+from twolip.errors import InvalidArgumentError
 from twolip.games.base import Action, CodeGrid, Game
 
 Observation = npt.NDArray[np.int64]
@@ -45,23 +46,23 @@ class GridGameEnv(gymnasium.Env[Observation, npt.NDArray[np.int64]]):
 
         self.game: Game = get_game(task)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(
+            raise InvalidArgumentError(
                 f"render_mode must be None or one of {self.metadata['render_modes']}, "
                 f"got {render_mode!r}"
             )
         self.render_mode = render_mode
         if grid is not None:
             if instance is not None:
-                raise ValueError("pass either instance=... or grid=..., not both")
+                raise InvalidArgumentError("pass either instance=... or grid=..., not both")
             self._initial: CodeGrid = self.game.validate(grid)
             self.instance: int | None = None
         else:
             index = 0 if instance is None else instance
             canonical = self.game.canonical_codes()
             if not isinstance(index, int | np.integer) or isinstance(index, bool):
-                raise ValueError(f"instance must be an integer index, got {index!r}")
+                raise InvalidArgumentError(f"instance must be an integer index, got {index!r}")
             if not 0 <= index < len(canonical):
-                raise ValueError(
+                raise InvalidArgumentError(
                     f"{task} has canonical instances 0..{len(canonical) - 1}, got instance={index}; "
                     "pass grid=[[...], ...] for any other layout"
                 )

@@ -352,7 +352,7 @@ class LLMClient:
                 f"{self.config.resolved_base_url()}, but it is unset or empty; set it "
                 f"(export {env}=sk-...), or for a local vLLM/Ollama/llama.cpp server any "
                 f"non-empty value (export {env}=local); replies already in the cache need no key "
-                "(LLMConfig.offline=True answers from the cache only)"
+                "(--offline, or LLMConfig(offline=True) in Python, answers from the cache only)"
             )
         import openai  # deferred: importing the SDK takes seconds and offline runs never need it
 
@@ -395,8 +395,8 @@ class LLMClient:
             raise OfflineCacheMissError(
                 f"offline mode and no cached reply for model {cfg.model!r}, "
                 f"{describe_messages(messages)}, key {key} in "
-                f"{cache.path}; run once with LLMConfig.offline=False to fill the cache, or "
-                "point LLMConfig.cache_path at the cache that holds this request"
+                f"{cache.path}; run once without --offline (LLMConfig(offline=False)) to fill the cache, or "
+                "point --llm-cache (LLMConfig.cache_path) at the cache that holds this request"
             )
         sdk = self._sdk()  # raises MissingAPIKeyError before any budget is spent
         self._reserve_request()
@@ -420,8 +420,8 @@ class LLMClient:
             if limit is not None and self._state.sent >= limit:
                 raise BudgetExhaustedError(
                     f"request budget exhausted: this client already sent {self._state.sent} "
-                    f"request(s), expected at most LLMConfig.max_requests={limit}; raise "
-                    "max_requests (or set it to None), or rerun with the cache filled"
+                    f"request(s), expected at most --max-requests {limit} (LLMConfig.max_requests); raise "
+                    "it (or leave it unset for no limit), or rerun with the cache filled"
                 )
             self._state.sent += 1
 

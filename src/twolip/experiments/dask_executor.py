@@ -1,0 +1,112 @@
+"""Sweeps past one machine: units on a Dask distributed cluster (optional extra ``twolip[dask]``).
+
+:func:`open_executor` hands :func:`twolip.experiments.sweep.run_sweep` a
+``concurrent.futures.Executor``: none for the local process pool, or a Dask client's executor,
+on the cluster at ``scheduler`` (``tcp://host:8786``; the same code runs on SLURM through
+dask-jobqueue or on Kubernetes) or, with no address, on a ``LocalCluster`` of ``jobs`` worker
+processes. Workers only compute records: the driver writes every record to the store, so a
+sweep is resumable exactly as with the local pool. Workers must be able to import ``twolip``
+and every plug-in method (see :mod:`twolip.experiments.units`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from concurrent.futures import Executor
+from contextlib import contextmanager
+from typing import Any, Literal
+
+from twolip.errors import TwolipError
+
+ExecutorKind = Literal["local", "dask"]
+EXECUTORS: tuple[str, ...] = ("local", "dask")
+
+INSTALL_HINT = "pip install 'twolip[dask]' (or pip install 'dask[distributed]')"
+
+WORKER_ENV = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+"""One BLAS / torch thread per worker process: the cluster already uses every core."""
+
+
+class DaskUnavailableError(TwolipError, ImportError):
+    """``--executor dask`` without Dask distributed installed."""
+
+
+class SchedulerError(TwolipError, ConnectionError):
+    """No Dask scheduler answered at the given address."""
+
+
+def _distributed() -> Any:
+    try:
+        import distributed
+    except ImportError:
+        raise DaskUnavailableError(
+            f"--executor dask needs Dask distributed, which is not installed; install it with "
+            f"{INSTALL_HINT}, or use --executor local"
+        ) from None
+    return distributed
+
+
+@contextmanager
+def open_executor(
+    kind: str, *, scheduler: str | None = None, jobs: int = 2, processes: bool = True
+) -> Iterator[Executor | None]:
+    """The executor a sweep runs on, closed (with its local cluster) on the way out.
+
+    ``local`` yields None (``run_sweep`` makes its own process pool). ``dask`` connects to
+    ``scheduler`` or starts a ``LocalCluster`` with ``jobs`` single-threaded workers
+    (``processes=False``: threads in this process, for tests).
+    """
+    if kind == "local":
+        if scheduler is not None:
+            raise TwolipError(
+                f"--scheduler {scheduler} is only used with --executor dask; add --executor dask "
+                "or drop --scheduler"
+            )
+        yield None
+        return
+    if kind != "dask":
+        raise TwolipError(f"unknown executor {kind!r}: expected one of {', '.join(EXECUTORS)}")
+    distributed = _distributed()
+    import dask
+
+    cluster = None
+    with dask.config.set({"distributed.worker.daemon": False}):
+        # Units start processes of their own (the feature sandbox), which daemonic workers may
+        # not; a remote cluster needs the same setting (DASK_DISTRIBUTED__WORKER__DAEMON=False).
+        if scheduler is None:
+            cluster = distributed.LocalCluster(
+                n_workers=jobs,
+                threads_per_worker=1,
+                processes=processes,
+                dashboard_address=None,
+                env=WORKER_ENV if processes else None,
+            )
+            address = cluster
+        else:
+            address = scheduler
+        try:
+            client = distributed.Client(address, timeout="20s")
+        except (OSError, TimeoutError) as exc:
+            if cluster is not None:
+                cluster.close()
+            raise SchedulerError(
+                f"no Dask scheduler answered at {scheduler}: {exc}; expected the address of a "
+                "running scheduler such as tcp://host:8786 (start one with `dask scheduler` and "
+                "workers with `dask worker ADDRESS`), or leave out --scheduler for a local cluster"
+            ) from None
+    try:
+        # pure=False: every submission runs (Dask would otherwise merge identical calls).
+        yield client.get_executor(pure=False)
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def describe(kind: str, scheduler: str | None, jobs: int) -> str:
+    """Where the units run, for the progress line."""
+    if kind == "local":
+        return f"the local process pool ({jobs} processes)"
+    if scheduler is None:
+        return f"a local Dask cluster ({jobs} workers)"
+    return f"the Dask cluster at {scheduler}"

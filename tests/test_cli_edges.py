@@ -1,0 +1,166 @@
+"""The rough edges a new user meets first: version, python -m, pipes, list syntax, options a
+command has, the model a learn run would overwrite, defaults shared between commands."""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+import twolip
+from twolip.cli import build_parser, main
+from twolip.data import DEFAULT_GEN_SEED
+from twolip.experiments import drive
+from twolip.progress import log
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _twolip(*argv: str, **kwargs: object) -> subprocess.CompletedProcess[str]:
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    return subprocess.run(
+        [sys.executable, "-m", "twolip", *argv],
+        capture_output=True,
+        text=True,
+        env=env,
+        check=False,
+        **kwargs,  # type: ignore[call-overload]
+    )
+
+
+def test_version_through_python_dash_m() -> None:
+    out = _twolip("--version")
+    assert out.returncode == 0, out.stderr
+    assert out.stdout.strip() == f"twolip {twolip.__version__}"
+
+
+def test_closed_stdout_gives_no_traceback(tmp_path: Path) -> None:
+    """``twolip show MODEL | head``: the reader is gone before twolip writes (a closed pipe)."""
+    model = tmp_path / "nim.json"
+    argv = ["learn", "TwoPileNim", "--demos", "0", "--programs", "50", "--out", str(model), "-q"]
+    assert main(argv) == 0
+    read_end, write_end = os.pipe()
+    os.close(read_end)
+    env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
+    try:
+        proc = subprocess.run(
+            [sys.executable, "-m", "twolip", "show", str(model)],
+            stdout=write_end,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=env,
+            check=False,
+        )
+    finally:
+        os.close(write_end)
+    assert "Traceback" not in proc.stderr
+    assert "BrokenPipeError" not in proc.stderr
+    assert proc.returncode == 141
+
+
+def test_unit_error_names_the_fields_and_no_missing_option(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    assert main(["unit", '{"task": "Chase"}']) == 2
+    err = capsys.readouterr().err
+    assert "--list-units" not in err
+    assert "num_demos" in err
+    assert err.count("\n") == 1
+
+
+@pytest.mark.parametrize(
+    ("words", "expected"),
+    [
+        (["1,2,3"], [1, 2, 3]),
+        (["1", "2", "3"], [1, 2, 3]),
+        (["1,2", "3"], [1, 2, 3]),
+    ],
+)
+def test_one_list_syntax_for_every_list_option(words: list[str], expected: list[int]) -> None:
+    parser = build_parser()
+    curves = parser.parse_args(
+        ["curves", "--out", "x", "--demos", *words, "--tasks", "Chase,TwoPileNim", "StopTheFall"]
+    )
+    assert curves.demos == expected
+    assert curves.tasks == ["Chase", "TwoPileNim", "StopTheFall"]
+    methods = parser.parse_args(["curves", "--out", "x", "--methods", "fcn", "oracle-dsl,cap"])
+    assert methods.methods == ["fcn", "oracle-dsl", "cap"]
+    learn = parser.parse_args(["learn", "TwoPileNim", "--demos", *words])
+    assert learn.demos == expected
+    strategies = parser.parse_args(["learn", "Chase", "--strategies", "split", "screen-map"])
+    assert strategies.strategies == ("split", "screen-map")
+    check = parser.parse_args(["features", "check", "f.json", "--task", "Chase", "--demos", *words])
+    assert check.demos == expected
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["curves", "--out", "x", "--tasks", "Chase,Nope"],
+        ["curves", "--out", "x", "--demos", "1,x"],
+        ["learn", "Chase", "--strategies", "split,nope"],
+        # options a command would ignore are not offered at all
+        ["transfer", "--out", "x", "--tasks", "Chase"],
+        ["transfer", "--out", "x", "--demos", "3"],
+        ["transfer", "--out", "x", "--model", "gpt-4.1"],
+        ["ablate", "--out", "x", "--base-url", "http://localhost:1/v1"],
+        ["ablate", "--out", "x", "--offline"],
+    ],
+)
+def test_bad_or_ignored_options_exit_2(argv: list[str]) -> None:
+    with pytest.raises(SystemExit) as info:
+        build_parser().parse_args(argv)
+    assert info.value.code == 2
+
+
+def test_evaluate_and_run_share_the_generated_seed() -> None:
+    parser = build_parser()
+    run = parser.parse_args(["run"])
+    evaluate = parser.parse_args(["evaluate", "m.json", "--generated", "5"])
+    assert run.gen_seed == evaluate.gen_seed == DEFAULT_GEN_SEED
+
+
+def test_learn_never_overwrites_a_different_model(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "nim.json"
+    base = ["learn", "TwoPileNim", "--demos", "0,1", "--programs", "100", "--out", str(out), "-q"]
+    assert main(base) == 0
+    first = out.read_text()
+    # the same settings again: the same model, written again
+    assert main(base) == 0
+    assert json.loads(out.read_text())["settings"] == json.loads(first)["settings"]
+    first = out.read_text()
+    # different settings: refused, the old model kept, the way out named
+    capsys.readouterr()
+    assert main([*base, "--particles", "5"]) == 2
+    err = capsys.readouterr().err
+    assert "--force" in err
+    assert "--out" in err
+    assert out.read_text() == first
+    # a file that is no model is refused too
+    other = tmp_path / "notes.json"
+    other.write_text("my notes")
+    assert main([*base[:-3], "--out", str(other), "-q"]) == 2
+    assert other.read_text() == "my notes"
+    # --force overwrites
+    assert main([*base, "--particles", "5", "--force"]) == 0
+    assert json.loads(out.read_text())["settings"]["num_particles"] == 5
+
+
+def test_fcn_is_skipped_with_a_message_without_torch(
+    monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
+    monkeypatch.setattr(drive, "torch_available", lambda: False)
+    log.propagate = True
+    with caplog.at_level(logging.WARNING, logger="twolip"):
+        kept = drive.skip_unavailable(["twolip-guided", "fcn", "oracle-dsl:100"])
+    assert kept == ["twolip-guided", "oracle-dsl:100"]
+    assert "twolip[fcn]" in caplog.text
+    monkeypatch.setattr(drive, "torch_available", lambda: True)
+    assert drive.skip_unavailable(["fcn"]) == ["fcn"]
