@@ -7,6 +7,7 @@ order, scores them by the soft likelihood and the structural prior, and keeps th
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
@@ -31,6 +32,8 @@ from twolip.games import Game
 from twolip.policy.learned import LearnedPolicy
 from twolip.policy.posterior import Posterior, PosteriorSettings, infer_posterior
 from twolip.policy.trees import propose_particles
+
+log = logging.getLogger(__name__)
 
 Progress = Callable[[str], None]
 
@@ -141,7 +144,7 @@ class PolicyLearner:
         """The posterior over rules of the columns of ``X`` (and how many candidates were
         scored): tree particles on prefixes in prior order, kept by the soft likelihood and the
         prior. ``fit`` and the guided proposer's screening and validation all use this."""
-        say = progress or (lambda _msg: None)
+        say = progress or log.debug
         order = np.argsort(-log_priors, kind="stable")
         Xa, ya, wa = aggregate_rows(X, y, w)
         say(f"rows: {len(y)} examples, {len(ya)} distinct (feature vector, label) rows")
@@ -189,7 +192,7 @@ class PolicyLearner:
         """
         if featurized is not None and dataset is None:
             raise ValueError("featurized= needs the dataset= it was computed on")
-        say = progress or (lambda _msg: None)
+        say = progress or log.debug
         t0 = time.perf_counter()
         data = dataset if dataset is not None else self.build_dataset(game, demos)
         say(

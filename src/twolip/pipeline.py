@@ -6,6 +6,7 @@ point learns the same way from the same recorded settings.
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
@@ -18,6 +19,8 @@ from twolip.induction.loop import InducedLibrary, Proposer, induce_library
 from twolip.induction.portfolio import induce_validated
 from twolip.learner import Featurized, PolicyLearner, featurize_and_filter
 from twolip.policy.learned import LearnedPolicy
+
+log = logging.getLogger(__name__)
 
 ProposerName = Literal["guided", "llm", "dsl"]
 
@@ -96,7 +99,7 @@ def learn_policy(
     repaired by the proposer, without it is used as is. ``proposer`` overrides the one named in
     ``settings`` (the LLM proposer needs a configured client, so callers build it).
     """
-    say = progress or (lambda _m: None)
+    say = progress or log.info
     t0 = time.perf_counter()
     game = get_game(task)
     demos = collect_demonstrations(game, demo_ids)

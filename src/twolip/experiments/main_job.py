@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime as dt
+import logging
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -16,6 +17,8 @@ from twolip.features.library import FeatureLibrary
 from twolip.games import Rollout, get_game, rollout_codes
 from twolip.induction.loop import Proposer
 from twolip.pipeline import LearnResult, LearnSettings, learn_policy
+
+log = logging.getLogger(__name__)
 
 DEFAULT_TASK = "StopTheFall"
 DEFAULT_GENERATED = 100
@@ -59,7 +62,7 @@ def run_main_job(
     """Learn, evaluate on the held-out canonical and generated instances, save everything."""
     from twolip.experiments.report import write_report
 
-    say = progress or (lambda _m: None)
+    say = progress or log.info
     out_dir.mkdir(parents=True, exist_ok=True)
     learned = learn_policy(
         task,

@@ -8,6 +8,7 @@
 from __future__ import annotations
 
 import json
+import logging
 import os
 import sqlite3
 import time
@@ -73,9 +74,11 @@ class ResultStore:
 
 
 def _init_worker() -> None:
-    """One BLAS / torch thread per worker: the pool already uses every core."""
+    """One BLAS / torch thread per worker: the pool already uses every core. Workers log
+    warnings only (a forked worker inherits the driver's handler; the driver reports units)."""
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = "1"
+    logging.getLogger("twolip").setLevel(logging.WARNING)
 
 
 def run_sweep(

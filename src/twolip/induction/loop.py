@@ -7,6 +7,7 @@ Proposers (LLM, guided search over the DSL) differ only in how they answer a req
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, replace
@@ -22,6 +23,8 @@ from twolip.features.engine import FeatureEngine, with_prior
 from twolip.features.filtering import Verdict, filter_features
 from twolip.features.library import Feature, FeatureLibrary
 from twolip.games import Game
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -139,7 +142,7 @@ def induce_library(
     the ``max_queries`` repair requests are used up, or a round's proposal is not accepted
     twice in a row. A proposer error ends the loop cleanly with what was accepted so far.
     """
-    say = progress or (lambda _m: None)
+    say = progress or log.info
     proposals = list(initial) if initial is not None else proposer.initial(game, data)
     lib, X_all, errors = _evaluate(game, data, proposals, workers, proposer)
     kept, verdicts = filter_features(lib, X_all, errors)
@@ -210,9 +213,9 @@ def induce_library(
         record.seconds = round(time.perf_counter() - t0, 3)
         result.rounds.append(record)
         say(
-            f"round {k}: {len(record.accepted)} of {len(new)} accepted, R* "
+            f"round {k}/{rounds}: {len(record.accepted)} of {len(new)} accepted, R* "
             f"{record.r_star_before:.4f} -> {record.r_star_after:.4f}, "
-            f"{record.mixed_after} mixed buckets"
+            f"{record.mixed_after} mixed buckets, {record.seconds:.1f} s"
         )
         refusals = 0 if record.accepted else refusals + 1
         if refusals >= 2:

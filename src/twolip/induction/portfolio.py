@@ -12,6 +12,7 @@ only the first strategy runs.
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
@@ -25,6 +26,8 @@ from twolip.games import Game
 from twolip.induction.loop import InducedLibrary, Proposer, induce_library
 from twolip.learner import PolicyLearner
 from twolip.validation import held_out_accuracy
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -68,7 +71,7 @@ def induce_validated(
     """
     if not strategies:
         raise ValueError("induce_validated needs at least one (name, proposer) strategy")
-    say = progress or (lambda _m: None)
+    say = progress or log.info
     several_demos = len(np.unique(data.state_demo)) >= 2
     runs = strategies if several_demos else strategies[:1]
     best: ValidatedLibrary | None = None
