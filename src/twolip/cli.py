@@ -612,6 +612,14 @@ def cmd_unit(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_records_import(args: argparse.Namespace) -> int:
+    from twolip.experiments.records import import_records
+
+    result = import_records(args.files, args.out)
+    print(f"imported {result.added} record(s) from {result.files} file(s) into {args.out}")
+    return 0
+
+
 def add_sweep_options(
     p: argparse.ArgumentParser,
     demos: Sequence[int] | None = (1, 2, 3, 4, 5, 10),
@@ -729,6 +737,15 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("unit", help="run one sweep unit given as JSON (for other executors)")
     p.add_argument("unit")
     p.set_defaults(func=cmd_unit)
+
+    p = sub.add_parser("records", help="results folder tools")
+    rsub = p.add_subparsers(dest="records_command", required=True)
+    r = rsub.add_parser(
+        "import", help="load records printed by `twolip unit` elsewhere into a results folder"
+    )
+    r.add_argument("files", type=Path, nargs="+", help="files of records, one a line (- = stdin)")
+    r.add_argument("--out", type=Path, required=True, help="results folder (results.sqlite)")
+    r.set_defaults(func=cmd_records_import)
 
     p = sub.add_parser("evaluate", help="roll a learned policy out on instances")
     p.add_argument("model", type=Path)

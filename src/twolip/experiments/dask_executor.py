@@ -17,6 +17,7 @@ from contextlib import contextmanager
 from typing import Any, Literal
 
 from twolip.errors import TwolipError
+from twolip.progress import log
 
 ExecutorKind = Literal["local", "dask"]
 EXECUTORS: tuple[str, ...] = ("local", "dask")
@@ -48,7 +49,13 @@ def _distributed() -> Any:
 
 @contextmanager
 def open_executor(
-    kind: str, *, scheduler: str | None = None, jobs: int = 2, processes: bool = True
+    kind: str,
+    *,
+    scheduler: str | None = None,
+    jobs: int = 2,
+    processes: bool = True,
+    connect_timeout: str = "20s",
+    dashboard_address: str = ":8787",
 ) -> Iterator[Executor | None]:
     """The executor a sweep runs on, closed (with its local cluster) on the way out.
 
@@ -74,18 +81,19 @@ def open_executor(
         # Units start processes of their own (the feature sandbox), which daemonic workers may
         # not; a remote cluster needs the same setting (DASK_DISTRIBUTED__WORKER__DAEMON=False).
         if scheduler is None:
+            extra = {"env": WORKER_ENV} if processes else {}  # threads share this process
             cluster = distributed.LocalCluster(
                 n_workers=jobs,
                 threads_per_worker=1,
                 processes=processes,
-                dashboard_address=None,
-                env=WORKER_ENV if processes else None,
+                dashboard_address=dashboard_address,
+                **extra,
             )
             address = cluster
         else:
             address = scheduler
         try:
-            client = distributed.Client(address, timeout="20s")
+            client = distributed.Client(address, timeout=connect_timeout)
         except (OSError, TimeoutError) as exc:
             if cluster is not None:
                 cluster.close()
@@ -94,6 +102,8 @@ def open_executor(
                 "running scheduler such as tcp://host:8786 (start one with `dask scheduler` and "
                 "workers with `dask worker ADDRESS`), or leave out --scheduler for a local cluster"
             ) from None
+    if cluster is not None:
+        log.info("Dask dashboard: %s", cluster.dashboard_link)
     try:
         # pure=False: every submission runs (Dask would otherwise merge identical calls).
         yield client.get_executor(pure=False)
@@ -105,8 +115,9 @@ def open_executor(
 
 def describe(kind: str, scheduler: str | None, jobs: int) -> str:
     """Where the units run, for the progress line."""
+    plural = "" if jobs == 1 else "es"
     if kind == "local":
-        return f"the local process pool ({jobs} processes)"
+        return f"the local process pool ({jobs} process{plural})"
     if scheduler is None:
-        return f"a local Dask cluster ({jobs} workers)"
+        return f"a local Dask cluster ({jobs} worker{'' if jobs == 1 else 's'})"
     return f"the Dask cluster at {scheduler}"

@@ -8,12 +8,14 @@ units (the local process pool of :mod:`twolip.experiments.sweep`, or another mac
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import time
 import traceback
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
+from functools import cache
 from typing import Any
 
 import numpy as np
@@ -26,6 +28,20 @@ OFFLINE_METHODS = ("twolip-guided", "oracle-dsl", "fcn")
 LLM_METHODS = ("twolip-llm", "cap", "vlm")
 METHODS = OFFLINE_METHODS + LLM_METHODS
 """Method names; ``oracle-dsl:N`` selects a program budget (default 2000)."""
+
+
+@cache
+def settings_version() -> str:
+    """What a record's numbers depend on besides its unit: the package version and a digest of
+    the default learning settings (a changed default makes old records incomparable). Every
+    record carries it; ``twolip records import`` refuses records of another version."""
+    from twolip import __version__
+    from twolip.pipeline import LearnSettings
+
+    defaults = LearnSettings()
+    shape = {"learn": defaults.to_json(), "learner": defaults.learner.settings()}
+    digest = hashlib.sha256(json.dumps(shape, sort_keys=True, default=str).encode()).hexdigest()
+    return f"{__version__}+{digest[:12]}"
 
 
 @dataclass(frozen=True)
@@ -235,15 +251,36 @@ RUNNERS: dict[str, Callable[[Unit, list[int]], MethodOutput]] = {
 
 
 def register_method(name: str, runner: Callable[[Unit, list[int]], MethodOutput]) -> None:
-    """Add a method to the sweeps (tests and plug-ins use this)."""
+    """Add a method to the sweeps in this process (tests use this; see ``_plugin_runner``)."""
     RUNNERS[name] = runner
+
+
+PLUGIN_GROUP = "twolip.methods"
+"""Entry-point group of plug-in methods: a package declaring
+``[project.entry-points."twolip.methods"] my-method = "my_pkg.module:runner"`` and installed
+where units run (every cluster worker) is found there by name, with no import to arrange."""
+
+
+def _plugin_runner(name: str) -> Callable[[Unit, list[int]], MethodOutput] | None:
+    from importlib.metadata import entry_points
+
+    for ep in entry_points(group=PLUGIN_GROUP, name=name):
+        runner: Callable[[Unit, list[int]], MethodOutput] = ep.load()
+        RUNNERS[name] = runner
+        return runner
+    return None
 
 
 def run_unit(unit: Unit) -> dict[str, Any]:
     """Learn and evaluate one unit; never raises for a method's failure (the record says why)."""
-    record: dict[str, Any] = {**unit.to_json(), "status": "ok", "pid": os.getpid()}
+    record: dict[str, Any] = {
+        **unit.to_json(),
+        "status": "ok",
+        "pid": os.getpid(),
+        "settings_version": settings_version(),
+    }
     method = unit.method.partition(":")[0]
-    runner = RUNNERS.get(method)
+    runner = RUNNERS.get(method) or _plugin_runner(method)
     if runner is None:
         return {**record, "status": "error", "error": f"unknown method {unit.method!r}"}
     game = get_game(unit.task)

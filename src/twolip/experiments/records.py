@@ -1,0 +1,108 @@
+"""Records computed elsewhere, loaded into a results folder (``twolip records import``).
+
+``twolip unit '<json>'`` prints one record (one JSON object a line) wherever it runs: a batch
+job, another machine. :func:`import_records` puts such records into ``DIR/results.sqlite``
+beside those of local sweeps, so ``curves``/``ablate``/``transfer`` on that folder see them as
+finished. An import is all or nothing: a record already in the folder (or twice in the input),
+one that is not a unit's record, or one made under another settings version is refused with
+its file and line, and then nothing is written.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+from twolip.errors import TwolipError
+from twolip.experiments.sweep import ResultStore
+from twolip.experiments.units import Unit, settings_version
+
+UNIT_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(Unit))
+
+
+class RecordImportError(TwolipError, ValueError):
+    """Records that cannot be imported; the message lists each with its file and line."""
+
+
+@dataclass
+class ImportResult:
+    added: int
+    files: int
+
+
+def _read(path: Path) -> list[tuple[str, Any]]:
+    """(where, parsed JSON) per non-blank line; ``-`` reads standard input."""
+    where = "<stdin>" if str(path) == "-" else str(path)
+    try:
+        text = sys.stdin.read() if where == "<stdin>" else path.read_text()
+    except OSError as exc:
+        raise RecordImportError(
+            f"cannot read {where}: {exc.strerror or exc}; expected a file of records printed "
+            "by `twolip unit`"
+        ) from None
+    out: list[tuple[str, Any]] = []
+    for n, line in enumerate(text.splitlines(), 1):
+        if not line.strip():
+            continue
+        try:
+            out.append((f"{where}:{n}", json.loads(line)))
+        except json.JSONDecodeError as exc:
+            out.append((f"{where}:{n}", exc))
+    return out
+
+
+def _unit(record: Any) -> Unit:
+    if not isinstance(record, dict):
+        raise ValueError(f"expected a JSON object, got {type(record).__name__}")
+    missing = [f for f in ("task", "method", "num_demos", "seed", "status") if f not in record]
+    if missing:
+        raise ValueError(f"not a unit's record: no {', '.join(missing)}")
+    try:
+        return Unit.from_json({k: record[k] for k in UNIT_FIELDS if k in record})
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"not a unit's record: {exc}") from None
+
+
+def import_records(paths: list[Path], out_dir: Path) -> ImportResult:
+    """Add every record of ``paths`` to ``out_dir``'s store, or none (see the module doc)."""
+    version = settings_version()
+    store = ResultStore(out_dir / "results.sqlite")
+    done = store.done()
+    seen: dict[str, str] = {}
+    accepted: list[tuple[Unit, dict[str, Any]]] = []
+    problems: list[str] = []
+    for path in paths:
+        for where, record in _read(path):
+            if isinstance(record, Exception):
+                problems.append(f"{where}: not JSON ({record})")
+                continue
+            try:
+                unit = _unit(record)
+            except ValueError as exc:
+                problems.append(f"{where}: {exc}")
+                continue
+            theirs = record.get("settings_version")
+            if theirs != version:
+                problems.append(
+                    f"{where}: made under settings version {theirs or '(none recorded)'}, "
+                    f"this twolip is {version}; rerun the unit with this version"
+                )
+            elif unit.key in done:
+                problems.append(f"{where}: duplicate, {out_dir} already has unit {unit.key}")
+            elif unit.key in seen:
+                problems.append(f"{where}: duplicate of {seen[unit.key]}")
+            else:
+                seen[unit.key] = where
+                accepted.append((unit, record))
+    if problems:
+        shown = "; ".join(problems[:5])
+        more = f" (and {len(problems) - 5} more)" if len(problems) > 5 else ""
+        raise RecordImportError(
+            f"nothing imported into {out_dir}: {len(problems)} record(s) refused: {shown}{more}"
+        )
+    for unit, record in accepted:
+        store.put(unit, record)
+    return ImportResult(added=len(accepted), files=len(paths))
