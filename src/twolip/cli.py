@@ -21,6 +21,10 @@ from twolip.errors import TwolipError
 from twolip.progress import NORMAL, QUIET, VERBOSE, Progress, configure_logging, log
 
 DEFAULT_PROGRAMS = 2000
+MAX_CONCURRENT_HELP = (
+    "at most N requests in flight to the endpoint across every process and worker sharing "
+    "the cache folder (default: no limit)"
+)
 
 
 class CliError(TwolipError):
@@ -109,6 +113,7 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
     llm.add_argument("--llm-cache", type=Path, help="SQLite response cache (default: user cache)")
     llm.add_argument("--offline", action="store_true", help="answer only from the LLM cache")
     llm.add_argument("--max-requests", type=_positive, help="budget of real LLM requests")
+    llm.add_argument("--max-concurrent", type=_positive, help=MAX_CONCURRENT_HELP)
 
 
 def _llm_configured(args: argparse.Namespace) -> bool:
@@ -190,6 +195,7 @@ def _setup_learning(
                 cache_path=args.llm_cache,
                 offline=args.offline,
                 max_requests=args.max_requests,
+                max_concurrent=args.max_concurrent,
             )
         )
         demos = collect_demonstrations(get_game(args.task), demo_ids)
@@ -447,6 +453,8 @@ def _llm_options(args: argparse.Namespace) -> dict[str, Any]:
         opts["llm_cache"] = str(args.llm_cache.resolve())
     if args.offline:
         opts["llm_offline"] = True
+    if args.max_concurrent:
+        opts["llm_max_concurrent"] = args.max_concurrent
     return opts
 
 
@@ -679,6 +687,7 @@ def add_sweep_options(
         g.add_argument("--api-key-env", default="OPENAI_API_KEY")
         g.add_argument("--llm-cache", type=Path, help="SQLite response cache")
         g.add_argument("--offline", action="store_true", help="answer only from the LLM cache")
+        g.add_argument("--max-concurrent", type=_positive, help=MAX_CONCURRENT_HELP)
 
 
 # ---------------------------------------------------------------------- parser

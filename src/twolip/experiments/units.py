@@ -30,6 +30,11 @@ METHODS = OFFLINE_METHODS + LLM_METHODS
 """Method names; ``oracle-dsl:N`` selects a program budget (default 2000)."""
 
 
+RUN_OPTIONS = frozenset({"llm_max_concurrent"})
+"""Unit options that say how a unit runs, not what it computes: left out of its key, so a
+sweep resumed with another request limit keeps its finished units."""
+
+
 @cache
 def settings_version() -> str:
     """What a record's numbers depend on besides its unit: the package version and a digest of
@@ -58,7 +63,10 @@ class Unit:
 
     @property
     def key(self) -> str:
-        return json.dumps(self.to_json(), sort_keys=True)
+        """The unit's identity: everything that shapes its record (not how it is run)."""
+        data = self.to_json()
+        data["options"] = {k: v for k, v in data["options"].items() if k not in RUN_OPTIONS}
+        return json.dumps(data, sort_keys=True)
 
     def to_json(self) -> dict[str, Any]:
         data = asdict(self)
@@ -133,6 +141,7 @@ def _llm_client(unit: Unit) -> Any:
             seed=unit.seed,
             cache_path=Path(cache) if cache else None,
             offline=bool(unit.option("llm_offline", False)),
+            max_concurrent=unit.option("llm_max_concurrent", None),
         )
     )
 

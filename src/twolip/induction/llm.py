@@ -24,6 +24,7 @@ import os
 import ssl
 import threading
 import time
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import asdict, dataclass, field, fields
 from datetime import UTC, datetime
 from pathlib import Path
@@ -129,6 +130,9 @@ class LLMConfig:
     connections and timeouts, waiting ``backoff_s * 2**i`` with jitter (or a short Retry-After).
     ``max_requests`` caps the requests sent to the server (cache hits are free; the retries of
     one request count once). ``cache_path`` None means :func:`default_cache_path`.
+    ``max_concurrent`` caps the requests in flight to this endpoint across every process that
+    shares ``slots_dir`` (default: ``llm-slots`` beside the cache; see
+    :mod:`twolip.induction.endpoint_limit`); None: no shared limit.
     """
 
     model: str = "gpt-4.1"
@@ -144,6 +148,8 @@ class LLMConfig:
     cache_path: Path | None = None
     offline: bool = False
     max_requests: int | None = None
+    max_concurrent: int | None = None
+    slots_dir: Path | None = None
 
     def __post_init__(self) -> None:
         if self.cache_path is not None and not isinstance(self.cache_path, Path):
@@ -173,6 +179,15 @@ class LLMConfig:
             problems.append(f"backoff_s must be >= 0, got {self.backoff_s}")
         if self.max_requests is not None and self.max_requests < 0:
             problems.append(f"max_requests must be >= 0 or None, got {self.max_requests}")
+        if self.max_concurrent is not None and (
+            isinstance(self.max_concurrent, bool)
+            or not isinstance(self.max_concurrent, int)
+            or self.max_concurrent < 1
+        ):
+            problems.append(
+                f"--max-concurrent (max_concurrent) must be a positive integer or None, "
+                f"got {self.max_concurrent!r}"
+            )
         if problems:
             raise LLMConfigError("invalid LLMConfig: " + "; ".join(problems))
 
@@ -410,9 +425,20 @@ class LLMClient:
         }
         if call_seed is not None:
             request["seed"] = call_seed
-        text, prompt_tokens, completion_tokens = self._send(sdk, request)
+        with self._endpoint_slot():
+            text, prompt_tokens, completion_tokens = self._send(sdk, request)
         cache.put(key, request, text, prompt_tokens, completion_tokens)
         return LLMReply(text, False, prompt_tokens, completion_tokens, key)
+
+    def _endpoint_slot(self) -> AbstractContextManager[object]:
+        """A slot of the endpoint's shared concurrency limit (none without ``max_concurrent``)."""
+        cfg = self.config
+        if cfg.max_concurrent is None:
+            return nullcontext()
+        from twolip.induction.endpoint_limit import EndpointLimiter
+
+        folder = cfg.slots_dir or cfg.resolved_cache_path().parent / "llm-slots"
+        return EndpointLimiter(cfg.resolved_base_url(), cfg.max_concurrent, folder).slot()
 
     def _reserve_request(self) -> None:
         limit = self.config.max_requests

@@ -1,0 +1,85 @@
+"""At most N requests in flight to one LLM endpoint, across every process that shares a folder.
+
+A sweep's workers are separate processes (a process pool, Dask workers); each has its own
+client, so a per-client limit cannot keep the endpoint under its rate limit. The limit here is
+a set of N slot files per endpoint (keyed by a digest of its base URL) under
+``<cache folder>/llm-slots/``: a request holds an exclusive ``flock`` on one slot while it is in
+flight. The kernel drops the lock when its holder dies, so a killed worker never leaks a slot.
+All workers of one machine share the limit; workers on several machines share it when the
+folder is on a file system with working ``flock`` (local disks do; some network file systems
+do not), which is why the folder is a setting (``LLMConfig.slots_dir``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+from twolip.errors import TwolipError
+
+try:
+    import fcntl
+except ImportError:  # pragma: no cover - Windows: no flock; the limit is then per process only
+    fcntl = None  # type: ignore[assignment]
+
+
+class EndpointLimitError(TwolipError, ValueError):
+    """A bad limit (not a positive number of concurrent requests)."""
+
+
+class EndpointLimiter:
+    """``with limiter.slot(): send()`` waits until fewer than ``limit`` requests are in flight."""
+
+    def __init__(
+        self,
+        base_url: str,
+        limit: int,
+        folder: Path,
+        *,
+        poll_s: float = 0.05,
+        sleep: Callable[[float], None] = time.sleep,
+    ) -> None:
+        if isinstance(limit, bool) or not isinstance(limit, int) or limit < 1:
+            raise EndpointLimitError(
+                f"expected a positive number of concurrent requests (--max-concurrent N), "
+                f"got {limit!r}"
+            )
+        self.base_url = base_url
+        self.limit = limit
+        digest = hashlib.sha256(base_url.encode()).hexdigest()[:16]
+        self.folder = folder / digest
+        self.poll_s = poll_s
+        self._sleep = sleep
+
+    def _try(self, index: int) -> int | None:
+        """The open, locked slot file ``index``, or None when another holder has it."""
+        path = self.folder / f"slot-{index}.lock"
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o600)
+        if fcntl is None:  # pragma: no cover
+            return fd
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            return None
+        return fd
+
+    @contextmanager
+    def slot(self) -> Iterator[int]:
+        """Hold one of the endpoint's slots (its index) for the duration of the block."""
+        self.folder.mkdir(parents=True, exist_ok=True)
+        (self.folder / "endpoint.txt").write_text(self.base_url + "\n")
+        while True:
+            for index in range(self.limit):
+                fd = self._try(index)
+                if fd is not None:
+                    try:
+                        yield index
+                    finally:
+                        os.close(fd)  # closing the descriptor releases the lock
+                    return
+            self._sleep(self.poll_s)
