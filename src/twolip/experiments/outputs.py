@@ -103,18 +103,31 @@ def markdown_table(rows: Sequence[dict[str, Any]], split: str = "test") -> str:
     return "\n".join(lines)
 
 
+def _figure(size: tuple[float, float], nrows: int = 1, ncols: int = 1) -> tuple[Any, Any]:
+    """A figure and its axes grid, drawn by Agg without pyplot: the caller's matplotlib backend
+    is left as it was."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=size)
+    FigureCanvasAgg(fig)
+    return fig, fig.subplots(nrows, ncols, squeeze=False)
+
+
+def _save(fig: Any, path: Path) -> Any:
+    """Lay ``fig`` out, write it to ``path`` and return it (the plot functions all do)."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    return fig
+
+
 def plot_curves(
     rows: Sequence[dict[str, Any]], path: Path, split: str = "test", title: str = ""
-) -> None:
+) -> Any:
     """Figure 3 (held-out) / Figure A.2 (train): success vs demonstrations, SE bands."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     tasks = sorted({r["task"] for r in rows})
     methods = sorted({r["method"] for r in rows})
-    fig, axes = plt.subplots(1, len(tasks), figsize=(3.2 * len(tasks), 3.0), squeeze=False)
+    fig, axes = _figure((3.2 * len(tasks), 3.0), 1, len(tasks))
     for ax, task in zip(axes[0], tasks, strict=True):
         for method in methods:
             pts = sorted(
@@ -127,6 +140,8 @@ def plot_curves(
             x, m, se = (np.array(v, dtype=float) for v in zip(*pts, strict=True))
             ax.plot(x, m, marker="o", label=method)
             ax.fill_between(x, m - se, m + se, alpha=0.2)
+        demos = sorted({r["num_demos"] for r in rows if r["task"] == task})
+        ax.set_xticks(demos)  # demonstrations are whole numbers: a tick at each count run
         ax.set_title(task, fontsize=10)
         ax.set_xlabel("demonstrations")
         ax.set_ylim(-0.05, 1.05)
@@ -134,21 +149,15 @@ def plot_curves(
     axes[0][-1].legend(fontsize=7, loc="lower right")
     if title:
         fig.suptitle(title, fontsize=11)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return _save(fig, path)
 
 
-def plot_features(rows: Sequence[dict[str, Any]], path: Path, split: str = "test") -> None:
+def plot_features(rows: Sequence[dict[str, Any]], path: Path, split: str = "test") -> Any:
     """Figure 2: success vs number of features (guided/LLM libraries vs oracle budgets)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.ticker import NullFormatter
 
     tasks = sorted({r["task"] for r in rows})
-    fig, axes = plt.subplots(1, len(tasks), figsize=(3.2 * len(tasks), 3.0), squeeze=False)
+    fig, axes = _figure((3.2 * len(tasks), 3.0), 1, len(tasks))
     for ax, task in zip(axes[0], tasks, strict=True):
         oracle = sorted(
             (r["features_mean"], r[f"{split}_mean"])
@@ -176,23 +185,17 @@ def plot_features(rows: Sequence[dict[str, Any]], path: Path, split: str = "test
         ax.set_ylim(-0.05, 1.05)
     axes[0][0].set_ylabel(f"{split} success")
     axes[0][-1].legend(fontsize=7, loc="lower right")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return _save(fig, path)
 
 
 def plot_bars(
     groups: dict[str, dict[str, tuple[float, float]]], path: Path, ylabel: str, title: str
-) -> None:
+) -> Any:
     """Grouped bars with SE whiskers (Figure 4a's transfer comparison)."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     names = list(groups)
     series = sorted({s for g in groups.values() for s in g})
-    fig, ax = plt.subplots(figsize=(1.6 + 1.4 * len(names), 3.0))
+    fig, axes = _figure((1.6 + 1.4 * len(names), 3.0))
+    ax = axes[0][0]
     width = 0.8 / max(len(series), 1)
     for k, s in enumerate(series):
         xs = np.arange(len(names)) + k * width
@@ -203,36 +206,30 @@ def plot_bars(
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=10)
     ax.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return _save(fig, path)
 
 
-def plot_rounds(records: Sequence[dict[str, Any]], path: Path) -> None:
+def plot_rounds(records: Sequence[dict[str, Any]], path: Path) -> Any:
     """Figure A.3: accuracy and collision metrics vs the repair-round budget."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
     by_r: dict[int, list[dict[str, Any]]] = defaultdict(list)
     for r in records:
         if r.get("status") == "ok":
             by_r[int((r.get("options") or {}).get("rounds", 0))].append(r)
     xs = sorted(by_r)
-    fig, (a, b) = plt.subplots(1, 2, figsize=(8, 3))
+    fig, axes = _figure((8, 3), 1, 2)
+    a, b = axes[0]
     for split in ("train", "test", "generated"):
         m = [np.mean([r[f"{split}_rate"] for r in by_r[x]]) for x in xs]
         a.plot(xs, m, marker="o", label=split)
+    a.set_xticks(xs)
     a.set_xlabel("repair rounds (budget)")
     a.set_ylabel("success")
     a.set_ylim(-0.05, 1.05)
     a.legend(fontsize=7)
     for key in ("mixed_buckets", "collision_pairs"):
         b.plot(xs, [np.mean([r[key] for r in by_r[x]]) for x in xs], marker="o", label=key)
+    b.set_xticks(xs)
     b.set_xlabel("repair rounds (budget)")
     b.set_yscale("symlog")
     b.legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+    return _save(fig, path)
