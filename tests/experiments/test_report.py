@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import base64
+import hashlib
 import html
 import io
 import re
 from dataclasses import dataclass
 from pathlib import Path
 
+import markupsafe
 import numpy as np
 import pytest
 from PIL import Image
@@ -16,10 +18,19 @@ from PIL import Image
 from tests.browser import find_chromium, load_page
 from twolip.data import collect_demonstrations
 from twolip.evaluation import EvaluationReport, evaluate
-from twolip.experiments.report import MAX_STEPS, write_report
+from twolip.experiments.report import (
+    LEGEND_CELL,
+    MAX_STEPS,
+    _animation_note,
+    _fmt,
+    _panel,
+    merge_settings,
+    write_report,
+)
 from twolip.features.filtering import Verdict
 from twolip.features.library import Feature, FeatureLibrary
 from twolip.games import Game, Rollout, get_game
+from twolip.games.render import sprite
 from twolip.games.rollout import rollout_codes
 from twolip.induction.loop import RoundRecord
 from twolip.induction.oracle import oracle_library
@@ -132,18 +143,24 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> Run:
     return Run(game, policy, demo_rollouts, evaluation, path, path.read_text(encoding="utf-8"))
 
 
+def _esc(text: str) -> str:
+    """Text as the report's templates escape it (Jinja2 autoescaping: MarkupSafe)."""
+    return str(markupsafe.escape(text))
+
+
 def _images(text: str) -> list[str]:
-    return re.findall(r'<img src="([^"]*)"', text)
+    """The animated episodes' images (the token legend's pictures are not episodes)."""
+    return re.findall(r'<figure class="clip [a-z]+"><img src="([^"]*)"', text)
 
 
 def test_report_shows_rule_features_and_history(run: Run) -> None:
     text = run.html
-    assert html.escape(str(run.policy)) in text
+    assert _esc(str(run.policy)) in text
     assert 'id="map-rule"' in text
     for f in run.policy.library:
-        assert f">{html.escape(f.id)}<" in text
-        assert html.escape(f.origin) in text
-    assert html.escape(run.policy.library[0].source) in text
+        assert f">{_esc(f.id)}<" in text
+        assert _esc(f.origin) in text
+    assert _esc(run.policy.library[0].source) in text
     assert "<svg" in text
     assert "R*" in text
     assert "mixed buckets" in text
@@ -156,7 +173,7 @@ def test_hostile_text_is_escaped(run: Run) -> None:
     assert HOSTILE not in text
     assert PAYLOAD not in text
     assert "<img src=x" not in text
-    assert html.escape(PAYLOAD) in text
+    assert _esc(PAYLOAD) in text
     # The report's own script is the only one.
     assert text.count("<script") == 1
     assert text.count("</script>") == 1
@@ -214,3 +231,66 @@ def test_report_loads_cleanly_in_chromium(run: Run) -> None:
     assert re.search(r'<pre id="js-errors" hidden="">\s*</pre>', dom)
     assert html.escape(str(run.policy), quote=False) in dom
     assert html.escape(HOSTILE, quote=False) in dom
+
+
+def _section(text: str, anchor: str) -> str:
+    start = text.index(f'<section id="{anchor}">')
+    return text[start : text.index("</section>", start)]
+
+
+def test_inline_style_and_script_match_the_csp_hashes(run: Run) -> None:
+    text = run.html
+    csp = html.unescape(
+        re.search(r'http-equiv="Content-Security-Policy" content="([^"]*)"', text)[1]
+    )  # type: ignore[index]
+    style = re.search(r"<style>(.*?)</style>", text, re.S)[1]  # type: ignore[index]
+    script = re.search(r"<script>(.*?)</script>", text, re.S)[1]  # type: ignore[index]
+    for body, directive in ((style, "style-src"), (script, "script-src")):
+        digest = base64.b64encode(hashlib.sha256(body.encode()).digest()).decode()
+        assert f"{directive} 'sha256-{digest}'" in csp
+
+
+def test_token_legend_shows_each_token_with_its_picture(run: Run) -> None:
+    legend = re.search(r'<ul class="legend" id="legend">(.*?)</ul>', run.html, re.S)[1]  # type: ignore[index]
+    items = re.findall(r'<li><img src="data:image/png;base64,([^"]*)" alt="([^"]*)"', legend)
+    assert [name for _, name in items] == list(run.game.tokens)
+    for data, name in items:
+        picture = np.asarray(Image.open(io.BytesIO(base64.b64decode(data))).convert("RGB"))
+        assert np.array_equal(picture, sprite(name, LEGEND_CELL))
+        assert f"<code>{_esc(name)}</code>" in legend
+
+
+def test_settings_are_one_table_each_setting_once(run: Run) -> None:
+    settings = _section(run.html, "settings")
+    assert "Learner settings" not in settings
+    table = settings[: settings.index("<h3>Learning statistics</h3>")]
+    names = re.findall(r"<tr><td>([^<]*)</td>", table)
+    assert len(names) == len(set(names)), "no setting repeated"
+    assert "num_particles" in names and "negatives" in names
+    assert "nested.a" not in names and "a" in names  # nested settings merged in
+    # the dataset's null num_negatives (every negative used) is not a second, contradicting row
+    assert names.count("num_negatives") == 1
+    assert "40 (not used here)" in table
+    rows = merge_settings({"k": 1, "d": {"k": 2, "j": None}}, {"k": 1})
+    assert rows == [("k", 1), ("d.k", 2), ("j", None)]
+
+
+def test_learning_statistics_are_a_table_with_rounded_numbers(run: Run) -> None:
+    stats = _section(run.html, "settings").split("<h3>Learning statistics</h3>")[1]
+    names = re.findall(r"<tr><td>([^<]*)</td>", stats)
+    assert set(run.policy.stats) <= set(names)
+    assert "{&#34;" not in stats and '{"' not in stats, "no raw JSON"
+    assert _fmt(0.123456789) == "0.1235"
+    assert _fmt([0, 1, 2]) == "0, 1, 2"
+    assert _fmt(None) == "–"
+
+
+def test_chart_axis_labels_fit_and_notes_read_right() -> None:
+    for y_max in (0.0123456, 123456.0, 1.0):
+        panel = _panel("R*", [(0, y_max), (1, y_max / 2)], 1)
+        label = _fmt(panel["y_max"])
+        # right-aligned at left - 4 in a 10 px font (digits under 6.5 px wide): inside the box
+        assert panel["left"] - 4 - 6.5 * len(label) >= 0
+    assert "1 more is not animated" in _animation_note(11, 12, 11, 60)
+    assert "2 more are not animated" in _animation_note(10, 12, 10, 60)
+    assert _animation_note(1, 1, 12, 60).startswith("1 episode animated")
