@@ -17,7 +17,9 @@ import pytest
 
 from twolip.cli import main
 from twolip.experiments.dask_executor import SchedulerError, open_executor
+from twolip.experiments.records import UNIT_FIELDS
 from twolip.experiments.sweep import ResultStore, grid_units, run_sweep
+from twolip.experiments.units import Unit
 
 distributed = pytest.importorskip("distributed")
 
@@ -63,15 +65,37 @@ def _rows(path: Path) -> dict[str, tuple[str, float]]:
     return {k: (rec, t) for k, rec, t in rows}
 
 
-def _by_key(records: list[dict[str, Any]]) -> dict[tuple[Any, ...], dict[str, Any]]:
-    return {(r["task"], r["method"], r["num_demos"], r["seed"]): r for r in records}
+def _by_key(records: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
+    return {Unit.from_json({k: r[k] for k in UNIT_FIELDS}).key: r for r in records}
 
 
-def test_dask_sweep_gives_the_records_of_the_local_pool(tmp_path: Path, cluster: Any) -> None:
+ABLATE = [
+    "ablate",
+    "--tasks",
+    "TwoPileNim",
+    "--demos",
+    "1",
+    "--seeds",
+    "1",
+    "--max-rounds",
+    "1",
+    "--repair-task",
+    "TwoPileNim",
+    "--generated",
+    "0",
+]
+
+
+@pytest.mark.parametrize(
+    ("sweep", "count", "table"), [(SWEEP, 6, "results.md"), (ABLATE, 4, "ablation.md")]
+)
+def test_dask_sweep_gives_the_records_of_the_local_pool(
+    tmp_path: Path, cluster: Any, sweep: list[str], count: int, table: str
+) -> None:
     local, dask = tmp_path / "local", tmp_path / "dask"
-    assert main([*SWEEP, "--out", str(local), "--jobs", "1", "-q"]) == 0
+    assert main([*sweep, "--out", str(local), "--jobs", "1", "-q"]) == 0
     argv = [
-        *SWEEP,
+        *sweep,
         "--out",
         str(dask),
         "--executor",
@@ -82,11 +106,11 @@ def test_dask_sweep_gives_the_records_of_the_local_pool(tmp_path: Path, cluster:
     assert main([*argv, "-q"]) == 0
     a = _by_key(ResultStore(local / "results.sqlite").records())
     b = _by_key(ResultStore(dask / "results.sqlite").records())
-    assert len(a) == len(b) == 6
+    assert len(a) == len(b) == count
     for key, rec in a.items():
         assert {f: rec[f] for f in SAME} == {f: b[key][f] for f in SAME}
     # the tables come from the driver's store as with the local pool
-    assert (dask / "results.md").read_text() == (local / "results.md").read_text()
+    assert (dask / table).read_text() == (local / table).read_text()
 
 
 def test_a_killed_dask_sweep_resumes(tmp_path: Path, cluster: Any) -> None:

@@ -219,6 +219,8 @@ def plot_rounds(records: Sequence[dict[str, Any]], path: Path) -> Any:
     fig, axes = _figure((8, 3), 1, 2)
     a, b = axes[0]
     for split in ("train", "test", "generated"):
+        if not all(f"{split}_rate" in r for x in xs for r in by_r[x]):
+            continue  # e.g. no generated instances (--generated 0)
         m = [np.mean([r[f"{split}_rate"] for r in by_r[x]]) for x in xs]
         a.plot(xs, m, marker="o", label=split)
     a.set_xticks(xs)
