@@ -16,7 +16,6 @@ import twolip
 from twolip.cli import build_parser, main
 from twolip.data import DEFAULT_GEN_SEED
 from twolip.experiments import drive
-from twolip.progress import log
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -157,7 +156,6 @@ def test_fcn_is_skipped_with_a_message_without_torch(
     monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
 ) -> None:
     monkeypatch.setattr(drive, "torch_available", lambda: False)
-    log.propagate = True
     with caplog.at_level(logging.WARNING, logger="twolip"):
         kept = drive.skip_unavailable(["twolip-guided", "fcn", "oracle-dsl:100"])
     assert kept == ["twolip-guided", "oracle-dsl:100"]

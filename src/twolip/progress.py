@@ -51,7 +51,6 @@ def configure_logging(verbosity: int = NORMAL, stream: IO[str] | None = None) ->
     handler.setFormatter(_CliFormatter())
     log.addHandler(handler)
     log.setLevel(level)
-    log.propagate = False
 
 
 def _duration(seconds: float) -> str:
