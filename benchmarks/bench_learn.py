@@ -17,11 +17,13 @@ import time
 
 import numpy as np
 
-from twolip.data import collect_demonstrations
-from twolip.features.dsl import LPP_OBJECT_TYPES, enumerate_programs, evaluate_reference
+from twolip.data import build_dataset, collect_demonstrations
+from twolip.features.dsl.grammar import enumerate_programs
+from twolip.features.dsl.reference import evaluate_reference
+from twolip.features.featurize import featurize
 from twolip.games import get_game
 from twolip.induction.oracle import oracle_library
-from twolip.learner import PolicyLearner, featurize_and_filter
+from twolip.learner import PolicyLearner
 
 LPP_SECONDS = {"StopTheFall": 153.0, "ReachForTheStar": 575.0}
 
@@ -45,13 +47,13 @@ def main() -> None:
         t = time.perf_counter()
         demos = collect_demonstrations(game, args.demos)
         learner = PolicyLearner()
-        data = learner.build_dataset(game, demos)
+        data = build_dataset(game, demos)
         t_data = time.perf_counter() - t
         t = time.perf_counter()
-        feats = featurize_and_filter(game, data, library)
+        feats = featurize(game, data, library)
         t_feat = time.perf_counter() - t
         t = time.perf_counter()
-        learner.fit(game, demos, library, dataset=data, featurized=feats)
+        learner.fit(game, demos, data, feats)
         t_fit = time.perf_counter() - t
         total = time.perf_counter() - t_all
         rows = [
@@ -64,7 +66,7 @@ def main() -> None:
         for stage, secs in rows:
             print(f"{task:<16} {stage:<34} {secs:>9.2f}")
         # the plain interpreter on a sample of (state, action) examples, all programs
-        programs = enumerate_programs(LPP_OBJECT_TYPES.get(task, game.tokens), args.programs)
+        programs = enumerate_programs(game.dsl_tokens, args.programs)
         rng = np.random.default_rng(0)
         pick = rng.choice(len(data), size=min(args.sample, len(data)), replace=False)
         grids = {s: game.decode(data.states[s]) for s in set(data.state_of[pick].tolist())}

@@ -14,8 +14,8 @@ import pytest
 
 import twolip
 from twolip.cli import build_parser, main
-from twolip.data import DEFAULT_GEN_SEED
 from twolip.experiments import drive
+from twolip.splits import GENERATED_SEED
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -121,7 +121,7 @@ def test_evaluate_and_run_share_the_generated_seed() -> None:
     parser = build_parser()
     run = parser.parse_args(["run"])
     evaluate = parser.parse_args(["evaluate", "m.json", "--generated", "5"])
-    assert run.gen_seed == evaluate.gen_seed == DEFAULT_GEN_SEED
+    assert run.gen_seed == evaluate.gen_seed == GENERATED_SEED
 
 
 def test_learn_never_overwrites_a_different_model(

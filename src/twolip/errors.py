@@ -22,6 +22,14 @@ class UnknownTaskError(TwolipError, KeyError):
         return str(self.args[0])
 
 
+class InvalidSettingsError(TwolipError, ValueError):
+    """A setting or argument outside what is accepted (a count below 1, an unknown name...)."""
+
+
+class UsageError(TwolipError):
+    """A command-line usage problem found after parsing (the CLI's own checks)."""
+
+
 class InvalidGridError(TwolipError, ValueError):
     """A grid that is not a valid state of its task (bad token, ragged rows, missing pieces...)."""
 
@@ -50,5 +58,68 @@ class ModelFileError(TwolipError, ValueError):
     """A broken learned-model file."""
 
 
-class InvalidArgumentError(TwolipError, ValueError):
-    """A bad argument to a public function or environment (an instance index out of range...)."""
+class SandboxError(TwolipError, RuntimeError):
+    """The sandbox itself cannot run (a worker fails to start, or it is used after close)."""
+
+
+class TranscriptError(TwolipError, OSError):
+    """The transcript folder cannot be written."""
+
+
+class CacheFileError(TwolipError, OSError):
+    """The cache file cannot be opened, read or written (not a database, no permission...)."""
+
+
+class CaPError(TwolipError, RuntimeError):
+    """The CAP+Demo baseline is used out of order (``act`` before ``fit``)."""
+
+
+class CodeExtractionError(TwolipError, ValueError):
+    """A CAP+Demo reply holds no ``def policy`` code; the message is sent back to the LLM."""
+
+
+class NoFeaturesError(TwolipError, ValueError):
+    """No feature of a library survived filtering, so there is nothing to learn a rule over."""
+
+
+# --- the LLM client ---------------------------------------------------------------------------
+
+
+class LLMError(TwolipError):
+    """Base of every error the LLM client raises."""
+
+
+class LLMConfigError(LLMError, ValueError):
+    """An LLMConfig field out of range."""
+
+
+class InvalidMessagesError(LLMError, ValueError):
+    """Messages that are not a non-empty list of OpenAI chat messages."""
+
+
+class MissingAPIKeyError(LLMError):
+    """A real request is needed but the API key's environment variable is unset or empty."""
+
+
+class LLMAuthenticationError(LLMError):
+    """The server rejected the API key (401) or denied it access (403)."""
+
+
+class LLMConnectionError(LLMError):
+    """The server could not be reached, dropped the connection or timed out (after retries)."""
+
+
+class UnknownModelError(LLMError):
+    """The server does not serve the configured model."""
+
+
+class BudgetExhaustedError(LLMError):
+    """The client already made ``LLMConfig.max_requests`` real requests."""
+
+
+class OfflineCacheMissError(LLMError):
+    """Offline mode, and the cache has no reply for this request."""
+
+
+class LLMResponseError(LLMError):
+    """Any other API error (400, 422, 5xx after retries, quota) or a malformed reply."""

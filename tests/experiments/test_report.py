@@ -16,6 +16,7 @@ import pytest
 from PIL import Image
 
 from tests.browser import find_chromium, load_page
+from tests.conftest import fit_library
 from twolip.data import collect_demonstrations
 from twolip.evaluation import EvaluationReport, evaluate
 from twolip.experiments.report import (
@@ -103,7 +104,7 @@ def _round(k: int, r_before: float, r_after: float, accepted: list[str]) -> Roun
 def run(tmp_path_factory: pytest.TempPathFactory) -> Run:
     game = get_game("TwoPileNim")
     demos = collect_demonstrations(game, [0, 1])
-    learned = PolicyLearner().fit(game, demos, oracle_library(game, 200)).policy_
+    learned = fit_library(PolicyLearner(), game, demos, oracle_library(game, 200)).policy_
     assert learned is not None
     canonical = game.canonical_codes()
     test_ids = list(range(10, 20))
@@ -268,11 +269,11 @@ def test_settings_are_one_table_each_setting_once(run: Run) -> None:
     assert len(names) == len(set(names)), "no setting repeated"
     assert "num_particles" in names and "negatives" in names
     assert "nested.a" not in names and "a" in names  # nested settings merged in
-    # the dataset's null num_negatives (every negative used) is not a second, contradicting row
     assert names.count("num_negatives") == 1
-    assert "40 (not used here)" in table
     rows = merge_settings({"k": 1, "d": {"k": 2, "j": None}}, {"k": 1})
     assert rows == [("k", 1), ("d.k", 2), ("j", None)]
+    # a nested part's None for a setting given above: not applied there, one row says so
+    assert merge_settings({"n": 40}, {"dataset": {"n": None}}) == [("n", "40 (not used here)")]
 
 
 def test_learning_statistics_are_a_table_with_rounded_numbers(run: Run) -> None:

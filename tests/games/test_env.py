@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from gymnasium.utils.env_checker import check_env
 
-from twolip.errors import InvalidActionError, InvalidArgumentError, InvalidGridError, TwolipError
+from twolip.errors import InvalidActionError, InvalidGridError, InvalidSettingsError, TwolipError
 from twolip.games import TASKS, get_game
 from twolip.games.env import GridGameEnv
 from twolip.games.render import CELL
@@ -135,15 +135,15 @@ def test_expert_wins_through_the_env(task: str) -> None:
 
 
 def test_bad_instance_index_is_a_clear_error() -> None:
-    with pytest.raises(InvalidArgumentError, match=r"instances 0\.\.19, got instance=20"):
+    with pytest.raises(InvalidSettingsError, match=r"instances 0\.\.19, got instance=20"):
         _make("Chase", instance=20)
-    with pytest.raises(InvalidArgumentError, match="got instance=-1"):
+    with pytest.raises(InvalidSettingsError, match="got instance=-1"):
         _make("Chase", instance=-1)
-    with pytest.raises(InvalidArgumentError, match="integer"):
+    with pytest.raises(InvalidSettingsError, match="integer"):
         _make("Chase", instance="3")
-    with pytest.raises(InvalidArgumentError, match="not both"):
+    with pytest.raises(InvalidSettingsError, match="not both"):
         _make("Chase", instance=1, grid=get_game("Chase").canonical_instances()[0].tolist())
-    with pytest.raises(InvalidArgumentError, match="render_mode"):
+    with pytest.raises(InvalidSettingsError, match="render_mode"):
         GridGameEnv("Chase", render_mode="ansi")
 
 

@@ -14,15 +14,15 @@ import os
 import time
 import traceback
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from functools import cache
 from typing import Any
 
-import numpy as np
-
-from twolip.data import DEFAULT_GEN_SEED, TEST_SPLIT, TRAIN_POOL, choose_demonstrations
+from twolip.data import choose_demonstrations
 from twolip.evaluation import ActFn, evaluate
 from twolip.games import get_game
+from twolip.games.rollout import DEFAULT_HORIZON
+from twolip.splits import GENERATED_SEED, evaluation_splits
 
 OFFLINE_METHODS = ("twolip-guided", "oracle-dsl", "fcn")
 LLM_METHODS = ("twolip-llm", "cap", "vlm")
@@ -44,7 +44,11 @@ def settings_version() -> str:
     from twolip.pipeline import LearnSettings
 
     defaults = LearnSettings()
-    shape = {"learn": defaults.to_json(), "learner": defaults.learner.settings()}
+    shape = {
+        "learn": defaults.to_json(),
+        "learner": defaults.learner.settings(),
+        "dataset": defaults.dataset.to_json(),
+    }
     digest = hashlib.sha256(json.dumps(shape, sort_keys=True, default=str).encode()).hexdigest()
     return f"{__version__}+{digest[:12]}"
 
@@ -56,8 +60,8 @@ class Unit:
     num_demos: int
     seed: int
     generated: int = 20
-    gen_seed: int = DEFAULT_GEN_SEED
-    horizon: int = 200
+    gen_seed: int = GENERATED_SEED
+    horizon: int = DEFAULT_HORIZON
     options: tuple[tuple[str, Any], ...] = ()
     """Method options, e.g. (("rounds", 5),) or (("use_map", True),)."""
 
@@ -78,6 +82,11 @@ class Unit:
         d = dict(data)
         d["options"] = tuple(sorted(dict(d.get("options", {})).items()))
         return cls(**d)
+
+    @classmethod
+    def of_record(cls, record: dict[str, Any]) -> Unit:
+        """The unit a result record was made by (records hold the unit's fields and more)."""
+        return cls.from_json({f.name: record[f.name] for f in fields(cls)})
 
     def option(self, name: str, default: Any) -> Any:
         return dict(self.options).get(name, default)
@@ -105,7 +114,7 @@ def _twolip(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     else:
         settings = LearnSettings(proposer="guided", rounds=int(unit.option("rounds", 8)))
     settings.learner.seed = unit.seed
-    settings.learner.workers = 1
+    settings.workers = 1
     result = learn_policy(unit.task, demo_ids, settings)
     policy = result.policy.with_map(bool(unit.option("use_map", False)))
     induced = result.induced
@@ -130,12 +139,13 @@ def _llm_client(unit: Unit) -> Any:
     from the environment (never stored in a record)."""
     from pathlib import Path
 
-    from twolip.induction.llm import LLMClient, LLMConfig
+    from twolip.llm.client import LLMClient
+    from twolip.llm.config import DEFAULT_MODEL, LLMConfig
 
     cache = unit.option("llm_cache", None)
     return LLMClient(
         LLMConfig(
-            model=str(unit.option("llm_model", "gpt-4.1")),
+            model=str(unit.option("llm_model", DEFAULT_MODEL)),
             base_url=unit.option("llm_base_url", None),
             api_key_env=str(unit.option("llm_api_key_env", "OPENAI_API_KEY")),
             seed=unit.seed,
@@ -156,7 +166,7 @@ def _twolip_llm(unit: Unit, demo_ids: list[int]) -> MethodOutput:
         demos = collect_demonstrations(get_game(unit.task), demo_ids)
         settings = LearnSettings(proposer="llm", rounds=int(unit.option("rounds", 8)))
         settings.learner.seed = unit.seed
-        settings.learner.workers = 1
+        settings.workers = 1
         result = learn_policy(
             unit.task, demo_ids, settings, proposer=LLMProposer(client, demos, seed=unit.seed)
         )
@@ -177,7 +187,7 @@ def _twolip_llm(unit: Unit, demo_ids: list[int]) -> MethodOutput:
 def _cap(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     from twolip.baselines.cap import CaPPolicy
     from twolip.data import collect_demonstrations
-    from twolip.features.sandbox import SandboxLimits
+    from twolip.features.workers import SandboxLimits
 
     client = _llm_client(unit)
     game = get_game(unit.task)
@@ -220,11 +230,11 @@ def _transfer(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     source = str(unit.option("source", "ReachForTheStar"))
     induce = LearnSettings(proposer="guided")
     induce.learner.seed = unit.seed
-    induce.learner.workers = 1
+    induce.workers = 1
     library = learn_policy(source, demo_ids, induce).policy.library
     reuse = LearnSettings(proposer="guided", repair=False)
     reuse.learner.seed = unit.seed
-    reuse.learner.workers = 1
+    reuse.workers = 1
     result = learn_policy(unit.task, demo_ids, reuse, library=library)
     return MethodOutput(
         act=result.policy.act,
@@ -305,22 +315,20 @@ def run_unit(unit: Unit) -> dict[str, Any]:
             "traceback": traceback.format_exc(limit=8),
         }
     t0 = time.perf_counter()
-    canonical = game.canonical_codes()
-    splits = {
-        "train": (list(TRAIN_POOL), [canonical[i] for i in TRAIN_POOL]),
-        "test": (list(TEST_SPLIT), [canonical[i] for i in TEST_SPLIT]),
-    }
-    if unit.generated > 0:
-        gen = game.generate_codes(unit.generated, np.random.default_rng(unit.gen_seed))
-        splits["generated"] = (list(range(unit.generated)), gen)
     try:
-        for name, (ids, codes) in splits.items():
+        for split in evaluation_splits(game, unit.generated, unit.gen_seed):
             rep = evaluate(
-                game, out.act, codes, ids, split=name, horizon=unit.horizon, seed=unit.seed
+                game,
+                out.act,
+                split.codes,
+                split.ids,
+                split=split.name,
+                horizon=unit.horizon,
+                seed=unit.seed,
             )
-            record[f"{name}_success"] = rep.success
-            record[f"{name}_total"] = rep.total
-            record[f"{name}_rate"] = rep.rate
+            record[f"{split.name}_success"] = rep.success
+            record[f"{split.name}_total"] = rep.total
+            record[f"{split.name}_rate"] = rep.rate
     finally:
         out.close()
     record.update(

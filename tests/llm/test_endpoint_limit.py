@@ -15,8 +15,9 @@ import openai  # noqa: F401  (imported once here, so the threads start requests 
 import pytest
 
 from tests.llm_server import FakeOpenAIServer
-from twolip.induction.endpoint_limit import EndpointLimiter, EndpointLimitError
-from twolip.induction.llm import LLMClient, LLMConfig
+from twolip.llm.client import LLMClient
+from twolip.llm.config import LLMConfig
+from twolip.llm.endpoint_limit import EndpointLimiter, EndpointLimitError
 
 ROOT = Path(__file__).resolve().parents[2]
 DELAY = 0.5
@@ -72,7 +73,7 @@ def test_requests_in_flight_never_exceed_the_limit(
 HOLD = """
 import sys, time
 from pathlib import Path
-from twolip.induction.endpoint_limit import EndpointLimiter
+from twolip.llm.endpoint_limit import EndpointLimiter
 with EndpointLimiter("http://x/v1", 1, Path(sys.argv[1])).slot():
     print("holding", flush=True)
     time.sleep(60)

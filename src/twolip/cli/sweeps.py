@@ -1,0 +1,150 @@
+"""The sweep commands (curves, ablate, transfer): their options, running the units."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from twolip.cli.common import Reporter, add_llm_options, llm_options, positive
+from twolip.cli.lists import add_ids_option, add_list_option
+
+
+def add_sweep_options(
+    p: argparse.ArgumentParser,
+    demos: Sequence[int] | None = (1, 2, 3, 4, 5, 10),
+    *,
+    tasks: bool = True,
+    llm: bool = True,
+) -> None:
+    """Options of the sweep commands; a command without ``--tasks``, ``--demos`` or LLM
+    methods (transfer, ablate) is not offered them."""
+    from twolip.experiments.dask_executor import EXECUTORS
+    from twolip.games import PAPER_TASKS
+
+    if tasks:
+        add_list_option(
+            p,
+            "--tasks",
+            choices=(*PAPER_TASKS, "ReachTheCorner"),
+            default=list(PAPER_TASKS),
+            metavar="TASK",
+            help="tasks, e.g. Chase,TwoPileNim or Chase TwoPileNim (default: the paper's five)",
+        )
+    if demos is not None:
+        add_ids_option(
+            p,
+            "--demos",
+            default=list(demos),
+            help=f"numbers of demonstrations (default {','.join(map(str, demos))})",
+        )
+    p.add_argument("--seeds", type=positive, default=10)
+    p.add_argument(
+        "--generated", type=int, default=20, help="generated held-out instances per unit"
+    )
+    p.add_argument(
+        "--jobs",
+        type=positive,
+        default=os.cpu_count() or 1,
+        help="local worker processes (local pool, or the local Dask cluster)",
+    )
+    p.add_argument("--out", type=Path, required=True, help="results folder (results.sqlite inside)")
+    where = p.add_argument_group("where units run")
+    where.add_argument(
+        "--executor",
+        choices=EXECUTORS,
+        default="local",
+        help="local: a process pool on this machine; dask: a Dask distributed cluster "
+        "(pip install 'twolip[dask]')",
+    )
+    where.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="the Dask scheduler, e.g. tcp://host:8786 (default with --executor dask: a local "
+        "cluster of --jobs workers)",
+    )
+    if llm:
+        add_llm_options(p, "LLM methods (twolip-llm, cap, vlm)", budget=False)
+
+
+def _sweep(args: argparse.Namespace, units: list[Any], say: Reporter) -> list[dict[str, Any]]:
+    from twolip.experiments.drive import drive_sweep
+
+    return drive_sweep(
+        units,
+        args.out,
+        jobs=args.jobs,
+        executor=args.executor,
+        scheduler=args.scheduler,
+        show_progress=not say.quiet,
+    )
+
+
+def _skip_llm_methods(methods: list[str], llm: dict[str, Any], say: Reporter) -> list[str]:
+    from twolip.experiments.units import LLM_METHODS
+
+    wanted = [m for m in methods if m in LLM_METHODS]
+    if wanted and not llm:
+        say.warn(
+            f"skipping {', '.join(wanted)}: no LLM is configured (give --model and/or --base-url)"
+        )
+        return [m for m in methods if m not in LLM_METHODS]
+    return methods
+
+
+def cmd_curves(args: argparse.Namespace) -> int:
+    from twolip.experiments import definitions
+
+    say = Reporter(args.quiet)
+    from twolip.experiments.drive import skip_unavailable
+
+    llm = llm_options(args)
+    methods = skip_unavailable(_skip_llm_methods(args.methods, llm, say))
+    units = definitions.curve_units(
+        args.tasks, methods, args.demos, args.seeds, generated=args.generated, llm=llm
+    )
+    t0 = time.perf_counter()
+    records = definitions.records_of(units, _sweep(args, units, say))
+    print(definitions.write_curves(records, args.out))
+    print(
+        f"\n{len(records)} records in {args.out}; this call took {time.perf_counter() - t0:.0f} s"
+    )
+    return 0
+
+
+def cmd_ablate(args: argparse.Namespace) -> int:
+    from twolip.experiments import definitions
+
+    say = Reporter(args.quiet)
+    units = definitions.ablation_units(
+        args.tasks,
+        args.demos,
+        args.seeds,
+        generated=args.generated,
+        repair_task=args.repair_task,
+        max_rounds=args.max_rounds,
+    )
+    records = definitions.records_of(units, _sweep(args, units, say))
+    print(definitions.write_ablation(records, args.out))
+    return 0
+
+
+def cmd_records_import(args: argparse.Namespace) -> int:
+    from twolip.experiments.records import import_records
+
+    result = import_records(args.files, args.out)
+    print(f"imported {result.added} record(s) from {result.files} file(s) into {args.out}")
+    return 0
+
+
+def cmd_transfer(args: argparse.Namespace) -> int:
+    from twolip.experiments import definitions
+
+    say = Reporter(args.quiet)
+    units = definitions.transfer_units(args.num_demos, args.seeds, generated=args.generated)
+    records = definitions.records_of(units, _sweep(args, units, say))
+    print(definitions.write_transfer(records, args.out, args.num_demos))
+    return 0
