@@ -274,7 +274,7 @@ class LLMClient:
             what = "cannot connect to" if "Connect" in type(cause).__name__ else "lost the reply of"
             error = LLMConnectionError(
                 f"{what} the LLM server at {url}: {type(cause).__name__}: {cause}; "
-                "expected an OpenAI-compatible server there; check LLMConfig.base_url "
+                "expected an OpenAI-compatible server there; check --base-url (LLMConfig.base_url) "
                 "(e.g. http://127.0.0.1:8000/v1) and that the server is running"
             )
             error.__cause__ = exc
@@ -300,13 +300,13 @@ class LLMClient:
         elif code == "model_not_found" or (status == 404 and "model" in message.lower()):
             error = UnknownModelError(
                 f"the server at {url} does not serve model {cfg.model!r} {said}; expected one of "
-                f"{self._served_models()}; set LLMConfig.model to a model the server serves "
+                f"{self._served_models()}; pass --model (LLMConfig.model) a model the server serves "
                 "(local servers: the name it was started with or pulled)"
             )
         elif status == 404:
             error = LLMResponseError(
                 f"{url}/chat/completions was not found {said}; expected an OpenAI-compatible "
-                "base URL, which usually ends with /v1; check LLMConfig.base_url"
+                "base URL, which usually ends with /v1; check --base-url (LLMConfig.base_url)"
             )
         elif status == 429 and code == "insufficient_quota":
             error = LLMResponseError(
