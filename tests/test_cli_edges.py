@@ -142,6 +142,18 @@ def test_learn_never_overwrites_a_different_model(
     assert "--force" in err
     assert "--out" in err
     assert out.read_text() == first
+    # the same settings from another starting library: a different model, refused
+    lib_a, lib_b, reused = tmp_path / "a.json", tmp_path / "b.json", tmp_path / "reused.json"
+    assert main(["features", "export", str(out), "-o", str(lib_a), "-q"]) == 0
+    library = json.loads(lib_a.read_text())
+    library["features"] = library["features"][:-1]
+    lib_b.write_text(json.dumps(library))
+    reuse = ["learn", "TwoPileNim", "--demos", "0,1", "--out", str(reused), "-q", "--features"]
+    assert main([*reuse, str(lib_a)]) == 0
+    kept = reused.read_text()
+    assert main([*reuse, str(lib_b)]) == 2
+    assert reused.read_text() == kept
+    assert main([*reuse, str(lib_a)]) == 0
     # a file that is no model is refused too
     other = tmp_path / "notes.json"
     other.write_text("my notes")

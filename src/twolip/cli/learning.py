@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 from dataclasses import dataclass
 from pathlib import Path
@@ -177,10 +178,11 @@ def cmd_learn(args: argparse.Namespace) -> int:
     demo_ids = _demo_ids(args, 3)
     out = args.out or Path("runs") / f"{args.task}-policy.json"
     setup = _setup_learning(args, demo_ids, out.parent / (out.stem + "-llm"))
-    if out.exists() and not args.force:
-        _refuse_overwrite(out, args.task, demo_ids, args.seed, setup.settings)
-    say(f"{args.task}: demonstrations {demo_ids}; proposer: {setup.description}")
+    learned_by = _learned_by(args, setup)
     try:
+        if out.exists() and not args.force:
+            _refuse_overwrite(out, args.task, demo_ids, args.seed, setup.settings, learned_by)
+        say(f"{args.task}: demonstrations {demo_ids}; proposer: {setup.description}")
         result = learn_policy(
             args.task,
             demo_ids,
@@ -195,6 +197,7 @@ def cmd_learn(args: argparse.Namespace) -> int:
     policy = result.policy
     if setup.client is not None:
         policy.stats["llm_usage"] = setup.client.usage.to_json()
+    policy.stats["learned_by"] = learned_by
     policy.save(out)
     print(f"proposer: {setup.description}")
     print(f"learned rule: {policy}")
@@ -202,14 +205,30 @@ def cmd_learn(args: argparse.Namespace) -> int:
     return 0
 
 
-def _refuse_overwrite(out: Path, task: str, demo_ids: list[int], seed: int, settings: Any) -> None:
-    """Raise unless ``out`` holds the model these very settings learn (a rerun, e.g. from the
+def _learned_by(args: argparse.Namespace, setup: LearningSetup) -> str:
+    """What wrote the features, beyond the settings: the proposer (with the LLM's model and
+    endpoint) and the digest of a ``--features`` file."""
+    parts = []
+    if setup.client is not None:
+        config = setup.client.config
+        parts += [f"llm {config.model}", f"endpoint {config.resolved_base_url()}"]
+    if args.features is not None:
+        digest = hashlib.sha256(Path(args.features).read_bytes()).hexdigest()[:16]
+        parts.append(f"library sha256 {digest}")
+    return "; ".join(parts) or "offline (no LLM, no library file)"
+
+
+def _refuse_overwrite(
+    out: Path, task: str, demo_ids: list[int], seed: int, settings: Any, learned_by: str
+) -> None:
+    """Raise unless ``out`` holds the model these very inputs learn (a rerun, e.g. from the
     LLM cache): a different model is never overwritten silently."""
     wanted = json.loads(json.dumps(settings.to_json()))
     try:
         old = json.loads(out.read_text())
         same = (
             old["task"] == task
+            and old.get("stats", {}).get("learned_by") == learned_by
             and old["demonstrations"] == demo_ids
             and old["seed"] == seed
             and old["settings"]["learning"] == wanted
