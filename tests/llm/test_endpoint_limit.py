@@ -120,3 +120,57 @@ def test_bad_limits_are_typed_errors(tmp_path: Path, bad: object) -> None:
         EndpointLimiter("http://x/v1", bad, tmp_path)  # type: ignore[arg-type]
     with pytest.raises(ValueError, match="--max-concurrent"):
         LLMConfig(max_concurrent=bad)  # type: ignore[arg-type]
+
+
+def _ask(base_url: str, cache: str, slots: str, limit: int | None, i: int) -> None:
+    """One request from a Dask task (module level: tasks are serialized)."""
+    config = LLMConfig(
+        base_url=base_url,
+        cache_path=Path(cache),
+        slots_dir=Path(slots),
+        max_concurrent=limit,
+        timeout_s=10.0,
+    )
+    with LLMClient(config) as client:
+        client.complete([{"role": "user", "content": f"dask question {i} (limit {limit})"}])
+
+
+def test_in_dask_workers_the_limit_spans_the_cluster(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Each task gets a slots folder of its own, so only the cluster's semaphore can hold the
+    requests to one at a time (workers on different machines share no folder either)."""
+    distributed = pytest.importorskip("distributed")
+    monkeypatch.setenv("OPENAI_API_KEY", "local")
+    arrivals: list[float] = []
+
+    def responder(body: dict[str, object]) -> dict[str, object]:
+        arrivals.append(time.monotonic())
+        return {"content": "ok", "delay": DELAY}
+
+    with (
+        FakeOpenAIServer(responder=responder) as server,
+        distributed.LocalCluster(
+            n_workers=3, threads_per_worker=1, processes=False, dashboard_address=":0"
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
+        for limit in (1, None):
+            arrivals.clear()
+            futures = [
+                client.submit(
+                    _ask,
+                    server.base_url,
+                    str(tmp_path / f"cache-{limit}.sqlite"),
+                    str(tmp_path / f"slots-{limit}-{i}"),
+                    limit,
+                    i,
+                    pure=False,
+                )
+                for i in range(3)
+            ]
+            client.gather(futures)
+            assert len(arrivals) == 3
+            overlap = _max_overlap(arrivals, DELAY * 0.9)
+            # limit 1: one at a time; no limit (the control): the workers do overlap
+            assert overlap == 1 if limit == 1 else overlap > 1

@@ -181,10 +181,14 @@ class LLMClient:
         cfg = self.config
         if cfg.max_concurrent is None:
             return nullcontext()
-        from twolip.llm.endpoint_limit import EndpointLimiter
+        from twolip.llm.endpoint_limit import EndpointLimiter, dask_semaphore
 
+        url = cfg.resolved_base_url()
+        on_cluster = dask_semaphore(url, cfg.max_concurrent)
+        if on_cluster is not None:  # a Dask worker: the limit spans the cluster
+            return on_cluster
         folder = cfg.slots_dir or cfg.resolved_cache_path().parent / "llm-slots"
-        return EndpointLimiter(cfg.resolved_base_url(), cfg.max_concurrent, folder).slot()
+        return EndpointLimiter(url, cfg.max_concurrent, folder).slot()
 
     def _reserve_request(self) -> None:
         limit = self.config.max_requests

@@ -7,7 +7,9 @@ a set of N slot files per endpoint (keyed by a digest of its base URL) under
 flight. The kernel drops the lock when its holder dies, so a killed worker never leaks a slot.
 All workers of one machine share the limit; workers on several machines share it when the
 folder is on a file system with working ``flock`` (local disks do; some network file systems
-do not), which is why the folder is a setting (``LLMConfig.slots_dir``).
+do not), which is why the folder is a setting (``LLMConfig.slots_dir``). Inside a Dask worker
+the limit is instead a ``distributed.Semaphore`` named after the endpoint, held through the
+scheduler, so it spans every machine of the cluster (:func:`dask_semaphore`).
 """
 
 from __future__ import annotations
@@ -16,8 +18,10 @@ import hashlib
 import os
 import time
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from contextlib import AbstractContextManager, contextmanager
+from functools import cache
 from pathlib import Path
+from typing import Any
 
 from twolip.errors import TwolipError
 
@@ -50,8 +54,7 @@ class EndpointLimiter:
             )
         self.base_url = base_url
         self.limit = limit
-        digest = hashlib.sha256(base_url.encode()).hexdigest()[:16]
-        self.folder = folder / digest
+        self.folder = folder / endpoint_key(base_url)
         self.poll_s = poll_s
         self._sleep = sleep
 
@@ -83,3 +86,32 @@ class EndpointLimiter:
                         os.close(fd)  # closing the descriptor releases the lock
                     return
             self._sleep(self.poll_s)
+
+
+def endpoint_key(base_url: str) -> str:
+    """A short, file- and name-safe key of an endpoint."""
+    return hashlib.sha256(base_url.encode()).hexdigest()[:16]
+
+
+@cache
+def _semaphore(name: str, limit: int) -> Any:
+    from distributed import Semaphore
+
+    return Semaphore(max_leases=limit, name=name)
+
+
+def dask_semaphore(base_url: str, limit: int) -> AbstractContextManager[Any] | None:
+    """The cluster-wide limit of ``base_url`` when this code runs in a Dask worker, else None
+    (not a worker, or Dask not installed). One semaphore per endpoint and limit per process."""
+    try:
+        from distributed import get_worker
+    except ImportError:
+        return None
+    try:
+        get_worker()
+    except ValueError:  # not inside a Dask task
+        return None
+    cm: AbstractContextManager[Any] = _semaphore(
+        f"twolip-llm-{endpoint_key(base_url)}-{limit}", limit
+    )
+    return cm
