@@ -19,11 +19,11 @@ from tests.browser import find_chromium, load_page
 from tests.conftest import fit_library
 from twolip.data import collect_demonstrations
 from twolip.evaluation import EvaluationReport, evaluate
+from twolip.experiments.html import format_value
 from twolip.experiments.report import (
     LEGEND_CELL,
     MAX_STEPS,
     _animation_note,
-    _fmt,
     _panel,
     merge_settings,
     write_report,
@@ -281,15 +281,15 @@ def test_learning_statistics_are_a_table_with_rounded_numbers(run: Run) -> None:
     names = re.findall(r"<tr><td>([^<]*)</td>", stats)
     assert set(run.policy.stats) <= set(names)
     assert "{&#34;" not in stats and '{"' not in stats, "no raw JSON"
-    assert _fmt(0.123456789) == "0.1235"
-    assert _fmt([0, 1, 2]) == "0, 1, 2"
-    assert _fmt(None) == "–"
+    assert format_value(0.123456789) == "0.1235"
+    assert format_value([0, 1, 2]) == "0, 1, 2"
+    assert format_value(None) == "–"
 
 
 def test_chart_axis_labels_fit_and_notes_read_right() -> None:
     for y_max in (0.0123456, 123456.0, 1.0):
         panel = _panel("R*", [(0, y_max), (1, y_max / 2)], 1)
-        label = _fmt(panel["y_max"])
+        label = format_value(panel["y_max"])
         # right-aligned at left - 4 in a 10 px font (digits under 6.5 px wide): inside the box
         assert panel["left"] - 4 - 6.5 * len(label) >= 0
     assert "1 more is not animated" in _animation_note(11, 12, 11, 60)

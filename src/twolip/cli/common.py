@@ -16,7 +16,7 @@ MAX_CONCURRENT_HELP = (
 
 
 def check_strategies(names: list[str]) -> tuple[str, ...]:
-    from twolip.induction.guided import check_strategies as check
+    from twolip.induction.strategies import check_strategies as check
 
     return check(names)
 

@@ -6,30 +6,26 @@ archived or mailed alone and opens offline. The page is the Jinja2 template
 and are hostile text, and every value from the run is escaped; only the report's own CSS and
 script (``templates/report.css``, ``report.js``) go in as they are. The script never reads
 data into markup, and a Content-Security-Policy lets only that script (by hash) run and blocks
-every network request. This module prepares plain data for the template.
+every network request. This module prepares plain data for the template (:mod:`twolip.experiments.html` renders
+it, :mod:`twolip.experiments.clips` makes the animations).
 """
 
 from __future__ import annotations
 
 import base64
-import hashlib
 import io
-import json
 import math
 from collections import Counter
 from collections.abc import Mapping, Sequence
-from functools import cache
-from importlib.resources import files
 from pathlib import Path
 from typing import Any
 
-import jinja2
 import numpy as np
-from markupsafe import Markup
 from PIL import Image as PILImage
 
 from twolip.evaluation import EvaluationReport
-from twolip.experiments.report_clips import MAX_STEPS, clips
+from twolip.experiments.clips import MAX_STEPS, clips
+from twolip.experiments.html import cells, columns, format_value, is_rows, render_page
 from twolip.features.filtering import Verdict
 from twolip.games import Game, Rollout
 from twolip.games.render import sprite
@@ -39,60 +35,6 @@ from twolip.policy.learned import LearnedPolicy
 TOP_PARTICLES = 10
 LEGEND_CELL = 24
 """Side in pixels of each token's picture in the legend."""
-
-
-def _fmt(value: object) -> str:
-    """A value as report text: numbers rounded (4 significant digits), lists comma-joined."""
-    if isinstance(value, bool) or value is None:
-        return "–" if value is None else str(value).lower()
-    if isinstance(value, float | np.floating):
-        f = float(value)
-        return f"{f:.4g}" if math.isfinite(f) else str(f)
-    if isinstance(value, str | int | np.integer):
-        return str(value)
-    if isinstance(value, list | tuple) and all(
-        isinstance(v, str | int | float | bool) or v is None for v in value
-    ):
-        return ", ".join(_fmt(v) for v in value) if value else "none"
-    return json.dumps(value, default=str, ensure_ascii=False)
-
-
-def _is_rows(value: object) -> bool:
-    """A non-empty list of mappings: shown as a table of its own."""
-    return (
-        isinstance(value, list | tuple)
-        and bool(value)
-        and all(isinstance(v, Mapping) for v in value)
-    )
-
-
-def _columns(rows: Sequence[Mapping[str, Any]]) -> list[str]:
-    out: list[str] = []
-    for row in rows:
-        out.extend(k for k in row if k not in out)
-    return out
-
-
-def _cells(rows: Sequence[Mapping[str, Any]]) -> list[list[Any]]:
-    cols = _columns(rows)
-    return [[row.get(c, "") for c in cols] for row in rows]
-
-
-@cache
-def _environment() -> jinja2.Environment:
-    env = jinja2.Environment(
-        loader=jinja2.PackageLoader("twolip.experiments", "templates"),
-        autoescape=True,
-        undefined=jinja2.StrictUndefined,
-        keep_trailing_newline=True,
-    )
-    env.filters.update(fmt=_fmt, columns=_columns, cells=_cells)
-    env.tests["rows"] = _is_rows
-    return env
-
-
-def _asset(name: str) -> str:
-    return files("twolip.experiments").joinpath("templates", name).read_text(encoding="utf-8")
 
 
 # --------------------------------------------------------------------------- sections
@@ -108,7 +50,7 @@ def _legend(game: Game) -> list[dict[str, Any]]:
 
 
 def _results(results: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
-    return {"columns": _columns(results), "rows": _cells(results)}
+    return {"columns": columns(results), "rows": cells(results)}
 
 
 def _rule(policy: LearnedPolicy) -> dict[str, Any]:
@@ -173,7 +115,7 @@ def _panel(name: str, points: Sequence[tuple[int, float]], x_max: int) -> dict[s
     """Coordinates of one small line chart; the left margin fits the longest axis label."""
     values = [v if math.isfinite(v) else 0.0 for _, v in points]
     y_max = max(values) if max(values) > 0 else 1.0
-    left = 12 + 7 * len(_fmt(y_max))  # ~7 px per 10 px digit, so the label is never cut
+    left = 12 + 7 * len(format_value(y_max))  # ~7 px per 10 px digit, so the label is never cut
     w, h, right_pad, top, bottom = 200 + left, 150, 12, 22, 26
     right, base = w - right_pad, h - bottom
 
@@ -273,7 +215,7 @@ def merge_settings(*parts: Mapping[str, Any]) -> list[tuple[str, Any]]:
         elif merged[name] == value:
             return
         elif value is None and prefix:
-            merged[name] = f"{_fmt(merged[name])} (not used here)"
+            merged[name] = f"{format_value(merged[name])} (not used here)"
         else:
             merged[prefix + name] = value
 
@@ -287,7 +229,7 @@ def _stats(stats: Mapping[str, Any]) -> list[tuple[str, Any]]:
     """Learning statistics as rows; the per-round records are the collision history's."""
     rows: list[tuple[str, Any]] = []
     for key, value in stats.items():
-        if key == "rounds" and _is_rows(value):
+        if key == "rounds" and is_rows(value):
             rows.append((key, f"{len(value)} (see the collision history)"))
         else:
             rows.append((key, value))
@@ -304,11 +246,6 @@ def _animation_note(animated: int, available: int, max_animations: int, max_step
         verb = "is" if more == 1 else "are"
         note += f" {more} more {verb} not animated; every held-out episode is listed below."
     return note
-
-
-def _sha256(text: str) -> str:
-    digest = hashlib.sha256(text.encode("utf-8")).digest()
-    return "'sha256-" + base64.b64encode(digest).decode("ascii") + "'"
 
 
 NAV = (
@@ -345,40 +282,28 @@ def render_report(
     note = _animation_note(len(demo_clips) + len(held), available, max_animations, max_steps)
     if evaluations and not any(r.rollouts for r in evaluations):
         note += " Held-out rollouts were not kept, so none is animated."
-    css, script = _asset("report.css"), _asset("report.js")
-    csp = (
-        "default-src 'none'; img-src data:; "
-        f"style-src {_sha256(css)}; script-src {_sha256(script)}; "
-        "base-uri 'none'; form-action 'none'"
-    )
     subtitle = (
         f"{game.name}: policy learned from demonstrations {policy.demonstrations} "
         f"(seed {policy.seed}), {len(policy.library)} features, "
         f"{len(policy.particles)} particles"
     )
-    return (
-        _environment()
-        .get_template("report.html.j2")
-        .render(
-            title=title,
-            subtitle=subtitle,
-            csp=csp,
-            css=Markup(css),  # the report's own files, hashed into the CSP above
-            script=Markup(script),
-            nav=NAV,
-            results=_results(results),
-            animation_note=note,
-            legend=_legend(game),
-            demo_clips=demo_clips,
-            held_clips=held,
-            episodes=_episodes(evaluations, shown),
-            rule=_rule(policy),
-            library=_library(policy, verdicts),
-            collisions=_collisions(policy, rounds),
-            settings=merge_settings(settings, policy.settings),
-            stats=_stats(policy.stats),
-            usage=usage,
-        )
+    return render_page(
+        "report.html.j2",
+        title=title,
+        subtitle=subtitle,
+        nav=NAV,
+        results=_results(results),
+        animation_note=note,
+        legend=_legend(game),
+        demo_clips=demo_clips,
+        held_clips=held,
+        episodes=_episodes(evaluations, shown),
+        rule=_rule(policy),
+        library=_library(policy, verdicts),
+        collisions=_collisions(policy, rounds),
+        settings=merge_settings(settings, policy.settings),
+        stats=_stats(policy.stats),
+        usage=usage,
     )
 
 

@@ -1,4 +1,5 @@
-"""The report's animations: demonstrations and held-out episodes as small looping GIFs."""
+"""The report's animations: the demonstrations and a few held-out episodes as looping GIFs,
+inline as data URIs, with captions (the template ``templates/report.html.j2`` lays them out)."""
 
 from __future__ import annotations
 
@@ -19,7 +20,7 @@ MAX_IMAGE_SIDE = 320
 """Longest side of an animation in pixels; the cell size shrinks to fit (down to ``MIN_CELL``)."""
 MIN_CELL = 8
 MAX_CELL = 20
-_HOLD_FRAMES = 3
+HOLD_FRAMES = 3
 """Extra copies of the last frame, so the loop pauses on the outcome (Pillow merges them)."""
 
 
@@ -35,17 +36,18 @@ class Clip:
 
     @property
     def src(self) -> str:
+        """The animation as a data URI (the report template's ``<img src>``)."""
         return "data:image/gif;base64," + base64.b64encode(self.gif).decode("ascii")
 
 
-def _cell_size(shape: tuple[int, ...]) -> int:
+def cell_size(shape: tuple[int, ...]) -> int:
     return max(MIN_CELL, min(MAX_CELL, MAX_IMAGE_SIDE // max(shape)))
 
 
-def _frames(game: Game, rollout: Rollout, max_steps: int) -> list[Image]:
+def episode_frames(game: Game, rollout: Rollout, max_steps: int) -> list[Image]:
     """The first ``max_steps`` clicks as frames (click outlined), then the state they lead to."""
     n = min(len(rollout.states), max_steps + 1)
-    cell = _cell_size(rollout.states[0].shape)
+    cell = cell_size(rollout.states[0].shape)
     frames = [
         render_codes(
             game.tokens,
@@ -55,21 +57,21 @@ def _frames(game: Game, rollout: Rollout, max_steps: int) -> list[Image]:
         )
         for t in range(n)
     ]
-    return frames + [frames[-1]] * _HOLD_FRAMES
+    return frames + [frames[-1]] * HOLD_FRAMES
 
 
-def _gif(game: Game, rollout: Rollout, folder: Path, max_steps: int) -> bytes:
-    path = save_gif(_frames(game, rollout, max_steps), folder / "clip.gif", fps=FPS)
+def episode_gif(game: Game, rollout: Rollout, folder: Path, max_steps: int) -> bytes:
+    path = save_gif(episode_frames(game, rollout, max_steps), folder / "clip.gif", fps=FPS)
     return path.read_bytes()
 
 
-def _steps_caption(rollout: Rollout, max_steps: int) -> str:
+def steps_caption(rollout: Rollout, max_steps: int) -> str:
     steps = rollout.num_steps
     shown = f" (first {max_steps} shown)" if steps > max_steps else ""
     return f"{steps} step{'s' if steps != 1 else ''}{shown}"
 
 
-def _held_out_order(report: EvaluationReport) -> list[int]:
+def held_out_order(report: EvaluationReport) -> list[int]:
     """Episode indices to animate: failures first (the interesting ones), then successes."""
     n = min(len(report.episodes), len(report.rollouts))
     fails = [i for i in range(n) if not report.episodes[i].success]
@@ -98,12 +100,12 @@ def clips(
             demo_clips.append(
                 Clip(
                     f"demonstration: instance {inst}",
-                    _steps_caption(ro, max_steps),
-                    _gif(game, ro, folder, max_steps),
+                    steps_caption(ro, max_steps),
+                    episode_gif(game, ro, folder, max_steps),
                     "demo",
                 )
             )
-        queues = [(k, _held_out_order(r)) for k, r in enumerate(evaluations)]
+        queues = [(k, held_out_order(r)) for k, r in enumerate(evaluations)]
         left = budget - len(demo_clips)
         while left > 0 and any(q for _, q in queues):
             for k, queue in queues:
@@ -115,14 +117,14 @@ def clips(
                     continue
                 ep = report.episodes[i]
                 outcome = "success" if ep.success else "failure"
-                caption = f"{outcome}, {_steps_caption(ro, max_steps)}"
+                caption = f"{outcome}, {steps_caption(ro, max_steps)}"
                 if ep.error:
                     caption += f"; stopped: {ep.error}"
                 held.append(
                     Clip(
                         f"{report.split}: instance {ep.instance}",
                         caption,
-                        _gif(game, ro, folder, max_steps),
+                        episode_gif(game, ro, folder, max_steps),
                         outcome,
                     )
                 )

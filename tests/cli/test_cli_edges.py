@@ -17,7 +17,7 @@ from twolip.cli import build_parser, main
 from twolip.experiments import drive
 from twolip.splits import GENERATED_SEED
 
-ROOT = Path(__file__).resolve().parents[1]
+ROOT = Path(__file__).resolve().parents[2]
 
 
 def _twolip(*argv: str, **kwargs: object) -> subprocess.CompletedProcess[str]:
