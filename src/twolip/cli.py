@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from twolip import safe_io
 from twolip.errors import TwolipError
 
 DEFAULT_PROGRAMS = 2000
@@ -226,6 +227,7 @@ def cmd_learn(args: argparse.Namespace) -> int:
     say = Reporter(args.quiet)
     demo_ids = _demo_ids(args, 3)
     out = args.out or Path("runs") / f"{args.task}-policy.json"
+    safe_io.ensure_dir(out.parent, "model")  # an unwritable --out fails now, not after learning
     setup = _setup_learning(args, demo_ids, out.parent / (out.stem + "-llm"))
     say(f"{args.task}: demonstrations {demo_ids}; proposer: {setup.description}")
     try:

@@ -89,9 +89,9 @@ def test_map_policy_scores_are_zero_one(stf_policy: LearnedPolicy) -> None:
 @pytest.mark.parametrize(
     ("content", "match"),
     [
-        ("{", "cannot read"),
+        ("{", "not JSON"),
         ('{"format": "x"}', "not a twolip policy"),
-        ('{"format": "twolip-policy", "task": "StopTheFall"}', "malformed"),
+        ('{"format": "twolip-policy", "task": "StopTheFall"}', "format_version"),
     ],
 )
 def test_bad_model_files(tmp_path: Path, content: str, match: str) -> None:

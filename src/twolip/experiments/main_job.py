@@ -10,6 +10,7 @@ from typing import Any
 
 import numpy as np
 
+from twolip import safe_io
 from twolip.data import TEST_SPLIT, TRAIN_POOL
 from twolip.evaluation import EvaluationReport, evaluate
 from twolip.features.library import FeatureLibrary
@@ -62,7 +63,7 @@ def run_main_job(
     from twolip.experiments.report import write_report
 
     say = progress or (lambda _m: None)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    safe_io.ensure_dir(out_dir, "run output")  # before learning: fail in a second, not later
     learned = learn_policy(
         task,
         demo_ids,

@@ -9,14 +9,15 @@ only parsed, and run later inside the sandbox.
 
 from __future__ import annotations
 
-import ast
 import json
 from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any, Literal
 
+from twolip import safe_io
 from twolip.errors import FeatureFileError
+from twolip.features.source_parse import source_node_count
 
 FeatureKind = Literal["dsl", "source"]
 DSL_ROOTS = ("at_action_cell(", "at_cell_with_value(")
@@ -44,10 +45,10 @@ class Feature:
 
 
 def source_log_prior(source: str) -> float:
-    """The size-based prior of a Python feature (parse only, never executed)."""
-    try:
-        nodes = sum(1 for _ in ast.walk(ast.parse(source)))
-    except SyntaxError:
+    """The size-based prior of a Python feature (parse only, never executed); ``-inf`` for a
+    source that does not parse safely (the sandbox's check then refuses it with the reason)."""
+    nodes = source_node_count(source)
+    if nodes is None:
         return float("-inf")
     return -SOURCE_PRIOR_PER_NODE * nodes
 
@@ -95,7 +96,7 @@ class FeatureLibrary(Sequence[Feature]):
         return {"features": [f.to_json() for f in self._features]}
 
     def save(self, path: str | Path) -> None:
-        Path(path).write_text(json.dumps(self.to_json(), indent=2) + "\n", encoding="utf-8")
+        safe_io.write_text(path, json.dumps(self.to_json(), indent=2) + "\n", "feature library")
 
     @classmethod
     def from_json(cls, data: Any, where: str = "feature library") -> FeatureLibrary:
@@ -114,18 +115,8 @@ class FeatureLibrary(Sequence[Feature]):
 
     @classmethod
     def load(cls, path: str | Path) -> FeatureLibrary:
-        p = Path(path)
-        try:
-            data = json.loads(p.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise FeatureFileError(f"{p}: no such feature library file") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise FeatureFileError(f"{p}: cannot read the feature library ({exc})") from None
-        except json.JSONDecodeError as exc:
-            raise FeatureFileError(
-                f"{p}: not JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})"
-            ) from None
-        return cls.from_json(data, str(p))
+        data = safe_io.load(path, FeatureFileError, "feature library file")
+        return cls.from_json(data, str(path))
 
 
 def _feature_from_json(item: Any, where: str) -> Feature:

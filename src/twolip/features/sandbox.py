@@ -71,6 +71,7 @@ from twolip.features.sandbox_worker import (
     neighbors8,
     out_of_bounds,
 )
+from twolip.features.source_parse import MAX_SOURCE_CHARS, SourceParseError, parse_source
 
 __all__ = [
     "FeatureOutcome",
@@ -85,10 +86,6 @@ __all__ = [
     "out_of_bounds",
 ]
 
-MAX_SOURCE_CHARS = 20_000
-MAX_AST_NODES = 5_000
-MAX_AST_DEPTH = 100
-"""Nesting beyond this could overflow the C stack of the compiler; real features stay far below."""
 
 _DISPATCH_SECONDS = 1e-4
 """Rough fixed cost of one feature in a worker (define it, answer), for splitting work."""
@@ -198,22 +195,11 @@ def _check(source: str, max_chars: int, *, policy: bool) -> SourceCheck:
 @lru_cache(maxsize=4096)
 def _check_cached(source: str, policy: bool = False) -> SourceCheck:
     filename = "<policy>" if policy else "<feature>"
-    try:
-        tree = ast.parse(source, filename, "exec")
-    except SyntaxError as exc:
-        return SourceCheck(False, f"SyntaxError line {exc.lineno}: {exc.msg}")
-    except (ValueError, MemoryError, RecursionError) as exc:
-        return SourceCheck(False, f"SyntaxError: {exc}")
-    nodes: list[ast.AST] = []
-    stack: list[tuple[ast.AST, int]] = [(tree, 0)]
-    while stack:
-        node, depth = stack.pop()
-        nodes.append(node)
-        if len(nodes) > MAX_AST_NODES:
-            return SourceCheck(False, f"too large: more than {MAX_AST_NODES} syntax-tree nodes")
-        if depth > MAX_AST_DEPTH:
-            return SourceCheck(False, f"too deeply nested: more than {MAX_AST_DEPTH} levels")
-        stack.extend((child, depth + 1) for child in ast.iter_child_nodes(node))
+    try:  # the one guarded parse: size, depth and node limits, parse bombs, lone surrogates
+        tree = parse_source(source, len(source), filename)
+    except SourceParseError as exc:
+        return SourceCheck(False, exc.reason)
+    nodes = list(ast.walk(tree))
     bound = _bound_names(nodes)
     problems = [p for node in nodes for p in _node_problems(node, bound)]
     if problems:

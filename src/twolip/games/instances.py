@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from twolip import safe_io
 from twolip.errors import InstanceFileError, TwolipError
 from twolip.games.base import CodeGrid, TokenGrid
 
@@ -31,19 +32,7 @@ def load_instances(path: str | Path) -> InstanceSet:
     from twolip.games import TASKS, get_game
 
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InstanceFileError(f"{p}: no such instance file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InstanceFileError(f"{p}: cannot read the instance file ({exc})") from None
-    try:
-        data = json.loads(text)
-    except json.JSONDecodeError as exc:
-        raise InstanceFileError(
-            f"{p}: not JSON (line {exc.lineno}, column {exc.colno}: {exc.msg}); expected "
-            '{"task": "<Task>", "instances": [{"id": 0, "grid": [[...], ...]}, ...]}'
-        ) from None
+    data = safe_io.load(p, InstanceFileError, "instance file")
     if not isinstance(data, dict):
         raise InstanceFileError(
             f"{p}: expected a JSON object with keys 'task' and 'instances', got {type(data).__name__}"
@@ -91,6 +80,5 @@ def save_instances(
     for inst_id, grid in zip(ids, grids, strict=True):
         codes = game.validate(grid)
         records.append({"id": int(inst_id), "grid": game.decode(codes).tolist()})
-    Path(path).write_text(
-        json.dumps({"task": task, "instances": records}, indent=None) + "\n", encoding="utf-8"
-    )
+    text = json.dumps({"task": task, "instances": records}, indent=None) + "\n"
+    safe_io.write_text(path, text, "instance file")

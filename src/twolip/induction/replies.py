@@ -27,6 +27,7 @@ import numpy as np
 from twolip.errors import TwolipError
 from twolip.features.library import Feature, source_log_prior
 from twolip.features.sandbox import MAX_SOURCE_CHARS
+from twolip.features.source_parse import SourceParseError, parse_source
 from twolip.induction.encoding import DIRECTIONS
 
 # ------------------------------------------------------------------------------ placeholders
@@ -82,6 +83,9 @@ def extract_json(text: str) -> Any:
             if first_error is None:
                 first_error = f"line {exc.lineno}, column {exc.colno}: {exc.msg}"
             return False
+        except RecursionError:  # JSON nested thousands deep: refused like any bad JSON
+            first_error = first_error or "JSON nested too deeply"
+            return False
         found.append(value)
         return isinstance(value, dict) and "features" in value
 
@@ -97,6 +101,9 @@ def extract_json(text: str) -> Any:
         except json.JSONDecodeError as exc:
             if first_error is None:
                 first_error = f"line {exc.lineno}, column {exc.colno}: {exc.msg}"
+            continue
+        except RecursionError:
+            first_error = first_error or "JSON nested too deeply"
             continue
         found.append(value)
         if isinstance(value, dict) and "features" in value:
@@ -740,8 +747,8 @@ def check_shortcuts(source: str) -> tuple[ShortcutFlag, ...]:
     if not isinstance(source, str) or len(source) > MAX_SOURCE_CHARS:
         return ()
     try:
-        tree = ast.parse(source)
-    except (SyntaxError, ValueError, MemoryError, RecursionError):
+        tree = parse_source(source)
+    except SourceParseError:
         return ()
     try:
         return tuple(_Shortcuts(tree).flags())
@@ -796,9 +803,9 @@ class ReadReply:
 
 def source_key(source: str) -> str:
     """A key equal for sources that differ only in layout, comments or the function's name."""
-    try:
-        tree = ast.parse(source)
-    except (SyntaxError, ValueError, MemoryError, RecursionError):
+    try:  # the guarded parse: a tree too deep for ast.dump is refused here, not crashed on
+        tree = parse_source(source)
+    except SourceParseError:
         return source.strip()
     for node in tree.body:
         if isinstance(node, ast.FunctionDef):

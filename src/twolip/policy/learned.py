@@ -15,15 +15,15 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from twolip import __version__
+from twolip import __version__, safe_io
 from twolip.errors import FeatureFileError, ModelFileError
 from twolip.features.engine import FeatureEngine
 from twolip.features.library import FeatureLibrary
 from twolip.games import Action, CodeGrid, get_game
 from twolip.policy.dnf import DNF
 from twolip.policy.mixture import MixturePolicy
+from twolip.policy.model_schema import FORMAT_VERSION, check_model
 
-FORMAT_VERSION = 1
 SCORE_CACHE_SIZE = 4096
 
 
@@ -150,16 +150,11 @@ class LearnedPolicy:
         }
 
     def save(self, path: str | Path) -> None:
-        p = Path(path)
-        p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_text(json.dumps(self.to_json(), indent=1) + "\n", encoding="utf-8")
+        safe_io.write_text(path, json.dumps(self.to_json(), indent=1) + "\n", "model")
 
     @classmethod
     def from_json(cls, data: Any, where: str = "model") -> LearnedPolicy:
-        if not isinstance(data, dict) or data.get("format") != "twolip-policy":
-            raise ModelFileError(
-                f'{where}: not a twolip policy file (expected "format": "twolip-policy")'
-            )
+        check_model(data, where)  # every field, so nothing below meets a surprise
         try:
             library = FeatureLibrary.from_json({"features": data["features"]}, where)
             particles = [DNF.from_json(p) for p in data["particles"]]
@@ -182,20 +177,14 @@ class LearnedPolicy:
             weights=weights,
             demonstrations=demos,
             seed=seed,
-            settings=dict(data.get("settings", {})),
-            stats=dict(data.get("stats", {})),
+            settings=dict(data.get("settings") or {}),
+            stats=dict(data.get("stats") or {}),
         )
 
     @classmethod
     def load(cls, path: str | Path) -> LearnedPolicy:
-        p = Path(path)
-        try:
-            data = json.loads(p.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise ModelFileError(f"{p}: no such model file") from None
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise ModelFileError(f"{p}: cannot read the model file ({exc})") from None
-        return cls.from_json(data, str(p))
+        data = safe_io.load(path, ModelFileError, "model file")
+        return cls.from_json(data, str(path))
 
 
 def _versions() -> dict[str, str]:

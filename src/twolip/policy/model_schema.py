@@ -1,0 +1,115 @@
+"""The whole learned-model file checked on load, so a bad field is one message, not a crash later.
+
+A hand-written schema walk: every field a later step relies on (the format and its version, the
+task, each feature, each literal's index, each weight, the demonstrations, the settings and stats)
+is checked here, and the error names the file and the field (``weights[3]``, ``features[2].source``).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from twolip import safe_io
+from twolip.errors import ModelFileError, TwolipError
+from twolip.games import TASKS, get_game
+
+FORMAT = "twolip-policy"
+FORMAT_VERSION = 1
+
+
+def check_model(data: Any, where: str) -> None:
+    """Raise :class:`ModelFileError` naming ``where`` and the field for anything malformed."""
+
+    def bad(field: str, expected: str, got: Any) -> ModelFileError:
+        shown = f"{got!r}"
+        if len(shown) > 60:
+            shown = shown[:57] + "..."
+        return ModelFileError(f"{where}: field {field}: expected {expected}, got {shown}")
+
+    if not isinstance(data, dict) or data.get("format") != FORMAT:
+        raise ModelFileError(f'{where}: not a twolip policy file (expected "format": "{FORMAT}")')
+    problem = safe_io.json_problem(data)
+    if problem is not None:
+        raise ModelFileError(f"{where}: {problem}")
+    version = data.get("format_version")
+    if not _is_int(version) or version != FORMAT_VERSION:
+        raise ModelFileError(
+            f"{where}: field format_version: expected {FORMAT_VERSION} (this twolip reads format "
+            f"version {FORMAT_VERSION} only), got {version!r}; re-learn the model with this version"
+        )
+    task = data.get("task")
+    if task not in TASKS:
+        raise bad("task", f"one of {', '.join(TASKS)}", task)
+    features = data.get("features")
+    if not isinstance(features, list) or not features:
+        raise bad("features", "a non-empty list of feature objects", features)
+    _check_features(features, str(task), bad, where)
+    particles = data.get("particles")
+    if not isinstance(particles, list) or not particles:
+        raise bad("particles", "a non-empty list of rules", particles)
+    for k, rule in enumerate(particles):
+        _check_rule(rule, f"particles[{k}]", len(features), bad)
+    weights = data.get("weights")
+    if not isinstance(weights, list) or len(weights) != len(particles):
+        raise bad("weights", f"a list of {len(particles)} numbers (one per particle)", weights)
+    for k, w in enumerate(weights):
+        if not _is_number(w) or not math.isfinite(w) or w < 0:
+            raise bad(f"weights[{k}]", "a finite number >= 0", w)
+    if not sum(weights) > 0:
+        raise bad("weights", "at least one weight above 0", weights)
+    demos = data.get("demonstrations")
+    pool = len(get_game(str(task)).canonical_instances())
+    if not isinstance(demos, list):
+        raise bad("demonstrations", "a list of canonical instance numbers", demos)
+    for k, i in enumerate(demos):
+        if not _is_int(i) or not 0 <= i < pool:
+            raise bad(f"demonstrations[{k}]", f"a canonical instance number 0..{pool - 1}", i)
+    if len(set(demos)) != len(demos):
+        raise bad("demonstrations", "distinct instance numbers", demos)
+    if not _is_int(data.get("seed")):
+        raise bad("seed", "an integer", data.get("seed"))
+    for name in ("settings", "stats"):
+        if name in data and not isinstance(data[name], dict):
+            raise bad(name, "a JSON object", data[name])
+
+
+def _check_features(features: list[Any], task: str, bad: Any, where: str) -> None:
+    from twolip.features.dsl import parse_program
+
+    tokens = get_game(task).tokens
+    for k, item in enumerate(features):
+        if not isinstance(item, dict):
+            raise bad(f"features[{k}]", "an object with 'id', 'name' and 'source'", item)
+        prior = item.get("log_prior")
+        if prior is not None and (not _is_number(prior) or math.isnan(prior) or prior > 0):
+            raise bad(f"features[{k}].log_prior", "a number <= 0 (a log probability)", prior)
+        if item.get("kind") == "dsl":
+            try:
+                parse_program(item.get("source"), tokens)  # type: ignore[arg-type]
+            except TwolipError as exc:
+                raise ModelFileError(
+                    f"{where}: field features[{k}].source: expected a DSL program of {task}: {exc}"
+                ) from None
+
+
+def _check_rule(rule: Any, field: str, n_features: int, bad: Any) -> None:
+    if not isinstance(rule, list):
+        raise bad(field, "a list of clauses [[[index, true|false], ...], ...]", rule)
+    for ci, clause in enumerate(rule):
+        if not isinstance(clause, list):
+            raise bad(f"{field}[{ci}]", "a list of [index, true|false] pairs", clause)
+        for li, lit in enumerate(clause):
+            at = f"{field}[{ci}][{li}]"
+            if not (isinstance(lit, list) and len(lit) == 2 and isinstance(lit[1], bool)):
+                raise bad(at, "a pair [feature index, true|false]", lit)
+            if not _is_int(lit[0]) or not 0 <= lit[0] < n_features:
+                raise bad(f"{at}[0]", f"a feature index 0..{n_features - 1}", lit[0])
+
+
+def _is_int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _is_number(value: Any) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool)

@@ -1,0 +1,211 @@
+"""Reading and writing files that may be hostile: one capped reader, one guarded JSON loader.
+
+Every file twolip loads (models, libraries, instance files, sweep records) and every JSON text
+it parses (LLM replies) goes through here, so a huge file (``/dev/zero``), one that never ends (a
+FIFO), JSON nested 100,000 deep or a number too large for a float is one typed error naming the
+file, never a hang or a traceback. Outputs go through :func:`write_text`, so an unwritable
+``--out`` is one message too.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import stat
+from pathlib import Path
+from typing import Any
+
+from twolip.errors import TwolipError
+
+MAX_FILE_BYTES = 64 * 1024 * 1024
+"""Largest file read (64 MiB): a learned model with thousands of features is a few MB."""
+
+MAX_JSON_DEPTH = 64
+"""Deepest nesting accepted in a JSON document; twolip's own files nest less than 10 deep."""
+
+
+MAX_JSON_INT = 10**300
+"""Integers beyond this cannot become floats (``float(10**400)`` raises OverflowError)."""
+
+
+class OutputError(TwolipError, OSError):
+    """An output path that cannot be written (a directory, no permission, a missing device)."""
+
+
+def read_text(
+    path: str | Path,
+    error: type[TwolipError],
+    what: str,
+    *,
+    max_bytes: int = MAX_FILE_BYTES,
+) -> str:
+    """The UTF-8 text of a regular file of at most ``max_bytes``, or ``error`` saying why not.
+
+    The file is opened non-blocking and checked with ``fstat`` before any read, so a FIFO, a
+    device or a socket is refused at once instead of blocking or streaming forever.
+    """
+    p = Path(path)
+    if str(path) == "":
+        raise error(f"expected the path of {what}, got an empty string")
+    try:
+        fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+    except FileNotFoundError:
+        raise error(f"{p}: no such {what}") from None
+    except OSError as exc:
+        raise error(f"{p}: cannot open the {what} ({exc.strerror or exc})") from None
+    try:
+        info = os.fstat(fd)
+        if stat.S_ISDIR(info.st_mode):
+            raise error(f"{p}: is a directory; the {what} must be a JSON file")
+        if not stat.S_ISREG(info.st_mode):
+            raise error(
+                f"{p}: not a regular file ({_file_kind(info.st_mode)}); the {what} must be a "
+                "JSON file on disk"
+            )
+        if info.st_size > max_bytes:
+            raise error(
+                f"{p}: {info.st_size} bytes, more than the {max_bytes}-byte limit of the {what}"
+            )
+        chunks: list[bytes] = []
+        total = 0
+        while True:  # the size may change while reading: count what actually comes
+            chunk = os.read(fd, 1 << 20)
+            if not chunk:
+                break
+            total += len(chunk)
+            if total > max_bytes:
+                raise error(f"{p}: more than the {max_bytes}-byte limit of the {what}")
+            chunks.append(chunk)
+    except OSError as exc:
+        raise error(f"{p}: cannot read the {what} ({exc.strerror or exc})") from None
+    finally:
+        os.close(fd)
+    try:
+        return b"".join(chunks).decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(f"{p}: not UTF-8 text (byte {exc.start}: {exc.reason})") from None
+
+
+def _file_kind(mode: int) -> str:
+    if stat.S_ISFIFO(mode):
+        return "a FIFO"
+    if stat.S_ISCHR(mode):
+        return "a character device"
+    if stat.S_ISBLK(mode):
+        return "a block device"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return "not a plain file"
+
+
+def loads(
+    text: str,
+    error: type[TwolipError],
+    where: str,
+    *,
+    max_chars: int = MAX_FILE_BYTES,
+    max_depth: int = MAX_JSON_DEPTH,
+) -> Any:
+    """``json.loads`` that raises only ``error``: for bad syntax, too much nesting, too much text,
+    ``NaN``/``Infinity`` literals and integers too large for a float."""
+    if len(text) > max_chars:
+        raise error(f"{where}: {len(text)} characters of JSON, more than the limit of {max_chars}")
+    try:
+        data = json.loads(text, parse_constant=_refuse_constant)
+    except json.JSONDecodeError as exc:
+        raise error(
+            f"{where}: not JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})"
+        ) from None
+    except _ConstantError as exc:
+        raise error(f"{where}: {exc} is not a JSON number; expected finite numbers only") from None
+    except RecursionError:
+        raise error(f"{where}: JSON nested too deeply (limit {max_depth} levels)") from None
+    except (ValueError, MemoryError) as exc:  # e.g. an integer literal of 10,000 digits
+        raise error(f"{where}: unreadable JSON ({type(exc).__name__}: {exc})") from None
+    problem = json_problem(data, max_depth)
+    if problem is not None:
+        raise error(f"{where}: {problem}")
+    return data
+
+
+def load(
+    path: str | Path,
+    error: type[TwolipError],
+    what: str,
+    *,
+    max_bytes: int = MAX_FILE_BYTES,
+    max_depth: int = MAX_JSON_DEPTH,
+) -> Any:
+    """The JSON document in the file ``path`` (see :func:`read_text` and :func:`loads`)."""
+    text = read_text(path, error, what, max_bytes=max_bytes)
+    return loads(text, error, str(path), max_chars=max_bytes, max_depth=max_depth)
+
+
+class _ConstantError(ValueError):
+    pass
+
+
+def _refuse_constant(name: str) -> Any:
+    raise _ConstantError(name)
+
+
+def json_problem(data: Any, max_depth: int = MAX_JSON_DEPTH) -> str | None:
+    """What makes ``data`` unsafe to hand on (nesting beyond ``max_depth``, an integer beyond
+    the float range), or None. Iterative, so it cannot itself overflow the stack."""
+    stack: list[tuple[Any, int, str]] = [(data, 0, "$")]
+    while stack:
+        value, depth, at = stack.pop()
+        if depth > max_depth:
+            return f"JSON nested more than {max_depth} levels deep (at {at[:80]})"
+        if isinstance(value, dict):
+            stack.extend((v, depth + 1, f"{at}.{k}") for k, v in value.items())
+        elif isinstance(value, list):
+            stack.extend((v, depth + 1, f"{at}[{i}]") for i, v in enumerate(value))
+        elif isinstance(value, int) and not isinstance(value, bool) and abs(value) > MAX_JSON_INT:
+            return f"integer at {at[:80]} is too large ({len(str(value))} digits)"
+        elif isinstance(value, float) and not math.isfinite(value):
+            return f"number at {at[:80]} overflows a float"
+    return None
+
+
+def write_text(path: str | Path, text: str, what: str) -> None:
+    """Write ``text`` to ``path`` (its folder created), or raise :class:`OutputError` saying why."""
+    p = Path(path)
+    if str(path) == "":
+        raise OutputError(f"expected a path to write the {what} to, got an empty string")
+    try:
+        p.parent.mkdir(parents=True, exist_ok=True)
+        p.write_text(text, encoding="utf-8")
+    except (OSError, UnicodeEncodeError) as exc:
+        raise OutputError(f"cannot write the {what} to {p}: {_reason(exc)}; {_hint(p)}") from None
+
+
+def ensure_dir(path: str | Path, what: str) -> Path:
+    """Create the output folder ``path`` (and parents), or raise :class:`OutputError`."""
+    p = Path(path)
+    if str(path) == "":
+        raise OutputError(f"expected a folder for the {what}, got an empty string")
+    try:
+        p.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(
+            f"cannot create the {what} folder {p}: {_reason(exc)}; choose a folder you can write to"
+        ) from None
+    if not os.access(p, os.W_OK | os.X_OK):
+        raise OutputError(
+            f"cannot write into the {what} folder {p}: permission denied; choose another folder"
+        )
+    return p
+
+
+def _reason(exc: BaseException) -> str:
+    if isinstance(exc, OSError) and exc.strerror:
+        return exc.strerror
+    return f"{type(exc).__name__}: {exc}"
+
+
+def _hint(p: Path) -> str:
+    if p.is_dir():
+        return "it is a directory; give a file path"
+    return "choose a path in a folder you can write to"
