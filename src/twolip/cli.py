@@ -25,14 +25,15 @@ class CliError(TwolipError):
 
 
 def _parse_ids(text: str) -> list[int]:
+    parts = [part.strip() for part in text.split(",")]
     try:
-        ids = [int(part) for part in text.split(",") if part.strip()]
+        ids = [int(part) for part in parts]
     except ValueError:
         raise argparse.ArgumentTypeError(
-            f"expected comma-separated instance numbers such as 0,1,2; got {text!r}"
+            f"expected comma-separated numbers such as 0,1,2 (no empty entries); got {text!r}"
         ) from None
-    if not ids:
-        raise argparse.ArgumentTypeError("expected at least one instance number")
+    if len(set(ids)) != len(ids):
+        raise argparse.ArgumentTypeError(f"a number is listed twice in {text!r}")
     return ids
 
 
@@ -144,7 +145,15 @@ def _demo_ids(args: argparse.Namespace, default_count: int) -> list[int]:
         bad = [i for i in args.demos if not 0 <= i < 20]
         if bad:
             raise CliError(f"--demos: no canonical instance {bad[0]}; expected numbers 0..19")
-        return sorted(set(args.demos))
+        held_out = [i for i in args.demos if i >= 10]
+        if held_out:
+            print(
+                f"twolip: warning: --demos {','.join(map(str, held_out))}: instances 10-19 are "
+                "the held-out test split; a policy trained on them is not evaluated fairly on "
+                "--split test (use 0-9 for training)",
+                file=sys.stderr,
+            )
+        return sorted(args.demos)
     return choose_demonstrations(args.num_demos or default_count, args.seed)
 
 
@@ -409,7 +418,7 @@ def _sweep(args: argparse.Namespace, units: list[Any], say: Reporter) -> list[di
     from twolip.experiments.sweep import ResultStore, run_sweep
 
     store = ResultStore(args.out / "results.sqlite")
-    done = store.done()
+    done = store.done(retry_errors=args.retry_errors)
     todo = [u for u in units if u.key not in done]
     say(f"{len(units)} units, {len(units) - len(todo)} already finished, {len(todo)} to run")
     with say.bar(len(todo), "units") as bar:
@@ -419,7 +428,20 @@ def _sweep(args: argparse.Namespace, units: list[Any], say: Reporter) -> list[di
             if record.get("status") != "ok":
                 say(f"unit {unit.key} failed: {record.get('error')}")
 
-        run_sweep(todo, store, jobs=args.jobs, on_result=on_result)
+        ran = run_sweep(
+            todo, store, jobs=args.jobs, on_result=on_result, retry_errors=args.retry_errors
+        )
+    for unit, why in ran.unfinished:
+        print(f"twolip: warning: unit {unit.key} not finished: {why}", file=sys.stderr)
+    if ran.unfinished:
+        print(
+            f"twolip: warning: {len(ran.unfinished)} unit(s) left unfinished (not recorded); "
+            "rerun the same command to run them",
+            file=sys.stderr,
+        )
+    if ran.elsewhere:
+        say(f"{len(ran.elsewhere)} unit(s) are being run by another sweep into {args.out}")
+    args.unfinished = len(ran.unfinished) + len(ran.elsewhere)
     return [r for r in store.records() if r.get("status") is not None]
 
 
@@ -452,11 +474,12 @@ def _skip_llm_methods(methods: list[str], llm: dict[str, Any], say: Reporter) ->
 
 def cmd_curves(args: argparse.Namespace) -> int:
     from twolip.experiments import outputs
-    from twolip.experiments.sweep import grid_units
+    from twolip.experiments.sweep import check_methods, grid_units
     from twolip.experiments.units import LLM_METHODS
 
     say = Reporter(args.quiet)
     llm = _llm_options(args)
+    check_methods(args.methods)  # refused up front, even those skipped for want of an LLM
     methods = _skip_llm_methods(args.methods, llm, say)
     units = grid_units(
         args.tasks,
@@ -498,7 +521,7 @@ def cmd_curves(args: argparse.Namespace) -> int:
     print(
         f"\n{len(records)} records in {args.out}; this call took {time.perf_counter() - t0:.0f} s"
     )
-    return 0
+    return 1 if args.unfinished else 0
 
 
 def _unit_key(record: dict[str, Any]) -> str:
@@ -510,9 +533,11 @@ def _unit_key(record: dict[str, Any]) -> str:
 
 def cmd_ablate(args: argparse.Namespace) -> int:
     from twolip.experiments import outputs
+    from twolip.experiments.sweep import check_demo_counts
     from twolip.experiments.units import Unit
 
     say = Reporter(args.quiet)
+    check_demo_counts(args.demos)
     units = [
         Unit(task, "twolip-guided", n, s, generated=args.generated, options=(("use_map", m),))
         for task in args.tasks
@@ -544,14 +569,16 @@ def cmd_ablate(args: argparse.Namespace) -> int:
     table = outputs.markdown_table(rows, "test")
     (args.out / "ablation.md").write_text(table + "\n")
     print(table)
-    return 0
+    return 1 if args.unfinished else 0
 
 
 def cmd_transfer(args: argparse.Namespace) -> int:
     from twolip.experiments import outputs
+    from twolip.experiments.sweep import check_demo_counts
     from twolip.experiments.units import Unit
 
     say = Reporter(args.quiet)
+    check_demo_counts([args.num_demos])
     units = [
         Unit(
             "ReachTheCorner",
@@ -579,7 +606,7 @@ def cmd_transfer(args: argparse.Namespace) -> int:
     table = outputs.markdown_table(rows, "test")
     (args.out / "transfer.md").write_text(table + "\n")
     print(table)
-    return 0
+    return 1 if args.unfinished else 0
 
 
 def cmd_unit(args: argparse.Namespace) -> int:
@@ -606,7 +633,17 @@ def add_sweep_options(p: argparse.ArgumentParser, demos: str = "1,2,3,4,5,10") -
     p.add_argument(
         "--generated", type=int, default=20, help="generated held-out instances per unit"
     )
-    p.add_argument("--jobs", type=_positive, default=os.cpu_count() or 1)
+    p.add_argument(
+        "--jobs",
+        type=_positive,
+        default=os.cpu_count() or 1,
+        help="worker processes (at most the number of units to run, and 256)",
+    )
+    p.add_argument(
+        "--retry-errors",
+        action="store_true",
+        help="run again the units whose method failed (their error records are replaced)",
+    )
     p.add_argument("--out", type=Path, required=True, help="results folder (results.sqlite inside)")
     p.add_argument("--quiet", action="store_true")
     llm = p.add_argument_group("LLM methods (twolip-llm, cap, vlm)")

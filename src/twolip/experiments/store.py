@@ -1,0 +1,215 @@
+"""The SQLite store of a sweep: one row per finished unit, and leases that share the work.
+
+Several sweeps (or machines sharing a folder) may write one ``results.sqlite``: before running a
+unit a sweep *claims* it (a row in ``claims`` with an expiry, renewed while the unit runs), so
+concurrent runs split the units instead of each running all of them; a claim whose owner died
+expires and the unit is taken over. A damaged file is never written to: it is checked read-only
+first, and the error says what is wrong and how to recover.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import socket
+import sqlite3
+import time
+import uuid
+from collections.abc import Iterable, Iterator
+from contextlib import contextmanager
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from twolip import safe_io
+from twolip.errors import TwolipError
+
+if TYPE_CHECKING:
+    from twolip.experiments.units import Unit
+
+SCHEMA = """
+CREATE TABLE IF NOT EXISTS results (
+    key TEXT PRIMARY KEY,
+    task TEXT, method TEXT, num_demos INTEGER, seed INTEGER,
+    record TEXT NOT NULL,
+    finished_at REAL NOT NULL
+);
+CREATE TABLE IF NOT EXISTS claims (
+    key TEXT PRIMARY KEY,
+    owner TEXT NOT NULL,
+    expires REAL NOT NULL
+);
+"""
+LEASE_SECONDS = 900.0
+"""How long a claim holds without renewal; a sweep renews its claims every minute or so."""
+_MAGIC = b"SQLite format 3\x00"
+
+
+class ResultStoreError(TwolipError):
+    """A results database that cannot be used: damaged, not a database, or holding bad records."""
+
+
+def new_owner() -> str:
+    """A name for one sweep process, unique across machines sharing the folder."""
+    return f"{socket.gethostname()}:{os.getpid()}:{uuid.uuid4().hex[:8]}"
+
+
+class ResultStore:
+    """One row per finished unit; safe to open from several processes."""
+
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        self._checked = False
+
+    # ------------------------------------------------------------------ opening
+    def _damaged(self, what: str) -> ResultStoreError:
+        return ResultStoreError(
+            f"{self.path}: {what}; the file was left untouched. To recover, move it aside "
+            f"(mv {self.path} {self.path}.damaged) and rerun the same command: every unit is "
+            "then run again (or restore the file from a backup, or try "
+            f"`sqlite3 {self.path} .recover` to save what it still holds)"
+        )
+
+    def _check_existing(self) -> None:
+        """Refuse a damaged file before anything could write to it (checked read-only)."""
+        if self._checked or not self.path.exists():
+            return
+        if not self.path.is_file():
+            raise ResultStoreError(f"{self.path}: not a regular file; expected a results database")
+        with self.path.open("rb") as fh:
+            head = fh.read(len(_MAGIC))
+        if head and head != _MAGIC:
+            raise self._damaged("not an SQLite database (its first bytes are not an SQLite header)")
+        if head:
+            try:
+                con = sqlite3.connect(f"{self.path.resolve().as_uri()}?mode=ro", uri=True)
+                try:
+                    verdict = con.execute("PRAGMA quick_check").fetchone()[0]
+                finally:
+                    con.close()
+            except sqlite3.DatabaseError as exc:
+                raise self._damaged(f"a damaged SQLite database ({exc})") from None
+            if verdict != "ok":
+                raise self._damaged(f"a damaged SQLite database (integrity check: {verdict})")
+        self._checked = True
+
+    @contextmanager
+    def _connect(self) -> Iterator[sqlite3.Connection]:
+        safe_io.ensure_dir(self.path.parent, "results")
+        self._check_existing()
+        try:
+            con = sqlite3.connect(self.path, timeout=60)
+        except sqlite3.Error as exc:
+            raise ResultStoreError(
+                f"{self.path}: cannot open the results database ({exc})"
+            ) from None
+        try:
+            con.execute("PRAGMA journal_mode=WAL")
+            con.executescript(SCHEMA)
+            yield con
+            con.commit()
+        except sqlite3.DatabaseError as exc:
+            if isinstance(exc, sqlite3.OperationalError) and "locked" in str(exc):
+                raise ResultStoreError(
+                    f"{self.path}: the results database stayed locked for 60 s ({exc}); look "
+                    "for a hung sweep using it, and keep it on a local disk (not NFS)"
+                ) from None
+            raise self._damaged(f"a damaged SQLite database ({exc})") from None
+        finally:
+            con.close()
+
+    # ------------------------------------------------------------------ results
+    def done(self, *, retry_errors: bool = False) -> set[str]:
+        """Keys of finished units; with ``retry_errors``, units whose method failed are not
+        counted as finished (so a rerun tries them again)."""
+        query = "SELECT key, record FROM results"
+        with self._connect() as con:
+            rows = list(con.execute(query))
+        if not retry_errors:
+            return {key for key, _ in rows}
+        return {key for key, text in rows if self._record(key, text).get("status") != "error"}
+
+    def put(self, unit: Unit, record: dict[str, Any]) -> None:
+        with self._connect() as con:
+            con.execute(
+                "INSERT OR REPLACE INTO results VALUES (?, ?, ?, ?, ?, ?, ?)",
+                (
+                    unit.key,
+                    unit.task,
+                    unit.method,
+                    unit.num_demos,
+                    unit.seed,
+                    json.dumps(record, default=str),
+                    time.time(),
+                ),
+            )
+
+    def records(self) -> list[dict[str, Any]]:
+        with self._connect() as con:
+            rows = list(
+                con.execute(
+                    "SELECT key, record FROM results ORDER BY task, method, num_demos, seed"
+                )
+            )
+        return [self._record(key, text) for key, text in rows]
+
+    def _record(self, key: str, text: Any) -> dict[str, Any]:
+        where = f"{self.path}: the record of unit {str(key)[:200]}"
+        if not isinstance(text, str):
+            raise ResultStoreError(f"{where} is not text; delete that row or the file to rerun it")
+        data = safe_io.loads(text, ResultStoreError, where)
+        if not isinstance(data, dict):
+            raise ResultStoreError(
+                f"{where} is a JSON {type(data).__name__}, expected an object; delete that row "
+                f"(sqlite3 {self.path} \"DELETE FROM results WHERE key = '...'\") to rerun it"
+            )
+        return data
+
+    # ------------------------------------------------------------------ claims
+    def claim(
+        self,
+        key: str,
+        owner: str,
+        *,
+        retry_errors: bool = False,
+        lease_s: float = LEASE_SECONDS,
+    ) -> bool:
+        """Take the unit ``key`` for ``owner`` unless it is finished (an error record counts as
+        finished unless ``retry_errors``) or another owner holds an unexpired claim on it; True
+        when ``owner`` now holds it."""
+        now = time.time()
+        with self._connect() as con:
+            con.execute("BEGIN IMMEDIATE")  # one claimer at a time
+            row = con.execute("SELECT record FROM results WHERE key = ?", (key,)).fetchone()
+            if row is not None and not (
+                retry_errors and self._record(key, row[0]).get("status") == "error"
+            ):
+                return False
+            held = con.execute("SELECT owner, expires FROM claims WHERE key = ?", (key,)).fetchone()
+            if held is not None and held[0] != owner and held[1] > now:
+                return False
+            con.execute(
+                "INSERT OR REPLACE INTO claims VALUES (?, ?, ?)", (key, owner, now + lease_s)
+            )
+            return True
+
+    def renew(self, keys: Iterable[str], owner: str, lease_s: float = LEASE_SECONDS) -> None:
+        """Extend ``owner``'s claims on ``keys`` (while their units run)."""
+        expires = time.time() + lease_s
+        with self._connect() as con:
+            con.executemany(
+                "UPDATE claims SET expires = ? WHERE key = ? AND owner = ?",
+                [(expires, k, owner) for k in keys],
+            )
+
+    def release(self, key: str, owner: str) -> None:
+        with self._connect() as con:
+            con.execute("DELETE FROM claims WHERE key = ? AND owner = ?", (key, owner))
+
+    def claimed_by_others(self, keys: Iterable[str], owner: str) -> set[str]:
+        """Which of ``keys`` another live sweep holds right now."""
+        wanted = set(keys)
+        with self._connect() as con:
+            rows = con.execute(
+                "SELECT key FROM claims WHERE owner != ? AND expires > ?", (owner, time.time())
+            )
+            return {k for (k,) in rows if k in wanted}

@@ -1,0 +1,227 @@
+"""Issue 11, sweeps: a killed worker is not a result, a damaged database is never overwritten,
+concurrent sweeps share the units, and impossible sweeps are refused before anything runs."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import signal
+import sqlite3
+import threading
+import time
+from collections import Counter
+from concurrent.futures import ThreadPoolExecutor
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from twolip.cli import main
+from twolip.experiments.store import ResultStoreError
+from twolip.experiments.sweep import ResultStore, SweepError, grid_units, run_sweep
+from twolip.experiments.units import MethodOutput, Unit, register_method
+
+RUNS: Counter[str] = Counter()
+_LOCK = threading.Lock()
+
+
+def _click_corner(codes: object, rng: np.random.Generator) -> tuple[int, int]:
+    return (0, 0)
+
+
+def _killer(unit: Unit, demo_ids: list[int]) -> MethodOutput:
+    """Kills its own worker process (as the OOM killer would) the first time a marker is absent."""
+    marker = unit.option("kill_marker", None)
+    if marker and not os.path.exists(marker):
+        Path(marker).write_text("killed once")
+        os.kill(os.getpid(), signal.SIGKILL)
+    return MethodOutput(act=_click_corner)
+
+
+def _counted(unit: Unit, demo_ids: list[int]) -> MethodOutput:
+    with _LOCK:
+        RUNS[unit.key] += 1
+    time.sleep(float(unit.option("sleep", 0.0)))
+    if unit.option("fail", False):
+        raise RuntimeError("the method's own failure")
+    return MethodOutput(act=_click_corner)
+
+
+register_method("test-killer", _killer)
+register_method("test-counted", _counted)
+
+
+def _units(method: str, n: int, **options: object) -> list[Unit]:
+    opts = tuple(sorted(options.items()))
+    return [
+        Unit("TwoPileNim", method, 1, s, generated=0, horizon=3, options=opts) for s in range(n)
+    ]
+
+
+def test_killed_worker_is_not_an_error_record_and_the_rerun_finishes(tmp_path: Path) -> None:
+    store = ResultStore(tmp_path / "results.sqlite")
+    marker = str(tmp_path / "killed")
+    units = _units("test-killer", 4, kill_marker=marker)
+    first = run_sweep(units, store, jobs=2, infra_retries=0)
+    assert os.path.exists(marker), "the worker was killed"
+    assert first.unfinished, "the killed unit is left unfinished"
+    assert all("worker process died" in why for _, why in first.unfinished)
+    assert all(r["status"] == "ok" for r in store.records()), "no error record from the kill"
+    assert len(store.records()) == 4 - len(first.unfinished)
+    second = run_sweep(units, store, jobs=2)
+    assert not second.unfinished and len(second) == len(first.unfinished)
+    records = store.records()
+    assert len(records) == 4 and all(r["status"] == "ok" for r in records)
+
+
+def test_killed_worker_is_retried_in_the_same_run(tmp_path: Path) -> None:
+    store = ResultStore(tmp_path / "results.sqlite")
+    units = _units("test-killer", 3, kill_marker=str(tmp_path / "killed"))
+    ran = run_sweep(units, store, jobs=2)
+    assert not ran.unfinished and len(ran) == 3
+    assert all(r["status"] == "ok" for r in store.records())
+
+
+def test_method_errors_are_records_and_rerun_on_request(tmp_path: Path) -> None:
+    store = ResultStore(tmp_path / "results.sqlite")
+    units = _units("test-counted", 2, fail=True)
+    pool = ThreadPoolExecutor(1)
+    run_sweep(units, store, executor=pool)
+    assert [r["status"] for r in store.records()] == ["error", "error"]
+    assert run_sweep(units, store, executor=pool) == []
+    again = run_sweep(units, store, executor=pool, retry_errors=True)
+    assert len(again) == 2 and all(RUNS[u.key] == 2 for u in units)
+    pool.shutdown()
+
+
+def test_concurrent_sweeps_share_the_units(tmp_path: Path) -> None:
+    units = _units("test-counted", 8, sleep=0.2, tag="share")
+    results: list[int] = []
+
+    def sweep() -> None:
+        with ThreadPoolExecutor(1) as pool:
+            ran = run_sweep(units, ResultStore(tmp_path / "results.sqlite"), jobs=1, executor=pool)
+            results.append(len(ran))
+
+    threads = [threading.Thread(target=sweep) for _ in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join(60)
+    assert [RUNS[u.key] for u in units] == [1] * 8, "every unit ran exactly once"
+    assert sorted(results) != [0, 8] and sum(results) == 8, "both sweeps did part of the work"
+
+
+def test_expired_claim_is_taken_over(tmp_path: Path) -> None:
+    store = ResultStore(tmp_path / "results.sqlite")
+    assert store.claim("k", "dead-owner", lease_s=0.05)
+    assert not store.claim("k", "me")
+    time.sleep(0.1)
+    assert store.claim("k", "me")
+
+
+# ------------------------------------------------------------------------------ damaged files
+def _small_store(tmp_path: Path) -> Path:
+    store = ResultStore(tmp_path / "results.sqlite")
+    with ThreadPoolExecutor(1) as pool:
+        run_sweep(_units("test-counted", 3, tag="db"), store, executor=pool)
+    return store.path
+
+
+def _digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+CURVES = ["curves", "--tasks", "TwoPileNim", "--methods", "test-counted", "--demos", "1"]
+
+
+@pytest.mark.parametrize("damage", ["random-bytes", "truncated", "garbled-pages"])
+def test_damaged_database_is_reported_and_left_untouched(
+    damage: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = _small_store(tmp_path)
+    data = path.read_bytes()
+    rng = np.random.default_rng(0)
+    if damage == "random-bytes":
+        path.write_bytes(rng.bytes(len(data)))
+    elif damage == "truncated":
+        path.write_bytes(data[: len(data) // 2 + 100])
+    else:
+        path.write_bytes(data[:100] + rng.bytes(len(data) - 100))
+    before = _digest(path)
+    with pytest.raises(ResultStoreError, match="left untouched"):
+        ResultStore(path).records()
+    argv = [*CURVES, "--seeds", "1", "--jobs", "1", "--out", str(tmp_path), "--quiet"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "Traceback" not in err
+    assert str(path) in err and "mv " in err
+    assert _digest(path) == before, "the damaged file was not written to"
+
+
+@pytest.mark.parametrize(
+    ("record", "expected"), [("not json", "not JSON"), ("[1, 2]", "a JSON list")]
+)
+def test_bad_record_names_the_file(record: str, expected: str, tmp_path: Path) -> None:
+    path = _small_store(tmp_path)
+    con = sqlite3.connect(path)
+    con.execute("UPDATE results SET record = ? WHERE rowid = 1", (record,))
+    con.commit()
+    con.close()
+    with pytest.raises(ResultStoreError, match=expected) as info:
+        ResultStore(path).records()
+    assert str(path) in str(info.value)
+
+
+# ------------------------------------------------------------------------------ arguments
+@pytest.mark.parametrize(
+    ("extra", "expected"),
+    [
+        (["--methods", "no-such-method"], "unknown method"),
+        (["--methods", "oracle-dsl:0"], "oracle-dsl:N"),
+        (["--demos", "0"], "cannot learn from 0"),
+        (["--demos", "11"], "cannot learn from 11"),
+    ],
+)
+def test_impossible_sweeps_are_refused_up_front(
+    extra: list[str], expected: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "s"
+    argv = ["curves", "--tasks", "TwoPileNim", "--seeds", "1", "--out", str(out), "--quiet"]
+    assert main([*argv, *extra]) == 2
+    err = capsys.readouterr().err.strip()
+    assert expected in err and len(err.splitlines()) == 1
+    assert not (out / "results.sqlite").exists(), "nothing ran"
+
+
+@pytest.mark.parametrize("demos", ["0,0", "0,,1", "1,1"])
+def test_bad_demo_lists_exit_2(demos: str, tmp_path: Path) -> None:
+    with pytest.raises(SystemExit) as info:
+        main(["curves", "--demos", demos, "--out", str(tmp_path)])
+    assert info.value.code == 2
+    with pytest.raises(SystemExit) as info:
+        main(["learn", "TwoPileNim", "--demos", demos])
+    assert info.value.code == 2
+
+
+def test_grid_units_refuses_bad_counts() -> None:
+    with pytest.raises(SweepError):
+        grid_units(["TwoPileNim"], ["fcn"], [1, 1], 1, generated=0)
+    with pytest.raises(SweepError):
+        grid_units(["TwoPileNim"], ["fcn"], [1], 0, generated=0)
+
+
+def test_jobs_are_clamped_to_the_work(tmp_path: Path) -> None:
+    store = ResultStore(tmp_path / "results.sqlite")
+    t0 = time.perf_counter()
+    ran = run_sweep(_units("test-counted", 2, tag="jobs"), store, jobs=99_999_999_999)
+    assert len(ran) == 2 and time.perf_counter() - t0 < 60
+
+
+def test_training_on_the_test_split_warns(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "m.json"
+    argv = ["learn", "TwoPileNim", "--demos", "10", "--programs", "20", "--out", str(out)]
+    assert main([*argv, "--quiet"]) == 0
+    assert "held-out test split" in capsys.readouterr().err
