@@ -16,6 +16,8 @@ Each POST /v1/chat/completions takes the next scripted item; an item is a dict o
 - ``delay``: seconds to wait before answering (combines with the others);
 - ``drop``: True closes the connection without any response;
 - ``raw``: a string sent as the 200 body verbatim (for malformed replies);
+- ``trickle``: seconds between bytes: the 200 reply's body goes out one byte at a time (a
+  server that defeats per-read timeouts);
 - ``prompt_tokens`` / ``completion_tokens`` / ``finish_reason`` / ``model``: override the
   reply's fields.
 
@@ -175,7 +177,27 @@ class _Handler(BaseHTTPRequestHandler):
         if "raw" in item:
             self._send_json(200, str(item["raw"]).encode())
             return
+        if item.get("trickle"):
+            self._trickle(json.dumps(fake._completion(body, item)).encode(), float(item["trickle"]))
+            return
         self._send_json(200, fake._completion(body, item))
+
+    def _trickle(self, data: bytes, gap: float) -> None:
+        fake = self.server.fake
+        try:
+            self.send_response(200)
+            self.send_header("Content-Type", "application/json")
+            self.send_header("Content-Length", str(len(data)))
+            self.end_headers()
+            self.wfile.flush()
+            for i in range(len(data)):
+                if fake._stopping.wait(gap):
+                    break
+                self.wfile.write(data[i : i + 1])
+                self.wfile.flush()
+        except OSError:  # the client gave up, as it should
+            pass
+        self.close_connection = True
 
 
 class FakeOpenAIServer:

@@ -56,6 +56,26 @@ def _positive(text: str) -> int:
     return n
 
 
+def _seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not 0 < value <= 10**7:
+        raise argparse.ArgumentTypeError(f"expected seconds > 0, got {text!r}")
+    return value
+
+
+def _count(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = -1
+    if not 0 <= n <= 100:
+        raise argparse.ArgumentTypeError(f"expected an integer 0..100, got {text!r}")
+    return n
+
+
 class Reporter:
     """Progress messages on stderr unless ``--quiet``."""
 
@@ -119,6 +139,16 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
     llm.add_argument("--llm-cache", type=Path, help="SQLite response cache (default: user cache)")
     llm.add_argument("--offline", action="store_true", help="answer only from the LLM cache")
     llm.add_argument("--max-requests", type=_positive, help="budget of real LLM requests")
+    llm.add_argument(
+        "--llm-timeout", type=_seconds, default=120.0, help="seconds one reply may take, whole"
+    )
+    llm.add_argument(
+        "--llm-total-timeout",
+        type=_seconds,
+        default=7200.0,
+        help="seconds all LLM requests of the run may take together",
+    )
+    llm.add_argument("--llm-retries", type=_count, default=4, help="retries of a failed request")
     p.add_argument("--quiet", action="store_true", help="no progress output")
 
 
@@ -209,6 +239,9 @@ def _setup_learning(
                 cache_path=args.llm_cache,
                 offline=args.offline,
                 max_requests=args.max_requests,
+                timeout_s=args.llm_timeout,
+                total_timeout_s=args.llm_total_timeout,
+                max_retries=args.llm_retries,
             )
         )
         demos = collect_demonstrations(get_game(args.task), demo_ids)

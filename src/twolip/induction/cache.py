@@ -165,8 +165,8 @@ class ResponseCache:
             str(request.get("model", "")),
             json.dumps(request, sort_keys=True, ensure_ascii=False),
             text,
-            int(prompt_tokens),
-            int(completion_tokens),
+            _sqlite_int(prompt_tokens),
+            _sqlite_int(completion_tokens),
             datetime.now(UTC).isoformat(timespec="seconds"),
         )
         with self._lock:
@@ -212,3 +212,9 @@ class ResponseCache:
 
     def __repr__(self) -> str:
         return f"ResponseCache({str(self.path)!r})"
+
+
+def _sqlite_int(value: int) -> int:
+    """A count that fits SQLite's 64-bit integers (a server's absurd count is stored as 0)."""
+    n = int(value)
+    return n if 0 <= n < 2**63 else 0

@@ -127,6 +127,10 @@ class LLMConfig:
     the environment variable that holds the key (local servers take any non-empty value, e.g.
     ``OPENAI_API_KEY=local``). ``max_retries`` retries follow 429, 408/409, 5xx, dropped
     connections and timeouts, waiting ``backoff_s * 2**i`` with jitter (or a short Retry-After).
+    ``timeout_s`` is the wall-clock limit of one attempt, whole reply included (a server that
+    trickles bytes cannot stretch it); ``total_timeout_s`` bounds all the requests and waits of
+    the client's life (None: no bound); the command line sets them with ``--llm-timeout``,
+    ``--llm-total-timeout`` and ``--llm-retries``.
     ``max_requests`` caps the requests sent to the server (cache hits are free; the retries of
     one request count once). ``cache_path`` None means :func:`default_cache_path`.
     """
@@ -139,6 +143,7 @@ class LLMConfig:
     seed: int | None = 0
     max_tokens: int = 4096
     timeout_s: float = 120.0
+    total_timeout_s: float | None = 7200.0
     max_retries: int = 4
     backoff_s: float = 1.0
     cache_path: Path | None = None
@@ -167,6 +172,8 @@ class LLMConfig:
             problems.append(f"max_tokens must be >= 1, got {self.max_tokens}")
         if not self.timeout_s > 0:
             problems.append(f"timeout_s must be > 0, got {self.timeout_s}")
+        if self.total_timeout_s is not None and not self.total_timeout_s > 0:
+            problems.append(f"total_timeout_s must be > 0 or None, got {self.total_timeout_s}")
         if self.max_retries < 0:
             problems.append(f"max_retries must be >= 0, got {self.max_retries}")
         if not self.backoff_s >= 0:
@@ -312,6 +319,7 @@ class _State:
     sdk: openai.OpenAI | None = None
     cache: ResponseCache | None = None
     sent: int = 0  # requests sent to the server, for the budget
+    deadline: float | None = None  # monotonic end of the run's time budget, from the first send
     lock: threading.Lock = field(default_factory=threading.Lock)
 
 
@@ -431,8 +439,12 @@ class LLMClient:
 
         attempts = self.config.max_retries + 1
         for attempt in range(attempts):
+            budget = self._attempt_budget()
             try:
-                response = sdk.chat.completions.create(**request)
+                response = self._create_within(sdk, request, budget)
+            except _DeadlineError:
+                failure = _Attempt(self._timeout_error(budget), retryable=True)
+                sdk = self._sdk()  # the stuck one was closed; later attempts use a fresh one
             except openai.APIError as exc:
                 failure = self._classify(exc)
             except ValueError as exc:  # a 200 whose body is not JSON / not a chat.completion
@@ -462,9 +474,12 @@ class LLMClient:
             if attempt + 1 == attempts:
                 raise type(failure.error)(
                     f"{failure.error} (gave up after {attempts} attempt(s); raise "
-                    "LLMConfig.max_retries to keep trying longer)"
+                    "--llm-retries (LLMConfig.max_retries) to keep trying longer)"
                 ) from failure.error.__cause__
             delay = self._delay(attempt, failure.retry_after)
+            deadline = self._state.deadline
+            if deadline is not None:
+                delay = max(0.0, min(delay, deadline - time.monotonic()))
             log.warning(
                 "LLM request failed (%s); retry %d/%d in %.2f s",
                 failure.error,
@@ -474,6 +489,65 @@ class LLMClient:
             )
             self._sleep(delay)
         raise AssertionError("unreachable")  # pragma: no cover
+
+    def _attempt_budget(self) -> float:
+        """Seconds the next attempt may take: ``timeout_s``, cut to what is left of the run's
+        ``total_timeout_s`` (started by the first request); none left is an error."""
+        cfg = self.config
+        now = time.monotonic()
+        with self._state.lock:
+            if self._state.deadline is None and cfg.total_timeout_s is not None:
+                self._state.deadline = now + cfg.total_timeout_s
+            deadline = self._state.deadline
+        if deadline is None:
+            return cfg.timeout_s
+        left = deadline - now
+        if left <= 0:
+            raise LLMConnectionError(
+                f"the run's LLM time budget is spent: total_timeout_s={cfg.total_timeout_s:g} s "
+                f"of requests to {cfg.resolved_base_url()} (model {cfg.model!r}); raise "
+                "--llm-total-timeout (LLMConfig.total_timeout_s), or check the server"
+            )
+        return min(cfg.timeout_s, left)
+
+    def _create_within(self, sdk: openai.OpenAI, request: dict[str, Any], seconds: float) -> Any:
+        """``sdk.chat.completions.create`` under a wall-clock deadline.
+
+        The SDK's timeout applies to each read, so a server that sends a byte now and then keeps
+        it waiting forever. The call runs on a helper thread; at the deadline the SDK client is
+        closed (its sockets with it, which ends the stuck read) and dropped, and
+        :class:`_DeadlineError` is raised here at once.
+        """
+        box: dict[str, Any] = {}
+        finished = threading.Event()
+
+        def call() -> None:
+            try:
+                box["value"] = sdk.chat.completions.create(**request, timeout=seconds)
+            except BaseException as exc:  # handed to the caller's thread below
+                box["error"] = exc
+            finally:
+                finished.set()
+
+        threading.Thread(target=call, name="twolip-llm-request", daemon=True).start()
+        if not finished.wait(seconds):
+            with self._state.lock:
+                if self._state.sdk is sdk:
+                    self._state.sdk = None
+            threading.Thread(target=sdk.close, name="twolip-llm-close", daemon=True).start()
+            raise _DeadlineError
+        if "error" in box:
+            raise box["error"]
+        return box["value"]
+
+    def _timeout_error(self, seconds: float) -> LLMConnectionError:
+        cfg = self.config
+        return LLMConnectionError(
+            f"no complete reply from {cfg.resolved_base_url()} within {seconds:g} s (model "
+            f"{cfg.model!r}; the whole reply must arrive within timeout_s={cfg.timeout_s:g} s); "
+            "raise --llm-timeout (LLMConfig.timeout_s) for slow (local) models, or check that "
+            "the server is not overloaded"
+        )
 
     def _delay(self, attempt: int, retry_after: float | None) -> float:
         if retry_after is not None and 0 <= retry_after <= MAX_RETRY_AFTER_S:
@@ -490,11 +564,7 @@ class LLMClient:
         cfg = self.config
         url = cfg.resolved_base_url()
         if isinstance(exc, openai.APITimeoutError):
-            error: LLMError = LLMConnectionError(
-                f"no reply from {url} within timeout_s={cfg.timeout_s:g} s (model {cfg.model!r}); "
-                "expected a reply in time; raise LLMConfig.timeout_s for slow (local) models, "
-                "or check that the server is not overloaded"
-            )
+            error: LLMError = self._timeout_error(cfg.timeout_s)
             error.__cause__ = exc
             return _Attempt(error, retryable=True)
         if isinstance(exc, openai.APIConnectionError):
@@ -591,8 +661,10 @@ class LLMClient:
                 self.config.max_tokens,
             )
         usage = getattr(response, "usage", None)
-        prompt_tokens = int(getattr(usage, "prompt_tokens", 0) or 0)
-        completion_tokens = int(getattr(usage, "completion_tokens", 0) or 0)
+        prompt_tokens = _token_count(getattr(usage, "prompt_tokens", 0), "prompt_tokens")
+        completion_tokens = _token_count(
+            getattr(usage, "completion_tokens", 0), "completion_tokens"
+        )
         return text, prompt_tokens, completion_tokens
 
     # -- lifetime --
@@ -620,6 +692,28 @@ class LLMClient:
 
     def __repr__(self) -> str:
         return f"LLMClient(model={self.config.model!r}, base_url={self.config.base_url!r})"
+
+
+class _DeadlineError(Exception):
+    """An attempt ran past its wall-clock deadline (internal)."""
+
+
+MAX_TOKEN_COUNT = 10**9
+"""A token count above this (far beyond any context window) is a server's error, read as 0."""
+
+
+def _token_count(value: Any, name: str) -> int:
+    """A usage count from the server as a sane int: missing, negative, non-integer or absurd
+    values (``10**30`` would overflow the cache's SQLite integers) count as 0, with a warning."""
+    if value is None:
+        return 0
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        log.warning("the server reported usage.%s=%r, not a number; counted as 0", name, value)
+        return 0
+    if not (math.isfinite(value) and 0 <= value <= MAX_TOKEN_COUNT):
+        log.warning("the server reported usage.%s=%r, impossible; counted as 0", name, value)
+        return 0
+    return int(value)
 
 
 @functools.cache
