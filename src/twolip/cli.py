@@ -391,6 +391,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
                 horizon=args.horizon,
                 seed=policy.seed,
                 progress=bar.update,
+                failures=policy.feature_failures,
             )
     finally:
         policy.close()
@@ -400,6 +401,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         for e in report.episodes:
             status = "success" if e.success else "failure"
             extra = f" ({e.error})" if e.error else ""
+            if e.feature_failures:
+                extra += f" [{e.feature_failures} feature evaluation(s) failed]"
             print(f"instance {e.instance:>3}: {status:<7} in {e.steps:>3} steps{extra}")
         print(f"{policy.task} on {split}: {report.success}/{report.total} = {report.rate:.2f}")
     return 0
@@ -766,6 +769,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    # names, sources and messages from untrusted features reach the terminal escaped
+    with safe_io.terminal_safe_output():
+        return _main(argv)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

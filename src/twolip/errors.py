@@ -48,3 +48,7 @@ class FeatureFileError(TwolipError, ValueError):
 
 class ModelFileError(TwolipError, ValueError):
     """A broken learned-model file."""
+
+
+class LearningError(TwolipError, ValueError):
+    """Learning cannot go on with what it was given (e.g. no feature survived filtering)."""

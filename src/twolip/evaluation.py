@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -11,10 +12,15 @@ import numpy as np
 from twolip.errors import TwolipError
 from twolip.games import Action, CodeGrid, Game, Rollout
 from twolip.games.rollout import DEFAULT_HORIZON
+from twolip.safe_io import terminal_safe
 
 ActFn = Callable[[CodeGrid, np.random.Generator], Action | None]
 """A policy: the click for a state, or None for a wasted step (a baseline whose code raised or
 named no valid cell): the step counts toward the horizon and the state does not change."""
+FailureProbe = Callable[[], tuple[int, str | None]]
+"""Failed feature evaluations so far and the first failure (see ``LearnedPolicy``)."""
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -28,6 +34,8 @@ class EpisodeResult:
     """Stopped before the horizon because the game can no longer be won."""
     wasted: int = 0
     """Steps where the policy named no valid click (counted in ``steps``)."""
+    feature_failures: int = 0
+    """Feature evaluations that failed or timed out during the episode (each read as False)."""
 
 
 @dataclass
@@ -64,6 +72,7 @@ class EvaluationReport:
                     "error": e.error,
                     "dead_end": e.dead_end,
                     "wasted": e.wasted,
+                    "feature_failures": e.feature_failures,
                 }
                 for e in self.episodes
             ],
@@ -112,15 +121,34 @@ def evaluate(
     seed: int = 0,
     keep_rollouts: bool = False,
     progress: Callable[[int], None] | None = None,
+    failures: FailureProbe | None = None,
 ) -> EvaluationReport:
-    """Success of ``act`` on each instance; episode ``i`` breaks ties with rng ``(seed, id)``."""
+    """Success of ``act`` on each instance; episode ``i`` breaks ties with rng ``(seed, id)``.
+
+    ``failures`` (e.g. :meth:`LearnedPolicy.feature_failures`) counts feature evaluations that
+    failed; each episode records its share, and episodes with any are logged as a warning.
+    """
     report = EvaluationReport(task=game.name, split=split, episodes=[])
     for inst_id, codes in zip(ids, instances, strict=True):
         rng = np.random.default_rng([seed, inst_id])
+        before = failures()[0] if failures is not None else 0
         ro, error, wasted = run_episode(game, codes, act, rng, horizon)
         steps = ro.num_steps + wasted
         dead = not ro.success and error is None and steps < horizon
-        report.episodes.append(EpisodeResult(inst_id, ro.success, steps, error, dead, wasted))
+        episode = EpisodeResult(inst_id, ro.success, steps, error, dead, wasted)
+        if failures is not None:
+            count, first = failures()
+            episode.feature_failures = count - before
+            if episode.feature_failures:
+                log.warning(
+                    "%s instance %s: %d feature evaluation(s) failed or timed out and were read "
+                    "as False (first in this run: %s)",
+                    split,
+                    inst_id,
+                    episode.feature_failures,
+                    terminal_safe(str(first))[:300],
+                )
+        report.episodes.append(episode)
         if keep_rollouts:
             report.rollouts.append(ro)
         if progress is not None:

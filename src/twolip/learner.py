@@ -23,6 +23,7 @@ from twolip.data import (
     WeightMode,
     build_dataset,
 )
+from twolip.errors import LearningError
 from twolip.features.collisions import CollisionReport, bucket_ids, find_collisions
 from twolip.features.engine import FeatureEngine
 from twolip.features.filtering import Verdict, filter_features
@@ -203,7 +204,7 @@ class PolicyLearner:
             f"R* = {featurized.collisions.r_star:.4f}, {featurized.collisions.n_mixed} mixed buckets"
         )
         if len(kept) == 0:
-            raise ValueError(
+            raise LearningError(
                 "no feature survived filtering: every feature was constant, duplicated or failed "
                 "on the demonstrations; see the verdicts"
             )

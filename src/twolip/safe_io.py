@@ -9,12 +9,16 @@ file, never a hang or a traceback. Outputs go through :func:`write_text`, so an 
 
 from __future__ import annotations
 
+import io
 import json
 import math
 import os
+import re
 import stat
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Any
+from typing import Any, TextIO
 
 from twolip.errors import TwolipError
 
@@ -209,3 +213,65 @@ def _hint(p: Path) -> str:
     if p.is_dir():
         return "it is a directory; give a file path"
     return "choose a path in a folder you can write to"
+
+
+# ---------------------------------------------------------------------- terminal output
+_UNSAFE = re.compile("[\x00-\x08\x0b-\x1f\x7f-\x9f\ud800-\udfff\u202a-\u202e\u2066-\u2069]")
+"""Control characters (ESC starts ANSI sequences; ``\\r`` rewrites the line), lone
+surrogates (unprintable in UTF-8) and bidirectional overrides; tab and newline are kept."""
+
+
+def terminal_safe(text: str) -> str:
+    """``text`` with every character that could act on a terminal written as an escape."""
+    return _UNSAFE.sub(_escape, text)
+
+
+def _escape(match: re.Match[str]) -> str:
+    code = ord(match.group(0))
+    return f"\\x{code:02x}" if code < 0x100 else f"\\u{code:04x}"
+
+
+class TerminalSafeWriter(io.TextIOBase):
+    """A text stream that escapes :func:`terminal_safe`'s characters on the way to ``stream``.
+
+    A carriage return is let through (progress bars redraw with it), unless it is inside a
+    line of text written at once; feature names and error messages come from untrusted code.
+    """
+
+    def __init__(self, stream: TextIO) -> None:
+        super().__init__()
+        self.stream = stream
+
+    def write(self, text: str) -> int:
+        if text.startswith("\r") and "\x1b" not in text:  # a progress bar redraw
+            self.stream.write("\r" + terminal_safe(text[1:]))
+        else:
+            self.stream.write(terminal_safe(text))
+        return len(text)
+
+    def flush(self) -> None:
+        self.stream.flush()
+
+    def isatty(self) -> bool:
+        return self.stream.isatty()
+
+    def fileno(self) -> int:
+        return self.stream.fileno()
+
+    @property
+    def encoding(self) -> str:  # type: ignore[override]
+        return getattr(self.stream, "encoding", "utf-8")
+
+
+@contextmanager
+def terminal_safe_output() -> Iterator[None]:
+    """Within the block, ``sys.stdout`` and ``sys.stderr`` escape control characters."""
+    import sys
+
+    out, err = sys.stdout, sys.stderr
+    sys.stdout = TerminalSafeWriter(out)
+    sys.stderr = TerminalSafeWriter(err)
+    try:
+        yield
+    finally:
+        sys.stdout, sys.stderr = out, err

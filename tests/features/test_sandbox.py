@@ -426,7 +426,10 @@ def test_a_worker_killed_mid_feature_is_reported_and_replaced(
         killer.join()
         assert spun.values is None
         assert spun.error is not None
-        assert spun.error.startswith(f"worker died ({sig.name}")
+        verb = "killed" if sig == signal.SIGKILL else "crashed"
+        assert spun.error.startswith(f"worker {verb} ({sig.name}")
+        if sig == signal.SIGSEGV:  # a segfault is reported as such, not as a memory limit
+            assert "memory" not in spun.error and "native code" in spun.error
         assert good.values is not None
         np.testing.assert_array_equal(good.values, grid == "agent")
         assert sandbox.worker_pids
@@ -507,3 +510,18 @@ def test_a_closed_sandbox_refuses_work(grid: np.ndarray) -> None:
     with pytest.raises(SandboxError, match="closed"):
         sandbox.evaluate_grid([GOOD], grid)
     sandbox.close()
+
+
+def test_a_batch_of_looping_features_is_cut_by_the_call_budget(grid: np.ndarray) -> None:
+    limits = SandboxLimits(memory_mb=256, wall_seconds_per_feature=1.0, wall_seconds_per_call=1.5)
+    spins = [f"def f(s, a):\n    x = {k}\n    while True:\n        x += 1\n" for k in range(6)]
+    with FeatureSandbox(limits, workers=2) as sandbox:
+        sandbox.start()
+        t0 = time.monotonic()
+        outcomes = sandbox.evaluate_grid([*spins, GOOD], grid)
+        took = time.monotonic() - t0
+        assert took < 3.5, f"six 1 s features on two workers should stop at 1.5 s, took {took}"
+        assert all(o.values is None for o in outcomes[:6])
+        assert sum("budget" in str(o.error) for o in outcomes) >= 2
+        again = sandbox.evaluate_grid([GOOD], grid)  # the next call has its own budget
+        assert again[0].values is not None

@@ -23,6 +23,7 @@ from twolip.games import Game, get_game
 from twolip.induction.llm import LLMClient, LLMConfig, LLMResponseError, OfflineCacheMissError
 from twolip.induction.llm_proposer import (
     LLMProposer,
+    UnusableRepliesError,
     encode_collisions,
     initial_prompt,
     library_text,
@@ -175,7 +176,9 @@ def test_malformed_every_time_gives_up_cleanly(
     transcripts = tmp_path / "tr"
     with make_client(server, tmp_path) as client:
         proposer = LLMProposer(client, demos, max_attempts=3, transcript_dir=transcripts)
-        assert proposer.initial(NIM, data) == []
+        with pytest.raises(UnusableRepliesError, match="replies were unusable") as info:
+            proposer.initial(NIM, data)
+    assert "no valid JSON" in str(info.value) and str(transcripts) in str(info.value)
     assert len(server.requests) == 3
     lines = (transcripts / "transcript.jsonl").read_text().splitlines()
     assert "gave up after 3 attempt(s)" in json.loads(lines[-1])["error"]

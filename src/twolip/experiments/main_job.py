@@ -100,6 +100,7 @@ def run_main_job(
                     seed=seed,
                     keep_rollouts=keep,
                     progress=progress_bar.update if progress_bar is not None else None,
+                    failures=policy.feature_failures,
                 )
             )
             if progress_bar is not None:

@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from twolip.data import TEST_SPLIT, TRAIN_POOL, choose_demonstrations
-from twolip.evaluation import ActFn, evaluate
+from twolip.evaluation import ActFn, FailureProbe, evaluate
 from twolip.games import get_game
 
 OFFLINE_METHODS = ("twolip-guided", "oracle-dsl", "fcn")
@@ -70,6 +70,8 @@ class MethodOutput:
     usage: dict[str, Any] | None = None
     extra: dict[str, Any] = field(default_factory=dict)
     close: Callable[[], None] = lambda: None
+    failures: FailureProbe | None = None
+    """Counts the method's failed feature evaluations while acting (see ``evaluate``)."""
 
 
 def _twolip(unit: Unit, demo_ids: list[int]) -> MethodOutput:
@@ -98,6 +100,7 @@ def _twolip(unit: Unit, demo_ids: list[int]) -> MethodOutput:
             "strategy": result.policy.stats.get("strategy"),
         },
         close=policy.close,
+        failures=policy.feature_failures,
     )
 
 
@@ -146,6 +149,7 @@ def _twolip_llm(unit: Unit, demo_ids: list[int]) -> MethodOutput:
         usage=client.usage.to_json(),
         extra={"rule": str(policy), "r_star": policy.stats["r_star"]},
         close=policy.close,
+        failures=policy.feature_failures,
     )
 
 
@@ -270,9 +274,17 @@ def run_unit(unit: Unit) -> dict[str, Any]:
     try:
         for name, (ids, codes) in splits.items():
             rep = evaluate(
-                game, out.act, codes, ids, split=name, horizon=unit.horizon, seed=unit.seed
+                game,
+                out.act,
+                codes,
+                ids,
+                split=name,
+                horizon=unit.horizon,
+                seed=unit.seed,
+                failures=out.failures,
             )
             record[f"{name}_success"] = rep.success
+            record[f"{name}_feature_failures"] = sum(e.feature_failures for e in rep.episodes)
             record[f"{name}_total"] = rep.total
             record[f"{name}_rate"] = rep.rate
     finally:

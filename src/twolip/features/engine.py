@@ -53,6 +53,10 @@ class FeatureEngine:
         self._limits = limits or SandboxLimits()
         self._workers = workers
         self._sandbox: FeatureSandbox | None = None
+        self.failures = 0
+        """Source-feature evaluations that failed or timed out in :meth:`masks` (each counted
+        False); the evaluation reads it per episode and warns."""
+        self.first_failure: str | None = None
 
     # ------------------------------------------------------------------ lifecycle
     def __enter__(self) -> FeatureEngine:
@@ -122,6 +126,10 @@ class FeatureEngine:
             for i, res in zip(runnable, outcomes, strict=True):
                 if res.values is not None:
                     out[i] = res.values.reshape(h, w)
+                else:
+                    self.failures += 1
+                    if self.first_failure is None:
+                        self.first_failure = f"{self.library[i].id}: {res.error}"
         return out
 
 

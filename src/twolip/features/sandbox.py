@@ -149,11 +149,20 @@ class SandboxLimits:
     cpu_seconds: float = 10.0
     wall_seconds_per_feature: float = 2.0
     max_source_chars: int = MAX_SOURCE_CHARS
+    wall_seconds_per_call: float = 120.0
+    """The whole of one evaluate call (a round's new features): past it the features still
+    running or queued fail with "sandbox budget spent", so 400 looping features cannot take
+    400 x ``wall_seconds_per_feature``."""
 
     def __post_init__(self) -> None:
         if int(self.memory_mb) != self.memory_mb or self.memory_mb < 64:
             raise ValueError(f"memory_mb must be an integer >= 64, got {self.memory_mb!r}")
-        for name in ("cpu_seconds", "wall_seconds_per_feature", "max_source_chars"):
+        for name in (
+            "cpu_seconds",
+            "wall_seconds_per_feature",
+            "max_source_chars",
+            "wall_seconds_per_call",
+        ):
             value = getattr(self, name)
             if not value > 0:
                 raise ValueError(f"{name} must be > 0, got {value!r}")
@@ -530,6 +539,7 @@ class _Call:
         self.pending = deque(range(len(jobs)))
         self.results: list[Result] = [(None, "not evaluated")] * len(jobs)
         self.remaining = len(jobs)
+        self.deadline = float("inf")  # set when the call starts running
 
 
 class FeatureSandbox:
@@ -782,14 +792,20 @@ class _Loop:
 
     def run(self) -> None:
         if self.call is not None:
+            self.call.deadline = time.monotonic() + self.limits.wall_seconds_per_call
             for w in list(self.active):
                 if w.ready:
                     self.begin(w)
         while not self.done():
+            if self.call is not None and time.monotonic() >= self.call.deadline:
+                self.spend_budget(self.call)
+                return
             if not self.active:
                 raise SandboxError("no sandbox worker is left to run the features")
             now = time.monotonic()
             wake = min((self.wake_time(w) for w in self.active), default=now + 1.0)
+            if self.call is not None:
+                wake = min(wake, self.call.deadline)
             for key, _ in self.sel.select(min(max(0.0, wake - now), 1.0)):
                 if key.data in self.active:
                     self.on_readable(key.data)
@@ -800,6 +816,18 @@ class _Loop:
                     self.retire(w, f"timed out after {wall:g} s")
                 elif not w.ready and now >= w.started + STARTUP_SECONDS:
                     self.fail(w, f"a sandbox worker did not start within {STARTUP_SECONDS:g} s")
+
+    def spend_budget(self, call: _Call) -> None:
+        """The call's time is up: stop the features in flight, fail the queued ones."""
+        reason = (
+            f"not finished: the sandbox budget of {self.limits.wall_seconds_per_call:g} s for "
+            "this batch of features was spent (SandboxLimits.wall_seconds_per_call)"
+        )
+        for w in [w for w in self.active if w.inflight]:
+            self.retire(w, reason)
+        while call.pending:
+            call.results[call.pending.popleft()] = (None, reason)
+            call.remaining -= 1
 
     @staticmethod
     def wake_time(w: _Proc) -> float:
@@ -955,6 +983,10 @@ def _death_reason(w: _Proc, limits: SandboxLimits) -> str:
         name = f"signal {-rc}"
     if -rc == signal.SIGXCPU:
         return f"exceeded the CPU time limit ({limits.cpu_seconds:g} s)"
-    if -rc in (signal.SIGKILL, signal.SIGSEGV, signal.SIGABRT, signal.SIGBUS):
-        return f"worker died ({name}; memory limit {limits.memory_mb} MB?)"
-    return f"worker died ({name})"
+    if -rc == signal.SIGKILL:
+        return f"worker killed (SIGKILL: over the memory limit of {limits.memory_mb} MB, or killed)"
+    if -rc in (signal.SIGSEGV, signal.SIGBUS):
+        return f"worker crashed ({name}, exit status {rc}: a fault in native code)"
+    if -rc == signal.SIGABRT:
+        return f"worker aborted (SIGABRT, exit status {rc}; out of memory in native code?)"
+    return f"worker died ({name}, exit status {rc})"

@@ -63,8 +63,23 @@ MAX_TRUE_FEATURES_CHARS = 1200
 TRANSCRIPT_FILE = "transcript.jsonl"
 
 
+class UnusableRepliesError(TwolipError):
+    """Every reply to the initial prompt was unusable (empty, plain text, not the schema...)."""
+
+
 class TranscriptError(TwolipError, OSError):
     """The transcript folder cannot be written."""
+
+
+MAX_ECHO_CHARS = 30_000
+"""How much of an unusable reply goes back to the LLM with the re-prompt (a 5 MB reply would
+otherwise be resent with every later attempt)."""
+
+
+def _echo(text: str) -> str:
+    if len(text) <= MAX_ECHO_CHARS:
+        return text
+    return text[:MAX_ECHO_CHARS] + f"\n[... {len(text) - MAX_ECHO_CHARS} more characters cut]"
 
 
 # ------------------------------------------------------------------------------ prompts
@@ -366,6 +381,7 @@ class LLMProposer:
         """Every concrete feature proposed so far, with its verdict (kept, flagged, rejected)."""
         self._memory: list[_RoundMemory] = []
         self._earlier_sources: list[str] = []
+        self._last_problem = "none"
 
     @property
     def usage(self) -> Usage:
@@ -379,6 +395,15 @@ class LLMProposer:
         features, proposals, gave_up = self._ask(
             0, messages, game, origin="initial", id_prefix="f", taken=(), existing=(), notes=omitted
         )
+        if gave_up:  # no library to start from: say why, not "no feature survived filtering"
+            folder = self.transcript_dir
+            where = f"; every prompt and reply is in {folder}" if folder is not None else ""
+            raise UnusableRepliesError(
+                f"the LLM's replies were unusable: {self.max_attempts} attempt(s) at the initial "
+                f"prompt gave no usable feature (last problem: {self._last_problem[:300]}); "
+                'expected a JSON object {"features": [...]}; check that the model follows '
+                f"instructions (a stronger model, or --model){where}"
+            )
         self._memory.append(
             _RoundMemory(
                 0,
@@ -472,10 +497,11 @@ class LLMProposer:
                     )
             except ReplyError as exc:
                 record["error"] = str(exc)
+                self._last_problem = str(exc)
                 self._write(record)
                 conversation = [
                     *conversation,
-                    {"role": "assistant", "content": reply.text},
+                    {"role": "assistant", "content": _echo(reply.text)},
                     {"role": "user", "content": _reprompt(str(exc))},
                 ]
                 continue

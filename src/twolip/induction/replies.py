@@ -39,6 +39,10 @@ tokens (as quoted string literals; TOKEN_A and TOKEN_B are never the same token)
 MAX_EXPANSIONS_PER_TEMPLATE = 64
 MAX_FEATURES_PER_REPLY = 400
 MAX_LISTED_PROBLEMS = 12
+MAX_NAME_CHARS = 200
+MAX_DESCRIPTION_CHARS = 1000
+"""Names and descriptions from a reply are cut to these lengths: they are echoed into every
+later prompt, the transcript and the model."""
 
 _PLACEHOLDER = re.compile(r"\$\{([A-Za-z_][A-Za-z0-9_]*)\}")
 _QUOTED = re.compile(r"""(['"])\$\{(TOKEN(?:_A|_B)?)\}\1""")
@@ -161,6 +165,11 @@ def parse_reply(text: str) -> list[FeatureSpec]:
         if bad:
             continue
         source = item["source"]
+        if len(source) > MAX_SOURCE_CHARS:
+            problems.append(
+                f"{where}.source is {len(source)} characters; the limit is {MAX_SOURCE_CHARS}"
+            )
+            continue
         unknown = sorted(set(_PLACEHOLDER.findall(source)) - set(PLACEHOLDERS))
         if unknown:
             names = ", ".join("${" + u + "}" for u in unknown)
@@ -169,7 +178,14 @@ def parse_reply(text: str) -> list[FeatureSpec]:
                 + ", ".join("${" + p + "}" for p in PLACEHOLDERS)
             )
             continue
-        specs.append(FeatureSpec(item["id"].strip(), item["name"].strip(), source, description))
+        specs.append(
+            FeatureSpec(
+                _cut(item["id"].strip(), MAX_NAME_CHARS),
+                _cut(item["name"].strip(), MAX_NAME_CHARS),
+                source,
+                _cut(description, MAX_DESCRIPTION_CHARS),
+            )
+        )
     if problems:
         shown = problems[:MAX_LISTED_PROBLEMS]
         more = len(problems) - len(shown)
@@ -179,6 +195,10 @@ def parse_reply(text: str) -> list[FeatureSpec]:
             + (f"; and {more} more" if more > 0 else "")
         )
     return specs
+
+
+def _cut(text: str, limit: int) -> str:
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 # ------------------------------------------------------------------------------ expansion

@@ -79,6 +79,13 @@ class LearnedPolicy:
         _, mixture = self._ready()
         return mixture.choose(self.scores(codes), rng)
 
+    def feature_failures(self) -> tuple[int, str | None]:
+        """How many source-feature evaluations failed or timed out while acting so far (each
+        counted as False), and the first such failure."""
+        if self._engine is None:
+            return 0, None
+        return self._engine.failures, self._engine.first_failure
+
     def with_map(self, use_map: bool = True) -> LearnedPolicy:
         """The same posterior acting by its MAP particle alone (the ablation of Figure 4b)."""
         return LearnedPolicy(
