@@ -564,7 +564,10 @@ def _unit_key(record: dict[str, Any]) -> str:
     from twolip.experiments.units import Unit
 
     fields = ("task", "method", "num_demos", "seed", "generated", "gen_seed", "horizon", "options")
-    return Unit.from_json({k: record[k] for k in fields}).key
+    try:  # a record of some older, impossible unit belongs to no sweep asked for now
+        return Unit.from_json({k: record[k] for k in fields}).key
+    except (KeyError, TwolipError):
+        return ""
 
 
 def cmd_ablate(args: argparse.Namespace) -> int:
@@ -648,12 +651,7 @@ def cmd_transfer(args: argparse.Namespace) -> int:
 def cmd_unit(args: argparse.Namespace) -> int:
     from twolip.experiments.units import Unit, run_unit
 
-    try:
-        unit = Unit.from_json(json.loads(args.unit))
-    except (json.JSONDecodeError, TypeError) as exc:
-        raise CliError(
-            f"expected a unit as JSON (see `twolip curves --list-units`), got: {exc}"
-        ) from None
+    unit = Unit.from_json(safe_io.loads(args.unit, CliError, "the unit JSON"))
     print(json.dumps(run_unit(unit), default=str))
     return 0
 

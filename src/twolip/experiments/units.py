@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from twolip.data import TEST_SPLIT, TRAIN_POOL, choose_demonstrations
+from twolip.errors import TwolipError
 from twolip.evaluation import ActFn, FailureProbe, evaluate
 from twolip.games import get_game
 
@@ -50,13 +51,59 @@ class Unit:
         return data
 
     @classmethod
-    def from_json(cls, data: dict[str, Any]) -> Unit:
+    def from_json(cls, data: Any) -> Unit:
+        """The unit of a JSON object; :class:`UnitError` says which field is wrong."""
+        if not isinstance(data, dict):
+            raise UnitError(f"expected a unit as a JSON object, got a {type(data).__name__}")
+        unknown = sorted(set(data) - set(_UNIT_FIELDS))
+        if unknown:
+            raise UnitError(
+                f"unknown unit field(s) {', '.join(map(repr, unknown))}; expected "
+                + ", ".join(_UNIT_FIELDS)
+            )
+        for name in ("task", "method", "num_demos", "seed"):
+            if name not in data:
+                raise UnitError(f"the unit has no {name!r}")
+        checks = {
+            "task": lambda v: isinstance(v, str),
+            "method": lambda v: isinstance(v, str),
+            "num_demos": lambda v: _int(v) and 1 <= v <= len(TRAIN_POOL),
+            "seed": lambda v: _int(v) and v >= 0,
+            "generated": lambda v: _int(v) and 0 <= v <= 100_000,
+            "gen_seed": lambda v: _int(v) and v >= 0,
+            "horizon": lambda v: _int(v) and 1 <= v <= 100_000,
+            "options": lambda v: isinstance(v, dict),
+        }
+        for name, ok in checks.items():
+            if name in data and not ok(data[name]):
+                raise UnitError(f"unit field {name!r}: bad value {data[name]!r:.80}")
+        get_game(data["task"])  # an unknown task is an UnknownTaskError
         d = dict(data)
         d["options"] = tuple(sorted(dict(d.get("options", {})).items()))
         return cls(**d)
 
     def option(self, name: str, default: Any) -> Any:
         return dict(self.options).get(name, default)
+
+
+class UnitError(TwolipError, ValueError):
+    """A unit description (JSON) that does not describe a unit."""
+
+
+_UNIT_FIELDS = (
+    "task",
+    "method",
+    "num_demos",
+    "seed",
+    "generated",
+    "gen_seed",
+    "horizon",
+    "options",
+)
+
+
+def _int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
 
 
 @dataclass
