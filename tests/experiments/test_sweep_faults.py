@@ -114,10 +114,12 @@ def test_concurrent_sweeps_share_the_units(tmp_path: Path) -> None:
 
 def test_expired_claim_is_taken_over(tmp_path: Path) -> None:
     store = ResultStore(tmp_path / "results.sqlite")
-    assert store.claim("k", "dead-owner", lease_s=0.05)
+    t0 = time.monotonic()
+    assert store.claim("k", "dead-owner", lease_s=3.0)
     assert not store.claim("k", "me")
-    time.sleep(0.1)
+    time.sleep(max(0.0, t0 + 3.1 - time.monotonic()))
     assert store.claim("k", "me")
+    assert not store.claim("k", "dead-owner"), "the new owner holds it now"
 
 
 # ------------------------------------------------------------------------------ damaged files
