@@ -86,7 +86,7 @@ json_values = st.recursive(
 )
 
 
-class _AcceptedError(Exception):
+class _AcceptedError(BaseException):  # not caught by the CLI's bug handler
     """Raised by the stubs: the command accepted its arguments and would now do real work."""
 
 
@@ -100,7 +100,7 @@ def _no_heavy_work(monkeypatch: pytest.MonkeyPatch) -> None:
         "twolip.experiments.main_job.run_main_job",
         "twolip.experiments.sweep.run_sweep",
         "twolip.experiments.units.run_unit",
-        "twolip.learner.featurize_and_filter",
+        "twolip.features.featurize.featurize",
         "twolip.evaluation.evaluate",
     ):
         monkeypatch.setattr(target, stop)

@@ -14,10 +14,10 @@ import pytest
 
 from twolip import safe_io
 from twolip.cli import main
-from twolip.errors import FeatureFileError, ModelFileError, TwolipError
+from twolip.errors import FeatureFileError, ModelFileError, SourceParseError, TwolipError
 from twolip.features.library import FeatureLibrary, source_log_prior
-from twolip.features.sandbox import check_source
-from twolip.features.source_parse import SourceParseError, parse_source
+from twolip.features.source_check import check_source
+from twolip.features.source_parse import parse_source
 from twolip.induction.replies import ReplyError, read_reply
 from twolip.policy.learned import LearnedPolicy
 

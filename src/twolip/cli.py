@@ -1,4 +1,5 @@
-"""The ``twolip`` command line. Bad arguments and bad files exit with status 2 and one message."""
+"""The ``twolip`` command line. Bad arguments and bad files exit with status 2 and one message;
+anything else is a bug and says so (see :func:`main`)."""
 
 from __future__ import annotations
 
@@ -15,13 +16,10 @@ from typing import Any
 import numpy as np
 
 from twolip import safe_io
-from twolip.errors import TwolipError
+from twolip.errors import TwolipError, UsageError
+from twolip.llm.config import DEFAULT_MODEL
 
 DEFAULT_PROGRAMS = 2000
-
-
-class CliError(TwolipError):
-    """A command-line usage problem found after parsing."""
 
 
 def _parse_ids(text: str) -> list[int]:
@@ -159,7 +157,9 @@ def _llm_configured(args: argparse.Namespace) -> bool:
 def _resolve_proposer(args: argparse.Namespace) -> str:
     if args.proposer is not None:
         if args.proposer == "dsl" and args.features is not None:
-            raise CliError("--proposer dsl enumerates the grammar; it cannot start from --features")
+            raise UsageError(
+                "--proposer dsl enumerates the grammar; it cannot start from --features"
+            )
         return str(args.proposer)
     if args.programs is not None:
         return "dsl"
@@ -174,7 +174,7 @@ def _demo_ids(args: argparse.Namespace, default_count: int) -> list[int]:
     if args.demos is not None:
         bad = [i for i in args.demos if not 0 <= i < 20]
         if bad:
-            raise CliError(f"--demos: no canonical instance {bad[0]}; expected numbers 0..19")
+            raise UsageError(f"--demos: no canonical instance {bad[0]}; expected numbers 0..19")
         held_out = [i for i in args.demos if i >= 10]
         if held_out:
             print(
@@ -200,20 +200,16 @@ def _setup_learning(
     args: argparse.Namespace, demo_ids: list[int], out_dir: Path | None
 ) -> LearningSetup:
     """Settings, starting library and proposer from the command line."""
-    from twolip.data import collect_demonstrations
+    from twolip.data import DatasetSettings, collect_demonstrations
     from twolip.features.library import FeatureLibrary
     from twolip.games import get_game
     from twolip.learner import PolicyLearner
     from twolip.pipeline import LearnSettings
 
     which = _resolve_proposer(args)
-    learner = PolicyLearner(
-        num_particles=args.particles,
-        negatives=args.negatives,
-        num_negatives=args.num_negatives,
-        weights=args.weights,
-        seed=args.seed,
-        workers=args.workers,
+    learner = PolicyLearner(num_particles=args.particles, seed=args.seed)
+    dataset = DatasetSettings(
+        negatives=args.negatives, num_negatives=args.num_negatives, weights=args.weights
     )
     settings = LearnSettings(
         proposer="guided" if which == "none" else which,  # type: ignore[arg-type]
@@ -222,17 +218,20 @@ def _setup_learning(
         queries=args.queries,
         repair=which != "none",
         guided_strategies=args.strategies or LearnSettings.guided_strategies,
+        dataset=dataset,
+        workers=args.workers,
         learner=learner,
     )
     library = FeatureLibrary.load(args.features) if args.features is not None else None
     proposer = client = None
     if which == "llm":
-        from twolip.induction.llm import LLMClient, LLMConfig
         from twolip.induction.llm_proposer import LLMProposer
+        from twolip.llm.client import LLMClient
+        from twolip.llm.config import LLMConfig
 
         client = LLMClient(
             LLMConfig(
-                model=args.model or "gpt-4.1",
+                model=args.model or DEFAULT_MODEL,
                 base_url=args.base_url,
                 api_key_env=args.api_key_env,
                 seed=args.seed,
@@ -354,7 +353,7 @@ def _instances(args: argparse.Namespace, task: str) -> tuple[str, list[int], lis
     if args.instances is not None:
         inst = load_instances(args.instances)
         if inst.task != task:
-            raise CliError(
+            raise UsageError(
                 f"{args.instances} holds {inst.task} instances but the model is for {task}"
             )
         return str(args.instances), inst.ids, inst.codes
@@ -430,15 +429,15 @@ def cmd_show(args: argparse.Namespace) -> int:
 # ---------------------------------------------------------------------- features check
 def cmd_features_check(args: argparse.Namespace) -> int:
     from twolip.data import build_dataset, collect_demonstrations
+    from twolip.features.featurize import featurize
     from twolip.features.library import FeatureLibrary
     from twolip.games import get_game
-    from twolip.learner import featurize_and_filter
 
     game = get_game(args.task)
     library = FeatureLibrary.load(args.file)
     demos = collect_demonstrations(game, args.demos)
     data = build_dataset(game, demos)
-    result = featurize_and_filter(game, data, library, workers=args.workers)
+    result = featurize(game, data, library, workers=args.workers)
     for v in result.verdicts:
         print(v)
     c = result.collisions
@@ -486,7 +485,7 @@ def _llm_options(args: argparse.Namespace) -> dict[str, Any]:
     if not (args.base_url or args.model or args.offline):
         return {}
     opts: dict[str, Any] = {
-        "llm_model": args.model or "gpt-4.1",
+        "llm_model": args.model or DEFAULT_MODEL,
         "llm_api_key_env": args.api_key_env,
     }
     if args.base_url:
@@ -651,7 +650,7 @@ def cmd_transfer(args: argparse.Namespace) -> int:
 def cmd_unit(args: argparse.Namespace) -> int:
     from twolip.experiments.units import Unit, run_unit
 
-    unit = Unit.from_json(safe_io.loads(args.unit, CliError, "the unit JSON"))
+    unit = Unit.from_json(safe_io.loads(args.unit, UsageError, "the unit JSON"))
     print(json.dumps(run_unit(unit), default=str))
     return 0
 
@@ -767,7 +766,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    # names, sources and messages from untrusted features reach the terminal escaped
+    """Run one command. A :class:`~twolip.errors.TwolipError` (bad input, a bad file, an
+    unreachable LLM) is one line and exit 2, as are argument errors (argparse); anything else is
+    a bug: one line naming a log file that holds the traceback, exit 1, or the traceback itself
+    with ``TWOLIP_DEBUG=1``. Names, sources and messages from untrusted features reach the
+    terminal escaped."""
     with safe_io.terminal_safe_output():
         return _main(argv)
 
@@ -781,14 +784,30 @@ def _main(argv: Sequence[str] | None) -> int:
     except TwolipError as exc:
         print(f"twolip: error: {exc}", file=sys.stderr)
         return 2
-    except ValueError as exc:
-        if os.environ.get("TWOLIP_DEBUG"):
-            raise
-        print(f"twolip: error: {exc}", file=sys.stderr)
-        return 2
     except KeyboardInterrupt:
         print("twolip: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:
+        if os.environ.get("TWOLIP_DEBUG"):
+            raise
+        log = _crash_log()
+        print(
+            f"twolip: internal error ({type(exc).__name__}: {exc}); this is a bug, the "
+            f"traceback is in {log} (rerun with TWOLIP_DEBUG=1 to see it here)",
+            file=sys.stderr,
+        )
+        return 1
+
+
+def _crash_log() -> str:
+    """Write the current exception's traceback to a fresh file; its path."""
+    import tempfile
+    import traceback
+
+    fd, path = tempfile.mkstemp(prefix="twolip-crash-", suffix=".log")
+    with os.fdopen(fd, "w", encoding="utf-8") as fh:
+        fh.write(traceback.format_exc())
+    return path
 
 
 if __name__ == "__main__":

@@ -20,7 +20,7 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, TextIO
 
-from twolip.errors import TwolipError
+from twolip.errors import OutputError, TwolipError
 
 MAX_FILE_BYTES = 64 * 1024 * 1024
 """Largest file read (64 MiB): a learned model with thousands of features is a few MB."""
@@ -31,10 +31,6 @@ MAX_JSON_DEPTH = 64
 
 MAX_JSON_INT = 10**300
 """Integers beyond this cannot become floats (``float(10**400)`` raises OverflowError)."""
-
-
-class OutputError(TwolipError, OSError):
-    """An output path that cannot be written (a directory, no permission, a missing device)."""
 
 
 def read_text(

@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 
 from twolip.cli import main
-from twolip.experiments.store import ResultStoreError
-from twolip.experiments.sweep import ResultStore, SweepError, grid_units, run_sweep
+from twolip.errors import ResultStoreError, SweepError
+from twolip.experiments.sweep import ResultStore, grid_units, run_sweep
 from twolip.experiments.units import MethodOutput, Unit, register_method
 
 RUNS: Counter[str] = Counter()

@@ -9,8 +9,10 @@ from pathlib import Path
 import pytest
 
 from tests.llm_server import FakeOpenAIServer
-from twolip.induction.cache import ResponseCache
-from twolip.induction.llm import LLMClient, LLMConfig, LLMConnectionError
+from twolip.errors import LLMConnectionError
+from twolip.llm.cache import ResponseCache
+from twolip.llm.client import LLMClient
+from twolip.llm.config import LLMConfig
 
 HELLO = [{"role": "user", "content": "Write a feature."}]
 

@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from twolip import safe_io
-from twolip.errors import TwolipError
+from twolip.errors import ResultStoreError
 
 if TYPE_CHECKING:
     from twolip.experiments.units import Unit
@@ -42,10 +42,6 @@ CREATE TABLE IF NOT EXISTS claims (
 LEASE_SECONDS = 900.0
 """How long a claim holds without renewal; a sweep renews its claims every minute or so."""
 _MAGIC = b"SQLite format 3\x00"
-
-
-class ResultStoreError(TwolipError):
-    """A results database that cannot be used: damaged, not a database, or holding bad records."""
 
 
 def new_owner() -> str:

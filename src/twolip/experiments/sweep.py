@@ -20,7 +20,7 @@ from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExe
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
-from twolip.errors import TwolipError
+from twolip.errors import SweepError
 from twolip.experiments.store import LEASE_SECONDS, ResultStore, ResultStoreError, new_owner
 from twolip.experiments.units import METHODS, RUNNERS, Unit, run_unit
 
@@ -41,10 +41,6 @@ INFRA_RETRIES = 2
 MAX_JOBS = 256
 """Upper bound of local worker processes, whatever ``jobs`` asks for."""
 _RENEW_SECONDS = 60.0
-
-
-class SweepError(TwolipError, ValueError):
-    """A sweep that cannot be set up as asked (unknown method, impossible demonstration count)."""
 
 
 class SweepRecords(list[dict[str, Any]]):

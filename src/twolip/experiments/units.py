@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from twolip.data import TEST_SPLIT, TRAIN_POOL, choose_demonstrations
-from twolip.errors import TwolipError
+from twolip.errors import UnitError
 from twolip.evaluation import ActFn, FailureProbe, evaluate
 from twolip.games import get_game
 
@@ -86,10 +86,6 @@ class Unit:
         return dict(self.options).get(name, default)
 
 
-class UnitError(TwolipError, ValueError):
-    """A unit description (JSON) that does not describe a unit."""
-
-
 _UNIT_FIELDS = (
     "task",
     "method",
@@ -130,7 +126,7 @@ def _twolip(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     else:
         settings = LearnSettings(proposer="guided", rounds=int(unit.option("rounds", 8)))
     settings.learner.seed = unit.seed
-    settings.learner.workers = 1
+    settings.workers = 1
     result = learn_policy(unit.task, demo_ids, settings)
     policy = result.policy.with_map(bool(unit.option("use_map", False)))
     induced = result.induced
@@ -156,12 +152,13 @@ def _llm_client(unit: Unit) -> Any:
     from the environment (never stored in a record)."""
     from pathlib import Path
 
-    from twolip.induction.llm import LLMClient, LLMConfig
+    from twolip.llm.client import LLMClient
+    from twolip.llm.config import DEFAULT_MODEL, LLMConfig
 
     cache = unit.option("llm_cache", None)
     return LLMClient(
         LLMConfig(
-            model=str(unit.option("llm_model", "gpt-4.1")),
+            model=str(unit.option("llm_model", DEFAULT_MODEL)),
             base_url=unit.option("llm_base_url", None),
             api_key_env=str(unit.option("llm_api_key_env", "OPENAI_API_KEY")),
             seed=unit.seed,
@@ -181,7 +178,7 @@ def _twolip_llm(unit: Unit, demo_ids: list[int]) -> MethodOutput:
         demos = collect_demonstrations(get_game(unit.task), demo_ids)
         settings = LearnSettings(proposer="llm", rounds=int(unit.option("rounds", 8)))
         settings.learner.seed = unit.seed
-        settings.learner.workers = 1
+        settings.workers = 1
         result = learn_policy(
             unit.task, demo_ids, settings, proposer=LLMProposer(client, demos, seed=unit.seed)
         )
@@ -203,7 +200,7 @@ def _twolip_llm(unit: Unit, demo_ids: list[int]) -> MethodOutput:
 def _cap(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     from twolip.baselines.cap import CaPPolicy
     from twolip.data import collect_demonstrations
-    from twolip.features.sandbox import SandboxLimits
+    from twolip.features.workers import SandboxLimits
 
     client = _llm_client(unit)
     game = get_game(unit.task)
@@ -246,11 +243,11 @@ def _transfer(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     source = str(unit.option("source", "ReachForTheStar"))
     induce = LearnSettings(proposer="guided")
     induce.learner.seed = unit.seed
-    induce.learner.workers = 1
+    induce.workers = 1
     library = learn_policy(source, demo_ids, induce).policy.library
     reuse = LearnSettings(proposer="guided", repair=False)
     reuse.learner.seed = unit.seed
-    reuse.learner.workers = 1
+    reuse.workers = 1
     result = learn_policy(unit.task, demo_ids, reuse, library=library)
     return MethodOutput(
         act=result.policy.act,

@@ -16,9 +16,13 @@ import numpy as np
 import numpy.typing as npt
 
 from twolip.data import ContrastiveDataset
-from twolip.features.dsl import Program, ProgramEvaluator, parse_program
+from twolip.features.dsl.compiler import ProgramEvaluator
+from twolip.features.dsl.parser import parse_program
+from twolip.features.dsl.syntax import Program
 from twolip.features.library import Feature, FeatureLibrary
-from twolip.features.sandbox import FeatureSandbox, SandboxLimits, check_source
+from twolip.features.sandbox import FeatureSandbox
+from twolip.features.source_check import check_source
+from twolip.features.workers import SandboxLimits
 from twolip.games import CodeGrid, Game
 
 BoolMatrix = npt.NDArray[np.bool_]
@@ -50,9 +54,8 @@ class FeatureEngine:
             check = check_source(self.library[i].source)
             if not check.ok:
                 self._static_errors[i] = str(check.reason)
-        self._limits = limits or SandboxLimits()
-        self._workers = workers
-        self._sandbox: FeatureSandbox | None = None
+        self._sandbox = FeatureSandbox(limits or SandboxLimits(), workers=workers)
+        """Starts its workers on the first source feature it evaluates, never before."""
         self.failures = 0
         """Source-feature evaluations that failed or timed out in :meth:`masks` (each counted
         False); the evaluation reads it per episode and warns."""
@@ -66,18 +69,8 @@ class FeatureEngine:
         self.close()
 
     def close(self) -> None:
-        if self._sandbox is not None:
-            self._sandbox.close()
-            self._sandbox = None
-
-    def _box(self) -> FeatureSandbox:
-        if self._sandbox is None:
-            self._sandbox = FeatureSandbox(self._limits, workers=self._workers)
-        return self._sandbox
-
-    @property
-    def log_priors(self) -> npt.NDArray[np.float64]:
-        return np.array([f.log_prior for f in self.library], dtype=np.float64)
+        """Stop the sandbox's workers (idempotent); the engine cannot be used afterwards."""
+        self._sandbox.close()
 
     # ------------------------------------------------------------------ evaluation
     def matrix(self, data: ContrastiveDataset) -> tuple[BoolMatrix, list[str | None]]:
@@ -99,7 +92,7 @@ class FeatureEngine:
             grids = [self.game.decode(c) for c in data.states]
             actions = [data.cells[data.rows_of_state(s)] for s in range(len(data.states))]
             order = np.concatenate([data.rows_of_state(s) for s in range(len(data.states))])
-            outcomes = self._box().evaluate(
+            outcomes = self._sandbox.evaluate(
                 [self.library[i].source for i in runnable], grids, actions
             )
             for i, out in zip(runnable, outcomes, strict=True):
@@ -120,7 +113,7 @@ class FeatureEngine:
             out[self._dsl_idx] = self._dsl.masks(codes)
         runnable = [i for i in self._src_idx if i not in self._static_errors]
         if runnable:
-            outcomes = self._box().evaluate_grid(
+            outcomes = self._sandbox.evaluate_grid(
                 [self.library[i].source for i in runnable], self.game.decode(codes)
             )
             for i, res in zip(runnable, outcomes, strict=True):

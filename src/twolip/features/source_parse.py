@@ -13,20 +13,12 @@ import ast
 import warnings
 from functools import lru_cache
 
-from twolip.errors import TwolipError
+from twolip.errors import SourceParseError
 
 MAX_SOURCE_CHARS = 20_000
 MAX_AST_NODES = 5_000
 MAX_AST_DEPTH = 100
 """Nesting beyond this could overflow the C stack of the compiler; real features stay far below."""
-
-
-class SourceParseError(TwolipError, ValueError):
-    """A source that cannot be parsed safely; ``reason`` says why, for the feature's verdict."""
-
-    def __init__(self, reason: str) -> None:
-        super().__init__(reason)
-        self.reason = reason
 
 
 def parse_source(

@@ -15,14 +15,16 @@ from typing import Any, ClassVar
 import numpy as np
 import numpy.typing as npt
 
-from twolip.errors import InvalidActionError, InvalidGridError
-
-Action = tuple[int, int]
-CodeGrid = npt.NDArray[np.int8]
-TokenGrid = npt.NDArray[np.object_]
-
-MAX_SIDE = 64
-"""Largest grid side accepted anywhere (instance files, the gymnasium env, generators)."""
+from twolip.errors import (
+    ExpertError,
+    InvalidActionError,
+    InvalidGridError,
+    InvalidSettingsError,
+    UnsupportedStateError,
+)
+from twolip.games.grids import MAX_SIDE, Action, CodeGrid, TokenGrid
+from twolip.games.render import render_codes
+from twolip.games.rollout import DEFAULT_HORIZON, rollout_codes
 
 SYMBOLS: dict[str, str] = {
     "empty": ".",
@@ -67,6 +69,15 @@ class Game(ABC):
     """True when a built-in opponent replies inside ``step`` (TwoPileNim, CheckmateTactic, Chase)."""
     required_pieces: ClassVar[dict[str, tuple[int, int | None]]] = {}
     """Token -> (min count, max count or None) that every valid state of the task satisfies."""
+    dsl_values: ClassVar[tuple[str, ...] | None] = None
+    """The original's DSL VALUE list (``env_settings.get_object_types``, None omitted), which
+    fixes the oracle DSL's enumeration order: it differs from the token order for Chase and
+    ReachForTheStar, and CheckmateTactic's lacks ``highlighted_black_king``. None: the tokens."""
+
+    @property
+    def dsl_tokens(self) -> tuple[str, ...]:
+        """The tokens in the order the oracle DSL enumerates them (see :attr:`dsl_values`)."""
+        return self.dsl_values if self.dsl_values is not None else self.tokens
 
     def __init__(self) -> None:
         self.code: dict[str, int] = {tok: i for i, tok in enumerate(self.tokens)}
@@ -98,14 +109,11 @@ class Game(ABC):
     def draw_codes(self, rng: np.random.Generator) -> CodeGrid | None:
         """One random layout of the task's generator, or None when the draw does not fit."""
 
-    def solves_codes(self, codes: CodeGrid, horizon: int = 200) -> bool:
+    def solves_codes(self, codes: CodeGrid, horizon: int = DEFAULT_HORIZON) -> bool:
         """Whether the expert wins ``codes`` within ``horizon`` steps (its errors count as no).
 
         Games with a faster byte-level rollout override this.
         """
-        from twolip.errors import ExpertError, UnsupportedStateError
-        from twolip.games.rollout import rollout_codes
-
         try:
             return rollout_codes(self, codes, self.expert_codes, horizon=horizon).success
         except (ExpertError, UnsupportedStateError):
@@ -223,7 +231,7 @@ class Game(ABC):
     def generate(self, n: int, seed: int) -> list[TokenGrid]:
         """``n`` fresh instances, deterministic per ``seed``, each solvable by the expert."""
         if n < 0:
-            raise ValueError(f"n must be >= 0, got {n}")
+            raise InvalidSettingsError(f"n must be >= 0, got {n}")
         return [self.decode(c) for c in self.generate_codes(n, np.random.default_rng(seed))]
 
     def to_text(self, grid: Any) -> str:
@@ -238,8 +246,6 @@ class Game(ABC):
 
     def render(self, grid: Any, action: Action | None = None) -> npt.NDArray[np.uint8]:
         """An RGB image (``uint8``, H x W x 3) of the grid, with the clicked cell outlined."""
-        from twolip.games.render import render_codes
-
         codes = grid if _is_code_grid(grid) else self.encode(grid)
         return render_codes(self.tokens, codes, action)
 

@@ -19,7 +19,8 @@ from typing import ClassVar
 import numpy as np
 
 from twolip.errors import ExpertError, UnsupportedStateError
-from twolip.games.base import MAX_SIDE, SYMBOLS, Action, CodeGrid, Game
+from twolip.games.base import SYMBOLS, Game
+from twolip.games.grids import MAX_SIDE, Action, CodeGrid
 
 EMPTY, TARGET, AGENT, DRAWN, WALL, LEFT, RIGHT, UP, DOWN = range(9)
 _TOKENS = (
@@ -318,6 +319,17 @@ class Chase(Game):
 
     name = "Chase"
     tokens = _TOKENS
+    dsl_values: ClassVar[tuple[str, ...] | None] = (
+        "empty",
+        "target",
+        "agent",
+        "wall",
+        "drawn",
+        "left_arrow",
+        "right_arrow",
+        "up_arrow",
+        "down_arrow",
+    )
     versus_computer = True
     rules = (
         "You are the agent and must catch the rabbit (target). Clicking an arrow cell moves the "

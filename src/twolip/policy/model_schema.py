@@ -75,7 +75,7 @@ def check_model(data: Any, where: str) -> None:
 
 
 def _check_features(features: list[Any], task: str, bad: Any, where: str) -> None:
-    from twolip.features.dsl import parse_program
+    from twolip.features.dsl.parser import parse_program
 
     tokens = get_game(task).tokens
     for k, item in enumerate(features):
@@ -84,9 +84,9 @@ def _check_features(features: list[Any], task: str, bad: Any, where: str) -> Non
         prior = item.get("log_prior")
         if prior is not None and (not _is_number(prior) or math.isnan(prior) or prior > 0):
             raise bad(f"features[{k}].log_prior", "a number <= 0 (a log probability)", prior)
-        if item.get("kind") == "dsl":
+        if item.get("kind") == "dsl" and isinstance(item.get("source"), str):
             try:
-                parse_program(item.get("source"), tokens)  # type: ignore[arg-type]
+                parse_program(str(item.get("source")), tokens)
             except TwolipError as exc:
                 raise ModelFileError(
                     f"{where}: field features[{k}].source: expected a DSL program of {task}: {exc}"
