@@ -216,7 +216,7 @@ def test_good_model_still_loads(model_file: Path) -> None:
 
 
 # ------------------------------------------------------------------------------ outputs
-@pytest.mark.parametrize("out", ["/proc/x/model.json", "{dir}", ""])
+@pytest.mark.parametrize("out", ["/proc/x/model.json", "{dir}"])
 def test_unwritable_out_for_learn_and_export(
     out: str, model_file: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -231,3 +231,38 @@ def test_unwritable_out_for_learn_and_export(
 def test_output_error_is_a_twolip_error(tmp_path: Path) -> None:
     with pytest.raises(TwolipError, match="directory"):
         safe_io.write_text(tmp_path, "x", "model")
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["curves", "--tasks", "TwoPileNim", "--methods", "fcn", "--demos", "1", "--seeds", "1"],
+        ["ablate", "--tasks", "TwoPileNim", "--demos", "1", "--seeds", "1"],
+        ["run", "TwoPileNim", "--demos", "0", "--programs", "20", "--quiet"],
+    ],
+    ids=["curves", "ablate", "run"],
+)
+@pytest.mark.parametrize("out", ["/proc/x", "{file}"], ids=["proc", "a-file"])
+def test_unwritable_out_folder(
+    argv: list[str], out: str, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    a_file = tmp_path / "plain.txt"
+    a_file.write_text("not a folder")
+    assert main([*argv, "--out", out.format(file=a_file)]) == 2
+    assert "cannot" in _one_error(capsys)
+    assert a_file.read_text() == "not a folder"
+
+
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["learn", "TwoPileNim", "--out"],
+        ["curves", "--out"],
+        ["run", "--out"],
+        ["features", "export", "m.json", "-o"],
+    ],
+)
+def test_empty_out_is_refused(command: list[str]) -> None:
+    with pytest.raises(SystemExit) as info:
+        main([*command, ""])
+    assert info.value.code == 2

@@ -54,6 +54,12 @@ def _positive(text: str) -> int:
     return n
 
 
+def _out_path(text: str) -> Path:
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a path, got an empty string")
+    return Path(text)
+
+
 def _seconds(text: str) -> float:
     try:
         value = float(text)
@@ -677,7 +683,9 @@ def add_sweep_options(p: argparse.ArgumentParser, demos: str = "1,2,3,4,5,10") -
         action="store_true",
         help="run again the units whose method failed (their error records are replaced)",
     )
-    p.add_argument("--out", type=Path, required=True, help="results folder (results.sqlite inside)")
+    p.add_argument(
+        "--out", type=_out_path, required=True, help="results folder (results.sqlite inside)"
+    )
     p.add_argument("--quiet", action="store_true")
     llm = p.add_argument_group("LLM methods (twolip-llm, cap, vlm)")
     llm.add_argument("--base-url", help="OpenAI-compatible endpoint")
@@ -699,7 +707,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("learn", help="learn a policy from expert demonstrations")
     p.add_argument("task", choices=TASKS)
     add_learning_options(p)
-    p.add_argument("--out", type=Path, help="where to write the model (JSON)")
+    p.add_argument("--out", type=_out_path, help="where to write the model (JSON)")
     p.set_defaults(func=cmd_learn)
 
     p = sub.add_parser("run", help="the main job: learn, evaluate, print the rule, write a report")
@@ -707,7 +715,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_learning_options(p)
     p.add_argument("--generated", type=int, default=100, help="generated held-out instances")
     p.add_argument("--gen-seed", type=int, default=2026)
-    p.add_argument("--out", type=Path, help="output folder (default runs/<task>-<time>)")
+    p.add_argument("--out", type=_out_path, help="output folder (default runs/<task>-<time>)")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("curves", help="success vs demonstrations for several methods (Figure 3)")
@@ -760,7 +768,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.set_defaults(func=cmd_features_check)
     e = fsub.add_parser("export", help="write a learned policy's feature library to a file")
     e.add_argument("model", type=Path)
-    e.add_argument("-o", "--output", type=Path, required=True)
+    e.add_argument("-o", "--output", type=_out_path, required=True)
     e.set_defaults(func=cmd_features_export)
     return parser
 

@@ -279,3 +279,9 @@ def test_evaluate_counts_wasted_steps(tmp_path: Path, demos: list[Demonstration]
     assert not episode.success
     assert (episode.steps, episode.wasted) == (4, 4)
     assert policy.off_grid_replies == 4
+
+
+def test_parse_click_survives_deeply_nested_json() -> None:
+    deep = "[" * 100_000 + "]" * 100_000
+    assert parse_click(deep) is None
+    assert parse_click('{"a": ' + deep + '} then {"row": 1, "col": 2}') == (1, 2)

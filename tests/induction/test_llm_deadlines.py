@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from tests.llm_server import FakeOpenAIServer
-from twolip.errors import LLMConnectionError
+from twolip.errors import LLMConnectionError, LLMResponseError
 from twolip.llm.cache import ResponseCache
 from twolip.llm.client import LLMClient
 from twolip.llm.config import LLMConfig
@@ -80,3 +80,19 @@ def test_absurd_usage_counts_do_not_overflow_the_cache(
         assert len(cache) == 1
     with LLMClient(config) as again:
         assert again.complete(HELLO).cached
+
+
+@pytest.mark.parametrize(
+    "raw",
+    ["[" * 100_000 + "]" * 100_000, '{"choices": ' + "[" * 100_000 + "]" * 100_000 + "}"],
+    ids=["deep-body", "deep-choices"],
+)
+def test_deeply_nested_http_body_is_a_malformed_reply(
+    raw: str, silent_server: FakeOpenAIServer, tmp_path: Path
+) -> None:
+    silent_server.script([{"raw": raw}])
+    with (
+        LLMClient(_config(silent_server, tmp_path)) as client,
+        pytest.raises(LLMResponseError, match="malformed reply"),
+    ):
+        client.complete(HELLO)

@@ -123,7 +123,7 @@ def parse_click(text: str) -> Action | None:
         stripped = chunk.strip()
         try:
             whole = json.loads(stripped)
-        except ValueError:
+        except (ValueError, RecursionError):  # RecursionError: JSON nested thousands deep
             whole = None
         found = _from_object(whole)
         if found is not None:
@@ -131,7 +131,7 @@ def parse_click(text: str) -> Action | None:
         for match in reversed(list(_OBJECT.finditer(stripped))):
             try:
                 obj = json.loads(match.group(0))
-            except ValueError:
+            except (ValueError, RecursionError):
                 continue
             found = _from_object(obj)
             if found is not None:

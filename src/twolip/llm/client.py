@@ -200,7 +200,7 @@ class LLMClient:
                 sdk = self._sdk()  # the stuck one was closed; later attempts use a fresh one
             except openai.APIError as exc:
                 failure = self._classify(exc)
-            except ValueError as exc:  # a 200 whose body is not JSON / not a chat.completion
+            except (ValueError, RecursionError) as exc:  # a 200 that is no chat.completion JSON
                 with self._state.lock:
                     self.usage.failures += 1
                 raise LLMResponseError(
