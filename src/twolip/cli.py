@@ -470,7 +470,12 @@ def _sweep(args: argparse.Namespace, units: list[Any], say: Reporter) -> list[di
                 say(f"unit {unit.key} failed: {record.get('error')}")
 
         ran = run_sweep(
-            todo, store, jobs=args.jobs, on_result=on_result, retry_errors=args.retry_errors
+            todo,
+            store,
+            jobs=args.jobs,
+            on_result=on_result,
+            retry_errors=args.retry_errors,
+            unit_timeout_s=args.unit_timeout,
         )
     for unit, why in ran.unfinished:
         print(f"twolip: warning: unit {unit.key} not finished: {why}", file=sys.stderr)
@@ -677,6 +682,11 @@ def add_sweep_options(p: argparse.ArgumentParser, demos: str = "1,2,3,4,5,10") -
         type=_positive,
         default=os.cpu_count() or 1,
         help="worker processes (at most the number of units to run, and 256)",
+    )
+    p.add_argument(
+        "--unit-timeout",
+        type=_seconds,
+        help="seconds one unit may run; a unit past it is stopped and left for a rerun",
     )
     p.add_argument(
         "--retry-errors",

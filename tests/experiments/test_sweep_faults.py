@@ -82,6 +82,19 @@ def test_killed_worker_is_retried_in_the_same_run(tmp_path: Path) -> None:
     assert all(r["status"] == "ok" for r in store.records())
 
 
+def test_a_unit_past_its_timeout_is_stopped_and_left_unfinished(tmp_path: Path) -> None:
+    store = ResultStore(tmp_path / "results.sqlite")
+    slow = _units("test-counted", 1, sleep=60.0, tag="slow")
+    quick = _units("test-counted", 3, tag="quick")
+    t0 = time.perf_counter()
+    ran = run_sweep(slow + quick, store, jobs=2, unit_timeout_s=2.0)
+    assert time.perf_counter() - t0 < 30, "the slow unit was not stopped"
+    assert [u for u, _ in ran.unfinished] == slow
+    assert "unit timeout" in ran.unfinished[0][1]
+    assert sorted(r["seed"] for r in store.records()) == [0, 1, 2], "the quick units all ran"
+    assert all(r["status"] == "ok" for r in store.records())
+
+
 def test_method_errors_are_records_and_rerun_on_request(tmp_path: Path) -> None:
     store = ResultStore(tmp_path / "results.sqlite")
     units = _units("test-counted", 2, fail=True)

@@ -81,78 +81,159 @@ def run_sweep(
     retry_errors: bool = False,
     infra_retries: int = INFRA_RETRIES,
     lease_s: float = LEASE_SECONDS,
+    unit_timeout_s: float | None = None,
 ) -> SweepRecords:
     """Run every unit not yet in ``store``; returns the records of this call's units.
 
     ``jobs`` is clamped to ``1..min(len(units), MAX_JOBS)``. At most that many units are
-    claimed and in flight at a time, so concurrent sweeps interleave.
+    claimed and in flight at a time, so concurrent sweeps interleave. A unit running longer than
+    ``unit_timeout_s`` is stopped (with the local pool: its workers are killed and the other
+    units in flight retried) and left unfinished.
     """
     out = SweepRecords()
     done = store.done(retry_errors=retry_errors)
     todo = [u for u in units if u.key not in done]
     if not todo:
         return out
-    jobs = max(1, min(int(jobs), len(todo), MAX_JOBS))
-    owner = new_owner()
-    own = executor is None
-    pool: Executor = executor or _pool(jobs)
-    queue = list(reversed(todo))
-    failures: dict[str, int] = {}
-    running: dict[Future[dict[str, Any]], tuple[Unit, Executor]] = {}
-    skipped: list[Unit] = []
-    renewed = time.monotonic()
+    sweep = _Sweep(
+        store,
+        executor,
+        max(1, min(int(jobs), len(todo), MAX_JOBS)),
+        retry_errors=retry_errors,
+        infra_retries=infra_retries,
+        lease_s=lease_s,
+        unit_timeout_s=unit_timeout_s,
+    )
     try:
-        while queue or running:
-            while queue and len(running) < jobs:
-                unit = queue.pop()
-                if not store.claim(unit.key, owner, retry_errors=retry_errors, lease_s=lease_s):
-                    skipped.append(unit)
-                    continue
-                try:
-                    fut = pool.submit(run_unit, unit)
-                except BrokenProcessPool:  # broke before we saw a failed future: replace it
-                    if not own:
-                        raise
-                    pool.shutdown(wait=False, cancel_futures=True)
-                    pool = _pool(jobs)
-                    fut = pool.submit(run_unit, unit)
-                running[fut] = (unit, pool)
-            if not running:
+        sweep.run(todo, out, on_result)
+    finally:
+        sweep.close()
+    others = store.claimed_by_others([u.key for u in sweep.skipped], sweep.owner)
+    out.elsewhere.extend(u for u in sweep.skipped if u.key in others)
+    return out
+
+
+class _Sweep:
+    """The state of one ``run_sweep`` call: the pool, the claimed units in flight, retries."""
+
+    def __init__(
+        self,
+        store: ResultStore,
+        executor: Executor | None,
+        jobs: int,
+        *,
+        retry_errors: bool,
+        infra_retries: int,
+        lease_s: float,
+        unit_timeout_s: float | None,
+    ) -> None:
+        self.store = store
+        self.own = executor is None
+        self.jobs = jobs
+        self.pool: Executor = executor or _pool(jobs)
+        self.retry_errors = retry_errors
+        self.infra_retries = infra_retries
+        self.lease_s = lease_s
+        self.timeout = unit_timeout_s
+        self.owner = new_owner()
+        self.running: dict[Future[dict[str, Any]], tuple[Unit, Executor, float]] = {}
+        self.failures: dict[str, int] = {}
+        self.skipped: list[Unit] = []
+
+    def run(
+        self,
+        todo: list[Unit],
+        out: SweepRecords,
+        on_result: Callable[[Unit, dict[str, Any]], None] | None,
+    ) -> None:
+        queue = list(reversed(todo))
+        renewed = time.monotonic()
+        while queue or self.running:
+            while queue and len(self.running) < self.jobs:
+                self.submit(queue.pop())
+            if not self.running:
                 break
-            finished, _ = wait(running, timeout=_RENEW_SECONDS, return_when=FIRST_COMPLETED)
+            finished, _ = wait(self.running, timeout=self.wait_s(), return_when=FIRST_COMPLETED)
             if time.monotonic() - renewed > _RENEW_SECONDS:
-                store.renew([u.key for u, _ in running.values()], owner, lease_s)
+                keys = [u.key for u, _, _ in self.running.values()]
+                self.store.renew(keys, self.owner, self.lease_s)
                 renewed = time.monotonic()
             broken = False
             for fut in finished:
-                unit, used = running.pop(fut)
+                unit, used, _ = self.running.pop(fut)
                 try:
                     record = fut.result()
                 except Exception as exc:  # run_unit never raises: this is the machine's failure
-                    broken |= isinstance(exc, BrokenProcessPool) and used is pool
-                    failures[unit.key] = failures.get(unit.key, 0) + 1
-                    if failures[unit.key] <= infra_retries:
-                        queue.append(unit)  # try it again (keeps its claim)
-                    else:
-                        store.release(unit.key, owner)
-                        out.unfinished.append((unit, _infra_reason(exc)))
+                    broken |= isinstance(exc, BrokenProcessPool) and used is self.pool
+                    self.failed(unit, _infra_reason(exc), queue, out)
                     continue
-                store.put(unit, record)
-                store.release(unit.key, owner)
+                self.store.put(unit, record)
+                self.store.release(unit.key, self.owner)
                 out.append(record)
                 if on_result is not None:
                     on_result(unit, record)
-            if broken and own:  # every future of a broken pool fails: start a fresh one
-                pool.shutdown(wait=False, cancel_futures=True)
-                pool = _pool(jobs)
-    finally:
-        for unit, _ in running.values():
-            store.release(unit.key, owner)
-        if own:
-            pool.shutdown(cancel_futures=True)
-    others = store.claimed_by_others([u.key for u in skipped], owner)
-    out.elsewhere.extend(u for u in skipped if u.key in others)
-    return out
+            if self.stop_overdue(out):
+                broken = True
+            if broken and self.own:  # every future of a broken pool fails: start a fresh one
+                self.replace_pool()
+
+    def submit(self, unit: Unit) -> None:
+        if not self.store.claim(
+            unit.key, self.owner, retry_errors=self.retry_errors, lease_s=self.lease_s
+        ):
+            self.skipped.append(unit)
+            return
+        try:
+            fut = self.pool.submit(run_unit, unit)
+        except BrokenProcessPool:  # broke before we saw a failed future: replace it
+            if not self.own:
+                raise
+            self.replace_pool()
+            fut = self.pool.submit(run_unit, unit)
+        self.running[fut] = (unit, self.pool, time.monotonic())
+
+    def failed(self, unit: Unit, why: str, queue: list[Unit], out: SweepRecords) -> None:
+        """An infrastructure failure: try the unit again, or leave it unfinished (unrecorded)."""
+        self.failures[unit.key] = self.failures.get(unit.key, 0) + 1
+        if self.failures[unit.key] <= self.infra_retries:
+            queue.append(unit)  # keeps its claim
+        else:
+            self.store.release(unit.key, self.owner)
+            out.unfinished.append((unit, why))
+
+    def wait_s(self) -> float:
+        if self.timeout is None:
+            return _RENEW_SECONDS
+        first = min(started for _, _, started in self.running.values())
+        return max(0.0, min(_RENEW_SECONDS, first + self.timeout - time.monotonic()))
+
+    def stop_overdue(self, out: SweepRecords) -> bool:
+        """Units past the timeout are left unfinished (not retried: they would time out again);
+        True when the pool's workers were killed to stop them."""
+        if self.timeout is None:
+            return False
+        now = time.monotonic()
+        overdue = [f for f, (_, _, t0) in self.running.items() if now - t0 > self.timeout]
+        for fut in overdue:
+            unit, _, _ = self.running.pop(fut)
+            fut.cancel()
+            self.store.release(unit.key, self.owner)
+            out.unfinished.append((unit, f"ran longer than the unit timeout of {self.timeout:g} s"))
+        if not overdue or not self.own:
+            return False
+        for proc in list(getattr(self.pool, "_processes", {}).values()):
+            proc.kill()  # the others in flight fail with BrokenProcessPool and are retried
+        return True
+
+    def replace_pool(self) -> None:
+        self.pool.shutdown(wait=False, cancel_futures=True)
+        self.pool = _pool(self.jobs)
+
+    def close(self) -> None:
+        for unit, _, _ in self.running.values():
+            self.store.release(unit.key, self.owner)
+        if self.own:
+            self.pool.shutdown(cancel_futures=True)
 
 
 def _pool(jobs: int) -> ProcessPoolExecutor:
