@@ -198,6 +198,7 @@ def test_fuzz_models(data: st.DataObject) -> None:
             policy.explain()  # what loads can be shown
             assert all(math.isfinite(w) and w >= 0 for w in policy.weights)
         _assert_clean(*_run(["show", str(path)]))
+        _assert_clean(*_run(["evaluate", str(path), "--json"]))
         _assert_clean(*_run(["features", "export", str(path), "-o", str(path) + ".lib"]))
 
 
@@ -286,7 +287,7 @@ FLAGS = [
     "--queries", "--strategies", "--particles", "--workers", "--out", "--jobs", "--methods",
     "--tasks", "--seeds", "--generated", "--split", "--instances", "--horizon", "--top",
     "--llm-timeout", "--llm-retries", "--llm-total-timeout", "--max-requests", "--task",
-    "--retry-errors", "--offline", "--map", "--json",
+    "--retry-errors", "--offline", "--map", "--json", "--unit-timeout",
 ]  # fmt: skip
 VALUES = [
     "0", "1", "-1", "11", "0,0", "0,,1", "10**30", "99999999999", "nan", "inf", "", "x",

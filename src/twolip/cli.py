@@ -54,6 +54,18 @@ def _positive(text: str) -> int:
     return n
 
 
+MAX_WORKERS = 64
+
+
+def _workers(text: str) -> int:
+    n = _positive(text)
+    if n > MAX_WORKERS:
+        raise argparse.ArgumentTypeError(
+            f"expected at most {MAX_WORKERS} sandbox worker processes, got {n}"
+        )
+    return n
+
+
 def _out_path(text: str) -> Path:
     if not text.strip():
         raise argparse.ArgumentTypeError("expected a path, got an empty string")
@@ -135,7 +147,7 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--num-negatives", type=_positive, default=40, help="K for sampled negatives")
     p.add_argument("--weights", choices=["uniform", "state-balanced"], default="uniform")
-    p.add_argument("--workers", type=_positive, default=2, help="sandbox worker processes")
+    p.add_argument("--workers", type=_workers, default=2, help="sandbox worker processes (1-64)")
     llm = p.add_argument_group("LLM (any OpenAI-compatible endpoint)")
     llm.add_argument("--base-url", help="endpoint, e.g. http://localhost:8000/v1 (vLLM, Ollama...)")
     llm.add_argument("--model", help="model name (default gpt-4.1 when --proposer llm)")
@@ -774,7 +786,7 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("file", type=Path)
     c.add_argument("--task", required=True, choices=TASKS)
     c.add_argument("--demos", type=_parse_ids, default=[0, 1, 2])
-    c.add_argument("--workers", type=_positive, default=2)
+    c.add_argument("--workers", type=_workers, default=2, help="sandbox worker processes (1-64)")
     c.set_defaults(func=cmd_features_check)
     e = fsub.add_parser("export", help="write a learned policy's feature library to a file")
     e.add_argument("model", type=Path)
