@@ -209,6 +209,16 @@ def test_model_validation(
     assert expected in _one_error(capsys)
 
 
+def test_non_finite_statistics_save_as_null_and_load(model_file: Path, tmp_path: Path) -> None:
+    policy = LearnedPolicy.load(model_file)
+    policy.stats["odd"] = float("nan")
+    policy.settings["far"] = [float("-inf"), 1.0]
+    path = tmp_path / "again.json"
+    policy.save(path)
+    again = LearnedPolicy.load(path)
+    assert again.stats["odd"] is None and again.settings["far"] == [None, 1.0]
+
+
 def test_good_model_still_loads(model_file: Path) -> None:
     policy = LearnedPolicy.load(model_file)
     again = LearnedPolicy.from_json(policy.to_json())

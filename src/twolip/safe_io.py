@@ -169,6 +169,17 @@ def json_problem(data: Any, max_depth: int = MAX_JSON_DEPTH) -> str | None:
     return None
 
 
+def finite(value: Any) -> Any:
+    """``value`` (plain JSON data) with every NaN or infinite float replaced by None."""
+    if isinstance(value, float):
+        return value if math.isfinite(value) else None
+    if isinstance(value, dict):
+        return {k: finite(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [finite(v) for v in value]
+    return value
+
+
 def write_text(path: str | Path, text: str, what: str) -> None:
     """Write ``text`` to ``path`` (its folder created), or raise :class:`OutputError` saying why."""
     p = Path(path)

@@ -134,7 +134,7 @@ class ResultStore:
                     unit.method,
                     unit.num_demos,
                     unit.seed,
-                    json.dumps(record, default=str),
+                    json.dumps(safe_io.finite(record), default=str, allow_nan=False),
                     time.time(),
                 ),
             )

@@ -157,7 +157,10 @@ class LearnedPolicy:
         }
 
     def save(self, path: str | Path) -> None:
-        safe_io.write_text(path, json.dumps(self.to_json(), indent=1) + "\n", "model")
+        """Strict JSON: a non-finite number (a NaN statistic, a -inf prior) is written as null,
+        so every saved model loads again (the loader refuses NaN and Infinity)."""
+        text = json.dumps(safe_io.finite(self.to_json()), indent=1, allow_nan=False)
+        safe_io.write_text(path, text + "\n", "model")
 
     @classmethod
     def from_json(cls, data: Any, where: str = "model") -> LearnedPolicy:
