@@ -96,7 +96,8 @@ class FeatureLibrary(Sequence[Feature]):
         return {"features": [f.to_json() for f in self._features]}
 
     def save(self, path: str | Path) -> None:
-        safe_io.write_text(path, json.dumps(self.to_json(), indent=2) + "\n", "feature library")
+        text = json.dumps(safe_io.finite(self.to_json()), indent=2, allow_nan=False)
+        safe_io.write_text(path, text + "\n", "feature library")  # a -inf prior is null
 
     @classmethod
     def from_json(cls, data: Any, where: str = "feature library") -> FeatureLibrary:

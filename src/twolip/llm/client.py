@@ -113,7 +113,7 @@ class LLMClient:
                 f"{self.config.resolved_base_url()}, but it is unset or empty; set it "
                 f"(export {env}=sk-...), or for a local vLLM/Ollama/llama.cpp server any "
                 f"non-empty value (export {env}=local); replies already in the cache need no key "
-                "(LLMConfig.offline=True answers from the cache only)"
+                "(--offline, LLMConfig.offline=True, answers from the cache only)"
             )
         import openai  # deferred: importing the SDK takes seconds and offline runs never need it
 
@@ -156,8 +156,9 @@ class LLMClient:
             raise OfflineCacheMissError(
                 f"offline mode and no cached reply for model {cfg.model!r}, "
                 f"{describe_messages(messages)}, key {key} in "
-                f"{cache.path}; run once with LLMConfig.offline=False to fill the cache, or "
-                "point LLMConfig.cache_path at the cache that holds this request"
+                f"{cache.path}; run once without --offline (LLMConfig.offline=False) to fill the "
+                "cache, or point --llm-cache (LLMConfig.cache_path) at the cache that holds this "
+                "request"
             )
         sdk = self._sdk()  # raises MissingAPIKeyError before any budget is spent
         self._reserve_request()
@@ -181,8 +182,9 @@ class LLMClient:
             if limit is not None and self._state.sent >= limit:
                 raise BudgetExhaustedError(
                     f"request budget exhausted: this client already sent {self._state.sent} "
-                    f"request(s), expected at most LLMConfig.max_requests={limit}; raise "
-                    "max_requests (or set it to None), or rerun with the cache filled"
+                    f"request(s), expected at most --max-requests {limit} "
+                    f"(LLMConfig.max_requests={limit}); raise it (or leave it unset), or rerun "
+                    "with the cache filled"
                 )
             self._state.sent += 1
 
@@ -325,7 +327,7 @@ class LLMClient:
             what = "cannot connect to" if "Connect" in type(cause).__name__ else "lost the reply of"
             error = LLMConnectionError(
                 f"{what} the LLM server at {url}: {type(cause).__name__}: {cause}; "
-                "expected an OpenAI-compatible server there; check LLMConfig.base_url "
+                "expected an OpenAI-compatible server there; check --base-url (LLMConfig.base_url) "
                 "(e.g. http://127.0.0.1:8000/v1) and that the server is running"
             )
             error.__cause__ = exc
@@ -351,13 +353,13 @@ class LLMClient:
         elif code == "model_not_found" or (status == 404 and "model" in message.lower()):
             error = UnknownModelError(
                 f"the server at {url} does not serve model {cfg.model!r} {said}; expected one of "
-                f"{self._served_models()}; set LLMConfig.model to a model the server serves "
+                f"{self._served_models()}; set --model (LLMConfig.model) to a model the server serves "
                 "(local servers: the name it was started with or pulled)"
             )
         elif status == 404:
             error = LLMResponseError(
                 f"{url}/chat/completions was not found {said}; expected an OpenAI-compatible "
-                "base URL, which usually ends with /v1; check LLMConfig.base_url"
+                "base URL, which usually ends with /v1; check --base-url (LLMConfig.base_url)"
             )
         elif status == 429 and code == "insufficient_quota":
             error = LLMResponseError(
