@@ -497,9 +497,7 @@ def _sweep(args: argparse.Namespace, units: list[Any], say: Reporter) -> list[di
             "rerun the same command to run them",
             file=sys.stderr,
         )
-    if ran.elsewhere:
-        say(f"{len(ran.elsewhere)} unit(s) are being run by another sweep into {args.out}")
-    args.unfinished = len(ran.unfinished) + len(ran.elsewhere)
+    args.unfinished = len(ran.unfinished)
     return [r for r in store.records() if r.get("status") is not None]
 
 

@@ -240,3 +240,43 @@ def test_training_on_the_test_split_warns(
     argv = ["learn", "TwoPileNim", "--demos", "10", "--programs", "20", "--out", str(out)]
     assert main([*argv, "--quiet"]) == 0
     assert "held-out test split" in capsys.readouterr().err
+
+
+_CONCURRENT = """
+import sys, time
+from pathlib import Path
+from twolip.cli import main
+from twolip.experiments.units import MethodOutput, register_method
+
+def logged(unit, demo_ids):
+    with open(sys.argv[1], "a") as fh:
+        fh.write(f"{unit.seed}\\n")
+    time.sleep(0.3)
+    return MethodOutput(act=lambda codes, rng: (0, 0))
+
+register_method("test-logged", logged)
+sys.exit(main(["curves", "--tasks", "TwoPileNim", "--methods", "test-logged", "--demos", "1",
+               "--seeds", "8", "--generated", "0", "--jobs", "1", "--quiet", "--out", sys.argv[2]]))
+"""
+
+
+def test_two_sweep_processes_into_one_folder_share_the_units(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    log, out = tmp_path / "ran.log", tmp_path / "sweep"
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(sys.path)}
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", _CONCURRENT, str(log), str(out)],
+            env=env,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+        )
+        for _ in range(2)
+    ]
+    for p in procs:
+        assert p.wait(120) == 0, p.stderr.read() if p.stderr else ""
+    seeds = sorted(int(line) for line in log.read_text().split())
+    assert seeds == list(range(8)), "every unit ran exactly once across the two sweeps"
+    assert len(ResultStore(out / "results.sqlite").records()) == 8

@@ -200,12 +200,3 @@ class ResultStore:
     def release(self, key: str, owner: str) -> None:
         with self._connect() as con:
             con.execute("DELETE FROM claims WHERE key = ? AND owner = ?", (key, owner))
-
-    def claimed_by_others(self, keys: Iterable[str], owner: str) -> set[str]:
-        """Which of ``keys`` another live sweep holds right now."""
-        wanted = set(keys)
-        with self._connect() as con:
-            rows = con.execute(
-                "SELECT key FROM claims WHERE owner != ? AND expires > ?", (owner, time.time())
-            )
-            return {k for (k,) in rows if k in wanted}

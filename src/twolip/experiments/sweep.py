@@ -41,19 +41,19 @@ INFRA_RETRIES = 2
 MAX_JOBS = 256
 """Upper bound of local worker processes, whatever ``jobs`` asks for."""
 _RENEW_SECONDS = 60.0
+_POLL_SECONDS = 1.0
 
 
 class SweepRecords(list[dict[str, Any]]):
     """The records of one ``run_sweep`` call, plus what it could not finish.
 
-    ``unfinished``: (unit, why) for units whose worker kept dying; they are not in the store,
-    so a rerun runs them. ``elsewhere``: units another live sweep had claimed.
+    ``unfinished``: (unit, why) for units whose worker kept dying or that ran past the unit
+    timeout; they are not in the store, so a rerun runs them.
     """
 
     def __init__(self) -> None:
         super().__init__()
         self.unfinished: list[tuple[Unit, str]] = []
-        self.elsewhere: list[Unit] = []
 
 
 def _init_worker() -> None:
@@ -86,7 +86,8 @@ def run_sweep(
     """Run every unit not yet in ``store``; returns the records of this call's units.
 
     ``jobs`` is clamped to ``1..min(len(units), MAX_JOBS)``. At most that many units are
-    claimed and in flight at a time, so concurrent sweeps interleave. A unit running longer than
+    claimed and in flight at a time, so concurrent sweeps interleave; units another sweep holds
+    are waited for (and taken over if it gives them up), so every sweep ends with every unit. A unit running longer than
     ``unit_timeout_s`` is stopped (with the local pool: its workers are killed and the other
     units in flight retried) and left unfinished.
     """
@@ -105,11 +106,17 @@ def run_sweep(
         unit_timeout_s=unit_timeout_s,
     )
     try:
-        sweep.run(todo, out, on_result)
+        pending = todo
+        while pending:
+            sweep.run(pending, out, on_result)
+            # units another sweep holds: wait for its results, and take over a unit it releases
+            # unfinished or whose claim expires (it died)
+            pending = [u for u in sweep.skipped if u.key not in store.done()]
+            sweep.skipped = []
+            if pending:
+                time.sleep(_POLL_SECONDS)
     finally:
         sweep.close()
-    others = store.claimed_by_others([u.key for u in sweep.skipped], sweep.owner)
-    out.elsewhere.extend(u for u in sweep.skipped if u.key in others)
     return out
 
 
