@@ -19,7 +19,7 @@ import pytest
 from twolip.cli import main
 from twolip.errors import ResultStoreError, SweepError
 from twolip.experiments.sweep import ResultStore, grid_units, run_sweep
-from twolip.experiments.units import MethodOutput, Unit, register_method
+from twolip.experiments.units import METHODS, Method, MethodOutput, Unit
 
 RUNS: Counter[str] = Counter()
 _LOCK = threading.Lock()
@@ -47,8 +47,12 @@ def _counted(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     return MethodOutput(act=_click_corner)
 
 
-register_method("test-killer", _killer)
-register_method("test-counted", _counted)
+@pytest.fixture(autouse=True)
+def _test_methods(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Registered for each test only (the pool's forked workers inherit them), so the registry's
+    contract tests never meet a method that kills its own process."""
+    monkeypatch.setitem(METHODS, "test-killer", Method("test-killer", _killer))
+    monkeypatch.setitem(METHODS, "test-counted", Method("test-counted", _counted))
 
 
 def _units(method: str, n: int, **options: object) -> list[Unit]:
@@ -246,7 +250,7 @@ _CONCURRENT = """
 import sys, time
 from pathlib import Path
 from twolip.cli import main
-from twolip.experiments.units import MethodOutput, register_method
+from twolip.experiments.units import METHODS, Method, MethodOutput
 
 def logged(unit, demo_ids):
     with open(sys.argv[1], "a") as fh:
@@ -254,7 +258,7 @@ def logged(unit, demo_ids):
     time.sleep(0.3)
     return MethodOutput(act=lambda codes, rng: (0, 0))
 
-register_method("test-logged", logged)
+METHODS["test-logged"] = Method("test-logged", logged)
 sys.exit(main(["curves", "--tasks", "TwoPileNim", "--methods", "test-logged", "--demos", "1",
                "--seeds", "8", "--generated", "0", "--jobs", "1", "--quiet", "--out", sys.argv[2]]))
 """

@@ -22,7 +22,7 @@ from typing import Any
 
 from twolip.errors import SweepError
 from twolip.experiments.store import LEASE_SECONDS, ResultStore, ResultStoreError, new_owner
-from twolip.experiments.units import METHODS, RUNNERS, Unit, run_unit
+from twolip.experiments.units import METHODS, Unit, run_unit
 
 __all__ = [
     "INFRA_RETRIES",
@@ -254,8 +254,8 @@ def check_methods(methods: Iterable[str]) -> list[str]:
         raise SweepError("expected at least one method")
     for name in names:
         base, colon, budget = name.partition(":")
-        if base not in RUNNERS:
-            known = ", ".join(sorted({*METHODS, *RUNNERS}))
+        if base not in METHODS:
+            known = ", ".join(sorted(METHODS))
             raise SweepError(f"unknown method {name!r}; expected one of {known}")
         if colon and (base != "oracle-dsl" or not budget.isdigit() or int(budget) < 1):
             raise SweepError(

@@ -13,20 +13,15 @@ import os
 import time
 import traceback
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
-import numpy as np
-
-from twolip.data import TEST_SPLIT, TRAIN_POOL, choose_demonstrations
+from twolip.data import TRAIN_POOL, choose_demonstrations
 from twolip.errors import UnitError
 from twolip.evaluation import ActFn, FailureProbe, evaluate
 from twolip.games import get_game
-
-OFFLINE_METHODS = ("twolip-guided", "oracle-dsl", "fcn")
-LLM_METHODS = ("twolip-llm", "cap", "vlm")
-METHODS = OFFLINE_METHODS + LLM_METHODS
-"""Method names; ``oracle-dsl:N`` selects a program budget (default 2000)."""
+from twolip.games.rollout import DEFAULT_HORIZON
+from twolip.splits import GENERATED_SEED, evaluation_splits
 
 
 @dataclass(frozen=True)
@@ -36,8 +31,8 @@ class Unit:
     num_demos: int
     seed: int
     generated: int = 20
-    gen_seed: int = 2026
-    horizon: int = 200
+    gen_seed: int = GENERATED_SEED
+    horizon: int = DEFAULT_HORIZON
     options: tuple[tuple[str, Any], ...] = ()
     """Method options, e.g. (("rounds", 5),) or (("use_map", True),)."""
 
@@ -81,6 +76,11 @@ class Unit:
         d = dict(data)
         d["options"] = tuple(sorted(dict(d.get("options", {})).items()))
         return cls(**d)
+
+    @classmethod
+    def of_record(cls, record: dict[str, Any]) -> Unit:
+        """The unit a result record was made by (records hold the unit's fields and more)."""
+        return cls.from_json({f.name: record[f.name] for f in fields(cls)})
 
     def option(self, name: str, default: Any) -> Any:
         return dict(self.options).get(name, default)
@@ -271,34 +271,47 @@ def _fcn(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     return MethodOutput(act=policy.act, learn_seconds=time.perf_counter() - t0)
 
 
-RUNNERS: dict[str, Callable[[Unit, list[int]], MethodOutput]] = {
-    "twolip-guided": _twolip,
-    "oracle-dsl": _twolip,
-    "fcn": _fcn,
-    "twolip-transfer": _transfer,
-    "twolip-llm": _twolip_llm,
-    "cap": _cap,
-    "vlm": _vlm,
+Runner = Callable[[Unit, list[int]], MethodOutput]
+
+
+@dataclass(frozen=True)
+class Method:
+    """A sweep method: how it learns and acts from a unit and its demonstrations."""
+
+    name: str
+    run: Runner
+    needs_llm: bool = False
+    """It asks an LLM (its units carry the LLM options; skipped when none is configured)."""
+
+
+METHODS: dict[str, Method] = {
+    m.name: m
+    for m in (
+        Method("twolip-guided", _twolip),
+        Method("oracle-dsl", _twolip),
+        Method("fcn", _fcn),
+        Method("twolip-transfer", _transfer),
+        Method("twolip-llm", _twolip_llm, needs_llm=True),
+        Method("cap", _cap, needs_llm=True),
+        Method("vlm", _vlm, needs_llm=True),
+    )
 }
-
-
-def register_method(name: str, runner: Callable[[Unit, list[int]], MethodOutput]) -> None:
-    """Add a method to the sweeps (tests and plug-ins use this)."""
-    RUNNERS[name] = runner
+"""Every method a unit may name; ``oracle-dsl:N`` selects a program budget (default 2000)."""
+LLM_METHODS = tuple(name for name, m in METHODS.items() if m.needs_llm)
 
 
 def run_unit(unit: Unit) -> dict[str, Any]:
     """Learn and evaluate one unit; never raises for a method's failure (the record says why)."""
     record: dict[str, Any] = {**unit.to_json(), "status": "ok", "pid": os.getpid()}
     method = unit.method.partition(":")[0]
-    runner = RUNNERS.get(method)
-    if runner is None:
+    found = METHODS.get(method)
+    if found is None:
         return {**record, "status": "error", "error": f"unknown method {unit.method!r}"}
     game = get_game(unit.task)
     demo_ids = choose_demonstrations(unit.num_demos, unit.seed)
     record["demonstrations"] = demo_ids
     try:
-        out = runner(unit, demo_ids)
+        out = found.run(unit, demo_ids)
     except Exception as exc:  # a unit's failure is a result, never the end of a sweep
         return {
             **record,
@@ -307,30 +320,22 @@ def run_unit(unit: Unit) -> dict[str, Any]:
             "traceback": traceback.format_exc(limit=8),
         }
     t0 = time.perf_counter()
-    canonical = game.canonical_codes()
-    splits = {
-        "train": (list(TRAIN_POOL), [canonical[i] for i in TRAIN_POOL]),
-        "test": (list(TEST_SPLIT), [canonical[i] for i in TEST_SPLIT]),
-    }
-    if unit.generated > 0:
-        gen = game.generate_codes(unit.generated, np.random.default_rng(unit.gen_seed))
-        splits["generated"] = (list(range(unit.generated)), gen)
     try:
-        for name, (ids, codes) in splits.items():
+        for split in evaluation_splits(game, unit.generated, unit.gen_seed):
             rep = evaluate(
                 game,
                 out.act,
-                codes,
-                ids,
-                split=name,
+                split.codes,
+                split.ids,
+                split=split.name,
                 horizon=unit.horizon,
                 seed=unit.seed,
                 failures=out.failures,
             )
-            record[f"{name}_success"] = rep.success
-            record[f"{name}_feature_failures"] = sum(e.feature_failures for e in rep.episodes)
-            record[f"{name}_total"] = rep.total
-            record[f"{name}_rate"] = rep.rate
+            record[f"{split.name}_success"] = rep.success
+            record[f"{split.name}_feature_failures"] = sum(e.feature_failures for e in rep.episodes)
+            record[f"{split.name}_total"] = rep.total
+            record[f"{split.name}_rate"] = rep.rate
     finally:
         out.close()
     record.update(
