@@ -112,13 +112,11 @@ def loads(
     if len(text) > max_chars:
         raise error(f"{where}: {len(text)} characters of JSON, more than the limit of {max_chars}")
     try:
-        data = json.loads(text, parse_constant=_refuse_constant)
+        data = json.loads(text)  # NaN and Infinity parse, and json_problem refuses them by path
     except json.JSONDecodeError as exc:
         raise error(
             f"{where}: not JSON (line {exc.lineno}, column {exc.colno}: {exc.msg})"
         ) from None
-    except _ConstantError as exc:
-        raise error(f"{where}: {exc} is not a JSON number; expected finite numbers only") from None
     except RecursionError:
         raise error(f"{where}: JSON nested too deeply (limit {max_depth} levels)") from None
     except (ValueError, MemoryError) as exc:  # e.g. an integer literal of 10,000 digits
@@ -142,30 +140,25 @@ def load(
     return loads(text, error, str(path), max_chars=max_bytes, max_depth=max_depth)
 
 
-class _ConstantError(ValueError):
-    pass
-
-
-def _refuse_constant(name: str) -> Any:
-    raise _ConstantError(name)
-
-
 def json_problem(data: Any, max_depth: int = MAX_JSON_DEPTH) -> str | None:
     """What makes ``data`` unsafe to hand on (nesting beyond ``max_depth``, an integer beyond
-    the float range), or None. Iterative, so it cannot itself overflow the stack."""
-    stack: list[tuple[Any, int, str]] = [(data, 0, "$")]
+    the float range, NaN or Infinity), naming the field, or None. Iterative, so it cannot itself
+    overflow the stack."""
+    stack: list[tuple[Any, int, str]] = [(data, 0, "")]
     while stack:
         value, depth, at = stack.pop()
+        name = f"field {at[:80]}" if at else "the document"
         if depth > max_depth:
-            return f"JSON nested more than {max_depth} levels deep (at {at[:80]})"
+            return f"{name}: JSON nested more than {max_depth} levels deep"
         if isinstance(value, dict):
-            stack.extend((v, depth + 1, f"{at}.{k}") for k, v in value.items())
+            stack.extend((v, depth + 1, f"{at}.{k}" if at else str(k)) for k, v in value.items())
         elif isinstance(value, list):
             stack.extend((v, depth + 1, f"{at}[{i}]") for i, v in enumerate(value))
         elif isinstance(value, int) and not isinstance(value, bool) and abs(value) > MAX_JSON_INT:
-            return f"integer at {at[:80]} is too large ({len(str(value))} digits)"
+            return f"{name}: an integer of {len(str(value))} digits, too large for a number"
         elif isinstance(value, float) and not math.isfinite(value):
-            return f"number at {at[:80]} overflows a float"
+            shown = json.dumps(value)  # NaN, Infinity, -Infinity as written
+            return f"{name}: {shown} is not a finite number (expected finite numbers only)"
     return None
 
 
