@@ -39,6 +39,7 @@ FUZZ = settings(
     deadline=None,
     suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture],
     derandomize=True,  # the same examples every run: a failure is reproducible
+    database=None,
 )
 
 

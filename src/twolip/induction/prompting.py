@@ -12,7 +12,9 @@ from importlib import resources
 from typing import Any
 
 from twolip.data import Demonstration
+from twolip.errors import SourceParseError
 from twolip.features.library import Feature
+from twolip.features.source_parse import parse_source
 from twolip.games import Game
 from twolip.induction.replies import (
     K_VALUES,
@@ -104,8 +106,8 @@ def source_excerpt(source: str, limit: int = 160) -> str:
     lines = source.strip().splitlines()
     start = 1 if lines and lines[0].lstrip().startswith("def ") else 0
     try:
-        fn = next(n for n in ast.parse(source).body if isinstance(n, ast.FunctionDef))
-    except (SyntaxError, ValueError, RecursionError, MemoryError, StopIteration):
+        fn = next(n for n in parse_source(source).body if isinstance(n, ast.FunctionDef))
+    except (SourceParseError, StopIteration):
         fn = None
     if fn is not None and fn.body:
         body = fn.body
