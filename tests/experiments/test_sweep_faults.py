@@ -139,6 +139,22 @@ def test_expired_claim_is_taken_over(tmp_path: Path) -> None:
     assert not store.claim("k", "dead-owner"), "the new owner holds it now"
 
 
+def test_a_claim_of_a_dead_local_sweep_is_void_at_once(tmp_path: Path) -> None:
+    import socket
+    import subprocess
+    import sys
+
+    gone = subprocess.Popen([sys.executable, "-c", "pass"])
+    gone.wait()
+    store = ResultStore(tmp_path / "results.sqlite")
+    assert store.claim("k", f"{socket.gethostname()}:{gone.pid}:dead", lease_s=3600)
+    assert store.claim("k", "me"), "the owner's process is gone: its claim does not hold"
+    assert store.claim("j", f"{socket.gethostname()}:{os.getpid()}:alive", lease_s=3600)
+    assert not store.claim("j", "me"), "a live owner's claim holds"
+    assert store.claim("h", f"elsewhere.example:{gone.pid}:x", lease_s=3600)
+    assert not store.claim("h", "me"), "another machine's claim holds until it expires"
+
+
 # ------------------------------------------------------------------------------ damaged files
 def _small_store(tmp_path: Path) -> Path:
     store = ResultStore(tmp_path / "results.sqlite")

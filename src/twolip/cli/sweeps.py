@@ -74,6 +74,7 @@ def _sweep(args: argparse.Namespace, units: list[Any], say: Reporter) -> list[di
             on_result=on_result,
             retry_errors=args.retry_errors,
             unit_timeout_s=args.unit_timeout,
+            on_wait=say,
         )
     for unit, why in ran.unfinished:
         print(f"twolip: warning: unit {unit.key} not finished: {why}", file=sys.stderr)

@@ -49,6 +49,23 @@ def new_owner() -> str:
     return f"{socket.gethostname()}:{os.getpid()}:{uuid.uuid4().hex[:8]}"
 
 
+def owner_alive(owner: str) -> bool:
+    """False only when ``owner`` is a sweep of this machine whose process is gone (killed): its
+    claims are then void at once instead of after their lease. Other machines' sweeps are
+    assumed alive until their lease expires."""
+    host, _, rest = owner.partition(":")
+    pid_text = rest.partition(":")[0]
+    if host != socket.gethostname() or not pid_text.isdigit():
+        return True
+    try:
+        os.kill(int(pid_text), 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # e.g. no permission to signal it: it exists
+        return True
+    return True
+
+
 class ResultStore:
     """One row per finished unit; safe to open from several processes."""
 
@@ -181,7 +198,7 @@ class ResultStore:
             ):
                 return False
             held = con.execute("SELECT owner, expires FROM claims WHERE key = ?", (key,)).fetchone()
-            if held is not None and held[0] != owner and held[1] > now:
+            if held is not None and held[0] != owner and held[1] > now and owner_alive(held[0]):
                 return False
             con.execute(
                 "INSERT OR REPLACE INTO claims VALUES (?, ?, ?)", (key, owner, now + lease_s)
@@ -196,6 +213,14 @@ class ResultStore:
                 "UPDATE claims SET expires = ? WHERE key = ? AND owner = ?",
                 [(expires, k, owner) for k in keys],
             )
+
+    def holders(self, keys: Iterable[str]) -> dict[str, tuple[str, float]]:
+        """The live claims on ``keys``: key -> (owner, expiry time)."""
+        wanted = set(keys)
+        with self._connect() as con:
+            rows = list(con.execute("SELECT key, owner, expires FROM claims"))
+        now = time.time()
+        return {k: (o, e) for k, o, e in rows if k in wanted and e > now and owner_alive(str(o))}
 
     def release(self, key: str, owner: str) -> None:
         with self._connect() as con:

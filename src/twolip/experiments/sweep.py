@@ -82,6 +82,7 @@ def run_sweep(
     infra_retries: int = INFRA_RETRIES,
     lease_s: float = LEASE_SECONDS,
     unit_timeout_s: float | None = None,
+    on_wait: Callable[[str], None] | None = None,
 ) -> SweepRecords:
     """Run every unit not yet in ``store``; returns the records of this call's units.
 
@@ -105,6 +106,7 @@ def run_sweep(
         lease_s=lease_s,
         unit_timeout_s=unit_timeout_s,
     )
+    said_wait = False
     try:
         pending = todo
         while pending:
@@ -114,6 +116,9 @@ def run_sweep(
             pending = [u for u in sweep.skipped if u.key not in store.done()]
             sweep.skipped = []
             if pending:
+                if on_wait is not None and not said_wait:
+                    on_wait(_waiting(store, pending))
+                    said_wait = True
                 time.sleep(_POLL_SECONDS)
     finally:
         sweep.close()
@@ -241,6 +246,17 @@ class _Sweep:
             self.store.release(unit.key, self.owner)
         if self.own:
             self.pool.shutdown(cancel_futures=True)
+
+
+def _waiting(store: ResultStore, units: list[Unit]) -> str:
+    held = store.holders(u.key for u in units)
+    owners = sorted({owner for owner, _ in held.values()})
+    until = max((expires for _, expires in held.values()), default=time.time())
+    when = time.strftime("%H:%M:%S", time.localtime(until))
+    return (
+        f"waiting for {len(units)} unit(s) another sweep is running ({', '.join(owners) or '?'}; "
+        f"its claims hold until {when} unless renewed)"
+    )
 
 
 def _pool(jobs: int) -> ProcessPoolExecutor:
