@@ -135,3 +135,22 @@ def test_control_characters_are_escaped_on_the_terminal(
         assert "\x1b" not in text and "\u202e" not in text and "\x07" not in text
     assert "\\x1b" in captured.out
     assert terminal_safe("a\tb\nc") == "a\tb\nc"
+
+
+def test_learn_against_a_trickling_server_ends_at_llm_timeout(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import time
+
+    monkeypatch.setenv("OPENAI_API_KEY", "local")
+    reply = json.dumps({"features": [{"id": "a", "name": "a", "source": GOOD_SOURCE}]})
+    argv = ["learn", "TwoPileNim", "--demos", "0", "--proposer", "llm", "--model", "m"]
+    argv += ["--llm-timeout", "1", "--llm-retries", "1", "--rounds", "1", "--quiet"]
+    argv += ["--llm-cache", str(tmp_path / "c.sqlite"), "--out", str(tmp_path / "m.json")]
+    with FakeOpenAIServer(default={"content": reply, "trickle": 0.2}) as server:
+        t0 = time.monotonic()
+        assert main([*argv, "--base-url", server.base_url]) == 2
+        took = time.monotonic() - t0
+    err = capsys.readouterr().err.strip()
+    assert "--llm-timeout" in err and "--llm-retries" in err and len(err.splitlines()) == 1
+    assert took < 10, f"two 1 s attempts took {took:.1f} s"
