@@ -41,6 +41,7 @@ from twolip.errors import (
 )
 from twolip.llm.cache import ResponseCache
 from twolip.llm.config import LLMConfig, LLMReply, Usage
+from twolip.llm.deadline import DeadlineError, call_within, token_count
 from twolip.llm.messages import cache_key, check_messages, describe_messages
 
 if TYPE_CHECKING:
@@ -197,7 +198,7 @@ class LLMClient:
             budget = self._attempt_budget()
             try:
                 response = self._create_within(sdk, request, budget)
-            except _DeadlineError:
+            except DeadlineError:
                 failure = _Attempt(self._timeout_error(budget), retryable=True)
                 sdk = self._sdk()  # the stuck one was closed; later attempts use a fresh one
             except openai.APIError as exc:
@@ -266,34 +267,18 @@ class LLMClient:
         return min(cfg.timeout_s, left)
 
     def _create_within(self, sdk: openai.OpenAI, request: dict[str, Any], seconds: float) -> Any:
-        """``sdk.chat.completions.create`` under a wall-clock deadline.
+        """``sdk.chat.completions.create`` under a wall-clock deadline (see
+        :mod:`twolip.llm.deadline`); a stuck SDK client is dropped, closed and replaced."""
 
-        The SDK's timeout applies to each read, so a server that sends a byte now and then keeps
-        it waiting forever. The call runs on a helper thread; at the deadline the SDK client is
-        closed (its sockets with it, which ends the stuck read) and dropped, and
-        :class:`_DeadlineError` is raised here at once.
-        """
-        box: dict[str, Any] = {}
-        finished = threading.Event()
-
-        def call() -> None:
-            try:
-                box["value"] = sdk.chat.completions.create(**request, timeout=seconds)
-            except BaseException as exc:  # handed to the caller's thread below
-                box["error"] = exc
-            finally:
-                finished.set()
-
-        threading.Thread(target=call, name="twolip-llm-request", daemon=True).start()
-        if not finished.wait(seconds):
+        def abandon() -> None:
             with self._state.lock:
                 if self._state.sdk is sdk:
                     self._state.sdk = None
-            threading.Thread(target=sdk.close, name="twolip-llm-close", daemon=True).start()
-            raise _DeadlineError
-        if "error" in box:
-            raise box["error"]
-        return box["value"]
+            sdk.close()
+
+        return call_within(
+            lambda: sdk.chat.completions.create(**request, timeout=seconds), seconds, abandon
+        )
 
     def _timeout_error(self, seconds: float) -> LLMConnectionError:
         cfg = self.config
@@ -416,9 +401,11 @@ class LLMClient:
                 self.config.max_tokens,
             )
         usage = getattr(response, "usage", None)
-        prompt_tokens = _token_count(getattr(usage, "prompt_tokens", 0), "prompt_tokens")
-        completion_tokens = _token_count(
-            getattr(usage, "completion_tokens", 0), "completion_tokens"
+        prompt_tokens = token_count(
+            getattr(usage, "prompt_tokens", 0), "prompt_tokens", log.warning
+        )
+        completion_tokens = token_count(
+            getattr(usage, "completion_tokens", 0), "completion_tokens", log.warning
         )
         return text, prompt_tokens, completion_tokens
 
@@ -447,28 +434,6 @@ class LLMClient:
 
     def __repr__(self) -> str:
         return f"LLMClient(model={self.config.model!r}, base_url={self.config.base_url!r})"
-
-
-class _DeadlineError(Exception):
-    """An attempt ran past its wall-clock deadline (internal)."""
-
-
-MAX_TOKEN_COUNT = 10**9
-"""A token count above this (far beyond any context window) is a server's error, read as 0."""
-
-
-def _token_count(value: Any, name: str) -> int:
-    """A usage count from the server as a sane int: missing, negative, non-integer or absurd
-    values (``10**30`` would overflow the cache's SQLite integers) count as 0, with a warning."""
-    if value is None:
-        return 0
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        log.warning("the server reported usage.%s=%r, not a number; counted as 0", name, value)
-        return 0
-    if not (math.isfinite(value) and 0 <= value <= MAX_TOKEN_COUNT):
-        log.warning("the server reported usage.%s=%r, impossible; counted as 0", name, value)
-        return 0
-    return int(value)
 
 
 @functools.cache
