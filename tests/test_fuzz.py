@@ -71,6 +71,7 @@ HOSTILE: list[Any] = [
     "def f(s, a):\n    return " + "not " * 4000 + "True\n",
     "def f(s, a):\n    return " + "-" * 15000 + "1\n",
     "at_action_cell(nonsense(",
+    "def f(s, a):\n    return True\x00\n",
 ]
 
 json_values = st.recursive(

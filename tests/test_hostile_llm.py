@@ -109,7 +109,10 @@ def test_feature_failures_are_counted_per_episode(caplog: pytest.LogCaptureFixtu
     assert all(e.feature_failures >= 1 for e in report.episodes)
     assert sum(e.feature_failures for e in report.episodes) == count
     assert "boom" in str(first)
-    assert "failed or timed out" in caplog.text and "instance 10" in caplog.text
+    warnings = [r for r in caplog.records if "failed or timed out" in r.getMessage()]
+    assert len(warnings) == 1, "one warning per evaluation, not one per episode"
+    assert "in 2 of 2 episodes" in warnings[0].getMessage()
+    assert "instances 10, 11" in warnings[0].getMessage()
     assert report.to_json()["instances"][0]["feature_failures"] >= 1
 
 

@@ -137,20 +137,22 @@ def evaluate(
         dead = not ro.success and error is None and steps < horizon
         episode = EpisodeResult(inst_id, ro.success, steps, error, dead, wasted)
         if failures is not None:
-            count, first = failures()
-            episode.feature_failures = count - before
-            if episode.feature_failures:
-                log.warning(
-                    "%s instance %s: %d feature evaluation(s) failed or timed out and were read "
-                    "as False (first in this run: %s)",
-                    split,
-                    inst_id,
-                    episode.feature_failures,
-                    terminal_safe(str(first))[:300],
-                )
+            episode.feature_failures = failures()[0] - before
         report.episodes.append(episode)
         if keep_rollouts:
             report.rollouts.append(ro)
         if progress is not None:
             progress(1)
+    hit = [e for e in report.episodes if e.feature_failures]
+    if hit and failures is not None:
+        log.warning(
+            "%s: %d feature evaluation(s) failed or timed out and were read as False, in %d of "
+            "%d episodes (instances %s; first failure: %s)",
+            split,
+            sum(e.feature_failures for e in hit),
+            len(hit),
+            len(report.episodes),
+            ", ".join(str(e.instance) for e in hit[:10]) + (" ..." if len(hit) > 10 else ""),
+            terminal_safe(str(failures()[1]))[:300],
+        )
     return report
