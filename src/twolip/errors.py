@@ -82,6 +82,34 @@ class NoFeaturesError(TwolipError, ValueError):
     """No feature of a library survived filtering, so there is nothing to learn a rule over."""
 
 
+class OutputError(TwolipError, OSError):
+    """An output path that cannot be written (a directory, no permission, a missing device)."""
+
+
+class SourceParseError(TwolipError, ValueError):
+    """A source that cannot be parsed safely; ``reason`` says why, for the feature's verdict."""
+
+    def __init__(self, reason: str) -> None:
+        super().__init__(reason)
+        self.reason = reason
+
+
+class ResultStoreError(TwolipError):
+    """A results database that cannot be used: damaged, not a database, or holding bad records."""
+
+
+class SweepError(TwolipError, ValueError):
+    """A sweep that cannot be set up as asked (unknown method, impossible demonstration count)."""
+
+
+class UnitError(TwolipError, ValueError):
+    """A unit description (JSON) that does not describe a unit."""
+
+
+class UnusableRepliesError(TwolipError):
+    """Every reply to the initial prompt was unusable (empty, plain text, not the schema...)."""
+
+
 # --- the LLM client ---------------------------------------------------------------------------
 
 

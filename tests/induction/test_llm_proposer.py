@@ -16,7 +16,7 @@ import pytest
 
 from tests.llm_server import FakeOpenAIServer
 from twolip.data import ContrastiveDataset, Demonstration, build_dataset, collect_demonstrations
-from twolip.errors import LLMResponseError, OfflineCacheMissError, TwolipError
+from twolip.errors import LLMResponseError, OfflineCacheMissError, TwolipError, UnusableRepliesError
 from twolip.features.collisions import find_collisions
 from twolip.features.library import Feature, FeatureLibrary
 from twolip.games import Game, get_game
@@ -171,7 +171,9 @@ def test_malformed_every_time_gives_up_cleanly(
     transcripts = tmp_path / "tr"
     with make_client(server, tmp_path) as client:
         proposer = LLMProposer(client, demos, max_attempts=3, transcript_dir=transcripts)
-        assert proposer.initial(NIM, data) == []
+        with pytest.raises(UnusableRepliesError, match="replies were unusable") as info:
+            proposer.initial(NIM, data)
+    assert "no valid JSON" in str(info.value) and str(transcripts) in str(info.value)
     assert len(server.requests) == 3
     lines = (transcripts / "transcript.jsonl").read_text().splitlines()
     assert "gave up after 3 attempt(s)" in json.loads(lines[-1])["error"]

@@ -9,8 +9,8 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from twolip import __version__
-from twolip.cli.common import add_verbosity_options, positive
+from twolip import __version__, safe_io
+from twolip.cli.common import add_verbosity_options, out_path, positive, workers
 from twolip.cli.learning import add_learning_options, cmd_learn, cmd_run
 from twolip.cli.lists import add_ids_option, add_list_option
 from twolip.cli.sweeps import (
@@ -46,7 +46,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("task", choices=TASKS)
     add_learning_options(p)
     p.add_argument(
-        "--out", type=Path, help="where to write the model (JSON; default runs/<task>-policy.json)"
+        "--out",
+        type=out_path,
+        help="where to write the model (JSON; default runs/<task>-policy.json)",
     )
     p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     p.set_defaults(func=cmd_learn)
@@ -58,7 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--gen-seed", type=int, default=GENERATED_SEED, help="seed of the generated instances"
     )
-    p.add_argument("--out", type=Path, help="output folder (default runs/<task>-<time>)")
+    p.add_argument("--out", type=out_path, help="output folder (default runs/<task>-<time>)")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("curves", help="success vs demonstrations for several methods (Figure 3)")
@@ -95,7 +97,7 @@ def build_parser() -> argparse.ArgumentParser:
         "import", help="load records printed by `twolip unit` elsewhere into a results folder"
     )
     r.add_argument("files", type=Path, nargs="+", help="files of records, one a line (- = stdin)")
-    r.add_argument("--out", type=Path, required=True, help="results folder (results.sqlite)")
+    r.add_argument("--out", type=out_path, required=True, help="results folder (results.sqlite)")
     r.set_defaults(func=cmd_records_import)
 
     p = sub.add_parser("evaluate", help="roll a learned policy out on instances")
@@ -126,11 +128,11 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("file", type=Path)
     c.add_argument("--task", required=True, choices=TASKS)
     add_ids_option(c, "--demos", default=[0, 1, 2], help="demonstrations, e.g. 0,1,2 or 0 1 2")
-    c.add_argument("--workers", type=positive, default=2)
+    c.add_argument("--workers", type=workers, default=2, help="sandbox worker processes (1-64)")
     c.set_defaults(func=cmd_features_check)
     e = fsub.add_parser("export", help="write a learned policy's feature library to a file")
     e.add_argument("model", type=Path)
-    e.add_argument("-o", "--output", type=Path, required=True)
+    e.add_argument("-o", "--output", type=out_path, required=True)
     e.set_defaults(func=cmd_features_export)
     for command in _leaf_parsers(parser):
         add_verbosity_options(command)
@@ -152,7 +154,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run one command. A :class:`~twolip.errors.TwolipError` (bad input, a bad file, an
     unreachable LLM) is one line and exit 2, as are argument errors (argparse); anything else is
     a bug: one line naming a log file that holds the traceback, exit 1, or the traceback itself
-    with ``TWOLIP_DEBUG=1``."""
+    with ``TWOLIP_DEBUG=1``. Names, sources and messages from untrusted features reach the
+    terminal escaped."""
+    with safe_io.terminal_safe_output():
+        return _main(argv)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     try:
         args = parser.parse_args(argv)

@@ -31,6 +31,45 @@ def positive(text: str) -> int:
     return n
 
 
+MAX_WORKERS = 64
+
+
+def workers(text: str) -> int:
+    """Sandbox worker processes: 1..MAX_WORKERS."""
+    n = positive(text)
+    if n > MAX_WORKERS:
+        raise argparse.ArgumentTypeError(
+            f"expected at most {MAX_WORKERS} sandbox worker processes, got {n}"
+        )
+    return n
+
+
+def out_path(text: str) -> Path:
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a path, got an empty string")
+    return Path(text)
+
+
+def seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not 0 < value <= 10**7:
+        raise argparse.ArgumentTypeError(f"expected seconds > 0, got {text!r}")
+    return value
+
+
+def count(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = -1
+    if not 0 <= n <= 100:
+        raise argparse.ArgumentTypeError(f"expected an integer 0..100, got {text!r}")
+    return n
+
+
 class Reporter:
     """Progress messages through the ``twolip`` logger (``--quiet`` shows warnings only)."""
 
@@ -66,6 +105,16 @@ def add_llm_options(p: argparse.ArgumentParser, title: str, *, budget: bool) -> 
     llm.add_argument("--offline", action="store_true", help="answer only from the LLM cache")
     if budget:
         llm.add_argument("--max-requests", type=positive, help="budget of real LLM requests")
+        llm.add_argument(
+            "--llm-timeout", type=seconds, default=120.0, help="seconds one reply may take, whole"
+        )
+        llm.add_argument(
+            "--llm-total-timeout",
+            type=seconds,
+            default=7200.0,
+            help="seconds all LLM requests of the run may take together",
+        )
+        llm.add_argument("--llm-retries", type=count, default=4, help="retries of a failed request")
     llm.add_argument("--max-concurrent", type=positive, help=MAX_CONCURRENT_HELP)
 
 

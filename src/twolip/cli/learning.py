@@ -9,16 +9,19 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from twolip import safe_io
 from twolip.cli.common import (
     Reporter,
     add_llm_options,
     check_strategies,
     llm_configured,
     positive,
+    workers,
 )
 from twolip.cli.lists import add_ids_option, add_list_option
-from twolip.errors import UsageError
+from twolip.errors import TwolipError, UsageError
 from twolip.llm.config import DEFAULT_MODEL
+from twolip.progress import log
 
 if TYPE_CHECKING:
     from twolip.pipeline import ProposerName
@@ -60,7 +63,7 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--num-negatives", type=positive, default=40, help="K for sampled negatives")
     p.add_argument("--weights", choices=["uniform", "state-balanced"], default="uniform")
-    p.add_argument("--workers", type=positive, default=2, help="sandbox worker processes")
+    p.add_argument("--workers", type=workers, default=2, help="sandbox worker processes (1-64)")
     add_llm_options(p, "LLM (any OpenAI-compatible endpoint)", budget=True)
 
 
@@ -94,7 +97,14 @@ def _demo_ids(args: argparse.Namespace, default_count: int) -> list[int]:
         bad = [i for i in args.demos if not 0 <= i < 20]
         if bad:
             raise UsageError(f"--demos: no canonical instance {bad[0]}; expected numbers 0..19")
-        return sorted(set(args.demos))
+        held_out = [i for i in args.demos if i >= 10]
+        if held_out:
+            log.warning(
+                "--demos %s: instances 10-19 are the held-out test split; a policy trained on "
+                "them is not evaluated fairly on --split test (use 0-9 for training)",
+                ",".join(map(str, held_out)),
+            )
+        return sorted(args.demos)
     return choose_demonstrations(args.num_demos or default_count, args.seed)
 
 
@@ -152,6 +162,9 @@ def _setup_learning(
                 offline=args.offline,
                 max_requests=args.max_requests,
                 max_concurrent=args.max_concurrent,
+                timeout_s=args.llm_timeout,
+                total_timeout_s=args.llm_total_timeout,
+                max_retries=args.llm_retries,
             )
         )
         demos = collect_demonstrations(get_game(args.task), demo_ids)
@@ -177,6 +190,7 @@ def cmd_learn(args: argparse.Namespace) -> int:
     say = Reporter(args.quiet)
     demo_ids = _demo_ids(args, 3)
     out = args.out or Path("runs") / f"{args.task}-policy.json"
+    safe_io.ensure_dir(out.parent, "model")  # an unwritable --out fails now, not after learning
     setup = _setup_learning(args, demo_ids, out.parent / (out.stem + "-llm"))
     learned_by = _learned_by(args, setup)
     try:
@@ -225,7 +239,7 @@ def _refuse_overwrite(
     LLM cache): a different model is never overwritten silently."""
     wanted = json.loads(json.dumps(settings.to_json()))
     try:
-        old = json.loads(out.read_text())
+        old = safe_io.load(out, UsageError, "model")  # --out may be anything, e.g. a FIFO
         same = (
             old["task"] == task
             and old.get("stats", {}).get("learned_by") == learned_by
@@ -238,7 +252,7 @@ def _refuse_overwrite(
                 for k, v in json.loads(json.dumps(part)).items()
             )
         )
-    except (OSError, ValueError, KeyError, TypeError):
+    except (TwolipError, KeyError, TypeError, AttributeError):
         same = False
     if not same:
         raise UsageError(

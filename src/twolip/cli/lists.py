@@ -2,7 +2,9 @@
 
 ``add_list_option`` declares an option with ``nargs="+"`` whose words are split on commas and
 flattened, so ``--demos 1,2 3`` is ``[1, 2, 3]``; choices are checked per item (argparse's own
-check would see whole words such as ``"a,b"``).
+check would see whole words such as ``"a,b"``). An empty item (``0,,1``, a trailing comma) is
+refused rather than dropped, and a number listed twice in an id list (``0,0``) too: silently
+changing what was asked for hides a typo.
 """
 
 from __future__ import annotations
@@ -13,10 +15,16 @@ from typing import Any
 
 
 def split_words(words: str | Sequence[str]) -> list[str]:
-    """Every comma- or space-separated item of ``words``, empty items dropped."""
+    """Every comma- or space-separated item of ``words``; ValueError on an empty item."""
     if isinstance(words, str):
         words = [words]
-    return [part.strip() for word in words for part in word.split(",") if part.strip()]
+    items = [part.strip() for word in words for part in word.split(",")]
+    if "" in items:
+        shown = " ".join(words)
+        raise ValueError(
+            f"expected comma- or space-separated items with no empty entries, got {shown!r}"
+        )
+    return items
 
 
 def _int_item(text: str) -> int:
@@ -50,10 +58,10 @@ class _ListAction(argparse.Action):
         values: str | Sequence[Any] | None,
         option_string: str | None = None,
     ) -> None:
-        items = split_words([] if values is None else values)
-        if not items:
-            raise argparse.ArgumentError(self, "expected at least one value")
         try:
+            items = split_words([] if values is None else values)
+            if not items:
+                raise ValueError("expected at least one value")
             converted = [self.item(text) for text in items]
         except ValueError as exc:
             raise argparse.ArgumentError(self, str(exc)) from None
@@ -87,9 +95,18 @@ def add_list_option(
     )
 
 
+def _distinct(ids: list[int]) -> list[int]:
+    twice = sorted({i for i in ids if ids.count(i) > 1})
+    if twice:
+        raise ValueError(
+            f"{twice[0]} is listed twice in {','.join(map(str, ids))}; expected distinct numbers"
+        )
+    return ids
+
+
 def add_ids_option(
     parser: argparse.ArgumentParser | argparse._ArgumentGroup, *flags: str, **kwargs: Any
 ) -> argparse.Action:
-    """A list of whole numbers (instance ids, demonstration counts)."""
+    """A list of distinct whole numbers (instance ids, demonstration counts)."""
     kwargs.setdefault("metavar", "N")
-    return add_list_option(parser, *flags, item=_int_item, **kwargs)
+    return add_list_option(parser, *flags, item=_int_item, check=_distinct, **kwargs)

@@ -6,10 +6,16 @@ import argparse
 import os
 import time
 from collections.abc import Sequence
-from pathlib import Path
 from typing import Any
 
-from twolip.cli.common import Reporter, add_llm_options, llm_options, positive
+from twolip.cli.common import (
+    Reporter,
+    add_llm_options,
+    llm_options,
+    out_path,
+    positive,
+    seconds,
+)
 from twolip.cli.lists import add_ids_option, add_list_option
 
 
@@ -49,9 +55,22 @@ def add_sweep_options(
         "--jobs",
         type=positive,
         default=os.cpu_count() or 1,
-        help="local worker processes (local pool, or the local Dask cluster)",
+        help="local worker processes (local pool, or the local Dask cluster), at most the "
+        "number of units to run and 256",
     )
-    p.add_argument("--out", type=Path, required=True, help="results folder (results.sqlite inside)")
+    p.add_argument(
+        "--unit-timeout",
+        type=seconds,
+        help="seconds one unit may run; a unit past it is stopped and left for a rerun",
+    )
+    p.add_argument(
+        "--retry-errors",
+        action="store_true",
+        help="run again the units whose method failed (their error records are replaced)",
+    )
+    p.add_argument(
+        "--out", type=out_path, required=True, help="results folder (results.sqlite inside)"
+    )
     where = p.add_argument_group("where units run")
     where.add_argument(
         "--executor",
@@ -73,14 +92,18 @@ def add_sweep_options(
 def _sweep(args: argparse.Namespace, units: list[Any], say: Reporter) -> list[dict[str, Any]]:
     from twolip.experiments.drive import drive_sweep
 
-    return drive_sweep(
+    outcome = drive_sweep(
         units,
         args.out,
         jobs=args.jobs,
         executor=args.executor,
         scheduler=args.scheduler,
         show_progress=not say.quiet,
+        retry_errors=args.retry_errors,
+        unit_timeout_s=args.unit_timeout,
     )
+    args.unfinished = len(outcome.unfinished)
+    return outcome.records
 
 
 def _skip_llm_methods(methods: list[str], llm: dict[str, Any], say: Reporter) -> list[str]:
@@ -112,7 +135,7 @@ def cmd_curves(args: argparse.Namespace) -> int:
     print(
         f"\n{len(records)} records in {args.out}; this call took {time.perf_counter() - t0:.0f} s"
     )
-    return 0
+    return 1 if args.unfinished else 0
 
 
 def cmd_ablate(args: argparse.Namespace) -> int:
@@ -129,7 +152,7 @@ def cmd_ablate(args: argparse.Namespace) -> int:
     )
     records = definitions.records_of(units, _sweep(args, units, say))
     print(definitions.write_ablation(records, args.out))
-    return 0
+    return 1 if args.unfinished else 0
 
 
 def cmd_records_import(args: argparse.Namespace) -> int:
@@ -147,4 +170,4 @@ def cmd_transfer(args: argparse.Namespace) -> int:
     units = definitions.transfer_units(args.num_demos, args.seeds, generated=args.generated)
     records = definitions.records_of(units, _sweep(args, units, say))
     print(definitions.write_transfer(records, args.out, args.num_demos))
-    return 0
+    return 1 if args.unfinished else 0

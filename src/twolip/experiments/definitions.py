@@ -11,8 +11,9 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from twolip.errors import TwolipError
 from twolip.experiments import outputs
-from twolip.experiments.sweep import grid_units
+from twolip.experiments.sweep import check_demo_counts, check_methods, grid_units
 from twolip.experiments.units import LLM_METHODS, Unit
 
 TRANSFER_SOURCE = "ReachForTheStar"
@@ -28,7 +29,11 @@ def curve_units(
     generated: int,
     llm: dict[str, Any],
 ) -> list[Unit]:
-    """Success against the number of demonstrations; LLM methods carry the ``llm`` options."""
+    """Success against the number of demonstrations; LLM methods carry the ``llm`` options.
+    Unknown methods and impossible demonstration counts are refused here, before any run."""
+    if methods:  # none is fine: e.g. LLM methods skipped for want of an LLM
+        check_methods(methods)
+    check_demo_counts(demos)
     offline = [m for m in methods if m not in LLM_METHODS]
     online = [m for m in methods if m in LLM_METHODS]
     return [
@@ -68,6 +73,7 @@ def ablation_units(
     max_rounds: int,
 ) -> list[Unit]:
     """MAP against mixture on every task, and 0..max_rounds repair rounds on one task."""
+    check_demo_counts(demos)
     units = [
         Unit(task, "twolip-guided", n, s, generated=generated, options=(("use_map", m),))
         for task in tasks
@@ -99,6 +105,7 @@ def write_ablation(records: list[dict[str, Any]], out: Path) -> str:
 
 def transfer_units(num_demos: int, seeds: int, *, generated: int) -> list[Unit]:
     """A ReachForTheStar library reused on ReachTheCorner, against learning it there."""
+    check_demo_counts([num_demos])
     return [
         Unit(
             TRANSFER_TARGET,
@@ -133,4 +140,11 @@ def write_transfer(records: list[dict[str, Any]], out: Path, num_demos: int) -> 
 def records_of(units: Sequence[Unit], records: list[dict[str, Any]]) -> list[dict[str, Any]]:
     """The records (of a store that may hold other sweeps too) that belong to ``units``."""
     keys = {u.key for u in units}
-    return [r for r in records if Unit.of_record(r).key in keys]
+    return [r for r in records if _key_of(r) in keys]
+
+
+def _key_of(record: dict[str, Any]) -> str:
+    try:  # a record of some older, impossible unit belongs to no sweep asked for now
+        return Unit.of_record(record).key
+    except (KeyError, TwolipError):
+        return ""

@@ -1,18 +1,20 @@
 """The driver side of a sweep from the command line: where units run, progress, what to skip.
 
 The driver alone writes records (``DIR/results.sqlite``); executors only compute them, so a
-stopped sweep resumes where it stopped whichever executor ran it.
+stopped sweep resumes where it stopped whichever executor ran it. Units a dead worker or the
+unit timeout left unfinished are warned about and not recorded, so the rerun does them.
 """
 
 from __future__ import annotations
 
 import importlib.util
 from collections.abc import Sequence
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from twolip.experiments.dask_executor import describe, open_executor
-from twolip.experiments.sweep import ResultStore, run_sweep
+from twolip.experiments.sweep import MAX_JOBS, ResultStore, run_sweep
 from twolip.experiments.units import Unit
 from twolip.progress import Progress, log
 
@@ -38,6 +40,15 @@ def skip_unavailable(methods: Sequence[str]) -> list[str]:
     return [m for m in methods if m not in skipped]
 
 
+@dataclass
+class SweepOutcome:
+    """What a sweep from the command line left: every finished record in the folder, and the
+    units of this run it could not finish (not recorded, so the same command runs them again)."""
+
+    records: list[dict[str, Any]]
+    unfinished: list[tuple[Unit, str]] = field(default_factory=list)
+
+
 def drive_sweep(
     units: Sequence[Unit],
     out_dir: Path,
@@ -46,11 +57,19 @@ def drive_sweep(
     executor: str = "local",
     scheduler: str | None = None,
     show_progress: bool = True,
-) -> list[dict[str, Any]]:
-    """Run the units not yet in ``out_dir``'s store; returns every finished record there."""
+    retry_errors: bool = False,
+    unit_timeout_s: float | None = None,
+) -> SweepOutcome:
+    """Run the units not yet in ``out_dir``'s store (with ``retry_errors``, also those whose
+    method failed); returns every finished record there and what this run left unfinished.
+
+    ``jobs`` (clamped to the work) is the size of the local pool or local Dask cluster and the
+    number of units claimed at a time; on a remote cluster every unit to run is in flight at
+    once, as many as its workers take."""
     store = ResultStore(out_dir / "results.sqlite")
-    done = store.done()
+    done = store.done(retry_errors=retry_errors)
     todo = [u for u in units if u.key not in done]
+    jobs = max(1, min(jobs, len(todo), MAX_JOBS))
     log.info(
         "%d units, %d already finished, %d to run on %s",
         len(units),
@@ -59,7 +78,8 @@ def drive_sweep(
         describe(executor, scheduler, jobs),
     )
     if not todo:
-        return _finished(store)
+        return SweepOutcome(_finished(store))
+    in_flight = len(todo) if executor == "dask" and scheduler is not None else jobs
     with (
         open_executor(executor, scheduler=scheduler, jobs=jobs) as pool,
         Progress(len(todo), "units", interval=0.0, enabled=show_progress) as bar,
@@ -71,8 +91,24 @@ def drive_sweep(
                 log.warning("unit %s failed: %s", unit.key, record.get("error"))
             bar.update(1, failed=failed)
 
-        run_sweep(todo, store, jobs=jobs, executor=pool, on_result=on_result)
-    return _finished(store)
+        ran = run_sweep(
+            todo,
+            store,
+            jobs=in_flight,
+            executor=pool,
+            on_result=on_result,
+            retry_errors=retry_errors,
+            unit_timeout_s=unit_timeout_s,
+            on_wait=log.info,
+        )
+    for unit, why in ran.unfinished:
+        log.warning("unit %s not finished: %s", unit.key, why)
+    if ran.unfinished:
+        log.warning(
+            "%d unit(s) left unfinished (not recorded); rerun the same command to run them",
+            len(ran.unfinished),
+        )
+    return SweepOutcome(_finished(store), list(ran.unfinished))
 
 
 def _finished(store: ResultStore) -> list[dict[str, Any]]:

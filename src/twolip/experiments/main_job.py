@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from twolip import safe_io
 from twolip.evaluation import EvaluationReport, evaluate
 from twolip.features.library import FeatureLibrary
 from twolip.games import Rollout, get_game, rollout_codes
@@ -60,7 +61,7 @@ def run_main_job(
     from twolip.experiments.report import write_report
 
     say = progress or log.info
-    out_dir.mkdir(parents=True, exist_ok=True)
+    safe_io.ensure_dir(out_dir, "run output")  # before learning: fail in a second, not later
     learned = learn_policy(
         task,
         demo_ids,
@@ -88,6 +89,7 @@ def run_main_job(
                     seed=seed,
                     keep_rollouts=split.name == "test",
                     progress=progress_bar.update if progress_bar is not None else None,
+                    failures=policy.feature_failures,
                 )
             )
             if progress_bar is not None:

@@ -3,74 +3,58 @@
 ``run_sweep`` skips units already in ``DIR/results.sqlite`` and runs the rest on local cores
 (a process pool). The executor is anything with ``submit(fn, arg) -> Future``, so another one
 (a cluster's) can run the same units; ``twolip unit`` runs one unit from its JSON.
+
+Only a method's own failure is a result (an error record, rerun on request with
+``retry_errors``). A worker that dies (killed for memory, a segfaulting library: the pool
+breaks) is the machine's failure, not the unit's: the unit is retried on a fresh pool, and when
+it keeps failing it is left unfinished, so the next run does it. Each unit is claimed in the
+store before it runs, so sweeps started at once into one folder share the units.
 """
 
 from __future__ import annotations
 
-import json
 import logging
 import os
-import sqlite3
 import time
-from collections.abc import Callable, Iterable, Iterator, Sequence
-from concurrent.futures import Executor, Future, ProcessPoolExecutor, as_completed
-from contextlib import contextmanager
-from pathlib import Path
+from collections.abc import Callable, Iterable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
+from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
-from twolip.experiments.units import Unit, run_unit
+from twolip.errors import SweepError
+from twolip.experiments.store import LEASE_SECONDS, ResultStore, ResultStoreError, new_owner
+from twolip.experiments.units import METHODS, Unit, run_unit
 
-SCHEMA = """
-CREATE TABLE IF NOT EXISTS results (
-    key TEXT PRIMARY KEY,
-    task TEXT, method TEXT, num_demos INTEGER, seed INTEGER,
-    record TEXT NOT NULL,
-    finished_at REAL NOT NULL
-)
-"""
+__all__ = [
+    "INFRA_RETRIES",
+    "MAX_JOBS",
+    "ResultStore",
+    "ResultStoreError",
+    "SweepError",
+    "SweepRecords",
+    "check_methods",
+    "grid_units",
+    "run_sweep",
+]
+
+INFRA_RETRIES = 2
+"""How often a unit whose worker died is tried again in the same run (then left unfinished)."""
+MAX_JOBS = 256
+"""Upper bound of local worker processes, whatever ``jobs`` asks for."""
+_RENEW_SECONDS = 60.0
+_POLL_SECONDS = 1.0
 
 
-class ResultStore:
-    """One row per finished unit; safe to open from several processes."""
+class SweepRecords(list[dict[str, Any]]):
+    """The records of one ``run_sweep`` call, plus what it could not finish.
 
-    def __init__(self, path: Path) -> None:
-        self.path = path
+    ``unfinished``: (unit, why) for units whose worker kept dying or that ran past the unit
+    timeout; they are not in the store, so a rerun runs them.
+    """
 
-    @contextmanager
-    def _connect(self) -> Iterator[sqlite3.Connection]:
-        self.path.parent.mkdir(parents=True, exist_ok=True)
-        con = sqlite3.connect(self.path, timeout=60)
-        try:
-            con.execute("PRAGMA journal_mode=WAL")
-            con.execute(SCHEMA)
-            yield con
-            con.commit()
-        finally:
-            con.close()
-
-    def done(self) -> set[str]:
-        with self._connect() as con:
-            return {row[0] for row in con.execute("SELECT key FROM results")}
-
-    def put(self, unit: Unit, record: dict[str, Any]) -> None:
-        with self._connect() as con:
-            con.execute(
-                "INSERT OR REPLACE INTO results VALUES (?, ?, ?, ?, ?, ?, ?)",
-                (
-                    unit.key,
-                    unit.task,
-                    unit.method,
-                    unit.num_demos,
-                    unit.seed,
-                    json.dumps(record, default=str),
-                    time.time(),
-                ),
-            )
-
-    def records(self) -> list[dict[str, Any]]:
-        with self._connect() as con:
-            rows = con.execute("SELECT record FROM results ORDER BY task, method, num_demos, seed")
-            return [json.loads(r[0]) for r in rows]
+    def __init__(self) -> None:
+        super().__init__()
+        self.unfinished: list[tuple[Unit, str]] = []
 
 
 def _init_worker() -> None:
@@ -81,6 +65,15 @@ def _init_worker() -> None:
     logging.getLogger("twolip").setLevel(logging.WARNING)
 
 
+def _infra_reason(exc: BaseException) -> str:
+    if isinstance(exc, BrokenProcessPool):
+        return (
+            "a worker process died (killed for memory, or a crash in a native library); "
+            f"{type(exc).__name__}: {exc}"
+        )
+    return f"the executor failed: {type(exc).__name__}: {exc}"
+
+
 def run_sweep(
     units: Sequence[Unit],
     store: ResultStore,
@@ -88,31 +81,228 @@ def run_sweep(
     jobs: int = 2,
     executor: Executor | None = None,
     on_result: Callable[[Unit, dict[str, Any]], None] | None = None,
-) -> list[dict[str, Any]]:
-    """Run every unit not yet in ``store``; returns the records of this call's units."""
-    done = store.done()
+    retry_errors: bool = False,
+    infra_retries: int = INFRA_RETRIES,
+    lease_s: float = LEASE_SECONDS,
+    unit_timeout_s: float | None = None,
+    on_wait: Callable[[str], None] | None = None,
+) -> SweepRecords:
+    """Run every unit not yet in ``store``; returns the records of this call's units.
+
+    ``jobs`` is clamped to ``1..min(len(units), MAX_JOBS)`` (with an ``executor``, to
+    ``1..len(units)``: a cluster may take more). At most that many units are claimed and in
+    flight at a time, so concurrent sweeps interleave; units another sweep holds are waited for
+    (and taken over if it gives them up), so every sweep ends with every unit. A unit running
+    longer than ``unit_timeout_s`` is stopped (with the local pool: its workers are killed and
+    the other units in flight retried) and left unfinished.
+    """
+    out = SweepRecords()
+    done = store.done(retry_errors=retry_errors)
     todo = [u for u in units if u.key not in done]
-    fresh: list[dict[str, Any]] = []
     if not todo:
-        return fresh
-    own = executor is None
-    pool: Executor = executor or ProcessPoolExecutor(max_workers=jobs, initializer=_init_worker)
+        return out
+    sweep = _Sweep(
+        store,
+        executor,
+        max(1, min(int(jobs), len(todo), MAX_JOBS if executor is None else len(todo))),
+        retry_errors=retry_errors,
+        infra_retries=infra_retries,
+        lease_s=lease_s,
+        unit_timeout_s=unit_timeout_s,
+    )
+    said_wait = False
     try:
-        futures: dict[Future[dict[str, Any]], Unit] = {pool.submit(run_unit, u): u for u in todo}
-        for fut in as_completed(futures):
-            unit = futures[fut]
-            try:
-                record = fut.result()
-            except Exception as exc:  # a dead worker loses one unit, not the sweep
-                record = {**unit.to_json(), "status": "error", "error": f"worker failed: {exc}"}
-            store.put(unit, record)
-            fresh.append(record)
-            if on_result is not None:
-                on_result(unit, record)
+        pending = todo
+        while pending:
+            sweep.run(pending, out, on_result)
+            # units another sweep holds: wait for its results, and take over a unit it releases
+            # unfinished or whose claim expires (it died)
+            pending = [u for u in sweep.skipped if u.key not in store.done()]
+            sweep.skipped = []
+            if pending:
+                if on_wait is not None and not said_wait:
+                    on_wait(_waiting(store, pending))
+                    said_wait = True
+                time.sleep(_POLL_SECONDS)
     finally:
-        if own:
-            pool.shutdown(cancel_futures=True)
-    return fresh
+        sweep.close()
+    return out
+
+
+class _Sweep:
+    """The state of one ``run_sweep`` call: the pool, the claimed units in flight, retries."""
+
+    def __init__(
+        self,
+        store: ResultStore,
+        executor: Executor | None,
+        jobs: int,
+        *,
+        retry_errors: bool,
+        infra_retries: int,
+        lease_s: float,
+        unit_timeout_s: float | None,
+    ) -> None:
+        self.store = store
+        self.own = executor is None
+        self.jobs = jobs
+        self.pool: Executor = executor or _pool(jobs)
+        self.retry_errors = retry_errors
+        self.infra_retries = infra_retries
+        self.lease_s = lease_s
+        self.timeout = unit_timeout_s
+        self.owner = new_owner()
+        self.running: dict[Future[dict[str, Any]], tuple[Unit, Executor, float]] = {}
+        self.failures: dict[str, int] = {}
+        self.skipped: list[Unit] = []
+
+    def run(
+        self,
+        todo: list[Unit],
+        out: SweepRecords,
+        on_result: Callable[[Unit, dict[str, Any]], None] | None,
+    ) -> None:
+        queue = list(reversed(todo))
+        renewed = time.monotonic()
+        while queue or self.running:
+            while queue and len(self.running) < self.jobs:
+                self.submit(queue.pop())
+            if not self.running:
+                break
+            finished, _ = wait(self.running, timeout=self.wait_s(), return_when=FIRST_COMPLETED)
+            if time.monotonic() - renewed > _RENEW_SECONDS:
+                keys = [u.key for u, _, _ in self.running.values()]
+                self.store.renew(keys, self.owner, self.lease_s)
+                renewed = time.monotonic()
+            broken = False
+            for fut in finished:
+                unit, used, _ = self.running.pop(fut)
+                try:
+                    record = fut.result()
+                except Exception as exc:  # run_unit never raises: this is the machine's failure
+                    broken |= isinstance(exc, BrokenProcessPool) and used is self.pool
+                    self.failed(unit, _infra_reason(exc), queue, out)
+                    continue
+                self.store.put(unit, record)
+                self.store.release(unit.key, self.owner)
+                out.append(record)
+                if on_result is not None:
+                    on_result(unit, record)
+            if self.stop_overdue(out):
+                broken = True
+            if broken and self.own:  # every future of a broken pool fails: start a fresh one
+                self.replace_pool()
+
+    def submit(self, unit: Unit) -> None:
+        if not self.store.claim(
+            unit.key, self.owner, retry_errors=self.retry_errors, lease_s=self.lease_s
+        ):
+            self.skipped.append(unit)
+            return
+        try:
+            fut = self.pool.submit(run_unit, unit)
+        except BrokenProcessPool:  # broke before we saw a failed future: replace it
+            if not self.own:
+                raise
+            self.replace_pool()
+            fut = self.pool.submit(run_unit, unit)
+        self.running[fut] = (unit, self.pool, time.monotonic())
+
+    def failed(self, unit: Unit, why: str, queue: list[Unit], out: SweepRecords) -> None:
+        """An infrastructure failure: try the unit again, or leave it unfinished (unrecorded)."""
+        self.failures[unit.key] = self.failures.get(unit.key, 0) + 1
+        if self.failures[unit.key] <= self.infra_retries:
+            queue.append(unit)  # keeps its claim
+        else:
+            self.store.release(unit.key, self.owner)
+            out.unfinished.append((unit, why))
+
+    def wait_s(self) -> float:
+        if self.timeout is None:
+            return _RENEW_SECONDS
+        first = min(started for _, _, started in self.running.values())
+        return max(0.0, min(_RENEW_SECONDS, first + self.timeout - time.monotonic()))
+
+    def stop_overdue(self, out: SweepRecords) -> bool:
+        """Units past the timeout are left unfinished (not retried: they would time out again);
+        True when the pool's workers were killed to stop them."""
+        if self.timeout is None:
+            return False
+        now = time.monotonic()
+        overdue = [f for f, (_, _, t0) in self.running.items() if now - t0 > self.timeout]
+        for fut in overdue:
+            unit, _, _ = self.running.pop(fut)
+            fut.cancel()
+            self.store.release(unit.key, self.owner)
+            out.unfinished.append((unit, f"ran longer than the unit timeout of {self.timeout:g} s"))
+        if not overdue or not self.own:
+            return False
+        for proc in list(getattr(self.pool, "_processes", {}).values()):
+            proc.kill()  # the others in flight fail with BrokenProcessPool and are retried
+        return True
+
+    def replace_pool(self) -> None:
+        self.pool.shutdown(wait=False, cancel_futures=True)
+        self.pool = _pool(self.jobs)
+
+    def close(self) -> None:
+        for unit, _, _ in self.running.values():
+            self.store.release(unit.key, self.owner)
+        if self.own:
+            self.pool.shutdown(cancel_futures=True)
+
+
+def _waiting(store: ResultStore, units: list[Unit]) -> str:
+    held = store.holders(u.key for u in units)
+    owners = sorted({owner for owner, _ in held.values()})
+    until = max((expires for _, expires in held.values()), default=time.time())
+    when = time.strftime("%H:%M:%S", time.localtime(until))
+    return (
+        f"waiting for {len(units)} unit(s) another sweep is running ({', '.join(owners) or '?'}; "
+        f"its claims hold until {when} unless renewed)"
+    )
+
+
+def _pool(jobs: int) -> ProcessPoolExecutor:
+    return ProcessPoolExecutor(max_workers=jobs, initializer=_init_worker)
+
+
+def check_methods(methods: Iterable[str]) -> list[str]:
+    """The method names, refused up front when one is unknown (``oracle-dsl:N``: N >= 1)."""
+    names = list(methods)
+    if not names:
+        raise SweepError("expected at least one method")
+    for name in names:
+        base, colon, budget = name.partition(":")
+        if base not in METHODS:
+            known = ", ".join(sorted(METHODS))
+            raise SweepError(f"unknown method {name!r}; expected one of {known}")
+        if colon and (base != "oracle-dsl" or not budget.isdigit() or int(budget) < 1):
+            raise SweepError(
+                f"bad method {name!r}: only oracle-dsl takes a budget, as oracle-dsl:N with N >= 1"
+            )
+    if len(set(names)) != len(names):
+        raise SweepError(f"a method is listed twice in {names}")
+    return names
+
+
+def check_demo_counts(demos: Iterable[int]) -> list[int]:
+    """Numbers of demonstrations, each 1..10 (the training pool), distinct."""
+    from twolip.data import TRAIN_POOL
+
+    counts = list(demos)
+    most = len(TRAIN_POOL)
+    if not counts:
+        raise SweepError("expected at least one number of demonstrations")
+    for n in counts:
+        if not 1 <= n <= most:
+            raise SweepError(
+                f"cannot learn from {n} demonstration(s): expected numbers 1..{most} (the "
+                f"training pool is the canonical instances 0-{most - 1})"
+            )
+    if len(set(counts)) != len(counts):
+        raise SweepError(f"a number of demonstrations is listed twice in {counts}")
+    return counts
 
 
 def grid_units(
@@ -124,12 +314,21 @@ def grid_units(
     generated: int,
     options: dict[str, Any] | None = None,
 ) -> list[Unit]:
-    """The full product, ordered so the slowest tasks start early."""
+    """The full product, ordered so the slowest tasks start early; bad methods or counts are
+    refused here, before any unit runs."""
+    methods = list(methods)
+    if methods:
+        check_methods(methods)
+    counts = check_demo_counts(demos)
+    if seeds < 1:
+        raise SweepError(f"expected at least 1 seed, got {seeds}")
+    if generated < 0:
+        raise SweepError(f"expected 0 or more generated instances, got {generated}")
     opts = tuple(sorted((options or {}).items()))
     return [
         Unit(task, method, n, s, generated=generated, options=opts)
         for task in tasks
         for method in methods
-        for n in demos
+        for n in counts
         for s in range(seeds)
     ]

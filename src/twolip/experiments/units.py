@@ -18,8 +18,9 @@ from dataclasses import asdict, dataclass, field, fields
 from functools import cache
 from typing import TYPE_CHECKING, Any
 
-from twolip.data import choose_demonstrations
-from twolip.evaluation import ActFn, evaluate
+from twolip.data import TRAIN_POOL, choose_demonstrations
+from twolip.errors import UnitError
+from twolip.evaluation import ActFn, FailureProbe, evaluate
 from twolip.games import get_game
 from twolip.games.rollout import DEFAULT_HORIZON
 from twolip.splits import GENERATED_SEED, evaluation_splits
@@ -76,7 +77,33 @@ class Unit:
         return data
 
     @classmethod
-    def from_json(cls, data: dict[str, Any]) -> Unit:
+    def from_json(cls, data: Any) -> Unit:
+        """The unit of a JSON object; :class:`UnitError` says which field is wrong."""
+        if not isinstance(data, dict):
+            raise UnitError(f"expected a unit as a JSON object, got a {type(data).__name__}")
+        unknown = sorted(set(data) - set(_UNIT_FIELDS))
+        if unknown:
+            raise UnitError(
+                f"unknown unit field(s) {', '.join(map(repr, unknown))}; expected "
+                + ", ".join(_UNIT_FIELDS)
+            )
+        for name in ("task", "method", "num_demos", "seed"):
+            if name not in data:
+                raise UnitError(f"the unit has no {name!r}")
+        checks = {
+            "task": lambda v: isinstance(v, str),
+            "method": lambda v: isinstance(v, str),
+            "num_demos": lambda v: _int(v) and 1 <= v <= len(TRAIN_POOL),
+            "seed": lambda v: _int(v) and v >= 0,
+            "generated": lambda v: _int(v) and 0 <= v <= 100_000,
+            "gen_seed": lambda v: _int(v) and v >= 0,
+            "horizon": lambda v: _int(v) and 1 <= v <= 100_000,
+            "options": lambda v: isinstance(v, dict),
+        }
+        for name, ok in checks.items():
+            if name in data and not ok(data[name]):
+                raise UnitError(f"unit field {name!r}: bad value {data[name]!r:.80}")
+        get_game(data["task"])  # an unknown task is an UnknownTaskError
         d = dict(data)
         d["options"] = tuple(sorted(dict(d.get("options", {})).items()))
         return cls(**d)
@@ -90,6 +117,22 @@ class Unit:
         return dict(self.options).get(name, default)
 
 
+_UNIT_FIELDS = (
+    "task",
+    "method",
+    "num_demos",
+    "seed",
+    "generated",
+    "gen_seed",
+    "horizon",
+    "options",
+)
+
+
+def _int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
+
+
 @dataclass
 class MethodOutput:
     """What a method hands back: a way to act, and what it learned from."""
@@ -101,6 +144,8 @@ class MethodOutput:
     usage: dict[str, Any] | None = None
     extra: dict[str, Any] = field(default_factory=dict)
     close: Callable[[], None] = lambda: None
+    failures: FailureProbe | None = None
+    """Counts the method's failed feature evaluations while acting (see ``evaluate``)."""
 
 
 def _settings(unit: Unit, **changes: Any) -> LearnSettings:
@@ -135,6 +180,7 @@ def _twolip(unit: Unit, demo_ids: list[int]) -> MethodOutput:
             "strategy": result.policy.stats.get("strategy"),
         },
         close=policy.close,
+        failures=policy.feature_failures,
     )
 
 
@@ -183,6 +229,7 @@ def _twolip_llm(unit: Unit, demo_ids: list[int]) -> MethodOutput:
         usage=client.usage.to_json(),
         extra={"rule": str(policy), "r_star": policy.stats["r_star"]},
         close=policy.close,
+        failures=policy.feature_failures,
     )
 
 
@@ -339,8 +386,10 @@ def run_unit(unit: Unit) -> dict[str, Any]:
                 split=split.name,
                 horizon=unit.horizon,
                 seed=unit.seed,
+                failures=out.failures,
             )
             record[f"{split.name}_success"] = rep.success
+            record[f"{split.name}_feature_failures"] = sum(e.feature_failures for e in rep.episodes)
             record[f"{split.name}_total"] = rep.total
             record[f"{split.name}_rate"] = rep.rate
     finally:

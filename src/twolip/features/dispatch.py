@@ -41,6 +41,7 @@ class Call:
         self.pending = deque(range(len(jobs)))
         self.results: list[Result] = [(None, "not evaluated")] * len(jobs)
         self.remaining = len(jobs)
+        self.deadline = float("inf")  # set when the call starts running
 
 
 class CostTable:
@@ -87,14 +88,20 @@ class Dispatch:
 
     def run(self) -> None:
         if self.call is not None:
+            self.call.deadline = time.monotonic() + self.limits.wall_seconds_per_call
             for w in list(self.active):
                 if w.ready:
                     self.begin(w)
         while not self.done():
+            if self.call is not None and time.monotonic() >= self.call.deadline:
+                self.spend_budget(self.call)
+                return
             if not self.active:
                 raise SandboxError("no sandbox worker is left to run the features")
             now = time.monotonic()
             wake = min((self.wake_time(w) for w in self.active), default=now + 1.0)
+            if self.call is not None:
+                wake = min(wake, self.call.deadline)
             for key, _ in self.sel.select(min(max(0.0, wake - now), 1.0)):
                 if key.data in self.active:
                     self.on_readable(key.data)
@@ -105,6 +112,18 @@ class Dispatch:
                     self.retire(w, f"timed out after {wall:g} s")
                 elif not w.ready and now >= w.started + STARTUP_SECONDS:
                     self.fail(w, f"a sandbox worker did not start within {STARTUP_SECONDS:g} s")
+
+    def spend_budget(self, call: Call) -> None:
+        """The call's time is up: stop the features in flight, fail the queued ones."""
+        reason = (
+            f"not finished: the sandbox budget of {self.limits.wall_seconds_per_call:g} s for "
+            "this batch of features was spent (SandboxLimits.wall_seconds_per_call)"
+        )
+        for w in [w for w in self.active if w.inflight]:
+            self.retire(w, reason)
+        while call.pending:
+            call.results[call.pending.popleft()] = (None, reason)
+            call.remaining -= 1
 
     @staticmethod
     def wake_time(w: Worker) -> float:

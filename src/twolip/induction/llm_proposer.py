@@ -22,7 +22,7 @@ import numpy as np
 import numpy.typing as npt
 
 from twolip.data import ContrastiveDataset, Demonstration
-from twolip.errors import InvalidSettingsError, TwolipError
+from twolip.errors import InvalidSettingsError, TwolipError, UnusableRepliesError
 from twolip.features.library import Feature
 from twolip.games import Game
 from twolip.induction.evidence import encode_collisions
@@ -55,6 +55,17 @@ LIBRARY_SHARE = 0.3
 """Largest part of the repair prompt's free budget the current-library listing may take."""
 MEMORY_CHARS = 2000
 TRANSCRIPT_FILE = "transcript.jsonl"
+
+
+MAX_ECHO_CHARS = 30_000
+"""How much of an unusable reply goes back to the LLM with the re-prompt (a 5 MB reply would
+otherwise be resent with every later attempt)."""
+
+
+def _echo(text: str) -> str:
+    if len(text) <= MAX_ECHO_CHARS:
+        return text
+    return text[:MAX_ECHO_CHARS] + f"\n[... {len(text) - MAX_ECHO_CHARS} more characters cut]"
 
 
 # ------------------------------------------------------------------------------ transcripts
@@ -124,6 +135,7 @@ class LLMProposer:
         """Every concrete feature proposed so far, with its verdict (kept, flagged, rejected)."""
         self._memory: list[_RoundMemory] = []
         self._earlier_sources: list[str] = []
+        self._last_problem = "none"
 
     @property
     def usage(self) -> Usage:
@@ -137,6 +149,15 @@ class LLMProposer:
         features, proposals, gave_up = self._ask(
             0, messages, game, origin="initial", id_prefix="f", taken=(), existing=(), notes=omitted
         )
+        if gave_up:  # no library to start from: say why, not "no feature survived filtering"
+            folder = self.transcript_dir
+            where = f"; every prompt and reply is in {folder}" if folder is not None else ""
+            raise UnusableRepliesError(
+                f"the LLM's replies were unusable: {self.max_attempts} attempt(s) at the initial "
+                f"prompt gave no usable feature (last problem: {self._last_problem[:300]}); "
+                'expected a JSON object {"features": [...]}; check that the model follows '
+                f"instructions (a stronger model, or --model){where}"
+            )
         self._memory.append(
             _RoundMemory(
                 0,
@@ -236,10 +257,11 @@ class LLMProposer:
                     )
             except ReplyError as exc:
                 record["error"] = str(exc)
+                self._last_problem = str(exc)
                 self._write(record)
                 conversation = [
                     *conversation,
-                    {"role": "assistant", "content": reply.text},
+                    {"role": "assistant", "content": _echo(reply.text)},
                     {"role": "user", "content": reprompt(str(exc))},
                 ]
                 continue

@@ -27,6 +27,7 @@ import numpy as np
 from twolip.errors import TwolipError
 from twolip.features.library import Feature, source_log_prior
 from twolip.features.source_check import MAX_SOURCE_CHARS
+from twolip.features.source_parse import SourceParseError, parse_source
 from twolip.llm.views import DIRECTIONS
 
 # ------------------------------------------------------------------------------ placeholders
@@ -38,6 +39,10 @@ tokens (as quoted string literals; TOKEN_A and TOKEN_B are never the same token)
 MAX_EXPANSIONS_PER_TEMPLATE = 64
 MAX_FEATURES_PER_REPLY = 400
 MAX_LISTED_PROBLEMS = 12
+MAX_NAME_CHARS = 200
+MAX_DESCRIPTION_CHARS = 1000
+"""Names and descriptions from a reply are cut to these lengths: they are echoed into every
+later prompt, the transcript and the model."""
 
 _PLACEHOLDER = re.compile(r"\$\{([A-Za-z_][A-Za-z0-9_]*)\}")
 _QUOTED = re.compile(r"""(['"])\$\{(TOKEN(?:_A|_B)?)\}\1""")
@@ -82,6 +87,9 @@ def extract_json(text: str) -> Any:
             if first_error is None:
                 first_error = f"line {exc.lineno}, column {exc.colno}: {exc.msg}"
             return False
+        except RecursionError:  # JSON nested thousands deep: refused like any bad JSON
+            first_error = first_error or "JSON nested too deeply"
+            return False
         found.append(value)
         return isinstance(value, dict) and "features" in value
 
@@ -97,6 +105,9 @@ def extract_json(text: str) -> Any:
         except json.JSONDecodeError as exc:
             if first_error is None:
                 first_error = f"line {exc.lineno}, column {exc.colno}: {exc.msg}"
+            continue
+        except RecursionError:
+            first_error = first_error or "JSON nested too deeply"
             continue
         found.append(value)
         if isinstance(value, dict) and "features" in value:
@@ -154,6 +165,11 @@ def parse_reply(text: str) -> list[FeatureSpec]:
         if bad:
             continue
         source = item["source"]
+        if len(source) > MAX_SOURCE_CHARS:
+            problems.append(
+                f"{where}.source is {len(source)} characters; the limit is {MAX_SOURCE_CHARS}"
+            )
+            continue
         unknown = sorted(set(_PLACEHOLDER.findall(source)) - set(PLACEHOLDERS))
         if unknown:
             names = ", ".join("${" + u + "}" for u in unknown)
@@ -162,7 +178,14 @@ def parse_reply(text: str) -> list[FeatureSpec]:
                 + ", ".join("${" + p + "}" for p in PLACEHOLDERS)
             )
             continue
-        specs.append(FeatureSpec(item["id"].strip(), item["name"].strip(), source, description))
+        specs.append(
+            FeatureSpec(
+                _cut(item["id"].strip(), MAX_NAME_CHARS),
+                _cut(item["name"].strip(), MAX_NAME_CHARS),
+                source,
+                _cut(description, MAX_DESCRIPTION_CHARS),
+            )
+        )
     if problems:
         shown = problems[:MAX_LISTED_PROBLEMS]
         more = len(problems) - len(shown)
@@ -172,6 +195,10 @@ def parse_reply(text: str) -> list[FeatureSpec]:
             + (f"; and {more} more" if more > 0 else "")
         )
     return specs
+
+
+def _cut(text: str, limit: int) -> str:
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 # ------------------------------------------------------------------------------ expansion
@@ -740,8 +767,8 @@ def check_shortcuts(source: str) -> tuple[ShortcutFlag, ...]:
     if not isinstance(source, str) or len(source) > MAX_SOURCE_CHARS:
         return ()
     try:
-        tree = ast.parse(source)
-    except (SyntaxError, ValueError, MemoryError, RecursionError):
+        tree = parse_source(source)
+    except SourceParseError:
         return ()
     try:
         return tuple(_Shortcuts(tree).flags())
@@ -796,9 +823,9 @@ class ReadReply:
 
 def source_key(source: str) -> str:
     """A key equal for sources that differ only in layout, comments or the function's name."""
-    try:
-        tree = ast.parse(source)
-    except (SyntaxError, ValueError, MemoryError, RecursionError):
+    try:  # the guarded parse: a tree too deep for ast.dump is refused here, not crashed on
+        tree = parse_source(source)
+    except SourceParseError:
         return source.strip()
     for node in tree.body:
         if isinstance(node, ast.FunctionDef):

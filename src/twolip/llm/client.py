@@ -42,6 +42,7 @@ from twolip.errors import (
 )
 from twolip.llm.cache import ResponseCache
 from twolip.llm.config import LLMConfig, LLMReply, Usage
+from twolip.llm.deadline import DeadlineError, call_within, token_count
 from twolip.llm.messages import cache_key, check_messages, describe_messages
 
 if TYPE_CHECKING:
@@ -73,6 +74,7 @@ class _State:
     sdk: openai.OpenAI | None = None
     cache: ResponseCache | None = None
     sent: int = 0  # requests sent to the server, for the budget
+    deadline: float | None = None  # monotonic end of the run's time budget, from the first send
     lock: threading.Lock = field(default_factory=threading.Lock)
 
 
@@ -156,8 +158,9 @@ class LLMClient:
             raise OfflineCacheMissError(
                 f"offline mode and no cached reply for model {cfg.model!r}, "
                 f"{describe_messages(messages)}, key {key} in "
-                f"{cache.path}; run once without --offline (LLMConfig(offline=False)) to fill the cache, or "
-                "point --llm-cache (LLMConfig.cache_path) at the cache that holds this request"
+                f"{cache.path}; run once without --offline (LLMConfig(offline=False)) to fill "
+                "the cache, or point --llm-cache (LLMConfig.cache_path) at the cache that holds "
+                "this request"
             )
         sdk = self._sdk()  # raises MissingAPIKeyError before any budget is spent
         self._reserve_request()
@@ -196,8 +199,9 @@ class LLMClient:
             if limit is not None and self._state.sent >= limit:
                 raise BudgetExhaustedError(
                     f"request budget exhausted: this client already sent {self._state.sent} "
-                    f"request(s), expected at most --max-requests {limit} (LLMConfig.max_requests); raise "
-                    "it (or leave it unset for no limit), or rerun with the cache filled"
+                    f"request(s), expected at most --max-requests {limit} "
+                    f"(LLMConfig.max_requests={limit}); raise it (or leave it unset), or rerun "
+                    "with the cache filled"
                 )
             self._state.sent += 1
 
@@ -207,11 +211,15 @@ class LLMClient:
 
         attempts = self.config.max_retries + 1
         for attempt in range(attempts):
+            budget = self._attempt_budget()
             try:
-                response = sdk.chat.completions.create(**request)
+                response = self._create_within(sdk, request, budget)
+            except DeadlineError:
+                failure = _Attempt(self._timeout_error(budget), retryable=True)
+                sdk = self._sdk()  # the stuck one was closed; later attempts use a fresh one
             except openai.APIError as exc:
                 failure = self._classify(exc)
-            except ValueError as exc:  # a 200 whose body is not JSON / not a chat.completion
+            except (ValueError, RecursionError) as exc:  # a 200 that is no chat.completion JSON
                 with self._state.lock:
                     self.usage.failures += 1
                 raise LLMResponseError(
@@ -238,9 +246,12 @@ class LLMClient:
             if attempt + 1 == attempts:
                 raise type(failure.error)(
                     f"{failure.error} (gave up after {attempts} attempt(s); raise "
-                    "LLMConfig.max_retries to keep trying longer)"
+                    "--llm-retries (LLMConfig.max_retries) to keep trying longer)"
                 ) from failure.error.__cause__
             delay = self._delay(attempt, failure.retry_after)
+            deadline = self._state.deadline
+            if deadline is not None:
+                delay = max(0.0, min(delay, deadline - time.monotonic()))
             log.warning(
                 "LLM request failed (%s); retry %d/%d in %.2f s",
                 failure.error,
@@ -250,6 +261,49 @@ class LLMClient:
             )
             self._sleep(delay)
         raise AssertionError("unreachable")  # pragma: no cover
+
+    def _attempt_budget(self) -> float:
+        """Seconds the next attempt may take: ``timeout_s``, cut to what is left of the run's
+        ``total_timeout_s`` (started by the first request); none left is an error."""
+        cfg = self.config
+        now = time.monotonic()
+        with self._state.lock:
+            if self._state.deadline is None and cfg.total_timeout_s is not None:
+                self._state.deadline = now + cfg.total_timeout_s
+            deadline = self._state.deadline
+        if deadline is None:
+            return cfg.timeout_s
+        left = deadline - now
+        if left <= 0:
+            raise LLMConnectionError(
+                f"the run's LLM time budget is spent: total_timeout_s={cfg.total_timeout_s:g} s "
+                f"of requests to {cfg.resolved_base_url()} (model {cfg.model!r}); raise "
+                "--llm-total-timeout (LLMConfig.total_timeout_s), or check the server"
+            )
+        return min(cfg.timeout_s, left)
+
+    def _create_within(self, sdk: openai.OpenAI, request: dict[str, Any], seconds: float) -> Any:
+        """``sdk.chat.completions.create`` under a wall-clock deadline (see
+        :mod:`twolip.llm.deadline`); a stuck SDK client is dropped, closed and replaced."""
+
+        def abandon() -> None:
+            with self._state.lock:
+                if self._state.sdk is sdk:
+                    self._state.sdk = None
+            sdk.close()
+
+        return call_within(
+            lambda: sdk.chat.completions.create(**request, timeout=seconds), seconds, abandon
+        )
+
+    def _timeout_error(self, seconds: float) -> LLMConnectionError:
+        cfg = self.config
+        return LLMConnectionError(
+            f"no complete reply from {cfg.resolved_base_url()} within {seconds:g} s (model "
+            f"{cfg.model!r}; the whole reply must arrive within timeout_s={cfg.timeout_s:g} s); "
+            "raise --llm-timeout (LLMConfig.timeout_s) for slow (local) models, or check that "
+            "the server is not overloaded"
+        )
 
     def _delay(self, attempt: int, retry_after: float | None) -> float:
         if retry_after is not None and 0 <= retry_after <= MAX_RETRY_AFTER_S:
@@ -266,11 +320,7 @@ class LLMClient:
         cfg = self.config
         url = cfg.resolved_base_url()
         if isinstance(exc, openai.APITimeoutError):
-            error: LLMError = LLMConnectionError(
-                f"no reply from {url} within timeout_s={cfg.timeout_s:g} s (model {cfg.model!r}); "
-                "expected a reply in time; raise LLMConfig.timeout_s for slow (local) models, "
-                "or check that the server is not overloaded"
-            )
+            error: LLMError = self._timeout_error(cfg.timeout_s)
             error.__cause__ = exc
             return _Attempt(error, retryable=True)
         if isinstance(exc, openai.APIConnectionError):
@@ -304,8 +354,8 @@ class LLMClient:
         elif code == "model_not_found" or (status == 404 and "model" in message.lower()):
             error = UnknownModelError(
                 f"the server at {url} does not serve model {cfg.model!r} {said}; expected one of "
-                f"{self._served_models()}; pass --model (LLMConfig.model) a model the server serves "
-                "(local servers: the name it was started with or pulled)"
+                f"{self._served_models()}; pass --model (LLMConfig.model) a model the server "
+                "serves (local servers: the name it was started with or pulled)"
             )
         elif status == 404:
             error = LLMResponseError(
@@ -367,8 +417,12 @@ class LLMClient:
                 self.config.max_tokens,
             )
         usage = getattr(response, "usage", None)
-        prompt_tokens = int(getattr(usage, "prompt_tokens", 0) or 0)
-        completion_tokens = int(getattr(usage, "completion_tokens", 0) or 0)
+        prompt_tokens = token_count(
+            getattr(usage, "prompt_tokens", 0), "prompt_tokens", log.warning
+        )
+        completion_tokens = token_count(
+            getattr(usage, "completion_tokens", 0), "completion_tokens", log.warning
+        )
         return text, prompt_tokens, completion_tokens
 
     # -- lifetime --

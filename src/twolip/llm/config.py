@@ -31,6 +31,10 @@ class LLMConfig:
     the environment variable that holds the key (local servers take any non-empty value, e.g.
     ``OPENAI_API_KEY=local``). ``max_retries`` retries follow 429, 408/409, 5xx, dropped
     connections and timeouts, waiting ``backoff_s * 2**i`` with jitter (or a short Retry-After).
+    ``timeout_s`` is the wall-clock limit of one attempt, whole reply included (a server that
+    trickles bytes cannot stretch it); ``total_timeout_s`` bounds all the requests and waits of
+    the client's life (None: no bound); the command line sets them with ``--llm-timeout``,
+    ``--llm-total-timeout`` and ``--llm-retries``.
     ``max_requests`` caps the requests sent to the server (cache hits are free; the retries of
     one request count once). ``cache_path`` None means :func:`default_cache_path`.
     ``max_concurrent`` caps the requests in flight to this endpoint across every process that
@@ -46,6 +50,7 @@ class LLMConfig:
     seed: int | None = 0
     max_tokens: int = 4096
     timeout_s: float = 120.0
+    total_timeout_s: float | None = 7200.0
     max_retries: int = 4
     backoff_s: float = 1.0
     cache_path: Path | None = None
@@ -76,6 +81,8 @@ class LLMConfig:
             problems.append(f"max_tokens must be >= 1, got {self.max_tokens}")
         if not self.timeout_s > 0:
             problems.append(f"timeout_s must be > 0, got {self.timeout_s}")
+        if self.total_timeout_s is not None and not self.total_timeout_s > 0:
+            problems.append(f"total_timeout_s must be > 0 or None, got {self.total_timeout_s}")
         if self.max_retries < 0:
             problems.append(f"max_retries must be >= 0, got {self.max_retries}")
         if not self.backoff_s >= 0:
