@@ -93,9 +93,13 @@ class _AcceptedError(BaseException):  # not caught by the CLI's bug handler
 
 
 @pytest.fixture(autouse=True)
-def _no_heavy_work(monkeypatch: pytest.MonkeyPatch) -> None:
+def _no_heavy_work(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
     def stop(*args: Any, **kwargs: Any) -> Any:
         raise _AcceptedError
+
+    # generated command lines name relative outputs (--out guided): they land in tmp_path,
+    # never in the directory the tests were started from
+    monkeypatch.chdir(tmp_path)
 
     for target in (
         "twolip.pipeline.learn_policy",

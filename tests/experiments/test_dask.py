@@ -176,7 +176,11 @@ def test_no_scheduler_at_the_address_is_one_clear_error() -> None:
         pass
 
 
-def test_scheduler_without_dask_executor_is_refused(capsys: pytest.CaptureFixture[str]) -> None:
-    argv = [*SWEEP, "--out", "unused", "--scheduler", "tcp://127.0.0.1:9"]
+def test_scheduler_without_dask_executor_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "unused"
+    argv = [*SWEEP, "--out", str(out), "--scheduler", "tcp://127.0.0.1:9"]
     assert main(argv) == 2
     assert "--executor dask" in capsys.readouterr().err
+    assert not out.exists(), "refused before the results folder is created"

@@ -47,6 +47,17 @@ def _distributed() -> Any:
     return distributed
 
 
+def check_executor(kind: str, scheduler: str | None) -> None:
+    """Refuse an executor choice that cannot work, before anything is set up."""
+    if kind not in EXECUTORS:
+        raise TwolipError(f"unknown executor {kind!r}: expected one of {', '.join(EXECUTORS)}")
+    if kind == "local" and scheduler is not None:
+        raise TwolipError(
+            f"--scheduler {scheduler} is only used with --executor dask; add --executor dask "
+            "or drop --scheduler"
+        )
+
+
 @contextmanager
 def open_executor(
     kind: str,
@@ -63,16 +74,10 @@ def open_executor(
     ``scheduler`` or starts a ``LocalCluster`` with ``jobs`` single-threaded workers
     (``processes=False``: threads in this process, for tests).
     """
+    check_executor(kind, scheduler)
     if kind == "local":
-        if scheduler is not None:
-            raise TwolipError(
-                f"--scheduler {scheduler} is only used with --executor dask; add --executor dask "
-                "or drop --scheduler"
-            )
         yield None
         return
-    if kind != "dask":
-        raise TwolipError(f"unknown executor {kind!r}: expected one of {', '.join(EXECUTORS)}")
     distributed = _distributed()
     import dask
 

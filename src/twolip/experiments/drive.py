@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from twolip.experiments.dask_executor import describe, open_executor
+from twolip.experiments.dask_executor import check_executor, describe, open_executor
 from twolip.experiments.sweep import MAX_JOBS, ResultStore, run_sweep
 from twolip.experiments.units import Unit
 from twolip.progress import Progress, log
@@ -66,6 +66,7 @@ def drive_sweep(
     ``jobs`` (clamped to the work) is the size of the local pool or local Dask cluster and the
     number of units claimed at a time; on a remote cluster every unit to run is in flight at
     once, as many as its workers take."""
+    check_executor(executor, scheduler)  # before the results folder is created
     store = ResultStore(out_dir / "results.sqlite")
     done = store.done(retry_errors=retry_errors)
     todo = [u for u in units if u.key not in done]
