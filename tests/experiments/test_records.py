@@ -101,6 +101,27 @@ def test_duplicates_and_foreign_records_are_refused_whole(
     assert "cannot read" in _refused([*imp, str(tmp_path / "missing.jsonl")], capsys)
 
 
+def test_hostile_record_files_are_refused_with_their_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The import reads through issue 11's guarded loader: deep nesting, NaN and huge numbers
+    are one refused line each, a FIFO is refused without blocking, and nothing is written."""
+    out, bad = tmp_path / "results", tmp_path / "bad.jsonl"
+    good = {**UNITS[0].to_json(), "status": "ok", "settings_version": settings_version()}
+    lines = ["[" * 100_000, json.dumps({**good, "test_rate": float("nan")}), "1" * 400]
+    bad.write_text("\n".join(lines) + "\n")
+    err = _refused(["records", "import", str(bad), "--out", str(out)], capsys)
+    assert "3 record(s) refused" in err
+    assert f"{bad}:1: JSON nested too deeply" in err
+    assert f"{bad}:2: field test_rate: NaN is not a finite number" in err
+    assert f"{bad}:3: the document: an integer of 400 digits" in err
+    assert not (out / "results.sqlite").exists() or not ResultStore(out / "results.sqlite").done()
+    fifo = tmp_path / "fifo"
+    os.mkfifo(fifo)
+    err = _refused(["records", "import", str(fifo), "--out", str(out)], capsys)
+    assert f"cannot read {fifo}" in err and "FIFO" in err
+
+
 PLUGIN = '''
 from twolip.experiments.units import MethodOutput
 
@@ -111,7 +132,9 @@ def runner(unit, demo_ids):
 '''
 
 
-def test_plugin_method_is_found_by_entry_point_in_a_fresh_process(tmp_path: Path) -> None:
+def _plugin_env(tmp_path: Path) -> dict[str, str]:
+    """The environment of a process that has the plug-in package ``twolip-plugin-demo``
+    installed (a ``top-left`` method under the ``twolip.methods`` entry points)."""
     site = tmp_path / "site"
     (site / "twolip_plugin_demo-0.1.dist-info").mkdir(parents=True)
     (site / "twolip_plugin_demo.py").write_text(PLUGIN)
@@ -122,13 +145,16 @@ def test_plugin_method_is_found_by_entry_point_in_a_fresh_process(tmp_path: Path
     (info / "entry_points.txt").write_text(
         "[twolip.methods]\ntop-left = twolip_plugin_demo:runner\n"
     )
+    return {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "src"), str(site)])}
+
+
+def test_plugin_method_is_found_by_entry_point_in_a_fresh_process(tmp_path: Path) -> None:
     unit = Unit("TwoPileNim", "top-left", 1, 0, generated=0)
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT / "src"), str(site)])}
     proc = subprocess.run(
         [sys.executable, "-m", "twolip", "unit", json.dumps(unit.to_json())],
         capture_output=True,
         text=True,
-        env=env,
+        env=_plugin_env(tmp_path),
         check=False,
     )
     assert proc.returncode == 0, proc.stderr
@@ -136,3 +162,24 @@ def test_plugin_method_is_found_by_entry_point_in_a_fresh_process(tmp_path: Path
     assert record["status"] == "ok", record
     assert record["features"] == 0
     assert record["test_total"] == 10
+
+
+def test_curves_accepts_a_plugin_method_and_still_refuses_unknown_ones(tmp_path: Path) -> None:
+    """The up-front method check (issue 11) knows plug-in methods (issue 12) by entry point."""
+    env, out = _plugin_env(tmp_path), tmp_path / "sweep"
+    argv = [sys.executable, "-m", "twolip", "curves", "--tasks", "TwoPileNim", "--demos", "1"]
+    argv += ["--seeds", "1", "--generated", "0", "--jobs", "1", "--out", str(out), "-q"]
+
+    def curves(method: str) -> subprocess.CompletedProcess[str]:
+        cmd = [*argv, "--methods", method]
+        return subprocess.run(cmd, capture_output=True, text=True, env=env, check=False)
+
+    proc = curves("top-left")
+    assert proc.returncode == 0, proc.stderr
+    (record,) = ResultStore(out / "results.sqlite").records()
+    assert record["method"] == "top-left" and record["status"] == "ok", record
+    assert record["test_total"] == 10
+    refused = curves("top-right")
+    assert refused.returncode == 2
+    assert "unknown method 'top-right'" in refused.stderr and "top-left" in refused.stderr
+    assert len(ResultStore(out / "results.sqlite").records()) == 1, "nothing ran"

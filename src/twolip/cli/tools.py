@@ -126,5 +126,6 @@ def cmd_unit(args: argparse.Namespace) -> int:
             "(and optionally generated, gen_seed, horizon, options), e.g. "
             '\'{"task": "TwoPileNim", "method": "twolip-guided", "num_demos": 2, "seed": 0}\''
         ) from None
-    print(json.dumps(run_unit(unit), default=str))
+    record = safe_io.finite(run_unit(unit))  # strict JSON, as in results.sqlite
+    print(json.dumps(record, default=str, allow_nan=False))
     return 0

@@ -10,12 +10,12 @@ its file and line, and then nothing is written.
 
 from __future__ import annotations
 
-import json
 import sys
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
+from twolip import safe_io
 from twolip.errors import TwolipError
 from twolip.experiments.sweep import ResultStore
 from twolip.experiments.units import Unit, settings_version
@@ -37,19 +37,22 @@ def _read(path: Path) -> list[tuple[str, Any]]:
     """(where, parsed JSON) per non-blank line; ``-`` reads standard input."""
     where = "<stdin>" if str(path) == "-" else str(path)
     try:
-        text = sys.stdin.read() if where == "<stdin>" else path.read_text()
-    except OSError as exc:
+        if where == "<stdin>":
+            text = sys.stdin.read()
+        else:  # capped, and refuses a FIFO or a device instead of blocking on it
+            text = safe_io.read_text(path, RecordImportError, "file of records")
+    except (OSError, RecordImportError) as exc:
+        reason = exc.strerror if isinstance(exc, OSError) and exc.strerror else exc
         raise RecordImportError(
-            f"cannot read {where}: {exc.strerror or exc}; expected a file of records printed "
-            "by `twolip unit`"
+            f"cannot read {where}: {reason}; expected a file of records printed by `twolip unit`"
         ) from None
     out: list[tuple[str, Any]] = []
     for n, line in enumerate(text.splitlines(), 1):
         if not line.strip():
             continue
-        try:
-            out.append((f"{where}:{n}", json.loads(line)))
-        except json.JSONDecodeError as exc:
+        try:  # the guarded loader: deep nesting, NaN or huge numbers are one refused line
+            out.append((f"{where}:{n}", safe_io.loads(line, RecordImportError, f"{where}:{n}")))
+        except RecordImportError as exc:
             out.append((f"{where}:{n}", exc))
     return out
 
@@ -77,7 +80,7 @@ def import_records(paths: list[Path], out_dir: Path) -> ImportResult:
     for path in paths:
         for where, record in _read(path):
             if isinstance(record, Exception):
-                problems.append(f"{where}: not JSON ({record})")
+                problems.append(str(record))  # it names the file and line
                 continue
             try:
                 unit = _unit(record)

@@ -23,7 +23,7 @@ from typing import Any
 
 from twolip.errors import SweepError
 from twolip.experiments.store import LEASE_SECONDS, ResultStore, ResultStoreError, new_owner
-from twolip.experiments.units import METHODS, Unit, run_unit
+from twolip.experiments.units import METHODS, Unit, plugin_method, plugin_names, run_unit
 
 __all__ = [
     "INFRA_RETRIES",
@@ -268,14 +268,16 @@ def _pool(jobs: int) -> ProcessPoolExecutor:
 
 
 def check_methods(methods: Iterable[str]) -> list[str]:
-    """The method names, refused up front when one is unknown (``oracle-dsl:N``: N >= 1)."""
+    """The method names, refused up front when one is unknown (``oracle-dsl:N``: N >= 1). A
+    plug-in method (entry point group ``twolip.methods``) is known: it is loaded here, so one
+    that cannot be imported is refused too."""
     names = list(methods)
     if not names:
         raise SweepError("expected at least one method")
     for name in names:
         base, colon, budget = name.partition(":")
-        if base not in METHODS:
-            known = ", ".join(sorted(METHODS))
+        if base not in METHODS and _plugin(base) is None:
+            known = ", ".join(sorted({*METHODS, *plugin_names()}))
             raise SweepError(f"unknown method {name!r}; expected one of {known}")
         if colon and (base != "oracle-dsl" or not budget.isdigit() or int(budget) < 1):
             raise SweepError(
@@ -284,6 +286,16 @@ def check_methods(methods: Iterable[str]) -> list[str]:
     if len(set(names)) != len(names):
         raise SweepError(f"a method is listed twice in {names}")
     return names
+
+
+def _plugin(name: str) -> object | None:
+    try:
+        return plugin_method(name)
+    except Exception as exc:  # a broken plug-in package: its import fails in any way
+        raise SweepError(
+            f"the plug-in method {name!r} (entry point group twolip.methods) cannot be loaded: "
+            f"{type(exc).__name__}: {exc}; fix or reinstall the package that declares it"
+        ) from None
 
 
 def check_demo_counts(demos: Iterable[int]) -> list[int]:

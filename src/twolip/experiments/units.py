@@ -351,6 +351,13 @@ def plugin_method(name: str) -> Method | None:
     return None
 
 
+def plugin_names() -> list[str]:
+    """Names of the installed plug-in methods (not loaded)."""
+    from importlib.metadata import entry_points
+
+    return sorted({ep.name for ep in entry_points(group=PLUGIN_GROUP)})
+
+
 def run_unit(unit: Unit) -> dict[str, Any]:
     """Learn and evaluate one unit; never raises for a method's failure (the record says why)."""
     record: dict[str, Any] = {
