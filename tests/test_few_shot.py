@@ -2,15 +2,20 @@
 
 from __future__ import annotations
 
+import json
+from pathlib import Path
+
 import numpy as np
 import pytest
 
 from twolip.data import collect_demonstrations
+from twolip.errors import ModelFileError
 from twolip.evaluation import evaluate
 from twolip.games import get_game
 from twolip.learner import FEW_SHOT, PolicyLearner, with_backoff
 from twolip.pipeline import LearnSettings, for_demonstrations, learn_policy
 from twolip.policy.dnf import DNF, FALSE, TRUE
+from twolip.policy.learned import LearnedPolicy
 from twolip.policy.mixture import MixturePolicy
 from twolip.policy.trees import propose_particles, stepped_prefix_sizes
 
@@ -87,3 +92,16 @@ def test_tree_weightings_propose_the_union_for_both() -> None:
     assert bal != plain
     with pytest.raises(ValueError, match="balance must be one of"):
         propose_particles(X, y, w, order, balance="weighted")
+
+
+def test_a_model_names_how_it_acts_and_a_bad_mode_is_refused_on_load(tmp_path: Path) -> None:
+    policy = learn_policy("TwoPileNim", [0, 1], LearnSettings()).policy
+    path = tmp_path / "m.json"
+    policy.save(path)
+    again = LearnedPolicy.load(path)
+    assert again.settings["act"] == "normalized"
+    data = json.loads(path.read_text())
+    data["settings"]["act"] = "xyz"
+    path.write_text(json.dumps(data))
+    with pytest.raises(ModelFileError, match=r"settings\.act"):
+        LearnedPolicy.load(path)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import logging
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
@@ -11,10 +12,15 @@ import numpy as np
 from twolip.errors import TwolipError
 from twolip.games import Action, CodeGrid, Game, Rollout
 from twolip.games.rollout import DEFAULT_HORIZON
+from twolip.safe_io import terminal_safe
 
 ActFn = Callable[[CodeGrid, np.random.Generator], Action | None]
 """A policy: the click for a state, or None for a wasted step (a baseline whose code raised or
 named no valid cell): the step counts toward the horizon and the state does not change."""
+FailureProbe = Callable[[], tuple[int, str | None]]
+"""Failed feature evaluations so far and the first failure (see ``LearnedPolicy``)."""
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -30,6 +36,8 @@ class EpisodeResult:
     """Steps where the policy named no valid click (counted in ``steps``)."""
     abstained: int = 0
     """States in which the policy admitted no cell at all (it then clicks at random)."""
+    feature_failures: int = 0
+    """Feature evaluations that failed or timed out during the episode (each read as False)."""
 
 
 @dataclass
@@ -74,6 +82,7 @@ class EvaluationReport:
                     "dead_end": e.dead_end,
                     "wasted": e.wasted,
                     "abstained": e.abstained,
+                    "feature_failures": e.feature_failures,
                 }
                 for e in self.episodes
             ],
@@ -135,20 +144,39 @@ def evaluate(
     keep_rollouts: bool = False,
     progress: Callable[[int], None] | None = None,
     abstains: AbstainsFn | None = None,
+    failures: FailureProbe | None = None,
 ) -> EvaluationReport:
     """Success of ``act`` on each instance; episode ``i`` breaks ties with rng ``(seed, id)``.
-    With ``abstains``, each episode also counts the states where the policy admitted nothing."""
+
+    With ``abstains``, each episode also counts the states where the policy admitted nothing.
+    ``failures`` (e.g. :meth:`LearnedPolicy.feature_failures`) counts feature evaluations that
+    failed; each episode records its share, and episodes with any are logged as a warning.
+    """
     report = EvaluationReport(task=game.name, split=split, episodes=[])
     for inst_id, codes in zip(ids, instances, strict=True):
         rng = np.random.default_rng([seed, inst_id])
+        before = failures()[0] if failures is not None else 0
         ro, error, wasted, abstained = run_episode(game, codes, act, rng, horizon, abstains)
         steps = ro.num_steps + wasted
         dead = not ro.success and error is None and steps < horizon
-        report.episodes.append(
-            EpisodeResult(inst_id, ro.success, steps, error, dead, wasted, abstained)
-        )
+        episode = EpisodeResult(inst_id, ro.success, steps, error, dead, wasted, abstained)
+        if failures is not None:
+            episode.feature_failures = failures()[0] - before
+        report.episodes.append(episode)
         if keep_rollouts:
             report.rollouts.append(ro)
         if progress is not None:
             progress(1)
+    hit = [e for e in report.episodes if e.feature_failures]
+    if hit and failures is not None:
+        log.warning(
+            "%s: %d feature evaluation(s) failed or timed out and were read as False, in %d of "
+            "%d episodes (instances %s; first failure: %s)",
+            split,
+            sum(e.feature_failures for e in hit),
+            len(hit),
+            len(report.episodes),
+            ", ".join(str(e.instance) for e in hit[:10]) + (" ..." if len(hit) > 10 else ""),
+            terminal_safe(str(failures()[1]))[:300],
+        )
     return report

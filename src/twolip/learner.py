@@ -8,6 +8,7 @@ soft likelihood and the structural prior, and keeps the top K.
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
@@ -34,6 +35,8 @@ from twolip.policy.posterior import (
 )
 from twolip.policy.simplify import simplify
 from twolip.policy.trees import propose_particles
+
+log = logging.getLogger(__name__)
 
 Progress = Callable[[str], None]
 
@@ -190,7 +193,7 @@ class PolicyLearner:
         scored): tree particles on prefixes in prior order, kept by the likelihood and the
         prior. ``fit`` and the guided proposer's screening and validation all use this.
         ``groups`` (the state of every example) is needed by the state likelihood."""
-        say = progress or (lambda _msg: None)
+        say = progress or log.debug
         order = np.argsort(-log_priors, kind="stable")
         Xa, ya, wa = aggregate_rows(X, y, w)
         say(f"rows: {len(y)} examples, {len(ya)} distinct (feature vector, label) rows")
@@ -264,7 +267,7 @@ class PolicyLearner:
     ) -> PolicyLearner:
         """Learn the posterior from ``featurized`` (computed on ``data``, the dataset of
         ``demos``); the result is in ``self.policy_``."""
-        say = progress or (lambda _msg: None)
+        say = progress or log.debug
         t0 = time.perf_counter()
         kept = featurized.library
         say(

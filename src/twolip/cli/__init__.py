@@ -9,9 +9,17 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from twolip.cli.common import parse_ids, positive
+from twolip import __version__, safe_io
+from twolip.cli.common import add_verbosity_options, out_path, positive, workers
 from twolip.cli.learning import add_learning_options, cmd_learn, cmd_run
-from twolip.cli.sweeps import add_sweep_options, cmd_ablate, cmd_curves, cmd_transfer
+from twolip.cli.lists import add_ids_option, add_list_option
+from twolip.cli.sweeps import (
+    add_sweep_options,
+    cmd_ablate,
+    cmd_curves,
+    cmd_records_import,
+    cmd_transfer,
+)
 from twolip.cli.tools import (
     cmd_evaluate,
     cmd_features_check,
@@ -21,6 +29,7 @@ from twolip.cli.tools import (
 )
 from twolip.errors import TwolipError
 from twolip.games.rollout import DEFAULT_HORIZON
+from twolip.progress import NORMAL, QUIET, VERBOSE, configure_logging
 from twolip.splits import GENERATED_SEED
 
 
@@ -30,29 +39,43 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="twolip", description="Few-shot imitation by programmatic feature induction (TwoLIP)."
     )
+    parser.add_argument("--version", action="version", version=f"twolip {__version__}")
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("learn", help="learn a policy from expert demonstrations")
     p.add_argument("task", choices=TASKS)
     add_learning_options(p)
-    p.add_argument("--out", type=Path, help="where to write the model (JSON)")
+    p.add_argument(
+        "--out",
+        type=out_path,
+        help="where to write the model (JSON; default runs/<task>-policy.json)",
+    )
+    p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     p.set_defaults(func=cmd_learn)
 
     p = sub.add_parser("run", help="the main job: learn, evaluate, print the rule, write a report")
     p.add_argument("task", nargs="?", default="StopTheFall", choices=TASKS)
     add_learning_options(p)
     p.add_argument("--generated", type=int, default=100, help="generated held-out instances")
-    p.add_argument("--gen-seed", type=int, default=GENERATED_SEED)
-    p.add_argument("--out", type=Path, help="output folder (default runs/<task>-<time>)")
+    p.add_argument(
+        "--gen-seed", type=int, default=GENERATED_SEED, help="seed of the generated instances"
+    )
+    p.add_argument("--out", type=out_path, help="output folder (default runs/<task>-<time>)")
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("curves", help="success vs demonstrations for several methods (Figure 3)")
     add_sweep_options(p)
-    p.add_argument("--methods", nargs="+", default=["twolip-guided", "oracle-dsl", "fcn"])
+    add_list_option(
+        p,
+        "--methods",
+        default=["twolip-guided", "oracle-dsl", "fcn"],
+        metavar="METHOD",
+        help="methods, comma- or space-separated (oracle-dsl:N sets the program budget)",
+    )
     p.set_defaults(func=cmd_curves)
 
     p = sub.add_parser("ablate", help="MAP vs mixture (Figure 4b) and repair rounds (Figure A.3)")
-    add_sweep_options(p, demos="1,2,3,5,10")
+    add_sweep_options(p, demos=(1, 2, 3, 5, 10), llm=False)
     p.add_argument("--repair-task", default="ReachForTheStar")
     p.add_argument("--max-rounds", type=int, default=8)
     p.set_defaults(func=cmd_ablate)
@@ -60,7 +83,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser(
         "transfer", help="reuse a ReachForTheStar library on ReachTheCorner (Fig. 4a)"
     )
-    add_sweep_options(p, demos="10")
+    add_sweep_options(p, demos=None, tasks=False, llm=False)
     p.add_argument("--num-demos", type=positive, default=10)
     p.set_defaults(func=cmd_transfer)
 
@@ -68,17 +91,30 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("unit")
     p.set_defaults(func=cmd_unit)
 
+    p = sub.add_parser("records", help="results folder tools")
+    rsub = p.add_subparsers(dest="records_command", required=True)
+    r = rsub.add_parser(
+        "import", help="load records printed by `twolip unit` elsewhere into a results folder"
+    )
+    r.add_argument("files", type=Path, nargs="+", help="files of records, one a line (- = stdin)")
+    r.add_argument("--out", type=out_path, required=True, help="results folder (results.sqlite)")
+    r.set_defaults(func=cmd_records_import)
+
     p = sub.add_parser("evaluate", help="roll a learned policy out on instances")
     p.add_argument("model", type=Path)
     where = p.add_mutually_exclusive_group()
     where.add_argument("--split", choices=["test", "train"], default="test")
     where.add_argument("--instances", type=Path, help="an instance file (JSON)")
     where.add_argument("--generated", type=positive, help="N freshly generated instances")
-    p.add_argument("--gen-seed", type=int, default=0)
+    p.add_argument(
+        "--gen-seed",
+        type=int,
+        default=GENERATED_SEED,
+        help=f"seed of the generated instances (default {GENERATED_SEED}, as in run)",
+    )
     p.add_argument("--horizon", type=positive, default=DEFAULT_HORIZON)
     p.add_argument("--map", action="store_true", help="act by the MAP particle alone")
     p.add_argument("--json", action="store_true", help="print one JSON object")
-    p.add_argument("--quiet", action="store_true")
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser("show", help="print a learned policy: the MAP rule, particles, features")
@@ -91,26 +127,53 @@ def build_parser() -> argparse.ArgumentParser:
     c = fsub.add_parser("check", help="filter a library on demonstrations and report collisions")
     c.add_argument("file", type=Path)
     c.add_argument("--task", required=True, choices=TASKS)
-    c.add_argument("--demos", type=parse_ids, default=[0, 1, 2])
-    c.add_argument("--workers", type=positive, default=2)
+    add_ids_option(c, "--demos", default=[0, 1, 2], help="demonstrations, e.g. 0,1,2 or 0 1 2")
+    c.add_argument("--workers", type=workers, default=2, help="sandbox worker processes (1-64)")
     c.set_defaults(func=cmd_features_check)
     e = fsub.add_parser("export", help="write a learned policy's feature library to a file")
     e.add_argument("model", type=Path)
-    e.add_argument("-o", "--output", type=Path, required=True)
+    e.add_argument("-o", "--output", type=out_path, required=True)
     e.set_defaults(func=cmd_features_export)
+    for command in _leaf_parsers(parser):
+        add_verbosity_options(command)
     return parser
+
+
+def _leaf_parsers(parser: argparse.ArgumentParser) -> list[argparse.ArgumentParser]:
+    """Every (sub)command parser that runs something."""
+    subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
+    if not subs:
+        return [parser]
+    leaves: list[argparse.ArgumentParser] = []
+    for child in dict.fromkeys(subs[0].choices.values()):
+        leaves += _leaf_parsers(child)
+    return leaves
 
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Run one command. A :class:`~twolip.errors.TwolipError` (bad input, a bad file, an
     unreachable LLM) is one line and exit 2, as are argument errors (argparse); anything else is
     a bug: one line naming a log file that holds the traceback, exit 1, or the traceback itself
-    with ``TWOLIP_DEBUG=1``."""
+    with ``TWOLIP_DEBUG=1``. Names, sources and messages from untrusted features reach the
+    terminal escaped."""
+    with safe_io.terminal_safe_output():
+        return _main(argv)
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
-    args = parser.parse_args(argv)
+    try:
+        args = parser.parse_args(argv)
+    except BrokenPipeError:  # --help into a closed pipe
+        return _stdout_closed()
+    quiet, verbose = getattr(args, "quiet", False), getattr(args, "verbose", False)
+    configure_logging(QUIET if quiet else VERBOSE if verbose else NORMAL)
     try:
         code: int = args.func(args)
+        sys.stdout.flush()
         return code
+    except BrokenPipeError:
+        return _stdout_closed()
     except TwolipError as exc:
         print(f"twolip: error: {exc}", file=sys.stderr)
         return 2
@@ -138,6 +201,13 @@ def _crash_log() -> str:
     with os.fdopen(fd, "w", encoding="utf-8") as fh:
         fh.write(traceback.format_exc())
     return path
+
+
+def _stdout_closed() -> int:
+    """``twolip ... | head``: the reader left; stop quietly (no traceback at exit either)."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    return 141  # 128 + SIGPIPE, what a shell reports for a process killed by the signal
 
 
 if __name__ == "__main__":

@@ -3,32 +3,22 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 from typing import Any
 
 from twolip.llm.config import DEFAULT_MODEL
+from twolip.progress import Progress, log
+
+MAX_CONCURRENT_HELP = (
+    "at most N requests in flight to the endpoint across every process and worker sharing "
+    "the cache folder (default: no limit)"
+)
 
 
-def parse_ids(text: str) -> list[int]:
-    try:
-        ids = [int(part) for part in text.split(",") if part.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(
-            f"expected comma-separated instance numbers such as 0,1,2; got {text!r}"
-        ) from None
-    if not ids:
-        raise argparse.ArgumentTypeError("expected at least one instance number")
-    return ids
+def check_strategies(names: list[str]) -> tuple[str, ...]:
+    from twolip.induction.strategies import check_strategies as check
 
-
-def parse_strategies(text: str) -> tuple[str, ...]:
-    from twolip.induction.strategies import check_strategies
-
-    try:
-        return check_strategies([part.strip() for part in text.split(",") if part.strip()])
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(f"{exc} (comma-separated)") from None
+    return check(names)
 
 
 def positive(text: str) -> int:
@@ -41,26 +31,66 @@ def positive(text: str) -> int:
     return n
 
 
+MAX_WORKERS = 64
+
+
+def workers(text: str) -> int:
+    """Sandbox worker processes: 1..MAX_WORKERS."""
+    n = positive(text)
+    if n > MAX_WORKERS:
+        raise argparse.ArgumentTypeError(
+            f"expected at most {MAX_WORKERS} sandbox worker processes, got {n}"
+        )
+    return n
+
+
+def out_path(text: str) -> Path:
+    if not text.strip():
+        raise argparse.ArgumentTypeError("expected a path, got an empty string")
+    return Path(text)
+
+
+def seconds(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        value = float("nan")
+    if not 0 < value <= 10**7:
+        raise argparse.ArgumentTypeError(f"expected seconds > 0, got {text!r}")
+    return value
+
+
+def count(text: str) -> int:
+    try:
+        n = int(text)
+    except ValueError:
+        n = -1
+    if not 0 <= n <= 100:
+        raise argparse.ArgumentTypeError(f"expected an integer 0..100, got {text!r}")
+    return n
+
+
 class Reporter:
-    """Progress messages on stderr unless ``--quiet``."""
+    """Progress messages through the ``twolip`` logger (``--quiet`` shows warnings only)."""
 
     def __init__(self, quiet: bool) -> None:
         self.quiet = quiet
 
     def __call__(self, msg: str) -> None:
-        if not self.quiet:
-            print(msg, file=sys.stderr, flush=True)
+        log.info(msg)
 
-    def bar(self, total: int, desc: str) -> Any:
-        from tqdm import tqdm
+    def warn(self, msg: str) -> None:
+        log.warning(msg)
 
-        return tqdm(
-            total=total,
-            desc=desc,
-            disable=True if self.quiet else None,
-            file=sys.stderr,
-            leave=False,
-        )
+    def bar(self, total: int, desc: str, interval: float = 5.0) -> Progress:
+        return Progress(total, desc, interval=interval, enabled=not self.quiet)
+
+
+def add_verbosity_options(p: argparse.ArgumentParser) -> None:
+    """``-q/--quiet`` (warnings only) and ``-v/--verbose`` (debug), on every command."""
+    g = p.add_mutually_exclusive_group()
+    g.add_argument("-q", "--quiet", action="store_true", help="no progress output, warnings only")
+    g.add_argument("-v", "--verbose", action="store_true", help="debug messages too")
 
 
 def add_llm_options(p: argparse.ArgumentParser, title: str, *, budget: bool) -> None:
@@ -75,6 +105,17 @@ def add_llm_options(p: argparse.ArgumentParser, title: str, *, budget: bool) -> 
     llm.add_argument("--offline", action="store_true", help="answer only from the LLM cache")
     if budget:
         llm.add_argument("--max-requests", type=positive, help="budget of real LLM requests")
+        llm.add_argument(
+            "--llm-timeout", type=seconds, default=120.0, help="seconds one reply may take, whole"
+        )
+        llm.add_argument(
+            "--llm-total-timeout",
+            type=seconds,
+            default=7200.0,
+            help="seconds all LLM requests of the run may take together",
+        )
+        llm.add_argument("--llm-retries", type=count, default=4, help="retries of a failed request")
+    llm.add_argument("--max-concurrent", type=positive, help=MAX_CONCURRENT_HELP)
 
 
 def llm_configured(args: argparse.Namespace) -> bool:
@@ -95,4 +136,6 @@ def llm_options(args: argparse.Namespace) -> dict[str, Any]:
         opts["llm_cache"] = str(args.llm_cache.resolve())
     if args.offline:
         opts["llm_offline"] = True
+    if args.max_concurrent:
+        opts["llm_max_concurrent"] = args.max_concurrent
     return opts

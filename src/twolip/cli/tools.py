@@ -6,8 +6,9 @@ import argparse
 import json
 from typing import Any
 
+from twolip import safe_io
 from twolip.cli.common import Reporter
-from twolip.errors import UsageError
+from twolip.errors import UnitError, UsageError
 
 
 def cmd_features_export(args: argparse.Namespace) -> int:
@@ -58,6 +59,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
                 horizon=args.horizon,
                 seed=policy.seed,
                 progress=bar.update,
+                failures=policy.feature_failures,
             )
     finally:
         policy.close()
@@ -67,6 +69,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
         for e in report.episodes:
             status = "success" if e.success else "failure"
             extra = f" ({e.error})" if e.error else ""
+            if e.feature_failures:
+                extra += f" [{e.feature_failures} feature evaluation(s) failed]"
             print(f"instance {e.instance:>3}: {status:<7} in {e.steps:>3} steps{extra}")
         print(f"{policy.task} on {split}: {report.success}/{report.total} = {report.rate:.2f}")
     return 0
@@ -115,10 +119,13 @@ def cmd_unit(args: argparse.Namespace) -> int:
     from twolip.experiments.units import Unit, run_unit
 
     try:
-        unit = Unit.from_json(json.loads(args.unit))
-    except (json.JSONDecodeError, TypeError) as exc:
+        unit = Unit.from_json(safe_io.loads(args.unit, UsageError, "the unit JSON"))
+    except (UsageError, UnitError) as exc:
         raise UsageError(
-            f"expected a unit as JSON (see `twolip curves --list-units`), got: {exc}"
+            f"{exc}; expected a unit as a JSON object with task, method, num_demos and seed "
+            "(and optionally generated, gen_seed, horizon, options), e.g. "
+            '\'{"task": "TwoPileNim", "method": "twolip-guided", "num_demos": 2, "seed": 0}\''
         ) from None
-    print(json.dumps(run_unit(unit), default=str))
+    record = safe_io.finite(run_unit(unit))  # strict JSON, as in results.sqlite
+    print(json.dumps(record, default=str, allow_nan=False))
     return 0

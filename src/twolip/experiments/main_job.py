@@ -3,17 +3,21 @@
 from __future__ import annotations
 
 import datetime as dt
+import logging
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from twolip import safe_io
 from twolip.evaluation import EvaluationReport, evaluate
 from twolip.features.library import FeatureLibrary
 from twolip.games import Rollout, get_game, rollout_codes
 from twolip.induction.loop import Proposer
 from twolip.pipeline import LearnResult, LearnSettings, learn_policy
 from twolip.splits import GENERATED_SEED, evaluation_splits
+
+log = logging.getLogger(__name__)
 
 DEFAULT_GENERATED = 100
 
@@ -56,8 +60,8 @@ def run_main_job(
     """Learn, evaluate on the held-out canonical and generated instances, save everything."""
     from twolip.experiments.report import write_report
 
-    say = progress or (lambda _m: None)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    say = progress or log.info
+    safe_io.ensure_dir(out_dir, "run output")  # before learning: fail in a second, not later
     learned = learn_policy(
         task,
         demo_ids,
@@ -85,6 +89,7 @@ def run_main_job(
                     seed=seed,
                     keep_rollouts=split.name == "test",
                     progress=progress_bar.update if progress_bar is not None else None,
+                    failures=policy.feature_failures,
                 )
             )
             if progress_bar is not None:

@@ -8,22 +8,48 @@ units (the local process pool of :mod:`twolip.experiments.sweep`, or another mac
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import time
 import traceback
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields
+from functools import cache
 from typing import TYPE_CHECKING, Any
 
-from twolip.data import choose_demonstrations
-from twolip.evaluation import AbstainsFn, ActFn, evaluate
+from twolip.data import TRAIN_POOL, choose_demonstrations
+from twolip.errors import UnitError
+from twolip.evaluation import AbstainsFn, ActFn, FailureProbe, evaluate
 from twolip.games import get_game
 from twolip.games.rollout import DEFAULT_HORIZON
 from twolip.splits import GENERATED_SEED, evaluation_splits
 
 if TYPE_CHECKING:
     from twolip.pipeline import LearnSettings
+
+
+RUN_OPTIONS = frozenset({"llm_max_concurrent"})
+"""Unit options that say how a unit runs, not what it computes: left out of its key, so a
+sweep resumed with another request limit keeps its finished units."""
+
+
+@cache
+def settings_version() -> str:
+    """What a record's numbers depend on besides its unit: the package version and a digest of
+    the default learning settings (a changed default makes old records incomparable). Every
+    record carries it; ``twolip records import`` refuses records of another version."""
+    from twolip import __version__
+    from twolip.pipeline import LearnSettings
+
+    defaults = LearnSettings()
+    shape = {
+        "learn": defaults.to_json(),
+        "learner": defaults.learner.settings(),
+        "dataset": defaults.dataset.to_json(),
+    }
+    digest = hashlib.sha256(json.dumps(shape, sort_keys=True, default=str).encode()).hexdigest()
+    return f"{__version__}+{digest[:12]}"
 
 
 @dataclass(frozen=True)
@@ -40,7 +66,10 @@ class Unit:
 
     @property
     def key(self) -> str:
-        return json.dumps(self.to_json(), sort_keys=True)
+        """The unit's identity: everything that shapes its record (not how it is run)."""
+        data = self.to_json()
+        data["options"] = {k: v for k, v in data["options"].items() if k not in RUN_OPTIONS}
+        return json.dumps(data, sort_keys=True)
 
     def to_json(self) -> dict[str, Any]:
         data = asdict(self)
@@ -48,7 +77,33 @@ class Unit:
         return data
 
     @classmethod
-    def from_json(cls, data: dict[str, Any]) -> Unit:
+    def from_json(cls, data: Any) -> Unit:
+        """The unit of a JSON object; :class:`UnitError` says which field is wrong."""
+        if not isinstance(data, dict):
+            raise UnitError(f"expected a unit as a JSON object, got a {type(data).__name__}")
+        unknown = sorted(set(data) - set(_UNIT_FIELDS))
+        if unknown:
+            raise UnitError(
+                f"unknown unit field(s) {', '.join(map(repr, unknown))}; expected "
+                + ", ".join(_UNIT_FIELDS)
+            )
+        for name in ("task", "method", "num_demos", "seed"):
+            if name not in data:
+                raise UnitError(f"the unit has no {name!r}")
+        checks = {
+            "task": lambda v: isinstance(v, str),
+            "method": lambda v: isinstance(v, str),
+            "num_demos": lambda v: _int(v) and 1 <= v <= len(TRAIN_POOL),
+            "seed": lambda v: _int(v) and v >= 0,
+            "generated": lambda v: _int(v) and 0 <= v <= 100_000,
+            "gen_seed": lambda v: _int(v) and v >= 0,
+            "horizon": lambda v: _int(v) and 1 <= v <= 100_000,
+            "options": lambda v: isinstance(v, dict),
+        }
+        for name, ok in checks.items():
+            if name in data and not ok(data[name]):
+                raise UnitError(f"unit field {name!r}: bad value {data[name]!r:.80}")
+        get_game(data["task"])  # an unknown task is an UnknownTaskError
         d = dict(data)
         d["options"] = tuple(sorted(dict(d.get("options", {})).items()))
         return cls(**d)
@@ -60,6 +115,22 @@ class Unit:
 
     def option(self, name: str, default: Any) -> Any:
         return dict(self.options).get(name, default)
+
+
+_UNIT_FIELDS = (
+    "task",
+    "method",
+    "num_demos",
+    "seed",
+    "generated",
+    "gen_seed",
+    "horizon",
+    "options",
+)
+
+
+def _int(value: Any) -> bool:
+    return isinstance(value, int) and not isinstance(value, bool)
 
 
 @dataclass
@@ -75,6 +146,8 @@ class MethodOutput:
     usage: dict[str, Any] | None = None
     extra: dict[str, Any] = field(default_factory=dict)
     close: Callable[[], None] = lambda: None
+    failures: FailureProbe | None = None
+    """Counts the method's failed feature evaluations while acting (see ``evaluate``)."""
 
 
 def _settings(unit: Unit, **changes: Any) -> LearnSettings:
@@ -110,6 +183,7 @@ def _twolip(unit: Unit, demo_ids: list[int]) -> MethodOutput:
             "strategy": result.policy.stats.get("strategy"),
         },
         close=policy.close,
+        failures=policy.feature_failures,
     )
 
 
@@ -130,6 +204,7 @@ def _llm_client(unit: Unit) -> Any:
             seed=unit.seed,
             cache_path=Path(cache) if cache else None,
             offline=bool(unit.option("llm_offline", False)),
+            max_concurrent=unit.option("llm_max_concurrent", None),
         )
     )
 
@@ -157,6 +232,7 @@ def _twolip_llm(unit: Unit, demo_ids: list[int]) -> MethodOutput:
         usage=client.usage.to_json(),
         extra={"rule": str(policy), "r_star": policy.stats["r_star"]},
         close=policy.close,
+        failures=policy.feature_failures,
     )
 
 
@@ -258,11 +334,43 @@ METHODS: dict[str, Method] = {
 LLM_METHODS = tuple(name for name, m in METHODS.items() if m.needs_llm)
 
 
+PLUGIN_GROUP = "twolip.methods"
+"""Entry-point group of plug-in methods: a package declaring
+``[project.entry-points."twolip.methods"] my-method = "my_pkg.module:runner"`` and installed
+where units run (every cluster worker) is found there by name, with no import to arrange; an
+entry in :data:`METHODS` alone exists only in the process that added it."""
+
+
+def plugin_method(name: str) -> Method | None:
+    """The method an installed package declares under :data:`PLUGIN_GROUP` as ``name`` (a
+    :class:`Method`, or a runner ``(unit, demo_ids) -> MethodOutput``), or None."""
+    from importlib.metadata import entry_points
+
+    for ep in entry_points(group=PLUGIN_GROUP, name=name):
+        loaded = ep.load()
+        method = loaded if isinstance(loaded, Method) else Method(name, loaded)
+        METHODS[name] = method
+        return method
+    return None
+
+
+def plugin_names() -> list[str]:
+    """Names of the installed plug-in methods (not loaded)."""
+    from importlib.metadata import entry_points
+
+    return sorted({ep.name for ep in entry_points(group=PLUGIN_GROUP)})
+
+
 def run_unit(unit: Unit) -> dict[str, Any]:
     """Learn and evaluate one unit; never raises for a method's failure (the record says why)."""
-    record: dict[str, Any] = {**unit.to_json(), "status": "ok", "pid": os.getpid()}
+    record: dict[str, Any] = {
+        **unit.to_json(),
+        "status": "ok",
+        "pid": os.getpid(),
+        "settings_version": settings_version(),
+    }
     method = unit.method.partition(":")[0]
-    found = METHODS.get(method)
+    found = METHODS.get(method) or plugin_method(method)
     if found is None:
         return {**record, "status": "error", "error": f"unknown method {unit.method!r}"}
     game = get_game(unit.task)
@@ -289,8 +397,10 @@ def run_unit(unit: Unit) -> dict[str, Any]:
                 horizon=unit.horizon,
                 seed=unit.seed,
                 abstains=out.abstains,
+                failures=out.failures,
             )
             record[f"{split.name}_success"] = rep.success
+            record[f"{split.name}_feature_failures"] = sum(e.feature_failures for e in rep.episodes)
             record[f"{split.name}_total"] = rep.total
             record[f"{split.name}_rate"] = rep.rate
             if out.abstains is not None:

@@ -55,6 +55,10 @@ class FeatureEngine:
                 self._static_errors[i] = str(check.reason)
         self._sandbox = FeatureSandbox(limits or SandboxLimits(), workers=workers)
         """Starts its workers on the first source feature it evaluates, never before."""
+        self.failures = 0
+        """Source-feature evaluations that failed or timed out in :meth:`masks` (each counted
+        False); the evaluation reads it per episode and warns."""
+        self.first_failure: str | None = None
 
     # ------------------------------------------------------------------ lifecycle
     def __enter__(self) -> FeatureEngine:
@@ -114,6 +118,10 @@ class FeatureEngine:
             for i, res in zip(runnable, outcomes, strict=True):
                 if res.values is not None:
                     out[i] = res.values.reshape(h, w)
+                else:
+                    self.failures += 1
+                    if self.first_failure is None:
+                        self.first_failure = f"{self.library[i].id}: {res.error}"
         return out
 
 

@@ -37,13 +37,22 @@ class SandboxLimits:
     cpu_seconds: float = 10.0
     wall_seconds_per_feature: float = 2.0
     max_source_chars: int = MAX_SOURCE_CHARS
+    wall_seconds_per_call: float = 120.0
+    """The whole of one evaluate call (a round's new features): past it the features still
+    running or queued fail with "sandbox budget spent", so 400 looping features cannot take
+    400 x ``wall_seconds_per_feature``."""
 
     def __post_init__(self) -> None:
         if int(self.memory_mb) != self.memory_mb or self.memory_mb < 64:
             raise InvalidSettingsError(
                 f"memory_mb must be an integer >= 64, got {self.memory_mb!r}"
             )
-        for name in ("cpu_seconds", "wall_seconds_per_feature", "max_source_chars"):
+        for name in (
+            "cpu_seconds",
+            "wall_seconds_per_feature",
+            "max_source_chars",
+            "wall_seconds_per_call",
+        ):
             value = getattr(self, name)
             if not value > 0:
                 raise InvalidSettingsError(f"{name} must be > 0, got {value!r}")
@@ -167,6 +176,10 @@ def death_reason(w: Worker, limits: SandboxLimits) -> str:
         name = f"signal {-rc}"
     if -rc == signal.SIGXCPU:
         return f"exceeded the CPU time limit ({limits.cpu_seconds:g} s)"
-    if -rc in (signal.SIGKILL, signal.SIGSEGV, signal.SIGABRT, signal.SIGBUS):
-        return f"worker died ({name}; memory limit {limits.memory_mb} MB?)"
-    return f"worker died ({name})"
+    if -rc == signal.SIGKILL:
+        return f"worker killed (SIGKILL: over the memory limit of {limits.memory_mb} MB, or killed)"
+    if -rc in (signal.SIGSEGV, signal.SIGBUS):
+        return f"worker crashed ({name}, exit status {rc}: a fault in native code)"
+    if -rc == signal.SIGABRT:
+        return f"worker aborted (SIGABRT, exit status {rc}; out of memory in native code?)"
+    return f"worker died ({name}, exit status {rc})"

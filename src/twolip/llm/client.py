@@ -22,6 +22,7 @@ import os
 import ssl
 import threading
 import time
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from types import EllipsisType, TracebackType
@@ -41,6 +42,7 @@ from twolip.errors import (
 )
 from twolip.llm.cache import ResponseCache
 from twolip.llm.config import LLMConfig, LLMReply, Usage
+from twolip.llm.deadline import DeadlineError, call_within, token_count
 from twolip.llm.messages import cache_key, check_messages, describe_messages
 
 if TYPE_CHECKING:
@@ -72,6 +74,7 @@ class _State:
     sdk: openai.OpenAI | None = None
     cache: ResponseCache | None = None
     sent: int = 0  # requests sent to the server, for the budget
+    deadline: float | None = None  # monotonic end of the run's time budget, from the first send
     lock: threading.Lock = field(default_factory=threading.Lock)
 
 
@@ -112,7 +115,7 @@ class LLMClient:
                 f"{self.config.resolved_base_url()}, but it is unset or empty; set it "
                 f"(export {env}=sk-...), or for a local vLLM/Ollama/llama.cpp server any "
                 f"non-empty value (export {env}=local); replies already in the cache need no key "
-                "(LLMConfig.offline=True answers from the cache only)"
+                "(--offline, or LLMConfig(offline=True) in Python, answers from the cache only)"
             )
         import openai  # deferred: importing the SDK takes seconds and offline runs never need it
 
@@ -155,8 +158,9 @@ class LLMClient:
             raise OfflineCacheMissError(
                 f"offline mode and no cached reply for model {cfg.model!r}, "
                 f"{describe_messages(messages)}, key {key} in "
-                f"{cache.path}; run once with LLMConfig.offline=False to fill the cache, or "
-                "point LLMConfig.cache_path at the cache that holds this request"
+                f"{cache.path}; run once without --offline (LLMConfig(offline=False)) to fill "
+                "the cache, or point --llm-cache (LLMConfig.cache_path) at the cache that holds "
+                "this request"
             )
         sdk = self._sdk()  # raises MissingAPIKeyError before any budget is spent
         self._reserve_request()
@@ -170,9 +174,24 @@ class LLMClient:
         }
         if call_seed is not None:
             request["seed"] = call_seed
-        text, prompt_tokens, completion_tokens = self._send(sdk, request)
+        with self._endpoint_slot():
+            text, prompt_tokens, completion_tokens = self._send(sdk, request)
         cache.put(key, request, text, prompt_tokens, completion_tokens)
         return LLMReply(text, False, prompt_tokens, completion_tokens, key)
+
+    def _endpoint_slot(self) -> AbstractContextManager[object]:
+        """A slot of the endpoint's shared concurrency limit (none without ``max_concurrent``)."""
+        cfg = self.config
+        if cfg.max_concurrent is None:
+            return nullcontext()
+        from twolip.llm.endpoint_limit import EndpointLimiter, dask_semaphore
+
+        url = cfg.resolved_base_url()
+        on_cluster = dask_semaphore(url, cfg.max_concurrent)
+        if on_cluster is not None:  # a Dask worker: the limit spans the cluster
+            return on_cluster
+        folder = cfg.slots_dir or cfg.resolved_cache_path().parent / "llm-slots"
+        return EndpointLimiter(url, cfg.max_concurrent, folder).slot()
 
     def _reserve_request(self) -> None:
         limit = self.config.max_requests
@@ -180,8 +199,9 @@ class LLMClient:
             if limit is not None and self._state.sent >= limit:
                 raise BudgetExhaustedError(
                     f"request budget exhausted: this client already sent {self._state.sent} "
-                    f"request(s), expected at most LLMConfig.max_requests={limit}; raise "
-                    "max_requests (or set it to None), or rerun with the cache filled"
+                    f"request(s), expected at most --max-requests {limit} "
+                    f"(LLMConfig.max_requests={limit}); raise it (or leave it unset), or rerun "
+                    "with the cache filled"
                 )
             self._state.sent += 1
 
@@ -191,11 +211,15 @@ class LLMClient:
 
         attempts = self.config.max_retries + 1
         for attempt in range(attempts):
+            budget = self._attempt_budget()
             try:
-                response = sdk.chat.completions.create(**request)
+                response = self._create_within(sdk, request, budget)
+            except DeadlineError:
+                failure = _Attempt(self._timeout_error(budget), retryable=True)
+                sdk = self._sdk()  # the stuck one was closed; later attempts use a fresh one
             except openai.APIError as exc:
                 failure = self._classify(exc)
-            except ValueError as exc:  # a 200 whose body is not JSON / not a chat.completion
+            except (ValueError, RecursionError) as exc:  # a 200 that is no chat.completion JSON
                 with self._state.lock:
                     self.usage.failures += 1
                 raise LLMResponseError(
@@ -222,9 +246,12 @@ class LLMClient:
             if attempt + 1 == attempts:
                 raise type(failure.error)(
                     f"{failure.error} (gave up after {attempts} attempt(s); raise "
-                    "LLMConfig.max_retries to keep trying longer)"
+                    "--llm-retries (LLMConfig.max_retries) to keep trying longer)"
                 ) from failure.error.__cause__
             delay = self._delay(attempt, failure.retry_after)
+            deadline = self._state.deadline
+            if deadline is not None:
+                delay = max(0.0, min(delay, deadline - time.monotonic()))
             log.warning(
                 "LLM request failed (%s); retry %d/%d in %.2f s",
                 failure.error,
@@ -234,6 +261,49 @@ class LLMClient:
             )
             self._sleep(delay)
         raise AssertionError("unreachable")  # pragma: no cover
+
+    def _attempt_budget(self) -> float:
+        """Seconds the next attempt may take: ``timeout_s``, cut to what is left of the run's
+        ``total_timeout_s`` (started by the first request); none left is an error."""
+        cfg = self.config
+        now = time.monotonic()
+        with self._state.lock:
+            if self._state.deadline is None and cfg.total_timeout_s is not None:
+                self._state.deadline = now + cfg.total_timeout_s
+            deadline = self._state.deadline
+        if deadline is None:
+            return cfg.timeout_s
+        left = deadline - now
+        if left <= 0:
+            raise LLMConnectionError(
+                f"the run's LLM time budget is spent: total_timeout_s={cfg.total_timeout_s:g} s "
+                f"of requests to {cfg.resolved_base_url()} (model {cfg.model!r}); raise "
+                "--llm-total-timeout (LLMConfig.total_timeout_s), or check the server"
+            )
+        return min(cfg.timeout_s, left)
+
+    def _create_within(self, sdk: openai.OpenAI, request: dict[str, Any], seconds: float) -> Any:
+        """``sdk.chat.completions.create`` under a wall-clock deadline (see
+        :mod:`twolip.llm.deadline`); a stuck SDK client is dropped, closed and replaced."""
+
+        def abandon() -> None:
+            with self._state.lock:
+                if self._state.sdk is sdk:
+                    self._state.sdk = None
+            sdk.close()
+
+        return call_within(
+            lambda: sdk.chat.completions.create(**request, timeout=seconds), seconds, abandon
+        )
+
+    def _timeout_error(self, seconds: float) -> LLMConnectionError:
+        cfg = self.config
+        return LLMConnectionError(
+            f"no complete reply from {cfg.resolved_base_url()} within {seconds:g} s (model "
+            f"{cfg.model!r}; the whole reply must arrive within timeout_s={cfg.timeout_s:g} s); "
+            "raise --llm-timeout (LLMConfig.timeout_s) for slow (local) models, or check that "
+            "the server is not overloaded"
+        )
 
     def _delay(self, attempt: int, retry_after: float | None) -> float:
         if retry_after is not None and 0 <= retry_after <= MAX_RETRY_AFTER_S:
@@ -250,11 +320,7 @@ class LLMClient:
         cfg = self.config
         url = cfg.resolved_base_url()
         if isinstance(exc, openai.APITimeoutError):
-            error: LLMError = LLMConnectionError(
-                f"no reply from {url} within timeout_s={cfg.timeout_s:g} s (model {cfg.model!r}); "
-                "expected a reply in time; raise LLMConfig.timeout_s for slow (local) models, "
-                "or check that the server is not overloaded"
-            )
+            error: LLMError = self._timeout_error(cfg.timeout_s)
             error.__cause__ = exc
             return _Attempt(error, retryable=True)
         if isinstance(exc, openai.APIConnectionError):
@@ -262,7 +328,7 @@ class LLMClient:
             what = "cannot connect to" if "Connect" in type(cause).__name__ else "lost the reply of"
             error = LLMConnectionError(
                 f"{what} the LLM server at {url}: {type(cause).__name__}: {cause}; "
-                "expected an OpenAI-compatible server there; check LLMConfig.base_url "
+                "expected an OpenAI-compatible server there; check --base-url (LLMConfig.base_url) "
                 "(e.g. http://127.0.0.1:8000/v1) and that the server is running"
             )
             error.__cause__ = exc
@@ -288,13 +354,13 @@ class LLMClient:
         elif code == "model_not_found" or (status == 404 and "model" in message.lower()):
             error = UnknownModelError(
                 f"the server at {url} does not serve model {cfg.model!r} {said}; expected one of "
-                f"{self._served_models()}; set LLMConfig.model to a model the server serves "
-                "(local servers: the name it was started with or pulled)"
+                f"{self._served_models()}; pass --model (LLMConfig.model) a model the server "
+                "serves (local servers: the name it was started with or pulled)"
             )
         elif status == 404:
             error = LLMResponseError(
                 f"{url}/chat/completions was not found {said}; expected an OpenAI-compatible "
-                "base URL, which usually ends with /v1; check LLMConfig.base_url"
+                "base URL, which usually ends with /v1; check --base-url (LLMConfig.base_url)"
             )
         elif status == 429 and code == "insufficient_quota":
             error = LLMResponseError(
@@ -351,8 +417,12 @@ class LLMClient:
                 self.config.max_tokens,
             )
         usage = getattr(response, "usage", None)
-        prompt_tokens = int(getattr(usage, "prompt_tokens", 0) or 0)
-        completion_tokens = int(getattr(usage, "completion_tokens", 0) or 0)
+        prompt_tokens = token_count(
+            getattr(usage, "prompt_tokens", 0), "prompt_tokens", log.warning
+        )
+        completion_tokens = token_count(
+            getattr(usage, "completion_tokens", 0), "completion_tokens", log.warning
+        )
         return text, prompt_tokens, completion_tokens
 
     # -- lifetime --

@@ -15,7 +15,7 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-from twolip import __version__
+from twolip import __version__, safe_io
 from twolip.errors import FeatureFileError, ModelFileError
 from twolip.features.engine import FeatureEngine
 from twolip.features.library import FeatureLibrary
@@ -23,8 +23,8 @@ from twolip.features.readable import readable_names
 from twolip.games import Action, CodeGrid, get_game
 from twolip.policy.dnf import DNF
 from twolip.policy.mixture import MixturePolicy
+from twolip.policy.model_schema import FORMAT_VERSION, check_model
 
-FORMAT_VERSION = 1
 SCORE_CACHE_SIZE = 4096
 
 
@@ -88,6 +88,13 @@ class LearnedPolicy:
         """argmax_a S_q(s, a); ties (including no cell above zero) broken uniformly by ``rng``."""
         _, mixture = self._ready()
         return mixture.choose(self.scores(codes), rng)
+
+    def feature_failures(self) -> tuple[int, str | None]:
+        """How many source-feature evaluations failed or timed out while acting so far (each
+        counted as False), and the first such failure."""
+        if self._engine is None:
+            return 0, None
+        return self._engine.failures, self._engine.first_failure
 
     def with_map(self, use_map: bool = True) -> LearnedPolicy:
         """The same posterior acting by its MAP particle alone (the ablation of Figure 4b)."""
@@ -165,16 +172,14 @@ class LearnedPolicy:
         }
 
     def save(self, path: str | Path) -> None:
-        p = Path(path)
-        p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_text(json.dumps(self.to_json(), indent=1) + "\n", encoding="utf-8")
+        """Strict JSON: a non-finite number (a NaN statistic, a -inf prior) is written as null,
+        so every saved model loads again (the loader refuses NaN and Infinity)."""
+        text = json.dumps(safe_io.finite(self.to_json()), indent=1, allow_nan=False)
+        safe_io.write_text(path, text + "\n", "model")
 
     @classmethod
     def from_json(cls, data: Any, where: str = "model") -> LearnedPolicy:
-        if not isinstance(data, dict) or data.get("format") != "twolip-policy":
-            raise ModelFileError(
-                f'{where}: not a twolip policy file (expected "format": "twolip-policy")'
-            )
+        check_model(data, where)  # every field, so nothing below meets a surprise
         try:
             library = FeatureLibrary.from_json({"features": data["features"]}, where)
             particles = [DNF.from_json(p) for p in data["particles"]]
@@ -197,20 +202,14 @@ class LearnedPolicy:
             weights=weights,
             demonstrations=demos,
             seed=seed,
-            settings=dict(data.get("settings", {})),
-            stats=dict(data.get("stats", {})),
+            settings=dict(data.get("settings") or {}),
+            stats=dict(data.get("stats") or {}),
         )
 
     @classmethod
     def load(cls, path: str | Path) -> LearnedPolicy:
-        p = Path(path)
-        try:
-            data = json.loads(p.read_text(encoding="utf-8"))
-        except FileNotFoundError:
-            raise ModelFileError(f"{p}: no such model file") from None
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise ModelFileError(f"{p}: cannot read the model file ({exc})") from None
-        return cls.from_json(data, str(p))
+        data = safe_io.load(path, ModelFileError, "model file")
+        return cls.from_json(data, str(path))
 
 
 def _versions() -> dict[str, str]:
