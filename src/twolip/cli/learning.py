@@ -237,7 +237,10 @@ def _refuse_overwrite(
 ) -> None:
     """Raise unless ``out`` holds the model these very inputs learn (a rerun, e.g. from the
     LLM cache): a different model is never overwritten silently."""
+    from twolip.pipeline import for_demonstrations
+
     wanted = json.loads(json.dumps(settings.to_json()))
+    learner = for_demonstrations(settings, len(demo_ids)).learner  # what the model records
     try:
         old = safe_io.load(out, UsageError, "model")  # --out may be anything, e.g. a FIFO
         same = (
@@ -248,7 +251,7 @@ def _refuse_overwrite(
             and old["settings"]["learning"] == wanted
             and all(
                 old["settings"].get(k) == v
-                for part in (settings.learner.settings(), settings.dataset.to_json())
+                for part in (learner.settings(), settings.dataset.to_json())
                 for k, v in json.loads(json.dumps(part)).items()
             )
         )
