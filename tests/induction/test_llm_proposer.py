@@ -350,7 +350,10 @@ def test_induce_library_with_scripted_llm_replies(
         proposer = LLMProposer(client, demos, transcript_dir=tmp_path / "tr")
         result = induce_library(NIM, data, proposer, rounds=6, workers=1)
     r1, r2, r3, r4 = result.rounds
-    assert r1.accepted == [] and r1.rejected == {"r1f1": "proposal did not lower R*"}
+    assert r1.accepted == [] and r1.rejected["r1f1"].startswith("did not lower R* (judged per")
+    kinds = {(r.stage, r.feature_id): r.kind for r in result.refusals}
+    assert kinds[("round 1", "r1f1")] == "repair rule"
+    assert kinds[("round 3", "r3f1")] == "sandbox"
     assert r2.accepted == ["r2f1"] and r2.r_star_after < r2.r_star_before
     assert r3.accepted == [] and "__" in r3.rejected["r3f1"]  # refused by the sandbox
     assert not marker.exists()

@@ -1,4 +1,4 @@
-"""Reading replies: JSON extraction, schema errors, template expansion, anti-shortcut rules."""
+"""Reading replies: JSON extraction, schema errors, template expansion, the constant rules."""
 
 from __future__ import annotations
 
@@ -9,18 +9,11 @@ import numpy as np
 import pytest
 
 from twolip.features.sandbox import check_source
+from twolip.features.shortcuts import STATIC_RULES, ShortcutFlag, check_shortcuts
 from twolip.games import get_game
-from twolip.induction.replies import (
-    SHORTCUT_RULES,
-    FeatureSpec,
-    ReplyError,
-    check_shortcuts,
-    expand_all,
-    expand_template,
-    extract_json,
-    parse_reply,
-    read_reply,
-)
+from twolip.induction.replies import read_reply
+from twolip.induction.reply_json import FeatureSpec, ReplyError, extract_json, parse_reply
+from twolip.induction.templates import expand_all, expand_template
 
 SRC = "def f(s, a):\n    r, c = a\n    return s[r][c] == 'token'\n"
 GOOD = {"features": [{"id": "f1", "name": "clicked_token", "source": SRC}]}
@@ -236,38 +229,33 @@ SHORTCUT_CASES = {
             "def f(s, a):\n    h = len(s)\n    return h > 1 and a[0] == h - 1\n",
         ],
     ),
-    "scan-order-anchor": (
+    "count-threshold": (
         [
-            "def f(s, a):\n    r, c = a\n    for i in range(len(s)):\n"
-            "        for j in range(len(s[0])):\n            if s[i][j] == 'agent':\n"
-            "                return abs(i - r) + abs(j - c) == 1\n    return False\n",
-            "def f(s, a):\n    pos = None\n    for i, row in enumerate(s):\n"
-            "        for j, v in enumerate(row):\n            if v == 'star':\n"
-            "                pos = (i, j)\n                break\n    return pos is not None\n",
-            "def f(s, a):\n    h, w = s.shape\n    p = next(((i, j) for i in range(h)"
-            " for j in range(w) if s[i][j] == 'agent'), None)\n"
-            "    return p is not None and p[1] < a[1]\n",
-            "def f(s, a):\n    cells = [(i, j) for i in range(len(s)) for j in range(len(s[0]))"
-            " if s[i][j] == 'agent']\n    return bool(cells) and cells[0][0] == a[0]\n",
-            "def f(s, a):\n    return (s == 'agent').argmax() == 0\n",
+            "def f(s, a):\n    n = sum(1 for row in s for v in row if v == 'token')\n"
+            "    return n == 7\n",
+            "def f(s, a):\n    return (s == 'empty').sum() > 40\n",
         ],
         [
-            "def f(s, a):\n    r, c = a\n    for i in range(len(s)):\n"
-            "        for j in range(len(s[0])):\n"
-            "            if s[i][j] == 'agent' and abs(i - r) + abs(j - c) == 1:\n"
-            "                return True\n    return False\n",
-            "def f(s, a):\n    r, c = a\n    return min([abs(i - r) + abs(j - c)"
-            " for i in range(len(s)) for j in range(len(s[0])) if s[i][j] == 'agent']"
-            " or [99]) <= 2\n",
-            "def f(s, a):\n    r, c = a\n    for i in range(len(s)):\n"
-            "        if s[i][c] != 'empty':\n            return i == r\n    return False\n",
+            "def f(s, a):\n    n = sum(1 for row in s for v in row if v == 'token')\n"
+            "    return n >= 2 and n % 2 == 0\n",
+            "def f(s, a):\n    r, c = a\n    return sum(1 for i, j in neighbors4(r, c, s)"
+            " if s[i][j] == 'token') >= 3\n",
+        ],
+    ),
+    "memorized-board": (
+        [
+            "def f(s, a):\n    return list(s[0]) == ['empty', 'token']\n",
+            "def f(s, a):\n    top = tuple(s[-1])\n    return top in [('token', 'token'), ('empty', 'token')]\n",
+        ],
+        [
+            "def f(s, a):\n    r, c = a\n    return s[r][c] in ('empty', 'token')\n",
         ],
     ),
 }
 
 
-def test_every_rule_has_cases() -> None:
-    assert set(SHORTCUT_CASES) == set(SHORTCUT_RULES)
+def test_every_constant_rule_has_cases() -> None:
+    assert set(SHORTCUT_CASES) == set(STATIC_RULES)  # scan order: tests/features/test_shortcuts.py
 
 
 @pytest.mark.parametrize(
@@ -331,3 +319,23 @@ def test_ids_are_fresh_and_duplicates_dropped() -> None:
     (feature,) = read.features
     assert (feature.id, feature.origin, feature.kind) == ("r2f2", "repair-2", "source")
     assert feature.log_prior < 0
+
+
+def test_a_judge_adds_behavioural_evidence_to_the_constant_rules() -> None:
+    """read_reply asks the judge only about sources the constant rules let through."""
+    asked: list[list[str]] = []
+
+    def judge(sources: list[str]) -> list[ShortcutFlag | None]:
+        asked.append(list(sources))
+        return [ShortcutFlag("scan-order-anchor", 0, "reversed scan disagrees")] * len(sources)
+
+    read = read_reply(
+        _reply(SRC, "def f(s, a):\n    return a[0] == 3\n"),
+        NIM,
+        origin="initial",
+        id_prefix="f",
+        judge=judge,  # type: ignore[arg-type]
+    )
+    assert asked == [[SRC]]
+    assert [p.status for p in read.proposals] == ["rejected-shortcut"] * 2
+    assert "scan-order-anchor" in read.proposals[0].reason

@@ -30,6 +30,7 @@ from twolip.data import ContrastiveDataset, Demonstration
 from twolip.errors import TwolipError
 from twolip.features.collisions import Bucket
 from twolip.features.library import Feature
+from twolip.features.scan_order import ScanOrderJudge, probe_states
 from twolip.games import CodeGrid, Game
 from twolip.induction.encoding import (
     DIRECTIONS,
@@ -41,7 +42,7 @@ from twolip.induction.encoding import (
     state_differences,
 )
 from twolip.induction.llm import LLMClient, Usage
-from twolip.induction.loop import RepairRequest
+from twolip.induction.loop import Refusal, RepairRequest
 from twolip.induction.replies import (
     K_VALUES,
     MAX_EXPANSIONS_PER_TEMPLATE,
@@ -327,6 +328,8 @@ class LLMProposer:
     """
 
     name = "llm"
+    judges_features = True
+    """The repair loop judges each feature (and template expansion) of a reply on its own."""
 
     def __init__(
         self,
@@ -340,6 +343,8 @@ class LLMProposer:
         seed: int = 0,
         per_template: int = MAX_EXPANSIONS_PER_TEMPLATE,
         max_features: int = MAX_FEATURES_PER_REPLY,
+        check_scan_order: bool = True,
+        probe_generated: int = 6,
     ) -> None:
         for label, value, low in (
             ("prompt_chars", prompt_chars, 1),
@@ -366,6 +371,36 @@ class LLMProposer:
         """Every concrete feature proposed so far, with its verdict (kept, flagged, rejected)."""
         self._memory: list[_RoundMemory] = []
         self._earlier_sources: list[str] = []
+        self.check_scan_order = check_scan_order
+        self.probe_generated = probe_generated
+        self._judge: ScanOrderJudge | None = None
+        self._refused: list[Proposal] = []
+
+    def take_refusals(self, stage: str) -> list[Refusal]:
+        """The proposals refused since the last call (shortcuts, duplicates within replies)."""
+        out = [
+            Refusal(
+                stage,
+                p.feature.id,
+                p.feature.name,
+                "shortcut" if p.status == "rejected-shortcut" else "duplicate",
+                p.reason,
+            )
+            for p in self._refused
+        ]
+        self._refused = []
+        return out
+
+    def _scan_judge(self, game: Game, data: ContrastiveDataset) -> ScanOrderJudge | None:
+        """The scan-order check on the dataset's states and generated ones (built once)."""
+        if not self.check_scan_order:
+            return None
+        if self._judge is None or self._judge.game is not game:
+            states, labels = probe_states(
+                game, data.states, generated=self.probe_generated, seed=self.seed
+            )
+            self._judge = ScanOrderJudge(game, states, labels)
+        return self._judge
 
     @property
     def usage(self) -> Usage:
@@ -377,7 +412,15 @@ class LLMProposer:
         self._check_game(game)
         messages, omitted = _initial(game, self.demos, self.prompt_chars)
         features, proposals, gave_up = self._ask(
-            0, messages, game, origin="initial", id_prefix="f", taken=(), existing=(), notes=omitted
+            0,
+            messages,
+            game,
+            origin="initial",
+            id_prefix="f",
+            taken=(),
+            existing=(),
+            notes=omitted,
+            judge=self._scan_judge(game, data),
         )
         self._memory.append(
             _RoundMemory(
@@ -407,6 +450,7 @@ class LLMProposer:
             taken=[f.id for f in request.library],
             existing=[f.source for f in request.library if f.kind == "source"],
             notes=omitted,
+            judge=self._scan_judge(game, request.data),
         )
         self._memory.append(
             _RoundMemory(
@@ -432,6 +476,7 @@ class LLMProposer:
         taken: Sequence[str],
         existing: Sequence[str],
         notes: Sequence[str],
+        judge: ScanOrderJudge | None = None,
     ) -> tuple[list[Feature], list[Proposal], bool]:
         """Ask until a usable reply or ``max_attempts``: (features, proposals, gave up)."""
         conversation = list(messages)
@@ -453,6 +498,7 @@ class LLMProposer:
                 raise
             record["reply"] = reply.text
             record["cached"] = reply.cached
+            read = None
             try:
                 read = read_reply(
                     reply.text,
@@ -465,6 +511,7 @@ class LLMProposer:
                     per_template=self.per_template,
                     total=self.max_features,
                     rng=rng,
+                    judge=judge.judge if judge is not None else None,
                 )
                 if not read.features:
                     raise ReplyError(
@@ -472,6 +519,10 @@ class LLMProposer:
                     )
             except ReplyError as exc:
                 record["error"] = str(exc)
+                if read is not None:  # read, but nothing usable: every proposal was refused
+                    record["proposals"] = [p.to_json() for p in read.proposals]
+                    self.proposals.extend(read.proposals)
+                    self._refused.extend(read.proposals)
                 self._write(record)
                 conversation = [
                     *conversation,
@@ -483,6 +534,7 @@ class LLMProposer:
             record["proposals"] = [p.to_json() for p in read.proposals]
             self._write(record)
             self.proposals.extend(read.proposals)
+            self._refused.extend(p for p in read.proposals if not p.usable)
             self._earlier_sources.extend(p.feature.source for p in read.proposals if p.usable)
             return read.features, read.proposals, False
         self._write(

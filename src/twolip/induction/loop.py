@@ -1,14 +1,19 @@
 """The collision-guided repair loop (paper Sections 3.5-3.6, Algorithm 1).
 
 Featurize, find mixed-label buckets, ask a proposer for features that split the top buckets,
-keep the proposal only if it lowers R* (Proposition 1), repeat. Every round is recorded.
-Proposers (LLM, guided search over the DSL) differ only in how they answer a request.
+keep the proposal only if it lowers R* (Proposition 1), repeat. Every round is recorded, and so
+is every refused proposal with its reason (:class:`Refusal`), shown in the progress output.
+Proposers (LLM, guided search over the DSL) differ only in how they answer a request; a proposer
+with ``judges_features = True`` (the LLM's) has each of its features judged on its own, greedily,
+instead of the whole proposal at once, with at most :data:`MAX_ACCEPTED_PER_TEMPLATE` accepted
+per template and round, so a template's many expansions cannot lower R* by memorizing.
 """
 
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections import Counter
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field, replace
 from typing import Any, Protocol
 
@@ -22,6 +27,45 @@ from twolip.features.engine import FeatureEngine, with_prior
 from twolip.features.filtering import Verdict, filter_features
 from twolip.features.library import Feature, FeatureLibrary
 from twolip.games import Game
+
+MAX_ACCEPTED_PER_TEMPLATE = 3
+"""Features of one template family (``name[...]``) a repair round may accept."""
+MAX_REFUSALS_SHOWN = 20
+"""Refusals listed per stage in the progress output (all are stored)."""
+
+RefusalKind = str
+"""shortcut, sandbox, constant, duplicate or repair rule."""
+
+
+@dataclass(frozen=True)
+class Refusal:
+    """A proposed feature that did not enter the library, and why."""
+
+    stage: str
+    feature_id: str
+    name: str
+    kind: RefusalKind
+    reason: str
+
+    def __str__(self) -> str:
+        return f"{self.stage}: {self.name} ({self.feature_id}) refused [{self.kind}]: {self.reason}"
+
+    def to_json(self) -> dict[str, str]:
+        return asdict(self)
+
+
+def verdict_kind(reason: str) -> RefusalKind:
+    """The kind of a filtering verdict's reason (see :mod:`twolip.features.filtering`)."""
+    if reason.startswith("constant"):
+        return "constant"
+    if reason.startswith("duplicates"):
+        return "duplicate"
+    return "sandbox"
+
+
+def family(name: str) -> str:
+    """The template a feature was expanded from: ``near[token=empty]`` -> ``near``."""
+    return name.partition("[")[0]
 
 
 @dataclass
@@ -79,6 +123,9 @@ class InducedLibrary:
     verdicts: list[Verdict]
     rounds: list[RoundRecord] = field(default_factory=list)
     stopped_because: str = ""
+    refusals: list[Refusal] = field(default_factory=list)
+    """Every proposal that did not enter the library: the proposer's own refusals (shortcuts,
+    duplicates in a reply), filtering (sandbox, constant, duplicate) and the repair rule."""
 
 
 def _evaluate(
@@ -119,6 +166,73 @@ def _unique_ids(features: list[Feature], taken: FeatureLibrary, origin: str) -> 
     return out
 
 
+def _proposer_refusals(proposer: Proposer, stage: str) -> list[Refusal]:
+    """What the proposer refused itself since it was last asked (the LLM's shortcut checks)."""
+    take = getattr(proposer, "take_refusals", None)
+    return list(take(stage)) if take is not None else []
+
+
+def _filter_refusals(
+    stage: str, features: FeatureLibrary, verdicts: Sequence[Verdict]
+) -> list[Refusal]:
+    names = {f.id: f.name for f in features}
+    return [
+        Refusal(
+            stage,
+            v.feature_id,
+            names.get(v.feature_id, v.feature_id),
+            verdict_kind(v.reason),
+            v.reason,
+        )
+        for v in verdicts
+        if not v.kept
+    ]
+
+
+def _say_refusals(say: Callable[[str], None], refusals: Sequence[Refusal]) -> None:
+    for r in refusals[:MAX_REFUSALS_SHOWN]:
+        say(f"  refused {r.name} ({r.feature_id}) [{r.kind}]: {r.reason}")
+    if len(refusals) > MAX_REFUSALS_SHOWN:
+        say(
+            f"  and {len(refusals) - MAX_REFUSALS_SHOWN} more refused (all are stored with the model)"
+        )
+
+
+def _kept_text(kept: int, offered: int, refused: int) -> str:
+    text = f"{kept} of {offered} kept"
+    return text + (f" ({refused} refused: see below)" if refused else "")
+
+
+def select_features(
+    X: npt.NDArray[np.bool_],
+    X_new: npt.NDArray[np.bool_],
+    y: npt.NDArray[np.bool_],
+    report: CollisionReport,
+    families: Sequence[str],
+    cap: int = MAX_ACCEPTED_PER_TEMPLATE,
+) -> tuple[list[int], CollisionReport]:
+    """Greedy forward selection: repeatedly add the new column that lowers R* the most (ties:
+    the earlier one), at most ``cap`` per family; stop when none lowers it."""
+    chosen: list[int] = []
+    per_family: Counter[str] = Counter()
+    current, best = X, report
+    while True:
+        pick: tuple[int, CollisionReport, npt.NDArray[np.bool_]] | None = None
+        for j in range(X_new.shape[1]):
+            if j in chosen or per_family[families[j]] >= cap:
+                continue
+            trial_X = np.concatenate([current, X_new[:, [j]]], axis=1)
+            trial = find_collisions(trial_X, y)
+            target = pick[1].r_star if pick is not None else best.r_star
+            if trial.r_star < target - 1e-12:
+                pick = (j, trial, trial_X)
+        if pick is None:
+            return chosen, best
+        j, best, current = pick
+        chosen.append(j)
+        per_family[families[j]] += 1
+
+
 def induce_library(
     game: Game,
     data: ContrastiveDataset,
@@ -141,17 +255,22 @@ def induce_library(
     """
     say = progress or (lambda _m: None)
     proposals = list(initial) if initial is not None else proposer.initial(game, data)
+    refused = [] if initial is not None else _proposer_refusals(proposer, "initial")
+    offered = len(proposals) + len(refused)
     lib, X_all, errors = _evaluate(game, data, proposals, workers, proposer)
     kept, verdicts = filter_features(lib, X_all, errors)
+    refused += _filter_refusals("initial", lib, verdicts)
     library = lib.subset(kept)
     X = X_all[:, kept]
     report = find_collisions(X, data.y)
     say(
-        f"initial library: {len(library)} of {len(proposals)} features kept, "
+        f"initial library: {_kept_text(len(library), offered, len(refused))}, "
         f"R* = {report.r_star:.4f}, {report.n_mixed} mixed buckets"
     )
-    result = InducedLibrary(library, X, report, verdicts)
-    refusals = 0
+    _say_refusals(say, refused)
+    result = InducedLibrary(library, X, report, verdicts, refusals=refused)
+    per_feature = bool(getattr(proposer, "judges_features", False))
+    misses = 0
     for k in range(1, rounds + 1):
         queries = k - 1
         if report.n_mixed == 0:
@@ -165,17 +284,20 @@ def induce_library(
             break
         t0 = time.perf_counter()
         request = RepairRequest(k, game, data, library, X, report, top_buckets)
+        stage = f"round {k}"
         try:
             new = _unique_ids(proposer.repair(request), library, f"repair-{k}")
         except TwolipError as exc:
             result.stopped_because = f"proposer failed in round {k}: {exc}"
             say(result.stopped_because)
             break
+        round_refused = _proposer_refusals(proposer, stage)
+        offered_k = len(new) + len(round_refused)
         record = RoundRecord(
             round=k,
             proposed=[f.id for f in new],
             accepted=[],
-            rejected={},
+            rejected={r.feature_id: r.reason for r in round_refused},
             r_star_before=report.r_star,
             r_star_after=report.r_star,
             mixed_before=report.n_mixed,
@@ -189,18 +311,36 @@ def induce_library(
             new_lib, X_new, new_errors = _evaluate(game, data, new, workers, proposer)
             new_kept, new_verdicts = filter_features(new_lib, X_new, new_errors, existing=X)
             verdicts.extend(new_verdicts)
-            record.rejected = {v.feature_id: v.reason for v in new_verdicts if not v.kept}
-            if new_kept:
-                X_try = np.concatenate([X, X_new[:, new_kept]], axis=1)
-                trial = find_collisions(X_try, data.y)
-                if trial.r_star < report.r_star:
-                    library = FeatureLibrary([*library, *new_lib.subset(new_kept)])
-                    X, report = X_try, trial
-                    record.accepted = [new_lib[i].id for i in new_kept]
-                else:
+            round_refused += _filter_refusals(stage, new_lib, new_verdicts)
+            record.rejected.update({v.feature_id: v.reason for v in new_verdicts if not v.kept})
+            if new_kept and per_feature:
+                families = [family(new_lib[i].name) for i in new_kept]
+                chosen, trial = select_features(X, X_new[:, new_kept], data.y, report, families)
+                picked = [new_kept[j] for j in chosen]
+            elif new_kept:
+                trial = find_collisions(np.concatenate([X, X_new[:, new_kept]], axis=1), data.y)
+                picked = new_kept if trial.r_star < report.r_star else []
+                if not picked:
                     record.note = "rejected: the proposal does not lower R*"
-                    for i in new_kept:
-                        record.rejected[new_lib[i].id] = "proposal did not lower R*"
+            else:
+                picked = []
+            if picked:
+                library = FeatureLibrary([*library, *new_lib.subset(picked)])
+                X = np.concatenate([X, X_new[:, picked]], axis=1)
+                report = trial if not per_feature else find_collisions(X, data.y)
+                record.accepted = [new_lib[i].id for i in picked]
+            why = (
+                "did not lower R* (judged per feature, at most "
+                f"{MAX_ACCEPTED_PER_TEMPLATE} per template and round)"
+                if per_feature
+                else "proposal did not lower R*"
+            )
+            for i in new_kept:
+                if i not in picked:
+                    record.rejected[new_lib[i].id] = why
+                    round_refused.append(
+                        Refusal(stage, new_lib[i].id, new_lib[i].name, "repair rule", why)
+                    )
         else:
             record.note = "the proposer had nothing to add"
         record.r_star_after = report.r_star
@@ -209,13 +349,16 @@ def induce_library(
         record.library_size = len(library)
         record.seconds = round(time.perf_counter() - t0, 3)
         result.rounds.append(record)
+        result.refusals.extend(round_refused)
+        refused_text = f" ({len(round_refused)} refused: see below)" if round_refused else ""
         say(
-            f"round {k}: {len(record.accepted)} of {len(new)} accepted, R* "
+            f"round {k}: {len(record.accepted)} of {offered_k} accepted{refused_text}, R* "
             f"{record.r_star_before:.4f} -> {record.r_star_after:.4f}, "
             f"{record.mixed_after} mixed buckets"
         )
-        refusals = 0 if record.accepted else refusals + 1
-        if refusals >= 2:
+        _say_refusals(say, round_refused)
+        misses = 0 if record.accepted else misses + 1
+        if misses >= 2:
             result.stopped_because = "two rounds in a row added nothing"
             break
     if not result.stopped_because:

@@ -1,0 +1,325 @@
+"""The scan-order check: does a feature's answer depend on the order it visits equal candidates?
+
+A feature that scans the whole grid and returns from inside the loop may be finding *the* one
+falling object (a relation: there is one, whichever order it is met in) or *the first* empty
+cell (an anchor: one of many, singled out by the scan's row-major order). The code looks the
+same; the behaviour does not. :func:`reverse_scans` rewrites a source so that every tie-break
+by order goes the other way: its whole-grid scans (nested loops over all rows and columns, loops
+over every cell, comprehensions of either) visit cells from the last to the first;
+``.index()`` finds the last occurrence; ``.nonzero()`` lists cells backwards; ``argmax()`` and
+``argmin()`` on a whole array pick the last extreme; min/max/sorted of positions gathered by a
+scan compare rows and columns backwards. Indices keep their values, so a feature that does not
+depend on the order answers exactly as before. :class:`ScanOrderJudge` runs both versions in
+the sandbox on probe states (the demonstrations' own, and generated instances with their
+expert's rollouts, where several candidates of a kind are likely) and calls a feature an anchor
+when the two disagree on some click, naming the state and click.
+
+Loops over one row or one column (rays, walks from the click, "the top of this pile") are not
+reversed: their order is the geometry, not a tie-break.
+"""
+
+from __future__ import annotations
+
+import ast
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from twolip.features.sandbox import FeatureSandbox, SandboxLimits, check_source
+from twolip.features.shortcuts import (
+    ShortcutFlag,
+    SourceFacts,
+    call_name,
+    names_in,
+    parse_feature,
+)
+from twolip.games import CodeGrid, Game
+
+_HELPERS = """
+def _tw_key(t):
+    return (tuple(t[:-2]), -t[-2], -t[-1])
+def _tw_index(xs, x):
+    if isinstance(xs, str):
+        return xs.rindex(x)
+    xs = list(xs)
+    return len(xs) - 1 - xs[::-1].index(x)
+def _tw_nonzero(m):
+    return tuple(v[::-1] for v in m.nonzero())
+def _tw_argmax(m):
+    v = m.ravel()
+    return v.size - 1 - v[::-1].argmax()
+def _tw_argmin(m):
+    v = m.ravel()
+    return v.size - 1 - v[::-1].argmin()
+"""
+
+
+def _helper_defs() -> list[ast.stmt]:
+    return ast.parse(_HELPERS).body
+
+
+class _Reverser(ast.NodeTransformer):
+    def __init__(self, facts: SourceFacts) -> None:
+        self.facts = facts
+        self.owners = facts.scan_owners()
+        self.positions = _position_lists(facts, self.owners)
+        self.changed = False
+
+    def _reversed(self, it: ast.expr) -> ast.expr:
+        self.changed = True
+        inner = ast.Call(ast.Name("list", ast.Load()), [it], [])
+        return ast.Call(ast.Name("reversed", ast.Load()), [inner], [])
+
+    def visit_For(self, node: ast.For) -> ast.AST:
+        reverse = id(node) in self.owners or _row_search(self.facts, node)
+        self.generic_visit(node)
+        if reverse and self.facts.axis(node.iter) is not None:
+            node.iter = self._reversed(node.iter)
+        return node
+
+    def _comprehension(self, node: ast.AST) -> ast.AST:
+        scan = id(node) in self.owners
+        positioned = _carries_positions(self.facts, node)
+        parent = self.facts.parent.get(node)
+        first_of = call_name(parent) == "next" if parent is not None else False
+        self.generic_visit(node)
+        if scan and (positioned or first_of):
+            for g in node.generators:  # type: ignore[attr-defined]
+                if self.facts.axis(g.iter) is not None:
+                    g.iter = self._reversed(g.iter)
+        return node
+
+    def visit_ListComp(self, node: ast.ListComp) -> ast.AST:
+        return self._comprehension(node)
+
+    def visit_SetComp(self, node: ast.SetComp) -> ast.AST:
+        return self._comprehension(node)
+
+    def visit_GeneratorExp(self, node: ast.GeneratorExp) -> ast.AST:
+        return self._comprehension(node)
+
+    def visit_DictComp(self, node: ast.DictComp) -> ast.AST:
+        return self._comprehension(node)
+
+    def visit_Call(self, node: ast.Call) -> ast.AST:
+        name = call_name(node)
+        keyed = any(k.arg == "key" for k in node.keywords)
+        ordered = name in ("min", "max", "sorted") and len(node.args) == 1 and not keyed
+        ordered = ordered and self._positions(node.args[0])  # decided before any rewriting
+        self.generic_visit(node)
+        func = node.func
+        if isinstance(func, ast.Attribute) and not node.keywords:
+            helper = {"index": "_tw_index"}.get(func.attr) if len(node.args) == 1 else None
+            if not node.args and func.attr in ("nonzero", "argmax", "argmin"):
+                helper = f"_tw_{func.attr}"
+            if helper is not None:
+                self.changed = True
+                return ast.Call(ast.Name(helper, ast.Load()), [func.value, *node.args], [])
+        if ordered:
+            self.changed = True
+            node.keywords.append(ast.keyword("key", ast.Name("_tw_key", ast.Load())))
+        return node
+
+    def _positions(self, node: ast.AST) -> bool:
+        if isinstance(node, ast.Name):
+            return node.id in self.positions
+        return id(node) in self.owners and _carries_positions(self.facts, node)
+
+
+def _carries_positions(facts: SourceFacts, node: ast.AST) -> bool:
+    """A comprehension whose elements name their cell (an index, or a tuple holding one), so
+    reversing the scan changes their order but not what they mean; a list of values or of
+    numbers computed from indices (``heights[k]``) means its order and is left alone."""
+    elt = getattr(node, "elt", None) or getattr(node, "key", None)
+    if elt is None:
+        return False
+    indices = {
+        v for g in getattr(node, "generators", []) for v in _index_vars(facts, g.target, g.iter)
+    }
+    parts = elt.elts if isinstance(elt, ast.Tuple) else [elt]
+    return any(isinstance(p, ast.Name) and p.id in indices for p in parts)
+
+
+def _index_vars(facts: SourceFacts, target: ast.AST, it: ast.AST) -> set[str]:
+    """The loop variables that hold a row/column/cell number (not the cell's value)."""
+    if isinstance(it, ast.Call) and call_name(it) == "enumerate":
+        if isinstance(target, ast.Tuple) and target.elts:
+            return names_in(target.elts[0])
+        return set()
+    if isinstance(it, ast.Call) and call_name(it) == "range":
+        return names_in(target)
+    return set()
+
+
+def _position_lists(facts: SourceFacts, owners: set[int]) -> set[str]:
+    """Names holding positions gathered by a scan: ``cells = [(r, c) for ...]`` or
+    ``cells.append((r, c))`` inside a scan loop."""
+    out: set[str] = set()
+    for node in facts.nodes:
+        if isinstance(node, ast.Assign) and len(node.targets) == 1:
+            target, value = node.targets[0], node.value
+            if (
+                isinstance(target, ast.Name)
+                and id(value) in owners
+                and _carries_positions(facts, value)
+            ):
+                out.add(target.id)
+        if (
+            isinstance(node, ast.Call)
+            and isinstance(node.func, ast.Attribute)
+            and node.func.attr in ("append", "add")
+            and isinstance(node.func.value, ast.Name)
+            and len(node.args) == 1
+            and isinstance(node.args[0], ast.Tuple)
+            and facts._in_owner(node, owners)
+        ):
+            out.add(node.func.value.id)
+    return out
+
+
+def _row_search(facts: SourceFacts, node: ast.For) -> bool:
+    """A loop over the grid's rows that searches each whole row (``t in row``)."""
+    if not (facts.is_grid(node.iter) or (call_name(node.iter) == "enumerate")):
+        return False
+    rows = {n for n in names_in(node.target) if n in facts.rows}
+    for n in ast.walk(node):
+        if (
+            isinstance(n, ast.Compare)
+            and any(isinstance(op, ast.In) for op in n.ops)
+            and any(isinstance(c, ast.Name) and c.id in rows for c in n.comparators)
+        ):
+            return True
+    return False
+
+
+def reverse_scans(source: str) -> str | None:
+    """``source`` with every order tie-break reversed (see the module docstring), or None when
+    it has none to reverse or cannot be parsed."""
+    tree = parse_feature(source)
+    if tree is None:
+        return None
+    try:
+        facts = SourceFacts(tree)
+        if facts.function is None:
+            return None
+        reverser = _Reverser(facts)
+        reverser.visit(tree)
+    except RecursionError:
+        return None
+    if not reverser.changed or facts.function is None:
+        return None
+    fn = facts.function
+    first = 1 if fn.body and isinstance(fn.body[0], ast.Expr) else 0
+    fn.body[first:first] = _helper_defs()
+    ast.fix_missing_locations(tree)
+    text = ast.unparse(tree)
+    return text if check_source(text).ok else None
+
+
+# ------------------------------------------------------------------------------ evidence
+MAX_PAIRS_PER_CALL = 4000
+"""Clicks evaluated per sandbox call: probe states are taken in order until this many."""
+
+
+@dataclass(frozen=True)
+class Witness:
+    """Where the two scan orders disagree."""
+
+    state: int
+    cell: tuple[int, int]
+    original: bool
+
+    def describe(self, origin: str) -> str:
+        return (
+            f"its answer depends on the scan order: on {origin}, click {self.cell} gives "
+            f"{self.original} scanning from the top-left and {not self.original} scanning from "
+            "the bottom-right (it picks one of several equal candidates by position)"
+        )
+
+
+def probe_states(
+    game: Game, states: Sequence[CodeGrid], *, generated: int = 6, steps: int = 3, seed: int = 0
+) -> tuple[list[CodeGrid], list[str]]:
+    """The demonstrations' states, then ``generated`` fresh instances and the first ``steps``
+    states of their expert's rollouts, each with a label for messages."""
+    out = [np.asarray(s) for s in states]
+    labels = [f"demonstration state {i}" for i in range(len(out))]
+    for k, codes in enumerate(game.generate_codes(generated, np.random.default_rng(seed))):
+        current = codes
+        for t in range(steps + 1):
+            out.append(current)
+            labels.append(f"generated instance {k}, step {t}")
+            if t == steps:
+                break
+            try:
+                current, _, done = game.step_codes(current, game.expert_codes(current))
+            except Exception:  # an expert that cannot move here: keep what we have
+                break
+            if done:
+                break
+    return out, labels
+
+
+class ScanOrderJudge:
+    """Judges sources by running them with and without their scans reversed.
+
+    ``states`` are the probe states (code grids of ``game``) in the order they are used:
+    demonstrations first. A feature that fails to run either way gets no verdict here (the
+    sandbox's own filtering reports it).
+    """
+
+    def __init__(
+        self,
+        game: Game,
+        states: Sequence[CodeGrid],
+        labels: Sequence[str] | None = None,
+        *,
+        workers: int = 2,
+        max_pairs: int = MAX_PAIRS_PER_CALL,
+    ) -> None:
+        self.game = game
+        self.labels = (
+            list(labels) if labels is not None else [f"state {i}" for i in range(len(states))]
+        )
+        self._grids: list[npt.NDArray[np.object_]] = []
+        self._actions: list[npt.NDArray[np.int32]] = []
+        total = 0
+        for codes in states:
+            h, w = codes.shape
+            if self._grids and total + h * w > max_pairs:
+                break
+            self._grids.append(game.decode(codes))
+            self._actions.append(np.indices((h, w), dtype=np.int32).reshape(2, -1).T)
+            total += h * w
+        self.workers = workers
+        self.unjudged: dict[int, str] = {}
+        """After :meth:`judge`: sources (by position) that could not be run both ways, and why."""
+
+    def judge(self, sources: Sequence[str]) -> list[ShortcutFlag | None]:
+        """One flag per source: ``scan-order-anchor`` with its witness, or None."""
+        out: list[ShortcutFlag | None] = [None] * len(sources)
+        self.unjudged = {}
+        pairs = [(i, reverse_scans(src)) for i, src in enumerate(sources)]
+        todo = [(i, rev) for i, rev in pairs if rev is not None]
+        if not todo:
+            return out
+        run = [sources[i] for i, _ in todo] + [rev for _, rev in todo]
+        with FeatureSandbox(SandboxLimits(wall_seconds_per_feature=5.0), self.workers) as box:
+            outcomes = box.evaluate(run, self._grids, self._actions)
+        n = len(todo)
+        bounds = np.cumsum([0] + [len(a) for a in self._actions])
+        for k, (i, _) in enumerate(todo):
+            a, b = outcomes[k].values, outcomes[n + k].values
+            if a is None or b is None:
+                self.unjudged[i] = str(outcomes[k].error or outcomes[n + k].error)
+                continue
+            diff = np.flatnonzero(a != b)
+            if diff.size:
+                row = int(diff[0])
+                state = int(np.searchsorted(bounds, row, side="right") - 1)
+                r, c = self._actions[state][row - bounds[state]]
+                witness = Witness(state, (int(r), int(c)), bool(a[row]))
+                out[i] = ShortcutFlag("scan-order-anchor", 0, witness.describe(self.labels[state]))
+        return out

@@ -1,0 +1,99 @@
+"""The anti-shortcut checks against a corpus of honest features and shortcuts.
+
+The corpus (``shortcut_corpus.py``) holds features written the way a capable model writes
+them, for the five paper tasks; each is judged as the LLM proposer judges a reply: the constant
+rules read the code, the scan-order check runs it with its scans reversed on the
+demonstrations' states and generated ones. Both error counts must be zero.
+"""
+
+from __future__ import annotations
+
+from collections import Counter
+from functools import cache
+
+import pytest
+
+from tests.features.shortcut_corpus import CORPUS, Case
+from twolip.data import collect_demonstrations
+from twolip.features.sandbox import check_source
+from twolip.features.scan_order import ScanOrderJudge, probe_states, reverse_scans
+from twolip.features.shortcuts import SHORTCUT_RULES, STATIC_RULES, check_shortcuts
+from twolip.games import get_game
+
+TASKS = sorted({c.task for c in CORPUS})
+
+
+@cache
+def judge_for(task: str) -> ScanOrderJudge:
+    game = get_game(task)
+    demos = collect_demonstrations(game, [0, 1, 2])
+    states, labels = probe_states(game, [s for d in demos for s in d.states])
+    return ScanOrderJudge(game, states, labels)
+
+
+def verdicts(task: str) -> dict[str, set[str]]:
+    """Rules each case of ``task`` breaks, by case name."""
+    cases = [c for c in CORPUS if c.task == task]
+    static = {c.name: {f.rule for f in check_shortcuts(c.source)} for c in cases}
+    judge = judge_for(task)
+    flags = judge.judge([c.source for c in cases])
+    assert not judge.unjudged, {cases[i].name: why for i, why in judge.unjudged.items()}
+    for c, flag in zip(cases, flags, strict=True):
+        if flag is not None:
+            static[c.name].add(flag.rule)
+    return static
+
+
+def test_the_corpus_is_big_enough_and_legal() -> None:
+    kinds = Counter("honest" if c.verdict == "honest" else "shortcut" for c in CORPUS)
+    assert kinds["honest"] >= 30 and kinds["shortcut"] >= 30
+    assert {c.verdict for c in CORPUS} - {"honest"} <= set(SHORTCUT_RULES)
+    for task in TASKS:  # every task has honest cases and scan-order anchors
+        assert {"honest", "scan-order-anchor"} <= {c.verdict for c in CORPUS if c.task == task}
+    for c in CORPUS:
+        assert check_source(c.source).ok, (c.name, check_source(c.source).reason)
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_no_false_refusal_and_no_false_acceptance(task: str) -> None:
+    got = verdicts(task)
+    false_refusals, false_acceptances, wrong_rule = [], [], []
+    for c in (c for c in CORPUS if c.task == task):
+        rules = got[c.name]
+        if c.verdict == "honest" and rules:
+            false_refusals.append(f"{c.name}: {sorted(rules)}")
+        elif c.verdict != "honest" and not rules:
+            false_acceptances.append(c.name)
+        elif c.verdict != "honest" and c.verdict not in rules:
+            wrong_rule.append(f"{c.name}: expected {c.verdict}, got {sorted(rules)}")
+    report = (
+        f"{task}: {len(false_refusals)} false refusal(s) {false_refusals}; "
+        f"{len(false_acceptances)} false acceptance(s) {false_acceptances}; "
+        f"wrong rule {wrong_rule}"
+    )
+    print(report)
+    assert not false_refusals and not false_acceptances and not wrong_rule, report
+
+
+def test_constant_rules_never_need_to_run_the_code() -> None:
+    for c in CORPUS:
+        if c.verdict in STATIC_RULES:
+            assert c.verdict in {f.rule for f in check_shortcuts(c.source)}, c.name
+
+
+def _case(name: str) -> Case:
+    return next(c for c in CORPUS if c.name == name)
+
+
+def test_reversing_keeps_what_indices_mean() -> None:
+    unique = reverse_scans(_case("rest_cell").source)
+    assert unique is not None and "reversed(list(range(len(s))))" in unique
+    assert check_source(unique).ok
+    assert reverse_scans(_case("level_with_other_top").source) is None  # a column walk
+    assert reverse_scans(_case("top_of_pile").source) is None  # nothing to reverse
+
+
+def test_an_anchor_names_the_state_and_click() -> None:
+    (flag,) = judge_for("StopTheFall").judge([_case("first_empty").source])
+    assert flag is not None and flag.rule == "scan-order-anchor"
+    assert "click (" in str(flag) and "state" in str(flag)
