@@ -374,9 +374,17 @@ def cmd_show(args: argparse.Namespace) -> int:
     print(f"library: {len(policy.library)} features ({summary})")
     for f in policy.library:
         print(f"  {f.id:<8} {f.origin:<12} {f.kind:<6} {f.name}")
-    stats = policy.stats
+    stats = dict(policy.stats)
+    refused = stats.pop("refused", None) or []
     if stats:
         print("stats: " + ", ".join(f"{k}={v}" for k, v in stats.items()))
+    if refused:
+        print(f"refused proposals: {len(refused)}")
+        for r in refused:
+            print(
+                f"  {r.get('stage', '?'):<14} {r.get('feature_id', '?'):<8} "
+                f"{r.get('kind', '?'):<14} {r.get('name', '?')}: {r.get('reason', '')}"
+            )
     return 0
 
 

@@ -15,7 +15,7 @@ from twolip.data import Demonstration, collect_demonstrations
 from twolip.features.library import FeatureLibrary
 from twolip.games import get_game
 from twolip.induction.loop import InducedLibrary, Proposer, induce_library
-from twolip.induction.portfolio import induce_validated
+from twolip.induction.portfolio import check_rounds, induce_validated
 from twolip.learner import Featurized, PolicyLearner, featurize_and_filter
 from twolip.policy.learned import LearnedPolicy
 
@@ -104,6 +104,7 @@ def learn_policy(
     data = learner.build_dataset(game, demos)
     induced: InducedLibrary | None = None
     trials: list[dict[str, Any]] = []
+    round_checks: list[dict[str, Any]] = []
     chosen: str | None = None
     if settings.proposer == "dsl" and library is None:
         from twolip.induction.oracle import oracle_library
@@ -148,6 +149,10 @@ def learn_policy(
             name = f"guided proposer, strategy {chosen}"
         else:
             induced = induce_library(game, data, proposer, initial=library, progress=say, **loop)
+            induced, checks = check_rounds(
+                induced, data, learner, folds=settings.cv_folds, progress=say
+            )
+            round_checks = [c.to_json() for c in checks]
             name = f"{proposer.name} proposer"
         featurized = Featurized(induced.library, induced.X, induced.verdicts, induced.collisions)
         source = f"{name}, {len(induced.rounds)} repair rounds ({induced.stopped_because})"
@@ -165,6 +170,8 @@ def learn_policy(
             "rounds": [r.to_json() for r in induced.rounds] if induced else [],
             "strategy": chosen,
             "strategies": trials,
+            "held_out_rounds": round_checks,
+            "refused": [r.to_json() for r in induced.refusals] if induced else [],
         },
     )
     policy = learner.policy_

@@ -307,6 +307,24 @@ def _library_section(policy: LearnedPolicy, verdicts: Sequence[Verdict]) -> str:
             out.append(f"<details><summary>the {len(rejected)} rejected features</summary>")
             out.append(_table(["id", "reason"], ((v.feature_id, v.reason) for v in rejected)))
             out.append("</details>")
+    out.append(_refused_section(policy.stats.get("refused") or []))
+    return "".join(out)
+
+
+def _refused_section(refused: Sequence[Mapping[str, Any]]) -> str:
+    """Every proposal that did not enter the library, with the stage and the reason."""
+    out = ["<h3>Refused proposals</h3>"]
+    if not refused:
+        out.append('<p class="muted">No proposal was refused.</p>')
+        return "".join(out)
+    kinds = Counter(str(r.get("kind", "?")) for r in refused)
+    summary = ", ".join(f"{n} {k}" for k, n in sorted(kinds.items()))
+    out.append(f"<p>{len(refused)} proposals refused ({_e(summary)}).</p>")
+    rows = (
+        tuple(str(r.get(k, "")) for k in ("stage", "feature_id", "name", "kind", "reason"))
+        for r in refused
+    )
+    out.append(_table(["stage", "id", "name", "refused as", "reason"], rows, "refused"))
     return "".join(out)
 
 
@@ -574,7 +592,7 @@ def render_report(
             + "<h3>Learner settings</h3>"
             + _kv_table(policy.settings)
             + "<h3>Learning statistics</h3>"
-            + _kv_table(policy.stats, "measure"),
+            + _kv_table({k: v for k, v in policy.stats.items() if k != "refused"}, "measure"),
         ),
         _section(
             "usage",

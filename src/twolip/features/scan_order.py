@@ -28,13 +28,8 @@ import numpy as np
 import numpy.typing as npt
 
 from twolip.features.sandbox import FeatureSandbox, SandboxLimits, check_source
-from twolip.features.shortcuts import (
-    ShortcutFlag,
-    SourceFacts,
-    call_name,
-    names_in,
-    parse_feature,
-)
+from twolip.features.shortcuts import ShortcutFlag
+from twolip.features.source_facts import SourceFacts, call_name, names_in, parse_feature
 from twolip.games import CodeGrid, Game
 
 _HELPERS = """

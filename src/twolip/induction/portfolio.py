@@ -7,7 +7,8 @@ posterior learned on their library generalizes. Which one suits a task is not kn
 library is scored by :func:`~twolip.validation.held_out_accuracy` (k-fold over the
 demonstrations) and the best one is kept; ties go to the earlier strategy, so once one scores a
 perfect 1.0 the later ones are not run. With a single demonstration nothing can be held out and
-only the first strategy runs.
+only the first strategy runs. A single proposer (the LLM's) gets the same check over its
+rounds instead (:func:`check_rounds`).
 """
 
 from __future__ import annotations
@@ -20,9 +21,10 @@ from typing import Any
 import numpy as np
 
 from twolip.data import ContrastiveDataset
+from twolip.features.collisions import find_collisions
 from twolip.features.library import FeatureLibrary
 from twolip.games import Game
-from twolip.induction.loop import InducedLibrary, Proposer, induce_library
+from twolip.induction.loop import InducedLibrary, Proposer, Refusal, induce_library
 from twolip.learner import PolicyLearner
 from twolip.validation import held_out_accuracy
 
@@ -105,3 +107,74 @@ def induce_validated(
     if best.skipped:
         say(f"strategies not run (a perfect held-out score came first): {', '.join(best.skipped)}")
     return best
+
+
+@dataclass
+class RoundCheck:
+    """The library as it stood after one round, scored on held-out demonstrations."""
+
+    after_round: int
+    features: int
+    held_out_accuracy: float
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+
+def check_rounds(
+    induced: InducedLibrary,
+    data: ContrastiveDataset,
+    learner: PolicyLearner,
+    *,
+    folds: int = 5,
+    progress: Callable[[str], None] | None = None,
+) -> tuple[InducedLibrary, list[RoundCheck]]:
+    """The held-out check for a single proposer (the LLM's): score the library after every
+    round that added features, as :func:`induce_validated` scores strategies, and keep the best
+    (ties: the earlier, smaller one). The repair rule only asks whether R* fell; this asks
+    whether what was added still predicts demonstrations it was not fitted on."""
+    say = progress or (lambda _m: None)
+    accepting = [r for r in induced.rounds if r.accepted]
+    if not accepting or len(np.unique(data.state_demo)) < 2:
+        return induced, []
+    size = len(induced.library) - sum(len(r.accepted) for r in accepting)
+    candidates = [(0, size)]
+    for r in accepting:
+        size += len(r.accepted)
+        candidates.append((r.round, size))
+    priors = np.array([f.log_prior for f in induced.library], dtype=np.float64)
+    checks: list[RoundCheck] = []
+    for after, n in candidates:
+        score = held_out_accuracy(
+            learner.single_seed(), data, induced.X[:, :n], priors[:n], folds=folds
+        )
+        checks.append(RoundCheck(after, n, float(score if score is not None else 0.0)))
+    best = max(checks, key=lambda c: (c.held_out_accuracy, -c.features))
+    shown = ", ".join(f"round {c.after_round}: {c.held_out_accuracy:.3f}" for c in checks)
+    say(f"held-out check of the library after each round: {shown}")
+    if best.features == len(induced.library):
+        return induced, checks
+    stage = "held-out check"
+    why = (
+        f"dropped: the library after round {best.after_round} predicts held-out demonstrations "
+        f"at least as well ({best.held_out_accuracy:.3f})"
+    )
+    dropped = [
+        Refusal(stage, f.id, f.name, "held-out check", why)
+        for f in list(induced.library)[best.features :]
+    ]
+    say(
+        f"held-out check: kept the library after round {best.after_round} ({best.features} features)"
+    )
+    X = induced.X[:, : best.features]
+    kept = InducedLibrary(
+        FeatureLibrary(list(induced.library)[: best.features]),
+        X,
+        find_collisions(X, data.y),
+        induced.verdicts,
+        induced.rounds,
+        f"{induced.stopped_because}; held-out check kept the library after round "
+        f"{best.after_round}",
+        [*induced.refusals, *dropped],
+    )
+    return kept, checks
