@@ -11,19 +11,16 @@ is dropped: it is neither a positive nor a negative.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
-from typing import Literal
+from dataclasses import asdict, dataclass, field
+from typing import Any, Literal
 
 import numpy as np
 import numpy.typing as npt
 
+from twolip.errors import InvalidSettingsError
 from twolip.games import Action, CodeGrid, Game, rollout_codes
 from twolip.games.rollout import DEFAULT_HORIZON
-
-TRAIN_POOL: tuple[int, ...] = tuple(range(10))
-"""Canonical instances demonstrations are drawn from (the paper's protocol)."""
-TEST_SPLIT: tuple[int, ...] = tuple(range(10, 20))
-"""Held-out canonical instances."""
+from twolip.splits import TRAIN_POOL
 
 NegativeMode = Literal["all", "sampled"]
 WeightMode = Literal["uniform", "state-balanced"]
@@ -43,7 +40,9 @@ class Demonstration:
 def choose_demonstrations(num_demos: int, seed: int, pool: Sequence[int] = TRAIN_POOL) -> list[int]:
     """The training instances a run with ``num_demos`` demonstrations and ``seed`` uses (sorted)."""
     if not 1 <= num_demos <= len(pool):
-        raise ValueError(f"the number of demonstrations must be 1..{len(pool)}, got {num_demos}")
+        raise InvalidSettingsError(
+            f"the number of demonstrations must be 1..{len(pool)}, got {num_demos}"
+        )
     if num_demos == len(pool):
         return sorted(pool)
     rng = np.random.default_rng(seed)
@@ -58,7 +57,7 @@ def collect_demonstrations(
     demos = []
     for i in instance_ids:
         if not 0 <= i < len(canonical):
-            raise ValueError(
+            raise InvalidSettingsError(
                 f"{game.name}: no canonical instance {i}; expected 0..{len(canonical) - 1}"
             )
         ro = rollout_codes(game, canonical[i], game.expert_codes, horizon=horizon)
@@ -123,6 +122,31 @@ def _sample_negatives(
     return np.flatnonzero(chosen)
 
 
+@dataclass(frozen=True)
+class DatasetSettings:
+    """How demonstrations become the contrastive dataset (see :func:`build_dataset`)."""
+
+    negatives: NegativeMode = "all"
+    num_negatives: int = 40
+    weights: WeightMode = "uniform"
+    equivalent: EquivalentMode = "drop"
+
+    def to_json(self) -> dict[str, Any]:
+        return asdict(self)
+
+    def build(self, game: Game, demos: Sequence[Demonstration], seed: int) -> ContrastiveDataset:
+        """The dataset of ``demos``; ``seed`` drives the sampled negatives."""
+        return build_dataset(
+            game,
+            demos,
+            negatives=self.negatives,
+            num_negatives=self.num_negatives,
+            weights=self.weights,
+            equivalent=self.equivalent,
+            rng=np.random.default_rng(seed),
+        )
+
+
 def build_dataset(
     game: Game,
     demos: Sequence[Demonstration],
@@ -141,7 +165,7 @@ def build_dataset(
     ``rng`` is needed only for sampled negatives.
     """
     if negatives == "sampled" and rng is None:
-        raise ValueError("sampled negatives need a seeded numpy Generator (rng=...)")
+        raise InvalidSettingsError("sampled negatives need a seeded numpy Generator (rng=...)")
     states: list[CodeGrid] = []
     state_demo: list[int] = []
     state_of: list[npt.NDArray[np.int64]] = []
@@ -181,7 +205,7 @@ def build_dataset(
             labels.append(y)
             example_w.append(wt)
     if not states:
-        raise ValueError("no demonstrated states: the demonstrations are empty")
+        raise InvalidSettingsError("no demonstrated states: the demonstrations are empty")
     return ContrastiveDataset(
         states=states,
         state_demo=np.asarray(state_demo, dtype=np.int64),

@@ -15,9 +15,9 @@ import pytest
 
 from tests.features.shortcut_corpus import CORPUS, Case
 from twolip.data import collect_demonstrations
-from twolip.features.sandbox import check_source
 from twolip.features.scan_order import ScanOrderJudge, probe_states, reverse_scans
 from twolip.features.shortcuts import SHORTCUT_RULES, STATIC_RULES, check_shortcuts
+from twolip.features.source_check import check_source
 from twolip.games import get_game
 
 TASKS = sorted({c.task for c in CORPUS})

@@ -8,8 +8,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from twolip.features.sandbox import check_source
 from twolip.features.shortcuts import STATIC_RULES, ShortcutFlag, check_shortcuts
+from twolip.features.source_check import check_source
 from twolip.games import get_game
 from twolip.induction.replies import read_reply
 from twolip.induction.reply_json import FeatureSpec, ReplyError, extract_json, parse_reply

@@ -23,9 +23,9 @@ from tests.llm_server import FakeOpenAIServer
 from twolip.data import collect_demonstrations
 from twolip.evaluation import evaluate
 from twolip.games import get_game
-from twolip.induction.llm import LLMClient, LLMConfig
 from twolip.induction.llm_proposer import LLMProposer
-from twolip.learner import PolicyLearner
+from twolip.llm.client import LLMClient
+from twolip.llm.config import LLMConfig
 from twolip.pipeline import LearnResult, LearnSettings, learn_policy
 
 pytestmark = pytest.mark.usefixtures("llm_env")
@@ -72,7 +72,7 @@ def learn_with_reply(
     )
     with LLMClient(config) as client:
         proposer = LLMProposer(client, collect_demonstrations(get_game(task), demos))
-        settings = LearnSettings(proposer="llm", learner=PolicyLearner(workers=2))
+        settings = LearnSettings(proposer="llm", workers=2)
         return learn_policy(task, demos, settings, proposer=proposer, progress=lines.append)
 
 

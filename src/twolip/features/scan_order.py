@@ -27,9 +27,11 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from twolip.features.sandbox import FeatureSandbox, SandboxLimits, check_source
+from twolip.features.sandbox import FeatureSandbox
 from twolip.features.shortcuts import ShortcutFlag
+from twolip.features.source_check import check_source
 from twolip.features.source_facts import SourceFacts, call_name, names_in, parse_feature
+from twolip.features.workers import SandboxLimits
 from twolip.games import CodeGrid, Game
 
 _HELPERS = """

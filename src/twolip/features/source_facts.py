@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import ast
 
-from twolip.features.sandbox import MAX_SOURCE_CHARS
+from twolip.features.source_check import MAX_SOURCE_CHARS
 
 
 def parse_feature(source: str) -> ast.Module | None:

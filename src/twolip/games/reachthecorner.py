@@ -15,7 +15,7 @@ from functools import cache
 
 import numpy as np
 
-from twolip.games.base import CodeGrid
+from twolip.games.grids import CodeGrid
 from twolip.games.reachforthestar import STAR, ReachForTheStar, build_layout
 
 CANONICAL_SEED = 2020
@@ -56,6 +56,8 @@ class ReachTheCorner(ReachForTheStar):
     """ReachTheCorner: climb a full-height staircase to the star in a top corner."""
 
     name = "ReachTheCorner"
+    dsl_values = None
+    """Not a task of the original: the oracle DSL enumerates over the tokens in their order."""
     rules = (
         "The goal is the star in a top corner of the grid, on the far side from where the agent "
         "starts. Clicking an empty cell drops a block (drawn) that falls until it lands on "

@@ -18,8 +18,9 @@ from typing import ClassVar
 import numpy as np
 
 from twolip.errors import ExpertError
-from twolip.games.base import SYMBOLS, Action, CodeGrid, Game
+from twolip.games.base import SYMBOLS, Game
 from twolip.games.gravity import Gravity
+from twolip.games.grids import Action, CodeGrid
 
 EMPTY, FALLING, RED, STATIC, ADVANCE, DRAWN = range(6)
 _TOKENS = (
@@ -252,6 +253,14 @@ class StopTheFall(Game):
 
     name = "StopTheFall"
     tokens = _TOKENS
+    dsl_values: ClassVar[tuple[str, ...] | None] = (
+        "empty",
+        "falling_token",
+        "red_token",
+        "static_token",
+        "advance_token",
+        "drawn_token",
+    )
     rules = (
         "Clicking an empty cell places a block (drawn_token) that stays in the air for now. "
         "Clicking the advance token turns it into a static token and then everything falls: "

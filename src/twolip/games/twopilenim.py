@@ -17,7 +17,8 @@ from typing import ClassVar
 import numpy as np
 
 from twolip.errors import ExpertError, UnsupportedStateError
-from twolip.games.base import Action, CodeGrid, Game
+from twolip.games.base import Game
+from twolip.games.grids import Action, CodeGrid
 
 EMPTY, TOKEN = 0, 1
 _NUM_CANONICAL = 20
@@ -116,6 +117,7 @@ class TwoPileNim(Game):
 
     name: ClassVar[str] = "TwoPileNim"
     tokens: ClassVar[tuple[str, ...]] = ("empty", "token")
+    dsl_values: ClassVar[tuple[str, ...] | None] = ("empty", "token")
     rules: ClassVar[str] = (
         "Two piles of tokens stand in the two columns, stacked at the bottom. Clicking a token "
         "removes it and every token above it in that column; clicking an empty cell does "

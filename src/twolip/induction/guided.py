@@ -25,7 +25,6 @@ board's edge, a coordinate anchor that fits the demonstrations' board sizes and 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -33,43 +32,23 @@ import numpy.typing as npt
 from scipy.sparse import csr_matrix
 
 from twolip.data import ContrastiveDataset
+from twolip.errors import InvalidSettingsError
 from twolip.features.collisions import bucket_ids
-from twolip.features.dsl import (
+from twolip.features.dsl.compiler import ProgramEvaluator
+from twolip.features.dsl.grammar import enumerate_programs
+from twolip.features.dsl.syntax import (
     AtActionCell,
     AtCellWithValue,
     CellIsValue,
     LocalProgram,
     Program,
-    ProgramEvaluator,
     Scanning,
     Shifted,
-    enumerate_programs,
 )
-from twolip.features.engine import remember_programs
 from twolip.features.library import Feature, dsl_feature
 from twolip.games import Game
 from twolip.induction.loop import RepairRequest
 from twolip.learner import PolicyLearner
-
-STRATEGIES: dict[str, dict[str, int]] = {
-    "split": {"per_round": 4, "screen_particles": 0},
-    "screen-map": {"per_round": 2, "screen_particles": 1},
-    "screen-top3": {"per_round": 4, "screen_particles": 3},
-}
-"""The guided search strategies ``twolip learn`` validates against each other (see
-:mod:`twolip.induction.portfolio`): greedy splitting alone, and splitting plus the programs of
-the posterior's best rule or best three rules."""
-
-
-def check_strategies(names: Sequence[str]) -> tuple[str, ...]:
-    """``names`` as a tuple if it is a non-empty list of :data:`STRATEGIES`; else ValueError."""
-    unknown = [n for n in names if n not in STRATEGIES]
-    if unknown or not names:
-        raise ValueError(
-            f"guided strategies must be a non-empty list of {', '.join(STRATEGIES)}; "
-            f"got {', '.join(names) or 'none'}"
-        )
-    return tuple(names)
 
 
 def is_token_program(program: Program) -> bool:
@@ -111,7 +90,9 @@ class ProgramPool:
 
     def __init__(self, size: int) -> None:
         if size < 1:
-            raise ValueError(f"the program pool needs at least one program, got size {size}")
+            raise InvalidSettingsError(
+                f"the program pool needs at least one program, got size {size}"
+            )
         self.size = size
         self.programs: list[Program] = []
         self.anchored = np.zeros(0, dtype=bool)
@@ -129,7 +110,6 @@ class ProgramPool:
             self.programs = enumerate_programs(game.tokens, self.size)
             self.anchored = np.array([is_position_anchor(p) for p in self.programs], dtype=bool)
             self.index = {p.text: i for i, p in enumerate(self.programs)}
-            remember_programs(self.programs)
             self._evaluator = ProgramEvaluator(self.programs, game.tokens)
             self._tokens = tuple(game.tokens)
             self._data = None
@@ -190,9 +170,9 @@ class GuidedProposer:
 
     def __post_init__(self) -> None:
         if self.per_round < 1:
-            raise ValueError(f"per_round must be >= 1, got {self.per_round}")
+            raise InvalidSettingsError(f"per_round must be >= 1, got {self.per_round}")
         if self.screen_particles < 0 or self.shortlist < 1:
-            raise ValueError(
+            raise InvalidSettingsError(
                 f"screen_particles must be >= 0 and shortlist >= 1, got "
                 f"{self.screen_particles} and {self.shortlist}"
             )

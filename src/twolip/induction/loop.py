@@ -23,8 +23,8 @@ import numpy.typing as npt
 from twolip.data import ContrastiveDataset
 from twolip.errors import TwolipError
 from twolip.features.collisions import CollisionReport, find_collisions
-from twolip.features.engine import FeatureEngine, with_prior
-from twolip.features.filtering import Verdict, filter_features
+from twolip.features.featurize import Featurized, extend, featurize
+from twolip.features.filtering import Verdict
 from twolip.features.library import Feature, FeatureLibrary
 from twolip.games import Game
 
@@ -90,6 +90,13 @@ class Proposer(Protocol):
 
     def repair(self, request: RepairRequest) -> list[Feature]: ...
 
+    def values_of(
+        self, features: list[Feature], data: ContrastiveDataset
+    ) -> npt.NDArray[np.bool_] | None:
+        """The features' values on ``data`` when the proposer already computed them (the
+        guided search evaluates its whole program pool), else None: the loop evaluates."""
+        ...
+
 
 @dataclass
 class RoundRecord:
@@ -114,40 +121,16 @@ class RoundRecord:
 
 
 @dataclass
-class InducedLibrary:
-    """The loop's result: the accepted library evaluated on the dataset, and its history."""
+class InducedLibrary(Featurized):
+    """The loop's result: the accepted library featurized on the dataset (``verdicts`` holds
+    every feature offered in any round), and its history."""
 
-    library: FeatureLibrary
-    X: npt.NDArray[np.bool_]
-    collisions: CollisionReport
-    verdicts: list[Verdict]
     rounds: list[RoundRecord] = field(default_factory=list)
     stopped_because: str = ""
     refusals: list[Refusal] = field(default_factory=list)
     """Every proposal that did not enter the library: the proposer's own refusals (shortcuts,
-    duplicates in a reply), filtering (sandbox, constant, duplicate) and the repair rule."""
-
-
-def _evaluate(
-    game: Game,
-    data: ContrastiveDataset,
-    features: list[Feature],
-    workers: int,
-    proposer: Proposer | None = None,
-) -> tuple[FeatureLibrary, npt.NDArray[np.bool_], list[str | None]]:
-    """The features' values on ``data``; a proposer that already computed them (the guided
-    search evaluates its whole program pool) may hand them over through ``values_of``."""
-    values_of = getattr(proposer, "values_of", None)
-    known = values_of(features, data) if values_of is not None else None
-    if known is not None:
-        return (
-            FeatureLibrary([with_prior(f, game) for f in features]),
-            known,
-            [None] * len(features),
-        )
-    with FeatureEngine(game, FeatureLibrary(features), workers=workers) as engine:
-        X, errors = engine.matrix(data)
-        return engine.library, X, errors
+    duplicates in a reply), filtering (sandbox, constant, duplicate), the repair rule and (for a
+    single proposer) the held-out check."""
 
 
 def _unique_ids(features: list[Feature], taken: FeatureLibrary, origin: str) -> list[Feature]:
@@ -173,7 +156,7 @@ def _proposer_refusals(proposer: Proposer, stage: str) -> list[Refusal]:
 
 
 def _filter_refusals(
-    stage: str, features: FeatureLibrary, verdicts: Sequence[Verdict]
+    stage: str, features: Sequence[Feature], verdicts: Sequence[Verdict]
 ) -> list[Refusal]:
     names = {f.id: f.name for f in features}
     return [
@@ -257,18 +240,18 @@ def induce_library(
     proposals = list(initial) if initial is not None else proposer.initial(game, data)
     refused = [] if initial is not None else _proposer_refusals(proposer, "initial")
     offered = len(proposals) + len(refused)
-    lib, X_all, errors = _evaluate(game, data, proposals, workers, proposer)
-    kept, verdicts = filter_features(lib, X_all, errors)
-    refused += _filter_refusals("initial", lib, verdicts)
-    library = lib.subset(kept)
-    X = X_all[:, kept]
-    report = find_collisions(X, data.y)
+    current = featurize(
+        game, data, proposals, workers=workers, values=proposer.values_of(proposals, data)
+    )
+    refused += _filter_refusals("initial", proposals, current.verdicts)
+    report = current.collisions
     say(
-        f"initial library: {_kept_text(len(library), offered, len(refused))}, "
+        f"initial library: {_kept_text(len(current.library), offered, len(refused))}, "
         f"R* = {report.r_star:.4f}, {report.n_mixed} mixed buckets"
     )
     _say_refusals(say, refused)
-    result = InducedLibrary(library, X, report, verdicts, refusals=refused)
+    verdicts = list(current.verdicts)
+    result = InducedLibrary(current.library, current.X, verdicts, report, refusals=refused)
     per_feature = bool(getattr(proposer, "judges_features", False))
     misses = 0
     for k in range(1, rounds + 1):
@@ -283,10 +266,10 @@ def induce_library(
             result.stopped_because = f"query budget {max_queries} used"
             break
         t0 = time.perf_counter()
-        request = RepairRequest(k, game, data, library, X, report, top_buckets)
+        request = RepairRequest(k, game, data, current.library, current.X, report, top_buckets)
         stage = f"round {k}"
         try:
-            new = _unique_ids(proposer.repair(request), library, f"repair-{k}")
+            new = _unique_ids(proposer.repair(request), current.library, f"repair-{k}")
         except TwolipError as exc:
             result.stopped_because = f"proposer failed in round {k}: {exc}"
             say(result.stopped_because)
@@ -304,49 +287,33 @@ def induce_library(
             mixed_after=report.n_mixed,
             pairs_before=report.n_pairs,
             pairs_after=report.n_pairs,
-            library_size=len(library),
+            library_size=len(current.library),
             seconds=0.0,
         )
         if new:
-            new_lib, X_new, new_errors = _evaluate(game, data, new, workers, proposer)
-            new_kept, new_verdicts = filter_features(new_lib, X_new, new_errors, existing=X)
-            verdicts.extend(new_verdicts)
-            round_refused += _filter_refusals(stage, new_lib, new_verdicts)
-            record.rejected.update({v.feature_id: v.reason for v in new_verdicts if not v.kept})
-            if new_kept and per_feature:
-                families = [family(new_lib[i].name) for i in new_kept]
-                chosen, trial = select_features(X, X_new[:, new_kept], data.y, report, families)
-                picked = [new_kept[j] for j in chosen]
-            elif new_kept:
-                trial = find_collisions(np.concatenate([X, X_new[:, new_kept]], axis=1), data.y)
-                picked = new_kept if trial.r_star < report.r_star else []
-                if not picked:
-                    record.note = "rejected: the proposal does not lower R*"
-            else:
-                picked = []
-            if picked:
-                library = FeatureLibrary([*library, *new_lib.subset(picked)])
-                X = np.concatenate([X, X_new[:, picked]], axis=1)
-                report = trial if not per_feature else find_collisions(X, data.y)
-                record.accepted = [new_lib[i].id for i in picked]
-            why = (
-                "did not lower R* (judged per feature, at most "
-                f"{MAX_ACCEPTED_PER_TEMPLATE} per template and round)"
-                if per_feature
-                else "proposal did not lower R*"
+            offer = extend(
+                current, game, data, new, workers=workers, values=proposer.values_of(new, data)
             )
-            for i in new_kept:
-                if i not in picked:
-                    record.rejected[new_lib[i].id] = why
-                    round_refused.append(
-                        Refusal(stage, new_lib[i].id, new_lib[i].name, "repair rule", why)
-                    )
+            verdicts.extend(offer.verdicts)
+            round_refused += _filter_refusals(stage, new, offer.verdicts)
+            record.rejected.update({v.feature_id: v.reason for v in offer.verdicts if not v.kept})
+            picked, current, report, why = _judge_offer(
+                current, offer.extended, offer.added, data, report, per_feature
+            )
+            record.accepted = picked
+            if offer.added and not picked and not per_feature:
+                record.note = "rejected: the proposal does not lower R*"
+            by_id = {f.id: f for f in new}
+            for fid in offer.added:
+                if fid not in picked:
+                    record.rejected[fid] = why
+                    round_refused.append(Refusal(stage, fid, by_id[fid].name, "repair rule", why))
         else:
             record.note = "the proposer had nothing to add"
         record.r_star_after = report.r_star
         record.mixed_after = report.n_mixed
         record.pairs_after = report.n_pairs
-        record.library_size = len(library)
+        record.library_size = len(current.library)
         record.seconds = round(time.perf_counter() - t0, 3)
         result.rounds.append(record)
         result.refusals.extend(round_refused)
@@ -365,5 +332,42 @@ def induce_library(
         result.stopped_because = (
             "no collisions remain" if report.n_mixed == 0 else f"{rounds} rounds done"
         )
-    result.library, result.X, result.collisions = library, X, report
+    result.library, result.X, result.collisions = current.library, current.X, report
+    result.verdicts = verdicts
     return result
+
+
+def _judge_offer(
+    current: Featurized,
+    extended: Featurized | None,
+    added: list[str],
+    data: ContrastiveDataset,
+    report: CollisionReport,
+    per_feature: bool,
+) -> tuple[list[str], Featurized, CollisionReport, str]:
+    """The repair rule: (accepted ids, library, its collisions, why the rest were refused).
+
+    The whole proposal is accepted when it lowers R*; with ``per_feature`` each new feature is
+    judged on its own (:func:`select_features`)."""
+    if extended is None or not added:
+        return [], current, report, ""
+    if not per_feature:
+        if extended.collisions.r_star < report.r_star:
+            return added, extended, extended.collisions, ""
+        return [], current, report, "proposal did not lower R*"
+    why = (
+        "did not lower R* (judged per feature, at most "
+        f"{MAX_ACCEPTED_PER_TEMPLATE} per template and round)"
+    )
+    n = len(current.library)
+    new_lib = list(extended.library)[n:]
+    chosen, _ = select_features(
+        current.X, extended.X[:, n:], data.y, report, [family(f.name) for f in new_lib]
+    )
+    if not chosen:
+        return [], current, report, why
+    keep = sorted(chosen)
+    library = FeatureLibrary([*current.library, *(new_lib[j] for j in keep)])
+    X = np.concatenate([current.X, extended.X[:, [n + j for j in keep]]], axis=1)
+    accepted = Featurized(library, X, extended.verdicts, find_collisions(X, data.y))
+    return [new_lib[j].id for j in keep], accepted, accepted.collisions, why

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from twolip.data import ContrastiveDataset
+from twolip.errors import InvalidSettingsError
 from twolip.features.collisions import find_collisions
 from twolip.features.library import FeatureLibrary
 from twolip.games import Game
@@ -69,7 +70,7 @@ def induce_validated(
     ``loop`` holds :func:`induce_library`'s keyword arguments (rounds, budgets, workers).
     """
     if not strategies:
-        raise ValueError("induce_validated needs at least one (name, proposer) strategy")
+        raise InvalidSettingsError("induce_validated needs at least one (name, proposer) strategy")
     say = progress or (lambda _m: None)
     several_demos = len(np.unique(data.state_demo)) >= 2
     runs = strategies if several_demos else strategies[:1]
@@ -168,13 +169,13 @@ def check_rounds(
     )
     X = induced.X[:, : best.features]
     kept = InducedLibrary(
-        FeatureLibrary(list(induced.library)[: best.features]),
-        X,
-        find_collisions(X, data.y),
-        induced.verdicts,
-        induced.rounds,
-        f"{induced.stopped_because}; held-out check kept the library after round "
-        f"{best.after_round}",
-        [*induced.refusals, *dropped],
+        library=FeatureLibrary(list(induced.library)[: best.features]),
+        X=X,
+        verdicts=induced.verdicts,
+        collisions=find_collisions(X, data.y),
+        rounds=induced.rounds,
+        stopped_because=f"{induced.stopped_because}; held-out check kept the library after "
+        f"round {best.after_round}",
+        refusals=[*induced.refusals, *dropped],
     )
     return kept, checks

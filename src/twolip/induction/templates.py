@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from twolip.induction.encoding import DIRECTIONS
+from twolip.llm.views import DIRECTIONS
 
 if TYPE_CHECKING:
     from twolip.induction.reply_json import FeatureSpec
