@@ -74,6 +74,18 @@ def f(s, a):
     r, c = a
     return r == len(s) - 1
 """,
+    "leftmost_in_row": """
+def f(s, a):
+    r, c = a
+    row = list(s[r])
+    return 'token' in row and row.index('token') == c
+""",
+    "top_token_by_argmax": """
+def f(s, a):
+    r, c = a
+    column = s[:, c] == 'token'
+    return bool(column.any()) and int(column.argmax()) == r
+""",
     "even_total": """
 def f(s, a):
     total = sum(1 for row in s for v in row if v == 'token')
@@ -89,6 +101,13 @@ def f(s, a):
             if s[i][j] == 'token':
                 return (i, j) == tuple(a)
     return False
+""",
+        "first_token_flat": """
+def f(s, a):
+    flat = s.flatten().tolist()
+    if 'token' not in flat:
+        return False
+    return divmod(flat.index('token'), len(s[0])) == (a[0], a[1])
 """,
         "min_token_position": """
 def f(s, a):
@@ -152,6 +171,11 @@ def f(s, a):
 def f(s, a):
     selected = any(v.startswith('highlighted') for row in s for v in row)
     return selected and s[a[0]][a[1]] == 'empty'
+""",
+    "white_king_row_by_index": """
+def f(s, a):
+    spots = [(i, j) for i, row in enumerate(s) for j, v in enumerate(row) if v == 'white_king']
+    return bool(spots) and spots[0][0] == a[0]
 """,
     "clicked_queen": "def f(s, a):\n    r, c = a\n    return s[r][c] == 'white_queen'\n",
     "two_from_king": f"""
@@ -234,6 +258,27 @@ def f(s, a):
     return any(not out_of_bounds(i, j, s) and s[i][j] == 'red_token' for i, j in sides)
 """,
     "click_empty": "def f(s, a):\n    return s[a[0]][a[1]] == 'empty'\n",
+    "below_faller_next": """
+def f(s, a):
+    spot = next(((i, j) for i in range(len(s)) for j in range(len(s[0]))
+                 if s[i][j] == 'falling_token'), None)
+    return spot is not None and a[1] == spot[1] and a[0] > spot[0]
+""",
+    "fire_distance_bfs": """
+def f(s, a):
+    r, c = a
+    frontier = [(i, j) for i in range(len(s)) for j in range(len(s[0])) if s[i][j] == 'red_token']
+    dist = {p: 0 for p in frontier}
+    while frontier:
+        nxt = []
+        for i, j in frontier:
+            for p in neighbors4(i, j, s):
+                if p not in dist and dist[(i, j)] < 2:
+                    dist[p] = dist[(i, j)] + 1
+                    nxt.append(p)
+        frontier = nxt
+    return dist.get((r, c), 9) == 2
+""",
     "faller_column": """
 def f(s, a):
     for i, row in enumerate(s):
@@ -285,6 +330,16 @@ def f(s, a):
             if s[i][j] == 'red_token':
                 return abs(i - r) + abs(j - c) == 1
     return False
+""",
+        "sorted_in_place": """
+def f(s, a):
+    empties = []
+    for i in range(len(s)):
+        for j in range(len(s[0])):
+            if s[i][j] == 'empty':
+                empties.append((i, j))
+    empties.sort()
+    return bool(empties) and empties[0] == (a[0], a[1])
 """,
         "sorted_fire_column": """
 def f(s, a):
@@ -369,6 +424,14 @@ def f(s, a):
     while j >= 0 and s[r][j] == 'empty':
         j -= 1
     return j >= 0 and s[r][j] == 'drawn'
+""",
+    "agent_below_click_bottom_up": """
+def f(s, a):
+    for i in range(len(s) - 1, -1, -1):
+        for j in range(len(s[0])):
+            if s[i][j] == 'agent':
+                return j == a[1] and i > a[0]
+    return False
 """,
     "agent_column_with_nonzero": """
 def f(s, a):

@@ -62,6 +62,7 @@ class _Reverser(ast.NodeTransformer):
         self.facts = facts
         self.owners = facts.scan_owners()
         self.positions = _position_lists(facts, self.owners)
+        self.flat = _flat_lists(facts, self.owners)
         self.changed = False
 
     def _reversed(self, it: ast.expr) -> ast.expr:
@@ -105,16 +106,24 @@ class _Reverser(ast.NodeTransformer):
         keyed = any(k.arg == "key" for k in node.keywords)
         ordered = name in ("min", "max", "sorted") and len(node.args) == 1 and not keyed
         ordered = ordered and self._positions(node.args[0])  # decided before any rewriting
-        self.generic_visit(node)
         func = node.func
-        if isinstance(func, ast.Attribute) and not node.keywords:
+        whole = isinstance(func, ast.Attribute) and _spans_grid(self.facts, func.value, self.flat)
+        self.generic_visit(node)
+        if isinstance(func, ast.Attribute) and not node.keywords and whole:
             helper = {"index": "_tw_index"}.get(func.attr) if len(node.args) == 1 else None
             if not node.args and func.attr in ("nonzero", "argmax", "argmin"):
                 helper = f"_tw_{func.attr}"
             if helper is not None:
                 self.changed = True
                 return ast.Call(ast.Name(helper, ast.Load()), [func.value, *node.args], [])
-        if ordered:
+        in_place = (
+            isinstance(func, ast.Attribute)
+            and func.attr == "sort"
+            and not node.args
+            and not keyed
+            and self._positions(func.value)
+        )
+        if ordered or in_place:
             self.changed = True
             node.keywords.append(ast.keyword("key", ast.Name("_tw_key", ast.Load())))
         return node
@@ -123,6 +132,50 @@ class _Reverser(ast.NodeTransformer):
         if isinstance(node, ast.Name):
             return node.id in self.positions
         return id(node) in self.owners and _carries_positions(self.facts, node)
+
+
+def _spans_grid(facts: SourceFacts, node: ast.AST, flat: set[str]) -> bool:
+    """``node`` holds the whole grid (``s == t``, ``s.flatten().tolist()``, a flat list of its
+    cells), not one row or column of it (``s[r]``, ``s[:, c]``): searching a row or column from
+    its start is geometry, like a walk from the click, and is not reversed."""
+    if isinstance(node, ast.Name) and node.id in flat:
+        return True
+    grid_names = [n for n in ast.walk(node) if isinstance(n, ast.Name) and n.id in facts.grid]
+    if not grid_names:
+        return False
+    return not any(
+        isinstance(n, ast.Subscript) and isinstance(n.value, ast.Name) and n.value.id in facts.grid
+        for n in ast.walk(node)
+    ) and not any(isinstance(n, ast.Name) and n.id in facts.rows for n in ast.walk(node))
+
+
+def _flat_lists(facts: SourceFacts, owners: set[int]) -> set[str]:
+    """Names holding every cell's value in scan order: ``flat = [v for row in s for v in row]``
+    or ``flat = s.flatten().tolist()``."""
+    out: set[str] = set()
+    for node in facts.nodes:
+        if isinstance(node, ast.Assign) and len(node.targets) == 1:
+            target, value = node.targets[0], node.value
+            if not isinstance(target, ast.Name):
+                continue
+            scanned = id(value) in owners and not _carries_positions(facts, value)
+            if scanned or _all_cells(facts, value):
+                out.add(target.id)
+    return out
+
+
+def _all_cells(facts: SourceFacts, value: ast.AST) -> bool:
+    """``s.flatten()``, ``list(s.ravel())``, ``s.flatten().tolist()``: every cell in order."""
+    if facts.axis(value) == "all":
+        return True
+    if isinstance(value, ast.Call) and call_name(value) == "list" and value.args:
+        return facts.axis(value.args[0]) == "all"
+    return (
+        isinstance(value, ast.Call)
+        and isinstance(value.func, ast.Attribute)
+        and value.func.attr == "tolist"
+        and facts.axis(value.func.value) == "all"
+    )
 
 
 def _carries_positions(facts: SourceFacts, node: ast.AST) -> bool:
