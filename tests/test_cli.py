@@ -106,6 +106,27 @@ def test_features_check(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> N
     assert "R* = " in lines[4]
 
 
+def test_features_check_reports_shortcuts(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from tests.features.shortcut_corpus import CORPUS
+
+    chosen = ("top_of_pile", "first_token", "row_five")
+    cases = {c.name: c for c in CORPUS if c.task == "TwoPileNim"}
+    lib = {
+        "features": [
+            {"id": f"f{i}", "name": n, "source": cases[n].source} for i, n in enumerate(chosen)
+        ]
+    }
+    path = tmp_path / "lib.json"
+    path.write_text(json.dumps(lib))
+    assert main(["features", "check", str(path), "--task", "TwoPileNim", "--demos", "0,1"]) == 0
+    shortcuts = [ln for ln in capsys.readouterr().out.splitlines() if "\tshortcut\t" in ln]
+    assert len(shortcuts) == 2
+    assert shortcuts[0].startswith("f1\tshortcut\tscan-order-anchor: its answer depends")
+    assert shortcuts[1].startswith("f2\tshortcut\tcoordinate-constant at line 3")
+
+
 @pytest.mark.parametrize(
     "argv",
     [

@@ -373,3 +373,16 @@ class ScanOrderJudge:
                 witness = Witness(state, (int(r), int(c)), bool(a[row]))
                 out[i] = ShortcutFlag("scan-order-anchor", 0, witness.describe(self.labels[state]))
         return out
+
+
+def shortcut_flags(
+    game: Game, states: Sequence[CodeGrid], sources: Sequence[str], *, seed: int = 0
+) -> list[tuple[ShortcutFlag, ...]]:
+    """Every anti-shortcut rule each source breaks: the constant rules, then the scan-order
+    check on ``states`` and generated probes (what the LLM proposer applies to a reply)."""
+    from twolip.features.shortcuts import check_shortcuts
+
+    static = [check_shortcuts(src) for src in sources]
+    probes, labels = probe_states(game, states, seed=seed)
+    judged = ScanOrderJudge(game, probes, labels).judge(sources)
+    return [s + ((j,) if j is not None else ()) for s, j in zip(static, judged, strict=True)]
