@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from twolip.errors import TwolipError
 from twolip.features.sandbox import FeatureSandbox
 from twolip.features.shortcuts import ShortcutFlag
 from twolip.features.source_check import check_source
@@ -290,12 +291,31 @@ class Witness:
 
 
 def probe_states(
-    game: Game, states: Sequence[CodeGrid], *, generated: int = 6, steps: int = 3, seed: int = 0
+    game: Game,
+    states: Sequence[CodeGrid],
+    *,
+    generated: int = 6,
+    steps: int = 3,
+    seed: int = 0,
+    max_pairs: int = MAX_PAIRS_PER_CALL,
 ) -> tuple[list[CodeGrid], list[str]]:
-    """The demonstrations' states, then ``generated`` fresh instances and the first ``steps``
-    states of their expert's rollouts, each with a label for messages."""
-    out = [np.asarray(s) for s in states]
-    labels = [f"demonstration state {i}" for i in range(len(out))]
+    """Probe states with a label each: the demonstrations' states (evenly spaced, within half of
+    ``max_pairs`` clicks), then ``generated`` fresh instances and the first ``steps`` states of
+    their expert's rollouts, where several candidates of a kind are likely."""
+    demo = [np.asarray(s) for s in states]
+    order = np.arange(len(demo))
+    if sum(s.size for s in demo) > max_pairs // 2:
+        spread = np.linspace(0, len(demo) - 1, num=len(demo)).round().astype(int)
+        order = np.concatenate([spread[::2], spread[1::2]])  # every other state first
+    out: list[CodeGrid] = []
+    labels: list[str] = []
+    used = 0
+    for i in order:
+        if out and used + demo[i].size > max_pairs // 2:
+            continue
+        out.append(demo[i])
+        labels.append(f"demonstration state {i}")
+        used += demo[i].size
     for k, codes in enumerate(game.generate_codes(generated, np.random.default_rng(seed))):
         current = codes
         for t in range(steps + 1):
@@ -305,7 +325,7 @@ def probe_states(
                 break
             try:
                 current, _, done = game.step_codes(current, game.expert_codes(current))
-            except Exception:  # an expert that cannot move here: keep what we have
+            except TwolipError:  # an expert that cannot move here: keep what we have
                 break
             if done:
                 break
@@ -339,7 +359,7 @@ class ScanOrderJudge:
         for codes in states:
             h, w = codes.shape
             if self._grids and total + h * w > max_pairs:
-                break
+                continue
             self._grids.append(game.decode(codes))
             self._actions.append(np.indices((h, w), dtype=np.int32).reshape(2, -1).T)
             total += h * w
