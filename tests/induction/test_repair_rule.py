@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import numpy.typing as npt
 
-from tests.learning.llm_libraries import LIBRARIES
+from tests.llm_libraries import LIBRARIES
 from twolip.data import ContrastiveDataset, build_dataset, collect_demonstrations
 from twolip.features.library import Feature
 from twolip.games import get_game

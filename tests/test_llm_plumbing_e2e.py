@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from tests.features.shortcut_corpus import CORPUS
-from tests.learning.llm_libraries import LIBRARIES, SCENARIO
+from tests.llm_libraries import LIBRARIES, SCENARIO
 from tests.llm_server import FakeOpenAIServer
 from twolip.data import collect_demonstrations
 from twolip.evaluation import evaluate
