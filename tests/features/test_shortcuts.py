@@ -97,3 +97,22 @@ def test_an_anchor_names_the_state_and_click() -> None:
     (flag,) = judge_for("StopTheFall").judge([_case("first_empty").source])
     assert flag is not None and flag.rule == "scan-order-anchor"
     assert "click (" in str(flag) and "state" in str(flag)
+
+
+def test_set_order_is_the_same_in_every_worker() -> None:
+    """Worker processes share one hash seed, so a feature that iterates a set of strings gives
+    the same answer in each and the two runs of the scan-order check cannot disagree by chance."""
+    from twolip.features.sandbox import FeatureSandbox
+
+    src = (
+        "def f(s, a):\n    for t in {'empty', 'token'}:\n"
+        "        return t == s[a[0]][a[1]]\n    return False\n"
+    )
+    grid = get_game("TwoPileNim").canonical_instances()[0]
+    answers = set()
+    for _ in range(8):  # with per-process hash seeds, all 8 agree by chance 1 time in 128
+        with FeatureSandbox(workers=1) as box:
+            (out,) = box.evaluate_grid([src], grid)
+            assert out.values is not None
+            answers.add(out.values.tobytes())
+    assert len(answers) == 1

@@ -105,6 +105,7 @@ class WorkerPool:
             OMP_NUM_THREADS="1",
             MKL_NUM_THREADS="1",
             PYTHONDONTWRITEBYTECODE="1",
+            PYTHONHASHSEED="0",  # a feature iterating a set of strings answers alike in every worker
             TMPDIR=self.tmpdir,
         )
         config = {"memory_mb": self.limits.memory_mb, "cpu_seconds": self.limits.cpu_seconds}
