@@ -7,8 +7,8 @@ same; the behaviour does not. :func:`reverse_scans` rewrites a source so that ev
 by order goes the other way: its whole-grid scans (nested loops over all rows and columns, loops
 over every cell, comprehensions of either) visit cells from the last to the first;
 ``.index()`` finds the last occurrence; ``.nonzero()`` lists cells backwards; ``argmax()`` and
-``argmin()`` on a whole array pick the last extreme; min/max/sorted of positions gathered by a
-scan compare rows and columns backwards. Indices keep their values, so a feature that does not
+``argmin()`` on a whole array pick the last extreme; min/max/sorted/``.sort()`` of positions
+gathered by a scan compare rows and columns backwards. Indices keep their values, so a feature that does not
 depend on the order answers exactly as before. :class:`ScanOrderJudge` runs both versions in
 the sandbox on probe states (the demonstrations' own, and generated instances with their
 expert's rollouts, where several candidates of a kind are likely) and calls a feature an anchor
@@ -224,7 +224,7 @@ def _position_lists(facts: SourceFacts, owners: set[int]) -> set[str]:
             and isinstance(node.func.value, ast.Name)
             and len(node.args) == 1
             and isinstance(node.args[0], ast.Tuple)
-            and facts._in_owner(node, owners)
+            and facts.in_owner(node, owners)
         ):
             out.add(node.func.value.id)
     return out

@@ -335,7 +335,7 @@ class SourceFacts:
             elif isinstance(node, ast.AnnAssign | ast.NamedExpr) and node.value is not None:
                 self._bind(node.target, node.value)
             elif isinstance(node, ast.AugAssign) and isinstance(node.target, ast.Name):
-                if self._in_owner(node, owners) and isinstance(node.op, ast.Add):
+                if self.in_owner(node, owners) and isinstance(node.op, ast.Add):
                     self.counts.add(node.target.id)  # n += 1 inside a whole-grid scan
             elif isinstance(node, ast.For):
                 self._bind_loop(node.target, node.iter, id(node) in owners)
@@ -343,7 +343,8 @@ class SourceFacts:
                 for g in node.generators:
                     self._bind_loop(g.target, g.iter, id(node) in owners)
 
-    def _in_owner(self, node: ast.AST, owners: set[int]) -> bool:
+    def in_owner(self, node: ast.AST, owners: set[int]) -> bool:
+        """Whether ``node`` lies inside one of the loops whose ids are ``owners``."""
         up = self.parent.get(node)
         while up is not None:
             if id(up) in owners:
