@@ -582,6 +582,108 @@ def f(s, a):
 }
 
 
+# ------------------------------------------------------------------------------ more styles
+# Dict comprehensions of positions, for-else over s.tolist(), min(..., key=...), one loop over
+# every cell with divmod, columns through s.T, column-major scans.
+CHASE_HONEST["arrow_closes_on_rabbit"] = """
+def f(s, a):
+    pos = {v: (i, j) for i, row in enumerate(s) for j, v in enumerate(row) if v in ('agent', 'target')}
+    if len(pos) < 2:
+        return False
+    (ar, ac), (tr, tc) = pos['agent'], pos['target']
+    d0 = abs(ar - tr) + abs(ac - tc)
+    moves = {'left_arrow': (0, -1), 'right_arrow': (0, 1), 'up_arrow': (-1, 0), 'down_arrow': (1, 0)}
+    v = s[a[0]][a[1]]
+    if v not in moves:
+        return False
+    dr, dc = moves[v]
+    return abs(ar + dr - tr) + abs(ac + dc - tc) < d0
+"""
+CHASE_SHORTCUTS.setdefault("scan-order-anchor", {})["last_wall_by_dict"] = """
+def f(s, a):
+    pos = {v: (i, j) for i, row in enumerate(s) for j, v in enumerate(row)}
+    return pos.get('wall') == (a[0], a[1])
+"""
+CHASE_HONEST["beside_walled_rabbit"] = """
+def f(s, a):
+    for i, row in enumerate(s.tolist()):
+        if 'target' in row:
+            j = row.index('target')
+            break
+    else:
+        return False
+    walls = sum(1 for p in neighbors4(i, j, s) if s[p[0]][p[1]] == 'wall')
+    return walls >= 2 and abs(i - a[0]) + abs(j - a[1]) == 1
+"""
+CHECK_HONEST["white_king_guards_click"] = """
+def f(s, a):
+    r, c = a
+    kings = [(i, j) for i in range(len(s)) for j in range(len(s[0])) if s[i][j] == 'white_king']
+    if not kings:
+        return False
+    near = min(kings, key=lambda p: max(abs(p[0] - r), abs(p[1] - c)))
+    return max(abs(near[0] - r), abs(near[1] - c)) == 1
+"""
+CHECK_HONEST["beside_king_on_edge"] = """
+def f(s, a):
+    r, c = a
+    if s[r][c] != 'empty':
+        return False
+    bk = [(i, j) for i, row in enumerate(s) for j, v in enumerate(row) if 'black_king' in v]
+    if len(bk) != 1:
+        return False
+    i, j = bk[0]
+    on_edge = i == 0 or j == 0 or i == len(s) - 1 or j == len(s[0]) - 1
+    return on_edge and max(abs(i - r), abs(j - c)) == 1
+"""
+STOP_HONEST["faller_in_click_column"] = """
+def f(s, a):
+    return any(s[i][a[1]] == 'falling_token' for i in range(len(s)))
+"""
+STOP_HONEST["landing_by_flat_index"] = """
+def f(s, a):
+    h, w = s.shape
+    for k in range(h * w):
+        r, c = divmod(k, w)
+        if s[r][c] == 'falling_token':
+            rr = r
+            while rr + 1 < h and s[rr + 1][c] == 'empty':
+                rr += 1
+            return a[1] == c and a[0] == rr
+    return False
+"""
+STOP_SHORTCUTS.setdefault("scan-order-anchor", {})["first_static_column_flat"] = """
+def f(s, a):
+    h, w = s.shape
+    for k in range(h * w):
+        r, c = divmod(k, w)
+        if s[r][c] == 'static_token':
+            return a[1] == c
+    return False
+"""
+NIM_HONEST["own_pile_taller_by_columns"] = """
+def f(s, a):
+    heights = [list(col).count('token') for col in s.T]
+    r, c = a
+    return len(heights) == 2 and heights[c] > heights[1 - c] and s[r][c] == 'token'
+"""
+STAR_HONEST["below_star_in_column"] = """
+def f(s, a):
+    r, c = a
+    star = None
+    for i in range(len(s)):
+        for j in range(len(s[0])):
+            if s[i][j] == 'star':
+                star = (i, j)
+    return star is not None and c == star[1] and r > star[0] and s[r][c] == 'empty'
+"""
+STAR_SHORTCUTS.setdefault("scan-order-anchor", {})["first_drawn_column_major"] = """
+def f(s, a):
+    tops = [(i, j) for j in range(len(s[0])) for i in range(len(s)) if s[i][j] == 'drawn']
+    return bool(tops) and tops[0][1] == a[1]
+"""
+
+
 def _all() -> list[Case]:
     out: list[Case] = []
     for task, honest, shortcuts in (

@@ -183,13 +183,11 @@ def _carries_positions(facts: SourceFacts, node: ast.AST) -> bool:
     """A comprehension whose elements name their cell (an index, or a tuple holding one), so
     reversing the scan changes their order but not what they mean; a list of values or of
     numbers computed from indices (``heights[k]``) means its order and is left alone."""
-    elt = getattr(node, "elt", None) or getattr(node, "key", None)
-    if elt is None:
-        return False
+    elts = [getattr(node, k) for k in ("elt", "key", "value") if getattr(node, k, None)]
     indices = {
         v for g in getattr(node, "generators", []) for v in _index_vars(facts, g.target, g.iter)
     }
-    parts = elt.elts if isinstance(elt, ast.Tuple) else [elt]
+    parts = [p for e in elts for p in (e.elts if isinstance(e, ast.Tuple) else [e])]
     return any(isinstance(p, ast.Name) and p.id in indices for p in parts)
 
 

@@ -233,7 +233,7 @@ class SourceFacts:
 
     def is_scan(self, node: ast.AST) -> bool:
         """A comprehension over every cell (two full-axis generators, or one over all cells)."""
-        if not isinstance(node, ast.ListComp | ast.GeneratorExp | ast.SetComp):
+        if not isinstance(node, COMPREHENSIONS):
             return False
         kinds = [self.axis(g.iter) for g in node.generators]
         return "all" in kinds or kinds.count("axis") >= 2
