@@ -238,6 +238,11 @@ SHORTCUT_CASES = {
         [
             "def f(s, a):\n    n = sum(1 for row in s for v in row if v == 'token')\n"
             "    return n >= 2 and n % 2 == 0\n",
+            "def f(s, a):\n    for i in range(len(s)):\n        for j in range(len(s[0])):\n"
+            "            if s[i][j] == 'falling_token':\n                drop = 0\n"
+            "                while i + drop + 1 < len(s) and s[i + drop + 1][j] == 'empty':\n"
+            "                    drop += 1\n                return drop >= 3 and a[1] == j\n"
+            "    return False\n",
             "def f(s, a):\n    r, c = a\n    return sum(1 for i, j in neighbors4(r, c, s)"
             " if s[i][j] == 'token') >= 3\n",
         ],

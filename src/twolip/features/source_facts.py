@@ -335,13 +335,20 @@ class SourceFacts:
             elif isinstance(node, ast.AnnAssign | ast.NamedExpr) and node.value is not None:
                 self._bind(node.target, node.value)
             elif isinstance(node, ast.AugAssign) and isinstance(node.target, ast.Name):
-                if self.in_owner(node, owners) and isinstance(node.op, ast.Add):
-                    self.counts.add(node.target.id)  # n += 1 inside a whole-grid scan
+                if id(self._loop_of(node)) in owners and isinstance(node.op, ast.Add):
+                    self.counts.add(node.target.id)  # n += 1 in a whole-grid scan, not a ray
             elif isinstance(node, ast.For):
                 self._bind_loop(node.target, node.iter, id(node) in owners)
             elif isinstance(node, COMPREHENSIONS):
                 for g in node.generators:
                     self._bind_loop(g.target, g.iter, id(node) in owners)
+
+    def _loop_of(self, node: ast.AST) -> ast.AST | None:
+        """The innermost loop around ``node``."""
+        up = self.parent.get(node)
+        while up is not None and not isinstance(up, ast.For | ast.While):
+            up = self.parent.get(up)
+        return up
 
     def in_owner(self, node: ast.AST, owners: set[int]) -> bool:
         """Whether ``node`` lies inside one of the loops whose ids are ``owners``."""
