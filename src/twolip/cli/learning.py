@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import argparse
+import hashlib
+import json
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -10,11 +12,11 @@ from typing import TYPE_CHECKING, Any
 from twolip.cli.common import (
     Reporter,
     add_llm_options,
+    check_strategies,
     llm_configured,
-    parse_ids,
-    parse_strategies,
     positive,
 )
+from twolip.cli.lists import add_ids_option, add_list_option
 from twolip.errors import UsageError
 from twolip.llm.config import DEFAULT_MODEL
 
@@ -27,7 +29,7 @@ DEFAULT_PROGRAMS = 2000
 def add_learning_options(p: argparse.ArgumentParser) -> None:
     """Options shared by ``learn`` and ``run``."""
     demo = p.add_mutually_exclusive_group()
-    demo.add_argument("--demos", type=parse_ids, help="training instances, e.g. 0,1,2")
+    add_ids_option(demo, "--demos", help="training instances, e.g. 0,1,2 or 0 1 2")
     demo.add_argument("--num-demos", type=positive, help="draw N of the training instances 0-9")
     p.add_argument(
         "--seed", type=int, default=0, help="seed of the run (demo draw, ties, sampling)"
@@ -43,10 +45,12 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
     src.add_argument("--programs", type=positive, help="the first N programs of the oracle DSL")
     p.add_argument("--rounds", type=positive, default=8, help="repair rounds R")
     p.add_argument("--queries", type=positive, help="repair query budget Q")
-    p.add_argument(
+    add_list_option(
+        p,
         "--strategies",
-        type=parse_strategies,
-        help="guided search strategies to run, comma-separated (split, screen-map, "
+        check=check_strategies,
+        metavar="NAME",
+        help="guided search strategies to run (split, screen-map, "
         "screen-top3; default split,screen-map); the library that best predicts held-out "
         "demonstrations is kept",
     )
@@ -58,7 +62,6 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--weights", choices=["uniform", "state-balanced"], default="uniform")
     p.add_argument("--workers", type=positive, default=2, help="sandbox worker processes")
     add_llm_options(p, "LLM (any OpenAI-compatible endpoint)", budget=True)
-    p.add_argument("--quiet", action="store_true", help="no progress output")
 
 
 @dataclass(frozen=True)
@@ -148,6 +151,7 @@ def _setup_learning(
                 cache_path=args.llm_cache,
                 offline=args.offline,
                 max_requests=args.max_requests,
+                max_concurrent=args.max_concurrent,
             )
         )
         demos = collect_demonstrations(get_game(args.task), demo_ids)
@@ -174,8 +178,11 @@ def cmd_learn(args: argparse.Namespace) -> int:
     demo_ids = _demo_ids(args, 3)
     out = args.out or Path("runs") / f"{args.task}-policy.json"
     setup = _setup_learning(args, demo_ids, out.parent / (out.stem + "-llm"))
-    say(f"{args.task}: demonstrations {demo_ids}; proposer: {setup.description}")
+    learned_by = _learned_by(args, setup)
     try:
+        if out.exists() and not args.force:
+            _refuse_overwrite(out, args.task, demo_ids, args.seed, setup.settings, learned_by)
+        say(f"{args.task}: demonstrations {demo_ids}; proposer: {setup.description}")
         result = learn_policy(
             args.task,
             demo_ids,
@@ -190,11 +197,54 @@ def cmd_learn(args: argparse.Namespace) -> int:
     policy = result.policy
     if setup.client is not None:
         policy.stats["llm_usage"] = setup.client.usage.to_json()
+    policy.stats["learned_by"] = learned_by
     policy.save(out)
     print(f"proposer: {setup.description}")
     print(f"learned rule: {policy}")
     print(f"saved {out} ({len(policy.library)} features, {policy.stats['learn_seconds']} s)")
     return 0
+
+
+def _learned_by(args: argparse.Namespace, setup: LearningSetup) -> str:
+    """What wrote the features, beyond the settings: the proposer (with the LLM's model and
+    endpoint) and the digest of a ``--features`` file."""
+    parts = []
+    if setup.client is not None:
+        config = setup.client.config
+        parts += [f"llm {config.model}", f"endpoint {config.resolved_base_url()}"]
+    if args.features is not None:
+        digest = hashlib.sha256(Path(args.features).read_bytes()).hexdigest()[:16]
+        parts.append(f"library sha256 {digest}")
+    return "; ".join(parts) or "offline (no LLM, no library file)"
+
+
+def _refuse_overwrite(
+    out: Path, task: str, demo_ids: list[int], seed: int, settings: Any, learned_by: str
+) -> None:
+    """Raise unless ``out`` holds the model these very inputs learn (a rerun, e.g. from the
+    LLM cache): a different model is never overwritten silently."""
+    wanted = json.loads(json.dumps(settings.to_json()))
+    try:
+        old = json.loads(out.read_text())
+        same = (
+            old["task"] == task
+            and old.get("stats", {}).get("learned_by") == learned_by
+            and old["demonstrations"] == demo_ids
+            and old["seed"] == seed
+            and old["settings"]["learning"] == wanted
+            and all(
+                old["settings"].get(k) == v
+                for part in (settings.learner.settings(), settings.dataset.to_json())
+                for k, v in json.loads(json.dumps(part)).items()
+            )
+        )
+    except (OSError, ValueError, KeyError, TypeError):
+        same = False
+    if not same:
+        raise UsageError(
+            f"{out} already holds a different model (or another file); expected a new file: "
+            "pass --out NEW.json to keep both, or --force to overwrite it"
+        )
 
 
 def cmd_run(args: argparse.Namespace) -> int:

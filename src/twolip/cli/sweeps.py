@@ -5,45 +5,82 @@ from __future__ import annotations
 import argparse
 import os
 import time
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from twolip.cli.common import Reporter, add_llm_options, llm_options, parse_ids, positive
+from twolip.cli.common import Reporter, add_llm_options, llm_options, positive
+from twolip.cli.lists import add_ids_option, add_list_option
 
 
-def add_sweep_options(p: argparse.ArgumentParser, demos: str = "1,2,3,4,5,10") -> None:
+def add_sweep_options(
+    p: argparse.ArgumentParser,
+    demos: Sequence[int] | None = (1, 2, 3, 4, 5, 10),
+    *,
+    tasks: bool = True,
+    llm: bool = True,
+) -> None:
+    """Options of the sweep commands; a command without ``--tasks``, ``--demos`` or LLM
+    methods (transfer, ablate) is not offered them."""
+    from twolip.experiments.dask_executor import EXECUTORS
     from twolip.games import PAPER_TASKS
 
-    p.add_argument(
-        "--tasks", nargs="+", default=list(PAPER_TASKS), choices=(*PAPER_TASKS, "ReachTheCorner")
-    )
-    p.add_argument("--demos", type=parse_ids, default=parse_ids(demos))
+    if tasks:
+        add_list_option(
+            p,
+            "--tasks",
+            choices=(*PAPER_TASKS, "ReachTheCorner"),
+            default=list(PAPER_TASKS),
+            metavar="TASK",
+            help="tasks, e.g. Chase,TwoPileNim or Chase TwoPileNim (default: the paper's five)",
+        )
+    if demos is not None:
+        add_ids_option(
+            p,
+            "--demos",
+            default=list(demos),
+            help=f"numbers of demonstrations (default {','.join(map(str, demos))})",
+        )
     p.add_argument("--seeds", type=positive, default=10)
     p.add_argument(
         "--generated", type=int, default=20, help="generated held-out instances per unit"
     )
-    p.add_argument("--jobs", type=positive, default=os.cpu_count() or 1)
+    p.add_argument(
+        "--jobs",
+        type=positive,
+        default=os.cpu_count() or 1,
+        help="local worker processes (local pool, or the local Dask cluster)",
+    )
     p.add_argument("--out", type=Path, required=True, help="results folder (results.sqlite inside)")
-    p.add_argument("--quiet", action="store_true")
-    add_llm_options(p, "LLM methods (twolip-llm, cap, vlm)", budget=False)
+    where = p.add_argument_group("where units run")
+    where.add_argument(
+        "--executor",
+        choices=EXECUTORS,
+        default="local",
+        help="local: a process pool on this machine; dask: a Dask distributed cluster "
+        "(pip install 'twolip[dask]')",
+    )
+    where.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="the Dask scheduler, e.g. tcp://host:8786 (default with --executor dask: a local "
+        "cluster of --jobs workers)",
+    )
+    if llm:
+        add_llm_options(p, "LLM methods (twolip-llm, cap, vlm)", budget=False)
 
 
 def _sweep(args: argparse.Namespace, units: list[Any], say: Reporter) -> list[dict[str, Any]]:
-    from twolip.experiments.sweep import ResultStore, run_sweep
+    from twolip.experiments.drive import drive_sweep
 
-    store = ResultStore(args.out / "results.sqlite")
-    done = store.done()
-    todo = [u for u in units if u.key not in done]
-    say(f"{len(units)} units, {len(units) - len(todo)} already finished, {len(todo)} to run")
-    with say.bar(len(todo), "units") as bar:
-
-        def on_result(unit: Any, record: dict[str, Any]) -> None:
-            bar.update(1)
-            if record.get("status") != "ok":
-                say(f"unit {unit.key} failed: {record.get('error')}")
-
-        run_sweep(todo, store, jobs=args.jobs, on_result=on_result)
-    return [r for r in store.records() if r.get("status") is not None]
+    return drive_sweep(
+        units,
+        args.out,
+        jobs=args.jobs,
+        executor=args.executor,
+        scheduler=args.scheduler,
+        show_progress=not say.quiet,
+    )
 
 
 def _skip_llm_methods(methods: list[str], llm: dict[str, Any], say: Reporter) -> list[str]:
@@ -51,7 +88,9 @@ def _skip_llm_methods(methods: list[str], llm: dict[str, Any], say: Reporter) ->
 
     wanted = [m for m in methods if m in LLM_METHODS]
     if wanted and not llm:
-        say(f"skipping {', '.join(wanted)}: no LLM is configured (give --model and/or --base-url)")
+        say.warn(
+            f"skipping {', '.join(wanted)}: no LLM is configured (give --model and/or --base-url)"
+        )
         return [m for m in methods if m not in LLM_METHODS]
     return methods
 
@@ -60,8 +99,10 @@ def cmd_curves(args: argparse.Namespace) -> int:
     from twolip.experiments import definitions
 
     say = Reporter(args.quiet)
+    from twolip.experiments.drive import skip_unavailable
+
     llm = llm_options(args)
-    methods = _skip_llm_methods(args.methods, llm, say)
+    methods = skip_unavailable(_skip_llm_methods(args.methods, llm, say))
     units = definitions.curve_units(
         args.tasks, methods, args.demos, args.seeds, generated=args.generated, llm=llm
     )
@@ -88,6 +129,14 @@ def cmd_ablate(args: argparse.Namespace) -> int:
     )
     records = definitions.records_of(units, _sweep(args, units, say))
     print(definitions.write_ablation(records, args.out))
+    return 0
+
+
+def cmd_records_import(args: argparse.Namespace) -> int:
+    from twolip.experiments.records import import_records
+
+    result = import_records(args.files, args.out)
+    print(f"imported {result.added} record(s) from {result.files} file(s) into {args.out}")
     return 0
 
 

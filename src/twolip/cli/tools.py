@@ -131,9 +131,12 @@ def cmd_unit(args: argparse.Namespace) -> int:
 
     try:
         unit = Unit.from_json(json.loads(args.unit))
-    except (json.JSONDecodeError, TypeError) as exc:
+    except (json.JSONDecodeError, TypeError, AttributeError, ValueError) as exc:
         raise UsageError(
-            f"expected a unit as JSON (see `twolip curves --list-units`), got: {exc}"
+            "expected a unit as a JSON object with task, method, num_demos and seed (and "
+            "optionally generated, gen_seed, horizon, options), e.g. "
+            '\'{"task": "TwoPileNim", "method": "twolip-guided", "num_demos": 2, "seed": 0}\'; '
+            f"got {args.unit!r} ({exc})"
         ) from None
     print(json.dumps(run_unit(unit), default=str))
     return 0

@@ -1,5 +1,5 @@
 """The report's animations: the demonstrations and a few held-out episodes as looping GIFs,
-inline as data URIs, with captions."""
+inline as data URIs, with captions (the template ``templates/report.html.j2`` lays them out)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,6 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from twolip.evaluation import EvaluationReport
-from twolip.experiments.html import escape
 from twolip.games import Game, Rollout
 from twolip.games.render import Image, render_codes, save_gif
 
@@ -34,6 +33,11 @@ class Clip:
     gif: bytes
     outcome: str
     """``success``, ``failure`` or ``demo`` (the CSS class of its frame)."""
+
+    @property
+    def src(self) -> str:
+        """The animation as a data URI (the report template's ``<img src>``)."""
+        return "data:image/gif;base64," + base64.b64encode(self.gif).decode("ascii")
 
 
 def cell_size(shape: tuple[int, ...]) -> int:
@@ -127,18 +131,3 @@ def clips(
                 shown.add((k, i))
                 left -= 1
     return demo_clips, held, shown
-
-
-def clip_figure(clip: Clip) -> str:
-    data = base64.b64encode(clip.gif).decode("ascii")
-    return (
-        f'<figure class="clip {escape(clip.outcome)}">'
-        f'<img src="data:image/gif;base64,{data}" alt="{escape(clip.label)}">'
-        f"<figcaption><b>{escape(clip.label)}</b><br>{escape(clip.caption)}</figcaption></figure>"
-    )
-
-
-def gallery(shown: Sequence[Clip], empty: str) -> str:
-    if not shown:
-        return f'<p class="muted">{escape(empty)}</p>'
-    return '<div class="gallery">' + "".join(clip_figure(c) for c in shown) + "</div>"

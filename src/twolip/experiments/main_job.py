@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import datetime as dt
+import logging
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -14,6 +15,8 @@ from twolip.games import Rollout, get_game, rollout_codes
 from twolip.induction.loop import Proposer
 from twolip.pipeline import LearnResult, LearnSettings, learn_policy
 from twolip.splits import GENERATED_SEED, evaluation_splits
+
+log = logging.getLogger(__name__)
 
 DEFAULT_GENERATED = 100
 
@@ -56,7 +59,7 @@ def run_main_job(
     """Learn, evaluate on the held-out canonical and generated instances, save everything."""
     from twolip.experiments.report import write_report
 
-    say = progress or (lambda _m: None)
+    say = progress or log.info
     out_dir.mkdir(parents=True, exist_ok=True)
     learned = learn_policy(
         task,

@@ -8,12 +8,14 @@ units (the local process pool of :mod:`twolip.experiments.sweep`, or another mac
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import time
 import traceback
 from collections.abc import Callable
 from dataclasses import asdict, dataclass, field, fields
+from functools import cache
 from typing import TYPE_CHECKING, Any
 
 from twolip.data import choose_demonstrations
@@ -24,6 +26,29 @@ from twolip.splits import GENERATED_SEED, evaluation_splits
 
 if TYPE_CHECKING:
     from twolip.pipeline import LearnSettings
+
+
+RUN_OPTIONS = frozenset({"llm_max_concurrent"})
+"""Unit options that say how a unit runs, not what it computes: left out of its key, so a
+sweep resumed with another request limit keeps its finished units."""
+
+
+@cache
+def settings_version() -> str:
+    """What a record's numbers depend on besides its unit: the package version and a digest of
+    the default learning settings (a changed default makes old records incomparable). Every
+    record carries it; ``twolip records import`` refuses records of another version."""
+    from twolip import __version__
+    from twolip.pipeline import LearnSettings
+
+    defaults = LearnSettings()
+    shape = {
+        "learn": defaults.to_json(),
+        "learner": defaults.learner.settings(),
+        "dataset": defaults.dataset.to_json(),
+    }
+    digest = hashlib.sha256(json.dumps(shape, sort_keys=True, default=str).encode()).hexdigest()
+    return f"{__version__}+{digest[:12]}"
 
 
 @dataclass(frozen=True)
@@ -40,7 +65,10 @@ class Unit:
 
     @property
     def key(self) -> str:
-        return json.dumps(self.to_json(), sort_keys=True)
+        """The unit's identity: everything that shapes its record (not how it is run)."""
+        data = self.to_json()
+        data["options"] = {k: v for k, v in data["options"].items() if k not in RUN_OPTIONS}
+        return json.dumps(data, sort_keys=True)
 
     def to_json(self) -> dict[str, Any]:
         data = asdict(self)
@@ -127,6 +155,7 @@ def _llm_client(unit: Unit) -> Any:
             seed=unit.seed,
             cache_path=Path(cache) if cache else None,
             offline=bool(unit.option("llm_offline", False)),
+            max_concurrent=unit.option("llm_max_concurrent", None),
         )
     )
 
@@ -255,11 +284,36 @@ METHODS: dict[str, Method] = {
 LLM_METHODS = tuple(name for name, m in METHODS.items() if m.needs_llm)
 
 
+PLUGIN_GROUP = "twolip.methods"
+"""Entry-point group of plug-in methods: a package declaring
+``[project.entry-points."twolip.methods"] my-method = "my_pkg.module:runner"`` and installed
+where units run (every cluster worker) is found there by name, with no import to arrange; an
+entry in :data:`METHODS` alone exists only in the process that added it."""
+
+
+def plugin_method(name: str) -> Method | None:
+    """The method an installed package declares under :data:`PLUGIN_GROUP` as ``name`` (a
+    :class:`Method`, or a runner ``(unit, demo_ids) -> MethodOutput``), or None."""
+    from importlib.metadata import entry_points
+
+    for ep in entry_points(group=PLUGIN_GROUP, name=name):
+        loaded = ep.load()
+        method = loaded if isinstance(loaded, Method) else Method(name, loaded)
+        METHODS[name] = method
+        return method
+    return None
+
+
 def run_unit(unit: Unit) -> dict[str, Any]:
     """Learn and evaluate one unit; never raises for a method's failure (the record says why)."""
-    record: dict[str, Any] = {**unit.to_json(), "status": "ok", "pid": os.getpid()}
+    record: dict[str, Any] = {
+        **unit.to_json(),
+        "status": "ok",
+        "pid": os.getpid(),
+        "settings_version": settings_version(),
+    }
     method = unit.method.partition(":")[0]
-    found = METHODS.get(method)
+    found = METHODS.get(method) or plugin_method(method)
     if found is None:
         return {**record, "status": "error", "error": f"unknown method {unit.method!r}"}
     game = get_game(unit.task)

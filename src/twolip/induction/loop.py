@@ -11,6 +11,7 @@ per template and round, so a template's many expansions cannot lower R* by memor
 
 from __future__ import annotations
 
+import logging
 import time
 from collections import Counter
 from collections.abc import Callable, Sequence
@@ -27,6 +28,8 @@ from twolip.features.featurize import Featurized, extend, featurize
 from twolip.features.filtering import Verdict
 from twolip.features.library import Feature, FeatureLibrary
 from twolip.games import Game
+
+log = logging.getLogger(__name__)
 
 MAX_ACCEPTED_PER_TEMPLATE = 3
 """Features of one template family (``name[...]``) a repair round may accept."""
@@ -236,7 +239,7 @@ def induce_library(
     the ``max_queries`` repair requests are used up, or a round's proposal is not accepted
     twice in a row. A proposer error ends the loop cleanly with what was accepted so far.
     """
-    say = progress or (lambda _m: None)
+    say = progress or log.info
     proposals = list(initial) if initial is not None else proposer.initial(game, data)
     refused = [] if initial is not None else _proposer_refusals(proposer, "initial")
     offered = len(proposals) + len(refused)
@@ -319,9 +322,9 @@ def induce_library(
         result.refusals.extend(round_refused)
         refused_text = f" ({len(round_refused)} refused: see below)" if round_refused else ""
         say(
-            f"round {k}: {len(record.accepted)} of {offered_k} accepted{refused_text}, R* "
+            f"round {k}/{rounds}: {len(record.accepted)} of {offered_k} accepted{refused_text}, R* "
             f"{record.r_star_before:.4f} -> {record.r_star_after:.4f}, "
-            f"{record.mixed_after} mixed buckets"
+            f"{record.mixed_after} mixed buckets, {record.seconds:.1f} s"
         )
         _say_refusals(say, round_refused)
         misses = 0 if record.accepted else misses + 1

@@ -13,6 +13,7 @@ rounds instead (:func:`check_rounds`).
 
 from __future__ import annotations
 
+import logging
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
@@ -28,6 +29,8 @@ from twolip.games import Game
 from twolip.induction.loop import InducedLibrary, Proposer, Refusal, induce_library
 from twolip.learner import PolicyLearner
 from twolip.validation import held_out_accuracy
+
+log = logging.getLogger(__name__)
 
 
 @dataclass
@@ -71,7 +74,7 @@ def induce_validated(
     """
     if not strategies:
         raise InvalidSettingsError("induce_validated needs at least one (name, proposer) strategy")
-    say = progress or (lambda _m: None)
+    say = progress or log.info
     several_demos = len(np.unique(data.state_demo)) >= 2
     runs = strategies if several_demos else strategies[:1]
     best: ValidatedLibrary | None = None

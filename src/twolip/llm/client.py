@@ -22,6 +22,7 @@ import os
 import ssl
 import threading
 import time
+from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass, field
 from datetime import UTC, datetime
 from types import EllipsisType, TracebackType
@@ -112,7 +113,7 @@ class LLMClient:
                 f"{self.config.resolved_base_url()}, but it is unset or empty; set it "
                 f"(export {env}=sk-...), or for a local vLLM/Ollama/llama.cpp server any "
                 f"non-empty value (export {env}=local); replies already in the cache need no key "
-                "(LLMConfig.offline=True answers from the cache only)"
+                "(--offline, or LLMConfig(offline=True) in Python, answers from the cache only)"
             )
         import openai  # deferred: importing the SDK takes seconds and offline runs never need it
 
@@ -155,8 +156,8 @@ class LLMClient:
             raise OfflineCacheMissError(
                 f"offline mode and no cached reply for model {cfg.model!r}, "
                 f"{describe_messages(messages)}, key {key} in "
-                f"{cache.path}; run once with LLMConfig.offline=False to fill the cache, or "
-                "point LLMConfig.cache_path at the cache that holds this request"
+                f"{cache.path}; run once without --offline (LLMConfig(offline=False)) to fill the cache, or "
+                "point --llm-cache (LLMConfig.cache_path) at the cache that holds this request"
             )
         sdk = self._sdk()  # raises MissingAPIKeyError before any budget is spent
         self._reserve_request()
@@ -170,9 +171,24 @@ class LLMClient:
         }
         if call_seed is not None:
             request["seed"] = call_seed
-        text, prompt_tokens, completion_tokens = self._send(sdk, request)
+        with self._endpoint_slot():
+            text, prompt_tokens, completion_tokens = self._send(sdk, request)
         cache.put(key, request, text, prompt_tokens, completion_tokens)
         return LLMReply(text, False, prompt_tokens, completion_tokens, key)
+
+    def _endpoint_slot(self) -> AbstractContextManager[object]:
+        """A slot of the endpoint's shared concurrency limit (none without ``max_concurrent``)."""
+        cfg = self.config
+        if cfg.max_concurrent is None:
+            return nullcontext()
+        from twolip.llm.endpoint_limit import EndpointLimiter, dask_semaphore
+
+        url = cfg.resolved_base_url()
+        on_cluster = dask_semaphore(url, cfg.max_concurrent)
+        if on_cluster is not None:  # a Dask worker: the limit spans the cluster
+            return on_cluster
+        folder = cfg.slots_dir or cfg.resolved_cache_path().parent / "llm-slots"
+        return EndpointLimiter(url, cfg.max_concurrent, folder).slot()
 
     def _reserve_request(self) -> None:
         limit = self.config.max_requests
@@ -180,8 +196,8 @@ class LLMClient:
             if limit is not None and self._state.sent >= limit:
                 raise BudgetExhaustedError(
                     f"request budget exhausted: this client already sent {self._state.sent} "
-                    f"request(s), expected at most LLMConfig.max_requests={limit}; raise "
-                    "max_requests (or set it to None), or rerun with the cache filled"
+                    f"request(s), expected at most --max-requests {limit} (LLMConfig.max_requests); raise "
+                    "it (or leave it unset for no limit), or rerun with the cache filled"
                 )
             self._state.sent += 1
 
@@ -262,7 +278,7 @@ class LLMClient:
             what = "cannot connect to" if "Connect" in type(cause).__name__ else "lost the reply of"
             error = LLMConnectionError(
                 f"{what} the LLM server at {url}: {type(cause).__name__}: {cause}; "
-                "expected an OpenAI-compatible server there; check LLMConfig.base_url "
+                "expected an OpenAI-compatible server there; check --base-url (LLMConfig.base_url) "
                 "(e.g. http://127.0.0.1:8000/v1) and that the server is running"
             )
             error.__cause__ = exc
@@ -288,13 +304,13 @@ class LLMClient:
         elif code == "model_not_found" or (status == 404 and "model" in message.lower()):
             error = UnknownModelError(
                 f"the server at {url} does not serve model {cfg.model!r} {said}; expected one of "
-                f"{self._served_models()}; set LLMConfig.model to a model the server serves "
+                f"{self._served_models()}; pass --model (LLMConfig.model) a model the server serves "
                 "(local servers: the name it was started with or pulled)"
             )
         elif status == 404:
             error = LLMResponseError(
                 f"{url}/chat/completions was not found {said}; expected an OpenAI-compatible "
-                "base URL, which usually ends with /v1; check LLMConfig.base_url"
+                "base URL, which usually ends with /v1; check --base-url (LLMConfig.base_url)"
             )
         elif status == 429 and code == "insufficient_quota":
             error = LLMResponseError(

@@ -33,6 +33,9 @@ class LLMConfig:
     connections and timeouts, waiting ``backoff_s * 2**i`` with jitter (or a short Retry-After).
     ``max_requests`` caps the requests sent to the server (cache hits are free; the retries of
     one request count once). ``cache_path`` None means :func:`default_cache_path`.
+    ``max_concurrent`` caps the requests in flight to this endpoint across every process that
+    shares ``slots_dir`` (default: ``llm-slots`` beside the cache; see
+    :mod:`twolip.llm.endpoint_limit`); None: no shared limit.
     """
 
     model: str = DEFAULT_MODEL
@@ -48,6 +51,8 @@ class LLMConfig:
     cache_path: Path | None = None
     offline: bool = False
     max_requests: int | None = None
+    max_concurrent: int | None = None
+    slots_dir: Path | None = None
 
     def __post_init__(self) -> None:
         if self.cache_path is not None and not isinstance(self.cache_path, Path):
@@ -77,6 +82,15 @@ class LLMConfig:
             problems.append(f"backoff_s must be >= 0, got {self.backoff_s}")
         if self.max_requests is not None and self.max_requests < 0:
             problems.append(f"max_requests must be >= 0 or None, got {self.max_requests}")
+        if self.max_concurrent is not None and (
+            isinstance(self.max_concurrent, bool)
+            or not isinstance(self.max_concurrent, int)
+            or self.max_concurrent < 1
+        ):
+            problems.append(
+                f"--max-concurrent (max_concurrent) must be a positive integer or None, "
+                f"got {self.max_concurrent!r}"
+            )
         if problems:
             raise LLMConfigError("invalid LLMConfig: " + "; ".join(problems))
 
