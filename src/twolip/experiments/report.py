@@ -93,6 +93,20 @@ def _library(policy: LearnedPolicy, verdicts: Sequence[Verdict]) -> dict[str, An
         "origins": sorted(Counter(f.origin for f in policy.library).items()),
         "verdicts": len(verdicts),
         "rejected": [(v.feature_id, v.reason) for v in verdicts if not v.kept],
+        "refused": _refused(policy.stats.get("refused") or []),
+    }
+
+
+def _refused(refused: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """Every proposal that did not enter the library (stats.refused): stage, id, name, kind,
+    reason, and a count by kind."""
+    kinds = Counter(str(r.get("kind", "?")) for r in refused)
+    return {
+        "summary": ", ".join(f"{n} {k}" for k, n in sorted(kinds.items())),
+        "rows": [
+            tuple(str(r.get(k, "")) for k in ("stage", "feature_id", "name", "kind", "reason"))
+            for r in refused
+        ],
     }
 
 
@@ -231,6 +245,8 @@ def _stats(stats: Mapping[str, Any]) -> list[tuple[str, Any]]:
     for key, value in stats.items():
         if key == "rounds" and is_rows(value):
             rows.append((key, f"{len(value)} (see the collision history)"))
+        elif key == "refused" and isinstance(value, list):
+            rows.append((key, f"{len(value)} (see the feature library)"))
         else:
             rows.append((key, value))
     return rows

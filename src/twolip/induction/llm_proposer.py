@@ -24,9 +24,10 @@ import numpy.typing as npt
 from twolip.data import ContrastiveDataset, Demonstration
 from twolip.errors import InvalidSettingsError, TwolipError, UnusableRepliesError
 from twolip.features.library import Feature
+from twolip.features.scan_order import ScanOrderJudge, probe_states
 from twolip.games import Game
 from twolip.induction.evidence import encode_collisions
-from twolip.induction.loop import RepairRequest
+from twolip.induction.loop import Refusal, RepairRequest
 from twolip.induction.prompting import (
     Messages,
     chat,
@@ -93,6 +94,8 @@ class LLMProposer:
     """
 
     name = "llm"
+    judges_features = True
+    """The repair loop judges each feature (and template expansion) of a reply on its own."""
 
     def __init__(
         self,
@@ -106,6 +109,8 @@ class LLMProposer:
         seed: int = 0,
         per_template: int = MAX_EXPANSIONS_PER_TEMPLATE,
         max_features: int = MAX_FEATURES_PER_REPLY,
+        check_scan_order: bool = True,
+        probe_generated: int = 6,
     ) -> None:
         for label, value, low in (
             ("prompt_chars", prompt_chars, 1),
@@ -136,6 +141,36 @@ class LLMProposer:
         self._memory: list[_RoundMemory] = []
         self._earlier_sources: list[str] = []
         self._last_problem = "none"
+        self.check_scan_order = check_scan_order
+        self.probe_generated = probe_generated
+        self._judge: ScanOrderJudge | None = None
+        self._refused: list[Proposal] = []
+
+    def take_refusals(self, stage: str) -> list[Refusal]:
+        """The proposals refused since the last call (shortcuts, duplicates within replies)."""
+        out = [
+            Refusal(
+                stage,
+                p.feature.id,
+                p.feature.name,
+                "shortcut" if p.status == "rejected-shortcut" else "duplicate",
+                p.reason,
+            )
+            for p in self._refused
+        ]
+        self._refused = []
+        return out
+
+    def _scan_judge(self, game: Game, data: ContrastiveDataset) -> ScanOrderJudge | None:
+        """The scan-order check on the dataset's states and generated ones (built once)."""
+        if not self.check_scan_order:
+            return None
+        if self._judge is None or self._judge.game is not game:
+            states, labels = probe_states(
+                game, data.states, generated=self.probe_generated, seed=self.seed
+            )
+            self._judge = ScanOrderJudge(game, states, labels)
+        return self._judge
 
     @property
     def usage(self) -> Usage:
@@ -147,7 +182,15 @@ class LLMProposer:
         self._check_game(game)
         messages, omitted = initial_messages(game, self.demos, self.prompt_chars)
         features, proposals, gave_up = self._ask(
-            0, messages, game, origin="initial", id_prefix="f", taken=(), existing=(), notes=omitted
+            0,
+            messages,
+            game,
+            origin="initial",
+            id_prefix="f",
+            taken=(),
+            existing=(),
+            notes=omitted,
+            judge=self._scan_judge(game, data),
         )
         if gave_up:  # no library to start from: say why, not "no feature survived filtering"
             folder = self.transcript_dir
@@ -186,6 +229,7 @@ class LLMProposer:
             taken=[f.id for f in request.library],
             existing=[f.source for f in request.library if f.kind == "source"],
             notes=omitted,
+            judge=self._scan_judge(game, request.data),
         )
         self._memory.append(
             _RoundMemory(
@@ -217,6 +261,7 @@ class LLMProposer:
         taken: Sequence[str],
         existing: Sequence[str],
         notes: Sequence[str],
+        judge: ScanOrderJudge | None = None,
     ) -> tuple[list[Feature], list[Proposal], bool]:
         """Ask until a usable reply or ``max_attempts``: (features, proposals, gave up)."""
         conversation = list(messages)
@@ -238,6 +283,7 @@ class LLMProposer:
                 raise
             record["reply"] = reply.text
             record["cached"] = reply.cached
+            read = None
             try:
                 read = read_reply(
                     reply.text,
@@ -250,6 +296,7 @@ class LLMProposer:
                     per_template=self.per_template,
                     total=self.max_features,
                     rng=rng,
+                    judge=judge.judge if judge is not None else None,
                 )
                 if not read.features:
                     raise ReplyError(
@@ -258,6 +305,10 @@ class LLMProposer:
             except ReplyError as exc:
                 record["error"] = str(exc)
                 self._last_problem = str(exc)
+                if read is not None:  # read, but nothing usable: every proposal was refused
+                    record["proposals"] = [p.to_json() for p in read.proposals]
+                    self.proposals.extend(read.proposals)
+                    self._refused.extend(read.proposals)
                 self._write(record)
                 conversation = [
                     *conversation,
@@ -269,6 +320,7 @@ class LLMProposer:
             record["proposals"] = [p.to_json() for p in read.proposals]
             self._write(record)
             self.proposals.extend(read.proposals)
+            self._refused.extend(p for p in read.proposals if not p.usable)
             self._earlier_sources.extend(p.feature.source for p in read.proposals if p.usable)
             return read.features, read.proposals, False
         self._write(
