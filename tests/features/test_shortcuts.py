@@ -116,3 +116,27 @@ def test_set_order_is_the_same_in_every_worker() -> None:
             assert out.values is not None
             answers.add(out.values.tobytes())
     assert len(answers) == 1
+
+
+HOSTILE_SOURCES = {
+    "unary bomb": "def f(s, a):\n    return " + "-" * 15000 + "1\n",
+    "not bomb": "def f(s, a):\n    return " + "not " * 4000 + "True\n",
+    "deep lists": f"def f(s, a):\n    x = {'[' * 150}s[0][0]{']' * 150}\n    return True\n",
+    "lone surrogate": "def f(s, a):\n    return s[0][0] == '\ud800'\n",
+    "null byte": "def f(s, a):\n    return s[0][0] == 1\x00\n",
+}
+
+
+@pytest.mark.parametrize("name", sorted(HOSTILE_SOURCES))
+def test_hostile_sources_pass_the_shortcut_checks_unjudged(name: str) -> None:
+    """Parse bombs, trees too deep, a lone surrogate, a null byte: the shortcut checks, the
+    scan-order rewrite and reply dedupe use the guarded parse and give no verdict (nothing
+    raised), and the sandbox's static check refuses the source with a reason."""
+    from twolip.induction.replies import source_key
+
+    source = HOSTILE_SOURCES[name]
+    assert check_shortcuts(source) == ()
+    assert reverse_scans(source) is None
+    assert source_key(source) == source.strip()
+    check = check_source(source)
+    assert not check.ok and check.reason
