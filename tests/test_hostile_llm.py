@@ -16,7 +16,7 @@ from twolip.cli import main
 from twolip.evaluation import evaluate
 from twolip.features.library import Feature, FeatureLibrary
 from twolip.games import get_game
-from twolip.induction.replies import MAX_DESCRIPTION_CHARS, MAX_NAME_CHARS, parse_reply
+from twolip.induction.reply_json import MAX_DESCRIPTION_CHARS, MAX_NAME_CHARS, parse_reply
 from twolip.policy.dnf import DNF
 from twolip.policy.learned import LearnedPolicy
 from twolip.safe_io import terminal_safe

@@ -18,7 +18,7 @@ from twolip.features.featurize import Featurized, featurize
 from twolip.features.library import FeatureLibrary
 from twolip.games import Game, get_game
 from twolip.induction.loop import InducedLibrary, Proposer, induce_library
-from twolip.induction.portfolio import induce_validated
+from twolip.induction.portfolio import check_rounds, induce_validated
 from twolip.induction.strategies import STRATEGIES, check_strategies
 from twolip.learner import FEW_SHOT, PolicyLearner
 from twolip.policy.learned import LearnedPolicy
@@ -152,6 +152,8 @@ def learn_policy(
             "rounds": [r.to_json() for r in induced.rounds] if induced else [],
             "strategy": chosen,
             "strategies": got.trials,
+            "held_out_rounds": got.held_out_rounds,
+            "refused": [r.to_json() for r in induced.refusals] if induced else [],
         },
     )
     policy = learner.policy_
@@ -175,6 +177,8 @@ class FeatureSourcing:
     trials: list[dict[str, Any]] = field(default_factory=list)
     chosen: str | None = None
     """The guided strategy kept by held-out validation."""
+    held_out_rounds: list[dict[str, Any]] = field(default_factory=list)
+    """A single proposer's library scored held out after each round (the LLM's check)."""
 
 
 @dataclass
@@ -212,7 +216,15 @@ def _induce(run: SourcingRequest, proposer: Proposer) -> FeatureSourcing:
     induced = induce_library(
         run.game, run.data, proposer, initial=run.library, progress=run.say, **options
     )
-    return FeatureSourcing(induced, _repaired(induced, f"{proposer.name} proposer"), induced)
+    induced, checks = check_rounds(
+        induced, run.data, run.settings.learner, folds=run.settings.cv_folds, progress=run.say
+    )
+    return FeatureSourcing(
+        induced,
+        _repaired(induced, f"{proposer.name} proposer"),
+        induced,
+        held_out_rounds=[c.to_json() for c in checks],
+    )
 
 
 def _guided(run: SourcingRequest) -> FeatureSourcing:

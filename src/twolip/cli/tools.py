@@ -88,9 +88,17 @@ def cmd_show(args: argparse.Namespace) -> int:
     print(f"library: {len(policy.library)} features ({summary})")
     for f in policy.library:
         print(f"  {f.id:<8} {f.origin:<12} {f.kind:<6} {f.name}")
-    stats = policy.stats
+    stats = dict(policy.stats)
+    refused = stats.pop("refused", None) or []
     if stats:
         print("stats: " + ", ".join(f"{k}={v}" for k, v in stats.items()))
+    if refused:
+        print(f"refused proposals: {len(refused)}")
+        for r in refused:
+            print(
+                f"  {r.get('stage', '?'):<14} {r.get('feature_id', '?'):<8} "
+                f"{r.get('kind', '?'):<14} {r.get('name', '?')}: {r.get('reason', '')}"
+            )
     return 0
 
 
@@ -107,6 +115,13 @@ def cmd_features_check(args: argparse.Namespace) -> int:
     result = featurize(game, data, library, workers=args.workers)
     for v in result.verdicts:
         print(v)
+    from twolip.features.scan_order import shortcut_flags
+
+    sources = [f for f in library if f.kind == "source"]
+    flags = shortcut_flags(game, data.states, [f.source for f in sources]) if sources else []
+    for f, found in zip(sources, flags, strict=True):
+        for flag in found:
+            print(f"{f.id}\tshortcut\t{flag}")
     c = result.collisions
     print(
         f"kept {len(result.library)} of {len(library)}; mixed buckets {c.n_mixed}; "
