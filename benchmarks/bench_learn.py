@@ -3,7 +3,8 @@
 The original LPP code, on this machine class (2 cores), takes 153 s to learn StopTheFall from
 canonical instances 0-4 with the first 2000 programs, and 575 s for ReachForTheStar. This
 script learns the same problems (same grammar, same 2000 programs in the same order, same
-demonstrations) and prints the time of each stage, plus the time a plain per-(state, action)
+demonstrations) and prints the time of each stage (the posterior with the class defaults and
+with the few-shot settings that ``learn_policy`` uses for up to 5 demonstrations), plus the time a plain per-(state, action)
 Python interpreter of the same programs would need just to featurize the dataset (measured on
 a sample of examples and extrapolated).
 
@@ -23,7 +24,7 @@ from twolip.features.dsl.reference import evaluate_reference
 from twolip.features.featurize import featurize
 from twolip.games import get_game
 from twolip.induction.oracle import oracle_library
-from twolip.learner import PolicyLearner
+from twolip.learner import FEW_SHOT, PolicyLearner
 
 LPP_SECONDS = {"StopTheFall": 153.0, "ReachForTheStar": 575.0}
 
@@ -56,12 +57,17 @@ def main() -> None:
         learner.fit(game, demos, data, feats)
         t_fit = time.perf_counter() - t
         total = time.perf_counter() - t_all
+        t = time.perf_counter()
+        PolicyLearner(**FEW_SHOT).fit(game, demos, data, feats)  # what learn_policy uses <= 5 demos
+        t_few = time.perf_counter() - t
         rows = [
             ("enumerate programs", t_enum),
             (f"demonstrations + dataset ({len(data)} ex.)", t_data),
             (f"featurize + filter ({len(feats.library)} kept)", t_feat),
             ("particles + posterior", t_fit),
             ("total (learn from scratch)", total),
+            ("particles + posterior, FEW_SHOT", t_few),
+            ("total with FEW_SHOT", total - t_fit + t_few),
         ]
         for stage, secs in rows:
             print(f"{task:<16} {stage:<34} {secs:>9.2f}")
