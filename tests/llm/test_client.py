@@ -25,8 +25,9 @@ from twolip.errors import (
     TwolipError,
     UnknownModelError,
 )
-from twolip.llm.client import LLMClient, _retry_after
+from twolip.llm.client import LLMClient
 from twolip.llm.config import LLMConfig, Usage, default_cache_path
+from twolip.llm.failures import retry_after_seconds
 from twolip.llm.messages import cache_key
 
 HELLO = [{"role": "user", "content": "Write a feature."}]
@@ -540,7 +541,7 @@ def test_errors_are_typed() -> None:
 )
 def test_retry_after_parsing(headers: dict[str, str], expected: float | None) -> None:
     response = SimpleNamespace(headers=headers)
-    assert _retry_after(SimpleNamespace(response=response)) == expected
+    assert retry_after_seconds(SimpleNamespace(response=response)) == expected
 
 
 def test_fake_server_lists_models_and_fails_when_idle(tmp_path: Path) -> None:

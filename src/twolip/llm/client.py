@@ -14,17 +14,14 @@ The SDK's own retries are switched off: retries happen here so they are counted 
 
 from __future__ import annotations
 
-import email.utils
 import functools
 import logging
-import math
 import os
 import ssl
 import threading
 import time
 from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass, field
-from datetime import UTC, datetime
 from types import EllipsisType, TracebackType
 from typing import TYPE_CHECKING, Any
 
@@ -32,17 +29,15 @@ import numpy as np
 
 from twolip.errors import (
     BudgetExhaustedError,
-    LLMAuthenticationError,
     LLMConnectionError,
-    LLMError,
     LLMResponseError,
     MissingAPIKeyError,
     OfflineCacheMissError,
-    UnknownModelError,
 )
 from twolip.llm.cache import ResponseCache
 from twolip.llm.config import LLMConfig, LLMReply, Usage
 from twolip.llm.deadline import DeadlineError, call_within, token_count
+from twolip.llm.failures import Attempt, classify, timeout_error
 from twolip.llm.messages import cache_key, check_messages, describe_messages
 
 if TYPE_CHECKING:
@@ -54,19 +49,9 @@ log = logging.getLogger(__name__)
 
 MAX_RETRY_AFTER_S = 60.0  # a longer Retry-After is ignored in favour of our own backoff
 MAX_BACKOFF_S = 60.0
-_RETRYABLE_STATUS = frozenset({408, 409, 429})  # and every 5xx
 
 
 # --- client -----------------------------------------------------------------------------------
-
-
-@dataclass
-class _Attempt:
-    """Why one HTTP attempt failed, and whether another is worth making."""
-
-    error: LLMError
-    retryable: bool
-    retry_after: float | None = None
 
 
 @dataclass
@@ -215,10 +200,10 @@ class LLMClient:
             try:
                 response = self._create_within(sdk, request, budget)
             except DeadlineError:
-                failure = _Attempt(self._timeout_error(budget), retryable=True)
+                failure = Attempt(timeout_error(self.config, budget), retryable=True)
                 sdk = self._sdk()  # the stuck one was closed; later attempts use a fresh one
             except openai.APIError as exc:
-                failure = self._classify(exc)
+                failure = classify(exc, self.config, self._served_models)
             except (ValueError, RecursionError) as exc:  # a 200 that is no chat.completion JSON
                 with self._state.lock:
                     self.usage.failures += 1
@@ -296,15 +281,6 @@ class LLMClient:
             lambda: sdk.chat.completions.create(**request, timeout=seconds), seconds, abandon
         )
 
-    def _timeout_error(self, seconds: float) -> LLMConnectionError:
-        cfg = self.config
-        return LLMConnectionError(
-            f"no complete reply from {cfg.resolved_base_url()} within {seconds:g} s (model "
-            f"{cfg.model!r}; the whole reply must arrive within timeout_s={cfg.timeout_s:g} s); "
-            "raise --llm-timeout (LLMConfig.timeout_s) for slow (local) models, or check that "
-            "the server is not overloaded"
-        )
-
     def _delay(self, attempt: int, retry_after: float | None) -> float:
         if retry_after is not None and 0 <= retry_after <= MAX_RETRY_AFTER_S:
             return retry_after
@@ -312,75 +288,6 @@ class LLMClient:
         with self._state.lock:
             jitter = float(self._rng.uniform(0.5, 1.0))
         return base * jitter
-
-    def _classify(self, exc: Exception) -> _Attempt:
-        """Our typed error for an SDK error, and whether to retry it."""
-        import openai
-
-        cfg = self.config
-        url = cfg.resolved_base_url()
-        if isinstance(exc, openai.APITimeoutError):
-            error: LLMError = self._timeout_error(cfg.timeout_s)
-            error.__cause__ = exc
-            return _Attempt(error, retryable=True)
-        if isinstance(exc, openai.APIConnectionError):
-            cause = exc.__cause__ or exc
-            what = "cannot connect to" if "Connect" in type(cause).__name__ else "lost the reply of"
-            error = LLMConnectionError(
-                f"{what} the LLM server at {url}: {type(cause).__name__}: {cause}; "
-                "expected an OpenAI-compatible server there; check --base-url (LLMConfig.base_url) "
-                "(e.g. http://127.0.0.1:8000/v1) and that the server is running"
-            )
-            error.__cause__ = exc
-            return _Attempt(error, retryable=True)
-        if not isinstance(exc, openai.APIStatusError):
-            error = LLMResponseError(f"unexpected reply from {url}: {exc}")
-            error.__cause__ = exc
-            return _Attempt(error, retryable=False)
-
-        status = exc.status_code
-        message = _server_message(exc)
-        code = str(exc.code or "")
-        said = f"(HTTP {status}, {code + ': ' if code else ''}{message})"
-        retryable = False
-        retry_after = None
-        if status in (401, 403):
-            verb = "rejected" if status == 401 else "denied access to"
-            error = LLMAuthenticationError(
-                f"the server at {url} {verb} the API key in ${cfg.api_key_env} {said}; "
-                f"expected a valid key; set {cfg.api_key_env} to a current key "
-                "(local servers: check the key the server was started with)"
-            )
-        elif code == "model_not_found" or (status == 404 and "model" in message.lower()):
-            error = UnknownModelError(
-                f"the server at {url} does not serve model {cfg.model!r} {said}; expected one of "
-                f"{self._served_models()}; pass --model (LLMConfig.model) a model the server "
-                "serves (local servers: the name it was started with or pulled)"
-            )
-        elif status == 404:
-            error = LLMResponseError(
-                f"{url}/chat/completions was not found {said}; expected an OpenAI-compatible "
-                "base URL, which usually ends with /v1; check --base-url (LLMConfig.base_url)"
-            )
-        elif status == 429 and code == "insufficient_quota":
-            error = LLMResponseError(
-                f"the account behind ${cfg.api_key_env} has no quota left at {url} {said}; "
-                "add credit or use another key; waiting will not help"
-            )
-        else:
-            retryable = status in _RETRYABLE_STATUS or status >= 500
-            hint = (
-                "the server is busy or failing; retried with backoff"
-                if retryable
-                else "the server refused the request; check the message and the LLMConfig"
-            )
-            error = LLMResponseError(
-                f"request to {url} (model {cfg.model!r}) failed {said}; {hint}"
-            )
-            if retryable:
-                retry_after = _retry_after(exc)
-        error.__cause__ = exc
-        return _Attempt(error, retryable=retryable, retry_after=retry_after)
 
     def _served_models(self) -> str:
         """The server's model list for an error message, best effort."""
@@ -455,41 +362,3 @@ class LLMClient:
 @functools.cache
 def _shared_ssl_context() -> ssl.SSLContext:
     return ssl.create_default_context()
-
-
-def _server_message(exc: Any) -> str:
-    body = getattr(exc, "body", None)
-    if isinstance(body, dict) and isinstance(body.get("message"), str):
-        return str(body["message"])
-    if isinstance(body, str) and body.strip():
-        return body.strip()[:300]
-    return str(getattr(exc, "message", exc))
-
-
-def _retry_after(exc: Any) -> float | None:
-    """The wait a 429/503 asks for, in seconds (Retry-After-Ms, Retry-After seconds or date)."""
-    headers = getattr(getattr(exc, "response", None), "headers", None)
-    if headers is None:
-        return None
-    ms = headers.get("retry-after-ms")
-    if ms is not None:
-        try:
-            value = float(ms) / 1000.0
-        except ValueError:
-            value = math.nan
-        if math.isfinite(value):
-            return value
-    raw = headers.get("retry-after")
-    if raw is None:
-        return None
-    try:
-        value = float(raw)
-    except ValueError:
-        try:
-            when = email.utils.parsedate_to_datetime(raw)
-        except (TypeError, ValueError):
-            return None
-        if when.tzinfo is None:
-            when = when.replace(tzinfo=UTC)
-        return max(0.0, (when - datetime.now(UTC)).total_seconds())
-    return value if math.isfinite(value) else None
