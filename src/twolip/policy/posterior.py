@@ -101,6 +101,14 @@ def _check_data(
     return X.astype(np.bool_, copy=False), y.astype(np.bool_, copy=False), w
 
 
+def _used_columns(particles: Sequence[DNF], X: np.ndarray) -> list[int]:
+    """The columns any of ``particles`` reads (sorted), checked against the width of ``X``."""
+    used = sorted({j for p in particles for j in p.features})
+    if used and used[-1] >= X.shape[1]:
+        raise ValueError(f"a particle reads feature {used[-1]} but X has {X.shape[1]} columns")
+    return used
+
+
 def log_likelihood(
     particles: Sequence[DNF],
     X: np.ndarray,
@@ -119,9 +127,7 @@ def log_likelihood(
     for name, eps in (("eps_fn", eps_fn), ("eps_fp", eps_fp)):
         if not 0.0 < eps < 1.0:
             raise InvalidSettingsError(f"{name} must be in (0, 1), got {eps}")
-    used = sorted({j for p in particles for j in p.features})
-    if used and used[-1] >= X.shape[1]:
-        raise ValueError(f"a particle reads feature {used[-1]} but X has {X.shape[1]} columns")
+    used = _used_columns(particles, X)
     Xu = X[:, used]
     ids, first = bucket_ids(Xu)
     n_buckets = len(first)
@@ -193,9 +199,7 @@ def state_log_likelihood(
     X, y, w = _check_data(X, y, w)
     if not 0.0 < eps < 1.0:
         raise InvalidSettingsError(f"eps must be in (0, 1), got {eps}")
-    used = sorted({j for p in particles for j in p.features})
-    if used and used[-1] >= X.shape[1]:
-        raise ValueError(f"a particle reads feature {used[-1]} but X has {X.shape[1]} columns")
+    used = _used_columns(particles, X)
     Xu = X[:, used]
     pos, every, first = _state_tables(Xu, y, groups, counts)
     H = RuleSet(particles).evaluate(Xu[first], features=used).astype(np.float64)
