@@ -82,6 +82,7 @@ FEW_SHOT: dict[str, Any] = {
     "likelihood": "state",
     "eps_fn": 1e-10,
     "alpha": 0.0,
+    "feature_prior_weight": 0.1,
     "act": "normalized",
     "cut_depth": 0,
     "balance": "plain",
@@ -89,9 +90,9 @@ FEW_SHOT: dict[str, Any] = {
 }
 """Level-2 settings for few (2-5) demonstrations, chosen on generated instances by
 ``scripts/study_fewshot.py`` (never on the canonical test split): the per-state policy
-likelihood with a near-hard eps, no structural prior beyond the features' own, whole trees fit
-on plain weights, each particle's weight spread over the cells it allows, and a backup
-posterior of balanced, cut trees where the main one admits nothing. With 10 demonstrations the
+likelihood with a near-hard eps, no structural prior beyond a tenth of the features' own,
+whole trees fit on plain weights, each particle's weight spread over the cells it allows, and a
+backup posterior of balanced, cut trees where the main one admits nothing. With 10 demonstrations the
 class defaults do better, so :class:`twolip.pipeline.LearnSettings` applies these only up to
 ``few_shot_max_demos``."""
 
