@@ -60,8 +60,9 @@ class LearnSettings:
     """Level 2: the posterior over rules (its ``seed`` also drives sampled negatives)."""
     few_shot_max_demos: int = 5
     """With at most this many demonstrations, the learner's fields named in
-    :data:`twolip.learner.FEW_SHOT` take those values (0: never). Chosen on generated instances
-    by ``scripts/study_fewshot.py``: they win at 2-5 demonstrations and lose at 10."""
+    :data:`twolip.learner.FEW_SHOT` take those values, whatever ``learner`` says (0: never, so
+    the learner is used exactly as given). Chosen on generated instances by
+    ``scripts/study_fewshot.py``: the few-shot values win at 2-5 demonstrations and lose at 10."""
 
     def __post_init__(self) -> None:
         check_strategies(self.guided_strategies)
