@@ -154,11 +154,13 @@ def log_likelihood(
 def _state_tables(
     Xu: npt.NDArray[np.bool_],
     y: npt.NDArray[np.bool_],
+    w: FloatArray,
     groups: np.ndarray,
     counts: np.ndarray | None,
-) -> tuple[sparse.csr_matrix, sparse.csr_matrix, npt.NDArray[np.intp]]:
+) -> tuple[sparse.csr_matrix, sparse.csr_matrix, npt.NDArray[np.intp], FloatArray]:
     """Per (state, bucket of identical rows of ``Xu``): positive cells and all cells, as
-    ``(states, buckets)`` sparse count matrices, and each bucket's first row."""
+    ``(states, buckets)`` sparse count matrices; each bucket's first row; and each state's
+    weight (the summed weight of its positive examples)."""
     g = np.asarray(groups)
     if g.shape != y.shape:
         raise ValueError(f"groups must give one state per example, shape {y.shape}, got {g.shape}")
@@ -170,13 +172,8 @@ def _state_tables(
     shape = (int(g.max()) + 1 if len(g) else 0, len(first))
     pos = sparse.csr_matrix((c * y, (g, ids)), shape=shape)
     every = sparse.csr_matrix((c, (g, ids)), shape=shape)
-    return pos, every, first
-
-
-def _state_weights(y: npt.NDArray[np.bool_], w: FloatArray, groups: np.ndarray) -> FloatArray:
-    """Each state's weight: the summed weight of its positive examples."""
-    _, g = np.unique(np.asarray(groups), return_inverse=True)
-    return np.bincount(g, weights=w * y).astype(np.float64)
+    state_w = np.bincount(g, weights=w * y, minlength=shape[0]).astype(np.float64)
+    return pos, every, first, state_w
 
 
 def state_log_likelihood(
@@ -201,7 +198,7 @@ def state_log_likelihood(
         raise InvalidSettingsError(f"eps must be in (0, 1), got {eps}")
     used = _used_columns(particles, X)
     Xu = X[:, used]
-    pos, every, first = _state_tables(Xu, y, groups, counts)
+    pos, every, first, state_w = _state_tables(Xu, y, w, groups, counts)
     H = RuleSet(particles).evaluate(Xu[first], features=used).astype(np.float64)
     tp = np.asarray(pos @ H)  # (states, K)
     na = np.asarray(every @ H)
@@ -212,7 +209,7 @@ def state_log_likelihood(
         math.log1p(-eps) + np.log(np.where(allowed, tp, 1.0)) - beta * np.log(np.maximum(na, 1.0)),
         math.log(eps) - np.log(np.maximum(n - na, 1.0)),
     )
-    out: FloatArray = _state_weights(y, w, groups) @ ll
+    out: FloatArray = state_w @ ll
     return out
 
 
@@ -232,7 +229,7 @@ def state_likelihood_bound(
     ``beta < 1`` it is at most ``(1 - beta) log tp``. A rejection scores at most ``log eps``.
     """
     X, y, w = _check_data(X, y, w)
-    pos, every, _ = _state_tables(X, y, groups, counts)
+    pos, every, _, state_w = _state_tables(X, y, w, groups, counts)
     ratio = pos.multiply(every.power(-1.0)).tocsr()
     best = np.asarray(ratio.max(axis=1).todense()).ravel()
     if beta >= 1.0:
@@ -242,7 +239,7 @@ def state_likelihood_bound(
             np.maximum(np.asarray(pos.sum(axis=1)).ravel(), 1.0)
         )
     bound = np.where(best > 0, np.maximum(allow, math.log(eps)), math.log(eps))
-    return float(_state_weights(y, w, groups) @ bound)
+    return float(state_w @ bound)
 
 
 def log_prior(particle: DNF, feature_log_priors: np.ndarray, settings: PosteriorSettings) -> float:
