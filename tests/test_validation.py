@@ -7,7 +7,7 @@ import pytest
 
 from twolip.data import ContrastiveDataset
 from twolip.learner import PolicyLearner
-from twolip.validation import demonstration_folds, held_out_accuracy
+from twolip.validation import demonstration_folds, held_out_accuracy, state_folds
 
 CELLS = 6
 
@@ -71,3 +71,34 @@ def test_folds_cover_every_demonstration_once() -> None:
     assert len(demonstration_folds(_dataset(2, 1), 5)) == 2
     with pytest.raises(ValueError, match="at least 2 folds"):
         demonstration_folds(data, 1)
+
+
+def test_one_demonstration_can_hold_out_its_states() -> None:
+    """By states, a feature that is the rule still scores 1, a constant chance, and a feature
+    per state that memorizes it says nothing about the other states."""
+    one = _dataset(1, 6, seed=2)
+    rule = one.y[:, None].copy()
+    assert held_out_accuracy(PolicyLearner(), one, rule, np.array([-1.0]), by_states=True) == 1.0
+    const = np.ones((len(one), 1), dtype=bool)
+    score = held_out_accuracy(PolicyLearner(), one, const, np.array([-1.0]), by_states=True)
+    assert score == pytest.approx(1.0 / CELLS)
+    memo = np.stack([one.y & (one.state_of == s) for s in range(6)], axis=1)
+    score = held_out_accuracy(PolicyLearner(), one, memo, np.full(6, -1.0), by_states=True)
+    assert score == pytest.approx(1.0 / CELLS)
+    single = _dataset(1, 1)
+    assert (
+        held_out_accuracy(
+            PolicyLearner(), single, single.y[:, None], np.array([-1.0]), by_states=True
+        )
+        is None
+    )
+
+
+def test_state_folds_cover_every_state_once() -> None:
+    data = _dataset(1, 7)
+    folds = state_folds(data, 3)
+    assert len(folds) == 3
+    assert sorted(np.concatenate(folds).tolist()) == list(range(7))
+    assert [f.tolist() for f in folds][0] == [0, 3, 6]
+    with pytest.raises(ValueError, match="at least 2 folds"):
+        state_folds(data, 1)

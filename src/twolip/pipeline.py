@@ -41,14 +41,19 @@ class LearnSettings:
     longer repair over-specializes ReachForTheStar's library)."""
     queries: int | None = None
     guided_initial: int | None = None
-    """None: the token library (what is clicked, what is present); N: the grammar's first N."""
+    """None: each strategy's own start (the token library, what is clicked and what is
+    present, unless the strategy names one); N: the grammar's first N, for every strategy."""
     guided_pool: int = 5000
     guided_allow_anchors: bool = False
     """Let the guided search propose coordinate anchors (for comparisons only)."""
-    guided_strategies: tuple[str, ...] = ("split", "screen-map")
+    guided_strategies: tuple[str, ...] = ("split", "screen-map", "screen-map-wide")
     """Guided search strategies (:data:`twolip.induction.strategies.STRATEGIES`), run in turn; the
     library that best predicts held-out demonstrations is kept (ties: the earlier one)."""
     cv_folds: int = 5
+    hold_out_states: bool = False
+    """With a single demonstration, hold out its states for the strategy choice and the round
+    check (False: nothing is held out; the first strategy runs unchecked). Chosen on generated
+    instances by ``scripts/study_fewshot.py`` (``results/study/``)."""
     top_buckets: int = 3
     r_star_threshold: float = 0.0
     repair: bool = True
@@ -84,6 +89,7 @@ class LearnSettings:
             "guided_allow_anchors": self.guided_allow_anchors,
             "guided_strategies": list(self.guided_strategies),
             "cv_folds": self.cv_folds,
+            "hold_out_states": self.hold_out_states,
             "top_buckets": self.top_buckets,
             "r_star_threshold": self.r_star_threshold,
             "repair": self.repair,
@@ -218,7 +224,12 @@ def _induce(run: SourcingRequest, proposer: Proposer) -> FeatureSourcing:
         run.game, run.data, proposer, initial=run.library, progress=run.say, **options
     )
     induced, checks = check_rounds(
-        induced, run.data, run.settings.learner, folds=run.settings.cv_folds, progress=run.say
+        induced,
+        run.data,
+        run.settings.learner,
+        folds=run.settings.cv_folds,
+        by_states=run.settings.hold_out_states,
+        progress=run.say,
     )
     return FeatureSourcing(
         induced,
@@ -237,6 +248,7 @@ def _guided(run: SourcingRequest) -> FeatureSourcing:
         guided_strategies(run.settings),
         run.settings.learner,
         folds=run.settings.cv_folds,
+        by_states=run.settings.hold_out_states,
         initial=run.library,
         progress=run.say,
         **_loop_options(run.settings),
@@ -279,12 +291,17 @@ def guided_strategies(settings: LearnSettings) -> list[tuple[str, Proposer]]:
     """A fresh guided proposer per strategy named in ``settings``, sharing the run's learner."""
     from twolip.induction.guided import GuidedProposer, ProgramPool
 
-    pool = ProgramPool(max(settings.guided_pool, settings.guided_initial or 0))
+    def initial(name: str) -> int | None:
+        given = settings.guided_initial
+        return given if given is not None else STRATEGIES[name].initial
+
+    biggest = max((initial(n) or 0 for n in settings.guided_strategies), default=0)
+    pool = ProgramPool(max(settings.guided_pool, biggest))
     return [
         (
             name,
             GuidedProposer(
-                initial_programs=settings.guided_initial,
+                initial_programs=initial(name),
                 pool_size=settings.guided_pool,
                 allow_anchors=settings.guided_allow_anchors,
                 learner=settings.learner,

@@ -7,6 +7,11 @@ demonstrations tells them apart with no data beyond the demonstrations: fit the 
 all but a fold of demonstrations, then score, on every held-out state, the probability that
 the posterior's policy (argmax of expected admissibility, ties broken uniformly) clicks the
 expert's cell.
+
+With a single demonstration there is nothing to hold out at that level; ``by_states`` then
+folds over its states instead (round-robin, so every fold mixes early and late steps). States
+of one episode are not independent, so this is a weaker check, but it still tells a rule that
+covers the episode's other steps from features that memorize each step.
 """
 
 from __future__ import annotations
@@ -29,6 +34,22 @@ def demonstration_folds(data: ContrastiveDataset, folds: int) -> list[npt.NDArra
     return [demos[i::k] for i in range(k)]
 
 
+def state_folds(data: ContrastiveDataset, folds: int) -> list[npt.NDArray[np.int64]]:
+    """State indices split round-robin into ``min(folds, states)`` folds."""
+    if folds < 2:
+        raise InvalidSettingsError(f"cross-validation needs at least 2 folds, got {folds}")
+    states = np.arange(len(data.states), dtype=np.int64)
+    k = min(folds, len(states))
+    return [states[i::k] for i in range(k)]
+
+
+def can_hold_out(data: ContrastiveDataset, *, by_states: bool = False) -> bool:
+    """Whether :func:`held_out_accuracy` has anything to hold out on ``data``."""
+    if len(np.unique(data.state_demo)) >= 2:
+        return True
+    return by_states and len(data.states) >= 2
+
+
 def held_out_accuracy(
     learner: PolicyLearner,
     data: ContrastiveDataset,
@@ -36,24 +57,29 @@ def held_out_accuracy(
     log_priors: npt.NDArray[np.float64],
     *,
     folds: int = 5,
+    by_states: bool = False,
 ) -> float | None:
     """Mean over held-out states of P(the learned policy clicks the expert's cell).
 
-    ``X`` is the library evaluated on ``data`` (rows x features). Returns None when the data
-    come from fewer than two demonstrations (nothing can be held out). On a dataset with
-    sampled negatives the argmax runs over the sampled cells only.
+    ``X`` is the library evaluated on ``data`` (rows x features). Folds are demonstrations;
+    with a single demonstration and ``by_states``, its states. Returns None when nothing can be
+    held out (see :func:`can_hold_out`). On a dataset with sampled negatives the argmax runs
+    over the sampled cells only.
     """
     if X.shape != (len(data), len(log_priors)):
         raise InvalidSettingsError(
             f"X must have shape ({len(data)}, {len(log_priors)}) (examples, features), "
             f"got {X.shape}"
         )
-    if len(np.unique(data.state_demo)) < 2:
+    if not can_hold_out(data, by_states=by_states):
         return None
-    demo_of_row = data.state_demo[data.state_of]
+    if len(np.unique(data.state_demo)) >= 2:
+        unit_of_row, unit_folds = data.state_demo[data.state_of], demonstration_folds(data, folds)
+    else:
+        unit_of_row, unit_folds = data.state_of, state_folds(data, folds)
     scores: list[float] = []
-    for fold in demonstration_folds(data, folds):
-        test = np.isin(demo_of_row, fold)
+    for fold in unit_folds:
+        test = np.isin(unit_of_row, fold)
         posterior, _ = learner.infer(
             X[~test], data.y[~test], data.w[~test], log_priors, groups=data.state_of[~test]
         )

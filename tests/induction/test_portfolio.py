@@ -25,7 +25,9 @@ def _scripted(monkeypatch: pytest.MonkeyPatch, by_size: dict[int, float]) -> lis
     """Score each library by its size; returns the sizes it was asked about."""
     asked: list[int] = []
 
-    def fake(_learner: Any, _data: Any, X: np.ndarray, _priors: Any, *, folds: int) -> float:
+    def fake(
+        _learner: Any, _data: Any, X: np.ndarray, _priors: Any, *, folds: int, by_states: bool
+    ) -> float:
         asked.append(X.shape[1])
         return by_size[X.shape[1]]
 
@@ -72,6 +74,19 @@ def test_one_demonstration_runs_only_the_first_strategy(monkeypatch: pytest.Monk
     assert out.chosen == "first20" and asked == []
     assert [t.strategy for t in out.trials] == ["first20"]
     assert out.trials[0].held_out_accuracy is None
+
+
+def test_one_demonstration_holds_out_its_states_when_asked(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    game, data = _nim([8])  # 15 steps: several states to hold out
+    assert len(data.states) >= 2
+    a, b = _sizes(game, data)
+    asked = _scripted(monkeypatch, {a: 0.25, b: 0.5})
+    out = induce_validated(game, data, _strategies(), PolicyLearner(), rounds=0, by_states=True)
+    assert asked == [a, b]
+    assert out.chosen == "tokens"
+    assert [t.held_out_accuracy for t in out.trials] == [0.25, 0.5]
 
 
 def test_settings_name_known_strategies() -> None:

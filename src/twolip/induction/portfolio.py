@@ -6,8 +6,8 @@ posterior learned on their library generalizes. Which one suits a task is not kn
 (greedy splitting alone wins on some games, screening by the posterior on others), so each
 library is scored by :func:`~twolip.validation.held_out_accuracy` (k-fold over the
 demonstrations) and the best one is kept; ties go to the earlier strategy, so once one scores a
-perfect 1.0 the later ones are not run. With a single demonstration nothing can be held out and
-only the first strategy runs. A single proposer (the LLM's) gets the same check over its
+perfect 1.0 the later ones are not run. With a single demonstration, ``by_states`` holds out
+its states instead; without it nothing can be held out and only the first strategy runs. A single proposer (the LLM's) gets the same check over its
 rounds instead (:func:`check_rounds`).
 """
 
@@ -28,7 +28,7 @@ from twolip.features.library import FeatureLibrary
 from twolip.games import Game
 from twolip.induction.loop import InducedLibrary, Proposer, Refusal, induce_library
 from twolip.learner import PolicyLearner
-from twolip.validation import held_out_accuracy
+from twolip.validation import can_hold_out, held_out_accuracy
 
 log = logging.getLogger(__name__)
 
@@ -64,6 +64,7 @@ def induce_validated(
     learner: PolicyLearner,
     *,
     folds: int = 5,
+    by_states: bool = False,
     initial: FeatureLibrary | None = None,
     progress: Callable[[str], None] | None = None,
     **loop: Any,
@@ -75,8 +76,8 @@ def induce_validated(
     if not strategies:
         raise InvalidSettingsError("induce_validated needs at least one (name, proposer) strategy")
     say = progress or log.info
-    several_demos = len(np.unique(data.state_demo)) >= 2
-    runs = strategies if several_demos else strategies[:1]
+    checkable = can_hold_out(data, by_states=by_states)
+    runs = strategies if checkable else strategies[:1]
     best: ValidatedLibrary | None = None
     best_score = -np.inf
     trials: list[StrategyTrial] = []
@@ -85,8 +86,10 @@ def induce_validated(
         induced = induce_library(game, data, proposer, initial=initial, progress=say, **loop)
         priors = np.array([f.log_prior for f in induced.library], dtype=np.float64)
         score = (
-            held_out_accuracy(learner.single_seed(), data, induced.X, priors, folds=folds)
-            if several_demos and len(runs) > 1
+            held_out_accuracy(
+                learner.single_seed(), data, induced.X, priors, folds=folds, by_states=by_states
+            )
+            if checkable and len(runs) > 1
             else None
         )
         trial = StrategyTrial(
@@ -131,6 +134,7 @@ def check_rounds(
     learner: PolicyLearner,
     *,
     folds: int = 5,
+    by_states: bool = False,
     progress: Callable[[str], None] | None = None,
 ) -> tuple[InducedLibrary, list[RoundCheck]]:
     """The held-out check for a single proposer (the LLM's): score the library after every
@@ -139,7 +143,7 @@ def check_rounds(
     whether what was added still predicts demonstrations it was not fitted on."""
     say = progress or (lambda _m: None)
     accepting = [r for r in induced.rounds if r.accepted]
-    if not accepting or len(np.unique(data.state_demo)) < 2:
+    if not accepting or not can_hold_out(data, by_states=by_states):
         return induced, []
     size = len(induced.library) - sum(len(r.accepted) for r in accepting)
     candidates = [(0, size)]
@@ -150,7 +154,12 @@ def check_rounds(
     checks: list[RoundCheck] = []
     for after, n in candidates:
         score = held_out_accuracy(
-            learner.single_seed(), data, induced.X[:, :n], priors[:n], folds=folds
+            learner.single_seed(),
+            data,
+            induced.X[:, :n],
+            priors[:n],
+            folds=folds,
+            by_states=by_states,
         )
         checks.append(RoundCheck(after, n, float(score if score is not None else 0.0)))
     best = max(checks, key=lambda c: (c.held_out_accuracy, -c.features))

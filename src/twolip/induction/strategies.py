@@ -11,13 +11,15 @@ from twolip.errors import InvalidSettingsError
 
 @dataclass(frozen=True)
 class Strategy:
-    """How a guided proposer repairs: programs added per round, and how many of the
-    posterior's best rules lend their programs to the screening (0: greedy splitting alone)."""
+    """How a guided proposer repairs: programs added per round, how many of the posterior's
+    best rules lend their programs to the screening (0: greedy splitting alone), and the
+    library it starts from (None: the token library; N: the grammar's first N programs)."""
 
     name: str
     per_round: int
     screen_particles: int
     about: str
+    initial: int | None = None
 
 
 STRATEGIES: dict[str, Strategy] = {
@@ -26,6 +28,14 @@ STRATEGIES: dict[str, Strategy] = {
         Strategy("split", 4, 0, "greedy bucket splitting alone"),
         Strategy("screen-map", 2, 1, "splitting plus the programs of the posterior's best rule"),
         Strategy("screen-top3", 4, 3, "splitting plus the programs of the best three rules"),
+        Strategy("split-wide", 4, 0, "greedy splitting from the grammar's first 500 programs", 500),
+        Strategy(
+            "screen-map-wide",
+            2,
+            1,
+            "screen-map from the grammar's first 500 programs",
+            500,
+        ),
     )
 }
 
