@@ -99,6 +99,6 @@ def test_state_folds_cover_every_state_once() -> None:
     folds = state_folds(data, 3)
     assert len(folds) == 3
     assert sorted(np.concatenate(folds).tolist()) == list(range(7))
-    assert [f.tolist() for f in folds][0] == [0, 3, 6]
+    assert folds[0].tolist() == [0, 3, 6]
     with pytest.raises(ValueError, match="at least 2 folds"):
         state_folds(data, 1)

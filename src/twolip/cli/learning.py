@@ -53,9 +53,9 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
         "--strategies",
         check=check_strategies,
         metavar="NAME",
-        help="guided search strategies to run (split, screen-map, "
-        "screen-top3; default split,screen-map); the library that best predicts held-out "
-        "demonstrations is kept",
+        help="guided search strategies to run (split, screen-map, screen-top3, split-wide, "
+        "screen-map-wide; default split,screen-map,screen-map-wide); the library that best "
+        "predicts held-out demonstrations is kept",
     )
     p.add_argument("--particles", type=positive, default=25, help="posterior particles K")
     p.add_argument(

@@ -7,6 +7,7 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 
+from twolip.errors import InvalidSettingsError
 from twolip.policy.dnf import DNF, RuleSet
 
 FloatArray = npt.NDArray[np.float64]
@@ -34,7 +35,7 @@ class MixturePolicy:
         act: str = "admissibility",
     ) -> None:
         if act not in ACT_MODES:
-            raise ValueError(f"act must be one of {', '.join(ACT_MODES)}, got {act!r}")
+            raise InvalidSettingsError(f"act must be one of {', '.join(ACT_MODES)}, got {act!r}")
         self.act_mode = act
         w = np.asarray(weights, dtype=np.float64)
         if len(particles) == 0:

@@ -21,6 +21,7 @@ import numpy.typing as npt
 from sklearn import config_context
 from sklearn.tree import DecisionTreeClassifier
 
+from twolip.errors import InvalidSettingsError
 from twolip.features.collisions import bucket_ids
 from twolip.policy.dnf import DNF, FALSE, TRUE, Clause, Literal
 
@@ -48,7 +49,7 @@ def tree_to_dnf(
     weighted majority.
     """
     if depth is not None and depth < 0:
-        raise ValueError(f"depth must be >= 0, got {depth}")
+        raise InvalidSettingsError(f"depth must be >= 0, got {depth}")
     return tree_to_dnfs(tree, columns, [depth])[0]
 
 
@@ -62,7 +63,7 @@ def tree_to_dnfs(
     if len(classes) == 1:
         return [TRUE if classes[0] else FALSE for _ in depths]
     if any(d is not None and d < 0 for d in depths):
-        raise ValueError(f"depths must be >= 0, got {list(depths)}")
+        raise InvalidSettingsError(f"depths must be >= 0, got {list(depths)}")
     pos, neg = classes.index(True), classes.index(False)
     t = tree.tree_
     if t.n_features > len(columns):
@@ -138,7 +139,7 @@ def stepped_prefix_sizes(m: int, step: int) -> list[int]:
     """``1, 1 + step, 1 + 2 step, ...`` then ``m`` itself: the reference code's every-10
     schedule (``step=10``) with the whole library added, so repaired features are offered."""
     if step < 1:
-        raise ValueError(f"prefix step must be >= 1, got {step}")
+        raise InvalidSettingsError(f"prefix step must be >= 1, got {step}")
     if m <= 0:
         return []
     return sorted({*range(1, m + 1, step), m})
@@ -232,7 +233,7 @@ def propose_particles(
     X, y, w, cols = _check_inputs(X, y, w, order)
     L = len(cols)
     if prefix_sizes is not None and prefix_step is not None:
-        raise ValueError("give prefix_sizes or prefix_step, not both")
+        raise InvalidSettingsError("give prefix_sizes or prefix_step, not both")
     if prefix_step is not None:
         sizes = stepped_prefix_sizes(L, prefix_step)
     elif prefix_sizes is None:
@@ -240,17 +241,21 @@ def propose_particles(
     else:
         sizes = sorted({int(k) for k in prefix_sizes})
         if sizes and (sizes[0] < 1 or sizes[-1] > L):
-            raise ValueError(f"prefix sizes must lie in 1..{L} (the length of order), got {sizes}")
+            raise InvalidSettingsError(
+                f"prefix sizes must lie in 1..{L} (the length of order), got {sizes}"
+            )
     if cut_depth < 0:
-        raise ValueError(f"cut_depth must be >= 0, got {cut_depth}")
+        raise InvalidSettingsError(f"cut_depth must be >= 0, got {cut_depth}")
     if min_samples_leaf < 1:
-        raise ValueError(f"min_samples_leaf must be >= 1, got {min_samples_leaf}")
+        raise InvalidSettingsError(f"min_samples_leaf must be >= 1, got {min_samples_leaf}")
 
     keep, Xk = _useful_columns(X, cols)
     if len(keep) == 0:
         return [FALSE, TRUE]
     if balance not in BALANCE_MODES:
-        raise ValueError(f"balance must be one of {', '.join(BALANCE_MODES)}, got {balance!r}")
+        raise InvalidSettingsError(
+            f"balance must be one of {', '.join(BALANCE_MODES)}, got {balance!r}"
+        )
     plain = np.asarray(w, dtype=np.float64)
     weightings = {
         "balanced": [balanced_weights(y, w)],
