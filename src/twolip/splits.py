@@ -39,10 +39,17 @@ def canonical_split(game: Game, name: Literal["train", "test"]) -> Split:
     return Split(name, label, ids, [canonical[i] for i in ids])
 
 
-def generated_split(game: Game, n: int, seed: int = GENERATED_SEED) -> Split:
-    """``n`` freshly generated instances, numbered 0..n-1."""
-    codes = game.generate_codes(n, np.random.default_rng(seed))
-    return Split("generated", f"generated ({n}, seed {seed})", list(range(n)), codes)
+def generated_split(
+    game: Game, n: int, seed: int = GENERATED_SEED, scale: tuple[float, float] | None = None
+) -> Split:
+    """``n`` freshly generated instances, numbered 0..n-1; ``scale`` as in
+    :meth:`~twolip.games.Game.generate_codes` (None: the generator's own sizes)."""
+    codes = game.generate_codes(n, np.random.default_rng(seed), scale)
+    label = f"generated ({n}, seed {seed})"
+    if scale is not None:
+        lo, hi = game.side_range(scale)
+        label = f"generated ({n}, seed {seed}, longer side {lo}..{hi})"
+    return Split("generated", label, list(range(n)), codes)
 
 
 def evaluation_splits(game: Game, generated: int, seed: int = GENERATED_SEED) -> list[Split]:

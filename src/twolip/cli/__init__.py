@@ -10,7 +10,14 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from twolip import __version__, safe_io
-from twolip.cli.common import add_verbosity_options, out_path, positive, workers
+from twolip.cli.common import (
+    SCALE_HELP,
+    add_verbosity_options,
+    out_path,
+    positive,
+    scale,
+    workers,
+)
 from twolip.cli.learning import add_learning_options, cmd_learn, cmd_run
 from twolip.cli.lists import add_ids_option, add_list_option
 from twolip.cli.sweeps import (
@@ -24,6 +31,7 @@ from twolip.cli.tools import (
     cmd_evaluate,
     cmd_features_check,
     cmd_features_export,
+    cmd_generate,
     cmd_show,
     cmd_unit,
 )
@@ -112,10 +120,20 @@ def build_parser() -> argparse.ArgumentParser:
         default=GENERATED_SEED,
         help=f"seed of the generated instances (default {GENERATED_SEED}, as in run)",
     )
+    p.add_argument("--scale", type=scale, metavar="LO,HI", help=SCALE_HELP + "; with --generated")
     p.add_argument("--horizon", type=positive, default=DEFAULT_HORIZON)
     p.add_argument("--map", action="store_true", help="act by the MAP particle alone")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_evaluate)
+
+    p = sub.add_parser("generate", help="write fresh instances the expert solves to a file")
+    p.add_argument("task", choices=TASKS)
+    p.add_argument("n", type=positive, help="how many instances")
+    p.add_argument("--seed", type=int, default=GENERATED_SEED, help="generator seed")
+    p.add_argument("--scale", type=scale, metavar="LO,HI", help=SCALE_HELP)
+    p.add_argument("-o", "--out", type=out_path, required=True, help="instance file (JSON)")
+    p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
+    p.set_defaults(func=cmd_generate)
 
     p = sub.add_parser("show", help="print a learned policy: the MAP rule, particles, features")
     p.add_argument("model", type=Path)

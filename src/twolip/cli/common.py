@@ -44,6 +44,23 @@ def workers(text: str) -> int:
     return n
 
 
+def scale(text: str) -> tuple[float, float]:
+    """``--scale LO,HI``: generated boards' longer side, in largest canonical sides."""
+    from twolip.errors import InvalidSettingsError
+    from twolip.games import parse_scale
+
+    try:
+        return parse_scale(text)
+    except InvalidSettingsError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+SCALE_HELP = (
+    "generate boards whose longer side is LO to HI times the largest canonical instance's "
+    "(e.g. 1,2: larger than every canonical board, up to twice the size)"
+)
+
+
 def out_path(text: str) -> Path:
     if not text.strip():
         raise argparse.ArgumentTypeError("expected a path, got an empty string")

@@ -32,11 +32,33 @@ def _instances(args: argparse.Namespace, task: str) -> tuple[str, list[int], lis
                 f"{args.instances} holds {inst.task} instances but the model is for {task}"
             )
         return str(args.instances), inst.ids, inst.codes
+    if args.scale is not None and args.generated is None:
+        raise UsageError("--scale applies to generated instances; add --generated N")
     if args.generated is not None:
-        gen = generated_split(game, args.generated, args.gen_seed)
-        return f"generated(n={args.generated}, seed={args.gen_seed})", gen.ids, gen.codes
+        gen = generated_split(game, args.generated, args.gen_seed, args.scale)
+        where = f"generated(n={args.generated}, seed={args.gen_seed}"
+        if args.scale is not None:
+            lo, hi = game.side_range(args.scale)
+            where += f", longer side {lo}..{hi}"
+        return where + ")", gen.ids, gen.codes
     split = canonical_split(game, args.split)
     return args.split, split.ids, split.codes
+
+
+def cmd_generate(args: argparse.Namespace) -> int:
+    from twolip.games import get_game, save_instances
+
+    if args.out.exists() and not args.force:
+        raise UsageError(f"{args.out} exists; pass --force to overwrite it")
+    game = get_game(args.task)
+    grids = game.generate(args.n, args.seed, args.scale)
+    save_instances(args.out, args.task, grids)
+    sides = sorted(max(g.shape) for g in grids)
+    print(
+        f"wrote {len(grids)} {args.task} instances (seed {args.seed}, longer side "
+        f"{sides[0]}..{sides[-1]}; largest canonical {game.canonical_max_side}) to {args.out}"
+    )
+    return 0
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:

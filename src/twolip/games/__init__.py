@@ -10,7 +10,7 @@ import importlib
 from functools import cache
 
 from twolip.errors import UnknownTaskError
-from twolip.games.base import Game
+from twolip.games.base import Game, parse_scale
 from twolip.games.grids import MAX_SIDE, Action, CodeGrid, TokenGrid
 from twolip.games.instances import InstanceSet, load_instances, save_instances
 from twolip.games.rollout import Rollout, rollout_codes
@@ -71,6 +71,7 @@ __all__ = [
     "TokenGrid",
     "get_game",
     "load_instances",
+    "parse_scale",
     "rollout_codes",
     "save_instances",
 ]

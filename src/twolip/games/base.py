@@ -8,6 +8,7 @@ implement the ``*_codes`` methods, and the token-level methods are thin wrappers
 
 from __future__ import annotations
 
+import math
 from abc import ABC, abstractmethod
 from collections.abc import Sequence
 from typing import Any, ClassVar
@@ -51,6 +52,26 @@ SYMBOLS: dict[str, str] = {
     "wall": "#",
 }
 """One character per token for :meth:`Game.to_text`; unique within every game."""
+
+
+def parse_scale(text: str) -> tuple[float, float]:
+    """``"LO,HI"`` (e.g. ``"1,2"``) as the ``scale`` pair of :meth:`Game.generate_codes`."""
+    parts = str(text).replace(":", ",").split(",")
+    try:
+        if len(parts) != 2:
+            raise ValueError
+        lo, hi = float(parts[0]), float(parts[1])
+    except ValueError:
+        raise InvalidSettingsError(
+            f"expected a scale LO,HI of two numbers (the longer side as a multiple of the largest "
+            f"canonical side), got {text!r}; e.g. 1,2 for boards up to twice the canonical size"
+        ) from None
+    if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi):
+        raise InvalidSettingsError(
+            f"expected a scale LO,HI with 0 < LO <= HI, got {text!r}; e.g. 1,2 for boards up to "
+            "twice the canonical size"
+        )
+    return lo, hi
 
 
 class Game(ABC):
@@ -104,10 +125,64 @@ class Game(ABC):
 
     GENERATE_TRIES: ClassVar[int] = 100
     """Draws per generated instance before giving up (the generators almost never redraw)."""
+    MIN_GENERATED_SIDE: ClassVar[int] = 2
+    """The smallest longer side :meth:`draw_sized_codes` can draw (a ``scale`` whose range ends
+    below it is refused)."""
 
     @abstractmethod
     def draw_codes(self, rng: np.random.Generator) -> CodeGrid | None:
         """One random layout of the task's generator, or None when the draw does not fit."""
+
+    def draw_sized_codes(self, rng: np.random.Generator, sides: tuple[int, int]) -> CodeGrid | None:
+        """One random layout whose longer side lies in ``sides`` (inclusive), or None to redraw.
+
+        The default rejects :meth:`draw_codes` layouts outside the range, which only works where
+        the task's own generator reaches those sizes often; games override it to draw there.
+        """
+        codes = self.draw_codes(rng)
+        if codes is None or not sides[0] <= max(codes.shape) <= sides[1]:
+            return None
+        return codes
+
+    @property
+    def canonical_max_side(self) -> int:
+        """The longest side of any canonical instance: the unit of ``scale``."""
+        return max(max(c.shape) for c in self.canonical_codes())
+
+    def side_range(self, scale: tuple[float, float]) -> tuple[int, int]:
+        """The longer-side range ``scale = (lo, hi)`` asks for: ``ceil(lo * S) .. floor(hi * S)``
+        cells, S being :attr:`canonical_max_side`. Refuses ranges no board can meet.
+        """
+        try:
+            lo, hi = (float(x) for x in scale)
+        except (TypeError, ValueError):
+            raise InvalidSettingsError(
+                f"{self.name}: scale must be a pair (lo, hi) of numbers, got {scale!r}; e.g. "
+                "(1, 2) for boards whose longer side is 1 to 2 times the largest canonical side"
+            ) from None
+        if not (math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi):
+            raise InvalidSettingsError(
+                f"{self.name}: scale needs finite 0 < lo <= hi, got ({lo:g}, {hi:g}); e.g. (1, 2) "
+                "for boards 1 to 2 times the largest canonical side"
+            )
+        side = self.canonical_max_side
+        a, b = (
+            max(math.ceil(lo * side - 1e-9), self.MIN_GENERATED_SIDE),
+            math.floor(hi * side + 1e-9),
+        )
+        if b > MAX_SIDE:
+            raise InvalidSettingsError(
+                f"{self.name}: scale ({lo:g}, {hi:g}) asks for sides up to {b} cells (the largest "
+                f"canonical side is {side}), above the {MAX_SIDE}-cell limit; use hi <= "
+                f"{math.floor(MAX_SIDE / side * 100) / 100:g}"
+            )
+        if a > b:
+            raise InvalidSettingsError(
+                f"{self.name}: scale ({lo:g}, {hi:g}) leaves no board size: longer sides "
+                f"{math.ceil(lo * side - 1e-9)}..{b} cells (the largest canonical side is {side}, "
+                f"the generator's smallest {self.MIN_GENERATED_SIDE}); widen the range"
+            )
+        return a, b
 
     def solves_codes(self, codes: CodeGrid, horizon: int = DEFAULT_HORIZON) -> bool:
         """Whether the expert wins ``codes`` within ``horizon`` steps (its errors count as no).
@@ -119,21 +194,34 @@ class Game(ABC):
         except (ExpertError, UnsupportedStateError):
             return False
 
-    def generate_codes(self, n: int, rng: np.random.Generator) -> list[CodeGrid]:
+    def generate_codes(
+        self, n: int, rng: np.random.Generator, scale: tuple[float, float] | None = None
+    ) -> list[CodeGrid]:
         """``n`` fresh instances, each solvable by the expert within 200 steps.
 
-        Draws with :meth:`draw_codes` and keeps a layout only if :meth:`solves_codes`.
+        Draws with :meth:`draw_codes` and keeps a layout only if :meth:`solves_codes`. With
+        ``scale = (lo, hi)`` every instance's longer side is ``lo`` to ``hi`` times the largest
+        canonical side (:meth:`side_range`), drawn by :meth:`draw_sized_codes`; e.g. ``(1, 2)``
+        for boards larger than the canonical ones, up to twice their size.
         """
+        sides = None if scale is None else self.side_range(scale)
+        tries = self.GENERATE_TRIES if sides is None else self.GENERATE_TRIES * 10
         out: list[CodeGrid] = []
         for _ in range(n):
-            for _ in range(self.GENERATE_TRIES):
-                codes = self.draw_codes(rng)
+            for _ in range(tries):
+                if sides is None:
+                    codes = self.draw_codes(rng)
+                else:
+                    codes = self.draw_sized_codes(rng, sides)
+                    if codes is not None and not sides[0] <= max(codes.shape) <= sides[1]:
+                        codes = None
                 if codes is not None and self.solves_codes(codes):
                     out.append(codes)
                     break
             else:
+                where = "" if sides is None else f" with longer side {sides[0]}..{sides[1]}"
                 raise RuntimeError(
-                    f"{self.name}: no layout the expert solves in {self.GENERATE_TRIES} draws"
+                    f"{self.name}: no layout{where} the expert solves in {tries} draws"
                 )
         return out
 
@@ -228,11 +316,15 @@ class Game(ABC):
         """The 20 canonical instances (0-9 train the paper's policies, 10-19 test them)."""
         return [self.decode(c) for c in self.canonical_codes()]
 
-    def generate(self, n: int, seed: int) -> list[TokenGrid]:
-        """``n`` fresh instances, deterministic per ``seed``, each solvable by the expert."""
+    def generate(
+        self, n: int, seed: int, scale: tuple[float, float] | None = None
+    ) -> list[TokenGrid]:
+        """``n`` fresh instances, deterministic per ``seed``, each solvable by the expert;
+        ``scale`` as in :meth:`generate_codes`."""
         if n < 0:
             raise InvalidSettingsError(f"n must be >= 0, got {n}")
-        return [self.decode(c) for c in self.generate_codes(n, np.random.default_rng(seed))]
+        rng = np.random.default_rng(seed)
+        return [self.decode(c) for c in self.generate_codes(n, rng, scale)]
 
     def to_text(self, grid: Any) -> str:
         """The grid as lines of one symbol per cell (see :meth:`legend`)."""

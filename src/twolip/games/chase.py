@@ -249,14 +249,29 @@ def _place_arrows(grid: CodeGrid, rng: np.random.Generator) -> bool:
     return True
 
 
-def _draw_layout(rng: np.random.Generator) -> CodeGrid | None:
-    """One random walled layout (not yet checked against the expert), or None."""
-    if rng.random() < 0.6:
-        ih, iw = int(rng.integers(3, 16)), int(rng.integers(3, 16))
-    else:
-        ih, iw = int(rng.integers(2, 31)), int(rng.integers(2, 31))
+def _draw_layout(rng: np.random.Generator, sides: tuple[int, int] | None = None) -> CodeGrid | None:
+    """One random walled layout (not yet checked against the expert), or None.
+
+    With ``sides`` the board's longer side is uniform in that range: the room takes what the
+    decoy rings and the wall margins leave, and the room's other side is uniform in 2..that.
+    """
+    if sides is None:
+        if rng.random() < 0.6:
+            ih, iw = int(rng.integers(3, 16)), int(rng.integers(3, 16))
+        else:
+            ih, iw = int(rng.integers(2, 31)), int(rng.integers(2, 31))
     rings = int(rng.choice(3, p=[0.75, 0.15, 0.1]))
     top, bottom, left, right = (int(m) for m in rng.integers(1, 4, size=4))
+    if sides is not None:
+        long = int(rng.integers(sides[0], sides[1] + 1))
+        if rng.random() < 0.5:
+            ih = long - 4 * rings - top - bottom
+            iw = int(rng.integers(2, max(2, long - 4 * rings - left - right) + 1))
+        else:
+            iw = long - 4 * rings - left - right
+            ih = int(rng.integers(2, max(2, long - 4 * rings - top - bottom) + 1))
+        if min(ih, iw) < 2:
+            return None
     h = ih + 2 * 2 * rings + top + bottom
     w = iw + 2 * 2 * rings + left + right
     if max(h, w) > MAX_SIDE:
@@ -367,6 +382,12 @@ class Chase(Game):
     def draw_codes(self, rng: np.random.Generator) -> CodeGrid | None:
         """A random walled room; :meth:`generate_codes` keeps it only if the expert wins."""
         return _draw_layout(rng)
+
+    MIN_GENERATED_SIDE: ClassVar[int] = 4
+
+    def draw_sized_codes(self, rng: np.random.Generator, sides: tuple[int, int]) -> CodeGrid | None:
+        """A random walled room whose board's longer side lies in ``sides``."""
+        return _draw_layout(rng, sides)
 
     def solves_codes(self, codes: CodeGrid, horizon: int = _HORIZON) -> bool:
         return _solves(codes, horizon)

@@ -277,10 +277,18 @@ def _canonical() -> tuple[CodeGrid, ...]:
     return tuple(out)
 
 
-def _draw(rng: np.random.Generator) -> CodeGrid:
-    """One new layout: the original's mate-in-one structure on 5..25 sides, queen on the board."""
-    h = int(rng.integers(_MIN_GEN_SIDE, _MAX_GEN_SIDE + 1))
-    w = int(rng.integers(_MIN_GEN_SIDE, _MAX_GEN_SIDE + 1))
+def _draw(rng: np.random.Generator, sides: tuple[int, int] | None = None) -> CodeGrid:
+    """One new layout: the original's mate-in-one structure on 5..25 sides, queen on the board.
+
+    With ``sides`` the longer side is uniform in that range and the other in 5..longer side.
+    """
+    if sides is None:
+        h = int(rng.integers(_MIN_GEN_SIDE, _MAX_GEN_SIDE + 1))
+        w = int(rng.integers(_MIN_GEN_SIDE, _MAX_GEN_SIDE + 1))
+    else:
+        long = int(rng.integers(max(sides[0], _MIN_GEN_SIDE), sides[1] + 1))
+        short = int(rng.integers(_MIN_GEN_SIDE, long + 1))
+        h, w = (long, short) if rng.random() < 0.5 else (short, long)
     rank = int(rng.integers(2, w - 2))
     direction = int(rng.integers(4))
     if direction == 0:
@@ -400,3 +408,9 @@ class CheckmateTactic(Game):
     def draw_codes(self, rng: np.random.Generator) -> CodeGrid | None:
         """A mate-in-one board of 5..25 squares a side, in any rotation."""
         return _draw(rng)
+
+    MIN_GENERATED_SIDE: ClassVar[int] = _MIN_GEN_SIDE
+
+    def draw_sized_codes(self, rng: np.random.Generator, sides: tuple[int, int]) -> CodeGrid | None:
+        """The same mate-in-one structure with the longer side uniform in ``sides``."""
+        return _draw(rng, sides)

@@ -154,15 +154,25 @@ def _canonical() -> tuple[CodeGrid, ...]:
     return tuple(grids)
 
 
-def _draw_layout(rng: np.random.Generator) -> CodeGrid:
+def _draw_layout(rng: np.random.Generator, sides: tuple[int, int] | None = None) -> CodeGrid:
     """The original recipe with wider ranges: stairs up to 12 high, H <= 20, W <= 40.
 
     A quarter of the layouts start the agent too close to the star, so the expert first has to
-    back off (the original's layouts never need that).
+    back off (the original's layouts never need that). With ``sides`` the width (the longer
+    side) is uniform in that range: the stairs keep their height (the expert builds them one
+    block at a time within the 200-step horizon) and the room around them grows, as does the
+    space above (up to 12 rows).
     """
-    sh = int(rng.integers(2, 13))
-    dfr, dft = (int(x) for x in rng.integers(0, 7, size=2))
-    ads, adl = (int(x) for x in rng.integers(0, 6, size=2))
+    if sides is None:
+        sh = int(rng.integers(2, 13))
+        dfr, dft = (int(x) for x in rng.integers(0, 7, size=2))
+        ads, adl = (int(x) for x in rng.integers(0, 6, size=2))
+    else:
+        w = int(rng.integers(max(sides[0], 4), sides[1] + 1))
+        sh = int(rng.integers(2, min(12, w // 2) + 1))
+        dft = int(rng.integers(0, 13))
+        cuts = np.sort(rng.integers(0, w - 2 * sh + 1, size=2))
+        dfr, ads, adl = int(cuts[0]), int(cuts[1] - cuts[0]), int(w - 2 * sh - cuts[1])
     h, w = 2 + sh + dft, dfr + 2 * sh + ads + adl
     star_c = adl + ads + sh
     agent_c = adl
@@ -236,8 +246,17 @@ class ReachForTheStar(Game):
         """A staircase layout beyond the original ranges."""
         return self._draw(rng)
 
+    MIN_GENERATED_SIDE: ClassVar[int] = 4
+
+    def draw_sized_codes(self, rng: np.random.Generator, sides: tuple[int, int]) -> CodeGrid | None:
+        """A staircase layout whose width lies in ``sides`` (see ``_draw_layout``)."""
+        return self._draw_sized(rng, sides)
+
     def solves_codes(self, codes: CodeGrid, horizon: int = _HORIZON) -> bool:
         return _solves(codes, horizon)
 
     def _draw(self, rng: np.random.Generator) -> CodeGrid:
         return _draw_layout(rng)
+
+    def _draw_sized(self, rng: np.random.Generator, sides: tuple[int, int]) -> CodeGrid | None:
+        return _draw_layout(rng, sides)

@@ -41,6 +41,21 @@ def draw_corner_layout(
     return build_layout(h, w, (0, w - 1), (h - 3, left), bool(rng.random() < 0.5))
 
 
+def draw_wide_corner_layout(
+    rng: np.random.Generator, heights: tuple[int, int], widths: tuple[int, int]
+) -> CodeGrid | None:
+    """Like :func:`draw_corner_layout` with the width uniform in ``widths``: the staircase
+    keeps a height the expert can build in 200 steps and the walk to it grows. None when no
+    height fits the width."""
+    w = int(rng.integers(widths[0], widths[1] + 1))
+    top = min(heights[1], w + 1)
+    if top < heights[0]:
+        return None
+    h = int(rng.integers(heights[0], top + 1))
+    left = int(rng.integers(0, min(h - 3, w - h + 1) + 1))
+    return build_layout(h, w, (0, w - 1), (h - 3, left), bool(rng.random() < 0.5))
+
+
 @cache
 def _canonical() -> tuple[CodeGrid, ...]:
     rng = np.random.default_rng(CANONICAL_SEED)
@@ -58,6 +73,7 @@ class ReachTheCorner(ReachForTheStar):
     name = "ReachTheCorner"
     dsl_values = None
     """Not a task of the original: the oracle DSL enumerates over the tokens in their order."""
+    MIN_GENERATED_SIDE = 6
     rules = (
         "The goal is the star in a top corner of the grid, on the far side from where the agent "
         "starts. Clicking an empty cell drops a block (drawn) that falls until it lands on "
@@ -88,3 +104,6 @@ class ReachTheCorner(ReachForTheStar):
     def _draw(self, rng: np.random.Generator) -> CodeGrid:
         # Up to H = 17: the staircase then takes 14 * 15 / 2 = 105 clicks, and the walk < 50.
         return draw_corner_layout(rng, (6, 17), 8, 8)
+
+    def _draw_sized(self, rng: np.random.Generator, sides: tuple[int, int]) -> CodeGrid | None:
+        return draw_wide_corner_layout(rng, (6, 17), sides)

@@ -152,15 +152,22 @@ def _put(grid: CodeGrid, keep: np.ndarray, rows: slice, cols: slice, code: int) 
     sub[(sub == EMPTY) & ~keep[rows, cols]] = code
 
 
-def _draw_layout(rng: np.random.Generator) -> CodeGrid | None:
+def _draw_layout(rng: np.random.Generator, sides: tuple[int, int] | None = None) -> CodeGrid | None:
     """One random layout the expert solves by construction, or None to redraw.
+
+    With ``sides`` the height (the longer side) is uniform in that range and the width in
+    5..max(24, 3/5 of the height), so the board grows in both directions.
 
     The faller's column (never a border column) is empty from the top down to a static
     surface, so the expert's landing search (which looks through fire) is right. Fire beside
     that column makes the expert stack blocks on the surface; the faller starts at or above the
     first row free of side fire, so the stack never reaches it.
     """
-    h, w = int(rng.integers(8, 41)), int(rng.integers(5, 25))
+    if sides is None:
+        h, w = int(rng.integers(8, 41)), int(rng.integers(5, 25))
+    else:
+        h = int(rng.integers(max(sides[0], 8), sides[1] + 1))
+        w = int(rng.integers(5, min(sides[1], max(24, 3 * h // 5)) + 1))
     grid = np.zeros((h, w), dtype=np.int8)
     thick = int(rng.integers(1, 4))
     under = int(rng.integers(1, 5)) if h >= 16 and rng.random() < 0.2 else 0
@@ -292,6 +299,12 @@ class StopTheFall(Game):
     def draw_codes(self, rng: np.random.Generator) -> CodeGrid | None:
         """A new layout (H 8..40, W 5..24), solvable by construction (and checked by a rollout)."""
         return _draw_layout(rng)
+
+    MIN_GENERATED_SIDE: ClassVar[int] = 8
+
+    def draw_sized_codes(self, rng: np.random.Generator, sides: tuple[int, int]) -> CodeGrid | None:
+        """The same recipe with the height in ``sides`` and the width scaled with it."""
+        return _draw_layout(rng, sides)
 
     def solves_codes(self, codes: CodeGrid, horizon: int = _HORIZON) -> bool:
         return _solves(codes, horizon)

@@ -105,9 +105,11 @@ def _canonical() -> tuple[CodeGrid, ...]:
     return tuple(out)
 
 
-def _draw(rng: np.random.Generator) -> CodeGrid:
-    """One new layout: height 3..41, two unequal piles of 1..height-1 tokens."""
-    height = int(rng.integers(_MIN_GEN_HEIGHT, _MAX_GEN_HEIGHT + 1))
+def _draw(
+    rng: np.random.Generator, heights: tuple[int, int] = (_MIN_GEN_HEIGHT, _MAX_GEN_HEIGHT)
+) -> CodeGrid:
+    """One new layout: height in ``heights`` (3..41), two unequal piles of 1..height-1 tokens."""
+    height = int(rng.integers(heights[0], heights[1] + 1))
     left, right = (int(x) for x in rng.choice(np.arange(1, height), size=2, replace=False))
     return _layout(height, height - left, height - right)
 
@@ -180,3 +182,9 @@ class TwoPileNim(Game):
     def draw_codes(self, rng: np.random.Generator) -> CodeGrid | None:
         """Heights up to 41 (piles up to 40), piles unequal so the expert wins."""
         return _draw(rng)
+
+    MIN_GENERATED_SIDE: ClassVar[int] = _MIN_GEN_HEIGHT
+
+    def draw_sized_codes(self, rng: np.random.Generator, sides: tuple[int, int]) -> CodeGrid | None:
+        """The height (the longer side: the board is 2 wide) uniform in ``sides``."""
+        return _draw(rng, (max(sides[0], _MIN_GEN_HEIGHT), sides[1]))

@@ -1,0 +1,75 @@
+"""``twolip generate`` and ``evaluate --scale``: instances at a chosen size, clear errors."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from twolip.cli import main
+from twolip.games import get_game, load_instances
+
+
+def test_generate_writes_scaled_instances(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "big.json"
+    argv = ["generate", "StopTheFall", "6", "--seed", "3", "--scale", "1,2", "-o", str(out)]
+    assert main(argv) == 0
+    assert "wrote 6 StopTheFall instances" in capsys.readouterr().out
+    game = get_game("StopTheFall")
+    inst = load_instances(out)
+    lo, hi = game.side_range((1, 2))
+    assert inst.task == "StopTheFall" and inst.ids == list(range(6))
+    assert all(lo <= max(c.shape) <= hi for c in inst.codes)
+    expected = game.generate_codes(6, np.random.default_rng(3), (1, 2))
+    assert all((a == b).all() for a, b in zip(inst.codes, expected, strict=True))
+    assert main(argv) == 2, "an existing file is kept without --force"
+    assert main([*argv, "--force"]) == 0
+
+
+def test_generate_default_sizes_match_the_library(tmp_path: Path) -> None:
+    out = tmp_path / "usual.json"
+    assert main(["generate", "Chase", "4", "--seed", "5", "-o", str(out), "--quiet"]) == 0
+    grids = get_game("Chase").generate(4, seed=5)
+    assert all((a == b).all() for a, b in zip(load_instances(out).grids, grids, strict=True))
+
+
+def test_evaluate_on_scaled_generated_instances(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    model = tmp_path / "nim.json"
+    learn = ["learn", "TwoPileNim", "--demos", "0,1", "--programs", "50", "--out", str(model)]
+    assert main([*learn, "--quiet"]) == 0
+    capsys.readouterr()
+    argv = ["evaluate", str(model), "--generated", "4", "--scale", "1,2", "--json"]
+    assert main(argv) == 0
+    report = json.loads(capsys.readouterr().out)
+    assert report["total"] == 4 and "longer side 19..38" in report["split"]
+    assert main(["evaluate", str(model), "--scale", "1,2"]) == 2
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["generate", "Chase", "3", "--scale", "2,1", "-o", "x.json"], "0 < LO <= HI"),
+        (["generate", "Chase", "3", "--scale", "big", "-o", "x.json"], "two numbers"),
+        (["generate", "StopTheFall", "3", "--scale", "1,3", "-o", "x.json"], "hi <= 2.13"),
+        (["generate", "Chase", "0", "-o", "x.json"], "positive integer"),
+    ],
+)
+def test_bad_generate_arguments_exit_2(tmp_path: Path, argv: list[str], message: str) -> None:
+    proc = subprocess.run(
+        [sys.executable, "-m", "twolip.cli", *argv],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=tmp_path,
+    )
+    assert proc.returncode == 2, proc.stderr
+    assert "Traceback" not in proc.stderr and message in proc.stderr
+    assert not (tmp_path / "x.json").exists()
