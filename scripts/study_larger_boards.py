@@ -1,0 +1,172 @@
+"""Generalization to larger boards (issue 13, item 6): learn, then roll out on bigger instances.
+
+Each case learns one policy per method (oracle-dsl, twolip-guided; learner seed 0, the library's
+default settings) from canonical demonstrations, and rolls it out on N instances generated with
+``scale=(1, 2)`` (every board's longer side 1 to 2 times the largest canonical side; fixed gen
+seed), on the canonical test instances 10-19 and on as many instances of the generator's usual
+sizes (same seed) for reference, and on the larger instances again acting by the MAP rule alone. Cases: the issue's (CheckmateTactic, StopTheFall, ReachForTheStar
+and TwoPileNim from demonstrations 0-4, Chase from 0-9) and every task from demonstrations 0-9.
+Oracle programs as in the LPP anchor: 31 for TwoPileNim, 1000 for Chase, 2000 otherwise.
+
+Run:  nice -n 10 python scripts/study_larger_boards.py [--jobs 2] [--generated 30]
+Writes results/larger/larger_boards.csv and prints a table. ``--arm JSON`` measures other
+settings (PolicyLearner and LearnSettings fields, e.g. ``'{"balance": "plain"}'``; at 5 or fewer
+demonstrations the few-shot values still apply unless it sets ``few_shot_max_demos``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import sys
+import time
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from twolip.evaluation import evaluate
+from twolip.games import PAPER_TASKS, get_game
+from twolip.learner import PolicyLearner
+from twolip.pipeline import LearnSettings, ProposerName, learn_policy
+from twolip.splits import canonical_split
+
+PROGRAMS = {"TwoPileNim": 31, "Chase": 1000}
+"""The LPP anchor's program budgets (``../shared/anchors/lpp_fewshot.md``); 2000 otherwise."""
+ISSUE_DEMOS = {"Chase": tuple(range(10))}
+"""The issue's cases: demonstrations 0-4, except Chase from 0-9."""
+METHODS: dict[str, ProposerName] = {"oracle-dsl": "dsl", "twolip-guided": "guided"}
+LEARNER_FIELDS = {f.name for f in fields(PolicyLearner) if f.init} - {"seed"}
+SETTINGS_FIELDS = {f.name for f in fields(LearnSettings) if f.init} - {"learner", "proposer"}
+COLUMNS = [
+    "arm",
+    "task",
+    "demos",
+    "method",
+    "programs",
+    "sides",
+    "larger",
+    "larger_map",
+    "larger_total",
+    "larger_abstain",
+    "usual",
+    "canonical",
+    "canonical_total",
+    "map_literals",
+    "learn_seconds",
+]
+
+
+def run_case(job: dict[str, Any]) -> dict[str, Any]:
+    """Learn one (task, demonstrations, method) policy and roll it out on the three sets."""
+    task, demos, method = job["task"], job["demos"], job["method"]
+    game = get_game(task)
+    scale = (job["lo"], job["hi"])
+    larger = game.generate_codes(job["generated"], np.random.default_rng(job["gen_seed"]), scale)
+    programs = PROGRAMS.get(task, 2000)
+    arm = job["arm"]
+    learner = PolicyLearner(seed=0, **{k: v for k, v in arm.items() if k in LEARNER_FIELDS})
+    given = {k: v for k, v in arm.items() if k in SETTINGS_FIELDS}
+    given.setdefault("programs", programs)
+    settings = LearnSettings(proposer=METHODS[method], workers=1, learner=learner, **given)
+    t0 = time.perf_counter()
+    policy = learn_policy(task, list(demos), settings).policy
+    seconds = time.perf_counter() - t0
+    ids = list(range(len(larger)))
+    big = evaluate(game, policy.act, larger, ids, split="larger", abstains=policy.abstains)
+    big_map = evaluate(game, policy.with_map().act, larger, ids, split="larger-map")
+    test = canonical_split(game, "test")
+    canon = evaluate(game, policy.act, test.codes, test.ids, split="test")
+    usual = game.generate_codes(job["generated"], np.random.default_rng(job["gen_seed"]))
+    same = evaluate(game, policy.act, usual, ids, split="generated")
+    if job.get("models"):
+        Path(job["models"]).mkdir(parents=True, exist_ok=True)
+        policy.save(Path(job["models"]) / f"{task}-{method}-{len(demos)}.json")
+    lo, hi = game.side_range(scale)
+    row = {
+        "arm": job["arm_name"],
+        "task": task,
+        "demos": f"{demos[0]}-{demos[-1]}",
+        "method": method,
+        "programs": given["programs"] if method == "oracle-dsl" else "",
+        "sides": f"{lo}-{hi}",
+        "larger": big.success,
+        "larger_map": big_map.success,
+        "larger_total": big.total,
+        "larger_abstain": round(big.abstain_rate, 4),
+        "usual": same.success,
+        "canonical": canon.success,
+        "canonical_total": canon.total,
+        "map_literals": policy.particles[0].num_literals,
+        "learn_seconds": round(seconds, 1),
+    }
+    policy.close()
+    return row
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--tasks", nargs="+", default=list(PAPER_TASKS))
+    ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
+    ap.add_argument("--generated", type=int, default=30, help="larger instances per task")
+    ap.add_argument("--gen-seed", type=int, default=2026)
+    ap.add_argument("--lo", type=float, default=1.0, help="scale: smallest longer side")
+    ap.add_argument("--hi", type=float, default=2.0, help="scale: largest longer side")
+    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--out", default="results/larger/larger_boards.csv")
+    ap.add_argument("--models", help="also save every learned policy in this folder")
+    ap.add_argument("--arm", default="{}", help="settings as JSON (default: the library's)")
+    ap.add_argument("--arm-name", default="default", help="the arm's name in the CSV")
+    ap.add_argument(
+        "--cases", choices=["all", "issue", "ten"], default="all", help="which demonstrations"
+    )
+    args = ap.parse_args()
+    arm = {k: tuple(v) if isinstance(v, list) else v for k, v in json.loads(args.arm).items()}
+    unknown = set(arm) - LEARNER_FIELDS - SETTINGS_FIELDS
+    if unknown:
+        raise SystemExit(f"unknown setting(s) in --arm: {sorted(unknown)}")
+    jobs = []
+    for task in args.tasks:
+        cases = [ISSUE_DEMOS.get(task, tuple(range(5))), tuple(range(10))]
+        cases = cases[:1] if args.cases == "issue" else cases[1:] if args.cases == "ten" else cases
+        for demos in dict.fromkeys(cases):
+            for method in args.methods:
+                jobs.append(
+                    {
+                        "task": task,
+                        "demos": demos,
+                        "method": method,
+                        "generated": args.generated,
+                        "gen_seed": args.gen_seed,
+                        "lo": args.lo,
+                        "hi": args.hi,
+                        "models": args.models,
+                        "arm": arm,
+                        "arm_name": args.arm_name,
+                    }
+                )
+    with ProcessPoolExecutor(max_workers=args.jobs) as pool:
+        rows = list(pool.map(run_case, jobs))
+    out = Path(args.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with out.open("w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=COLUMNS)
+        writer.writeheader()
+        writer.writerows(rows)
+    head = f"{'task':<16} {'demos':<5} {'method':<14} {'sides':<6} larger  (MAP)  usual  canonical  lits"
+    print(f"arm {args.arm_name}: {json.dumps(json.loads(args.arm))}", file=sys.stdout)
+    print(head, file=sys.stdout)
+    for r in rows:
+        print(
+            f"{r['task']:<16} {r['demos']:<5} {r['method']:<14} {r['sides']:<6} "
+            f"{r['larger']:>2}/{r['larger_total']:<3} ({r['larger_map']:>2})  {r['usual']:>2}/{r['larger_total']:<3} "
+            f"{r['canonical']:>2}/{r['canonical_total']:<6}  {r['map_literals']}"
+        )
+    print(f"wrote {out}")
+
+
+if __name__ == "__main__":
+    main()
