@@ -25,22 +25,21 @@ from twolip.learner import PolicyLearner
 from twolip.policy.dnf import RuleSet
 
 
-def demonstration_folds(data: ContrastiveDataset, folds: int) -> list[npt.NDArray[np.int64]]:
-    """Demonstration indices split round-robin into ``min(folds, demonstrations)`` folds."""
+def _round_robin(units: npt.NDArray[np.int64], folds: int) -> list[npt.NDArray[np.int64]]:
     if folds < 2:
         raise InvalidSettingsError(f"cross-validation needs at least 2 folds, got {folds}")
-    demos = np.unique(data.state_demo)
-    k = min(folds, len(demos))
-    return [demos[i::k] for i in range(k)]
+    k = min(folds, len(units))
+    return [units[i::k] for i in range(k)]
+
+
+def demonstration_folds(data: ContrastiveDataset, folds: int) -> list[npt.NDArray[np.int64]]:
+    """Demonstration indices split round-robin into ``min(folds, demonstrations)`` folds."""
+    return _round_robin(np.unique(data.state_demo), folds)
 
 
 def state_folds(data: ContrastiveDataset, folds: int) -> list[npt.NDArray[np.int64]]:
     """State indices split round-robin into ``min(folds, states)`` folds."""
-    if folds < 2:
-        raise InvalidSettingsError(f"cross-validation needs at least 2 folds, got {folds}")
-    states = np.arange(len(data.states), dtype=np.int64)
-    k = min(folds, len(states))
-    return [states[i::k] for i in range(k)]
+    return _round_robin(np.arange(len(data.states), dtype=np.int64), folds)
 
 
 def can_hold_out(data: ContrastiveDataset, *, by_states: bool = False) -> bool:

@@ -134,15 +134,13 @@ class Game(ABC):
         """One random layout of the task's generator, or None when the draw does not fit."""
 
     def draw_sized_codes(self, rng: np.random.Generator, sides: tuple[int, int]) -> CodeGrid | None:
-        """One random layout whose longer side lies in ``sides`` (inclusive), or None to redraw.
+        """One random layout meant to have its longer side in ``sides`` (inclusive), or None.
 
-        The default rejects :meth:`draw_codes` layouts outside the range, which only works where
-        the task's own generator reaches those sizes often; games override it to draw there.
+        :meth:`generate_codes` rejects any layout outside the range, so the default simply draws
+        :meth:`draw_codes` layouts, which only works where the task's own generator reaches
+        those sizes often; games override it to draw there.
         """
-        codes = self.draw_codes(rng)
-        if codes is None or not sides[0] <= max(codes.shape) <= sides[1]:
-            return None
-        return codes
+        return self.draw_codes(rng)
 
     @property
     def canonical_max_side(self) -> int:

@@ -7,8 +7,8 @@ posterior learned on their library generalizes. Which one suits a task is not kn
 library is scored by :func:`~twolip.validation.held_out_accuracy` (k-fold over the
 demonstrations) and the best one is kept; ties go to the earlier strategy, so once one scores a
 perfect 1.0 the later ones are not run. With a single demonstration, ``by_states`` holds out
-its states instead; without it nothing can be held out and only the first strategy runs. A single proposer (the LLM's) gets the same check over its
-rounds instead (:func:`check_rounds`).
+its states instead; without it nothing can be held out and only the first strategy runs. A
+single proposer (the LLM's) gets the same check over its rounds instead (:func:`check_rounds`).
 """
 
 from __future__ import annotations
