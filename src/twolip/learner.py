@@ -22,6 +22,7 @@ from twolip.errors import NoFeaturesError
 from twolip.features.collisions import bucket_ids
 from twolip.features.featurize import Featurized
 from twolip.games import Game
+from twolip.policy.compress import compress
 from twolip.policy.dnf import DNF
 from twolip.policy.learned import LearnedPolicy
 from twolip.policy.posterior import (
@@ -87,12 +88,15 @@ FEW_SHOT: dict[str, Any] = {
     "cut_depth": 0,
     "balance": "plain",
     "backoff": 1e-6,
+    "compress": 0,
 }
 """Level-2 settings for few (2-5) demonstrations, chosen on generated instances by
 ``scripts/study_fewshot.py`` (never on the canonical test split): the per-state policy
 likelihood with a near-hard eps, no structural prior beyond a tenth of the features' own,
 whole trees fit on plain weights, each particle's weight spread over the cells it allows, and a
-backup posterior of balanced, cut trees where the main one admits nothing. With 10 demonstrations the
+backup posterior of balanced, cut trees where the main one admits nothing, and no clause
+re-induction (``compress``: it halves the MAP rules, 29 -> 15 literals, and lifts the oracle
+698 -> 712 of 1500, but costs the guided proposer 826 -> 816). With 10 demonstrations the
 class defaults do better, so :class:`twolip.pipeline.LearnSettings` applies these only up to
 ``few_shot_max_demos``."""
 
@@ -143,6 +147,15 @@ class PolicyLearner:
     where the main posterior admits no cell; see :func:`with_backoff`."""
     simplify: int = 0
     """Greedily shorten the best ``simplify`` particles (0: off); see :mod:`twolip.policy.simplify`."""
+    compress: int = 1
+    """Re-induce the clauses of the best ``compress`` particles (0: off), adding the shorter
+    rules that fit at least as well as candidates; see :mod:`twolip.policy.compress`. Chosen
+    on generated instances by ``scripts/study_fewshot.py`` (``results/study/``): with 10
+    demonstrations 1 beats 0 (oracle 79 vs 71, guided 97 vs 96 of 100) with MAP rules of 6-48
+    literals instead of 7-158; the few-shot settings keep it off."""
+    compress_tolerance: float = 0.0
+    """Re-induction takes the best-prior literal among those excluding at least this fraction
+    less than the best one."""
     cut_depth: int = 8
     """Each tree is also offered cut at depths 1..cut_depth (0: whole trees only)."""
     balance: str = "balanced"
@@ -170,6 +183,8 @@ class PolicyLearner:
             "max_depth": self.max_depth,
             "cut_depth": self.cut_depth,
             "simplify": self.simplify,
+            "compress": self.compress,
+            "compress_tolerance": self.compress_tolerance,
             "backoff": self.backoff,
             "balance": self.balance,
             "seed": self.seed,
@@ -251,6 +266,21 @@ class PolicyLearner:
             shorter = simplify(posterior.particles[: self.simplify], objective)
             extra = [r for r in dict.fromkeys(shorter) if r not in known]
             say(f"simplified: {len(extra)} shorter rules added")
+            if extra:
+                candidates = candidates + extra
+                posterior = run(candidates)
+        if self.compress > 0:
+            known = set(candidates)
+            shorter = compress(
+                posterior.particles[: self.compress],
+                Xa,
+                ya,
+                wa,
+                log_priors,
+                tolerance=self.compress_tolerance,
+            )
+            extra = [r for r in dict.fromkeys(shorter) if r not in known]
+            say(f"compressed: {len(extra)} shorter rules added")
             if extra:
                 candidates = candidates + extra
                 posterior = run(candidates)

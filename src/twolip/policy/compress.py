@@ -1,0 +1,215 @@
+"""Shorter rules that fit the demonstrations at least as well: clauses re-induced one by one.
+
+A decision tree's clauses share their upper splits, chosen for all the positives at once, so a
+clause for one expert move ("press the up arrow") inherits tests that only sort the whole board
+("a non-wall cell of the bottom row or left column, not the other arrows"). Those tests hold on
+the training layouts and fail on others. Re-inducing each clause on its own (a separate-and-
+conquer rule learner seeded by the tree) names what the clause is about:
+
+* **rewrite**: keep the positives the clause covers and exclude every negative it excludes,
+  greedily adding the literal (true on all those positives) that excludes the most remaining
+  negative weight, ties going to the better feature prior;
+* **drop**: remove a clause whose positives other clauses already cover;
+* **merge**: replace two clauses by one that covers both's positives and only negatives either
+  covered.
+
+Every move keeps each covered positive covered and admits no negative the rule did not, so the
+A.2 likelihood and the per-state likelihood (``beta <= 1``) never fall, and a move is taken
+only when the rule gets shorter. The results are candidates: the posterior scores them with the
+trees' rules, and the better wins.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+
+from twolip.policy.dnf import DNF, Clause, Literal
+
+BoolArray = npt.NDArray[np.bool_]
+FloatArray = npt.NDArray[np.float64]
+
+
+@dataclass
+class _Rows:
+    """The examples, with the sums every re-induction starts from."""
+
+    X: BoolArray
+    y: BoolArray
+    w: FloatArray
+    rank: npt.NDArray[np.int64]  # each feature's place in prior order (0: best prior)
+    neg_w: FloatArray  # weight of the negatives on which each feature holds
+    neg_n: FloatArray  # and their number
+
+    @classmethod
+    def of(cls, X: np.ndarray, y: np.ndarray, w: np.ndarray, log_priors: np.ndarray) -> _Rows:
+        X = np.asarray(X, dtype=np.bool_)
+        y = np.asarray(y, dtype=np.bool_)
+        w = np.asarray(w, dtype=np.float64)
+        lp = np.asarray(log_priors, dtype=np.float64)
+        if X.ndim != 2 or y.shape != (X.shape[0],) or w.shape != y.shape:
+            raise ValueError(f"X must be (n, m) with y and w of shape (n,), got {X.shape}")
+        if lp.shape != (X.shape[1],):
+            raise ValueError(f"one log-prior per feature expected ({X.shape[1]}), got {lp.shape}")
+        rank = np.empty(len(lp), dtype=np.int64)
+        rank[np.argsort(-lp, kind="stable")] = np.arange(len(lp))
+        Xneg = X[~y]
+        return cls(X, y, w, rank, w[~y] @ Xneg, Xneg.sum(axis=0).astype(np.float64))
+
+    def clause_mask(self, clause: Clause) -> BoolArray:
+        mask = np.ones(len(self.y), dtype=np.bool_)
+        for j, p in clause:
+            mask &= self.X[:, j] if p else ~self.X[:, j]
+        return mask
+
+
+def induce_clause(
+    rows: _Rows,
+    positives: BoolArray,
+    allowed: BoolArray,
+    max_len: int,
+    tolerance: float = 0.0,
+) -> Clause | None:
+    """A short conjunction true on every row of ``positives`` and false on every negative outside
+    ``allowed``, or None when the greedy search needs more than ``max_len`` literals (or no
+    literal true on all the positives separates what is left).
+
+    Each step adds the literal that excludes the most remaining negative weight; among the
+    literals within ``tolerance`` (relative) of the best, the best prior wins, then the one
+    that excludes more rows.
+    """
+    X = rows.X
+    if positives.any():
+        XP = X[positives]
+        always, never = XP.all(axis=0), ~XP.any(axis=0)
+    else:
+        always = never = np.ones(X.shape[1], dtype=np.bool_)
+    cand_j = np.concatenate([np.flatnonzero(always), np.flatnonzero(never)])
+    cand_p = np.concatenate([np.ones(always.sum(), bool), np.zeros(never.sum(), bool)])
+    left = ~rows.y & ~allowed  # negatives the clause must still exclude
+    if not left.any():
+        return ()
+    lits: list[Literal] = []
+    while True:
+        if len(cand_j) == 0 or len(lits) >= max_len:
+            return None
+        idx = np.flatnonzero(left)
+        total_w, total_n = float(rows.w[idx].sum()), float(len(idx))
+        if not lits:  # all negatives but the allowed ones: from the totals
+            inside = np.flatnonzero(allowed & ~rows.y)
+            sub = X[np.ix_(inside, cand_j)]
+            true_w = rows.neg_w[cand_j] - rows.w[inside] @ sub
+            true_n = rows.neg_n[cand_j] - sub.sum(axis=0)
+        else:
+            sub = X[np.ix_(idx, cand_j)]
+            true_w = rows.w[idx] @ sub
+            true_n = sub.sum(axis=0).astype(np.float64)
+        kept_w = np.where(cand_p, true_w, total_w - true_w)
+        gain_n = total_n - np.where(cand_p, true_n, total_n - true_n)
+        if gain_n.max() < 0.5:
+            return None
+        score = total_w - kept_w
+        top = float(score[gain_n > 0].max())
+        near = (score >= top - tolerance * abs(top) - 1e-12 * (1.0 + abs(top))) & (gain_n > 0)
+        pick = np.flatnonzero(near)
+        best = int(pick[np.lexsort((-gain_n[pick], rows.rank[cand_j[pick]]))[0]])
+        j, p = int(cand_j[best]), bool(cand_p[best])
+        lits.append((j, p))
+        left &= X[:, j] if p else ~X[:, j]
+        if not left.any():
+            return tuple(sorted(lits))
+        keep = np.ones(len(cand_j), dtype=np.bool_)
+        keep[best] = False
+        cand_j, cand_p = cand_j[keep], cand_p[keep]
+
+
+def _drop_covered(rows: _Rows, clauses: list[Clause], masks: list[BoolArray]) -> None:
+    """Remove, smallest first, each clause whose covered positives the others cover."""
+    order = sorted(range(len(clauses)), key=lambda k: int((masks[k] & rows.y).sum()))
+    alive = set(range(len(clauses)))
+    for k in order:
+        others = [masks[i] for i in alive if i != k]
+        covered = np.logical_or.reduce(others) if others else np.zeros_like(rows.y)
+        if not (masks[k] & rows.y & ~covered).any():
+            alive.discard(k)
+    keep = sorted(alive)
+    clauses[:] = [clauses[k] for k in keep]
+    masks[:] = [masks[k] for k in keep]
+
+
+def _shorter(new: Clause, old: Clause, rank: npt.NDArray[np.int64]) -> bool:
+    return (len(new), sorted(int(rank[j]) for j, _ in new)) < (
+        len(old),
+        sorted(int(rank[j]) for j, _ in old),
+    )
+
+
+def compress_rule(
+    rule: DNF,
+    rows: _Rows,
+    *,
+    merge: bool = True,
+    tolerance: float = 0.0,
+    max_pairs: int = 400,
+    cache: dict[tuple[Clause, ...], Clause | None] | None = None,
+) -> DNF:
+    """``rule`` after rewriting, dropping and (with ``merge``) merging its clauses. ``cache``
+    keeps each re-induction by the clauses it came from (the same for every rule on these
+    rows), so the near-copies among a posterior's particles cost little. Merges try at most
+    ``max_pairs`` pairs per round."""
+    tried = {} if cache is None else cache
+    clauses = list(rule.clauses)
+    masks = [rows.clause_mask(c) for c in clauses]
+    for k, old in enumerate(clauses):
+        pos = masks[k] & rows.y
+        if not pos.any():
+            continue  # dropped below
+        if (old,) not in tried:
+            tried[(old,)] = induce_clause(rows, pos, masks[k] & ~rows.y, len(old), tolerance)
+        new = tried[(old,)]
+        if new is not None and _shorter(new, old, rows.rank):
+            clauses[k], masks[k] = new, rows.clause_mask(new)
+    _drop_covered(rows, clauses, masks)
+    while merge and len(clauses) > 1:
+        best: tuple[int, int, int, Clause] | None = None
+        pairs = [(a, b) for a in range(len(clauses)) for b in range(a + 1, len(clauses))]
+        for a, b in pairs[:max_pairs]:
+            budget = len(clauses[a]) + len(clauses[b]) - 1
+            key = (clauses[a], clauses[b])
+            if key not in tried:
+                both = masks[a] | masks[b]
+                tried[key] = induce_clause(rows, both & rows.y, both & ~rows.y, budget, tolerance)
+            new = tried[key]
+            if new is not None:
+                saved = budget + 1 - len(new)
+                if best is None or saved > best[0]:
+                    best = (saved, a, b, new)
+        if best is None:
+            break
+        _, a, b, new = best
+        clauses = [c for k, c in enumerate(clauses) if k not in (a, b)] + [new]
+        masks = [m for k, m in enumerate(masks) if k not in (a, b)] + [rows.clause_mask(new)]
+        _drop_covered(rows, clauses, masks)
+    return DNF(tuple(clauses))
+
+
+def compress(
+    rules: Sequence[DNF],
+    X: np.ndarray,
+    y: np.ndarray,
+    w: np.ndarray,
+    log_priors: np.ndarray,
+    *,
+    merge: bool = True,
+    tolerance: float = 0.0,
+) -> list[DNF]:
+    """Each of ``rules`` compressed on the examples ``(X, y, w)`` (see the module docstring);
+    ``log_priors`` (one per column of ``X``) break ties between equally good literals."""
+    rows = _Rows.of(X, y, w, log_priors)
+    cache: dict[tuple[Clause, ...], Clause | None] = {}
+    return [
+        compress_rule(rule, rows, merge=merge, tolerance=tolerance, cache=cache) for rule in rules
+    ]

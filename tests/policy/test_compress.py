@@ -1,0 +1,126 @@
+"""Clause re-induction: shorter rules that keep every covered positive and admit no new negative."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from twolip.learner import PolicyLearner
+from twolip.policy.compress import _Rows, compress, induce_clause
+from twolip.policy.dnf import DNF
+from twolip.policy.posterior import log_likelihood, state_log_likelihood
+from twolip.policy.trees import propose_particles
+
+
+def _random_problem(seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    X = rng.random((300, 12)) < 0.4
+    y = (X[:, 0] & ~X[:, 1]) | (X[:, 2] & X[:, 3] & X[:, 4])
+    y ^= rng.random(len(y)) < 0.05  # label noise: trees isolate it with long clauses
+    return X, y, rng.uniform(0.5, 2.0, len(y))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_compressed_rules_keep_positives_admit_no_new_negative_and_are_not_longer(
+    seed: int,
+) -> None:
+    X, y, w = _random_problem(seed)
+    lp = -np.arange(12, dtype=np.float64)
+    rules = propose_particles(X, y, w, list(range(12)), cut_depth=0, balance="plain")
+    out = compress(rules, X, y, w, lp)
+    assert len(out) == len(rules)
+    shorter = 0
+    for old, new in zip(rules, out, strict=True):
+        before, after = old.evaluate(X), new.evaluate(X)
+        assert not (before & y & ~after).any(), "a covered positive was lost"
+        assert not (after & ~y & ~before).any(), "a new negative was admitted"
+        assert new.num_literals <= old.num_literals
+        shorter += new.num_literals < old.num_literals
+        # Hence neither likelihood falls (the state one with beta = 1).
+        ll = log_likelihood([old, new], X, y, w, 1e-4, 1e-2)
+        assert ll[1] >= ll[0] - 1e-9
+        groups = np.arange(len(y)) // 10
+        sl = state_log_likelihood([old, new], X, y, w, groups, 1e-6, 1.0)
+        assert sl[1] >= sl[0] - 1e-9
+    assert shorter > 0, "no unpruned tree rule got shorter on noisy data"
+
+
+def test_induce_clause_by_brute_force_on_small_problems() -> None:
+    """The clause holds on every required positive and excludes every disallowed negative; when
+    it fails, no conjunction of the allowed literals (true on the positives) could succeed."""
+    rng = np.random.default_rng(7)
+    for _ in range(40):
+        X = rng.random((25, 5)) < 0.5
+        y = rng.random(25) < 0.3
+        rows = _Rows.of(X, y, np.ones(25), np.zeros(5))
+        pos = y & (rng.random(25) < 0.6)
+        allowed = ~y & (rng.random(25) < 0.2)
+        clause = induce_clause(rows, pos, allowed, max_len=5)
+        if clause is None:
+            # The most specific conjunction true on all positives must still admit a negative.
+            XP = X[pos]
+            lits = [(j, True) for j in range(5) if XP.all(axis=0)[j]] + [
+                (j, False) for j in range(5) if not XP.any(axis=0)[j]
+            ]
+            full = rows.clause_mask(tuple(lits))
+            assert (full & ~y & ~allowed).any()
+            continue
+        mask = rows.clause_mask(clause)
+        assert mask[pos].all()
+        assert not (mask & ~y & ~allowed).any()
+
+
+def test_equally_good_literals_go_to_the_better_prior() -> None:
+    """Feature 1 is the clicked token, feature 0 a position that coincides with it on the
+    demonstrations: the re-induced clause names the token, which has the better prior."""
+    X = np.array([[1, 1, 0], [1, 1, 1], [0, 0, 1], [0, 0, 0], [0, 0, 1]], dtype=bool)
+    y = np.array([True, True, False, False, False])
+    lp = np.array([-5.0, -1.0, -1.0])
+    tree_rule = DNF((((0, True), (2, False)), ((0, True), (2, True))))
+    (got,) = compress([tree_rule], X, y, np.ones(5), lp)
+    assert got == DNF((((1, True),),))
+    (worse,) = compress([tree_rule], X, y, np.ones(5), np.array([-1.0, -5.0, -1.0]))
+    assert worse == DNF((((0, True),),))
+
+
+def test_merge_joins_clauses_into_one_that_admits_only_what_they_admitted() -> None:
+    """Each clause admits one negative the other does not; alone each needs two literals, and
+    together one literal covers both positives and only those two negatives."""
+    X = np.array([[1, 1, 0, 1], [1, 0, 1, 1], [1, 1, 1, 0], [1, 0, 0, 0], [0, 1, 1, 1]], dtype=bool)
+    y = np.array([True, True, False, False, False])
+    a, b = ((0, True), (1, True)), ((0, True), (2, True))
+    rule = DNF((a, b))  # admits rows 0-2
+    lp = np.array([-1.0, -1.0, -1.0, -2.0])
+    assert compress([rule], X, y, np.ones(5), lp, merge=False)[0].num_literals == 4
+    (got,) = compress([rule], X, y, np.ones(5), lp)
+    assert got.num_clauses == 1 and got.num_literals < 4
+    after = got.evaluate(X)
+    assert after[:2].all() and not (after & ~y & ~rule.evaluate(X)).any()
+
+
+def test_clauses_covering_no_positive_or_covered_positives_are_dropped() -> None:
+    X = np.array([[1, 0], [0, 1], [1, 1], [0, 0]], dtype=bool)
+    y = np.array([True, False, True, False])
+    rule = DNF((((0, True),), ((0, True), (1, True)), ((1, True), (0, False))))
+    (got,) = compress([rule], X, y, np.ones(4), np.zeros(2))
+    assert got == DNF((((0, True),),))
+
+
+def test_compress_checks_its_inputs() -> None:
+    X = np.zeros((3, 2), dtype=bool)
+    with pytest.raises(ValueError, match="one log-prior per feature"):
+        compress([DNF(((),))], X, np.zeros(3, bool), np.ones(3), np.zeros(3))
+    with pytest.raises(ValueError, match="shape"):
+        compress([DNF(((),))], X, np.zeros(2, bool), np.ones(3), np.zeros(2))
+
+
+def test_learner_adds_compressed_rules_and_records_the_setting() -> None:
+    X, y, w = _random_problem(3)
+    lp = -np.linspace(1.0, 3.0, 12)
+    plain = PolicyLearner(cut_depth=0, balance="plain")
+    base, _ = plain.infer(X, y, w, lp)
+    learner = PolicyLearner(cut_depth=0, balance="plain", compress=5)
+    post, _ = learner.infer(X, y, w, lp)
+    assert post.log_posteriors[0] >= base.log_posteriors[0] - 1e-9
+    assert post.map_particle().num_literals <= base.map_particle().num_literals
+    assert learner.settings()["compress"] == 5
