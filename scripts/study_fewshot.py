@@ -44,6 +44,8 @@ def _tuples(value: Any) -> Any:
 def _split(arm: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
     learner = {k: _tuples(v) for k, v in arm.items() if k in LEARNER_FIELDS}
     settings = {k: _tuples(v) for k, v in arm.items() if k in SETTINGS_FIELDS}
+    if isinstance(settings.get("dataset"), dict):  # {"negatives": "sampled", ...}
+        settings["dataset"] = DatasetSettings(**settings["dataset"])
     unknown = set(arm) - LEARNER_FIELDS - SETTINGS_FIELDS
     if unknown:
         raise SystemExit(f"unknown setting(s) {sorted(unknown)}")
