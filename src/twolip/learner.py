@@ -153,6 +153,9 @@ class PolicyLearner:
     on generated instances by ``scripts/study_fewshot.py`` (``results/study/``): with 10
     demonstrations 1 beats 0 (oracle 79 vs 71, guided 97 vs 96 of 100) with MAP rules of 6-48
     literals instead of 7-158; the few-shot settings keep it off."""
+    compress_split: int = 0
+    """Re-induction may split a clause in two by one of its best-prior ``compress_split``
+    features (0: no splits)."""
     compress_tolerance: float = 0.0
     """Re-induction takes the best-prior literal among those excluding at least this fraction
     less than the best one."""
@@ -184,6 +187,7 @@ class PolicyLearner:
             "cut_depth": self.cut_depth,
             "simplify": self.simplify,
             "compress": self.compress,
+            "compress_split": self.compress_split,
             "compress_tolerance": self.compress_tolerance,
             "backoff": self.backoff,
             "balance": self.balance,
@@ -277,6 +281,9 @@ class PolicyLearner:
                 ya,
                 wa,
                 log_priors,
+                alpha=self.alpha,
+                feature_prior_weight=self.feature_prior_weight,
+                split=self.compress_split,
                 tolerance=self.compress_tolerance,
             )
             extra = [r for r in dict.fromkeys(shorter) if r not in known]

@@ -106,6 +106,23 @@ def test_clauses_covering_no_positive_or_covered_positives_are_dropped() -> None
     assert got == DNF((((0, True),),))
 
 
+def test_split_names_each_move_by_its_own_token() -> None:
+    """A tree clause presses two different cells through one position anchor (feature 2: "the
+    cell left of the right arrow", which is the left arrow in one layout and the up arrow in
+    another); splitting by the clicked token (features 0 and 1, better priors) gives a clause
+    per move: more literals, but a cheaper prior."""
+    # columns: click = left arrow, click = up arrow, the anchor, the rabbit is cornered
+    X = np.array([[1, 0, 1, 1], [0, 1, 1, 1], [1, 0, 1, 0], [0, 1, 1, 0], [0, 0, 0, 1]], dtype=bool)
+    y = np.array([True, True, False, False, False])
+    lp = np.array([-1.0, -1.0, -8.0, -1.0])
+    tree_rule = DNF((((2, True), (3, True)),))
+    (kept,) = compress([tree_rule], X, y, np.ones(5), lp)
+    assert kept == tree_rule  # without splits no clause is cheaper
+    (got,) = compress([tree_rule], X, y, np.ones(5), lp, split=2)
+    assert got == DNF((((0, True), (3, True)), ((1, True), (3, True))))
+    assert np.array_equal(got.evaluate(X), tree_rule.evaluate(X))
+
+
 def test_compress_checks_its_inputs() -> None:
     X = np.zeros((3, 2), dtype=bool)
     with pytest.raises(ValueError, match="one log-prior per feature"):
@@ -118,9 +135,12 @@ def test_learner_adds_compressed_rules_and_records_the_setting() -> None:
     X, y, w = _random_problem(3)
     lp = -np.linspace(1.0, 3.0, 12)
     plain = PolicyLearner(cut_depth=0, balance="plain")
-    base, _ = plain.infer(X, y, w, lp)
-    learner = PolicyLearner(cut_depth=0, balance="plain", compress=5)
-    post, _ = learner.infer(X, y, w, lp)
-    assert post.log_posteriors[0] >= base.log_posteriors[0] - 1e-9
-    assert post.map_particle().num_literals <= base.map_particle().num_literals
+    base, n_base = plain.infer(X, y, w, lp)
+    learner = PolicyLearner(cut_depth=0, balance="plain", compress=5, compress_split=3)
+    post, n = learner.infer(X, y, w, lp)
+    assert n > n_base  # shorter rules joined the candidates
+    # Each re-induced rule fits at least as well and has a higher prior than its source, so
+    # the best posterior cannot fall (the MAP may be another particle's re-induced form).
+    assert post.log_posteriors[0] > base.log_posteriors[0]
     assert learner.settings()["compress"] == 5
+    assert learner.settings()["compress_split"] == 3

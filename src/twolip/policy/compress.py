@@ -11,12 +11,18 @@ conquer rule learner seeded by the tree) names what the clause is about:
   negative weight, ties going to the better feature prior;
 * **drop**: remove a clause whose positives other clauses already cover;
 * **merge**: replace two clauses by one that covers both's positives and only negatives either
-  covered.
+  covered;
+* **split** (optional): re-induce a clause as two, one for its positives where a simple feature
+  holds and one for the rest, when a tree lumped two moves together by where they sit ("the
+  cell left of the right arrow" for both a left-arrow and an up-arrow press) and each move has
+  a simpler clause of its own ("click = left_arrow").
 
 Every move keeps each covered positive covered and admits no negative the rule did not, so the
 A.2 likelihood and the per-state likelihood (``beta <= 1``) never fall, and a move is taken
-only when the rule gets shorter. The results are candidates: the posterior scores them with the
-trees' rules, and the better wins.
+only when it raises the rule's log prior (``-alpha`` per literal and clause plus
+``feature_prior_weight`` times the literals' feature log priors, as in
+:func:`twolip.policy.posterior.log_prior`). The results are candidates: the posterior scores
+them with the trees' rules, and the better wins.
 """
 
 from __future__ import annotations
@@ -43,9 +49,19 @@ class _Rows:
     rank: npt.NDArray[np.int64]  # each feature's place in prior order (0: best prior)
     neg_w: FloatArray  # weight of the negatives on which each feature holds
     neg_n: FloatArray  # and their number
+    literal_cost: FloatArray  # alpha - feature_prior_weight * log prior, per feature
+    alpha: float
 
     @classmethod
-    def of(cls, X: np.ndarray, y: np.ndarray, w: np.ndarray, log_priors: np.ndarray) -> _Rows:
+    def of(
+        cls,
+        X: np.ndarray,
+        y: np.ndarray,
+        w: np.ndarray,
+        log_priors: np.ndarray,
+        alpha: float = 1.0,
+        feature_prior_weight: float = 1.0,
+    ) -> _Rows:
         X = np.asarray(X, dtype=np.bool_)
         y = np.asarray(y, dtype=np.bool_)
         w = np.asarray(w, dtype=np.float64)
@@ -57,7 +73,15 @@ class _Rows:
         rank = np.empty(len(lp), dtype=np.int64)
         rank[np.argsort(-lp, kind="stable")] = np.arange(len(lp))
         Xneg = X[~y]
-        return cls(X, y, w, rank, w[~y] @ Xneg, Xneg.sum(axis=0).astype(np.float64))
+        cost = alpha - feature_prior_weight * lp
+        return cls(
+            X, y, w, rank, w[~y] @ Xneg, Xneg.sum(axis=0).astype(np.float64), cost, float(alpha)
+        )
+
+    def cost(self, *clauses: Clause) -> tuple[float, int]:
+        """Minus the log prior of ``clauses`` (then their length, to break exact ties)."""
+        total = sum(self.alpha + sum(float(self.literal_cost[j]) for j, _ in c) for c in clauses)
+        return round(total, 9), sum(len(c) for c in clauses)
 
     def clause_mask(self, clause: Clause) -> BoolArray:
         mask = np.ones(len(self.y), dtype=np.bool_)
@@ -140,11 +164,40 @@ def _drop_covered(rows: _Rows, clauses: list[Clause], masks: list[BoolArray]) ->
     masks[:] = [masks[k] for k in keep]
 
 
-def _shorter(new: Clause, old: Clause, rank: npt.NDArray[np.int64]) -> bool:
-    return (len(new), sorted(int(rank[j]) for j, _ in new)) < (
-        len(old),
-        sorted(int(rank[j]) for j, _ in old),
-    )
+def _split_clauses(
+    rows: _Rows,
+    clauses: list[Clause],
+    masks: list[BoolArray],
+    split: int,
+    tolerance: float,
+    tried: dict[tuple[Clause, ...], Clause | None],
+) -> None:
+    """Replace each clause by the best two-clause split of its positives that lowers the cost."""
+    by_prior = np.argsort(rows.rank)
+    for k in range(len(clauses)):
+        old, pos = clauses[k], masks[k] & rows.y
+        allowed = masks[k] & ~rows.y
+        XP = rows.X[pos]
+        varies: BoolArray = np.asarray(XP.any(axis=0) & ~XP.all(axis=0))
+        best: tuple[tuple[float, int], Clause, Clause] | None = None
+        for j in [int(f) for f in by_prior if varies[f]][:split]:
+            part = pos & rows.X[:, j]
+            halves = []
+            for side in (part, pos & ~part):
+                key = (old, ((j, side is part),), ())  # three parts: no rewrite or merge key
+                if key not in tried:
+                    tried[key] = induce_clause(rows, side, allowed, len(old) + 1, tolerance)
+                halves.append(tried[key])
+            one, two = halves
+            if one is None or two is None:
+                continue
+            cost = rows.cost(one, two)
+            if cost < rows.cost(old) and (best is None or cost < best[0]):
+                best = (cost, one, two)
+        if best is not None:
+            clauses[k], masks[k] = best[1], rows.clause_mask(best[1])
+            clauses.append(best[2])
+            masks.append(rows.clause_mask(best[2]))
 
 
 def compress_rule(
@@ -152,6 +205,7 @@ def compress_rule(
     rows: _Rows,
     *,
     merge: bool = True,
+    split: int = 0,
     tolerance: float = 0.0,
     max_pairs: int = 400,
     cache: dict[tuple[Clause, ...], Clause | None] | None = None,
@@ -159,7 +213,8 @@ def compress_rule(
     """``rule`` after rewriting, dropping and (with ``merge``) merging its clauses. ``cache``
     keeps each re-induction by the clauses it came from (the same for every rule on these
     rows), so the near-copies among a posterior's particles cost little. Merges try at most
-    ``max_pairs`` pairs per round."""
+    ``max_pairs`` pairs per round; ``split`` is how many features, best prior first, each
+    clause may be split by (0: no splits)."""
     tried = {} if cache is None else cache
     clauses = list(rule.clauses)
     masks = [rows.clause_mask(c) for c in clauses]
@@ -170,11 +225,13 @@ def compress_rule(
         if (old,) not in tried:
             tried[(old,)] = induce_clause(rows, pos, masks[k] & ~rows.y, len(old), tolerance)
         new = tried[(old,)]
-        if new is not None and _shorter(new, old, rows.rank):
+        if new is not None and rows.cost(new) < rows.cost(old):
             clauses[k], masks[k] = new, rows.clause_mask(new)
     _drop_covered(rows, clauses, masks)
+    if split > 0:
+        _split_clauses(rows, clauses, masks, split, tolerance, tried)
     while merge and len(clauses) > 1:
-        best: tuple[int, int, int, Clause] | None = None
+        best: tuple[float, int, int, Clause] | None = None
         pairs = [(a, b) for a in range(len(clauses)) for b in range(a + 1, len(clauses))]
         for a, b in pairs[:max_pairs]:
             budget = len(clauses[a]) + len(clauses[b]) - 1
@@ -184,8 +241,9 @@ def compress_rule(
                 tried[key] = induce_clause(rows, both & rows.y, both & ~rows.y, budget, tolerance)
             new = tried[key]
             if new is not None:
-                saved = budget + 1 - len(new)
-                if best is None or saved > best[0]:
+                before, after = rows.cost(clauses[a], clauses[b]), rows.cost(new)
+                saved = before[0] - after[0]
+                if after < before and (best is None or saved > best[0]):
                     best = (saved, a, b, new)
         if best is None:
             break
@@ -203,13 +261,20 @@ def compress(
     w: np.ndarray,
     log_priors: np.ndarray,
     *,
+    alpha: float = 1.0,
+    feature_prior_weight: float = 1.0,
     merge: bool = True,
+    split: int = 0,
     tolerance: float = 0.0,
 ) -> list[DNF]:
-    """Each of ``rules`` compressed on the examples ``(X, y, w)`` (see the module docstring);
-    ``log_priors`` (one per column of ``X``) break ties between equally good literals."""
-    rows = _Rows.of(X, y, w, log_priors)
+    """Each of ``rules`` compressed on the examples ``(X, y, w)`` (see the module docstring).
+
+    ``log_priors`` (one per column of ``X``), ``alpha`` and ``feature_prior_weight`` make the
+    prior a move must raise; the priors also break ties between equally good literals.
+    """
+    rows = _Rows.of(X, y, w, log_priors, alpha, feature_prior_weight)
     cache: dict[tuple[Clause, ...], Clause | None] = {}
     return [
-        compress_rule(rule, rows, merge=merge, tolerance=tolerance, cache=cache) for rule in rules
+        compress_rule(rule, rows, merge=merge, split=split, tolerance=tolerance, cache=cache)
+        for rule in rules
     ]
