@@ -294,7 +294,7 @@ FLAGS = [
     "--queries", "--strategies", "--particles", "--workers", "--out", "--jobs", "--methods",
     "--tasks", "--seeds", "--generated", "--split", "--instances", "--horizon", "--top",
     "--llm-timeout", "--llm-retries", "--llm-total-timeout", "--max-requests", "--task",
-    "--retry-errors", "--offline", "--map", "--json", "--unit-timeout",
+    "--retry-errors", "--offline", "--map", "--json", "--unit-timeout", "--scale",
 ]  # fmt: skip
 VALUES = [
     "0", "1", "-1", "11", "0,0", "0,,1", "10**30", "99999999999", "nan", "inf", "", "x",

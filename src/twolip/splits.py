@@ -52,9 +52,15 @@ def generated_split(
     return Split("generated", label, list(range(n)), codes)
 
 
-def evaluation_splits(game: Game, generated: int, seed: int = GENERATED_SEED) -> list[Split]:
-    """Train, test and (when ``generated`` > 0) generated instances, in that order."""
+def evaluation_splits(
+    game: Game,
+    generated: int,
+    seed: int = GENERATED_SEED,
+    scale: tuple[float, float] | None = None,
+) -> list[Split]:
+    """Train, test and (when ``generated`` > 0) generated instances, in that order; ``scale``
+    sizes the generated ones as in :func:`generated_split`."""
     splits = [canonical_split(game, "train"), canonical_split(game, "test")]
     if generated > 0:
-        splits.append(generated_split(game, generated, seed))
+        splits.append(generated_split(game, generated, seed, scale))
     return splits

@@ -17,7 +17,6 @@ import pytest
 
 from twolip.cli import main
 from twolip.experiments.dask_executor import SchedulerError, open_executor
-from twolip.experiments.records import UNIT_FIELDS
 from twolip.experiments.sweep import ResultStore, grid_units, run_sweep
 from twolip.experiments.units import Unit
 
@@ -66,7 +65,7 @@ def _rows(path: Path) -> dict[str, tuple[str, float]]:
 
 
 def _by_key(records: list[dict[str, Any]]) -> dict[str, dict[str, Any]]:
-    return {Unit.from_json({k: r[k] for k in UNIT_FIELDS}).key: r for r in records}
+    return {Unit.of_record(r).key: r for r in records}
 
 
 ABLATE = [

@@ -68,6 +68,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--gen-seed", type=int, default=GENERATED_SEED, help="seed of the generated instances"
     )
+    p.add_argument(
+        "--scale",
+        type=scale,
+        metavar="LO,HI",
+        help="the generated held-out instances: " + SCALE_HELP + " (default: the generator's "
+        "own sizes)",
+    )
     p.add_argument("--out", type=out_path, help="output folder (default runs/<task>-<time>)")
     p.set_defaults(func=cmd_run)
 

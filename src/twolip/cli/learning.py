@@ -268,6 +268,12 @@ def cmd_run(args: argparse.Namespace) -> int:
     from twolip.experiments.main_job import default_out_dir, format_table, run_main_job
 
     say = Reporter(args.quiet)
+    if args.scale is not None:
+        from twolip.games import get_game
+
+        if args.generated <= 0:
+            raise UsageError("--scale applies to generated instances; add --generated N (N > 0)")
+        get_game(args.task).side_range(args.scale)  # a size the task cannot draw: stop now
     demo_ids = _demo_ids(args, 3)
     out_dir = args.out or default_out_dir(args.task)
     setup = _setup_learning(args, demo_ids, out_dir)
@@ -282,6 +288,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             out_dir=out_dir,
             generated=args.generated,
             gen_seed=args.gen_seed,
+            scale=args.scale,
             library=setup.library,
             proposer=setup.proposer,
             usage=(lambda: client.usage.to_json()) if client is not None else None,

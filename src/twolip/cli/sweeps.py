@@ -9,11 +9,13 @@ from collections.abc import Sequence
 from typing import Any
 
 from twolip.cli.common import (
+    SCALE_HELP,
     Reporter,
     add_llm_options,
     llm_options,
     out_path,
     positive,
+    scale,
     seconds,
 )
 from twolip.cli.lists import add_ids_option, add_list_option
@@ -50,6 +52,13 @@ def add_sweep_options(
     p.add_argument("--seeds", type=positive, default=10)
     p.add_argument(
         "--generated", type=int, default=20, help="generated held-out instances per unit"
+    )
+    p.add_argument(
+        "--scale",
+        type=scale,
+        metavar="LO,HI",
+        help="the generated held-out instances: " + SCALE_HELP + " (default: the generator's "
+        "own sizes; a unit with a scale is a unit of its own in --out)",
     )
     p.add_argument(
         "--jobs",
@@ -127,7 +136,13 @@ def cmd_curves(args: argparse.Namespace) -> int:
     llm = llm_options(args)
     methods = skip_unavailable(_skip_llm_methods(args.methods, llm, say))
     units = definitions.curve_units(
-        args.tasks, methods, args.demos, args.seeds, generated=args.generated, llm=llm
+        args.tasks,
+        methods,
+        args.demos,
+        args.seeds,
+        generated=args.generated,
+        llm=llm,
+        scale=args.scale,
     )
     t0 = time.perf_counter()
     records = definitions.records_of(units, _sweep(args, units, say))
@@ -149,6 +164,7 @@ def cmd_ablate(args: argparse.Namespace) -> int:
         generated=args.generated,
         repair_task=args.repair_task,
         max_rounds=args.max_rounds,
+        scale=args.scale,
     )
     records = definitions.records_of(units, _sweep(args, units, say))
     print(definitions.write_ablation(records, args.out))
@@ -167,7 +183,9 @@ def cmd_transfer(args: argparse.Namespace) -> int:
     from twolip.experiments import definitions
 
     say = Reporter(args.quiet)
-    units = definitions.transfer_units(args.num_demos, args.seeds, generated=args.generated)
+    units = definitions.transfer_units(
+        args.num_demos, args.seeds, generated=args.generated, scale=args.scale
+    )
     records = definitions.records_of(units, _sweep(args, units, say))
     print(definitions.write_transfer(records, args.out, args.num_demos))
     return 1 if args.unfinished else 0

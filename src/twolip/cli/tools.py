@@ -160,7 +160,7 @@ def cmd_unit(args: argparse.Namespace) -> int:
     except (UsageError, UnitError) as exc:
         raise UsageError(
             f"{exc}; expected a unit as a JSON object with task, method, num_demos and seed "
-            "(and optionally generated, gen_seed, horizon, options), e.g. "
+            "(and optionally generated, gen_seed, horizon, options, scale), e.g. "
             '\'{"task": "TwoPileNim", "method": "twolip-guided", "num_demos": 2, "seed": 0}\''
         ) from None
     record = safe_io.finite(run_unit(unit))  # strict JSON, as in results.sqlite

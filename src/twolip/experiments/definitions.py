@@ -13,7 +13,7 @@ from typing import Any
 
 from twolip.errors import TwolipError
 from twolip.experiments import outputs
-from twolip.experiments.sweep import check_demo_counts, check_methods, grid_units
+from twolip.experiments.sweep import check_demo_counts, check_methods, check_scale, grid_units
 from twolip.experiments.units import LLM_METHODS, Unit
 
 TRANSFER_SOURCE = "ReachForTheStar"
@@ -28,17 +28,20 @@ def curve_units(
     *,
     generated: int,
     llm: dict[str, Any],
+    scale: tuple[float, float] | None = None,
 ) -> list[Unit]:
-    """Success against the number of demonstrations; LLM methods carry the ``llm`` options.
-    Unknown methods and impossible demonstration counts are refused here, before any run."""
+    """Success against the number of demonstrations; LLM methods carry the ``llm`` options;
+    ``scale`` sizes the generated instances. Unknown methods, impossible demonstration counts
+    and scales a task cannot draw are refused here, before any run."""
     if methods:  # none is fine: e.g. LLM methods skipped for want of an LLM
         check_methods(methods)
     check_demo_counts(demos)
+    check_scale(tasks, scale, generated)
     offline = [m for m in methods if m not in LLM_METHODS]
     online = [m for m in methods if m in LLM_METHODS]
     return [
-        *grid_units(tasks, offline, demos, seeds, generated=generated),
-        *grid_units(tasks, online, demos, seeds, generated=generated, options=llm),
+        *grid_units(tasks, offline, demos, seeds, generated=generated, scale=scale),
+        *grid_units(tasks, online, demos, seeds, generated=generated, options=llm, scale=scale),
     ]
 
 
@@ -71,18 +74,37 @@ def ablation_units(
     generated: int,
     repair_task: str,
     max_rounds: int,
+    scale: tuple[float, float] | None = None,
 ) -> list[Unit]:
-    """MAP against mixture on every task, and 0..max_rounds repair rounds on one task."""
+    """MAP against mixture on every task, and 0..max_rounds repair rounds on one task;
+    ``scale`` sizes the generated instances."""
     check_demo_counts(demos)
+    check_scale([*tasks, repair_task], scale, generated)
     units = [
-        Unit(task, "twolip-guided", n, s, generated=generated, options=(("use_map", m),))
+        Unit(
+            task,
+            "twolip-guided",
+            n,
+            s,
+            generated=generated,
+            options=(("use_map", m),),
+            scale=scale,
+        )
         for task in tasks
         for n in demos
         for s in range(seeds)
         for m in (False, True)
     ]
     units += [
-        Unit(repair_task, "twolip-guided", 10, s, generated=generated, options=(("rounds", r),))
+        Unit(
+            repair_task,
+            "twolip-guided",
+            10,
+            s,
+            generated=generated,
+            options=(("rounds", r),),
+            scale=scale,
+        )
         for r in range(max_rounds + 1)
         for s in range(seeds)
     ]
@@ -103,9 +125,13 @@ def write_ablation(records: list[dict[str, Any]], out: Path) -> str:
     return table
 
 
-def transfer_units(num_demos: int, seeds: int, *, generated: int) -> list[Unit]:
-    """A ReachForTheStar library reused on ReachTheCorner, against learning it there."""
+def transfer_units(
+    num_demos: int, seeds: int, *, generated: int, scale: tuple[float, float] | None = None
+) -> list[Unit]:
+    """A ReachForTheStar library reused on ReachTheCorner, against learning it there;
+    ``scale`` sizes the generated ReachTheCorner instances."""
     check_demo_counts([num_demos])
+    check_scale([TRANSFER_TARGET], scale, generated)
     return [
         Unit(
             TRANSFER_TARGET,
@@ -114,6 +140,7 @@ def transfer_units(num_demos: int, seeds: int, *, generated: int) -> list[Unit]:
             s,
             generated=generated,
             options=(("source", TRANSFER_SOURCE),) if m == "twolip-transfer" else (),
+            scale=scale,
         )
         for m in ("twolip-transfer", "twolip-guided")
         for s in range(seeds)

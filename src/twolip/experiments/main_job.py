@@ -51,16 +51,21 @@ def run_main_job(
     out_dir: Path,
     generated: int = DEFAULT_GENERATED,
     gen_seed: int = GENERATED_SEED,
+    scale: tuple[float, float] | None = None,
     library: FeatureLibrary | None = None,
     proposer: Proposer | None = None,
     usage: Callable[[], dict[str, Any]] | None = None,
     progress: Callable[[str], None] | None = None,
     bar: Callable[[int, str], Any] | None = None,
 ) -> MainJobResult:
-    """Learn, evaluate on the held-out canonical and generated instances, save everything."""
+    """Learn, evaluate on the held-out canonical and generated instances (``scale``: their
+    board size, as in :meth:`~twolip.games.Game.generate_codes`), save everything."""
     from twolip.experiments.report import write_report
 
     say = progress or log.info
+    game = get_game(task)
+    if scale is not None and generated > 0:
+        game.side_range(scale)  # a size the task cannot draw: refused before learning
     safe_io.ensure_dir(out_dir, "run output")  # before learning: fail in a second, not later
     learned = learn_policy(
         task,
@@ -73,11 +78,10 @@ def run_main_job(
     policy = learned.policy
     if usage is not None:
         policy.stats["llm_usage"] = usage()
-    game = get_game(task)
     canonical = game.canonical_codes()
     evaluations = []
     try:
-        for split in evaluation_splits(game, generated, gen_seed):
+        for split in evaluation_splits(game, generated, gen_seed, scale):
             progress_bar = bar(len(split.ids), f"evaluating {split.label}") if bar else None
             evaluations.append(
                 evaluate(

@@ -33,6 +33,7 @@ __all__ = [
     "SweepError",
     "SweepRecords",
     "check_methods",
+    "check_scale",
     "grid_units",
     "run_sweep",
 ]
@@ -317,6 +318,25 @@ def check_demo_counts(demos: Iterable[int]) -> list[int]:
     return counts
 
 
+def check_scale(
+    tasks: Iterable[str], scale: tuple[float, float] | None, generated: int
+) -> tuple[float, float] | None:
+    """The generated instances' ``scale``, refused up front (an InvalidSettingsError naming the
+    task) where a task cannot draw boards of that size, or where no instance is generated."""
+    from twolip.games import get_game
+
+    if scale is None:
+        return None
+    if generated <= 0:
+        raise SweepError(
+            f"a scale ({scale[0]:g}, {scale[1]:g}) sizes the generated instances, but none are "
+            "generated; expected generated > 0 (--generated N) with it"
+        )
+    for task in dict.fromkeys(tasks):
+        get_game(task).side_range(scale)
+    return scale
+
+
 def grid_units(
     tasks: Iterable[str],
     methods: Iterable[str],
@@ -325,9 +345,12 @@ def grid_units(
     *,
     generated: int,
     options: dict[str, Any] | None = None,
+    scale: tuple[float, float] | None = None,
 ) -> list[Unit]:
-    """The full product, ordered so the slowest tasks start early; bad methods or counts are
-    refused here, before any unit runs."""
+    """The full product, ordered so the slowest tasks start early; bad methods, counts or
+    scales are refused here, before any unit runs. ``scale`` sizes the generated instances
+    (None: the generator's own sizes)."""
+    tasks = list(tasks)
     methods = list(methods)
     if methods:
         check_methods(methods)
@@ -336,9 +359,10 @@ def grid_units(
         raise SweepError(f"expected at least 1 seed, got {seeds}")
     if generated < 0:
         raise SweepError(f"expected 0 or more generated instances, got {generated}")
+    check_scale(tasks, scale, generated)
     opts = tuple(sorted((options or {}).items()))
     return [
-        Unit(task, method, n, s, generated=generated, options=opts)
+        Unit(task, method, n, s, generated=generated, options=opts, scale=scale)
         for task in tasks
         for method in methods
         for n in counts

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 import os
 import time
 import traceback
@@ -19,7 +20,7 @@ from functools import cache
 from typing import TYPE_CHECKING, Any
 
 from twolip.data import TRAIN_POOL, choose_demonstrations
-from twolip.errors import UnitError
+from twolip.errors import InvalidSettingsError, UnitError
 from twolip.evaluation import AbstainsFn, ActFn, FailureProbe, evaluate
 from twolip.games import get_game
 from twolip.games.rollout import DEFAULT_HORIZON
@@ -63,6 +64,14 @@ class Unit:
     horizon: int = DEFAULT_HORIZON
     options: tuple[tuple[str, Any], ...] = ()
     """Method options, e.g. (("rounds", 5),) or (("use_map", True),)."""
+    scale: tuple[float, float] | None = None
+    """Board size of the generated instances, as in :meth:`~twolip.games.Game.generate_codes`
+    (None: the generator's own sizes). Left out of the JSON when None, so the keys of units
+    made before it existed are unchanged."""
+
+    def __post_init__(self) -> None:
+        if isinstance(self.scale, (list, tuple)):  # (1, 2) and [1.0, 2.0] are one unit
+            object.__setattr__(self, "scale", tuple(float(x) for x in self.scale))
 
     @property
     def key(self) -> str:
@@ -74,6 +83,10 @@ class Unit:
     def to_json(self) -> dict[str, Any]:
         data = asdict(self)
         data["options"] = dict(self.options)
+        if self.scale is None:
+            del data["scale"]
+        else:
+            data["scale"] = list(self.scale)
         return data
 
     @classmethod
@@ -103,15 +116,27 @@ class Unit:
         for name, ok in checks.items():
             if name in data and not ok(data[name]):
                 raise UnitError(f"unit field {name!r}: bad value {data[name]!r:.80}")
-        get_game(data["task"])  # an unknown task is an UnknownTaskError
+        game = get_game(data["task"])  # an unknown task is an UnknownTaskError
         d = dict(data)
         d["options"] = tuple(sorted(dict(d.get("options", {})).items()))
+        if d.get("scale") is not None:
+            d["scale"] = _scale(d["scale"])
+            try:  # a size the task cannot draw fails here, not after learning
+                game.side_range(d["scale"])
+            except InvalidSettingsError as exc:
+                raise UnitError(f"unit field 'scale': {exc}") from None
         return cls(**d)
 
     @classmethod
     def of_record(cls, record: dict[str, Any]) -> Unit:
         """The unit a result record was made by (records hold the unit's fields and more)."""
-        return cls.from_json({f.name: record[f.name] for f in fields(cls)})
+        return cls.from_json(
+            {
+                f.name: record[f.name]
+                for f in fields(cls)
+                if f.name not in _LATER_FIELDS or f.name in record
+            }
+        )
 
     def option(self, name: str, default: Any) -> Any:
         return dict(self.options).get(name, default)
@@ -126,11 +151,37 @@ _UNIT_FIELDS = (
     "gen_seed",
     "horizon",
     "options",
+    "scale",
 )
+_LATER_FIELDS = frozenset({"scale"})
+"""Fields added after records were first stored: a record without one has the default."""
 
 
 def _int(value: Any) -> bool:
     return isinstance(value, int) and not isinstance(value, bool)
+
+
+def _scale(value: Any) -> tuple[float, float]:
+    """A unit's ``scale`` field: a ``[lo, hi]`` pair of finite numbers, 0 < lo <= hi."""
+    pair: tuple[float, float] | None = None
+    if (
+        isinstance(value, (list, tuple))
+        and len(value) == 2
+        and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value)
+    ):
+        try:
+            lo, hi = float(value[0]), float(value[1])
+        except OverflowError:  # an int too large for a float
+            lo = hi = math.nan
+        if math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi:
+            pair = (lo, hi)
+    if pair is None:
+        raise UnitError(
+            f"unit field 'scale': bad value {value!r:.80}; expected a [lo, hi] pair of numbers "
+            "with 0 < lo <= hi (the generated boards' longer side in largest canonical sides), "
+            "e.g. [1, 2]"
+        )
+    return pair
 
 
 @dataclass
@@ -387,7 +438,7 @@ def run_unit(unit: Unit) -> dict[str, Any]:
         }
     t0 = time.perf_counter()
     try:
-        for split in evaluation_splits(game, unit.generated, unit.gen_seed):
+        for split in evaluation_splits(game, unit.generated, unit.gen_seed, unit.scale):
             rep = evaluate(
                 game,
                 out.act,
