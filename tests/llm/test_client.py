@@ -565,3 +565,55 @@ def test_fake_server_responder(tmp_path: Path) -> None:
         with LLMClient(make_config(server.base_url, tmp_path)) as client:
             assert client.complete([{"role": "user", "content": "a"}]).text == "scripted first"
             assert client.complete([{"role": "user", "content": "b"}]).text == "B"
+
+
+def test_a_reply_over_the_byte_cap_is_refused_without_retry(
+    server: FakeOpenAIServer, tmp_path: Path
+) -> None:
+    server.script([{"content": "x" * 50_000}, {"content": "small"}])
+    config = make_config(server.base_url, tmp_path, max_response_bytes=8192)
+    with LLMClient(config) as client, pytest.raises(LLMResponseError) as caught:
+        client.complete(HELLO)
+    message = str(caught.value)
+    assert "refused" in message and "50," in message and "8,192" in message
+    assert "max_response_bytes" in message
+    assert len(server.requests) == 1, "the same request would get the same reply: no retry"
+    with LLMClient(config) as client:  # a reply under the cap is read as usual
+        assert client.complete(HELLO).text == "small"
+
+
+def test_the_byte_cap_stops_a_body_without_a_length_and_refuses_compression() -> None:
+    import gzip
+
+    import openai
+
+    from twolip.llm.capped import CappedTransport, ResponseRefusedError, refused_cause
+    from twolip.llm.client import _http_library
+
+    http = _http_library(openai)  # the SDK's own httpx-style library
+
+    def handler(request: Any) -> Any:
+        n = int(request.url.params["n"])
+        if request.url.params.get("gzip"):
+            body = gzip.compress(b"z" * 100_000)
+            return http.Response(200, content=body, headers={"content-encoding": "gzip"})
+        assert request.headers["accept-encoding"] == "identity"
+        return http.Response(200, content=iter([b"y" * 1000] * n))  # chunked: no length
+
+    capped = CappedTransport(http.MockTransport(handler), 4500)
+    with http.Client(transport=capped) as client:
+        assert client.get("http://test/", params={"n": 4}).content == b"y" * 4000
+        with pytest.raises(ResponseRefusedError, match="more than the cap of 4,500") as caught:
+            client.get("http://test/", params={"n": 50})
+        with pytest.raises(ResponseRefusedError, match="compressed"):
+            client.get("http://test/", params={"n": 0, "gzip": 1})
+    wrapped = RuntimeError("the SDK's wrapper")
+    wrapped.__cause__ = caught.value
+    assert refused_cause(wrapped) is caught.value
+    assert refused_cause(RuntimeError("other")) is None
+
+
+@pytest.mark.parametrize("bad", [0, 1023, True, 2.5, None])
+def test_max_response_bytes_is_checked(bad: Any) -> None:
+    with pytest.raises(LLMConfigError, match="max_response_bytes"):
+        LLMConfig(max_response_bytes=bad)

@@ -15,6 +15,7 @@ The SDK's own retries are switched off: retries happen here so they are counted 
 from __future__ import annotations
 
 import functools
+import importlib
 import logging
 import os
 import ssl
@@ -23,7 +24,7 @@ import time
 from contextlib import AbstractContextManager, nullcontext
 from dataclasses import dataclass, field
 from types import EllipsisType, TracebackType
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
@@ -35,6 +36,7 @@ from twolip.errors import (
     OfflineCacheMissError,
 )
 from twolip.llm.cache import ResponseCache
+from twolip.llm.capped import CappedTransport, ResponseRefusedError
 from twolip.llm.config import LLMConfig, LLMReply, Usage
 from twolip.llm.deadline import DeadlineError, call_within, token_count
 from twolip.llm.failures import Attempt, classify, timeout_error
@@ -105,11 +107,14 @@ class LLMClient:
         import openai  # deferred: importing the SDK takes seconds and offline runs never need it
 
         url = self.config.resolved_base_url()
-        http_client = None
-        if url.startswith("http://"):
-            # Plain HTTP (a local server) needs no TLS, but every SDK client would still load
-            # the CA bundle (~0.1 s); share one verifying context for a redirect to https.
-            http_client = openai.DefaultHttpxClient(verify=_shared_ssl_context())
+        # Plain HTTP (a local server) needs no TLS, but every SDK client would still load the
+        # CA bundle (~0.1 s); share one verifying context for a redirect to https.
+        verify = _shared_ssl_context() if url.startswith("http://") else True
+        http = _http_library(openai)
+        transport = CappedTransport(
+            http.HTTPTransport(verify=verify), self.config.max_response_bytes
+        )
+        http_client = openai.DefaultHttpxClient(transport=cast(Any, transport))
         return openai.OpenAI(
             api_key=key,
             base_url=url,
@@ -202,7 +207,7 @@ class LLMClient:
             except DeadlineError:
                 failure = Attempt(timeout_error(self.config, budget), retryable=True)
                 sdk = self._sdk()  # the stuck one was closed; later attempts use a fresh one
-            except openai.APIError as exc:
+            except (openai.APIError, ResponseRefusedError) as exc:  # the SDK may wrap ours
                 failure = classify(exc, self.config, self._served_models)
             except (ValueError, RecursionError) as exc:  # a 200 that is no chat.completion JSON
                 with self._state.lock:
@@ -357,6 +362,12 @@ class LLMClient:
 
     def __repr__(self) -> str:
         return f"LLMClient(model={self.config.model!r}, base_url={self.config.base_url!r})"
+
+
+def _http_library(openai_module: Any) -> Any:
+    """The httpx-style library the installed SDK's HTTP client is built on."""
+    base = next(c for c in openai_module.DefaultHttpxClient.__mro__[1:] if c.__name__ == "Client")
+    return importlib.import_module(base.__module__.partition(".")[0])
 
 
 @functools.cache

@@ -35,6 +35,8 @@ class LLMConfig:
     trickles bytes cannot stretch it); ``total_timeout_s`` bounds all the requests and waits of
     the client's life (None: no bound); the command line sets them with ``--llm-timeout``,
     ``--llm-total-timeout`` and ``--llm-retries``.
+    ``max_response_bytes`` caps the body of one reply (a fast server could otherwise send
+    gigabytes within the timeout; see :mod:`twolip.llm.capped`).
     ``max_requests`` caps the requests sent to the server (cache hits are free; the retries of
     one request count once). ``cache_path`` None means :func:`default_cache_path`.
     ``max_concurrent`` caps the requests in flight to this endpoint across every process that
@@ -51,6 +53,7 @@ class LLMConfig:
     max_tokens: int = 4096
     timeout_s: float = 120.0
     total_timeout_s: float | None = 7200.0
+    max_response_bytes: int = 16 * 2**20
     max_retries: int = 4
     backoff_s: float = 1.0
     cache_path: Path | None = None
@@ -83,6 +86,14 @@ class LLMConfig:
             problems.append(f"timeout_s must be > 0, got {self.timeout_s}")
         if self.total_timeout_s is not None and not self.total_timeout_s > 0:
             problems.append(f"total_timeout_s must be > 0 or None, got {self.total_timeout_s}")
+        if (
+            isinstance(self.max_response_bytes, bool)
+            or not isinstance(self.max_response_bytes, int)
+            or self.max_response_bytes < 1024
+        ):
+            problems.append(
+                f"max_response_bytes must be an integer >= 1024, got {self.max_response_bytes!r}"
+            )
         if self.max_retries < 0:
             problems.append(f"max_retries must be >= 0, got {self.max_retries}")
         if not self.backoff_s >= 0:

@@ -51,9 +51,20 @@ def classify(exc: Exception, cfg: LLMConfig, served_models: Callable[[], str]) -
     the server's models for an unknown-model message)."""
     import openai
 
+    from twolip.llm.capped import refused_cause
+
     url = cfg.resolved_base_url()
+    refused = refused_cause(exc)
+    if refused is not None:  # the same request would get the same reply: no retry
+        error: LLMError = LLMResponseError(
+            f"the reply from {url} was refused: {refused}; expected an uncompressed chat "
+            f"completion of at most max_response_bytes={cfg.max_response_bytes:,} bytes; check "
+            "the server, or raise LLMConfig.max_response_bytes if such replies are expected"
+        )
+        error.__cause__ = exc
+        return Attempt(error, retryable=False)
     if isinstance(exc, openai.APITimeoutError):
-        error: LLMError = timeout_error(cfg, cfg.timeout_s)
+        error = timeout_error(cfg, cfg.timeout_s)
         error.__cause__ = exc
         return Attempt(error, retryable=True)
     if isinstance(exc, openai.APIConnectionError):
