@@ -25,6 +25,13 @@ import pytest
 from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 
+# Imported here, before any stub is patched in: a module first imported while the stubs are in
+# place would bind them for the rest of the test session (``from ... import learn_policy``).
+import twolip.experiments.drive
+import twolip.experiments.main_job
+import twolip.experiments.sweep
+import twolip.experiments.units
+import twolip.induction.loop  # noqa: F401
 from twolip.cli import main
 from twolip.errors import TwolipError
 from twolip.features.library import FeatureLibrary

@@ -74,3 +74,48 @@ def test_llm_method_units(method: str, reply: str, tmp_path: Path) -> None:
         assert rec["test_success"] == 10  # the scripted policy is the expert's rule
     if method != "vlm":
         assert rec["llm_usage"]["requests"] >= 1
+
+
+def test_llm_timeout_and_retries_reach_the_units_client_and_not_the_key(tmp_path: Path) -> None:
+    import time
+
+    from twolip.cli import build_parser
+    from twolip.cli.common import llm_options
+
+    parser = build_parser()
+    plain = parser.parse_args(["curves", "--model", "m", "--out", str(tmp_path)])
+    assert not {"llm_timeout_s", "llm_total_timeout_s", "llm_retries"} & set(llm_options(plain))
+    given = parser.parse_args(
+        [
+            "curves",
+            "--out",
+            str(tmp_path),
+            "--model",
+            "m",
+            "--llm-timeout",
+            "0.5",
+            "--llm-retries",
+            "0",
+        ]
+    )
+    opts = llm_options(given)
+    assert (opts["llm_timeout_s"], opts["llm_retries"]) == (0.5, 0)
+    with FakeOpenAIServer(default={"content": NIM_POLICY, "delay": 5.0}) as server:
+        base = _unit("cap", server, tmp_path)
+        timed = Unit(
+            base.task,
+            base.method,
+            base.num_demos,
+            base.seed,
+            generated=base.generated,
+            horizon=base.horizon,
+            options=tuple(
+                sorted({**dict(base.options), "llm_timeout_s": 0.5, "llm_retries": 0}.items())
+            ),
+        )
+        assert timed.key == base.key, "how a unit runs is not what it computes"
+        t0 = time.monotonic()
+        rec = run_unit(timed)
+        assert time.monotonic() - t0 < 4.0, "the unit's client did not use the 0.5 s timeout"
+        assert rec["status"] == "error" and "0.5" in rec["error"]
+        assert len(server.requests) == 1, "--llm-retries 0: no retry"

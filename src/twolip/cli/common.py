@@ -6,7 +6,7 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from twolip.llm.config import DEFAULT_MODEL
+from twolip.llm.config import DEFAULT_MODEL, LLMConfig
 from twolip.progress import Progress, log
 
 MAX_CONCURRENT_HELP = (
@@ -122,16 +122,27 @@ def add_llm_options(p: argparse.ArgumentParser, title: str, *, budget: bool) -> 
     llm.add_argument("--offline", action="store_true", help="answer only from the LLM cache")
     if budget:
         llm.add_argument("--max-requests", type=positive, help="budget of real LLM requests")
-        llm.add_argument(
-            "--llm-timeout", type=seconds, default=120.0, help="seconds one reply may take, whole"
-        )
-        llm.add_argument(
-            "--llm-total-timeout",
-            type=seconds,
-            default=7200.0,
-            help="seconds all LLM requests of the run may take together",
-        )
-        llm.add_argument("--llm-retries", type=count, default=4, help="retries of a failed request")
+    # learn/run fill in LLMConfig's defaults; a sweep passes only what was given (unit options)
+    defaults = LLMConfig()
+    llm.add_argument(
+        "--llm-timeout",
+        type=seconds,
+        default=defaults.timeout_s if budget else None,
+        help=f"seconds one reply may take, whole (default {defaults.timeout_s:g})",
+    )
+    llm.add_argument(
+        "--llm-total-timeout",
+        type=seconds,
+        default=defaults.total_timeout_s if budget else None,
+        help="seconds all LLM requests of the run (a sweep: of one unit) may take together "
+        f"(default {defaults.total_timeout_s:g})",
+    )
+    llm.add_argument(
+        "--llm-retries",
+        type=count,
+        default=defaults.max_retries if budget else None,
+        help=f"retries of a failed request (default {defaults.max_retries})",
+    )
     llm.add_argument("--max-concurrent", type=positive, help=MAX_CONCURRENT_HELP)
 
 
@@ -155,4 +166,11 @@ def llm_options(args: argparse.Namespace) -> dict[str, Any]:
         opts["llm_offline"] = True
     if args.max_concurrent:
         opts["llm_max_concurrent"] = args.max_concurrent
+    for flag, option in (
+        ("llm_timeout", "llm_timeout_s"),
+        ("llm_total_timeout", "llm_total_timeout_s"),
+        ("llm_retries", "llm_retries"),
+    ):
+        if getattr(args, flag, None) is not None:
+            opts[option] = getattr(args, flag)
     return opts

@@ -30,9 +30,11 @@ if TYPE_CHECKING:
     from twolip.pipeline import LearnSettings
 
 
-RUN_OPTIONS = frozenset({"llm_max_concurrent"})
+RUN_OPTIONS = frozenset(
+    {"llm_max_concurrent", "llm_timeout_s", "llm_total_timeout_s", "llm_retries"}
+)
 """Unit options that say how a unit runs, not what it computes: left out of its key, so a
-sweep resumed with another request limit keeps its finished units."""
+sweep resumed with another request limit, timeout or retry count keeps its finished units."""
 
 
 @cache
@@ -247,8 +249,17 @@ def _llm_client(unit: Unit) -> Any:
     from twolip.llm.config import DEFAULT_MODEL, LLMConfig
 
     cache = unit.option("llm_cache", None)
+    given = {
+        field: unit.option(option, None)
+        for option, field in (
+            ("llm_timeout_s", "timeout_s"),
+            ("llm_total_timeout_s", "total_timeout_s"),
+            ("llm_retries", "max_retries"),
+        )
+    }
     return LLMClient(
         LLMConfig(
+            **{k: v for k, v in given.items() if v is not None},
             model=str(unit.option("llm_model", DEFAULT_MODEL)),
             base_url=unit.option("llm_base_url", None),
             api_key_env=str(unit.option("llm_api_key_env", "OPENAI_API_KEY")),
