@@ -9,6 +9,7 @@ soft likelihood and the structural prior, and keeps the top K.
 from __future__ import annotations
 
 import logging
+import re
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
@@ -35,11 +36,27 @@ from twolip.policy.posterior import (
     state_log_likelihood,
 )
 from twolip.policy.simplify import simplify
-from twolip.policy.trees import propose_particles
+from twolip.policy.trees import partitioned_rule, propose_particles
 
 log = logging.getLogger(__name__)
 
 Progress = Callable[[str], None]
+
+
+CLICK_TOKEN = re.compile(r"at_action_cell\(cell_is_value\('([^']*)'\)\)")
+
+
+def click_token_columns(library: Sequence[Any]) -> list[int]:
+    """Positions of the library's DSL features "the clicked cell holds token t" (one per token):
+    mutually exclusive tests of what is clicked."""
+    seen: set[str] = set()
+    out = []
+    for i, feature in enumerate(library):
+        found = CLICK_TOKEN.fullmatch(feature.source.strip()) if feature.kind == "dsl" else None
+        if found and found.group(1) not in seen:
+            seen.add(found.group(1))
+            out.append(i)
+    return out
 
 
 def aggregate_rows(
@@ -153,6 +170,9 @@ class PolicyLearner:
     on generated instances by ``scripts/study_fewshot.py`` (``results/study/``): with 10
     demonstrations 1 beats 0 (oracle 79 vs 71, guided 97 vs 96 of 100) with MAP rules of 6-48
     literals instead of 7-158; the few-shot settings keep it off."""
+    token_trees: bool = False
+    """Also propose one rule grown per clicked token (:func:`twolip.policy.trees.partitioned_rule`
+    over the library's "the clicked cell holds t" programs), in the final fit only."""
     compress_split: int = 0
     """Re-induction may split a clause in two by one of its best-prior ``compress_split``
     features (0: no splits)."""
@@ -187,6 +207,7 @@ class PolicyLearner:
             "cut_depth": self.cut_depth,
             "simplify": self.simplify,
             "compress": self.compress,
+            "token_trees": self.token_trees,
             "compress_split": self.compress_split,
             "compress_tolerance": self.compress_tolerance,
             "backoff": self.backoff,
@@ -208,11 +229,13 @@ class PolicyLearner:
         progress: Progress | None = None,
         *,
         groups: npt.NDArray[np.int64] | None = None,
+        partitions: Sequence[int] = (),
     ) -> tuple[Posterior, int]:
         """The posterior over rules of the columns of ``X`` (and how many candidates were
         scored): tree particles on prefixes in prior order, kept by the likelihood and the
         prior. ``fit`` and the guided proposer's screening and validation all use this.
-        ``groups`` (the state of every example) is needed by the state likelihood."""
+        ``groups`` (the state of every example) is needed by the state likelihood;
+        ``partitions`` (with ``token_trees``) are the click-token columns."""
         say = progress or log.debug
         order = np.argsort(-log_priors, kind="stable")
         Xa, ya, wa = aggregate_rows(X, y, w)
@@ -260,6 +283,32 @@ class PolicyLearner:
                 return log_likelihood(rules, Xa, ya, wa, self.eps_fn, self.eps_fp)
 
         posterior = run(candidates)
+        if self.token_trees and partitions:
+            best_one = replace(settings, likelihood="example", num_particles=1)
+
+            def pick(rules: list[DNF], rows: npt.NDArray[np.bool_]) -> DNF:
+                return infer_posterior(
+                    rules, Xa[rows], ya[rows], wa[rows], log_priors, best_one
+                ).map_particle()
+
+            grown = partitioned_rule(
+                Xa,
+                ya,
+                wa,
+                order.tolist(),
+                partitions,
+                pick,
+                prefix_sizes=self.prefix_sizes,
+                prefix_step=self.prefix_step,
+                seeds=self.tree_seeds,
+                max_depth=self.max_depth,
+                cut_depth=self.cut_depth,
+                balance=self.balance,
+            )
+            if grown is not None and grown not in set(candidates):
+                say("token trees: one rule grown per clicked token added")
+                candidates = [*candidates, grown]
+                posterior = run(candidates)
         if self.simplify > 0:
 
             def objective(rules: list[DNF]) -> npt.NDArray[np.float64]:
@@ -285,6 +334,7 @@ class PolicyLearner:
                 feature_prior_weight=self.feature_prior_weight,
                 split=self.compress_split,
                 tolerance=self.compress_tolerance,
+                keep=partitions if self.token_trees else (),
             )
             extra = [r for r in dict.fromkeys(shorter) if r not in known]
             say(f"compressed: {len(extra)} shorter rules added")
@@ -319,7 +369,13 @@ class PolicyLearner:
             )
         log_priors = np.array([f.log_prior for f in kept], dtype=np.float64)
         posterior, num_candidates = self.infer(
-            featurized.X, data.y, data.w, log_priors, say, groups=data.state_of
+            featurized.X,
+            data.y,
+            data.w,
+            log_priors,
+            say,
+            groups=data.state_of,
+            partitions=click_token_columns(kept) if self.token_trees else (),
         )
         particles = list(posterior.particles)
         weights = np.asarray(posterior.weights, dtype=np.float64)

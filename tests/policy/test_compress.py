@@ -144,3 +144,75 @@ def test_learner_adds_compressed_rules_and_records_the_setting() -> None:
     assert post.log_posteriors[0] > base.log_posteriors[0]
     assert learner.settings()["compress"] == 5
     assert learner.settings()["compress_split"] == 3
+
+
+def test_parts_are_kept_and_never_merged() -> None:
+    """Two moves with the same state condition: merged, one anchor literal covers both; with
+    the click-token columns kept apart each clause keeps naming what it clicks."""
+    # columns: click = up, click = down, the anchor (holds on both arrows), state
+    X = np.array([[1, 0, 1, 1], [0, 1, 1, 1], [1, 0, 1, 0], [0, 1, 1, 0], [0, 0, 0, 1]], dtype=bool)
+    y = np.array([True, True, False, False, False])
+    rule = DNF((((0, True), (3, True)), ((1, True), (3, True))))
+    lp = np.array([-1.0, -1.0, -1.0, -1.0])
+    (merged,) = compress([rule], X, y, np.ones(5), lp)
+    assert merged == DNF((((2, True), (3, True)),))
+    (kept,) = compress([rule], X, y, np.ones(5), lp, keep=[0, 1])
+    assert kept == rule
+
+
+def test_partitioned_rule_grows_one_part_per_clicked_token() -> None:
+    from twolip.policy.trees import partitioned_rule
+
+    rng = np.random.default_rng(3)
+    n = 400
+    token = rng.integers(0, 3, n)
+    X = np.zeros((n, 7), dtype=bool)
+    X[np.arange(n), token] = True  # columns 0-2: the clicked token, exactly one per row
+    X[:, 3:] = rng.random((n, 4)) < 0.5
+    y = ((token == 0) & X[:, 3]) | ((token == 1) & ~X[:, 4])
+    picked: list[int] = []
+
+    def pick(rules: list[DNF], rows: np.ndarray) -> DNF:
+        picked.append(int(rows.sum()))
+        scores = log_likelihood(rules, X[rows], y[rows], np.ones(int(rows.sum())), 1e-3, 1e-2)
+        return rules[int(np.argmax(scores))]
+
+    got = partitioned_rule(X, y, np.ones(n), list(range(7)), [0, 1, 2], pick, cut_depth=0)
+    assert got is not None
+    assert got == DNF((((0, True), (3, True)), ((1, True), (4, False))))
+    assert sorted(picked) == sorted([int((token == 0).sum()), int((token == 1).sum())])
+    assert partitioned_rule(X, np.zeros(n, bool), np.ones(n), list(range(7)), [0], pick) is None
+
+
+def test_click_token_columns_finds_the_what_is_clicked_programs() -> None:
+    from types import SimpleNamespace
+
+    from twolip.learner import click_token_columns
+
+    lib = [
+        SimpleNamespace(kind="dsl", source="at_action_cell(cell_is_value('wall'))"),
+        SimpleNamespace(kind="dsl", source="at_action_cell(shifted((0, 1), cell_is_value('x')))"),
+        SimpleNamespace(kind="source", source="at_action_cell(cell_is_value('x'))"),
+        SimpleNamespace(kind="dsl", source=" at_action_cell(cell_is_value('empty')) "),
+        SimpleNamespace(kind="dsl", source="at_action_cell(cell_is_value('wall'))"),  # a copy
+    ]
+    assert click_token_columns(lib) == [0, 3]
+
+
+def test_learner_offers_the_token_grown_rule_when_asked() -> None:
+    rng = np.random.default_rng(5)
+    n = 300
+    token = rng.integers(0, 2, n)
+    X = np.zeros((n, 6), dtype=bool)
+    X[np.arange(n), token] = True
+    X[:, 2:] = rng.random((n, 4)) < 0.5
+    y = ((token == 0) & X[:, 2]) | ((token == 1) & X[:, 3] & X[:, 4])
+    lp = -np.linspace(1.0, 2.0, 6)
+    base = PolicyLearner(cut_depth=0, balance="plain")
+    _, n_plain = base.infer(X, y, np.ones(n), lp, partitions=[0, 1])  # off: partitions unused
+    learner = PolicyLearner(cut_depth=0, balance="plain", token_trees=True)
+    post, n_tok = learner.infer(X, y, np.ones(n), lp, partitions=[0, 1])
+    assert n_tok >= n_plain
+    assert learner.settings()["token_trees"] is True
+    best = post.map_particle()
+    assert np.array_equal(best.evaluate(X), y), "the exact rule is found"

@@ -51,6 +51,7 @@ class _Rows:
     neg_n: FloatArray  # and their number
     literal_cost: FloatArray  # alpha - feature_prior_weight * log prior, per feature
     alpha: float
+    keep: frozenset[int] = frozenset()  # part columns: no move drops or mixes them
 
     @classmethod
     def of(
@@ -77,6 +78,10 @@ class _Rows:
         return cls(
             X, y, w, rank, w[~y] @ Xneg, Xneg.sum(axis=0).astype(np.float64), cost, float(alpha)
         )
+
+    def part(self, clause: Clause) -> frozenset[Literal]:
+        """The clause's literals that name its part (see :func:`compress`, ``keep``)."""
+        return frozenset(lit for lit in clause if lit[1] and lit[0] in self.keep)
 
     def cost(self, *clauses: Clause) -> tuple[float, int]:
         """Minus the log prior of ``clauses`` (then their length, to break exact ties)."""
@@ -225,6 +230,8 @@ def compress_rule(
         if (old,) not in tried:
             tried[(old,)] = induce_clause(rows, pos, masks[k] & ~rows.y, len(old), tolerance)
         new = tried[(old,)]
+        if new is not None and rows.part(old):
+            new = tuple(sorted({*new, *rows.part(old)}))  # still true on every positive
         if new is not None and rows.cost(new) < rows.cost(old):
             clauses[k], masks[k] = new, rows.clause_mask(new)
     _drop_covered(rows, clauses, masks)
@@ -234,6 +241,8 @@ def compress_rule(
         best: tuple[float, int, int, Clause] | None = None
         pairs = [(a, b) for a in range(len(clauses)) for b in range(a + 1, len(clauses))]
         for a, b in pairs[:max_pairs]:
+            if rows.part(clauses[a]) != rows.part(clauses[b]):
+                continue  # clauses of two parts stay apart
             budget = len(clauses[a]) + len(clauses[b]) - 1
             key = (clauses[a], clauses[b])
             if key not in tried:
@@ -266,13 +275,17 @@ def compress(
     merge: bool = True,
     split: int = 0,
     tolerance: float = 0.0,
+    keep: Sequence[int] = (),
 ) -> list[DNF]:
     """Each of ``rules`` compressed on the examples ``(X, y, w)`` (see the module docstring).
 
     ``log_priors`` (one per column of ``X``), ``alpha`` and ``feature_prior_weight`` make the
     prior a move must raise; the priors also break ties between equally good literals.
+    ``keep`` names part columns (such as "the clicked cell holds token t"): a clause that holds
+    one keeps it, and clauses of different parts are never merged.
     """
     rows = _Rows.of(X, y, w, log_priors, alpha, feature_prior_weight)
+    rows.keep = frozenset(int(j) for j in keep)
     cache: dict[tuple[Clause, ...], Clause | None] = {}
     return [
         compress_rule(rule, rows, merge=merge, split=split, tolerance=tolerance, cache=cache)

@@ -14,7 +14,8 @@ negatives share one unit" instead of balancing twice.
 from __future__ import annotations
 
 import itertools
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 import numpy as np
 import numpy.typing as npt
@@ -295,3 +296,32 @@ def propose_particles(
                 for rule in tree_to_dnfs(tree, columns, [None, *cuts]):
                     particles.setdefault(rule, None)
     return list(particles)
+
+
+def partitioned_rule(
+    X: np.ndarray,
+    y: np.ndarray,
+    w: np.ndarray,
+    order: Sequence[int],
+    columns: Sequence[int],
+    pick: Callable[[list[DNF], npt.NDArray[np.bool_]], DNF],
+    **tree_options: Any,
+) -> DNF | None:
+    """One rule grown part by part: for each of ``columns`` (mutually exclusive tests, such as
+    "the clicked cell holds token t") that holds on some positive, trees fit only on the rows
+    where it holds, the best of their rules by ``pick(rules, rows)``, and each of its clauses
+    conjoined with the column. None when no column holds on a positive.
+
+    A tree grown on every row shares its upper splits between moves, so it may tell the moves
+    apart by where they sit on the board rather than by what is clicked; here what is clicked
+    comes first, and each part is learnt from its own rows.
+    """
+    X, y, w, _ = _check_inputs(X, y, w, order)
+    clauses: list[Clause] = []
+    for j in columns:
+        rows = X[:, j]
+        if not (rows & y).any():
+            continue
+        part = pick(propose_particles(X[rows], y[rows], w[rows], order, **tree_options), rows)
+        clauses.extend(tuple({*c, (int(j), True)}) for c in part.clauses)
+    return DNF(tuple(clauses)) if clauses else None
