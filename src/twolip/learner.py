@@ -240,18 +240,15 @@ class PolicyLearner:
         order = np.argsort(-log_priors, kind="stable")
         Xa, ya, wa = aggregate_rows(X, y, w)
         say(f"rows: {len(y)} examples, {len(ya)} distinct (feature vector, label) rows")
-        candidates = propose_particles(
-            Xa,
-            ya,
-            wa,
-            order.tolist(),
-            prefix_sizes=self.prefix_sizes,
-            prefix_step=self.prefix_step,
-            seeds=self.tree_seeds,
-            max_depth=self.max_depth,
-            cut_depth=self.cut_depth,
-            balance=self.balance,
-        )
+        trees: dict[str, Any] = {
+            "prefix_sizes": self.prefix_sizes,
+            "prefix_step": self.prefix_step,
+            "seeds": self.tree_seeds,
+            "max_depth": self.max_depth,
+            "cut_depth": self.cut_depth,
+            "balance": self.balance,
+        }
+        candidates = propose_particles(Xa, ya, wa, order.tolist(), **trees)
         say(f"particles: {len(candidates)} distinct candidate policies")
         settings = PosteriorSettings(
             eps_fn=self.eps_fn,
@@ -291,39 +288,20 @@ class PolicyLearner:
                     rules, Xa[rows], ya[rows], wa[rows], log_priors, best_one
                 ).map_particle()
 
-            grown = partitioned_rule(
-                Xa,
-                ya,
-                wa,
-                order.tolist(),
-                partitions,
-                pick,
-                prefix_sizes=self.prefix_sizes,
-                prefix_step=self.prefix_step,
-                seeds=self.tree_seeds,
-                max_depth=self.max_depth,
-                cut_depth=self.cut_depth,
-                balance=self.balance,
-            )
-            if grown is not None and grown not in set(candidates):
-                say("token trees: one rule grown per clicked token added")
-                candidates = [*candidates, grown]
-                posterior = run(candidates)
+            grown = partitioned_rule(Xa, ya, wa, order.tolist(), partitions, pick, **trees)
+            if grown is not None:
+                candidates, posterior = self._with_extra(candidates, [grown], posterior, run)
+                say("token trees: one rule grown per clicked token offered")
         if self.simplify > 0:
 
             def objective(rules: list[DNF]) -> npt.NDArray[np.float64]:
                 priors = [log_prior(r, log_priors, settings) for r in rules]
                 return likelihood(rules) + np.asarray(priors, dtype=np.float64)
 
-            known = set(candidates)
             shorter = simplify(posterior.particles[: self.simplify], objective)
-            extra = [r for r in dict.fromkeys(shorter) if r not in known]
-            say(f"simplified: {len(extra)} shorter rules added")
-            if extra:
-                candidates = candidates + extra
-                posterior = run(candidates)
+            candidates, posterior = self._with_extra(candidates, shorter, posterior, run)
+            say("simplified: shorter rules offered")
         if self.compress > 0:
-            known = set(candidates)
             shorter = compress(
                 posterior.particles[: self.compress],
                 Xa,
@@ -336,12 +314,25 @@ class PolicyLearner:
                 tolerance=self.compress_tolerance,
                 keep=partitions if self.token_trees else (),
             )
-            extra = [r for r in dict.fromkeys(shorter) if r not in known]
-            say(f"compressed: {len(extra)} shorter rules added")
-            if extra:
-                candidates = candidates + extra
-                posterior = run(candidates)
+            candidates, posterior = self._with_extra(candidates, shorter, posterior, run)
+            say("compressed: re-induced rules offered")
         return posterior, len(candidates)
+
+    @staticmethod
+    def _with_extra(
+        candidates: list[DNF],
+        extra: Sequence[DNF],
+        posterior: Posterior,
+        run: Callable[[list[DNF]], Posterior],
+    ) -> tuple[list[DNF], Posterior]:
+        """The candidates with the new rules among ``extra`` added, and their posterior (the
+        same posterior when none is new)."""
+        known = set(candidates)
+        new = [r for r in dict.fromkeys(extra) if r not in known]
+        if not new:
+            return candidates, posterior
+        combined = candidates + new
+        return combined, run(combined)
 
     def fit(
         self,
