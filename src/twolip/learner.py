@@ -19,7 +19,7 @@ import numpy as np
 import numpy.typing as npt
 
 from twolip.data import ContrastiveDataset, Demonstration
-from twolip.errors import NoFeaturesError
+from twolip.errors import InvalidSettingsError, NoFeaturesError
 from twolip.features.collisions import bucket_ids
 from twolip.features.featurize import Featurized
 from twolip.games import Game
@@ -237,6 +237,12 @@ class PolicyLearner:
         ``groups`` (the state of every example) is needed by the state likelihood;
         ``partitions`` (with ``token_trees``) are the click-token columns."""
         say = progress or log.debug
+        for name in ("compress", "simplify"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
+                raise InvalidSettingsError(
+                    f"{name} must be an integer >= 0 (how many particles; 0: off), got {value!r}"
+                )
         order = np.argsort(-log_priors, kind="stable")
         Xa, ya, wa = aggregate_rows(X, y, w)
         say(f"rows: {len(y)} examples, {len(ya)} distinct (feature vector, label) rows")

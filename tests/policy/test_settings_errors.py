@@ -38,3 +38,24 @@ def test_tree_settings_are_refused_with_the_typed_error(
 def test_an_unknown_act_mode_is_refused_with_the_typed_error() -> None:
     with pytest.raises(InvalidSettingsError, match="act must be one of admissibility, normalized"):
         MixturePolicy([DNF((((0, True),),))], np.ones(1), act="greedy")
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"compress": -1}, "compress must be an integer >= 0"),
+        ({"compress": True}, "compress must be an integer >= 0"),
+        ({"simplify": -2}, "simplify must be an integer >= 0"),
+        ({"compress_split": -1}, "compress_split must be an integer >= 0"),
+        ({"compress_tolerance": 1.5}, "compress_tolerance must be in"),
+    ],
+)
+def test_reinduction_settings_are_refused_with_the_typed_error(
+    kwargs: dict[str, object], message: str
+) -> None:
+    from twolip.learner import PolicyLearner
+
+    X, y, w = _data()
+    learner = PolicyLearner(**kwargs)  # type: ignore[arg-type]
+    with pytest.raises(InvalidSettingsError, match=message):
+        learner.infer(X, y, w, np.zeros(2))

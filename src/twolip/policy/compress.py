@@ -33,6 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from twolip.errors import InvalidSettingsError
 from twolip.policy.dnf import DNF, Clause, Literal
 
 BoolArray = npt.NDArray[np.bool_]
@@ -284,6 +285,10 @@ def compress(
     ``keep`` names part columns (such as "the clicked cell holds token t"): a clause that holds
     one keeps it, and clauses of different parts are never merged.
     """
+    if isinstance(split, bool) or not isinstance(split, int) or split < 0:
+        raise InvalidSettingsError(f"compress_split must be an integer >= 0, got {split!r}")
+    if not 0.0 <= tolerance < 1.0:
+        raise InvalidSettingsError(f"compress_tolerance must be in [0, 1), got {tolerance!r}")
     rows = _Rows.of(X, y, w, log_priors, alpha, feature_prior_weight)
     rows.keep = frozenset(int(j) for j in keep)
     cache: dict[tuple[Clause, ...], Clause | None] = {}
