@@ -105,15 +105,19 @@ FEW_SHOT: dict[str, Any] = {
     "cut_depth": 0,
     "balance": "plain",
     "backoff": 1e-6,
-    "compress": 0,
+    "token_trees": True,
+    "compress": 1,
 }
 """Level-2 settings for few (2-5) demonstrations, chosen on generated instances by
 ``scripts/study_fewshot.py`` (never on the canonical test split): the per-state policy
 likelihood with a near-hard eps, no structural prior beyond a tenth of the features' own,
 whole trees fit on plain weights, each particle's weight spread over the cells it allows, and a
-backup posterior of balanced, cut trees where the main one admits nothing, and no clause
-re-induction (``compress``: it halves the MAP rules, 29 -> 15 literals, and lifts the oracle
-698 -> 712 of 1500, but costs the guided proposer 826 -> 816). With 10 demonstrations the
+backup posterior of balanced, cut trees where the main one admits nothing, one more rule grown
+per clicked token (``token_trees``) and the MAP rule's clauses re-induced (``compress``). The
+last two lift 2-5 demonstrations from 698 to 777 of 1500 for the oracle and 826 to 836 for the
+guided proposer (Chase most: oracle 39 -> 106, guided 73 -> 88), with MAP rules about half as
+long; with 1 demonstration guided is unchanged and the oracle 164 -> 154 of 500. With 10
+demonstrations the
 class defaults do better, so :class:`twolip.pipeline.LearnSettings` applies these only up to
 ``few_shot_max_demos``."""
 
@@ -169,10 +173,12 @@ class PolicyLearner:
     rules that fit at least as well as candidates; see :mod:`twolip.policy.compress`. Chosen
     on generated instances by ``scripts/study_fewshot.py`` (``results/study/``): with 10
     demonstrations 1 beats 0 (oracle 79 vs 71, guided 97 vs 96 of 100) with MAP rules of 6-48
-    literals instead of 7-158; the few-shot settings keep it off."""
+    literals instead of 7-158."""
     token_trees: bool = False
     """Also propose one rule grown per clicked token (:func:`twolip.policy.trees.partitioned_rule`
-    over the library's "the clicked cell holds t" programs), in the final fit only."""
+    over the library's "the clicked cell holds t" programs), in the final fit only. On in the
+    few-shot settings (:data:`FEW_SHOT`); with 10 demonstrations it trades tasks (oracle 78 vs
+    79 of 100), so the class default is off."""
     compress_split: int = 0
     """Re-induction may split a clause in two by one of its best-prior ``compress_split``
     features (0: no splits)."""
