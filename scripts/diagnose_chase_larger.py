@@ -23,7 +23,7 @@ import numpy as np
 
 from twolip.evaluation import evaluate
 from twolip.features.dsl.parser import parse_program
-from twolip.features.dsl.syntax import AtActionCell, CellIsValue
+from twolip.features.dsl.syntax import clicked_cell_test
 from twolip.features.engine import FeatureEngine
 from twolip.games import CodeGrid, Game, get_game
 from twolip.learner import PolicyLearner
@@ -38,10 +38,8 @@ def click_token(policy: LearnedPolicy, feature: int) -> str | None:
     f = policy.library[feature]
     if f.kind != "dsl":
         return None
-    tree = parse_program(f.source, get_game(policy.task).tokens).tree
-    if isinstance(tree, AtActionCell) and isinstance(tree.local_program, CellIsValue):
-        return tree.local_program.value
-    return None
+    test = clicked_cell_test(parse_program(f.source, get_game(policy.task).tokens).tree)
+    return None if test is None else test.value
 
 
 def print_rule(policy: LearnedPolicy) -> None:

@@ -9,7 +9,6 @@ soft likelihood and the structural prior, and keeps the top K.
 from __future__ import annotations
 
 import logging
-import re
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
@@ -19,9 +18,12 @@ import numpy as np
 import numpy.typing as npt
 
 from twolip.data import ContrastiveDataset, Demonstration
-from twolip.errors import InvalidSettingsError, NoFeaturesError
+from twolip.errors import FeatureFileError, InvalidSettingsError, NoFeaturesError
 from twolip.features.collisions import bucket_ids
+from twolip.features.dsl.parser import parse_program
+from twolip.features.dsl.syntax import clicked_cell_test
 from twolip.features.featurize import Featurized
+from twolip.features.library import Feature
 from twolip.games import Game
 from twolip.policy.compress import compress
 from twolip.policy.dnf import DNF
@@ -43,18 +45,20 @@ log = logging.getLogger(__name__)
 Progress = Callable[[str], None]
 
 
-CLICK_TOKEN = re.compile(r"at_action_cell\(cell_is_value\('([^']*)'\)\)")
-
-
-def click_token_columns(library: Sequence[Any]) -> list[int]:
-    """Positions of the library's DSL features "the clicked cell holds token t" (one per token):
-    mutually exclusive tests of what is clicked."""
+def click_token_columns(library: Sequence[Feature], tokens: Sequence[str]) -> list[int]:
+    """Positions of the library's DSL features "the clicked cell holds token t" (the first one
+    per token): mutually exclusive tests of what is clicked."""
     seen: set[str] = set()
     out = []
     for i, feature in enumerate(library):
-        found = CLICK_TOKEN.fullmatch(feature.source.strip()) if feature.kind == "dsl" else None
-        if found and found.group(1) not in seen:
-            seen.add(found.group(1))
+        if feature.kind != "dsl":
+            continue
+        try:
+            test = clicked_cell_test(parse_program(feature.source.strip(), tokens).tree)
+        except FeatureFileError:
+            continue
+        if test is not None and test.value is not None and test.value not in seen:
+            seen.add(test.value)
             out.append(i)
     return out
 
@@ -378,7 +382,7 @@ class PolicyLearner:
             log_priors,
             say,
             groups=data.state_of,
-            partitions=click_token_columns(kept) if self.token_trees else (),
+            partitions=click_token_columns(kept, game.tokens) if self.token_trees else (),
         )
         particles = list(posterior.particles)
         weights = np.asarray(posterior.weights, dtype=np.float64)

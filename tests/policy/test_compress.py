@@ -196,7 +196,8 @@ def test_click_token_columns_finds_the_what_is_clicked_programs() -> None:
         SimpleNamespace(kind="dsl", source=" at_action_cell(cell_is_value('empty')) "),
         SimpleNamespace(kind="dsl", source="at_action_cell(cell_is_value('wall'))"),  # a copy
     ]
-    assert click_token_columns(lib) == [0, 3]
+    tokens = ["wall", "x", "empty"]
+    assert click_token_columns(lib, tokens) == [0, 3]  # type: ignore[arg-type]
 
 
 def test_learner_offers_the_token_grown_rule_when_asked() -> None:

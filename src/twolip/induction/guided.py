@@ -44,6 +44,7 @@ from twolip.features.dsl.syntax import (
     Program,
     Scanning,
     Shifted,
+    clicked_cell_test,
 )
 from twolip.features.library import Feature, dsl_feature
 from twolip.games import Game
@@ -56,7 +57,7 @@ def is_token_program(program: Program) -> bool:
     ``at_cell_with_value(t, cell_is_value(t))`` (t is present in the state)."""
     tree = program.tree
     if isinstance(tree, AtActionCell):
-        return isinstance(tree.local_program, CellIsValue)
+        return clicked_cell_test(tree) is not None
     inner = tree.local_program
     return isinstance(inner, CellIsValue) and inner.value == tree.value
 

@@ -63,6 +63,7 @@ class _Rows:
         log_priors: np.ndarray,
         alpha: float = 1.0,
         feature_prior_weight: float = 1.0,
+        keep: Sequence[int] = (),
     ) -> _Rows:
         X = np.asarray(X, dtype=np.bool_)
         y = np.asarray(y, dtype=np.bool_)
@@ -76,9 +77,9 @@ class _Rows:
         rank[np.argsort(-lp, kind="stable")] = np.arange(len(lp))
         Xneg = X[~y]
         cost = alpha - feature_prior_weight * lp
-        return cls(
-            X, y, w, rank, w[~y] @ Xneg, Xneg.sum(axis=0).astype(np.float64), cost, float(alpha)
-        )
+        neg_n = Xneg.sum(axis=0).astype(np.float64)
+        parts = frozenset(int(j) for j in keep)
+        return cls(X, y, w, rank, w[~y] @ Xneg, neg_n, cost, float(alpha), parts)
 
     def part(self, clause: Clause) -> frozenset[Literal]:
         """The clause's literals that name its part (see :func:`compress`, ``keep``)."""
@@ -289,8 +290,7 @@ def compress(
         raise InvalidSettingsError(f"compress_split must be an integer >= 0, got {split!r}")
     if not 0.0 <= tolerance < 1.0:
         raise InvalidSettingsError(f"compress_tolerance must be in [0, 1), got {tolerance!r}")
-    rows = _Rows.of(X, y, w, log_priors, alpha, feature_prior_weight)
-    rows.keep = frozenset(int(j) for j in keep)
+    rows = _Rows.of(X, y, w, log_priors, alpha, feature_prior_weight, keep)
     cache: dict[tuple[Clause, ...], Clause | None] = {}
     return [
         compress_rule(rule, rows, merge=merge, split=split, tolerance=tolerance, cache=cache)

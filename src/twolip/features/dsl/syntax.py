@@ -60,6 +60,14 @@ class Program:
         return self.text
 
 
+def clicked_cell_test(tree: Root) -> CellIsValue | None:
+    """The test of ``at_action_cell(cell_is_value(v))`` (what the clicked cell holds), or None
+    for any other program."""
+    if isinstance(tree, AtActionCell) and isinstance(tree.local_program, CellIsValue):
+        return tree.local_program
+    return None
+
+
 def format_value(value: Value) -> str:
     return "None" if value is None else repr(value)
 
