@@ -29,8 +29,8 @@ from hypothesis import strategies as st
 # place would bind them for the rest of the test session (``from ... import learn_policy``).
 import twolip.experiments.drive
 import twolip.experiments.main_job
+import twolip.experiments.methods
 import twolip.experiments.sweep
-import twolip.experiments.units
 import twolip.induction.loop  # noqa: F401
 from twolip.cli import main
 from twolip.errors import TwolipError
@@ -113,7 +113,7 @@ def _no_heavy_work(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
         "twolip.experiments.main_job.run_main_job",
         "twolip.experiments.sweep.run_sweep",
         "twolip.experiments.drive.run_sweep",  # the command line's sweep driver
-        "twolip.experiments.units.run_unit",
+        "twolip.experiments.methods.run_unit",
         "twolip.features.featurize.featurize",
         "twolip.evaluation.evaluate",
     ):

@@ -18,7 +18,7 @@ import pytest
 from twolip.cli import main
 from twolip.experiments.dask_executor import SchedulerError, open_executor
 from twolip.experiments.sweep import ResultStore, grid_units, run_sweep
-from twolip.experiments.units import Unit
+from twolip.experiments.unit import Unit
 
 distributed = pytest.importorskip("distributed")
 

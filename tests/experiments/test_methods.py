@@ -13,7 +13,8 @@ import pytest
 
 from tests.experiments.test_sweep_llm import FEATURES, NIM_POLICY
 from tests.llm_server import FakeOpenAIServer
-from twolip.experiments.units import METHODS, Unit, run_unit
+from twolip.experiments.methods import METHODS, run_unit
+from twolip.experiments.unit import Unit
 
 LLM_REPLIES = {"twolip-llm": FEATURES, "cap": NIM_POLICY, "vlm": '{"row": 0, "col": 0}'}
 """A scripted reply for every LLM method; a new one must add its own here."""

@@ -13,7 +13,7 @@ import pytest
 
 from twolip.cli import main
 from twolip.experiments.sweep import ResultStore
-from twolip.experiments.units import Unit, settings_version
+from twolip.experiments.unit import Unit, settings_version
 
 ROOT = Path(__file__).resolve().parents[2]
 UNITS = [Unit("TwoPileNim", "oracle-dsl:50", 1, s, generated=0) for s in (0, 1)]
@@ -123,7 +123,7 @@ def test_hostile_record_files_are_refused_with_their_line(
 
 
 PLUGIN = '''
-from twolip.experiments.units import MethodOutput
+from twolip.experiments.methods import MethodOutput
 
 
 def runner(unit, demo_ids):

@@ -10,8 +10,9 @@ import pytest
 
 from twolip.cli import main
 from twolip.experiments import outputs
+from twolip.experiments.methods import run_unit
 from twolip.experiments.sweep import ResultStore, grid_units, run_sweep
-from twolip.experiments.units import Unit, run_unit
+from twolip.experiments.unit import Unit
 
 
 class InlineExecutor(Executor):

@@ -18,8 +18,9 @@ import pytest
 
 from twolip.cli import main
 from twolip.errors import ResultStoreError, SweepError
+from twolip.experiments.methods import METHODS, Method, MethodOutput
 from twolip.experiments.sweep import ResultStore, grid_units, run_sweep
-from twolip.experiments.units import METHODS, Method, MethodOutput, Unit
+from twolip.experiments.unit import Unit
 
 RUNS: Counter[str] = Counter()
 _LOCK = threading.Lock()
@@ -266,7 +267,7 @@ _CONCURRENT = """
 import sys, time
 from pathlib import Path
 from twolip.cli import main
-from twolip.experiments.units import METHODS, Method, MethodOutput
+from twolip.experiments.methods import METHODS, Method, MethodOutput
 
 def logged(unit, demo_ids):
     with open(sys.argv[1], "a") as fh:

@@ -12,7 +12,8 @@ from pathlib import Path
 import pytest
 
 from tests.llm_server import FakeOpenAIServer
-from twolip.experiments.units import Unit, run_unit
+from twolip.experiments.methods import run_unit
+from twolip.experiments.unit import Unit
 
 NIM_POLICY = '''```python
 def policy(s):

@@ -13,9 +13,10 @@ import pytest
 
 from twolip.cli import main
 from twolip.errors import InvalidSettingsError, SweepError, UnitError
-from twolip.experiments import definitions, units
+from twolip.experiments import definitions, methods
+from twolip.experiments.methods import run_unit
 from twolip.experiments.sweep import ResultStore, grid_units
-from twolip.experiments.units import Unit, run_unit
+from twolip.experiments.unit import Unit
 from twolip.games import get_game
 from twolip.splits import evaluation_splits, generated_split
 
@@ -111,8 +112,8 @@ def test_run_unit_evaluates_on_boards_of_the_scale(monkeypatch: pytest.MonkeyPat
             seen.extend(max(c.shape) for c in codes)
         return real(game, act, codes, *args, **kwargs)
 
-    real = units.evaluate
-    monkeypatch.setattr(units, "evaluate", spy)
+    real = methods.evaluate
+    monkeypatch.setattr(methods, "evaluate", spy)
     [unit] = grid_units(["TwoPileNim"], ["oracle-dsl:50"], [1], 1, generated=3, scale=BIG)
     record = run_unit(unit)
     assert record["status"] == "ok" and record["generated_total"] == 3

@@ -116,7 +116,7 @@ def _sweep(args: argparse.Namespace, units: list[Any], say: Reporter) -> list[di
 
 
 def _skip_llm_methods(methods: list[str], llm: dict[str, Any], say: Reporter) -> list[str]:
-    from twolip.experiments.units import LLM_METHODS
+    from twolip.experiments.methods import LLM_METHODS
 
     wanted = [m for m in methods if m in LLM_METHODS]
     if wanted and not llm:

@@ -153,7 +153,8 @@ def cmd_features_check(args: argparse.Namespace) -> int:
 
 
 def cmd_unit(args: argparse.Namespace) -> int:
-    from twolip.experiments.units import Unit, run_unit
+    from twolip.experiments.methods import run_unit
+    from twolip.experiments.unit import Unit
 
     try:
         unit = Unit.from_json(safe_io.loads(args.unit, UsageError, "the unit JSON"))

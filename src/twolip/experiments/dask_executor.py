@@ -6,7 +6,7 @@ on the cluster at ``scheduler`` (``tcp://host:8786``; the same code runs on SLUR
 dask-jobqueue or on Kubernetes) or, with no address, on a ``LocalCluster`` of ``jobs`` worker
 processes. Workers only compute records: the driver writes every record to the store, so a
 sweep is resumable exactly as with the local pool. Workers must be able to import ``twolip``
-and every plug-in method (see :mod:`twolip.experiments.units`).
+and every plug-in method (see :mod:`twolip.experiments.methods`).
 """
 
 from __future__ import annotations

@@ -13,8 +13,9 @@ from typing import Any
 
 from twolip.errors import TwolipError
 from twolip.experiments import outputs
+from twolip.experiments.methods import LLM_METHODS
 from twolip.experiments.sweep import check_demo_counts, check_methods, check_scale, grid_units
-from twolip.experiments.units import LLM_METHODS, Unit
+from twolip.experiments.unit import Unit
 
 TRANSFER_SOURCE = "ReachForTheStar"
 TRANSFER_TARGET = "ReachTheCorner"

@@ -15,7 +15,7 @@ from typing import Any
 
 from twolip.experiments.dask_executor import check_executor, describe, open_executor
 from twolip.experiments.sweep import MAX_JOBS, ResultStore, run_sweep
-from twolip.experiments.units import Unit
+from twolip.experiments.unit import Unit
 from twolip.progress import Progress, log
 
 TORCH_METHODS = ("fcn",)

@@ -18,7 +18,7 @@ from typing import Any
 from twolip import safe_io
 from twolip.errors import TwolipError
 from twolip.experiments.sweep import ResultStore
-from twolip.experiments.units import Unit, settings_version
+from twolip.experiments.unit import Unit, settings_version
 
 UNIT_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(Unit))
 

@@ -24,7 +24,7 @@ from twolip import safe_io
 from twolip.errors import ResultStoreError
 
 if TYPE_CHECKING:
-    from twolip.experiments.units import Unit
+    from twolip.experiments.unit import Unit
 
 SCHEMA = """
 CREATE TABLE IF NOT EXISTS results (

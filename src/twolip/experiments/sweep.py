@@ -22,8 +22,9 @@ from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
 from twolip.errors import SweepError
+from twolip.experiments.methods import METHODS, plugin_method, plugin_names, run_unit
 from twolip.experiments.store import LEASE_SECONDS, ResultStore, ResultStoreError, new_owner
-from twolip.experiments.units import METHODS, Unit, plugin_method, plugin_names, run_unit
+from twolip.experiments.unit import Unit
 
 __all__ = [
     "INFRA_RETRIES",

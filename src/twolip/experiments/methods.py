@@ -1,189 +1,28 @@
-"""Units of work of the experiment sweeps and the methods that run them.
+"""The methods of the experiment sweeps, and running one unit with its method.
 
-A unit is one (task, method, number of demonstrations, seed) with its settings; running it is a
-pure function of those settings that returns one JSON-able result record. Any executor can run
-units (the local process pool of :mod:`twolip.experiments.sweep`, or another machine via
-``twolip unit '<json>'``), and the results are the same.
+Running a unit (:class:`twolip.experiments.unit.Unit`) is a pure function of its settings that
+returns one JSON-able result record. Any executor can run units (the local process pool of
+:mod:`twolip.experiments.sweep`, or another machine via ``twolip unit '<json>'``), and the
+results are the same. Methods are :data:`METHODS`, or plug-ins found by entry point.
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
-import math
 import os
 import time
 import traceback
 from collections.abc import Callable
-from dataclasses import asdict, dataclass, field, fields
-from functools import cache
+from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
-from twolip.data import TRAIN_POOL, choose_demonstrations
-from twolip.errors import InvalidSettingsError, UnitError
+from twolip.data import choose_demonstrations
 from twolip.evaluation import AbstainsFn, ActFn, FailureProbe, evaluate
+from twolip.experiments.unit import Unit, settings_version
 from twolip.games import get_game
-from twolip.games.rollout import DEFAULT_HORIZON
-from twolip.splits import GENERATED_SEED, evaluation_splits
+from twolip.splits import evaluation_splits
 
 if TYPE_CHECKING:
     from twolip.pipeline import LearnSettings
-
-
-RUN_OPTIONS = frozenset(
-    {"llm_max_concurrent", "llm_timeout_s", "llm_total_timeout_s", "llm_retries"}
-)
-"""Unit options that say how a unit runs, not what it computes: left out of its key, so a
-sweep resumed with another request limit, timeout or retry count keeps its finished units."""
-
-
-@cache
-def settings_version() -> str:
-    """What a record's numbers depend on besides its unit: the package version and a digest of
-    the default learning settings (a changed default makes old records incomparable). Every
-    record carries it; ``twolip records import`` refuses records of another version."""
-    from twolip import __version__
-    from twolip.pipeline import LearnSettings
-
-    defaults = LearnSettings()
-    shape = {
-        "learn": defaults.to_json(),
-        "learner": defaults.learner.settings(),
-        "dataset": defaults.dataset.to_json(),
-    }
-    digest = hashlib.sha256(json.dumps(shape, sort_keys=True, default=str).encode()).hexdigest()
-    return f"{__version__}+{digest[:12]}"
-
-
-@dataclass(frozen=True)
-class Unit:
-    task: str
-    method: str
-    num_demos: int
-    seed: int
-    generated: int = 20
-    gen_seed: int = GENERATED_SEED
-    horizon: int = DEFAULT_HORIZON
-    options: tuple[tuple[str, Any], ...] = ()
-    """Method options, e.g. (("rounds", 5),) or (("use_map", True),)."""
-    scale: tuple[float, float] | None = None
-    """Board size of the generated instances, as in :meth:`~twolip.games.Game.generate_codes`
-    (None: the generator's own sizes). Left out of the JSON when None, so the keys of units
-    made before it existed are unchanged."""
-
-    def __post_init__(self) -> None:
-        if isinstance(self.scale, (list, tuple)):  # (1, 2) and [1.0, 2.0] are one unit
-            object.__setattr__(self, "scale", tuple(float(x) for x in self.scale))
-
-    @property
-    def key(self) -> str:
-        """The unit's identity: everything that shapes its record (not how it is run)."""
-        data = self.to_json()
-        data["options"] = {k: v for k, v in data["options"].items() if k not in RUN_OPTIONS}
-        return json.dumps(data, sort_keys=True)
-
-    def to_json(self) -> dict[str, Any]:
-        data = asdict(self)
-        data["options"] = dict(self.options)
-        if self.scale is None:
-            del data["scale"]
-        else:
-            data["scale"] = list(self.scale)
-        return data
-
-    @classmethod
-    def from_json(cls, data: Any) -> Unit:
-        """The unit of a JSON object; :class:`UnitError` says which field is wrong."""
-        if not isinstance(data, dict):
-            raise UnitError(f"expected a unit as a JSON object, got a {type(data).__name__}")
-        unknown = sorted(set(data) - set(_UNIT_FIELDS))
-        if unknown:
-            raise UnitError(
-                f"unknown unit field(s) {', '.join(map(repr, unknown))}; expected "
-                + ", ".join(_UNIT_FIELDS)
-            )
-        for name in ("task", "method", "num_demos", "seed"):
-            if name not in data:
-                raise UnitError(f"the unit has no {name!r}")
-        checks = {
-            "task": lambda v: isinstance(v, str),
-            "method": lambda v: isinstance(v, str),
-            "num_demos": lambda v: _int(v) and 1 <= v <= len(TRAIN_POOL),
-            "seed": lambda v: _int(v) and v >= 0,
-            "generated": lambda v: _int(v) and 0 <= v <= 100_000,
-            "gen_seed": lambda v: _int(v) and v >= 0,
-            "horizon": lambda v: _int(v) and 1 <= v <= 100_000,
-            "options": lambda v: isinstance(v, dict),
-        }
-        for name, ok in checks.items():
-            if name in data and not ok(data[name]):
-                raise UnitError(f"unit field {name!r}: bad value {data[name]!r:.80}")
-        game = get_game(data["task"])  # an unknown task is an UnknownTaskError
-        d = dict(data)
-        d["options"] = tuple(sorted(dict(d.get("options", {})).items()))
-        if d.get("scale") is not None:
-            d["scale"] = _scale(d["scale"])
-            try:  # a size the task cannot draw fails here, not after learning
-                game.side_range(d["scale"])
-            except InvalidSettingsError as exc:
-                raise UnitError(f"unit field 'scale': {exc}") from None
-        return cls(**d)
-
-    @classmethod
-    def of_record(cls, record: dict[str, Any]) -> Unit:
-        """The unit a result record was made by (records hold the unit's fields and more)."""
-        return cls.from_json(
-            {
-                f.name: record[f.name]
-                for f in fields(cls)
-                if f.name not in _LATER_FIELDS or f.name in record
-            }
-        )
-
-    def option(self, name: str, default: Any) -> Any:
-        return dict(self.options).get(name, default)
-
-
-_UNIT_FIELDS = (
-    "task",
-    "method",
-    "num_demos",
-    "seed",
-    "generated",
-    "gen_seed",
-    "horizon",
-    "options",
-    "scale",
-)
-_LATER_FIELDS = frozenset({"scale"})
-"""Fields added after records were first stored: a record without one has the default."""
-
-
-def _int(value: Any) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
-
-
-def _scale(value: Any) -> tuple[float, float]:
-    """A unit's ``scale`` field: a ``[lo, hi]`` pair of finite numbers, 0 < lo <= hi."""
-    pair: tuple[float, float] | None = None
-    if (
-        isinstance(value, (list, tuple))
-        and len(value) == 2
-        and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in value)
-    ):
-        try:
-            lo, hi = float(value[0]), float(value[1])
-        except OverflowError:  # an int too large for a float
-            lo = hi = math.nan
-        if math.isfinite(lo) and math.isfinite(hi) and 0 < lo <= hi:
-            pair = (lo, hi)
-    if pair is None:
-        raise UnitError(
-            f"unit field 'scale': bad value {value!r:.80}; expected a [lo, hi] pair of numbers "
-            "with 0 < lo <= hi (the generated boards' longer side in largest canonical sides), "
-            "e.g. [1, 2]"
-        )
-    return pair
 
 
 @dataclass
