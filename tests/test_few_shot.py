@@ -12,6 +12,7 @@ from twolip.data import collect_demonstrations
 from twolip.errors import ModelFileError
 from twolip.evaluation import evaluate
 from twolip.games import get_game
+from twolip.induction.strategies import DEFAULT_STRATEGIES, FEW_SHOT_STRATEGIES
 from twolip.learner import FEW_SHOT, PolicyLearner, with_backoff
 from twolip.pipeline import LearnSettings, for_demonstrations, learn_policy
 from twolip.policy.dnf import DNF, FALSE, TRUE
@@ -24,10 +25,20 @@ def test_few_shot_fields_apply_up_to_the_threshold_only() -> None:
     settings = LearnSettings()
     few = for_demonstrations(settings, settings.few_shot_max_demos)
     assert {k: getattr(few.learner, k) for k in FEW_SHOT} == FEW_SHOT
-    assert for_demonstrations(settings, settings.few_shot_max_demos + 1) is settings
-    never = LearnSettings(few_shot_max_demos=0)
+    assert few.guided_strategies == FEW_SHOT_STRATEGIES
+    many = for_demonstrations(settings, settings.few_shot_max_demos + 1)
+    assert many.learner is settings.learner
+    assert many.guided_strategies == DEFAULT_STRATEGIES
+    never = LearnSettings(few_shot_max_demos=0, guided_strategies=DEFAULT_STRATEGIES)
     assert for_demonstrations(never, 1) is never
     assert settings.learner.likelihood == "example"  # the settings object itself is untouched
+    assert settings.guided_strategies is None
+
+
+def test_named_strategies_are_kept_at_any_number_of_demonstrations() -> None:
+    named = LearnSettings(guided_strategies=("split", "screen-map"))
+    for n in (1, 5, 10):
+        assert for_demonstrations(named, n).guided_strategies == ("split", "screen-map")
 
 
 def test_a_few_shot_model_records_the_settings_it_was_learned_with() -> None:
@@ -35,6 +46,8 @@ def test_a_few_shot_model_records_the_settings_it_was_learned_with() -> None:
     recorded = result.policy.settings
     assert {k: recorded[k] for k in FEW_SHOT} == FEW_SHOT
     assert recorded["learning"]["few_shot_max_demos"] == 5
+    assert recorded["learning"]["guided_strategies"] == list(FEW_SHOT_STRATEGIES)
+    assert [t["strategy"] for t in result.policy.stats["strategies"]] == list(FEW_SHOT_STRATEGIES)
 
 
 def test_backoff_keeps_the_main_posterior_in_charge() -> None:

@@ -102,3 +102,75 @@ def test_state_folds_cover_every_state_once() -> None:
     assert folds[0].tolist() == [0, 3, 6]
     with pytest.raises(ValueError, match="at least 2 folds"):
         state_folds(data, 1)
+
+
+def test_each_fold_is_scored_by_the_policy_fit_would_act_by(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The held-out check asks the learner for the rules it acts by (the token-grown rule on
+    the given partitions, the backup posterior), not for its bare posterior."""
+    data = _dataset(3, 2, seed=3)
+    X = np.stack([data.y, np.ones(len(data), dtype=bool)], axis=1)
+    seen: list[tuple[int, ...]] = []
+    real = PolicyLearner.acting_rules
+
+    def spy(self: PolicyLearner, *args: object, **kw: object) -> object:
+        seen.append(tuple(kw["partitions"]))  # type: ignore[arg-type]
+        return real(self, *args, **kw)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(PolicyLearner, "acting_rules", spy)
+    learner = PolicyLearner(backoff=1e-6, token_trees=True)
+    assert held_out_accuracy(learner, data, X, np.full(2, -1.0), partitions=[1]) == 1.0
+    assert seen == [(1,)] * 3
+
+
+def test_acting_rules_mix_in_the_backup_posterior() -> None:
+    data = _dataset(3, 2, seed=4)
+    X = np.stack([data.y, np.ones(len(data), dtype=bool)], axis=1)
+    priors = np.full(2, -1.0)
+    plain = PolicyLearner(cut_depth=0, balance="plain")
+    rules, _, _ = plain.acting_rules(X, data.y, data.w, priors, groups=data.state_of)
+    posterior, _ = plain.infer(X, data.y, data.w, priors, groups=data.state_of)
+    assert rules == list(posterior.particles)
+    backed = PolicyLearner(cut_depth=0, balance="plain", backoff=0.25)
+    mixed, mixed_w, _ = backed.acting_rules(X, data.y, data.w, priors, groups=data.state_of)
+    assert mixed_w.sum() == pytest.approx(1.0)
+    assert set(rules) <= set(mixed)
+
+
+def test_rollouts_count_the_held_out_instances_a_fold_policy_solves() -> None:
+    """Each fold's success is what ``fit`` on the other demonstrations, played on the held-out
+    demonstration's instance by the evaluation, gives; a library too poor to act scores 0."""
+    from twolip.data import build_dataset, collect_demonstrations
+    from twolip.evaluation import evaluate
+    from twolip.features.featurize import featurize
+    from twolip.games import get_game
+    from twolip.induction.oracle import oracle_library
+    from twolip.validation import Rollouts, held_out_check
+
+    game = get_game("TwoPileNim")
+    ids = [0, 1, 2]
+    demos = collect_demonstrations(game, ids)
+    data = build_dataset(game, demos)
+    learner = PolicyLearner(tree_seeds=(0,))
+    got = {}
+    for n in (31, 3):
+        f = featurize(game, data, oracle_library(game, n), workers=1)
+        priors = np.array([x.log_prior for x in f.library])
+        got[n] = held_out_check(learner, data, f.X, priors, rollouts=Rollouts(game, f.library))
+    solved = 0
+    for k in range(len(ids)):
+        rest = [d for j, d in enumerate(demos) if j != k]
+        sub = build_dataset(game, rest)
+        fitted = learner.fit(
+            game, rest, sub, featurize(game, sub, oracle_library(game, 31), workers=1)
+        )
+        assert fitted.policy_ is not None
+        report = evaluate(game, fitted.policy_.act, [demos[k].states[0]], [k], split="x")
+        solved += report.success
+        fitted.policy_.close()
+    assert got[31] is not None and got[31].success == pytest.approx(solved / 3)
+    assert got[3] is not None and got[3].success == 0.0
+    assert solved > 0
+    plain = held_out_check(learner, data, data.y[:, None], np.array([-1.0]))
+    assert plain is not None and plain.success is None

@@ -350,6 +350,40 @@ class PolicyLearner:
         combined = candidates + new
         return combined, run(combined)
 
+    def partitions(self, library: Sequence[Feature], tokens: Sequence[str]) -> list[int]:
+        """The click-token columns ``infer`` grows token rules on (none without
+        ``token_trees``)."""
+        return click_token_columns(library, tokens) if self.token_trees else []
+
+    def acting_rules(
+        self,
+        X: npt.NDArray[np.bool_],
+        y: npt.NDArray[np.bool_],
+        w: npt.NDArray[np.float64],
+        log_priors: npt.NDArray[np.float64],
+        progress: Progress | None = None,
+        *,
+        groups: npt.NDArray[np.int64] | None = None,
+        partitions: Sequence[int] = (),
+    ) -> tuple[list[DNF], npt.NDArray[np.float64], int]:
+        """The rules and weights the learned policy acts by: the posterior of :meth:`infer`,
+        mixed with the backup posterior when ``backoff`` is on (and how many candidates were
+        scored). ``fit`` and the held-out check both use it, so a library is validated by
+        the policy it would give."""
+        posterior, num_candidates = self.infer(
+            X, y, w, log_priors, progress, groups=groups, partitions=partitions
+        )
+        particles = list(posterior.particles)
+        weights = np.asarray(posterior.weights, dtype=np.float64)
+        if self.backoff > 0:
+            backup, _ = replace(self, balance="balanced", cut_depth=8, backoff=0.0).infer(
+                X, y, w, log_priors, progress, groups=groups
+            )
+            particles, weights = with_backoff(
+                particles, weights, backup.particles, backup.weights, self.backoff
+            )
+        return particles, weights, num_candidates
+
     def fit(
         self,
         game: Game,
@@ -375,24 +409,15 @@ class PolicyLearner:
                 "on the demonstrations; see the verdicts"
             )
         log_priors = np.array([f.log_prior for f in kept], dtype=np.float64)
-        posterior, num_candidates = self.infer(
+        particles, weights, num_candidates = self.acting_rules(
             featurized.X,
             data.y,
             data.w,
             log_priors,
             say,
             groups=data.state_of,
-            partitions=click_token_columns(kept, game.tokens) if self.token_trees else (),
+            partitions=self.partitions(kept, game.tokens),
         )
-        particles = list(posterior.particles)
-        weights = np.asarray(posterior.weights, dtype=np.float64)
-        if self.backoff > 0:
-            backup, _ = replace(self, balance="balanced", cut_depth=8, backoff=0.0).infer(
-                featurized.X, data.y, data.w, log_priors, say, groups=data.state_of
-            )
-            particles, weights = with_backoff(
-                particles, weights, backup.particles, backup.weights, self.backoff
-            )
         stats: dict[str, Any] = {
             "examples": len(data),
             "positives": data.num_positive,

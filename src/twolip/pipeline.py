@@ -19,7 +19,12 @@ from twolip.features.library import FeatureLibrary
 from twolip.games import Game, get_game
 from twolip.induction.loop import InducedLibrary, Proposer, induce_library
 from twolip.induction.portfolio import check_rounds, induce_validated
-from twolip.induction.strategies import STRATEGIES, check_strategies
+from twolip.induction.strategies import (
+    DEFAULT_STRATEGIES,
+    FEW_SHOT_STRATEGIES,
+    STRATEGIES,
+    check_strategies,
+)
 from twolip.learner import FEW_SHOT, PolicyLearner
 from twolip.policy.learned import LearnedPolicy
 
@@ -46,10 +51,16 @@ class LearnSettings:
     guided_pool: int = 5000
     guided_allow_anchors: bool = False
     """Let the guided search propose coordinate anchors (for comparisons only)."""
-    guided_strategies: tuple[str, ...] = ("split", "screen-map", "screen-map-wide")
+    guided_strategies: tuple[str, ...] | None = None
     """Guided search strategies (:data:`twolip.induction.strategies.STRATEGIES`), run in turn; the
-    library that best predicts held-out demonstrations is kept (ties: the earlier one)."""
+    library that best predicts held-out demonstrations is kept (ties: the earlier one). None:
+    chosen by the number of demonstrations (:data:`~twolip.induction.strategies.FEW_SHOT_STRATEGIES`
+    up to ``few_shot_max_demos``, else :data:`~twolip.induction.strategies.DEFAULT_STRATEGIES`)."""
     cv_folds: int = 5
+    held_out_rollouts: bool = False
+    """Choose among guided strategies first by how many held-out demonstrations' instances
+    each library's fold policies solve when played out, then by held-out accuracy (False:
+    accuracy alone)."""
     hold_out_states: bool = False
     """With a single demonstration, hold out its states for the strategy choice and the round
     check (False: nothing is held out; the first strategy runs unchecked). Chosen on generated
@@ -70,7 +81,8 @@ class LearnSettings:
     ``scripts/study_fewshot.py``: the few-shot values win at 2-5 demonstrations and lose at 10."""
 
     def __post_init__(self) -> None:
-        check_strategies(self.guided_strategies)
+        if self.guided_strategies is not None:
+            check_strategies(self.guided_strategies)
         if self.proposer not in PROPOSERS:
             raise InvalidSettingsError(
                 f"unknown proposer {self.proposer!r}: expected one of {', '.join(PROPOSERS)}"
@@ -87,8 +99,11 @@ class LearnSettings:
             "guided_initial": self.guided_initial,
             "guided_pool": self.guided_pool,
             "guided_allow_anchors": self.guided_allow_anchors,
-            "guided_strategies": list(self.guided_strategies),
+            "guided_strategies": (
+                None if self.guided_strategies is None else list(self.guided_strategies)
+            ),
             "cv_folds": self.cv_folds,
+            "held_out_rollouts": self.held_out_rollouts,
             "hold_out_states": self.hold_out_states,
             "top_buckets": self.top_buckets,
             "r_star_threshold": self.r_star_threshold,
@@ -99,10 +114,16 @@ class LearnSettings:
 
 def for_demonstrations(settings: LearnSettings, num_demos: int) -> LearnSettings:
     """``settings`` as they apply to ``num_demos`` demonstrations: the few-shot learner fields
-    (:data:`twolip.learner.FEW_SHOT`) when there are at most ``few_shot_max_demos``."""
-    if num_demos > settings.few_shot_max_demos:
+    (:data:`twolip.learner.FEW_SHOT`) when there are at most ``few_shot_max_demos``, and the
+    guided strategies for that many when none are named."""
+    few = num_demos <= settings.few_shot_max_demos
+    strategies = settings.guided_strategies
+    if strategies is None:
+        strategies = FEW_SHOT_STRATEGIES if few else DEFAULT_STRATEGIES
+    learner = replace(settings.learner, **FEW_SHOT) if few else settings.learner
+    if strategies == settings.guided_strategies and learner is settings.learner:
         return settings
-    return replace(settings, learner=replace(settings.learner, **FEW_SHOT))
+    return replace(settings, learner=learner, guided_strategies=strategies)
 
 
 @dataclass
@@ -229,6 +250,7 @@ def _induce(run: SourcingRequest, proposer: Proposer) -> FeatureSourcing:
         run.settings.learner,
         folds=run.settings.cv_folds,
         by_states=run.settings.hold_out_states,
+        tokens=run.game.tokens,
         progress=run.say,
     )
     return FeatureSourcing(
@@ -249,6 +271,7 @@ def _guided(run: SourcingRequest) -> FeatureSourcing:
         run.settings.learner,
         folds=run.settings.cv_folds,
         by_states=run.settings.hold_out_states,
+        rollouts=run.settings.held_out_rollouts,
         initial=run.library,
         progress=run.say,
         **_loop_options(run.settings),
@@ -295,7 +318,8 @@ def guided_strategies(settings: LearnSettings) -> list[tuple[str, Proposer]]:
         given = settings.guided_initial
         return given if given is not None else STRATEGIES[name].initial
 
-    biggest = max((initial(n) or 0 for n in settings.guided_strategies), default=0)
+    names = settings.guided_strategies or DEFAULT_STRATEGIES  # unresolved: the many-demo list
+    biggest = max((initial(n) or 0 for n in names), default=0)
     pool = ProgramPool(max(settings.guided_pool, biggest))
     return [
         (
@@ -311,5 +335,5 @@ def guided_strategies(settings: LearnSettings) -> list[tuple[str, Proposer]]:
                 screen_particles=STRATEGIES[name].screen_particles,
             ),
         )
-        for name in settings.guided_strategies
+        for name in names
     ]

@@ -16,13 +16,21 @@ covers the episode's other steps from features that memorize each step.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+from dataclasses import dataclass
+
 import numpy as np
 import numpy.typing as npt
 
 from twolip.data import ContrastiveDataset
 from twolip.errors import InvalidSettingsError
+from twolip.evaluation import evaluate
+from twolip.features.library import FeatureLibrary
+from twolip.games import Game
+from twolip.games.rollout import DEFAULT_HORIZON
 from twolip.learner import PolicyLearner
-from twolip.policy.dnf import RuleSet
+from twolip.policy.dnf import DNF, RuleSet
+from twolip.policy.learned import LearnedPolicy
 
 
 def _round_robin(units: npt.NDArray[np.int64], folds: int) -> list[npt.NDArray[np.int64]]:
@@ -49,6 +57,34 @@ def can_hold_out(data: ContrastiveDataset, *, by_states: bool = False) -> bool:
     return by_states and len(data.states) >= 2
 
 
+@dataclass(frozen=True)
+class HeldOutScore:
+    """What the held-out check measured: the mean over held-out states of P(the policy clicks
+    the expert's cell), and, when asked, the share of held-out demonstrations whose instance
+    the fold's policy solves when rolled out from its first state."""
+
+    accuracy: float
+    success: float | None = None
+
+    def key(self) -> tuple[float, float]:
+        """Ordering for choosing among libraries: solved instances first, then accuracy."""
+        return (-1.0 if self.success is None else self.success, self.accuracy)
+
+    @property
+    def perfect(self) -> bool:
+        return self.accuracy >= 1.0 and self.success in (None, 1.0)
+
+
+@dataclass(frozen=True)
+class Rollouts:
+    """What rolling fold policies out needs: the game and the library ``X`` evaluates, and
+    the step limit of an episode."""
+
+    game: Game
+    library: FeatureLibrary
+    horizon: int = DEFAULT_HORIZON
+
+
 def held_out_accuracy(
     learner: PolicyLearner,
     data: ContrastiveDataset,
@@ -57,13 +93,38 @@ def held_out_accuracy(
     *,
     folds: int = 5,
     by_states: bool = False,
+    partitions: Sequence[int] = (),
 ) -> float | None:
-    """Mean over held-out states of P(the learned policy clicks the expert's cell).
+    """Mean over held-out states of P(the learned policy clicks the expert's cell); see
+    :func:`held_out_check`."""
+    got = held_out_check(
+        learner, data, X, log_priors, folds=folds, by_states=by_states, partitions=partitions
+    )
+    return None if got is None else got.accuracy
+
+
+def held_out_check(
+    learner: PolicyLearner,
+    data: ContrastiveDataset,
+    X: npt.NDArray[np.bool_],
+    log_priors: npt.NDArray[np.float64],
+    *,
+    folds: int = 5,
+    by_states: bool = False,
+    partitions: Sequence[int] = (),
+    rollouts: Rollouts | None = None,
+) -> HeldOutScore | None:
+    """Fit on all but a fold, score the fold; over every fold.
 
     ``X`` is the library evaluated on ``data`` (rows x features). Folds are demonstrations;
     with a single demonstration and ``by_states``, its states. Returns None when nothing can be
     held out (see :func:`can_hold_out`). On a dataset with sampled negatives the argmax runs
-    over the sampled cells only.
+    over the sampled cells only. Each fold's policy is the one ``fit`` would give
+    (:meth:`~twolip.learner.PolicyLearner.acting_rules`: the token-grown rule on
+    ``partitions``, the library's click-token columns, and the backup posterior). With
+    ``rollouts`` (and demonstration folds) each held-out demonstration's instance is also
+    played from its first state, as the evaluation plays a test instance: a policy can click
+    the expert's cell in most states and still never finish.
     """
     if X.shape != (len(data), len(log_priors)):
         raise InvalidSettingsError(
@@ -72,18 +133,24 @@ def held_out_accuracy(
         )
     if not can_hold_out(data, by_states=by_states):
         return None
-    if len(np.unique(data.state_demo)) >= 2:
+    by_demos = len(np.unique(data.state_demo)) >= 2
+    if by_demos:
         unit_of_row, unit_folds = data.state_demo[data.state_of], demonstration_folds(data, folds)
     else:
         unit_of_row, unit_folds = data.state_of, state_folds(data, folds)
     scores: list[float] = []
+    solved: list[bool] = []
     for fold in unit_folds:
         test = np.isin(unit_of_row, fold)
-        posterior, _ = learner.infer(
-            X[~test], data.y[~test], data.w[~test], log_priors, groups=data.state_of[~test]
+        particles, weights, _ = learner.acting_rules(
+            X[~test],
+            data.y[~test],
+            data.w[~test],
+            log_priors,
+            groups=data.state_of[~test],
+            partitions=partitions,
         )
-        admissible = RuleSet(posterior.particles).evaluate(X[test]).astype(np.float64)
-        weights = np.asarray(posterior.weights, dtype=np.float64)
+        admissible = RuleSet(particles).evaluate(X[test]).astype(np.float64)
         states, y = data.state_of[test], data.y[test]
         for s in np.unique(states):
             mine = states == s
@@ -93,4 +160,40 @@ def held_out_accuracy(
             score = allowed @ weights
             top = score >= score.max() - 1e-12
             scores.append(float((y[mine] & top).sum() / top.sum()))
-    return float(np.mean(scores))
+        if rollouts is not None and by_demos:
+            solved += _solved(learner, rollouts, particles, weights, data, fold)
+    return HeldOutScore(float(np.mean(scores)), float(np.mean(solved)) if solved else None)
+
+
+def _solved(
+    learner: PolicyLearner,
+    rollouts: Rollouts,
+    particles: list[DNF],
+    weights: npt.NDArray[np.float64],
+    data: ContrastiveDataset,
+    demos: npt.NDArray[np.int64],
+) -> list[bool]:
+    """Whether the fold's policy solves each held-out demonstration's instance."""
+    policy = LearnedPolicy(
+        task=rollouts.game.name,
+        library=rollouts.library,
+        particles=particles,
+        weights=weights,
+        demonstrations=[],
+        seed=learner.seed,
+        settings={"act": learner.act},
+    )
+    starts = [data.states[int(np.flatnonzero(data.state_demo == d)[0])] for d in demos]
+    try:
+        report = evaluate(
+            rollouts.game,
+            policy.act,
+            starts,
+            [int(d) for d in demos],
+            split="held-out",
+            horizon=rollouts.horizon,
+            seed=learner.seed,
+        )
+    finally:
+        policy.close()
+    return [e.success for e in report.episodes]

@@ -14,6 +14,7 @@ from twolip.induction.guided import GuidedProposer
 from twolip.induction.portfolio import induce_validated
 from twolip.learner import PolicyLearner
 from twolip.pipeline import LearnSettings
+from twolip.validation import HeldOutScore
 
 
 def _nim(ids: list[int]) -> tuple[Game, ContrastiveDataset]:
@@ -21,17 +22,32 @@ def _nim(ids: list[int]) -> tuple[Game, ContrastiveDataset]:
     return game, build_dataset(game, collect_demonstrations(game, ids))
 
 
-def _scripted(monkeypatch: pytest.MonkeyPatch, by_size: dict[int, float]) -> list[int]:
-    """Score each library by its size; returns the sizes it was asked about."""
+def _scripted(
+    monkeypatch: pytest.MonkeyPatch, by_size: dict[int, float | tuple[float, float]]
+) -> list[int]:
+    """Score each library by its size (an accuracy, or (instances solved, accuracy)); returns
+    the sizes it was asked about."""
     asked: list[int] = []
 
     def fake(
-        _learner: Any, _data: Any, X: np.ndarray, _priors: Any, *, folds: int, by_states: bool
-    ) -> float:
+        _learner: Any,
+        _data: Any,
+        X: np.ndarray,
+        _priors: Any,
+        *,
+        folds: int,
+        by_states: bool,
+        partitions: Any,
+        rollouts: Any,
+    ) -> HeldOutScore:
         asked.append(X.shape[1])
-        return by_size[X.shape[1]]
+        got = by_size[X.shape[1]]
+        if isinstance(got, tuple):
+            assert rollouts is not None
+            return HeldOutScore(accuracy=got[1], success=got[0])
+        return HeldOutScore(accuracy=got)
 
-    monkeypatch.setattr(portfolio, "held_out_accuracy", fake)
+    monkeypatch.setattr(portfolio, "held_out_check", fake)
     return asked
 
 
@@ -108,3 +124,29 @@ def test_a_perfect_held_out_score_ends_the_search(monkeypatch: pytest.MonkeyPatc
     out = induce_validated(game, data, _strategies(), PolicyLearner(), rounds=0)
     assert out.chosen == "first20" and asked == [a]
     assert [t.strategy for t in out.trials] == ["first20"] and out.skipped == ["tokens"]
+
+
+def test_with_rollouts_solved_instances_rank_before_accuracy(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    game, data = _nim([0, 1, 2])
+    a, b = _sizes(game, data)
+    for scores, winner in (
+        (((1.0, 0.2), (0.5, 0.9)), "first20"),
+        (((0.5, 0.9), (1.0, 0.2)), "tokens"),
+        (((0.5, 0.2), (0.5, 0.9)), "tokens"),
+    ):
+        _scripted(monkeypatch, {a: scores[0], b: scores[1]})
+        out = induce_validated(game, data, _strategies(), PolicyLearner(), rounds=0, rollouts=True)
+        assert out.chosen == winner
+        assert [(t.held_out_success, t.held_out_accuracy) for t in out.trials] == list(scores)
+
+
+def test_a_perfect_accuracy_does_not_end_the_search_while_instances_fail(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    game, data = _nim([0, 1, 2])
+    a, b = _sizes(game, data)
+    asked = _scripted(monkeypatch, {a: (0.5, 1.0), b: (1.0, 1.0)})
+    out = induce_validated(game, data, _strategies(), PolicyLearner(), rounds=0, rollouts=True)
+    assert asked == [a, b] and out.chosen == "tokens"

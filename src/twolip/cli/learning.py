@@ -54,7 +54,8 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
         check=check_strategies,
         metavar="NAME",
         help="guided search strategies to run (split, screen-map, screen-top3, split-wide, "
-        "screen-map-wide; default split,screen-map,screen-map-wide); the library that best "
+        "screen-map-wide, screen-map-2000; default: screen-map-wide with up to 5 "
+        "demonstrations, else split,screen-map,screen-map-wide); the library that best "
         "predicts held-out demonstrations is kept",
     )
     p.add_argument("--particles", type=positive, default=25, help="posterior particles K")
@@ -138,7 +139,7 @@ def _setup_learning(
         rounds=args.rounds,
         queries=args.queries,
         repair=choice.repair,
-        guided_strategies=args.strategies or LearnSettings.guided_strategies,
+        guided_strategies=args.strategies or None,
         dataset=dataset,
         workers=args.workers,
         learner=learner,
@@ -239,8 +240,9 @@ def _refuse_overwrite(
     LLM cache): a different model is never overwritten silently."""
     from twolip.pipeline import for_demonstrations
 
-    wanted = json.loads(json.dumps(settings.to_json()))
-    learner = for_demonstrations(settings, len(demo_ids)).learner  # what the model records
+    applied = for_demonstrations(settings, len(demo_ids))  # what the model records
+    wanted = json.loads(json.dumps(applied.to_json()))
+    learner = applied.learner
     try:
         old = safe_io.load(out, UsageError, "model")  # --out may be anything, e.g. a FIFO
         same = (

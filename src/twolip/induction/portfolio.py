@@ -28,7 +28,13 @@ from twolip.features.library import FeatureLibrary
 from twolip.games import Game
 from twolip.induction.loop import InducedLibrary, Proposer, Refusal, induce_library
 from twolip.learner import PolicyLearner
-from twolip.validation import can_hold_out, held_out_accuracy
+from twolip.validation import (
+    HeldOutScore,
+    Rollouts,
+    can_hold_out,
+    held_out_accuracy,
+    held_out_check,
+)
 
 log = logging.getLogger(__name__)
 
@@ -43,6 +49,8 @@ class StrategyTrial:
     rounds: int
     held_out_accuracy: float | None
     seconds: float
+    held_out_success: float | None = None
+    """Share of held-out demonstrations solved by rollout (with ``rollouts``; else None)."""
 
     def to_json(self) -> dict[str, Any]:
         return asdict(self)
@@ -65,6 +73,7 @@ def induce_validated(
     *,
     folds: int = 5,
     by_states: bool = False,
+    rollouts: bool = False,
     initial: FeatureLibrary | None = None,
     progress: Callable[[str], None] | None = None,
     **loop: Any,
@@ -72,6 +81,8 @@ def induce_validated(
     """Run :func:`induce_library` with each ``(name, proposer)`` and keep the best library.
 
     ``loop`` holds :func:`induce_library`'s keyword arguments (rounds, budgets, workers).
+    With ``rollouts`` a library is scored first by how many held-out demonstrations' instances
+    its fold policies solve, then by accuracy (:class:`~twolip.validation.HeldOutScore`).
     """
     if not strategies:
         raise InvalidSettingsError("induce_validated needs at least one (name, proposer) strategy")
@@ -79,15 +90,22 @@ def induce_validated(
     checkable = can_hold_out(data, by_states=by_states)
     runs = strategies if checkable else strategies[:1]
     best: ValidatedLibrary | None = None
-    best_score = -np.inf
+    best_score: HeldOutScore | None = None
     trials: list[StrategyTrial] = []
     for name, proposer in runs:
         t0 = time.perf_counter()
         induced = induce_library(game, data, proposer, initial=initial, progress=say, **loop)
         priors = np.array([f.log_prior for f in induced.library], dtype=np.float64)
         score = (
-            held_out_accuracy(
-                learner.single_seed(), data, induced.X, priors, folds=folds, by_states=by_states
+            held_out_check(
+                learner.single_seed(),
+                data,
+                induced.X,
+                priors,
+                folds=folds,
+                by_states=by_states,
+                partitions=learner.partitions(induced.library, game.tokens),
+                rollouts=Rollouts(game, induced.library) if rollouts else None,
             )
             if checkable and len(runs) > 1
             else None
@@ -97,16 +115,20 @@ def induce_validated(
             features=len(induced.library),
             r_star=induced.collisions.r_star,
             rounds=len(induced.rounds),
-            held_out_accuracy=score,
+            held_out_accuracy=None if score is None else score.accuracy,
             seconds=round(time.perf_counter() - t0, 3),
+            held_out_success=None if score is None else score.success,
         )
         trials.append(trial)
-        shown = "n/a" if score is None else f"{score:.3f}"
+        shown = "n/a" if score is None else f"{score.accuracy:.3f}"
+        if score is not None and score.success is not None:
+            shown += f", held-out instances solved {score.success:.3f}"
         say(f"strategy {name}: {trial.features} features, held-out accuracy {shown}")
-        value = -np.inf if score is None else score
-        if best is None or value > best_score:
-            best, best_score = ValidatedLibrary(name, induced), value
-        if best_score >= 1.0:
+        if best is None or (
+            score is not None and (best_score is None or score.key() > best_score.key())
+        ):
+            best, best_score = ValidatedLibrary(name, induced), score
+        if best_score is not None and best_score.perfect:
             break  # a perfect held-out score: no later strategy can beat it (ties go earlier)
     assert best is not None
     best.trials = trials
@@ -135,12 +157,14 @@ def check_rounds(
     *,
     folds: int = 5,
     by_states: bool = False,
+    tokens: Sequence[str] = (),
     progress: Callable[[str], None] | None = None,
 ) -> tuple[InducedLibrary, list[RoundCheck]]:
     """The held-out check for a single proposer (the LLM's): score the library after every
     round that added features, as :func:`induce_validated` scores strategies, and keep the best
     (ties: the earlier, smaller one). The repair rule only asks whether R* fell; this asks
-    whether what was added still predicts demonstrations it was not fitted on."""
+    whether what was added still predicts demonstrations it was not fitted on. ``tokens``
+    (the game's) find the click-token columns the learner's token-grown rule needs."""
     say = progress or (lambda _m: None)
     accepting = [r for r in induced.rounds if r.accepted]
     if not accepting or not can_hold_out(data, by_states=by_states):
@@ -160,6 +184,7 @@ def check_rounds(
             priors[:n],
             folds=folds,
             by_states=by_states,
+            partitions=learner.partitions(list(induced.library)[:n], tokens),
         )
         checks.append(RoundCheck(after, n, float(score if score is not None else 0.0)))
     best = max(checks, key=lambda c: (c.held_out_accuracy, -c.features))

@@ -36,8 +36,27 @@ STRATEGIES: dict[str, Strategy] = {
             "screen-map from the grammar's first 500 programs",
             500,
         ),
+        Strategy(
+            "screen-map-2000",
+            2,
+            1,
+            "screen-map from the grammar's first 2000 programs (the oracle's library)",
+            2000,
+        ),
     )
 }
+
+
+DEFAULT_STRATEGIES = ("split", "screen-map", "screen-map-wide")
+"""With more than ``LearnSettings.few_shot_max_demos`` demonstrations: every one runs and the
+held-out check keeps the best library (10 demonstrations, 20 generated instances per task: 97
+of 100, against 81 for ``screen-map-wide`` alone; ``results/study/strategy_alone_ten.csv``)."""
+
+FEW_SHOT_STRATEGIES = ("screen-map-wide",)
+"""With few (1-5) demonstrations: ``screen-map-wide`` alone. Holding out one of 2-5
+demonstrations is too noisy a guide there: always taking this strategy beat the held-out
+choice among the three (``results/study/strategy_alone1.csv``, ``strategy_alone_one.csv``,
+``strategy_alone_fresh.csv``)."""
 
 
 def check_strategies(names: Sequence[str]) -> tuple[str, ...]:
