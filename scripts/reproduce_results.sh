@@ -14,6 +14,9 @@ time $TWOLIP curves --tasks $TASKS --methods twolip-guided oracle-dsl fcn \
 time $TWOLIP curves --tasks $TASKS --methods oracle-dsl twolip-guided \
   --demos 10 --seeds 5 --generated 100 --jobs 2 --out results/generated100 --quiet
 
+# Which generated ReachForTheStar layouts the 10-demonstration policies fail (README, "100 generated").
+time .venv/bin/python scripts/diagnose_reach_backoff.py > results/generated100/reach_backoff.txt
+
 # Figure 2: held-out success against the number of features (oracle DSL program budgets).
 time $TWOLIP curves --tasks $TASKS --methods twolip-guided oracle-dsl:100 oracle-dsl:500 \
   oracle-dsl:1000 oracle-dsl:2000 oracle-dsl:5000 --demos 10 --seeds 5 --generated 10 \
