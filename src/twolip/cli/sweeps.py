@@ -70,7 +70,8 @@ def add_sweep_options(
     p.add_argument(
         "--unit-timeout",
         type=seconds,
-        help="seconds one unit may run; a unit past it is stopped and left for a rerun",
+        help="seconds one unit may run, counted from its hand-off to a worker (a fresh "
+        "worker's start-up included); a unit past it is stopped and left for a rerun",
     )
     p.add_argument(
         "--retry-errors",

@@ -96,7 +96,8 @@ def run_sweep(
     flight at a time, so concurrent sweeps interleave; units another sweep holds are waited for
     (and taken over if it gives them up), so every sweep ends with every unit. A unit running
     longer than ``unit_timeout_s`` is stopped (with the local pool: its workers are killed and
-    the other units in flight retried) and left unfinished.
+    the other units in flight retried) and left unfinished. The clock starts when the unit is
+    handed to the pool, so a fresh worker's start-up counts: leave a few seconds' margin.
     """
     out = SweepRecords()
     done = store.done(retry_errors=retry_errors)
