@@ -118,3 +118,12 @@ def test_a_model_names_how_it_acts_and_a_bad_mode_is_refused_on_load(tmp_path: P
     path.write_text(json.dumps(data))
     with pytest.raises(ModelFileError, match=r"settings\.act"):
         LearnedPolicy.load(path)
+
+
+def test_guided_proposers_come_from_resolved_settings_only() -> None:
+    from twolip.pipeline import guided_strategies
+
+    few = guided_strategies(for_demonstrations(LearnSettings(), 3))
+    assert [name for name, _ in few] == list(FEW_SHOT_STRATEGIES)
+    with pytest.raises(ValueError, match="for_demonstrations"):
+        guided_strategies(LearnSettings())

@@ -311,14 +311,20 @@ argument, when given, runs the repair loop with it instead)."""
 
 
 def guided_strategies(settings: LearnSettings) -> list[tuple[str, Proposer]]:
-    """A fresh guided proposer per strategy named in ``settings``, sharing the run's learner."""
+    """A fresh guided proposer per strategy named in ``settings`` (as resolved by
+    :func:`for_demonstrations`), sharing the run's learner."""
     from twolip.induction.guided import GuidedProposer, ProgramPool
 
     def initial(name: str) -> int | None:
         given = settings.guided_initial
         return given if given is not None else STRATEGIES[name].initial
 
-    names = settings.guided_strategies or DEFAULT_STRATEGIES  # unresolved: the many-demo list
+    names = settings.guided_strategies
+    if names is None:
+        raise InvalidSettingsError(
+            "guided_strategies is None: which strategies run depends on the number of "
+            "demonstrations; pass the settings through for_demonstrations(settings, n) first"
+        )
     biggest = max((initial(n) or 0 for n in names), default=0)
     pool = ProgramPool(max(settings.guided_pool, biggest))
     return [
