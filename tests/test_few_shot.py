@@ -12,9 +12,14 @@ from twolip.data import collect_demonstrations
 from twolip.errors import ModelFileError
 from twolip.evaluation import evaluate
 from twolip.games import get_game
-from twolip.induction.strategies import DEFAULT_STRATEGIES, FEW_SHOT_STRATEGIES
+from twolip.induction.strategies import (
+    DEFAULT_STRATEGIES,
+    FEW_SHOT_STRATEGIES,
+    ONE_SHOT_STRATEGIES,
+    STRATEGIES,
+)
 from twolip.learner import FEW_SHOT, PolicyLearner, with_backoff
-from twolip.pipeline import LearnSettings, for_demonstrations, learn_policy
+from twolip.pipeline import LearnSettings, for_demonstrations, guided_strategies, learn_policy
 from twolip.policy.dnf import DNF, FALSE, TRUE
 from twolip.policy.learned import LearnedPolicy
 from twolip.policy.mixture import MixturePolicy
@@ -29,10 +34,23 @@ def test_few_shot_fields_apply_up_to_the_threshold_only() -> None:
     many = for_demonstrations(settings, settings.few_shot_max_demos + 1)
     assert many.learner is settings.learner
     assert many.guided_strategies == DEFAULT_STRATEGIES
+    assert for_demonstrations(settings, 1).guided_strategies == ONE_SHOT_STRATEGIES
     never = LearnSettings(few_shot_max_demos=0, guided_strategies=DEFAULT_STRATEGIES)
     assert for_demonstrations(never, 1) is never
+    assert for_demonstrations(LearnSettings(few_shot_max_demos=0), 1).guided_strategies == (
+        DEFAULT_STRATEGIES
+    ), "with the few-shot settings off, one demonstration gets the many-demonstration list"
     assert settings.learner.likelihood == "example"  # the settings object itself is untouched
     assert settings.guided_strategies is None
+
+
+def test_the_few_shot_strategies_start_where_they_say() -> None:
+    assert [STRATEGIES[n].initial for n in ONE_SHOT_STRATEGIES] == [500]
+    assert [STRATEGIES[n].initial for n in FEW_SHOT_STRATEGIES] == [1000]
+    few = guided_strategies(for_demonstrations(LearnSettings(), 3))
+    assert [p.initial_programs for _, p in few] == [1000]  # type: ignore[attr-defined]
+    one = guided_strategies(for_demonstrations(LearnSettings(), 1))
+    assert [p.initial_programs for _, p in one] == [500]  # type: ignore[attr-defined]
 
 
 def test_named_strategies_are_kept_at_any_number_of_demonstrations() -> None:
@@ -121,8 +139,6 @@ def test_a_model_names_how_it_acts_and_a_bad_mode_is_refused_on_load(tmp_path: P
 
 
 def test_guided_proposers_come_from_resolved_settings_only() -> None:
-    from twolip.pipeline import guided_strategies
-
     few = guided_strategies(for_demonstrations(LearnSettings(), 3))
     assert [name for name, _ in few] == list(FEW_SHOT_STRATEGIES)
     with pytest.raises(ValueError, match="for_demonstrations"):

@@ -20,10 +20,9 @@ from twolip.games import Game, get_game
 from twolip.induction.loop import InducedLibrary, Proposer, induce_library
 from twolip.induction.portfolio import check_rounds, induce_validated
 from twolip.induction.strategies import (
-    DEFAULT_STRATEGIES,
-    FEW_SHOT_STRATEGIES,
     STRATEGIES,
     check_strategies,
+    default_strategies,
 )
 from twolip.learner import FEW_SHOT, PolicyLearner
 from twolip.policy.learned import LearnedPolicy
@@ -54,8 +53,8 @@ class LearnSettings:
     guided_strategies: tuple[str, ...] | None = None
     """Guided search strategies (:data:`twolip.induction.strategies.STRATEGIES`), run in turn; the
     library that best predicts held-out demonstrations is kept (ties: the earlier one). None:
-    chosen by the number of demonstrations (:data:`~twolip.induction.strategies.FEW_SHOT_STRATEGIES`
-    up to ``few_shot_max_demos``, else :data:`~twolip.induction.strategies.DEFAULT_STRATEGIES`)."""
+    chosen by the number of demonstrations
+    (:func:`~twolip.induction.strategies.default_strategies`)."""
     cv_folds: int = 5
     held_out_rollouts: bool = False
     """Choose among guided strategies first by how many held-out demonstrations' instances
@@ -119,7 +118,7 @@ def for_demonstrations(settings: LearnSettings, num_demos: int) -> LearnSettings
     few = num_demos <= settings.few_shot_max_demos
     strategies = settings.guided_strategies
     if strategies is None:
-        strategies = FEW_SHOT_STRATEGIES if few else DEFAULT_STRATEGIES
+        strategies = default_strategies(num_demos, settings.few_shot_max_demos)
     learner = replace(settings.learner, **FEW_SHOT) if few else settings.learner
     if strategies == settings.guided_strategies and learner is settings.learner:
         return settings

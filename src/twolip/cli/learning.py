@@ -20,6 +20,12 @@ from twolip.cli.common import (
 )
 from twolip.cli.lists import add_ids_option, add_list_option
 from twolip.errors import TwolipError, UsageError
+from twolip.induction.strategies import (
+    DEFAULT_STRATEGIES,
+    FEW_SHOT_STRATEGIES,
+    ONE_SHOT_STRATEGIES,
+    STRATEGIES,
+)
 from twolip.llm.config import DEFAULT_MODEL
 from twolip.progress import log
 
@@ -53,10 +59,10 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
         "--strategies",
         check=check_strategies,
         metavar="NAME",
-        help="guided search strategies to run (split, screen-map, screen-top3, split-wide, "
-        "screen-map-wide, screen-map-2000; default: screen-map-wide with up to 5 "
-        "demonstrations, else split,screen-map,screen-map-wide); the library that best "
-        "predicts held-out demonstrations is kept",
+        help=f"guided search strategies to run ({', '.join(STRATEGIES)}; default: "
+        f"{','.join(ONE_SHOT_STRATEGIES)} with 1 demonstration, {','.join(FEW_SHOT_STRATEGIES)} "
+        f"with 2-5, else {','.join(DEFAULT_STRATEGIES)}); the library that best predicts "
+        "held-out demonstrations is kept",
     )
     p.add_argument("--particles", type=positive, default=25, help="posterior particles K")
     p.add_argument(

@@ -37,6 +37,13 @@ STRATEGIES: dict[str, Strategy] = {
             500,
         ),
         Strategy(
+            "screen-map-1000",
+            2,
+            1,
+            "screen-map from the grammar's first 1000 programs",
+            1000,
+        ),
+        Strategy(
             "screen-map-2000",
             2,
             1,
@@ -52,11 +59,26 @@ DEFAULT_STRATEGIES = ("split", "screen-map", "screen-map-wide")
 held-out check keeps the best library (10 demonstrations, 20 generated instances per task: 97
 of 100, against 81 for ``screen-map-wide`` alone; ``results/study/strategy_alone_ten.csv``)."""
 
-FEW_SHOT_STRATEGIES = ("screen-map-wide",)
-"""With few (1-5) demonstrations: ``screen-map-wide`` alone. Holding out one of 2-5
-demonstrations is too noisy a guide there: always taking this strategy beat the held-out
-choice among the three (``results/study/strategy_alone1.csv``, ``strategy_alone_one.csv``,
-``strategy_alone_fresh.csv``)."""
+FEW_SHOT_STRATEGIES = ("screen-map-1000",)
+"""With 2-5 demonstrations (up to ``LearnSettings.few_shot_max_demos``): ``screen-map-1000``
+alone. Holding out one of 2-5 demonstrations is too noisy a guide there: always taking
+``screen-map-wide`` beat the held-out choice among the three (``results/study/strategy_alone1.csv``,
+``strategy_alone_fresh.csv``), and starting it from 1000 programs instead of 500 beat that on
+three sets of generated instances (``strategy_start1.csv``, ``strategy_start_fresh.csv``,
+``strategy_start_third.csv``; StopTheFall gains most)."""
+
+ONE_SHOT_STRATEGIES = ("screen-map-wide",)
+"""With a single demonstration: ``screen-map-wide`` (500 programs) alone; the 1000-program start
+loses there, on CheckmateTactic most (``strategy_alone_one.csv``, ``strategy_start_one.csv``,
+``strategy_start_one_third.csv``)."""
+
+
+def default_strategies(num_demos: int, few_shot_max_demos: int) -> tuple[str, ...]:
+    """The strategies run when none are named: by the number of demonstrations, as chosen on
+    generated instances (see the three constants above)."""
+    if num_demos > few_shot_max_demos:
+        return DEFAULT_STRATEGIES
+    return ONE_SHOT_STRATEGIES if num_demos <= 1 else FEW_SHOT_STRATEGIES
 
 
 def check_strategies(names: Sequence[str]) -> tuple[str, ...]:
