@@ -92,7 +92,8 @@ def test_a_unit_past_its_timeout_is_stopped_and_left_unfinished(tmp_path: Path) 
     slow = _units("test-counted", 1, sleep=60.0, tag="slow")
     quick = _units("test-counted", 3, tag="quick")
     t0 = time.perf_counter()
-    ran = run_sweep(slow + quick, store, jobs=2, unit_timeout_s=2.0)
+    # 6 s: well past a quick unit's run, its fresh worker's start-up included, on a loaded machine
+    ran = run_sweep(slow + quick, store, jobs=2, unit_timeout_s=6.0)
     assert time.perf_counter() - t0 < 30, "the slow unit was not stopped"
     assert [u for u, _ in ran.unfinished] == slow
     assert "unit timeout" in ran.unfinished[0][1]
