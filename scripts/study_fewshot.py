@@ -8,6 +8,7 @@ printed per run (task, n, seed, method, arm, successes, total, abstain rate, MAP
 learn seconds), and a summary per arm at the end.
 
 Run:  python scripts/study_fewshot.py --methods oracle-dsl --arms ARMS.json [--jobs 2]
+      [--generated N --gen-seed S] [--scale 1 2]   (--scale: larger boards, as in results/larger)
 ARMS.json: {"name": {"likelihood": "state", "eps_fn": 1e-6, ...}, ...}
 """
 
@@ -56,7 +57,10 @@ def run_job(job: dict[str, Any]) -> list[dict[str, Any]]:
     """Every arm on one (task, method, n, seed) draw; the oracle featurizes once per draw."""
     task, method, n, seed = job["task"], job["method"], job["n"], job["seed"]
     game = get_game(task)
-    tests = game.generate_codes(job["generated"], np.random.default_rng(job["gen_seed"]))
+    scale = tuple(job["scale"]) if job.get("scale") else None
+    tests = game.generate_codes(
+        job["generated"], np.random.default_rng(job["gen_seed"]), scale=scale
+    )
     ids = choose_demonstrations(n, seed)
     out = []
     shared: Any = None
@@ -121,6 +125,13 @@ def main() -> None:
     ap.add_argument("--arms", required=True, help="JSON file or inline JSON of named arms")
     ap.add_argument("--generated", type=int, default=20)
     ap.add_argument("--gen-seed", type=int, default=12345)
+    ap.add_argument(
+        "--scale",
+        type=float,
+        nargs=2,
+        metavar=("LO", "HI"),
+        help="generate larger boards: longer side LO-HI times the largest canonical one",
+    )
     ap.add_argument("--programs", type=int, default=2000)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", help="also write the CSV rows here")
@@ -142,6 +153,7 @@ def main() -> None:
             "arms": arms,
             "generated": args.generated,
             "gen_seed": args.gen_seed,
+            "scale": args.scale,
             "programs": args.programs,
             "cv": args.cv,
         }
