@@ -34,7 +34,10 @@ def test_policy_reproduces_its_demonstrations(stf_policy: LearnedPolicy) -> None
     )
     assert report.success == 3
     assert abs(stf_policy.weights.sum() - 1) < 1e-9
-    assert len(stf_policy.particles) <= 25
+    # the posterior's K = 25 rules, and as many of the backup posterior's (with the default
+    # backoff), which together carry only that tiny share of the weight
+    assert len(stf_policy.particles) <= 2 * 25
+    assert np.sort(stf_policy.weights)[::-1][:25].sum() >= 1 - 1e-6 - 1e-12
     assert stf_policy.stats["features_kept"] <= 2000
     assert stf_policy.stats["r_star"] == 0.0
 

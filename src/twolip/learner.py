@@ -167,9 +167,11 @@ class PolicyLearner:
     prefix_step: int | None = None
     """None: Fibonacci prefix sizes; k: every k-th prefix (the reference code's 10)."""
     max_depth: int | None = None
-    backoff: float = 0.0
+    backoff: float = 1e-6
     """Share of weight given to a backup posterior of balanced, cut trees (0: none), which acts
-    where the main posterior admits no cell; see :func:`with_backoff`."""
+    where the main posterior admits no cell; see :func:`with_backoff`. With the class's other
+    defaults the backup is the same posterior without the token-grown rule, which then acts
+    only where that rule admits nothing."""
     simplify: int = 0
     """Greedily shorten the best ``simplify`` particles (0: off); see :mod:`twolip.policy.simplify`."""
     compress: int = 1
@@ -178,11 +180,14 @@ class PolicyLearner:
     on generated instances by ``scripts/study_fewshot.py`` (``results/study/``): with 10
     demonstrations 1 beats 0 (oracle 79 vs 71, guided 97 vs 96 of 100) with MAP rules of 6-48
     literals instead of 7-158."""
-    token_trees: bool = False
+    token_trees: bool = True
     """Also propose one rule grown per clicked token (:func:`twolip.policy.trees.partitioned_rule`
-    over the library's "the clicked cell holds t" programs), in the final fit only. On in the
-    few-shot settings (:data:`FEW_SHOT`); with 10 demonstrations it trades tasks (oracle 78 vs
-    79 of 100), so the class default is off."""
+    over the library's "the clicked cell holds t" programs), in the final fit and the held-out
+checks (not in the guided proposer's screening posteriors). Chosen on generated instances
+    (``scripts/study_fewshot.py``, ``results/study/``): in the few-shot settings since session
+    5; with 10 demonstrations, together with ``backoff``, since session 7 (oracle 422 vs 398
+    and 427 vs 398 of 500 on two sets of 100 fresh instances, the guided proposer tied; alone
+    it trades ReachForTheStar for Chase)."""
     compress_split: int = 0
     """Re-induction may split a clause in two by one of its best-prior ``compress_split``
     features (0: no splits)."""
