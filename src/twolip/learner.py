@@ -183,7 +183,7 @@ class PolicyLearner:
     token_trees: bool = True
     """Also propose one rule grown per clicked token (:func:`twolip.policy.trees.partitioned_rule`
     over the library's "the clicked cell holds t" programs), in the final fit and the held-out
-checks (not in the guided proposer's screening posteriors). Chosen on generated instances
+    checks (not in the guided proposer's screening posteriors). Chosen on generated instances
     (``scripts/study_fewshot.py``, ``results/study/``): in the few-shot settings since session
     5; with 10 demonstrations, together with ``backoff``, since session 7 (oracle 422 vs 398
     and 427 vs 398 of 500 on two sets of 100 fresh instances, the guided proposer tied; alone
