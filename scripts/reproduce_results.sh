@@ -28,3 +28,15 @@ time $TWOLIP ablate --tasks $TASKS --demos 1,2,3,5,10 --seeds 5 --generated 10 -
 
 # Figure 4a: a ReachForTheStar library reused on ReachTheCorner without repair.
 time $TWOLIP transfer --seeds 10 --num-demos 10 --generated 10 --jobs 2 --out results/transfer --quiet
+
+# Larger boards (README, "Larger boards"; results/larger/README.md) and the oracle's Chase there.
+time .venv/bin/python scripts/study_larger_boards.py --jobs 2 > results/larger/larger_boards.txt
+time .venv/bin/python scripts/diagnose_chase_larger.py > results/larger/chase_diagnosis.txt
+
+# Which held-out episodes 5 demonstrations can teach (README, the 5-demonstration targets).
+time .venv/bin/python scripts/diagnose_case_coverage.py CheckmateTactic 5 \
+  > results/offline/case_coverage_checkmate.txt
+time .venv/bin/python scripts/diagnose_case_coverage.py Chase 5 > results/offline/case_coverage_chase.txt
+
+# Why the token-grown rule needs the backup posterior at 10 demonstrations (results/study/).
+time .venv/bin/python scripts/diagnose_token_abstain.py > results/study/token_abstain.txt
