@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from twolip.data import collect_demonstrations
-from twolip.errors import ModelFileError
+from twolip.errors import InvalidSettingsError, ModelFileError
 from twolip.evaluation import evaluate
 from twolip.games import get_game
 from twolip.induction.strategies import (
@@ -51,6 +51,23 @@ def test_the_few_shot_strategies_start_where_they_say() -> None:
     assert [p.initial_programs for _, p in few] == [1000]  # type: ignore[attr-defined]
     one = guided_strategies(for_demonstrations(LearnSettings(), 1))
     assert [p.initial_programs for _, p in one] == [500]  # type: ignore[attr-defined]
+
+
+def test_the_oracle_skips_re_induction_above_the_few_shot_count_only() -> None:
+    oracle = LearnSettings(proposer="dsl")
+    assert for_demonstrations(oracle, 10).learner.compress == 0
+    assert for_demonstrations(oracle, 3).learner.compress == FEW_SHOT["compress"]
+    assert for_demonstrations(LearnSettings(), 10).learner.compress == 1, "guided keeps it"
+    own = LearnSettings(proposer="dsl", oracle_compress=None)
+    assert for_demonstrations(own, 10).learner is own.learner
+    recorded = learn_policy(
+        "TwoPileNim", list(range(6)), LearnSettings(proposer="dsl", programs=31)
+    )
+    assert recorded.policy.settings["compress"] == 0
+    assert recorded.policy.settings["learning"]["oracle_compress"] == 0
+    for bad in (-1, 1.5, True):
+        with pytest.raises(InvalidSettingsError, match="oracle_compress"):
+            LearnSettings(oracle_compress=bad)  # type: ignore[arg-type]
 
 
 def test_named_strategies_are_kept_at_any_number_of_demonstrations() -> None:

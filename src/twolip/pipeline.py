@@ -78,6 +78,14 @@ class LearnSettings:
     :data:`twolip.learner.FEW_SHOT` take those values, whatever ``learner`` says (0: never, so
     the learner is used exactly as given). Chosen on generated instances by
     ``scripts/study_fewshot.py``: the few-shot values win at 2-5 demonstrations and lose at 10."""
+    oracle_compress: int | None = 0
+    """Clause re-induction for the oracle DSL with more than ``few_shot_max_demos``
+    demonstrations, whatever ``learner`` says (None: the learner's own). 0, chosen on generated
+    instances (``results/study/README.md``, "Session 7"): re-induction picks each literal from
+    the whole library, and among the oracle's 2000 programs it finds layout anchors again
+    (oracle 440 vs 422 and 443 vs 427 of 500 at 10 demonstrations, Chase most; larger-board
+    Chase 22 vs 14 of 30). The guided proposer's small libraries keep it (487 vs 484, 483 vs
+    480 with it), as do the few-shot settings."""
 
     def __post_init__(self) -> None:
         if self.guided_strategies is not None:
@@ -88,6 +96,11 @@ class LearnSettings:
             )
         if self.cv_folds < 2:
             raise InvalidSettingsError(f"cv_folds must be >= 2, got {self.cv_folds}")
+        c = self.oracle_compress
+        if c is not None and (isinstance(c, bool) or not isinstance(c, int) or c < 0):
+            raise InvalidSettingsError(
+                f"oracle_compress must be None or an integer >= 0 (particles to re-induce), got {c!r}"
+            )
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -108,18 +121,23 @@ class LearnSettings:
             "r_star_threshold": self.r_star_threshold,
             "repair": self.repair,
             "few_shot_max_demos": self.few_shot_max_demos,
+            "oracle_compress": self.oracle_compress,
         }
 
 
 def for_demonstrations(settings: LearnSettings, num_demos: int) -> LearnSettings:
     """``settings`` as they apply to ``num_demos`` demonstrations: the few-shot learner fields
-    (:data:`twolip.learner.FEW_SHOT`) when there are at most ``few_shot_max_demos``, and the
-    guided strategies for that many when none are named."""
+    (:data:`twolip.learner.FEW_SHOT`) when there are at most ``few_shot_max_demos``, else the
+    oracle's ``oracle_compress``, and the guided strategies for that many when none are
+    named."""
     few = num_demos <= settings.few_shot_max_demos
     strategies = settings.guided_strategies
     if strategies is None:
         strategies = default_strategies(num_demos, settings.few_shot_max_demos)
     learner = replace(settings.learner, **FEW_SHOT) if few else settings.learner
+    oracle_compress = settings.oracle_compress if settings.proposer == "dsl" else None
+    if oracle_compress is not None and not few and learner.compress != oracle_compress:
+        learner = replace(learner, compress=oracle_compress)
     if strategies == settings.guided_strategies and learner is settings.learner:
         return settings
     return replace(settings, learner=learner, guided_strategies=strategies)
