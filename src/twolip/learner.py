@@ -179,7 +179,9 @@ class PolicyLearner:
     rules that fit at least as well as candidates; see :mod:`twolip.policy.compress`. Chosen
     on generated instances by ``scripts/study_fewshot.py`` (``results/study/``): with 10
     demonstrations 1 beats 0 (oracle 79 vs 71, guided 97 vs 96 of 100) with MAP rules of 6-48
-    literals instead of 7-158."""
+    literals instead of 7-158. With the token-grown rule it no longer helps the oracle DSL's
+    2000 programs, which skip it above 5 demonstrations since session 7
+    (:attr:`twolip.pipeline.LearnSettings.oracle_compress`)."""
     token_trees: bool = True
     """Also propose one rule grown per clicked token (:func:`twolip.policy.trees.partitioned_rule`
     over the library's "the clicked cell holds t" programs), in the final fit and the held-out
