@@ -76,7 +76,8 @@ class LearnSettings:
     few_shot_max_demos: int = 5
     """With at most this many demonstrations, the learner's fields named in
     :data:`twolip.learner.FEW_SHOT` take those values, whatever ``learner`` says (0: never, so
-    the learner is used exactly as given). Chosen on generated instances by
+    the learner is used as given, but for ``oracle_compress`` with the oracle DSL; set that to
+    None too to use it exactly as given). Chosen on generated instances by
     ``scripts/study_fewshot.py``: the few-shot values win at 2-5 demonstrations and lose at 10."""
     oracle_compress: int | None = 0
     """Clause re-induction for the oracle DSL with more than ``few_shot_max_demos``
