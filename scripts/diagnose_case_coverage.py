@@ -22,6 +22,7 @@ import numpy as np
 from twolip.data import choose_demonstrations
 from twolip.evaluation import evaluate
 from twolip.games import Game, get_game
+from twolip.games.rollout import rollout_codes
 from twolip.learner import PolicyLearner
 from twolip.pipeline import LearnSettings, learn_policy
 
@@ -61,23 +62,20 @@ def chase_cases(game: Game, codes: np.ndarray) -> set[str]:
     tokens = list(game.tokens)
     wall = tokens.index("wall")
     cases: set[str] = set()
-    for _ in range(HORIZON):
-        r, c = _find(codes, tokens, "target")
+    episode = rollout_codes(game, codes, game.expert_codes, HORIZON)
+    for state, action in zip(episode.states, episode.actions, strict=False):
+        r, c = _find(state, tokens, "target")
         corner = next(
             (
                 name
                 for name, (dr, dc) in CORNERS
-                if _is_wall(codes, wall, r + dr, c) and _is_wall(codes, wall, r, c + dc)
+                if _is_wall(state, wall, r + dr, c) and _is_wall(state, wall, r, c + dc)
             ),
             None,
         )
-        action = game.expert_codes(codes)
-        clicked = tokens[codes[action]]
+        clicked = tokens[state[action]]
         kind = "draw" if clicked == "empty" else clicked
         cases.add("wait" if corner is None else f"{corner}:{kind}")
-        codes, _, done = game.step_codes(codes, action)
-        if done:
-            break
     return cases
 
 
