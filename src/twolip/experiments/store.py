@@ -41,6 +41,8 @@ CREATE TABLE IF NOT EXISTS claims (
 """
 LEASE_SECONDS = 900.0
 """How long a claim holds without renewal; a sweep renews its claims every minute or so."""
+LOCK_WAIT_SECONDS = 60.0
+"""How long a call waits for another sweep's write to the file before it gives up."""
 _MAGIC = b"SQLite format 3\x00"
 
 
@@ -72,6 +74,7 @@ class ResultStore:
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
         self._checked = False
+        self._prepared = False
 
     # ------------------------------------------------------------------ opening
     def _damaged(self, what: str) -> ResultStoreError:
@@ -105,27 +108,62 @@ class ResultStore:
                 raise self._damaged(f"a damaged SQLite database (integrity check: {verdict})")
         self._checked = True
 
-    @contextmanager
-    def _connect(self) -> Iterator[sqlite3.Connection]:
-        safe_io.ensure_dir(self.path.parent, "results")
-        self._check_existing()
+    def _open(self) -> sqlite3.Connection:
         try:
-            con = sqlite3.connect(self.path, timeout=60)
+            return sqlite3.connect(self.path, timeout=LOCK_WAIT_SECONDS)
         except sqlite3.Error as exc:
             raise ResultStoreError(
                 f"{self.path}: cannot open the results database ({exc})"
             ) from None
+
+    def _locked(self, exc: sqlite3.OperationalError) -> ResultStoreError:
+        return ResultStoreError(
+            f"{self.path}: the results database stayed locked for {LOCK_WAIT_SECONDS:.0f} s "
+            f"({exc}); look for a hung sweep using it, and keep it on a local disk (not NFS)"
+        )
+
+    def _prepare(self) -> None:
+        """Switch the file to WAL and create the tables, once per store. Switching a new file's
+        journal needs it alone, and SQLite answers a second sweep doing the same at that moment
+        with "locked" at once instead of waiting, so this step retries until the wait is up."""
+        if self._prepared:
+            return
+        deadline = time.monotonic() + LOCK_WAIT_SECONDS
+        pause = 0.01
+        while True:
+            con = self._open()
+            try:
+                con.execute("PRAGMA journal_mode=WAL")
+                con.executescript(SCHEMA)
+                con.commit()
+                break
+            except sqlite3.OperationalError as exc:
+                if "locked" not in str(exc) and "busy" not in str(exc):
+                    raise self._damaged(f"a damaged SQLite database ({exc})") from None
+                if time.monotonic() > deadline:
+                    raise self._locked(exc) from None
+            except sqlite3.DatabaseError as exc:
+                raise self._damaged(f"a damaged SQLite database ({exc})") from None
+            finally:
+                con.close()
+            time.sleep(pause)
+            pause = min(0.5, pause * 2)
+        self._prepared = True
+
+    @contextmanager
+    def _connect(self) -> Iterator[sqlite3.Connection]:
+        safe_io.ensure_dir(self.path.parent, "results")
+        self._check_existing()
+        if not self.path.exists():  # moved aside since: set the new file up again
+            self._prepared = False
+        self._prepare()
+        con = self._open()
         try:
-            con.execute("PRAGMA journal_mode=WAL")
-            con.executescript(SCHEMA)
             yield con
             con.commit()
         except sqlite3.DatabaseError as exc:
             if isinstance(exc, sqlite3.OperationalError) and "locked" in str(exc):
-                raise ResultStoreError(
-                    f"{self.path}: the results database stayed locked for 60 s ({exc}); look "
-                    "for a hung sweep using it, and keep it on a local disk (not NFS)"
-                ) from None
+                raise self._locked(exc) from None
             raise self._damaged(f"a damaged SQLite database ({exc})") from None
         finally:
             con.close()
