@@ -4,14 +4,14 @@ Learns every paper task from 4 demonstration draws (3 demos seed 0, 10 seed 0, 2
 2) and writes one SHA-256 prefix per model (its JSON without timings, versions and the learning
 settings block) to OUT. Run it on two commits and diff the files: identical hashes mean the
 same features, rules, weights, rounds and strategy scores.
-Run: python scripts/fingerprint_models.py OUT.json
+Run: python scripts/fingerprint_models.py OUT.json [--proposer dsl]  (default: guided)
 """
 
 from __future__ import annotations
 
+import argparse
 import hashlib
 import json
-import sys
 from typing import Any
 
 from twolip.data import choose_demonstrations
@@ -32,19 +32,21 @@ def _without_timings(model: dict[str, Any]) -> dict[str, Any]:
 
 
 def main() -> None:
-    if len(sys.argv) != 2:
-        raise SystemExit("usage: python scripts/fingerprint_models.py OUT.json")
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("out", help="where the hashes are written (JSON)")
+    ap.add_argument("--proposer", choices=["guided", "dsl"], default="guided")
+    args = ap.parse_args()
     out: dict[str, str] = {}
     for task in PAPER_TASKS:
         for n, seed in DRAWS:
-            settings = LearnSettings()
+            settings = LearnSettings(proposer=args.proposer)
             settings.learner.seed = seed
             result = learn_policy(task, choose_demonstrations(n, seed), settings)
             model = _without_timings(result.policy.to_json())
             digest = hashlib.sha256(json.dumps(model, sort_keys=True, default=str).encode())
             out[f"{task}/{n}/{seed}"] = digest.hexdigest()[:16]
             print(task, n, seed, out[f"{task}/{n}/{seed}"], flush=True)
-    with open(sys.argv[1], "w") as f:
+    with open(args.out, "w") as f:
         json.dump(out, f, indent=1)
 
 

@@ -106,6 +106,41 @@ def test_backoff_acts_only_where_the_main_posterior_abstains() -> None:
     assert policy.act(F, rng) == (0, 2)
 
 
+@pytest.mark.parametrize("task", ["StopTheFall", "Chase"])
+def test_the_backup_sharing_the_main_trees_is_the_backup_learned_apart(task: str) -> None:
+    """At the class defaults the backup reuses the main posterior's tree candidates; the
+    mixture is exactly the one of two separate ``infer`` calls (the backup without the token
+    rule), rules and weights alike."""
+    from dataclasses import replace
+
+    from twolip.data import build_dataset
+    from twolip.features.featurize import featurize
+    from twolip.induction.oracle import oracle_library
+
+    game = get_game(task)
+    demos = collect_demonstrations(game, [0, 1, 2])
+    data = build_dataset(game, demos)
+    f = featurize(game, data, oracle_library(game, 300), workers=1)
+    priors = np.array([x.log_prior for x in f.library])
+    learner = PolicyLearner()
+    parts = learner.partitions(f.library, game.tokens)
+    assert parts, "the token rule is part of what is checked"
+    rules, weights, n = learner.acting_rules(
+        f.X, data.y, data.w, priors, groups=data.state_of, partitions=parts
+    )
+    main, n_main = learner.infer(
+        f.X, data.y, data.w, priors, groups=data.state_of, partitions=parts
+    )
+    apart = replace(learner, balance="balanced", cut_depth=8, backoff=0.0)
+    backup, _ = apart.infer(f.X, data.y, data.w, priors, groups=data.state_of)
+    want, want_w = with_backoff(
+        main.particles, np.asarray(main.weights), backup.particles, backup.weights, 1e-6
+    )
+    assert n == n_main
+    assert rules == want
+    np.testing.assert_array_equal(weights, want_w)
+
+
 def test_a_learned_backoff_policy_does_not_abstain_on_its_demonstrations() -> None:
     game = get_game("TwoPileNim")
     demos = collect_demonstrations(game, [0, 1])

@@ -144,6 +144,24 @@ def with_backoff(
     return list(merged), np.array(list(merged.values()), dtype=np.float64)
 
 
+@dataclass(frozen=True)
+class _Candidates:
+    """One learner's tree candidates on a dataset and their posterior, with what adding rules
+    to them needs (the aggregated rows, the prior order, the tree and posterior settings)."""
+
+    Xa: npt.NDArray[np.bool_]
+    ya: npt.NDArray[np.bool_]
+    wa: npt.NDArray[np.float64]
+    log_priors: npt.NDArray[np.float64]
+    order: list[int]
+    trees: dict[str, Any]
+    settings: PosteriorSettings
+    run: Callable[[list[DNF]], Posterior]
+    likelihood: Callable[[list[DNF]], npt.NDArray[np.float64]]
+    candidates: list[DNF]
+    posterior: Posterior
+
+
 @dataclass
 class PolicyLearner:
     """Bayesian inference over DNF policies of a feature library (paper Section 3.3, App. A)."""
@@ -254,6 +272,18 @@ class PolicyLearner:
         ``groups`` (the state of every example) is needed by the state likelihood;
         ``partitions`` (with ``token_trees``) are the click-token columns."""
         say = progress or log.debug
+        return self._refine(self._candidates(X, y, w, log_priors, say, groups), partitions, say)
+
+    def _candidates(
+        self,
+        X: npt.NDArray[np.bool_],
+        y: npt.NDArray[np.bool_],
+        w: npt.NDArray[np.float64],
+        log_priors: npt.NDArray[np.float64],
+        say: Progress,
+        groups: npt.NDArray[np.int64] | None,
+    ) -> _Candidates:
+        """The tree candidates and their posterior, before any rule is added to them."""
         for name in ("compress", "simplify"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:
@@ -302,24 +332,44 @@ class PolicyLearner:
             def likelihood(rules: list[DNF]) -> npt.NDArray[np.float64]:
                 return log_likelihood(rules, Xa, ya, wa, self.eps_fn, self.eps_fp)
 
-        posterior = run(candidates)
+        return _Candidates(
+            Xa,
+            ya,
+            wa,
+            log_priors,
+            order.tolist(),
+            trees,
+            settings,
+            run,
+            likelihood,
+            candidates,
+            run(candidates),
+        )
+
+    def _refine(
+        self, base: _Candidates, partitions: Sequence[int], say: Progress
+    ) -> tuple[Posterior, int]:
+        """``base``'s posterior with this learner's added rules: the token-grown rule, the
+        simplified and the re-induced ones (each only when switched on)."""
+        Xa, ya, wa, log_priors = base.Xa, base.ya, base.wa, base.log_priors
+        candidates, posterior, run = base.candidates, base.posterior, base.run
         if self.token_trees and partitions:
-            best_one = replace(settings, likelihood="example", num_particles=1)
+            best_one = replace(base.settings, likelihood="example", num_particles=1)
 
             def pick(rules: list[DNF], rows: npt.NDArray[np.bool_]) -> DNF:
                 return infer_posterior(
                     rules, Xa[rows], ya[rows], wa[rows], log_priors, best_one
                 ).map_particle()
 
-            grown = partitioned_rule(Xa, ya, wa, order.tolist(), partitions, pick, **trees)
+            grown = partitioned_rule(Xa, ya, wa, base.order, partitions, pick, **base.trees)
             if grown is not None:
                 candidates, posterior = self._with_extra(candidates, [grown], posterior, run)
                 say("token trees: one rule grown per clicked token offered")
         if self.simplify > 0:
 
             def objective(rules: list[DNF]) -> npt.NDArray[np.float64]:
-                priors = [log_prior(r, log_priors, settings) for r in rules]
-                return likelihood(rules) + np.asarray(priors, dtype=np.float64)
+                priors = [log_prior(r, log_priors, base.settings) for r in rules]
+                return base.likelihood(rules) + np.asarray(priors, dtype=np.float64)
 
             shorter = simplify(posterior.particles[: self.simplify], objective)
             candidates, posterior = self._with_extra(candidates, shorter, posterior, run)
@@ -377,15 +427,18 @@ class PolicyLearner:
         mixed with the backup posterior when ``backoff`` is on (and how many candidates were
         scored). ``fit`` and the held-out check both use it, so a library is validated by
         the policy it would give."""
-        posterior, num_candidates = self.infer(
-            X, y, w, log_priors, progress, groups=groups, partitions=partitions
-        )
+        say = progress or log.debug
+        base = self._candidates(X, y, w, log_priors, say, groups)
+        posterior, num_candidates = self._refine(base, partitions, say)
         particles = list(posterior.particles)
         weights = np.asarray(posterior.weights, dtype=np.float64)
         if self.backoff > 0:
-            backup, _ = replace(self, balance="balanced", cut_depth=8, backoff=0.0).infer(
-                X, y, w, log_priors, progress, groups=groups
-            )
+            learner = replace(self, balance="balanced", cut_depth=8, backoff=0.0)
+            if (learner.balance, learner.cut_depth) != (self.balance, self.cut_depth):
+                base = learner._candidates(X, y, w, log_priors, say, groups)
+            # else: the same trees and posterior settings, so the same candidates (the class
+            # defaults): the backup differs only in the rules added to them
+            backup, _ = learner._refine(base, (), say)
             particles, weights = with_backoff(
                 particles, weights, backup.particles, backup.weights, self.backoff
             )
