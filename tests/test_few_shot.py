@@ -18,11 +18,11 @@ from twolip.induction.strategies import (
     ONE_SHOT_STRATEGIES,
     STRATEGIES,
 )
-from twolip.learner import FEW_SHOT, PolicyLearner, with_backoff
+from twolip.learner import FEW_SHOT, PolicyLearner
 from twolip.pipeline import LearnSettings, for_demonstrations, guided_strategies, learn_policy
 from twolip.policy.dnf import DNF, FALSE, TRUE
 from twolip.policy.learned import LearnedPolicy
-from twolip.policy.mixture import MixturePolicy
+from twolip.policy.mixture import MixturePolicy, with_backoff
 from twolip.policy.trees import propose_particles, stepped_prefix_sizes
 
 

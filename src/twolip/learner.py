@@ -19,7 +19,6 @@ import numpy.typing as npt
 
 from twolip.data import ContrastiveDataset, Demonstration
 from twolip.errors import FeatureFileError, InvalidSettingsError, NoFeaturesError
-from twolip.features.collisions import bucket_ids
 from twolip.features.dsl.parser import parse_program
 from twolip.features.dsl.syntax import clicked_cell_test
 from twolip.features.featurize import Featurized
@@ -28,6 +27,7 @@ from twolip.games import Game
 from twolip.policy.compress import compress
 from twolip.policy.dnf import DNF
 from twolip.policy.learned import LearnedPolicy
+from twolip.policy.mixture import with_backoff
 from twolip.policy.posterior import (
     LikelihoodName,
     Posterior,
@@ -37,6 +37,7 @@ from twolip.policy.posterior import (
     log_prior,
     state_log_likelihood,
 )
+from twolip.policy.rows import aggregate_rows, aggregate_state_rows
 from twolip.policy.simplify import simplify
 from twolip.policy.trees import partitioned_rule, propose_particles
 
@@ -63,43 +64,6 @@ def click_token_columns(library: Sequence[Feature], tokens: Sequence[str]) -> li
     return out
 
 
-def aggregate_rows(
-    X: npt.NDArray[np.bool_], y: npt.NDArray[np.bool_], w: npt.NDArray[np.float64]
-) -> tuple[npt.NDArray[np.bool_], npt.NDArray[np.bool_], npt.NDArray[np.float64]]:
-    """Merge examples with the same feature vector and label, summing their weights.
-
-    Trees, likelihoods and priors only see (x, y, weight), so the merged data give the same
-    posterior; on all-cells datasets it is often ten times smaller.
-    """
-    ids, _ = bucket_ids(np.concatenate([X, y[:, None]], axis=1))
-    _, first, inverse = np.unique(ids, return_index=True, return_inverse=True)
-    weights = np.bincount(inverse.ravel(), weights=w).astype(np.float64)
-    return X[first], y[first], weights
-
-
-def aggregate_state_rows(
-    X: npt.NDArray[np.bool_],
-    y: npt.NDArray[np.bool_],
-    w: npt.NDArray[np.float64],
-    groups: npt.NDArray[np.int64],
-) -> tuple[
-    npt.NDArray[np.bool_],
-    npt.NDArray[np.bool_],
-    npt.NDArray[np.float64],
-    npt.NDArray[np.int64],
-    npt.NDArray[np.float64],
-]:
-    """Merge examples of the same state with the same feature vector and label: rows, labels,
-    summed weights, their state, and how many examples (cells) each row stands for."""
-    ids, _ = bucket_ids(np.concatenate([X, y[:, None]], axis=1))
-    key = ids.astype(np.int64) * (int(groups.max()) + 1) + groups
-    _, first, inverse = np.unique(key, return_index=True, return_inverse=True)
-    inverse = inverse.ravel()
-    weights = np.bincount(inverse, weights=w).astype(np.float64)
-    counts = np.bincount(inverse).astype(np.float64)
-    return X[first], y[first], weights, groups[first], counts
-
-
 FEW_SHOT: dict[str, Any] = {
     "likelihood": "state",
     "eps_fn": 1e-10,
@@ -124,24 +88,6 @@ long; with 1 demonstration guided is unchanged and the oracle 164 -> 154 of 500.
 demonstrations the
 class defaults do better, so :class:`twolip.pipeline.LearnSettings` applies these only up to
 ``few_shot_max_demos``."""
-
-
-def with_backoff(
-    particles: list[DNF],
-    weights: npt.NDArray[np.float64],
-    backup: list[DNF],
-    backup_weights: npt.NDArray[np.float64],
-    share: float,
-) -> tuple[list[DNF], npt.NDArray[np.float64]]:
-    """One mixture of a posterior and a backup posterior that carries ``share`` of the weight:
-    with a tiny share the backup decides only where the posterior admits no cell at all (and
-    breaks the posterior's exact ties)."""
-    merged: dict[DNF, float] = {}
-    for rule, wk in zip(particles, weights, strict=True):
-        merged[rule] = merged.get(rule, 0.0) + (1.0 - share) * float(wk)
-    for rule, wk in zip(backup, backup_weights, strict=True):
-        merged[rule] = merged.get(rule, 0.0) + share * float(wk)
-    return list(merged), np.array(list(merged.values()), dtype=np.float64)
 
 
 @dataclass(frozen=True)

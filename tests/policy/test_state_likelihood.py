@@ -7,7 +7,6 @@ import math
 import numpy as np
 import pytest
 
-from twolip.learner import aggregate_state_rows
 from twolip.policy.dnf import DNF, FALSE, TRUE
 from twolip.policy.posterior import (
     InvalidSettingsError,
@@ -16,6 +15,7 @@ from twolip.policy.posterior import (
     state_likelihood_bound,
     state_log_likelihood,
 )
+from twolip.policy.rows import aggregate_state_rows
 
 
 def naive_state_ll(

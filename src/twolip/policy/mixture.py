@@ -127,3 +127,21 @@ class MixturePolicy:
         for rank, k in enumerate(shown, start=1):
             lines.append(f"  {rank}. w={self.weights[k]:.4f}  {self.particles[k].to_str(names)}")
         return "\n".join(lines)
+
+
+def with_backoff(
+    particles: list[DNF],
+    weights: npt.NDArray[np.float64],
+    backup: list[DNF],
+    backup_weights: npt.NDArray[np.float64],
+    share: float,
+) -> tuple[list[DNF], npt.NDArray[np.float64]]:
+    """One mixture of a posterior and a backup posterior that carries ``share`` of the weight:
+    with a tiny share the backup decides only where the posterior admits no cell at all (and
+    breaks the posterior's exact ties)."""
+    merged: dict[DNF, float] = {}
+    for rule, wk in zip(particles, weights, strict=True):
+        merged[rule] = merged.get(rule, 0.0) + (1.0 - share) * float(wk)
+    for rule, wk in zip(backup, backup_weights, strict=True):
+        merged[rule] = merged.get(rule, 0.0) + share * float(wk)
+    return list(merged), np.array(list(merged.values()), dtype=np.float64)
