@@ -49,6 +49,7 @@ def test_the_few_shot_strategies_start_where_they_say() -> None:
     assert [STRATEGIES[n].initial for n in FEW_SHOT_STRATEGIES] == [1000]
     few = guided_strategies(for_demonstrations(LearnSettings(), 3))
     assert [p.initial_programs for _, p in few] == [1000]  # type: ignore[attr-defined]
+    assert [p.families for _, p in few] == [("rays",)]  # type: ignore[attr-defined]
     one = guided_strategies(for_demonstrations(LearnSettings(), 1))
     assert [p.initial_programs for _, p in one] == [500]  # type: ignore[attr-defined]
 

@@ -344,7 +344,8 @@ def guided_strategies(settings: LearnSettings) -> list[tuple[str, Proposer]]:
             "demonstrations; pass the settings through for_demonstrations(settings, n) first"
         )
     biggest = max((initial(n) or 0 for n in names), default=0)
-    pool = ProgramPool(max(settings.guided_pool, biggest))
+    families = tuple(dict.fromkeys(f for n in names for f in STRATEGIES[n].families))
+    pool = ProgramPool(max(settings.guided_pool, biggest), families)
     return [
         (
             name,
@@ -357,6 +358,7 @@ def guided_strategies(settings: LearnSettings) -> list[tuple[str, Proposer]]:
                 name=f"guided[{name}]",
                 per_round=STRATEGIES[name].per_round,
                 screen_particles=STRATEGIES[name].screen_particles,
+                families=STRATEGIES[name].families,
             ),
         )
         for name in names

@@ -25,6 +25,7 @@ board's edge, a coordinate anchor that fits the demonstrations' board sizes and 
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -35,6 +36,7 @@ from twolip.data import ContrastiveDataset
 from twolip.errors import InvalidSettingsError
 from twolip.features.collisions import bucket_ids
 from twolip.features.dsl.compiler import ProgramEvaluator
+from twolip.features.dsl.families import family_programs
 from twolip.features.dsl.grammar import enumerate_programs
 from twolip.features.dsl.syntax import (
     AtActionCell,
@@ -82,20 +84,26 @@ def is_position_anchor(program: Program) -> bool:
 
 
 class ProgramPool:
-    """The grammar's first ``size`` programs and their values on one dataset's examples.
+    """The grammar's first ``size`` programs, then those of the named program ``families``
+    (:mod:`twolip.features.dsl.families`) not among them, and their values on one dataset's
+    examples.
 
     The values are computed once (vectorized over whole grids, state by state) and kept
     bit-packed, one row per example; every proposer of a run can share them, since they depend
     only on the programs and the dataset.
     """
 
-    def __init__(self, size: int) -> None:
+    def __init__(self, size: int, families: Sequence[str] = ()) -> None:
         if size < 1:
             raise InvalidSettingsError(
                 f"the program pool needs at least one program, got size {size}"
             )
         self.size = size
+        self.families = tuple(families)
+        family_programs(self.families, ())  # an unknown name fails here, not mid-run
         self.programs: list[Program] = []
+        self.family_of: list[str | None] = []
+        """The family each program came from (None: the grammar's prefix)."""
         self.anchored = np.zeros(0, dtype=bool)
         """Which programs are coordinate anchors (:func:`is_position_anchor`)."""
         self.index: dict[str, int] = {}
@@ -109,6 +117,13 @@ class ProgramPool:
         """Enumerate for ``game`` (once) and bind to ``data`` (dropping values of other data)."""
         if self._tokens != tuple(game.tokens):
             self.programs = enumerate_programs(game.tokens, self.size)
+            self.family_of = [None] * len(self.programs)
+            known = {p.text for p in self.programs}
+            for name in self.families:
+                extra = [p for p in family_programs([name], game.tokens) if p.text not in known]
+                known |= {p.text for p in extra}
+                self.programs += extra
+                self.family_of += [name] * len(extra)
             self.anchored = np.array([is_position_anchor(p) for p in self.programs], dtype=bool)
             self.index = {p.text: i for i, p in enumerate(self.programs)}
             self._evaluator = ProgramEvaluator(self.programs, game.tokens)
@@ -161,6 +176,10 @@ class GuidedProposer:
     shortlist: int = 50
     allow_anchors: bool = False
     """Propose coordinate anchors too (:func:`is_position_anchor`); only for comparisons."""
+    families: tuple[str, ...] = ()
+    """Program families (:data:`twolip.features.dsl.families.FAMILIES`) the start library
+    holds whole and repair may draw from too; their programs in a shared pool are otherwise
+    left alone."""
     learner: PolicyLearner = field(default_factory=PolicyLearner)
     """Whose posterior screens candidates (the run's learner, for the same priors)."""
     pool: ProgramPool | None = None
@@ -185,9 +204,10 @@ class GuidedProposer:
 
     def _prepare(self, game: Game, data: ContrastiveDataset) -> None:
         n = max(self.pool_size, self.initial_programs or 0)
-        if self.pool is None or self.pool.size < n:
-            self.pool = ProgramPool(n)
-        self.pool.prepare(game, data)
+        pool = self.pool
+        if pool is None or pool.size < n or not set(self.families) <= set(pool.families):
+            pool = self.pool = ProgramPool(n, self.families)
+        pool.prepare(game, data)
         if self._data is not data:
             self._data = data
             self._used = set()
@@ -198,6 +218,9 @@ class GuidedProposer:
             start = [p for p in self._pool if is_token_program(p)]
         else:
             start = self._pool[: self.initial_programs]
+        assert self.pool is not None
+        families = set(self.families)
+        start += [p for p, f in zip(self._pool, self.pool.family_of, strict=True) if f in families]
         feats = [
             dsl_feature(p.text, p.log_prior, i, origin="initial") for i, p in enumerate(start, 1)
         ]
@@ -226,7 +249,14 @@ class GuidedProposer:
 
     def _usable(self) -> npt.NDArray[np.bool_]:
         assert self.pool is not None
-        fresh = np.array([p.text not in self._used for p in self._pool], dtype=bool)
+        families = set(self.families)
+        fresh = np.array(
+            [
+                p.text not in self._used and (f is None or f in families)
+                for p, f in zip(self._pool, self.pool.family_of, strict=True)
+            ],
+            dtype=bool,
+        )
         return fresh if self.allow_anchors else fresh & ~self.pool.anchored
 
     def repair(self, request: RepairRequest) -> list[Feature]:

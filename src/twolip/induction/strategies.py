@@ -13,13 +13,15 @@ from twolip.errors import InvalidSettingsError
 class Strategy:
     """How a guided proposer repairs: programs added per round, how many of the posterior's
     best rules lend their programs to the screening (0: greedy splitting alone), and the
-    library it starts from (None: the token library; N: the grammar's first N programs)."""
+    library it starts from (None: the token library; N: the grammar's first N programs), plus
+    whole program families (:data:`twolip.features.dsl.families.FAMILIES`)."""
 
     name: str
     per_round: int
     screen_particles: int
     about: str
     initial: int | None = None
+    families: tuple[str, ...] = ()
 
 
 STRATEGIES: dict[str, Strategy] = {
@@ -44,6 +46,14 @@ STRATEGIES: dict[str, Strategy] = {
             1000,
         ),
         Strategy(
+            "screen-map-1000-rays",
+            2,
+            1,
+            "screen-map-1000 plus the ray family (is a token anywhere along a line from one)",
+            1000,
+            ("rays",),
+        ),
+        Strategy(
             "screen-map-2000",
             2,
             1,
@@ -59,13 +69,16 @@ DEFAULT_STRATEGIES = ("split", "screen-map", "screen-map-wide")
 held-out check keeps the best library (10 demonstrations, 20 generated instances per task: 97
 of 100, against 81 for ``screen-map-wide`` alone; ``results/study/strategy_alone_ten.csv``)."""
 
-FEW_SHOT_STRATEGIES = ("screen-map-1000",)
-"""With 2-5 demonstrations (up to ``LearnSettings.few_shot_max_demos``): ``screen-map-1000``
-alone. Holding out one of 2-5 demonstrations is too noisy a guide there: always taking
-``screen-map-wide`` beat the held-out choice among the three (``results/study/strategy_alone1.csv``,
-``strategy_alone_fresh.csv``), and starting it from 1000 programs instead of 500 beat that on
-three sets of generated instances (``strategy_start1.csv``, ``strategy_start_fresh.csv``,
-``strategy_start_third.csv``; StopTheFall gains most)."""
+FEW_SHOT_STRATEGIES = ("screen-map-1000-rays",)
+"""With 2-5 demonstrations (up to ``LearnSettings.few_shot_max_demos``):
+``screen-map-1000-rays`` alone. Holding out one of 2-5 demonstrations is too noisy a guide
+there: always taking ``screen-map-wide`` beat the held-out choice among the three
+(``results/study/strategy_alone1.csv``, ``strategy_alone_fresh.csv``); starting it from 1000
+programs instead of 500 beat that on three sets of generated instances (``strategy_start1.csv``,
+``strategy_start_fresh.csv``, ``strategy_start_third.csv``; StopTheFall gains most), and adding
+the ray family to that start beat it on three more and tied on larger boards (``rays_*.csv``:
+4627 vs 4554 and 4384 vs 4202 of 7500, 900 vs 874 and 871 vs 869 of 1500; Chase with 5
+demonstrations and ReachForTheStar with 3 gain most)."""
 
 ONE_SHOT_STRATEGIES = ("screen-map-wide",)
 """With a single demonstration: ``screen-map-wide`` (500 programs) alone; the 1000-program start

@@ -1,0 +1,75 @@
+"""Program families beyond the grammar's best-first prefix: whole kinds of relational test that
+its prior ranks too low for any prefix a learner can afford.
+
+The ray family asks, of the first cell holding a token or a cell next to it, whether a value
+lies anywhere along a straight line from there: ``at_cell_with_value(t, scanning(d,
+cell_is_value(v), cell_is_value(None)))`` and the same from ``shifted(e, ...)`` of that cell.
+"Is any cell of the diagonal below the star still empty" (ReachForTheStar: are the stairs
+built?) is one of them; the grammar ranks it about 37,000th, past the guided search's pool
+and the oracle's 2000 programs. They are ordinary DSL programs (same syntax, same PCFG prior),
+so a learner weighs them exactly as it weighs the rest; they ignore the click, so they cost
+one value per state.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+from twolip.errors import InvalidSettingsError
+from twolip.features.dsl.parser import program_from_tree
+from twolip.features.dsl.syntax import (
+    AtCellWithValue,
+    CellIsValue,
+    Direction,
+    Program,
+    Scanning,
+    Shifted,
+)
+
+UNIT_DIRECTIONS: tuple[Direction, ...] = (
+    (1, 0),
+    (0, 1),
+    (-1, 0),
+    (0, -1),
+    (1, 1),
+    (-1, 1),
+    (1, -1),
+    (-1, -1),
+)
+
+FAMILIES = ("rays",)
+"""The named families (:func:`family_programs`)."""
+
+
+def ray_programs(tokens: Sequence[str]) -> list[Program]:
+    """The ray family over ``tokens``: from the first cell holding ``t`` (or the cell one unit
+    step ``e`` from it), is there a token ``v`` along direction ``d`` before the grid ends? In
+    order of prior, then of building."""
+    out: list[Program] = []
+    for anchor in tokens:
+        for d in UNIT_DIRECTIONS:
+            for v in tokens:
+                scan = Scanning(d, CellIsValue(v), CellIsValue(None))
+                out.append(program_from_tree(AtCellWithValue(anchor, scan), tokens))
+                for e in UNIT_DIRECTIONS:
+                    shifted = Shifted(e, scan)
+                    out.append(program_from_tree(AtCellWithValue(anchor, shifted), tokens))
+    order = sorted(range(len(out)), key=lambda i: (-out[i].log_prior, i))
+    return [out[i] for i in order]
+
+
+def family_programs(names: Sequence[str], tokens: Sequence[str]) -> list[Program]:
+    """The programs of the named families (:data:`FAMILIES`), each once, in the order named."""
+    builders = {"rays": ray_programs}
+    seen: set[str] = set()
+    out: list[Program] = []
+    for name in names:
+        if name not in builders:
+            raise InvalidSettingsError(
+                f"unknown program family {name!r}: expected one of {', '.join(FAMILIES)}"
+            )
+        for p in builders[name](tokens):
+            if p.text not in seen:
+                seen.add(p.text)
+                out.append(p)
+    return out
