@@ -5,7 +5,7 @@ The ray family asks, of the first cell holding a token or a cell next to it, whe
 lies anywhere along a straight line from there: ``at_cell_with_value(t, scanning(d,
 cell_is_value(v), cell_is_value(None)))`` and the same from ``shifted(e, ...)`` of that cell.
 "Is any cell of the diagonal below the star still empty" (ReachForTheStar: are the stairs
-built?) is one of them; the grammar ranks it about 37,000th, past the guided search's pool
+built?) is one of them; the grammar ranks it about 38,000th, past the guided search's pool
 and the oracle's 2000 programs. They are ordinary DSL programs (same syntax, same PCFG prior),
 so a learner weighs them exactly as it weighs the rest; they ignore the click, so they cost
 one value per state.
