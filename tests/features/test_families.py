@@ -88,7 +88,9 @@ def test_a_family_reaches_only_the_proposers_that_name_it() -> None:
     plain = GuidedProposer(initial_programs=300, pool_size=300, pool=pool)
     rays = GuidedProposer(initial_programs=300, pool_size=300, pool=pool, families=("rays",))
     start_plain = [f.source for f in plain.initial(game, data)]
-    start_rays = [f.source for f in rays.initial(game, data)]
+    library = rays.initial(game, data)
+    start_rays = [f.source for f in library]
+    assert {f.origin for f in library[300:]} == {"rays"}, "shown as the family's in the model"
     grammar = [p.text for p in pool.programs[:300]]
     extra = [p.text for p, f in zip(pool.programs, pool.family_of, strict=True) if f == "rays"]
     assert plain.pool is pool and rays.pool is pool, "one shared pool"

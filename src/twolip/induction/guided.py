@@ -220,9 +220,12 @@ class GuidedProposer:
             start = self._pool[: self.initial_programs]
         assert self.pool is not None
         families = set(self.families)
-        start += [p for p, f in zip(self._pool, self.pool.family_of, strict=True) if f in families]
+        whole = [
+            (p, f) for p, f in zip(self._pool, self.pool.family_of, strict=True) if f in families
+        ]
         feats = [
-            dsl_feature(p.text, p.log_prior, i, origin="initial") for i, p in enumerate(start, 1)
+            dsl_feature(p.text, p.log_prior, i, origin=origin or "initial")
+            for i, (p, origin) in enumerate([(p, None) for p in start] + whole, 1)
         ]
         self._used = {f.source for f in feats}
         return feats
