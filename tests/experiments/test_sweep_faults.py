@@ -10,6 +10,7 @@ import sqlite3
 import threading
 import time
 from collections import Counter
+from collections.abc import Callable
 from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
 
@@ -113,25 +114,37 @@ def test_method_errors_are_records_and_rerun_on_request(tmp_path: Path) -> None:
     pool.shutdown()
 
 
-def test_concurrent_sweeps_share_the_units(tmp_path: Path) -> None:
-    units = _units("test-counted", 8, sleep=0.2, tag="share")
-    results: list[int] = []
+def _failures_in_threads(work: Callable[[], object], n: int) -> list[BaseException]:
+    """Run ``work`` in ``n`` threads at once; what each raised (a thread's exception is
+    otherwise only printed)."""
     failures: list[BaseException] = []
+    start = threading.Barrier(n)
 
-    def sweep() -> None:
+    def run() -> None:
         try:
-            with ThreadPoolExecutor(1) as pool:
-                store = ResultStore(tmp_path / "results.sqlite")
-                results.append(len(run_sweep(units, store, jobs=1, executor=pool)))
-        except BaseException as exc:  # a thread's exception is otherwise only printed
+            start.wait()
+            work()
+        except BaseException as exc:
             failures.append(exc)
 
-    threads = [threading.Thread(target=sweep) for _ in range(2)]
+    threads = [threading.Thread(target=run) for _ in range(n)]
     for t in threads:
         t.start()
     for t in threads:
         t.join(60)
-    assert failures == [] and len(results) == 2, "both sweeps returned"
+    return failures
+
+
+def test_concurrent_sweeps_share_the_units(tmp_path: Path) -> None:
+    units = _units("test-counted", 8, sleep=0.2, tag="share")
+    results: list[int] = []
+
+    def sweep() -> None:
+        with ThreadPoolExecutor(1) as pool:
+            store = ResultStore(tmp_path / "results.sqlite")
+            results.append(len(run_sweep(units, store, jobs=1, executor=pool)))
+
+    assert _failures_in_threads(sweep, 2) == [] and len(results) == 2, "both sweeps returned"
     assert [RUNS[u.key] for u in units] == [1] * 8, "every unit ran exactly once"
     assert 0 not in results and sum(results) == 8, "both sweeps did part of the work"
 
@@ -139,27 +152,9 @@ def test_concurrent_sweeps_share_the_units(tmp_path: Path) -> None:
 def test_stores_opening_a_new_file_at_once_all_get_it(tmp_path: Path) -> None:
     """Switching a new file to WAL needs it alone, and SQLite answers a second opener at that
     moment with "locked" without waiting: each store retries, so none fails."""
-    for trial in range(15):
+    for trial in range(60):
         path = tmp_path / f"results{trial}.sqlite"
-        failures: list[BaseException] = []
-        start = threading.Barrier(4)
-
-        def open_and_read(
-            path: Path = path,
-            start: threading.Barrier = start,
-            failures: list[BaseException] = failures,
-        ) -> None:
-            try:
-                start.wait()
-                ResultStore(path).done()
-            except BaseException as exc:
-                failures.append(exc)
-
-        threads = [threading.Thread(target=open_and_read) for _ in range(4)]
-        for t in threads:
-            t.start()
-        for t in threads:
-            t.join(60)
+        failures = _failures_in_threads(lambda path=path: ResultStore(path).done(), 4)
         assert failures == [], f"trial {trial}: {failures}"
 
 
