@@ -14,6 +14,7 @@ one value per state.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from functools import cache
 
 from twolip.errors import InvalidSettingsError
 from twolip.features.dsl.parser import program_from_tree
@@ -45,6 +46,11 @@ def ray_programs(tokens: Sequence[str]) -> list[Program]:
     """The ray family over ``tokens``: from the first cell holding ``t`` (or the cell one unit
     step ``e`` from it), is there a token ``v`` along direction ``d`` before the grid ends? In
     order of prior, then of building."""
+    return list(_ray_programs(tuple(tokens)))
+
+
+@cache
+def _ray_programs(tokens: tuple[str, ...]) -> tuple[Program, ...]:
     out: list[Program] = []
     for anchor in tokens:
         for d in UNIT_DIRECTIONS:
@@ -55,7 +61,7 @@ def ray_programs(tokens: Sequence[str]) -> list[Program]:
                     shifted = Shifted(e, scan)
                     out.append(program_from_tree(AtCellWithValue(anchor, shifted), tokens))
     order = sorted(range(len(out)), key=lambda i: (-out[i].log_prior, i))
-    return [out[i] for i in order]
+    return tuple(out[i] for i in order)
 
 
 def family_programs(names: Sequence[str], tokens: Sequence[str]) -> list[Program]:
