@@ -1,7 +1,7 @@
 """Program families beyond the grammar's best-first prefix: whole kinds of relational test that
 its prior ranks too low for any prefix a learner can afford.
 
-The ray family asks, of the first cell holding a token or a cell next to it, whether a value
+The ray family asks, of the first cell holding a token or a cell next to it, whether a token
 lies anywhere along a straight line from there: ``at_cell_with_value(t, scanning(d,
 cell_is_value(v), cell_is_value(None)))`` and the same from ``shifted(e, ...)`` of that cell.
 "Is any cell of the diagonal below the star still empty" (ReachForTheStar: are the stairs
@@ -13,7 +13,7 @@ one value per state.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from functools import cache
 
 from twolip.errors import InvalidSettingsError
@@ -38,9 +38,6 @@ UNIT_DIRECTIONS: tuple[Direction, ...] = (
     (-1, -1),
 )
 
-FAMILIES = ("rays",)
-"""The named families (:func:`family_programs`)."""
-
 
 def ray_programs(tokens: Sequence[str]) -> list[Program]:
     """The ray family over ``tokens``: from the first cell holding ``t`` (or the cell one unit
@@ -64,17 +61,22 @@ def _ray_programs(tokens: tuple[str, ...]) -> tuple[Program, ...]:
     return tuple(out[i] for i in order)
 
 
+_BUILDERS: dict[str, Callable[[Sequence[str]], list[Program]]] = {"rays": ray_programs}
+
+FAMILIES = tuple(_BUILDERS)
+"""The named families (:func:`family_programs`)."""
+
+
 def family_programs(names: Sequence[str], tokens: Sequence[str]) -> list[Program]:
     """The programs of the named families (:data:`FAMILIES`), each once, in the order named."""
-    builders = {"rays": ray_programs}
     seen: set[str] = set()
     out: list[Program] = []
     for name in names:
-        if name not in builders:
+        if name not in _BUILDERS:
             raise InvalidSettingsError(
                 f"unknown program family {name!r}: expected one of {', '.join(FAMILIES)}"
             )
-        for p in builders[name](tokens):
+        for p in _BUILDERS[name](tokens):
             if p.text not in seen:
                 seen.add(p.text)
                 out.append(p)
