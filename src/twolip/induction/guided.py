@@ -36,7 +36,7 @@ from twolip.data import ContrastiveDataset
 from twolip.errors import InvalidSettingsError
 from twolip.features.collisions import bucket_ids
 from twolip.features.dsl.compiler import ProgramEvaluator
-from twolip.features.dsl.families import family_programs
+from twolip.features.dsl.families import check_families, family_programs
 from twolip.features.dsl.grammar import enumerate_programs
 from twolip.features.dsl.syntax import (
     AtActionCell,
@@ -99,8 +99,7 @@ class ProgramPool:
                 f"the program pool needs at least one program, got size {size}"
             )
         self.size = size
-        self.families = tuple(families)
-        family_programs(self.families, ())  # an unknown name fails here, not mid-run
+        self.families = check_families(families)  # an unknown name fails here, not mid-run
         self.programs: list[Program] = []
         self.family_of: list[str | None] = []
         """The family each program came from (None: the grammar's prefix)."""
@@ -151,6 +150,12 @@ class ProgramPool:
     def packed_rows(self, rows: npt.NDArray[np.int64]) -> npt.NDArray[np.uint8]:
         """All programs' values on the given rows, bit-packed along the programs."""
         return self._all_packed()[rows]
+
+    def offered(self, families: Sequence[str]) -> npt.NDArray[np.bool_]:
+        """Which programs a proposer drawing on ``families`` may use: the grammar's prefix and
+        the programs of those families."""
+        wanted = set(families)
+        return np.array([f is None or f in wanted for f in self.family_of], dtype=bool)
 
     def columns(
         self, rows: npt.NDArray[np.int64], programs: npt.NDArray[np.int64] | None = None
@@ -252,14 +257,8 @@ class GuidedProposer:
 
     def _usable(self) -> npt.NDArray[np.bool_]:
         assert self.pool is not None
-        families = set(self.families)
-        fresh = np.array(
-            [
-                p.text not in self._used and (f is None or f in families)
-                for p, f in zip(self._pool, self.pool.family_of, strict=True)
-            ],
-            dtype=bool,
-        )
+        fresh = np.array([p.text not in self._used for p in self._pool], dtype=bool)
+        fresh &= self.pool.offered(self.families)
         return fresh if self.allow_anchors else fresh & ~self.pool.anchored
 
     def repair(self, request: RepairRequest) -> list[Feature]:

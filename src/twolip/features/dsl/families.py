@@ -67,15 +67,22 @@ FAMILIES = tuple(_BUILDERS)
 """The named families (:func:`family_programs`)."""
 
 
-def family_programs(names: Sequence[str], tokens: Sequence[str]) -> list[Program]:
-    """The programs of the named families (:data:`FAMILIES`), each once, in the order named."""
-    seen: set[str] = set()
-    out: list[Program] = []
+def check_families(names: Sequence[str]) -> tuple[str, ...]:
+    """``names`` as a tuple if each is one of :data:`FAMILIES`; else
+    :class:`~twolip.errors.InvalidSettingsError`."""
     for name in names:
         if name not in _BUILDERS:
             raise InvalidSettingsError(
                 f"unknown program family {name!r}: expected one of {', '.join(FAMILIES)}"
             )
+    return tuple(names)
+
+
+def family_programs(names: Sequence[str], tokens: Sequence[str]) -> list[Program]:
+    """The programs of the named families (:data:`FAMILIES`), each once, in the order named."""
+    seen: set[str] = set()
+    out: list[Program] = []
+    for name in check_families(names):
         for p in _BUILDERS[name](tokens):
             if p.text not in seen:
                 seen.add(p.text)
