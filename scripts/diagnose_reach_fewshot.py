@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import replace
 
 import numpy as np
@@ -28,7 +29,9 @@ from twolip.features.dsl.grammar import enumerate_programs
 from twolip.features.dsl.parser import parse_program
 from twolip.features.featurize import featurize
 from twolip.features.library import FeatureLibrary, dsl_feature
-from twolip.games import CodeGrid, get_game
+from twolip.games import CodeGrid, Game, get_game
+from twolip.games.grids import Action
+from twolip.games.rollout import rollout_codes
 from twolip.induction.oracle import oracle_library
 from twolip.learner import FEW_SHOT, PolicyLearner
 from twolip.pipeline import LearnSettings, learn_policy
@@ -40,25 +43,23 @@ STAIRS = [
     "cell_is_value(None))))"
     for d in ("(1, -1)", "(1, 1)")
 ]
-HORIZON = 200
 
 
-def first_divergence(game_name: str, act: object, codes: CodeGrid, seed: int) -> tuple | None:
+def first_divergence(
+    game: Game, act: Callable[[CodeGrid, np.random.Generator], Action], codes: CodeGrid, seed: int
+) -> tuple[str, ...] | None:
     """None if the policy wins; else (what the expert clicks, what the policy clicks) at the
     first step where they click different kinds of cell (or ("same kinds",) if never)."""
-    game = get_game(game_name)
     rng = np.random.default_rng(seed)
-    first = None
-    for _ in range(HORIZON):
-        a = act(codes, rng)  # type: ignore[operator]
-        e = game.expert_codes(codes)
-        clicked, wanted = game.tokens[codes[a]], game.tokens[codes[e]]
-        if first is None and clicked != wanted:
-            first = (wanted, clicked)
-        codes, _, done = game.step_codes(codes, a)
-        if done:
-            return None
-    return first or ("same kinds",)
+    episode = rollout_codes(game, codes, lambda c: act(c, rng))
+    if episode.success:
+        return None
+    for state, action in zip(episode.states, episode.actions, strict=False):
+        clicked = game.tokens[state[action]]
+        wanted = game.tokens[state[game.expert_codes(state)]]
+        if clicked != wanted:
+            return (wanted, clicked)
+    return ("same kinds",)
 
 
 def main() -> None:
@@ -70,7 +71,7 @@ def main() -> None:
     test = canonical_split(game, "test")
 
     print(f"1. guided ({args.strategy}), {args.demos} demonstrations, canonical 10-19")
-    kinds: Counter[tuple] = Counter()
+    kinds: Counter[tuple[str, ...]] = Counter()
     won = 0
     for seed in range(10):
         settings = LearnSettings(
@@ -78,7 +79,7 @@ def main() -> None:
         )
         policy = learn_policy(TASK, choose_demonstrations(args.demos, seed), settings).policy
         for i, codes in zip(test.ids, test.codes, strict=True):
-            how = first_divergence(TASK, policy.act, codes, i)
+            how = first_divergence(game, policy.act, codes, i)
             if how is None:
                 won += 1
             else:
