@@ -18,11 +18,9 @@ import numpy as np
 import numpy.typing as npt
 
 from twolip.data import ContrastiveDataset, Demonstration
-from twolip.errors import FeatureFileError, InvalidSettingsError, NoFeaturesError
-from twolip.features.dsl.parser import parse_program
-from twolip.features.dsl.syntax import clicked_cell_test
+from twolip.errors import InvalidSettingsError, NoFeaturesError
 from twolip.features.featurize import Featurized
-from twolip.features.library import Feature
+from twolip.features.library import Feature, click_token_columns
 from twolip.games import Game
 from twolip.policy.compress import compress
 from twolip.policy.dnf import DNF
@@ -44,24 +42,6 @@ from twolip.policy.trees import partitioned_rule, propose_particles
 log = logging.getLogger(__name__)
 
 Progress = Callable[[str], None]
-
-
-def click_token_columns(library: Sequence[Feature], tokens: Sequence[str]) -> list[int]:
-    """Positions of the library's DSL features "the clicked cell holds token t" (the first one
-    per token): mutually exclusive tests of what is clicked."""
-    seen: set[str] = set()
-    out = []
-    for i, feature in enumerate(library):
-        if feature.kind != "dsl":
-            continue
-        try:
-            test = clicked_cell_test(parse_program(feature.source.strip(), tokens).tree)
-        except FeatureFileError:
-            continue
-        if test is not None and test.value is not None and test.value not in seen:
-            seen.add(test.value)
-            out.append(i)
-    return out
 
 
 FEW_SHOT: dict[str, Any] = {

@@ -187,7 +187,7 @@ def test_partitioned_rule_grows_one_part_per_clicked_token() -> None:
 def test_click_token_columns_finds_the_what_is_clicked_programs() -> None:
     from types import SimpleNamespace
 
-    from twolip.learner import click_token_columns
+    from twolip.features.library import click_token_columns
 
     lib = [
         SimpleNamespace(kind="dsl", source="at_action_cell(cell_is_value('wall'))"),

@@ -17,6 +17,8 @@ from typing import Any, Literal
 
 from twolip import safe_io
 from twolip.errors import FeatureFileError
+from twolip.features.dsl.parser import parse_program
+from twolip.features.dsl.syntax import clicked_cell_test
 from twolip.features.source_parse import source_node_count
 
 FeatureKind = Literal["dsl", "source"]
@@ -65,6 +67,24 @@ def dsl_feature(program_text: str, log_prior: float, index: int, origin: str = "
         origin=origin,
         log_prior=log_prior,
     )
+
+
+def click_token_columns(library: Sequence[Feature], tokens: Sequence[str]) -> list[int]:
+    """Positions of the library's DSL features "the clicked cell holds token t" (the first one
+    per token): mutually exclusive tests of what is clicked."""
+    seen: set[str] = set()
+    out = []
+    for i, feature in enumerate(library):
+        if feature.kind != "dsl":
+            continue
+        try:
+            test = clicked_cell_test(parse_program(feature.source.strip(), tokens).tree)
+        except FeatureFileError:
+            continue
+        if test is not None and test.value is not None and test.value not in seen:
+            seen.add(test.value)
+            out.append(i)
+    return out
 
 
 class FeatureLibrary(Sequence[Feature]):
