@@ -1,10 +1,10 @@
 """Short, readable names of features, for printing learned rules.
 
 A rule over bare ids (``p12 and not p40``) says nothing to a person. A DSL program is named by
-what it tests (``click = white_queen``, ``down(black_king) = empty``,
-``scan up from click: black_king before empty``); a source feature by the name its author gave
-it. Names are made unique (a repeated name gets its id appended), so the printed rule stays
-unambiguous.
+what it tests (``click = white_queen``, ``down(black_king) = empty``, ``scan up from click:
+black_king before empty``, ``any rotation of (up(click) = black_king)``); a source feature by
+the name its author gave it. Names are made unique (a repeated name gets its id appended), so
+the printed rule stays unambiguous.
 """
 
 from __future__ import annotations
@@ -14,7 +14,14 @@ from collections.abc import Sequence
 
 from twolip.errors import FeatureFileError
 from twolip.features.dsl.parser import parse_program
-from twolip.features.dsl.syntax import AtActionCell, CellIsValue, LocalProgram, Root, Shifted
+from twolip.features.dsl.syntax import (
+    AnyRotation,
+    AtActionCell,
+    CellIsValue,
+    LocalProgram,
+    Root,
+    Shifted,
+)
 from twolip.features.library import Feature
 
 MAX_NAME = 60
@@ -54,6 +61,8 @@ def _condition_text(node: LocalProgram) -> str:
 
 def program_name(tree: Root) -> str:
     """The readable form of a DSL program's syntax tree."""
+    if isinstance(tree, AnyRotation):
+        return f"any rotation of ({program_name(tree.program)})"
     if isinstance(tree, AtActionCell):
         return _local(tree.local_program, "click")
     lp = tree.local_program

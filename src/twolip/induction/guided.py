@@ -39,8 +39,8 @@ from twolip.features.dsl.compiler import ProgramEvaluator
 from twolip.features.dsl.families import check_families, family_programs
 from twolip.features.dsl.grammar import enumerate_programs
 from twolip.features.dsl.syntax import (
+    AnyRotation,
     AtActionCell,
-    AtCellWithValue,
     CellIsValue,
     LocalProgram,
     Program,
@@ -58,6 +58,8 @@ def is_token_program(program: Program) -> bool:
     """``at_action_cell(cell_is_value(t))`` (what is clicked) or
     ``at_cell_with_value(t, cell_is_value(t))`` (t is present in the state)."""
     tree = program.tree
+    if isinstance(tree, AnyRotation):
+        return False
     if isinstance(tree, AtActionCell):
         return clicked_cell_test(tree) is not None
     inner = tree.local_program
@@ -79,8 +81,8 @@ def _anchored(node: LocalProgram) -> bool:
 def is_position_anchor(program: Program) -> bool:
     """True if the program tests a cell two or more steps away for being off the grid."""
     tree = program.tree
-    root = tree.local_program if isinstance(tree, AtActionCell | AtCellWithValue) else tree
-    return _anchored(root)
+    base = tree.program if isinstance(tree, AnyRotation) else tree
+    return _anchored(base.local_program)
 
 
 class ProgramPool:

@@ -54,6 +54,14 @@ STRATEGIES: dict[str, Strategy] = {
             ("rays",),
         ),
         Strategy(
+            "screen-map-1000-turns",
+            2,
+            1,
+            "screen-map-1000-rays plus the rotation family (a pattern seen from any side)",
+            1000,
+            ("rays", "rotations"),
+        ),
+        Strategy(
             "screen-map-2000",
             2,
             1,

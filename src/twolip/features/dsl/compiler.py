@@ -21,14 +21,17 @@ from twolip.features.dsl.kernel import (
     ShiftGroup,
 )
 from twolip.features.dsl.syntax import (
+    AnyRotation,
     AtActionCell,
     AtCellWithValue,
+    BaseRoot,
     CellIsValue,
     LocalProgram,
     Program,
     Scanning,
     Shifted,
     Value,
+    rotations,
     value_list,
     values_of,
 )
@@ -38,7 +41,8 @@ class ProgramEvaluator:
     """Evaluates a fixed list of programs at every cell of a state, vectorized.
 
     Each distinct local program (across all programs) is one plane computed once per state, so
-    shared subprograms cost nothing extra; see :mod:`twolip.features.dsl.kernel`.
+    shared subprograms cost nothing extra; see :mod:`twolip.features.dsl.kernel`. An
+    ``any_rotation`` program is the union of its turned programs, each compiled like the rest.
     """
 
     def __init__(self, programs: Sequence[Program], tokens: Sequence[str]) -> None:
@@ -46,8 +50,21 @@ class ProgramEvaluator:
         self.tokens = tuple(tokens)
         values = value_list(self.tokens)
         code = {v: i for i, v in enumerate(values)}  # None -> len(tokens), the off-grid code
+        bases: list[BaseRoot] = []
+        direct: list[tuple[int, int]] = []  # (program, its row among the compiled ones)
+        self._union: list[tuple[int, list[int]]] = []  # (program, rows of its turned programs)
+        for i, p in enumerate(self.programs):
+            if isinstance(p.tree, AnyRotation):
+                turns = rotations(p.tree.program)
+                self._union.append((i, list(range(len(bases), len(bases) + len(turns)))))
+                bases.extend(turns)
+            else:
+                direct.append((i, len(bases)))
+                bases.append(p.tree)
+        self._direct = np.array([i for i, _ in direct], dtype=np.intp)
+        self._direct_rows = np.array([r for _, r in direct], dtype=np.intp)
         try:
-            self._plan = _compile(self.programs, code, len(self.tokens))
+            self._plan = _compile(bases, code, len(self.tokens))
         except KeyError:  # a value outside the tokens: name the first program that uses one
             for p in self.programs:
                 for node in values_of(p.tree):
@@ -60,7 +77,14 @@ class ProgramEvaluator:
 
     def masks(self, codes: npt.NDArray[np.integer]) -> npt.NDArray[np.bool_]:
         """Boolean ``(n_programs, H, W)``: program ``i`` for the click at each cell of ``codes``."""
-        return self._plan.masks(codes)
+        planes = self._plan.masks(codes)
+        if not self._union:
+            return planes
+        out = np.empty((len(self.programs), *planes.shape[1:]), dtype=np.bool_)
+        out[self._direct] = planes[self._direct_rows]
+        for i, rows in self._union:
+            np.logical_or.reduce(planes[rows], axis=0, out=out[i])
+        return out
 
 
 @dataclass
@@ -72,7 +96,7 @@ class _Slot:
     children: tuple[int, ...]
 
 
-def _compile(programs: Sequence[Program], code: dict[Value, int], n_tokens: int) -> MaskPlan:
+def _compile(programs: Sequence[BaseRoot], code: dict[Value, int], n_tokens: int) -> MaskPlan:
     """Intern every local program, then lay slots out in groups of one level, kind and direction."""
     slots: list[_Slot] = []
     ids: dict[LocalProgram, int] = {}
@@ -101,7 +125,7 @@ def _compile(programs: Sequence[Program], code: dict[Value, int], n_tokens: int)
         slots.append(slot)
         return ids[node]
 
-    roots = [intern(p.tree.local_program) for p in programs]
+    roots = [intern(p.local_program) for p in programs]
 
     def group_key(i: int) -> tuple[int, int, tuple[int, int]]:
         node = slots[i].node
@@ -135,12 +159,12 @@ def _compile(programs: Sequence[Program], code: dict[Value, int], n_tokens: int)
             groups.append(ScanGroup(start, stop, first.direction, t, f))
         start = stop
 
-    is_action = [isinstance(p.tree, AtActionCell) for p in programs]
+    is_action = [isinstance(p, AtActionCell) for p in programs]
     act = [i for i, a in enumerate(is_action) if a]
     cell = [i for i, a in enumerate(is_action) if not a]
     cell_codes = []
     for i in cell:
-        tree = programs[i].tree
+        tree = programs[i]
         assert isinstance(tree, AtCellWithValue)
         cell_codes.append(code[tree.value])
     root_ids = new_id[roots] if roots else np.zeros(0, dtype=np.intp)

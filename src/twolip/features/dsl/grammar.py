@@ -37,8 +37,10 @@ import numpy as np
 
 from twolip.errors import InvalidSettingsError
 from twolip.features.dsl.syntax import (
+    AnyRotation,
     AtActionCell,
     AtCellWithValue,
+    BaseRoot,
     CellIsValue,
     Condition,
     Direction,
@@ -102,7 +104,7 @@ class _Builder:
         self._it = iter(choices)
         self._values = values
 
-    def root(self) -> Root:
+    def root(self) -> BaseRoot:
         if next(self._it) == 0:
             value = self._values[next(self._it)]
             return AtCellWithValue(value, self.local())
@@ -137,7 +139,7 @@ class _Builder:
         return mag
 
 
-def _derivation(tree: Root, values: Sequence[Value]) -> Iterator[tuple[int, int]]:
+def _derivation(tree: BaseRoot, values: Sequence[Value]) -> Iterator[tuple[int, int]]:
     """The leftmost derivation of ``tree`` as (symbol, production index), the builder's inverse."""
     index = {v: i for i, v in enumerate(values)}
 
@@ -185,8 +187,17 @@ def _derivation(tree: Root, values: Sequence[Value]) -> Iterator[tuple[int, int]
     yield from local(tree.local_program)
 
 
+ROTATION_LOG_PRIOR = float(np.log(0.5))
+"""What ``any_rotation`` adds to its program's log prior: one more binary choice (turn it or
+not), as if START -> any_rotation(START) | START were a production of 1/2 each. The LPP
+grammar has no such production, so its enumeration (the oracle's programs) is untouched."""
+
+
 def log_prior_of(tree: Root, values: Sequence[Value]) -> float:
-    """Sum of production costs in derivation order: the same float the enumerator computes."""
+    """Sum of production costs in derivation order: the same float the enumerator computes
+    (plus :data:`ROTATION_LOG_PRIOR` for ``any_rotation``)."""
+    if isinstance(tree, AnyRotation):
+        return log_prior_of(tree.program, values) + ROTATION_LOG_PRIOR
     rules = _rules(len(values))
     total = 0.0
     for sym, i in _derivation(tree, values):

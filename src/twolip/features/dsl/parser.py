@@ -8,8 +8,10 @@ from collections.abc import Sequence
 from twolip.errors import FeatureFileError
 from twolip.features.dsl.grammar import log_prior_of
 from twolip.features.dsl.syntax import (
+    AnyRotation,
     AtActionCell,
     AtCellWithValue,
+    BaseRoot,
     CellIsValue,
     Condition,
     Direction,
@@ -21,6 +23,7 @@ from twolip.features.dsl.syntax import (
     Value,
     format_tree,
     format_value,
+    has_direction,
     value_list,
     values_of,
 )
@@ -45,13 +48,31 @@ class _Parser:
             raise self.error(f"{name!r} is not allowed here; expected one of {', '.join(names)}")
         if node.keywords:
             raise self.error(f"{name} takes positional arguments only")
-        arity = {"at_cell_with_value": 2, "at_action_cell": 1, "shifted": 2, "cell_is_value": 1}
+        arity = {
+            "at_cell_with_value": 2,
+            "at_action_cell": 1,
+            "any_rotation": 1,
+            "shifted": 2,
+            "cell_is_value": 1,
+        }
         want = arity.get(name, 3)
         if len(node.args) != want:
             raise self.error(f"{name} takes {want} argument(s), got {len(node.args)}")
         return name, list(node.args)
 
     def root(self, node: ast.expr) -> Root:
+        name, args = self.call(node, ("at_action_cell", "at_cell_with_value", "any_rotation"))
+        if name == "any_rotation":
+            inner = self.base(args[0])
+            if not has_direction(inner):
+                raise self.error(
+                    "any_rotation needs a program with a direction to turn (a shifted or a "
+                    f"scanning); {format_tree(inner)} is the same from every side"
+                )
+            return AnyRotation(inner)
+        return self.base(node)
+
+    def base(self, node: ast.expr) -> BaseRoot:
         name, args = self.call(node, ("at_action_cell", "at_cell_with_value"))
         if name == "at_action_cell":
             return AtActionCell(self.local(args[0]))
@@ -109,6 +130,8 @@ def program_from_tree(tree: Root, tokens: Sequence[str]) -> Program:
     bad = [v for v in values_of(tree) if v not in values]
     if bad:
         raise FeatureFileError(f"value {bad[0]!r} is not one of the tokens {', '.join(tokens)}")
+    if isinstance(tree, AnyRotation) and not has_direction(tree.program):
+        raise FeatureFileError(f"{format_tree(tree)}: any_rotation needs a direction to turn")
     return Program(format_tree(tree), log_prior_of(tree, values), tree)
 
 

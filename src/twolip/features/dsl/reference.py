@@ -11,7 +11,16 @@ import numpy as np
 import numpy.typing as npt
 
 from twolip.features.dsl.kernel import SCAN_TIMEOUT
-from twolip.features.dsl.syntax import AtActionCell, CellIsValue, LocalProgram, Program, Shifted
+from twolip.features.dsl.syntax import (
+    AnyRotation,
+    AtActionCell,
+    BaseRoot,
+    CellIsValue,
+    LocalProgram,
+    Program,
+    Shifted,
+    turned,
+)
 
 
 def evaluate_reference(program: Program, grid: Any, action: tuple[int, int]) -> bool:
@@ -22,6 +31,12 @@ def evaluate_reference(program: Program, grid: Any, action: tuple[int, int]) -> 
     """
     obs = np.asarray(grid, dtype=object)
     tree = program.tree
+    if isinstance(tree, AnyRotation):
+        return any(_ref_root(turned(tree.program, q), obs, action) for q in range(4))
+    return _ref_root(tree, obs, action)
+
+
+def _ref_root(tree: BaseRoot, obs: npt.NDArray[Any], action: tuple[int, int]) -> bool:
     if isinstance(tree, AtActionCell):
         return _ref_local(tree.local_program, (int(action[0]), int(action[1])), obs)
     cell: tuple[int, int] | None = None

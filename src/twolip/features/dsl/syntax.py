@@ -45,7 +45,67 @@ class AtActionCell:
 
 Condition = CellIsValue | Scanning
 LocalProgram = CellIsValue | Scanning | Shifted
-Root = AtCellWithValue | AtActionCell
+BaseRoot = AtCellWithValue | AtActionCell
+
+
+@dataclass(frozen=True, slots=True)
+class AnyRotation:
+    """True where ``program``, or ``program`` with every direction turned by a quarter, a half
+    or three quarters of a turn, is true: one test for a pattern seen from any side (the square
+    between two kings whichever edge the black king is on). Not in the LPP grammar; built only
+    by the rotation family (:mod:`twolip.features.dsl.families`)."""
+
+    program: BaseRoot
+
+
+Root = BaseRoot | AnyRotation
+
+
+def turn(direction: Direction, quarters: int) -> Direction:
+    """``direction`` turned clockwise by ``quarters`` quarter turns (rows grow downwards, so
+    up ``(-1, 0)`` turns to right ``(0, 1)``)."""
+    dr, dc = direction
+    for _ in range(quarters % 4):
+        dr, dc = dc, -dr
+    return (dr, dc)
+
+
+def _turn_condition(node: Condition, quarters: int) -> Condition:
+    if isinstance(node, CellIsValue):
+        return node
+    return Scanning(
+        turn(node.direction, quarters),
+        _turn_local(node.true_condition, quarters),
+        _turn_local(node.false_condition, quarters),
+    )
+
+
+def _turn_local(node: LocalProgram, quarters: int) -> LocalProgram:
+    if isinstance(node, Shifted):
+        return Shifted(turn(node.direction, quarters), _turn_condition(node.condition, quarters))
+    return _turn_condition(node, quarters)
+
+
+def turned(tree: BaseRoot, quarters: int) -> BaseRoot:
+    """``tree`` with every direction in it turned by ``quarters`` quarter turns."""
+    if isinstance(tree, AtActionCell):
+        return AtActionCell(_turn_local(tree.local_program, quarters))
+    return AtCellWithValue(tree.value, _turn_local(tree.local_program, quarters))
+
+
+def rotations(tree: BaseRoot) -> tuple[BaseRoot, ...]:
+    """The distinct trees among ``tree`` turned by 0, 1, 2 and 3 quarter turns, in that order."""
+    out: list[BaseRoot] = []
+    for q in range(4):
+        t = turned(tree, q)
+        if t not in out:
+            out.append(t)
+    return tuple(out)
+
+
+def has_direction(tree: BaseRoot) -> bool:
+    """Whether ``tree`` has a direction to turn (a ``shifted`` or a ``scanning``)."""
+    return not isinstance(tree.local_program, CellIsValue)
 
 
 @dataclass(frozen=True)
@@ -65,7 +125,7 @@ def clicked_cell_test(tree: Root) -> CellIsValue | None:
     for any other program."""
     if isinstance(tree, AtActionCell) and isinstance(tree.local_program, CellIsValue):
         return tree.local_program
-    return None
+    return None  # any_rotation never wraps a direction-free test (see the parser)
 
 
 def format_value(value: Value) -> str:
@@ -73,6 +133,8 @@ def format_value(value: Value) -> str:
 
 
 def format_tree(node: Root | LocalProgram) -> str:
+    if isinstance(node, AnyRotation):
+        return f"any_rotation({format_tree(node.program)})"
     if isinstance(node, CellIsValue):
         return f"cell_is_value({format_value(node.value)})"
     if isinstance(node, Shifted):
@@ -94,6 +156,9 @@ def value_list(tokens: Sequence[str]) -> tuple[Value, ...]:
 
 
 def values_of(tree: Root | LocalProgram) -> Iterator[Value]:
+    if isinstance(tree, AnyRotation):
+        yield from values_of(tree.program)
+        return
     if isinstance(tree, CellIsValue | AtCellWithValue):
         yield tree.value
     if isinstance(tree, AtCellWithValue | AtActionCell):
