@@ -49,9 +49,12 @@ def test_the_few_shot_strategies_start_where_they_say() -> None:
     assert [STRATEGIES[n].initial for n in FEW_SHOT_STRATEGIES] == [1000]
     few = guided_strategies(for_demonstrations(LearnSettings(), 3))
     assert [p.initial_programs for _, p in few] == [1000]  # type: ignore[attr-defined]
-    assert [p.families for _, p in few] == [("rays",)]  # type: ignore[attr-defined]
+    assert [p.families for _, p in few] == [("rays", "rotations")]  # type: ignore[attr-defined]
     one = guided_strategies(for_demonstrations(LearnSettings(), 1))
     assert [p.initial_programs for _, p in one] == [500]  # type: ignore[attr-defined]
+    assert [p.families for _, p in one] == [("rotations",)]  # type: ignore[attr-defined]
+    ten = guided_strategies(for_demonstrations(LearnSettings(), 10))
+    assert all(p.families == () for _, p in ten), "no family above 5 demonstrations"  # type: ignore[attr-defined]
 
 
 def test_the_oracle_skips_re_induction_above_the_few_shot_count_only() -> None:

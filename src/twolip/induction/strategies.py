@@ -39,6 +39,14 @@ STRATEGIES: dict[str, Strategy] = {
             500,
         ),
         Strategy(
+            "screen-map-wide-rotations",
+            2,
+            1,
+            "screen-map-wide plus the rotation family (a pattern seen from any side)",
+            500,
+            ("rotations",),
+        ),
+        Strategy(
             "screen-map-1000",
             2,
             1,
@@ -54,7 +62,7 @@ STRATEGIES: dict[str, Strategy] = {
             ("rays",),
         ),
         Strategy(
-            "screen-map-1000-turns",
+            "screen-map-1000-rays-rotations",
             2,
             1,
             "screen-map-1000-rays plus the rotation family (a pattern seen from any side)",
@@ -77,21 +85,24 @@ DEFAULT_STRATEGIES = ("split", "screen-map", "screen-map-wide")
 held-out check keeps the best library (10 demonstrations, 20 generated instances per task: 97
 of 100, against 81 for ``screen-map-wide`` alone; ``results/study/strategy_alone_ten.csv``)."""
 
-FEW_SHOT_STRATEGIES = ("screen-map-1000-rays",)
+FEW_SHOT_STRATEGIES = ("screen-map-1000-rays-rotations",)
 """With 2-5 demonstrations (up to ``LearnSettings.few_shot_max_demos``):
-``screen-map-1000-rays`` alone. Holding out one of 2-5 demonstrations is too noisy a guide
-there: always taking ``screen-map-wide`` beat the held-out choice among the three
+``screen-map-1000-rays-rotations`` alone. Holding out one of 2-5 demonstrations is too noisy a
+guide there: always taking ``screen-map-wide`` beat the held-out choice among the three
 (``results/study/strategy_alone1.csv``, ``strategy_alone_fresh.csv``); starting it from 1000
 programs instead of 500 beat that on three sets of generated instances (``strategy_start1.csv``,
-``strategy_start_fresh.csv``, ``strategy_start_third.csv``; StopTheFall gains most), and adding
+``strategy_start_fresh.csv``, ``strategy_start_third.csv``; StopTheFall gains most), adding
 the ray family to that start beat it on three more and tied on larger boards (``rays_*.csv``:
 4627 vs 4554 and 4384 vs 4202 of 7500, 900 vs 874 and 871 vs 869 of 1500; Chase with 5
-demonstrations and ReachForTheStar with 3 gain most)."""
+demonstrations and ReachForTheStar with 3 gain most), and adding the rotation family beat that
+(``rotations_*.csv``: 5062 vs 4627 and 4856 vs 4384 of 7500; CheckmateTactic gains most)."""
 
-ONE_SHOT_STRATEGIES = ("screen-map-wide",)
-"""With a single demonstration: ``screen-map-wide`` (500 programs) alone; the 1000-program start
-loses there, on CheckmateTactic most (``strategy_alone_one.csv``, ``strategy_start_one.csv``,
-``strategy_start_one_third.csv``)."""
+ONE_SHOT_STRATEGIES = ("screen-map-wide-rotations",)
+"""With a single demonstration: ``screen-map-wide`` (500 programs) with the rotation family; the
+1000-program start loses there, on CheckmateTactic most (``strategy_alone_one.csv``,
+``strategy_start_one.csv``, ``strategy_start_one_third.csv``), and so does the ray family
+(``rays_one.csv``); the rotation family wins on two sets (``rotations_one.csv``,
+``rotations_one_third.csv``: 865 vs 792 and 679 vs 672 of 2500; TwoPileNim gains most)."""
 
 
 def default_strategies(num_demos: int, few_shot_max_demos: int) -> tuple[str, ...]:
