@@ -5,7 +5,9 @@
 For each token set it enumerates the programs, evaluates them on ``--states`` random grids (and the
 real canonical layouts when ../shared/ggg is present) with :class:`ProgramEvaluator`, and times
 :func:`evaluate_reference` (all programs) on ``--ref-cells`` sampled (state, cell) pairs, checking
-that both agree there; its per-state time is extrapolated from the per-cell time.
+that both agree there; its per-state time is extrapolated from the per-cell time. The rotation
+and mirror families (``any_rotation`` / ``any_mirror`` unions of the first 1000 programs) are
+timed the same way on the random grids.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from twolip.features.dsl.compiler import ProgramEvaluator
+from twolip.features.dsl.families import family_programs
 from twolip.features.dsl.grammar import enumerate_programs
 from twolip.features.dsl.reference import evaluate_reference
 from twolip.features.dsl.syntax import Program
@@ -115,6 +118,8 @@ def main() -> None:
         )
         grids = random_grids(rng, len(tokens), args.states, args.size)
         bench(f"random {args.size}x{args.size}", programs, tokens, grids, args.ref_cells, rng)
+        symmetric = family_programs(["rotations", "mirrors"], tokens)
+        bench(f"{len(symmetric)} turned/mirrored", symmetric, tokens, grids, args.ref_cells, rng)
         real = real_grids(task, tokens)
         if real:
             bench("canonical layouts", programs, tokens, real, args.ref_cells, rng)

@@ -1,8 +1,8 @@
 """Why ReachForTheStar fails with 5 demonstrations, and what a staircase test would change.
 
 1. The guided policies (Figure-3 draws, seeds 0-9, learner seed = draw seed) under a given
-   few-shot strategy (default: session 7's ``screen-map-1000``; pass ``screen-map-1000-rays``
-   for the current default) are played on the canonical held-out instances 10-19 (this
+   few-shot strategy (default: session 7's ``screen-map-1000``; pass
+   ``screen-map-1000-rays-rotations`` for the current default) are played on the canonical held-out instances 10-19 (this
    script's own rollouts, random generator seeded by the instance) and each failed episode is
    classed by its first step where the policy clicks a different kind of cell than the expert
    (an arrow while the expert builds the stairs, the other arrow, ...).

@@ -52,7 +52,7 @@ def test_the_few_shot_strategies_start_where_they_say() -> None:
     assert [p.families for _, p in few] == [("rays", "rotations")]  # type: ignore[attr-defined]
     one = guided_strategies(for_demonstrations(LearnSettings(), 1))
     assert [p.initial_programs for _, p in one] == [500]  # type: ignore[attr-defined]
-    assert [p.families for _, p in one] == [("rotations",)]  # type: ignore[attr-defined]
+    assert [p.families for _, p in one] == [("rotations", "mirrors")]  # type: ignore[attr-defined]
     ten = guided_strategies(for_demonstrations(LearnSettings(), 10))
     assert all(p.families == () for _, p in ten), "no family above 5 demonstrations"  # type: ignore[attr-defined]
 

@@ -2,7 +2,8 @@
 
 A rule over bare ids (``p12 and not p40``) says nothing to a person. A DSL program is named by
 what it tests (``click = white_queen``, ``down(black_king) = empty``, ``scan up from click:
-black_king before empty``, ``any rotation of (up(click) = black_king)``); a source feature by
+black_king before empty``, ``any rotation of (up(click) = black_king)``, ``either mirror of
+(left(click) = red_token)``); a source feature by
 the name its author gave it. Names are made unique (a repeated name gets its id appended), so
 the printed rule stays unambiguous.
 """
@@ -15,6 +16,7 @@ from collections.abc import Sequence
 from twolip.errors import FeatureFileError
 from twolip.features.dsl.parser import parse_program
 from twolip.features.dsl.syntax import (
+    AnyMirror,
     AnyRotation,
     AtActionCell,
     CellIsValue,
@@ -63,6 +65,8 @@ def program_name(tree: Root) -> str:
     """The readable form of a DSL program's syntax tree."""
     if isinstance(tree, AnyRotation):
         return f"any rotation of ({program_name(tree.program)})"
+    if isinstance(tree, AnyMirror):
+        return f"either mirror of ({program_name(tree.program)})"
     if isinstance(tree, AtActionCell):
         return _local(tree.local_program, "click")
     lp = tree.local_program

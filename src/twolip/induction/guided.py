@@ -39,6 +39,7 @@ from twolip.features.dsl.compiler import ProgramEvaluator
 from twolip.features.dsl.families import check_families, family_programs
 from twolip.features.dsl.grammar import enumerate_programs
 from twolip.features.dsl.syntax import (
+    AnyMirror,
     AnyRotation,
     AtActionCell,
     CellIsValue,
@@ -58,7 +59,7 @@ def is_token_program(program: Program) -> bool:
     """``at_action_cell(cell_is_value(t))`` (what is clicked) or
     ``at_cell_with_value(t, cell_is_value(t))`` (t is present in the state)."""
     tree = program.tree
-    if isinstance(tree, AnyRotation):
+    if isinstance(tree, AnyRotation | AnyMirror):
         return False
     if isinstance(tree, AtActionCell):
         return clicked_cell_test(tree) is not None
@@ -81,7 +82,7 @@ def _anchored(node: LocalProgram) -> bool:
 def is_position_anchor(program: Program) -> bool:
     """True if the program tests a cell two or more steps away for being off the grid."""
     tree = program.tree
-    base = tree.program if isinstance(tree, AnyRotation) else tree
+    base = tree.program if isinstance(tree, AnyRotation | AnyMirror) else tree
     return _anchored(base.local_program)
 
 

@@ -70,6 +70,30 @@ STRATEGIES: dict[str, Strategy] = {
             ("rays", "rotations"),
         ),
         Strategy(
+            "screen-map-1000-rays-rotations-mirrors",
+            2,
+            1,
+            "screen-map-1000-rays-rotations plus the mirror family (a pattern seen from left or right)",
+            1000,
+            ("rays", "rotations", "mirrors"),
+        ),
+        Strategy(
+            "screen-map-1000-rays-mirrors",
+            2,
+            1,
+            "screen-map-1000-rays plus the mirror family (a pattern seen from left or right)",
+            1000,
+            ("rays", "mirrors"),
+        ),
+        Strategy(
+            "screen-map-wide-rotations-mirrors",
+            2,
+            1,
+            "screen-map-wide-rotations plus the mirror family (a pattern seen from left or right)",
+            500,
+            ("rotations", "mirrors"),
+        ),
+        Strategy(
             "screen-map-2000",
             2,
             1,
@@ -95,14 +119,19 @@ programs instead of 500 beat that on three sets of generated instances (``strate
 the ray family to that start beat it on three more and tied on larger boards (``rays_*.csv``:
 4627 vs 4554 and 4384 vs 4202 of 7500, 900 vs 874 and 871 vs 869 of 1500; Chase with 5
 demonstrations and ReachForTheStar with 3 gain most), and adding the rotation family beat that
-(``rotations_*.csv``: 5062 vs 4627 and 4856 vs 4384 of 7500; CheckmateTactic gains most)."""
+(``rotations_*.csv``: 5062 vs 4627 and 4856 vs 4384 of 7500; CheckmateTactic gains most). The
+mirror family beside it trades tasks (``mirrors_*.csv``: +3, +141, -12 and +2; Chase with 5
+demonstrations gains, ReachForTheStar with 5 and CheckmateTactic with 2 lose), so it is left
+out here."""
 
-ONE_SHOT_STRATEGIES = ("screen-map-wide-rotations",)
-"""With a single demonstration: ``screen-map-wide`` (500 programs) with the rotation family; the
-1000-program start loses there, on CheckmateTactic most (``strategy_alone_one.csv``,
-``strategy_start_one.csv``, ``strategy_start_one_third.csv``), and so does the ray family
-(``rays_one.csv``); the rotation family wins on two sets (``rotations_one.csv``,
-``rotations_one_third.csv``: 865 vs 792 and 679 vs 672 of 2500; TwoPileNim gains most)."""
+ONE_SHOT_STRATEGIES = ("screen-map-wide-rotations-mirrors",)
+"""With a single demonstration: ``screen-map-wide`` (500 programs) with the rotation and mirror
+families; the 1000-program start loses there, on CheckmateTactic most
+(``strategy_alone_one.csv``, ``strategy_start_one.csv``, ``strategy_start_one_third.csv``), and
+so does the ray family (``rays_one.csv``); the rotation family wins on two sets
+(``rotations_one.csv``, ``rotations_one_third.csv``: 865 vs 792 and 679 vs 672 of 2500;
+TwoPileNim gains most), and the mirror family beside it wins on the same two again
+(``mirrors_one.csv``, ``mirrors_one_third.csv``: 873 vs 865 and 723 vs 679)."""
 
 
 def default_strategies(num_demos: int, few_shot_max_demos: int) -> tuple[str, ...]:

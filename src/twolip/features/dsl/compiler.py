@@ -21,6 +21,7 @@ from twolip.features.dsl.kernel import (
     ShiftGroup,
 )
 from twolip.features.dsl.syntax import (
+    AnyMirror,
     AnyRotation,
     AtActionCell,
     AtCellWithValue,
@@ -31,9 +32,9 @@ from twolip.features.dsl.syntax import (
     Scanning,
     Shifted,
     Value,
-    rotations,
     value_list,
     values_of,
+    variants,
 )
 
 
@@ -42,7 +43,8 @@ class ProgramEvaluator:
 
     Each distinct local program (across all programs) is one plane computed once per state, so
     shared subprograms cost nothing extra; see :mod:`twolip.features.dsl.kernel`. An
-    ``any_rotation`` program is the union of its turned programs, each compiled like the rest.
+    ``any_rotation`` or ``any_mirror`` program is the union of its turned or mirrored programs,
+    each compiled like the rest.
     """
 
     def __init__(self, programs: Sequence[Program], tokens: Sequence[str]) -> None:
@@ -52,17 +54,25 @@ class ProgramEvaluator:
         code = {v: i for i, v in enumerate(values)}  # None -> len(tokens), the off-grid code
         bases: list[BaseRoot] = []
         direct: list[tuple[int, int]] = []  # (program, its row among the compiled ones)
-        self._union: list[tuple[int, list[int]]] = []  # (program, rows of its turned programs)
+        unions: dict[int, list[tuple[int, list[int]]]] = {}  # by size: (program, its rows)
         for i, p in enumerate(self.programs):
-            if isinstance(p.tree, AnyRotation):
-                turns = rotations(p.tree.program)
-                self._union.append((i, list(range(len(bases), len(bases) + len(turns)))))
-                bases.extend(turns)
+            if isinstance(p.tree, AnyRotation | AnyMirror):
+                images = variants(p.tree)
+                rows = list(range(len(bases), len(bases) + len(images)))
+                unions.setdefault(len(images), []).append((i, rows))
+                bases.extend(images)
             else:
                 direct.append((i, len(bases)))
                 bases.append(p.tree)
         self._direct = np.array([i for i, _ in direct], dtype=np.intp)
         self._direct_rows = np.array([r for _, r in direct], dtype=np.intp)
+        self._unions = [
+            (
+                np.array([i for i, _ in members], dtype=np.intp),
+                np.array([rows for _, rows in members], dtype=np.intp),
+            )
+            for _, members in sorted(unions.items())
+        ]
         try:
             self._plan = _compile(bases, code, len(self.tokens))
         except KeyError:  # a value outside the tokens: name the first program that uses one
@@ -78,12 +88,12 @@ class ProgramEvaluator:
     def masks(self, codes: npt.NDArray[np.integer]) -> npt.NDArray[np.bool_]:
         """Boolean ``(n_programs, H, W)``: program ``i`` for the click at each cell of ``codes``."""
         planes = self._plan.masks(codes)
-        if not self._union:
+        if not self._unions:
             return planes
         out = np.empty((len(self.programs), *planes.shape[1:]), dtype=np.bool_)
         out[self._direct] = planes[self._direct_rows]
-        for i, rows in self._union:
-            np.logical_or.reduce(planes[rows], axis=0, out=out[i])
+        for programs, rows in self._unions:  # one array operation per union size (2 or 4)
+            out[programs] = planes[rows].any(axis=1)
         return out
 
 

@@ -10,13 +10,16 @@ and the oracle's 2000 programs. They are ordinary DSL programs (same syntax, sam
 so a learner weighs them exactly as it weighs the rest; they ignore the click, so they cost
 one value per state.
 
-The rotation family turns each of the grammar's first :data:`ROTATED_PREFIX` programs that has a
-direction by every quarter turn and takes the union: ``any_rotation(at_action_cell(shifted((-1,
+The rotation family turns each of the grammar's first :data:`SYMMETRIC_PREFIX` programs that has
+a direction by every quarter turn and takes the union: ``any_rotation(at_action_cell(shifted((-1,
 0), cell_is_value('black_king'))))`` is "a side of the clicked cell touches the black king".
 Demonstrations that show a pattern from two sides make one such test cheaper than a clause per
 side, and it then holds from the sides no demonstration showed (CheckmateTactic: the black king
 on an edge none of them had). Its prior is the program's plus
-:data:`~twolip.features.dsl.grammar.ROTATION_LOG_PRIOR`; the LPP grammar has no such node.
+:data:`~twolip.features.dsl.grammar.SYMMETRY_LOG_PRIOR`; the LPP grammar has no such node.
+The mirror family does the same with a program and its mirror image (left and right swapped,
+up and down kept): ``any_mirror(at_action_cell(shifted((0, -1), cell_is_value('red_token'))))``
+is "a red token beside the clicked cell, on either side" (StopTheFall).
 """
 
 from __future__ import annotations
@@ -28,20 +31,21 @@ from twolip.errors import InvalidSettingsError
 from twolip.features.dsl.grammar import enumerate_programs
 from twolip.features.dsl.parser import program_from_tree
 from twolip.features.dsl.syntax import (
+    AnyMirror,
     AnyRotation,
     AtCellWithValue,
+    BaseRoot,
     CellIsValue,
     Direction,
     Program,
     Scanning,
     Shifted,
-    has_direction,
-    rotations,
+    variants,
 )
 
-ROTATED_PREFIX = 1000
-"""How many of the grammar's first programs the rotation family turns (the few-shot guided
-search starts from the same 1000)."""
+SYMMETRIC_PREFIX = 1000
+"""How many of the grammar's first programs the rotation and mirror families take (the
+few-shot guided search starts from the same 1000)."""
 
 UNIT_DIRECTIONS: tuple[Direction, ...] = (
     (1, 0),
@@ -79,27 +83,40 @@ def _ray_programs(tokens: tuple[str, ...]) -> tuple[Program, ...]:
 
 def rotation_programs(tokens: Sequence[str]) -> list[Program]:
     """The rotation family over ``tokens``: ``any_rotation(p)`` for each program ``p`` with a
-    direction among the grammar's first :data:`ROTATED_PREFIX`, one per set of programs that
+    direction among the grammar's first :data:`SYMMETRIC_PREFIX`, one per set of programs that
     are turns of each other (the best-ranked one names it), in the grammar's order."""
-    return list(_rotation_programs(tuple(tokens)))
+    return list(_symmetric_programs(tuple(tokens), AnyRotation))
+
+
+def mirror_programs(tokens: Sequence[str]) -> list[Program]:
+    """The mirror family over ``tokens``: ``any_mirror(p)`` for each program ``p`` with a step
+    left or right among the grammar's first :data:`SYMMETRIC_PREFIX`, one per mirror pair (the
+    better-ranked one names it), in the grammar's order."""
+    return list(_symmetric_programs(tuple(tokens), AnyMirror))
 
 
 @cache
-def _rotation_programs(tokens: tuple[str, ...]) -> tuple[Program, ...]:
+def _symmetric_programs(
+    tokens: tuple[str, ...], kind: type[AnyRotation] | type[AnyMirror]
+) -> tuple[Program, ...]:
     out: list[Program] = []
-    seen: set[object] = set()
-    for p in enumerate_programs(tokens, ROTATED_PREFIX):
+    seen: set[BaseRoot] = set()
+    for p in enumerate_programs(tokens, SYMMETRIC_PREFIX):
         tree = p.tree
-        if isinstance(tree, AnyRotation) or not has_direction(tree) or tree in seen:
+        if isinstance(tree, AnyRotation | AnyMirror) or tree in seen:
             continue
-        seen.update(rotations(tree))
-        out.append(program_from_tree(AnyRotation(tree), tokens))
+        node = kind(tree)
+        images = variants(node)
+        seen.update(images)
+        if len(images) > 1:
+            out.append(program_from_tree(node, tokens))
     return tuple(out)
 
 
 _BUILDERS: dict[str, Callable[[Sequence[str]], list[Program]]] = {
     "rays": ray_programs,
     "rotations": rotation_programs,
+    "mirrors": mirror_programs,
 }
 
 FAMILIES = tuple(_BUILDERS)

@@ -37,6 +37,7 @@ import numpy as np
 
 from twolip.errors import InvalidSettingsError
 from twolip.features.dsl.syntax import (
+    AnyMirror,
     AnyRotation,
     AtActionCell,
     AtCellWithValue,
@@ -187,17 +188,18 @@ def _derivation(tree: BaseRoot, values: Sequence[Value]) -> Iterator[tuple[int, 
     yield from local(tree.local_program)
 
 
-ROTATION_LOG_PRIOR = float(np.log(0.5))
-"""What ``any_rotation`` adds to its program's log prior: one more binary choice (turn it or
-not), as if START -> any_rotation(START) | START were a production of 1/2 each. The LPP
-grammar has no such production, so its enumeration (the oracle's programs) is untouched."""
+SYMMETRY_LOG_PRIOR = float(np.log(0.5))
+"""What ``any_rotation`` or ``any_mirror`` adds to its program's log prior: one more binary
+choice (take the symmetric union or not), as if START -> any_rotation(START) | START were a
+production of 1/2 each. The LPP grammar has no such production, so its enumeration (the
+oracle's programs) is untouched."""
 
 
 def log_prior_of(tree: Root, values: Sequence[Value]) -> float:
     """Sum of production costs in derivation order: the same float the enumerator computes
-    (plus :data:`ROTATION_LOG_PRIOR` for ``any_rotation``)."""
-    if isinstance(tree, AnyRotation):
-        return log_prior_of(tree.program, values) + ROTATION_LOG_PRIOR
+    (plus :data:`SYMMETRY_LOG_PRIOR` for ``any_rotation`` and ``any_mirror``)."""
+    if isinstance(tree, AnyRotation | AnyMirror):
+        return log_prior_of(tree.program, values) + SYMMETRY_LOG_PRIOR
     rules = _rules(len(values))
     total = 0.0
     for sym, i in _derivation(tree, values):

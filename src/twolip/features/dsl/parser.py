@@ -8,6 +8,7 @@ from collections.abc import Sequence
 from twolip.errors import FeatureFileError
 from twolip.features.dsl.grammar import log_prior_of
 from twolip.features.dsl.syntax import (
+    AnyMirror,
     AnyRotation,
     AtActionCell,
     AtCellWithValue,
@@ -23,9 +24,10 @@ from twolip.features.dsl.syntax import (
     Value,
     format_tree,
     format_value,
-    has_direction,
+    symmetric_name,
     value_list,
     values_of,
+    variants,
 )
 
 MAX_STEP = 64
@@ -52,6 +54,7 @@ class _Parser:
             "at_cell_with_value": 2,
             "at_action_cell": 1,
             "any_rotation": 1,
+            "any_mirror": 1,
             "shifted": 2,
             "cell_is_value": 1,
         }
@@ -61,15 +64,15 @@ class _Parser:
         return name, list(node.args)
 
     def root(self, node: ast.expr) -> Root:
-        name, args = self.call(node, ("at_action_cell", "at_cell_with_value", "any_rotation"))
-        if name == "any_rotation":
+        names = ("at_action_cell", "at_cell_with_value", "any_rotation", "any_mirror")
+        name, args = self.call(node, names)
+        if name in ("any_rotation", "any_mirror"):
             inner = self.base(args[0])
-            if not has_direction(inner):
-                raise self.error(
-                    "any_rotation needs a program with a direction to turn (a shifted or a "
-                    f"scanning); {format_tree(inner)} is the same from every side"
-                )
-            return AnyRotation(inner)
+            tree = AnyRotation(inner) if name == "any_rotation" else AnyMirror(inner)
+            why = _unchanged(tree)
+            if why:
+                raise self.error(why)
+            return tree
         return self.base(node)
 
     def base(self, node: ast.expr) -> BaseRoot:
@@ -124,14 +127,26 @@ class _Parser:
         return d
 
 
+def _unchanged(tree: AnyRotation | AnyMirror) -> str | None:
+    """Why ``tree`` is refused (its program is its own turns or mirror image), or None."""
+    if len(variants(tree)) > 1:
+        return None
+    kind = "direction to turn" if isinstance(tree, AnyRotation) else "left or right to mirror"
+    return (
+        f"{symmetric_name(tree)} needs a program with a {kind}; "
+        f"{format_tree(tree.program)} is the same either way"
+    )
+
+
 def program_from_tree(tree: Root, tokens: Sequence[str]) -> Program:
     """The :class:`Program` of a hand-built syntax tree (its text and prior computed)."""
     values = value_list(tokens)
     bad = [v for v in values_of(tree) if v not in values]
     if bad:
         raise FeatureFileError(f"value {bad[0]!r} is not one of the tokens {', '.join(tokens)}")
-    if isinstance(tree, AnyRotation) and not has_direction(tree.program):
-        raise FeatureFileError(f"{format_tree(tree)}: any_rotation needs a direction to turn")
+    why = _unchanged(tree) if isinstance(tree, AnyRotation | AnyMirror) else None
+    if why:
+        raise FeatureFileError(f"{format_tree(tree)}: {why}")
     return Program(format_tree(tree), log_prior_of(tree, values), tree)
 
 

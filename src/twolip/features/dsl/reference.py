@@ -12,6 +12,7 @@ import numpy.typing as npt
 
 from twolip.features.dsl.kernel import SCAN_TIMEOUT
 from twolip.features.dsl.syntax import (
+    AnyMirror,
     AnyRotation,
     AtActionCell,
     BaseRoot,
@@ -19,7 +20,7 @@ from twolip.features.dsl.syntax import (
     LocalProgram,
     Program,
     Shifted,
-    turned,
+    variants,
 )
 
 
@@ -31,8 +32,8 @@ def evaluate_reference(program: Program, grid: Any, action: tuple[int, int]) -> 
     """
     obs = np.asarray(grid, dtype=object)
     tree = program.tree
-    if isinstance(tree, AnyRotation):
-        return any(_ref_root(turned(tree.program, q), obs, action) for q in range(4))
+    if isinstance(tree, AnyRotation | AnyMirror):
+        return any(_ref_root(t, obs, action) for t in variants(tree))
     return _ref_root(tree, obs, action)
 
 

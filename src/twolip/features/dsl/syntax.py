@@ -5,7 +5,7 @@ Values are a task's tokens plus None, which matches out-of-bounds cells.
 
 from __future__ import annotations
 
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 
 from twolip.errors import InvalidSettingsError
@@ -58,7 +58,18 @@ class AnyRotation:
     program: BaseRoot
 
 
-Root = BaseRoot | AnyRotation
+@dataclass(frozen=True, slots=True)
+class AnyMirror:
+    """True where ``program``, or its mirror image (every direction's column step negated), is
+    true: one test for a pattern seen from the left or the right (a red token beside the
+    landing cell, on either side), keeping up and down apart. Not in the LPP grammar; built
+    only by the mirror family."""
+
+    program: BaseRoot
+
+
+Symmetric = AnyRotation | AnyMirror
+Root = BaseRoot | Symmetric
 
 
 def turn(direction: Direction, quarters: int) -> Direction:
@@ -70,42 +81,69 @@ def turn(direction: Direction, quarters: int) -> Direction:
     return (dr, dc)
 
 
-def _turn_condition(node: Condition, quarters: int) -> Condition:
+def mirror(direction: Direction) -> Direction:
+    """``direction`` in a mirror standing upright: left and right swap, up and down stay."""
+    return (direction[0], -direction[1])
+
+
+def _map_condition(node: Condition, f: Callable[[Direction], Direction]) -> Condition:
     if isinstance(node, CellIsValue):
         return node
     return Scanning(
-        turn(node.direction, quarters),
-        _turn_local(node.true_condition, quarters),
-        _turn_local(node.false_condition, quarters),
+        f(node.direction),
+        _map_local(node.true_condition, f),
+        _map_local(node.false_condition, f),
     )
 
 
-def _turn_local(node: LocalProgram, quarters: int) -> LocalProgram:
+def _map_local(node: LocalProgram, f: Callable[[Direction], Direction]) -> LocalProgram:
     if isinstance(node, Shifted):
-        return Shifted(turn(node.direction, quarters), _turn_condition(node.condition, quarters))
-    return _turn_condition(node, quarters)
+        return Shifted(f(node.direction), _map_condition(node.condition, f))
+    return _map_condition(node, f)
+
+
+def _map_directions(tree: BaseRoot, f: Callable[[Direction], Direction]) -> BaseRoot:
+    if isinstance(tree, AtActionCell):
+        return AtActionCell(_map_local(tree.local_program, f))
+    return AtCellWithValue(tree.value, _map_local(tree.local_program, f))
 
 
 def turned(tree: BaseRoot, quarters: int) -> BaseRoot:
     """``tree`` with every direction in it turned by ``quarters`` quarter turns."""
-    if isinstance(tree, AtActionCell):
-        return AtActionCell(_turn_local(tree.local_program, quarters))
-    return AtCellWithValue(tree.value, _turn_local(tree.local_program, quarters))
+    return _map_directions(tree, lambda d: turn(d, quarters))
 
 
-def rotations(tree: BaseRoot) -> tuple[BaseRoot, ...]:
-    """The distinct trees among ``tree`` turned by 0, 1, 2 and 3 quarter turns, in that order."""
+def mirrored(tree: BaseRoot) -> BaseRoot:
+    """``tree`` with every direction in it mirrored (:func:`mirror`)."""
+    return _map_directions(tree, mirror)
+
+
+def _distinct(trees: Sequence[BaseRoot]) -> tuple[BaseRoot, ...]:
     out: list[BaseRoot] = []
-    for q in range(4):
-        t = turned(tree, q)
+    for t in trees:
         if t not in out:
             out.append(t)
     return tuple(out)
 
 
-def has_direction(tree: BaseRoot) -> bool:
-    """Whether ``tree`` has a direction to turn (a ``shifted`` or a ``scanning``)."""
-    return not isinstance(tree.local_program, CellIsValue)
+def rotations(tree: BaseRoot) -> tuple[BaseRoot, ...]:
+    """The distinct trees among ``tree`` turned by 0, 1, 2 and 3 quarter turns, in that order."""
+    return _distinct([turned(tree, q) for q in range(4)])
+
+
+def mirrors(tree: BaseRoot) -> tuple[BaseRoot, ...]:
+    """``tree`` and its mirror image, once if they are the same."""
+    return _distinct([tree, mirrored(tree)])
+
+
+def variants(node: Symmetric) -> tuple[BaseRoot, ...]:
+    """The programs whose union ``node`` is: its program's rotations or mirror images."""
+    return rotations(node.program) if isinstance(node, AnyRotation) else mirrors(node.program)
+
+
+def symmetric_name(node: Symmetric) -> str:
+    """The node's name in program text: ``any_rotation`` or ``any_mirror``."""
+    return "any_rotation" if isinstance(node, AnyRotation) else "any_mirror"
 
 
 @dataclass(frozen=True)
@@ -125,7 +163,7 @@ def clicked_cell_test(tree: Root) -> CellIsValue | None:
     for any other program."""
     if isinstance(tree, AtActionCell) and isinstance(tree.local_program, CellIsValue):
         return tree.local_program
-    return None  # any_rotation never wraps a direction-free test (see the parser)
+    return None  # a symmetric node never wraps a test its symmetry leaves alone (the parser)
 
 
 def format_value(value: Value) -> str:
@@ -133,8 +171,8 @@ def format_value(value: Value) -> str:
 
 
 def format_tree(node: Root | LocalProgram) -> str:
-    if isinstance(node, AnyRotation):
-        return f"any_rotation({format_tree(node.program)})"
+    if isinstance(node, AnyRotation | AnyMirror):
+        return f"{symmetric_name(node)}({format_tree(node.program)})"
     if isinstance(node, CellIsValue):
         return f"cell_is_value({format_value(node.value)})"
     if isinstance(node, Shifted):
@@ -156,7 +194,7 @@ def value_list(tokens: Sequence[str]) -> tuple[Value, ...]:
 
 
 def values_of(tree: Root | LocalProgram) -> Iterator[Value]:
-    if isinstance(tree, AnyRotation):
+    if isinstance(tree, AnyRotation | AnyMirror):
         yield from values_of(tree.program)
         return
     if isinstance(tree, CellIsValue | AtCellWithValue):

@@ -1,6 +1,7 @@
-"""``any_rotation`` and the rotation family: the union of a program's quarter turns (brute force
-on random grids), a text that parses back with its prior, refusals of what cannot be turned,
-and a family with one program per set of turns."""
+"""``any_rotation`` / ``any_mirror`` and their families: the union of a program's quarter turns
+or of it and its mirror image (brute force on random grids), a text that parses back with its
+prior, refusals of what a symmetry leaves unchanged, and a family with one program per set of
+turns or mirror pair."""
 
 from __future__ import annotations
 
@@ -11,16 +12,24 @@ import pytest
 
 from twolip.errors import FeatureFileError
 from twolip.features.dsl.compiler import ProgramEvaluator
-from twolip.features.dsl.families import ROTATED_PREFIX, family_programs, rotation_programs
+from twolip.features.dsl.families import (
+    SYMMETRIC_PREFIX,
+    family_programs,
+    mirror_programs,
+    rotation_programs,
+)
 from twolip.features.dsl.grammar import enumerate_programs
 from twolip.features.dsl.parser import parse_program, program_from_tree
 from twolip.features.dsl.reference import evaluate_reference
 from twolip.features.dsl.syntax import (
+    AnyMirror,
     AnyRotation,
     AtActionCell,
     CellIsValue,
     Shifted,
-    has_direction,
+    mirror,
+    mirrored,
+    mirrors,
     rotations,
     turn,
     turned,
@@ -57,8 +66,22 @@ def test_a_side_touches_the_token_exactly_at_its_four_neighbours() -> None:
     assert (got == want).all()
 
 
-def test_rotated_programs_are_the_union_of_their_turns_on_random_grids() -> None:
-    programs = rotation_programs(TOKENS)[::3]
+def test_either_side_touches_the_token_at_its_left_and_right_neighbours_only() -> None:
+    left = AtActionCell(Shifted((0, -1), CellIsValue("black_king")))
+    program = program_from_tree(AnyMirror(left), TOKENS)
+    codes = np.zeros((4, 5), dtype=np.int64)
+    codes[1, 0] = TOKENS.index("black_king")  # on the left edge
+    codes[2, 3] = TOKENS.index("black_king")
+    want = np.zeros(codes.shape, dtype=bool)
+    want[1, 1] = want[2, 2] = want[2, 4] = True
+    got = ProgramEvaluator([program], TOKENS).masks(codes)[0]
+    assert (got == want).all()
+    assert mirror((-1, 2)) == (-1, -2) and mirror((1, 0)) == (1, 0)
+
+
+@pytest.mark.parametrize("family", [rotation_programs, mirror_programs])
+def test_symmetric_programs_are_the_union_of_their_images_on_random_grids(family) -> None:  # type: ignore[no-untyped-def]
+    programs = family(TOKENS)[::3]
     plain = enumerate_programs(TOKENS, 40)
     mixed = [*plain[:20], *programs, *plain[20:]]  # rotated and plain rows interleave
     evaluator = ProgramEvaluator(mixed, TOKENS)
@@ -72,17 +95,18 @@ def test_rotated_programs_are_the_union_of_their_turns_on_random_grids() -> None
             for r in range(h):
                 for c in range(w):
                     assert bool(masks[i, r, c]) == evaluate_reference(p, grid, (r, c)), p.text
-            if isinstance(p.tree, AnyRotation):
-                turns = [program_from_tree(t, TOKENS) for t in rotations(p.tree.program)]
+            if isinstance(p.tree, AnyRotation | AnyMirror):
+                images = rotations if isinstance(p.tree, AnyRotation) else mirrors
+                turns = [program_from_tree(t, TOKENS) for t in images(p.tree.program)]
                 union = ProgramEvaluator(turns, TOKENS).masks(codes).any(axis=0)
                 assert (masks[i] == union).all(), p.text
 
 
-def test_any_rotation_prints_parses_back_and_costs_one_binary_choice() -> None:
-    for p in rotation_programs(TOKENS)[::17]:
+def test_symmetric_programs_print_parse_back_and_cost_one_binary_choice() -> None:
+    for p in [*rotation_programs(TOKENS)[::17], *mirror_programs(TOKENS)[::17]]:
         again = parse_program(p.text, TOKENS)
         assert (again.text, again.tree) == (p.text, p.tree)
-        assert isinstance(p.tree, AnyRotation)
+        assert isinstance(p.tree, AnyRotation | AnyMirror)
         base = program_from_tree(p.tree.program, TOKENS)
         assert again.log_prior == pytest.approx(base.log_prior + math.log(0.5))
     text = "any_rotation(at_action_cell(shifted((-1, 0), cell_is_value('black_king'))))"
@@ -95,7 +119,7 @@ def test_any_rotation_prints_parses_back_and_costs_one_binary_choice() -> None:
         ("any_rotation(at_action_cell(cell_is_value('empty')))", "direction to turn"),
         (
             "any_rotation(at_cell_with_value('empty', cell_is_value('empty')))",
-            "the same from every side",
+            "is the same either way",
         ),
         (
             "any_rotation(any_rotation(at_action_cell(shifted((1, 0), cell_is_value(None)))))",
@@ -103,6 +127,11 @@ def test_any_rotation_prints_parses_back_and_costs_one_binary_choice() -> None:
         ),
         ("at_action_cell(any_rotation(cell_is_value('empty')))", "not allowed here"),
         ("any_rotation()", "takes 1 argument"),
+        ("any_mirror(at_action_cell(shifted((1, 0), cell_is_value(None))))", "left or right"),
+        (
+            "any_mirror(any_rotation(at_action_cell(shifted((0, 1), cell_is_value(None)))))",
+            "'any_rotation' is not allowed here",
+        ),
     ],
 )
 def test_what_cannot_be_turned_is_refused_with_the_reason(text: str, why: str) -> None:
@@ -112,8 +141,8 @@ def test_what_cannot_be_turned_is_refused_with_the_reason(text: str, why: str) -
 
 def test_the_family_has_one_program_per_set_of_turns_of_the_grammar_prefix() -> None:
     programs = rotation_programs(TOKENS)
-    prefix = [p.tree for p in enumerate_programs(TOKENS, ROTATED_PREFIX)]
-    classes = {frozenset(rotations(t)) for t in prefix if has_direction(t)}  # type: ignore[arg-type]
+    prefix = [p.tree for p in enumerate_programs(TOKENS, SYMMETRIC_PREFIX)]
+    classes = {frozenset(rotations(t)) for t in prefix if len(rotations(t)) > 1}  # type: ignore[arg-type]
     inner = [p.tree.program for p in programs if isinstance(p.tree, AnyRotation)]
     assert len(inner) == len(programs) == len(classes)
     assert {frozenset(rotations(t)) for t in inner} == classes
@@ -123,10 +152,28 @@ def test_the_family_has_one_program_per_set_of_turns_of_the_grammar_prefix() -> 
     assert STRATEGIES["screen-map-1000-rays-rotations"].families == ("rays", "rotations")
 
 
+def test_the_mirror_family_has_one_program_per_mirror_pair_of_the_grammar_prefix() -> None:
+    programs = mirror_programs(TOKENS)
+    prefix = [p.tree for p in enumerate_programs(TOKENS, SYMMETRIC_PREFIX)]
+    pairs = {frozenset((t, mirrored(t))) for t in prefix if mirrored(t) != t}  # type: ignore[arg-type]
+    inner = [p.tree.program for p in programs if isinstance(p.tree, AnyMirror)]
+    assert len(inner) == len(programs) == len(pairs)
+    assert {frozenset((t, mirrored(t))) for t in inner} == pairs
+    for t in inner:
+        other = mirrored(t)
+        assert other not in prefix or prefix.index(t) < prefix.index(other)
+    assert family_programs(["rays", "mirrors"], TOKENS)[-len(programs) :] == programs
+
+
 def test_a_rotated_program_reads_as_one_and_is_screened_like_its_program() -> None:
     up = AtActionCell(Shifted((-1, 0), CellIsValue("black_king")))
     program = program_from_tree(AnyRotation(up), TOKENS)
     assert program_name(program.tree) == "any rotation of (up(click) = black_king)"
+    side = program_from_tree(
+        AnyMirror(AtActionCell(Shifted((0, -1), CellIsValue("empty")))), TOKENS
+    )
+    assert program_name(side.tree) == "either mirror of (left(click) = empty)"
+    assert not is_token_program(side)
     assert not is_token_program(program)
     far = AtActionCell(Shifted((-2, 0), CellIsValue(None)))
     assert is_position_anchor(program_from_tree(AnyRotation(far), TOKENS))
