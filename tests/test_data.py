@@ -5,8 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from twolip.data import build_dataset, choose_demonstrations, collect_demonstrations
-from twolip.games import get_game
+from twolip.data import (
+    DatasetSettings,
+    build_dataset,
+    choose_demonstrations,
+    collect_demonstrations,
+    mirror_codes,
+    mirrored_demonstration,
+)
+from twolip.games import TASKS, get_game
 from twolip.splits import TRAIN_POOL
 
 
@@ -95,3 +102,50 @@ def test_state_balanced_weights_sum_to_one_per_side() -> None:
         assert data.w[pos].sum() == pytest.approx(1.0)
         if len(neg):
             assert data.w[neg].sum() == pytest.approx(1.0)
+
+
+def test_the_mirror_swaps_left_and_right_tokens_and_nothing_else() -> None:
+    chase = get_game("Chase").tokens
+    codes = mirror_codes(chase)
+    named = {chase[i]: chase[int(c)] for i, c in enumerate(codes)}
+    assert named["left_arrow"] == "right_arrow" and named["right_arrow"] == "left_arrow"
+    assert all(named[t] == t for t in chase if "left" not in t and "right" not in t)
+    assert (codes[codes] == np.arange(len(chase))).all(), "twice in the mirror is the original"
+    assert (mirror_codes(["empty", "left_only"]) == [0, 1]).all(), "no partner: itself"
+
+
+@pytest.mark.parametrize("task", [t for t in TASKS if get_game(t).mirror_symmetric])
+def test_the_expert_acts_on_a_mirrored_state_as_the_mirror_of_its_action(task: str) -> None:
+    """What a game's ``mirror_symmetric`` promises, and what makes a mirrored demonstration
+    another demonstration of the same expert: its click leads where the expert's own click on
+    the mirrored state leads (Chase's "wait" may be mirrored onto another wall cell, a click
+    with the same outcome)."""
+    game = get_game(task)
+    demos = collect_demonstrations(game, range(0, 20, 3))
+    for demo in demos:
+        seen = mirrored_demonstration(game, demo)
+        assert seen.instance_id == demo.instance_id and len(seen.states) == len(demo.states)
+        for original, state, action in zip(demo.states, seen.states, seen.actions, strict=True):
+            assert (state == mirror_codes(game.tokens)[original[:, ::-1]]).all()
+            expert = tuple(game.expert_codes(state))
+            assert game.step_codes(state, expert)[0].tolist() == (
+                game.step_codes(state, action)[0].tolist()
+            ), (task, expert, action)
+
+
+def test_a_mirrored_dataset_adds_each_demonstration_seen_in_a_mirror() -> None:
+    game = get_game("ReachForTheStar")
+    demos = collect_demonstrations(game, [1, 4])
+    plain = DatasetSettings().build(game, demos, seed=0)
+    both = DatasetSettings(mirror=True).build(game, demos, seed=0)
+    n = len(plain.states)
+    assert len(both.states) == 2 * n and both.num_positive == 2 * plain.num_positive
+    assert sorted(set(both.state_demo.tolist())) == [0, 1, 2, 3]
+    first = both.rows_of_state(n)[0]  # the first state of the first mirrored demonstration
+    r, c = both.cells[first]
+    assert both.y[first] and (r, c) == (
+        demos[0].actions[0][0],
+        both.states[n].shape[1] - 1 - demos[0].actions[0][1],
+    )
+    assert "mirror" not in DatasetSettings().to_json()
+    assert DatasetSettings(mirror=True).to_json()["mirror"] is True

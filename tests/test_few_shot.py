@@ -74,6 +74,31 @@ def test_the_oracle_skips_re_induction_above_the_few_shot_count_only() -> None:
             LearnSettings(oracle_compress=bad)  # type: ignore[arg-type]
 
 
+def test_the_guided_proposer_learns_few_shot_from_mirror_images_too() -> None:
+    guided = LearnSettings()
+    assert for_demonstrations(guided, 1).dataset.mirror
+    assert for_demonstrations(guided, 5).dataset.mirror
+    assert not for_demonstrations(guided, 6).dataset.mirror
+    assert not for_demonstrations(LearnSettings(proposer="dsl"), 3).dataset.mirror, "LPP's way"
+    assert not for_demonstrations(LearnSettings(few_shot_mirror=False), 3).dataset.mirror
+    assert guided.dataset.mirror is False, "the settings object itself is untouched"
+    result = learn_policy("TwoPileNim", [0, 1], guided)
+    assert result.policy.settings["mirror"] is True
+    assert result.policy.settings["learning"]["few_shot_mirror"] is True
+    steps = sum(len(d.actions) for d in result.demos)
+    assert result.policy.stats["states"] == 2 * steps, "every demonstrated state twice"
+
+
+def test_a_game_not_declared_mirror_symmetric_is_learned_without_mirror_images(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    game = get_game("TwoPileNim")
+    monkeypatch.setattr(type(game), "mirror_symmetric", False)
+    result = learn_policy("TwoPileNim", [0, 1], LearnSettings())
+    assert result.policy.settings.get("mirror", False) is False
+    assert result.policy.stats["states"] == sum(len(d.actions) for d in result.demos)
+
+
 def test_named_strategies_are_kept_at_any_number_of_demonstrations() -> None:
     named = LearnSettings(guided_strategies=("split", "screen-map"))
     for n in (1, 5, 10):

@@ -10,6 +10,7 @@ is dropped: it is neither a positive nor a negative.
 
 from __future__ import annotations
 
+import re
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, Literal
@@ -67,6 +68,29 @@ def collect_demonstrations(
             )
         )
     return demos
+
+
+def mirror_codes(tokens: Sequence[str]) -> npt.NDArray[np.int64]:
+    """Each token's code in a mirror standing upright: a token named with "left" becomes the
+    one named with "right" in its place (``left_arrow`` <-> ``right_arrow``) when the game has
+    it; every other token is itself."""
+    index = {t: i for i, t in enumerate(tokens)}
+    out = np.arange(len(tokens), dtype=np.int64)
+    for i, t in enumerate(tokens):
+        swapped = re.sub("left|right", lambda m: "right" if m[0] == "left" else "left", t)
+        out[i] = index.get(swapped, i)
+    return out
+
+
+def mirrored_demonstration(game: Game, demo: Demonstration) -> Demonstration:
+    """``demo`` seen in a mirror: every state flipped left to right (tokens as
+    :func:`mirror_codes`), every click moved to its mirror cell. Each game's expert acts on a
+    flipped state as the flip of its action (ReachForTheStar and Chase with their arrows
+    swapped), so the copy is another demonstration of the same policy."""
+    codes = mirror_codes(game.tokens)
+    states = [codes[s[:, ::-1]].astype(s.dtype) for s in demo.states]
+    actions = [(r, s.shape[1] - 1 - c) for s, (r, c) in zip(demo.states, demo.actions, strict=True)]
+    return Demonstration(demo.instance_id, states, actions, demo.success)
 
 
 @dataclass
@@ -130,12 +154,23 @@ class DatasetSettings:
     num_negatives: int = 40
     weights: WeightMode = "uniform"
     equivalent: EquivalentMode = "drop"
+    mirror: bool = False
+    """Also learn from every demonstration's mirror image (:func:`mirrored_demonstration`),
+    numbered after the demonstrations themselves."""
 
     def to_json(self) -> dict[str, Any]:
-        return asdict(self)
+        """The fields; ``mirror`` only when on, so settings recorded before it existed (and
+        their digests) read the same."""
+        data = asdict(self)
+        if not self.mirror:
+            del data["mirror"]
+        return data
 
     def build(self, game: Game, demos: Sequence[Demonstration], seed: int) -> ContrastiveDataset:
-        """The dataset of ``demos``; ``seed`` drives the sampled negatives."""
+        """The dataset of ``demos`` (and their mirror images with ``mirror``); ``seed`` drives
+        the sampled negatives."""
+        if self.mirror:
+            demos = [*demos, *(mirrored_demonstration(game, d) for d in demos)]
         return build_dataset(
             game,
             demos,

@@ -79,6 +79,13 @@ class LearnSettings:
     the learner is used as given, but for ``oracle_compress`` with the oracle DSL; set that to
     None too to use it exactly as given). Chosen on generated instances by
     ``scripts/study_fewshot.py``: the few-shot values win at 2-5 demonstrations and lose at 10."""
+    few_shot_mirror: bool = True
+    """With at most ``few_shot_max_demos`` demonstrations the guided proposer also learns from
+    every demonstration's mirror image (:attr:`DatasetSettings.mirror`; each game's expert is
+    left-right symmetric, arrows swapped). Chosen on generated instances by
+    ``scripts/study_fewshot.py`` (``results/study/README.md``, "Session 9"). The oracle DSL,
+    LPP reimplemented, and the LLM proposer, unmeasured here, learn from the demonstrations
+    alone."""
     oracle_compress: int | None = 0
     """Clause re-induction for the oracle DSL with more than ``few_shot_max_demos``
     demonstrations, whatever ``learner`` says (None: the learner's own). 0, chosen on generated
@@ -122,14 +129,16 @@ class LearnSettings:
             "r_star_threshold": self.r_star_threshold,
             "repair": self.repair,
             "few_shot_max_demos": self.few_shot_max_demos,
+            "few_shot_mirror": self.few_shot_mirror,
             "oracle_compress": self.oracle_compress,
         }
 
 
 def for_demonstrations(settings: LearnSettings, num_demos: int) -> LearnSettings:
     """``settings`` as they apply to ``num_demos`` demonstrations: the few-shot learner fields
-    (:data:`twolip.learner.FEW_SHOT`) when there are at most ``few_shot_max_demos``, else the
-    oracle's ``oracle_compress``, and the guided strategies for that many when none are
+    (:data:`twolip.learner.FEW_SHOT`) and, for the guided proposer, the mirrored
+    demonstrations (``few_shot_mirror``) when there are at most ``few_shot_max_demos``, else
+    the oracle's ``oracle_compress``, and the guided strategies for that many when none are
     named."""
     few = num_demos <= settings.few_shot_max_demos
     strategies = settings.guided_strategies
@@ -139,9 +148,16 @@ def for_demonstrations(settings: LearnSettings, num_demos: int) -> LearnSettings
     oracle_compress = settings.oracle_compress if settings.proposer == "dsl" else None
     if oracle_compress is not None and not few and learner.compress != oracle_compress:
         learner = replace(learner, compress=oracle_compress)
-    if strategies == settings.guided_strategies and learner is settings.learner:
+    dataset = settings.dataset
+    if few and settings.few_shot_mirror and settings.proposer == "guided" and not dataset.mirror:
+        dataset = replace(dataset, mirror=True)
+    if (
+        strategies == settings.guided_strategies
+        and learner is settings.learner
+        and dataset is settings.dataset
+    ):
         return settings
-    return replace(settings, learner=learner, guided_strategies=strategies)
+    return replace(settings, learner=learner, guided_strategies=strategies, dataset=dataset)
 
 
 @dataclass
@@ -171,6 +187,9 @@ def learn_policy(
     t0 = time.perf_counter()
     settings = for_demonstrations(settings, len(demo_ids))
     game = get_game(task)
+    if settings.dataset.mirror and not game.mirror_symmetric:
+        say(f"{task}: its expert is not declared mirror-symmetric; learning without mirror images")
+        settings = replace(settings, dataset=replace(settings.dataset, mirror=False))
     demos = collect_demonstrations(game, demo_ids)
     learner = settings.learner
     data = settings.dataset.build(game, demos, seed=learner.seed)

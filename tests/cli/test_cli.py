@@ -10,6 +10,7 @@ from pathlib import Path
 import pytest
 
 from twolip.cli import main
+from twolip.data import collect_demonstrations
 from twolip.games import get_game, save_instances
 
 
@@ -220,3 +221,16 @@ def test_a_typed_error_is_one_line_and_exit_2(
     assert capsys.readouterr().err == (
         "twolip: error: expected a count >= 1, got 0; pass --top 1 or more\n"
     )
+
+
+@pytest.mark.parametrize(("mode", "mirrored"), [("few-shot", True), ("never", False)])
+def test_learn_mirror_says_whether_the_mirror_images_are_learned_from(
+    tmp_path: Path, mode: str, mirrored: bool
+) -> None:
+    out = tmp_path / f"nim-{mode}.json"
+    argv = ["learn", "TwoPileNim", "--demos", "0,1", "--rounds", "1", "--mirror", mode]
+    assert main([*argv, "--out", str(out), "--quiet"]) == 0
+    model = json.loads(out.read_text())
+    assert model["settings"].get("mirror", False) is mirrored
+    steps = sum(len(d.actions) for d in collect_demonstrations(get_game("TwoPileNim"), [0, 1]))
+    assert model["stats"]["states"] == (2 if mirrored else 1) * steps

@@ -70,6 +70,14 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--num-negatives", type=positive, default=40, help="K for sampled negatives")
     p.add_argument("--weights", choices=["uniform", "state-balanced"], default="uniform")
+    p.add_argument(
+        "--mirror",
+        choices=["few-shot", "always", "never"],
+        default="few-shot",
+        help="also learn from every demonstration's mirror image: with 1-5 demonstrations for "
+        "the guided proposer (few-shot, the default), with any number and proposer (always), or "
+        "never",
+    )
     p.add_argument("--workers", type=workers, default=2, help="sandbox worker processes (1-64)")
     add_llm_options(p, "LLM (any OpenAI-compatible endpoint)", budget=True)
 
@@ -137,7 +145,10 @@ def _setup_learning(
     choice = _resolve_proposer(args)
     learner = PolicyLearner(num_particles=args.particles, seed=args.seed)
     dataset = DatasetSettings(
-        negatives=args.negatives, num_negatives=args.num_negatives, weights=args.weights
+        negatives=args.negatives,
+        num_negatives=args.num_negatives,
+        weights=args.weights,
+        mirror=args.mirror == "always",
     )
     settings = LearnSettings(
         proposer=choice.name,
@@ -149,6 +160,7 @@ def _setup_learning(
         dataset=dataset,
         workers=args.workers,
         learner=learner,
+        few_shot_mirror=args.mirror == "few-shot",
     )
     library = FeatureLibrary.load(args.features) if args.features is not None else None
     proposer = client = None

@@ -90,6 +90,12 @@ class Game(ABC):
     """True when a built-in opponent replies inside ``step`` (TwoPileNim, CheckmateTactic, Chase)."""
     required_pieces: ClassVar[dict[str, tuple[int, int | None]]] = {}
     """Token -> (min count, max count or None) that every valid state of the task satisfies."""
+    mirror_symmetric: ClassVar[bool] = False
+    """True when the expert acts on a state seen in a mirror (left and right swapped, tokens
+    named "left" and "right" swapped too) as the mirror of its own action, up to clicks of the
+    same outcome: then a demonstration's mirror image is another demonstration
+    (:func:`twolip.data.mirrored_demonstration`), which few-shot learning adds. The games'
+    contract tests check it on their expert rollouts."""
     dsl_values: ClassVar[tuple[str, ...] | None] = None
     """The original's DSL VALUE list (``env_settings.get_object_types``, None omitted), which
     fixes the oracle DSL's enumeration order: it differs from the token order for Chase and

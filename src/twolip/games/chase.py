@@ -334,6 +334,7 @@ class Chase(Game):
 
     name = "Chase"
     tokens = _TOKENS
+    mirror_symmetric = True
     dsl_values: ClassVar[tuple[str, ...] | None] = (
         "empty",
         "target",

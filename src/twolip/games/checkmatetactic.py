@@ -309,6 +309,7 @@ class CheckmateTactic(Game):
 
     name: ClassVar[str] = "CheckmateTactic"
     tokens: ClassVar[tuple[str, ...]] = _TOKENS
+    mirror_symmetric = True
     dsl_values: ClassVar[tuple[str, ...] | None] = (
         "empty",
         "highlighted_white_queen",

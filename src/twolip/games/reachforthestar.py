@@ -187,6 +187,7 @@ class ReachForTheStar(Game):
 
     name = "ReachForTheStar"
     tokens = _TOKENS
+    mirror_symmetric = True
     dsl_values: ClassVar[tuple[str, ...] | None] = (
         "empty",
         "agent",

@@ -260,6 +260,7 @@ class StopTheFall(Game):
 
     name = "StopTheFall"
     tokens = _TOKENS
+    mirror_symmetric = True
     rules = (
         "Clicking an empty cell places a block (drawn_token) that stays in the air for now. "
         "Clicking the advance token turns it into a static token and then everything falls: "

@@ -119,6 +119,7 @@ class TwoPileNim(Game):
 
     name: ClassVar[str] = "TwoPileNim"
     tokens: ClassVar[tuple[str, ...]] = ("empty", "token")
+    mirror_symmetric = True
     rules: ClassVar[str] = (
         "Two piles of tokens stand in the two columns, stacked at the bottom. Clicking a token "
         "removes it and every token above it in that column; clicking an empty cell does "
