@@ -8,7 +8,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from twolip.data import collect_demonstrations
+from twolip.data import DatasetSettings, collect_demonstrations
 from twolip.errors import InvalidSettingsError, ModelFileError
 from twolip.evaluation import evaluate
 from twolip.games import get_game
@@ -97,6 +97,8 @@ def test_a_game_not_declared_mirror_symmetric_is_learned_without_mirror_images(
     result = learn_policy("TwoPileNim", [0, 1], LearnSettings())
     assert result.policy.settings.get("mirror", False) is False
     assert result.policy.stats["states"] == sum(len(d.actions) for d in result.demos)
+    with pytest.raises(InvalidSettingsError, match="not; learn without mirror=True"):
+        DatasetSettings(mirror=True).build(game, result.demos, seed=0)
 
 
 def test_named_strategies_are_kept_at_any_number_of_demonstrations() -> None:

@@ -84,9 +84,10 @@ def mirror_codes(tokens: Sequence[str]) -> npt.NDArray[np.int64]:
 
 def mirrored_demonstration(game: Game, demo: Demonstration) -> Demonstration:
     """``demo`` seen in a mirror: every state flipped left to right (tokens as
-    :func:`mirror_codes`), every click moved to its mirror cell. Each game's expert acts on a
-    flipped state as the flip of its action (ReachForTheStar and Chase with their arrows
-    swapped), so the copy is another demonstration of the same policy."""
+    :func:`mirror_codes`), every click moved to its mirror cell. For a game whose expert is
+    mirror-symmetric (:attr:`~twolip.games.Game.mirror_symmetric`: it acts on a flipped state
+    as the flip of its action, ReachForTheStar and Chase with their arrows swapped) the copy is
+    another demonstration of the same policy."""
     codes = mirror_codes(game.tokens)
     states = [codes[s[:, ::-1]].astype(s.dtype) for s in demo.states]
     actions = [(r, s.shape[1] - 1 - c) for s, (r, c) in zip(demo.states, demo.actions, strict=True)]
@@ -170,6 +171,11 @@ class DatasetSettings:
         """The dataset of ``demos`` (and their mirror images with ``mirror``); ``seed`` drives
         the sampled negatives."""
         if self.mirror:
+            if not game.mirror_symmetric:
+                raise InvalidSettingsError(
+                    f"{game.name}: mirror images need an expert declared mirror-symmetric "
+                    "(Game.mirror_symmetric), and this one is not; learn without mirror=True"
+                )
             demos = [*demos, *(mirrored_demonstration(game, d) for d in demos)]
         return build_dataset(
             game,
