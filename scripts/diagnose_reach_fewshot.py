@@ -11,6 +11,9 @@
 3. The oracle DSL (2000 programs, the few-shot settings) with and without those two programs
    appended: a diagnosis on the test split, never a choice of settings.
 
+``--mirror never`` learns from the demonstrations alone (as before session 9), ``--guided-only``
+prints part 1 alone.
+
 Run:  nice -n 10 python scripts/diagnose_reach_fewshot.py > results/offline/reach_fewshot.txt
 """
 
@@ -66,16 +69,27 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--strategy", default="screen-map-1000")
     ap.add_argument("--demos", type=int, default=5)
+    ap.add_argument(
+        "--mirror",
+        choices=["few-shot", "never"],
+        default="few-shot",
+        help="learn from the demonstrations' mirror images too (the default since session 9)",
+    )
+    ap.add_argument("--guided-only", action="store_true", help="print part 1 alone")
     args = ap.parse_args()
     game = get_game(TASK)
     test = canonical_split(game, "test")
 
-    print(f"1. guided ({args.strategy}), {args.demos} demonstrations, canonical 10-19")
+    mirrored = ", with mirror images" if args.mirror == "few-shot" else ""
+    print(f"1. guided ({args.strategy}{mirrored}), {args.demos} demonstrations, canonical 10-19")
     kinds: Counter[tuple[str, ...]] = Counter()
     won = 0
     for seed in range(10):
         settings = LearnSettings(
-            workers=1, learner=PolicyLearner(seed=seed), guided_strategies=(args.strategy,)
+            workers=1,
+            learner=PolicyLearner(seed=seed),
+            guided_strategies=(args.strategy,),
+            few_shot_mirror=args.mirror == "few-shot",
         )
         policy = learn_policy(TASK, choose_demonstrations(args.demos, seed), settings).policy
         for i, codes in zip(test.ids, test.codes, strict=True):
@@ -89,6 +103,8 @@ def main() -> None:
     for (wanted, *clicked), n in kinds.most_common():
         what = f"expert clicks {wanted}, policy {clicked[0]}" if clicked else wanted
         print(f"   {n:>4}  {what}")
+    if args.guided_only:
+        return
 
     print("\n2. grammar rank of the staircase tests (0-based, best-first enumeration)")
     programs = enumerate_programs(game.tokens, 40000)

@@ -37,10 +37,13 @@ time .venv/bin/python scripts/diagnose_chase_larger.py > results/larger/chase_di
 time .venv/bin/python scripts/diagnose_case_coverage.py CheckmateTactic 5 \
   > results/offline/case_coverage_checkmate.txt
 time .venv/bin/python scripts/diagnose_case_coverage.py Chase 5 > results/offline/case_coverage_chase.txt
-# Why ReachForTheStar fails with 5 demonstrations (session 7's strategy, then the current one).
-time { .venv/bin/python scripts/diagnose_reach_fewshot.py
-  .venv/bin/python scripts/diagnose_reach_fewshot.py --strategy screen-map-1000-rays; } \
-  > results/offline/reach_fewshot.txt
+# Why ReachForTheStar fails with 5 demonstrations (session 7's strategy, session 8's, both
+# without mirror images, then the current defaults).
+time { .venv/bin/python scripts/diagnose_reach_fewshot.py --mirror never
+  .venv/bin/python scripts/diagnose_reach_fewshot.py --strategy screen-map-1000-rays \
+    --mirror never --guided-only
+  .venv/bin/python scripts/diagnose_reach_fewshot.py --strategy screen-map-1000-rays-rotations \
+    --guided-only; } > results/offline/reach_fewshot.txt
 
 # Why the token-grown rule needs the backup posterior at 10 demonstrations (results/study/).
 time .venv/bin/python scripts/diagnose_token_abstain.py > results/study/token_abstain.txt
