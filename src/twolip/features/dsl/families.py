@@ -103,7 +103,7 @@ def _symmetric_programs(
     seen: set[BaseRoot] = set()
     for p in enumerate_programs(tokens, SYMMETRIC_PREFIX):
         tree = p.tree
-        if isinstance(tree, AnyRotation | AnyMirror) or tree in seen:
+        if isinstance(tree, AnyRotation | AnyMirror) or tree in seen:  # (the first narrows)
             continue
         node = kind(tree)
         images = variants(node)
