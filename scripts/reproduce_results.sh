@@ -16,6 +16,8 @@ time $TWOLIP curves --tasks $TASKS --methods oracle-dsl twolip-guided \
 
 # Which generated ReachForTheStar layouts the 10-demonstration policies fail (README, "100 generated").
 time .venv/bin/python scripts/diagnose_reach_backoff.py > results/generated100/reach_backoff.txt
+# Whether Chase rules of about 20 literals play as well as the learned one (README, "100 generated").
+time .venv/bin/python scripts/diagnose_chase_compact.py > results/generated100/chase_compact.txt
 
 # Figure 2: held-out success against the number of features (oracle DSL program budgets).
 time $TWOLIP curves --tasks $TASKS --methods twolip-guided oracle-dsl:100 oracle-dsl:500 \
