@@ -17,6 +17,7 @@ Run:  python scripts/diagnose_chase_compact.py [--generated 100]
 from __future__ import annotations
 
 import argparse
+import re
 from collections.abc import Sequence
 
 import numpy as np
@@ -104,6 +105,58 @@ RULES: dict[str, list[Clause]] = {
         ],
     ],
 }
+
+
+def mirror_image(clause: Clause) -> Clause:
+    """The clause seen in a mirror: every column step negated, the left and right arrows swapped."""
+    swap = {"(0, 1)": "(0, -1)", "(0, -1)": "(0, 1)", "'left_arrow'": "'right_arrow'"}
+    swap["'right_arrow'"] = "'left_arrow'"
+    pattern = re.compile("|".join(re.escape(k) for k in swap))
+    return [(pattern.sub(lambda m: swap[m.group(0)], text), positive) for text, positive in clause]
+
+
+# The learned default rule (first block of the output) with each clause written for one side
+# replaced by the mirror image of its partner: two symmetric clauses and four mirror pairs.
+_DRAW_RIGHT: Clause = [
+    (clicked("empty"), True),
+    (near("empty", DOWN, "empty"), True),
+    (clicked("target", LEFT), True),
+    (near("target", LEFT, "empty"), False),
+]
+_SYMMETRIC_HALF: list[Clause] = [
+    _DRAW_RIGHT,
+    [
+        (clicked("wall"), True),
+        ("at_cell_with_value('drawn', cell_is_value('drawn'))", False),
+        (near("target", DOWN, "empty"), True),
+        (near("target", UP, "empty"), True),
+    ],
+    [
+        (clicked("wall"), True),
+        (near("target", LEFT, "empty"), True),
+        (near("target", RIGHT, "empty"), True),
+    ],
+    [
+        (clicked("left_arrow"), True),
+        (near("target", RIGHT, "drawn"), True),
+        (near("agent", LEFT, "empty"), True),
+    ],
+    [
+        (clicked("up_arrow"), True),
+        (near("agent", RIGHT, "empty"), False),
+        (near("target", UP, "empty"), False),
+    ],
+    [
+        (clicked("down_arrow"), True),
+        (near("target", DOWN, "empty"), False),
+        (near("agent", LEFT, "empty"), False),
+    ],
+]
+RULES["the learned rule made mirror-symmetric"] = [
+    c
+    for half in _SYMMETRIC_HALF
+    for c in ([half] if sorted(mirror_image(half)) == sorted(half) else [half, mirror_image(half)])
+]
 
 
 LEARNED: tuple[tuple[str, ...] | None, ...] = (

@@ -34,6 +34,10 @@ time $TWOLIP transfer --seeds 10 --num-demos 10 --generated 10 --jobs 2 --out re
 # Larger boards (README, "Larger boards"; results/larger/README.md) and the oracle's Chase there.
 time .venv/bin/python scripts/study_larger_boards.py --jobs 2 > results/larger/larger_boards.txt
 time .venv/bin/python scripts/diagnose_chase_larger.py > results/larger/chase_diagnosis.txt
+# The oracle's Chase with the demonstrations' mirror images (not adopted: 20 vs 22 of 30).
+time .venv/bin/python scripts/study_larger_boards.py --tasks Chase --methods oracle-dsl --cases ten \
+  --jobs 1 --arm '{"dataset": {"mirror": true}}' --arm-name oracle-mirror \
+  --out results/larger/oracle_mirror_chase.csv
 
 # Which held-out episodes 5 demonstrations can teach (README, the 5-demonstration targets).
 time .venv/bin/python scripts/diagnose_case_coverage.py CheckmateTactic 5 \

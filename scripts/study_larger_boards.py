@@ -11,7 +11,8 @@ Oracle programs as in the LPP anchor: 31 for TwoPileNim, 1000 for Chase, 2000 ot
 Run:  nice -n 10 python scripts/study_larger_boards.py [--jobs 2] [--generated 30]
 Writes results/larger/larger_boards.csv and prints a table. ``--arm JSON`` measures other
 settings (PolicyLearner and LearnSettings fields, e.g. ``'{"balance": "plain"}'``; at 5 or fewer
-demonstrations the few-shot values still apply unless it sets ``few_shot_max_demos``).
+demonstrations the few-shot values still apply unless it sets ``few_shot_max_demos``;
+``"dataset"`` takes DatasetSettings fields, e.g. ``'{"dataset": {"mirror": true}}'``).
 """
 
 from __future__ import annotations
@@ -28,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from twolip.data import DatasetSettings
 from twolip.evaluation import evaluate
 from twolip.games import PAPER_TASKS, get_game
 from twolip.learner import PolicyLearner
@@ -70,6 +72,8 @@ def run_case(job: dict[str, Any]) -> dict[str, Any]:
     arm = job["arm"]
     learner = PolicyLearner(seed=0, **{k: v for k, v in arm.items() if k in LEARNER_FIELDS})
     given = {k: v for k, v in arm.items() if k in SETTINGS_FIELDS}
+    if isinstance(given.get("dataset"), dict):  # {"mirror": true}
+        given["dataset"] = DatasetSettings(**given["dataset"])
     given.setdefault("programs", programs)
     settings = LearnSettings(proposer=METHODS[method], workers=1, learner=learner, **given)
     t0 = time.perf_counter()
