@@ -34,6 +34,16 @@ time $TWOLIP transfer --seeds 10 --num-demos 10 --generated 10 --jobs 2 --out re
 # Larger boards (README, "Larger boards"; results/larger/README.md) and the oracle's Chase there.
 time .venv/bin/python scripts/study_larger_boards.py --jobs 2 > results/larger/larger_boards.txt
 time .venv/bin/python scripts/diagnose_chase_larger.py > results/larger/chase_diagnosis.txt
+# The issue's cases on four more sets of larger boards (results/larger/board_seeds.csv).
+for s in 2027 2028 2029 2030; do
+  .venv/bin/python scripts/study_larger_boards.py --tasks CheckmateTactic StopTheFall \
+    --methods oracle-dsl --cases issue --gen-seed $s --arm-name seed$s --out /tmp/board_cs_$s.csv
+  .venv/bin/python scripts/study_larger_boards.py --tasks Chase --cases ten --gen-seed $s \
+    --arm-name seed$s --out /tmp/board_chase_$s.csv
+done
+{ head -1 /tmp/board_cs_2027.csv
+  for s in 2027 2028 2029 2030; do tail -n +2 /tmp/board_cs_$s.csv; tail -n +2 /tmp/board_chase_$s.csv; done
+} > results/larger/board_seeds.csv
 # The oracle's Chase with the demonstrations' mirror images (not adopted: 20 vs 22 of 30).
 time .venv/bin/python scripts/study_larger_boards.py --tasks Chase --methods oracle-dsl --cases ten \
   --jobs 1 --arm '{"dataset": {"mirror": true}}' --arm-name oracle-mirror \
