@@ -148,7 +148,8 @@ def canonical_arrows(
     if clear:
         out[out == game.code["drawn"]] = game.code["empty"]
     row = np.full((1, out.shape[1]), game.code["wall"], dtype=np.int8)
-    col = int(rng.integers(1, out.shape[1] - 4))
+    hi = out.shape[1] - 4  # boards of width 5 or less leave no room for the usual offset
+    col = int(rng.integers(1, hi)) if hi > 1 else 0
     for k, arrow in enumerate(ARROWS):
         row[0, col + k] = game.code[arrow]
     return np.concatenate([out, row])

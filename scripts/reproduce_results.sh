@@ -44,6 +44,9 @@ done
 { head -1 /tmp/board_cs_2027.csv
   for s in 2027 2028 2029 2030; do tail -n +2 /tmp/board_cs_$s.csv; tail -n +2 /tmp/board_chase_$s.csv; done
 } > results/larger/board_seeds.csv
+for s in 2027 2028 2029 2030; do
+  .venv/bin/python scripts/diagnose_chase_larger.py --gen-seed $s; echo
+done > results/larger/chase_diagnosis_seeds.txt
 # The oracle's Chase with the demonstrations' mirror images (not adopted: 20 vs 22 of 30).
 time .venv/bin/python scripts/study_larger_boards.py --tasks Chase --methods oracle-dsl --cases ten \
   --jobs 1 --arm '{"dataset": {"mirror": true}}' --arm-name oracle-mirror \
