@@ -3,13 +3,13 @@ well as the learned one? Evidence for issue 13's 20-literal target, which Chase 
 
 The expert has thirteen cases (four corners, each: draw beside the rabbit, else step sideways if
 free, else step up or down; and wait). Here hand-written rules over the DSL programs the guided
-proposer offers at ten demonstrations (its token library, the rotation and mirror families, the
-ray family) are rolled out beside learned MAP rules (the default strategies', and the few-shot strategies' with
-the families), each by its MAP rule alone (a random cell
-where it admits none), on the canonical training layouts 0-9 and on two sets of generated
-instances (seeds 777 and 4242, the study's; never the canonical test split). The hand rules are
-a probe of the feature space, not a policy anybody ships: each one was written to mirror the
-expert's cases as compactly as the programs allow.
+proposer can offer (its token library, the rotation, mirror, ray and corner families) are rolled
+out beside learned MAP rules (the default strategies', the few-shot strategies' with the
+symmetric families, and the default strategies with the corner and mirror families), each by
+its MAP rule alone (a random cell where it admits none), on the canonical training layouts 0-9
+and on two sets of generated instances (seeds 777 and 4242, the study's; never the canonical
+test split). The hand rules are a probe of the feature space, not a policy anybody ships: each
+one was written to mirror the expert's cases as compactly as the programs allow.
 
 Run:  python scripts/diagnose_chase_compact.py [--generated 100]
 """
@@ -107,6 +107,18 @@ RULES: dict[str, list[Clause]] = {
 }
 
 
+# The corner family's test (``both`` under ``any_rotation``): walls on two adjacent sides.
+CORNER = f"any_rotation(both({near('target', UP, 'wall')}, {near('target', RIGHT, 'wall')}))"
+DRAWN_BESIDE = f"any_mirror({near('target', RIGHT, 'drawn')})"
+RULES["the rabbit in a corner (the corner family)"] = [
+    [(clicked("wall"), True), (CORNER, False)],
+    [(clicked("empty"), True), (CORNER, True), (f"any_mirror({clicked('target', RIGHT)})", True)],
+    *SIDEWAYS,
+    [(clicked("up_arrow"), True), (near("target", UP, "wall"), True), (DRAWN_BESIDE, True)],
+    [(clicked("down_arrow"), True), (near("target", DOWN, "wall"), True), (DRAWN_BESIDE, True)],
+]
+
+
 def mirror_image(clause: Clause) -> Clause:
     """The clause seen in a mirror: every column step negated, the left and right arrows swapped."""
     swap = {"(0, 1)": "(0, -1)", "(0, -1)": "(0, 1)", "'left_arrow'": "'right_arrow'"}
@@ -163,9 +175,11 @@ LEARNED: tuple[tuple[str, ...] | None, ...] = (
     None,
     ("screen-map-1000-rays-rotations",),
     ("screen-map-wide-rotations-mirrors",),
+    ("split-corners-mirrors", "screen-map-corners-mirrors", "screen-map-wide-corners-mirrors"),
 )
-"""Guided, demonstrations 0-9, learner seed 0: the default strategies, and the two few-shot
-strategies with the symmetric families (their libraries hold every program the hand rules use)."""
+"""Guided, demonstrations 0-9, learner seed 0: the default strategies, the two few-shot
+strategies with the symmetric families (their libraries hold every program the first hand rules
+use), and the default strategies with the corner and mirror families."""
 
 
 class RulePolicy:
@@ -228,7 +242,7 @@ def main() -> None:
         learned = learn_policy("Chase", list(range(10)), settings).policy
         acting = learned.with_map()
         opened += [acting, learned]
-        label = "the defaults" if strategies is None else f"strategy {strategies[0]}"
+        label = "the defaults" if strategies is None else f"strategies {', '.join(strategies)}"
         rule = learned.map_particle
         policies.append(
             (f"learned MAP rule ({label})", rule.num_literals, str(learned), acting.act)

@@ -19,6 +19,7 @@ from twolip.features.dsl.syntax import (
     AnyMirror,
     AnyRotation,
     AtActionCell,
+    Both,
     CellIsValue,
     LocalProgram,
     Root,
@@ -67,6 +68,8 @@ def program_name(tree: Root) -> str:
         return f"any rotation of ({program_name(tree.program)})"
     if isinstance(tree, AnyMirror):
         return f"either mirror of ({program_name(tree.program)})"
+    if isinstance(tree, Both):
+        return f"{program_name(tree.first)} and {program_name(tree.second)}"
     if isinstance(tree, AtActionCell):
         return _local(tree.local_program, "click")
     lp = tree.local_program

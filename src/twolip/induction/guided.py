@@ -39,15 +39,15 @@ from twolip.features.dsl.compiler import ProgramEvaluator
 from twolip.features.dsl.families import check_families, family_programs
 from twolip.features.dsl.grammar import enumerate_programs
 from twolip.features.dsl.syntax import (
-    AnyMirror,
-    AnyRotation,
     AtActionCell,
+    AtCellWithValue,
     CellIsValue,
     LocalProgram,
     Program,
     Scanning,
     Shifted,
     clicked_cell_test,
+    disjunctive_form,
 )
 from twolip.features.library import Feature, dsl_feature
 from twolip.games import Game
@@ -59,7 +59,7 @@ def is_token_program(program: Program) -> bool:
     """``at_action_cell(cell_is_value(t))`` (what is clicked) or
     ``at_cell_with_value(t, cell_is_value(t))`` (t is present in the state)."""
     tree = program.tree
-    if isinstance(tree, AnyRotation | AnyMirror):
+    if not isinstance(tree, AtActionCell | AtCellWithValue):
         return False
     if isinstance(tree, AtActionCell):
         return clicked_cell_test(tree) is not None
@@ -81,9 +81,7 @@ def _anchored(node: LocalProgram) -> bool:
 
 def is_position_anchor(program: Program) -> bool:
     """True if the program tests a cell two or more steps away for being off the grid."""
-    tree = program.tree
-    base = tree.program if isinstance(tree, AnyRotation | AnyMirror) else tree
-    return _anchored(base.local_program)
+    return any(_anchored(t.local_program) for c in disjunctive_form(program.tree) for t in c)
 
 
 class ProgramPool:

@@ -21,8 +21,6 @@ from twolip.features.dsl.kernel import (
     ShiftGroup,
 )
 from twolip.features.dsl.syntax import (
-    AnyMirror,
-    AnyRotation,
     AtActionCell,
     AtCellWithValue,
     BaseRoot,
@@ -32,9 +30,9 @@ from twolip.features.dsl.syntax import (
     Scanning,
     Shifted,
     Value,
+    disjunctive_form,
     value_list,
     values_of,
-    variants,
 )
 
 
@@ -43,8 +41,8 @@ class ProgramEvaluator:
 
     Each distinct local program (across all programs) is one plane computed once per state, so
     shared subprograms cost nothing extra; see :mod:`twolip.features.dsl.kernel`. An
-    ``any_rotation`` or ``any_mirror`` program is the union of its turned or mirrored programs,
-    each compiled like the rest.
+    ``any_rotation`` or ``any_mirror`` program is the union of its turned or mirrored programs
+    (and a ``both`` the conjunction of its two), each base program compiled like the rest.
     """
 
     def __init__(self, programs: Sequence[Program], tokens: Sequence[str]) -> None:
@@ -54,16 +52,19 @@ class ProgramEvaluator:
         code = {v: i for i, v in enumerate(values)}  # None -> len(tokens), the off-grid code
         bases: list[BaseRoot] = []
         direct: list[tuple[int, int]] = []  # (program, its row among the compiled ones)
-        unions: dict[int, list[tuple[int, list[int]]]] = {}  # by size: (program, its rows)
+        # By shape (union size, conjunction size): (program, its rows, one list per image).
+        unions: dict[tuple[int, int], list[tuple[int, list[list[int]]]]] = {}
         for i, p in enumerate(self.programs):
-            if isinstance(p.tree, AnyRotation | AnyMirror):
-                images = variants(p.tree)
-                rows = list(range(len(bases), len(bases) + len(images)))
-                unions.setdefault(len(images), []).append((i, rows))
-                bases.extend(images)
-            else:
+            form = disjunctive_form(p.tree)
+            if form == ((p.tree,),):
                 direct.append((i, len(bases)))
-                bases.append(p.tree)
+                bases.append(form[0][0])
+                continue
+            rows = []
+            for conjunction in form:
+                rows.append(list(range(len(bases), len(bases) + len(conjunction))))
+                bases.extend(conjunction)
+            unions.setdefault((len(form), len(form[0])), []).append((i, rows))
         self._direct = np.array([i for i, _ in direct], dtype=np.intp)
         self._direct_rows = np.array([r for _, r in direct], dtype=np.intp)
         self._unions = [
@@ -92,8 +93,12 @@ class ProgramEvaluator:
             return planes
         out = np.empty((len(self.programs), *planes.shape[1:]), dtype=np.bool_)
         out[self._direct] = planes[self._direct_rows]
-        for programs, rows in self._unions:  # one array operation per union size (2 or 4)
-            out[programs] = planes[rows].any(axis=1)
+        for programs, rows in self._unions:  # one array operation per shape
+            if rows.shape[2] == 1:
+                out[programs] = planes[rows[:, :, 0]].any(axis=1)
+            else:
+                conjunctions = np.logical_and.reduce(planes[rows], axis=2)
+                out[programs] = np.logical_or.reduce(conjunctions, axis=1)
         return out
 
 

@@ -20,6 +20,11 @@ on an edge none of them had). Its prior is the program's plus
 The mirror family does the same with a program and its mirror image (left and right swapped,
 up and down kept): ``any_mirror(at_action_cell(shifted((0, -1), cell_is_value('red_token'))))``
 is "a red token beside the clicked cell, on either side" (StopTheFall).
+
+The corner family asks whether a token lies on two adjacent sides of the clicked cell or of the
+first cell holding a token: ``any_rotation(both(at_cell_with_value('target', shifted((-1, 0),
+cell_is_value('wall'))), at_cell_with_value('target', shifted((0, 1), cell_is_value('wall')))))``
+is "the rabbit is in a corner" (Chase), a test no union of single programs can make.
 """
 
 from __future__ import annotations
@@ -33,10 +38,12 @@ from twolip.features.dsl.parser import program_from_tree
 from twolip.features.dsl.syntax import (
     AnyMirror,
     AnyRotation,
+    AtActionCell,
     AtCellWithValue,
-    BaseRoot,
+    Both,
     CellIsValue,
     Direction,
+    Plain,
     Program,
     Scanning,
     Shifted,
@@ -100,7 +107,7 @@ def _symmetric_programs(
     tokens: tuple[str, ...], kind: type[AnyRotation] | type[AnyMirror]
 ) -> tuple[Program, ...]:
     out: list[Program] = []
-    seen: set[BaseRoot] = set()
+    seen: set[Plain] = set()
     for p in enumerate_programs(tokens, SYMMETRIC_PREFIX):
         tree = p.tree
         if isinstance(tree, AnyRotation | AnyMirror) or tree in seen:  # (the first narrows)
@@ -113,10 +120,35 @@ def _symmetric_programs(
     return tuple(out)
 
 
+def corner_programs(tokens: Sequence[str]) -> list[Program]:
+    """The corner family over ``tokens``: is ``v`` on two adjacent sides (above and right, turned
+    every way) of the clicked cell, or of the first cell holding ``t``? In order of prior."""
+    return list(_corner_programs(tuple(tokens)))
+
+
+@cache
+def _corner_programs(tokens: tuple[str, ...]) -> tuple[Program, ...]:
+    def sides(v: str) -> tuple[Shifted, Shifted]:
+        return Shifted((-1, 0), CellIsValue(v)), Shifted((0, 1), CellIsValue(v))
+
+    out: list[Program] = []
+    for v in tokens:
+        up, right = sides(v)
+        out.append(
+            program_from_tree(AnyRotation(Both(AtActionCell(up), AtActionCell(right))), tokens)
+        )
+        for anchor in tokens:
+            pair = Both(AtCellWithValue(anchor, up), AtCellWithValue(anchor, right))
+            out.append(program_from_tree(AnyRotation(pair), tokens))
+    order = sorted(range(len(out)), key=lambda i: (-out[i].log_prior, i))
+    return tuple(out[i] for i in order)
+
+
 _BUILDERS: dict[str, Callable[[Sequence[str]], list[Program]]] = {
     "rays": ray_programs,
     "rotations": rotation_programs,
     "mirrors": mirror_programs,
+    "corners": corner_programs,
 }
 
 FAMILIES = tuple(_BUILDERS)

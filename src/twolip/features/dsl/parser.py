@@ -13,10 +13,12 @@ from twolip.features.dsl.syntax import (
     AtActionCell,
     AtCellWithValue,
     BaseRoot,
+    Both,
     CellIsValue,
     Condition,
     Direction,
     LocalProgram,
+    Plain,
     Program,
     Root,
     Scanning,
@@ -55,6 +57,7 @@ class _Parser:
             "at_action_cell": 1,
             "any_rotation": 1,
             "any_mirror": 1,
+            "both": 2,
             "shifted": 2,
             "cell_is_value": 1,
         }
@@ -64,15 +67,21 @@ class _Parser:
         return name, list(node.args)
 
     def root(self, node: ast.expr) -> Root:
-        names = ("at_action_cell", "at_cell_with_value", "any_rotation", "any_mirror")
+        names = ("at_action_cell", "at_cell_with_value", "both", "any_rotation", "any_mirror")
         name, args = self.call(node, names)
         if name in ("any_rotation", "any_mirror"):
-            inner = self.base(args[0])
+            inner = self.plain(args[0])
             tree = AnyRotation(inner) if name == "any_rotation" else AnyMirror(inner)
             why = _unchanged(tree)
             if why:
                 raise self.error(why)
             return tree
+        return self.plain(node)
+
+    def plain(self, node: ast.expr) -> Plain:
+        name, args = self.call(node, ("at_action_cell", "at_cell_with_value", "both"))
+        if name == "both":
+            return Both(self.base(args[0]), self.base(args[1]))
         return self.base(node)
 
     def base(self, node: ast.expr) -> BaseRoot:

@@ -12,15 +12,13 @@ import numpy.typing as npt
 
 from twolip.features.dsl.kernel import SCAN_TIMEOUT
 from twolip.features.dsl.syntax import (
-    AnyMirror,
-    AnyRotation,
     AtActionCell,
     BaseRoot,
     CellIsValue,
     LocalProgram,
     Program,
     Shifted,
-    variants,
+    disjunctive_form,
 )
 
 
@@ -31,10 +29,10 @@ def evaluate_reference(program: Program, grid: Any, action: tuple[int, int]) -> 
     :class:`ProgramEvaluator` against it.
     """
     obs = np.asarray(grid, dtype=object)
-    tree = program.tree
-    if isinstance(tree, AnyRotation | AnyMirror):
-        return any(_ref_root(t, obs, action) for t in variants(tree))
-    return _ref_root(tree, obs, action)
+    return any(
+        all(_ref_root(t, obs, action) for t in conjunction)
+        for conjunction in disjunctive_form(program.tree)
+    )
 
 
 def _ref_root(tree: BaseRoot, obs: npt.NDArray[Any], action: tuple[int, int]) -> bool:

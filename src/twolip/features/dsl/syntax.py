@@ -49,13 +49,28 @@ BaseRoot = AtCellWithValue | AtActionCell
 
 
 @dataclass(frozen=True, slots=True)
+class Both:
+    """True where ``first`` and ``second`` both are: under ``any_rotation``, two tests of one
+    cell from adjacent sides (``both(up(target) = wall, right(target) = wall)`` turned every way
+    is "the rabbit is in a corner", Chase). Not in the LPP grammar; built only by the corner
+    family (:mod:`twolip.features.dsl.families`)."""
+
+    first: BaseRoot
+    second: BaseRoot
+
+
+Plain = BaseRoot | Both
+"""A program without a symmetric union: what ``any_rotation`` and ``any_mirror`` wrap."""
+
+
+@dataclass(frozen=True, slots=True)
 class AnyRotation:
     """True where ``program``, or ``program`` with every direction turned by a quarter, a half
     or three quarters of a turn, is true: one test for a pattern seen from any side (the square
     between two kings whichever edge the black king is on). Not in the LPP grammar; built only
-    by the rotation family (:mod:`twolip.features.dsl.families`)."""
+    by the rotation and corner families (:mod:`twolip.features.dsl.families`)."""
 
-    program: BaseRoot
+    program: Plain
 
 
 @dataclass(frozen=True, slots=True)
@@ -65,11 +80,11 @@ class AnyMirror:
     landing cell, on either side), keeping up and down apart. Not in the LPP grammar; built
     only by the mirror family."""
 
-    program: BaseRoot
+    program: Plain
 
 
 Symmetric = AnyRotation | AnyMirror
-Root = BaseRoot | Symmetric
+Root = Plain | Symmetric
 
 
 def turn(direction: Direction, quarters: int) -> Direction:
@@ -102,43 +117,61 @@ def _map_local(node: LocalProgram, f: Callable[[Direction], Direction]) -> Local
     return _map_condition(node, f)
 
 
-def _map_directions(tree: BaseRoot, f: Callable[[Direction], Direction]) -> BaseRoot:
+def _map_base(tree: BaseRoot, f: Callable[[Direction], Direction]) -> BaseRoot:
     if isinstance(tree, AtActionCell):
         return AtActionCell(_map_local(tree.local_program, f))
     return AtCellWithValue(tree.value, _map_local(tree.local_program, f))
 
 
-def turned(tree: BaseRoot, quarters: int) -> BaseRoot:
+def _map_directions(tree: Plain, f: Callable[[Direction], Direction]) -> Plain:
+    if isinstance(tree, Both):
+        return Both(_map_base(tree.first, f), _map_base(tree.second, f))
+    return _map_base(tree, f)
+
+
+def turned(tree: Plain, quarters: int) -> Plain:
     """``tree`` with every direction in it turned by ``quarters`` quarter turns."""
     return _map_directions(tree, lambda d: turn(d, quarters))
 
 
-def mirrored(tree: BaseRoot) -> BaseRoot:
+def mirrored(tree: Plain) -> Plain:
     """``tree`` with every direction in it mirrored (:func:`mirror`)."""
     return _map_directions(tree, mirror)
 
 
-def _distinct(trees: Sequence[BaseRoot]) -> tuple[BaseRoot, ...]:
-    out: list[BaseRoot] = []
+def _distinct(trees: Sequence[Plain]) -> tuple[Plain, ...]:
+    out: list[Plain] = []
     for t in trees:
         if t not in out:
             out.append(t)
     return tuple(out)
 
 
-def rotations(tree: BaseRoot) -> tuple[BaseRoot, ...]:
+def rotations(tree: Plain) -> tuple[Plain, ...]:
     """The distinct trees among ``tree`` turned by 0, 1, 2 and 3 quarter turns, in that order."""
     return _distinct([turned(tree, q) for q in range(4)])
 
 
-def mirrors(tree: BaseRoot) -> tuple[BaseRoot, ...]:
+def mirrors(tree: Plain) -> tuple[Plain, ...]:
     """``tree`` and its mirror image, once if they are the same."""
     return _distinct([tree, mirrored(tree)])
 
 
-def variants(node: Symmetric) -> tuple[BaseRoot, ...]:
+def variants(node: Symmetric) -> tuple[Plain, ...]:
     """The programs whose union ``node`` is: its program's rotations or mirror images."""
     return rotations(node.program) if isinstance(node, AnyRotation) else mirrors(node.program)
+
+
+def conjuncts(tree: Plain) -> tuple[BaseRoot, ...]:
+    """The base programs that must all hold: both of a ``both``, else the program itself."""
+    return (tree.first, tree.second) if isinstance(tree, Both) else (tree,)
+
+
+def disjunctive_form(tree: Root) -> tuple[tuple[BaseRoot, ...], ...]:
+    """``tree`` as a union of conjunctions of base programs: what the compiler and the
+    reference interpreter evaluate."""
+    plains = variants(tree) if isinstance(tree, AnyRotation | AnyMirror) else (tree,)
+    return tuple(conjuncts(p) for p in plains)
 
 
 def symmetric_name(node: Symmetric) -> str:
@@ -173,6 +206,8 @@ def format_value(value: Value) -> str:
 def format_tree(node: Root | LocalProgram) -> str:
     if isinstance(node, AnyRotation | AnyMirror):
         return f"{symmetric_name(node)}({format_tree(node.program)})"
+    if isinstance(node, Both):
+        return f"both({format_tree(node.first)}, {format_tree(node.second)})"
     if isinstance(node, CellIsValue):
         return f"cell_is_value({format_value(node.value)})"
     if isinstance(node, Shifted):
@@ -196,6 +231,10 @@ def value_list(tokens: Sequence[str]) -> tuple[Value, ...]:
 def values_of(tree: Root | LocalProgram) -> Iterator[Value]:
     if isinstance(tree, AnyRotation | AnyMirror):
         yield from values_of(tree.program)
+        return
+    if isinstance(tree, Both):
+        yield from values_of(tree.first)
+        yield from values_of(tree.second)
         return
     if isinstance(tree, CellIsValue | AtCellWithValue):
         yield tree.value
