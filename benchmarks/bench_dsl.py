@@ -6,8 +6,8 @@ For each token set it enumerates the programs, evaluates them on ``--states`` ra
 real canonical layouts when ../shared/ggg is present) with :class:`ProgramEvaluator`, and times
 :func:`evaluate_reference` (all programs) on ``--ref-cells`` sampled (state, cell) pairs, checking
 that both agree there; its per-state time is extrapolated from the per-cell time. The rotation
-and mirror families (``any_rotation`` / ``any_mirror`` unions of the first 1000 programs) are
-timed the same way on the random grids.
+and mirror families (``any_rotation`` / ``any_mirror`` unions of the first 1000 programs) and the
+corner family (``any_rotation(both(...))``) are timed the same way on the random grids.
 """
 
 from __future__ import annotations
@@ -120,6 +120,8 @@ def main() -> None:
         bench(f"random {args.size}x{args.size}", programs, tokens, grids, args.ref_cells, rng)
         symmetric = family_programs(["rotations", "mirrors"], tokens)
         bench(f"{len(symmetric)} turned/mirrored", symmetric, tokens, grids, args.ref_cells, rng)
+        corners = family_programs(["corners"], tokens)
+        bench(f"{len(corners)} corner tests", corners, tokens, grids, args.ref_cells, rng)
         real = real_grids(task, tokens)
         if real:
             bench("canonical layouts", programs, tokens, real, args.ref_cells, rng)
