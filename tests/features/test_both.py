@@ -125,6 +125,7 @@ def test_both_prints_parses_back_and_costs_its_programs_and_one_binary_choice() 
     )
     plain = parse_program(f"both({UP_WALL_TEXT}, {RIGHT_WALL_TEXT})", TOKENS)
     assert plain.tree == Both(UP_WALL, RIGHT_WALL)
+    assert program_name(plain.tree) == "(up(target) = wall and right(target) = wall)"
 
 
 UP_WALL_TEXT = "at_cell_with_value('target', shifted((-1, 0), cell_is_value('wall')))"

@@ -22,6 +22,7 @@ from twolip.features.dsl.syntax import (
     Both,
     CellIsValue,
     LocalProgram,
+    Plain,
     Root,
     Shifted,
 )
@@ -62,14 +63,19 @@ def _condition_text(node: LocalProgram) -> str:
     return "(" + _local(node, "cell") + ")"
 
 
-def program_name(tree: Root) -> str:
-    """The readable form of a DSL program's syntax tree."""
-    if isinstance(tree, AnyRotation):
-        return f"any rotation of ({program_name(tree.program)})"
-    if isinstance(tree, AnyMirror):
-        return f"either mirror of ({program_name(tree.program)})"
+def _plain_name(tree: Plain) -> str:
     if isinstance(tree, Both):
         return f"{program_name(tree.first)} and {program_name(tree.second)}"
+    return program_name(tree)
+
+
+def program_name(tree: Root) -> str:
+    """The readable form of a DSL program's syntax tree."""
+    if isinstance(tree, AnyRotation | AnyMirror):
+        kind = "any rotation of" if isinstance(tree, AnyRotation) else "either mirror of"
+        return f"{kind} ({_plain_name(tree.program)})"
+    if isinstance(tree, Both):  # in parentheses, so that "not (a and b)" reads as it means
+        return f"({_plain_name(tree)})"
     if isinstance(tree, AtActionCell):
         return _local(tree.local_program, "click")
     lp = tree.local_program
