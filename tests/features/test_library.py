@@ -54,6 +54,22 @@ def test_kind_is_inferred_and_prior_is_size_based() -> None:
 
 
 @pytest.mark.parametrize(
+    "program",
+    [
+        "at_action_cell(cell_is_value('empty'))",
+        "at_cell_with_value('wall', cell_is_value('wall'))",
+        "any_rotation(at_action_cell(shifted((-1, 0), cell_is_value('wall'))))",
+        " any_mirror(at_action_cell(shifted((0, 1), cell_is_value('wall'))))",
+        "both(at_action_cell(cell_is_value('empty')), at_cell_with_value('wall', "
+        "cell_is_value('wall')))",
+    ],
+)
+def test_every_dsl_root_is_read_as_a_program_without_a_kind(program: str) -> None:
+    lib = FeatureLibrary.from_json({"features": [{"id": "p1", "source": program}]})
+    assert lib[0].kind == "dsl"
+
+
+@pytest.mark.parametrize(
     ("content", "match"),
     [
         ("{not json", "not JSON"),

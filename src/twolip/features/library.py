@@ -22,7 +22,7 @@ from twolip.features.dsl.syntax import clicked_cell_test
 from twolip.features.source_parse import source_node_count
 
 FeatureKind = Literal["dsl", "source"]
-DSL_ROOTS = ("at_action_cell(", "at_cell_with_value(")
+DSL_ROOTS = ("at_action_cell(", "at_cell_with_value(", "any_rotation(", "any_mirror(", "both(")
 """How a DSL program's text starts; anything else without a ``kind`` is Python source."""
 
 SOURCE_PRIOR_PER_NODE = 0.1
