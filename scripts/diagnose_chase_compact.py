@@ -22,9 +22,11 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from twolip.data import DatasetSettings, collect_demonstrations
 from twolip.evaluation import evaluate
 from twolip.features.engine import FeatureEngine
-from twolip.features.library import FeatureLibrary, dsl_feature
+from twolip.features.featurize import evaluate_features
+from twolip.features.library import Feature, FeatureLibrary, dsl_feature
 from twolip.features.readable import readable_names
 from twolip.games import CodeGrid, get_game
 from twolip.learner import PolicyLearner
@@ -223,6 +225,60 @@ class RulePolicy:
         return int(r), int(c)
 
 
+BLOCKED_SOURCE = """def f(s, a):
+    h, w = len(s), len(s[0])
+    def first(token):
+        for r in range(h):
+            for c in range(w):
+                if s[r][c] == token:
+                    return r, c
+        return None
+    def at(r, c):
+        return s[r][c] if 0 <= r < h and 0 <= c < w else None
+    t, g = first('target'), first('agent')
+    if t is None or g is None:
+        return False
+    right = at(t[0], t[1] + 1) == 'drawn' and at(g[0], g[1] - 1) != 'empty'
+    left = at(t[0], t[1] - 1) == 'drawn' and at(g[0], g[1] + 1) != 'empty'
+    return right or left
+"""
+"""The expert's "go up or down" test, which no DSL program makes: a block stands beside the
+rabbit and the agent's way toward the corner (the other side) is not empty."""
+PROXY = f"any_mirror({near('agent', RIGHT, 'wall')})"
+"""What the rule learned with the corner family tests instead: a wall beside the agent."""
+
+
+def blocked_versus_proxy(tokens: Sequence[str]) -> str:
+    """Whether the demonstrations (0-9, their contrastive dataset) tell the two tests apart."""
+    game = get_game("Chase")
+    data = DatasetSettings().build(game, collect_demonstrations(game, list(range(10))), seed=0)
+    features = [
+        dsl_feature(PROXY, 0.0, 1),
+        Feature("f2", "blocked toward the corner", "source", BLOCKED_SOURCE),
+    ]
+    _, X, errors = evaluate_features(game, data, features, workers=1)
+    if any(errors):
+        return f"could not evaluate: {errors}"
+    differ = int((X[:, 0] != X[:, 1]).sum())
+    engine = FeatureEngine(game, FeatureLibrary(features), workers=1)
+    seen = differ_states = 0
+    for codes in game.generate_codes(100, np.random.default_rng(777)):
+        for _ in range(200):  # the expert's own states
+            masks = engine.masks(codes)
+            seen += 1
+            differ_states += bool((masks[0] != masks[1]).any())
+            codes, _, done = game.step_codes(codes, game.expert_codes(codes))
+            if done:
+                break
+    engine.close()
+    name = readable_names(FeatureLibrary(features[:1]), tokens)[0]
+    return (
+        f"'{name}' and 'blocked toward the corner' differ on {differ} of the {len(data)} "
+        f"examples of demonstrations 0-9, and in {differ_states} of the {seen} states the "
+        "expert visits on generated 777"
+    )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--generated", type=int, default=100)
@@ -243,9 +299,9 @@ def main() -> None:
         acting = learned.with_map()
         opened += [acting, learned]
         label = "the defaults" if strategies is None else f"strategies {', '.join(strategies)}"
-        rule = learned.map_particle
+        map_rule = learned.map_particle
         policies.append(
-            (f"learned MAP rule ({label})", rule.num_literals, str(learned), acting.act)
+            (f"learned MAP rule ({label})", map_rule.num_literals, str(learned), acting.act)
         )
     for label, rule in RULES.items():
         hand = RulePolicy(rule, game.tokens)
@@ -260,6 +316,7 @@ def main() -> None:
         print("  " + "; ".join(scores))
     for p in opened:
         p.close()
+    print(blocked_versus_proxy(game.tokens))
 
 
 if __name__ == "__main__":
