@@ -4,7 +4,7 @@ library that best predicts held-out demonstrations (see :mod:`twolip.induction.p
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 from twolip.errors import InvalidSettingsError
 
@@ -94,62 +94,6 @@ STRATEGIES: dict[str, Strategy] = {
             ("rotations", "mirrors"),
         ),
         Strategy(
-            "screen-map-1000-rays-rotations-corners",
-            2,
-            1,
-            "screen-map-1000-rays-rotations plus the corner family",
-            1000,
-            ("rays", "rotations", "corners"),
-        ),
-        Strategy(
-            "split-corners",
-            4,
-            0,
-            "split plus the corner family (a token on two adjacent sides of a cell)",
-            None,
-            ("corners",),
-        ),
-        Strategy(
-            "screen-map-corners",
-            2,
-            1,
-            "screen-map plus the corner family (a token on two adjacent sides of a cell)",
-            None,
-            ("corners",),
-        ),
-        Strategy(
-            "screen-map-wide-corners",
-            2,
-            1,
-            "screen-map-wide plus the corner family (a token on two adjacent sides of a cell)",
-            500,
-            ("corners",),
-        ),
-        Strategy(
-            "split-corners-mirrors",
-            4,
-            0,
-            "split-corners plus the mirror family",
-            None,
-            ("corners", "mirrors"),
-        ),
-        Strategy(
-            "screen-map-corners-mirrors",
-            2,
-            1,
-            "screen-map-corners plus the mirror family",
-            None,
-            ("corners", "mirrors"),
-        ),
-        Strategy(
-            "screen-map-wide-corners-mirrors",
-            2,
-            1,
-            "screen-map-wide-corners plus the mirror family",
-            500,
-            ("corners", "mirrors"),
-        ),
-        Strategy(
             "screen-map-2000",
             2,
             1,
@@ -158,6 +102,34 @@ STRATEGIES: dict[str, Strategy] = {
         ),
     )
 }
+
+
+def _plus_families(base: Strategy, families: tuple[str, ...], about: str) -> Strategy:
+    """``base`` with ``families`` added to its own, named after them."""
+    name = "-".join((base.name, *families))
+    return replace(
+        base, name=name, about=f"{base.name} plus {about}", families=base.families + families
+    )
+
+
+_CORNERS = "the corner family (a token on two adjacent sides of a cell)"
+STRATEGIES.update(
+    (s.name, s)
+    for s in (
+        _plus_families(STRATEGIES["screen-map-1000-rays-rotations"], ("corners",), _CORNERS),
+        *(
+            _plus_families(STRATEGIES[b], ("corners",), _CORNERS)
+            for b in ("split", "screen-map", "screen-map-wide")
+        ),
+        *(
+            _plus_families(
+                STRATEGIES[b], ("corners", "mirrors"), f"{_CORNERS} and the mirror family"
+            )
+            for b in ("split", "screen-map", "screen-map-wide")
+        ),
+    )
+)
+"""Offered for study, not run by default (``results/study/README.md``, "Session 11")."""
 
 
 DEFAULT_STRATEGIES = ("split", "screen-map", "screen-map-wide")
