@@ -4,7 +4,8 @@ Reads the anchor table (``../shared/anchors/lpp_fewshot.md``: the original LPP c
 ``choose_demonstrations(n, seed)`` for seeds 0-4, tested on canonical instances 10-19) and the
 ``results.sqlite`` of one or more sweeps, and prints, per task and number of demonstrations,
 the successes summed over seeds 0-4 (of 50) and on how many of the 5 seeds each method matches
-or beats LPP. Run:
+or beats LPP, for every method in the records (``lpp``, the reimplemented LPP baseline, also
+draw by draw). Run:
 
     python scripts/compare_lpp_anchor.py NAME=results/fewshot/results.sqlite [NAME=...]
 """
@@ -20,6 +21,10 @@ from pathlib import Path
 
 ANCHOR = Path(__file__).resolve().parents[1].parent / "shared" / "anchors" / "lpp_fewshot.md"
 ROW = re.compile(r"^\| (\w+) \| (\d+) \| (\d+) \| \[[\d, ]+\] \| \d+ \| (\d+) \| \d+ \|$")
+
+
+ORDER = ("oracle-dsl", "twolip-guided", "lpp")
+"""Columns in this order; any other method in the records after them."""
 
 
 def anchor() -> dict[tuple[str, int, int], int]:
@@ -53,7 +58,8 @@ def main() -> None:
     lpp = anchor()
     runs = {name: records(path) for name, path in sources}
     cells = sorted({(t, n) for t, n, _ in lpp})
-    methods = ("oracle-dsl", "twolip-guided")
+    found = {m for run in runs.values() for _, m, _, _ in run}
+    methods = [m for m in ORDER if m in found] + sorted(found - set(ORDER))
     head = ["task", "n", "LPP"] + [f"{m} ({name})" for name, _ in sources for m in methods]
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))
@@ -77,6 +83,20 @@ def main() -> None:
     print()
     for key, (ok, n) in totals.items():
         print(f"{key}: matches LPP (total and >= 4 of 5 seeds) in {ok} of {n} cells")
+    for name, _ in sources:
+        for m in methods:
+            pairs = [
+                (lpp[k], runs[name][(k[0], m, k[1], k[2])])
+                for k in sorted(lpp)
+                if (k[0], m, k[1], k[2]) in runs[name]
+            ]
+            if pairs:
+                same = sum(a == b for a, b in pairs)
+                gap = sum(abs(a - b) for a, b in pairs) / len(pairs)
+                print(
+                    f"{m} ({name}), draw by draw: equal to LPP on {same} of {len(pairs)}, "
+                    f"mean |difference| {gap:.2f} of 10"
+                )
 
 
 if __name__ == "__main__":

@@ -7,6 +7,7 @@ seed), on the canonical test instances 10-19 and on as many instances of the gen
 sizes (same seed) for reference, and on the larger instances again acting by the MAP rule alone. Cases: the issue's (CheckmateTactic, StopTheFall, ReachForTheStar
 and TwoPileNim from demonstrations 0-4, Chase from 0-9) and every task from demonstrations 0-9.
 Oracle programs as in the LPP anchor: 31 for TwoPileNim, 1000 for Chase, 2000 otherwise.
+``--methods lpp`` adds the LPP baseline (:mod:`twolip.baselines.lpp`) on the same boards.
 
 Run:  nice -n 10 python scripts/study_larger_boards.py [--jobs 2] [--generated 30]
 Writes results/larger/larger_boards.csv and prints a table. ``--arm JSON`` measures other
@@ -23,24 +24,25 @@ import json
 import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import fields
+from dataclasses import fields, replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from twolip.baselines.lpp import lpp_programs
 from twolip.data import DatasetSettings
 from twolip.evaluation import evaluate
 from twolip.games import PAPER_TASKS, get_game
 from twolip.learner import PolicyLearner
-from twolip.pipeline import LearnSettings, ProposerName, learn_policy
+from twolip.pipeline import LearnSettings, ProposerName, learn_policy, lpp_settings
 from twolip.splits import canonical_split
 
-PROGRAMS = {"TwoPileNim": 31, "Chase": 1000}
-"""The LPP anchor's program budgets (``../shared/anchors/lpp_fewshot.md``); 2000 otherwise."""
 ISSUE_DEMOS = {"Chase": tuple(range(10))}
 """The issue's cases: demonstrations 0-4, except Chase from 0-9."""
-METHODS: dict[str, ProposerName] = {"oracle-dsl": "dsl", "twolip-guided": "guided"}
+METHODS: dict[str, ProposerName] = {"oracle-dsl": "dsl", "twolip-guided": "guided", "lpp": "dsl"}
+"""``lpp`` is the LPP baseline (:mod:`twolip.baselines.lpp`): the oracle's programs through the
+original LPP code's learning and acting choices, which an arm's fields override."""
 LEARNER_FIELDS = {f.name for f in fields(PolicyLearner) if f.init} - {"seed"}
 SETTINGS_FIELDS = {f.name for f in fields(LearnSettings) if f.init} - {"learner", "proposer"}
 COLUMNS = [
@@ -68,14 +70,18 @@ def run_case(job: dict[str, Any]) -> dict[str, Any]:
     game = get_game(task)
     scale = (job["lo"], job["hi"])
     larger = game.generate_codes(job["generated"], np.random.default_rng(job["gen_seed"]), scale)
-    programs = PROGRAMS.get(task, 2000)
     arm = job["arm"]
-    learner = PolicyLearner(seed=0, **{k: v for k, v in arm.items() if k in LEARNER_FIELDS})
+    learner_fields = {k: v for k, v in arm.items() if k in LEARNER_FIELDS}
     given = {k: v for k, v in arm.items() if k in SETTINGS_FIELDS}
     if isinstance(given.get("dataset"), dict):  # {"mirror": true}
         given["dataset"] = DatasetSettings(**given["dataset"])
-    given.setdefault("programs", programs)
-    settings = LearnSettings(proposer=METHODS[method], workers=1, learner=learner, **given)
+    given.setdefault("programs", lpp_programs(task))
+    if method == "lpp":
+        base = lpp_settings(0, given.pop("programs"), workers=1)
+        settings = replace(base, learner=replace(base.learner, **learner_fields), **given)
+    else:
+        learner = PolicyLearner(seed=0, **learner_fields)
+        settings = LearnSettings(proposer=METHODS[method], workers=1, learner=learner, **given)
     t0 = time.perf_counter()
     policy = learn_policy(task, list(demos), settings).policy
     seconds = time.perf_counter() - t0
@@ -95,7 +101,7 @@ def run_case(job: dict[str, Any]) -> dict[str, Any]:
         "task": task,
         "demos": f"{demos[0]}-{demos[-1]}",
         "method": method,
-        "programs": given["programs"] if method == "oracle-dsl" else "",
+        "programs": settings.programs if METHODS[method] == "dsl" else "",
         "sides": f"{lo}-{hi}",
         "larger": big.success,
         "larger_map": big_map.success,
@@ -114,7 +120,9 @@ def run_case(job: dict[str, Any]) -> dict[str, Any]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--tasks", nargs="+", default=list(PAPER_TASKS))
-    ap.add_argument("--methods", nargs="+", default=list(METHODS), choices=list(METHODS))
+    ap.add_argument(
+        "--methods", nargs="+", default=["oracle-dsl", "twolip-guided"], choices=list(METHODS)
+    )
     ap.add_argument("--generated", type=int, default=30, help="larger instances per task")
     ap.add_argument("--gen-seed", type=int, default=2026)
     ap.add_argument("--lo", type=float, default=1.0, help="scale: smallest longer side")

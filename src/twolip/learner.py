@@ -25,7 +25,7 @@ from twolip.games import Game
 from twolip.policy.compress import compress
 from twolip.policy.dnf import DNF
 from twolip.policy.learned import LearnedPolicy
-from twolip.policy.mixture import with_backoff
+from twolip.policy.mixture import TIE_MODES, with_backoff
 from twolip.policy.posterior import (
     LikelihoodName,
     Posterior,
@@ -106,6 +106,11 @@ class PolicyLearner:
     act: str = "admissibility"
     """How the posterior acts: ``"admissibility"`` (A.5) or ``"normalized"`` (each particle's
     weight spread over the cells it allows); see :class:`twolip.policy.mixture.MixturePolicy`."""
+    ties: str = "random"
+    """How acting breaks exact ties: ``"random"``, or ``"first"`` (the first cell in row-major
+    order, and cell (0, 0) where no particle allows anything: the reference LPP code's argmax);
+    :data:`twolip.policy.mixture.TIE_MODES`. Recorded in a model's settings only when not
+    ``"random"``, so models and sweep records made before it existed are unchanged."""
     tree_seeds: tuple[int, ...] = (0, 1, 2, 3, 4)
     prefix_sizes: tuple[int, ...] | None = None
     prefix_step: int | None = None
@@ -161,6 +166,7 @@ class PolicyLearner:
             "likelihood": self.likelihood,
             "beta": self.beta,
             "act": self.act,
+            **({} if self.ties == "random" else {"ties": self.ties}),
             "tree_seeds": list(self.tree_seeds),
             "prefix_sizes": None if self.prefix_sizes is None else list(self.prefix_sizes),
             "prefix_step": self.prefix_step,
@@ -210,6 +216,10 @@ class PolicyLearner:
         groups: npt.NDArray[np.int64] | None,
     ) -> _Candidates:
         """The tree candidates and their posterior, before any rule is added to them."""
+        if self.ties not in TIE_MODES:
+            raise InvalidSettingsError(
+                f"ties must be one of {', '.join(TIE_MODES)}, got {self.ties!r}"
+            )
         for name in ("compress", "simplify"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:

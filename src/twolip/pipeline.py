@@ -382,3 +382,21 @@ def guided_strategies(settings: LearnSettings) -> list[tuple[str, Proposer]]:
         )
         for name in names
     ]
+
+
+def lpp_settings(seed: int, programs: int, **changes: Any) -> LearnSettings:
+    """Settings that run the LPP baseline (:mod:`twolip.baselines.lpp`): the oracle DSL's first
+    ``programs`` programs through :data:`~twolip.baselines.lpp.LPP_LEARNER` at every number of
+    demonstrations, with :data:`~twolip.baselines.lpp.LPP_DATASET`; ``changes`` are other
+    :class:`LearnSettings` fields (e.g. ``workers``)."""
+    from twolip.baselines.lpp import LPP_DATASET, LPP_LEARNER
+
+    return LearnSettings(
+        proposer="dsl",
+        programs=programs,
+        few_shot_max_demos=0,
+        oracle_compress=None,
+        dataset=DatasetSettings(**LPP_DATASET),
+        learner=PolicyLearner(seed=seed, **LPP_LEARNER),
+        **changes,
+    )

@@ -181,7 +181,7 @@ def _solved(
         weights=weights,
         demonstrations=[],
         seed=learner.seed,
-        settings={"act": learner.act},
+        settings={"act": learner.act, "ties": learner.ties},
     )
     starts = [data.states[int(np.flatnonzero(data.state_demo == d)[0])] for d in demos]
     try:

@@ -243,6 +243,8 @@ def test_bad_record_names_the_file(record: str, expected: str, tmp_path: Path) -
     [
         (["--methods", "no-such-method"], "unknown method"),
         (["--methods", "oracle-dsl:0"], "oracle-dsl:N"),
+        (["--methods", "lpp:x"], "lpp:N"),
+        (["--methods", "fcn:3"], "only oracle-dsl and lpp take a budget"),
         (["--demos", "0"], "cannot learn from 0"),
         (["--demos", "11"], "cannot learn from 11"),
     ],

@@ -66,6 +66,36 @@ def test_all_zero_scores_choose_uniformly_over_the_grid() -> None:
     assert all(400 <= c <= 600 for c in counts.values())
 
 
+def test_first_ties_take_the_first_cell_in_row_major_order() -> None:
+    policy = MixturePolicy([A, B], np.array([3.0, 1.0]), ties="first")
+    s = policy.scores(masks())  # cells (0, 0) and (1, 0) tie at 1.0
+    assert {policy.choose(s, np.random.default_rng(seed)) for seed in range(50)} == {(0, 0)}
+    s2 = np.array([[0.0, 0.5, 0.2], [0.5, 0.1, 0.5]])
+    assert policy.choose(s2, np.random.default_rng(0)) == (0, 1)
+
+
+def test_first_ties_click_the_top_left_cell_where_nothing_is_allowed() -> None:
+    policy = MixturePolicy([FALSE], np.array([1.0]), ties="first")
+    assert policy.choose(policy.scores(masks()), np.random.default_rng(5)) == (0, 0)
+
+
+@pytest.mark.parametrize("ties", ["random", "first"])
+def test_each_choice_draws_once_from_the_generator_in_either_tie_mode(ties: str) -> None:
+    policy = MixturePolicy([A, B], np.array([3.0, 1.0]), ties=ties)
+    for s in (policy.scores(masks()), np.array([[0.0, 0.9], [0.1, 0.2]])):
+        rng, twin = np.random.default_rng(7), np.random.default_rng(7)
+        policy.choose(s, rng)
+        twin.integers(int((s == s.max()).sum()))
+        assert rng.integers(1 << 30) == twin.integers(1 << 30)
+
+
+def test_an_unknown_tie_mode_is_refused_with_the_typed_error() -> None:
+    from twolip.errors import InvalidSettingsError
+
+    with pytest.raises(InvalidSettingsError, match="ties must be one of random, first"):
+        MixturePolicy([A], np.ones(1), ties="last")
+
+
 def test_explain_exact_text() -> None:
     policy = MixturePolicy([B, A], np.array([1.0, 3.0]))
     assert policy.explain(NAMES) == (

@@ -79,6 +79,27 @@ def _twolip(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     )
 
 
+def _lpp(unit: Unit, demo_ids: list[int]) -> MethodOutput:
+    """LPP's own learning and acting choices on the oracle DSL (:mod:`twolip.baselines.lpp`);
+    ``lpp:N`` sets the program budget (default: the LPP anchor's for the task)."""
+    from twolip.baselines.lpp import lpp_programs
+    from twolip.pipeline import learn_policy, lpp_settings
+
+    budget = unit.method.partition(":")[2]
+    programs = int(budget) if budget else lpp_programs(unit.task)
+    result = learn_policy(unit.task, demo_ids, lpp_settings(unit.seed, programs, workers=1))
+    policy = result.policy
+    return MethodOutput(
+        act=policy.act,
+        abstains=policy.abstains,
+        features=len(policy.library),
+        learn_seconds=result.seconds,
+        extra={"rule": str(policy), "programs": programs},
+        close=policy.close,
+        failures=policy.feature_failures,
+    )
+
+
 def _llm_client(unit: Unit) -> Any:
     """The unit's LLM client: model, endpoint and cache come from the unit's options, the key
     from the environment (never stored in a record)."""
@@ -224,6 +245,7 @@ METHODS: dict[str, Method] = {
     for m in (
         Method("twolip-guided", _twolip),
         Method("oracle-dsl", _twolip),
+        Method("lpp", _lpp),
         Method("fcn", _fcn),
         Method("twolip-transfer", _transfer),
         Method("twolip-llm", _twolip_llm, needs_llm=True),
@@ -231,7 +253,8 @@ METHODS: dict[str, Method] = {
         Method("vlm", _vlm, needs_llm=True),
     )
 }
-"""Every method a unit may name; ``oracle-dsl:N`` selects a program budget (default 2000)."""
+"""Every method a unit may name; ``oracle-dsl:N`` selects a program budget (default 2000), and
+``lpp:N`` too (default: the LPP anchor's budget for the task)."""
 LLM_METHODS = tuple(name for name, m in METHODS.items() if m.needs_llm)
 
 

@@ -270,8 +270,13 @@ def _pool(jobs: int) -> ProcessPoolExecutor:
     return ProcessPoolExecutor(max_workers=jobs, initializer=_init_worker)
 
 
+BUDGETED = ("oracle-dsl", "lpp")
+"""Methods that take a program budget as ``NAME:N``."""
+
+
 def check_methods(methods: Iterable[str]) -> list[str]:
-    """The method names, refused up front when one is unknown (``oracle-dsl:N``: N >= 1). A
+    """The method names, refused up front when one is unknown (``oracle-dsl:N``, ``lpp:N``:
+    N >= 1). A
     plug-in method (entry point group ``twolip.methods``) is known: it is loaded here, so one
     that cannot be imported is refused too."""
     names = list(methods)
@@ -282,9 +287,10 @@ def check_methods(methods: Iterable[str]) -> list[str]:
         if base not in METHODS and _plugin(base) is None:
             known = ", ".join(sorted({*METHODS, *plugin_names()}))
             raise SweepError(f"unknown method {name!r}; expected one of {known}")
-        if colon and (base != "oracle-dsl" or not budget.isdigit() or int(budget) < 1):
+        if colon and (base not in BUDGETED or not budget.isdigit() or int(budget) < 1):
             raise SweepError(
-                f"bad method {name!r}: only oracle-dsl takes a budget, as oracle-dsl:N with N >= 1"
+                f"bad method {name!r}: only {' and '.join(BUDGETED)} take a budget, as "
+                f"{base if base in BUDGETED else 'oracle-dsl'}:N with N >= 1"
             )
     if len(set(names)) != len(names):
         raise SweepError(f"a method is listed twice in {names}")

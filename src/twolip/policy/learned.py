@@ -60,6 +60,7 @@ class LearnedPolicy:
                 self.weights,
                 use_map=self.use_map,
                 act=str(self.settings.get("act", "admissibility")),
+                ties=str(self.settings.get("ties", "random")),
             )
         return self._engine, self._mixture
 

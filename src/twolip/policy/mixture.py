@@ -14,6 +14,10 @@ FloatArray = npt.NDArray[np.float64]
 
 
 ACT_MODES = ("admissibility", "normalized")
+TIE_MODES = ("random", "first")
+"""How :meth:`MixturePolicy.choose` breaks exact ties: uniformly at random, or the first cell in
+row-major order (the reference LPP code's ``np.argmax``, which also clicks (0, 0) where no
+particle allows anything)."""
 
 
 class MixturePolicy:
@@ -33,10 +37,14 @@ class MixturePolicy:
         *,
         use_map: bool = False,
         act: str = "admissibility",
+        ties: str = "random",
     ) -> None:
         if act not in ACT_MODES:
             raise InvalidSettingsError(f"act must be one of {', '.join(ACT_MODES)}, got {act!r}")
+        if ties not in TIE_MODES:
+            raise InvalidSettingsError(f"ties must be one of {', '.join(TIE_MODES)}, got {ties!r}")
         self.act_mode = act
+        self.ties = ties
         w = np.asarray(weights, dtype=np.float64)
         if len(particles) == 0:
             raise ValueError("a mixture policy needs at least one particle")
@@ -89,11 +97,13 @@ class MixturePolicy:
         return out.reshape(F.shape[1:])
 
     def choose(self, scores: np.ndarray, rng: np.random.Generator) -> tuple[int, int]:
-        """A cell of maximum score, uniformly at random among exact ties.
+        """A cell of maximum score, uniformly at random among exact ties (with ``ties="first"``:
+        the first of them in row-major order).
 
-        Exactly one ``rng.integers`` draw is made per call, with or without a tie, so the same
-        generator state always gives the same choice. When every score is 0 (no particle allows
-        anything) every cell ties and the choice is uniform over the grid.
+        Exactly one ``rng.integers`` draw is made per call, with or without a tie and in either
+        tie mode, so the generator advances the same way whatever the choice. When every score
+        is 0 (no particle allows anything) every cell ties: the choice is uniform over the grid,
+        or cell (0, 0) with ``ties="first"``.
         """
         s = np.asarray(scores, dtype=np.float64)
         if s.ndim != 2 or s.size == 0:
@@ -101,7 +111,8 @@ class MixturePolicy:
         if not np.all(np.isfinite(s)):
             raise ValueError("scores must be finite")
         best = np.flatnonzero(s == s.max())
-        flat = int(best[int(rng.integers(len(best)))])
+        drawn = int(rng.integers(len(best)))
+        flat = int(best[0 if self.ties == "first" else drawn])
         r, c = divmod(flat, s.shape[1])
         return r, c
 

@@ -13,7 +13,7 @@ from typing import Any
 from twolip import safe_io
 from twolip.errors import ModelFileError, TwolipError
 from twolip.games import TASKS, get_game
-from twolip.policy.mixture import ACT_MODES
+from twolip.policy.mixture import ACT_MODES, TIE_MODES
 
 FORMAT = "twolip-policy"
 FORMAT_VERSION = 1
@@ -76,6 +76,9 @@ def check_model(data: Any, where: str) -> None:
     act = data.get("settings", {}).get("act", ACT_MODES[0])
     if act not in ACT_MODES:
         raise bad("settings.act", f"one of {', '.join(ACT_MODES)}", act)
+    ties = data.get("settings", {}).get("ties", TIE_MODES[0])
+    if ties not in TIE_MODES:
+        raise bad("settings.ties", f"one of {', '.join(TIE_MODES)}", ties)
 
 
 def _check_features(features: list[Any], task: str, bad: Any, where: str) -> None:

@@ -1,0 +1,59 @@
+"""LPP (Silver et al. 2020) as a baseline: its learning and acting choices on the oracle DSL.
+
+``oracle-dsl`` runs twolip's own learner on the LPP grammar's programs; this runs the same
+programs through the choices of the original LPP code instead, so that the LPP anchor
+(``../shared/anchors/lpp_fewshot.md``) can be checked seed by seed and LPP's algorithm measured
+on boards whose figures were never published (``scripts/study_larger_boards.py --methods
+lpp``). What each setting stands for:
+
+- every non-expert cell of a state is a negative, clicks equivalent to the expert's included
+  (``DatasetSettings(equivalent="negative")``);
+- trees on plain weights fit on every 10th prefix of the programs in prior order, five tree
+  seeds, whole trees only, no clause re-induction, no per-token rule, no backup posterior;
+- a rule's log likelihood is, per state, ``-log`` of the number of cells it allows when it
+  allows the expert's click, and practically ``-inf`` otherwise (``eps`` 1e-300: LPP discards
+  inconsistent rules);
+- its prior is the sum of its literals' grammar log-probabilities, with no structural term;
+- the 25 best rules act by summed weight over the cells each allows, and the first best cell
+  in row-major order is clicked (``np.argmax``): cell (0, 0) where no rule allows anything.
+
+Not reproduced: when no candidate is consistent with every demonstration LPP has no policy,
+where this one keeps the least inconsistent rules. :func:`twolip.pipeline.lpp_settings` puts
+these together for :func:`~twolip.pipeline.learn_policy`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+LPP_LEARNER: dict[str, Any] = {
+    "num_particles": 25,
+    "likelihood": "state",
+    "eps_fn": 1e-300,
+    "beta": 1.0,
+    "alpha": 0.0,
+    "feature_prior_weight": 1.0,
+    "act": "admissibility",
+    "ties": "first",
+    "tree_seeds": (0, 1, 2, 3, 4),
+    "prefix_step": 10,
+    "cut_depth": 0,
+    "balance": "plain",
+    "compress": 0,
+    "token_trees": False,
+    "backoff": 0.0,
+}
+""":class:`~twolip.learner.PolicyLearner` fields for the LPP baseline (see the module)."""
+
+LPP_PROGRAMS: dict[str, int] = {"TwoPileNim": 31, "Chase": 1000}
+"""The LPP anchor's program budgets where they are not 2000."""
+
+
+def lpp_programs(task: str) -> int:
+    """The number of grammar programs the LPP anchor used for ``task``."""
+    return LPP_PROGRAMS.get(task, 2000)
+
+
+LPP_DATASET: dict[str, Any] = {"negatives": "all", "equivalent": "negative"}
+""":class:`~twolip.data.DatasetSettings` fields: every non-expert cell a negative, clicks
+equivalent to the expert's included."""

@@ -1,0 +1,104 @@
+"""The LPP baseline: its settings reach the learner at every number of demonstrations, its
+rules are consistent with the demonstrations, and it acts by the first best cell."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from twolip.baselines.lpp import LPP_LEARNER, lpp_programs
+from twolip.errors import InvalidSettingsError, ModelFileError
+from twolip.games import get_game
+from twolip.learner import PolicyLearner
+from twolip.pipeline import learn_policy, lpp_settings
+from twolip.policy.learned import LearnedPolicy
+
+
+@pytest.fixture(scope="module")
+def nim_lpp() -> LearnedPolicy:
+    return learn_policy("TwoPileNim", [0, 1], lpp_settings(0, 31, workers=1)).policy
+
+
+def test_the_anchor_budgets() -> None:
+    assert (lpp_programs("TwoPileNim"), lpp_programs("Chase")) == (31, 1000)
+    assert lpp_programs("CheckmateTactic") == lpp_programs("StopTheFall") == 2000
+
+
+def test_its_learner_fields_are_used_even_with_few_demonstrations(nim_lpp: LearnedPolicy) -> None:
+    """Two demonstrations are few-shot for the library's defaults; the baseline keeps its own."""
+    got = nim_lpp.settings
+    for name, value in LPP_LEARNER.items():
+        want = list(value) if isinstance(value, tuple) else value
+        assert got[name] == want, name
+    assert got["dataset"]["equivalent"] == "negative"
+    assert got["learning"]["proposer"] == "dsl" and got["learning"]["programs"] == 31
+
+
+def test_its_rules_allow_every_expert_click_of_the_demonstrations(nim_lpp: LearnedPolicy) -> None:
+    """LPP keeps only rules consistent with every demonstration (its likelihood is -inf
+    otherwise: here practically, with weight 0); TwoPileNim's 31 programs hold such rules, so
+    every particle with weight allows the expert's click in every demonstrated state."""
+    game = get_game("TwoPileNim")
+    singles = [
+        LearnedPolicy(
+            task="TwoPileNim",
+            library=nim_lpp.library,
+            particles=[p],
+            weights=np.ones(1),
+            demonstrations=[],
+            seed=0,
+        )
+        for p, w in zip(nim_lpp.particles, nim_lpp.weights, strict=True)
+        if w > 0
+    ]
+    assert singles
+    for i in (0, 1):
+        codes = game.canonical_codes()[i]
+        done = False
+        steps = 0
+        while not done and steps < 50:
+            r, c = game.expert_codes(codes)
+            for k, single in enumerate(singles):
+                assert single.scores(codes)[r, c] == 1.0, (i, steps, k)
+            codes, _, done = game.step_codes(codes, (r, c))
+            steps += 1
+
+
+def test_it_clicks_the_first_best_cell_and_top_left_where_nothing_is_allowed(
+    nim_lpp: LearnedPolicy,
+) -> None:
+    game = get_game("TwoPileNim")
+    rng = np.random.default_rng(0)
+    for codes in game.canonical_codes()[10:15]:
+        s = nim_lpp.scores(codes)
+        first = divmod(int(np.argmax(s)), s.shape[1])
+        assert nim_lpp.act(codes, rng) == first
+    empty = np.zeros_like(nim_lpp.scores(game.canonical_codes()[12]))
+    assert nim_lpp._ready()[1].choose(empty, rng) == (0, 0)
+
+
+def test_the_tie_mode_survives_saving_and_loading(nim_lpp: LearnedPolicy, tmp_path: Path) -> None:
+    path = tmp_path / "lpp.json"
+    nim_lpp.save(path)
+    back = LearnedPolicy.load(path)
+    assert back.settings["ties"] == "first"
+    game = get_game("TwoPileNim")
+    for codes in game.canonical_codes()[10:20]:
+        assert back.act(codes, np.random.default_rng(3)) == nim_lpp.act(
+            codes, np.random.default_rng(4)
+        )
+    back.close()
+    text = path.read_text().replace('"ties": "first"', '"ties": "sideways"')
+    path.write_text(text)
+    with pytest.raises(ModelFileError, match=r"settings\.ties"):
+        LearnedPolicy.load(path)
+
+
+def test_random_ties_are_left_out_of_the_settings_and_unknown_ones_refused() -> None:
+    assert "ties" not in PolicyLearner().settings()
+    assert PolicyLearner(ties="first").settings()["ties"] == "first"
+    X = np.array([[1, 0], [0, 1]], dtype=bool)
+    with pytest.raises(InvalidSettingsError, match="ties must be one of random, first"):
+        PolicyLearner(ties="last").infer(X, np.array([True, False]), np.ones(2), np.zeros(2))
