@@ -12,6 +12,7 @@
    (``drawn``) the generator sometimes pre-places (no canonical layout starts with one).
 
 Run:  nice -n 10 python scripts/diagnose_chase_larger.py [--generated 30] [--gen-seed 2026]
+      [--method lpp]   (the LPP baseline, twolip.baselines.lpp, instead of oracle-dsl)
 """
 
 from __future__ import annotations
@@ -27,7 +28,7 @@ from twolip.features.dsl.syntax import clicked_cell_test
 from twolip.features.engine import FeatureEngine
 from twolip.games import CodeGrid, Game, get_game
 from twolip.learner import PolicyLearner
-from twolip.pipeline import LearnSettings, learn_policy
+from twolip.pipeline import LearnSettings, learn_policy, lpp_settings
 from twolip.policy.learned import LearnedPolicy
 
 ARROWS = ("up_arrow", "down_arrow", "left_arrow", "right_arrow")
@@ -160,13 +161,17 @@ def main() -> None:
     ap.add_argument("--generated", type=int, default=30)
     ap.add_argument("--gen-seed", type=int, default=2026)
     ap.add_argument("--programs", type=int, default=1000)
+    ap.add_argument("--method", choices=["oracle-dsl", "lpp"], default="oracle-dsl")
     args = ap.parse_args()
     game = get_game("Chase")
-    settings = LearnSettings(
-        proposer="dsl", programs=args.programs, workers=1, learner=PolicyLearner(seed=0)
-    )
+    if args.method == "lpp":
+        settings = lpp_settings(0, args.programs, workers=1)
+    else:
+        settings = LearnSettings(
+            proposer="dsl", programs=args.programs, workers=1, learner=PolicyLearner(seed=0)
+        )
     policy = learn_policy("Chase", list(range(10)), settings).policy
-    print(f"oracle-dsl, Chase demonstrations 0-9, {args.programs} programs, learner seed 0")
+    print(f"{args.method}, Chase demonstrations 0-9, {args.programs} programs, learner seed 0")
     print_rule(policy)
     particles_naming(policy)
     n = args.generated
@@ -191,6 +196,21 @@ def main() -> None:
         print(
             f"  {label:<12} as generated {counts[0]}/{n}; arrows in a bottom-row run ^v<> "
             f"{counts[1]}/{n}; and no pre-placed blocks {counts[2]}/{n}"
+        )
+    blocked = [i for i, c in enumerate(larger) if (c == game.code["drawn"]).any()]
+    if blocked:
+        cleared_only = [larger[i].copy() for i in blocked]
+        for c in cleared_only:
+            c[c == game.code["drawn"]] = game.code["empty"]
+        solvable = [i for i, c in zip(blocked, cleared_only, strict=True) if game.solves_codes(c)]
+        kept = [c for i, c in zip(blocked, cleared_only, strict=True) if i in solvable]
+        before = evaluate(game, policy.act, [larger[i] for i in solvable], solvable, split="x")
+        after = evaluate(game, policy.act, kept, solvable, split="x")
+        print(
+            f"  larger boards with pre-placed blocks: {len(blocked)}/{n}; of the "
+            f"{len(solvable)} the expert still solves once they are cleared, the posterior "
+            f"wins {before.success} as generated and {after.success} cleared (arrows left as "
+            f"they are)"
         )
     policy.close()
 

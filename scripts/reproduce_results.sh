@@ -7,8 +7,10 @@ TWOLIP=${TWOLIP:-.venv/bin/twolip}
 TASKS="TwoPileNim CheckmateTactic StopTheFall ReachForTheStar Chase"
 
 # Figure 3 / A.2 and the main table: the offline methods, 1-10 demonstrations, 10 seeds.
-time $TWOLIP curves --tasks $TASKS --methods twolip-guided oracle-dsl fcn \
+time $TWOLIP curves --tasks $TASKS --methods twolip-guided oracle-dsl lpp fcn \
   --demos 1,2,3,4,5,10 --seeds 10 --generated 10 --jobs 2 --out results/offline --quiet
+# The LPP baseline against the LPP anchor, seed by seed (README, "Against the LPP anchor").
+.venv/bin/python scripts/compare_lpp_anchor.py now=results/offline/results.sqlite
 
 # The oracle DSL and the guided proposer with 10 demonstrations on 100 generated instances.
 time $TWOLIP curves --tasks $TASKS --methods oracle-dsl twolip-guided \
@@ -47,6 +49,17 @@ done
 for s in 2027 2028 2029 2030; do
   .venv/bin/python scripts/diagnose_chase_larger.py --gen-seed $s; echo
 done > results/larger/chase_diagnosis_seeds.txt
+# The LPP baseline beside the oracle on the five board sets (results/larger/README.md, "Session 12").
+for s in 2026 2027 2028 2029 2030; do
+  .venv/bin/python scripts/study_larger_boards.py --methods oracle-dsl lpp --cases issue \
+    --gen-seed $s --arm-name seed$s --out /tmp/lpp_boards_$s.csv
+done
+{ head -1 /tmp/lpp_boards_2026.csv
+  for s in 2026 2027 2028 2029 2030; do tail -n +2 /tmp/lpp_boards_$s.csv; done
+} > results/larger/lpp_boards.csv
+for s in 2026 2027 2028 2029 2030; do
+  .venv/bin/python scripts/diagnose_chase_larger.py --method lpp --gen-seed $s; echo
+done > results/larger/chase_diagnosis_lpp.txt
 # The oracle's Chase with the demonstrations' mirror images (not adopted: 20 vs 22 of 30).
 time .venv/bin/python scripts/study_larger_boards.py --tasks Chase --methods oracle-dsl --cases ten \
   --jobs 1 --arm '{"dataset": {"mirror": true}}' --arm-name oracle-mirror \
