@@ -234,3 +234,32 @@ def test_learn_mirror_says_whether_the_mirror_images_are_learned_from(
     assert model["settings"].get("mirror", False) is mirrored
     steps = sum(len(d.actions) for d in collect_demonstrations(get_game("TwoPileNim"), [0, 1]))
     assert model["stats"]["states"] == (2 if mirrored else 1) * steps
+
+
+def test_learn_the_lpp_baseline(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "lpp.json"
+    argv = ["learn", "TwoPileNim", "--demos", "0,1", "--proposer", "lpp", "--out", str(out), "-q"]
+    assert main(argv) == 0
+    assert "proposer: lpp (the LPP baseline: oracle grammar, first 31 programs" in (
+        capsys.readouterr().out
+    )
+    model = json.loads(out.read_text())
+    assert model["settings"]["ties"] == "first"
+    assert model["settings"]["learning"]["programs"] == 31
+    assert model["settings"]["dataset"]["equivalent"] == "negative"
+
+
+@pytest.mark.parametrize(
+    ("extra", "expected"),
+    [
+        (["--negatives", "sampled"], "--negatives cannot change them"),
+        (["--strategies", "split"], "--strategies cannot change them"),
+        (["--mirror", "always"], "drop --mirror always"),
+        (["--features", "x.json"], "--proposer lpp enumerates the grammar"),
+    ],
+)
+def test_lpp_refuses_options_that_would_change_its_choices(
+    extra: list[str], expected: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    assert main(["learn", "TwoPileNim", "--demos", "0,1", "--proposer", "lpp", *extra]) == 2
+    assert expected in capsys.readouterr().err

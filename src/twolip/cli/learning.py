@@ -7,7 +7,7 @@ import hashlib
 import json
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
 from twolip import safe_io
 from twolip.cli.common import (
@@ -45,9 +45,11 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--proposer",
-        choices=["guided", "llm", "dsl"],
+        choices=["guided", "llm", "dsl", "lpp"],
         help="who writes the features: guided (offline grammar search, the default when no LLM "
-        "is configured), llm, or dsl (the oracle grammar's first --programs programs)",
+        "is configured), llm, dsl (the oracle grammar's first --programs programs), or lpp (the "
+        "LPP baseline: those programs, by default the LPP anchor's budget, through the original "
+        "LPP code's learning and acting choices)",
     )
     src = p.add_mutually_exclusive_group()
     src.add_argument("--features", type=Path, help="start from a feature library JSON file")
@@ -87,22 +89,46 @@ class ProposerChoice:
     """Who writes the features, and whether a given library is repaired (``--features`` alone
     reuses it as it is)."""
 
-    name: ProposerName
+    name: ProposerName | Literal["lpp"]
     repair: bool = True
 
 
 def _resolve_proposer(args: argparse.Namespace) -> ProposerChoice:
     if args.proposer is not None:
-        if args.proposer == "dsl" and args.features is not None:
+        if args.proposer in ("dsl", "lpp") and args.features is not None:
             raise UsageError(
-                "--proposer dsl enumerates the grammar; it cannot start from --features"
+                f"--proposer {args.proposer} enumerates the grammar; it cannot start from --features"
             )
+        if args.proposer == "lpp":
+            _check_lpp_options(args)
         return ProposerChoice(args.proposer)
     if args.programs is not None:
         return ProposerChoice("dsl")
     if args.features is not None:
         return ProposerChoice("guided", repair=False)
     return ProposerChoice("llm" if llm_configured(args) else "guided")
+
+
+LPP_FIXED = {
+    "--negatives": ("negatives", "all"),
+    "--weights": ("weights", "uniform"),
+    "--strategies": ("strategies", None),
+}
+"""Options the LPP baseline fixes (its own choices), with the value that leaves them alone."""
+
+
+def _check_lpp_options(args: argparse.Namespace) -> None:
+    """``--proposer lpp`` runs LPP's own choices: refuse an option that would change them."""
+    for flag, (name, default) in LPP_FIXED.items():
+        if getattr(args, name) != default:
+            raise UsageError(
+                f"--proposer lpp uses the LPP code's own choices; {flag} cannot change them "
+                f"(drop {flag}, or use --proposer dsl for twolip's learner on the same programs)"
+            )
+    if args.mirror == "always":
+        raise UsageError(
+            "--proposer lpp learns from the demonstrations alone, as LPP did; drop --mirror always"
+        )
 
 
 def _demo_ids(args: argparse.Namespace, default_count: int) -> list[int]:
@@ -150,6 +176,24 @@ def _setup_learning(
         weights=args.weights,
         mirror=args.mirror == "always",
     )
+    if choice.name == "lpp":
+        from dataclasses import replace
+
+        from twolip.baselines.lpp import lpp_programs
+        from twolip.pipeline import lpp_settings
+
+        base = lpp_settings(
+            args.seed, args.programs or lpp_programs(args.task), workers=args.workers
+        )
+        base = replace(base, learner=replace(base.learner, num_particles=args.particles))
+        return LearningSetup(
+            base,
+            None,
+            None,
+            None,
+            f"lpp (the LPP baseline: oracle grammar, first {base.programs} programs, "
+            "LPP's learning and acting)",
+        )
     settings = LearnSettings(
         proposer=choice.name,
         programs=args.programs or DEFAULT_PROGRAMS,
