@@ -13,30 +13,26 @@ draw by draw). Run:
 from __future__ import annotations
 
 import json
-import re
 import sqlite3
 import sys
 from collections import defaultdict
 from pathlib import Path
 
+from twolip.baselines.lpp import read_anchor
+from twolip.errors import TwolipError
+
 ANCHOR = Path(__file__).resolve().parents[1].parent / "shared" / "anchors" / "lpp_fewshot.md"
-ROW = re.compile(r"^\| (\w+) \| (\d+) \| (\d+) \| \[[\d, ]+\] \| \d+ \| (\d+) \| \d+ \|$")
-
-
 ORDER = ("oracle-dsl", "twolip-guided", "lpp")
 """Columns in this order; any other method in the records after them."""
 
 
 def anchor() -> dict[tuple[str, int, int], int]:
     """(task, demonstrations, seed) -> LPP's held-out successes of 10."""
-    out = {}
-    for line in ANCHOR.read_text().splitlines():
-        m = ROW.match(line.strip())
-        if m:
-            out[(m[1], int(m[2]), int(m[3]))] = int(m[4])
-    if not out:
-        raise SystemExit(f"no anchor rows found in {ANCHOR}")
-    return out
+    try:
+        draws = read_anchor(ANCHOR)
+    except TwolipError as exc:
+        raise SystemExit(str(exc)) from exc
+    return {(d.task, d.num_demos, d.seed): d.successes for d in draws}
 
 
 def records(path: str) -> dict[tuple[str, str, int, int], int]:

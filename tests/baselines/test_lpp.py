@@ -102,3 +102,41 @@ def test_random_ties_are_left_out_of_the_settings_and_unknown_ones_refused() -> 
     X = np.array([[1, 0], [0, 1]], dtype=bool)
     with pytest.raises(InvalidSettingsError, match="ties must be one of random, first"):
         PolicyLearner(ties="last").infer(X, np.array([True, False]), np.ones(2), np.zeros(2))
+
+
+ANCHOR = Path(__file__).resolve().parents[3] / "shared" / "anchors" / "lpp_fewshot.md"
+
+
+@pytest.mark.skipif(
+    not ANCHOR.exists(), reason="the LPP anchor (../shared/anchors) is not beside this checkout"
+)
+def test_the_anchor_file_is_read_whole_and_its_draws_are_the_protocols() -> None:
+    from twolip.baselines.lpp import read_anchor
+    from twolip.data import choose_demonstrations
+
+    draws = read_anchor(ANCHOR)
+    assert len(draws) == 60
+    assert {(d.task, d.num_demos) for d in draws} == {
+        (t, n) for t in ("TwoPileNim", "CheckmateTactic", "StopTheFall", "Chase") for n in (2, 3, 5)
+    }
+    for d in draws:
+        assert list(d.demonstrations) == choose_demonstrations(d.num_demos, d.seed)
+        assert d.programs == lpp_programs(d.task)
+        assert 0 <= d.successes <= 10 and d.learn_seconds >= 0
+
+
+@pytest.mark.parametrize(
+    ("text", "match"),
+    [(None, "cannot read the LPP anchor"), ("| a | b |\nno rows here\n", "found none")],
+)
+def test_a_missing_or_empty_anchor_file_is_a_clear_error(
+    tmp_path: Path, text: str | None, match: str
+) -> None:
+    from twolip.baselines.lpp import read_anchor
+    from twolip.errors import TwolipError
+
+    path = tmp_path / "anchor.md"
+    if text is not None:
+        path.write_text(text)
+    with pytest.raises(TwolipError, match=match):
+        read_anchor(path)

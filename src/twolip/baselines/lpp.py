@@ -24,7 +24,12 @@ these together for :func:`~twolip.pipeline.learn_policy`.
 
 from __future__ import annotations
 
+import re
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
+
+from twolip.errors import TwolipError
 
 LPP_LEARNER: dict[str, Any] = {
     "num_particles": 25,
@@ -57,3 +62,47 @@ def lpp_programs(task: str) -> int:
 LPP_DATASET: dict[str, Any] = {"negatives": "all", "equivalent": "negative"}
 """:class:`~twolip.data.DatasetSettings` fields: every non-expert cell a negative, clicks
 equivalent to the expert's included."""
+
+
+@dataclass(frozen=True)
+class AnchorDraw:
+    """One row of the LPP anchor: the original LPP code on one demonstration draw."""
+
+    task: str
+    num_demos: int
+    seed: int
+    demonstrations: tuple[int, ...]
+    programs: int
+    successes: int
+    """Held-out successes of 10 (canonical instances 10-19, horizon 200)."""
+    learn_seconds: float
+    """LPP's own learning time, as reported (noisy: other work ran alongside)."""
+
+
+_ROW = re.compile(
+    r"^\| (\w+) \| (\d+) \| (\d+) \| \[([\d, ]+)\] \| (\d+) \| (\d+) \| (\d+(?:\.\d+)?) \|$"
+)
+
+
+def read_anchor(path: Path) -> list[AnchorDraw]:
+    """The draws of an anchor table like ``../shared/anchors/lpp_fewshot.md`` (rows ``| task |
+    n | seed | [demos] | programs | successes | learn s |``); :class:`TwolipError` when the file
+    is missing or holds no such row."""
+    try:
+        text = Path(path).read_text()
+    except OSError as exc:
+        raise TwolipError(f"cannot read the LPP anchor {path}: {exc}") from exc
+    out = []
+    for line in text.splitlines():
+        m = _ROW.match(line.strip())
+        if m:
+            demos = tuple(int(x) for x in m[4].split(","))
+            out.append(
+                AnchorDraw(m[1], int(m[2]), int(m[3]), demos, int(m[5]), int(m[6]), float(m[7]))
+            )
+    if not out:
+        raise TwolipError(
+            f"{path}: expected rows '| task | n | seed | [demos] | programs | successes | "
+            "learn s |', found none"
+        )
+    return out
