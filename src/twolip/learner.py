@@ -23,7 +23,7 @@ from twolip.features.featurize import Featurized
 from twolip.features.library import Feature, click_token_columns
 from twolip.games import Game
 from twolip.policy.compress import compress
-from twolip.policy.dnf import DNF
+from twolip.policy.dnf import DNF, FALSE
 from twolip.policy.learned import LearnedPolicy
 from twolip.policy.mixture import TIE_MODES, with_backoff
 from twolip.policy.posterior import (
@@ -88,6 +88,18 @@ class _Candidates:
     posterior: Posterior
 
 
+def consistent_rules(
+    particles: list[DNF], weights: npt.NDArray[np.float64], positives: npt.NDArray[np.bool_]
+) -> tuple[list[DNF], npt.NDArray[np.float64]]:
+    """The particles that allow every row of ``positives`` (the expert's clicks), their weights
+    renormalized; the rule that allows nothing when none does."""
+    keep = [k for k, p in enumerate(particles) if bool(p.evaluate(positives).all())]
+    if not keep or not weights[keep].sum() > 0:
+        return [FALSE], np.ones(1)
+    w = weights[keep]
+    return [particles[k] for k in keep], w / w.sum()
+
+
 @dataclass
 class PolicyLearner:
     """Bayesian inference over DNF policies of a feature library (paper Section 3.3, App. A)."""
@@ -106,6 +118,10 @@ class PolicyLearner:
     act: str = "admissibility"
     """How the posterior acts: ``"admissibility"`` (A.5) or ``"normalized"`` (each particle's
     weight spread over the cells it allows); see :class:`twolip.policy.mixture.MixturePolicy`."""
+    require_consistent: bool = False
+    """Act only by rules that allow every expert click of the demonstrations, and by none
+    (the policy allows no cell) where no candidate does: the original LPP code's hard
+    likelihood, which finds no policy then. Recorded in a model's settings only when on."""
     ties: str = "random"
     """How acting breaks exact ties: ``"random"``, or ``"first"`` (the first cell in row-major
     order, and cell (0, 0) where no particle allows anything: the reference LPP code's argmax);
@@ -167,6 +183,7 @@ class PolicyLearner:
             "beta": self.beta,
             "act": self.act,
             **({} if self.ties == "random" else {"ties": self.ties}),
+            **({"require_consistent": True} if self.require_consistent else {}),
             "tree_seeds": list(self.tree_seeds),
             "prefix_sizes": None if self.prefix_sizes is None else list(self.prefix_sizes),
             "prefix_step": self.prefix_step,
@@ -368,6 +385,8 @@ class PolicyLearner:
         posterior, num_candidates = self._refine(base, partitions, say)
         particles = list(posterior.particles)
         weights = np.asarray(posterior.weights, dtype=np.float64)
+        if self.require_consistent:
+            particles, weights = consistent_rules(particles, weights, X[y])
         if self.backoff > 0:
             learner = replace(self, balance="balanced", cut_depth=8, backoff=0.0)
             if (learner.balance, learner.cut_depth) != (self.balance, self.cut_depth):

@@ -140,3 +140,34 @@ def test_a_missing_or_empty_anchor_file_is_a_clear_error(
         path.write_text(text)
     with pytest.raises(TwolipError, match=match):
         read_anchor(path)
+
+
+def test_consistent_rules_keep_exactly_the_rules_allowing_every_positive() -> None:
+    from twolip.learner import consistent_rules
+    from twolip.policy.dnf import DNF, FALSE
+
+    positives = np.array([[1, 0, 1], [1, 1, 0]], dtype=bool)
+    a = DNF((((0, True),),))  # allows both
+    b = DNF((((1, True),),))  # misses the first
+    c = DNF((((2, True),), ((1, True),)))  # allows both
+    rules, w = consistent_rules([a, b, c], np.array([0.5, 0.3, 0.2]), positives)
+    assert rules == [a, c]
+    np.testing.assert_allclose(w, [0.5 / 0.7, 0.2 / 0.7])
+    for rule in rules:  # brute force: every positive row allowed
+        assert all(rule.evaluate(positives[i : i + 1])[0] for i in range(len(positives)))
+    assert consistent_rules([b], np.ones(1), positives) == ([FALSE], np.ones(1))
+
+
+def test_with_no_consistent_rule_it_has_no_policy_as_lpp() -> None:
+    """ReachForTheStar from demonstrations 0-4: the LPP anchor's issue notes LPP finds no rule
+    consistent with every demonstration; the baseline then allows no cell anywhere."""
+    from twolip.policy.dnf import FALSE
+
+    policy = learn_policy(
+        "ReachForTheStar", [0, 1, 2, 3, 4], lpp_settings(0, 2000, workers=1)
+    ).policy
+    assert policy.particles == [FALSE]
+    codes = get_game("ReachForTheStar").canonical_codes()[12]
+    assert not policy.scores(codes).any()
+    assert policy.act(codes, np.random.default_rng(0)) == (0, 0)
+    policy.close()

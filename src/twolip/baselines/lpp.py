@@ -12,14 +12,14 @@ lpp``). What each setting stands for:
   seeds, whole trees only, no clause re-induction, no per-token rule, no backup posterior;
 - a rule's log likelihood is, per state, ``-log`` of the number of cells it allows when it
   allows the expert's click, and practically ``-inf`` otherwise (``eps`` 1e-300: LPP discards
-  inconsistent rules);
+  inconsistent rules; ``require_consistent`` keeps only the consistent ones to act);
 - its prior is the sum of its literals' grammar log-probabilities, with no structural term;
 - the 25 best rules act by summed weight over the cells each allows, and the first best cell
-  in row-major order is clicked (``np.argmax``): cell (0, 0) where no rule allows anything.
+  in row-major order is clicked (``np.argmax``): cell (0, 0) where no rule allows anything;
+- where no candidate allows every expert click LPP has no policy: this one then allows no cell
+  (``require_consistent``), and so clicks (0, 0) in every state.
 
-Not reproduced: when no candidate is consistent with every demonstration LPP has no policy,
-where this one keeps the least inconsistent rules. :func:`twolip.pipeline.lpp_settings` puts
-these together for :func:`~twolip.pipeline.learn_policy`.
+:func:`twolip.pipeline.lpp_settings` puts these together for :func:`~twolip.pipeline.learn_policy`.
 """
 
 from __future__ import annotations
@@ -40,6 +40,7 @@ LPP_LEARNER: dict[str, Any] = {
     "feature_prior_weight": 1.0,
     "act": "admissibility",
     "ties": "first",
+    "require_consistent": True,
     "tree_seeds": (0, 1, 2, 3, 4),
     "prefix_step": 10,
     "cut_depth": 0,
