@@ -113,6 +113,7 @@ def _plus_families(base: Strategy, families: tuple[str, ...], about: str) -> Str
 
 
 _CORNERS = "the corner family (a token on two adjacent sides of a cell)"
+_MIRRORS = "the mirror family (a pattern seen from left or right)"
 STRATEGIES.update(
     (s.name, s)
     for s in (
@@ -127,9 +128,14 @@ STRATEGIES.update(
             )
             for b in ("split", "screen-map", "screen-map-wide")
         ),
+        *(
+            _plus_families(STRATEGIES[b], ("mirrors",), _MIRRORS)
+            for b in ("split", "screen-map", "screen-map-wide")
+        ),
     )
 )
-"""Offered for study, not run by default (``results/study/README.md``, "Session 11")."""
+"""Offered for study, not run by default (``results/study/README.md``, "Session 11" and
+"Session 12")."""
 
 
 DEFAULT_STRATEGIES = ("split", "screen-map", "screen-map-wide")
