@@ -385,8 +385,6 @@ class PolicyLearner:
         posterior, num_candidates = self._refine(base, partitions, say)
         particles = list(posterior.particles)
         weights = np.asarray(posterior.weights, dtype=np.float64)
-        if self.require_consistent:
-            particles, weights = consistent_rules(particles, weights, X[y])
         if self.backoff > 0:
             learner = replace(self, balance="balanced", cut_depth=8, backoff=0.0)
             if (learner.balance, learner.cut_depth) != (self.balance, self.cut_depth):
@@ -397,6 +395,8 @@ class PolicyLearner:
             particles, weights = with_backoff(
                 particles, weights, backup.particles, backup.weights, self.backoff
             )
+        if self.require_consistent:
+            particles, weights = consistent_rules(particles, weights, X[y])
         return particles, weights, num_candidates
 
     def fit(
