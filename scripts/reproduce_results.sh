@@ -60,6 +60,13 @@ done
 for s in 2026 2027 2028 2029 2030; do
   .venv/bin/python scripts/diagnose_chase_larger.py --method lpp --gen-seed $s; echo
 done > results/larger/chase_diagnosis_lpp.txt
+for s in $(seq 2031 2040); do
+  .venv/bin/python scripts/study_larger_boards.py --tasks Chase --methods oracle-dsl lpp \
+    --cases issue --gen-seed $s --arm-name seed$s --out /tmp/lpp_chase_$s.csv
+done
+{ head -1 /tmp/lpp_chase_2031.csv
+  for s in $(seq 2031 2040); do tail -n +2 /tmp/lpp_chase_$s.csv; done
+} > results/larger/lpp_chase_more.csv
 # The oracle's Chase with the demonstrations' mirror images (not adopted: 20 vs 22 of 30).
 time .venv/bin/python scripts/study_larger_boards.py --tasks Chase --methods oracle-dsl --cases ten \
   --jobs 1 --arm '{"dataset": {"mirror": true}}' --arm-name oracle-mirror \
