@@ -19,7 +19,11 @@ lpp``). What each setting stands for:
 - where no candidate allows every expert click LPP has no policy: this one then allows no cell
   (``require_consistent``), and so clicks (0, 0) in every state.
 
-:func:`twolip.pipeline.lpp_settings` puts these together for :func:`~twolip.pipeline.learn_policy`.
+Known differences left: the every-10th prefixes run over the programs that survive filtering
+(constant and duplicate columns dropped) and also offer the whole library, where LPP never
+offers its last up to 9 programs; ties between equally good tree splits follow scikit-learn's
+seeds as in LPP, but on merged rows. :func:`twolip.pipeline.lpp_settings` puts these together
+for :func:`~twolip.pipeline.learn_policy`.
 """
 
 from __future__ import annotations
