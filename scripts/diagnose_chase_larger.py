@@ -189,10 +189,13 @@ def main() -> None:
         moved = [canonical_arrows(game, c, rng, clear=False) for c in boards]
         rng = np.random.default_rng(0)
         cleared = [canonical_arrows(game, c, rng, clear=True) for c in boards]
-        counts = []
+        reports = []
         for boards_ in (boards, moved, cleared):
             assert all(game.solves_codes(c) for c in boards_)
-            counts.append(evaluate(game, policy.act, boards_, list(range(n)), split="x").success)
+            reports.append(evaluate(game, policy.act, boards_, list(range(n)), split="x"))
+        if boards is larger:
+            as_generated = reports[0]
+        counts = [r.success for r in reports]
         print(
             f"  {label:<12} as generated {counts[0]}/{n}; arrows in a bottom-row run ^v<> "
             f"{counts[1]}/{n}; and no pre-placed blocks {counts[2]}/{n}"
@@ -202,14 +205,14 @@ def main() -> None:
         cleared_only = [larger[i].copy() for i in blocked]
         for c in cleared_only:
             c[c == game.code["drawn"]] = game.code["empty"]
-        solvable = [i for i, c in zip(blocked, cleared_only, strict=True) if game.solves_codes(c)]
-        kept = [c for i, c in zip(blocked, cleared_only, strict=True) if i in solvable]
-        before = evaluate(game, policy.act, [larger[i] for i in solvable], solvable, split="x")
-        after = evaluate(game, policy.act, kept, solvable, split="x")
+        pairs = [(i, c) for i, c in zip(blocked, cleared_only, strict=True) if game.solves_codes(c)]
+        solvable = [i for i, _ in pairs]
+        before = sum(as_generated.episodes[i].success for i in solvable)  # the same rollouts
+        after = evaluate(game, policy.act, [c for _, c in pairs], solvable, split="x")
         print(
             f"  larger boards with pre-placed blocks: {len(blocked)}/{n}; of the "
             f"{len(solvable)} the expert still solves once they are cleared, the posterior "
-            f"wins {before.success} as generated and {after.success} cleared (arrows left as "
+            f"wins {before} as generated and {after.success} cleared (arrows left as "
             f"they are)"
         )
     policy.close()
