@@ -23,13 +23,14 @@ from twolip.features.featurize import Featurized
 from twolip.features.library import Feature, click_token_columns
 from twolip.games import Game
 from twolip.policy.compress import compress
-from twolip.policy.dnf import DNF, FALSE
+from twolip.policy.dnf import DNF
 from twolip.policy.learned import LearnedPolicy
-from twolip.policy.mixture import TIE_MODES, with_backoff
+from twolip.policy.mixture import check_ties, with_backoff
 from twolip.policy.posterior import (
     LikelihoodName,
     Posterior,
     PosteriorSettings,
+    consistent_rules,
     infer_posterior,
     log_likelihood,
     log_prior,
@@ -86,18 +87,6 @@ class _Candidates:
     likelihood: Callable[[list[DNF]], npt.NDArray[np.float64]]
     candidates: list[DNF]
     posterior: Posterior
-
-
-def consistent_rules(
-    particles: list[DNF], weights: npt.NDArray[np.float64], positives: npt.NDArray[np.bool_]
-) -> tuple[list[DNF], npt.NDArray[np.float64]]:
-    """The particles that allow every row of ``positives`` (the expert's clicks), their weights
-    renormalized; the rule that allows nothing when none does."""
-    keep = [k for k, p in enumerate(particles) if bool(p.evaluate(positives).all())]
-    if not keep or not weights[keep].sum() > 0:
-        return [FALSE], np.ones(1)
-    w = weights[keep]
-    return [particles[k] for k in keep], w / w.sum()
 
 
 @dataclass
@@ -233,10 +222,7 @@ class PolicyLearner:
         groups: npt.NDArray[np.int64] | None,
     ) -> _Candidates:
         """The tree candidates and their posterior, before any rule is added to them."""
-        if self.ties not in TIE_MODES:
-            raise InvalidSettingsError(
-                f"ties must be one of {', '.join(TIE_MODES)}, got {self.ties!r}"
-            )
+        check_ties(self.ties)  # refused before learning, not when the policy first acts
         for name in ("compress", "simplify"):
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int) or value < 0:

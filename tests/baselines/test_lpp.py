@@ -143,8 +143,8 @@ def test_a_missing_or_empty_anchor_file_is_a_clear_error(
 
 
 def test_consistent_rules_keep_exactly_the_rules_allowing_every_positive() -> None:
-    from twolip.learner import consistent_rules
     from twolip.policy.dnf import DNF, FALSE
+    from twolip.policy.posterior import consistent_rules
 
     positives = np.array([[1, 0, 1], [1, 1, 0]], dtype=bool)
     a = DNF((((0, True),),))  # allows both

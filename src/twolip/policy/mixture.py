@@ -20,6 +20,13 @@ row-major order (the reference LPP code's ``np.argmax``, which also clicks (0, 0
 particle allows anything)."""
 
 
+def check_ties(ties: str) -> str:
+    """``ties`` if it is one of :data:`TIE_MODES`; else :class:`InvalidSettingsError`."""
+    if ties not in TIE_MODES:
+        raise InvalidSettingsError(f"ties must be one of {', '.join(TIE_MODES)}, got {ties!r}")
+    return ties
+
+
 class MixturePolicy:
     """``S_q(s, a) = sum_k w_k h_k(x(s, a))`` over every cell, then a random argmax.
 
@@ -41,10 +48,8 @@ class MixturePolicy:
     ) -> None:
         if act not in ACT_MODES:
             raise InvalidSettingsError(f"act must be one of {', '.join(ACT_MODES)}, got {act!r}")
-        if ties not in TIE_MODES:
-            raise InvalidSettingsError(f"ties must be one of {', '.join(TIE_MODES)}, got {ties!r}")
         self.act_mode = act
-        self.ties = ties
+        self.ties = check_ties(ties)
         w = np.asarray(weights, dtype=np.float64)
         if len(particles) == 0:
             raise ValueError("a mixture policy needs at least one particle")

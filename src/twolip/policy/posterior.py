@@ -32,7 +32,7 @@ from scipy import sparse
 
 from twolip.errors import InvalidSettingsError
 from twolip.features.collisions import bucket_ids
-from twolip.policy.dnf import DNF, RuleSet
+from twolip.policy.dnf import DNF, FALSE, RuleSet
 
 FloatArray = npt.NDArray[np.float64]
 LikelihoodName = Literal["example", "state"]
@@ -364,3 +364,15 @@ def infer_posterior(
         log_likelihoods=ll[rank],
         log_priors=lpr[rank],
     )
+
+
+def consistent_rules(
+    particles: list[DNF], weights: npt.NDArray[np.float64], positives: npt.NDArray[np.bool_]
+) -> tuple[list[DNF], npt.NDArray[np.float64]]:
+    """The particles that allow every row of ``positives`` (the expert's clicks), their weights
+    renormalized; the rule that allows nothing when none does."""
+    keep = [k for k, p in enumerate(particles) if bool(p.evaluate(positives).all())]
+    if not keep or not weights[keep].sum() > 0:
+        return [FALSE], np.ones(1)
+    w = weights[keep]
+    return [particles[k] for k in keep], w / w.sum()
