@@ -13,6 +13,7 @@ from twolip.data import (
     mirror_codes,
     mirrored_demonstration,
 )
+from twolip.errors import InvalidSettingsError
 from twolip.games import TASKS, get_game
 from twolip.splits import TRAIN_POOL
 
@@ -149,3 +150,26 @@ def test_a_mirrored_dataset_adds_each_demonstration_seen_in_a_mirror() -> None:
     )
     assert "mirror" not in DatasetSettings().to_json()
     assert DatasetSettings(mirror=True).to_json()["mirror"] is True
+
+
+@pytest.mark.parametrize(
+    ("settings", "match"),
+    [
+        ({"negatives": "All"}, "negatives must be one of all, sampled, got 'All'"),
+        ({"weights": "bogus"}, "weights must be one of uniform, state-balanced"),
+        ({"equivalent": "bogus"}, "equivalent must be one of drop, positive, negative"),
+        ({"negatives": "sampled", "num_negatives": -5}, "num_negatives must be an integer >= 1"),
+        ({"negatives": "sampled", "num_negatives": 2.5}, "num_negatives must be an integer >= 1"),
+    ],
+)
+def test_dataset_settings_outside_their_choices_are_refused(
+    settings: dict[str, object], match: str
+) -> None:
+    """A misspelt mode used to fall through to another one (``"All"`` sampled 40 negatives and
+    recorded ``"All"``); now it is refused by name."""
+    game = get_game("Chase")
+    demos = collect_demonstrations(game, [0])
+    with pytest.raises(InvalidSettingsError, match=match):
+        DatasetSettings(**settings).build(game, demos, seed=0)  # type: ignore[arg-type]
+    with pytest.raises(InvalidSettingsError, match=match):
+        build_dataset(game, demos, rng=np.random.default_rng(0), **settings)  # type: ignore[arg-type]

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
+from twolip.errors import InvalidSettingsError
 from twolip.evaluation import evaluate
 from twolip.games import get_game
 
@@ -37,3 +39,16 @@ def test_random_policy_is_reproducible_per_seed() -> None:
     a = evaluate(game, rand, codes, [0, 1, 2, 3], split="x", seed=5, horizon=30)
     b = evaluate(game, rand, codes, [0, 1, 2, 3], split="x", seed=5, horizon=30)
     assert a.to_json() == b.to_json()
+
+
+def test_ids_and_seeds_that_cannot_seed_an_episode_are_refused_by_name() -> None:
+    """Each episode's tie-breaking stream is seeded by (seed, id): numpy needs both >= 0."""
+    game = get_game("TwoPileNim")
+    codes = game.canonical_codes()[:1]
+    act = lambda c, rng: game.expert_codes(c)  # noqa: E731
+    with pytest.raises(InvalidSettingsError, match="instance id must be an integer >= 0, got -1"):
+        evaluate(game, act, codes, [-1], split="x")
+    with pytest.raises(InvalidSettingsError, match="seed must be an integer >= 0, got -2"):
+        evaluate(game, act, codes, [0], split="x", seed=-2)
+    with pytest.raises(InvalidSettingsError, match="1 instances but 2 ids"):
+        evaluate(game, act, codes, [0, 1], split="x")

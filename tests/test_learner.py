@@ -2,15 +2,18 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
 
 from tests.conftest import fit_library
-from twolip.data import collect_demonstrations
-from twolip.errors import ModelFileError
+from twolip.data import build_dataset, collect_demonstrations
+from twolip.errors import InvalidSettingsError, ModelFileError
 from twolip.evaluation import evaluate
+from twolip.features.featurize import featurize
 from twolip.games import get_game
 from twolip.induction.oracle import oracle_library
 from twolip.learner import PolicyLearner
@@ -103,3 +106,50 @@ def test_bad_model_files(tmp_path: Path, content: str, match: str) -> None:
     path.write_text(content)
     with pytest.raises(ModelFileError, match=match):
         LearnedPolicy.load(path)
+
+
+def test_a_policy_acting_by_its_map_loads_back_acting_by_its_map(
+    stf_policy: LearnedPolicy, tmp_path: Path
+) -> None:
+    path = tmp_path / "map.json"
+    stf_policy.with_map().save(path)
+    back = LearnedPolicy.load(path)
+    assert back.use_map
+    codes = get_game("StopTheFall").canonical_codes()[12]
+    assert np.array_equal(back.scores(codes), stf_policy.with_map().scores(codes))
+    stf_policy.save(path)  # the whole mixture: no use_map key, as in files made before it
+    assert '"use_map"' not in path.read_text() and not LearnedPolicy.load(path).use_map
+
+
+def test_explain_never_counts_particles_from_the_end(stf_policy: LearnedPolicy) -> None:
+    assert "top 0 of" in stf_policy.explain(top=-1)
+
+
+@pytest.fixture(scope="module")
+def nim_inputs() -> tuple[Any, ...]:
+    game = get_game("TwoPileNim")
+    demos = collect_demonstrations(game, [0, 1])
+    data = build_dataset(game, demos)
+    return game, demos, data, featurize(game, data, oracle_library(game, 100))
+
+
+def test_fit_refuses_a_dataset_and_featurization_that_do_not_belong_together(
+    nim_inputs: tuple[Any, ...],
+) -> None:
+    game, demos, data, featurized = nim_inputs
+    with pytest.raises(InvalidSettingsError, match=r"272 rows but the dataset has \(271,\) labels"):
+        PolicyLearner().fit(game, demos, replace(data, y=data.y[:-1]), featurized)
+    w = data.w.copy()
+    w[3] = np.nan
+    with pytest.raises(InvalidSettingsError, match="1 not finite and 0 negative of 272"):
+        PolicyLearner().fit(game, demos, replace(data, w=w), featurized)
+    with pytest.raises(InvalidSettingsError, match="not a ReachForTheStar state"):
+        PolicyLearner().fit(get_game("ReachForTheStar"), demos, data, featurized)
+
+
+def test_a_prefix_size_below_every_useful_column_still_learns(
+    nim_inputs: tuple[Any, ...],
+) -> None:
+    game, demos, data, featurized = nim_inputs
+    policy = PolicyLearner(prefix_sizes=(1,)).fit(game, demos, data, featurized).policy_
+    assert policy is not None and policy.particles

@@ -95,3 +95,27 @@ def test_unknown_names_are_typed_errors() -> None:
         LearnSettings(proposer="telepathy")  # type: ignore[arg-type]
     with pytest.raises(InvalidSettingsError, match="guided strategies"):
         LearnSettings(guided_strategies=("split", "bogus"))
+
+
+@pytest.mark.parametrize(
+    ("fields", "match"),
+    [
+        ({"rounds": -1}, "rounds must be an integer >= 0"),
+        ({"programs": 0}, "programs must be an integer >= 1"),
+        ({"queries": 2.5}, "queries must be None or an integer >= 0"),
+        ({"workers": 0}, "workers must be an integer in 1..64"),
+        ({"r_star_threshold": 2.0}, r"r_star_threshold must be a finite number in \[0, 1\]"),
+        ({"few_shot_max_demos": -1}, "few_shot_max_demos must be an integer >= 0"),
+        ({"cv_folds": 1}, "cv_folds must be an integer >= 2"),
+    ],
+)
+def test_learn_settings_are_checked_when_made(fields: dict[str, Any], match: str) -> None:
+    with pytest.raises(InvalidSettingsError, match=match):
+        LearnSettings(**fields)
+
+
+def test_learn_settings_check_their_learner_before_any_demonstration_is_collected() -> None:
+    from twolip.learner import PolicyLearner
+
+    with pytest.raises(InvalidSettingsError, match=r"backoff must be a finite number in \[0, 1\)"):
+        LearnSettings(learner=PolicyLearner(backoff=2.0))

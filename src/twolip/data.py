@@ -13,7 +13,7 @@ from __future__ import annotations
 import re
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, get_args
 
 import numpy as np
 import numpy.typing as npt
@@ -21,6 +21,7 @@ import numpy.typing as npt
 from twolip.errors import InvalidSettingsError
 from twolip.games import Action, CodeGrid, Game, rollout_codes
 from twolip.games.rollout import DEFAULT_HORIZON
+from twolip.settings_checks import check_choice, check_integer
 from twolip.splits import TRAIN_POOL
 
 NegativeMode = Literal["all", "sampled"]
@@ -205,8 +206,13 @@ def build_dataset(
     ``"negative"`` keeps it as a negative as a naive reading of the protocol would.
     ``rng`` is needed only for sampled negatives.
     """
-    if negatives == "sampled" and rng is None:
-        raise InvalidSettingsError("sampled negatives need a seeded numpy Generator (rng=...)")
+    check_choice("negatives", negatives, get_args(NegativeMode))
+    check_choice("weights", weights, get_args(WeightMode))
+    check_choice("equivalent", equivalent, get_args(EquivalentMode))
+    if negatives == "sampled":
+        check_integer("num_negatives", num_negatives, 1, meaning=" (negatives per state)")
+        if rng is None:
+            raise InvalidSettingsError("sampled negatives need a seeded numpy Generator (rng=...)")
     states: list[CodeGrid] = []
     state_demo: list[int] = []
     state_of: list[npt.NDArray[np.int64]] = []
@@ -221,7 +227,7 @@ def build_dataset(
             if negatives == "all":
                 cand = np.delete(np.arange(h * w), expert_flat)
             else:
-                assert rng is not None
+                assert rng is not None  # checked above, for the type checker
                 cand = _sample_negatives(codes, expert, num_negatives, rng)
             same = _same_outcome(game, codes, expert, cand) if equivalent != "negative" else None
             extra_pos = np.empty(0, dtype=np.int64)

@@ -46,6 +46,11 @@ class ExpertError(TwolipError, RuntimeError):
     """The task's expert cannot act in this state (the original would crash or misbehave)."""
 
 
+class GenerationError(TwolipError, RuntimeError):
+    """The generator found no layout the expert solves within its draws (a board size range
+    too small or too narrow for the task)."""
+
+
 class InstanceFileError(TwolipError, ValueError):
     """A broken instance file; the message names the file, the instance and the problem."""
 

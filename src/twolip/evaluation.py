@@ -9,10 +9,11 @@ from typing import Any
 
 import numpy as np
 
-from twolip.errors import TwolipError
+from twolip.errors import InvalidSettingsError, TwolipError
 from twolip.games import Action, CodeGrid, Game, Rollout
 from twolip.games.rollout import DEFAULT_HORIZON
 from twolip.safe_io import terminal_safe
+from twolip.settings_checks import check_integer
 
 ActFn = Callable[[CodeGrid, np.random.Generator], Action | None]
 """A policy: the click for a state, or None for a wasted step (a baseline whose code raised or
@@ -152,6 +153,11 @@ def evaluate(
     ``failures`` (e.g. :meth:`LearnedPolicy.feature_failures`) counts feature evaluations that
     failed; each episode records its share, and episodes with any are logged as a warning.
     """
+    check_integer("seed", seed, 0)
+    if len(ids) != len(instances):
+        raise InvalidSettingsError(f"got {len(instances)} instances but {len(ids)} ids")
+    for inst_id in ids:  # each episode's tie-breaking stream is seeded by (seed, id)
+        check_integer("instance id", inst_id, 0)
     report = EvaluationReport(task=game.name, split=split, episodes=[])
     for inst_id, codes in zip(ids, instances, strict=True):
         rng = np.random.default_rng([seed, inst_id])

@@ -18,14 +18,15 @@ import numpy as np
 import numpy.typing as npt
 
 from twolip.data import ContrastiveDataset, Demonstration
-from twolip.errors import InvalidSettingsError, NoFeaturesError
+from twolip.errors import NoFeaturesError
 from twolip.features.featurize import Featurized
 from twolip.features.library import Feature, click_token_columns
 from twolip.games import Game
 from twolip.policy.compress import compress
 from twolip.policy.dnf import DNF
 from twolip.policy.learned import LearnedPolicy
-from twolip.policy.mixture import check_ties, with_backoff
+from twolip.policy.learner_checks import check_fit_inputs, check_learner_settings
+from twolip.policy.mixture import with_backoff
 from twolip.policy.posterior import (
     LikelihoodName,
     Posterior,
@@ -188,6 +189,12 @@ class PolicyLearner:
             "seed": self.seed,
         }
 
+    def check_settings(self) -> PolicyLearner:
+        """This learner if every setting is one it accepts; else :class:`InvalidSettingsError`
+        naming the first bad one. ``fit`` and ``infer`` call it before any work."""
+        check_learner_settings(self)
+        return self
+
     def single_seed(self) -> PolicyLearner:
         """This learner with only its first tree seed, for the many quick posteriors of
         screening and validation: seeds only break ties between equally good splits."""
@@ -222,13 +229,7 @@ class PolicyLearner:
         groups: npt.NDArray[np.int64] | None,
     ) -> _Candidates:
         """The tree candidates and their posterior, before any rule is added to them."""
-        check_ties(self.ties)  # refused before learning, not when the policy first acts
-        for name in ("compress", "simplify"):
-            value = getattr(self, name)
-            if isinstance(value, bool) or not isinstance(value, int) or value < 0:
-                raise InvalidSettingsError(
-                    f"{name} must be an integer >= 0 (how many particles; 0: off), got {value!r}"
-                )
+        self.check_settings()  # refused before learning, not when the policy first acts
         order = np.argsort(-log_priors, kind="stable")
         Xa, ya, wa = aggregate_rows(X, y, w)
         say(f"rows: {len(y)} examples, {len(ya)} distinct (feature vector, label) rows")
@@ -397,6 +398,8 @@ class PolicyLearner:
     ) -> PolicyLearner:
         """Learn the posterior from ``featurized`` (computed on ``data``, the dataset of
         ``demos``); the result is in ``self.policy_``."""
+        self.check_settings()
+        check_fit_inputs(game, demos, data, featurized)
         say = progress or log.debug
         t0 = time.perf_counter()
         kept = featurized.library

@@ -26,6 +26,7 @@ from twolip.induction.strategies import (
 )
 from twolip.learner import FEW_SHOT, PolicyLearner
 from twolip.policy.learned import LearnedPolicy
+from twolip.settings_checks import check_integer, check_number, check_optional_integer
 
 log = logging.getLogger(__name__)
 
@@ -102,8 +103,17 @@ class LearnSettings:
             raise InvalidSettingsError(
                 f"unknown proposer {self.proposer!r}: expected one of {', '.join(PROPOSERS)}"
             )
-        if self.cv_folds < 2:
-            raise InvalidSettingsError(f"cv_folds must be >= 2, got {self.cv_folds}")
+        check_integer("cv_folds", self.cv_folds, 2)
+        check_integer("programs", self.programs, 1, meaning=" (the oracle DSL's budget)")
+        check_integer("rounds", self.rounds, 0, meaning=" (repair rounds; 0: none)")
+        check_optional_integer("queries", self.queries, 0)
+        check_optional_integer("guided_initial", self.guided_initial, 1)
+        check_integer("guided_pool", self.guided_pool, 1)
+        check_integer("top_buckets", self.top_buckets, 1)
+        check_number("r_star_threshold", self.r_star_threshold, 0.0, 1.0, high_open=False)
+        check_integer("workers", self.workers, 1, maximum=64)
+        check_integer("few_shot_max_demos", self.few_shot_max_demos, 0)
+        self.learner.check_settings()
         c = self.oracle_compress
         if c is not None and (isinstance(c, bool) or not isinstance(c, int) or c < 0):
             raise InvalidSettingsError(

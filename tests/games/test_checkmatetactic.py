@@ -297,6 +297,8 @@ def test_check_pieces_counts_plain_and_highlighted_forms_together() -> None:
     grid = GAME.decode(two_queens)
     with pytest.raises(InvalidGridError, match="white_queen"):
         GAME.validate(grid)
+    taken, _, _ = GAME.step_codes(board(6, 6, BK=(2, 2), WK=(5, 5), HWQ=(4, 1)), (1, 1))
+    assert where(taken, WQ) == [] and GAME.check_pieces(taken) == []
 
 
 # --------------------------------------------------------------------------- instances

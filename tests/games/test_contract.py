@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from twolip.errors import InvalidActionError, InvalidGridError, UnknownTaskError
+from twolip.errors import InvalidActionError, InvalidGridError, TwolipError, UnknownTaskError
 from twolip.games import MAX_SIDE, TASKS, get_game, rollout_codes
 from twolip.games.base import SYMBOLS
 
@@ -102,6 +102,9 @@ def test_bad_grids_and_actions_are_refused(task: str) -> None:
         game.step(grid, (-1, 0))
     with pytest.raises(InvalidActionError):
         game.step(grid, "a1")
+    for endless in ((float("inf"), 0), (0, float("-inf"))):
+        with pytest.raises(InvalidActionError, match="two integers"):
+            game.step(grid, endless)
     empty = np.full_like(grid, "empty")
     if game.required_pieces:
         with pytest.raises(InvalidGridError):
@@ -121,3 +124,24 @@ def test_text_and_render(task: str) -> None:
     assert img.dtype == np.uint8 and img.ndim == 3 and img.shape[2] == 3
     assert img.shape[0] % grid.shape[0] == 0 and img.shape[1] % grid.shape[1] == 0
     assert len(np.unique(img.reshape(-1, 3), axis=0)) > 2
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_every_state_random_clicks_reach_is_a_valid_grid_of_the_task(task: str) -> None:
+    """Every state the game's own moves lead to while play goes on, validate, instance files
+    and ``grid=`` accept (the black king can take the queen, so a CheckmateTactic state may
+    have none)."""
+    game = get_game(task)
+    rng = np.random.default_rng(7)
+    for codes in game.canonical_codes()[:5]:
+        for _ in range(40):
+            h, w = codes.shape
+            try:
+                codes, _, done = game.step_codes(
+                    codes, (int(rng.integers(h)), int(rng.integers(w)))
+                )
+            except TwolipError:  # a state the original refuses (its own typed error)
+                break
+            if done:  # a finished game may lack what play needs (Nim's last token taken)
+                break
+            assert game.check_pieces(codes) == [], game.to_text(game.decode(codes))

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from twolip.errors import InstanceFileError
+from twolip.errors import InstanceFileError, InvalidSettingsError
 from twolip.games import get_game, load_instances, save_instances
 
 
@@ -82,6 +82,10 @@ def _two_agents() -> list[list[str]]:
             {"task": "StopTheFall", "instances": [{"id": "a", "grid": STF}]},
             "'id' must be an integer",
         ),
+        (
+            {"task": "StopTheFall", "instances": [{"id": -1, "grid": STF}]},
+            "'id' must be an integer >= 0, got -1",
+        ),
     ],
 )
 def test_broken_files_are_named(tmp_path: Path, data: object, match: str) -> None:
@@ -94,3 +98,24 @@ def test_broken_files_are_named(tmp_path: Path, data: object, match: str) -> Non
 def test_missing_file() -> None:
     with pytest.raises(InstanceFileError, match="no such instance file"):
         load_instances("/nonexistent/instances.json")
+
+
+@pytest.mark.parametrize(
+    ("grids", "ids", "match"),
+    [
+        ([STF, STF], [3, 3], "unique, got 3 more than once"),
+        ([], None, "at least one grid"),
+        ([STF], ["a"], "integers >= 0, got 'a'"),
+        ([STF], [2.7], "integers >= 0, got 2.7"),
+        ([STF], [-1], "integers >= 0, got -1"),
+        ([STF], [0, 1], "1 grids but 2 ids"),
+    ],
+)
+def test_save_refuses_what_load_would_refuse(
+    tmp_path: Path, grids: list[object], ids: list[object] | None, match: str
+) -> None:
+    """Every file save_instances writes loads again: it refuses the ids load refuses."""
+    path = tmp_path / "out.json"
+    with pytest.raises(InvalidSettingsError, match=match):
+        save_instances(path, "StopTheFall", grids, ids=ids)  # type: ignore[arg-type]
+    assert not path.exists()

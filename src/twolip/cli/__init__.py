@@ -16,6 +16,7 @@ from twolip.cli.common import (
     out_path,
     positive,
     scale,
+    seed,
     workers,
 )
 from twolip.cli.learning import add_learning_options, cmd_learn, cmd_run
@@ -66,7 +67,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_learning_options(p)
     p.add_argument("--generated", type=int, default=100, help="generated held-out instances")
     p.add_argument(
-        "--gen-seed", type=int, default=GENERATED_SEED, help="seed of the generated instances"
+        "--gen-seed", type=seed, default=GENERATED_SEED, help="seed of the generated instances"
     )
     p.add_argument(
         "--scale",
@@ -124,7 +125,7 @@ def build_parser() -> argparse.ArgumentParser:
     where.add_argument("--generated", type=positive, help="N freshly generated instances")
     p.add_argument(
         "--gen-seed",
-        type=int,
+        type=seed,
         default=GENERATED_SEED,
         help=f"seed of the generated instances (default {GENERATED_SEED}, as in run)",
     )
@@ -137,7 +138,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("generate", help="write fresh instances the expert solves to a file")
     p.add_argument("task", choices=TASKS)
     p.add_argument("n", type=positive, help="how many instances")
-    p.add_argument("--seed", type=int, default=GENERATED_SEED, help="generator seed")
+    p.add_argument("--seed", type=seed, default=GENERATED_SEED, help="generator seed")
     p.add_argument("--scale", type=scale, metavar="LO,HI", help=SCALE_HELP)
     p.add_argument("-o", "--out", type=out_path, required=True, help="instance file (JSON)")
     p.add_argument("--force", action="store_true", help="overwrite --out if it exists")

@@ -31,6 +31,20 @@ def positive(text: str) -> int:
     return n
 
 
+MAX_SEED = 2**32 - 1
+
+
+def seed(text: str) -> int:
+    """A seed numpy accepts: 0..MAX_SEED (every random stream is a numpy Generator)."""
+    try:
+        n = int(text)
+    except ValueError:
+        n = -1
+    if not 0 <= n <= MAX_SEED:
+        raise argparse.ArgumentTypeError(f"expected a seed, an integer 0..{MAX_SEED}, got {text!r}")
+    return n
+
+
 MAX_WORKERS = 64
 
 

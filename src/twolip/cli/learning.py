@@ -16,6 +16,7 @@ from twolip.cli.common import (
     check_strategies,
     llm_configured,
     positive,
+    seed,
     workers,
 )
 from twolip.cli.lists import add_ids_option, add_list_option
@@ -41,7 +42,7 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
     add_ids_option(demo, "--demos", help="training instances, e.g. 0,1,2 or 0 1 2")
     demo.add_argument("--num-demos", type=positive, help="draw N of the training instances 0-9")
     p.add_argument(
-        "--seed", type=int, default=0, help="seed of the run (demo draw, ties, sampling)"
+        "--seed", type=seed, default=0, help="seed of the run (demo draw, ties, sampling)"
     )
     p.add_argument(
         "--proposer",

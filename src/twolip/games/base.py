@@ -18,6 +18,7 @@ import numpy.typing as npt
 
 from twolip.errors import (
     ExpertError,
+    GenerationError,
     InvalidActionError,
     InvalidGridError,
     InvalidSettingsError,
@@ -224,8 +225,9 @@ class Game(ABC):
                     break
             else:
                 where = "" if sides is None else f" with longer side {sides[0]}..{sides[1]}"
-                raise RuntimeError(
-                    f"{self.name}: no layout{where} the expert solves in {tries} draws"
+                fix = "" if sides is None else "; ask for a larger or wider scale"
+                raise GenerationError(
+                    f"{self.name}: no layout{where} the expert solves in {tries} draws{fix}"
                 )
         return out
 
@@ -293,7 +295,7 @@ class Game(ABC):
             ri, ci = int(r), int(c)
             if ri != r or ci != c:
                 raise TypeError
-        except (TypeError, ValueError):
+        except (TypeError, ValueError, OverflowError):
             raise InvalidActionError(
                 f"{self.name}: expected an action (row, col) of two integers, got {action!r}"
             ) from None

@@ -331,20 +331,23 @@ class CheckmateTactic(Game):
     required_pieces: ClassVar[dict[str, tuple[int, int | None]]] = {
         "black_king": (1, 1),
         "white_king": (1, 1),
-        "white_queen": (1, 1),
+        "white_queen": (0, 1),
     }
-    """Each piece counts in its plain and its ``highlighted_*`` form together."""
+    """Each piece counts in its plain and its ``highlighted_*`` form together. The black king
+    may take an undefended queen, so a state of the game can have none."""
 
     def check_pieces(self, codes: CodeGrid) -> list[str]:
-        """One of each piece (plain or highlighted) and at most one highlighted piece."""
+        """One of each king and at most one queen (plain or highlighted), and at most one
+        highlighted piece."""
         counts = np.bincount(codes.ravel(), minlength=len(self.tokens))
         problems = []
         for tok, (lo, hi) in self.required_pieces.items():
             plain = self.code[tok]
             n = int(counts[plain] + counts[_HIGHLIGHT[plain]])
             if n < lo or (hi is not None and n > hi):
+                wanted = "exactly one" if lo == hi == 1 else f"at most {hi}"
                 problems.append(
-                    f"needs exactly one {tok!r} (plain or highlighted together), found {n}"
+                    f"needs {wanted} {tok!r} (plain or highlighted together), found {n}"
                 )
         n_high = int(sum(counts[c] for c in _HIGHLIGHTED))
         if n_high > 1:

@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 from collections.abc import Sequence
 from dataclasses import dataclass
+from numbers import Integral
 from pathlib import Path
 from typing import Any
 
@@ -53,8 +54,8 @@ def load_instances(path: str | Path) -> InstanceSet:
         if not isinstance(inst, dict) or "grid" not in inst:
             raise InstanceFileError(f"{where}: expected an object with a 'grid' (and an 'id')")
         inst_id = inst.get("id", pos)
-        if not isinstance(inst_id, int) or isinstance(inst_id, bool):
-            raise InstanceFileError(f"{where}: 'id' must be an integer, got {inst_id!r}")
+        if not isinstance(inst_id, int) or isinstance(inst_id, bool) or inst_id < 0:
+            raise InstanceFileError(f"{where}: 'id' must be an integer >= 0, got {inst_id!r}")
         if inst_id in ids:
             raise InstanceFileError(f"{where}: duplicate id {inst_id}; ids must be unique")
         where = f"{p}: instance id {inst_id}"
@@ -76,6 +77,15 @@ def save_instances(
     ids = list(range(len(grids))) if ids is None else list(ids)
     if len(ids) != len(grids):
         raise InvalidSettingsError(f"got {len(grids)} grids but {len(ids)} ids")
+    if not grids:
+        raise InvalidSettingsError("an instance file needs at least one grid, got none")
+    # What load_instances accepts, so every file written here loads again.
+    bad = [i for i in ids if not isinstance(i, Integral) or isinstance(i, bool) or i < 0]
+    if bad:
+        raise InvalidSettingsError(f"instance ids must be integers >= 0, got {bad[0]!r}")
+    if len(set(ids)) != len(ids):
+        dup = next(i for i in ids if ids.count(i) > 1)
+        raise InvalidSettingsError(f"instance ids must be unique, got {dup} more than once")
     records = []
     for inst_id, grid in zip(ids, grids, strict=True):
         codes = game.validate(grid)

@@ -77,7 +77,8 @@ def _find(buf: bytes | bytearray, code: int) -> int:
     p = buf.find(_BYTE[code])
     if p < 0:
         raise ExpertError(
-            f"ReachForTheStar expert: there is no {_TOKENS[code]!r} on the board "
+            f"star expert (ReachForTheStar, ReachTheCorner): there is no {_TOKENS[code]!r} on "
+            "the board "
             "(the original expert crashes here)"
         )
     return p

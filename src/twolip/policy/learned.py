@@ -1,7 +1,8 @@
 """A learned TwoLIP policy: the feature library, the posterior's particles and weights.
 
 ``str(policy)`` is the MAP rule; :meth:`LearnedPolicy.explain` shows the top particles with each
-feature's source. It saves to readable, diffable JSON (no pickle) and loads back exactly.
+feature's source. It saves to readable, diffable JSON (no pickle) and loads back exactly,
+including whether it acts by the MAP particle alone (:meth:`LearnedPolicy.with_map`).
 """
 
 from __future__ import annotations
@@ -137,7 +138,7 @@ class LearnedPolicy:
             f"{self.task} policy learned from demonstrations {self.demonstrations} (seed {self.seed})"
         ]
         lines.append(f"MAP rule: {self.map_particle.to_str(names)}")
-        order = np.argsort(-self.weights, kind="stable")[:top]
+        order = np.argsort(-self.weights, kind="stable")[: max(top, 0)]
         lines.append(f"top {len(order)} of {len(self.particles)} particles:")
         for rank, k in enumerate(order, 1):
             lines.append(f"  {rank}. w={self.weights[k]:.3f}  {self.particles[k].to_str(names)}")
@@ -169,6 +170,7 @@ class LearnedPolicy:
             "seed": self.seed,
             "settings": self.settings,
             "stats": self.stats,
+            **({"use_map": True} if self.use_map else {}),  # absent: the whole mixture acts
             "versions": _versions(),
         }
 
@@ -205,6 +207,7 @@ class LearnedPolicy:
             seed=seed,
             settings=dict(data.get("settings") or {}),
             stats=dict(data.get("stats") or {}),
+            use_map=bool(data.get("use_map", False)),
         )
 
     @classmethod

@@ -76,6 +76,8 @@ def check_model(data: Any, where: str) -> None:
     act = data.get("settings", {}).get("act", ACT_MODES[0])
     if act not in ACT_MODES:
         raise bad("settings.act", f"one of {', '.join(ACT_MODES)}", act)
+    if not isinstance(data.get("use_map", False), bool):
+        raise bad("use_map", "true or false (act by the MAP particle alone)", data["use_map"])
     ties = data.get("settings", {}).get("ties", TIE_MODES[0])
     if ties not in TIE_MODES:
         raise bad("settings.ties", f"one of {', '.join(TIE_MODES)}", ties)

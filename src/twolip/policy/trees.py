@@ -295,7 +295,8 @@ def propose_particles(
                 cuts = range(1, min(cut_depth + 1, tree.get_depth()))
                 for rule in tree_to_dnfs(tree, columns, [None, *cuts]):
                     particles.setdefault(rule, None)
-    return list(particles)
+    # No prefix reached a useful column (prefix sizes all below the first one): as above.
+    return list(particles) or [FALSE, TRUE]
 
 
 def partitioned_rule(
