@@ -128,6 +128,8 @@ class _Handler(BaseHTTPRequestHandler):
         if self.path.rstrip("/") != "/v1/models":
             self._send_json(404, error_body(404, f"unknown path {self.path}"))
             return
+        if fake.models_delay:
+            fake._stopping.wait(fake.models_delay)
         data = [{"id": m, "object": "model", "created": 0, "owned_by": "fake"} for m in fake.models]
         self._send_json(200, {"object": "list", "data": data})
 
@@ -211,8 +213,10 @@ class FakeOpenAIServer:
         api_key: str | None = None,
         default: Item | None = DEFAULT_REPLY,
         responder: Callable[[Item], Item] | None = None,
+        models_delay: float = 0.0,
     ) -> None:
         self.models = tuple(models)
+        self.models_delay = models_delay  # seconds before GET /v1/models answers
         self.enforce_models = enforce_models
         self.api_key = api_key
         self.default: Item = (

@@ -49,6 +49,7 @@ from twolip.llm.encoding import (
     encode_demonstrations,
     environment_description,
 )
+from twolip.llm.messages import MAX_REPROMPT_ERROR_CHARS, clip
 from twolip.llm.transcripts import TranscriptWriter
 
 __all__ = [
@@ -148,14 +149,15 @@ def policy_prompt(
 
 def _reprompt(error: str) -> str:
     return (
-        f"Your policy could not be used: {error}\n"
+        f"Your policy could not be used: {clip(error, MAX_REPROMPT_ERROR_CHARS)}\n"
         "Reply again with the complete corrected function `def policy(s):` in one ```python "
         "code block, following the policy interface above."
     )
 
 
 # ------------------------------------------------------------------------------ replies
-_FENCE = re.compile(r"```[ \t]*([A-Za-z0-9_+.-]*)[^\n]*\n(.*?)(?:```|\Z)", re.DOTALL)
+# *+ (possessive): the tag and the rest of its line never trade characters (linear time).
+_FENCE = re.compile(r"```[ \t]*+([A-Za-z0-9_+.-]*+)[^\n]*+\n(.*?)(?:```|\Z)", re.DOTALL)
 _DEF_LINE = re.compile(r"^[ \t]*def[ \t]+policy\b", re.MULTILINE)
 
 

@@ -44,7 +44,7 @@ SYSTEM_PROMPT = (
     'object {"row": r, "col": c} and nothing else.'
 )
 
-_FENCE = re.compile(r"```[a-zA-Z0-9_-]*\s*(.*?)```", re.DOTALL)
+_FENCE = re.compile(r"```[a-zA-Z0-9_-]*+\s*+(.*?)```", re.DOTALL)  # *+: linear on long blanks
 _OBJECT = re.compile(r"\{[^{}]*\}")
 _PAIR = re.compile(r"[(\[]\s*(-?\d+)\s*,\s*(-?\d+)\s*[)\]]")
 _NAMED = re.compile(r"\brow\D{0,12}?(-?\d+)\D{1,20}?\bcol(?:umn)?\D{0,12}?(-?\d+)", re.I)

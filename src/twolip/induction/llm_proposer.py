@@ -50,6 +50,7 @@ from twolip.llm.config import Usage
 from twolip.llm.encoding import (
     check_demo_tokens,
 )
+from twolip.llm.messages import clip
 from twolip.llm.transcripts import TranscriptWriter
 
 LIBRARY_SHARE = 0.3
@@ -64,9 +65,7 @@ otherwise be resent with every later attempt)."""
 
 
 def _echo(text: str) -> str:
-    if len(text) <= MAX_ECHO_CHARS:
-        return text
-    return text[:MAX_ECHO_CHARS] + f"\n[... {len(text) - MAX_ECHO_CHARS} more characters cut]"
+    return clip(text, MAX_ECHO_CHARS)
 
 
 # ------------------------------------------------------------------------------ transcripts

@@ -23,6 +23,7 @@ from twolip.induction.replies import (
     shortcut_rules_text,
 )
 from twolip.llm.encoding import encode_demonstrations, environment_description, feature_interface
+from twolip.llm.messages import MAX_REPROMPT_ERROR_CHARS, clip
 from twolip.llm.views import DIRECTIONS
 
 Messages = list[dict[str, Any]]
@@ -176,7 +177,7 @@ def names_text(names: Sequence[str], budget: int) -> str:
 
 def reprompt(error: str) -> str:
     return (
-        f"Your reply could not be used: {error}\n"
+        f"Your reply could not be used: {clip(error, MAX_REPROMPT_ERROR_CHARS)}\n"
         'Reply again with only one JSON object {"features": [{"id": "...", "name": "...", '
         '"description": "...", "source": "def f(s, a):\\n    ..."}]} and no other text.'
     )

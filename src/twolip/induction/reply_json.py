@@ -22,6 +22,9 @@ MAX_NAME_CHARS = 200
 MAX_DESCRIPTION_CHARS = 1000
 """Names and descriptions from a reply are cut to these lengths: they are echoed into every
 later prompt, the transcript and the model."""
+MAX_PROBLEM_CHARS = 500
+"""Each problem a re-prompt lists is cut to this length: the re-prompt echoes the reply's own
+text (ids, keys, placeholder names), and uncut it would grow with every attempt."""
 
 
 class ReplyError(TwolipError, ValueError):
@@ -38,7 +41,9 @@ class FeatureSpec:
     description: str = ""
 
 
-_FENCE = re.compile(r"```[ \t]*([A-Za-z0-9_-]*)[ \t]*\r?\n(.*?)```", re.DOTALL)
+# Possessive quantifiers (*+): the blanks around the language tag never trade characters,
+# so a fence line of many blanks costs linear time, not quadratic (a 1 MB reply would hang).
+_FENCE = re.compile(r"```[ \t]*+([A-Za-z0-9_-]*+)[ \t]*+\r?\n(.*?)```", re.DOTALL)
 _DECODER = json.JSONDecoder(strict=False)  # tolerate raw newlines/tabs inside strings
 _MAX_SCAN_STARTS = 50
 
@@ -110,7 +115,7 @@ def parse_reply(text: str) -> list[FeatureSpec]:
         raise ReplyError(f"the JSON is a {type(data).__name__}, not an object; {expected}")
     items = data.get("features")
     if items is None:
-        keys = ", ".join(repr(k) for k in list(data)[:5]) or "none"
+        keys = ", ".join(_cut(repr(k), 60) for k in list(data)[:5]) or "none"
         raise ReplyError(f"the JSON object has no 'features' key (keys: {keys}); {expected}")
     if not isinstance(items, list):
         raise ReplyError(f"'features' is a {type(items).__name__}, not a list; {expected}")
@@ -146,9 +151,9 @@ def parse_reply(text: str) -> list[FeatureSpec]:
             continue
         unknown = unknown_placeholders(source)
         if unknown:
-            names = ", ".join("${" + u + "}" for u in unknown)
+            names = _cut(", ".join("${" + u + "}" for u in unknown), MAX_NAME_CHARS)
             problems.append(
-                f"{where} ({item['id']}) uses unknown placeholder(s) {names}; allowed: "
+                f"{where} ({_cut(item['id'], 60)}) uses unknown placeholder(s) {names}; allowed: "
                 + ", ".join("${" + p + "}" for p in PLACEHOLDERS)
             )
             continue
@@ -161,7 +166,7 @@ def parse_reply(text: str) -> list[FeatureSpec]:
             )
         )
     if problems:
-        shown = problems[:MAX_LISTED_PROBLEMS]
+        shown = [_cut(p, MAX_PROBLEM_CHARS) for p in problems[:MAX_LISTED_PROBLEMS]]
         more = len(problems) - len(shown)
         raise ReplyError(
             f"{len(problems)} problem(s) in the reply: "

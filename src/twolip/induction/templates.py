@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import functools
 import itertools
+import math
 import re
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -74,6 +75,41 @@ def _literal(values: dict[str, str], match: re.Match[str]) -> str:
     return values[match.group(1)]
 
 
+Value = tuple[str, str]
+
+
+def _digits(used: Sequence[str], tokens: Sequence[str]) -> list[list[tuple[Value, ...]]]:
+    """The combinations of ``used`` as mixed-radix digits, in ``itertools.product`` order:
+    TOKEN_A and TOKEN_B (adjacent in :data:`PLACEHOLDERS`) form one digit of distinct pairs.
+    Counting and picking combinations by index never builds the whole product (Chase's five
+    placeholders have 25,920; a reply of thousands of such templates would take minutes)."""
+    digits: list[list[tuple[Value, ...]]] = []
+    for p in used:
+        values = _values(p, tokens)
+        if p == "TOKEN_B" and "TOKEN_A" in used:
+            digits[-1] = [(a, b) for (a,) in digits[-1] for b in values if b[0] != a[0]]
+        else:
+            digits.append([(v,) for v in values])
+    return digits
+
+
+def _combination(digits: Sequence[Sequence[tuple[Value, ...]]], index: int) -> tuple[Value, ...]:
+    """The ``index``-th combination (the last digit varies fastest, as in itertools.product)."""
+    picked: list[tuple[Value, ...]] = []
+    for digit in reversed(digits):
+        index, k = divmod(index, len(digit))
+        picked.append(digit[k])
+    return tuple(v for part in reversed(picked) for v in part)
+
+
+def count_expansions(spec: FeatureSpec, tokens: Sequence[str]) -> int:
+    """How many concrete features a template stands for, before any cap (1 without
+    placeholders)."""
+    return math.prod(
+        len(d) for d in _digits(placeholders_in(normalize_placeholders(spec.source)), tokens)
+    )
+
+
 def expand_template(
     spec: FeatureSpec,
     tokens: Sequence[str],
@@ -88,26 +124,20 @@ def expand_template(
     used = placeholders_in(source)
     if not used:
         return [Expansion(spec, spec.name, source)], None
-    combos = [
-        combo
-        for combo in itertools.product(*(_values(p, tokens) for p in used))
-        if not (
-            "TOKEN_A" in used
-            and "TOKEN_B" in used
-            and combo[used.index("TOKEN_A")][0] == combo[used.index("TOKEN_B")][0]
-        )
-    ]
+    digits = _digits(used, tokens)
+    total = math.prod(len(d) for d in digits)
+    keep: Sequence[int] = range(total)
     note = None
-    if len(combos) > cap:
+    if total > cap:
         if rng is None:
-            keep = list(range(cap))
+            keep = range(cap)
         else:
-            keep = sorted(int(i) for i in rng.choice(len(combos), size=cap, replace=False))
+            keep = sorted(int(i) for i in rng.choice(total, size=cap, replace=False))
         note = (
-            f"{spec.id}: {len(combos)} combinations of {', '.join(used)}, more than the cap of "
+            f"{spec.id}: {total} combinations of {', '.join(used)}, more than the cap of "
             f"{cap}; {cap} {'sampled' if rng is not None else 'kept'}"
         )
-        combos = [combos[i] for i in keep]
+    combos = [_combination(digits, i) for i in keep]
     out = []
     for combo in combos:
         values = {p: literal for p, (_, literal) in zip(used, combo, strict=True)}
@@ -130,12 +160,21 @@ def expand_all(
     over the templates (so each template keeps some), in reply order."""
     per: list[list[Expansion]] = []
     notes: list[str] = []
-    for spec in specs:
+    # Every template yields at least one feature and the round-robin serves templates in
+    # reply order, so those after the first ``total`` can add nothing: they are only counted.
+    for spec in specs[:total]:
         expansions, note = expand_template(spec, tokens, cap=per_template, rng=rng)
         per.append(expansions)
         if note:
             notes.append(note)
+    beyond = specs[total:]
     count = sum(len(e) for e in per)
+    count += sum(min(count_expansions(spec, tokens), per_template) for spec in beyond)
+    if beyond:
+        notes.append(
+            f"{len(beyond)} templates after the first {total} were not expanded (each of the "
+            f"first {total} already gives one of the {total} features a reply may add)"
+        )
     if count <= total:
         return [e for group in per for e in group], notes
     quota = [0] * len(per)

@@ -56,6 +56,7 @@ class ResponseCache:
     def __init__(self, path: Path | str) -> None:
         self.path = Path(path)
         self._lock = threading.Lock()
+        self._writable = False
         self._conn: sqlite3.Connection | None = self._open()
 
     def _open(self) -> sqlite3.Connection:
@@ -137,15 +138,50 @@ class ResponseCache:
                 raise self._error("cannot read", exc) from exc
         if row is None:
             return None
-        return CachedResponse(
-            key=row[0],
-            model=row[1],
-            request=json.loads(row[2]),
-            text=row[3],
-            prompt_tokens=int(row[4]),
-            completion_tokens=int(row[5]),
-            created=row[6],
-        )
+        try:
+            text = row[3] if isinstance(row[3], str) else bytes(row[3]).decode(*_LONE_SURROGATES)
+            return CachedResponse(
+                key=row[0],
+                model=row[1],
+                request=json.loads(row[2]),
+                text=text,
+                prompt_tokens=int(row[4]),
+                completion_tokens=int(row[5]),
+                created=row[6],
+            )
+        except (TypeError, ValueError) as exc:  # a row edited or damaged by hand
+            raise CacheFileError(
+                f"the reply under key {key} in the LLM response cache {self.path} is damaged "
+                f"({type(exc).__name__}: {exc}); expected a row written by twolip; delete that "
+                f"row (sqlite3 {self.path} \"DELETE FROM responses WHERE key = '{key}'\") and "
+                "the request is sent again"
+            ) from exc
+
+    def check_writable(self) -> None:
+        """Refuse, before a paid request, a cache that could not keep its reply (a read-only
+        file or folder): a row is written and rolled back, so nothing changes."""
+        if self._writable:
+            return
+        with self._lock:
+            conn = self._connection()
+            try:
+                conn.execute("BEGIN IMMEDIATE")
+                try:
+                    conn.execute(
+                        "INSERT INTO responses (key, model, request, response, prompt_tokens,"
+                        " completion_tokens, created) VALUES ('', '', '{}', '', 0, 0, '')"
+                        " ON CONFLICT (key) DO NOTHING"
+                    )
+                finally:
+                    conn.execute("ROLLBACK")
+            except sqlite3.Error as exc:
+                raise CacheFileError(
+                    f"cannot write the LLM response cache {self.path}: {exc}; a reply would be "
+                    "paid for and then lost, so no request was sent; make the file and its "
+                    "folder writable, or copy the file to a writable folder and point "
+                    "--llm-cache (LLMConfig.cache_path) at the copy"
+                ) from exc
+            self._writable = True
 
     def put(
         self,
@@ -155,12 +191,17 @@ class ResponseCache:
         prompt_tokens: int,
         completion_tokens: int,
     ) -> None:
-        """Store a reply; a key already present keeps its first reply."""
+        """Store a reply; a key already present keeps its first reply. A reply holding a lone
+        surrogate (a JSON ``"\\ud800"`` from the server, not UTF-8) is kept exactly, as bytes,
+        so that the feature it carries is refused by the source check, not the run ended."""
+        request_text = json.dumps(request, sort_keys=True, ensure_ascii=False)
+        if not _is_utf8(request_text):  # a re-prompt echoing such a reply: JSON escapes
+            request_text = json.dumps(request, sort_keys=True)
         row = (
             key,
             str(request.get("model", "")),
-            json.dumps(request, sort_keys=True, ensure_ascii=False),
-            text,
+            request_text,
+            text if _is_utf8(text) else text.encode(*_LONE_SURROGATES),
             _sqlite_int(prompt_tokens),
             _sqlite_int(completion_tokens),
             datetime.now(UTC).isoformat(timespec="seconds"),
@@ -208,6 +249,17 @@ class ResponseCache:
 
     def __repr__(self) -> str:
         return f"ResponseCache({str(self.path)!r})"
+
+
+_LONE_SURROGATES = ("utf-8", "surrogatepass")
+
+
+def _is_utf8(text: str) -> bool:
+    try:
+        text.encode("utf-8")
+    except UnicodeEncodeError:
+        return False
+    return True
 
 
 def _sqlite_int(value: int) -> int:

@@ -30,6 +30,7 @@ import numpy as np
 
 from twolip.errors import (
     BudgetExhaustedError,
+    LLMConfigError,
     LLMConnectionError,
     LLMResponseError,
     MissingAPIKeyError,
@@ -37,7 +38,7 @@ from twolip.errors import (
 )
 from twolip.llm.cache import ResponseCache
 from twolip.llm.capped import CappedTransport, ResponseRefusedError
-from twolip.llm.config import LLMConfig, LLMReply, Usage
+from twolip.llm.config import LLMConfig, LLMReply, Usage, url_problem
 from twolip.llm.deadline import DeadlineError, call_within, token_count
 from twolip.llm.failures import Attempt, classify, timeout_error
 from twolip.llm.messages import cache_key, check_messages, describe_messages
@@ -51,6 +52,7 @@ log = logging.getLogger(__name__)
 
 MAX_RETRY_AFTER_S = 60.0  # a longer Retry-After is ignored in favour of our own backoff
 MAX_BACKOFF_S = 60.0
+MODEL_LIST_TIMEOUT_S = 10.0  # the model list only decorates an unknown-model message
 
 
 # --- client -----------------------------------------------------------------------------------
@@ -107,6 +109,9 @@ class LLMClient:
         import openai  # deferred: importing the SDK takes seconds and offline runs never need it
 
         url = self.config.resolved_base_url()
+        problem = url_problem(url)
+        if problem:  # $OPENAI_BASE_URL: LLMConfig checks only a base_url given to it
+            raise LLMConfigError(f"the endpoint URL {problem}; set --base-url or OPENAI_BASE_URL")
         # Plain HTTP (a local server) needs no TLS, but every SDK client would still load the
         # CA bundle (~0.1 s); share one verifying context for a redirect to https.
         verify = _shared_ssl_context() if url.startswith("http://") else True
@@ -153,6 +158,7 @@ class LLMClient:
                 "this request"
             )
         sdk = self._sdk()  # raises MissingAPIKeyError before any budget is spent
+        cache.check_writable()  # a reply that could not be kept is not asked for
         self._reserve_request()
 
         request: dict[str, Any] = {
@@ -276,15 +282,18 @@ class LLMClient:
         """``sdk.chat.completions.create`` under a wall-clock deadline (see
         :mod:`twolip.llm.deadline`); a stuck SDK client is dropped, closed and replaced."""
 
-        def abandon() -> None:
-            with self._state.lock:
-                if self._state.sdk is sdk:
-                    self._state.sdk = None
-            sdk.close()
-
         return call_within(
-            lambda: sdk.chat.completions.create(**request, timeout=seconds), seconds, abandon
+            lambda: sdk.chat.completions.create(**request, timeout=seconds),
+            seconds,
+            lambda: self._abandon(sdk),
         )
+
+    def _abandon(self, sdk: openai.OpenAI) -> None:
+        """Drop and close an SDK client stuck in a call; the next call makes a fresh one."""
+        with self._state.lock:
+            if self._state.sdk is sdk:
+                self._state.sdk = None
+        sdk.close()
 
     def _delay(self, attempt: int, retry_after: float | None) -> float:
         if retry_after is not None and 0 <= retry_after <= MAX_RETRY_AFTER_S:
@@ -295,9 +304,17 @@ class LLMClient:
         return base * jitter
 
     def _served_models(self) -> str:
-        """The server's model list for an error message, best effort."""
+        """The server's model list for an error message, best effort, within
+        :data:`MODEL_LIST_TIMEOUT_S` and what is left of the run's budget (a server trickling
+        the list must not hold the run past its deadlines)."""
         try:
-            names = sorted(m.id for m in self._sdk().models.list())
+            sdk = self._sdk()
+            seconds = min(MODEL_LIST_TIMEOUT_S, self._attempt_budget())
+
+            def listed() -> list[str]:
+                return sorted(m.id for m in sdk.models.list(timeout=seconds))
+
+            names = call_within(listed, seconds, lambda: self._abandon(sdk))
         except Exception:  # the list is a hint only; the error being reported matters more
             return "the models it lists at /models (could not list them)"
         if not names:

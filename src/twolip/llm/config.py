@@ -9,12 +9,30 @@ from __future__ import annotations
 import os
 from dataclasses import asdict, dataclass, fields
 from pathlib import Path
+from typing import Any
+from urllib.parse import urlsplit
 
 from twolip.errors import LLMConfigError
 
 DEFAULT_MODEL = "gpt-4.1"
 """The paper's model; every default that names a model uses this one."""
 OPENAI_BASE_URL = "https://api.openai.com/v1"
+
+
+def url_problem(url: Any) -> str | None:
+    """Why ``url`` cannot be an endpoint's base URL (None when it can): checked before any
+    request, since the SDK would raise an untyped error, or retry a URL that can never work."""
+    example = "e.g. http://localhost:8000/v1 or https://api.openai.com/v1"
+    if not isinstance(url, str) or not url.strip() or url != url.strip() or "\n" in url:
+        return f"must be a URL without surrounding blanks, got {url!r}; {example}"
+    try:
+        parts = urlsplit(url)
+        parts.port  # noqa: B018 - parses the port, raising ValueError on a bad one
+    except ValueError as exc:
+        return f"is not a valid URL ({exc}), got {url!r}; {example}"
+    if parts.scheme not in ("http", "https") or not parts.hostname:
+        return f"must start with http:// or https:// and name a host, got {url!r}; {example}"
+    return None
 
 
 def default_cache_path() -> Path:
@@ -109,6 +127,10 @@ class LLMConfig:
                 f"--max-concurrent (max_concurrent) must be a positive integer or None, "
                 f"got {self.max_concurrent!r}"
             )
+        if self.base_url is not None:
+            problem = url_problem(self.base_url)
+            if problem:
+                problems.append(f"--base-url (base_url) {problem}")
         if problems:
             raise LLMConfigError("invalid LLMConfig: " + "; ".join(problems))
 

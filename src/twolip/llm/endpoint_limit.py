@@ -23,7 +23,7 @@ from functools import cache
 from pathlib import Path
 from typing import Any
 
-from twolip.errors import TwolipError
+from twolip.errors import LLMConfigError, TwolipError
 
 try:
     import fcntl
@@ -71,14 +71,27 @@ class EndpointLimiter:
             return None
         return fd
 
+    def _unusable(self, exc: OSError) -> LLMConfigError:
+        return LLMConfigError(
+            f"cannot use {self.folder} as the folder of --max-concurrent's slot files: {exc}; "
+            "expected a writable folder (it is made beside the LLM cache, llm-slots); make it "
+            "writable or remove what is in the way, or set LLMConfig.slots_dir elsewhere"
+        )
+
     @contextmanager
     def slot(self) -> Iterator[int]:
         """Hold one of the endpoint's slots (its index) for the duration of the block."""
-        self.folder.mkdir(parents=True, exist_ok=True)
-        (self.folder / "endpoint.txt").write_text(self.base_url + "\n")
+        try:
+            self.folder.mkdir(parents=True, exist_ok=True)
+            (self.folder / "endpoint.txt").write_text(self.base_url + "\n")
+        except OSError as exc:
+            raise self._unusable(exc) from exc
         while True:
             for index in range(self.limit):
-                fd = self._try(index)
+                try:
+                    fd = self._try(index)
+                except OSError as exc:
+                    raise self._unusable(exc) from exc
                 if fd is not None:
                     try:
                         yield index

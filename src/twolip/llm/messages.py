@@ -45,7 +45,22 @@ def cache_key(
         "seed": seed,
         "max_tokens": int(max_tokens),
     }
-    return hashlib.sha256(_canonical_json(payload).encode("utf-8")).hexdigest()
+    # surrogatepass: a re-prompt may quote a reply holding a lone surrogate (a JSON "\\ud800"
+    # from the server); any other text encodes exactly as UTF-8, so keys are unchanged.
+    return hashlib.sha256(_canonical_json(payload).encode("utf-8", "surrogatepass")).hexdigest()
+
+
+MAX_REPROMPT_ERROR_CHARS = 8000
+"""The problem a re-prompt states is cut to this length (it quotes the reply's own notes, one
+per refused feature), so the conversation cannot grow by the reply's size on every attempt."""
+
+
+def clip(text: str, limit: int) -> str:
+    """``text`` cut to ``limit`` characters, saying how many were cut: what a prompt quotes
+    back to the LLM (its own reply, the problems found in it) must not grow with it."""
+    if len(text) <= limit:
+        return text
+    return text[:limit] + f"\n[... {len(text) - limit} more characters cut]"
 
 
 def check_messages(messages: Any) -> None:

@@ -14,6 +14,10 @@ from typing import Any
 
 from twolip.errors import TranscriptError
 
+_ERRORS = "backslashreplace"
+"""A reply holding a lone surrogate (not UTF-8) is written as its escape (``\\ud800``), which
+a JSON reader decodes back to the same text, rather than ending the run."""
+
 
 class TranscriptWriter:
     """Appends JSON records to ``folder/file_name`` (JSONL) and writes readable side files.
@@ -35,11 +39,11 @@ class TranscriptWriter:
         if append:
             self._append(name, text)
         else:
-            self._do(lambda folder: (folder / name).write_text(text, encoding="utf-8"))
+            self._do(lambda folder: (folder / name).write_text(text, "utf-8", _ERRORS))
 
     def _append(self, name: str, text: str) -> None:
         def write(folder: Path) -> None:
-            with (folder / name).open("a", encoding="utf-8") as fh:
+            with (folder / name).open("a", encoding="utf-8", errors=_ERRORS) as fh:
                 fh.write(text)
 
         self._do(write)
