@@ -21,6 +21,11 @@ class UnknownTaskError(TwolipError, KeyError):
     def __str__(self) -> str:  # KeyError would otherwise quote the whole message
         return str(self.args[0])
 
+    def __reduce__(self) -> tuple[type[UnknownTaskError], tuple[str, tuple[str, ...]]]:
+        """Pickled by its constructor's arguments: a worker process raising it must not break
+        the process pool (the default would call ``__init__`` with the message alone)."""
+        return (type(self), (self.name, self.known))
+
 
 class InvalidSettingsError(TwolipError, ValueError):
     """A setting or argument outside what is accepted (a count below 1, an unknown name...)."""

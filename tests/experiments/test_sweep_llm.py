@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 
 from tests.llm_server import FakeOpenAIServer
+from twolip.errors import LLMConnectionError
 from twolip.experiments.methods import run_unit
 from twolip.experiments.unit import Unit
 
@@ -116,7 +117,8 @@ def test_llm_timeout_and_retries_reach_the_units_client_and_not_the_key(tmp_path
         )
         assert timed.key == base.key, "how a unit runs is not what it computes"
         t0 = time.monotonic()
-        rec = run_unit(timed)
+        # a timed-out endpoint is the environment's failure: raised, never a stored result
+        with pytest.raises(LLMConnectionError, match=r"0\.5 s"):
+            run_unit(timed)
         assert time.monotonic() - t0 < 4.0, "the unit's client did not use the 0.5 s timeout"
-        assert rec["status"] == "error" and "0.5" in rec["error"]
         assert len(server.requests) == 1, "--llm-retries 0: no retry"

@@ -2,11 +2,18 @@
 
 from __future__ import annotations
 
+import logging
 import math
+from collections.abc import Sequence
+
+import numpy as np
+import pytest
 
 from twolip.features.dsl.parser import parse_program
-from twolip.features.engine import with_prior
+from twolip.features.engine import SLOW_FAILURES_ALLOWED, FeatureEngine, with_prior
 from twolip.features.library import Feature, FeatureLibrary, source_log_prior
+from twolip.features.sandbox import FeatureOutcome
+from twolip.features.workers import SandboxLimits
 from twolip.games import get_game
 
 NIM = get_game("TwoPileNim")
@@ -35,3 +42,54 @@ def test_library_files_keep_an_explicit_zero_prior() -> None:
         {"features": [{"id": "p1", "source": TEXT, "log_prior": 0.0}, {"id": "p2", "source": TEXT}]}
     )
     assert lib[0].log_prior == 0.0 and lib[1].log_prior is None
+
+
+# --- a feature that keeps timing out at test time is given up --------------------------------
+
+SPIN = "def f(s, a):\n    while True:\n        pass\n"
+RAISES = "def f(s, a):\n    return 1 // 0 == 0\n"
+
+
+def _counting(engine: FeatureEngine) -> list[list[str]]:
+    """Record the sources each sandbox call of ``engine`` is given."""
+    calls: list[list[str]] = []
+    real = engine._sandbox.evaluate_grid
+
+    def spy(sources: Sequence[str], grid: np.ndarray) -> list[FeatureOutcome]:
+        calls.append(list(sources))
+        return real(sources, grid)
+
+    engine._sandbox.evaluate_grid = spy  # type: ignore[method-assign]
+    return calls
+
+
+def test_a_feature_that_keeps_timing_out_is_dropped(caplog: pytest.LogCaptureFixture) -> None:
+    library = FeatureLibrary(
+        [Feature("spin", "spins", "source", SPIN), Feature("good", "token", "source", SOURCE)]
+    )
+    state = NIM.canonical_codes()[0]
+    limits = SandboxLimits(memory_mb=256, wall_seconds_per_feature=0.3)
+    with FeatureEngine(NIM, library, limits=limits, workers=1) as engine:
+        calls = _counting(engine)
+        with caplog.at_level(logging.WARNING, logger="twolip"):
+            masks = [engine.masks(state) for _ in range(SLOW_FAILURES_ALLOWED + 3)]
+    assert [len(c) for c in calls] == [2] * SLOW_FAILURES_ALLOWED + [1] * 3
+    assert all(c == [SOURCE] for c in calls[SLOW_FAILURES_ALLOWED:])
+    assert all(not m[0].any() for m in masks)  # the dropped feature reads False
+    expected = NIM.decode(state) == "token"
+    assert all((m[1] == expected).all() for m in masks)  # the good one still runs
+    assert engine.failures == SLOW_FAILURES_ALLOWED + 3  # every state it did not vote on
+    assert engine.first_failure is not None and "timed out" in engine.first_failure
+    warnings = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
+    assert len(warnings) == 1 and "feature spin (spins)" in warnings[0]
+
+
+def test_a_feature_that_fails_fast_is_still_run_on_every_state() -> None:
+    library = FeatureLibrary([Feature("bad", "divides", "source", RAISES)])
+    state = NIM.canonical_codes()[0]
+    with FeatureEngine(NIM, library, limits=SandboxLimits(memory_mb=256), workers=1) as engine:
+        calls = _counting(engine)
+        for _ in range(SLOW_FAILURES_ALLOWED + 2):
+            engine.masks(state)
+    assert len(calls) == SLOW_FAILURES_ALLOWED + 2 and not engine.dropped
+    assert engine.failures == SLOW_FAILURES_ALLOWED + 2

@@ -27,6 +27,8 @@ from twolip.cli.sweeps import (
     cmd_curves,
     cmd_records_import,
     cmd_transfer,
+    generated_count,
+    max_rounds,
 )
 from twolip.cli.tools import (
     cmd_evaluate,
@@ -35,8 +37,10 @@ from twolip.cli.tools import (
     cmd_generate,
     cmd_show,
     cmd_unit,
+    positive_at_most,
 )
 from twolip.errors import TwolipError
+from twolip.experiments.unit import MAX_GENERATED, MAX_HORIZON  # a sweep unit's caps too
 from twolip.games.rollout import DEFAULT_HORIZON
 from twolip.progress import NORMAL, QUIET, VERBOSE, configure_logging
 from twolip.splits import GENERATED_SEED
@@ -65,7 +69,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="the main job: learn, evaluate, print the rule, write a report")
     p.add_argument("task", nargs="?", default="StopTheFall", choices=TASKS)
     add_learning_options(p)
-    p.add_argument("--generated", type=int, default=100, help="generated held-out instances")
+    p.add_argument(
+        "--generated",
+        type=generated_count,
+        default=100,
+        help="generated held-out instances (0-100000)",
+    )
     p.add_argument(
         "--gen-seed", type=seed, default=GENERATED_SEED, help="seed of the generated instances"
     )
@@ -77,6 +86,9 @@ def build_parser() -> argparse.ArgumentParser:
         "own sizes)",
     )
     p.add_argument("--out", type=out_path, help="output folder (default runs/<task>-<time>)")
+    p.add_argument(
+        "--force", action="store_true", help="overwrite the model and report a run left in --out"
+    )
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("curves", help="success vs demonstrations for several methods (Figure 3)")
@@ -93,8 +105,13 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("ablate", help="MAP vs mixture (Figure 4b) and repair rounds (Figure A.3)")
     add_sweep_options(p, demos=(1, 2, 3, 5, 10), llm=False)
-    p.add_argument("--repair-task", default="ReachForTheStar")
-    p.add_argument("--max-rounds", type=int, default=8)
+    p.add_argument("--repair-task", default="ReachForTheStar", choices=TASKS)
+    p.add_argument(
+        "--max-rounds",
+        type=max_rounds,
+        default=8,
+        help="sweep repair-round budgets 0..R on --repair-task (R at most 100)",
+    )
     p.set_defaults(func=cmd_ablate)
 
     p = sub.add_parser(
@@ -122,7 +139,11 @@ def build_parser() -> argparse.ArgumentParser:
     where = p.add_mutually_exclusive_group()
     where.add_argument("--split", choices=["test", "train"], default="test")
     where.add_argument("--instances", type=Path, help="an instance file (JSON)")
-    where.add_argument("--generated", type=positive, help="N freshly generated instances")
+    where.add_argument(
+        "--generated",
+        type=positive_at_most(MAX_GENERATED, "a number of instances"),
+        help=f"N freshly generated instances (at most {MAX_GENERATED})",
+    )
     p.add_argument(
         "--gen-seed",
         type=seed,
@@ -130,14 +151,23 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"seed of the generated instances (default {GENERATED_SEED}, as in run)",
     )
     p.add_argument("--scale", type=scale, metavar="LO,HI", help=SCALE_HELP + "; with --generated")
-    p.add_argument("--horizon", type=positive, default=DEFAULT_HORIZON)
+    p.add_argument(
+        "--horizon",
+        type=positive_at_most(MAX_HORIZON, "a number of steps"),
+        default=DEFAULT_HORIZON,
+        help=f"steps per episode (default {DEFAULT_HORIZON}, at most {MAX_HORIZON})",
+    )
     p.add_argument("--map", action="store_true", help="act by the MAP particle alone")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser("generate", help="write fresh instances the expert solves to a file")
     p.add_argument("task", choices=TASKS)
-    p.add_argument("n", type=positive, help="how many instances")
+    p.add_argument(
+        "n",
+        type=positive_at_most(MAX_GENERATED, "a number of instances"),
+        help=f"how many instances (at most {MAX_GENERATED})",
+    )
     p.add_argument("--seed", type=seed, default=GENERATED_SEED, help="generator seed")
     p.add_argument("--scale", type=scale, metavar="LO,HI", help=SCALE_HELP)
     p.add_argument("-o", "--out", type=out_path, required=True, help="instance file (JSON)")
@@ -160,6 +190,7 @@ def build_parser() -> argparse.ArgumentParser:
     e = fsub.add_parser("export", help="write a learned policy's feature library to a file")
     e.add_argument("model", type=Path)
     e.add_argument("-o", "--output", type=out_path, required=True)
+    e.add_argument("--force", action="store_true", help="overwrite --output if it exists")
     e.set_defaults(func=cmd_features_export)
     for command in _leaf_parsers(parser):
         add_verbosity_options(command)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
@@ -164,6 +165,7 @@ def _setup_learning(
 ) -> LearningSetup:
     """Settings, starting library and proposer from the command line."""
     from twolip.data import DatasetSettings, collect_demonstrations
+    from twolip.features.engine import check_programs
     from twolip.features.library import FeatureLibrary
     from twolip.games import get_game
     from twolip.learner import PolicyLearner
@@ -208,6 +210,8 @@ def _setup_learning(
         few_shot_mirror=args.mirror == "few-shot",
     )
     library = FeatureLibrary.load(args.features) if args.features is not None else None
+    if library is not None:
+        check_programs(library, get_game(args.task), str(args.features))
     proposer = client = None
     if not choice.repair:
         description = f"the library in {args.features}, without repair"
@@ -329,6 +333,21 @@ def _refuse_overwrite(
         )
 
 
+RUN_FILES = ("policy.json", "report.html")
+"""What ``twolip run`` writes into its folder (besides LLM transcripts)."""
+
+
+def _refuse_run_overwrite(out_dir: Path) -> None:
+    """Raise if ``out_dir`` already holds a run's model or report: an earlier run (perhaps of
+    another task) is never replaced silently."""
+    found = [name for name in RUN_FILES if os.path.exists(out_dir / name)]  # never raises
+    if found:
+        raise UsageError(
+            f"{out_dir} already holds a run ({' and '.join(found)}); expected a new folder: "
+            "pass --out NEW to keep both, or --force to overwrite it"
+        )
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from twolip.experiments.main_job import default_out_dir, format_table, run_main_job
 
@@ -341,6 +360,8 @@ def cmd_run(args: argparse.Namespace) -> int:
         get_game(args.task).side_range(args.scale)  # a size the task cannot draw: stop now
     demo_ids = _demo_ids(args, 3)
     out_dir = args.out or default_out_dir(args.task)
+    if not args.force:
+        _refuse_run_overwrite(out_dir)
     setup = _setup_learning(args, demo_ids, out_dir)
     say(f"{args.task}: demonstrations {demo_ids}; proposer: {setup.description}")
     client = setup.client

@@ -12,6 +12,7 @@ from twolip.cli.common import (
     SCALE_HELP,
     Reporter,
     add_llm_options,
+    bounded,
     llm_options,
     out_path,
     positive,
@@ -19,6 +20,20 @@ from twolip.cli.common import (
     seconds,
 )
 from twolip.cli.lists import add_ids_option, add_list_option
+
+
+def generated_count(text: str) -> int:
+    """``--generated N``: 0..MAX_GENERATED generated held-out instances, as a unit takes."""
+    from twolip.experiments.unit import MAX_GENERATED
+
+    return int(bounded(0, MAX_GENERATED, "a number of generated instances")(text))
+
+
+def max_rounds(text: str) -> int:
+    """``--max-rounds R``: 0..MAX_ROUNDS repair rounds (R + 1 budgets are swept)."""
+    from twolip.experiments.method_options import MAX_ROUNDS
+
+    return int(bounded(0, MAX_ROUNDS, "a number of repair rounds")(text))
 
 
 def add_sweep_options(
@@ -51,7 +66,10 @@ def add_sweep_options(
         )
     p.add_argument("--seeds", type=positive, default=10)
     p.add_argument(
-        "--generated", type=int, default=20, help="generated held-out instances per unit"
+        "--generated",
+        type=generated_count,
+        default=20,
+        help="generated held-out instances per unit (0-100000)",
     )
     p.add_argument(
         "--scale",
@@ -129,6 +147,9 @@ def _skip_llm_methods(methods: list[str], llm: dict[str, Any], say: Reporter) ->
 
 
 def cmd_curves(args: argparse.Namespace) -> int:
+    """Exit 0 when every unit has a record, 1 when some were left unfinished (the table shows
+    the rest), 2 when none has one: an empty table would pass for results (as ablate, transfer).
+    A unit stopped by its environment (no key, no server) stops the sweep: exit 2 too."""
     from twolip.experiments import definitions
 
     say = Reporter(args.quiet)
@@ -147,6 +168,7 @@ def cmd_curves(args: argparse.Namespace) -> int:
     )
     t0 = time.perf_counter()
     records = definitions.records_of(units, _sweep(args, units, say))
+    definitions.check_finished(units, records, args.out)
     print(definitions.write_curves(records, args.out))
     print(
         f"\n{len(records)} records in {args.out}; this call took {time.perf_counter() - t0:.0f} s"
@@ -168,6 +190,7 @@ def cmd_ablate(args: argparse.Namespace) -> int:
         scale=args.scale,
     )
     records = definitions.records_of(units, _sweep(args, units, say))
+    definitions.check_finished(units, records, args.out)
     print(definitions.write_ablation(records, args.out))
     return 1 if args.unfinished else 0
 
@@ -188,5 +211,6 @@ def cmd_transfer(args: argparse.Namespace) -> int:
         args.num_demos, args.seeds, generated=args.generated, scale=args.scale
     )
     records = definitions.records_of(units, _sweep(args, units, say))
+    definitions.check_finished(units, records, args.out)
     print(definitions.write_transfer(records, args.out, args.num_demos))
     return 1 if args.unfinished else 0

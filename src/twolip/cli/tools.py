@@ -4,16 +4,26 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+from collections.abc import Callable
 from typing import Any
 
 from twolip import safe_io
-from twolip.cli.common import Reporter
+from twolip.cli.common import Reporter, bounded
 from twolip.errors import UnitError, UsageError
+
+
+def positive_at_most(limit: int, what: str) -> Callable[[str], int]:
+    """An argument type: ``what``, 1..``limit`` (a typo of 10**9 is refused at once, not after
+    hours of generating)."""
+    return bounded(1, limit, what)
 
 
 def cmd_features_export(args: argparse.Namespace) -> int:
     from twolip.policy.learned import LearnedPolicy
 
+    if os.path.exists(args.output) and not args.force:  # e.g. -o the model itself
+        raise UsageError(f"{args.output} exists; pass --force to overwrite it")
     policy = LearnedPolicy.load(args.model)
     policy.library.save(args.output)
     print(f"wrote {len(policy.library)} features of {args.model} to {args.output}")
@@ -48,7 +58,7 @@ def _instances(args: argparse.Namespace, task: str) -> tuple[str, list[int], lis
 def cmd_generate(args: argparse.Namespace) -> int:
     from twolip.games import get_game, save_instances
 
-    if args.out.exists() and not args.force:
+    if os.path.exists(args.out) and not args.force:
         raise UsageError(f"{args.out} exists; pass --force to overwrite it")
     game = get_game(args.task)
     grids = game.generate(args.n, args.seed, args.scale)
@@ -126,12 +136,14 @@ def cmd_show(args: argparse.Namespace) -> int:
 
 def cmd_features_check(args: argparse.Namespace) -> int:
     from twolip.data import build_dataset, collect_demonstrations
+    from twolip.features.engine import check_programs
     from twolip.features.featurize import featurize
     from twolip.features.library import FeatureLibrary
     from twolip.games import get_game
 
     game = get_game(args.task)
     library = FeatureLibrary.load(args.file)
+    check_programs(library, game, str(args.file))
     demos = collect_demonstrations(game, args.demos)
     data = build_dataset(game, demos)
     result = featurize(game, data, library, workers=args.workers)

@@ -56,6 +56,29 @@ def check_executor(kind: str, scheduler: str | None) -> None:
             f"--scheduler {scheduler} is only used with --executor dask; add --executor dask "
             "or drop --scheduler"
         )
+    if scheduler is not None:
+        _check_address(scheduler)
+
+
+def _bad_address(scheduler: str, exc: Exception) -> SchedulerError:
+    return SchedulerError(
+        f"--scheduler {scheduler!r} is not a Dask scheduler address ({exc}); expected one such "
+        "as tcp://host:8786 or tcp://[::1]:8786, or leave out --scheduler for a local cluster"
+    )
+
+
+def _check_address(scheduler: str) -> None:
+    """Refuse a malformed address up front: a Client given one fails with a ValueError only
+    after starting its event-loop thread, which outlives it."""
+    try:
+        from distributed.comm import get_address_host_port, parse_address
+    except ImportError:
+        return  # open_executor says how to install it
+    try:
+        if parse_address(scheduler)[0] != "inproc":  # an in-process address has no port
+            get_address_host_port(scheduler)
+    except ValueError as exc:  # "missing port number", "unknown address scheme"...
+        raise _bad_address(scheduler, exc) from None
 
 
 @contextmanager
@@ -99,6 +122,11 @@ def open_executor(
             address = scheduler
         try:
             client = distributed.Client(address, timeout=connect_timeout)
+        except ValueError as exc:  # one the check above let through (inproc://...)
+            if cluster is not None:  # a local cluster's own address: not the user's input
+                cluster.close()
+                raise
+            raise _bad_address(str(scheduler), exc) from None
         except (OSError, TimeoutError) as exc:
             if cluster is not None:
                 cluster.close()

@@ -13,12 +13,41 @@ from typing import Any
 
 from twolip.errors import TwolipError
 from twolip.experiments import outputs
+from twolip.experiments.method_options import MAX_ROUNDS
 from twolip.experiments.methods import LLM_METHODS
-from twolip.experiments.sweep import check_demo_counts, check_methods, check_scale, grid_units
+from twolip.experiments.sweep import (
+    check_demo_counts,
+    check_generated,
+    check_methods,
+    check_scale,
+    grid_units,
+)
 from twolip.experiments.unit import Unit
+from twolip.games import get_game
+from twolip.settings_checks import check_integer
 
 TRANSFER_SOURCE = "ReachForTheStar"
 TRANSFER_TARGET = "ReachTheCorner"
+
+
+class NoRecordsError(TwolipError, RuntimeError):
+    """A sweep with no finished record to show. No table or figure is written, and the command
+    exits 2 rather than 0: nothing was computed, and a script must not take the folder for
+    results (nor an empty figure for a finding)."""
+
+
+def check_finished(units: Sequence[Unit], records: list[dict[str, Any]], out: Path) -> None:
+    """Refuse to write the tables and figures of a sweep none of whose units has a record."""
+    if records:
+        return
+    if not units:
+        why = "it has no unit to run (every method asked for was skipped, see the warnings)"
+    else:
+        why = (
+            f"none of its {len(units)} unit(s) finished (see the warnings); rerun the same "
+            "command to run them"
+        )
+    raise NoRecordsError(f"no finished record to show in {out}: {why}; no table or figure written")
 
 
 def curve_units(
@@ -59,11 +88,14 @@ def write_curves(records: list[dict[str, Any]], out: Path) -> str:
         + outputs.markdown_table(rows, "train")
         + "\n"
     )
-    outputs.plot_curves(rows, out / "fig3_test_success.png", "test", "Held-out success (Figure 3)")
-    outputs.plot_curves(
-        rows, out / "figA2_train_success.png", "train", "Training success (Figure A.2)"
-    )
-    outputs.plot_features(rows, out / "fig2_features.png")
+    if rows:  # matplotlib cannot lay out a figure of no task
+        outputs.plot_curves(
+            rows, out / "fig3_test_success.png", "test", "Held-out success (Figure 3)"
+        )
+        outputs.plot_curves(
+            rows, out / "figA2_train_success.png", "train", "Training success (Figure A.2)"
+        )
+        outputs.plot_features(rows, out / "fig2_features.png")
     return outputs.markdown_table(rows, "test")
 
 
@@ -78,8 +110,12 @@ def ablation_units(
     scale: tuple[float, float] | None = None,
 ) -> list[Unit]:
     """MAP against mixture on every task, and 0..max_rounds repair rounds on one task;
-    ``scale`` sizes the generated instances."""
+    ``scale`` sizes the generated instances. Bad counts, an unknown repair task or a round
+    budget past MAX_ROUNDS are refused here, before any unit runs."""
     check_demo_counts(demos)
+    check_generated(generated, seeds)
+    get_game(repair_task)  # an UnknownTaskError, not a failure in every worker
+    check_integer("--max-rounds", max_rounds, 0, maximum=MAX_ROUNDS, meaning=" (repair rounds)")
     check_scale([*tasks, repair_task], scale, generated)
     units = [
         Unit(
@@ -116,11 +152,13 @@ def write_ablation(records: list[dict[str, Any]], out: Path) -> str:
     """Figures 4b and A.3 and ablation.md in ``out``; the MAP/mixture table."""
     mixture = [r for r in records if "use_map" in (r.get("options") or {})]
     rows = outputs.summarize(mixture)
-    outputs.plot_curves(
-        rows, out / "fig4b_map_vs_mixture.png", "test", "MAP vs mixture (Figure 4b)"
-    )
+    if rows:  # a figure only of what finished (a sweep stopped early may lack either part)
+        outputs.plot_curves(
+            rows, out / "fig4b_map_vs_mixture.png", "test", "MAP vs mixture (Figure 4b)"
+        )
     rounds = [r for r in records if "rounds" in (r.get("options") or {})]
-    outputs.plot_rounds(rounds, out / "figA3_repair_rounds.png")
+    if any(r.get("status") == "ok" for r in rounds):
+        outputs.plot_rounds(rounds, out / "figA3_repair_rounds.png")
     table = outputs.markdown_table(rows, "test")
     (out / "ablation.md").write_text(table + "\n")
     return table
@@ -132,6 +170,7 @@ def transfer_units(
     """A ReachForTheStar library reused on ReachTheCorner, against learning it there;
     ``scale`` sizes the generated ReachTheCorner instances."""
     check_demo_counts([num_demos])
+    check_generated(generated, seeds)
     check_scale([TRANSFER_TARGET], scale, generated)
     return [
         Unit(

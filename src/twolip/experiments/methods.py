@@ -16,9 +16,25 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from twolip.data import choose_demonstrations
+from twolip.errors import (
+    BudgetExhaustedError,
+    InvalidSettingsError,
+    LLMAuthenticationError,
+    LLMConfigError,
+    LLMConnectionError,
+    MissingAPIKeyError,
+    OfflineCacheMissError,
+    UnknownModelError,
+)
 from twolip.evaluation import AbstainsFn, ActFn, FailureProbe, evaluate
+from twolip.experiments.method_options import (
+    LLM_OPTIONS,
+    OPTION_CHECKS,
+    check_budget,
+)
 from twolip.experiments.unit import Unit, settings_version
 from twolip.games import get_game
+from twolip.settings_checks import check_flag
 from twolip.splits import evaluation_splits
 
 if TYPE_CHECKING:
@@ -57,9 +73,10 @@ def _twolip(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     if method == "oracle-dsl":
         settings = _settings(unit, proposer="dsl", programs=int(budget or 2000))
     else:
-        settings = _settings(unit, proposer="guided", rounds=int(unit.option("rounds", 8)))
+        settings = _settings(unit, proposer="guided", rounds=unit.option("rounds", 8))
     result = learn_policy(unit.task, demo_ids, settings)
-    policy = result.policy.with_map(bool(unit.option("use_map", False)))
+    # checked, not bool(): the string "false" would otherwise ask for MAP mode
+    policy = result.policy.with_map(check_flag("use_map", unit.option("use_map", False)))
     induced = result.induced
     return MethodOutput(
         act=policy.act,
@@ -139,7 +156,7 @@ def _twolip_llm(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     client = _llm_client(unit)
     try:
         demos = collect_demonstrations(get_game(unit.task), demo_ids)
-        settings = _settings(unit, proposer="llm", rounds=int(unit.option("rounds", 8)))
+        settings = _settings(unit, proposer="llm", rounds=unit.option("rounds", 8))
         result = learn_policy(
             unit.task, demo_ids, settings, proposer=LLMProposer(client, demos, seed=unit.seed)
         )
@@ -238,24 +255,58 @@ class Method:
     run: Runner
     needs_llm: bool = False
     """It asks an LLM (its units carry the LLM options; skipped when none is configured)."""
+    options: tuple[str, ...] | None = None
+    """The unit options it reads, checked (with :data:`OPTION_CHECKS`) when a unit is parsed;
+    None: not declared, any option is taken (plug-ins check their own)."""
 
 
 METHODS: dict[str, Method] = {
     m.name: m
     for m in (
-        Method("twolip-guided", _twolip),
-        Method("oracle-dsl", _twolip),
-        Method("lpp", _lpp),
-        Method("fcn", _fcn),
-        Method("twolip-transfer", _transfer),
-        Method("twolip-llm", _twolip_llm, needs_llm=True),
-        Method("cap", _cap, needs_llm=True),
-        Method("vlm", _vlm, needs_llm=True),
+        # oracle-dsl shares the runner: it takes (and ignores) rounds, as stored units have it
+        Method("twolip-guided", _twolip, options=("rounds", "use_map")),
+        Method("oracle-dsl", _twolip, options=("rounds", "use_map")),
+        Method("lpp", _lpp, options=()),
+        Method("fcn", _fcn, options=()),
+        Method("twolip-transfer", _transfer, options=("source",)),
+        Method("twolip-llm", _twolip_llm, needs_llm=True, options=("rounds", *LLM_OPTIONS)),
+        Method("cap", _cap, needs_llm=True, options=LLM_OPTIONS),
+        Method("vlm", _vlm, needs_llm=True, options=LLM_OPTIONS),
     )
 }
 """Every method a unit may name; ``oracle-dsl:N`` selects a program budget (default 2000), and
 ``lpp:N`` too (default: the LPP anchor's budget for the task)."""
 LLM_METHODS = tuple(name for name, m in METHODS.items() if m.needs_llm)
+
+ENVIRONMENT_ERRORS: tuple[type[Exception], ...] = (
+    MissingAPIKeyError,
+    LLMAuthenticationError,
+    LLMConnectionError,
+    LLMConfigError,
+    UnknownModelError,
+    BudgetExhaustedError,
+    OfflineCacheMissError,
+)
+"""Failures of the environment a unit runs in (no key, no server, a used-up budget...), not of
+its method: :func:`run_unit` raises them instead of recording them, so they never stick in a
+results folder; the sweep stops and a rerun, the problem fixed, runs those units."""
+
+
+def check_method(name: str, options: dict[str, Any]) -> None:
+    """A unit's method budget and, for a built-in method, its options: known names of the right
+    type (an unknown key would otherwise become part of the unit's key, silently)."""
+    check_budget(name)
+    found = METHODS.get(name.partition(":")[0])
+    if found is None or found.options is None:
+        return
+    unknown = sorted(set(options) - set(found.options))
+    if unknown:
+        raise InvalidSettingsError(
+            f"option(s) {', '.join(map(repr, unknown))} unknown to method {name!r}; expected "
+            f"{', '.join(found.options) or 'no options'} (drop the others)"
+        )
+    for key, value in options.items():
+        OPTION_CHECKS[key](f"option {key!r}", value)
 
 
 PLUGIN_GROUP = "twolip.methods"
@@ -286,7 +337,20 @@ def plugin_names() -> list[str]:
 
 
 def run_unit(unit: Unit) -> dict[str, Any]:
-    """Learn and evaluate one unit; never raises for a method's failure (the record says why)."""
+    """Learn and evaluate one unit; never raises for a method's failure (the record says why),
+    only for a problem of the environment (:data:`ENVIRONMENT_ERRORS`), raised without its
+    cause chain: a worker's exception reaches the driver pickled, with its causes where Dask
+    (tblib) is loaded, and a library's cause (the OpenAI SDK's errors) may not unpickle, which
+    breaks the pool. Its message already names the cause."""
+    try:
+        return _run_unit(unit)
+    except ENVIRONMENT_ERRORS as exc:
+        problem: Exception = exc
+    problem.__cause__ = problem.__context__ = None
+    raise problem.with_traceback(None)
+
+
+def _run_unit(unit: Unit) -> dict[str, Any]:
     record: dict[str, Any] = {
         **unit.to_json(),
         "status": "ok",
@@ -302,6 +366,8 @@ def run_unit(unit: Unit) -> dict[str, Any]:
     record["demonstrations"] = demo_ids
     try:
         out = found.run(unit, demo_ids)
+    except ENVIRONMENT_ERRORS:
+        raise  # not the method's result: recorded, it would stick (see ENVIRONMENT_ERRORS)
     except Exception as exc:  # a unit's failure is a result, never the end of a sweep
         return {
             **record,

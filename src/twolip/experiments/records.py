@@ -4,23 +4,34 @@
 job, another machine. :func:`import_records` puts such records into ``DIR/results.sqlite``
 beside those of local sweeps, so ``curves``/``ablate``/``transfer`` on that folder see them as
 finished. An import is all or nothing: a record already in the folder (or twice in the input),
-one that is not a unit's record, or one made under another settings version is refused with
-its file and line, and then nothing is written.
+one that is not a unit's record (its unit, status or result fields not as ``twolip unit``
+writes them), or one made under another settings version is refused with its file, line and
+field, and then nothing is written.
 """
 
 from __future__ import annotations
 
+import math
 import sys
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
 from twolip import safe_io
-from twolip.errors import TwolipError
+from twolip.errors import InvalidSettingsError, TwolipError, UnknownTaskError
 from twolip.experiments.sweep import ResultStore
 from twolip.experiments.unit import Unit, settings_version
+from twolip.settings_checks import (
+    check_choice,
+    check_integer,
+    check_number,
+    check_optional_integer,
+)
 
 UNIT_FIELDS: tuple[str, ...] = tuple(f.name for f in fields(Unit))
+STATUSES = ("ok", "error")
+"""The statuses a sweep writes (:func:`twolip.experiments.methods.run_unit`)."""
+SPLITS = ("train", "test", "generated")
 
 
 class RecordImportError(TwolipError, ValueError):
@@ -65,8 +76,44 @@ def _unit(record: Any) -> Unit:
         raise ValueError(f"not a unit's record: no {', '.join(missing)}")
     try:
         return Unit.from_json({k: record[k] for k in UNIT_FIELDS if k in record})
-    except (TypeError, ValueError) as exc:
+    except (TypeError, ValueError, UnknownTaskError) as exc:
         raise ValueError(f"not a unit's record: {exc}") from None
+
+
+def _check_result(record: dict[str, Any], unit: Unit) -> None:
+    """The result fields the tables and figures read, as ``run_unit`` writes them: a junk
+    value would be stored and then crash (or skew) every later sweep over the folder."""
+
+    def field(name: str) -> str:
+        return f"field {name!r}"
+
+    status = check_choice(field("status"), record["status"], STATUSES)
+    if status == "error" and not isinstance(record.get("error"), str):
+        raise InvalidSettingsError(f"an error record needs {field('error')} as text")
+    if status == "ok":  # run_unit evaluates every ok unit: these are never absent
+        wanted = ["train_rate", "test_rate", "learn_seconds"]
+        wanted += ["generated_rate"] if unit.generated > 0 else []
+        missing = [name for name in wanted if name not in record]
+        if missing:
+            raise InvalidSettingsError(f"an ok record needs field(s) {', '.join(missing)}")
+    for split in SPLITS:
+        for name in (f"{split}_rate", f"{split}_abstain_rate"):
+            if name in record:
+                check_number(field(name), record[name], 0, 1, high_open=False)
+        for name in (f"{split}_success", f"{split}_total", f"{split}_feature_failures"):
+            if name in record:
+                check_integer(field(name), record[name], 0)
+        if record.get(f"{split}_success", 0) > record.get(f"{split}_total", math.inf):
+            raise InvalidSettingsError(f"{field(split + '_success')} exceeds {split}_total")
+    for name in ("features", "repair_rounds"):
+        if name in record:
+            check_optional_integer(field(name), record[name], 0)
+    for name in ("mixed_buckets", "collision_pairs"):
+        if name in record:
+            check_integer(field(name), record[name], 0)
+    for name in ("learn_seconds", "eval_seconds"):
+        if name in record:
+            check_number(field(name), record[name], 0)
 
 
 def import_records(paths: list[Path], out_dir: Path) -> ImportResult:
@@ -84,8 +131,9 @@ def import_records(paths: list[Path], out_dir: Path) -> ImportResult:
                 continue
             try:
                 unit = _unit(record)
-            except ValueError as exc:
-                problems.append(f"{where}: {exc}")
+                _check_result(record, unit)
+            except ValueError as exc:  # InvalidSettingsError is one
+                problems.append(f"{where}: {exc}; expected a record as `twolip unit` prints it")
                 continue
             theirs = record.get("settings_version")
             if theirs != version:

@@ -7,7 +7,9 @@
 Only a method's own failure is a result (an error record, rerun on request with
 ``retry_errors``). A worker that dies (killed for memory, a segfaulting library: the pool
 breaks) is the machine's failure, not the unit's: the unit is retried on a fresh pool, and when
-it keeps failing it is left unfinished, so the next run does it. Each unit is claimed in the
+it keeps failing it is left unfinished, so the next run does it. A problem of the environment
+(no API key, an LLM server that does not answer) is neither: the sweep stops with
+:class:`SweepStoppedError`, recording nothing for that unit. Each unit is claimed in the
 store before it runs, so sweeps started at once into one folder share the units.
 """
 
@@ -21,18 +23,28 @@ from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExe
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
-from twolip.errors import SweepError
-from twolip.experiments.methods import METHODS, plugin_method, plugin_names, run_unit
+from twolip.errors import InvalidSettingsError, SweepError, TwolipError
+from twolip.experiments.method_options import BUDGETED, check_budget
+from twolip.experiments.methods import (
+    ENVIRONMENT_ERRORS,
+    METHODS,
+    plugin_method,
+    plugin_names,
+    run_unit,
+)
 from twolip.experiments.store import LEASE_SECONDS, ResultStore, ResultStoreError, new_owner
-from twolip.experiments.unit import Unit
+from twolip.experiments.unit import MAX_GENERATED, Unit
 
 __all__ = [
+    "BUDGETED",
     "INFRA_RETRIES",
     "MAX_JOBS",
     "ResultStore",
     "ResultStoreError",
     "SweepError",
     "SweepRecords",
+    "SweepStoppedError",
+    "check_generated",
     "check_methods",
     "check_scale",
     "grid_units",
@@ -45,6 +57,12 @@ MAX_JOBS = 256
 """Upper bound of local worker processes, whatever ``jobs`` asks for."""
 _RENEW_SECONDS = 60.0
 _POLL_SECONDS = 1.0
+
+
+class SweepStoppedError(TwolipError, RuntimeError):
+    """A unit met a problem of its environment, not of its method (no API key, an endpoint that
+    does not answer...: :data:`~twolip.experiments.methods.ENVIRONMENT_ERRORS`). The sweep
+    stopped starting units and recorded none for it, so a rerun, the problem fixed, runs them."""
 
 
 class SweepRecords(list[dict[str, Any]]):
@@ -116,19 +134,27 @@ def run_sweep(
     said_wait = False
     try:
         pending = todo
-        while pending:
+        while pending and sweep.stopped is None:
             sweep.run(pending, out, on_result)
             # units another sweep holds: wait for its results, and take over a unit it releases
             # unfinished or whose claim expires (it died)
             pending = [u for u in sweep.skipped if u.key not in store.done()]
             sweep.skipped = []
-            if pending:
+            if pending and sweep.stopped is None:
                 if on_wait is not None and not said_wait:
                     on_wait(_waiting(store, pending))
                     said_wait = True
                 time.sleep(_POLL_SECONDS)
     finally:
         sweep.close()
+    if sweep.stopped is not None:
+        unit, exc = sweep.stopped
+        left = len(todo) - len(out) - len(out.unfinished)
+        raise SweepStoppedError(
+            f"sweep stopped: unit {unit.key} could not run, a problem of the environment and not "
+            f"of its method ({type(exc).__name__}: {exc}); {left} unit(s) not run and not "
+            f"recorded, {len(out)} finished and kept; fix that and rerun the same command"
+        )
     return out
 
 
@@ -158,6 +184,7 @@ class _Sweep:
         self.running: dict[Future[dict[str, Any]], tuple[Unit, Executor, float]] = {}
         self.failures: dict[str, int] = {}
         self.skipped: list[Unit] = []
+        self.stopped: tuple[Unit, Exception] | None = None  # the first environment problem
 
     def run(
         self,
@@ -168,8 +195,12 @@ class _Sweep:
         queue = list(reversed(todo))
         renewed = time.monotonic()
         while queue or self.running:
-            while queue and len(self.running) < self.jobs:
+            while queue and len(self.running) < self.jobs and self.stopped is None:
                 self.submit(queue.pop())
+            if self.stopped is not None:  # no new unit; those in flight finish and are kept
+                for unit in queue:
+                    self.store.release(unit.key, self.owner)  # a retried unit keeps its claim
+                queue.clear()
             if not self.running:
                 break
             finished, _ = wait(self.running, timeout=self.wait_s(), return_when=FIRST_COMPLETED)
@@ -182,6 +213,10 @@ class _Sweep:
                 unit, used, _ = self.running.pop(fut)
                 try:
                     record = fut.result()
+                except ENVIRONMENT_ERRORS as exc:  # no result: released, for a rerun
+                    self.store.release(unit.key, self.owner)
+                    self.stopped = self.stopped or (unit, exc)
+                    continue
                 except Exception as exc:  # run_unit never raises: this is the machine's failure
                     broken |= isinstance(exc, BrokenProcessPool) and used is self.pool
                     self.failed(unit, _infra_reason(exc), queue, out)
@@ -270,28 +305,22 @@ def _pool(jobs: int) -> ProcessPoolExecutor:
     return ProcessPoolExecutor(max_workers=jobs, initializer=_init_worker)
 
 
-BUDGETED = ("oracle-dsl", "lpp")
-"""Methods that take a program budget as ``NAME:N``."""
-
-
 def check_methods(methods: Iterable[str]) -> list[str]:
     """The method names, refused up front when one is unknown (``oracle-dsl:N``, ``lpp:N``:
-    N >= 1). A
-    plug-in method (entry point group ``twolip.methods``) is known: it is loaded here, so one
+    N in 1..MAX_PROGRAMS). A plug-in method (entry point group ``twolip.methods``) is known: it is loaded here, so one
     that cannot be imported is refused too."""
     names = list(methods)
     if not names:
         raise SweepError("expected at least one method")
     for name in names:
-        base, colon, budget = name.partition(":")
+        base = name.partition(":")[0]
         if base not in METHODS and _plugin(base) is None:
             known = ", ".join(sorted({*METHODS, *plugin_names()}))
             raise SweepError(f"unknown method {name!r}; expected one of {known}")
-        if colon and (base not in BUDGETED or not budget.isdigit() or int(budget) < 1):
-            raise SweepError(
-                f"bad method {name!r}: only {' and '.join(BUDGETED)} take a budget, as "
-                f"{base if base in BUDGETED else 'oracle-dsl'}:N with N >= 1"
-            )
+        try:
+            check_budget(name)
+        except InvalidSettingsError as exc:
+            raise SweepError(str(exc)) from None
     if len(set(names)) != len(names):
         raise SweepError(f"a method is listed twice in {names}")
     return names
@@ -324,6 +353,18 @@ def check_demo_counts(demos: Iterable[int]) -> list[int]:
     if len(set(counts)) != len(counts):
         raise SweepError(f"a number of demonstrations is listed twice in {counts}")
     return counts
+
+
+def check_generated(generated: int, seeds: int) -> None:
+    """The generated instances per unit (0..MAX_GENERATED, as a unit's JSON takes) and the
+    seeds (>= 1) of a sweep; every sweep's units are checked by this before any runs."""
+    if seeds < 1:
+        raise SweepError(f"expected at least 1 seed, got {seeds}")
+    if not 0 <= generated <= MAX_GENERATED:
+        raise SweepError(
+            f"expected 0..{MAX_GENERATED} generated instances per unit, got {generated}; "
+            "give --generated N within that"
+        )
 
 
 def check_scale(
@@ -363,10 +404,7 @@ def grid_units(
     if methods:
         check_methods(methods)
     counts = check_demo_counts(demos)
-    if seeds < 1:
-        raise SweepError(f"expected at least 1 seed, got {seeds}")
-    if generated < 0:
-        raise SweepError(f"expected 0 or more generated instances, got {generated}")
+    check_generated(generated, seeds)
     check_scale(tasks, scale, generated)
     opts = tuple(sorted((options or {}).items()))
     return [

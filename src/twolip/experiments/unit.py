@@ -21,6 +21,11 @@ from twolip.games import get_game
 from twolip.games.rollout import DEFAULT_HORIZON
 from twolip.splits import GENERATED_SEED
 
+MAX_GENERATED = 100_000
+"""The most generated held-out instances a unit (and a sweep's ``--generated``) may ask for."""
+MAX_HORIZON = 100_000
+"""The longest episode a unit may roll out."""
+
 RUN_OPTIONS = frozenset(
     {"llm_max_concurrent", "llm_timeout_s", "llm_total_timeout_s", "llm_retries"}
 )
@@ -101,17 +106,23 @@ class Unit:
             "method": lambda v: isinstance(v, str),
             "num_demos": lambda v: _int(v) and 1 <= v <= len(TRAIN_POOL),
             "seed": lambda v: _int(v) and v >= 0,
-            "generated": lambda v: _int(v) and 0 <= v <= 100_000,
+            "generated": lambda v: _int(v) and 0 <= v <= MAX_GENERATED,
             "gen_seed": lambda v: _int(v) and v >= 0,
-            "horizon": lambda v: _int(v) and 1 <= v <= 100_000,
+            "horizon": lambda v: _int(v) and 1 <= v <= MAX_HORIZON,
             "options": lambda v: isinstance(v, dict),
         }
         for name, ok in checks.items():
             if name in data and not ok(data[name]):
                 raise UnitError(f"unit field {name!r}: bad value {data[name]!r:.80}")
         game = get_game(data["task"])  # an unknown task is an UnknownTaskError
+        from twolip.experiments.methods import check_method  # lazy: methods imports this module
+
         d = dict(data)
         d["options"] = tuple(sorted(dict(d.get("options", {})).items()))
+        try:  # a budget or an option the method cannot take fails here, not in a worker
+            check_method(d["method"], dict(d["options"]))
+        except InvalidSettingsError as exc:
+            raise UnitError(f"unit {exc}") from None
         if d.get("scale") is not None:
             d["scale"] = _scale(d["scale"])
             try:  # a size the task cannot draw fails here, not after learning

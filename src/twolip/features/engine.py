@@ -7,6 +7,7 @@ Boolean matrix (examples x features); for one state at test time, masks (feature
 
 from __future__ import annotations
 
+import logging
 import math
 from dataclasses import replace
 from functools import lru_cache
@@ -15,6 +16,7 @@ import numpy as np
 import numpy.typing as npt
 
 from twolip.data import ContrastiveDataset
+from twolip.errors import FeatureFileError
 from twolip.features.dsl.compiler import ProgramEvaluator
 from twolip.features.dsl.parser import parse_program
 from twolip.features.dsl.syntax import Program
@@ -25,6 +27,22 @@ from twolip.features.workers import SandboxLimits
 from twolip.games import CodeGrid, Game
 
 BoolMatrix = npt.NDArray[np.bool_]
+
+log = logging.getLogger(__name__)
+
+SLOW_FAILURES_ALLOWED = 3
+"""Costly failures (below) of one source feature in :meth:`FeatureEngine.masks` before the engine
+stops running it: each costs up to ``wall_seconds_per_feature`` and a new worker, so a feature
+whose cost grows with the board would otherwise make every state of an evaluation that slow."""
+
+SLOW_FAILURES = (
+    "timed out",
+    "exceeded the CPU time limit",
+    "not finished: the sandbox budget",
+    "worker ",  # killed (memory), crashed, died, stopped answering
+)
+"""How the sandbox's reasons for a costly failure start; a feature that raises or returns a
+non-Boolean fails fast and is run again on the next state."""
 
 
 class FeatureEngine:
@@ -46,7 +64,7 @@ class FeatureEngine:
         self.library = FeatureLibrary([with_prior(f, game) for f in library])
         self._dsl_idx = [i for i, f in enumerate(self.library) if f.kind == "dsl"]
         self._src_idx = [i for i, f in enumerate(self.library) if f.kind == "source"]
-        programs = [_parse(self.library[i].source, game.tokens) for i in self._dsl_idx]
+        programs = [_parse_feature(self.library[i], game) for i in self._dsl_idx]
         self._dsl = ProgramEvaluator(programs, game.tokens) if programs else None
         self._static_errors: dict[int, str] = {}
         for i in self._src_idx:
@@ -59,6 +77,10 @@ class FeatureEngine:
         """Source-feature evaluations that failed or timed out in :meth:`masks` (each counted
         False); the evaluation reads it per episode and warns."""
         self.first_failure: str | None = None
+        self._slow_failures: dict[int, int] = {}
+        self.dropped: set[int] = set()
+        """Source features no longer run after :data:`SLOW_FAILURES_ALLOWED` costly failures;
+        each still counts as a failure (False) on every state :meth:`masks` is asked."""
 
     # ------------------------------------------------------------------ lifecycle
     def __enter__(self) -> FeatureEngine:
@@ -104,13 +126,17 @@ class FeatureEngine:
     def masks(self, codes: CodeGrid) -> BoolMatrix:
         """(features x H x W) values for a click on every cell of one state.
 
-        A source feature that fails on this state is False everywhere (it cannot vote).
+        A source feature that fails on this state is False everywhere (it cannot vote); one
+        that timed out or killed its worker on :data:`SLOW_FAILURES_ALLOWED` states is not run
+        again (evaluation would otherwise pay its timeout on every state).
         """
         h, w = codes.shape
         out = np.zeros((len(self.library), h, w), dtype=bool)
         if self._dsl is not None:
             out[self._dsl_idx] = self._dsl.masks(codes)
-        runnable = [i for i in self._src_idx if i not in self._static_errors]
+        skip = self._static_errors.keys() | self.dropped
+        runnable = [i for i in self._src_idx if i not in skip]
+        self.failures += len(self.dropped)
         if runnable:
             outcomes = self._sandbox.evaluate_grid(
                 [self.library[i].source for i in runnable], self.game.decode(codes)
@@ -119,16 +145,55 @@ class FeatureEngine:
                 if res.values is not None:
                     out[i] = res.values.reshape(h, w)
                 else:
-                    self.failures += 1
-                    if self.first_failure is None:
-                        self.first_failure = f"{self.library[i].id}: {res.error}"
+                    self._failed(i, str(res.error))
         return out
+
+    def _failed(self, i: int, error: str) -> None:
+        """Count a failure of source feature ``i``; drop the feature after too many costly ones."""
+        feature = self.library[i]
+        self.failures += 1
+        if self.first_failure is None:
+            self.first_failure = f"{feature.id}: {error}"
+        if not error.startswith(SLOW_FAILURES):
+            return
+        n = self._slow_failures[i] = self._slow_failures.get(i, 0) + 1
+        if n >= SLOW_FAILURES_ALLOWED:
+            self.dropped.add(i)
+            log.warning(
+                "feature %s (%s) failed on %d states (last: %s); it is not run again and counts "
+                "as False on every further state",
+                feature.id,
+                feature.name[:60],
+                n,
+                error,
+            )
 
 
 @lru_cache(maxsize=65536)
 def _parse(text: str, tokens: tuple[str, ...]) -> Program:
     """Parsing is pure; libraries are re-parsed often (every engine, every repair round)."""
     return parse_program(text, tokens)
+
+
+def _parse_feature(feature: Feature, game: Game, where: str = "") -> Program:
+    """A DSL feature's program, or :class:`FeatureFileError` naming the feature (and ``where``,
+    its file) with a hint: an unknown value most often means a library of another task."""
+    try:
+        return _parse(feature.source, game.tokens)
+    except FeatureFileError as exc:
+        at = f"{where}: " if where else ""
+        raise FeatureFileError(
+            f"{at}feature {feature.id!r}: {exc}; is the library for another task than "
+            f"{game.name}? (use a library made for {game.name}, or the task it was made for)"
+        ) from None
+
+
+def check_programs(library: FeatureLibrary, game: Game, where: str) -> None:
+    """Parse every DSL feature of ``library`` for ``game`` now, so a library of another task is
+    one message naming the file ``where`` and the feature, before any work starts."""
+    for feature in library:
+        if feature.kind == "dsl":
+            _parse_feature(feature, game, where)
 
 
 def with_prior(feature: Feature, game: Game) -> Feature:
@@ -138,5 +203,5 @@ def with_prior(feature: Feature, game: Game) -> Feature:
     if prior is not None and not math.isnan(prior):
         return feature
     if feature.kind == "dsl":
-        return replace(feature, log_prior=_parse(feature.source, game.tokens).log_prior)
+        return replace(feature, log_prior=_parse_feature(feature, game).log_prior)
     return replace(feature, log_prior=source_log_prior(feature.source))

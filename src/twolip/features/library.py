@@ -139,7 +139,13 @@ class FeatureLibrary(Sequence[Feature]):
     @classmethod
     def load(cls, path: str | Path) -> FeatureLibrary:
         data = safe_io.load(path, FeatureFileError, "feature library file")
-        return cls.from_json(data, str(path))
+        library = cls.from_json(data, str(path))
+        if not library:  # else learning ends in "every feature was constant ..." for nothing
+            raise FeatureFileError(
+                f'{path}: the library holds no features; expected {{"features": [{{"id", "name", '
+                '"source"}, ...]} with at least one feature'
+            )
+        return library
 
 
 def _feature_from_json(item: Any, where: str) -> Feature:

@@ -91,4 +91,24 @@ def save_instances(
         codes = game.validate(grid)
         records.append({"id": int(inst_id), "grid": game.decode(codes).tolist()})
     text = json.dumps({"task": task, "instances": records}, indent=None) + "\n"
+    if len(text) > safe_io.MAX_FILE_BYTES:  # ASCII (json escapes the rest): chars are bytes
+        raise InvalidSettingsError(_too_large(task, records, len(text)))
     safe_io.write_text(path, text, "instance file")
+
+
+def _too_large(task: str, records: list[dict[str, Any]], size: int) -> str:
+    """Why a file of ``records`` is not written: load_instances would refuse it as too large;
+    says how many of the first records fit."""
+    limit = safe_io.MAX_FILE_BYTES
+    used = len(json.dumps({"task": task, "instances": []})) + 1
+    fit = 0
+    for k, record in enumerate(records):
+        used += len(json.dumps(record)) + (2 if k else 0)  # ", " between records
+        if used > limit:
+            break
+        fit = k + 1
+    return (
+        f"{len(records)} instances make a {size}-byte instance file, more than the {limit}-byte "
+        f"limit twolip reads; expected at most {fit} instances of this size per file: ask for "
+        "fewer, or split the request over several files (another --seed for each)"
+    )

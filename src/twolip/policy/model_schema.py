@@ -14,6 +14,7 @@ from twolip import safe_io
 from twolip.errors import ModelFileError, TwolipError
 from twolip.games import TASKS, get_game
 from twolip.policy.mixture import ACT_MODES, TIE_MODES
+from twolip.settings_checks import is_integer
 
 FORMAT = "twolip-policy"
 FORMAT_VERSION = 1
@@ -57,8 +58,11 @@ def check_model(data: Any, where: str) -> None:
     for k, w in enumerate(weights):
         if not _is_number(w) or not math.isfinite(w) or w < 0:
             raise bad(f"weights[{k}]", "a finite number >= 0", w)
-    if not sum(weights) > 0:
+    total = sum(float(w) for w in weights)  # floats: an int sum past 1e308 is not a float
+    if not total > 0:
         raise bad("weights", "at least one weight above 0", weights)
+    if not math.isfinite(total):  # the policy divides by the sum: inf would zero every weight
+        raise bad("weights", "weights whose sum is finite (divide each by the largest)", weights)
     demos = data.get("demonstrations")
     pool = len(get_game(str(task)).canonical_instances())
     if not isinstance(demos, list):
@@ -68,11 +72,12 @@ def check_model(data: Any, where: str) -> None:
             raise bad(f"demonstrations[{k}]", f"a canonical instance number 0..{pool - 1}", i)
     if len(set(demos)) != len(demos):
         raise bad("demonstrations", "distinct instance numbers", demos)
-    if not _is_int(data.get("seed")):
-        raise bad("seed", "an integer", data.get("seed"))
+    if not is_integer(data.get("seed")) or data["seed"] < 0:  # evaluation seeds numpy with it
+        raise bad("seed", "an integer >= 0 (the seed the model was learned with)", data.get("seed"))
     for name in ("settings", "stats"):
         if name in data and not isinstance(data[name], dict):
             raise bad(name, "a JSON object", data[name])
+    _check_refused(data.get("stats", {}).get("refused"), bad)
     act = data.get("settings", {}).get("act", ACT_MODES[0])
     if act not in ACT_MODES:
         raise bad("settings.act", f"one of {', '.join(ACT_MODES)}", act)
@@ -100,6 +105,25 @@ def _check_features(features: list[Any], task: str, bad: Any, where: str) -> Non
                 raise ModelFileError(
                     f"{where}: field features[{k}].source: expected a DSL program of {task}: {exc}"
                 ) from None
+
+
+REFUSAL_FIELDS = ("stage", "feature_id", "name", "kind", "reason")
+"""What ``twolip show`` and the report print of each refused proposal (``stats.refused``)."""
+
+
+def _check_refused(refused: Any, bad: Any) -> None:
+    """``stats.refused``, the only statistic read back from a file: absent, or a list of
+    objects whose printed fields are strings."""
+    if refused is None:
+        return
+    if not isinstance(refused, list):
+        raise bad("stats.refused", "a list of refused-proposal objects", refused)
+    for k, item in enumerate(refused):
+        if not isinstance(item, dict):
+            raise bad(f"stats.refused[{k}]", f"an object with {', '.join(REFUSAL_FIELDS)}", item)
+        for key in REFUSAL_FIELDS:
+            if key in item and not isinstance(item[key], str):
+                raise bad(f"stats.refused[{k}].{key}", "a string", item[key])
 
 
 def _check_rule(rule: Any, field: str, n_features: int, bad: Any) -> None:
