@@ -69,3 +69,15 @@ def fit_library(
     """Level 1 then level 2 on the default dataset: what the pipeline does with a fixed library."""
     data = build_dataset(game, demos)
     return learner.fit(game, demos, data, featurize(game, data, library))
+
+
+@pytest.fixture(scope="session")
+def nim_model_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A small model learned by the command line (TwoPileNim, demonstration 0, 60 programs),
+    for the tests that damage copies of a model file; never modify it in place."""
+    from twolip.cli import main
+
+    out = tmp_path_factory.mktemp("nim-model") / "nim.json"
+    argv = ["learn", "TwoPileNim", "--demos", "0", "--programs", "60", "--out", str(out)]
+    assert main([*argv, "--quiet"]) == 0
+    return out

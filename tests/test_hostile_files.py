@@ -133,12 +133,9 @@ def test_size_cap(tmp_path: Path) -> None:
 
 
 # ------------------------------------------------------------------------------ models
-@pytest.fixture(scope="module")
-def model_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("hostile") / "nim.json"
-    argv = ["learn", "TwoPileNim", "--demos", "0", "--programs", "60", "--out", str(out)]
-    assert main([*argv, "--quiet"]) == 0
-    return out
+@pytest.fixture
+def model_file(nim_model_file: Path) -> Path:
+    return nim_model_file
 
 
 def _set(key: str, value: Any) -> Any:

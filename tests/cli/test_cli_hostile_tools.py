@@ -17,12 +17,9 @@ from twolip.games import load_instances
 Capsys = pytest.CaptureFixture[str]
 
 
-@pytest.fixture(scope="module")
-def model(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("tools") / "nim.json"
-    argv = ["learn", "TwoPileNim", "--demos", "0", "--programs", "60", "--out", str(out)]
-    assert main([*argv, "--quiet"]) == 0
-    return out
+@pytest.fixture
+def model(nim_model_file: Path) -> Path:
+    return nim_model_file
 
 
 def _one_error(capsys: Capsys) -> str:
@@ -166,21 +163,22 @@ def test_counts_beyond_the_caps_are_refused(
 
 
 # --- bug 7: a library of another task, an empty library -------------------------------------
+LIBRARY_COMMANDS = [
+    ["features", "check", "{lib}", "--task", "Chase"],
+    ["learn", "Chase", "--features", "{lib}", "--out", "{tmp}/c.json"],
+]
+"""The two commands that read a library file (placeholders: the library and a tmp folder)."""
+
+
 @pytest.fixture(scope="module")
-def nim_library(model: Path) -> Path:
-    lib = model.parent / "nim-lib.json"
-    assert main(["features", "export", str(model), "-o", str(lib), "--quiet"]) == 0
+def nim_library(nim_model_file: Path) -> Path:
+    lib = nim_model_file.parent / "nim-lib.json"
+    if not lib.exists():  # the model is the session's: another module may have exported it
+        assert main(["features", "export", str(nim_model_file), "-o", str(lib), "--quiet"]) == 0
     return lib
 
 
-@pytest.mark.parametrize(
-    "argv",
-    [
-        ["features", "check", "{lib}", "--task", "Chase"],
-        ["learn", "Chase", "--features", "{lib}", "--out", "{tmp}/c.json"],
-    ],
-    ids=["check", "learn"],
-)
+@pytest.mark.parametrize("argv", LIBRARY_COMMANDS, ids=["check", "learn"])
 def test_a_library_of_another_task_names_file_and_feature(
     argv: list[str], nim_library: Path, tmp_path: Path, capsys: Capsys
 ) -> None:
@@ -193,14 +191,7 @@ def test_a_library_of_another_task_names_file_and_feature(
     assert not (tmp_path / "c.json").exists()
 
 
-@pytest.mark.parametrize(
-    "argv",
-    [
-        ["features", "check", "{lib}", "--task", "Chase"],
-        ["learn", "Chase", "--features", "{lib}", "--out", "{tmp}/c.json"],
-    ],
-    ids=["check", "learn"],
-)
+@pytest.mark.parametrize("argv", LIBRARY_COMMANDS, ids=["check", "learn"])
 def test_an_empty_library_is_refused_at_load(
     argv: list[str], tmp_path: Path, capsys: Capsys
 ) -> None:

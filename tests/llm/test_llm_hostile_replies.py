@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from tests.llm.test_client import make_config
 from tests.llm_server import FakeOpenAIServer
 from twolip.errors import CacheFileError, LLMConfigError, UnknownModelError
 from twolip.induction.reply_json import ReplyError, extract_json, parse_reply
@@ -36,14 +37,7 @@ LONE = "x\ud800y"
 
 
 def _config(server: FakeOpenAIServer, tmp_path: Path, **changes: Any) -> LLMConfig:
-    options: dict[str, Any] = {
-        "base_url": server.base_url,
-        "cache_path": tmp_path / "cache.sqlite",
-        "backoff_s": 0.001,
-        "timeout_s": 2.0,
-        "max_retries": 0,
-    }
-    return LLMConfig(**{**options, **changes})
+    return make_config(server.base_url, tmp_path, **{"max_retries": 0, **changes})
 
 
 def test_a_reply_with_a_lone_surrogate_is_cached_exactly_and_read_back(
