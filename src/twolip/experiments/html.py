@@ -18,6 +18,8 @@ import jinja2
 import numpy as np
 from markupsafe import Markup
 
+from twolip.safe_io import terminal_safe
+
 
 def format_value(value: object) -> str:
     """A value as report text: numbers rounded (4 significant digits), lists comma-joined."""
@@ -56,11 +58,21 @@ def cells(rows: Sequence[Mapping[str, Any]]) -> list[list[Any]]:
     return [[row.get(c, "") for c in cols] for row in rows]
 
 
+def visible(value: Any) -> Any:
+    """Every text the page shows with control characters and bidirectional overrides written
+    as escapes, as on the terminal: a feature name holding U+202E could otherwise reorder what
+    the report shows of its source. The report's own markup (:class:`Markup`) passes as is."""
+    if isinstance(value, str) and not isinstance(value, Markup):
+        return terminal_safe(value)
+    return value
+
+
 @cache
 def environment() -> jinja2.Environment:
     env = jinja2.Environment(
         loader=jinja2.PackageLoader("twolip.experiments", "templates"),
         autoescape=True,
+        finalize=visible,
         undefined=jinja2.StrictUndefined,
         keep_trailing_newline=True,
     )

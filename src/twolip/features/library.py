@@ -10,6 +10,8 @@ only parsed, and run later inside the sandbox.
 from __future__ import annotations
 
 import json
+import math
+import unicodedata
 from collections.abc import Iterator, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -148,12 +150,26 @@ class FeatureLibrary(Sequence[Feature]):
         return library
 
 
+def _is_log_probability(value: Any) -> bool:
+    if not isinstance(value, int | float) or isinstance(value, bool):
+        return False
+    try:
+        return -math.inf < float(value) <= 0
+    except OverflowError:  # an integer of hundreds of digits
+        return False
+
+
 def _feature_from_json(item: Any, where: str) -> Feature:
     if not isinstance(item, dict):
         raise FeatureFileError(f"{where}: expected an object with 'id', 'name' and 'source'")
     for key in ("id", "source"):
         if not isinstance(item.get(key), str) or not item[key].strip():
             raise FeatureFileError(f"{where}: {key!r} must be a non-empty string")
+    if any(unicodedata.category(ch) in ("Cc", "Cf") for ch in item["id"]):
+        raise FeatureFileError(  # an id is a key in tables and rules: a tab would forge a row
+            f"{where}: 'id' must be printable text, got {item['id']!r:.80} (it holds a control "
+            "or formatting character)"
+        )
     raw_kind = item.get("kind")
     if raw_kind is None:
         raw_kind = "dsl" if item["source"].lstrip().startswith(DSL_ROOTS) else "source"
@@ -166,8 +182,11 @@ def _feature_from_json(item: Any, where: str) -> Feature:
     log_prior = item.get("log_prior")
     if log_prior is None:
         log_prior = source_log_prior(item["source"]) if kind == "source" else None
-    elif not isinstance(log_prior, int | float) or isinstance(log_prior, bool):
-        raise FeatureFileError(f"{where}: 'log_prior' must be a number")
+    elif not _is_log_probability(log_prior):
+        raise FeatureFileError(  # a positive prior would outweigh any likelihood (and overflow)
+            f"{where}: 'log_prior' must be a finite number <= 0 (a log probability), got "
+            f"{log_prior!r:.40}"
+        )
     return Feature(
         id=item["id"],
         name=name,

@@ -98,9 +98,18 @@ def feature_name(feature: Feature, tokens: Sequence[str]) -> str:
 
 
 def readable_names(features: Sequence[Feature], tokens: Sequence[str]) -> list[str]:
-    """One unique readable name per feature (a repeated name gets ``[id]`` appended)."""
+    """One unique readable name per feature (a repeated name gets ``[id]`` appended, and a name
+    that still repeats, as one written to look like another's, its position: ``#k``)."""
     names = [feature_name(f, tokens) for f in features]
     repeated = Counter(names)
-    return [
+    names = [
         n if repeated[n] == 1 else f"{n} [{f.id}]" for n, f in zip(names, features, strict=True)
     ]
+    taken: set[str] = set()
+    unique = []
+    for k, name in enumerate(names):
+        while name in taken:
+            name = f"{name} #{k}"
+        taken.add(name)
+        unique.append(name)
+    return unique

@@ -26,6 +26,7 @@ from twolip.features.dsl.syntax import (
     Value,
     format_tree,
     format_value,
+    reach,
     symmetric_name,
     value_list,
     values_of,
@@ -34,6 +35,9 @@ from twolip.features.dsl.syntax import (
 
 MAX_STEP = 64
 """Largest direction component accepted by the parser (grids are at most 64 wide)."""
+MAX_REACH = 64
+"""Largest total displacement of a program (:func:`~twolip.features.dsl.syntax.reach`): the
+evaluator pads every plane by it, so 60 nested scans of 64 would ask for gigabytes."""
 
 
 class _Parser:
@@ -42,7 +46,10 @@ class _Parser:
         self.values = values
 
     def error(self, why: str) -> FeatureFileError:
-        return FeatureFileError(f"bad DSL program {self.text!r}: {why}")
+        shown = repr(self.text)
+        if len(shown) > 200:  # a 3 MB program is not repeated whole in its error
+            shown = f"{shown[:200]}... ({len(self.text)} characters)"
+        return FeatureFileError(f"bad DSL program {shown}: {why}")
 
     def call(self, node: ast.expr, names: tuple[str, ...]) -> tuple[str, list[ast.expr]]:
         if not (isinstance(node, ast.Call) and isinstance(node.func, ast.Name)):
@@ -174,6 +181,13 @@ def parse_program(text: str, tokens: Sequence[str]) -> Program:
         raise parser.error(f"not a valid expression ({type(exc).__name__})") from None
     try:
         tree = parser.root(expr)
+        far = reach(tree)
     except RecursionError:
         raise parser.error("nested too deeply") from None
+    if far > MAX_REACH:
+        raise parser.error(
+            f"its shifts and scans add up to {far} cells, more than {MAX_REACH} (the largest "
+            "board side); expected a program that looks near its cell (every plane it is "
+            "evaluated on is padded by that many cells)"
+        )
     return Program(format_tree(tree), log_prior_of(tree, values), tree)

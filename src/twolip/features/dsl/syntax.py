@@ -228,6 +228,24 @@ def value_list(tokens: Sequence[str]) -> tuple[Value, ...]:
     return (*toks, None)
 
 
+def reach(tree: Root | LocalProgram) -> int:
+    """How far from its cell a program can look, in steps of the longer axis, summed along its
+    deepest chain of shifts and scans (under any rotation or mirror): the margin the compiled
+    evaluator pads every plane with."""
+    if isinstance(tree, AnyRotation | AnyMirror):
+        return reach(tree.program)
+    if isinstance(tree, Both):
+        return max(reach(tree.first), reach(tree.second))
+    if isinstance(tree, AtCellWithValue | AtActionCell):
+        return reach(tree.local_program)
+    if isinstance(tree, Shifted):
+        return max(map(abs, tree.direction)) + reach(tree.condition)
+    if isinstance(tree, Scanning):
+        step = max(map(abs, tree.direction))
+        return step + max(reach(tree.true_condition), reach(tree.false_condition))
+    return 0
+
+
 def values_of(tree: Root | LocalProgram) -> Iterator[Value]:
     if isinstance(tree, AnyRotation | AnyMirror):
         yield from values_of(tree.program)
