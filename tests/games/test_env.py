@@ -58,7 +58,8 @@ def test_reset_restores_the_initial_grid_whatever_the_seed(task: str) -> None:
     first, _ = env.reset(seed=1)
     env.action_space.seed(0)
     for _ in range(10):
-        env.step(env.action_space.sample())
+        if env.step(env.action_space.sample())[2]:  # terminated: the episode is over
+            break
     again, _ = env.reset(seed=2)
     assert (first == again).all()
     assert (env.reset()[0] == first).all()
@@ -132,6 +133,27 @@ def test_expert_wins_through_the_env(task: str) -> None:
     assert terminated
     assert not truncated
     assert float(reward) > 0
+
+
+@pytest.mark.parametrize("task", ["StopTheFall", "Chase"])
+def test_a_won_game_pays_once_however_long_a_loop_keeps_stepping(task: str) -> None:
+    game = get_game(task)
+    env = _make(task, instance=4)
+    _, info = env.reset()
+    total = 0.0
+    for _ in range(200):
+        _, reward, terminated, _, info = env.step(game.expert(info["grid"]))
+        total += float(reward)
+        if terminated:
+            break
+    with pytest.warns(UserWarning, match="after the episode terminated"):
+        _, reward, terminated, _, _ = env.step((0, 0))
+    assert (total, float(reward), terminated) == (1.0, 0.0, True)
+    _, reward, terminated, _, _ = env.step((0, 0))  # warned once: no second warning needed
+    assert (float(reward), terminated) == (0.0, True)
+    env.reset()
+    _, reward, terminated, _, _ = env.step(game.expert(game.canonical_instances()[4]))
+    assert not terminated or float(reward) == 1.0  # a fresh episode pays again
 
 
 def test_bad_instance_index_is_a_clear_error() -> None:

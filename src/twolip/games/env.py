@@ -78,6 +78,8 @@ class GridGameEnv(gymnasium.Env[Observation, npt.NDArray[np.int64]]):
         self.action_space = spaces.MultiDiscrete(np.array([h, w], dtype=np.int64), dtype=np.int64)
         self._codes: CodeGrid = self._initial
         self._last_action: Action | None = None
+        self._terminated = False
+        self._warned = False  # about a step after termination, once per episode
 
     def _observe(self) -> tuple[Observation, dict[str, Any]]:
         return self._codes.astype(np.int64), {"grid": self.game.decode(self._codes)}
@@ -89,13 +91,28 @@ class GridGameEnv(gymnasium.Env[Observation, npt.NDArray[np.int64]]):
         super().reset(seed=seed)
         self._codes = self._initial
         self._last_action = None
+        self._terminated = self._warned = False
         return self._observe()
 
     def step(self, action: Any) -> tuple[Observation, SupportsFloat, bool, bool, dict[str, Any]]:
-        """Click ``action = (row, col)``; raises ``InvalidActionError`` for a click off the grid."""
+        """Click ``action = (row, col)``; raises ``InvalidActionError`` for a click off the grid.
+
+        After the episode has terminated, a click still acts on the grid as in the original, but
+        pays nothing and stays terminated, with one warning (as gymnasium's own environments
+        do): a loop summing rewards would otherwise count a won game again on every step."""
         act = self.game.check_action(self._codes, action)
         self._codes, reward, done = self.game.step_codes(self._codes, act)
         self._last_action = act
+        if self._terminated:
+            if not self._warned:
+                gymnasium.logger.warn(
+                    "step() called after the episode terminated; call reset() first (this and "
+                    "later steps pay 0 and stay terminated)"
+                )
+                self._warned = True
+            reward, done = 0.0, True
+        elif done:
+            self._terminated = True
         obs, info = self._observe()
         return obs, reward, done, False, info
 
