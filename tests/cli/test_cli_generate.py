@@ -28,6 +28,8 @@ def test_generate_writes_scaled_instances(
     assert all(lo <= max(c.shape) <= hi for c in inst.codes)
     expected = game.generate_codes(6, np.random.default_rng(3), (1, 2))
     assert all((a == b).all() for a, b in zip(inst.codes, expected, strict=True))
+    about = json.loads(out.read_text())["about"]  # how to make the file again
+    assert about["generator_seed"] == 3 and about["scale"] == [1.0, 2.0]
     assert main(argv) == 2, "an existing file is kept without --force"
     assert main([*argv, "--force"]) == 0
 

@@ -200,3 +200,10 @@ def test_an_empty_library_is_refused_at_load(
     assert main([a.format(lib=lib, tmp=tmp_path) for a in argv] + ["--quiet"]) == 2
     err = _one_error(capsys)
     assert str(lib) in err and "no features" in err
+
+
+def test_show_prints_the_settings_that_shaped_the_model(model: Path, capsys: Capsys) -> None:
+    assert main(["show", str(model)]) == 0
+    line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("settings: "))
+    shown = json.loads(line.removeprefix("settings: "))
+    assert shown == json.loads(model.read_text())["settings"]

@@ -19,7 +19,7 @@ from twolip.experiments.unit import Unit
 LLM_REPLIES = {"twolip-llm": FEATURES, "cap": NIM_POLICY, "vlm": '{"row": 0, "col": 0}'}
 """A scripted reply for every LLM method; a new one must add its own here."""
 TASK_OF = {"twolip-transfer": "ReachTheCorner"}
-VOLATILE = ("learn_seconds", "eval_seconds", "pid", "llm_usage")
+VOLATILE = ("learn_seconds", "eval_seconds", "llm_usage")
 """Timings, the process, and the LLM's bill (the second run is answered from the cache)."""
 
 

@@ -8,6 +8,7 @@ import os
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -183,3 +184,30 @@ def test_curves_accepts_a_plugin_method_and_still_refuses_unknown_ones(tmp_path:
     assert refused.returncode == 2
     assert "unknown method 'top-right'" in refused.stderr and "top-left" in refused.stderr
     assert len(ResultStore(out / "results.sqlite").records()) == 1, "nothing ran"
+
+
+@pytest.mark.parametrize(
+    ("module", "name", "key", "value"),
+    [
+        ("twolip.learner", "FEW_SHOT", "compress", 0),
+        ("twolip.baselines.lpp", "LPP_LEARNER", "eps_fn", 1e-5),
+        ("twolip.baselines.lpp", "LPP_PROGRAMS", "Chase", 2000),
+    ],
+)
+def test_the_settings_version_covers_every_default_a_method_applies(
+    monkeypatch: pytest.MonkeyPatch, module: str, name: str, key: str, value: Any
+) -> None:
+    """The few-shot learner values (most curve units) and the LPP baseline's settings shape a
+    record as much as LearnSettings does: records made under other values must not compare."""
+    import importlib
+
+    before = settings_version()
+    table = getattr(importlib.import_module(module), name)
+    monkeypatch.setitem(table, key, value)
+    settings_version.cache_clear()
+    try:
+        assert settings_version() != before
+    finally:
+        monkeypatch.undo()
+        settings_version.cache_clear()
+    assert settings_version() == before

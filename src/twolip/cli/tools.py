@@ -56,13 +56,15 @@ def _instances(args: argparse.Namespace, task: str) -> tuple[str, list[int], lis
 
 
 def cmd_generate(args: argparse.Namespace) -> int:
+    from twolip import __version__
     from twolip.games import get_game, save_instances
 
     if os.path.exists(args.out) and not args.force:
         raise UsageError(f"{args.out} exists; pass --force to overwrite it")
     game = get_game(args.task)
     grids = game.generate(args.n, args.seed, args.scale)
-    save_instances(args.out, args.task, grids)
+    about = {"generator_seed": args.seed, "scale": args.scale, "twolip": __version__}
+    save_instances(args.out, args.task, grids, about=about)
     sides = sorted(max(g.shape) for g in grids)
     print(
         f"wrote {len(grids)} {args.task} instances (seed {args.seed}, longer side "
@@ -120,6 +122,8 @@ def cmd_show(args: argparse.Namespace) -> int:
     print(f"library: {len(policy.library)} features ({summary})")
     for f in policy.library:
         print(f"  {f.id:<8} {f.origin:<12} {f.kind:<6} {f.name}")
+    if policy.settings:  # everything that shaped the model, so a reader can learn it again
+        print("settings: " + json.dumps(policy.settings, sort_keys=True, default=str))
     stats = dict(policy.stats)
     refused = stats.pop("refused", None) or []
     if stats:

@@ -8,7 +8,6 @@ results are the same. Methods are :data:`METHODS`, or plug-ins found by entry po
 
 from __future__ import annotations
 
-import os
 import time
 import traceback
 from collections.abc import Callable
@@ -354,7 +353,6 @@ def _run_unit(unit: Unit) -> dict[str, Any]:
     record: dict[str, Any] = {
         **unit.to_json(),
         "status": "ok",
-        "pid": os.getpid(),
         "settings_version": settings_version(),
     }
     method = unit.method.partition(":")[0]

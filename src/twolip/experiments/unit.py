@@ -36,9 +36,17 @@ sweep resumed with another request limit, timeout or retry count keeps its finis
 @cache
 def settings_version() -> str:
     """What a record's numbers depend on besides its unit: the package version and a digest of
-    the default learning settings (a changed default makes old records incomparable). Every
-    record carries it; ``twolip records import`` refuses records of another version."""
+    every default a method applies (a changed default makes old records incomparable): the
+    learning settings, the few-shot learner values and the strategies chosen by the number of
+    demonstrations, the LPP baseline's settings and budgets, and the FCN's. Every record
+    carries it; ``twolip records import`` refuses records of another version."""
+    from dataclasses import asdict
+
     from twolip import __version__
+    from twolip.baselines.fcn import FCNSettings
+    from twolip.baselines.lpp import LPP_DATASET, LPP_LEARNER, LPP_PROGRAMS
+    from twolip.induction.strategies import default_strategies
+    from twolip.learner import FEW_SHOT
     from twolip.pipeline import LearnSettings
 
     defaults = LearnSettings()
@@ -46,6 +54,10 @@ def settings_version() -> str:
         "learn": defaults.to_json(),
         "learner": defaults.learner.settings(),
         "dataset": defaults.dataset.to_json(),
+        "few_shot": FEW_SHOT,
+        "strategies": {n: default_strategies(n, defaults.few_shot_max_demos) for n in range(1, 11)},
+        "lpp": {"learner": LPP_LEARNER, "dataset": LPP_DATASET, "programs": LPP_PROGRAMS},
+        "fcn": asdict(FCNSettings()),
     }
     digest = hashlib.sha256(json.dumps(shape, sort_keys=True, default=str).encode()).hexdigest()
     return f"{__version__}+{digest[:12]}"

@@ -68,9 +68,16 @@ def load_instances(path: str | Path) -> InstanceSet:
 
 
 def save_instances(
-    path: str | Path, task: str, grids: Sequence[Any], ids: Sequence[int] | None = None
+    path: str | Path,
+    task: str,
+    grids: Sequence[Any],
+    ids: Sequence[int] | None = None,
+    *,
+    about: dict[str, Any] | None = None,
 ) -> None:
-    """Write ``grids`` (token grids) of ``task`` as an instance file, after validating them."""
+    """Write ``grids`` (token grids) of ``task`` as an instance file, after validating them;
+    ``about`` (e.g. the generator's seed and scale) is written beside them, so the file says
+    how to make it again (the loader reads only the task and the instances)."""
     from twolip.games import get_game
 
     game = get_game(task)
@@ -90,7 +97,8 @@ def save_instances(
     for inst_id, grid in zip(ids, grids, strict=True):
         codes = game.validate(grid)
         records.append({"id": int(inst_id), "grid": game.decode(codes).tolist()})
-    text = json.dumps({"task": task, "instances": records}, indent=None) + "\n"
+    head: dict[str, Any] = {"task": task, **({"about": about} if about else {})}
+    text = json.dumps({**head, "instances": records}, indent=None) + "\n"
     if len(text) > safe_io.MAX_FILE_BYTES:  # ASCII (json escapes the rest): chars are bytes
         raise InvalidSettingsError(_too_large(task, records, len(text)))
     safe_io.write_text(path, text, "instance file")
