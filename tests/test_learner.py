@@ -153,3 +153,13 @@ def test_a_prefix_size_below_every_useful_column_still_learns(
     game, demos, data, featurized = nim_inputs
     policy = PolicyLearner(prefix_sizes=(1,)).fit(game, demos, data, featurized).policy_
     assert policy is not None and policy.particles
+
+
+def test_a_demonstration_without_states_is_no_reason_to_refuse_the_others(
+    nim_inputs: tuple[Any, ...],
+) -> None:
+    from twolip.data import Demonstration
+
+    game, demos, data, featurized = nim_inputs
+    empty = Demonstration(instance_id=5, states=[], actions=[], success=False)
+    assert PolicyLearner().fit(game, [*demos, empty], data, featurized).policy_ is not None

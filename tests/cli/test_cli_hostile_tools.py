@@ -207,3 +207,17 @@ def test_show_prints_the_settings_that_shaped_the_model(model: Path, capsys: Cap
     line = next(x for x in capsys.readouterr().out.splitlines() if x.startswith("settings: "))
     shown = json.loads(line.removeprefix("settings: "))
     assert shown == json.loads(model.read_text())["settings"]
+
+
+def test_evaluate_acts_by_the_map_of_a_model_saved_acting_by_its_map(
+    model: Path, tmp_path: Path, capsys: Capsys
+) -> None:
+    from twolip.policy.learned import LearnedPolicy
+
+    saved = tmp_path / "map.json"
+    LearnedPolicy.load(model).with_map().save(saved)
+    capsys.readouterr()
+    assert main(["evaluate", str(saved), "--json"]) == 0
+    by_file = json.loads(capsys.readouterr().out)
+    assert main(["evaluate", str(model), "--map", "--json"]) == 0
+    assert by_file == json.loads(capsys.readouterr().out)

@@ -393,16 +393,22 @@ def test_an_environment_error_crosses_the_process_pool_without_its_cause(
     assert store.records() == []
 
 
-def test_an_llm_sweep_without_a_key_is_refused_before_any_unit(
+def test_an_llm_sweep_without_a_key_warns_then_stops_at_its_first_request(
     tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
 ) -> None:
+    """Not refused up front (a rerun the cache answers needs no key), but warned, and the
+    first request the cache cannot answer stops the sweep without recording the unit."""
     monkeypatch.delenv("OPENAI_API_KEY", raising=False)
     out = tmp_path / "k"
     argv = ["curves", "--tasks", "StopTheFall", "--methods", "twolip-llm,oracle-dsl:20"]
     argv += ["--demos", "1,2", "--seeds", "2", "--base-url", "http://127.0.0.1:1/v1"]
-    argv += ["--model", "m", "--out", str(out), "--quiet"]
-    _refused(argv, capsys, "OPENAI_API_KEY")
-    assert ResultStore(out / "results.sqlite").records() == [], "nothing ran"
+    argv += ["--llm-cache", str(tmp_path / "cache.sqlite"), "--jobs", "1"]
+    argv += ["--model", "m", "--out", str(out)]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "no API key in OPENAI_API_KEY" in err and "MissingAPIKeyError" in err
+    methods = {r["method"] for r in ResultStore(out / "results.sqlite").records()}
+    assert "twolip-llm" not in methods, "the key's absence is never a result"
 
 
 def test_a_refused_connection_stops_the_sweep_and_the_rerun_retries(

@@ -122,3 +122,28 @@ def test_llm_timeout_and_retries_reach_the_units_client_and_not_the_key(tmp_path
             run_unit(timed)
         assert time.monotonic() - t0 < 4.0, "the unit's client did not use the 0.5 s timeout"
         assert len(server.requests) == 1, "--llm-retries 0: no retry"
+
+
+def test_a_server_lost_in_a_later_repair_round_is_not_recorded_as_a_result(
+    tmp_path: Path,
+) -> None:
+    """Round 0 is answered, round 1 meets a rejected key: learning alone would go on with the
+    rounds done, but a sweep must not store that shortened run as the method's result."""
+    from twolip.errors import LLMAuthenticationError
+
+    refused = {"status": 401, "error": {"message": "Incorrect API key provided."}}
+    with FakeOpenAIServer(default=refused) as server:
+        server.script([{"content": FEATURES}])
+        base = _unit("twolip-llm", server, tmp_path)
+        unit = Unit(
+            base.task,
+            base.method,
+            base.num_demos,
+            base.seed,
+            generated=base.generated,
+            horizon=base.horizon,
+            options=tuple(sorted({**dict(base.options), "rounds": 3}.items())),
+        )
+        with pytest.raises(LLMAuthenticationError):
+            run_unit(unit)
+        assert len(server.requests) >= 2, "the failure came after the first round"

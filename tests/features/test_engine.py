@@ -93,3 +93,17 @@ def test_a_feature_that_fails_fast_is_still_run_on_every_state() -> None:
             engine.masks(state)
     assert len(calls) == SLOW_FAILURES_ALLOWED + 2 and not engine.dropped
     assert engine.failures == SLOW_FAILURES_ALLOWED + 2
+
+
+def test_features_queued_behind_a_spent_call_budget_are_never_dropped() -> None:
+    """When a batch's whole budget is spent, the feature that was running pays for it; those
+    still queued never ran, say nothing about their own cost, and keep being run."""
+    library = FeatureLibrary(
+        [Feature("spin", "spins", "source", SPIN), Feature("good", "token", "source", SOURCE)]
+    )
+    state = NIM.canonical_codes()[0]
+    limits = SandboxLimits(memory_mb=256, wall_seconds_per_feature=2.0, wall_seconds_per_call=0.4)
+    with FeatureEngine(NIM, library, limits=limits, workers=1) as engine:
+        for _ in range(SLOW_FAILURES_ALLOWED + 1):
+            engine.masks(state)
+    assert [engine.library[i].id for i in sorted(engine.dropped)] == ["spin"]

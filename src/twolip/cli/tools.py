@@ -79,7 +79,8 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     from twolip.policy.learned import LearnedPolicy
 
     say = Reporter(args.quiet or args.json)
-    policy = LearnedPolicy.load(args.model).with_map(args.map)
+    loaded = LearnedPolicy.load(args.model)
+    policy = loaded.with_map(args.map or loaded.use_map)  # a model saved acting by its MAP
     game = get_game(policy.task)
     split, ids, codes = _instances(args, policy.task)
     try:

@@ -14,7 +14,6 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from twolip.errors import MissingAPIKeyError
 from twolip.experiments.dask_executor import check_executor, describe, open_executor
 from twolip.experiments.methods import LLM_METHODS
 from twolip.experiments.sweep import MAX_JOBS, ResultStore, run_sweep
@@ -83,7 +82,8 @@ def drive_sweep(
     )
     if not todo:
         return SweepOutcome(_finished(store))
-    check_llm_keys(todo)
+    if not (executor == "dask" and scheduler is not None):  # remote workers hold their own keys
+        warn_missing_llm_keys(todo)
     in_flight = len(todo) if executor == "dask" and scheduler is not None else jobs
     with (
         open_executor(executor, scheduler=scheduler, jobs=jobs) as pool,
@@ -116,23 +116,25 @@ def drive_sweep(
     return SweepOutcome(_finished(store), list(ran.unfinished))
 
 
-def check_llm_keys(units: Sequence[Unit]) -> None:
-    """Refuse, before any unit runs, LLM units whose API key variable is unset or empty: each
-    would otherwise stop the sweep at its first request, after other units ran for minutes.
-    ``--offline`` units answer from the cache alone and need none."""
+def warn_missing_llm_keys(units: Sequence[Unit]) -> None:
+    """Warn, before any unit runs, when LLM units' API key variable is unset or empty here:
+    replies in the cache need no key, but the first one that is not stops the sweep (a
+    missing key is the environment's problem, never recorded). Not refused: a rerun the
+    cache answers must still work, and ``--offline`` would give the units other keys."""
     missing: dict[str, set[str]] = {}
     for u in units:
         if u.method.partition(":")[0] in LLM_METHODS and u.option("llm_offline", False) is not True:
             env = str(u.option("llm_api_key_env", "OPENAI_API_KEY"))
             if not os.environ.get(env, "").strip():
                 missing.setdefault(env, set()).add(u.method)
-    if missing:
-        env, methods = next(iter(missing.items()))
-        raise MissingAPIKeyError(
-            f"no API key: the units of {', '.join(sorted(methods))} to run need the environment "
-            f"variable {env}, but it is unset or empty; set it (export {env}=sk-..., or any "
-            "non-empty value for a local vLLM/Ollama server), or give --offline to answer from "
-            "the LLM cache only; nothing was run"
+    for env, methods in missing.items():
+        log.warning(
+            "no API key in %s: the units of %s can only answer from the LLM cache, and the "
+            "first request not in it stops the sweep; set it (export %s=sk-..., or any "
+            "non-empty value for a local server)",
+            env,
+            ", ".join(sorted(methods)),
+            env,
         )
 
 

@@ -17,6 +17,7 @@ from typing import TYPE_CHECKING, Any
 from twolip.data import choose_demonstrations
 from twolip.errors import (
     BudgetExhaustedError,
+    CacheFileError,
     InvalidSettingsError,
     LLMAuthenticationError,
     LLMConfigError,
@@ -161,6 +162,9 @@ def _twolip_llm(unit: Unit, demo_ids: list[int]) -> MethodOutput:
         )
     finally:
         client.close()
+    stopped = result.induced.stopped_by if result.induced else None
+    if isinstance(stopped, ENVIRONMENT_ERRORS):  # a later round lost the server: no result
+        raise stopped
     policy = result.policy
     return MethodOutput(
         act=policy.act,
@@ -278,6 +282,7 @@ METHODS: dict[str, Method] = {
 LLM_METHODS = tuple(name for name, m in METHODS.items() if m.needs_llm)
 
 ENVIRONMENT_ERRORS: tuple[type[Exception], ...] = (
+    CacheFileError,
     MissingAPIKeyError,
     LLMAuthenticationError,
     LLMConnectionError,

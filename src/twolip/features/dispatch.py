@@ -114,15 +114,16 @@ class Dispatch:
                     self.fail(w, f"a sandbox worker did not start within {STARTUP_SECONDS:g} s")
 
     def spend_budget(self, call: Call) -> None:
-        """The call's time is up: stop the features in flight, fail the queued ones."""
-        reason = (
-            f"not finished: the sandbox budget of {self.limits.wall_seconds_per_call:g} s for "
-            "this batch of features was spent (SandboxLimits.wall_seconds_per_call)"
+        """The call's time is up: stop the features in flight, fail the queued ones (with
+        another reason: they never ran, so they say nothing about their own cost)."""
+        budget = (
+            f"the sandbox budget of {self.limits.wall_seconds_per_call:g} s for this batch of "
+            "features was spent (SandboxLimits.wall_seconds_per_call)"
         )
         for w in [w for w in self.active if w.inflight]:
-            self.retire(w, reason)
+            self.retire(w, f"stopped while running: {budget}")
         while call.pending:
-            call.results[call.pending.popleft()] = (None, reason)
+            call.results[call.pending.popleft()] = (None, f"not started: {budget}")
             call.remaining -= 1
 
     @staticmethod

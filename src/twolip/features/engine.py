@@ -38,7 +38,7 @@ whose cost grows with the board would otherwise make every state of an evaluatio
 SLOW_FAILURES = (
     "timed out",
     "exceeded the CPU time limit",
-    "not finished: the sandbox budget",
+    "stopped while running: the sandbox budget",  # not "not started": a queued one never ran
     "worker ",  # killed (memory), crashed, died, stopped answering
 )
 """How the sandbox's reasons for a costly failure start; a feature that raises or returns a

@@ -130,6 +130,9 @@ class InducedLibrary(Featurized):
 
     rounds: list[RoundRecord] = field(default_factory=list)
     stopped_because: str = ""
+    stopped_by: Exception | None = field(default=None, repr=False, compare=False)
+    """The proposer's error that ended the repair rounds, if one did: learning goes on with the
+    rounds done, and a sweep can tell a server gone away from the method's own result."""
     refusals: list[Refusal] = field(default_factory=list)
     """Every proposal that did not enter the library: the proposer's own refusals (shortcuts,
     duplicates in a reply), filtering (sandbox, constant, duplicate), the repair rule and (for a
@@ -275,6 +278,7 @@ def induce_library(
             new = _unique_ids(proposer.repair(request), current.library, f"repair-{k}")
         except TwolipError as exc:
             result.stopped_because = f"proposer failed in round {k}: {exc}"
+            result.stopped_by = exc
             say(result.stopped_because)
             break
         round_refused = _proposer_refusals(proposer, stage)

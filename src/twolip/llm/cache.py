@@ -175,6 +175,8 @@ class ResponseCache:
                 finally:
                     conn.execute("ROLLBACK")
             except sqlite3.Error as exc:
+                if "locked" in str(exc):  # busy past the timeout, not read-only
+                    raise self._error("cannot write", exc) from exc
                 raise CacheFileError(
                     f"cannot write the LLM response cache {self.path}: {exc}; a reply would be "
                     "paid for and then lost, so no request was sent; make the file and its "

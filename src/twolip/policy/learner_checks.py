@@ -75,6 +75,8 @@ def check_fit_inputs(game: Any, demos: Any, data: Any, featurized: Any) -> None:
             f"of {len(w)}; rebuild the dataset (twolip.data.DatasetSettings.build)"
         )
     for demo in demos:
+        if not demo.states:  # nothing to check (and nothing it adds to the dataset)
+            continue
         codes = np.asarray(demo.states[0])
         codes_ok = codes.ndim == 2 and codes.size and 0 <= codes.min() <= codes.max()
         problems = (
