@@ -7,7 +7,9 @@ never what a model would achieve.
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -58,6 +60,10 @@ def _unit(method: str, server: FakeOpenAIServer, tmp_path: Path) -> Unit:
     )
 
 
+def _with_options(unit: Unit, **changes: Any) -> Unit:
+    return replace(unit, options=tuple(sorted({**dict(unit.options), **changes}.items())))
+
+
 @pytest.mark.parametrize(
     ("method", "reply"),
     [("cap", NIM_POLICY), ("twolip-llm", FEATURES), ("vlm", '{"row": 0, "col": 0}')],
@@ -104,17 +110,7 @@ def test_llm_timeout_and_retries_reach_the_units_client_and_not_the_key(tmp_path
     assert (opts["llm_timeout_s"], opts["llm_retries"]) == (0.5, 0)
     with FakeOpenAIServer(default={"content": NIM_POLICY, "delay": 5.0}) as server:
         base = _unit("cap", server, tmp_path)
-        timed = Unit(
-            base.task,
-            base.method,
-            base.num_demos,
-            base.seed,
-            generated=base.generated,
-            horizon=base.horizon,
-            options=tuple(
-                sorted({**dict(base.options), "llm_timeout_s": 0.5, "llm_retries": 0}.items())
-            ),
-        )
+        timed = _with_options(base, llm_timeout_s=0.5, llm_retries=0)
         assert timed.key == base.key, "how a unit runs is not what it computes"
         t0 = time.monotonic()
         # a timed-out endpoint is the environment's failure: raised, never a stored result
@@ -135,15 +131,7 @@ def test_a_server_lost_in_a_later_repair_round_is_not_recorded_as_a_result(
     with FakeOpenAIServer(default=refused) as server:
         server.script([{"content": FEATURES}])
         base = _unit("twolip-llm", server, tmp_path)
-        unit = Unit(
-            base.task,
-            base.method,
-            base.num_demos,
-            base.seed,
-            generated=base.generated,
-            horizon=base.horizon,
-            options=tuple(sorted({**dict(base.options), "rounds": 3}.items())),
-        )
+        unit = _with_options(base, rounds=3)
         with pytest.raises(LLMAuthenticationError):
             run_unit(unit)
         assert len(server.requests) >= 2, "the failure came after the first round"
