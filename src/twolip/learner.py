@@ -191,7 +191,7 @@ class PolicyLearner:
 
     def check_settings(self) -> PolicyLearner:
         """This learner if every setting is one it accepts; else :class:`InvalidSettingsError`
-        naming the first bad one. ``fit`` and ``infer`` call it before any work."""
+        naming the first bad one. ``infer`` (and so ``fit``) calls it before any tree grows."""
         check_learner_settings(self)
         return self
 
@@ -398,8 +398,7 @@ class PolicyLearner:
     ) -> PolicyLearner:
         """Learn the posterior from ``featurized`` (computed on ``data``, the dataset of
         ``demos``); the result is in ``self.policy_``."""
-        self.check_settings()
-        check_fit_inputs(game, demos, data, featurized)
+        check_fit_inputs(game, demos, data, featurized)  # the settings: in infer, below
         say = progress or log.debug
         t0 = time.perf_counter()
         kept = featurized.library

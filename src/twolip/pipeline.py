@@ -114,11 +114,9 @@ class LearnSettings:
         check_integer("workers", self.workers, 1, maximum=64)
         check_integer("few_shot_max_demos", self.few_shot_max_demos, 0)
         self.learner.check_settings()
-        c = self.oracle_compress
-        if c is not None and (isinstance(c, bool) or not isinstance(c, int) or c < 0):
-            raise InvalidSettingsError(
-                f"oracle_compress must be None or an integer >= 0 (particles to re-induce), got {c!r}"
-            )
+        check_optional_integer(
+            "oracle_compress", self.oracle_compress, 0, " (particles to re-induce)"
+        )
 
     def to_json(self) -> dict[str, Any]:
         return {

@@ -13,6 +13,7 @@ from twolip import __version__, safe_io
 from twolip.cli.common import (
     SCALE_HELP,
     add_verbosity_options,
+    bounded,
     out_path,
     positive,
     scale,
@@ -37,7 +38,6 @@ from twolip.cli.tools import (
     cmd_generate,
     cmd_show,
     cmd_unit,
-    positive_at_most,
 )
 from twolip.errors import TwolipError
 from twolip.experiments.unit import MAX_GENERATED, MAX_HORIZON  # a sweep unit's caps too
@@ -141,7 +141,7 @@ def build_parser() -> argparse.ArgumentParser:
     where.add_argument("--instances", type=Path, help="an instance file (JSON)")
     where.add_argument(
         "--generated",
-        type=positive_at_most(MAX_GENERATED, "a number of instances"),
+        type=bounded(1, MAX_GENERATED, "a number of instances"),
         help=f"N freshly generated instances (at most {MAX_GENERATED})",
     )
     p.add_argument(
@@ -153,7 +153,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scale", type=scale, metavar="LO,HI", help=SCALE_HELP + "; with --generated")
     p.add_argument(
         "--horizon",
-        type=positive_at_most(MAX_HORIZON, "a number of steps"),
+        type=bounded(1, MAX_HORIZON, "a number of steps"),
         default=DEFAULT_HORIZON,
         help=f"steps per episode (default {DEFAULT_HORIZON}, at most {MAX_HORIZON})",
     )
@@ -165,7 +165,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("task", choices=TASKS)
     p.add_argument(
         "n",
-        type=positive_at_most(MAX_GENERATED, "a number of instances"),
+        type=bounded(1, MAX_GENERATED, "a number of instances"),
         help=f"how many instances (at most {MAX_GENERATED})",
     )
     p.add_argument("--seed", type=seed, default=GENERATED_SEED, help="generator seed")

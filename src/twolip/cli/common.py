@@ -53,15 +53,8 @@ def bounded(low: int, high: int, what: str) -> Callable[[str], int]:
 MAX_SEED = 2**32 - 1
 
 
-def seed(text: str) -> int:
-    """A seed numpy accepts: 0..MAX_SEED (every random stream is a numpy Generator)."""
-    try:
-        n = int(text)
-    except ValueError:
-        n = -1
-    if not 0 <= n <= MAX_SEED:
-        raise argparse.ArgumentTypeError(f"expected a seed, an integer 0..{MAX_SEED}, got {text!r}")
-    return n
+seed = bounded(0, MAX_SEED, "a seed")
+"""A seed numpy accepts: 0..MAX_SEED (every random stream is a numpy Generator)."""
 
 
 MAX_WORKERS = 64

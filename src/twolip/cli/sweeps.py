@@ -20,20 +20,13 @@ from twolip.cli.common import (
     seconds,
 )
 from twolip.cli.lists import add_ids_option, add_list_option
+from twolip.experiments.method_options import MAX_ROUNDS
+from twolip.experiments.unit import MAX_GENERATED
 
-
-def generated_count(text: str) -> int:
-    """``--generated N``: 0..MAX_GENERATED generated held-out instances, as a unit takes."""
-    from twolip.experiments.unit import MAX_GENERATED
-
-    return int(bounded(0, MAX_GENERATED, "a number of generated instances")(text))
-
-
-def max_rounds(text: str) -> int:
-    """``--max-rounds R``: 0..MAX_ROUNDS repair rounds (R + 1 budgets are swept)."""
-    from twolip.experiments.method_options import MAX_ROUNDS
-
-    return int(bounded(0, MAX_ROUNDS, "a number of repair rounds")(text))
+generated_count = bounded(0, MAX_GENERATED, "a number of generated instances")
+"""``--generated N``: 0..MAX_GENERATED generated held-out instances, as a unit takes."""
+max_rounds = bounded(0, MAX_ROUNDS, "a number of repair rounds")
+"""``--max-rounds R``: 0..MAX_ROUNDS repair rounds (R + 1 budgets are swept)."""
 
 
 def add_sweep_options(

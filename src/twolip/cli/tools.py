@@ -5,18 +5,11 @@ from __future__ import annotations
 import argparse
 import json
 import os
-from collections.abc import Callable
 from typing import Any
 
 from twolip import safe_io
-from twolip.cli.common import Reporter, bounded
+from twolip.cli.common import Reporter
 from twolip.errors import UnitError, UsageError
-
-
-def positive_at_most(limit: int, what: str) -> Callable[[str], int]:
-    """An argument type: ``what``, 1..``limit`` (a typo of 10**9 is refused at once, not after
-    hours of generating)."""
-    return bounded(1, limit, what)
 
 
 def cmd_features_export(args: argparse.Namespace) -> int:

@@ -167,11 +167,7 @@ class ResponseCache:
             try:
                 conn.execute("BEGIN IMMEDIATE")
                 try:
-                    conn.execute(
-                        "INSERT INTO responses (key, model, request, response, prompt_tokens,"
-                        " completion_tokens, created) VALUES ('', '', '{}', '', 0, 0, '')"
-                        " ON CONFLICT (key) DO NOTHING"
-                    )
+                    conn.execute(_INSERT, ("", "", "{}", "", 0, 0, ""))
                 finally:
                     conn.execute("ROLLBACK")
             except sqlite3.Error as exc:
@@ -210,12 +206,7 @@ class ResponseCache:
         )
         with self._lock:
             try:
-                self._connection().execute(
-                    "INSERT INTO responses (key, model, request, response, prompt_tokens,"
-                    " completion_tokens, created) VALUES (?, ?, ?, ?, ?, ?, ?)"
-                    " ON CONFLICT (key) DO NOTHING",
-                    row,
-                )
+                self._connection().execute(_INSERT, row)
             except sqlite3.Error as exc:
                 raise self._error("cannot write", exc) from exc
 
@@ -253,6 +244,11 @@ class ResponseCache:
         return f"ResponseCache({str(self.path)!r})"
 
 
+_INSERT = (
+    "INSERT INTO responses (key, model, request, response, prompt_tokens, completion_tokens,"
+    " created) VALUES (?, ?, ?, ?, ?, ?, ?) ON CONFLICT (key) DO NOTHING"
+)
+"""A key already present keeps its first reply."""
 _LONE_SURROGATES = ("utf-8", "surrogatepass")
 
 

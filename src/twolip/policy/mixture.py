@@ -7,8 +7,8 @@ from collections.abc import Sequence
 import numpy as np
 import numpy.typing as npt
 
-from twolip.errors import InvalidSettingsError
 from twolip.policy.dnf import DNF, RuleSet
+from twolip.settings_checks import check_choice
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -22,9 +22,7 @@ particle allows anything)."""
 
 def check_ties(ties: str) -> str:
     """``ties`` if it is one of :data:`TIE_MODES`; else :class:`InvalidSettingsError`."""
-    if ties not in TIE_MODES:
-        raise InvalidSettingsError(f"ties must be one of {', '.join(TIE_MODES)}, got {ties!r}")
-    return ties
+    return check_choice("ties", ties, TIE_MODES)
 
 
 class MixturePolicy:
@@ -46,9 +44,7 @@ class MixturePolicy:
         act: str = "admissibility",
         ties: str = "random",
     ) -> None:
-        if act not in ACT_MODES:
-            raise InvalidSettingsError(f"act must be one of {', '.join(ACT_MODES)}, got {act!r}")
-        self.act_mode = act
+        self.act_mode = check_choice("act", act, ACT_MODES)
         self.ties = check_ties(ties)
         w = np.asarray(weights, dtype=np.float64)
         if len(particles) == 0:
