@@ -33,6 +33,7 @@ from scipy import sparse
 from twolip.errors import InvalidSettingsError
 from twolip.features.collisions import bucket_ids
 from twolip.policy.dnf import DNF, FALSE, RuleSet
+from twolip.settings_checks import check_choice, check_integer, check_number
 
 FloatArray = npt.NDArray[np.float64]
 LikelihoodName = Literal["example", "state"]
@@ -64,25 +65,13 @@ class PosteriorSettings:
     beta: float = 1.0
     """State likelihood only: how strongly allowing many cells dilutes the expert's click."""
 
-    def __post_init__(self) -> None:
-        if self.likelihood not in LIKELIHOODS:
-            raise InvalidSettingsError(
-                f"likelihood must be one of {', '.join(LIKELIHOODS)}, got {self.likelihood!r}"
-            )
-        if not (math.isfinite(self.beta) and self.beta >= 0):
-            raise InvalidSettingsError(f"beta must be finite and >= 0, got {self.beta}")
+    def __post_init__(self) -> None:  # the learner's own checks, for direct users of these
+        check_choice("likelihood", self.likelihood, LIKELIHOODS)
         for name in ("eps_fn", "eps_fp"):
-            v = getattr(self, name)
-            if not 0.0 < v < 0.5:
-                raise InvalidSettingsError(f"{name} must be in (0, 0.5), got {v}")
-        for name in ("alpha", "feature_prior_weight"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0):
-                raise InvalidSettingsError(f"{name} must be finite and >= 0, got {v}")
-        if isinstance(self.num_particles, bool) or self.num_particles < 1:
-            raise InvalidSettingsError(
-                f"num_particles must be an integer >= 1, got {self.num_particles}"
-            )
+            check_number(name, getattr(self, name), 0.0, 0.5, low_open=True)
+        for name in ("alpha", "feature_prior_weight", "beta"):
+            check_number(name, getattr(self, name), 0.0)
+        check_integer("num_particles", self.num_particles, 1)
 
 
 def _check_data(
