@@ -161,3 +161,18 @@ class OfflineCacheMissError(LLMError):
 
 class LLMResponseError(LLMError):
     """Any other API error (400, 422, 5xx after retries, quota) or a malformed reply."""
+
+
+ENVIRONMENT_ERRORS: tuple[type[Exception], ...] = (
+    CacheFileError,
+    MissingAPIKeyError,
+    LLMAuthenticationError,
+    LLMConnectionError,
+    LLMConfigError,
+    UnknownModelError,
+    BudgetExhaustedError,
+    OfflineCacheMissError,
+)
+"""Failures of the environment an experiment unit runs in (no key, no server, a used-up
+budget...), not of its method: such a unit has no result, so a sweep never records one (and a
+record of one that an earlier version stored does not count as finished)."""

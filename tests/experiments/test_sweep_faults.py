@@ -114,6 +114,23 @@ def test_method_errors_are_records_and_rerun_on_request(tmp_path: Path) -> None:
     pool.shutdown()
 
 
+def test_an_environment_error_an_earlier_version_recorded_is_not_a_finished_unit(
+    tmp_path: Path,
+) -> None:
+    store = ResultStore(tmp_path / "results.sqlite")
+    stale, failed = _units("test-counted", 2)
+    error = {"task": stale.task, "method": stale.method, "status": "error"}
+    store.put(stale, {**error, "error": "MissingAPIKeyError: no API key: expected ..."})
+    store.put(failed, {**error, "error": "RuntimeError: the method's own failure"})
+    assert store.done() == {failed.key}
+    assert not store.claim(failed.key, "someone")  # (a claim on the stale one would hold it)
+    pool = ThreadPoolExecutor(1)
+    ran = run_sweep([stale, failed], store, executor=pool)
+    pool.shutdown()
+    assert [r["status"] for r in ran] == ["ok"] and (RUNS[stale.key], RUNS[failed.key]) == (1, 0)
+    assert store.done() == {stale.key, failed.key}
+
+
 def _failures_in_threads(work: Callable[[], object], n: int) -> list[BaseException]:
     """Run ``work`` in ``n`` threads at once; what each raised (a thread's exception is
     otherwise only printed)."""

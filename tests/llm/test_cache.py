@@ -3,12 +3,18 @@
 from __future__ import annotations
 
 import multiprocessing
+import os
+import shutil
 import sqlite3
+import subprocess
+import sys
+import tempfile
 from pathlib import Path
 from typing import Any
 
 import pytest
 
+import twolip
 from twolip.errors import CacheFileError, TwolipError
 from twolip.llm.cache import CachedResponse, ResponseCache
 
@@ -133,3 +139,57 @@ def test_concurrent_processes(tmp_path: Path) -> None:
         assert conn.execute("PRAGMA integrity_check").fetchone()[0] == "ok"
     finally:
         conn.close()
+
+
+_READ_ONLY_CHECK = """
+import sys
+from twolip.errors import CacheFileError
+from twolip.llm.cache import ResponseCache
+cache = ResponseCache(sys.argv[1])
+print(len(cache), cache.get("k").text)
+try:
+    cache.put("k2", {"model": "m"}, "new", 1, 1)
+except CacheFileError as exc:
+    print("refused:", exc)
+try:
+    cache.check_writable()
+except CacheFileError as exc:
+    print("not writable:", exc)
+"""
+
+
+def _as_unprivileged(argv: list[str]) -> list[str]:
+    """Root writes through any permission; the check runs as ``nobody`` then (via setpriv)."""
+    if os.geteuid() != 0:
+        return argv
+    setpriv = shutil.which("setpriv")
+    if setpriv is None:
+        pytest.skip("running as root without setpriv: a read-only folder cannot be made")
+    return [setpriv, "--reuid=65534", "--regid=65534", "--clear-groups", *argv]
+
+
+def test_a_cache_in_a_read_only_folder_still_answers_and_refuses_writes_clearly() -> None:
+    folder = Path(tempfile.mkdtemp(prefix="twolip-ro-"))  # not under root's private tmp_path
+    try:
+        path = folder / "c.sqlite"
+        with ResponseCache(path) as cache:
+            cache.put("k", REQUEST, "kept", 1, 1)
+        path.chmod(0o444)
+        folder.chmod(0o555)
+        src = Path(twolip.__file__).resolve().parents[1]
+        run = subprocess.run(
+            _as_unprivileged([sys.executable, "-c", _READ_ONLY_CHECK, str(path)]),
+            capture_output=True,
+            text=True,
+            env={**os.environ, "PYTHONPATH": str(src)},
+            timeout=120,
+        )
+        assert run.returncode == 0, run.stderr
+        lines = run.stdout.splitlines()
+        assert lines[0] == "1 kept"
+        assert lines[1].startswith("refused:") and "opened read-only" in lines[1]
+        assert lines[2].startswith("not writable:") and "no request was sent" in lines[2]
+        assert sorted(p.name for p in folder.iterdir()) == ["c.sqlite"]  # nothing left behind
+    finally:
+        folder.chmod(0o755)
+        shutil.rmtree(folder)

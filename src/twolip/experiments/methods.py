@@ -15,17 +15,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
 
 from twolip.data import choose_demonstrations
-from twolip.errors import (
-    BudgetExhaustedError,
-    CacheFileError,
-    InvalidSettingsError,
-    LLMAuthenticationError,
-    LLMConfigError,
-    LLMConnectionError,
-    MissingAPIKeyError,
-    OfflineCacheMissError,
-    UnknownModelError,
-)
+from twolip.errors import ENVIRONMENT_ERRORS, InvalidSettingsError
 from twolip.evaluation import AbstainsFn, ActFn, FailureProbe, evaluate
 from twolip.experiments.method_options import (
     LLM_OPTIONS,
@@ -281,19 +271,8 @@ METHODS: dict[str, Method] = {
 ``lpp:N`` too (default: the LPP anchor's budget for the task)."""
 LLM_METHODS = tuple(name for name, m in METHODS.items() if m.needs_llm)
 
-ENVIRONMENT_ERRORS: tuple[type[Exception], ...] = (
-    CacheFileError,
-    MissingAPIKeyError,
-    LLMAuthenticationError,
-    LLMConnectionError,
-    LLMConfigError,
-    UnknownModelError,
-    BudgetExhaustedError,
-    OfflineCacheMissError,
-)
-"""Failures of the environment a unit runs in (no key, no server, a used-up budget...), not of
-its method: :func:`run_unit` raises them instead of recording them, so they never stick in a
-results folder; the sweep stops and a rerun, the problem fixed, runs those units."""
+# ENVIRONMENT_ERRORS (twolip.errors): run_unit raises them instead of recording them, so they
+# never stick in a results folder; the sweep stops and a rerun, the problem fixed, runs those units.
 
 
 def check_method(name: str, options: dict[str, Any]) -> None:

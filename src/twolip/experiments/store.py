@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from twolip import safe_io
-from twolip.errors import ResultStoreError
+from twolip.errors import ENVIRONMENT_ERRORS, ResultStoreError
 
 if TYPE_CHECKING:
     from twolip.experiments.unit import Unit
@@ -66,6 +66,9 @@ def owner_alive(owner: str) -> bool:
     except OSError:  # e.g. no permission to signal it: it exists
         return True
     return True
+
+
+_ENVIRONMENT_ERROR_NAMES = frozenset(error.__name__ for error in ENVIRONMENT_ERRORS)
 
 
 class ResultStore:
@@ -175,9 +178,7 @@ class ResultStore:
         query = "SELECT key, record FROM results"
         with self._connect() as con:
             rows = list(con.execute(query))
-        if not retry_errors:
-            return {key for key, _ in rows}
-        return {key for key, text in rows if self._record(key, text).get("status") != "error"}
+        return {key for key, text in rows if self._finished(key, text, retry_errors)}
 
     def put(self, unit: Unit, record: dict[str, Any]) -> None:
         with self._connect() as con:
@@ -202,6 +203,17 @@ class ResultStore:
                 )
             )
         return [self._record(key, text) for key, text in rows]
+
+    def _finished(self, key: str, text: Any, retry_errors: bool) -> bool:
+        """Whether a stored record ends its unit: a result does, and so does an error of the
+        method unless ``retry_errors``; an environment error (a missing key, a lost server),
+        which earlier versions recorded, never does, since it says nothing of the method."""
+        record = self._record(key, text)
+        if record.get("status") != "error":
+            return True
+        error = record.get("error")
+        name = error.split(":", 1)[0] if isinstance(error, str) else ""
+        return not retry_errors and name not in _ENVIRONMENT_ERROR_NAMES
 
     def _record(self, key: str, text: Any) -> dict[str, Any]:
         where = f"{self.path}: the record of unit {str(key)[:200]}"
@@ -231,9 +243,7 @@ class ResultStore:
         with self._connect() as con:
             con.execute("BEGIN IMMEDIATE")  # one claimer at a time
             row = con.execute("SELECT record FROM results WHERE key = ?", (key,)).fetchone()
-            if row is not None and not (
-                retry_errors and self._record(key, row[0]).get("status") == "error"
-            ):
+            if row is not None and self._finished(key, row[0], retry_errors):
                 return False
             held = con.execute("SELECT owner, expires FROM claims WHERE key = ?", (key,)).fetchone()
             if held is not None and held[0] != owner and held[1] > now and owner_alive(held[0]):

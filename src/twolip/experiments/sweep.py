@@ -23,15 +23,9 @@ from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExe
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
-from twolip.errors import InvalidSettingsError, SweepError, TwolipError
+from twolip.errors import ENVIRONMENT_ERRORS, InvalidSettingsError, SweepError, TwolipError
 from twolip.experiments.method_options import BUDGETED, check_budget
-from twolip.experiments.methods import (
-    ENVIRONMENT_ERRORS,
-    METHODS,
-    plugin_method,
-    plugin_names,
-    run_unit,
-)
+from twolip.experiments.methods import METHODS, plugin_method, plugin_names, run_unit
 from twolip.experiments.store import LEASE_SECONDS, ResultStore, ResultStoreError, new_owner
 from twolip.experiments.unit import MAX_GENERATED, Unit
 
@@ -61,7 +55,7 @@ _POLL_SECONDS = 1.0
 
 class SweepStoppedError(TwolipError, RuntimeError):
     """A unit met a problem of its environment, not of its method (no API key, an endpoint that
-    does not answer...: :data:`~twolip.experiments.methods.ENVIRONMENT_ERRORS`). The sweep
+    does not answer...: :data:`~twolip.errors.ENVIRONMENT_ERRORS`). The sweep
     stopped starting units and recorded none for it, so a rerun, the problem fixed, runs them."""
 
 

@@ -57,25 +57,60 @@ class ResponseCache:
         self.path = Path(path)
         self._lock = threading.Lock()
         self._writable = False
+        self._read_only = False  # opened read-only: the file or its folder cannot be written
         self._conn: sqlite3.Connection | None = self._open()
 
     def _open(self) -> sqlite3.Connection:
         try:
             self.path.parent.mkdir(parents=True, exist_ok=True)
-            conn = sqlite3.connect(
-                self.path,
-                timeout=BUSY_TIMEOUT_S,
-                isolation_level=None,  # autocommit: each statement is its own transaction
-                check_same_thread=False,  # guarded by self._lock
-            )
+            conn = self._connect(str(self.path), uri=False)
         except (OSError, sqlite3.Error) as exc:
             raise self._error("cannot open", exc) from exc
         try:
             self._setup(conn)
         except sqlite3.Error as exc:
             conn.close()
+            if "readonly" in str(exc) and self.path.is_file():
+                return self._open_read_only(exc)
             raise self._error("cannot use", exc) from exc
         return conn
+
+    @staticmethod
+    def _connect(target: str, *, uri: bool) -> sqlite3.Connection:
+        return sqlite3.connect(
+            target,
+            uri=uri,
+            timeout=BUSY_TIMEOUT_S,
+            isolation_level=None,  # autocommit: each statement is its own transaction
+            check_same_thread=False,  # guarded by self._lock
+        )
+
+    def _open_read_only(self, why: sqlite3.Error) -> sqlite3.Connection:
+        """A cache in a read-only folder (a shared, archived or mounted copy) still answers.
+
+        WAL mode needs its ``-shm`` file, which such a folder cannot hold; SQLite can read the
+        file without it as immutable, which is safe only when no write-ahead log holds rows
+        that are not yet in the file. Writes then fail with a clear message (``put``,
+        :meth:`check_writable`).
+        """
+        uri = f"{self.path.resolve().as_uri()}?mode=ro"
+        wal = self.path.with_name(self.path.name + "-wal")
+        tries = [uri] if wal.exists() and wal.stat().st_size else [uri, uri + "&immutable=1"]
+        last: BaseException = why
+        for target in tries:
+            conn = self._connect(target, uri=True)
+            try:
+                conn.execute("SELECT COUNT(*) FROM responses").fetchone()
+                _check_version(conn)
+            except sqlite3.DatabaseError as exc:
+                conn.close()
+                if "schema version" in str(exc):
+                    raise self._error("cannot use", exc) from exc
+                last = exc
+                continue
+            self._read_only = True
+            return conn
+        raise self._error("cannot open", last)
 
     @staticmethod
     def _setup(conn: sqlite3.Connection) -> None:
@@ -96,12 +131,7 @@ class ResponseCache:
                 if "locked" not in str(exc) or time.monotonic() > deadline:
                     raise
                 time.sleep(0.01)
-        version = conn.execute("PRAGMA user_version").fetchone()[0]
-        if version != SCHEMA_VERSION:
-            raise sqlite3.DatabaseError(
-                f"schema version {version}, expected {SCHEMA_VERSION} (written by another "
-                "twolip version)"
-            )
+        _check_version(conn)
 
     def _error(self, what: str, exc: BaseException) -> CacheFileError:
         if "locked" in str(exc):
@@ -177,9 +207,19 @@ class ResponseCache:
                     f"cannot write the LLM response cache {self.path}: {exc}; a reply would be "
                     "paid for and then lost, so no request was sent; make the file and its "
                     "folder writable, or copy the file to a writable folder and point "
-                    "--llm-cache (LLMConfig.cache_path) at the copy"
+                    "--llm-cache (LLMConfig.cache_path) at the copy (--offline reads a "
+                    "read-only cache as it is)"
                 ) from exc
             self._writable = True
+
+    def _write_error(self, exc: sqlite3.Error) -> CacheFileError:
+        if not self._read_only:
+            return self._error("cannot write", exc)
+        return CacheFileError(
+            f"cannot write the LLM response cache {self.path}: it was opened read-only, since "
+            f"the file or its folder is not writable ({exc}); make both writable, or copy the "
+            "file to a writable folder and point --llm-cache (LLMConfig.cache_path) at the copy"
+        )
 
     def put(
         self,
@@ -208,7 +248,7 @@ class ResponseCache:
             try:
                 self._connection().execute(_INSERT, row)
             except sqlite3.Error as exc:
-                raise self._error("cannot write", exc) from exc
+                raise self._write_error(exc) from exc
 
     def __len__(self) -> int:
         with self._lock:
@@ -250,6 +290,15 @@ _INSERT = (
 )
 """A key already present keeps its first reply."""
 _LONE_SURROGATES = ("utf-8", "surrogatepass")
+
+
+def _check_version(conn: sqlite3.Connection) -> None:
+    version = conn.execute("PRAGMA user_version").fetchone()[0]
+    if version != SCHEMA_VERSION:
+        raise sqlite3.DatabaseError(
+            f"schema version {version}, expected {SCHEMA_VERSION} (written by another "
+            "twolip version)"
+        )
 
 
 def _is_utf8(text: str) -> bool:
