@@ -174,3 +174,32 @@ def test_rollouts_count_the_held_out_instances_a_fold_policy_solves() -> None:
     assert solved > 0
     plain = held_out_check(learner, data, data.y[:, None], np.array([-1.0]))
     assert plain is not None and plain.success is None
+
+
+def test_a_mirror_image_is_held_out_with_its_demonstration() -> None:
+    """A library memorizing each demonstration (and its mirror image) says nothing about a
+    demonstration it was not fitted on, mirrored data or not: the folds keep the two together,
+    in demonstration folds and in the state folds of a single demonstration."""
+    from twolip.data import DatasetSettings, collect_demonstrations
+    from twolip.games import get_game
+    from twolip.validation import can_hold_out, original_states
+
+    game = get_game("StopTheFall")
+    demos = collect_demonstrations(game, [3, 5, 7])
+    k = len(demos)
+    data = DatasetSettings(mirror=True).build(game, demos, seed=0)
+    assert sorted(np.concatenate(demonstration_folds(data, 5)).tolist()) == [0, 1, 2]
+    origin = data.state_demo[data.state_of] % k
+    X = np.stack([data.y & (origin == d) for d in range(k)], axis=1)
+    assert held_out_accuracy(PolicyLearner(), data, X, np.full(k, -1.0)) < 0.2
+
+    one = DatasetSettings(mirror=True).build(game, demos[:1], seed=0)
+    assert not can_hold_out(one)  # its mirror image is not a second demonstration
+    originals = original_states(one)
+    steps = len(demos[0].states)
+    assert steps >= 2
+    assert originals.tolist() == [*range(steps), *range(steps)]
+    assert len(state_folds(one, 5)) == min(5, steps)
+    X1 = np.stack([one.y & (originals[one.state_of] == s) for s in range(steps)], axis=1)
+    score = held_out_accuracy(PolicyLearner(), one, X1, np.full(steps, -1.0), by_states=True)
+    assert score is not None and score < 0.5

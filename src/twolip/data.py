@@ -109,9 +109,20 @@ class ContrastiveDataset:
     w: npt.NDArray[np.float64]
     equivalent_dropped: int = 0
     settings: dict[str, object] = field(default_factory=dict)
+    demo_origin: npt.NDArray[np.int64] | None = None
+    """For each demonstration (a ``state_demo`` index), the demonstration it was made from: a
+    mirror image names its original. None: each demonstration is its own."""
 
     def __len__(self) -> int:
         return len(self.y)
+
+    @property
+    def state_origin(self) -> npt.NDArray[np.int64]:
+        """The original demonstration of each state, which held-out folds group by, so that a
+        demonstration and its mirror image are never on both sides of a fold."""
+        if self.demo_origin is None:
+            return self.state_demo
+        return self.demo_origin[self.state_demo]
 
     @property
     def num_positive(self) -> int:
@@ -177,8 +188,9 @@ class DatasetSettings:
                     f"{game.name}: mirror images need an expert declared mirror-symmetric "
                     "(Game.mirror_symmetric), and this one is not; learn without mirror=True"
                 )
+            originals = len(demos)
             demos = [*demos, *(mirrored_demonstration(game, d) for d in demos)]
-        return build_dataset(
+        data = build_dataset(
             game,
             demos,
             negatives=self.negatives,
@@ -187,6 +199,9 @@ class DatasetSettings:
             equivalent=self.equivalent,
             rng=np.random.default_rng(seed),
         )
+        if self.mirror:
+            data.demo_origin = np.arange(len(demos), dtype=np.int64) % originals
+        return data
 
 
 def build_dataset(

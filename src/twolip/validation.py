@@ -41,20 +41,32 @@ def _round_robin(units: npt.NDArray[np.int64], folds: int) -> list[npt.NDArray[n
 
 
 def demonstration_folds(data: ContrastiveDataset, folds: int) -> list[npt.NDArray[np.int64]]:
-    """Demonstration indices split round-robin into ``min(folds, demonstrations)`` folds."""
-    return _round_robin(np.unique(data.state_demo), folds)
+    """Demonstration indices split round-robin into ``min(folds, demonstrations)`` folds; a
+    mirror image goes with its original (:attr:`ContrastiveDataset.state_origin`)."""
+    return _round_robin(np.unique(data.state_origin), folds)
 
 
 def state_folds(data: ContrastiveDataset, folds: int) -> list[npt.NDArray[np.int64]]:
-    """State indices split round-robin into ``min(folds, states)`` folds."""
-    return _round_robin(np.arange(len(data.states), dtype=np.int64), folds)
+    """State indices split round-robin into ``min(folds, states)`` folds; a mirror image's
+    state goes with the state it mirrors (see :func:`original_states`)."""
+    return _round_robin(np.unique(original_states(data)), folds)
+
+
+def original_states(data: ContrastiveDataset) -> npt.NDArray[np.int64]:
+    """Each state's original: itself, or for a state of a mirror image, the state of the
+    original demonstration at the same step (a mirror image keeps its original's steps)."""
+    demo = data.state_demo
+    first = np.zeros(int(demo.max()) + 1, dtype=np.int64)
+    first[demo[::-1]] = np.arange(len(demo) - 1, -1, -1, dtype=np.int64)  # each demo's first
+    step = np.arange(len(demo), dtype=np.int64) - first[demo]
+    return first[data.state_origin] + step
 
 
 def can_hold_out(data: ContrastiveDataset, *, by_states: bool = False) -> bool:
     """Whether :func:`held_out_accuracy` has anything to hold out on ``data``."""
-    if len(np.unique(data.state_demo)) >= 2:
+    if len(np.unique(data.state_origin)) >= 2:
         return True
-    return by_states and len(data.states) >= 2
+    return by_states and len(np.unique(original_states(data))) >= 2
 
 
 @dataclass(frozen=True)
@@ -133,11 +145,11 @@ def held_out_check(
         )
     if not can_hold_out(data, by_states=by_states):
         return None
-    by_demos = len(np.unique(data.state_demo)) >= 2
+    by_demos = len(np.unique(data.state_origin)) >= 2
     if by_demos:
-        unit_of_row, unit_folds = data.state_demo[data.state_of], demonstration_folds(data, folds)
+        unit_of_row, unit_folds = data.state_origin[data.state_of], demonstration_folds(data, folds)
     else:
-        unit_of_row, unit_folds = data.state_of, state_folds(data, folds)
+        unit_of_row, unit_folds = original_states(data)[data.state_of], state_folds(data, folds)
     scores: list[float] = []
     solved: list[bool] = []
     for fold in unit_folds:
@@ -183,7 +195,7 @@ def _solved(
         seed=learner.seed,
         settings={"act": learner.act, "ties": learner.ties},
     )
-    starts = [data.states[int(np.flatnonzero(data.state_demo == d)[0])] for d in demos]
+    starts = [data.states[int(np.flatnonzero(data.state_demo == d)[0])] for d in demos]  # originals
     try:
         report = evaluate(
             rollouts.game,
