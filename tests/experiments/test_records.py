@@ -211,3 +211,25 @@ def test_the_settings_version_covers_every_default_a_method_applies(
         monkeypatch.undo()
         settings_version.cache_clear()
     assert settings_version() == before
+
+
+@pytest.mark.parametrize(("field", "value"), [("temperature", 0.7), ("model", "gpt-9")])
+def test_the_settings_version_covers_the_llm_sampling_defaults(
+    monkeypatch: pytest.MonkeyPatch, field: str, value: Any
+) -> None:
+    """An LLM unit records its options, not the client's defaults: a record made under another
+    default temperature or model must not compare."""
+    from dataclasses import fields
+
+    from twolip.llm.config import LLMConfig
+
+    before = settings_version()
+    (spec,) = (f for f in fields(LLMConfig) if f.name == field)
+    monkeypatch.setattr(spec, "default", value)
+    settings_version.cache_clear()
+    try:
+        assert settings_version() != before
+    finally:
+        monkeypatch.undo()
+        settings_version.cache_clear()
+    assert settings_version() == before

@@ -33,23 +33,30 @@ RUN_OPTIONS = frozenset(
 sweep resumed with another request limit, timeout or retry count keeps its finished units."""
 
 
+_LLM_SAMPLING = ("model", "temperature", "top_p", "max_tokens")
+"""The LLM settings a reply depends on, whose defaults a unit does not record."""
+
+
 @cache
 def settings_version() -> str:
     """What a record's numbers depend on besides its unit: the package version and a digest of
     every default a method applies (a changed default makes old records incomparable): the
     learning settings, the few-shot learner values and the strategies chosen by the number of
-    demonstrations, the LPP baseline's settings and budgets, and the FCN's. Every record
-    carries it; ``twolip records import`` refuses records of another version."""
-    from dataclasses import asdict
+    demonstrations, the LPP baseline's settings and budgets, the FCN's, and the LLM's model and
+    sampling (temperature, top_p, max_tokens). Every record carries it; ``twolip records
+    import`` refuses records of another version."""
+    from dataclasses import asdict, fields
 
     from twolip import __version__
     from twolip.baselines.fcn import FCNSettings
     from twolip.baselines.lpp import LPP_DATASET, LPP_LEARNER, LPP_PROGRAMS
     from twolip.induction.strategies import default_strategies
     from twolip.learner import FEW_SHOT
+    from twolip.llm.config import LLMConfig
     from twolip.pipeline import LearnSettings
 
     defaults = LearnSettings()
+    llm = {f.name: f.default for f in fields(LLMConfig) if f.name in _LLM_SAMPLING}
     shape = {
         "learn": defaults.to_json(),
         "learner": defaults.learner.settings(),
@@ -58,6 +65,7 @@ def settings_version() -> str:
         "strategies": {n: default_strategies(n, defaults.few_shot_max_demos) for n in range(1, 11)},
         "lpp": {"learner": LPP_LEARNER, "dataset": LPP_DATASET, "programs": LPP_PROGRAMS},
         "fcn": asdict(FCNSettings()),
+        "llm": llm,
     }
     digest = hashlib.sha256(json.dumps(shape, sort_keys=True, default=str).encode()).hexdigest()
     return f"{__version__}+{digest[:12]}"
