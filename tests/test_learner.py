@@ -13,6 +13,7 @@ from tests.conftest import fit_library
 from twolip.data import build_dataset, collect_demonstrations
 from twolip.errors import InvalidSettingsError, ModelFileError
 from twolip.evaluation import evaluate
+from twolip.features.dsl.parser import parse_program
 from twolip.features.featurize import featurize
 from twolip.games import get_game
 from twolip.induction.oracle import oracle_library
@@ -163,3 +164,42 @@ def test_a_demonstration_without_states_is_no_reason_to_refuse_the_others(
     game, demos, data, featurized = nim_inputs
     empty = Demonstration(instance_id=5, states=[], actions=[], success=False)
     assert PolicyLearner().fit(game, [*demos, empty], data, featurized).policy_ is not None
+
+
+def _one_feature_model(stf_policy: LearnedPolicy, feature: dict[str, Any]) -> dict[str, Any]:
+    """A model file of ``stf_policy``'s task whose one rule is ``feature``."""
+    return {
+        **stf_policy.to_json(),
+        "features": [feature],
+        "particles": [[[[0, True]]]],
+        "weights": [1.0],
+    }
+
+
+def test_a_source_feature_the_static_check_refuses_is_refused_on_load(
+    stf_policy: LearnedPolicy,
+) -> None:
+    """Else it would read False on every state, its rule never acting, without a warning."""
+    evil = {"id": "s1", "name": "always", "kind": "source", "log_prior": -1.0}
+    evil["source"] = "def f(s, a):\n    import os\n    return True\n"
+    with pytest.raises(ModelFileError, match=r"features\[0\]\.source.*'s1'.*import"):
+        LearnedPolicy.from_json(_one_feature_model(stf_policy, evil))
+    fine = {**evil, "source": "def f(s, a):\n    return True\n"}
+    assert LearnedPolicy.from_json(_one_feature_model(stf_policy, fine)).library[0].id == "s1"
+
+
+def test_a_program_without_a_kind_is_checked_on_load_as_the_library_reads_it(
+    stf_policy: LearnedPolicy,
+) -> None:
+    program = {"id": "x", "name": "x", "source": "at_action_cell(cell_is_value('dragon'))"}
+    with pytest.raises(ModelFileError, match=r"features\[0\]\.source: expected a DSL program"):
+        LearnedPolicy.from_json(_one_feature_model(stf_policy, program))
+
+
+def test_a_null_program_prior_is_filled_on_load_and_explained(stf_policy: LearnedPolicy) -> None:
+    text = "at_action_cell(cell_is_value('empty'))"
+    program = {"id": "x", "name": text, "kind": "dsl", "source": text, "log_prior": None}
+    policy = LearnedPolicy.from_json(_one_feature_model(stf_policy, program))
+    prior = parse_program(text, get_game("StopTheFall").tokens).log_prior
+    assert policy.library[0].log_prior == prior
+    assert f"log prior {prior:.2f}" in policy.explain()

@@ -107,3 +107,17 @@ def test_features_queued_behind_a_spent_call_budget_are_never_dropped() -> None:
         for _ in range(SLOW_FAILURES_ALLOWED + 1):
             engine.masks(state)
     assert [engine.library[i].id for i in sorted(engine.dropped)] == ["spin"]
+
+
+def test_a_feature_refused_by_the_static_check_counts_as_a_failure() -> None:
+    """It is False on every state without running; the evaluation's warning reads the count."""
+    evil = "def f(s, a):\n    import os\n    return True\n"
+    library = FeatureLibrary([Feature("evil", "imports", "source", evil)])
+    state = NIM.canonical_codes()[0]
+    with FeatureEngine(NIM, library, workers=1) as engine:
+        calls = _counting(engine)
+        masks = [engine.masks(state) for _ in range(2)]
+    assert calls == [] and not any(m.any() for m in masks)
+    assert engine.failures == 2
+    assert engine.first_failure is not None and engine.first_failure.startswith("evil: ")
+    assert "import" in engine.first_failure

@@ -5,7 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from twolip.errors import InvalidActionError, InvalidGridError, TwolipError, UnknownTaskError
+from twolip.errors import (
+    InvalidActionError,
+    InvalidGridError,
+    InvalidSettingsError,
+    TwolipError,
+    UnknownTaskError,
+)
 from twolip.games import MAX_SIDE, TASKS, get_game, rollout_codes
 from twolip.games.base import SYMBOLS
 
@@ -109,6 +115,28 @@ def test_bad_grids_and_actions_are_refused(task: str) -> None:
     if game.required_pieces:
         with pytest.raises(InvalidGridError):
             game.validate(empty)
+
+
+@pytest.mark.parametrize(("n", "seed"), [(1, -1), (1.5, 0), (1, "a"), (-1, 0), (True, 0)])
+def test_generate_refuses_a_bad_count_or_seed_with_the_typed_error(n: object, seed: object) -> None:
+    with pytest.raises(InvalidSettingsError, match=r"^(n|seed) must be an integer >= 0"):
+        get_game("TwoPileNim").generate(n, seed)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("task", TASKS)
+def test_text_and_render_refuse_codes_of_no_token(task: str) -> None:
+    """A code past the tokens would index out of range; a negative one would wrap round."""
+    game = get_game(task)
+    for code in (len(game.tokens), 50, -1):
+        codes = np.zeros((2, 2), dtype=np.int8)
+        codes[1, 0] = code
+        with pytest.raises(InvalidGridError, match=rf"unknown code\(s\) {code}; expected codes"):
+            game.to_text(codes)
+        with pytest.raises(InvalidGridError, match="unknown code"):
+            game.render(codes)
+    with pytest.raises(InvalidGridError, match="2-D code grid"):
+        game.to_text(np.zeros(3, dtype=np.int8))
+    assert game.to_text(np.zeros((1, 2), dtype=np.int8)) == SYMBOLS[game.tokens[0]] * 2
 
 
 @pytest.mark.parametrize("task", TASKS)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from twolip.errors import InstanceFileError, InvalidSettingsError
@@ -118,4 +119,30 @@ def test_save_refuses_what_load_would_refuse(
     path = tmp_path / "out.json"
     with pytest.raises(InvalidSettingsError, match=match):
         save_instances(path, "StopTheFall", grids, ids=ids)  # type: ignore[arg-type]
+    assert not path.exists()
+
+
+def test_save_takes_numpy_numbers_in_about_and_any_iterable_of_grids(tmp_path: Path) -> None:
+    """A seed read from numpy, or grids made on the fly, are what a script naturally passes."""
+    path = tmp_path / "out.json"
+    about = {"seed": np.int64(3), "scale": np.array([1.0, 2.0])}
+    save_instances(path, "StopTheFall", (g for g in [STF, STF]), about=about)
+    assert json.loads(path.read_text())["about"] == {"seed": 3, "scale": [1.0, 2.0]}
+    assert load_instances(path).ids == [0, 1]
+
+
+@pytest.mark.parametrize(
+    ("grids", "about", "match"),
+    [
+        (3, None, "grids must be a list .* got int"),
+        ([STF], {"s": {1}}, "about must hold JSON values"),
+        ([STF], {"x": float("nan")}, "about must hold JSON values"),  # the loader refuses NaN
+    ],
+)
+def test_save_refuses_grids_and_about_it_cannot_write(
+    tmp_path: Path, grids: object, about: dict[str, object] | None, match: str
+) -> None:
+    path = tmp_path / "out.json"
+    with pytest.raises(InvalidSettingsError, match=match):
+        save_instances(path, "StopTheFall", grids, about=about)  # type: ignore[arg-type]
     assert not path.exists()

@@ -126,6 +126,19 @@ def test_weights_are_stable_for_huge_scores() -> None:
     assert post.map_particle() == RULE
 
 
+def test_a_prior_that_overflows_every_rule_is_refused_not_nan_weights() -> None:
+    """alpha * complexity overflows to inf for every rule: exp(-inf - -inf) would be NaN."""
+    rng = np.random.default_rng(3)
+    X, y = synthetic(rng, n=200)
+    rules = [RULE, DNF((((0, True),),))]  # no TRUE or FALSE: complexity 0 keeps a finite prior
+    with pytest.raises(InvalidSettingsError, match=r"alpha=1e\+308.*overflows for every particle"):
+        infer_posterior(rules, X, y, np.ones(len(y)), np.zeros(10), PosteriorSettings(alpha=1e308))
+    post = infer_posterior(
+        [*rules, TRUE], X, y, np.ones(len(y)), np.zeros(10), PosteriorSettings(alpha=1e308)
+    )
+    assert post.weights.tolist() == [1.0, 0.0, 0.0] and post.map_particle() == TRUE
+
+
 def test_ties_are_resolved_deterministically() -> None:
     rng = np.random.default_rng(4)
     X = rng.random((100, 4)) < 0.5

@@ -91,6 +91,7 @@ BAD_LEARNER_SETTINGS = [
     ("backoff", -0.5),
     ("backoff", 1.0),
     ("backoff", float("nan")),
+    ("compress_tolerance", 1.0),  # compress_rules needs [0, 1): refused here, not mid-fit
     ("seed", -1),
     ("seed", 1.5),
 ]

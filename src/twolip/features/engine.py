@@ -74,8 +74,8 @@ class FeatureEngine:
         self._sandbox = FeatureSandbox(limits or SandboxLimits(), workers=workers)
         """Starts its workers on the first source feature it evaluates, never before."""
         self.failures = 0
-        """Source-feature evaluations that failed or timed out in :meth:`masks` (each counted
-        False); the evaluation reads it per episode and warns."""
+        """Source-feature evaluations that failed, timed out or were refused by the static check
+        in :meth:`masks` (each counted False); the evaluation reads it per episode and warns."""
         self.first_failure: str | None = None
         self._slow_failures: dict[int, int] = {}
         self.dropped: set[int] = set()
@@ -136,7 +136,10 @@ class FeatureEngine:
             out[self._dsl_idx] = self._dsl.masks(codes)
         skip = self._static_errors.keys() | self.dropped
         runnable = [i for i in self._src_idx if i not in skip]
-        self.failures += len(self.dropped)
+        self.failures += len(self.dropped) + len(self._static_errors)  # never run: each False
+        if self._static_errors and self.first_failure is None:
+            i, reason = next(iter(self._static_errors.items()))
+            self.first_failure = f"{self.library[i].id}: {reason}"
         if runnable:
             outcomes = self._sandbox.evaluate_grid(
                 [self.library[i].source for i in runnable], self.game.decode(codes)

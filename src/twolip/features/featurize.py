@@ -28,7 +28,7 @@ class Featurized:
     """A library evaluated and filtered on a dataset."""
 
     library: FeatureLibrary
-    """The kept features, in prior order."""
+    """The kept features, in the order offered (of two twins, the first offered)."""
     X: BoolMatrix
     """Their values on the dataset (examples x kept features)."""
     verdicts: list[Verdict]

@@ -2,7 +2,9 @@
 
 A feature is rejected when it fails to compile, breaks the sandbox rules, raises or times out on
 an example, returns a non-Boolean, is constant on the dataset, or duplicates the column of a
-feature kept before it (library order is prior order, so the simpler twin survives).
+feature kept before it: the twin first in library order survives, whatever its prior (the
+guided proposer appends its families' programs after the grammar's, so its library is not in
+prior order; learned models depend on which twin is kept, so the rule stays).
 """
 
 from __future__ import annotations

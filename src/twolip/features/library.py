@@ -59,6 +59,12 @@ def source_log_prior(source: str) -> float:
     return -SOURCE_PRIOR_PER_NODE * nodes
 
 
+def inferred_kind(source: str) -> FeatureKind:
+    """The kind of a feature given without one: a program if its text starts as one does. The
+    library and the model file's check both read it here, so they never disagree."""
+    return "dsl" if source.lstrip().startswith(DSL_ROOTS) else "source"
+
+
 def dsl_feature(program_text: str, log_prior: float, index: int, origin: str = "dsl") -> Feature:
     """A DSL program as a library feature."""
     return Feature(
@@ -172,7 +178,7 @@ def _feature_from_json(item: Any, where: str) -> Feature:
         )
     raw_kind = item.get("kind")
     if raw_kind is None:
-        raw_kind = "dsl" if item["source"].lstrip().startswith(DSL_ROOTS) else "source"
+        raw_kind = inferred_kind(item["source"])
     if raw_kind not in ("dsl", "source"):
         raise FeatureFileError(f"{where}: 'kind' must be 'dsl' or 'source', got {raw_kind!r}")
     kind: FeatureKind = "dsl" if raw_kind == "dsl" else "source"

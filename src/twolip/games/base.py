@@ -27,6 +27,7 @@ from twolip.errors import (
 from twolip.games.grids import MAX_SIDE, Action, CodeGrid, TokenGrid
 from twolip.games.render import render_codes
 from twolip.games.rollout import DEFAULT_HORIZON, rollout_codes
+from twolip.settings_checks import check_integer
 
 SYMBOLS: dict[str, str] = {
     "empty": ".",
@@ -327,14 +328,13 @@ class Game(ABC):
     ) -> list[TokenGrid]:
         """``n`` fresh instances, deterministic per ``seed``, each solvable by the expert;
         ``scale`` as in :meth:`generate_codes`."""
-        if n < 0:
-            raise InvalidSettingsError(f"n must be >= 0, got {n}")
-        rng = np.random.default_rng(seed)
+        check_integer("n", n, 0, meaning=" (how many instances)")
+        rng = np.random.default_rng(check_integer("seed", seed, 0))
         return [self.decode(c) for c in self.generate_codes(n, rng, scale)]
 
     def to_text(self, grid: Any) -> str:
         """The grid as lines of one symbol per cell (see :meth:`legend`)."""
-        codes = grid if _is_code_grid(grid) else self.encode(grid)
+        codes = self._codes_of(grid)
         sym = np.array([SYMBOLS[t] for t in self.tokens], dtype="<U1")
         return "\n".join("".join(row) for row in sym[codes])
 
@@ -344,8 +344,28 @@ class Game(ABC):
 
     def render(self, grid: Any, action: Action | None = None) -> npt.NDArray[np.uint8]:
         """An RGB image (``uint8``, H x W x 3) of the grid, with the clicked cell outlined."""
-        codes = grid if _is_code_grid(grid) else self.encode(grid)
-        return render_codes(self.tokens, codes, action)
+        return render_codes(self.tokens, self._codes_of(grid), action)
+
+    def _codes_of(self, grid: Any) -> CodeGrid:
+        """A token grid encoded, or an ``int8`` code grid checked: a code that is no token's
+        would index past the tokens (or, negative, wrap round to the last ones)."""
+        if not _is_code_grid(grid):
+            return self.encode(grid)
+        n = len(self.tokens)
+        if grid.ndim != 2 or grid.size == 0:
+            raise InvalidGridError(
+                f"{self.name}: expected a non-empty 2-D code grid, got an array of shape "
+                f"{grid.shape}"
+            )
+        bad = (grid < 0) | (grid >= n)
+        if bad.any():
+            unknown = sorted({int(v) for v in grid[bad]})
+            raise InvalidGridError(
+                f"{self.name}: unknown code(s) {', '.join(map(str, unknown[:5]))}; expected codes "
+                f"0..{n - 1}, one per token ({', '.join(self.tokens)}); encode token grids "
+                "with encode()"
+            )
+        return grid
 
     def __repr__(self) -> str:
         return f"{type(self).__name__}()"

@@ -7,11 +7,13 @@ and the problem, so the command line can print it without a traceback.
 from __future__ import annotations
 
 import json
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from numbers import Integral
 from pathlib import Path
 from typing import Any
+
+import numpy as np
 
 from twolip import safe_io
 from twolip.errors import InstanceFileError, InvalidSettingsError, TwolipError
@@ -70,7 +72,7 @@ def load_instances(path: str | Path) -> InstanceSet:
 def save_instances(
     path: str | Path,
     task: str,
-    grids: Sequence[Any],
+    grids: Iterable[Any],
     ids: Sequence[int] | None = None,
     *,
     about: dict[str, Any] | None = None,
@@ -81,6 +83,11 @@ def save_instances(
     from twolip.games import get_game
 
     game = get_game(task)
+    if isinstance(grids, str | bytes) or not isinstance(grids, Iterable):
+        raise InvalidSettingsError(
+            f"grids must be a list (or any iterable) of token grids, got {type(grids).__name__}"
+        )
+    grids = list(grids)  # a generator has no len() and is read once
     ids = list(range(len(grids))) if ids is None else list(ids)
     if len(ids) != len(grids):
         raise InvalidSettingsError(f"got {len(grids)} grids but {len(ids)} ids")
@@ -98,10 +105,26 @@ def save_instances(
         codes = game.validate(grid)
         records.append({"id": int(inst_id), "grid": game.decode(codes).tolist()})
     head: dict[str, Any] = {"task": task, **({"about": about} if about else {})}
-    text = json.dumps({**head, "instances": records}, indent=None) + "\n"
+    try:  # strict JSON, as the loader reads it; a numpy number in about is written as one
+        text = json.dumps(
+            {**head, "instances": records}, indent=None, allow_nan=False, default=_plain
+        )
+    except (TypeError, ValueError) as exc:
+        raise InvalidSettingsError(
+            f"about must hold JSON values (strings, finite numbers, lists, objects with string "
+            f"keys), got {about!r:.100}: {exc}"
+        ) from None
+    text += "\n"
     if len(text) > safe_io.MAX_FILE_BYTES:  # ASCII (json escapes the rest): chars are bytes
         raise InvalidSettingsError(_too_large(task, records, len(text)))
     safe_io.write_text(path, text, "instance file")
+
+
+def _plain(value: Any) -> Any:
+    """A numpy scalar or array of ``about`` as its Python value (json.dumps' fallback)."""
+    if isinstance(value, np.generic | np.ndarray):
+        return value.tolist()
+    raise TypeError(f"Object of type {type(value).__name__} is not JSON serializable")
 
 
 def _too_large(task: str, records: list[dict[str, Any]], size: int) -> str:

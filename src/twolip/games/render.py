@@ -276,7 +276,7 @@ def render_codes(
     img[-1, :] = _GRID_LINE
     img[:, -1] = _GRID_LINE
     if action is not None:
-        r, c = (int(v) for v in action)
+        r, c = _cell(action)
         if not (0 <= r < h and 0 <= c < w):
             raise InvalidSettingsError(f"action {(r, c)} is off the {h}x{w} grid")
         y0, x0 = r * cell, c * cell
@@ -286,6 +286,23 @@ def render_codes(
         box[:, :2] = _OUTLINE
         box[:, -2:] = _OUTLINE
     return img
+
+
+def _cell(action: Any) -> tuple[int, int]:
+    """``action`` as ``(row, col)`` ints, as :meth:`Game.check_action` reads one (no string,
+    bool or fraction), refused with the typed error rather than numpy's or int()'s."""
+    try:
+        r, c = action
+        if any(isinstance(v, bool | str | bytes) for v in (r, c)):
+            raise TypeError
+        ri, ci = int(r), int(c)
+        if ri != r or ci != c:
+            raise TypeError
+    except (TypeError, ValueError, OverflowError):
+        raise InvalidSettingsError(
+            f"expected an action (row, col) of two integers, got {action!r}"
+        ) from None
+    return ri, ci
 
 
 # --------------------------------------------------------------------------- rollouts

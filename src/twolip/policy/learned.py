@@ -18,7 +18,7 @@ import numpy.typing as npt
 
 from twolip import __version__, safe_io
 from twolip.errors import FeatureFileError, ModelFileError
-from twolip.features.engine import FeatureEngine
+from twolip.features.engine import FeatureEngine, with_prior
 from twolip.features.library import FeatureLibrary
 from twolip.features.readable import readable_names
 from twolip.games import Action, CodeGrid, get_game
@@ -184,11 +184,12 @@ class LearnedPolicy:
     def from_json(cls, data: Any, where: str = "model") -> LearnedPolicy:
         check_model(data, where)  # every field, so nothing below meets a surprise
         try:
+            task = data["task"]
+            game = get_game(task)
             library = FeatureLibrary.from_json({"features": data["features"]}, where)
+            library = FeatureLibrary([with_prior(f, game) for f in library])  # null: as learned
             particles = [DNF.from_json(p) for p in data["particles"]]
             weights = np.asarray(data["weights"], dtype=np.float64)
-            task = data["task"]
-            get_game(task)
             demos = [int(i) for i in data["demonstrations"]]
             seed = int(data["seed"])
         except (KeyError, TypeError, ValueError, FeatureFileError) as exc:

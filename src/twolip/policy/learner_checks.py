@@ -49,7 +49,7 @@ def check_learner_settings(learner: Any) -> None:
     check_integer("cut_depth", learner.cut_depth, 0, meaning=" (0: whole trees only)")
     for name in ("simplify", "compress", "compress_split"):
         check_integer(name, getattr(learner, name), 0, meaning=" (how many; 0: off)")
-    check_number("compress_tolerance", learner.compress_tolerance, 0.0, 1.0, high_open=False)
+    check_number("compress_tolerance", learner.compress_tolerance, 0.0, 1.0)  # as compress_rules
     check_number(
         "backoff", learner.backoff, 0.0, 1.0, meaning=" (the backup posterior's share; 0: none)"
     )

@@ -89,7 +89,12 @@ def check_model(data: Any, where: str) -> None:
 
 
 def _check_features(features: list[Any], task: str, bad: Any, where: str) -> None:
+    """Each feature's prior, and its source as the engine will read it (the kind inferred as the
+    library infers it): a DSL program of the task, or Python the static check lets run (a
+    refused one would only read False on every state; ``twolip learn`` never keeps one)."""
     from twolip.features.dsl.parser import parse_program
+    from twolip.features.library import inferred_kind
+    from twolip.features.source_check import check_source
 
     tokens = get_game(task).tokens
     for k, item in enumerate(features):
@@ -98,13 +103,27 @@ def _check_features(features: list[Any], task: str, bad: Any, where: str) -> Non
         prior = item.get("log_prior")
         if prior is not None and (not _is_number(prior) or math.isnan(prior) or prior > 0):
             raise bad(f"features[{k}].log_prior", "a number <= 0 (a log probability)", prior)
-        if item.get("kind") == "dsl" and isinstance(item.get("source"), str):
+        source = item.get("source")
+        if not isinstance(source, str) or not source.strip():
+            continue  # the library's loader names it
+        kind = item.get("kind")
+        if kind is None:
+            kind = inferred_kind(source)
+        if kind == "dsl":
             try:
-                parse_program(str(item.get("source")), tokens)
+                parse_program(source, tokens)
             except TwolipError as exc:
                 raise ModelFileError(
                     f"{where}: field features[{k}].source: expected a DSL program of {task}: {exc}"
                 ) from None
+        elif kind == "source":
+            check = check_source(source)
+            if not check.ok:
+                raise ModelFileError(
+                    f"{where}: field features[{k}].source: expected a feature the sandbox may "
+                    f"run, but feature {item.get('id')!r:.60} is refused: {check.reason}; fix its "
+                    "source or re-learn the model (twolip learn never keeps such a feature)"
+                )
 
 
 REFUSAL_FIELDS = ("stage", "feature_id", "name", "kind", "reason")

@@ -345,7 +345,15 @@ def infer_posterior(
     lpost = ll + lpr
     rank = sorted(scored, key=lambda i: (-lpost[i], unique[i].complexity(), unique[i].clauses))[:K]
     kept = lpost[rank]
-    z = np.exp(kept - kept.max())
+    best = float(kept.max())
+    if not math.isfinite(best):  # exp(-inf - -inf) would make every weight NaN
+        raise InvalidSettingsError(
+            f"no candidate rule has a finite log posterior (the best is {best}): the prior "
+            f"(alpha={settings.alpha:g}, feature_prior_weight={settings.feature_prior_weight:g}) "
+            "or the likelihood (the example weights) overflows for every particle; lower alpha "
+            "or feature_prior_weight, or scale the example weights down"
+        )
+    z = np.exp(kept - best)
     return Posterior(
         particles=[unique[i] for i in rank],
         weights=z / z.sum(),
