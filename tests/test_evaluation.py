@@ -52,3 +52,35 @@ def test_ids_and_seeds_that_cannot_seed_an_episode_are_refused_by_name() -> None
         evaluate(game, act, codes, [0], split="x", seed=-2)
     with pytest.raises(InvalidSettingsError, match="1 instances but 2 ids"):
         evaluate(game, act, codes, [0, 1], split="x")
+
+
+def test_abstention_is_null_in_json_unless_measured() -> None:
+    """Without ``abstains`` nothing was measured: 0 would claim the policy never abstained."""
+    game = get_game("TwoPileNim")
+    codes = game.canonical_codes()[:2]
+    act = lambda c, rng: game.expert_codes(c)  # noqa: E731
+    plain = evaluate(game, act, codes, [0, 1], split="x").to_json()
+    assert plain["abstain_rate"] is None
+    assert [i["abstained"] for i in plain["instances"]] == [None, None]
+    always = evaluate(game, act, codes, [0, 1], split="x", abstains=lambda c: True).to_json()
+    assert always["abstain_rate"] == 1.0
+    assert [i["abstained"] for i in always["instances"]] == [i["steps"] for i in plain["instances"]]
+
+
+@pytest.mark.parametrize("horizon", [0, -3, 2.5, True])
+def test_a_horizon_that_is_not_a_positive_count_is_refused(horizon: object) -> None:
+    game = get_game("TwoPileNim")
+    act = lambda c, rng: game.expert_codes(c)  # noqa: E731
+    with pytest.raises(InvalidSettingsError, match="horizon must be an integer >= 1"):
+        evaluate(game, act, game.canonical_codes()[:1], [0], split="x", horizon=horizon)  # type: ignore[arg-type]
+
+
+def test_a_canonical_split_of_another_name_is_refused() -> None:
+    """A misspelt "train" must not evaluate on the held-out instances."""
+    from twolip.splits import canonical_split
+
+    game = get_game("TwoPileNim")
+    assert canonical_split(game, "train").ids == list(range(10))
+    assert canonical_split(game, "test").ids == list(range(10, 20))
+    with pytest.raises(InvalidSettingsError, match="one of train, test, got 'training'"):
+        canonical_split(game, "training")  # type: ignore[arg-type]

@@ -47,6 +47,9 @@ class EvaluationReport:
     split: str
     episodes: list[EpisodeResult]
     rollouts: list[Rollout] = field(default_factory=list, repr=False)
+    abstention_measured: bool = False
+    """Whether ``evaluate`` was given ``abstains``; if not, the JSON's abstention is null (a 0
+    would claim the policy never abstained)."""
 
     @property
     def success(self) -> int:
@@ -73,7 +76,7 @@ class EvaluationReport:
             "success": self.success,
             "total": self.total,
             "rate": self.rate,
-            "abstain_rate": self.abstain_rate,
+            "abstain_rate": self.abstain_rate if self.abstention_measured else None,
             "instances": [
                 {
                     "instance": e.instance,
@@ -82,7 +85,7 @@ class EvaluationReport:
                     "error": e.error,
                     "dead_end": e.dead_end,
                     "wasted": e.wasted,
-                    "abstained": e.abstained,
+                    "abstained": e.abstained if self.abstention_measured else None,
                     "feature_failures": e.feature_failures,
                 }
                 for e in self.episodes
@@ -154,11 +157,12 @@ def evaluate(
     failed; each episode records its share, and episodes with any are logged as a warning.
     """
     check_integer("seed", seed, 0)
+    check_integer("horizon", horizon, 1, meaning=" (steps per episode)")
     if len(ids) != len(instances):
         raise InvalidSettingsError(f"got {len(instances)} instances but {len(ids)} ids")
     for inst_id in ids:  # each episode's tie-breaking stream is seeded by (seed, id)
         check_integer("instance id", inst_id, 0)
-    report = EvaluationReport(task=game.name, split=split, episodes=[])
+    report = EvaluationReport(game.name, split, [], abstention_measured=abstains is not None)
     for inst_id, codes in zip(ids, instances, strict=True):
         rng = np.random.default_rng([seed, inst_id])
         before = failures()[0] if failures is not None else 0

@@ -12,6 +12,7 @@ from typing import Literal
 import numpy as np
 
 from twolip.games import CodeGrid, Game
+from twolip.settings_checks import check_choice
 
 TRAIN_POOL: tuple[int, ...] = tuple(range(10))
 """Canonical instances demonstrations are drawn from (the paper's protocol)."""
@@ -32,7 +33,9 @@ class Split:
 
 
 def canonical_split(game: Game, name: Literal["train", "test"]) -> Split:
-    """The canonical training instances 0-9 or the held-out ones 10-19."""
+    """The canonical training instances 0-9 or the held-out ones 10-19 (any other name is
+    refused: a misspelt "train" must not evaluate on the test instances)."""
+    check_choice("canonical split", name, ("train", "test"))
     canonical = game.canonical_codes()
     ids = list(TRAIN_POOL if name == "train" else TEST_SPLIT)
     label = f"{name} (canonical {ids[0]}-{ids[-1]})"

@@ -88,9 +88,12 @@ def test_settings_are_checked() -> None:
         {"learning_rate": 0.0},
         {"stop_loss": float("nan")},
         {"threads": True},
+        {"seed": -1},
+        {"seed": 2**64},  # torch's Generator takes 64 bits: fit would fail with an overflow
     ):
         with pytest.raises(ValueError, match="FCNSettings"):
             FCNSettings(**bad)
+    assert FCNSettings(seed=2**63 - 1).seed == 2**63 - 1
 
 
 @needs_torch
@@ -186,6 +189,26 @@ def test_json_round_trip_gives_identical_logits() -> None:
     broken["settings"]["layers"] = 3
     with pytest.raises(ModelFileError, match="do not match"):
         FCNPolicy.from_json(broken)
+
+
+@needs_torch
+@pytest.mark.parametrize(
+    "stats",
+    [{"steps_run": "x"}, {"final_loss": "nan?"}, {"num_states": None}, {"steps_run": 1e400}],
+)
+def test_malformed_stats_are_a_model_file_error(stats: dict[str, Any]) -> None:
+    from twolip.baselines.fcn import FCNPolicy
+
+    policy = _policy(channels=4, steps=1).fit(_find_the_token([(3, 3)], seed=0))
+    data = {**policy.to_json(), "stats": stats}
+    with pytest.raises(ModelFileError, match="malformed FCN model"):
+        FCNPolicy.from_json(data)
+
+
+@needs_torch
+def test_the_largest_seed_fits() -> None:
+    policy = _policy(channels=4, steps=1, seed=2**63 - 1)
+    assert policy.fit(_find_the_token([(3, 3)], seed=0)).steps_run == 1
 
 
 @needs_torch

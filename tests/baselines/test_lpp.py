@@ -127,16 +127,22 @@ def test_the_anchor_file_is_read_whole_and_its_draws_are_the_protocols() -> None
 
 @pytest.mark.parametrize(
     ("text", "match"),
-    [(None, "cannot read the LPP anchor"), ("| a | b |\nno rows here\n", "found none")],
+    [
+        (None, "cannot read the LPP anchor"),
+        ("| a | b |\nno rows here\n", "found none"),
+        (b"\xff\xfe| x |", "cannot read the LPP anchor .*expected a UTF-8 Markdown table"),
+    ],
 )
 def test_a_missing_or_empty_anchor_file_is_a_clear_error(
-    tmp_path: Path, text: str | None, match: str
+    tmp_path: Path, text: str | bytes | None, match: str
 ) -> None:
     from twolip.baselines.lpp import read_anchor
     from twolip.errors import TwolipError
 
     path = tmp_path / "anchor.md"
-    if text is not None:
+    if isinstance(text, bytes):  # not UTF-8
+        path.write_bytes(text)
+    elif text is not None:
         path.write_text(text)
     with pytest.raises(TwolipError, match=match):
         read_anchor(path)

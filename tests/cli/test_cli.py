@@ -50,6 +50,34 @@ def test_evaluate_json(model: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert [i["instance"] for i in out["instances"]] == list(range(10, 20))
 
 
+@pytest.mark.parametrize("by_map", [False, True])
+def test_evaluate_json_counts_abstention(
+    by_map: bool, model: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The JSON's abstention is the policy's own (not a 0 for states never checked)."""
+    from twolip.evaluation import evaluate
+    from twolip.policy.learned import LearnedPolicy
+    from twolip.splits import canonical_split
+
+    assert main(["evaluate", str(model), "--json", *(["--map"] if by_map else [])]) == 0
+    out = json.loads(capsys.readouterr().out)
+    policy = LearnedPolicy.load(model).with_map(by_map)
+    game = get_game(policy.task)
+    test = canonical_split(game, "test")
+    direct = evaluate(
+        game,
+        policy.act,
+        test.codes,
+        test.ids,
+        split="test",
+        seed=policy.seed,
+        abstains=policy.abstains,
+    )
+    policy.close()
+    assert out["abstain_rate"] == direct.abstain_rate
+    assert [i["abstained"] for i in out["instances"]] == [e.abstained for e in direct.episodes]
+
+
 def test_evaluate_generated_and_instance_file(
     model: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

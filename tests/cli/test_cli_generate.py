@@ -80,3 +80,35 @@ def test_bad_generate_arguments_exit_2(tmp_path: Path, argv: list[str], message:
     assert proc.returncode == 2, proc.stderr
     assert "Traceback" not in proc.stderr and message in proc.stderr
     assert not (tmp_path / "x.json").exists()
+
+
+@pytest.mark.parametrize(
+    ("where", "given", "named"),
+    [
+        (["--instances", "INST"], ["--scale", "1,2"], "--scale"),
+        (["--instances", "INST"], ["--gen-seed", "1"], "--gen-seed"),
+        (["--split", "train"], ["--gen-seed", "1", "--scale", "1,2"], "--scale and --gen-seed"),
+        ([], ["--gen-seed", "1"], "--gen-seed"),
+    ],
+)
+def test_evaluate_refuses_generation_options_it_would_ignore(
+    where: list[str],
+    given: list[str],
+    named: str,
+    nim_model_file: Path,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    """Without --generated, --scale and a --gen-seed would change nothing: refused, not ignored."""
+    from twolip.games import save_instances
+    from twolip.splits import GENERATED_SEED
+
+    inst = tmp_path / "inst.json"
+    save_instances(inst, "TwoPileNim", get_game("TwoPileNim").generate(2, seed=4))
+    where = [str(inst) if w == "INST" else w for w in where]
+    assert main(["evaluate", str(nim_model_file), *where, *given, "--json"]) == 2
+    captured = capsys.readouterr()
+    assert f"only generated instances use {named}; add --generated N" in captured.err
+    assert captured.out == ""
+    default = ["--gen-seed", str(GENERATED_SEED)]  # the default, given explicitly: no change
+    assert main(["evaluate", str(nim_model_file), *where, *default, "--json"]) == 0

@@ -19,6 +19,8 @@ from twolip.experiments.unit import Unit
 LLM_REPLIES = {"twolip-llm": FEATURES, "cap": NIM_POLICY, "vlm": '{"row": 0, "col": 0}'}
 """A scripted reply for every LLM method; a new one must add its own here."""
 TASK_OF = {"twolip-transfer": "ReachTheCorner"}
+RULE_METHODS = ("twolip-guided", "oracle-dsl", "lpp", "twolip-transfer", "twolip-llm")
+"""Methods that act by a learned rule, which can abstain: their records say how often."""
 VOLATILE = ("learn_seconds", "eval_seconds", "llm_usage")
 """Timings, the process, and the LLM's bill (the second run is answered from the cache)."""
 
@@ -63,7 +65,13 @@ def test_every_method_runs_and_is_deterministic(
     assert json.loads(json.dumps(first, default=str)) == json.loads(json.dumps(first))
     for split in ("train", "test", "generated"):
         assert 0 <= first[f"{split}_success"] <= first[f"{split}_total"]
+        if method in RULE_METHODS:
+            assert 0 <= first[f"{split}_abstain_rate"] <= 1
     assert _stable(first) == _stable(second)
+    if method == "fcn":  # its weights depend on the torch release
+        import torch
+
+        assert first["torch_version"] == torch.__version__
 
 
 def test_an_unknown_method_is_a_failed_record_not_a_crash() -> None:

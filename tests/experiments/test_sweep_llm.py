@@ -80,8 +80,9 @@ def test_llm_method_units(method: str, reply: str, tmp_path: Path) -> None:
         assert rec[key] == again[key]
     if method == "cap":
         assert rec["test_success"] == 10  # the scripted policy is the expert's rule
-    if method != "vlm":
-        assert rec["llm_usage"]["requests"] >= 1
+    # vlm asks while acting: its bill counts every request of the evaluation
+    assert rec["llm_usage"]["requests"] == n
+    assert again["llm_usage"]["requests"] == 0 and again["llm_usage"]["cache_hits"] >= 1
 
 
 def test_llm_timeout_and_retries_reach_the_units_client_and_not_the_key(tmp_path: Path) -> None:
@@ -135,3 +136,75 @@ def test_a_server_lost_in_a_later_repair_round_is_not_recorded_as_a_result(
         with pytest.raises(LLMAuthenticationError):
             run_unit(unit)
         assert len(server.requests) >= 2, "the failure came after the first round"
+
+
+def _sandbox_workers() -> set[int]:
+    """Pids of this process's sandbox worker children (from /proc, as the sandbox tests)."""
+    import os
+
+    found = set()
+    for proc in Path("/proc").glob("[0-9]*"):
+        try:
+            ppid = int((proc / "stat").read_text().rsplit(")", 1)[1].split()[1])
+            cmdline = (proc / "cmdline").read_bytes()
+        except (OSError, IndexError, ValueError):  # a process that ended meanwhile
+            continue
+        if ppid == os.getpid() and b"sandbox_worker" in cmdline:
+            found.add(int(proc.name))
+    return found
+
+
+def _recording_closes(monkeypatch: pytest.MonkeyPatch) -> list[list[Any]]:
+    """Per LLM client the units make, a list that gets an entry each time it is closed."""
+    from twolip.experiments import methods
+
+    closes: list[list[Any]] = []
+    real = methods._llm_client
+
+    def recorded(unit: Unit) -> Any:
+        client = real(unit)
+        calls: list[Any] = []
+        close = client.close
+        client.close = lambda: (calls.append(1), close())[1]
+        closes.append(calls)
+        return client
+
+    monkeypatch.setattr(methods, "_llm_client", recorded)
+    return closes
+
+
+def test_a_cap_fit_that_raises_leaves_no_sandbox_worker_or_open_client(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The first reply fails its test run (so the sandbox worker starts), the second meets a
+    rejected key: the unit raises, and nothing it started is left running."""
+    from twolip.errors import LLMAuthenticationError
+
+    closes = _recording_closes(monkeypatch)
+    bad = "```python\ndef policy(s):\n    return (-5, -5)\n```"
+    refused = {"status": 401, "error": {"message": "Incorrect API key provided."}}
+    before = _sandbox_workers()
+    with FakeOpenAIServer(default=refused) as server:
+        server.script([{"content": bad}])
+        unit = _with_options(_unit("cap", server, tmp_path), llm_retries=0)
+        with pytest.raises(LLMAuthenticationError):
+            run_unit(unit)
+        assert len(server.requests) == 2, "the failure came after a test run"
+    assert _sandbox_workers() == before
+    assert len(closes) == 1 and closes[0], "the unit's client was not closed"
+
+
+def test_a_vlm_policy_that_cannot_be_made_closes_its_client(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from twolip.baselines import vlm
+
+    def refuse(*args: Any, **kwargs: Any) -> None:
+        raise ValueError("no policy")
+
+    closes = _recording_closes(monkeypatch)
+    monkeypatch.setattr(vlm.VLMPolicy, "__init__", refuse)
+    with FakeOpenAIServer(default={"content": '{"row": 0, "col": 0}'}) as server:
+        rec = run_unit(_unit("vlm", server, tmp_path))
+    assert rec["status"] == "error" and "no policy" in rec["error"]
+    assert len(closes) == 1 and closes[0], "the unit's client was not closed"

@@ -39,6 +39,7 @@ import numpy.typing as npt
 from twolip.data import Demonstration
 from twolip.errors import InvalidGridError, InvalidSettingsError, ModelFileError
 from twolip.games import Action
+from twolip.settings_checks import check_integer
 
 if TYPE_CHECKING:
     import torch
@@ -109,8 +110,8 @@ class FCNSettings:
             raise InvalidSettingsError(
                 f"FCNSettings.learning_rate must be > 0, got {self.learning_rate!r}"
             )
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
-            raise InvalidSettingsError(f"FCNSettings.seed must be an integer, got {self.seed!r}")
+        # torch seeds a Generator with a 64-bit integer: a larger one would fail only in fit
+        check_integer("FCNSettings.seed", self.seed, 0, maximum=2**63 - 1)
 
 
 class FCNPolicy:
@@ -351,13 +352,17 @@ class FCNPolicy:
                 raise InvalidSettingsError(f"unknown settings {', '.join(unknown)}")
             policy = cls([str(t) for t in data["tokens"]], FCNSettings(**raw))
             stats = dict(data.get("stats", {}))
+            policy.training_seconds = float(stats.get("training_seconds", 0.0))
+            policy.final_loss = float(stats.get("final_loss", math.nan))
+            policy.steps_run = int(stats.get("steps_run", 0))
+            policy.num_states = int(stats.get("num_states", 0))
             arrays = {
                 str(p["name"]): np.frombuffer(
                     base64.b64decode(p["float32_base64"], validate=True), dtype="<f4"
                 ).reshape([int(d) for d in p["shape"]])
                 for p in data["parameters"]
             }
-        except (KeyError, TypeError, ValueError) as exc:
+        except (KeyError, TypeError, ValueError, OverflowError) as exc:  # Overflow: int(inf)
             raise ModelFileError(f"{where}: malformed FCN model ({exc})") from None
         th = _torch()
         net = policy._build()
@@ -375,8 +380,4 @@ class FCNPolicy:
                 )
         net.load_state_dict({k: th.from_numpy(v.copy()) for k, v in arrays.items()})
         policy.net = net
-        policy.training_seconds = float(stats.get("training_seconds", 0.0))
-        policy.final_loss = float(stats.get("final_loss", math.nan))
-        policy.steps_run = int(stats.get("steps_run", 0))
-        policy.num_states = int(stats.get("num_states", 0))
         return policy

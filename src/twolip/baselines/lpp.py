@@ -94,9 +94,11 @@ def read_anchor(path: Path) -> list[AnchorDraw]:
     n | seed | [demos] | programs | successes | learn s |``); :class:`TwolipError` when the file
     is missing or holds no such row."""
     try:
-        text = Path(path).read_text()
-    except OSError as exc:
-        raise TwolipError(f"cannot read the LPP anchor {path}: {exc}") from exc
+        text = Path(path).read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:  # e.g. a binary file given by mistake
+        raise TwolipError(
+            f"cannot read the LPP anchor {path}: {exc}; expected a UTF-8 Markdown table"
+        ) from exc
     out = []
     for line in text.splitlines():
         m = _ROW.match(line.strip())

@@ -112,35 +112,31 @@ def _from_object(obj: Any) -> Action | None:
     return (r, c) if r is not None and c is not None else None
 
 
+def _from_json(text: str) -> Action | None:
+    try:
+        return _from_object(json.loads(text.strip()))
+    except (ValueError, RecursionError):  # RecursionError: JSON nested thousands deep
+        return None
+
+
 def parse_click(text: str) -> Action | None:
     """The click a reply names, or None.
 
     Tolerant of what models add around the answer: code fences, prose, a ``(r, c)`` pair, or
-    ``row r, column c``. The last answer in the reply wins (models reason, then answer).
+    ``row r, column c``. The last answer in the reply wins (models reason, then answer): of
+    every answer found, in any of these forms, the one that ends last.
     """
-    candidates = [m.group(1) for m in _FENCE.finditer(text)] + [text]
-    for chunk in candidates:
-        stripped = chunk.strip()
-        try:
-            whole = json.loads(stripped)
-        except (ValueError, RecursionError):  # RecursionError: JSON nested thousands deep
-            whole = None
-        found = _from_object(whole)
-        if found is not None:
-            return found
-        for match in reversed(list(_OBJECT.finditer(stripped))):
-            try:
-                obj = json.loads(match.group(0))
-            except (ValueError, RecursionError):
-                continue
-            found = _from_object(obj)
-            if found is not None:
-                return found
-    matches = [*_NAMED.finditer(text), *_PAIR.finditer(text)]
-    if not matches:
-        return None
-    last = max(matches, key=lambda m: m.end())
-    return int(last.group(1)), int(last.group(2))
+    found: list[tuple[int, Action | None]] = [
+        (m.end(), _from_json(m.group(1))) for m in _FENCE.finditer(text)
+    ]
+    found.append((len(text), _from_json(text)))  # the whole reply as one JSON value
+    found += [(m.end(), _from_json(m.group(0))) for m in _OBJECT.finditer(text)]
+    found += [
+        (m.end(), (int(m.group(1)), int(m.group(2))))
+        for m in (*_NAMED.finditer(text), *_PAIR.finditer(text))
+    ]
+    answers = [(end, click) for end, click in found if click is not None]
+    return max(answers, key=lambda a: a[0])[1] if answers else None
 
 
 @dataclass(frozen=True)

@@ -25,9 +25,17 @@ def cmd_features_export(args: argparse.Namespace) -> int:
 
 def _instances(args: argparse.Namespace, task: str) -> tuple[str, list[int], list[Any]]:
     from twolip.games import get_game, load_instances
-    from twolip.splits import canonical_split, generated_split
+    from twolip.splits import GENERATED_SEED, canonical_split, generated_split
 
     game = get_game(task)
+    if args.generated is None:  # else they would be ignored silently
+        ignored = ["--scale"] if args.scale is not None else []
+        ignored += ["--gen-seed"] if args.gen_seed != GENERATED_SEED else []
+        if ignored:
+            raise UsageError(
+                f"only generated instances use {' and '.join(ignored)}; add --generated N "
+                "(in place of --split or --instances) or drop it"
+            )
     if args.instances is not None:
         inst = load_instances(args.instances)
         if inst.task != task:
@@ -35,8 +43,6 @@ def _instances(args: argparse.Namespace, task: str) -> tuple[str, list[int], lis
                 f"{args.instances} holds {inst.task} instances but the model is for {task}"
             )
         return str(args.instances), inst.ids, inst.codes
-    if args.scale is not None and args.generated is None:
-        raise UsageError("--scale applies to generated instances; add --generated N")
     if args.generated is not None:
         gen = generated_split(game, args.generated, args.gen_seed, args.scale)
         where = f"generated(n={args.generated}, seed={args.gen_seed}"
@@ -87,6 +93,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
                 horizon=args.horizon,
                 seed=policy.seed,
                 progress=bar.update,
+                abstains=policy.abstains,
                 failures=policy.feature_failures,
             )
     finally:

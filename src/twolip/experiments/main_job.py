@@ -96,6 +96,7 @@ def run_main_job(
                     seed=seed,
                     keep_rollouts=split.name == "test",
                     progress=progress_bar.update if progress_bar is not None else None,
+                    abstains=policy.abstains,
                     failures=policy.feature_failures,
                 )
             )

@@ -8,6 +8,7 @@ results are the same. Methods are :data:`METHODS`, or plug-ins found by entry po
 
 from __future__ import annotations
 
+import importlib.metadata
 import time
 import traceback
 from collections.abc import Callable
@@ -41,7 +42,8 @@ class MethodOutput:
     features: int | None = None
     repair_rounds: int | None = None
     learn_seconds: float = 0.0
-    usage: dict[str, Any] | None = None
+    usage: dict[str, Any] | Callable[[], dict[str, Any]] | None = None
+    """The LLM's bill; a callable is read after the evaluation (for requests made while acting)."""
     extra: dict[str, Any] = field(default_factory=dict)
     close: Callable[[], None] = lambda: None
     failures: FailureProbe | None = None
@@ -158,6 +160,7 @@ def _twolip_llm(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     policy = result.policy
     return MethodOutput(
         act=policy.act,
+        abstains=policy.abstains,
         features=len(policy.library),
         repair_rounds=len(result.induced.rounds) if result.induced else 0,
         learn_seconds=result.seconds,
@@ -174,20 +177,29 @@ def _cap(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     from twolip.features.workers import SandboxLimits
 
     client = _llm_client(unit)
-    game = get_game(unit.task)
-    t0 = time.perf_counter()
-    policy = CaPPolicy(
-        client,
-        game,
-        collect_demonstrations(game, demo_ids),
-        seed=unit.seed,
-        limits=SandboxLimits(wall_seconds_per_feature=0.5),
-    ).fit()
+    try:
+        game = get_game(unit.task)
+        t0 = time.perf_counter()
+        policy = CaPPolicy(
+            client,
+            game,
+            collect_demonstrations(game, demo_ids),
+            seed=unit.seed,
+            limits=SandboxLimits(wall_seconds_per_feature=0.5),
+        )
+    except BaseException:
+        client.close()
+        raise
 
     def close() -> None:
         policy.close()
         client.close()
 
+    try:
+        policy.fit()
+    except BaseException:  # e.g. a lost server: the sandbox worker and client must not leak
+        close()
+        raise
     return MethodOutput(
         act=policy.act,
         learn_seconds=time.perf_counter() - t0,
@@ -202,9 +214,14 @@ def _vlm(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     from twolip.data import collect_demonstrations
 
     client = _llm_client(unit)
-    game = get_game(unit.task)
-    policy = VLMPolicy(client, game, collect_demonstrations(game, demo_ids), seed=unit.seed)
-    return MethodOutput(act=policy.act, usage=None, close=client.close)
+    try:
+        game = get_game(unit.task)
+        policy = VLMPolicy(client, game, collect_demonstrations(game, demo_ids), seed=unit.seed)
+    except BaseException:
+        client.close()
+        raise
+    # every request is made while acting: the bill is read after the evaluation
+    return MethodOutput(act=policy.act, usage=lambda: client.usage.to_json(), close=client.close)
 
 
 def _transfer(unit: Unit, demo_ids: list[int]) -> MethodOutput:
@@ -217,6 +234,7 @@ def _transfer(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     result = learn_policy(unit.task, demo_ids, reuse, library=library)
     return MethodOutput(
         act=result.policy.act,
+        abstains=result.policy.abstains,
         features=len(result.policy.library),
         repair_rounds=0,
         learn_seconds=result.seconds,
@@ -234,7 +252,9 @@ def _fcn(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     policy = FCNPolicy(game.tokens, FCNSettings(seed=unit.seed)).fit(
         collect_demonstrations(game, demo_ids)
     )
-    return MethodOutput(act=policy.act, learn_seconds=time.perf_counter() - t0)
+    # a torch release may change the kernels, and with them the learned weights
+    extra = {"torch_version": str(importlib.metadata.version("torch"))}
+    return MethodOutput(act=policy.act, learn_seconds=time.perf_counter() - t0, extra=extra)
 
 
 Runner = Callable[[Unit, list[int]], MethodOutput]
@@ -384,7 +404,7 @@ def _run_unit(unit: Unit) -> dict[str, Any]:
         repair_rounds=out.repair_rounds,
         learn_seconds=round(out.learn_seconds, 3),
         eval_seconds=round(time.perf_counter() - t0, 3),
-        llm_usage=out.usage,
+        llm_usage=out.usage() if callable(out.usage) else out.usage,
         **out.extra,
     )
     return record
