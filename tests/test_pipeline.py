@@ -80,6 +80,8 @@ def test_every_proposer_learns_deterministically(name: str, llm_proposers: Any) 
     else:
         runs = [learn_policy(TASK, DEMOS, settings) for _ in "ab"]
     _check(runs[0].policy, runs[1].policy)
+    learning = runs[0].policy.settings["learning"]
+    assert (learning["guided_strategies"] is not None) == (name == "guided"), "what ran"
 
 
 @pytest.mark.parametrize("name", sorted(STRATEGIES))

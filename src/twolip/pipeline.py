@@ -127,8 +127,10 @@ class LearnSettings:
             "guided_initial": self.guided_initial,
             "guided_pool": self.guided_pool,
             "guided_allow_anchors": self.guided_allow_anchors,
-            "guided_strategies": (
-                None if self.guided_strategies is None else list(self.guided_strategies)
+            "guided_strategies": (  # what ran: none for the dsl and LLM proposers
+                list(self.guided_strategies)
+                if self.guided_strategies is not None and self.proposer == "guided"
+                else None
             ),
             "cv_folds": self.cv_folds,
             "held_out_rollouts": self.held_out_rollouts,
@@ -322,7 +324,7 @@ def _guided(run: SourcingRequest) -> FeatureSourcing:
         **_loop_options(run.settings),
     )
     trials = [t.to_json() for t in validated.trials]
-    trials += [{"strategy": n, "not_run": "an earlier one scored 1.0"} for n in validated.skipped]
+    trials += [{"strategy": n, "not_run": validated.skip_reason} for n in validated.skipped]
     induced = validated.induced
     name = f"guided proposer, strategy {validated.chosen}"
     return FeatureSourcing(induced, _repaired(induced, name), induced, trials, validated.chosen)

@@ -90,6 +90,7 @@ def test_one_demonstration_runs_only_the_first_strategy(monkeypatch: pytest.Monk
     assert out.chosen == "first20" and asked == []
     assert [t.strategy for t in out.trials] == ["first20"]
     assert out.trials[0].held_out_accuracy is None
+    assert out.skipped == ["tokens"] and "nothing to hold out" in out.skip_reason
 
 
 def test_one_demonstration_holds_out_its_states_when_asked(
@@ -124,6 +125,7 @@ def test_a_perfect_held_out_score_ends_the_search(monkeypatch: pytest.MonkeyPatc
     out = induce_validated(game, data, _strategies(), PolicyLearner(), rounds=0)
     assert out.chosen == "first20" and asked == [a]
     assert [t.strategy for t in out.trials] == ["first20"] and out.skipped == ["tokens"]
+    assert out.skip_reason == "an earlier one scored 1.0"
 
 
 def test_with_rollouts_solved_instances_rank_before_accuracy(

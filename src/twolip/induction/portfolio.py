@@ -62,7 +62,9 @@ class ValidatedLibrary:
     induced: InducedLibrary
     trials: list[StrategyTrial] = field(default_factory=list)
     skipped: list[str] = field(default_factory=list)
-    """Strategies not run because an earlier one scored a perfect 1.0 held out."""
+    """Strategies not run: an earlier one scored a perfect 1.0 held out, or (only the first
+    runs) nothing could be held out to choose between them; ``skip_reason`` says which."""
+    skip_reason: str = ""
 
 
 def induce_validated(
@@ -132,9 +134,14 @@ def induce_validated(
             break  # a perfect held-out score: no later strategy can beat it (ties go earlier)
     assert best is not None
     best.trials = trials
-    best.skipped = [name for name, _ in runs[len(trials) :]]
+    best.skipped = [name for name, _ in strategies[len(trials) :]]
+    best.skip_reason = (
+        "an earlier one scored 1.0"
+        if checkable
+        else "nothing to hold out to choose by (one demonstration; hold_out_states folds its states)"
+    )
     if best.skipped:
-        say(f"strategies not run (a perfect held-out score came first): {', '.join(best.skipped)}")
+        say(f"strategies not run ({best.skip_reason}): {', '.join(best.skipped)}")
     return best
 
 
