@@ -265,6 +265,7 @@ class LLMProposer:
         """Ask until a usable reply or ``max_attempts``: (features, proposals, gave up)."""
         conversation = list(messages)
         rng = np.random.default_rng([self.seed, round_no])
+        taken = list(taken)  # grows by each refused attempt's ids: every proposal has its own
         for attempt in range(1, self.max_attempts + 1):
             record: dict[str, Any] = {
                 "round": round_no,
@@ -308,6 +309,7 @@ class LLMProposer:
                     record["proposals"] = [p.to_json() for p in read.proposals]
                     self.proposals.extend(read.proposals)
                     self._refused.extend(read.proposals)
+                    taken += [p.feature.id for p in read.proposals]
                 self._write(record)
                 conversation = [
                     *conversation,
