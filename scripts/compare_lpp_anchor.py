@@ -17,9 +17,11 @@ import sqlite3
 import sys
 from collections import defaultdict
 from pathlib import Path
+from typing import Any
 
 from twolip.baselines.lpp import read_anchor
 from twolip.errors import TwolipError
+from twolip.experiments.outputs import method_label
 
 ANCHOR = Path(__file__).resolve().parents[1].parent / "shared" / "anchors" / "lpp_fewshot.md"
 ORDER = ("oracle-dsl", "twolip-guided", "lpp")
@@ -36,15 +38,57 @@ def anchor() -> dict[tuple[str, int, int], int]:
 
 
 def records(path: str) -> dict[tuple[str, str, int, int], int]:
-    """(task, method, demonstrations, seed) -> held-out successes of the sweep's records."""
-    con = sqlite3.connect(f"file:{path}?mode=ro", uri=True)
-    out = {}
-    for (text,) in con.execute("SELECT record FROM results"):
+    """(task, method label, demonstrations, seed) -> held-out successes of the sweep's records.
+
+    The method label is the tables' (``twolip.experiments.outputs.method_label``: the method
+    with its budget and options), so ``twolip-guided[use_map=False]`` and ``[use_map=True]``
+    are columns of their own. Two records of one label, task, count and seed with different
+    successes (units that differ by scale, generated instances or horizon) are refused."""
+    p = Path(path)
+    if not p.is_file():
+        raise SystemExit(
+            f"compare_lpp_anchor: expected a sweep's results.sqlite, got {path!r}, which "
+            f"{'is a folder' if p.is_dir() else 'does not exist'}; give NAME=PATH/results.sqlite"
+        )
+    out: dict[tuple[str, str, int, int], int] = {}
+    units: dict[tuple[str, str, int, int], str] = {}
+    try:
+        con = sqlite3.connect(p.resolve().as_uri() + "?mode=ro", uri=True)
+        try:
+            rows = con.execute("SELECT record FROM results").fetchall()
+        finally:
+            con.close()
+    except sqlite3.Error as exc:
+        raise SystemExit(
+            f"compare_lpp_anchor: cannot read the records of {path}: {exc}; expected the "
+            "results.sqlite of a twolip sweep (curves, ablate, transfer)"
+        ) from None
+    for (text,) in rows:
         rec = json.loads(text)
         if rec.get("status") == "ok" and "test_success" in rec:
-            method = rec["method"].partition(":")[0]
-            out[(rec["task"], method, rec["num_demos"], rec["seed"])] = rec["test_success"]
+            key = (rec["task"], method_label(rec), rec["num_demos"], rec["seed"])
+            unit = _unit_text(rec)
+            if key in out and out[key] != rec["test_success"]:
+                raise SystemExit(
+                    f"compare_lpp_anchor: {path} holds two records of {key[1]} on {key[0]} "
+                    f"with {key[2]} demonstration(s), seed {key[3]}, with different held-out "
+                    f"successes ({out[key]} and {rec['test_success']}): units {units[key]} and "
+                    f"{unit}; expected one per label, task, count and seed; compare a store "
+                    "of one sweep"
+                )
+            out[key] = rec["test_success"]
+            units[key] = unit
     return out
+
+
+def _unit_text(rec: dict[str, Any]) -> str:
+    fields = ("generated", "gen_seed", "horizon", "scale")
+    return json.dumps({k: rec[k] for k in fields if k in rec}, sort_keys=True)
+
+
+def _base(label: str) -> str:
+    """The method of a label, less its budget and options (``oracle-dsl:100[...]``)."""
+    return label.partition("[")[0].partition(":")[0]
 
 
 def main() -> None:
@@ -55,7 +99,9 @@ def main() -> None:
     runs = {name: records(path) for name, path in sources}
     cells = sorted({(t, n) for t, n, _ in lpp})
     found = {m for run in runs.values() for _, m, _, _ in run}
-    methods = [m for m in ORDER if m in found] + sorted(found - set(ORDER))
+    methods = sorted(
+        found, key=lambda m: (ORDER.index(_base(m)) if _base(m) in ORDER else len(ORDER), m)
+    )
     head = ["task", "n", "LPP"] + [f"{m} ({name})" for name, _ in sources for m in methods]
     print("| " + " | ".join(head) + " |")
     print("|" + "---|" * len(head))

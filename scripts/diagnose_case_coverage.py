@@ -17,6 +17,7 @@ Run:  python scripts/diagnose_case_coverage.py CheckmateTactic 5 > results/offli
 
 from __future__ import annotations
 
+import argparse
 import sys
 from collections.abc import Callable
 
@@ -89,7 +90,13 @@ CASES: dict[str, Callable[[Game, np.ndarray], set[str]]] = {
 
 
 def main() -> None:
-    task, num_demos = sys.argv[1], int(sys.argv[2])
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument("task", choices=sorted(CASES), help="the task whose cases are counted")
+    ap.add_argument("num_demos", type=int, help="demonstrations per draw, e.g. 5")
+    args = ap.parse_args()
+    task, num_demos = args.task, args.num_demos
     game = get_game(task)
     canonical = game.canonical_codes()
     cases = [CASES[task](game, c) for c in canonical]

@@ -14,6 +14,8 @@ Run:  nice -n 10 python scripts/diagnose_reach_backoff.py > results/generated100
 
 from __future__ import annotations
 
+import argparse
+
 import numpy as np
 
 from twolip.evaluation import evaluate
@@ -31,6 +33,9 @@ def needs_back_off(game: Game, codes: CodeGrid) -> bool:
 
 
 def main() -> None:
+    argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    ).parse_args()
     game = get_game("ReachForTheStar")
     hard = [needs_back_off(game, c) for c in game.canonical_codes()]
     print(f"canonical layouts that need a back-off: {sum(hard)} of {len(hard)}")

@@ -9,14 +9,14 @@ Run:  python scripts/diagnose_token_abstain.py [TASK ...] > results/study/token_
 
 from __future__ import annotations
 
-import sys
+import argparse
 
 import numpy as np
 
 from twolip.data import DatasetSettings, collect_demonstrations
 from twolip.evaluation import evaluate
 from twolip.features.featurize import featurize
-from twolip.games import get_game
+from twolip.games import TASKS, get_game
 from twolip.induction.oracle import oracle_library
 from twolip.learner import PolicyLearner
 
@@ -28,7 +28,20 @@ ARMS = {
 
 
 def main() -> None:
-    tasks = sys.argv[1:] or ["ReachForTheStar", "Chase"]
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument(
+        "tasks",
+        nargs="*",
+        metavar="TASK",
+        default=["ReachForTheStar", "Chase"],
+        help=f"tasks, of {', '.join(TASKS)} (default: ReachForTheStar Chase)",
+    )
+    tasks = ap.parse_args().tasks
+    unknown = [t for t in tasks if t not in TASKS]
+    if unknown:  # not choices=: argparse would check the default list against them
+        ap.error(f"unknown task(s) {', '.join(unknown)}: expected some of {', '.join(TASKS)}")
     print("task             learner               success  abstaining states  MAP literals")
     for task in tasks:
         game = get_game(task)

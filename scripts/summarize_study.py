@@ -8,8 +8,8 @@ Run: python scripts/summarize_study.py results/study/guided4.csv [...]
 
 from __future__ import annotations
 
+import argparse
 import csv
-import sys
 from collections import defaultdict
 
 
@@ -45,7 +45,9 @@ def summarize(path: str) -> None:
 
 
 if __name__ == "__main__":
-    if len(sys.argv) < 2:
-        raise SystemExit(__doc__)
-    for p in sys.argv[1:]:
+    ap = argparse.ArgumentParser(
+        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    ap.add_argument("csv", nargs="+", help="a study's CSV (scripts/study_fewshot.py --out)")
+    for p in ap.parse_args().csv:
         summarize(p)

@@ -11,7 +11,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from twolip.errors import TwolipError
+from twolip.errors import ResultStoreError, TwolipError
 from twolip.experiments import outputs
 from twolip.experiments.method_options import MAX_ROUNDS
 from twolip.experiments.methods import LLM_METHODS
@@ -37,10 +37,19 @@ class NoRecordsError(TwolipError, RuntimeError):
 
 
 def check_finished(units: Sequence[Unit], records: list[dict[str, Any]], out: Path) -> None:
-    """Refuse to write the tables and figures of a sweep none of whose units has a record."""
-    if records:
+    """Refuse to write the tables and figures of a sweep none of whose units has a finished
+    record: no record at all, or only error records (a table of dashes and empty figures would
+    pass for results as well)."""
+    if any(r.get("status") == "ok" for r in records):
         return
-    if not units:
+    if records:
+        first = str(records[0].get("error") or "no message")[:200]
+        why = (
+            f"all {len(records)} of its record(s) are error records (the method failed; the "
+            f"first says: {first}); fix the cause and rerun the same command with "
+            "--retry-errors to run them again"
+        )
+    elif not units:
         why = "it has no unit to run (every method asked for was skipped, see the warnings)"
     else:
         why = (
@@ -79,14 +88,16 @@ def write_curves(records: list[dict[str, Any]], out: Path) -> str:
     """summary.csv, results.md and Figures 3, A.2 and 2 in ``out``; the test-split table."""
     rows = outputs.summarize(records)
     outputs.write_summary_csv(rows, out / "summary.csv")
-    (out / "results.md").write_text(
+    outputs.write_text(
+        out / "results.md",
         "## Held-out success (canonical test instances 10-19)\n\n"
         + outputs.markdown_table(rows, "test")
         + "\n\n## Generated instances\n\n"
         + outputs.markdown_table(rows, "generated")
         + "\n\n## Training instances\n\n"
         + outputs.markdown_table(rows, "train")
-        + "\n"
+        + "\n",
+        "results table",
     )
     if rows:  # matplotlib cannot lay out a figure of no task
         outputs.plot_curves(
@@ -160,7 +171,7 @@ def write_ablation(records: list[dict[str, Any]], out: Path) -> str:
     if any(r.get("status") == "ok" for r in rounds):
         outputs.plot_rounds(rounds, out / "figA3_repair_rounds.png")
     table = outputs.markdown_table(rows, "test")
-    (out / "ablation.md").write_text(table + "\n")
+    outputs.write_text(out / "ablation.md", table + "\n", "ablation table")
     return table
 
 
@@ -200,8 +211,40 @@ def write_transfer(records: list[dict[str, Any]], out: Path, num_demos: int) -> 
         f"{TRANSFER_TARGET}, {num_demos} demos (Figure 4a)",
     )
     table = outputs.markdown_table(rows, "test")
-    (out / "transfer.md").write_text(table + "\n")
+    outputs.write_text(out / "transfer.md", table + "\n", "transfer table")
     return table
+
+
+def check_readable(units: Sequence[Unit], out: Path) -> None:
+    """Refuse a sweep some of whose units have a stored record that is not a unit's (a JSON
+    object without its fields, or of another unit): the store counts the unit finished, so a
+    rerun would never run it, and no table would ever show it. The rows are named, to delete."""
+    from twolip.experiments.store import ResultStore
+
+    path = out / "results.sqlite"
+    if not path.exists():
+        return
+    keys = {u.key for u in units}
+    bad = []
+    for key, record in ResultStore(path).keyed_records():
+        if key not in keys or _key_of(record) == key:
+            continue
+        try:
+            Unit.of_record(record)
+            why = "it is the record of another unit"
+        except KeyError as exc:
+            why = f"it has no field {exc}"
+        except TwolipError as exc:
+            why = str(exc)
+        bad.append(f"{key[:200]} ({why})")
+    if bad:
+        raise ResultStoreError(
+            f"{path}: {len(bad)} stored record(s) cannot be read as the record of their unit, "
+            f"so those units count as finished but show in no table: {'; '.join(bad[:3])}"
+            f"{'; ...' if len(bad) > 3 else ''}; expected records written by twolip; delete "
+            f"those rows (sqlite3 {path} \"DELETE FROM results WHERE key = '...'\") and rerun "
+            "the same command to run them again"
+        )
 
 
 def records_of(units: Sequence[Unit], records: list[dict[str, Any]]) -> list[dict[str, Any]]:

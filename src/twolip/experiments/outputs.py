@@ -5,11 +5,15 @@ from __future__ import annotations
 import csv
 import math
 from collections import defaultdict
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from twolip.errors import OutputError
+from twolip.experiments.unit import RUN_OPTIONS
 
 SUMMARY_FIELDS = (
     "task",
@@ -42,7 +46,7 @@ def summarize(
     """Mean and standard error over seeds per (task, method, demonstrations)."""
     groups: dict[tuple[str, str, int], list[dict[str, Any]]] = defaultdict(list)
     for r in records:
-        groups[(r["task"], _label(r, method_key), r["num_demos"])].append(r)
+        groups[(r["task"], method_label(r, method_key), r["num_demos"])].append(r)
     rows = []
     for (task, method, n), recs in sorted(groups.items()):
         ok = [r for r in recs if r.get("status") == "ok"]
@@ -64,16 +68,43 @@ def summarize(
     return rows
 
 
-def _label(record: dict[str, Any], method_key: str) -> str:
+def method_label(record: dict[str, Any], method_key: str = "method") -> str:
+    """The method with its options, as in the tables: one label per unit key, so the options
+    that only say how a unit runs (:data:`~twolip.experiments.unit.RUN_OPTIONS`, e.g. an LLM
+    timeout given on resuming a sweep) do not split one method into several rows."""
     label = str(record[method_key])
-    opts = record.get("options") or {}
+    opts = {k: v for k, v in (record.get("options") or {}).items() if k not in RUN_OPTIONS}
     if opts:
         label += "[" + ",".join(f"{k}={v}" for k, v in sorted(opts.items())) + "]"
     return label
 
 
+@contextmanager
+def writing(path: Path, what: str) -> Iterator[None]:
+    """Turn an OSError while writing ``path`` (a directory in its place, no permission, a full
+    disk) into an :class:`~twolip.errors.OutputError` saying what and how to fix it."""
+    try:
+        yield
+    except OutputError:
+        raise
+    except OSError as exc:
+        why = exc.strerror or f"{type(exc).__name__}: {exc}"
+        fix = (
+            "it is a directory: move it away or choose another --out"
+            if path.is_dir()
+            else "choose an --out folder you can write to"
+        )
+        raise OutputError(f"cannot write the {what} to {path}: {why}; {fix}") from None
+
+
+def write_text(path: Path, text: str, what: str) -> None:
+    """Write a table (as UTF-8) to ``path``, or raise :class:`~twolip.errors.OutputError`."""
+    with writing(path, what):
+        path.write_text(text, encoding="utf-8")
+
+
 def write_summary_csv(rows: Sequence[dict[str, Any]], path: Path) -> None:
-    with path.open("w", newline="") as fh:
+    with writing(path, "summary table"), path.open("w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=SUMMARY_FIELDS)
         writer.writeheader()
         for row in rows:
@@ -95,7 +126,11 @@ def markdown_table(rows: Sequence[dict[str, Any]], split: str = "test") -> str:
             if r is None or r["seeds"] == 0:
                 cells.append("–")
                 continue
-            cells.append(f"{r[f'{split}_mean']:.2f} ± {r[f'{split}_se']:.2f}")
+            mean = r[f"{split}_mean"]
+            if math.isnan(mean):  # finished, but nothing on this split (--generated 0)
+                cells.append("–")
+            else:
+                cells.append(f"{mean:.2f} ± {r[f'{split}_se']:.2f}")
             if not math.isnan(r["features_mean"]):
                 feats.append(r["features_mean"])
         feat = f"{np.mean(feats):.0f}" if feats else "–"
@@ -114,10 +149,18 @@ def _figure(size: tuple[float, float], nrows: int = 1, ncols: int = 1) -> tuple[
     return fig, fig.subplots(nrows, ncols, squeeze=False)
 
 
+def _legend(ax: Any, **kwargs: Any) -> None:
+    """A legend on ``ax`` when something labelled is drawn there (matplotlib would warn, past
+    ``--quiet``, of an empty one: a sweep whose units all failed has nothing to plot)."""
+    if ax.get_legend_handles_labels()[0]:
+        ax.legend(fontsize=7, **kwargs)
+
+
 def _save(fig: Any, path: Path) -> Any:
     """Lay ``fig`` out, write it to ``path`` and return it (the plot functions all do)."""
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    with writing(path, "figure"):
+        fig.savefig(path, dpi=110)
     return fig
 
 
@@ -146,7 +189,7 @@ def plot_curves(
         ax.set_xlabel("demonstrations")
         ax.set_ylim(-0.05, 1.05)
     axes[0][0].set_ylabel(f"{split} success")
-    axes[0][-1].legend(fontsize=7, loc="lower right")
+    _legend(axes[0][-1], loc="lower right")
     if title:
         fig.suptitle(title, fontsize=11)
     return _save(fig, path)
@@ -184,7 +227,7 @@ def plot_features(rows: Sequence[dict[str, Any]], path: Path, split: str = "test
         ax.set_xlabel("features (log scale)")
         ax.set_ylim(-0.05, 1.05)
     axes[0][0].set_ylabel(f"{split} success")
-    axes[0][-1].legend(fontsize=7, loc="lower right")
+    _legend(axes[0][-1], loc="lower right")
     return _save(fig, path)
 
 
@@ -205,7 +248,7 @@ def plot_bars(
     ax.set_ylim(0, 1.05)
     ax.set_ylabel(ylabel)
     ax.set_title(title, fontsize=10)
-    ax.legend(fontsize=7)
+    _legend(ax)
     return _save(fig, path)
 
 
@@ -227,11 +270,11 @@ def plot_rounds(records: Sequence[dict[str, Any]], path: Path) -> Any:
     a.set_xlabel("repair rounds (budget)")
     a.set_ylabel("success")
     a.set_ylim(-0.05, 1.05)
-    a.legend(fontsize=7)
+    _legend(a)
     for key in ("mixed_buckets", "collision_pairs"):
         b.plot(xs, [np.mean([r[key] for r in by_r[x]]) for x in xs], marker="o", label=key)
     b.set_xticks(xs)
     b.set_xlabel("repair rounds (budget)")
     b.set_yscale("symlog")
-    b.legend(fontsize=7)
+    _legend(b)
     return _save(fig, path)

@@ -216,27 +216,45 @@ def merge_settings(*parts: Mapping[str, Any]) -> list[tuple[str, Any]]:
     twice with one value appears once. Where a nested part records None for a setting set
     above (the dataset's ``num_negatives`` when every negative is used), it was not applied,
     and the row says so; any other disagreement keeps both rows, the nested one prefixed.
+    The rows do not depend on the order of the keys: a top-level setting wins over a nested
+    one wherever either comes, and a nested value over a nested None; rows keep the order in
+    which their settings first appear.
     """
-    merged: dict[str, Any] = {}
+    leaves: list[tuple[str, Any, str]] = []  # (name, value, prefix) in order of appearance
 
-    def add(name: str, value: Any, prefix: str) -> None:
+    def walk(name: str, value: Any, prefix: str) -> None:
         if isinstance(value, Mapping):
             for k, v in value.items():
-                add(str(k), v, f"{prefix}{name}.")
-            return
-        if name not in merged:
-            merged[name] = value
-        elif merged[name] == value:
-            return
-        elif value is None and prefix:
-            merged[name] = f"{format_value(merged[name])} (not used here)"
+                walk(str(k), v, f"{prefix}{name}.")
         else:
-            merged[prefix + name] = value
+            leaves.append((name, value, prefix))
 
     for part in parts:
         for key, value in part.items():
-            add(str(key), value, "")
-    return list(merged.items())
+            walk(str(key), value, "")
+
+    def rank(i: int) -> tuple[int, int]:
+        _, value, prefix = leaves[i]
+        return (0 if not prefix else 1 if value is not None else 2), i
+
+    merged: dict[str, Any] = {}
+    position: dict[str, int] = {}
+    noted: set[str] = set()
+    for i in sorted(range(len(leaves)), key=rank):
+        name, value, prefix = leaves[i]
+        if name not in merged:
+            merged[name] = value
+            position[name] = min(j for j, leaf in enumerate(leaves) if leaf[0] == name)
+        elif merged[name] == value:
+            continue
+        elif value is None and prefix:
+            if name not in noted:
+                noted.add(name)
+                merged[name] = f"{format_value(merged[name])} (not used here)"
+        else:
+            merged[prefix + name] = value
+            position[prefix + name] = i
+    return sorted(merged.items(), key=lambda row: position[row[0]])
 
 
 def _stats(stats: Mapping[str, Any]) -> list[tuple[str, Any]]:

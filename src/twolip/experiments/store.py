@@ -204,6 +204,12 @@ class ResultStore:
             )
         return [self._record(key, text) for key, text in rows]
 
+    def keyed_records(self) -> list[tuple[str, dict[str, Any]]]:
+        """Every stored record with the key of the unit it was stored for."""
+        with self._connect() as con:
+            rows = list(con.execute("SELECT key, record FROM results"))
+        return [(key, self._record(key, text)) for key, text in rows]
+
     def _finished(self, key: str, text: Any, retry_errors: bool) -> bool:
         """Whether a stored record ends its unit: a result does, and so does an error of the
         method unless ``retry_errors``; an environment error (a missing key, a lost server),
