@@ -4,7 +4,9 @@ Learns every paper task from 4 demonstration draws (3 demos seed 0, 10 seed 0, 2
 2) and writes one SHA-256 prefix per model (its JSON without timings, versions and the learning
 settings block) to OUT. Run it on two commits and diff the files: identical hashes mean the
 same features, rules, weights, rounds and strategy scores.
-Run: python scripts/fingerprint_models.py OUT.json [--proposer dsl]  (default: guided)
+With ``--ignore-ids`` the feature ids are left out (the features' programs, the rules, weights
+and refusals are kept; a round's ids become counts), for a change that only renumbers features.
+Run: python scripts/fingerprint_models.py OUT.json [--proposer dsl] [--ignore-ids]
 """
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from __future__ import annotations
 import argparse
 import hashlib
 import json
+import re
 from typing import Any
 
 from twolip.data import choose_demonstrations
@@ -31,10 +34,33 @@ def _without_timings(model: dict[str, Any]) -> dict[str, Any]:
     return model
 
 
+def _without_ids(model: dict[str, Any]) -> dict[str, Any]:
+    for feature in model["features"]:
+        feature.pop("id", None)
+    stats = model["stats"]
+    for refusal in stats.get("refused", []):
+        refusal.pop("feature_id", None)
+        refusal["reason"] = _TWIN.sub("duplicates a feature", str(refusal.get("reason")))
+    for record in stats.get("rounds", []):
+        for key in ("proposed", "accepted"):
+            if isinstance(record.get(key), list):
+                record[key] = len(record[key])
+        if isinstance(record.get("rejected"), dict):
+            record["rejected"] = sorted(
+                _TWIN.sub("duplicates a feature", str(r)) for r in record["rejected"].values()
+            )
+    return model
+
+
+_TWIN = re.compile(r"duplicates \S+")
+"""A duplicate's reason names its twin by id."""
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("out", help="where the hashes are written (JSON)")
     ap.add_argument("--proposer", choices=["guided", "dsl"], default="guided")
+    ap.add_argument("--ignore-ids", action="store_true", help="leave the feature ids out")
     args = ap.parse_args()
     out: dict[str, str] = {}
     for task in PAPER_TASKS:
@@ -43,6 +69,8 @@ def main() -> None:
             settings.learner.seed = seed
             result = learn_policy(task, choose_demonstrations(n, seed), settings)
             model = _without_timings(result.policy.to_json())
+            if args.ignore_ids:
+                model = _without_ids(model)
             digest = hashlib.sha256(json.dumps(model, sort_keys=True, default=str).encode())
             out[f"{task}/{n}/{seed}"] = digest.hexdigest()[:16]
             print(task, n, seed, out[f"{task}/{n}/{seed}"], flush=True)

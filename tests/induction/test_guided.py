@@ -146,3 +146,21 @@ def test_bad_proposer_settings_are_refused() -> None:
         GuidedProposer(per_round=0)
     with pytest.raises(ValueError, match="screen_particles"):
         GuidedProposer(screen_particles=-1)
+
+
+def test_a_repair_feature_never_takes_the_id_of_a_refused_initial_one() -> None:
+    """Rounds, refusals and the library are keyed by feature id: one id, one feature."""
+    from twolip.pipeline import LearnSettings, learn_policy
+
+    result = learn_policy("TwoPileNim", [0], LearnSettings(guided_strategies=("split",)))
+    stats = result.policy.to_json()["stats"]
+    named: dict[str, str] = {}
+    for f in result.policy.library:
+        named.setdefault(f.id, f.source)
+    for refusal in stats["refused"]:
+        fid, name = refusal["feature_id"], refusal["name"]
+        assert named.setdefault(fid, name) == name, f"{fid} names two features"
+    proposed = [fid for r in stats["rounds"] for fid in r["proposed"]]
+    assert proposed and len(set(proposed)) == len(proposed)
+    initial = {r["feature_id"] for r in stats["refused"] if r["stage"] == "initial"}
+    assert initial and not initial & set(proposed)

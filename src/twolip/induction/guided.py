@@ -193,6 +193,9 @@ class GuidedProposer:
     name: str = "guided"
     _used: set[str] = field(default_factory=set, init=False, repr=False)
     _data: ContrastiveDataset | None = field(default=None, init=False, repr=False)
+    _next_id: int = field(default=1, init=False, repr=False)
+    """The number of the next feature id: ids are issued once per run, so a repair feature
+    never takes the id of an initial one the filter refused."""
 
     def __post_init__(self) -> None:
         if self.per_round < 1:
@@ -234,6 +237,7 @@ class GuidedProposer:
             for i, (p, origin) in enumerate([(p, None) for p in start] + whole, 1)
         ]
         self._used = {f.source for f in feats}
+        self._next_id = len(feats) + 1
         return feats
 
     def _columns(
@@ -293,11 +297,13 @@ class GuidedProposer:
             screened = self._screen(request, [i for i in shortlist if i not in picks])
             picks += screened
             self._used |= {self._pool[i].text for i in screened}
+        start_id = max(self._next_id, len(request.library) + 1)
+        self._next_id = start_id + len(picks)
         return [
             dsl_feature(
                 self._pool[i].text,
                 self._pool[i].log_prior,
-                len(request.library) + k + 1,
+                start_id + k,
                 origin=f"guided-{request.round}",
             )
             for k, i in enumerate(picks)
