@@ -283,8 +283,10 @@ def compress(
 
     ``log_priors`` (one per column of ``X``), ``alpha`` and ``feature_prior_weight`` make the
     prior a move must raise; the priors also break ties between equally good literals.
-    ``keep`` names part columns (such as "the clicked cell holds token t"): a clause that holds
-    one keeps it, and clauses of different parts are never merged.
+    ``keep`` names part columns (such as "the clicked cell holds token t"): a rewritten clause
+    that holds one keeps it, and clauses of different parts are never merged; a merged or split
+    clause is re-induced from its positives alone and may drop it (keeping it there was measured
+    and lost: ``results/study/compress_part_*``).
     """
     if isinstance(split, bool) or not isinstance(split, int) or split < 0:
         raise InvalidSettingsError(f"compress_split must be an integer >= 0, got {split!r}")
