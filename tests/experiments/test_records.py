@@ -7,6 +7,7 @@ import json
 import os
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -201,16 +202,8 @@ def test_the_settings_version_covers_every_default_a_method_applies(
     record as much as LearnSettings does: records made under other values must not compare."""
     import importlib
 
-    before = settings_version()
     table = getattr(importlib.import_module(module), name)
-    monkeypatch.setitem(table, key, value)
-    settings_version.cache_clear()
-    try:
-        assert settings_version() != before
-    finally:
-        monkeypatch.undo()
-        settings_version.cache_clear()
-    assert settings_version() == before
+    _changes_the_version(monkeypatch, lambda: monkeypatch.setitem(table, key, value))
 
 
 @pytest.mark.parametrize(("field", "value"), [("temperature", 0.7), ("model", "gpt-9")])
@@ -223,9 +216,14 @@ def test_the_settings_version_covers_the_llm_sampling_defaults(
 
     from twolip.llm.config import LLMConfig
 
-    before = settings_version()
     (spec,) = (f for f in fields(LLMConfig) if f.name == field)
-    monkeypatch.setattr(spec, "default", value)
+    _changes_the_version(monkeypatch, lambda: monkeypatch.setattr(spec, "default", value))
+
+
+def _changes_the_version(monkeypatch: pytest.MonkeyPatch, change: Callable[[], None]) -> None:
+    """``change`` (a default patched) gives another settings_version; undone, the same one."""
+    before = settings_version()
+    change()
     settings_version.cache_clear()
     try:
         assert settings_version() != before

@@ -11,7 +11,7 @@ from typing import Any
 
 import pytest
 
-from twolip.cli import main
+from tests.experiments.test_hostile_sweeps import _exit
 from twolip.errors import OutputError
 from twolip.experiments import definitions, outputs
 from twolip.experiments.report import merge_settings
@@ -32,15 +32,6 @@ def _ok(unit: Unit, **extra: Any) -> dict[str, Any]:
         "settings_version": settings_version(),
         **extra,
     }
-
-
-def _exit(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
-    capsys.readouterr()
-    try:
-        code = main(argv)
-    except SystemExit as exc:
-        code = int(exc.code) if isinstance(exc.code, int) else 2
-    return code, capsys.readouterr().err
 
 
 # ------------------------------------------------------------------ labels and tables

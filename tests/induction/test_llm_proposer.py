@@ -192,16 +192,6 @@ def test_only_shortcuts_is_a_malformed_reply(
         assert len(proposer.initial(NIM, data)) == 2
     assert "coordinate-constant" in user_text(server.requests[1])
     assert proposer.proposals[-1].status == "kept"  # the rejected attempt is not a proposal
-
-
-def test_a_refused_attempt_and_the_next_one_never_share_feature_ids(
-    server: FakeOpenAIServer, tmp_path: Path, demos: list[Demonstration], data: ContrastiveDataset
-) -> None:
-    shortcut = reply(("row_three", "", "def f(s, a):\n    return a[0] == 3\n"))
-    server.script([{"content": shortcut}, {"content": GOOD}])
-    with make_client(server, tmp_path) as client:
-        proposer = LLMProposer(client, demos)
-        proposer.initial(NIM, data)
     ids = [p.feature.id for p in proposer.proposals]
     assert len(ids) == 3 and len(set(ids)) == 3, ids  # the refused one keeps its own id
 

@@ -24,7 +24,7 @@ from twolip.errors import (
     InvalidSettingsError,
     UnsupportedStateError,
 )
-from twolip.games.grids import MAX_SIDE, Action, CodeGrid, TokenGrid
+from twolip.games.grids import MAX_SIDE, Action, CodeGrid, TokenGrid, as_cell
 from twolip.games.render import render_codes
 from twolip.games.rollout import DEFAULT_HORIZON, rollout_codes
 from twolip.settings_checks import check_integer
@@ -289,17 +289,12 @@ class Game(ABC):
 
     def check_action(self, codes: CodeGrid, action: Any) -> Action:
         """Normalise ``action`` to a ``(row, col)`` tuple of ints on the grid, or raise."""
-        try:
-            r, c = action
-            if isinstance(r, bool) or isinstance(c, bool):
-                raise TypeError
-            ri, ci = int(r), int(c)
-            if ri != r or ci != c:
-                raise TypeError
-        except (TypeError, ValueError, OverflowError):
+        cell = as_cell(action)
+        if cell is None:
             raise InvalidActionError(
                 f"{self.name}: expected an action (row, col) of two integers, got {action!r}"
-            ) from None
+            )
+        ri, ci = cell
         h, w = codes.shape
         if not (0 <= ri < h and 0 <= ci < w):
             raise InvalidActionError(

@@ -5,6 +5,8 @@ Kept below the game interface so that rollouts and rendering need no game class 
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import numpy.typing as npt
 
@@ -17,3 +19,18 @@ TokenGrid = npt.NDArray[np.object_]
 
 MAX_SIDE = 64
 """Largest grid side accepted anywhere (instance files, the gymnasium env, generators)."""
+
+
+def as_cell(action: Any) -> tuple[int, int] | None:
+    """``action`` as a ``(row, col)`` pair of ints, or None when it is not two integers (a bool,
+    a string or a fraction is not one); the game's action check and the renderer share it."""
+    try:
+        r, c = action
+        if isinstance(r, bool | str | bytes) or isinstance(c, bool | str | bytes):
+            return None
+        ri, ci = int(r), int(c)
+        if ri != r or ci != c:
+            return None
+    except (TypeError, ValueError, OverflowError):
+        return None
+    return ri, ci

@@ -17,7 +17,7 @@ import numpy as np
 import numpy.typing as npt
 
 from twolip.errors import InvalidSettingsError
-from twolip.games.grids import Action
+from twolip.games.grids import Action, as_cell
 from twolip.games.rollout import Rollout
 
 Image = npt.NDArray[np.uint8]
@@ -289,20 +289,12 @@ def render_codes(
 
 
 def _cell(action: Any) -> tuple[int, int]:
-    """``action`` as ``(row, col)`` ints, as :meth:`Game.check_action` reads one (no string,
-    bool or fraction), refused with the typed error rather than numpy's or int()'s."""
-    try:
-        r, c = action
-        if any(isinstance(v, bool | str | bytes) for v in (r, c)):
-            raise TypeError
-        ri, ci = int(r), int(c)
-        if ri != r or ci != c:
-            raise TypeError
-    except (TypeError, ValueError, OverflowError):
-        raise InvalidSettingsError(
-            f"expected an action (row, col) of two integers, got {action!r}"
-        ) from None
-    return ri, ci
+    """``action`` as ``(row, col)`` ints, as :meth:`Game.check_action` reads one, refused with
+    the typed error rather than numpy's or int()'s."""
+    cell = as_cell(action)
+    if cell is None:
+        raise InvalidSettingsError(f"expected an action (row, col) of two integers, got {action!r}")
+    return cell
 
 
 # --------------------------------------------------------------------------- rollouts
