@@ -89,11 +89,11 @@ def test_allocate_frames_spreads_round_robin() -> None:
         ("Row 3, column 0.", (3, 0)),
         ("Row 0 is the top, so row 3 and column 1; that is (3, 1), not (2, 0) again.", (2, 0)),
         ("I pick (2, 0), i.e. row 4, col 1.", (4, 1)),
-        # the answer that ends last wins, whatever its form (a fence is not tried first)
+        # a JSON answer outranks prose; within a form the one that ends last wins
         ('First: ```json {"row":1,"col":1}``` On reflection: ```json {"row":2,"col":3}```', (2, 3)),
         ('Draft: ```{"row":1,"col":1}``` Final answer: {"row": 4, "col": 5}', (4, 5)),
-        ('Maybe {"row": 1, "col": 1}. No: the answer is row 6, column 7.', (6, 7)),
-        ('```json\n{"click": {"row": 2, "col": 3}}\n``` or rather (1, 0)', (1, 0)),
+        ('```json\n{"row": 1, "col": 2}\n```\nThis avoids the wall at (0, 0).', (1, 2)),
+        ('{"row": 1, "col": 2} (row 3, column 4 is a wall)', (1, 2)),
         ('(1, 0), or rather ```json\n{"click": {"row": 2, "col": 3}}\n```', (2, 3)),
         ('{"row": -1, "col": 0}', (-1, 0)),
         ("no idea", None),

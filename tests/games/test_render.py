@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from twolip.errors import InvalidSettingsError
+from twolip.errors import InvalidActionError, InvalidSettingsError
 from twolip.games import get_game, rollout_codes
 from twolip.games.base import SYMBOLS
 from twolip.games.render import (
@@ -85,12 +85,16 @@ def test_render_refuses_bad_input() -> None:
         render_codes(("empty", "dragon"), np.zeros((2, 2), dtype=np.int8))
 
 
-@pytest.mark.parametrize("action", [(1,), "ab", "12", (True, 0), (0.5, 0), (0, 1, 2), 3])
+@pytest.mark.parametrize(
+    "action", [(1,), "ab", "12", (True, 0), (np.True_, 0), (0.5, 0), (0, 1, 2), 3]
+)
 def test_render_refuses_an_action_that_is_not_a_cell(action: object) -> None:
     game = get_game("Chase")
     grid = game.canonical_instances()[0]
     with pytest.raises(InvalidSettingsError, match="expected an action \\(row, col\\) of two"):
         game.render(grid, action)  # type: ignore[arg-type]
+    with pytest.raises(InvalidActionError, match="expected an action \\(row, col\\) of two"):
+        game.check_action(game.encode(grid), action)
     assert np.array_equal(game.render(grid, (np.int64(1), 2.0)), game.render(grid, (1, 2)))
 
 

@@ -193,3 +193,47 @@ def test_a_cache_in_a_read_only_folder_still_answers_and_refuses_writes_clearly(
     finally:
         folder.chmod(0o755)
         shutil.rmtree(folder)
+
+
+_READ_ONLY_OPEN = """
+import sys
+from twolip.errors import CacheFileError
+from twolip.llm.cache import ResponseCache
+try:
+    ResponseCache(sys.argv[1]).get("k")
+except CacheFileError as exc:
+    print("refused:", exc)
+"""
+
+
+def test_a_read_only_copy_with_a_pending_log_says_to_copy_it_not_to_delete_it() -> None:
+    folder = Path(tempfile.mkdtemp(prefix="twolip-ro-"))
+    folder.chmod(0o755)  # others may enter it (the check runs as nobody under root)
+    try:
+        live = folder / "live.sqlite"
+        writer = ResponseCache(live)
+        writer.put("k", REQUEST, "kept", 1, 1)  # the row is in the log until the last close
+        archive = folder / "archive"
+        archive.mkdir()
+        for suffix in ("", "-wal"):
+            shutil.copyfile(f"{live}{suffix}", archive / f"c.sqlite{suffix}")
+        writer.close()
+        for copy in archive.iterdir():
+            copy.chmod(0o444)
+        archive.chmod(0o555)
+        src = Path(twolip.__file__).resolve().parents[1]
+        run = subprocess.run(
+            _as_unprivileged([sys.executable, "-c", _READ_ONLY_OPEN, str(archive / "c.sqlite")]),
+            capture_output=True,
+            text=True,
+            env={**os.environ, "PYTHONPATH": str(src)},
+            timeout=120,
+        )
+        assert run.returncode == 0, run.stderr
+        assert "refused:" in run.stdout and "copy the file" in run.stdout, run.stdout
+        assert "delete the file" not in run.stdout
+    finally:
+        for path in (folder, folder / "archive"):
+            if path.exists():
+                path.chmod(0o755)
+        shutil.rmtree(folder)

@@ -123,20 +123,21 @@ def parse_click(text: str) -> Action | None:
     """The click a reply names, or None.
 
     Tolerant of what models add around the answer: code fences, prose, a ``(r, c)`` pair, or
-    ``row r, column c``. The last answer in the reply wins (models reason, then answer): of
-    every answer found, in any of these forms, the one that ends last.
+    ``row r, column c``. The prompt asks for JSON, so a JSON answer (fenced, bare, or the whole
+    reply) outranks a pair in prose, which may be commentary ("this avoids the wall at (0, 0)");
+    within a form the last answer wins (models reason, then answer).
     """
-    found: list[tuple[int, Action | None]] = [
-        (m.end(), _from_json(m.group(1))) for m in _FENCE.finditer(text)
+    found: list[tuple[int, int, Action | None]] = [
+        (1, m.end(), _from_json(m.group(1))) for m in _FENCE.finditer(text)
     ]
-    found.append((len(text), _from_json(text)))  # the whole reply as one JSON value
-    found += [(m.end(), _from_json(m.group(0))) for m in _OBJECT.finditer(text)]
+    found.append((1, len(text), _from_json(text)))  # the whole reply as one JSON value
+    found += [(1, m.end(), _from_json(m.group(0))) for m in _OBJECT.finditer(text)]
     found += [
-        (m.end(), (int(m.group(1)), int(m.group(2))))
+        (0, m.end(), (int(m.group(1)), int(m.group(2))))
         for m in (*_NAMED.finditer(text), *_PAIR.finditer(text))
     ]
-    answers = [(end, click) for end, click in found if click is not None]
-    return max(answers, key=lambda a: a[0])[1] if answers else None
+    answers = [(rank, end, click) for rank, end, click in found if click is not None]
+    return max(answers, key=lambda a: a[:2])[2] if answers else None
 
 
 @dataclass(frozen=True)

@@ -216,9 +216,10 @@ def merge_settings(*parts: Mapping[str, Any]) -> list[tuple[str, Any]]:
     twice with one value appears once. Where a nested part records None for a setting set
     above (the dataset's ``num_negatives`` when every negative is used), it was not applied,
     and the row says so; any other disagreement keeps both rows, the nested one prefixed.
-    The rows do not depend on the order of the keys: a top-level setting wins over a nested
-    one wherever either comes, and a nested value over a nested None; rows keep the order in
-    which their settings first appear.
+    A top-level setting wins over a nested one wherever either comes, and a nested value over a
+    nested None (so the "not used here" note does not depend on the order of the keys); of two
+    nested parts that disagree, the first keeps the name and the other is shown with its
+    prefix. Rows keep the order in which their settings first appear.
     """
     leaves: list[tuple[str, Any, str]] = []  # (name, value, prefix) in order of appearance
 

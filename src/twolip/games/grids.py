@@ -21,12 +21,16 @@ MAX_SIDE = 64
 """Largest grid side accepted anywhere (instance files, the gymnasium env, generators)."""
 
 
+_NOT_INDICES = (bool, np.bool_, str, bytes)
+"""Values ``int()`` would take that are no row or column."""
+
+
 def as_cell(action: Any) -> tuple[int, int] | None:
     """``action`` as a ``(row, col)`` pair of ints, or None when it is not two integers (a bool,
     a string or a fraction is not one); the game's action check and the renderer share it."""
     try:
         r, c = action
-        if isinstance(r, bool | str | bytes) or isinstance(c, bool | str | bytes):
+        if isinstance(r, _NOT_INDICES) or isinstance(c, _NOT_INDICES):
             return None
         ri, ci = int(r), int(c)
         if ri != r or ci != c:

@@ -220,6 +220,7 @@ class GuidedProposer:
         if self._data is not data:
             self._data = data
             self._used = set()
+            self._next_id = 1
 
     def initial(self, game: Game, data: ContrastiveDataset) -> list[Feature]:
         self._prepare(game, data)

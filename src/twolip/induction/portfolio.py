@@ -138,7 +138,8 @@ def induce_validated(
     best.skip_reason = (
         "an earlier one scored 1.0"
         if checkable
-        else "nothing to hold out to choose by (one demonstration; hold_out_states folds its states)"
+        else "nothing to hold out to choose by (a single demonstration, and a single state or no "
+        "hold_out_states)"
     )
     if best.skipped:
         say(f"strategies not run ({best.skip_reason}): {', '.join(best.skipped)}")

@@ -10,6 +10,7 @@ sees the same text.
 from __future__ import annotations
 
 import json
+import os
 import sqlite3
 import threading
 import time
@@ -70,10 +71,14 @@ class ResponseCache:
             self._setup(conn)
         except sqlite3.Error as exc:
             conn.close()
-            if "readonly" in str(exc) and self.path.is_file():
+            if self.path.is_file() and ("readonly" in str(exc) or not self._folder_writable()):
                 return self._open_read_only(exc)
             raise self._error("cannot use", exc) from exc
+        self._read_only = not self._folder_writable() or not os.access(self.path, os.W_OK)
         return conn
+
+    def _folder_writable(self) -> bool:
+        return os.access(self.path.parent, os.W_OK)
 
     @staticmethod
     def _connect(target: str, *, uri: bool) -> sqlite3.Connection:
@@ -110,7 +115,12 @@ class ResponseCache:
                 continue
             self._read_only = True
             return conn
-        raise self._error("cannot open", last)
+        raise CacheFileError(
+            f"cannot open the LLM response cache {self.path} read-only: {last}; the file or its "
+            "folder is not writable and SQLite cannot read it as it is (a write-ahead log beside "
+            "it may hold rows not yet in the file); copy the file (and its -wal and -shm files, "
+            "if any) to a writable folder and point --llm-cache (LLMConfig.cache_path) at the copy"
+        )
 
     @staticmethod
     def _setup(conn: sqlite3.Connection) -> None:
