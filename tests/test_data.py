@@ -173,3 +173,12 @@ def test_dataset_settings_outside_their_choices_are_refused(
         DatasetSettings(**settings).build(game, demos, seed=0)  # type: ignore[arg-type]
     with pytest.raises(InvalidSettingsError, match=match):
         build_dataset(game, demos, rng=np.random.default_rng(0), **settings)  # type: ignore[arg-type]
+
+
+@pytest.mark.parametrize("ids", [[3, 3], [0, 1, 0], [1.5], [True], [-1]])
+def test_demonstration_ids_are_distinct_canonical_instances(ids: list[object]) -> None:
+    """A repeated demonstration would count twice in the likelihood and sit on both sides of a
+    held-out fold; a fraction or a bool is no instance."""
+    game = get_game("TwoPileNim")
+    with pytest.raises(InvalidSettingsError, match=r"listed twice|demonstration id|no canonical"):
+        collect_demonstrations(game, ids)  # type: ignore[arg-type]

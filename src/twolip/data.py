@@ -54,10 +54,18 @@ def choose_demonstrations(num_demos: int, seed: int, pool: Sequence[int] = TRAIN
 def collect_demonstrations(
     game: Game, instance_ids: Sequence[int], horizon: int = DEFAULT_HORIZON
 ) -> list[Demonstration]:
-    """Expert rollouts on the given canonical instances."""
+    """Expert rollouts on the given canonical instances, each at most once (a demonstration
+    given twice would count twice in the likelihood and sit on both sides of a held-out fold)."""
     canonical = game.canonical_codes()
+    ids = [check_integer("demonstration id", i, 0) for i in instance_ids]
+    twice = sorted({i for i in ids if ids.count(i) > 1})
+    if twice:
+        raise InvalidSettingsError(
+            f"{game.name}: demonstration {twice[0]} is listed twice in {ids}; expected distinct "
+            "canonical instances"
+        )
     demos = []
-    for i in instance_ids:
+    for i in ids:
         if not 0 <= i < len(canonical):
             raise InvalidSettingsError(
                 f"{game.name}: no canonical instance {i}; expected 0..{len(canonical) - 1}"

@@ -237,3 +237,26 @@ def test_a_read_only_copy_with_a_pending_log_says_to_copy_it_not_to_delete_it() 
             if path.exists():
                 path.chmod(0o755)
         shutil.rmtree(folder)
+
+
+def test_a_folder_this_user_cannot_enter_is_named_as_a_permission_problem() -> None:
+    folder = Path(tempfile.mkdtemp(prefix="twolip-ro-"))  # 0700: nobody cannot enter it
+    try:
+        with ResponseCache(folder / "c.sqlite") as cache:
+            cache.put("k", REQUEST, "kept", 1, 1)
+        if os.geteuid() != 0:
+            folder.chmod(0o000)  # its owner cannot enter it either
+        src = Path(twolip.__file__).resolve().parents[1]
+        run = subprocess.run(
+            _as_unprivileged([sys.executable, "-c", _READ_ONLY_OPEN, str(folder / "c.sqlite")]),
+            capture_output=True,
+            text=True,
+            env={**os.environ, "PYTHONPATH": str(src)},
+            timeout=120,
+            cwd="/",
+        )
+        assert "refused:" in run.stdout and "fix the permissions" in run.stdout, run.stdout
+        assert "delete the file" not in run.stdout
+    finally:
+        folder.chmod(0o700)
+        shutil.rmtree(folder)

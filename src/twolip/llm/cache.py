@@ -144,6 +144,12 @@ class ResponseCache:
         _check_version(conn)
 
     def _error(self, what: str, exc: BaseException) -> CacheFileError:
+        if isinstance(exc, PermissionError) or not os.access(self.path.parent, os.X_OK):
+            return CacheFileError(
+                f"{what} the LLM response cache {self.path}: {exc}; expected a folder this "
+                "user may enter; fix the permissions of the file and the folders above it, or "
+                "set --llm-cache (LLMConfig.cache_path) to a file you can read"
+            )
         if "locked" in str(exc):
             return CacheFileError(
                 f"{what} the LLM response cache {self.path}: {exc}; expected other processes "
