@@ -168,6 +168,21 @@ def _as_unprivileged(argv: list[str]) -> list[str]:
     return [setpriv, "--reuid=65534", "--regid=65534", "--clear-groups", *argv]
 
 
+def _run_unprivileged(script: str, path: Path) -> str:
+    """The standard output of ``script`` run on ``path`` by a user the folder's modes bind."""
+    src = Path(twolip.__file__).resolve().parents[1]
+    run = subprocess.run(
+        _as_unprivileged([sys.executable, "-c", script, str(path)]),
+        capture_output=True,
+        text=True,
+        env={**os.environ, "PYTHONPATH": str(src)},
+        timeout=120,
+        cwd="/",
+    )
+    assert run.returncode == 0, run.stderr
+    return run.stdout
+
+
 def test_a_cache_in_a_read_only_folder_still_answers_and_refuses_writes_clearly() -> None:
     folder = Path(tempfile.mkdtemp(prefix="twolip-ro-"))  # not under root's private tmp_path
     try:
@@ -176,16 +191,7 @@ def test_a_cache_in_a_read_only_folder_still_answers_and_refuses_writes_clearly(
             cache.put("k", REQUEST, "kept", 1, 1)
         path.chmod(0o444)
         folder.chmod(0o555)
-        src = Path(twolip.__file__).resolve().parents[1]
-        run = subprocess.run(
-            _as_unprivileged([sys.executable, "-c", _READ_ONLY_CHECK, str(path)]),
-            capture_output=True,
-            text=True,
-            env={**os.environ, "PYTHONPATH": str(src)},
-            timeout=120,
-        )
-        assert run.returncode == 0, run.stderr
-        lines = run.stdout.splitlines()
+        lines = _run_unprivileged(_READ_ONLY_CHECK, path).splitlines()
         assert lines[0] == "1 kept"
         assert lines[1].startswith("refused:") and "opened read-only" in lines[1]
         assert lines[2].startswith("not writable:") and "no request was sent" in lines[2]
@@ -221,17 +227,9 @@ def test_a_read_only_copy_with_a_pending_log_says_to_copy_it_not_to_delete_it() 
         for copy in archive.iterdir():
             copy.chmod(0o444)
         archive.chmod(0o555)
-        src = Path(twolip.__file__).resolve().parents[1]
-        run = subprocess.run(
-            _as_unprivileged([sys.executable, "-c", _READ_ONLY_OPEN, str(archive / "c.sqlite")]),
-            capture_output=True,
-            text=True,
-            env={**os.environ, "PYTHONPATH": str(src)},
-            timeout=120,
-        )
-        assert run.returncode == 0, run.stderr
-        assert "refused:" in run.stdout and "copy the file" in run.stdout, run.stdout
-        assert "delete the file" not in run.stdout
+        out = _run_unprivileged(_READ_ONLY_OPEN, archive / "c.sqlite")
+        assert "refused:" in out and "copy the file" in out, out
+        assert "delete the file" not in out
     finally:
         for path in (folder, folder / "archive"):
             if path.exists():
@@ -246,17 +244,9 @@ def test_a_folder_this_user_cannot_enter_is_named_as_a_permission_problem() -> N
             cache.put("k", REQUEST, "kept", 1, 1)
         if os.geteuid() != 0:
             folder.chmod(0o000)  # its owner cannot enter it either
-        src = Path(twolip.__file__).resolve().parents[1]
-        run = subprocess.run(
-            _as_unprivileged([sys.executable, "-c", _READ_ONLY_OPEN, str(folder / "c.sqlite")]),
-            capture_output=True,
-            text=True,
-            env={**os.environ, "PYTHONPATH": str(src)},
-            timeout=120,
-            cwd="/",
-        )
-        assert "refused:" in run.stdout and "fix the permissions" in run.stdout, run.stdout
-        assert "delete the file" not in run.stdout
+        out = _run_unprivileged(_READ_ONLY_OPEN, folder / "c.sqlite")
+        assert "refused:" in out and "fix the permissions" in out, out
+        assert "delete the file" not in out
     finally:
         folder.chmod(0o700)
         shutil.rmtree(folder)
