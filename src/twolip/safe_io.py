@@ -178,11 +178,24 @@ def write_text(path: str | Path, text: str, what: str) -> None:
     p = Path(path)
     if str(path) == "":
         raise OutputError(f"expected a path to write the {what} to, got an empty string")
-    try:
+    with writing(p, what):
         p.parent.mkdir(parents=True, exist_ok=True)
         p.write_text(text, encoding="utf-8")
+
+
+@contextmanager
+def writing(path: Path, what: str) -> Iterator[None]:
+    """Turn an error while writing ``path`` (a directory in its place, no permission, a full
+    disk) into an :class:`OutputError` saying what and how to fix it; for writers other than
+    :func:`write_text` (a CSV, a figure)."""
+    try:
+        yield
+    except OutputError:
+        raise
     except (OSError, UnicodeEncodeError) as exc:
-        raise OutputError(f"cannot write the {what} to {p}: {_reason(exc)}; {_hint(p)}") from None
+        raise OutputError(
+            f"cannot write the {what} to {path}: {_reason(exc)}; {_hint(path)}"
+        ) from None
 
 
 def ensure_dir(path: str | Path, what: str) -> Path:

@@ -11,6 +11,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from twolip import safe_io
 from twolip.errors import ResultStoreError, TwolipError
 from twolip.experiments import outputs
 from twolip.experiments.method_options import MAX_ROUNDS
@@ -88,7 +89,7 @@ def write_curves(records: list[dict[str, Any]], out: Path) -> str:
     """summary.csv, results.md and Figures 3, A.2 and 2 in ``out``; the test-split table."""
     rows = outputs.summarize(records)
     outputs.write_summary_csv(rows, out / "summary.csv")
-    outputs.write_text(
+    safe_io.write_text(
         out / "results.md",
         "## Held-out success (canonical test instances 10-19)\n\n"
         + outputs.markdown_table(rows, "test")
@@ -171,7 +172,7 @@ def write_ablation(records: list[dict[str, Any]], out: Path) -> str:
     if any(r.get("status") == "ok" for r in rounds):
         outputs.plot_rounds(rounds, out / "figA3_repair_rounds.png")
     table = outputs.markdown_table(rows, "test")
-    outputs.write_text(out / "ablation.md", table + "\n", "ablation table")
+    safe_io.write_text(out / "ablation.md", table + "\n", "ablation table")
     return table
 
 
@@ -211,7 +212,7 @@ def write_transfer(records: list[dict[str, Any]], out: Path, num_demos: int) -> 
         f"{TRANSFER_TARGET}, {num_demos} demos (Figure 4a)",
     )
     table = outputs.markdown_table(rows, "test")
-    outputs.write_text(out / "transfer.md", table + "\n", "transfer table")
+    safe_io.write_text(out / "transfer.md", table + "\n", "transfer table")
     return table
 
 

@@ -177,6 +177,13 @@ def _cap(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     from twolip.features.workers import SandboxLimits
 
     client = _llm_client(unit)
+    policy: CaPPolicy | None = None
+
+    def close() -> None:
+        if policy is not None:
+            policy.close()
+        client.close()
+
     try:
         game = get_game(unit.task)
         t0 = time.perf_counter()
@@ -187,15 +194,6 @@ def _cap(unit: Unit, demo_ids: list[int]) -> MethodOutput:
             seed=unit.seed,
             limits=SandboxLimits(wall_seconds_per_feature=0.5),
         )
-    except BaseException:
-        client.close()
-        raise
-
-    def close() -> None:
-        policy.close()
-        client.close()
-
-    try:
         policy.fit()
     except BaseException:  # e.g. a lost server: the sandbox worker and client must not leak
         close()

@@ -5,14 +5,13 @@ from __future__ import annotations
 import csv
 import math
 from collections import defaultdict
-from collections.abc import Iterable, Iterator, Sequence
-from contextlib import contextmanager
+from collections.abc import Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from twolip.errors import OutputError
+from twolip import safe_io
 from twolip.experiments.unit import RUN_OPTIONS
 
 SUMMARY_FIELDS = (
@@ -79,32 +78,8 @@ def method_label(record: dict[str, Any], method_key: str = "method") -> str:
     return label
 
 
-@contextmanager
-def writing(path: Path, what: str) -> Iterator[None]:
-    """Turn an OSError while writing ``path`` (a directory in its place, no permission, a full
-    disk) into an :class:`~twolip.errors.OutputError` saying what and how to fix it."""
-    try:
-        yield
-    except OutputError:
-        raise
-    except OSError as exc:
-        why = exc.strerror or f"{type(exc).__name__}: {exc}"
-        fix = (
-            "it is a directory: move it away or choose another --out"
-            if path.is_dir()
-            else "choose an --out folder you can write to"
-        )
-        raise OutputError(f"cannot write the {what} to {path}: {why}; {fix}") from None
-
-
-def write_text(path: Path, text: str, what: str) -> None:
-    """Write a table (as UTF-8) to ``path``, or raise :class:`~twolip.errors.OutputError`."""
-    with writing(path, what):
-        path.write_text(text, encoding="utf-8")
-
-
 def write_summary_csv(rows: Sequence[dict[str, Any]], path: Path) -> None:
-    with writing(path, "summary table"), path.open("w", newline="") as fh:
+    with safe_io.writing(path, "summary table"), path.open("w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=SUMMARY_FIELDS)
         writer.writeheader()
         for row in rows:
@@ -159,7 +134,7 @@ def _legend(ax: Any, **kwargs: Any) -> None:
 def _save(fig: Any, path: Path) -> Any:
     """Lay ``fig`` out, write it to ``path`` and return it (the plot functions all do)."""
     fig.tight_layout()
-    with writing(path, "figure"):
+    with safe_io.writing(path, "figure"):
         fig.savefig(path, dpi=110)
     return fig
 

@@ -238,6 +238,9 @@ def merge_settings(*parts: Mapping[str, Any]) -> list[tuple[str, Any]]:
         _, value, prefix = leaves[i]
         return (0 if not prefix else 1 if value is not None else 2), i
 
+    first_seen: dict[str, int] = {}
+    for i, (name, _, _) in enumerate(leaves):
+        first_seen.setdefault(name, i)
     merged: dict[str, Any] = {}
     position: dict[str, int] = {}
     noted: set[str] = set()
@@ -245,7 +248,7 @@ def merge_settings(*parts: Mapping[str, Any]) -> list[tuple[str, Any]]:
         name, value, prefix = leaves[i]
         if name not in merged:
             merged[name] = value
-            position[name] = min(j for j, leaf in enumerate(leaves) if leaf[0] == name)
+            position[name] = first_seen[name]
         elif merged[name] == value:
             continue
         elif value is None and prefix:

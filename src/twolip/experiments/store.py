@@ -196,18 +196,16 @@ class ResultStore:
             )
 
     def records(self) -> list[dict[str, Any]]:
+        return [record for _, record in self.keyed_records()]
+
+    def keyed_records(self) -> list[tuple[str, dict[str, Any]]]:
+        """Every stored record with the key of the unit it was stored for."""
         with self._connect() as con:
             rows = list(
                 con.execute(
                     "SELECT key, record FROM results ORDER BY task, method, num_demos, seed"
                 )
             )
-        return [self._record(key, text) for key, text in rows]
-
-    def keyed_records(self) -> list[tuple[str, dict[str, Any]]]:
-        """Every stored record with the key of the unit it was stored for."""
-        with self._connect() as con:
-            rows = list(con.execute("SELECT key, record FROM results"))
         return [(key, self._record(key, text)) for key, text in rows]
 
     def _finished(self, key: str, text: Any, retry_errors: bool) -> bool:

@@ -132,7 +132,8 @@ def run_sweep(
             sweep.run(pending, out, on_result)
             # units another sweep holds: wait for its results, and take over a unit it releases
             # unfinished or whose claim expires (it died)
-            pending = [u for u in sweep.skipped if u.key not in store.done()]
+            finished = store.done()  # parses every record: once per poll, not per unit
+            pending = [u for u in sweep.skipped if u.key not in finished]
             sweep.skipped = []
             if pending and sweep.stopped is None:
                 if on_wait is not None and not said_wait:
