@@ -1,6 +1,7 @@
-"""``both(P, Q)`` and the corner family: a conjunction of two base programs, alone or turned
-every way, checked against a brute force and the reference interpreter on random grids; its
-text parses back with its prior; malformed nesting is refused."""
+"""``both(P, Q)``, ``both(P, not Q)`` and the corner family: a conjunction of two base programs
+(the second maybe negated), alone, turned every way or mirrored, checked against a brute force
+and the reference interpreter on random grids; its text parses back with its prior; malformed
+nesting is refused."""
 
 from __future__ import annotations
 
@@ -16,12 +17,14 @@ from twolip.features.dsl.grammar import enumerate_programs
 from twolip.features.dsl.parser import parse_program, program_from_tree
 from twolip.features.dsl.reference import evaluate_reference
 from twolip.features.dsl.syntax import (
+    AnyMirror,
     AnyRotation,
     AtActionCell,
     AtCellWithValue,
     Both,
     CellIsValue,
     Shifted,
+    mirrored,
     rotations,
 )
 from twolip.features.readable import program_name
@@ -162,3 +165,80 @@ def test_a_clicked_cell_corner_turns_with_its_two_sides() -> None:
     assert got[1, 1]  # right and below: a turned pair of sides
     codes[2, 1] = TOKENS.index("empty")  # now only the right: no two adjacent sides
     assert not ProgramEvaluator([program], TOKENS).masks(codes)[0][1, 1]
+
+
+AGENT_LEFT_EMPTY = AtCellWithValue("agent", Shifted((0, -1), CellIsValue("empty")))
+DRAWN_RIGHT = AtCellWithValue("target", Shifted((0, 1), CellIsValue("wall")))
+BLOCKED = AnyMirror(Both(DRAWN_RIGHT, AGENT_LEFT_EMPTY, negated=True))
+BLOCKED_TEXT = (
+    "any_mirror(both(at_cell_with_value('target', shifted((0, 1), cell_is_value('wall'))), "
+    "not at_cell_with_value('agent', shifted((0, -1), cell_is_value('empty')))))"
+)
+
+
+def _first(codes: np.ndarray, token: str) -> tuple[int, int] | None:
+    found = np.argwhere(codes == TOKENS.index(token))
+    return (int(found[0][0]), int(found[0][1])) if len(found) else None
+
+
+def _blocked(codes: np.ndarray) -> bool:
+    """Brute force: a wall on one side of the first target, and the cell on the other side of
+    the first agent not empty (off the grid, no agent: not empty), mirrored."""
+    w = codes.shape[1]
+
+    def at(cell: tuple[int, int] | None, dc: int) -> int | None:
+        if cell is None or not 0 <= cell[1] + dc < w:
+            return None
+        return int(codes[cell[0], cell[1] + dc])
+
+    t, a = _first(codes, "target"), _first(codes, "agent")
+    wall, empty = TOKENS.index("wall"), TOKENS.index("empty")
+    return any(at(t, side) == wall and at(a, -side) != empty for side in (1, -1))
+
+
+def test_a_negated_second_program_holds_where_the_first_does_and_the_second_does_not() -> None:
+    program = program_from_tree(BLOCKED, TOKENS)
+    plain = program_from_tree(Both(DRAWN_RIGHT, AGENT_LEFT_EMPTY, negated=True), TOKENS)
+    parts = [program_from_tree(DRAWN_RIGHT, TOKENS), program_from_tree(AGENT_LEFT_EMPTY, TOKENS)]
+    evaluator = ProgramEvaluator([parts[0], program, plain, parts[1]], TOKENS)
+    rng = np.random.default_rng(8)
+    seen = set()
+    for codes in _random_grids(rng, 300):
+        masks = evaluator.masks(codes)
+        assert (masks[2] == (masks[0] & ~masks[3])).all()
+        want = _blocked(codes)
+        assert (masks[1] == want).all()
+        seen.add(want)
+        grid = np.array(TOKENS, dtype=object)[codes]
+        r, c = (int(x) for x in rng.integers(0, codes.shape))
+        for i, p in enumerate([parts[0], program, plain, parts[1]]):
+            assert bool(masks[i, r, c]) == evaluate_reference(p, grid, (r, c)), p.text
+    assert seen == {True, False}
+
+
+def test_a_negated_both_prints_parses_back_reads_and_costs_one_more_binary_choice() -> None:
+    program = program_from_tree(BLOCKED, TOKENS)
+    assert program.text == BLOCKED_TEXT
+    again = parse_program(BLOCKED_TEXT, TOKENS)
+    assert (again.text, again.tree) == (program.text, program.tree)
+    plain = program_from_tree(AnyMirror(Both(DRAWN_RIGHT, AGENT_LEFT_EMPTY)), TOKENS)
+    assert again.log_prior == pytest.approx(plain.log_prior + math.log(0.5))
+    assert program_name(again.tree) == (
+        "either mirror of (right(target) = wall and not left(agent) = empty)"
+    )
+    assert mirrored(Both(DRAWN_RIGHT, AGENT_LEFT_EMPTY, negated=True)).negated
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        f"both(not {UP_WALL_TEXT}, {RIGHT_WALL_TEXT})",
+        f"not {UP_WALL_TEXT}",
+        f"any_rotation(not both({UP_WALL_TEXT}, {RIGHT_WALL_TEXT}))",
+        f"both({UP_WALL_TEXT}, not not {RIGHT_WALL_TEXT})",
+        f"both({UP_WALL_TEXT}, -{RIGHT_WALL_TEXT})",
+    ],
+)
+def test_a_negation_anywhere_but_a_boths_second_program_is_refused(text: str) -> None:
+    with pytest.raises(FeatureFileError, match="expected a call"):
+        parse_program(text, TOKENS)

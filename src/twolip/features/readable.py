@@ -65,7 +65,8 @@ def _condition_text(node: LocalProgram) -> str:
 
 def _plain_name(tree: Plain) -> str:
     if isinstance(tree, Both):
-        return f"{program_name(tree.first)} and {program_name(tree.second)}"
+        second = program_name(tree.second)
+        return f"{program_name(tree.first)} and {'not ' if tree.negated else ''}{second}"
     return program_name(tree)
 
 

@@ -81,7 +81,7 @@ def _anchored(node: LocalProgram) -> bool:
 
 def is_position_anchor(program: Program) -> bool:
     """True if the program tests a cell two or more steps away for being off the grid."""
-    return any(_anchored(t.local_program) for c in disjunctive_form(program.tree) for t in c)
+    return any(_anchored(t.local_program) for c in disjunctive_form(program.tree) for t, _ in c)
 
 
 class ProgramPool:

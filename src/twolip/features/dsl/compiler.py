@@ -42,7 +42,8 @@ class ProgramEvaluator:
     Each distinct local program (across all programs) is one plane computed once per state, so
     shared subprograms cost nothing extra; see :mod:`twolip.features.dsl.kernel`. An
     ``any_rotation`` or ``any_mirror`` program is the union of its turned or mirrored programs
-    (and a ``both`` the conjunction of its two), each base program compiled like the rest.
+    (and a ``both`` the conjunction of its two, the second negated in ``both(P, not Q)``), each
+    base program compiled like the rest.
     """
 
     def __init__(self, programs: Sequence[Program], tokens: Sequence[str]) -> None:
@@ -52,25 +53,28 @@ class ProgramEvaluator:
         code = {v: i for i, v in enumerate(values)}  # None -> len(tokens), the off-grid code
         bases: list[BaseRoot] = []
         direct: list[tuple[int, int]] = []  # (program, its row among the compiled ones)
-        # By shape (union size, conjunction size): (program, its rows, one list per image).
-        unions: dict[tuple[int, int], list[tuple[int, list[list[int]]]]] = {}
+        # By shape (union size, conjunction size): (program, its rows, one list per image, and
+        # which of those rows are negated).
+        unions: dict[tuple[int, int], list[tuple[int, list[list[int]], list[list[bool]]]]] = {}
         for i, p in enumerate(self.programs):
             form = disjunctive_form(p.tree)
-            if form == ((p.tree,),):
+            if form == (((p.tree, True),),):
                 direct.append((i, len(bases)))
-                bases.append(form[0][0])
+                bases.append(form[0][0][0])
                 continue
-            rows = []
+            rows, negated = [], []
             for conjunction in form:
                 rows.append(list(range(len(bases), len(bases) + len(conjunction))))
-                bases.extend(conjunction)
-            unions.setdefault((len(form), len(form[0])), []).append((i, rows))
+                negated.append([not holds for _, holds in conjunction])
+                bases.extend(base for base, _ in conjunction)
+            unions.setdefault((len(form), len(form[0])), []).append((i, rows, negated))
         self._direct = np.array([i for i, _ in direct], dtype=np.intp)
         self._direct_rows = np.array([r for _, r in direct], dtype=np.intp)
         self._unions = [
             (
-                np.array([i for i, _ in members], dtype=np.intp),
-                np.array([rows for _, rows in members], dtype=np.intp),
+                np.array([i for i, _, _ in members], dtype=np.intp),
+                np.array([rows for _, rows, _ in members], dtype=np.intp),
+                np.array([neg for _, _, neg in members], dtype=np.bool_)[..., None, None],
             )
             for _, members in sorted(unions.items())
         ]
@@ -93,11 +97,12 @@ class ProgramEvaluator:
             return planes
         out = np.empty((len(self.programs), *planes.shape[1:]), dtype=np.bool_)
         out[self._direct] = planes[self._direct_rows]
-        for programs, rows in self._unions:  # one array operation per shape
-            if rows.shape[2] == 1:
+        for programs, rows, negated in self._unions:  # one array operation per shape
+            if rows.shape[2] == 1:  # only a both's second program is ever negated
                 out[programs] = planes[rows[:, :, 0]].any(axis=1)
             else:
-                conjunctions = np.logical_and.reduce(planes[rows], axis=2)
+                signed = planes[rows] ^ negated if negated.any() else planes[rows]
+                conjunctions = np.logical_and.reduce(signed, axis=2)
                 out[programs] = np.logical_or.reduce(conjunctions, axis=1)
         return out
 

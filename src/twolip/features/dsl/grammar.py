@@ -200,16 +200,21 @@ BOTH_LOG_PRIOR = float(np.log(0.5))
 """What ``both`` adds to the log priors of its two programs: one more binary choice, as if
 START -> both(BASE, BASE) | BASE were a production of 1/2 each (LPP's grammar has none)."""
 
+NEGATION_LOG_PRIOR = float(np.log(0.5))
+"""What negating the second program of a ``both`` adds: one more binary choice (``both(P, Q)``
+or ``both(P, not Q)``)."""
+
 
 def log_prior_of(tree: Root, values: Sequence[Value]) -> float:
     """Sum of production costs in derivation order: the same float the enumerator computes
     (plus :data:`SYMMETRY_LOG_PRIOR` for ``any_rotation`` and ``any_mirror``, and
-    :data:`BOTH_LOG_PRIOR` and both programs' for ``both``)."""
+    :data:`BOTH_LOG_PRIOR` and both programs' for ``both``, and :data:`NEGATION_LOG_PRIOR` for
+    ``both(P, not Q)``)."""
     if isinstance(tree, AnyRotation | AnyMirror):
         return log_prior_of(tree.program, values) + SYMMETRY_LOG_PRIOR
     if isinstance(tree, Both):
         first, second = log_prior_of(tree.first, values), log_prior_of(tree.second, values)
-        return first + second + BOTH_LOG_PRIOR
+        return first + second + BOTH_LOG_PRIOR + (NEGATION_LOG_PRIOR if tree.negated else 0.0)
     rules = _rules(len(values))
     total = 0.0
     for sym, i in _derivation(tree, values):

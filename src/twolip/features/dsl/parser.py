@@ -88,7 +88,10 @@ class _Parser:
     def plain(self, node: ast.expr) -> Plain:
         name, args = self.call(node, ("at_action_cell", "at_cell_with_value", "both"))
         if name == "both":
-            return Both(self.base(args[0]), self.base(args[1]))
+            second, negated = args[1], False
+            if isinstance(second, ast.UnaryOp) and isinstance(second.op, ast.Not):
+                second, negated = second.operand, True
+            return Both(self.base(args[0]), self.base(second), negated)
         return self.base(node)
 
     def base(self, node: ast.expr) -> BaseRoot:

@@ -30,7 +30,7 @@ def evaluate_reference(program: Program, grid: Any, action: tuple[int, int]) -> 
     """
     obs = np.asarray(grid, dtype=object)
     return any(
-        all(_ref_root(t, obs, action) for t in conjunction)
+        all(_ref_root(t, obs, action) == holds for t, holds in conjunction)
         for conjunction in disjunctive_form(program.tree)
     )
 

@@ -52,11 +52,14 @@ BaseRoot = AtCellWithValue | AtActionCell
 class Both:
     """True where ``first`` and ``second`` both are: under ``any_rotation``, two tests of one
     cell from adjacent sides (``both(up(target) = wall, right(target) = wall)`` turned every way
-    is "the rabbit is in a corner", Chase). Not in the LPP grammar; built only by the corner
-    family (:mod:`twolip.features.dsl.families`)."""
+    is "the rabbit is in a corner", Chase). With ``negated``, ``first`` and not ``second``
+    (program text ``both(P, not Q)``): under ``any_mirror``, "a block beside the rabbit and the
+    agent's way on the other side not empty", which a tree over single programs can only say
+    with one clause per side. Not in the LPP grammar; the corner family builds the plain form."""
 
     first: BaseRoot
     second: BaseRoot
+    negated: bool = False
 
 
 Plain = BaseRoot | Both
@@ -125,7 +128,7 @@ def _map_base(tree: BaseRoot, f: Callable[[Direction], Direction]) -> BaseRoot:
 
 def _map_directions(tree: Plain, f: Callable[[Direction], Direction]) -> Plain:
     if isinstance(tree, Both):
-        return Both(_map_base(tree.first, f), _map_base(tree.second, f))
+        return Both(_map_base(tree.first, f), _map_base(tree.second, f), tree.negated)
     return _map_base(tree, f)
 
 
@@ -162,13 +165,20 @@ def variants(node: Symmetric) -> tuple[Plain, ...]:
     return rotations(node.program) if isinstance(node, AnyRotation) else mirrors(node.program)
 
 
-def conjuncts(tree: Plain) -> tuple[BaseRoot, ...]:
-    """The base programs that must all hold: both of a ``both``, else the program itself."""
-    return (tree.first, tree.second) if isinstance(tree, Both) else (tree,)
+SignedBase = tuple[BaseRoot, bool]
+"""A base program and whether it must hold (True) or must not (False)."""
 
 
-def disjunctive_form(tree: Root) -> tuple[tuple[BaseRoot, ...], ...]:
-    """``tree`` as a union of conjunctions of base programs: what the compiler and the
+def conjuncts(tree: Plain) -> tuple[SignedBase, ...]:
+    """The base programs that must all hold (or, signed False, fail): both of a ``both``, else
+    the program itself."""
+    if isinstance(tree, Both):
+        return (tree.first, True), (tree.second, not tree.negated)
+    return ((tree, True),)
+
+
+def disjunctive_form(tree: Root) -> tuple[tuple[SignedBase, ...], ...]:
+    """``tree`` as a union of conjunctions of signed base programs: what the compiler and the
     reference interpreter evaluate."""
     plains = variants(tree) if isinstance(tree, AnyRotation | AnyMirror) else (tree,)
     return tuple(conjuncts(p) for p in plains)
@@ -207,7 +217,8 @@ def format_tree(node: Root | LocalProgram) -> str:
     if isinstance(node, AnyRotation | AnyMirror):
         return f"{symmetric_name(node)}({format_tree(node.program)})"
     if isinstance(node, Both):
-        return f"both({format_tree(node.first)}, {format_tree(node.second)})"
+        second = format_tree(node.second)
+        return f"both({format_tree(node.first)}, {'not ' if node.negated else ''}{second})"
     if isinstance(node, CellIsValue):
         return f"cell_is_value({format_value(node.value)})"
     if isinstance(node, Shifted):
