@@ -109,6 +109,7 @@ def test_unknown_names_are_typed_errors() -> None:
         ({"r_star_threshold": 2.0}, r"r_star_threshold must be a finite number in \[0, 1\]"),
         ({"few_shot_max_demos": -1}, "few_shot_max_demos must be an integer >= 0"),
         ({"cv_folds": 1}, "cv_folds must be an integer >= 2"),
+        ({"pair_features_above": -1}, "pair_features_above must be None or an integer >= 0"),
     ],
 )
 def test_learn_settings_are_checked_when_made(fields: dict[str, Any], match: str) -> None:

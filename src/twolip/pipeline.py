@@ -12,12 +12,15 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
+import numpy as np
+
 from twolip.data import ContrastiveDataset, DatasetSettings, Demonstration, collect_demonstrations
 from twolip.errors import InvalidSettingsError
-from twolip.features.featurize import Featurized, featurize
+from twolip.features.featurize import Featurized, extend, featurize
 from twolip.features.library import FeatureLibrary
 from twolip.games import Game, get_game
 from twolip.induction.loop import InducedLibrary, Proposer, induce_library
+from twolip.induction.pairs import pair_features
 from twolip.induction.portfolio import check_rounds, induce_validated
 from twolip.induction.strategies import (
     STRATEGIES,
@@ -27,6 +30,7 @@ from twolip.induction.strategies import (
 from twolip.learner import FEW_SHOT, PolicyLearner
 from twolip.policy.learned import LearnedPolicy
 from twolip.settings_checks import check_integer, check_number, check_optional_integer
+from twolip.validation import held_out_accuracy
 
 log = logging.getLogger(__name__)
 
@@ -95,6 +99,16 @@ class LearnSettings:
     (oracle 440 vs 422 and 443 vs 427 of 500 at 10 demonstrations, Chase most; larger-board
     Chase 22 vs 14 of 30). The guided proposer's small libraries keep it (487 vs 484, 483 vs
     480 with it), as do the few-shot settings."""
+    pair_features_above: int | None = 20
+    """With the guided proposer repairing its library and more than ``few_shot_max_demos``
+    demonstrations, a MAP rule of more than this many literals is fit again on its library plus
+    its pair features (:mod:`twolip.induction.pairs`: the literals its clauses test together, as
+    one test seen from either side or any side), and the second fit is kept when its MAP rule is
+    shorter and its held-out accuracy at least the first's (None: never). 20 is the readability
+    target of issue 13; chosen on generated instances (``results/study/README.md``, "Session
+    15"): of the five tasks' 10-demonstration rules only Chase's (39 literals) is longer, and
+    refit it has 19 at equal success; refitting the shorter ones too costs StopTheFall and
+    ReachForTheStar."""
 
     def __post_init__(self) -> None:
         if self.guided_strategies is not None:
@@ -116,6 +130,9 @@ class LearnSettings:
         self.learner.check_settings()
         check_optional_integer(
             "oracle_compress", self.oracle_compress, 0, " (particles to re-induce)"
+        )
+        check_optional_integer(
+            "pair_features_above", self.pair_features_above, 0, " (MAP rule literals)"
         )
 
     def to_json(self) -> dict[str, Any]:
@@ -141,6 +158,7 @@ class LearnSettings:
             "few_shot_max_demos": self.few_shot_max_demos,
             "few_shot_mirror": self.few_shot_mirror,
             "oracle_compress": self.oracle_compress,
+            "pair_features_above": self.pair_features_above,
         }
 
 
@@ -215,29 +233,87 @@ def learn_policy(
         got = _induce(run, proposer) if proposer is not None else PROPOSERS[settings.proposer](run)
     induced, source, chosen = got.induced, got.source, got.chosen
     say(f"features: {source}")
-    learner.fit(
-        game,
-        demos,
-        data,
-        got.featurized,
-        progress=say,
-        extra_stats={
-            "feature_source": source,
-            "repair_rounds": len(induced.rounds) if induced else 0,
-            "rounds": [r.to_json() for r in induced.rounds] if induced else [],
-            "strategy": chosen,
-            "strategies": got.trials,
-            "held_out_rounds": got.held_out_rounds,
-            "refused": [r.to_json() for r in induced.refusals] if induced else [],
-        },
-    )
+    extra_stats = {
+        "feature_source": source,
+        "repair_rounds": len(induced.rounds) if induced else 0,
+        "rounds": [r.to_json() for r in induced.rounds] if induced else [],
+        "strategy": chosen,
+        "strategies": got.trials,
+        "held_out_rounds": got.held_out_rounds,
+        "refused": [r.to_json() for r in induced.refusals] if induced else [],
+    }
+    learner.fit(game, demos, data, got.featurized, progress=say, extra_stats=extra_stats)
+    pairs = _refit_with_pairs(game, demos, data, settings, got.featurized, extra_stats, say)
     policy = learner.policy_
     assert policy is not None
     policy.settings.update(settings.dataset.to_json())
     policy.settings["learning"] = settings.to_json()
+    if pairs is not None:
+        policy.stats["pairs"] = pairs
     seconds = time.perf_counter() - t0
     policy.stats["learn_seconds"] = round(seconds, 3)
     return LearnResult(policy=policy, demos=demos, induced=induced, seconds=seconds)
+
+
+def _refit_with_pairs(
+    game: Game,
+    demos: Sequence[Demonstration],
+    data: ContrastiveDataset,
+    settings: LearnSettings,
+    featurized: Featurized,
+    extra_stats: dict[str, Any],
+    say: Callable[[str], None],
+) -> dict[str, Any] | None:
+    """Fit ``settings.learner`` again with the pair features of its MAP rule when that rule is
+    long (:attr:`LearnSettings.pair_features_above`); what was tried, or None when not."""
+    learner, above = settings.learner, settings.pair_features_above
+    first = learner.policy_
+    assert first is not None
+    if (
+        above is None
+        or settings.proposer != "guided"
+        or not settings.repair  # a library reused as it is (the transfer experiment)
+        or len(demos) <= settings.few_shot_max_demos
+        or first.map_particle.num_literals <= above
+    ):
+        return None
+    before = first.map_particle.num_literals
+    offered = pair_features(first.map_particle, featurized.library, game.tokens)
+    grown = extend(featurized, game, data, offered, workers=settings.workers)
+    info: dict[str, Any] = {"offered": len(offered), "added": len(grown.added)}
+    info.update(literals_before=before, literals_after=before, kept=False)
+    if grown.extended is None:
+        return info
+
+    def accuracy(library: Featurized) -> float | None:
+        priors = np.array([f.log_prior for f in library.library], dtype=np.float64)
+        partitions = learner.partitions(library.library, game.tokens)
+        return held_out_accuracy(
+            learner.single_seed(),
+            data,
+            library.X,
+            priors,
+            folds=settings.cv_folds,
+            partitions=partitions,
+        )
+
+    before_score, after_score = accuracy(featurized), accuracy(grown.extended)
+    learner.fit(game, demos, data, grown.extended, progress=say, extra_stats=extra_stats)
+    second = learner.policy_
+    assert second is not None
+    after = second.map_particle.num_literals
+    no_worse = before_score is None or after_score is None or after_score >= before_score
+    kept = after < before and no_worse
+    info.update(held_out_before=before_score, held_out_after=after_score)
+    info.update(literals_after=after, kept=kept)
+    say(
+        f"pair features: {len(grown.added)} of {len(offered)} added; MAP rule {before} -> "
+        f"{after} literals, held-out accuracy {before_score} -> {after_score}; "
+        + ("refit kept" if kept else "the first fit kept")
+    )
+    if not kept:
+        learner.policy_ = first
+    return info
 
 
 @dataclass

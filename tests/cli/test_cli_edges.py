@@ -103,6 +103,8 @@ def test_one_list_syntax_for_every_list_option(words: list[str], expected: list[
         ["curves", "--out", "x", "--tasks", "Chase,Nope"],
         ["curves", "--out", "x", "--demos", "1,x"],
         ["learn", "Chase", "--strategies", "split,nope"],
+        ["learn", "Chase", "--pair-features-above", "-1"],
+        ["learn", "Chase", "--pair-features-above", "many"],
         # options a command would ignore are not offered at all
         ["transfer", "--out", "x", "--tasks", "Chase"],
         ["transfer", "--out", "x", "--demos", "3"],
@@ -115,6 +117,24 @@ def test_bad_or_ignored_options_exit_2(argv: list[str]) -> None:
     with pytest.raises(SystemExit) as info:
         build_parser().parse_args(argv)
     assert info.value.code == 2
+
+
+def test_pair_features_above_takes_a_number_none_or_the_learners_default(tmp_path: Path) -> None:
+    parser = build_parser()
+    assert (
+        parser.parse_args(["learn", "Chase", "--pair-features-above", "none"]).pair_features_above
+        is None
+    )
+    assert (
+        parser.parse_args(["learn", "Chase", "--pair-features-above", "7"]).pair_features_above == 7
+    )
+    assert "pair_features_above" not in parser.parse_args(["learn", "Chase"])
+    out = tmp_path / "m.json"
+    argv = ["learn", "TwoPileNim", "--demos", "0,1,2,3,4,5", "--out", str(out), "-q"]
+    assert main([*argv, "--pair-features-above", "none"]) == 0
+    assert json.loads(out.read_text())["settings"]["learning"]["pair_features_above"] is None
+    assert main([*argv, "--force"]) == 0
+    assert json.loads(out.read_text())["settings"]["learning"]["pair_features_above"] == 20
 
 
 def test_evaluate_and_run_share_the_generated_seed() -> None:

@@ -68,6 +68,15 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
         f"with 2-5, else {','.join(DEFAULT_STRATEGIES)}); the library that best predicts "
         "held-out demonstrations is kept",
     )
+    p.add_argument(
+        "--pair-features-above",
+        type=literal_limit,
+        default=argparse.SUPPRESS,  # LearnSettings' own default when not given
+        metavar="N|none",
+        help="with more than 5 demonstrations, refit a guided MAP rule of more than N literals "
+        "with its pair features, keeping the refit when it is shorter and predicts held-out "
+        "demonstrations as well (default: 20; none: never)",
+    )
     p.add_argument("--particles", type=positive, default=25, help="posterior particles K")
     p.add_argument(
         "--negatives", choices=["all", "sampled"], default="all", help="negative examples"
@@ -84,6 +93,21 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--workers", type=workers, default=2, help="sandbox worker processes (1-64)")
     add_llm_options(p, "LLM (any OpenAI-compatible endpoint)", budget=True)
+
+
+def literal_limit(text: str) -> int | None:
+    """``--pair-features-above``: a number of literals (0 or more), or ``none``."""
+    if text.strip().lower() == "none":
+        return None
+    try:
+        n = int(text)
+    except ValueError:
+        n = -1
+    if n < 0:
+        raise argparse.ArgumentTypeError(
+            f"expected a number of literals (0 or more) or 'none', got {text!r}"
+        )
+    return n
 
 
 @dataclass(frozen=True)
@@ -208,6 +232,11 @@ def _setup_learning(
         workers=args.workers,
         learner=learner,
         few_shot_mirror=args.mirror == "few-shot",
+        **(
+            {"pair_features_above": args.pair_features_above}
+            if "pair_features_above" in args
+            else {}
+        ),
     )
     library = FeatureLibrary.load(args.features) if args.features is not None else None
     if library is not None:

@@ -1,0 +1,76 @@
+"""Pair features: the literals a long rule's clauses test together, as one symmetric test.
+
+A tree over single programs says "a block beside the rabbit, and the agent's way on the other
+side is not empty" (Chase) with one clause for each side, and each clause repeats the rest of
+its tests. For every clause of a rule, every two of its literals on DSL base programs P and Q
+(P holding, not the clause's "the clicked cell holds t") become ``any_mirror(both(P, Q))`` and
+``any_rotation(both(P, Q))``, with ``not Q`` where that literal is negated: one test for the
+pair seen from either side, or from any side. Refit on a library with them, the posterior can
+fold the mirrored or turned clauses of a long rule into one, and the folded test also holds on
+the side no demonstration showed. Where this runs, and why, is
+:attr:`twolip.pipeline.LearnSettings.pair_features_above`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from itertools import permutations
+
+from twolip.features.dsl.parser import parse_program, program_from_tree
+from twolip.features.dsl.syntax import (
+    AnyMirror,
+    AnyRotation,
+    AtActionCell,
+    AtCellWithValue,
+    BaseRoot,
+    Both,
+    Program,
+    clicked_cell_test,
+    variants,
+)
+from twolip.features.library import Feature, dsl_feature
+from twolip.policy.dnf import DNF
+
+
+def _base_programs(library: Sequence[Feature], tokens: Sequence[str]) -> dict[int, BaseRoot]:
+    """The library's DSL features that are single base programs, not a click-token test."""
+    out: dict[int, BaseRoot] = {}
+    for j, feature in enumerate(library):
+        if feature.kind != "dsl":
+            continue
+        tree = parse_program(feature.source, tokens).tree
+        if isinstance(tree, AtCellWithValue | AtActionCell) and clicked_cell_test(tree) is None:
+            out[j] = tree
+    return out
+
+
+def pair_programs(rule: DNF, library: Sequence[Feature], tokens: Sequence[str]) -> list[Program]:
+    """The symmetric pairs of ``rule``'s clauses (indices into ``library``), each once, best
+    prior first (ties: in the order the clauses give them)."""
+    bases = _base_programs(library, tokens)
+    found: dict[str, Program] = {}
+    for clause in rule.clauses:
+        literals = [(j, holds) for j, holds in clause if j in bases]
+        for (a, a_holds), (b, b_holds) in permutations(literals, 2):
+            if not a_holds:  # both(P, not Q) negates the second program only
+                continue
+            pair = Both(bases[a], bases[b], negated=not b_holds)
+            for node in (AnyMirror(pair), AnyRotation(pair)):
+                if len(variants(node)) > 1:
+                    program = program_from_tree(node, tokens)
+                    found.setdefault(program.text, program)
+    programs = list(found.values())
+    order = sorted(range(len(programs)), key=lambda i: (-programs[i].log_prior, i))
+    return [programs[i] for i in order]
+
+
+def pair_features(
+    rule: DNF, library: Sequence[Feature], tokens: Sequence[str], origin: str = "pairs"
+) -> list[Feature]:
+    """:func:`pair_programs` as library features, numbered after the library's ``p`` ids."""
+    taken = [int(f.id[1:]) for f in library if f.id[:1] == "p" and f.id[1:].isdigit()]
+    start = max(taken, default=0) + 1
+    return [
+        dsl_feature(p.text, p.log_prior, start + k, origin=origin)
+        for k, p in enumerate(pair_programs(rule, library, tokens))
+    ]

@@ -1,0 +1,127 @@
+"""Pair features: which tests a rule's clauses give, and the refit that may fold a long rule
+(the pipeline keeps it only when it is shorter and predicts held-out demonstrations at least as
+well, and only where it applies)."""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import replace
+from typing import Any
+
+import numpy as np
+import pytest
+
+from twolip.features.dsl.parser import parse_program
+from twolip.features.dsl.syntax import AnyMirror, AnyRotation, Both
+from twolip.features.library import Feature, dsl_feature
+from twolip.games import get_game
+from twolip.induction.pairs import pair_features, pair_programs
+from twolip.pipeline import LearnSettings, learn_policy
+from twolip.policy.dnf import DNF
+from twolip.policy.learned import LearnedPolicy
+
+TOKENS = ("empty", "target", "agent", "wall")
+CLICK_EMPTY = "at_action_cell(cell_is_value('empty'))"
+RIGHT_WALL = "at_cell_with_value('target', shifted((0, 1), cell_is_value('wall')))"
+LEFT_EMPTY = "at_cell_with_value('agent', shifted((0, -1), cell_is_value('empty')))"
+UP_TARGET = "at_action_cell(shifted((-1, 0), cell_is_value('target')))"
+MIRRORED = "any_mirror(at_action_cell(shifted((0, 1), cell_is_value('target'))))"
+SOURCE = Feature("f9", "some source feature", "source", "def f(s, a):\n    return True\n")
+
+
+def _library() -> list[Feature]:
+    texts = [CLICK_EMPTY, RIGHT_WALL, LEFT_EMPTY, UP_TARGET, MIRRORED]
+    return [*(dsl_feature(t, -1.0, i + 1) for i, t in enumerate(texts)), SOURCE]
+
+
+def test_each_two_literals_of_a_clause_give_their_mirror_and_rotation_best_prior_first() -> None:
+    # click = empty and right(target) = wall and not left(agent) = empty and <mirror> and f9,
+    # or not up(click) = target: a one-literal clause, and a negated literal alone, give nothing
+    rule = DNF((((0, True), (1, True), (2, False), (4, True), (5, True)), ((3, False),)))
+    programs = pair_programs(rule, _library(), TOKENS)
+    trees = [p.tree for p in programs]
+    right = parse_program(RIGHT_WALL, TOKENS).tree
+    left = parse_program(LEFT_EMPTY, TOKENS).tree
+    # Only right(target) = wall holds, so it comes first; the click test, the mirror
+    # program and the source feature are no base programs.
+    want = {
+        AnyMirror(Both(right, left, negated=True)),
+        AnyRotation(Both(right, left, negated=True)),
+    }
+    assert set(trees) == want
+    assert len(programs) == 2
+    priors = [p.log_prior for p in programs]
+    assert priors == sorted(priors, reverse=True)
+    again = parse_program(programs[0].text, TOKENS)
+    assert again.tree == programs[0].tree and math.isclose(again.log_prior, programs[0].log_prior)
+
+
+def test_two_holding_literals_give_both_orders_once_and_features_number_after_the_library() -> None:
+    rule = DNF((((1, True), (3, True)), ((3, True), (1, True), (0, True))))
+    library = _library()
+    programs = pair_programs(rule, library, TOKENS)
+    texts = [p.text for p in programs]
+    assert len(texts) == len(set(texts)) == 4  # both(P, Q) and both(Q, P), mirrored and turned
+    assert all("not" not in t for t in texts)
+    features = pair_features(rule, library, TOKENS)
+    assert [f.id for f in features] == ["p6", "p7", "p8", "p9"]  # after p1..p5 (f9 is not a p id)
+    assert {f.origin for f in features} == {"pairs"} and [f.source for f in features] == texts
+
+
+def _settings(**fields: Any) -> LearnSettings:
+    return LearnSettings(workers=1, few_shot_max_demos=0, **fields)
+
+
+def test_a_rule_above_the_limit_is_refit_with_its_pairs_and_kept_when_shorter() -> None:
+    settings = LearnSettings(workers=1, pair_features_above=0)  # ten demonstrations: not few
+    base = learn_policy("TwoPileNim", list(range(10)), replace(settings, pair_features_above=None))
+    got = learn_policy("TwoPileNim", list(range(10)), settings).policy
+    assert "pairs" not in base.policy.stats
+    pairs = got.stats["pairs"]
+    assert pairs["literals_before"] == base.policy.map_particle.num_literals
+    assert pairs["offered"] >= pairs["added"] >= 1 and pairs["kept"] is True
+    assert pairs["literals_after"] == got.map_particle.num_literals < pairs["literals_before"]
+    assert pairs["held_out_after"] >= pairs["held_out_before"]
+    used = {got.library[j].origin for j in got.map_particle.features}
+    assert "pairs" in used  # the shorter rule reads a pair feature
+    assert got.settings["learning"]["pair_features_above"] == 0
+    back = LearnedPolicy.from_json(json.loads(json.dumps(got.to_json())))
+    codes = get_game("TwoPileNim").canonical_codes()[10:]
+    for c in codes:
+        assert np.array_equal(back.scores(c), got.scores(c))
+    for p in (base.policy, got, back):
+        p.close()
+
+
+@pytest.mark.parametrize(
+    "fields",
+    [
+        {"pair_features_above": 10**6},  # a rule within the limit
+        {"pair_features_above": 0, "few_shot_max_demos": 5},  # few demonstrations
+        {"pair_features_above": 0, "proposer": "dsl", "programs": 50},  # not the guided proposer
+    ],
+)
+def test_no_refit_where_the_setting_does_not_apply(fields: dict[str, Any]) -> None:
+    settings = LearnSettings(workers=1, **{"few_shot_max_demos": 0, **fields})
+    policy = learn_policy("TwoPileNim", [0, 1, 2], settings).policy
+    assert "pairs" not in policy.stats
+    policy.close()
+
+
+def test_a_refit_that_is_not_shorter_is_dropped(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Pairs that duplicate nothing yet fold nothing: the first fit is the policy."""
+    import twolip.pipeline as pipeline
+
+    def offer_nothing_useful(rule: DNF, library: Any, tokens: Any) -> list[Feature]:
+        return [dsl_feature("at_action_cell(shifted((0, 1), cell_is_value('empty')))", -50.0, 999)]
+
+    monkeypatch.setattr(pipeline, "pair_features", offer_nothing_useful)
+    base = learn_policy("TwoPileNim", [0, 1, 2], _settings(pair_features_above=None)).policy
+    got = learn_policy("TwoPileNim", [0, 1, 2], _settings(pair_features_above=0)).policy
+    info = got.stats["pairs"]
+    assert info["kept"] is False and info["literals_after"] >= info["literals_before"]
+    assert str(got) == str(base) and list(got.library) == list(base.library)
+    assert np.array_equal(got.weights, base.weights)
+    for p in (base, got):
+        p.close()
