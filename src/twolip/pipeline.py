@@ -297,22 +297,22 @@ def _refit_with_pairs(
             partitions=partitions,
         )
 
-    before_score, after_score = accuracy(featurized), accuracy(grown.extended)
+    first_featurized = learner.featurized_
     learner.fit(game, demos, data, grown.extended, progress=say, extra_stats=extra_stats)
     second = learner.policy_
     assert second is not None
     after = second.map_particle.num_literals
-    no_worse = before_score is None or after_score is None or after_score >= before_score
-    kept = after < before and no_worse
-    info.update(held_out_before=before_score, held_out_after=after_score)
+    scores = (accuracy(featurized), accuracy(grown.extended)) if after < before else (None, None)
+    kept = after < before and (None in scores or scores[1] >= scores[0])  # type: ignore[operator]
+    info.update(held_out_before=scores[0], held_out_after=scores[1])
     info.update(literals_after=after, kept=kept)
     say(
         f"pair features: {len(grown.added)} of {len(offered)} added; MAP rule {before} -> "
-        f"{after} literals, held-out accuracy {before_score} -> {after_score}; "
+        f"{after} literals, held-out accuracy {scores[0]} -> {scores[1]}; "
         + ("refit kept" if kept else "the first fit kept")
     )
-    if not kept:
-        learner.policy_ = first
+    if not kept:  # the learner as the first fit left it
+        learner.policy_, learner.featurized_ = first, first_featurized
     return info
 
 

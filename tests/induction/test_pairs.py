@@ -110,17 +110,23 @@ def test_no_refit_where_the_setting_does_not_apply(fields: dict[str, Any]) -> No
 
 
 def test_a_refit_that_is_not_shorter_is_dropped(monkeypatch: pytest.MonkeyPatch) -> None:
-    """Pairs that duplicate nothing yet fold nothing: the first fit is the policy."""
+    """A feature that survives filtering yet folds nothing: the first fit is the policy, and the
+    learner is left as the first fit left it."""
     import twolip.pipeline as pipeline
 
     def offer_nothing_useful(rule: DNF, library: Any, tokens: Any) -> list[Feature]:
-        return [dsl_feature("at_action_cell(shifted((0, 1), cell_is_value('empty')))", -50.0, 999)]
+        return [dsl_feature("at_action_cell(shifted((3, 0), cell_is_value(None)))", -60.0, 999)]
 
     monkeypatch.setattr(pipeline, "pair_features", offer_nothing_useful)
     base = learn_policy("TwoPileNim", [0, 1, 2], _settings(pair_features_above=None)).policy
-    got = learn_policy("TwoPileNim", [0, 1, 2], _settings(pair_features_above=0)).policy
+    settings = _settings(pair_features_above=0)
+    got = learn_policy("TwoPileNim", [0, 1, 2], settings).policy
+    assert settings.learner.policy_ is got
+    assert settings.learner.featurized_ is not None
+    assert list(settings.learner.featurized_.library) == list(got.library)  # not the refit's
     info = got.stats["pairs"]
-    assert info["kept"] is False and info["literals_after"] >= info["literals_before"]
+    assert info["added"] == 1 and info["kept"] is False
+    assert info["literals_after"] > info["literals_before"]  # the refit ran and was longer
     assert str(got) == str(base) and list(got.library) == list(base.library)
     assert np.array_equal(got.weights, base.weights)
     for p in (base, got):

@@ -32,10 +32,13 @@ from twolip.features.library import Feature, dsl_feature
 from twolip.policy.dnf import DNF
 
 
-def _base_programs(library: Sequence[Feature], tokens: Sequence[str]) -> dict[int, BaseRoot]:
-    """The library's DSL features that are single base programs, not a click-token test."""
+def _base_programs(
+    columns: Sequence[int], library: Sequence[Feature], tokens: Sequence[str]
+) -> dict[int, BaseRoot]:
+    """Those of the library's ``columns`` that are DSL base programs, not a click-token test."""
     out: dict[int, BaseRoot] = {}
-    for j, feature in enumerate(library):
+    for j in columns:
+        feature = library[j]
         if feature.kind != "dsl":
             continue
         tree = parse_program(feature.source, tokens).tree
@@ -47,7 +50,7 @@ def _base_programs(library: Sequence[Feature], tokens: Sequence[str]) -> dict[in
 def pair_programs(rule: DNF, library: Sequence[Feature], tokens: Sequence[str]) -> list[Program]:
     """The symmetric pairs of ``rule``'s clauses (indices into ``library``), each once, best
     prior first (ties: in the order the clauses give them)."""
-    bases = _base_programs(library, tokens)
+    bases = _base_programs(rule.features, library, tokens)
     found: dict[str, Program] = {}
     for clause in rule.clauses:
         literals = [(j, holds) for j, holds in clause if j in bases]
