@@ -17,6 +17,7 @@ import numpy as np
 from twolip.data import ContrastiveDataset, DatasetSettings, Demonstration, collect_demonstrations
 from twolip.errors import InvalidSettingsError
 from twolip.features.featurize import Featurized, extend, featurize
+from twolip.features.filtering import Verdict
 from twolip.features.library import FeatureLibrary
 from twolip.games import Game, get_game
 from twolip.induction.loop import InducedLibrary, Proposer, induce_library
@@ -194,6 +195,9 @@ class LearnResult:
     demos: list[Demonstration]
     induced: InducedLibrary | None
     seconds: float
+    verdicts: list[Verdict] = field(default_factory=list)
+    """Every feature the proposer offered, kept or not, and the pair features of a kept refit
+    (none without a proposer: a library reused as it is)."""
 
 
 def learn_policy(
@@ -243,7 +247,10 @@ def learn_policy(
         "refused": [r.to_json() for r in induced.refusals] if induced else [],
     }
     learner.fit(game, demos, data, got.featurized, progress=say, extra_stats=extra_stats)
-    pairs = _refit_with_pairs(game, demos, data, settings, got.featurized, extra_stats, say)
+    taken = [r.feature_id for r in induced.refusals] if induced else []
+    pairs, pair_verdicts = _refit_with_pairs(
+        game, demos, data, settings, got.featurized, taken, extra_stats, say
+    )
     policy = learner.policy_
     assert policy is not None
     policy.settings.update(settings.dataset.to_json())
@@ -252,7 +259,8 @@ def learn_policy(
         policy.stats["pairs"] = pairs
     seconds = time.perf_counter() - t0
     policy.stats["learn_seconds"] = round(seconds, 3)
-    return LearnResult(policy=policy, demos=demos, induced=induced, seconds=seconds)
+    verdicts = [*induced.verdicts, *pair_verdicts] if induced else []
+    return LearnResult(policy, demos, induced, seconds, verdicts)
 
 
 def _refit_with_pairs(
@@ -261,11 +269,13 @@ def _refit_with_pairs(
     data: ContrastiveDataset,
     settings: LearnSettings,
     featurized: Featurized,
+    taken: Sequence[str],
     extra_stats: dict[str, Any],
     say: Callable[[str], None],
-) -> dict[str, Any] | None:
+) -> tuple[dict[str, Any] | None, list[Verdict]]:
     """Fit ``settings.learner`` again with the pair features of its MAP rule when that rule is
-    long (:attr:`LearnSettings.pair_features_above`); what was tried, or None when not."""
+    long (:attr:`LearnSettings.pair_features_above`): what was tried (None when not), and the
+    pair features' verdicts when the refit is kept. ``taken``: ids already refused."""
     learner, above = settings.learner, settings.pair_features_above
     first = learner.policy_
     assert first is not None
@@ -276,14 +286,15 @@ def _refit_with_pairs(
         or len(demos) <= settings.few_shot_max_demos
         or first.map_particle.num_literals <= above
     ):
-        return None
+        return None, []
     before = first.map_particle.num_literals
-    offered = pair_features(first.map_particle, featurized.library, game.tokens)
+    used = [*taken, *(v.feature_id for v in featurized.verdicts)]
+    offered = pair_features(first.map_particle, featurized.library, game.tokens, used)
     grown = extend(featurized, game, data, offered, workers=settings.workers)
     info: dict[str, Any] = {"offered": len(offered), "added": len(grown.added)}
     info.update(literals_before=before, literals_after=before, kept=False)
     if grown.extended is None:
-        return info
+        return info, []
 
     def accuracy(library: Featurized) -> float | None:
         priors = np.array([f.log_prior for f in library.library], dtype=np.float64)
@@ -313,7 +324,8 @@ def _refit_with_pairs(
     )
     if not kept:  # the learner as the first fit left it
         learner.policy_, learner.featurized_ = first, first_featurized
-    return info
+        return info, []
+    return info, grown.verdicts
 
 
 @dataclass

@@ -135,6 +135,8 @@ def test_pair_features_above_takes_a_number_none_or_the_learners_default(tmp_pat
     assert json.loads(out.read_text())["settings"]["learning"]["pair_features_above"] is None
     assert main([*argv, "--force"]) == 0
     assert json.loads(out.read_text())["settings"]["learning"]["pair_features_above"] == 20
+    # the LPP baseline keeps its own rules: the option is refused, not ignored
+    assert main([*argv, "--force", "--proposer", "lpp", "--pair-features-above", "5"]) == 2
 
 
 def test_evaluate_and_run_share_the_generated_seed() -> None:

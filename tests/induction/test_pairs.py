@@ -67,6 +67,9 @@ def test_two_holding_literals_give_both_orders_once_and_features_number_after_th
     features = pair_features(rule, library, TOKENS)
     assert [f.id for f in features] == ["p6", "p7", "p8", "p9"]  # after p1..p5 (f9 is not a p id)
     assert {f.origin for f in features} == {"pairs"} and [f.source for f in features] == texts
+    # ids refused earlier are taken too; ids that only look numbered are not numbers
+    taken = ["p40", "f70", "p\u00b2", "p" + "9" * 5000, "p007x"]
+    assert [f.id for f in pair_features(rule, library, TOKENS, taken)][:2] == ["p41", "p42"]
 
 
 def _settings(**fields: Any) -> LearnSettings:
@@ -76,7 +79,8 @@ def _settings(**fields: Any) -> LearnSettings:
 def test_a_rule_above_the_limit_is_refit_with_its_pairs_and_kept_when_shorter() -> None:
     settings = LearnSettings(workers=1, pair_features_above=0)  # ten demonstrations: not few
     base = learn_policy("TwoPileNim", list(range(10)), replace(settings, pair_features_above=None))
-    got = learn_policy("TwoPileNim", list(range(10)), settings).policy
+    result = learn_policy("TwoPileNim", list(range(10)), settings)
+    got = result.policy
     assert "pairs" not in base.policy.stats
     pairs = got.stats["pairs"]
     assert pairs["literals_before"] == base.policy.map_particle.num_literals
@@ -86,6 +90,9 @@ def test_a_rule_above_the_limit_is_refit_with_its_pairs_and_kept_when_shorter() 
     used = {got.library[j].origin for j in got.map_particle.features}
     assert "pairs" in used  # the shorter rule reads a pair feature
     assert got.settings["learning"]["pair_features_above"] == 0
+    added = {f.id for f in got.library if f.origin == "pairs"}
+    assert added <= {v.feature_id for v in result.verdicts}  # the report lists them
+    assert len({v.feature_id for v in result.verdicts}) == len(result.verdicts)
     back = LearnedPolicy.from_json(json.loads(json.dumps(got.to_json())))
     codes = get_game("TwoPileNim").canonical_codes()[10:]
     for c in codes:
@@ -114,7 +121,7 @@ def test_a_refit_that_is_not_shorter_is_dropped(monkeypatch: pytest.MonkeyPatch)
     learner is left as the first fit left it."""
     import twolip.pipeline as pipeline
 
-    def offer_nothing_useful(rule: DNF, library: Any, tokens: Any) -> list[Feature]:
+    def offer_nothing_useful(rule: DNF, library: Any, *rest: Any) -> list[Feature]:
         return [dsl_feature("at_action_cell(shifted((3, 0), cell_is_value(None)))", -60.0, 999)]
 
     monkeypatch.setattr(pipeline, "pair_features", offer_nothing_useful)
@@ -130,4 +137,38 @@ def test_a_refit_that_is_not_shorter_is_dropped(monkeypatch: pytest.MonkeyPatch)
     assert str(got) == str(base) and list(got.library) == list(base.library)
     assert np.array_equal(got.weights, base.weights)
     for p in (base, got):
+        p.close()
+
+
+def test_a_shorter_refit_that_predicts_held_out_demonstrations_worse_is_dropped(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    import twolip.pipeline as pipeline
+
+    real = pipeline.held_out_accuracy
+    first_width: list[int] = []
+
+    def worse_with_more_columns(learner: Any, data: Any, X: Any, *args: Any, **kw: Any) -> Any:
+        first_width.append(first_width[0] if first_width else X.shape[1])
+        score = real(learner, data, X, *args, **kw)
+        return score - 0.5 if X.shape[1] > first_width[0] else score
+
+    monkeypatch.setattr(pipeline, "held_out_accuracy", worse_with_more_columns)
+    settings = LearnSettings(workers=1, pair_features_above=0)
+    got = learn_policy("TwoPileNim", list(range(10)), settings).policy
+    base = learn_policy("TwoPileNim", list(range(10)), replace(settings, pair_features_above=None))
+    info = got.stats["pairs"]
+    assert info["literals_after"] < info["literals_before"]  # shorter, yet:
+    assert info["held_out_after"] < info["held_out_before"] and info["kept"] is False
+    assert str(got) == str(base.policy) and list(got.library) == list(base.policy.library)
+    for p in (got, base.policy):
+        p.close()
+
+
+def test_a_library_reused_without_repair_is_not_refit() -> None:
+    first = learn_policy("TwoPileNim", list(range(10)), LearnSettings(workers=1)).policy
+    settings = LearnSettings(workers=1, repair=False, pair_features_above=0)
+    again = learn_policy("TwoPileNim", list(range(10)), settings, library=first.library).policy
+    assert "pairs" not in again.stats
+    for p in (first, again):
         p.close()

@@ -155,6 +155,10 @@ def _check_lpp_options(args: argparse.Namespace) -> None:
         raise UsageError(
             "--proposer lpp learns from the demonstrations alone, as LPP did; drop --mirror always"
         )
+    if "pair_features_above" in args:
+        raise UsageError(
+            "--proposer lpp keeps the LPP code's rules as learned; drop --pair-features-above"
+        )
 
 
 def _demo_ids(args: argparse.Namespace, default_count: int) -> list[int]:

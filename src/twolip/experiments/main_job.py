@@ -119,7 +119,7 @@ def run_main_job(
         demonstrations=demos,
         evaluations=evaluations,
         rounds=learned.induced.rounds if learned.induced else [],
-        verdicts=learned.induced.verdicts if learned.induced else [],
+        verdicts=learned.verdicts,
         settings={
             "task": task,
             "demonstrations": list(demo_ids),

@@ -13,7 +13,8 @@ the side no demonstration showed. Where this runs, and why, is
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import re
+from collections.abc import Iterable, Sequence
 from itertools import permutations
 
 from twolip.features.dsl.parser import parse_program, program_from_tree
@@ -67,12 +68,23 @@ def pair_programs(rule: DNF, library: Sequence[Feature], tokens: Sequence[str]) 
     return [programs[i] for i in order]
 
 
+_NUMBERED = re.compile(r"p([0-9]{1,9})")
+
+
 def pair_features(
-    rule: DNF, library: Sequence[Feature], tokens: Sequence[str], origin: str = "pairs"
+    rule: DNF,
+    library: Sequence[Feature],
+    tokens: Sequence[str],
+    taken: Iterable[str] = (),
+    origin: str = "pairs",
 ) -> list[Feature]:
-    """:func:`pair_programs` as library features, numbered after the library's ``p`` ids."""
-    taken = [int(f.id[1:]) for f in library if f.id[:1] == "p" and f.id[1:].isdigit()]
-    start = max(taken, default=0) + 1
+    """:func:`pair_programs` as library features, numbered ``p<n>`` after every ``p`` id of the
+    library and of ``taken`` (the ids of features offered before and refused: a report lists
+    them, so no id means two features)."""
+    numbers = [
+        int(m.group(1)) for i in [*taken, *(f.id for f in library)] if (m := _NUMBERED.fullmatch(i))
+    ]
+    start = max(numbers, default=0) + 1
     return [
         dsl_feature(p.text, p.log_prior, start + k, origin=origin)
         for k, p in enumerate(pair_programs(rule, library, tokens))
