@@ -12,16 +12,14 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
-import numpy as np
-
 from twolip.data import ContrastiveDataset, DatasetSettings, Demonstration, collect_demonstrations
 from twolip.errors import InvalidSettingsError
-from twolip.features.featurize import Featurized, extend, featurize
+from twolip.features.featurize import Featurized, featurize
 from twolip.features.filtering import Verdict
 from twolip.features.library import FeatureLibrary
 from twolip.games import Game, get_game
 from twolip.induction.loop import InducedLibrary, Proposer, induce_library
-from twolip.induction.pairs import pair_features
+from twolip.induction.pairs import refit_with_pairs
 from twolip.induction.portfolio import check_rounds, induce_validated
 from twolip.induction.strategies import (
     STRATEGIES,
@@ -31,7 +29,6 @@ from twolip.induction.strategies import (
 from twolip.learner import FEW_SHOT, PolicyLearner
 from twolip.policy.learned import LearnedPolicy
 from twolip.settings_checks import check_integer, check_number, check_optional_integer
-from twolip.validation import held_out_accuracy
 
 log = logging.getLogger(__name__)
 
@@ -102,14 +99,11 @@ class LearnSettings:
     480 with it), as do the few-shot settings."""
     pair_features_above: int | None = 20
     """With the guided proposer repairing its library and more than ``few_shot_max_demos``
-    demonstrations, a MAP rule of more than this many literals is fit again on its library plus
-    its pair features (:mod:`twolip.induction.pairs`: the literals its clauses test together, as
-    one test seen from either side or any side), and the second fit is kept when its MAP rule is
-    shorter and its held-out accuracy at least the first's (None: never). 20 is the readability
-    target of issue 13; chosen on generated instances (``results/study/README.md``, "Session
-    15"): of the five tasks' 10-demonstration rules only Chase's (39 literals) is longer, and
-    refit it has 19 at equal success; refitting the shorter ones too costs StopTheFall and
-    ReachForTheStar."""
+    demonstrations, a MAP rule of more than this many literals is refit with its pair features
+    (:func:`twolip.induction.pairs.refit_with_pairs`; None: never). 20, issue 13's readability
+    target, chosen on generated instances (``results/study/README.md``, "Session 15"): only
+    Chase's 10-demonstration rule is longer (39 -> 19 literals at equal success); refitting the
+    shorter ones too costs StopTheFall and ReachForTheStar."""
 
     def __post_init__(self) -> None:
         if self.guided_strategies is not None:
@@ -247,10 +241,22 @@ def learn_policy(
         "refused": [r.to_json() for r in induced.refusals] if induced else [],
     }
     learner.fit(game, demos, data, got.featurized, progress=say, extra_stats=extra_stats)
-    taken = [r.feature_id for r in induced.refusals] if induced else []
-    pairs, pair_verdicts = _refit_with_pairs(
-        game, demos, data, settings, got.featurized, taken, extra_stats, say
-    )
+    pairs: dict[str, Any] | None = None
+    pair_verdicts: list[Verdict] = []
+    assert learner.policy_ is not None
+    if _pairs_apply(settings, len(demos), learner.policy_.map_particle.num_literals):
+        pairs, pair_verdicts = refit_with_pairs(
+            game,
+            demos,
+            data,
+            learner,
+            got.featurized,
+            taken=[r.feature_id for r in induced.refusals] if induced else [],
+            folds=settings.cv_folds,
+            workers=settings.workers,
+            extra_stats=extra_stats,
+            progress=say,
+        )
     policy = learner.policy_
     assert policy is not None
     policy.settings.update(settings.dataset.to_json())
@@ -263,69 +269,16 @@ def learn_policy(
     return LearnResult(policy, demos, induced, seconds, verdicts)
 
 
-def _refit_with_pairs(
-    game: Game,
-    demos: Sequence[Demonstration],
-    data: ContrastiveDataset,
-    settings: LearnSettings,
-    featurized: Featurized,
-    taken: Sequence[str],
-    extra_stats: dict[str, Any],
-    say: Callable[[str], None],
-) -> tuple[dict[str, Any] | None, list[Verdict]]:
-    """Fit ``settings.learner`` again with the pair features of its MAP rule when that rule is
-    long (:attr:`LearnSettings.pair_features_above`): what was tried (None when not), and the
-    pair features' verdicts when the refit is kept. ``taken``: ids already refused."""
-    learner, above = settings.learner, settings.pair_features_above
-    first = learner.policy_
-    assert first is not None
-    if (
-        above is None
-        or settings.proposer != "guided"
-        or not settings.repair  # a library reused as it is (the transfer experiment)
-        or len(demos) <= settings.few_shot_max_demos
-        or first.map_particle.num_literals <= above
-    ):
-        return None, []
-    before = first.map_particle.num_literals
-    used = [*taken, *(v.feature_id for v in featurized.verdicts)]
-    offered = pair_features(first.map_particle, featurized.library, game.tokens, used)
-    grown = extend(featurized, game, data, offered, workers=settings.workers)
-    info: dict[str, Any] = {"offered": len(offered), "added": len(grown.added)}
-    info.update(literals_before=before, literals_after=before, kept=False)
-    if grown.extended is None:
-        return info, []
-
-    def accuracy(library: Featurized) -> float | None:
-        priors = np.array([f.log_prior for f in library.library], dtype=np.float64)
-        partitions = learner.partitions(library.library, game.tokens)
-        return held_out_accuracy(
-            learner.single_seed(),
-            data,
-            library.X,
-            priors,
-            folds=settings.cv_folds,
-            partitions=partitions,
-        )
-
-    first_featurized = learner.featurized_
-    learner.fit(game, demos, data, grown.extended, progress=say, extra_stats=extra_stats)
-    second = learner.policy_
-    assert second is not None
-    after = second.map_particle.num_literals
-    scores = (accuracy(featurized), accuracy(grown.extended)) if after < before else (None, None)
-    kept = after < before and (None in scores or scores[1] >= scores[0])  # type: ignore[operator]
-    info.update(held_out_before=scores[0], held_out_after=scores[1])
-    info.update(literals_after=after, kept=kept)
-    say(
-        f"pair features: {len(grown.added)} of {len(offered)} added; MAP rule {before} -> "
-        f"{after} literals, held-out accuracy {scores[0]} -> {scores[1]}; "
-        + ("refit kept" if kept else "the first fit kept")
+def _pairs_apply(settings: LearnSettings, num_demos: int, rule_literals: int) -> bool:
+    """Whether the pair refit runs (:attr:`LearnSettings.pair_features_above`)."""
+    above = settings.pair_features_above
+    return (
+        above is not None
+        and settings.proposer == "guided"
+        and settings.repair  # not for a library reused as it is (the transfer experiment)
+        and num_demos > settings.few_shot_max_demos
+        and rule_literals > above
     )
-    if not kept:  # the learner as the first fit left it
-        learner.policy_, learner.featurized_ = first, first_featurized
-        return info, []
-    return info, grown.verdicts
 
 
 @dataclass

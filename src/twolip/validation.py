@@ -25,7 +25,7 @@ import numpy.typing as npt
 from twolip.data import ContrastiveDataset
 from twolip.errors import InvalidSettingsError
 from twolip.evaluation import evaluate
-from twolip.features.library import FeatureLibrary
+from twolip.features.library import Feature, FeatureLibrary
 from twolip.games import Game
 from twolip.games.rollout import DEFAULT_HORIZON
 from twolip.learner import PolicyLearner
@@ -113,6 +113,31 @@ def held_out_accuracy(
         learner, data, X, log_priors, folds=folds, by_states=by_states, partitions=partitions
     )
     return None if got is None else got.accuracy
+
+
+def library_accuracy(
+    learner: PolicyLearner,
+    data: ContrastiveDataset,
+    library: Sequence[Feature],
+    X: npt.NDArray[np.bool_],
+    tokens: Sequence[str],
+    *,
+    folds: int = 5,
+    by_states: bool = False,
+) -> float | None:
+    """:func:`held_out_accuracy` of a feature ``library`` (its columns ``X``) as the library
+    checks score one: the learner's first tree seed, the library's log priors and its
+    click-token columns (``tokens``: the game's)."""
+    priors = np.array([f.log_prior for f in library], dtype=np.float64)
+    return held_out_accuracy(
+        learner.single_seed(),
+        data,
+        X,
+        priors,
+        folds=folds,
+        by_states=by_states,
+        partitions=learner.partitions(library, tokens),
+    )
 
 
 def held_out_check(

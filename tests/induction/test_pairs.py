@@ -119,12 +119,12 @@ def test_no_refit_where_the_setting_does_not_apply(fields: dict[str, Any]) -> No
 def test_a_refit_that_is_not_shorter_is_dropped(monkeypatch: pytest.MonkeyPatch) -> None:
     """A feature that survives filtering yet folds nothing: the first fit is the policy, and the
     learner is left as the first fit left it."""
-    import twolip.pipeline as pipeline
+    import twolip.induction.pairs as pairs
 
     def offer_nothing_useful(rule: DNF, library: Any, *rest: Any) -> list[Feature]:
         return [dsl_feature("at_action_cell(shifted((3, 0), cell_is_value(None)))", -60.0, 999)]
 
-    monkeypatch.setattr(pipeline, "pair_features", offer_nothing_useful)
+    monkeypatch.setattr(pairs, "pair_features", offer_nothing_useful)
     base = learn_policy("TwoPileNim", [0, 1, 2], _settings(pair_features_above=None)).policy
     settings = _settings(pair_features_above=0)
     got = learn_policy("TwoPileNim", [0, 1, 2], settings).policy
@@ -143,9 +143,9 @@ def test_a_refit_that_is_not_shorter_is_dropped(monkeypatch: pytest.MonkeyPatch)
 def test_a_shorter_refit_that_predicts_held_out_demonstrations_worse_is_dropped(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    import twolip.pipeline as pipeline
+    import twolip.validation as validation
 
-    real = pipeline.held_out_accuracy
+    real = validation.held_out_accuracy
     first_width: list[int] = []
 
     def worse_with_more_columns(learner: Any, data: Any, X: Any, *args: Any, **kw: Any) -> Any:
@@ -153,7 +153,7 @@ def test_a_shorter_refit_that_predicts_held_out_demonstrations_worse_is_dropped(
         score = real(learner, data, X, *args, **kw)
         return score - 0.5 if X.shape[1] > first_width[0] else score
 
-    monkeypatch.setattr(pipeline, "held_out_accuracy", worse_with_more_columns)
+    monkeypatch.setattr(validation, "held_out_accuracy", worse_with_more_columns)
     settings = LearnSettings(workers=1, pair_features_above=0)
     got = learn_policy("TwoPileNim", list(range(10)), settings).policy
     base = learn_policy("TwoPileNim", list(range(10)), replace(settings, pair_features_above=None))

@@ -8,15 +8,17 @@ its tests. For every clause of a rule, every two of its literals on DSL base pro
 pair seen from either side, or from any side. Refit on a library with them, the posterior can
 fold the mirrored or turned clauses of a long rule into one, and the folded test also holds on
 the side no demonstration showed. Where this runs, and why, is
-:attr:`twolip.pipeline.LearnSettings.pair_features_above`.
+:attr:`twolip.pipeline.LearnSettings.pair_features_above`; :func:`refit_with_pairs` does it.
 """
 
 from __future__ import annotations
 
 import re
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from itertools import permutations
+from typing import Any
 
+from twolip.data import ContrastiveDataset, Demonstration
 from twolip.features.dsl.parser import parse_program, program_from_tree
 from twolip.features.dsl.syntax import (
     AnyMirror,
@@ -29,8 +31,13 @@ from twolip.features.dsl.syntax import (
     clicked_cell_test,
     variants,
 )
+from twolip.features.featurize import Featurized, extend
+from twolip.features.filtering import Verdict
 from twolip.features.library import Feature, dsl_feature
+from twolip.games import Game
+from twolip.learner import PolicyLearner
 from twolip.policy.dnf import DNF
+from twolip.validation import library_accuracy
 
 
 def _base_programs(
@@ -89,3 +96,58 @@ def pair_features(
         dsl_feature(p.text, p.log_prior, start + k, origin=origin)
         for k, p in enumerate(pair_programs(rule, library, tokens))
     ]
+
+
+def refit_with_pairs(
+    game: Game,
+    demos: Sequence[Demonstration],
+    data: ContrastiveDataset,
+    learner: PolicyLearner,
+    featurized: Featurized,
+    *,
+    taken: Sequence[str] = (),
+    folds: int = 5,
+    workers: int = 2,
+    extra_stats: dict[str, Any] | None = None,
+    progress: Callable[[str], None] | None = None,
+) -> tuple[dict[str, Any], list[Verdict]]:
+    """Fit ``learner`` (fitted on ``featurized``) again with the pair features of its MAP rule,
+    and keep the refit when its MAP rule is shorter and its held-out accuracy (``folds``
+    demonstration folds) no lower; else the learner is left as the first fit left it. Returns
+    what was tried, and the pair features' verdicts when the refit is kept. ``taken``: ids of
+    features refused before."""
+    say = progress or (lambda _m: None)
+    first, first_featurized = learner.policy_, learner.featurized_
+    assert first is not None
+    before = first.map_particle.num_literals
+    used = [*taken, *(v.feature_id for v in featurized.verdicts)]
+    offered = pair_features(first.map_particle, featurized.library, game.tokens, used)
+    grown = extend(featurized, game, data, offered, workers=workers)
+    info: dict[str, Any] = {"offered": len(offered), "added": len(grown.added)}
+    info.update(literals_before=before, literals_after=before, kept=False)
+    if grown.extended is None:
+        return info, []
+    learner.fit(game, demos, data, grown.extended, progress=say, extra_stats=extra_stats)
+    second = learner.policy_
+    assert second is not None
+    after = second.map_particle.num_literals
+    scores = (
+        tuple(
+            library_accuracy(learner, data, lib.library, lib.X, game.tokens, folds=folds)
+            for lib in (featurized, grown.extended)
+        )
+        if after < before
+        else (None, None)
+    )
+    kept = after < before and (None in scores or scores[1] >= scores[0])  # type: ignore[operator]
+    info.update(held_out_before=scores[0], held_out_after=scores[1])
+    info.update(literals_after=after, kept=kept)
+    say(
+        f"pair features: {len(grown.added)} of {len(offered)} added; MAP rule {before} -> "
+        f"{after} literals, held-out accuracy {scores[0]} -> {scores[1]}; "
+        + ("refit kept" if kept else "the first fit kept")
+    )
+    if not kept:  # the learner as the first fit left it
+        learner.policy_, learner.featurized_ = first, first_featurized
+        return info, []
+    return info, grown.verdicts

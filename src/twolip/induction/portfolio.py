@@ -32,8 +32,8 @@ from twolip.validation import (
     HeldOutScore,
     Rollouts,
     can_hold_out,
-    held_out_accuracy,
     held_out_check,
+    library_accuracy,
 )
 
 log = logging.getLogger(__name__)
@@ -182,17 +182,16 @@ def check_rounds(
     for r in accepting:
         size += len(r.accepted)
         candidates.append((r.round, size))
-    priors = np.array([f.log_prior for f in induced.library], dtype=np.float64)
     checks: list[RoundCheck] = []
     for after, n in candidates:
-        score = held_out_accuracy(
-            learner.single_seed(),
+        score = library_accuracy(
+            learner,
             data,
+            list(induced.library)[:n],
             induced.X[:, :n],
-            priors[:n],
+            tokens,
             folds=folds,
             by_states=by_states,
-            partitions=learner.partitions(list(induced.library)[:n], tokens),
         )
         checks.append(RoundCheck(after, n, float(score if score is not None else 0.0)))
     best = max(checks, key=lambda c: (c.held_out_accuracy, -c.features))
