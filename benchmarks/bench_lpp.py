@@ -20,8 +20,8 @@ import time
 from collections import defaultdict
 from pathlib import Path
 
-from twolip.baselines.lpp import read_anchor
-from twolip.pipeline import learn_policy, lpp_settings
+from twolip.baselines.lpp import lpp_settings, read_anchor
+from twolip.pipeline import learn_policy
 
 ANCHOR = Path(__file__).resolve().parents[2] / "shared" / "anchors" / "lpp_fewshot.md"
 

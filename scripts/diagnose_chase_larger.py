@@ -22,13 +22,14 @@ from collections import Counter
 
 import numpy as np
 
+from twolip.baselines.lpp import lpp_settings
 from twolip.evaluation import evaluate
 from twolip.features.dsl.parser import parse_program
 from twolip.features.dsl.syntax import clicked_cell_test
 from twolip.features.engine import FeatureEngine
 from twolip.games import CodeGrid, Game, get_game
 from twolip.learner import PolicyLearner
-from twolip.pipeline import LearnSettings, learn_policy, lpp_settings
+from twolip.pipeline import LearnSettings, learn_policy
 from twolip.policy.learned import LearnedPolicy
 
 ARROWS = ("up_arrow", "down_arrow", "left_arrow", "right_arrow")

@@ -9,6 +9,7 @@ learn seconds), and a summary per arm at the end.
 
 Run:  python scripts/study_fewshot.py --methods oracle-dsl --arms ARMS.json [--jobs 2]
       [--generated N --gen-seed S] [--scale 1 2]   (--scale: larger boards, as in results/larger)
+      [--map]   (also roll out each arm's MAP rule alone: the map_success column)
 ARMS.json: {"name": {"likelihood": "state", "eps_fn": 1e-6, ...}, ...}
 """
 
@@ -96,6 +97,11 @@ def run_job(job: dict[str, Any]) -> list[dict[str, Any]]:
         rep = evaluate(
             game, policy.act, tests, list(range(len(tests))), split="gen", abstains=policy.abstains
         )
+        alone = (
+            evaluate(game, policy.with_map().act, tests, list(range(len(tests))), split="gen-map")
+            if job.get("map")
+            else None
+        )
         out.append(
             {
                 "task": task,
@@ -110,6 +116,7 @@ def run_job(job: dict[str, Any]) -> list[dict[str, Any]]:
                 "features": len(policy.library),
                 "seconds": round(seconds, 2),
                 "cv": None if cv is None else round(cv, 4),
+                "map_success": None if alone is None else alone.success,
             }
         )
         policy.close()
@@ -136,6 +143,9 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", help="also write the CSV rows here")
     ap.add_argument("--cv", action="store_true", help="also score each arm by held-out demos")
+    ap.add_argument(
+        "--map", action="store_true", help="also roll out each arm's MAP rule alone (map_success)"
+    )
     args = ap.parse_args()
     text = args.arms
     if not text.lstrip().startswith("{"):
@@ -156,6 +166,7 @@ def main() -> None:
             "scale": args.scale,
             "programs": args.programs,
             "cv": args.cv,
+            "map": args.map,
         }
         for t in args.tasks
         for m in args.methods
@@ -175,6 +186,7 @@ def main() -> None:
         "features",
         "seconds",
         "cv",
+        "map_success",
     ]
     writer = csv.DictWriter(sys.stdout, fieldnames=cols)
     writer.writeheader()

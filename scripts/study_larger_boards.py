@@ -30,12 +30,12 @@ from typing import Any
 
 import numpy as np
 
-from twolip.baselines.lpp import lpp_programs
+from twolip.baselines.lpp import lpp_programs, lpp_settings
 from twolip.data import DatasetSettings
 from twolip.evaluation import evaluate
 from twolip.games import PAPER_TASKS, get_game
 from twolip.learner import PolicyLearner
-from twolip.pipeline import LearnSettings, ProposerName, learn_policy, lpp_settings
+from twolip.pipeline import LearnSettings, ProposerName, learn_policy
 from twolip.splits import canonical_split
 
 ISSUE_DEMOS = {"Chase": tuple(range(10))}

@@ -98,12 +98,19 @@ class LearnSettings:
     Chase 22 vs 14 of 30). The guided proposer's small libraries keep it (487 vs 484, 483 vs
     480 with it), as do the few-shot settings."""
     pair_features_above: int | None = 20
-    """With the guided proposer repairing its library and more than ``few_shot_max_demos``
-    demonstrations, a MAP rule of more than this many literals is refit with its pair features
-    (:func:`twolip.induction.pairs.refit_with_pairs`; None: never). 20, issue 13's readability
-    target, chosen on generated instances (``results/study/README.md``, "Session 15"): only
-    Chase's 10-demonstration rule is longer (39 -> 19 literals at equal success); refitting the
-    shorter ones too costs StopTheFall and ReachForTheStar."""
+    """With the guided or the oracle DSL proposer repairing its library and more than
+    ``few_shot_max_demos`` demonstrations, a MAP rule of more than this many literals is refit
+    with its pair features (:func:`twolip.induction.pairs.refit_with_pairs`; None: never). 20,
+    issue 13's readability target, chosen on generated instances (``results/study/README.md``,
+    "Session 15"): of the guided 10-demonstration rules only Chase's is longer (39 -> 19
+    literals at equal success); refitting the shorter ones too costs StopTheFall and
+    ReachForTheStar. The oracle DSL's rules too since session 16 ("Session 16" there: Chase
+    at the LPP budget of 1000 programs 51 -> 18 literals and 388 -> 441 of 600 generated
+    wins; at 2000, 41 -> 18 and 440 -> 429). The LLM proposer, unmeasured, is not refit."""
+    pair_rounds: int = 2
+    """At most this many pair refits, each on the pairs of the last kept rule while it is
+    longer than ``pair_features_above``. 2 ("Session 16"): the oracle's 1000-program Chase rule
+    needs two (51 -> 31 -> 18 literals); a third never ran."""
 
     def __post_init__(self) -> None:
         if self.guided_strategies is not None:
@@ -129,6 +136,7 @@ class LearnSettings:
         check_optional_integer(
             "pair_features_above", self.pair_features_above, 0, " (MAP rule literals)"
         )
+        check_integer("pair_rounds", self.pair_rounds, 1, meaning=" (pair refits)")
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -154,6 +162,7 @@ class LearnSettings:
             "few_shot_mirror": self.few_shot_mirror,
             "oracle_compress": self.oracle_compress,
             "pair_features_above": self.pair_features_above,
+            "pair_rounds": self.pair_rounds,
         }
 
 
@@ -251,6 +260,8 @@ def learn_policy(
             data,
             learner,
             got.featurized,
+            rounds=settings.pair_rounds,
+            limit=settings.pair_features_above or 0,
             taken=[r.feature_id for r in induced.refusals] if induced else [],
             folds=settings.cv_folds,
             workers=settings.workers,
@@ -274,7 +285,7 @@ def _pairs_apply(settings: LearnSettings, num_demos: int, rule_literals: int) ->
     above = settings.pair_features_above
     return (
         above is not None
-        and settings.proposer == "guided"
+        and settings.proposer in ("guided", "dsl")
         and settings.repair  # not for a library reused as it is (the transfer experiment)
         and num_demos > settings.few_shot_max_demos
         and rule_literals > above
@@ -433,21 +444,3 @@ def guided_strategies(settings: LearnSettings) -> list[tuple[str, Proposer]]:
         )
         for name in names
     ]
-
-
-def lpp_settings(seed: int, programs: int, **changes: Any) -> LearnSettings:
-    """Settings that run the LPP baseline (:mod:`twolip.baselines.lpp`): the oracle DSL's first
-    ``programs`` programs through :data:`~twolip.baselines.lpp.LPP_LEARNER` at every number of
-    demonstrations, with :data:`~twolip.baselines.lpp.LPP_DATASET`; ``changes`` are other
-    :class:`LearnSettings` fields (e.g. ``workers``)."""
-    from twolip.baselines.lpp import LPP_DATASET, LPP_LEARNER
-
-    return LearnSettings(
-        proposer="dsl",
-        programs=programs,
-        few_shot_max_demos=0,
-        oracle_compress=None,
-        dataset=DatasetSettings(**LPP_DATASET),
-        learner=PolicyLearner(seed=seed, **LPP_LEARNER),
-        **changes,
-    )

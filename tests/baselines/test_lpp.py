@@ -8,11 +8,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from twolip.baselines.lpp import LPP_LEARNER, lpp_programs
+from twolip.baselines.lpp import LPP_LEARNER, lpp_programs, lpp_settings
 from twolip.errors import InvalidSettingsError, ModelFileError
 from twolip.games import get_game
 from twolip.learner import PolicyLearner
-from twolip.pipeline import learn_policy, lpp_settings
+from twolip.pipeline import learn_policy
 from twolip.policy.learned import LearnedPolicy
 
 

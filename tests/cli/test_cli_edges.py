@@ -105,6 +105,7 @@ def test_one_list_syntax_for_every_list_option(words: list[str], expected: list[
         ["learn", "Chase", "--strategies", "split,nope"],
         ["learn", "Chase", "--pair-features-above", "-1"],
         ["learn", "Chase", "--pair-features-above", "many"],
+        ["learn", "Chase", "--pair-rounds", "0"],
         # options a command would ignore are not offered at all
         ["transfer", "--out", "x", "--tasks", "Chase"],
         ["transfer", "--out", "x", "--demos", "3"],
@@ -137,6 +138,9 @@ def test_pair_features_above_takes_a_number_none_or_the_learners_default(tmp_pat
     assert json.loads(out.read_text())["settings"]["learning"]["pair_features_above"] == 20
     # the LPP baseline keeps its own rules: the option is refused, not ignored
     assert main([*argv, "--force", "--proposer", "lpp", "--pair-features-above", "5"]) == 2
+    assert main([*argv, "--force", "--proposer", "lpp", "--pair-rounds", "2"]) == 2
+    assert main([*argv, "--force", "--pair-rounds", "3"]) == 0
+    assert json.loads(out.read_text())["settings"]["learning"]["pair_rounds"] == 3
 
 
 def test_evaluate_and_run_share_the_generated_seed() -> None:

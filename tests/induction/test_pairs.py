@@ -7,11 +7,13 @@ from __future__ import annotations
 import json
 import math
 from dataclasses import replace
+from itertools import pairwise
 from typing import Any
 
 import numpy as np
 import pytest
 
+from twolip.baselines.lpp import lpp_settings
 from twolip.features.dsl.parser import parse_program
 from twolip.features.dsl.syntax import AnyMirror, AnyRotation, Both
 from twolip.features.library import Feature, dsl_feature
@@ -106,7 +108,6 @@ def test_a_rule_above_the_limit_is_refit_with_its_pairs_and_kept_when_shorter() 
     [
         {"pair_features_above": 10**6},  # a rule within the limit
         {"pair_features_above": 0, "few_shot_max_demos": 5},  # few demonstrations
-        {"pair_features_above": 0, "proposer": "dsl", "programs": 50},  # not the guided proposer
     ],
 )
 def test_no_refit_where_the_setting_does_not_apply(fields: dict[str, Any]) -> None:
@@ -133,7 +134,9 @@ def test_a_refit_that_is_not_shorter_is_dropped(monkeypatch: pytest.MonkeyPatch)
     assert list(settings.learner.featurized_.library) == list(got.library)  # not the refit's
     info = got.stats["pairs"]
     assert info["added"] == 1 and info["kept"] is False
-    assert info["literals_after"] > info["literals_before"]  # the refit ran and was longer
+    assert info["literals_after"] == info["literals_before"] == got.map_particle.num_literals
+    (tried,) = info["rounds"]
+    assert tried["literals_after"] > tried["literals_before"]  # the refit ran and was longer
     assert str(got) == str(base) and list(got.library) == list(base.library)
     assert np.array_equal(got.weights, base.weights)
     for p in (base, got):
@@ -158,8 +161,10 @@ def test_a_shorter_refit_that_predicts_held_out_demonstrations_worse_is_dropped(
     got = learn_policy("TwoPileNim", list(range(10)), settings).policy
     base = learn_policy("TwoPileNim", list(range(10)), replace(settings, pair_features_above=None))
     info = got.stats["pairs"]
-    assert info["literals_after"] < info["literals_before"]  # shorter, yet:
+    (tried,) = info["rounds"]
+    assert tried["literals_after"] < tried["literals_before"]  # shorter, yet:
     assert info["held_out_after"] < info["held_out_before"] and info["kept"] is False
+    assert info["literals_after"] == info["literals_before"] == got.map_particle.num_literals
     assert str(got) == str(base.policy) and list(got.library) == list(base.policy.library)
     for p in (got, base.policy):
         p.close()
@@ -171,4 +176,43 @@ def test_a_library_reused_without_repair_is_not_refit() -> None:
     again = learn_policy("TwoPileNim", list(range(10)), settings, library=first.library).policy
     assert "pairs" not in again.stats
     for p in (first, again):
+        p.close()
+
+
+def test_the_lpp_baseline_is_never_refit() -> None:
+    """``lpp_settings`` learn at every number of demonstrations with the class learner
+    (``few_shot_max_demos=0``): the LPP code's rules stay as its learning leaves them."""
+    settings = lpp_settings(0, 50, workers=1)
+    assert settings.pair_features_above is None
+    policy = learn_policy("TwoPileNim", list(range(10)), settings).policy
+    assert "pairs" not in policy.stats
+    policy.close()
+
+
+def test_the_oracle_dsl_is_refit_and_a_kept_rule_above_the_limit_again() -> None:
+    """The oracle DSL's rule is refit as the guided one is; a kept refit still longer than the
+    limit is refit on the pairs of its own rule, each round from where the last one left, until
+    a refit is not kept, the rule is within the limit or ``pair_rounds`` ran."""
+    oracle = LearnSettings(workers=1, proposer="dsl", programs=60, pair_features_above=0)
+    base = learn_policy("TwoPileNim", list(range(10)), replace(oracle, pair_features_above=None))
+    first = base.policy.map_particle.num_literals
+    one = learn_policy("TwoPileNim", list(range(10)), oracle)
+    info = one.policy.stats["pairs"]
+    (only,) = info["rounds"]  # pair_rounds=1
+    assert only["kept"] is True and only["literals_before"] == first > only["literals_after"]
+    assert info["literals_after"] == one.policy.map_particle.num_literals == only["literals_after"]
+
+    many = learn_policy("TwoPileNim", list(range(10)), replace(oracle, pair_rounds=4))
+    rounds = many.policy.stats["pairs"]["rounds"]
+    assert rounds[0] == only and 2 <= len(rounds) <= 4
+    for last, this in pairwise(rounds):
+        assert last["kept"] and this["literals_before"] == last["literals_after"]
+    ids = [v.feature_id for v in many.verdicts]
+    assert len(ids) == len(set(ids))  # every round's features numbered anew
+    assert many.policy.map_particle.num_literals == many.policy.stats["pairs"]["literals_after"]
+
+    stop = replace(oracle, pair_rounds=4, pair_features_above=only["literals_after"])
+    within = learn_policy("TwoPileNim", list(range(10)), stop).policy
+    assert within.stats["pairs"]["rounds"] == [only]  # within the limit after one refit
+    for p in (base.policy, one.policy, many.policy, within):
         p.close()

@@ -22,8 +22,8 @@ lpp``). What each setting stands for:
 Known differences left: the every-10th prefixes run over the programs that survive filtering
 (constant and duplicate columns dropped) and also offer the whole library, where LPP never
 offers its last up to 9 programs; ties between equally good tree splits follow scikit-learn's
-seeds as in LPP, but on merged rows. :func:`twolip.pipeline.lpp_settings` puts these together
-for :func:`~twolip.pipeline.learn_policy`.
+seeds as in LPP, but on merged rows. :func:`lpp_settings` puts these together for
+:func:`~twolip.pipeline.learn_policy`.
 """
 
 from __future__ import annotations
@@ -31,9 +31,12 @@ from __future__ import annotations
 import re
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from twolip.errors import TwolipError
+
+if TYPE_CHECKING:
+    from twolip.pipeline import LearnSettings
 
 LPP_LEARNER: dict[str, Any] = {
     "num_particles": 25,
@@ -113,3 +116,24 @@ def read_anchor(path: Path) -> list[AnchorDraw]:
             "learn s |', found none"
         )
     return out
+
+
+def lpp_settings(seed: int, programs: int, **changes: Any) -> LearnSettings:
+    """Settings that run the LPP baseline: the oracle DSL's first ``programs`` programs through
+    :data:`LPP_LEARNER` at every number of demonstrations, with :data:`LPP_DATASET`, and no pair
+    refit (the LPP code's rules as it learns them); ``changes`` are other
+    :class:`~twolip.pipeline.LearnSettings` fields (e.g. ``workers``)."""
+    from twolip.data import DatasetSettings
+    from twolip.learner import PolicyLearner
+    from twolip.pipeline import LearnSettings
+
+    return LearnSettings(
+        proposer="dsl",
+        programs=programs,
+        few_shot_max_demos=0,
+        oracle_compress=None,
+        pair_features_above=None,
+        dataset=DatasetSettings(**LPP_DATASET),
+        learner=PolicyLearner(seed=seed, **LPP_LEARNER),
+        **changes,
+    )

@@ -73,9 +73,17 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
         type=literal_limit,
         default=argparse.SUPPRESS,  # LearnSettings' own default when not given
         metavar="N|none",
-        help="with more than 5 demonstrations, refit a guided MAP rule of more than N literals "
-        "with its pair features, keeping the refit when it is shorter and predicts held-out "
-        "demonstrations as well (default: 20; none: never)",
+        help="with more than 5 demonstrations, refit a guided or oracle-DSL MAP rule of more "
+        "than N literals with its pair features, keeping the refit when it is shorter and "
+        "predicts held-out demonstrations as well (default: 20; none: never)",
+    )
+    p.add_argument(
+        "--pair-rounds",
+        type=positive,
+        default=argparse.SUPPRESS,
+        metavar="N",
+        help="at most N pair refits, each on the last kept rule while it is longer than "
+        "--pair-features-above (default: the learner's)",
     )
     p.add_argument("--particles", type=positive, default=25, help="posterior particles K")
     p.add_argument(
@@ -155,10 +163,12 @@ def _check_lpp_options(args: argparse.Namespace) -> None:
         raise UsageError(
             "--proposer lpp learns from the demonstrations alone, as LPP did; drop --mirror always"
         )
-    if "pair_features_above" in args:
-        raise UsageError(
-            "--proposer lpp keeps the LPP code's rules as learned; drop --pair-features-above"
-        )
+    for name, flag in (
+        ("pair_features_above", "--pair-features-above"),
+        ("pair_rounds", "--pair-rounds"),
+    ):
+        if name in args:
+            raise UsageError(f"--proposer lpp keeps the LPP code's rules as learned; drop {flag}")
 
 
 def _demo_ids(args: argparse.Namespace, default_count: int) -> list[int]:
@@ -210,8 +220,7 @@ def _setup_learning(
     if choice.name == "lpp":
         from dataclasses import replace
 
-        from twolip.baselines.lpp import lpp_programs
-        from twolip.pipeline import lpp_settings
+        from twolip.baselines.lpp import lpp_programs, lpp_settings
 
         base = lpp_settings(
             args.seed, args.programs or lpp_programs(args.task), workers=args.workers
@@ -236,11 +245,7 @@ def _setup_learning(
         workers=args.workers,
         learner=learner,
         few_shot_mirror=args.mirror == "few-shot",
-        **(
-            {"pair_features_above": args.pair_features_above}
-            if "pair_features_above" in args
-            else {}
-        ),
+        **{k: getattr(args, k) for k in ("pair_features_above", "pair_rounds") if k in args},
     )
     library = FeatureLibrary.load(args.features) if args.features is not None else None
     if library is not None:

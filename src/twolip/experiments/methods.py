@@ -91,8 +91,8 @@ def _twolip(unit: Unit, demo_ids: list[int]) -> MethodOutput:
 def _lpp(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     """LPP's own learning and acting choices on the oracle DSL (:mod:`twolip.baselines.lpp`);
     ``lpp:N`` sets the program budget (default: the LPP anchor's for the task)."""
-    from twolip.baselines.lpp import lpp_programs
-    from twolip.pipeline import learn_policy, lpp_settings
+    from twolip.baselines.lpp import lpp_programs, lpp_settings
+    from twolip.pipeline import learn_policy
 
     budget = unit.method.partition(":")[2]
     programs = int(budget) if budget else lpp_programs(unit.task)

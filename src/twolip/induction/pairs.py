@@ -105,6 +105,8 @@ def refit_with_pairs(
     learner: PolicyLearner,
     featurized: Featurized,
     *,
+    rounds: int = 1,
+    limit: int = 0,
     taken: Sequence[str] = (),
     folds: int = 5,
     workers: int = 2,
@@ -113,20 +115,67 @@ def refit_with_pairs(
 ) -> tuple[dict[str, Any], list[Verdict]]:
     """Fit ``learner`` (fitted on ``featurized``) again with the pair features of its MAP rule,
     and keep the refit when its MAP rule is shorter and its held-out accuracy (``folds``
-    demonstration folds) no lower; else the learner is left as the first fit left it. Returns
-    what was tried, and the pair features' verdicts when the refit is kept. ``taken``: ids of
+    demonstration folds) no lower; else the learner is left as the last kept fit left it. A
+    kept refit whose rule still has more than ``limit`` literals is refit with the pairs of its
+    own rule, up to ``rounds`` refits in all.
+
+    Returns what was tried: the first fit's and the final rule's lengths, whether a refit was
+    kept, the first and the last round's held-out accuracies and each round's record under
+    ``rounds``; and the verdicts on the pair features of the kept refits. ``taken``: ids of
     features refused before."""
     say = progress or (lambda _m: None)
+    assert learner.policy_ is not None
+    before = learner.policy_.map_particle.num_literals
+    records: list[dict[str, Any]] = []
+    verdicts: list[Verdict] = []
+    for _ in range(rounds):
+        record, grown = _refit_round(
+            game, demos, data, learner, featurized, taken, folds, workers, extra_stats, say
+        )
+        records.append(record)
+        if grown is None:
+            break
+        verdicts.extend(grown.verdicts[len(featurized.verdicts) :])
+        featurized = grown
+        if record["literals_after"] <= limit:
+            break
+    summary = {
+        "offered": sum(r["offered"] for r in records),
+        "added": sum(r["added"] for r in records),
+        "literals_before": before,
+        "literals_after": learner.policy_.map_particle.num_literals,
+        "kept": any(r["kept"] for r in records),
+        "held_out_before": records[0].get("held_out_before"),
+        "held_out_after": records[-1].get("held_out_after"),
+        "rounds": records,
+    }
+    return summary, verdicts
+
+
+def _refit_round(
+    game: Game,
+    demos: Sequence[Demonstration],
+    data: ContrastiveDataset,
+    learner: PolicyLearner,
+    featurized: Featurized,
+    taken: Sequence[str],
+    folds: int,
+    workers: int,
+    extra_stats: dict[str, Any] | None,
+    say: Callable[[str], None],
+) -> tuple[dict[str, Any], Featurized | None]:
+    """One refit: its record, and the grown library when the refit is kept (None: the learner
+    is put back as it was)."""
     first, first_featurized = learner.policy_, learner.featurized_
     assert first is not None
     before = first.map_particle.num_literals
     used = [*taken, *(v.feature_id for v in featurized.verdicts)]
     offered = pair_features(first.map_particle, featurized.library, game.tokens, used)
     grown = extend(featurized, game, data, offered, workers=workers)
-    info: dict[str, Any] = {"offered": len(offered), "added": len(grown.added)}
-    info.update(literals_before=before, literals_after=before, kept=False)
+    record: dict[str, Any] = {"offered": len(offered), "added": len(grown.added)}
+    record.update(literals_before=before, literals_after=before, kept=False)
     if grown.extended is None:
-        return info, []
+        return record, None
     learner.fit(game, demos, data, grown.extended, progress=say, extra_stats=extra_stats)
     second = learner.policy_
     assert second is not None
@@ -140,14 +189,14 @@ def refit_with_pairs(
         else (None, None)
     )
     kept = after < before and (None in scores or scores[1] >= scores[0])  # type: ignore[operator]
-    info.update(held_out_before=scores[0], held_out_after=scores[1])
-    info.update(literals_after=after, kept=kept)
+    record.update(held_out_before=scores[0], held_out_after=scores[1])
+    record.update(literals_after=after, kept=kept)
     say(
         f"pair features: {len(grown.added)} of {len(offered)} added; MAP rule {before} -> "
         f"{after} literals, held-out accuracy {scores[0]} -> {scores[1]}; "
-        + ("refit kept" if kept else "the first fit kept")
+        + ("refit kept" if kept else "the previous fit kept")
     )
-    if not kept:  # the learner as the first fit left it
+    if not kept:
         learner.policy_, learner.featurized_ = first, first_featurized
-        return info, []
-    return info, grown.verdicts
+        return record, None
+    return record, grown.extended
