@@ -163,8 +163,10 @@ def test_a_shorter_refit_that_predicts_held_out_demonstrations_worse_is_dropped(
     info = got.stats["pairs"]
     (tried,) = info["rounds"]
     assert tried["literals_after"] < tried["literals_before"]  # shorter, yet:
-    assert info["held_out_after"] < info["held_out_before"] and info["kept"] is False
+    assert tried["held_out_after"] < tried["held_out_before"] and info["kept"] is False
+    # the summary describes the policy kept: the first fit
     assert info["literals_after"] == info["literals_before"] == got.map_particle.num_literals
+    assert info["held_out_after"] == info["held_out_before"] == tried["held_out_before"]
     assert str(got) == str(base.policy) and list(got.library) == list(base.policy.library)
     for p in (got, base.policy):
         p.close()
@@ -196,9 +198,9 @@ def test_the_oracle_dsl_is_refit_and_a_kept_rule_above_the_limit_again() -> None
     oracle = LearnSettings(workers=1, proposer="dsl", programs=60, pair_features_above=0)
     base = learn_policy("TwoPileNim", list(range(10)), replace(oracle, pair_features_above=None))
     first = base.policy.map_particle.num_literals
-    one = learn_policy("TwoPileNim", list(range(10)), oracle)
+    one = learn_policy("TwoPileNim", list(range(10)), replace(oracle, pair_rounds=1))
     info = one.policy.stats["pairs"]
-    (only,) = info["rounds"]  # pair_rounds=1
+    (only,) = info["rounds"]
     assert only["kept"] is True and only["literals_before"] == first > only["literals_after"]
     assert info["literals_after"] == one.policy.map_particle.num_literals == only["literals_after"]
 
@@ -209,7 +211,11 @@ def test_the_oracle_dsl_is_refit_and_a_kept_rule_above_the_limit_again() -> None
         assert last["kept"] and this["literals_before"] == last["literals_after"]
     ids = [v.feature_id for v in many.verdicts]
     assert len(ids) == len(set(ids))  # every round's features numbered anew
-    assert many.policy.map_particle.num_literals == many.policy.stats["pairs"]["literals_after"]
+    summary = many.policy.stats["pairs"]
+    assert many.policy.map_particle.num_literals == summary["literals_after"]
+    kept = [r for r in rounds if r["kept"]]
+    assert summary["held_out_after"] == kept[-1]["held_out_after"]  # the library kept
+    assert summary["literals_after"] == kept[-1]["literals_after"]
 
     stop = replace(oracle, pair_rounds=4, pair_features_above=only["literals_after"])
     within = learn_policy("TwoPileNim", list(range(10)), stop).policy

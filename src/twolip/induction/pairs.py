@@ -119,10 +119,10 @@ def refit_with_pairs(
     kept refit whose rule still has more than ``limit`` literals is refit with the pairs of its
     own rule, up to ``rounds`` refits in all.
 
-    Returns what was tried: the first fit's and the final rule's lengths, whether a refit was
-    kept, the first and the last round's held-out accuracies and each round's record under
-    ``rounds``; and the verdicts on the pair features of the kept refits. ``taken``: ids of
-    features refused before."""
+    Returns what was tried: the first fit's and the final rule's lengths and held-out
+    accuracies (the final one is the first's when no refit was kept), whether one was, and each
+    round's record under ``rounds``; and the verdicts on the pair features of the kept refits.
+    ``taken``: ids of features refused before."""
     say = progress or (lambda _m: None)
     assert learner.policy_ is not None
     before = learner.policy_.map_particle.num_literals
@@ -139,14 +139,16 @@ def refit_with_pairs(
         featurized = grown
         if record["literals_after"] <= limit:
             break
+    kept = [r for r in records if r["kept"]]
+    first_score = records[0].get("held_out_before")
     summary = {
         "offered": sum(r["offered"] for r in records),
         "added": sum(r["added"] for r in records),
         "literals_before": before,
         "literals_after": learner.policy_.map_particle.num_literals,
-        "kept": any(r["kept"] for r in records),
-        "held_out_before": records[0].get("held_out_before"),
-        "held_out_after": records[-1].get("held_out_after"),
+        "kept": bool(kept),
+        "held_out_before": first_score,
+        "held_out_after": kept[-1]["held_out_after"] if kept else first_score,
         "rounds": records,
     }
     return summary, verdicts
