@@ -86,3 +86,5 @@ time { .venv/bin/python scripts/diagnose_reach_fewshot.py --mirror never
 
 # Why the token-grown rule needs the backup posterior at 10 demonstrations (results/study/).
 time .venv/bin/python scripts/diagnose_token_abstain.py > results/study/token_abstain.txt
+# Which role of the backup posterior helps or costs the oracle's Chase rule (results/study/, Session 16).
+time .venv/bin/python scripts/diagnose_backup_ties.py > results/study/backup_ties.txt
