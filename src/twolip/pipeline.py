@@ -199,8 +199,8 @@ class LearnResult:
     induced: InducedLibrary | None
     seconds: float
     verdicts: list[Verdict] = field(default_factory=list)
-    """Every feature the proposer offered, kept or not, and the pair features of a kept refit
-    (none without a proposer: a library reused as it is)."""
+    """Every feature a repairing proposer offered, kept or not (none for the oracle DSL's
+    programs and for a library reused as it is), and the pair features of the kept refits."""
 
 
 def learn_policy(
@@ -276,7 +276,7 @@ def learn_policy(
         policy.stats["pairs"] = pairs
     seconds = time.perf_counter() - t0
     policy.stats["learn_seconds"] = round(seconds, 3)
-    verdicts = [*induced.verdicts, *pair_verdicts] if induced else []
+    verdicts = [*induced.verdicts, *pair_verdicts] if induced else pair_verdicts
     return LearnResult(policy, demos, induced, seconds, verdicts)
 
 

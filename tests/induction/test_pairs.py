@@ -209,8 +209,6 @@ def test_the_oracle_dsl_is_refit_and_a_kept_rule_above_the_limit_again() -> None
     assert rounds[0] == only and 2 <= len(rounds) <= 4
     for last, this in pairwise(rounds):
         assert last["kept"] and this["literals_before"] == last["literals_after"]
-    ids = [v.feature_id for v in many.verdicts]
-    assert len(ids) == len(set(ids))  # every round's features numbered anew
     summary = many.policy.stats["pairs"]
     assert many.policy.map_particle.num_literals == summary["literals_after"]
     kept = [r for r in rounds if r["kept"]]
@@ -222,3 +220,62 @@ def test_the_oracle_dsl_is_refit_and_a_kept_rule_above_the_limit_again() -> None
     assert within.stats["pairs"]["rounds"] == [only]  # within the limit after one refit
     for p in (base.policy, one.policy, many.policy, within):
         p.close()
+
+
+def test_the_default_refits_the_oracles_long_chase_rule_twice_within_the_limit() -> None:
+    """The case ``pair_rounds`` (2) was chosen for: the oracle's Chase rule from demonstrations
+    0-9 on LPP's 1000 programs (51 literals) needs two kept refits to come within 20. The
+    second round works on the first's library: its pair features are numbered after every
+    id the first offered, kept or refused, and the verdicts list what both offered."""
+    settings = LearnSettings(workers=1, proposer="dsl", programs=1000)
+    result = learn_policy("Chase", list(range(10)), settings)
+    policy = result.policy
+    info = policy.stats["pairs"]
+    first, second = info["rounds"]
+    assert first["kept"] and second["kept"]
+    assert second["literals_before"] == first["literals_after"] > 20 >= second["literals_after"]
+    assert info["literals_after"] == policy.map_particle.num_literals == second["literals_after"]
+    assert info["held_out_after"] == second["held_out_after"] >= first["held_out_after"]
+    assert info["offered"] == first["offered"] + second["offered"]
+    assert info["added"] == first["added"] + second["added"]
+    ids = [v.feature_id for v in result.verdicts]
+    assert len(ids) == len(set(ids)) == info["offered"]  # no id given twice
+    kept = {f.id for f in policy.library if f.origin == "pairs"}
+    assert kept == {v.feature_id for v in result.verdicts if v.kept} and len(kept) == info["added"]
+    assert any(policy.library[j].origin == "pairs" for j in policy.map_particle.features)
+    policy.close()
+
+
+def test_a_rejected_second_round_leaves_the_first_refit(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A second refit that predicts held-out demonstrations worse is dropped, and the policy
+    is the first refit's (not the fit before it)."""
+    import twolip.induction.pairs as pairs
+
+    real = pairs.library_accuracy
+    widths: list[int] = []
+
+    def worse_after_the_first_refit(
+        learner: Any, data: Any, library: Any, X: Any, *a: Any, **k: Any
+    ) -> Any:
+        widths.append(X.shape[1])
+        score = real(learner, data, library, X, *a, **k)
+        return (
+            None
+            if score is None
+            else score - (0.5 if len(widths) > 2 and X.shape[1] > widths[1] else 0.0)
+        )
+
+    monkeypatch.setattr(pairs, "library_accuracy", worse_after_the_first_refit)
+    settings = LearnSettings(workers=1, proposer="dsl", programs=1000)
+    result = learn_policy("Chase", list(range(10)), settings)
+    policy = result.policy
+    info = policy.stats["pairs"]
+    first, second = info["rounds"]
+    assert first["kept"] and not second["kept"]
+    assert second["literals_after"] < second["literals_before"]  # shorter, yet dropped
+    assert policy.map_particle.num_literals == first["literals_after"] == info["literals_after"]
+    assert info["held_out_after"] == first["held_out_after"]
+    kept = {f.id for f in policy.library if f.origin == "pairs"}
+    assert len(kept) == first["added"]  # the first refit's library, not the second's
+    assert len(result.verdicts) == first["offered"]  # the dropped round's are not listed
+    policy.close()

@@ -119,10 +119,11 @@ def refit_with_pairs(
     kept refit whose rule still has more than ``limit`` literals is refit with the pairs of its
     own rule, up to ``rounds`` refits in all.
 
-    Returns what was tried: the first fit's and the final rule's lengths and held-out
-    accuracies (the final one is the first's when no refit was kept), whether one was, and each
-    round's record under ``rounds``; and the verdicts on the pair features of the kept refits.
-    ``taken``: ids of features refused before."""
+    Returns what was tried: features offered and added over every round tried, the first
+    fit's and the final rule's lengths and held-out accuracies (the final one is the first's
+    when no refit was kept), whether one was, and each round's record under ``rounds``; and
+    the verdicts on the pair features of the kept refits. ``taken``: ids of features refused
+    before."""
     say = progress or (lambda _m: None)
     assert learner.policy_ is not None
     before = learner.policy_.map_particle.num_literals
