@@ -120,7 +120,9 @@ def test_bad_or_ignored_options_exit_2(argv: list[str]) -> None:
     assert info.value.code == 2
 
 
-def test_pair_features_above_takes_a_number_none_or_the_learners_default(tmp_path: Path) -> None:
+def test_pair_features_above_takes_a_number_none_or_the_learners_default(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     parser = build_parser()
     assert (
         parser.parse_args(["learn", "Chase", "--pair-features-above", "none"]).pair_features_above
@@ -141,6 +143,18 @@ def test_pair_features_above_takes_a_number_none_or_the_learners_default(tmp_pat
     assert main([*argv, "--force", "--proposer", "lpp", "--pair-rounds", "2"]) == 2
     assert main([*argv, "--force", "--pair-rounds", "3"]) == 0
     assert json.loads(out.read_text())["settings"]["learning"]["pair_rounds"] == 3
+    # where the refit never runs, its options are refused, not ignored
+    model = str(out)
+    library = tmp_path / "lib.json"
+    assert main(["features", "export", model, "--output", str(library)]) == 0
+    for extra, who in ((["--features", str(library)], "a library reused"), (["--offline"], "llm")):
+        capsys.readouterr()
+        assert main([*argv, "--force", *extra, "--pair-rounds", "2"]) == 2
+        err = capsys.readouterr().err
+        assert who in err and "never refit with pair features" in err
+    assert (
+        main([*argv, "--force", "--proposer", "dsl", "--programs", "40", "--pair-rounds", "2"]) == 0
+    )
 
 
 def test_evaluate_and_run_share_the_generated_seed() -> None:

@@ -151,6 +151,27 @@ LPP_FIXED = {
 """Options the LPP baseline fixes (its own choices), with the value that leaves them alone."""
 
 
+PAIR_OPTIONS = (("pair_features_above", "--pair-features-above"), ("pair_rounds", "--pair-rounds"))
+
+
+def _check_pair_options(args: argparse.Namespace, choice: ProposerChoice) -> None:
+    """The pair refit runs for the guided and oracle-DSL proposers repairing their library
+    (``LearnSettings.pair_features_above``): refuse its options where they would be ignored."""
+    given = [flag for name, flag in PAIR_OPTIONS if name in args]
+    if not given or (choice.name in ("guided", "dsl") and choice.repair):
+        return
+    what = (
+        "a library reused as it is (--features without --proposer)"
+        if not choice.repair
+        else f"--proposer {choice.name}"
+    )
+    options = " and ".join(given)
+    raise UsageError(
+        f"{options}: {what} is never refit with pair features; drop {options}, or use "
+        "--proposer guided or dsl"
+    )
+
+
 def _check_lpp_options(args: argparse.Namespace) -> None:
     """``--proposer lpp`` runs LPP's own choices: refuse an option that would change them."""
     for flag, (name, default) in LPP_FIXED.items():
@@ -163,10 +184,7 @@ def _check_lpp_options(args: argparse.Namespace) -> None:
         raise UsageError(
             "--proposer lpp learns from the demonstrations alone, as LPP did; drop --mirror always"
         )
-    for name, flag in (
-        ("pair_features_above", "--pair-features-above"),
-        ("pair_rounds", "--pair-rounds"),
-    ):
+    for name, flag in PAIR_OPTIONS:
         if name in args:
             raise UsageError(f"--proposer lpp keeps the LPP code's rules as learned; drop {flag}")
 
@@ -210,6 +228,7 @@ def _setup_learning(
     from twolip.pipeline import LearnSettings
 
     choice = _resolve_proposer(args)
+    _check_pair_options(args, choice)
     learner = PolicyLearner(num_particles=args.particles, seed=args.seed)
     dataset = DatasetSettings(
         negatives=args.negatives,
@@ -245,7 +264,7 @@ def _setup_learning(
         workers=args.workers,
         learner=learner,
         few_shot_mirror=args.mirror == "few-shot",
-        **{k: getattr(args, k) for k in ("pair_features_above", "pair_rounds") if k in args},
+        **{name: getattr(args, name) for name, _ in PAIR_OPTIONS if name in args},
     )
     library = FeatureLibrary.load(args.features) if args.features is not None else None
     if library is not None:
