@@ -147,7 +147,10 @@ def test_pair_features_above_takes_a_number_none_or_the_learners_default(
     model = str(out)
     library = tmp_path / "lib.json"
     assert main(["features", "export", model, "--output", str(library)]) == 0
-    for extra, who in ((["--features", str(library)], "a library reused"), (["--offline"], "llm")):
+    for extra, who in (
+        (["--features", str(library)], "a library reused"),
+        (["--offline"], "LLM proposer"),
+    ):
         capsys.readouterr()
         assert main([*argv, "--force", *extra, "--pair-rounds", "2"]) == 2
         err = capsys.readouterr().err

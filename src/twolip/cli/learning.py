@@ -163,7 +163,7 @@ def _check_pair_options(args: argparse.Namespace, choice: ProposerChoice) -> Non
     what = (
         "a library reused as it is (--features without --proposer)"
         if not choice.repair
-        else f"--proposer {choice.name}"
+        else "the LLM proposer's library"
     )
     options = " and ".join(given)
     raise UsageError(
