@@ -129,13 +129,15 @@ def refit_with_pairs(
     before = learner.policy_.map_particle.num_literals
     records: list[dict[str, Any]] = []
     verdicts: list[Verdict] = []
+    scored: tuple[float | None, ...] = ()  # the current library's held-out accuracy, once known
     for _ in range(rounds):
         record, grown = _refit_round(
-            game, demos, data, learner, featurized, taken, folds, workers, extra_stats, say
+            game, demos, data, learner, featurized, scored, taken, folds, workers, extra_stats, say
         )
         records.append(record)
         if grown is None:
             break
+        scored = (record["held_out_after"],)
         verdicts.extend(grown.verdicts[len(featurized.verdicts) :])
         featurized = grown
         if record["literals_after"] <= limit:
@@ -161,6 +163,7 @@ def _refit_round(
     data: ContrastiveDataset,
     learner: PolicyLearner,
     featurized: Featurized,
+    scored: tuple[float | None, ...],
     taken: Sequence[str],
     folds: int,
     workers: int,
@@ -168,7 +171,8 @@ def _refit_round(
     say: Callable[[str], None],
 ) -> tuple[dict[str, Any], Featurized | None]:
     """One refit: its record, and the grown library when the refit is kept (None: the learner
-    is put back as it was)."""
+    is put back as it was). ``scored``: ``featurized``'s held-out accuracy when a kept round
+    already computed it, else empty."""
     first, first_featurized = learner.policy_, learner.featurized_
     assert first is not None
     before = first.map_particle.num_literals
@@ -183,11 +187,12 @@ def _refit_round(
     second = learner.policy_
     assert second is not None
     after = second.map_particle.num_literals
+
+    def accuracy(lib: Featurized) -> float | None:
+        return library_accuracy(learner, data, lib.library, lib.X, game.tokens, folds=folds)
+
     scores = (
-        tuple(
-            library_accuracy(learner, data, lib.library, lib.X, game.tokens, folds=folds)
-            for lib in (featurized, grown.extended)
-        )
+        (scored[0] if scored else accuracy(featurized), accuracy(grown.extended))
         if after < before
         else (None, None)
     )
