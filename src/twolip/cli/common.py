@@ -32,6 +32,21 @@ def positive(text: str) -> int:
     return n
 
 
+def literal_limit(text: str) -> int | None:
+    """``--pair-features-above``: a number of literals (0 or more), or ``none``."""
+    if text.strip().lower() == "none":
+        return None
+    try:
+        n = int(text)
+    except ValueError:
+        n = -1
+    if n < 0:
+        raise argparse.ArgumentTypeError(
+            f"expected a number of literals (0 or more) or 'none', got {text!r}"
+        )
+    return n
+
+
 def bounded(low: int, high: int, what: str) -> Callable[[str], int]:
     """An argparse type: an integer in ``low..high`` (the bounds a unit itself accepts)."""
 

@@ -15,6 +15,7 @@ from twolip.cli.common import (
     Reporter,
     add_llm_options,
     check_strategies,
+    literal_limit,
     llm_configured,
     positive,
     seed,
@@ -103,21 +104,6 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
     add_llm_options(p, "LLM (any OpenAI-compatible endpoint)", budget=True)
 
 
-def literal_limit(text: str) -> int | None:
-    """``--pair-features-above``: a number of literals (0 or more), or ``none``."""
-    if text.strip().lower() == "none":
-        return None
-    try:
-        n = int(text)
-    except ValueError:
-        n = -1
-    if n < 0:
-        raise argparse.ArgumentTypeError(
-            f"expected a number of literals (0 or more) or 'none', got {text!r}"
-        )
-    return n
-
-
 @dataclass(frozen=True)
 class ProposerChoice:
     """Who writes the features, and whether a given library is repaired (``--features`` alone
@@ -160,6 +146,8 @@ def _check_pair_options(args: argparse.Namespace, choice: ProposerChoice) -> Non
     given = [flag for name, flag in PAIR_OPTIONS if name in args]
     if not given or (choice.name in ("guided", "dsl") and choice.repair):
         return
+    if choice.name == "lpp":
+        raise UsageError(f"--proposer lpp keeps the LPP code's rules as learned; drop {given[0]}")
     what = (
         "a library reused as it is (--features without --proposer)"
         if not choice.repair
@@ -184,9 +172,6 @@ def _check_lpp_options(args: argparse.Namespace) -> None:
         raise UsageError(
             "--proposer lpp learns from the demonstrations alone, as LPP did; drop --mirror always"
         )
-    for name, flag in PAIR_OPTIONS:
-        if name in args:
-            raise UsageError(f"--proposer lpp keeps the LPP code's rules as learned; drop {flag}")
 
 
 def _demo_ids(args: argparse.Namespace, default_count: int) -> list[int]:
