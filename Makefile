@@ -32,8 +32,8 @@ browser:
 	    echo "warning: chromium could not be installed; the browser test will be skipped"; }
 
 lint: $(DEV_STAMP)
-	$(BIN)/ruff check src tests benchmarks scripts
-	$(BIN)/ruff format --check src tests benchmarks scripts
+	$(BIN)/ruff check src tests benchmarks scripts examples
+	$(BIN)/ruff format --check src tests benchmarks scripts examples
 
 typecheck: $(DEV_STAMP)
 	$(BIN)/mypy

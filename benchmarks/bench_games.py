@@ -12,7 +12,7 @@ import time
 from collections.abc import Callable
 from functools import partial
 
-from twolip.games import TASKS, Game, get_game, rollout_codes
+from twolip.games import Game, get_game, rollout_codes, task_names
 from twolip.games.grids import Action, CodeGrid
 
 Episode = tuple[CodeGrid, list[Action]]
@@ -72,7 +72,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--seconds", type=float, default=0.5, help="time per task and column without --repeat"
     )
-    parser.add_argument("--tasks", nargs="+", default=list(TASKS), choices=TASKS)
+    parser.add_argument("--tasks", nargs="+", default=list(task_names()), choices=task_names())
     args = parser.parse_args(argv)
     if args.repeat is not None and args.repeat < 1:
         parser.error("--repeat must be at least 1")

@@ -16,7 +16,7 @@ import numpy as np
 from twolip.data import DatasetSettings, collect_demonstrations
 from twolip.evaluation import evaluate
 from twolip.features.featurize import featurize
-from twolip.games import TASKS, get_game
+from twolip.games import get_game, task_names
 from twolip.induction.oracle import oracle_library
 from twolip.learner import PolicyLearner
 
@@ -36,12 +36,14 @@ def main() -> None:
         nargs="*",
         metavar="TASK",
         default=["ReachForTheStar", "Chase"],
-        help=f"tasks, of {', '.join(TASKS)} (default: ReachForTheStar Chase)",
+        help=f"tasks, of {', '.join(task_names())} (default: ReachForTheStar Chase)",
     )
     tasks = ap.parse_args().tasks
-    unknown = [t for t in tasks if t not in TASKS]
+    unknown = [t for t in tasks if t not in task_names()]
     if unknown:  # not choices=: argparse would check the default list against them
-        ap.error(f"unknown task(s) {', '.join(unknown)}: expected some of {', '.join(TASKS)}")
+        ap.error(
+            f"unknown task(s) {', '.join(unknown)}: expected some of {', '.join(task_names())}"
+        )
     print("task             learner               success  abstaining states  MAP literals")
     for task in tasks:
         game = get_game(task)

@@ -13,7 +13,7 @@ import argparse
 from pathlib import Path
 
 from twolip.data import collect_demonstrations
-from twolip.games import TASKS, get_game
+from twolip.games import BUILT_IN, get_game
 from twolip.induction.prompting import initial_prompt
 
 DEMOS = (0, 1, 2)
@@ -44,7 +44,7 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("docs/prompts"))
     args = parser.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    for task in TASKS:
+    for task in BUILT_IN:
         path = args.out / f"{task}.md"
         path.write_text(page(task), encoding="utf-8")
         print(f"wrote {path}")

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from PIL import Image
 
-from twolip.games import TASKS, get_game
+from twolip.games import BUILT_IN, get_game
 
 
 def main() -> None:
@@ -18,7 +18,7 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=Path("docs/images"))
     args = ap.parse_args()
     args.out.mkdir(parents=True, exist_ok=True)
-    for task in TASKS:
+    for task in BUILT_IN:
         game = get_game(task)
         codes = game.canonical_codes()[0]
         img = game.render(codes, action=game.expert_codes(codes))

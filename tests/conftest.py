@@ -1,13 +1,18 @@
-"""Shared fixtures: the reference data recorded from the original implementation.
+"""Shared fixtures: the reference data recorded from the original implementation, and a game
+of a package outside twolip.
 
-It lives in ``../shared/ggg/`` beside the repository (CI has it there too); set
+The reference data lives in ``../shared/ggg/`` beside the repository (CI has it there too); set
 ``TWOLIP_GGG_DATA`` to read it from elsewhere. Conformance tests fail, not skip, without it.
+
+The example game FlagRun (``examples/flagrun``, the docs' "Your own task") is registered for
+every test, so each test run over the registry runs over a game twolip does not ship.
 """
 
 from __future__ import annotations
 
 import json
 import os
+import sys
 from collections.abc import Iterator, Sequence
 from functools import cache
 from pathlib import Path
@@ -19,10 +24,15 @@ from tests.llm_server import FakeOpenAIServer
 from twolip.data import Demonstration, build_dataset
 from twolip.features.featurize import featurize
 from twolip.features.library import FeatureLibrary
-from twolip.games import Game
+from twolip.games import Game, register
 from twolip.learner import PolicyLearner
 
 REPO = Path(__file__).resolve().parents[1]
+EXAMPLE_GAME_SRC = REPO / "examples" / "flagrun" / "src"
+
+if str(EXAMPLE_GAME_SRC) not in sys.path:
+    sys.path.append(str(EXAMPLE_GAME_SRC))
+register("FlagRun", "twolip_flagrun:FlagRun")
 
 
 def ggg_dir() -> Path:

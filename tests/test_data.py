@@ -10,11 +10,12 @@ from twolip.data import (
     build_dataset,
     choose_demonstrations,
     collect_demonstrations,
-    mirror_codes,
     mirrored_demonstration,
+    moved_demonstration,
 )
 from twolip.errors import InvalidSettingsError
-from twolip.games import TASKS, get_game
+from twolip.games import Symmetry, get_game, mirror_lr, task_names
+from twolip.games.symmetry import TRANSFORMS
 from twolip.splits import TRAIN_POOL
 
 
@@ -105,33 +106,55 @@ def test_state_balanced_weights_sum_to_one_per_side() -> None:
             assert data.w[neg].sum() == pytest.approx(1.0)
 
 
-def test_the_mirror_swaps_left_and_right_tokens_and_nothing_else() -> None:
-    chase = get_game("Chase").tokens
-    codes = mirror_codes(chase)
-    named = {chase[i]: chase[int(c)] for i, c in enumerate(codes)}
+def test_the_mirror_swaps_the_tokens_the_game_declares_and_nothing_else() -> None:
+    chase = get_game("Chase")
+    mirror = chase.symmetry("flip_lr")
+    assert mirror is not None
+    codes = mirror.code_map(chase.tokens)
+    named = {chase.tokens[i]: chase.tokens[int(c)] for i, c in enumerate(codes)}
     assert named["left_arrow"] == "right_arrow" and named["right_arrow"] == "left_arrow"
-    assert all(named[t] == t for t in chase if "left" not in t and "right" not in t)
-    assert (codes[codes] == np.arange(len(chase))).all(), "twice in the mirror is the original"
-    assert (mirror_codes(["empty", "left_only"]) == [0, 1]).all(), "no partner: itself"
+    assert all(named[t] == t for t in chase.tokens if "left" not in t and "right" not in t)
+    assert (codes[codes] == np.arange(len(chase.tokens))).all(), (
+        "twice in the mirror is the original"
+    )
+    assert (mirror_lr().code_map(["empty", "left_only"]) == [0, 1]).all(), "undeclared: itself"
 
 
-@pytest.mark.parametrize("task", [t for t in TASKS if get_game(t).mirror_symmetric])
+@pytest.mark.parametrize("task", [t for t in task_names() if get_game(t).mirror_symmetric])
 def test_the_expert_acts_on_a_mirrored_state_as_the_mirror_of_its_action(task: str) -> None:
-    """What a game's ``mirror_symmetric`` promises, and what makes a mirrored demonstration
-    another demonstration of the same expert: its click leads where the expert's own click on
-    the mirrored state leads (Chase's "wait" may be mirrored onto another wall cell, a click
-    with the same outcome)."""
+    """What a game's declared mirror promises, and what makes a mirrored demonstration another
+    demonstration of the same expert: its click leads where the expert's own click on the
+    mirrored state leads (Chase's "wait" may be mirrored onto another wall cell, a click with
+    the same outcome)."""
     game = get_game(task)
+    mirror = game.symmetry("flip_lr")
+    assert mirror is not None
     demos = collect_demonstrations(game, range(0, 20, 3))
     for demo in demos:
         seen = mirrored_demonstration(game, demo)
         assert seen.instance_id == demo.instance_id and len(seen.states) == len(demo.states)
         for original, state, action in zip(demo.states, seen.states, seen.actions, strict=True):
-            assert (state == mirror_codes(game.tokens)[original[:, ::-1]]).all()
+            assert (state == mirror.code_map(game.tokens)[original[:, ::-1]]).all()
             expert = tuple(game.expert_codes(state))
             assert game.step_codes(state, expert)[0].tolist() == (
                 game.step_codes(state, action)[0].tolist()
             ), (task, expert, action)
+
+
+@pytest.mark.parametrize("transform", TRANSFORMS)
+def test_a_moved_demonstration_moves_every_click_with_its_cell(transform: str) -> None:
+    game = get_game("ReachForTheStar")
+    demo = collect_demonstrations(game, [2])[0]
+    sym = Symmetry(transform, {"left_arrow": "right_arrow", "right_arrow": "left_arrow"})  # type: ignore[arg-type]
+    moved = moved_demonstration(game, demo, sym)
+    for state, action, new, new_action in zip(
+        demo.states, demo.actions, moved.states, moved.actions, strict=True
+    ):
+        marked = np.zeros(state.shape, dtype=np.int8)
+        marked[action] = 1
+        assert sym.grid(marked, np.arange(2))[new_action] == 1
+        token = game.tokens[state[action]]
+        assert game.tokens[new[new_action]] == sym.rename.get(token, token)
 
 
 def test_a_mirrored_dataset_adds_each_demonstration_seen_in_a_mirror() -> None:

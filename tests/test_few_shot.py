@@ -89,15 +89,15 @@ def test_the_guided_proposer_learns_few_shot_from_mirror_images_too() -> None:
     assert result.policy.stats["states"] == 2 * steps, "every demonstrated state twice"
 
 
-def test_a_game_not_declared_mirror_symmetric_is_learned_without_mirror_images(
+def test_a_game_that_declares_no_mirror_is_learned_without_mirror_images(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     game = get_game("TwoPileNim")
-    monkeypatch.setattr(type(game), "mirror_symmetric", False)
+    monkeypatch.setattr(type(game), "symmetries", ())
     result = learn_policy("TwoPileNim", [0, 1], LearnSettings())
     assert result.policy.settings.get("mirror", False) is False
     assert result.policy.stats["states"] == sum(len(d.actions) for d in result.demos)
-    with pytest.raises(InvalidSettingsError, match="not; learn without mirror=True"):
+    with pytest.raises(InvalidSettingsError, match="declares none; learn without mirror=True"):
         DatasetSettings(mirror=True).build(game, result.demos, seed=0)
 
 

@@ -10,7 +10,6 @@ is dropped: it is neither a positive nor a negative.
 
 from __future__ import annotations
 
-import re
 from collections.abc import Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, Literal, get_args
@@ -19,8 +18,7 @@ import numpy as np
 import numpy.typing as npt
 
 from twolip.errors import InvalidSettingsError
-from twolip.games import Action, CodeGrid, Game, rollout_codes
-from twolip.games.rollout import DEFAULT_HORIZON
+from twolip.games import Action, CodeGrid, Game, Symmetry, rollout_codes
 from twolip.settings_checks import check_choice, check_integer
 from twolip.splits import TRAIN_POOL
 
@@ -52,10 +50,12 @@ def choose_demonstrations(num_demos: int, seed: int, pool: Sequence[int] = TRAIN
 
 
 def collect_demonstrations(
-    game: Game, instance_ids: Sequence[int], horizon: int = DEFAULT_HORIZON
+    game: Game, instance_ids: Sequence[int], horizon: int | None = None
 ) -> list[Demonstration]:
     """Expert rollouts on the given canonical instances, each at most once (a demonstration
-    given twice would count twice in the likelihood and sit on both sides of a held-out fold)."""
+    given twice would count twice in the likelihood and sit on both sides of a held-out fold);
+    ``horizon`` defaults to the game's."""
+    horizon = game.horizon if horizon is None else horizon
     canonical = game.canonical_codes()
     ids = [check_integer("demonstration id", i, 0) for i in instance_ids]
     twice = sorted({i for i in ids if ids.count(i) > 1})
@@ -79,28 +79,27 @@ def collect_demonstrations(
     return demos
 
 
-def mirror_codes(tokens: Sequence[str]) -> npt.NDArray[np.int64]:
-    """Each token's code in a mirror standing upright: a token named with "left" becomes the
-    one named with "right" in its place (``left_arrow`` <-> ``right_arrow``) when the game has
-    it; every other token is itself."""
-    index = {t: i for i, t in enumerate(tokens)}
-    out = np.arange(len(tokens), dtype=np.int64)
-    for i, t in enumerate(tokens):
-        swapped = re.sub("left|right", lambda m: "right" if m[0] == "left" else "left", t)
-        out[i] = index.get(swapped, i)
-    return out
+def moved_demonstration(game: Game, demo: Demonstration, symmetry: Symmetry) -> Demonstration:
+    """``demo`` seen through one of the game's symmetries: every state moved (its tokens
+    renamed as the symmetry says), every click moved to its image cell. Where the game declares
+    the symmetry (:attr:`~twolip.games.Game.symmetries`) the copy is another demonstration of
+    the same policy."""
+    codes = symmetry.code_map(game.tokens)
+    states = [symmetry.grid(s, codes) for s in demo.states]
+    actions = [symmetry.cell(a, s.shape) for s, a in zip(demo.states, demo.actions, strict=True)]
+    return Demonstration(demo.instance_id, states, actions, demo.success)
 
 
 def mirrored_demonstration(game: Game, demo: Demonstration) -> Demonstration:
-    """``demo`` seen in a mirror: every state flipped left to right (tokens as
-    :func:`mirror_codes`), every click moved to its mirror cell. For a game whose expert is
-    mirror-symmetric (:attr:`~twolip.games.Game.mirror_symmetric`: it acts on a flipped state
-    as the flip of its action, ReachForTheStar and Chase with their arrows swapped) the copy is
-    another demonstration of the same policy."""
-    codes = mirror_codes(game.tokens)
-    states = [codes[s[:, ::-1]].astype(s.dtype) for s in demo.states]
-    actions = [(r, s.shape[1] - 1 - c) for s, (r, c) in zip(demo.states, demo.actions, strict=True)]
-    return Demonstration(demo.instance_id, states, actions, demo.success)
+    """``demo`` in the game's declared left-right mirror (:func:`moved_demonstration`), e.g.
+    ReachForTheStar's with its two arrows swapped."""
+    mirror = game.symmetry("flip_lr")
+    if mirror is None:
+        raise InvalidSettingsError(
+            f"{game.name}: mirror images need a left-right mirror among the game's symmetries "
+            "(Game.symmetries), and it declares none"
+        )
+    return moved_demonstration(game, demo, mirror)
 
 
 @dataclass
@@ -193,8 +192,9 @@ class DatasetSettings:
         if self.mirror:
             if not game.mirror_symmetric:
                 raise InvalidSettingsError(
-                    f"{game.name}: mirror images need an expert declared mirror-symmetric "
-                    "(Game.mirror_symmetric), and this one is not; learn without mirror=True"
+                    f"{game.name}: mirror images need a left-right mirror among the game's "
+                    "symmetries (Game.symmetries), and it declares none; learn without "
+                    "mirror=True"
                 )
             originals = len(demos)
             demos = [*demos, *(mirrored_demonstration(game, d) for d in demos)]

@@ -8,14 +8,20 @@ class TwolipError(Exception):
 
 
 class UnknownTaskError(TwolipError, KeyError):
-    """A task name that is not registered."""
+    """A task name that is not registered; the message suggests the nearest names."""
 
     def __init__(self, name: str, known: tuple[str, ...]) -> None:
         self.name = name
         self.known = known
+        import difflib
+
+        near = difflib.get_close_matches(str(name).lower(), [k.lower() for k in known], n=3)
+        by_lower = {k.lower(): k for k in known}
+        hint = f"did you mean {' or '.join(repr(by_lower[n]) for n in near)}? " if near else ""
         super().__init__(
-            f"unknown task {name!r}: expected one of {', '.join(known)}; "
-            "check the spelling (names are case-sensitive)"
+            f"unknown task {name!r}: {hint}expected one of {', '.join(known)} (a game of your "
+            "own is registered with twolip.games.register or an entry point of the group "
+            "'twolip.games')"
         )
 
     def __str__(self) -> str:  # KeyError would otherwise quote the whole message
@@ -25,6 +31,28 @@ class UnknownTaskError(TwolipError, KeyError):
         """Pickled by its constructor's arguments: a worker process raising it must not break
         the process pool (the default would call ``__init__`` with the message alone)."""
         return (type(self), (self.name, self.known))
+
+
+class RegistrationError(TwolipError, ValueError):
+    """A game that cannot be registered or loaded: a bad name or target, a name taken, a
+    class that is no :class:`~twolip.games.Game`, a package whose game fails to import."""
+
+
+class GameContractError(TwolipError, AssertionError):
+    """A game breaks a property of the game contract (:func:`twolip.games.check_game`);
+    ``check`` names the property."""
+
+    def __init__(self, check: str, message: str) -> None:
+        self.check = check
+        super().__init__(message)
+
+    def __reduce__(self) -> tuple[type[GameContractError], tuple[str, str]]:
+        return (type(self), (self.check, str(self.args[0])))
+
+
+class EpisodeFileError(TwolipError, ValueError):
+    """A demonstrations file that does not parse or does not replay (the message names the
+    file, the episode and the step)."""
 
 
 class InvalidSettingsError(TwolipError, ValueError):

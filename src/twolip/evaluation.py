@@ -11,7 +11,6 @@ import numpy as np
 
 from twolip.errors import InvalidSettingsError, TwolipError
 from twolip.games import Action, CodeGrid, Game, Rollout
-from twolip.games.rollout import DEFAULT_HORIZON
 from twolip.safe_io import terminal_safe
 from twolip.settings_checks import check_integer
 
@@ -143,7 +142,7 @@ def evaluate(
     ids: Sequence[int],
     *,
     split: str,
-    horizon: int = DEFAULT_HORIZON,
+    horizon: int | None = None,
     seed: int = 0,
     keep_rollouts: bool = False,
     progress: Callable[[int], None] | None = None,
@@ -157,6 +156,7 @@ def evaluate(
     failed; each episode records its share, and episodes with any are logged as a warning.
     """
     check_integer("seed", seed, 0)
+    horizon = game.horizon if horizon is None else horizon
     check_integer("horizon", horizon, 1, meaning=" (steps per episode)")
     if len(ids) != len(instances):
         raise InvalidSettingsError(f"got {len(instances)} instances but {len(ids)} ids")

@@ -10,6 +10,7 @@ import logging
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
+from pathlib import Path
 from typing import Any, Literal
 
 from twolip.data import ContrastiveDataset, DatasetSettings, Demonstration, collect_demonstrations
@@ -205,14 +206,17 @@ class LearnResult:
 
 def learn_policy(
     task: str,
-    demo_ids: Sequence[int],
+    demo_ids: Sequence[int] | None,
     settings: LearnSettings,
     *,
+    demonstrations: Sequence[Demonstration] | None = None,
     library: FeatureLibrary | None = None,
     proposer: Proposer | None = None,
     progress: Callable[[str], None] | None = None,
 ) -> LearnResult:
-    """Learn ``task`` from the expert's demonstrations on canonical instances ``demo_ids``.
+    """Learn ``task`` from the expert's demonstrations on canonical instances ``demo_ids``, or
+    from ``demonstrations`` given whole (recorded episodes, :mod:`twolip.episodes`; then
+    ``demo_ids`` is None or their ids).
 
     ``library`` starts from a given library (``--features``): with ``settings.repair`` it is
     repaired by the proposer, without it is used as is. ``proposer`` overrides the one named in
@@ -220,12 +224,25 @@ def learn_policy(
     """
     say = progress or log.info
     t0 = time.perf_counter()
-    settings = for_demonstrations(settings, len(demo_ids))
     game = get_game(task)
+    if demonstrations is not None:
+        given = [d.instance_id for d in demonstrations]
+        if demo_ids is not None and list(demo_ids) != given:
+            raise InvalidSettingsError(
+                f"demo_ids {list(demo_ids)} are not the ids of the demonstrations given ({given})"
+            )
+        demo_ids = given
+    elif demo_ids is None:
+        raise InvalidSettingsError("expected demo_ids (canonical instances) or demonstrations")
+    settings = for_demonstrations(settings, len(demo_ids))
     if settings.dataset.mirror and not game.mirror_symmetric:
-        say(f"{task}: its expert is not declared mirror-symmetric; learning without mirror images")
+        say(f"{task}: the game declares no left-right mirror; learning without mirror images")
         settings = replace(settings, dataset=replace(settings.dataset, mirror=False))
-    demos = collect_demonstrations(game, demo_ids)
+    demos = (
+        list(demonstrations)
+        if demonstrations is not None
+        else collect_demonstrations(game, demo_ids)
+    )
     learner = settings.learner
     data = settings.dataset.build(game, demos, seed=learner.seed)
     say(
@@ -270,6 +287,8 @@ def learn_policy(
         )
     policy = learner.policy_
     assert policy is not None
+    if demonstrations is not None:
+        policy.episodes = given_episodes(game, demos, demonstrations)
     policy.settings.update(settings.dataset.to_json())
     policy.settings["learning"] = settings.to_json()
     if pairs is not None:
@@ -278,6 +297,21 @@ def learn_policy(
     policy.stats["learn_seconds"] = round(seconds, 3)
     verdicts = [*induced.verdicts, *pair_verdicts] if induced else pair_verdicts
     return LearnResult(policy, demos, induced, seconds, verdicts)
+
+
+def given_episodes(
+    game: Game, demos: Sequence[Demonstration], given: Sequence[Demonstration]
+) -> dict[str, Any]:
+    """What a model learned from given demonstrations records of them (see
+    :attr:`LearnedPolicy.episodes`): the episodes themselves, and the file they came from."""
+    from twolip.episodes import EpisodeSet, episode_record
+
+    source = given if isinstance(given, EpisodeSet) else None
+    return {
+        "source": Path(source.source).name if source is not None else None,
+        "sha256": source.sha256 or None if source is not None else None,
+        "episodes": [episode_record(game, d) for d in demos],
+    }
 
 
 def _pairs_apply(settings: LearnSettings, num_demos: int, rule_literals: int) -> bool:

@@ -16,7 +16,7 @@ import os
 import re
 import stat
 from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -181,6 +181,28 @@ def write_text(path: str | Path, text: str, what: str) -> None:
     with writing(p, what):
         p.parent.mkdir(parents=True, exist_ok=True)
         p.write_text(text, encoding="utf-8")
+
+
+def replace_text(path: str | Path, text: str, what: str) -> None:
+    """Write ``text`` to ``path`` all at once: into a temporary file beside it, then renamed
+    over it, so an interrupted write leaves the old file whole (a file that grows by appending,
+    such as an episode file)."""
+    import tempfile
+
+    p = Path(path)
+    if str(path) == "":
+        raise OutputError(f"expected a path to write the {what} to, got an empty string")
+    with writing(p, what):
+        p.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".tmp", dir=p.parent)
+        try:
+            with os.fdopen(fd, "w", encoding="utf-8") as fh:
+                fh.write(text)
+            os.replace(tmp, p)
+        except BaseException:
+            with suppress(OSError):
+                os.unlink(tmp)
+            raise
 
 
 @contextmanager

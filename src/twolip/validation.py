@@ -27,7 +27,6 @@ from twolip.errors import InvalidSettingsError
 from twolip.evaluation import evaluate
 from twolip.features.library import Feature, FeatureLibrary
 from twolip.games import Game
-from twolip.games.rollout import DEFAULT_HORIZON
 from twolip.learner import PolicyLearner
 from twolip.policy.dnf import DNF, RuleSet
 from twolip.policy.learned import LearnedPolicy
@@ -90,11 +89,11 @@ class HeldOutScore:
 @dataclass(frozen=True)
 class Rollouts:
     """What rolling fold policies out needs: the game and the library ``X`` evaluates, and
-    the step limit of an episode."""
+    the step limit of an episode (None: the game's)."""
 
     game: Game
     library: FeatureLibrary
-    horizon: int = DEFAULT_HORIZON
+    horizon: int | None = None
 
 
 def held_out_accuracy(

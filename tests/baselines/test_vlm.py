@@ -19,7 +19,6 @@ from twolip.baselines.vlm import VLMPolicy, allocate_frames, encode_png, parse_c
 from twolip.data import Demonstration, collect_demonstrations
 from twolip.evaluation import evaluate
 from twolip.games import get_game, rollout_codes
-from twolip.games.render import render_codes
 from twolip.llm.client import LLMClient
 from twolip.llm.config import LLMConfig
 
@@ -109,7 +108,7 @@ def test_parse_click(text: str, expected: tuple[int, int] | None) -> None:
 def test_encode_png_round_trips() -> None:
     from PIL import Image
 
-    img = render_codes(GAME.tokens, state(), (8, 1), cell=16)
+    img = GAME.render(state(), (8, 1), 16)
     url = encode_png(img)
     assert url.startswith("data:image/png;base64,")
     back = np.asarray(Image.open(io.BytesIO(base64.b64decode(url.split(",", 1)[1]))))
@@ -153,7 +152,7 @@ def test_request_holds_demo_images_and_the_state(
     assert len(urls) == 5 + 1
     assert all(u.startswith("data:image/png;base64,") for u in urls)
     # the last image is the current state, unoutlined, at cell_px=16
-    assert urls[-1] == encode_png(render_codes(GAME.tokens, state(), None, cell=16))
+    assert urls[-1] == encode_png(GAME.render(state(), None, 16))
     text = text_of(body)
     assert "16 rows x 2 columns" in text
     assert "row 0 is the top row" in text
@@ -166,7 +165,7 @@ def test_request_holds_demo_images_and_the_state(
     assert "demo 0 step 3" not in text
     # a demo frame outlines the expert's click
     r, c = demos[0].actions[0]
-    assert urls[0] == encode_png(render_codes(GAME.tokens, demos[0].states[0], (r, c), cell=16))
+    assert urls[0] == encode_png(GAME.render(demos[0].states[0], (r, c), 16))
 
 
 def test_whole_short_demo_ends_with_its_final_state(
@@ -252,7 +251,7 @@ def test_evaluate_follows_the_replies(tmp_path: Path, demos: list[Demonstration]
     instance = GAME.canonical_codes()[11]
     expert = rollout_codes(GAME, instance, GAME.expert_codes)
     answers = {
-        encode_png(render_codes(GAME.tokens, s, None, cell=16)): a
+        encode_png(GAME.render(s, None, 16)): a
         for s, a in zip(expert.states, expert.actions, strict=False)
     }
 

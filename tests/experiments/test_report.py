@@ -31,7 +31,6 @@ from twolip.experiments.report import (
 from twolip.features.filtering import Verdict
 from twolip.features.library import Feature, FeatureLibrary
 from twolip.games import Game, Rollout, get_game
-from twolip.games.render import sprite
 from twolip.games.rollout import rollout_codes
 from twolip.induction.loop import RoundRecord
 from twolip.induction.oracle import oracle_library
@@ -257,7 +256,7 @@ def test_token_legend_shows_each_token_with_its_picture(run: Run) -> None:
     assert [name for _, name in items] == list(run.game.tokens)
     for data, name in items:
         picture = np.asarray(Image.open(io.BytesIO(base64.b64decode(data))).convert("RGB"))
-        assert np.array_equal(picture, sprite(name, LEGEND_CELL))
+        assert np.array_equal(picture, run.game.sprite(name, LEGEND_CELL))
         assert f"<code>{_esc(name)}</code>" in legend
 
 

@@ -8,11 +8,10 @@ import pytest
 from tests.conftest import load_ggg
 from twolip.errors import ExpertError, InvalidGridError, UnsupportedStateError
 from twolip.games import get_game, rollout_codes
-from twolip.games.base import SYMBOLS
 from twolip.games.grids import MAX_SIDE
 
 GAME = get_game("Chase")
-SYM = {SYMBOLS[t]: t for t in GAME.tokens}
+SYM = GAME.legend()
 
 
 def _grid(text: str) -> np.ndarray:

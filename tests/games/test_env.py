@@ -11,9 +11,9 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 from twolip.errors import InvalidActionError, InvalidGridError, InvalidSettingsError, TwolipError
-from twolip.games import TASKS, get_game
+from twolip.games import get_game, task_names
 from twolip.games.env import GridGameEnv
-from twolip.games.render import CELL
+from twolip.games.sprites import CELL
 
 
 def _make(task: str, **kwargs: Any) -> Any:
@@ -21,7 +21,7 @@ def _make(task: str, **kwargs: Any) -> Any:
 
 
 @pytest.mark.parametrize("render_mode", [None, "rgb_array"])
-@pytest.mark.parametrize("task", TASKS)
+@pytest.mark.parametrize("task", task_names())
 def test_check_env(task: str, render_mode: str | None) -> None:
     env = _make(task, instance=3, render_mode=render_mode)
     with warnings.catch_warnings():
@@ -33,7 +33,7 @@ def test_check_env(task: str, render_mode: str | None) -> None:
         check_env(env)
 
 
-@pytest.mark.parametrize("task", TASKS)
+@pytest.mark.parametrize("task", task_names())
 def test_spaces_fit_the_instance(task: str) -> None:
     game = get_game(task)
     for i in (0, 7, 19):
@@ -52,7 +52,7 @@ def test_spaces_fit_the_instance(task: str) -> None:
         assert obs in env.observation_space
 
 
-@pytest.mark.parametrize("task", TASKS)
+@pytest.mark.parametrize("task", task_names())
 def test_reset_restores_the_initial_grid_whatever_the_seed(task: str) -> None:
     env = _make(task, instance=5)
     first, _ = env.reset(seed=1)
@@ -65,7 +65,7 @@ def test_reset_restores_the_initial_grid_whatever_the_seed(task: str) -> None:
     assert (env.reset()[0] == first).all()
 
 
-@pytest.mark.parametrize("task", TASKS)
+@pytest.mark.parametrize("task", task_names())
 def test_same_actions_same_observations(task: str) -> None:
     space = _make(task, instance=2).action_space
     space.seed(123)
@@ -106,7 +106,7 @@ def _never_ending_click(task: str, instance: int) -> tuple[int, int]:
     raise AssertionError(f"{task}: no cell can be clicked 200 times without ending the game")
 
 
-@pytest.mark.parametrize("task", TASKS)
+@pytest.mark.parametrize("task", task_names())
 def test_registered_envs_truncate_at_200(task: str) -> None:
     env = _make(task, instance=0)
     action = _never_ending_click(task, 0)
@@ -115,13 +115,13 @@ def test_registered_envs_truncate_at_200(task: str) -> None:
         _, _, terminated, truncated, _ = env.step(action)
         assert not terminated
         assert truncated == (t == 200), f"step {t}"
-    raw = GridGameEnv(task, instance=0)
+    raw = GridGameEnv(task, instance=0)  # the environment itself truncates at the horizon
     raw.reset()
-    for _ in range(250):
-        assert raw.step(action)[3] is False
+    for t in range(1, 251):
+        assert raw.step(action)[3] is (t >= get_game(task).horizon)
 
 
-@pytest.mark.parametrize("task", TASKS)
+@pytest.mark.parametrize("task", task_names())
 def test_expert_wins_through_the_env(task: str) -> None:
     game = get_game(task)
     env = _make(task, instance=4)

@@ -9,41 +9,47 @@ import pytest
 from PIL import Image
 
 from twolip.errors import InvalidActionError, InvalidSettingsError
-from twolip.games import get_game, rollout_codes
-from twolip.games.base import SYMBOLS
-from twolip.games.render import (
-    CELL,
-    STYLES,
-    render_codes,
-    render_rollout,
-    save_frames_png,
-    save_gif,
-    sprite,
-)
+from twolip.games import Sprite, get_game, rollout_codes, task_names
+from twolip.games.render import render_codes, render_rollout, save_frames_png, save_gif
+from twolip.games.sprites import CELL, default_sprites
 
 
-def test_every_token_has_a_style() -> None:
-    assert set(SYMBOLS) <= set(STYLES)
-
-
-def test_sprites_differ_except_for_aliases() -> None:
+@pytest.mark.parametrize("task", task_names())
+def test_every_token_of_a_game_looks_different(task: str) -> None:
+    game = get_game(task)
     seen: dict[bytes, str] = {}
-    for tok in SYMBOLS:
-        key = sprite(tok).tobytes()
-        if key in seen:
-            # Only tokens that never meet in one game may look alike (same symbol, same meaning).
-            assert SYMBOLS[tok] == SYMBOLS[seen[key]], f"{tok} looks like {seen[key]}"
-        seen[key] = tok
-    for tok in SYMBOLS:
-        img = sprite(tok)
-        assert img.shape == (CELL, CELL, 3)
-        assert img.dtype == np.uint8
+    for tok in game.tokens:
+        img = game.sprite(tok)
+        assert img.shape == (CELL, CELL, 3) and img.dtype == np.uint8
         assert not img.flags.writeable
+        assert img.tobytes() not in seen, f"{tok} looks like {seen[img.tobytes()]}"
+        seen[img.tobytes()] = tok
+
+
+def test_default_sprites_are_distinct_and_the_background_is_plain() -> None:
+    sprites = default_sprites(40)
+    pictures = {s.image().tobytes() for s in sprites}
+    assert len(pictures) == 40
+    assert sprites[0].layers == ()
+
+
+def test_a_game_draws_its_declared_sprites_and_defaults_for_the_rest() -> None:
+    game = get_game("FlagRun")
+    assert game.sprites[game.code["flag"]] == Sprite.of("triangle", "#d62728")
+    assert game.sprites[0] == default_sprites(1)[0]
+
+
+def test_sprite_of_refuses_an_unknown_shape_or_colour() -> None:
+    with pytest.raises(InvalidSettingsError, match="unknown sprite shape 'blob'; expected one of"):
+        Sprite.of("blob", "#ffffff")
+    with pytest.raises(InvalidSettingsError, match="colour '#rrggbb'"):
+        Sprite.of("circle", "red")
 
 
 def test_arrows_point_the_right_way() -> None:
-    right, left = sprite("right_arrow"), sprite("left_arrow")
-    up, down = sprite("up_arrow"), sprite("down_arrow")
+    chase = get_game("Chase")
+    right, left = chase.sprite("right_arrow"), chase.sprite("left_arrow")
+    up, down = chase.sprite("up_arrow"), chase.sprite("down_arrow")
     inner = (slice(1, -1), slice(1, -1))  # skip the grid lines on the top and left edges
     assert np.array_equal(left[inner], right[inner][:, ::-1])
     assert np.array_equal(up[inner], down[inner][::-1, :])
@@ -57,13 +63,13 @@ def test_render_tiles_sprites_and_outlines_the_click() -> None:
     game = get_game("Chase")
     codes = game.canonical_codes()[1]
     h, w = codes.shape
-    img = render_codes(game.tokens, codes)
+    img = render_codes(game.sprites, codes)
     assert img.shape == (h * CELL, w * CELL, 3)
     assert img.dtype == np.uint8
     r, c = 5, 3  # the rabbit
     cell = img[r * CELL : (r + 1) * CELL, c * CELL : (c + 1) * CELL]
-    assert np.array_equal(cell[:-1, :-1], sprite("target")[:-1, :-1])
-    clicked = render_codes(game.tokens, codes, action=(r, c))
+    assert np.array_equal(cell[:-1, :-1], game.sprite("target")[:-1, :-1])
+    clicked = render_codes(game.sprites, codes, action=(r, c))
     diff = np.argwhere((clicked != img).any(axis=2))
     assert len(diff) > 0
     assert diff[:, 0].min() >= r * CELL
@@ -74,15 +80,13 @@ def test_render_tiles_sprites_and_outlines_the_click() -> None:
 
 
 def test_render_refuses_bad_input() -> None:
-    tokens = get_game("Chase").tokens
+    sprites = get_game("Chase").sprites
     with pytest.raises(ValueError, match=r"0\.\.8"):
-        render_codes(tokens, np.full((2, 2), 9, dtype=np.int8))
+        render_codes(sprites, np.full((2, 2), 9, dtype=np.int8))
     with pytest.raises(ValueError, match="2-D"):
-        render_codes(tokens, np.zeros(3, dtype=np.int8))
+        render_codes(sprites, np.zeros(3, dtype=np.int8))
     with pytest.raises(ValueError, match="off the"):
-        render_codes(tokens, np.zeros((2, 2), dtype=np.int8), action=(2, 0))
-    with pytest.raises(ValueError, match="no drawing style"):
-        render_codes(("empty", "dragon"), np.zeros((2, 2), dtype=np.int8))
+        render_codes(sprites, np.zeros((2, 2), dtype=np.int8), action=(2, 0))
 
 
 @pytest.mark.parametrize(

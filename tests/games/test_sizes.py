@@ -1,42 +1,51 @@
-"""Generation at a chosen board size (``scale``), over every registered task."""
+"""Generation at a chosen board size (``scale``), over every registered task that draws sizes."""
 
 from __future__ import annotations
 
 import hashlib
+import json
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
 
-from twolip.errors import InvalidSettingsError
-from twolip.games import MAX_SIDE, TASKS, get_game, parse_scale, rollout_codes
+from twolip.errors import GenerationError, InvalidSettingsError
+from twolip.games import MAX_SIDE, get_game, parse_scale, rollout_codes, task_names
 
 PER_TASK = 60
-
-DEFAULT_DIGESTS = {
-    "TwoPileNim": "e0b56731d066ef65",
-    "CheckmateTactic": "bcc2d87d5a089946",
-    "StopTheFall": "dcb9c322babd3ce7",
-    "ReachForTheStar": "c6ef4032eee398d2",
-    "Chase": "e700a14d5da42d35",
-    "ReachTheCorner": "013563f7b6c5f7bb",
-}
-"""sha256 (first 16 hex digits) of 20 default instances at seeds 12345 and 2026, taken before
-``scale`` existed: studies and records depend on these exact instances."""
+GOLDEN = Path(__file__).with_name("golden")
+"""One file per game with a recorded trace of its generator (``golden/<Task>.json``)."""
+SIZED = [t for t in task_names() if get_game(t).draws_sizes]
 
 
-@pytest.mark.parametrize("task", TASKS)
-def test_default_generation_is_unchanged(task: str) -> None:
-    game = get_game(task)
+@pytest.mark.parametrize("golden", sorted(GOLDEN.glob("*.json")), ids=lambda p: p.stem)
+def test_default_generation_is_unchanged(golden: Path) -> None:
+    """Studies and records depend on these exact instances: sha256 (first 16 hex digits) of the
+    default instances at the recorded seeds, taken before ``scale`` existed."""
+    recorded = json.loads(golden.read_text())
+    game = get_game(recorded["task"])
+    spec = recorded["default_generation"]
     digest = hashlib.sha256()
-    for seed in (12345, 2026):
-        for codes in game.generate_codes(20, np.random.default_rng(seed)):
+    for seed in spec["seeds"]:
+        for codes in game.generate_codes(spec["per_seed"], np.random.default_rng(seed)):
             digest.update(repr(codes.shape).encode())
             digest.update(codes.tobytes())
-    assert digest.hexdigest()[:16] == DEFAULT_DIGESTS[task]
+    assert digest.hexdigest()[:16] == spec["sha256_16"]
 
 
-@pytest.mark.parametrize("task", TASKS)
+def test_every_built_in_game_has_a_golden_file() -> None:
+    assert {p.stem for p in GOLDEN.glob("*.json")} == set(task_names()[:6])
+
+
+def test_a_game_without_sized_drawing_says_so_when_a_scale_cannot_be_met() -> None:
+    game = get_game("FlagRun")
+    assert not game.draws_sizes
+    with pytest.raises(GenerationError, match="draws no layouts of a chosen size"):
+        game.generate_codes(3, np.random.default_rng(0), (3.0, 4.0))
+
+
+@pytest.mark.parametrize("task", SIZED)
 def test_side_range_is_relative_to_the_largest_canonical_side(task: str) -> None:
     game = get_game(task)
     side = max(max(c.shape) for c in game.canonical_codes())
@@ -45,7 +54,7 @@ def test_side_range_is_relative_to_the_largest_canonical_side(task: str) -> None
     assert game.side_range((1.5, 1.75)) == (math.ceil(1.5 * side), math.floor(1.75 * side))
 
 
-@pytest.mark.parametrize("task", TASKS)
+@pytest.mark.parametrize("task", SIZED)
 @pytest.mark.parametrize("scale", [(1.0, 2.0), (0.5, 1.0)])
 def test_scaled_instances_are_in_range_deterministic_and_solvable(
     task: str, scale: tuple[float, float]
@@ -65,7 +74,7 @@ def test_scaled_instances_are_in_range_deterministic_and_solvable(
         assert ro.success, f"{task} scaled instance {i} (seed 7) not solved by the expert"
 
 
-@pytest.mark.parametrize("task", TASKS)
+@pytest.mark.parametrize("task", SIZED)
 def test_scaled_instances_cover_the_range(task: str) -> None:
     """Both ends of (1, 2) are drawn, not only the sizes the default generator happens to reach."""
     game = get_game(task)
@@ -75,7 +84,7 @@ def test_scaled_instances_cover_the_range(task: str) -> None:
     assert max(sides) >= lo + 0.8 * (hi - lo), sides
 
 
-@pytest.mark.parametrize("task", TASKS)
+@pytest.mark.parametrize("task", SIZED)
 @pytest.mark.parametrize(
     ("scale", "message"),
     [
@@ -95,7 +104,7 @@ def test_bad_scales_are_refused_with_the_fix(task: str, scale: object, message: 
         game.generate_codes(1, np.random.default_rng(0), scale)  # type: ignore[arg-type]
 
 
-@pytest.mark.parametrize("task", TASKS)
+@pytest.mark.parametrize("task", SIZED)
 def test_the_suggested_upper_bound_is_accepted(task: str) -> None:
     game = get_game(task)
     with pytest.raises(InvalidSettingsError) as err:

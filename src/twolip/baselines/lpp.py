@@ -30,10 +30,12 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from functools import cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 from twolip.errors import TwolipError
+from twolip.progress import log
 
 if TYPE_CHECKING:
     from twolip.pipeline import LearnSettings
@@ -60,11 +62,29 @@ LPP_LEARNER: dict[str, Any] = {
 
 LPP_PROGRAMS: dict[str, int] = {"TwoPileNim": 31, "Chase": 1000}
 """The LPP anchor's program budgets where they are not 2000."""
+LPP_DEFAULT_PROGRAMS = 2000
+"""The budget of every other task: the anchor's for the rest of the paper's tasks, and the
+oracle DSL's default for a task the anchor never ran."""
 
 
 def lpp_programs(task: str) -> int:
-    """The number of grammar programs the LPP anchor used for ``task``."""
-    return LPP_PROGRAMS.get(task, 2000)
+    """The number of grammar programs the LPP anchor used for ``task``; a task outside the
+    paper's has no anchor budget, which is said (once per task) before the default is used."""
+    from twolip.games import PAPER_TASKS
+
+    if task not in PAPER_TASKS:
+        _say_no_anchor(task)
+    return LPP_PROGRAMS.get(task, LPP_DEFAULT_PROGRAMS)
+
+
+@cache
+def _say_no_anchor(task: str) -> None:
+    log.info(
+        "%s: the LPP anchor has no program budget for this task (it ran the paper's five); "
+        "using %d programs (set one with lpp:N or --programs N)",
+        task,
+        LPP_DEFAULT_PROGRAMS,
+    )
 
 
 LPP_DATASET: dict[str, Any] = {"negatives": "all", "equivalent": "negative"}

@@ -29,7 +29,6 @@ import numpy.typing as npt
 from twolip.data import Demonstration
 from twolip.errors import InvalidSettingsError, TwolipError
 from twolip.games import Action, CodeGrid, Game
-from twolip.games.render import render_codes
 from twolip.llm.client import LLMClient
 from twolip.llm.config import Usage
 
@@ -248,7 +247,7 @@ class VLMPolicy:
         return "Symbol grid:\n" + self.game.to_text(codes)
 
     def _image_part(self, codes: CodeGrid, action: Action | None) -> dict[str, Any]:
-        image = render_codes(self.game.tokens, codes, action, cell=self.cell_px)
+        image = self.game.render(codes, action, cell=self.cell_px)
         return {"type": "image_url", "image_url": {"url": encode_png(image)}}
 
     def _demo_content(self) -> list[dict[str, Any]]:

@@ -18,7 +18,15 @@ from twolip.cli.common import (
     positive,
     scale,
     seed,
+    task,
     workers,
+)
+from twolip.cli.games import (
+    add_start_options,
+    cmd_games_check,
+    cmd_games_list,
+    cmd_record,
+    cmd_render,
 )
 from twolip.cli.learning import add_learning_options, cmd_learn, cmd_run
 from twolip.cli.lists import add_ids_option, add_list_option
@@ -36,19 +44,17 @@ from twolip.cli.tools import (
     cmd_features_check,
     cmd_features_export,
     cmd_generate,
+    cmd_report,
     cmd_show,
     cmd_unit,
 )
 from twolip.errors import TwolipError
 from twolip.experiments.unit import MAX_GENERATED, MAX_HORIZON  # a sweep unit's caps too
-from twolip.games.rollout import DEFAULT_HORIZON
 from twolip.progress import NORMAL, QUIET, VERBOSE, configure_logging
 from twolip.splits import GENERATED_SEED
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from twolip.games import TASKS
-
     parser = argparse.ArgumentParser(
         prog="twolip", description="Few-shot imitation by programmatic feature induction (TwoLIP)."
     )
@@ -56,7 +62,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("learn", help="learn a policy from expert demonstrations")
-    p.add_argument("task", choices=TASKS)
+    p.add_argument("task", type=task, help="the task (any registered game; any case)")
     add_learning_options(p)
     p.add_argument(
         "--out",
@@ -67,7 +73,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.set_defaults(func=cmd_learn)
 
     p = sub.add_parser("run", help="the main job: learn, evaluate, print the rule, write a report")
-    p.add_argument("task", nargs="?", default="StopTheFall", choices=TASKS)
+    p.add_argument(
+        "task", nargs="?", type=task, default="StopTheFall", help="the task (default StopTheFall)"
+    )
     add_learning_options(p)
     p.add_argument(
         "--generated",
@@ -105,7 +113,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("ablate", help="MAP vs mixture (Figure 4b) and repair rounds (Figure A.3)")
     add_sweep_options(p, demos=(1, 2, 3, 5, 10), llm=False)
-    p.add_argument("--repair-task", default="ReachForTheStar", choices=TASKS)
+    p.add_argument("--repair-task", type=task, default="ReachForTheStar")
     p.add_argument(
         "--max-rounds",
         type=max_rounds,
@@ -154,15 +162,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--horizon",
         type=bounded(1, MAX_HORIZON, "a number of steps"),
-        default=DEFAULT_HORIZON,
-        help=f"steps per episode (default {DEFAULT_HORIZON}, at most {MAX_HORIZON})",
+        help=f"steps per episode (default: the game's horizon, 200 for the built-in games; at "
+        f"most {MAX_HORIZON})",
     )
     p.add_argument("--map", action="store_true", help="act by the MAP particle alone")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.set_defaults(func=cmd_evaluate)
 
     p = sub.add_parser("generate", help="write fresh instances the expert solves to a file")
-    p.add_argument("task", choices=TASKS)
+    p.add_argument("task", type=task)
     p.add_argument(
         "n",
         type=bounded(1, MAX_GENERATED, "a number of instances"),
@@ -174,6 +182,53 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     p.set_defaults(func=cmd_generate)
 
+    p = sub.add_parser("report", help="evaluate a saved model and write its HTML report")
+    p.add_argument("model", type=Path)
+    p.add_argument("--out", type=out_path, help="the report (default MODEL-report.html beside it)")
+    p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
+    p.add_argument(
+        "--generated",
+        type=generated_count,
+        default=100,
+        help="generated held-out instances (0-100000; default 100, as in run)",
+    )
+    p.add_argument(
+        "--gen-seed", type=seed, default=GENERATED_SEED, help="seed of the generated instances"
+    )
+    p.add_argument("--scale", type=scale, metavar="LO,HI", help=SCALE_HELP + "; with --generated")
+    p.set_defaults(func=cmd_report)
+
+    p = sub.add_parser("games", help="the registered games: list them, check one")
+    gsub = p.add_subparsers(dest="games_command", required=True)
+    g = gsub.add_parser("list", help="every task, its gymnasium id and where it comes from")
+    g.set_defaults(func=cmd_games_list)
+    g = gsub.add_parser("check", help="run the game contract's checks on a task")
+    g.add_argument("task", type=task)
+    g.add_argument("--generated", type=positive, default=20, help="generated instances to play")
+    g.add_argument("--seed", type=seed, default=0, help="seed of the generated instances")
+    g.set_defaults(func=cmd_games_check)
+
+    p = sub.add_parser("render", help="draw an instance (.png) or the expert playing it (.gif)")
+    p.add_argument("task", type=task)
+    add_start_options(p)
+    p.add_argument("-o", "--out", type=out_path, required=True, help="a .png or .gif file")
+    p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
+    p.set_defaults(func=cmd_render)
+
+    p = sub.add_parser(
+        "record", help="play an episode from typed clicks into an episode file (--demos-file)"
+    )
+    p.add_argument("task", type=task)
+    add_start_options(p)
+    how = p.add_mutually_exclusive_group()
+    how.add_argument(
+        "--clicks", metavar="CLICKS", help="the clicks, e.g. '5,11 5,11' (default: type them)"
+    )
+    how.add_argument("--expert", action="store_true", help="let the expert play the episode")
+    p.add_argument("-o", "--out", type=out_path, required=True, help="the episode file (JSON)")
+    p.add_argument("--append", action="store_true", help="add the episode to an existing file")
+    p.set_defaults(func=cmd_record)
+
     p = sub.add_parser("show", help="print a learned policy: the MAP rule, particles, features")
     p.add_argument("model", type=Path)
     p.add_argument("--top", type=positive, default=5)
@@ -183,7 +238,7 @@ def build_parser() -> argparse.ArgumentParser:
     fsub = p.add_subparsers(dest="features_command", required=True)
     c = fsub.add_parser("check", help="filter a library on demonstrations and report collisions")
     c.add_argument("file", type=Path)
-    c.add_argument("--task", required=True, choices=TASKS)
+    c.add_argument("--task", required=True, type=task)
     add_ids_option(c, "--demos", default=[0, 1, 2], help="demonstrations, e.g. 0,1,2 or 0 1 2")
     c.add_argument("--workers", type=workers, default=2, help="sandbox worker processes (1-64)")
     c.set_defaults(func=cmd_features_check)

@@ -22,6 +22,33 @@ def check_strategies(names: list[str]) -> tuple[str, ...]:
     return check(names)
 
 
+def task(text: str) -> str:
+    """A task name in any case (``chase`` is Chase); an unknown one is answered with the
+    nearest registered names."""
+    from twolip.errors import UnknownTaskError
+    from twolip.games import resolve_task
+
+    try:
+        return resolve_task(text)
+    except UnknownTaskError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def task_item(text: str) -> str:
+    """A task of a list option (``--tasks``); ValueError for an unknown one."""
+    try:
+        return task(text)
+    except argparse.ArgumentTypeError as exc:
+        raise ValueError(str(exc)) from None
+
+
+def distinct_tasks(names: list[str]) -> list[str]:
+    twice = sorted({n for n in names if names.count(n) > 1})
+    if twice:
+        raise ValueError(f"task {twice[0]} is listed twice in {','.join(names)}")
+    return names
+
+
 def positive(text: str) -> int:
     try:
         n = int(text)

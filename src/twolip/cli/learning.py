@@ -43,6 +43,13 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
     demo = p.add_mutually_exclusive_group()
     add_ids_option(demo, "--demos", help="training instances, e.g. 0,1,2 or 0 1 2")
     demo.add_argument("--num-demos", type=positive, help="draw N of the training instances 0-9")
+    demo.add_argument(
+        "--demos-file",
+        type=Path,
+        metavar="FILE",
+        help="learn from the recorded episodes of an episode file (twolip record, or "
+        "twolip.episodes.RecordEpisodes) instead of the expert's",
+    )
     p.add_argument(
         "--seed", type=seed, default=0, help="seed of the run (demo draw, ties, sampling)"
     )
@@ -174,13 +181,42 @@ def _check_lpp_options(args: argparse.Namespace) -> None:
         )
 
 
+@dataclass(frozen=True)
+class Demonstrations:
+    """What a learning command learns from: canonical instances the expert plays (``ids``), or
+    the episodes of a ``--demos-file`` (``given``, whose ids ``ids`` then are)."""
+
+    ids: list[int]
+    given: Any = None
+
+    def describe(self) -> str:
+        if self.given is None:
+            return f"demonstrations {self.ids}"
+        return f"{len(self.ids)} episodes of {self.given.source}"
+
+
+def _demonstrations(args: argparse.Namespace, default_count: int) -> Demonstrations:
+    """The demonstrations the options name; an episode file is read and replayed whole here,
+    before anything is learned or written."""
+    if args.demos_file is not None:
+        from twolip.episodes import load_episodes
+
+        episodes = load_episodes(args.demos_file, args.task)
+        return Demonstrations(episodes.ids, episodes)
+    return Demonstrations(_demo_ids(args, default_count))
+
+
 def _demo_ids(args: argparse.Namespace, default_count: int) -> list[int]:
     from twolip.data import choose_demonstrations
+    from twolip.games import get_game
 
     if args.demos is not None:
-        bad = [i for i in args.demos if not 0 <= i < 20]
+        pool = get_game(args.task).num_canonical
+        bad = [i for i in args.demos if not 0 <= i < pool]
         if bad:
-            raise UsageError(f"--demos: no canonical instance {bad[0]}; expected numbers 0..19")
+            raise UsageError(
+                f"--demos: no canonical instance {bad[0]}; expected numbers 0..{pool - 1}"
+            )
         held_out = [i for i in args.demos if i >= 10]
         if held_out:
             log.warning(
@@ -202,7 +238,7 @@ class LearningSetup:
 
 
 def _setup_learning(
-    args: argparse.Namespace, demo_ids: list[int], out_dir: Path | None
+    args: argparse.Namespace, demos_in: Demonstrations, out_dir: Path | None
 ) -> LearningSetup:
     """Settings, starting library and proposer from the command line."""
     from twolip.data import DatasetSettings, collect_demonstrations
@@ -277,7 +313,7 @@ def _setup_learning(
                 max_retries=args.llm_retries,
             )
         )
-        demos = collect_demonstrations(get_game(args.task), demo_ids)
+        demos = demos_in.given or collect_demonstrations(get_game(args.task), demos_in.ids)
         proposer = LLMProposer(
             client,
             demos,
@@ -298,19 +334,20 @@ def cmd_learn(args: argparse.Namespace) -> int:
     from twolip.pipeline import learn_policy
 
     say = Reporter(args.quiet)
-    demo_ids = _demo_ids(args, 3)
+    demos = _demonstrations(args, 3)
     out = args.out or Path("runs") / f"{args.task}-policy.json"
     safe_io.ensure_dir(out.parent, "model")  # an unwritable --out fails now, not after learning
-    setup = _setup_learning(args, demo_ids, out.parent / (out.stem + "-llm"))
-    learned_by = _learned_by(args, setup)
+    setup = _setup_learning(args, demos, out.parent / (out.stem + "-llm"))
+    learned_by = _learned_by(args, setup, demos)
     try:
         if out.exists() and not args.force:
-            _refuse_overwrite(out, args.task, demo_ids, args.seed, setup.settings, learned_by)
-        say(f"{args.task}: demonstrations {demo_ids}; proposer: {setup.description}")
+            _refuse_overwrite(out, args.task, demos.ids, args.seed, setup.settings, learned_by)
+        say(f"{args.task}: {demos.describe()}; proposer: {setup.description}")
         result = learn_policy(
             args.task,
-            demo_ids,
+            demos.ids,
             setup.settings,
+            demonstrations=demos.given,
             library=setup.library,
             proposer=setup.proposer,
             progress=say,
@@ -329,9 +366,9 @@ def cmd_learn(args: argparse.Namespace) -> int:
     return 0
 
 
-def _learned_by(args: argparse.Namespace, setup: LearningSetup) -> str:
+def _learned_by(args: argparse.Namespace, setup: LearningSetup, demos: Demonstrations) -> str:
     """What wrote the features, beyond the settings: the proposer (with the LLM's model and
-    endpoint) and the digest of a ``--features`` file."""
+    endpoint), the digest of a ``--features`` file and of a ``--demos-file``."""
     parts = []
     if setup.client is not None:
         config = setup.client.config
@@ -339,6 +376,8 @@ def _learned_by(args: argparse.Namespace, setup: LearningSetup) -> str:
     if args.features is not None:
         digest = hashlib.sha256(Path(args.features).read_bytes()).hexdigest()[:16]
         parts.append(f"library sha256 {digest}")
+    if demos.given is not None:
+        parts.append(f"episodes sha256 {demos.given.sha256[:16]}")
     return "; ".join(parts) or "offline (no LLM, no library file)"
 
 
@@ -400,19 +439,20 @@ def cmd_run(args: argparse.Namespace) -> int:
         if args.generated <= 0:
             raise UsageError("--scale applies to generated instances; add --generated N (N > 0)")
         get_game(args.task).side_range(args.scale)  # a size the task cannot draw: stop now
-    demo_ids = _demo_ids(args, 3)
+    demos = _demonstrations(args, 3)
     out_dir = args.out or default_out_dir(args.task)
     if not args.force:
         _refuse_run_overwrite(out_dir)
-    setup = _setup_learning(args, demo_ids, out_dir)
-    say(f"{args.task}: demonstrations {demo_ids}; proposer: {setup.description}")
+    setup = _setup_learning(args, demos, out_dir)
+    say(f"{args.task}: {demos.describe()}; proposer: {setup.description}")
     client = setup.client
     try:
         result = run_main_job(
             args.task,
-            demo_ids,
+            demos.ids,
             setup.settings,
             seed=args.seed,
+            demonstrations=demos.given,
             out_dir=out_dir,
             generated=args.generated,
             gen_seed=args.gen_seed,
@@ -427,9 +467,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         if client is not None:
             client.close()
     policy = result.learned.policy
-    print(
-        f"{args.task}: learned from demonstrations {demo_ids} with the {setup.description} proposer"
-    )
+    print(f"{args.task}: learned from {demos.describe()} with the {setup.description} proposer")
     print(f"features: {len(policy.library)}; learning took {policy.stats['learn_seconds']} s")
     print()
     print(policy.explain(top=3))

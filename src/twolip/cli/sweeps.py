@@ -13,11 +13,13 @@ from twolip.cli.common import (
     Reporter,
     add_llm_options,
     bounded,
+    distinct_tasks,
     llm_options,
     out_path,
     positive,
     scale,
     seconds,
+    task_item,
 )
 from twolip.cli.lists import add_ids_option, add_list_option
 from twolip.experiments.method_options import MAX_ROUNDS
@@ -45,10 +47,12 @@ def add_sweep_options(
         add_list_option(
             p,
             "--tasks",
-            choices=(*PAPER_TASKS, "ReachTheCorner"),
+            item=task_item,
+            check=distinct_tasks,
             default=list(PAPER_TASKS),
             metavar="TASK",
-            help="tasks, e.g. Chase,TwoPileNim or Chase TwoPileNim (default: the paper's five)",
+            help="tasks, e.g. Chase,TwoPileNim or Chase TwoPileNim: any registered games, in "
+            "any case (default: the paper's five)",
         )
     if demos is not None:
         add_ids_option(

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+from pathlib import Path
 from typing import Any
 
 from twolip import safe_io
@@ -108,6 +109,27 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
                 extra += f" [{e.feature_failures} feature evaluation(s) failed]"
             print(f"instance {e.instance:>3}: {status:<7} in {e.steps:>3} steps{extra}")
         print(f"{policy.task} on {split}: {report.success}/{report.total} = {report.rate:.2f}")
+    return 0
+
+
+def cmd_report(args: argparse.Namespace) -> int:
+    from twolip.experiments.main_job import format_table, report_saved_policy
+    from twolip.policy.learned import LearnedPolicy
+
+    say = Reporter(args.quiet)
+    policy = LearnedPolicy.load(args.model)
+    out = args.out or Path(args.model).with_name(Path(args.model).stem + "-report.html")
+    if out.exists() and not args.force:
+        raise UsageError(f"{out} exists; pass --out NEW.html, or --force to overwrite it")
+    evaluations = report_saved_policy(
+        policy, out, generated=args.generated, gen_seed=args.gen_seed, scale=args.scale, bar=say.bar
+    )
+    rows = [
+        {"split": e.split, "success": e.success, "total": e.total, "rate": round(e.rate, 3)}
+        for e in evaluations
+    ]
+    print(format_table(rows))
+    print(f"report: {out}")
     return 0
 
 

@@ -11,7 +11,8 @@ from pathlib import Path
 
 from twolip.evaluation import EvaluationReport
 from twolip.games import Game, Rollout
-from twolip.games.render import Image, render_codes, save_gif
+from twolip.games.render import save_gif
+from twolip.games.sprites import Image
 
 MAX_STEPS = 60
 """Steps animated per episode; longer episodes show their first ``MAX_STEPS`` clicks."""
@@ -49,11 +50,8 @@ def episode_frames(game: Game, rollout: Rollout, max_steps: int) -> list[Image]:
     n = min(len(rollout.states), max_steps + 1)
     cell = cell_size(rollout.states[0].shape)
     frames = [
-        render_codes(
-            game.tokens,
-            rollout.states[t],
-            rollout.actions[t] if t < len(rollout.actions) else None,
-            cell=cell,
+        game.render(
+            rollout.states[t], rollout.actions[t] if t < len(rollout.actions) else None, cell
         )
         for t in range(n)
     ]

@@ -16,7 +16,7 @@ from typing import Any
 
 from twolip.experiments.dask_executor import check_executor, describe, open_executor
 from twolip.experiments.methods import LLM_METHODS
-from twolip.experiments.sweep import MAX_JOBS, ResultStore, run_sweep
+from twolip.experiments.sweep import MAX_JOBS, ResultStore, check_workers_know, run_sweep
 from twolip.experiments.unit import Unit
 from twolip.progress import Progress, log
 
@@ -69,6 +69,7 @@ def drive_sweep(
     number of units claimed at a time; on a remote cluster every unit to run is in flight at
     once, as many as its workers take."""
     check_executor(executor, scheduler)  # before the results folder is created
+    check_workers_know((u.task for u in units), own_pool=executor == "local")
     store = ResultStore(out_dir / "results.sqlite")
     done = store.done(retry_errors=retry_errors)
     todo = [u for u in units if u.key not in done]

@@ -10,12 +10,14 @@ from pathlib import Path
 from typing import Any
 
 from twolip import safe_io
+from twolip.data import Demonstration
 from twolip.evaluation import EvaluationReport, evaluate
 from twolip.experiments.unit import MAX_GENERATED
 from twolip.features.library import FeatureLibrary
-from twolip.games import Rollout, get_game, rollout_codes
+from twolip.games import Game, Rollout, get_game, rollout_codes
 from twolip.induction.loop import Proposer
 from twolip.pipeline import LearnResult, LearnSettings, learn_policy
+from twolip.policy.learned import LearnedPolicy
 from twolip.settings_checks import check_integer
 from twolip.splits import GENERATED_SEED, evaluation_splits
 
@@ -46,10 +48,11 @@ def default_out_dir(task: str) -> Path:
 
 def run_main_job(
     task: str,
-    demo_ids: Sequence[int],
+    demo_ids: Sequence[int] | None,
     settings: LearnSettings,
     *,
     seed: int,
+    demonstrations: Sequence[Demonstration] | None = None,
     out_dir: Path,
     generated: int = DEFAULT_GENERATED,
     gen_seed: int = GENERATED_SEED,
@@ -74,6 +77,7 @@ def run_main_job(
         task,
         demo_ids,
         settings,
+        demonstrations=demonstrations,
         library=library,
         proposer=proposer,
         progress=say,
@@ -81,7 +85,47 @@ def run_main_job(
     policy = learned.policy
     if usage is not None:
         policy.stats["llm_usage"] = usage()
-    canonical = game.canonical_codes()
+    evaluations = evaluate_splits(
+        game, policy, seed=seed, generated=generated, gen_seed=gen_seed, scale=scale, bar=bar
+    )
+    policy_path = out_dir / "policy.json"
+    policy.save(policy_path)
+    demos = demonstration_rollouts(game, policy)
+    result = MainJobResult(learned, evaluations, out_dir, out_dir / "report.html", policy_path)
+    write_report(
+        result.report_path,
+        title=f"twolip: {task} from {len(learned.demos)} demonstrations",
+        game=game,
+        policy=policy,
+        demonstrations=demos,
+        evaluations=evaluations,
+        rounds=learned.induced.rounds if learned.induced else [],
+        verdicts=learned.verdicts,
+        settings={
+            "task": task,
+            "demonstrations": list(policy.demonstrations),
+            "seed": seed,
+            **settings.to_json(),
+            **policy.settings,
+        },
+        usage=policy.stats.get("llm_usage"),
+        results=result.table(),
+    )
+    return result
+
+
+def evaluate_splits(
+    game: Game,
+    policy: LearnedPolicy,
+    *,
+    seed: int,
+    generated: int,
+    gen_seed: int = GENERATED_SEED,
+    scale: tuple[float, float] | None = None,
+    bar: Callable[[int, str], Any] | None = None,
+) -> list[EvaluationReport]:
+    """The policy on the canonical training and test instances and ``generated`` fresh ones
+    (the test episodes kept for the report's animations); closes the policy's workers."""
     evaluations = []
     try:
         for split in evaluation_splits(game, generated, gen_seed, scale):
@@ -104,33 +148,88 @@ def run_main_job(
                 progress_bar.close()
     finally:
         policy.close()
-    policy_path = out_dir / "policy.json"
-    policy.save(policy_path)
-    demos: list[tuple[int, Rollout]] = [
-        (i, rollout_codes(game, canonical[i], game.expert_codes))
-        for i in learned.policy.demonstrations
+    return evaluations
+
+
+def report_saved_policy(
+    policy: LearnedPolicy,
+    path: Path,
+    *,
+    generated: int = DEFAULT_GENERATED,
+    gen_seed: int = GENERATED_SEED,
+    scale: tuple[float, float] | None = None,
+    bar: Callable[[int, str], Any] | None = None,
+) -> list[EvaluationReport]:
+    """Evaluate a saved policy as ``twolip run`` does and write its report to ``path``; the
+    repair rounds and refusals come from the model's own record."""
+    from twolip.experiments.report import write_report
+    from twolip.features.filtering import Verdict
+    from twolip.induction.loop import RoundRecord
+
+    game = get_game(policy.task)
+    check_integer("generated", generated, 0, maximum=MAX_GENERATED, meaning=" (instances)")
+    if scale is not None and generated > 0:
+        game.side_range(scale)
+    evaluations = evaluate_splits(
+        game,
+        policy,
+        seed=policy.seed,
+        generated=generated,
+        gen_seed=gen_seed,
+        scale=scale,
+        bar=bar,
+    )
+    rounds = [r for r in map(RoundRecord.from_json, policy.stats.get("rounds", [])) if r]
+    verdicts = [Verdict(f.id, True, "kept") for f in policy.library]
+    verdicts += [
+        Verdict(str(r.get("feature_id")), False, str(r.get("reason", "")))
+        for r in policy.stats.get("refused", [])
     ]
-    result = MainJobResult(learned, evaluations, out_dir, out_dir / "report.html", policy_path)
+    table = [
+        {"split": e.split, "success": e.success, "total": e.total, "rate": round(e.rate, 3)}
+        for e in evaluations
+    ]
     write_report(
-        result.report_path,
-        title=f"twolip: {task} from {len(demo_ids)} demonstrations",
+        path,
+        title=f"twolip: {policy.task} from {len(policy.demonstrations)} demonstrations",
         game=game,
         policy=policy,
-        demonstrations=demos,
+        demonstrations=demonstration_rollouts(game, policy),
         evaluations=evaluations,
-        rounds=learned.induced.rounds if learned.induced else [],
-        verdicts=learned.verdicts,
+        rounds=rounds,
+        verdicts=verdicts,
         settings={
-            "task": task,
-            "demonstrations": list(demo_ids),
-            "seed": seed,
-            **settings.to_json(),
+            "task": policy.task,
+            "demonstrations": list(policy.demonstrations),
+            "seed": policy.seed,
             **policy.settings,
         },
         usage=policy.stats.get("llm_usage"),
-        results=result.table(),
+        results=table,
     )
-    return result
+    return evaluations
+
+
+def demonstration_rollouts(game: Game, policy: LearnedPolicy) -> list[tuple[int, Rollout]]:
+    """The demonstrations a policy was learned from, replayed: its recorded episodes, or the
+    expert on the canonical instances it names."""
+    if policy.episodes is None:
+        canonical = game.canonical_codes()
+        return [
+            (i, rollout_codes(game, canonical[i], game.expert_codes)) for i in policy.demonstrations
+        ]
+    out = []
+    for record in policy.episodes["episodes"]:
+        state = game.validate(record["grid"])
+        ro = Rollout(states=[state])
+        for r, c in record["actions"]:
+            state, reward, done = game.step_codes(state, (int(r), int(c)))
+            ro.actions.append((int(r), int(c)))
+            ro.rewards.append(reward)
+            ro.dones.append(done)
+            ro.states.append(state)
+        out.append((int(record["id"]), ro))
+    return out
 
 
 def format_table(rows: Sequence[dict[str, Any]]) -> str:

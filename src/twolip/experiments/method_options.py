@@ -9,7 +9,7 @@ from collections.abc import Callable
 from typing import Any
 
 from twolip.errors import InvalidSettingsError
-from twolip.games import TASKS
+from twolip.games import task_names
 from twolip.settings_checks import check_choice, check_flag, check_integer, check_number
 
 MAX_ROUNDS = 100
@@ -46,7 +46,7 @@ def _seconds(name: str, value: Any) -> float:
 OPTION_CHECKS: dict[str, Callable[[str, Any], Any]] = {
     "rounds": lambda n, v: check_integer(n, v, 0, maximum=MAX_ROUNDS, meaning=" (repair rounds)"),
     "use_map": check_flag,
-    "source": lambda n, v: check_choice(n, v, TASKS),
+    "source": lambda n, v: check_choice(n, v, task_names()),
     "llm_model": _text,
     "llm_base_url": _text,
     "llm_api_key_env": _text,

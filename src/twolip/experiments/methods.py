@@ -351,6 +351,15 @@ def run_unit(unit: Unit) -> dict[str, Any]:
     raise problem.with_traceback(None)
 
 
+def run_unit_in_worker(unit: Unit, games: dict[str, str]) -> dict[str, Any]:
+    """:func:`run_unit` in a worker process, after registering there the tasks the driver's
+    process registered (``games``: :func:`twolip.games.registry.registered_targets`)."""
+    from twolip.games.registry import register_targets
+
+    register_targets(games)
+    return run_unit(unit)
+
+
 def _run_unit(unit: Unit) -> dict[str, Any]:
     record: dict[str, Any] = {
         **unit.to_json(),

@@ -28,7 +28,6 @@ from twolip.experiments.clips import MAX_STEPS, clips
 from twolip.experiments.html import cells, columns, format_value, is_rows, render_page
 from twolip.features.filtering import Verdict
 from twolip.games import Game, Rollout
-from twolip.games.render import sprite
 from twolip.induction.loop import RoundRecord
 from twolip.policy.learned import LearnedPolicy
 
@@ -43,7 +42,7 @@ def _legend(game: Game) -> list[dict[str, Any]]:
     out = []
     for token in game.tokens:
         buf = io.BytesIO()
-        PILImage.fromarray(np.ascontiguousarray(sprite(token, LEGEND_CELL))).save(buf, "PNG")
+        PILImage.fromarray(np.ascontiguousarray(game.sprite(token, LEGEND_CELL))).save(buf, "PNG")
         src = "data:image/png;base64," + base64.b64encode(buf.getvalue()).decode("ascii")
         out.append({"name": token, "src": src, "size": LEGEND_CELL})
     return out

@@ -25,9 +25,20 @@ from typing import Any
 
 from twolip.errors import ENVIRONMENT_ERRORS, InvalidSettingsError, SweepError, TwolipError
 from twolip.experiments.method_options import BUDGETED, check_budget
-from twolip.experiments.methods import METHODS, plugin_method, plugin_names, run_unit
+from twolip.experiments.methods import (
+    METHODS,
+    plugin_method,
+    plugin_names,
+    run_unit_in_worker,
+)
 from twolip.experiments.store import LEASE_SECONDS, ResultStore, ResultStoreError, new_owner
 from twolip.experiments.unit import MAX_GENERATED, Unit
+from twolip.games.registry import (
+    game_spec,
+    register_targets,
+    registered_targets,
+    unimportable_tasks,
+)
 
 __all__ = [
     "BUDGETED",
@@ -71,12 +82,14 @@ class SweepRecords(list[dict[str, Any]]):
         self.unfinished: list[tuple[Unit, str]] = []
 
 
-def _init_worker() -> None:
+def _init_worker(games: dict[str, str]) -> None:
     """One BLAS / torch thread per worker: the pool already uses every core. Workers log
-    warnings only (a forked worker inherits the driver's handler; the driver reports units)."""
+    warnings only (a forked worker inherits the driver's handler; the driver reports units),
+    and know the tasks the driver registered (``games``)."""
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = "1"
     logging.getLogger("twolip").setLevel(logging.WARNING)
+    register_targets(games)
 
 
 def _infra_reason(exc: BaseException) -> str:
@@ -116,6 +129,7 @@ def run_sweep(
     todo = [u for u in units if u.key not in done]
     if not todo:
         return out
+    check_workers_know((u.task for u in todo), own_pool=executor is None)
     sweep = _Sweep(
         store,
         executor,
@@ -171,6 +185,7 @@ class _Sweep:
         self.own = executor is None
         self.jobs = jobs
         self.pool: Executor = executor or _pool(jobs)
+        self.games = registered_targets()
         self.retry_errors = retry_errors
         self.infra_retries = infra_retries
         self.lease_s = lease_s
@@ -233,12 +248,12 @@ class _Sweep:
             self.skipped.append(unit)
             return
         try:
-            fut = self.pool.submit(run_unit, unit)
+            fut = self.pool.submit(run_unit_in_worker, unit, self.games)
         except BrokenProcessPool:  # broke before we saw a failed future: replace it
             if not self.own:
                 raise
             self.replace_pool()
-            fut = self.pool.submit(run_unit, unit)
+            fut = self.pool.submit(run_unit_in_worker, unit, self.games)
         self.running[fut] = (unit, self.pool, time.monotonic())
 
     def failed(self, unit: Unit, why: str, queue: list[Unit], out: SweepRecords) -> None:
@@ -297,7 +312,26 @@ def _waiting(store: ResultStore, units: list[Unit]) -> str:
 
 
 def _pool(jobs: int) -> ProcessPoolExecutor:
-    return ProcessPoolExecutor(max_workers=jobs, initializer=_init_worker)
+    return ProcessPoolExecutor(
+        max_workers=jobs, initializer=_init_worker, initargs=(registered_targets(),)
+    )
+
+
+def check_workers_know(tasks: Iterable[str], own_pool: bool) -> None:
+    """Refuse, before anything runs, tasks that workers in other processes cannot find: a
+    game registered as a class defined in ``__main__`` or in a function reaches a forked
+    local worker only, never a Dask worker or a spawned one."""
+    import multiprocessing
+
+    stranded = unimportable_tasks(list(dict.fromkeys(tasks)))
+    if not stranded or (own_pool and multiprocessing.get_start_method() == "fork"):
+        return
+    spec = game_spec(stranded[0])
+    raise SweepError(
+        f"task {spec.name} was registered from {spec.target}, which worker processes cannot "
+        "import; define the class in a module of its own and register it there (or by "
+        "'module:Class'), or install it as an entry point of the group 'twolip.games'"
+    )
 
 
 def check_methods(methods: Iterable[str]) -> list[str]:

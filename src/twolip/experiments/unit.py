@@ -18,7 +18,6 @@ from typing import Any
 from twolip.data import TRAIN_POOL
 from twolip.errors import InvalidSettingsError, UnitError
 from twolip.games import get_game
-from twolip.games.rollout import DEFAULT_HORIZON
 from twolip.splits import GENERATED_SEED
 
 MAX_GENERATED = 100_000
@@ -79,7 +78,9 @@ class Unit:
     seed: int
     generated: int = 20
     gen_seed: int = GENERATED_SEED
-    horizon: int = DEFAULT_HORIZON
+    horizon: int | None = None
+    """Steps per episode; None is the game's own horizon (200 for the built-in games), which
+    the unit then records."""
     options: tuple[tuple[str, Any], ...] = ()
     """Method options, e.g. (("rounds", 5),) or (("use_map", True),)."""
     scale: tuple[float, float] | None = None
@@ -88,6 +89,8 @@ class Unit:
     made before it existed are unchanged."""
 
     def __post_init__(self) -> None:
+        if self.horizon is None:
+            object.__setattr__(self, "horizon", get_game(self.task).horizon)
         if isinstance(self.scale, (list, tuple)):  # (1, 2) and [1.0, 2.0] are one unit
             object.__setattr__(self, "scale", tuple(float(x) for x in self.scale))
 

@@ -8,9 +8,10 @@ implement the ``*_codes`` methods, and the token-level methods are thin wrappers
 
 from __future__ import annotations
 
+import inspect
 import math
 from abc import ABC, abstractmethod
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import Any, ClassVar
 
 import numpy as np
@@ -27,33 +28,9 @@ from twolip.errors import (
 from twolip.games.grids import MAX_SIDE, Action, CodeGrid, TokenGrid, as_cell
 from twolip.games.render import render_codes
 from twolip.games.rollout import DEFAULT_HORIZON, rollout_codes
+from twolip.games.sprites import CELL, Image, Sprite, default_sprites, draw_sprite
+from twolip.games.symmetry import Symmetry
 from twolip.settings_checks import check_integer
-
-SYMBOLS: dict[str, str] = {
-    "empty": ".",
-    "token": "o",
-    "black_king": "k",
-    "white_king": "K",
-    "white_queen": "Q",
-    "highlighted_white_queen": "@",
-    "highlighted_white_king": "&",
-    "highlighted_black_king": "%",
-    "falling_token": "F",
-    "red_token": "R",
-    "static_token": "#",
-    "advance_token": "A",
-    "drawn_token": "D",
-    "agent": "a",
-    "drawn": "D",
-    "star": "*",
-    "left_arrow": "<",
-    "right_arrow": ">",
-    "up_arrow": "^",
-    "down_arrow": "v",
-    "target": "T",
-    "wall": "#",
-}
-"""One character per token for :meth:`Game.to_text`; unique within every game."""
 
 
 def parse_scale(text: str) -> tuple[float, float]:
@@ -77,27 +54,48 @@ def parse_scale(text: str) -> tuple[float, float]:
 
 
 class Game(ABC):
-    """A Generalization Grid Game: tokens, dynamics, expert, instances.
+    """A grid game: tokens, dynamics, an expert, instances.
+
+    A new game needs its :attr:`tokens`, :meth:`step_codes`, :meth:`expert_codes` and a layout
+    generator (:meth:`draw_codes`); everything else has a working default that a game may
+    declare instead: its :attr:`rules` (default: the class docstring), :attr:`symbols` and
+    :attr:`styles` (how tokens print and draw), :attr:`symmetries`, :attr:`horizon` and its
+    canonical instances (default: :attr:`num_canonical` layouts of its own generator).
 
     Games hold no state: every method is a pure function of its arguments, and ``step`` never
     mutates its input. Get the shared instance of a task with :func:`twolip.games.get_game`.
     """
 
-    name: ClassVar[str]
+    name: str = ""
+    """The task's name (default: the class name; a game registered under another name takes
+    that one)."""
     tokens: ClassVar[tuple[str, ...]]
-    """Token strings in the original module's order; a token's code is its index here."""
-    rules: ClassVar[str]
-    """A few sentences on what a click does and what wins, for docs and LLM prompts."""
+    """Token names; a token's code is its index here, and code 0 is the background."""
+    rules: str = ""
+    """A few sentences on what a click does and what wins, for docs and LLM prompts (default:
+    the class docstring)."""
+    symbols: ClassVar[Mapping[str, str]] = {}
+    """Token -> the one character :meth:`to_text` prints for it; a token left out gets one
+    derived from its name (``empty`` prints as ``.``)."""
+    styles: ClassVar[Mapping[str, Sprite]] = {}
+    """Token -> its :class:`~twolip.games.sprites.Sprite` in pictures; a token left out gets a
+    distinct coloured shape."""
+    symmetries: ClassVar[tuple[Symmetry, ...]] = ()
+    """The turns and reflections under which the expert acts as the moved image of itself, up
+    to clicks of the same outcome (:class:`~twolip.games.symmetry.Symmetry`, with the tokens
+    they rename): a demonstration seen through one is another demonstration, which few-shot
+    learning adds. :func:`~twolip.games.check_game` tests each on the expert's rollouts."""
+    horizon: ClassVar[int] = DEFAULT_HORIZON
+    """Steps an episode may take before it counts as lost (demonstrations, evaluation,
+    generation, the gymnasium environment's truncation)."""
+    num_canonical: ClassVar[int] = 20
+    """How many canonical instances there are: 0-9 train the paper's policies, 10-19 test them."""
+    canonical_seed: ClassVar[int] = 0
+    """Seed of the default canonical instances (the game's own generator)."""
     versus_computer: ClassVar[bool] = False
     """True when a built-in opponent replies inside ``step`` (TwoPileNim, CheckmateTactic, Chase)."""
     required_pieces: ClassVar[dict[str, tuple[int, int | None]]] = {}
     """Token -> (min count, max count or None) that every valid state of the task satisfies."""
-    mirror_symmetric: ClassVar[bool] = False
-    """True when the expert acts on a state seen in a mirror (left and right swapped, tokens
-    named "left" and "right" swapped too) as the mirror of its own action, up to clicks of the
-    same outcome: then a demonstration's mirror image is another demonstration
-    (:func:`twolip.data.mirrored_demonstration`), which few-shot learning adds. The games'
-    contract tests check it on their expert rollouts."""
     dsl_values: ClassVar[tuple[str, ...] | None] = None
     """The original's DSL VALUE list (``env_settings.get_object_types``, None omitted), which
     fixes the oracle DSL's enumeration order: it differs from the token order for Chase and
@@ -108,12 +106,31 @@ class Game(ABC):
         """The tokens in the order the oracle DSL enumerates them (see :attr:`dsl_values`)."""
         return self.dsl_values if self.dsl_values is not None else self.tokens
 
-    def __init__(self) -> None:
+    @property
+    def mirror_symmetric(self) -> bool:
+        """Whether a left-right mirror is among :attr:`symmetries`."""
+        return self.symmetry("flip_lr") is not None
+
+    def symmetry(self, transform: str) -> Symmetry | None:
+        """The declared symmetry of ``transform`` (e.g. ``"flip_lr"``), or None."""
+        return next((s for s in self.symmetries if s.transform == transform), None)
+
+    def __init__(self, name: str | None = None) -> None:
+        cls = type(self)
+        self.name = name or cls.name or cls.__name__
+        self.rules = cls.rules or " ".join((inspect.getdoc(cls) or "").split())
         self.code: dict[str, int] = {tok: i for i, tok in enumerate(self.tokens)}
         self._token_array: TokenGrid = np.array(self.tokens, dtype=object)
         order = np.argsort(np.array(self.tokens, dtype=str))
         self._sorted_tokens = np.array(self.tokens, dtype=str)[order]
         self._sorted_codes = order.astype(np.int8)
+        self._symbols = _derive_symbols(self.tokens, self.symbols)
+        defaults = default_sprites(len(self.tokens))
+        self.sprites: tuple[Sprite, ...] = tuple(
+            self.styles.get(t, defaults[i]) for i, t in enumerate(self.tokens)
+        )
+        """Each code's sprite: :attr:`styles`, or the default for a token it leaves out."""
+        self._canonical: tuple[CodeGrid, ...] | None = None
 
     # ----------------------------------------------------------------- hot path (codes)
     @abstractmethod
@@ -127,9 +144,18 @@ class Game(ABC):
     def expert_codes(self, codes: CodeGrid) -> Action:
         """The expert's click in this state."""
 
-    @abstractmethod
     def canonical_codes(self) -> list[CodeGrid]:
-        """The 20 canonical instances of the original benchmark, in order (fresh copies)."""
+        """The canonical instances, in order (fresh copies). The paper's games return the
+        original benchmark's 20; the default draws :attr:`num_canonical` layouts from
+        ``numpy.random.default_rng(canonical_seed)`` with :meth:`generate_codes`."""
+        if self._canonical is None:
+            drawn = self.generate_codes(
+                self.num_canonical, np.random.default_rng(self.canonical_seed)
+            )
+            for grid in drawn:
+                grid.setflags(write=False)
+            self._canonical = tuple(drawn)
+        return [g.copy() for g in self._canonical]
 
     GENERATE_TRIES: ClassVar[int] = 100
     """Draws per generated instance before giving up (the generators almost never redraw)."""
@@ -149,6 +175,13 @@ class Game(ABC):
         those sizes often; games override it to draw there.
         """
         return self.draw_codes(rng)
+
+    @property
+    def draws_sizes(self) -> bool:
+        """Whether the game draws layouts of a chosen size (it overrides
+        :meth:`draw_sized_codes`); without it, ``scale`` only keeps the layouts of
+        :meth:`draw_codes` that happen to fit."""
+        return type(self).draw_sized_codes is not Game.draw_sized_codes
 
     @property
     def canonical_max_side(self) -> int:
@@ -190,11 +223,13 @@ class Game(ABC):
             )
         return a, b
 
-    def solves_codes(self, codes: CodeGrid, horizon: int = DEFAULT_HORIZON) -> bool:
-        """Whether the expert wins ``codes`` within ``horizon`` steps (its errors count as no).
+    def solves_codes(self, codes: CodeGrid, horizon: int | None = None) -> bool:
+        """Whether the expert wins ``codes`` within ``horizon`` steps (default: the game's
+        :attr:`horizon`; the expert's errors count as no).
 
         Games with a faster byte-level rollout override this.
         """
+        horizon = self.horizon if horizon is None else horizon
         try:
             return rollout_codes(self, codes, self.expert_codes, horizon=horizon).success
         except (ExpertError, UnsupportedStateError):
@@ -203,7 +238,7 @@ class Game(ABC):
     def generate_codes(
         self, n: int, rng: np.random.Generator, scale: tuple[float, float] | None = None
     ) -> list[CodeGrid]:
-        """``n`` fresh instances, each solvable by the expert within 200 steps.
+        """``n`` fresh instances, each solvable by the expert within :attr:`horizon` steps.
 
         Draws with :meth:`draw_codes` and keeps a layout only if :meth:`solves_codes`. With
         ``scale = (lo, hi)`` every instance's longer side is ``lo`` to ``hi`` times the largest
@@ -221,12 +256,17 @@ class Game(ABC):
                     codes = self.draw_sized_codes(rng, sides)
                     if codes is not None and not sides[0] <= max(codes.shape) <= sides[1]:
                         codes = None
-                if codes is not None and self.solves_codes(codes):
+                if codes is not None and self.solves_codes(codes, self.horizon):
                     out.append(codes)
                     break
             else:
                 where = "" if sides is None else f" with longer side {sides[0]}..{sides[1]}"
                 fix = "" if sides is None else "; ask for a larger or wider scale"
+                if sides is not None and not self.draws_sizes:
+                    fix = (
+                        "; this game draws no layouts of a chosen size (it has no "
+                        "draw_sized_codes), so a scale keeps only its own layouts that fit"
+                    )
                 raise GenerationError(
                     f"{self.name}: no layout{where} the expert solves in {tries} draws{fix}"
                 )
@@ -315,7 +355,7 @@ class Game(ABC):
         return self.expert_codes(self.encode(grid))
 
     def canonical_instances(self) -> list[TokenGrid]:
-        """The 20 canonical instances (0-9 train the paper's policies, 10-19 test them)."""
+        """The canonical instances (0-9 train the paper's policies, 10-19 test them)."""
         return [self.decode(c) for c in self.canonical_codes()]
 
     def generate(
@@ -330,16 +370,24 @@ class Game(ABC):
     def to_text(self, grid: Any) -> str:
         """The grid as lines of one symbol per cell (see :meth:`legend`)."""
         codes = self._codes_of(grid)
-        sym = np.array([SYMBOLS[t] for t in self.tokens], dtype="<U1")
+        sym = np.array([self._symbols[t] for t in self.tokens], dtype="<U1")
         return "\n".join("".join(row) for row in sym[codes])
 
     def legend(self) -> dict[str, str]:
         """Symbol -> token for :meth:`to_text`."""
-        return {SYMBOLS[t]: t for t in self.tokens}
+        return {self._symbols[t]: t for t in self.tokens}
 
-    def render(self, grid: Any, action: Action | None = None) -> npt.NDArray[np.uint8]:
+    def symbol(self, token: str) -> str:
+        """The character :meth:`to_text` prints for ``token``."""
+        return self._symbols[token]
+
+    def render(self, grid: Any, action: Action | None = None, cell: int = CELL) -> Image:
         """An RGB image (``uint8``, H x W x 3) of the grid, with the clicked cell outlined."""
-        return render_codes(self.tokens, self._codes_of(grid), action)
+        return render_codes(self.sprites, self._codes_of(grid), action, cell)
+
+    def sprite(self, token: str, cell: int = CELL) -> Image:
+        """The (read-only) picture of one token, as :meth:`render` draws it."""
+        return draw_sprite(self.sprites[self.code[token]], cell)
 
     def _codes_of(self, grid: Any) -> CodeGrid:
         """A token grid encoded, or an ``int8`` code grid checked: a code that is no token's
@@ -413,3 +461,25 @@ def _as_string_grid(grid: Any, task: str) -> npt.NDArray[np.str_]:
             f"{task}: the grid is {len(rows)}x{width}, larger than the {MAX_SIDE}x{MAX_SIDE} limit"
         )
     return np.array(rows, dtype=str)
+
+
+_SYMBOL_POOL = "".join(chr(c) for c in range(33, 127) if chr(c) not in "\"'\\`")
+
+
+def _derive_symbols(tokens: Sequence[str], declared: Mapping[str, str]) -> dict[str, str]:
+    """Each token's text symbol: the declared one, else the first free character of its name
+    (lower case, then upper case), ``.`` for ``empty``, else the first free printable one."""
+    out = {t: declared[t] for t in tokens if t in declared}
+    used = set(out.values())
+    for token in tokens:
+        if token in out:
+            continue
+        name = "".join(ch for ch in token if ch.isalnum())
+        wanted = (["."] if token == "empty" else []) + [
+            *(ch.lower() for ch in name),
+            *(ch.upper() for ch in name),
+            *_SYMBOL_POOL,
+        ]
+        out[token] = next((ch for ch in wanted if ch not in used), "?")
+        used.add(out[token])
+    return out

@@ -13,14 +13,16 @@ arrays. Only the cells a click touches are read or written.
 from __future__ import annotations
 
 from functools import cache
-from importlib import resources
 from typing import ClassVar
 
 import numpy as np
 
 from twolip.errors import ExpertError, UnsupportedStateError
-from twolip.games.base import SYMBOLS, Game
+from twolip.games import sprites
+from twolip.games.base import Game
 from twolip.games.grids import MAX_SIDE, Action, CodeGrid
+from twolip.games.layout_files import read_layouts
+from twolip.games.symmetry import mirror_lr
 
 EMPTY, TARGET, AGENT, DRAWN, WALL, LEFT, RIGHT, UP, DOWN = range(9)
 _TOKENS = (
@@ -171,35 +173,8 @@ def _solves(codes: CodeGrid, horizon: int = _HORIZON) -> bool:
 # --------------------------------------------------------------------------- layouts
 @cache
 def _canonical() -> tuple[CodeGrid, ...]:
-    """Parse layouts/chase.txt once: '= <id> <H>x<W>' headers, then H rows of symbols."""
-    text = (resources.files("twolip.games") / "layouts" / "chase.txt").read_text("utf-8")
-    code_of = {SYMBOLS[tok]: i for i, tok in enumerate(_TOKENS)}
-    grids: list[CodeGrid] = []
-    header: tuple[int, int, int] | None = None
-    rows: list[list[int]] = []
-
-    def finish() -> None:
-        if header is None:
-            return
-        ident, h, w = header
-        arr = np.array(rows, dtype=np.int8)
-        if ident != len(grids) or arr.shape != (h, w):
-            raise RuntimeError(f"layouts/chase.txt: instance {ident} is malformed")
-        arr.setflags(write=False)
-        grids.append(arr)
-
-    for line in text.splitlines():
-        if not line or line.startswith(";"):
-            continue
-        if line.startswith("= "):
-            finish()
-            ident, size = line[2:].split()
-            h, w = size.split("x")
-            header, rows = (int(ident), int(h), int(w)), []
-        else:
-            rows.append([code_of[ch] for ch in line])
-    finish()
-    return tuple(grids)
+    """The 20 hand-made layouts of the original, from layouts/chase.txt."""
+    return read_layouts("chase.txt", {Chase.symbols[t]: i for i, t in enumerate(_TOKENS)})
 
 
 def _flood(grid: CodeGrid, start: tuple[int, int]) -> list[tuple[int, int]]:
@@ -334,7 +309,29 @@ class Chase(Game):
 
     name = "Chase"
     tokens = _TOKENS
-    mirror_symmetric = True
+    symbols: ClassVar[dict[str, str]] = {
+        "empty": ".",
+        "target": "T",
+        "agent": "a",
+        "drawn": "D",
+        "wall": "#",
+        "left_arrow": "<",
+        "right_arrow": ">",
+        "up_arrow": "^",
+        "down_arrow": "v",
+    }
+    styles: ClassVar[dict[str, sprites.Sprite]] = {
+        "empty": sprites.EMPTY,
+        "target": sprites.RABBIT,
+        "agent": sprites.PERSON,
+        "drawn": sprites.BLOCK,
+        "wall": sprites.BUSH,
+        "left_arrow": sprites.ARROW_LEFT,
+        "right_arrow": sprites.ARROW_RIGHT,
+        "up_arrow": sprites.ARROW_UP,
+        "down_arrow": sprites.ARROW_DOWN,
+    }
+    symmetries = (mirror_lr({"left_arrow": "right_arrow"}),)
     dsl_values: ClassVar[tuple[str, ...] | None] = (
         "empty",
         "target",
@@ -390,5 +387,5 @@ class Chase(Game):
         """A random walled room whose board's longer side lies in ``sides``."""
         return _draw_layout(rng, sides)
 
-    def solves_codes(self, codes: CodeGrid, horizon: int = _HORIZON) -> bool:
-        return _solves(codes, horizon)
+    def solves_codes(self, codes: CodeGrid, horizon: int | None = None) -> bool:
+        return _solves(codes, self.horizon if horizon is None else horizon)

@@ -19,8 +19,10 @@ from typing import ClassVar
 import numpy as np
 
 from twolip.errors import ExpertError, UnsupportedStateError
+from twolip.games import sprites
 from twolip.games.base import Game
 from twolip.games.grids import Action, CodeGrid
+from twolip.games.symmetry import mirror_lr
 
 EMPTY, BK, WK, WQ, HWQ, HWK, HBK = range(7)
 _TOKENS = (
@@ -307,9 +309,27 @@ def _draw(rng: np.random.Generator, sides: tuple[int, int] | None = None) -> Cod
 class CheckmateTactic(Game):
     """Mate a lone black king with king and queen; see the module docstring."""
 
-    name: ClassVar[str] = "CheckmateTactic"
+    name = "CheckmateTactic"
     tokens: ClassVar[tuple[str, ...]] = _TOKENS
-    mirror_symmetric = True
+    symbols: ClassVar[dict[str, str]] = {
+        "empty": ".",
+        "black_king": "k",
+        "white_king": "K",
+        "white_queen": "Q",
+        "highlighted_white_queen": "@",
+        "highlighted_white_king": "&",
+        "highlighted_black_king": "%",
+    }
+    styles: ClassVar[dict[str, sprites.Sprite]] = {
+        "empty": sprites.EMPTY,
+        "black_king": sprites.BLACK_KING,
+        "white_king": sprites.WHITE_KING,
+        "white_queen": sprites.WHITE_QUEEN,
+        "highlighted_white_queen": sprites.highlighted(sprites.WHITE_QUEEN),
+        "highlighted_white_king": sprites.highlighted(sprites.WHITE_KING),
+        "highlighted_black_king": sprites.highlighted(sprites.BLACK_KING),
+    }
+    symmetries = (mirror_lr(),)
     dsl_values: ClassVar[tuple[str, ...] | None] = (
         "empty",
         "highlighted_white_queen",
@@ -318,7 +338,7 @@ class CheckmateTactic(Game):
         "white_king",
         "white_queen",
     )
-    rules: ClassVar[str] = (
+    rules = (
         "You play white (a king and a queen) against a lone black king moved by the computer. "
         "A move takes two clicks: click one of your pieces to select it (the selection cannot be "
         "changed), then click one of its legal destinations; any other click does nothing. The "

@@ -23,6 +23,7 @@ class GridGameEnv(gymnasium.Env[Observation, npt.NDArray[np.int64]]):
     env is bound to one instance** and its spaces are sized to it: make one env per instance (or
     use :mod:`twolip.games` directly, which takes grids of any size).
 
+    - ``task`` names the game (any registered task), or ``game=`` passes a game object itself.
     - ``instance=i`` picks canonical instance ``i`` (0..19); ``grid=[[...], ...]`` takes any
       valid token grid of the task instead (checked with ``game.validate``).
     - Observation: the integer-coded grid, ``int64`` of shape (H, W), in
@@ -30,22 +31,26 @@ class GridGameEnv(gymnasium.Env[Observation, npt.NDArray[np.int64]]):
       The token grid itself is in ``info["grid"]``.
     - Action: a click ``(row, col)`` in ``MultiDiscrete([H, W])``, row 0 at the top.
     - Nothing is random: ``reset`` always restores the initial grid, whatever the seed.
-    - ``terminated`` is the game's done; ``step`` never truncates, the registered ids add a
-      200-step ``TimeLimit``.
+    - ``terminated`` is the game's done; ``truncated`` turns true at the game's
+      :attr:`~twolip.games.Game.horizon` (200 steps for the built-in games) unless it ended.
     """
 
     metadata: dict[str, Any] = {"render_modes": ["rgb_array"], "render_fps": 4}  # noqa: RUF012 - gymnasium types it as an instance attribute
 
     def __init__(
         self,
-        task: str,
+        task: str | None = None,
         instance: int | None = None,
         grid: Any = None,
         render_mode: str | None = None,
+        game: Game | None = None,
     ) -> None:
         from twolip.games import get_game
 
-        self.game: Game = get_game(task)
+        if (task is None) == (game is None):
+            raise InvalidSettingsError("pass either task=... (a task name) or game=..., not both")
+        self.game: Game = game if game is not None else get_game(str(task))
+        task = self.game.name
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise InvalidSettingsError(
                 f"render_mode must be None or one of {self.metadata['render_modes']}, "
@@ -78,6 +83,7 @@ class GridGameEnv(gymnasium.Env[Observation, npt.NDArray[np.int64]]):
         self.action_space = spaces.MultiDiscrete(np.array([h, w], dtype=np.int64), dtype=np.int64)
         self._codes: CodeGrid = self._initial
         self._last_action: Action | None = None
+        self._steps = 0
         self._terminated = False
         self._warned = False  # about a step after termination, once per episode
 
@@ -91,6 +97,7 @@ class GridGameEnv(gymnasium.Env[Observation, npt.NDArray[np.int64]]):
         super().reset(seed=seed)
         self._codes = self._initial
         self._last_action = None
+        self._steps = 0
         self._terminated = self._warned = False
         return self._observe()
 
@@ -103,6 +110,7 @@ class GridGameEnv(gymnasium.Env[Observation, npt.NDArray[np.int64]]):
         act = self.game.check_action(self._codes, action)
         self._codes, reward, done = self.game.step_codes(self._codes, act)
         self._last_action = act
+        self._steps += 1
         if self._terminated:
             if not self._warned:
                 gymnasium.logger.warn(
@@ -114,7 +122,8 @@ class GridGameEnv(gymnasium.Env[Observation, npt.NDArray[np.int64]]):
         elif done:
             self._terminated = True
         obs, info = self._observe()
-        return obs, reward, done, False, info
+        truncated = not done and self._steps >= self.game.horizon
+        return obs, reward, done, truncated, info
 
     def render(self) -> npt.NDArray[np.uint8] | None:
         """The current grid as an RGB image (``rgb_array`` mode), the last click outlined."""

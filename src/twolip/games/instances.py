@@ -32,7 +32,7 @@ class InstanceSet:
 
 def load_instances(path: str | Path) -> InstanceSet:
     """Read and validate an instance file."""
-    from twolip.games import TASKS, get_game
+    from twolip.games import get_game, task_names
 
     p = Path(path)
     data = safe_io.load(p, InstanceFileError, "instance file")
@@ -41,8 +41,12 @@ def load_instances(path: str | Path) -> InstanceSet:
             f"{p}: expected a JSON object with keys 'task' and 'instances', got {type(data).__name__}"
         )
     task = data.get("task")
-    if task not in TASKS:
-        raise InstanceFileError(f"{p}: unknown task {task!r}; expected one of {', '.join(TASKS)}")
+    known = task_names()
+    if task not in known:
+        raise InstanceFileError(
+            f"{p}: unknown task {task!r}; expected one of {', '.join(known)} (a game of your "
+            "own must be registered, e.g. by installing its package)"
+        )
     instances = data.get("instances")
     if not isinstance(instances, list) or not instances:
         raise InstanceFileError(

@@ -17,9 +17,11 @@ from typing import ClassVar
 import numpy as np
 
 from twolip.errors import ExpertError, UnsupportedStateError
+from twolip.games import sprites
 from twolip.games.base import Game
 from twolip.games.gravity import Gravity
 from twolip.games.grids import Action, CodeGrid
+from twolip.games.symmetry import mirror_lr
 
 EMPTY, AGENT, DRAWN, STAR, LEFT, RIGHT = range(6)
 _TOKENS = ("empty", "agent", "drawn", "star", "left_arrow", "right_arrow")
@@ -188,7 +190,23 @@ class ReachForTheStar(Game):
 
     name = "ReachForTheStar"
     tokens = _TOKENS
-    mirror_symmetric = True
+    symbols: ClassVar[dict[str, str]] = {
+        "empty": ".",
+        "agent": "a",
+        "drawn": "D",
+        "star": "*",
+        "left_arrow": "<",
+        "right_arrow": ">",
+    }
+    styles: ClassVar[dict[str, sprites.Sprite]] = {
+        "empty": sprites.EMPTY,
+        "agent": sprites.PERSON,
+        "drawn": sprites.BLOCK,
+        "star": sprites.STAR,
+        "left_arrow": sprites.ARROW_LEFT,
+        "right_arrow": sprites.ARROW_RIGHT,
+    }
+    symmetries = (mirror_lr({"left_arrow": "right_arrow"}),)
     dsl_values: ClassVar[tuple[str, ...] | None] = (
         "empty",
         "agent",
@@ -254,8 +272,8 @@ class ReachForTheStar(Game):
         """A staircase layout whose width lies in ``sides`` (see ``_draw_layout``)."""
         return self._draw_sized(rng, sides)
 
-    def solves_codes(self, codes: CodeGrid, horizon: int = _HORIZON) -> bool:
-        return _solves(codes, horizon)
+    def solves_codes(self, codes: CodeGrid, horizon: int | None = None) -> bool:
+        return _solves(codes, self.horizon if horizon is None else horizon)
 
     def _draw(self, rng: np.random.Generator) -> CodeGrid:
         return _draw_layout(rng)

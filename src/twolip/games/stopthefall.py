@@ -12,15 +12,17 @@ scalar reads and writes are cheap; gravity (whole grid, numpy) runs only after a
 from __future__ import annotations
 
 from functools import cache
-from importlib import resources
 from typing import ClassVar
 
 import numpy as np
 
 from twolip.errors import ExpertError
-from twolip.games.base import SYMBOLS, Game
+from twolip.games import sprites
+from twolip.games.base import Game
 from twolip.games.gravity import Gravity
 from twolip.games.grids import Action, CodeGrid
+from twolip.games.layout_files import read_layouts
+from twolip.games.symmetry import mirror_lr
 
 EMPTY, FALLING, RED, STATIC, ADVANCE, DRAWN = range(6)
 _TOKENS = (
@@ -116,34 +118,8 @@ def _solves(codes: CodeGrid, horizon: int = _HORIZON) -> bool:
 # --------------------------------------------------------------------------- layouts
 @cache
 def _canonical() -> tuple[CodeGrid, ...]:
-    """Parse layouts/stopthefall.txt once: '= <id> <H>x<W>' headers, then H rows of symbols."""
-    text = (resources.files("twolip.games") / "layouts" / _LAYOUTS).read_text("utf-8")
-    code_of = {SYMBOLS[tok]: i for i, tok in enumerate(_TOKENS)}
-    grids: list[CodeGrid] = []
-    blocks: list[tuple[str, list[str]]] = []
-    for line in text.splitlines():
-        if not line or line.startswith(";"):
-            continue
-        if line.startswith("= "):
-            blocks.append((line, []))
-        elif blocks:
-            blocks[-1][1].append(line)
-        else:
-            raise RuntimeError(f"layouts/{_LAYOUTS}: a grid row comes before the first header")
-    for header, rows in blocks:
-        ident, size = header[2:].split()
-        h, w = (int(x) for x in size.split("x"))
-        try:
-            arr = np.array([[code_of[ch] for ch in row] for row in rows], dtype=np.int8)
-        except KeyError as exc:
-            raise RuntimeError(
-                f"layouts/{_LAYOUTS}: instance {ident}: unknown symbol {exc}"
-            ) from None
-        if int(ident) != len(grids) or arr.shape != (h, w):
-            raise RuntimeError(f"layouts/{_LAYOUTS}: instance {ident} is malformed")
-        arr.setflags(write=False)
-        grids.append(arr)
-    return tuple(grids)
+    """The 20 hand-made layouts of the original, from layouts/stopthefall.txt."""
+    return read_layouts(_LAYOUTS, {StopTheFall.symbols[t]: i for i, t in enumerate(_TOKENS)})
 
 
 def _put(grid: CodeGrid, keep: np.ndarray, rows: slice, cols: slice, code: int) -> None:
@@ -260,7 +236,23 @@ class StopTheFall(Game):
 
     name = "StopTheFall"
     tokens = _TOKENS
-    mirror_symmetric = True
+    symbols: ClassVar[dict[str, str]] = {
+        "empty": ".",
+        "falling_token": "F",
+        "red_token": "R",
+        "static_token": "#",
+        "advance_token": "A",
+        "drawn_token": "D",
+    }
+    styles: ClassVar[dict[str, sprites.Sprite]] = {
+        "empty": sprites.EMPTY,
+        "falling_token": sprites.BALL,
+        "red_token": sprites.FIRE,
+        "static_token": sprites.STONE,
+        "advance_token": sprites.GO,
+        "drawn_token": sprites.BLOCK,
+    }
+    symmetries = (mirror_lr(),)
     rules = (
         "Clicking an empty cell places a block (drawn_token) that stays in the air for now. "
         "Clicking the advance token turns it into a static token and then everything falls: "
@@ -307,5 +299,5 @@ class StopTheFall(Game):
         """The same recipe with the height in ``sides`` and the width scaled with it."""
         return _draw_layout(rng, sides)
 
-    def solves_codes(self, codes: CodeGrid, horizon: int = _HORIZON) -> bool:
-        return _solves(codes, horizon)
+    def solves_codes(self, codes: CodeGrid, horizon: int | None = None) -> bool:
+        return _solves(codes, self.horizon if horizon is None else horizon)

@@ -17,8 +17,10 @@ from typing import ClassVar
 import numpy as np
 
 from twolip.errors import ExpertError, UnsupportedStateError
+from twolip.games import sprites
 from twolip.games.base import Game
 from twolip.games.grids import Action, CodeGrid
+from twolip.games.symmetry import mirror_lr
 
 EMPTY, TOKEN = 0, 1
 _NUM_CANONICAL = 20
@@ -117,10 +119,12 @@ def _draw(
 class TwoPileNim(Game):
     """Two-pile Nim against the computer; see the module docstring."""
 
-    name: ClassVar[str] = "TwoPileNim"
+    name = "TwoPileNim"
     tokens: ClassVar[tuple[str, ...]] = ("empty", "token")
-    mirror_symmetric = True
-    rules: ClassVar[str] = (
+    symbols: ClassVar[dict[str, str]] = {"empty": ".", "token": "o"}
+    styles: ClassVar[dict[str, sprites.Sprite]] = {"empty": sprites.EMPTY, "token": sprites.COIN}
+    symmetries = (mirror_lr(),)
+    rules = (
         "Two piles of tokens stand in the two columns, stacked at the bottom. Clicking a token "
         "removes it and every token above it in that column; clicking an empty cell does "
         "nothing and the computer does not reply. After each real move the computer replies: "

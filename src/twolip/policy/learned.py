@@ -38,10 +38,15 @@ class LearnedPolicy:
     particles: list[DNF]
     weights: npt.NDArray[np.float64]
     demonstrations: list[int]
+    """The canonical instances the expert demonstrated, or the ids of :attr:`episodes`."""
     seed: int
     settings: dict[str, Any] = field(default_factory=dict)
     stats: dict[str, Any] = field(default_factory=dict)
     use_map: bool = False
+    episodes: dict[str, Any] | None = None
+    """The recorded episodes the policy was learned from, when they were given rather than
+    played by the expert on canonical instances: ``{"source": file name or None, "sha256":
+    the file's or None, "episodes": [episode records as the file holds them]}``."""
     _engine: FeatureEngine | None = field(default=None, repr=False, compare=False)
     _mixture: MixturePolicy | None = field(default=None, repr=False, compare=False)
     _score_cache: dict[tuple[tuple[int, ...], bytes], npt.NDArray[np.float64]] = field(
@@ -171,6 +176,7 @@ class LearnedPolicy:
             "settings": self.settings,
             "stats": self.stats,
             **({"use_map": True} if self.use_map else {}),  # absent: the whole mixture acts
+            **({"episodes": self.episodes} if self.episodes is not None else {}),
             "versions": _versions(),
         }
 
@@ -209,6 +215,7 @@ class LearnedPolicy:
             settings=dict(data.get("settings") or {}),
             stats=dict(data.get("stats") or {}),
             use_map=bool(data.get("use_map", False)),
+            episodes=data.get("episodes"),
         )
 
     @classmethod

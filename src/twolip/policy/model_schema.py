@@ -12,7 +12,7 @@ from typing import Any
 
 from twolip import safe_io
 from twolip.errors import ModelFileError, TwolipError
-from twolip.games import TASKS, get_game
+from twolip.games import get_game, task_names
 from twolip.policy.mixture import ACT_MODES, TIE_MODES
 from twolip.settings_checks import is_integer
 
@@ -41,8 +41,14 @@ def check_model(data: Any, where: str) -> None:
             f"version {FORMAT_VERSION} only), got {version!r}; re-learn the model with this version"
         )
     task = data.get("task")
-    if task not in TASKS:
-        raise bad("task", f"one of {', '.join(TASKS)}", task)
+    known = task_names()
+    if task not in known:
+        raise bad(
+            "task",
+            f"a registered task ({', '.join(known)}; a game of your own must be registered, "
+            "e.g. by installing its package)",
+            task,
+        )
     features = data.get("features")
     if not isinstance(features, list) or not features:
         raise bad("features", "a non-empty list of feature objects", features)
@@ -64,12 +70,17 @@ def check_model(data: Any, where: str) -> None:
     if not math.isfinite(total):  # the policy divides by the sum: inf would zero every weight
         raise bad("weights", "weights whose sum is finite (divide each by the largest)", weights)
     demos = data.get("demonstrations")
-    pool = len(get_game(str(task)).canonical_instances())
     if not isinstance(demos, list):
         raise bad("demonstrations", "a list of canonical instance numbers", demos)
-    for k, i in enumerate(demos):
-        if not _is_int(i) or not 0 <= i < pool:
-            raise bad(f"demonstrations[{k}]", f"a canonical instance number 0..{pool - 1}", i)
+    if "episodes" in data:
+        ids = _check_episodes(data["episodes"], str(task), bad, where)
+        if demos != ids:
+            raise bad("demonstrations", f"the ids of the recorded episodes, {ids}", demos)
+    else:
+        pool = get_game(str(task)).num_canonical
+        for k, i in enumerate(demos):
+            if not _is_int(i) or not 0 <= i < pool:
+                raise bad(f"demonstrations[{k}]", f"a canonical instance number 0..{pool - 1}", i)
     if len(set(demos)) != len(demos):
         raise bad("demonstrations", "distinct instance numbers", demos)
     if not is_integer(data.get("seed")) or data["seed"] < 0:  # evaluation seeds numpy with it
@@ -86,6 +97,23 @@ def check_model(data: Any, where: str) -> None:
     ties = data.get("settings", {}).get("ties", TIE_MODES[0])
     if ties not in TIE_MODES:
         raise bad("settings.ties", f"one of {', '.join(TIE_MODES)}", ties)
+
+
+def _check_episodes(value: Any, task: str, bad: Any, where: str) -> list[int]:
+    """The recorded episodes a model was learned from, replayed as an episode file is; their
+    ids."""
+    from twolip.episodes import FORMAT, VERSION, parse_episodes
+
+    if not isinstance(value, dict) or not isinstance(value.get("episodes"), list):
+        raise bad("episodes", "an object with the recorded 'episodes' (a list)", value)
+    for key in ("source", "sha256"):
+        if value.get(key) is not None and not isinstance(value[key], str):
+            raise bad(f"episodes.{key}", "a string or null", value[key])
+    document = {"format": FORMAT, "version": VERSION, "task": task, "episodes": value["episodes"]}
+    try:
+        return parse_episodes(document, f"{where}: field episodes", warn_unfinished=False).ids
+    except TwolipError as exc:
+        raise ModelFileError(str(exc)) from None
 
 
 def _check_features(features: list[Any], task: str, bad: Any, where: str) -> None:

@@ -1,0 +1,151 @@
+"""Symmetries a game declares: turns and reflections of the board that leave its rule unchanged.
+
+A :class:`Symmetry` is one of the seven non-identity turns and reflections of a rectangle, plus
+how tokens rename under it (under a left-right mirror a ``left_arrow`` becomes a
+``right_arrow``; under a quarter turn an up-arrow becomes a left-arrow). A game declares the
+ones its expert respects (:attr:`twolip.games.Game.symmetries`): the expert, shown the moved
+board, clicks the moved cell of its own click, or a cell with the same outcome. Then a
+demonstration seen through a symmetry is another demonstration of the same policy, and
+:func:`twolip.games.check_game` tests the declaration on the expert's own rollouts.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+import numpy.typing as npt
+
+from twolip.errors import InvalidSettingsError
+from twolip.games.grids import Action, CodeGrid
+
+Transform = Literal[
+    "flip_lr", "flip_ud", "rot90", "rot180", "rot270", "transpose", "anti_transpose"
+]
+TRANSFORMS: tuple[str, ...] = (
+    "flip_lr",
+    "flip_ud",
+    "rot90",
+    "rot180",
+    "rot270",
+    "transpose",
+    "anti_transpose",
+)
+"""``flip_lr`` swaps left and right, ``flip_ud`` top and bottom; ``rot90`` turns the board a
+quarter turn counter-clockwise (what was on the right is now on top), ``rot270`` clockwise;
+``transpose`` mirrors it in the main diagonal (row r, column c goes to row c, column r),
+``anti_transpose`` in the other one."""
+
+_DESCRIPTIONS = {
+    "flip_lr": "the left-right mirror",
+    "flip_ud": "the top-bottom mirror",
+    "rot90": "the quarter turn counter-clockwise",
+    "rot180": "the half turn",
+    "rot270": "the quarter turn clockwise",
+    "transpose": "the mirror in the main diagonal",
+    "anti_transpose": "the mirror in the anti-diagonal",
+}
+
+
+@dataclass(frozen=True)
+class Symmetry:
+    """A turn or reflection of the board (one of :data:`TRANSFORMS`) and the token renaming
+    that goes with it: ``Symmetry("flip_lr", {"left_arrow": "right_arrow", "right_arrow":
+    "left_arrow"})``. Tokens not named in ``rename`` keep their name."""
+
+    transform: Transform
+    rename: Mapping[str, str] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        if self.transform not in TRANSFORMS:
+            raise InvalidSettingsError(
+                f"unknown symmetry {self.transform!r}; expected one of {', '.join(TRANSFORMS)}"
+            )
+        if not isinstance(self.rename, Mapping) or not all(
+            isinstance(k, str) and isinstance(v, str) for k, v in self.rename.items()
+        ):
+            raise InvalidSettingsError(
+                f"symmetry {self.transform}: rename must map token names to token names, got "
+                f"{self.rename!r:.100}"
+            )
+        object.__setattr__(self, "rename", dict(self.rename))
+
+    def __hash__(self) -> int:
+        return hash((self.transform, tuple(sorted(self.rename.items()))))
+
+    def __str__(self) -> str:
+        return _DESCRIPTIONS[self.transform]
+
+    def problems(self, tokens: Sequence[str]) -> list[str]:
+        """What makes this declaration unusable for a game of ``tokens`` (empty when none)."""
+        known = set(tokens)
+        out = [
+            f"{self.transform} renames {name!r}, which is not a token"
+            for name in (*self.rename, *self.rename.values())
+            if name not in known
+        ]
+        if not out:
+            image = [self.rename.get(t, t) for t in tokens]
+            if len(set(image)) != len(image):
+                twice = sorted({t for t in image if image.count(t) > 1})
+                out.append(
+                    f"{self.transform} renames two tokens to {twice[0]!r}; a renaming must be "
+                    "one-to-one (name both directions, e.g. left -> right and right -> left)"
+                )
+        return out
+
+    def code_map(self, tokens: Sequence[str]) -> npt.NDArray[np.int64]:
+        """Each token's code after the renaming (a permutation of ``range(len(tokens))``)."""
+        index = {t: i for i, t in enumerate(tokens)}
+        return np.array([index[self.rename.get(t, t)] for t in tokens], dtype=np.int64)
+
+    def grid(self, codes: CodeGrid, code_map: npt.NDArray[np.int64]) -> CodeGrid:
+        """The board moved and its tokens renamed (``code_map`` from :meth:`code_map`)."""
+        moved = _move(codes, self.transform)
+        out: CodeGrid = code_map[moved].astype(codes.dtype)
+        return out
+
+    def cell(self, cell: Action, shape: tuple[int, ...]) -> Action:
+        """Where cell ``(row, col)`` of a board of ``shape`` lands on the moved board."""
+        r, c = cell
+        h, w = shape[0], shape[1]
+        t = self.transform
+        if t == "flip_lr":
+            return r, w - 1 - c
+        if t == "flip_ud":
+            return h - 1 - r, c
+        if t == "rot90":
+            return w - 1 - c, r
+        if t == "rot180":
+            return h - 1 - r, w - 1 - c
+        if t == "rot270":
+            return c, h - 1 - r
+        if t == "transpose":
+            return c, r
+        return w - 1 - c, h - 1 - r
+
+
+def _move(codes: CodeGrid, transform: str) -> CodeGrid:
+    if transform == "flip_lr":
+        return codes[:, ::-1]
+    if transform == "flip_ud":
+        return codes[::-1, :]
+    if transform == "rot90":
+        return np.rot90(codes, 1)
+    if transform == "rot180":
+        return codes[::-1, ::-1]
+    if transform == "rot270":
+        return np.rot90(codes, 3)
+    if transform == "transpose":
+        return codes.T
+    return codes[::-1, ::-1].T
+
+
+def mirror_lr(rename: Mapping[str, str] | None = None) -> Symmetry:
+    """The left-right mirror, with tokens named in ``rename`` swapped both ways
+    (``mirror_lr({"left_arrow": "right_arrow"})`` also maps right to left)."""
+    pairs = dict(rename or {})
+    both = {**{v: k for k, v in pairs.items()}, **pairs}
+    return Symmetry("flip_lr", both)
