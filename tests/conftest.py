@@ -82,6 +82,33 @@ def fit_library(
 
 
 @pytest.fixture(scope="session")
+def flagrun_site(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The example game's package installed with pip, as a user would, into a folder of its
+    own: put it on PYTHONPATH and every twolip process finds FlagRun by its entry point."""
+    import subprocess
+
+    target = tmp_path_factory.mktemp("site")
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "pip",
+            "install",
+            "--quiet",
+            "--no-deps",
+            "--no-build-isolation",
+            "--target",
+            str(target),
+            str(REPO / "examples" / "flagrun"),
+        ],
+        check=True,
+        capture_output=True,
+        timeout=300,
+    )
+    return target
+
+
+@pytest.fixture(scope="session")
 def nim_model_file(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """A small model learned by the command line (TwoPileNim, demonstration 0, 60 programs),
     for the tests that damage copies of a model file; never modify it in place."""

@@ -104,15 +104,16 @@ class _Registry:
                     f"a task name must be a letter then up to 63 letters, digits or '_', got "
                     f"{spec.name!r:.80}"
                 )
-            if not _TARGET.fullmatch(spec.target):
+            if spec.cls is None and not _TARGET.fullmatch(spec.target):
                 raise RegistrationError(
                     f"task {spec.name}: expected a target 'module:Class' or a Game subclass, got "
                     f"{spec.target!r:.80}"
                 )
             old = self.specs.get(spec.name)
             if old is not None and not replace:
-                if old.target == spec.target and old.cls is spec.cls:
-                    return
+                same_class = old.cls is None or spec.cls is None or old.cls is spec.cls
+                if old.target == spec.target and same_class:
+                    return  # the same class again (by its import path, or itself)
                 raise RegistrationError(
                     f"task {spec.name} is already registered ({old.origin}: {old.target}); "
                     "choose another name, or pass replace=True to register(...)"
