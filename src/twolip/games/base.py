@@ -144,6 +144,13 @@ class Game(ABC):
     def expert_codes(self, codes: CodeGrid) -> Action:
         """The expert's click in this state."""
 
+    def expert_options_codes(self, codes: CodeGrid) -> list[Action]:
+        """Every click the expert counts as right in this state, its own first. A game whose
+        expert picks one of several equally good clicks (the first of the gems in reading
+        order, any of which would do) lists them all, so that a declared symmetry is checked
+        against the set rather than the expert's one pick. Default: the expert's click."""
+        return [self.expert_codes(codes)]
+
     def canonical_codes(self) -> list[CodeGrid]:
         """The canonical instances, in order (fresh copies). The paper's games return the
         original benchmark's 20; the default draws :attr:`num_canonical` layouts from

@@ -370,6 +370,14 @@ def _check_expert(game: Game, ctx: CheckContext) -> None:
                     f"two calls on step {t} of {where} give {tuple(ro.actions[t])} and "
                     f"{tuple(again)}; the expert must be deterministic",
                 )
+            options = _call(game, "expert", where, game.expert_options_codes, state)
+            if not options or tuple(options[0]) != tuple(ro.actions[t]):
+                raise _fail(
+                    game,
+                    "expert",
+                    f"expert_options_codes on step {t} of {where} gives {options!r:.80}; "
+                    f"expected a list starting with the expert's click {tuple(ro.actions[t])}",
+                )
         if not ro.success:
             raise _fail(
                 game,
@@ -419,15 +427,15 @@ def _first_break(
             return f"{sym} of step {t} of {where} is not a valid state: {'; '.join(problems)}"
         mapped = sym.cell(action, state.shape)
         try:
-            r, c = game.expert_codes(moved)
+            options = [(int(r), int(c)) for r, c in game.expert_options_codes(moved)]
         except TwolipError as exc:
             return f"the expert cannot act on {sym} of step {t} of {where}: {exc}"
-        chosen = (int(r), int(c))
-        if chosen == mapped or _same_outcome(game, moved, chosen, mapped):
+        if mapped in options or any(_same_outcome(game, moved, o, mapped) for o in options):
             continue
+        shown = options[0] if len(options) == 1 else f"one of {options[:6]}"
         return (
             f"{sym.transform} is not a symmetry of the expert: at step {t} of {where} it clicks "
-            f"{tuple(action)}, but on {sym} of that state it clicks {chosen}, not {mapped} (or a "
+            f"{tuple(action)}, but on {sym} of that state it clicks {shown}, not {mapped} (or a "
             f"click of the same outcome); drop {sym.transform} from symmetries, or correct its "
             "token renaming"
         )

@@ -1,0 +1,13 @@
+"""The development suite: grid tasks written outside twolip, on its public game API, to choose
+the learner's defaults across tasks (``studies/``). Importing the package registers every task
+(the package's entry points do the same for an installed copy)."""
+
+from __future__ import annotations
+
+from twolip.games import register
+
+TASKS: dict[str, str] = {}
+"""Task name -> ``"module:Class"``; the package's entry points list the same."""
+
+for _name, _target in TASKS.items():
+    register(_name, _target)
