@@ -32,8 +32,8 @@ browser:
 	    echo "warning: chromium could not be installed; the browser test will be skipped"; }
 
 lint: $(DEV_STAMP)
-	$(BIN)/ruff check src tests benchmarks scripts examples
-	$(BIN)/ruff format --check src tests benchmarks scripts examples
+	$(BIN)/ruff check src tests benchmarks scripts examples suite studies
+	$(BIN)/ruff format --check src tests benchmarks scripts examples suite studies
 
 typecheck: $(DEV_STAMP)
 	$(BIN)/mypy

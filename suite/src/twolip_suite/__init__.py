@@ -6,7 +6,17 @@ from __future__ import annotations
 
 from twolip.games import register
 
-TASKS: dict[str, str] = {}
+TASKS: dict[str, str] = {
+    "KnightHop": "twolip_suite.knighthop:KnightHop",
+    "BishopSight": "twolip_suite.bishopsight:BishopSight",
+    "NearestApple": "twolip_suite.nearestapple:NearestApple",
+    "SproutThree": "twolip_suite.sproutthree:SproutThree",
+    "LampParity": "twolip_suite.lampparity:LampParity",
+    "SquareCompletion": "twolip_suite.squarecompletion:SquareCompletion",
+    "ArrowTargets": "twolip_suite.arrowtargets:ArrowTargets",
+    "LowestTower": "twolip_suite.lowesttower:LowestTower",
+    "CleanPath": "twolip_suite.cleanpath:CleanPath",
+}
 """Task name -> ``"module:Class"``; the package's entry points list the same."""
 
 for _name, _target in TASKS.items():
