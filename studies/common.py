@@ -20,8 +20,39 @@ sys.path.insert(0, str(ROOT / "suite" / "src"))
 import twolip_suite  # noqa: E402  (registers the suite's tasks)
 from twolip.data import DatasetSettings  # noqa: E402
 from twolip.games import PAPER_TASKS  # noqa: E402
+from twolip.induction.strategies import STRATEGIES, Strategy  # noqa: E402
 from twolip.learner import PolicyLearner  # noqa: E402
 from twolip.pipeline import LearnSettings  # noqa: E402
+
+STUDY_STRATEGIES = (
+    Strategy(
+        "screen-map-1000-rays-symmetries",
+        2,
+        1,
+        "screen-map-1000-rays plus the symmetry family (a pattern in every orientation the "
+        "game declares, tokens renamed)",
+        1000,
+        ("rays", "symmetries"),
+    ),
+    Strategy(
+        "screen-map-1000-rays-rotations-symmetries",
+        2,
+        1,
+        "screen-map-1000-rays-rotations plus the symmetry family",
+        1000,
+        ("rays", "rotations", "symmetries"),
+    ),
+    Strategy(
+        "screen-map-1000-rays-rotations-symmetries-counts-nearest",
+        2,
+        1,
+        "screen-map-1000-rays-rotations-symmetries plus the count and nearest families",
+        1000,
+        ("rays", "rotations", "symmetries", "counts", "nearest"),
+    ),
+)
+"""Strategies a study may name beside the product's own (added to its registry here)."""
+STRATEGIES.update((s.name, s) for s in STUDY_STRATEGIES)
 
 GROUPS: dict[str, tuple[str, ...]] = {
     "paper": PAPER_TASKS,

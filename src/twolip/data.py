@@ -19,6 +19,7 @@ import numpy.typing as npt
 
 from twolip.errors import InvalidSettingsError
 from twolip.games import Action, CodeGrid, Game, Symmetry, rollout_codes
+from twolip.games.symmetry import element_symmetry
 from twolip.settings_checks import check_choice, check_integer
 from twolip.splits import TRAIN_POOL
 
@@ -177,26 +178,36 @@ class DatasetSettings:
     mirror: bool = False
     """Also learn from every demonstration's mirror image (:func:`mirrored_demonstration`),
     numbered after the demonstrations themselves."""
+    symmetries: bool = False
+    """Also learn from every demonstration under each symmetry the game declares (every element
+    of :attr:`~twolip.games.Game.symmetry_group` but the identity; :func:`moved_demonstration`),
+    numbered after the demonstrations themselves; it includes the mirror where one is declared,
+    so ``mirror`` then adds nothing."""
 
     def to_json(self) -> dict[str, Any]:
         """The fields; ``mirror`` only when on, so settings recorded before it existed (and
         their digests) read the same."""
         data = asdict(self)
-        if not self.mirror:
-            del data["mirror"]
+        for flag in ("mirror", "symmetries"):
+            if not data[flag]:
+                del data[flag]
         return data
 
     def build(self, game: Game, demos: Sequence[Demonstration], seed: int) -> ContrastiveDataset:
-        """The dataset of ``demos`` (and their mirror images with ``mirror``); ``seed`` drives
-        the sampled negatives."""
-        if self.mirror:
+        """The dataset of ``demos`` (and their images under the game's symmetries with
+        ``symmetries``, or their mirror images with ``mirror``); ``seed`` drives the sampled
+        negatives."""
+        originals = len(demos)
+        if self.symmetries:
+            moves = [s for s in map(element_symmetry, game.symmetry_group) if s is not None]
+            demos = [*demos, *(moved_demonstration(game, d, s) for s in moves for d in demos)]
+        elif self.mirror:
             if not game.mirror_symmetric:
                 raise InvalidSettingsError(
                     f"{game.name}: mirror images need a left-right mirror among the game's "
                     "symmetries (Game.symmetries), and it declares none; learn without "
                     "mirror=True"
                 )
-            originals = len(demos)
             demos = [*demos, *(mirrored_demonstration(game, d) for d in demos)]
         data = build_dataset(
             game,
@@ -207,7 +218,7 @@ class DatasetSettings:
             equivalent=self.equivalent,
             rng=np.random.default_rng(seed),
         )
-        if self.mirror:
+        if len(demos) > originals:
             data.demo_origin = np.arange(len(demos), dtype=np.int64) % originals
         return data
 

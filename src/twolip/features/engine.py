@@ -19,7 +19,7 @@ from twolip.data import ContrastiveDataset
 from twolip.errors import FeatureFileError
 from twolip.features.dsl.compiler import ProgramEvaluator
 from twolip.features.dsl.parser import parse_program
-from twolip.features.dsl.syntax import Program
+from twolip.features.dsl.syntax import GroupElement, Program
 from twolip.features.library import Feature, FeatureLibrary, source_log_prior
 from twolip.features.sandbox import FeatureSandbox
 from twolip.features.source_check import check_source
@@ -173,16 +173,16 @@ class FeatureEngine:
 
 
 @lru_cache(maxsize=65536)
-def _parse(text: str, tokens: tuple[str, ...]) -> Program:
+def _parse(text: str, tokens: tuple[str, ...], group: tuple[GroupElement, ...]) -> Program:
     """Parsing is pure; libraries are re-parsed often (every engine, every repair round)."""
-    return parse_program(text, tokens)
+    return parse_program(text, tokens, group)
 
 
 def _parse_feature(feature: Feature, game: Game, where: str = "") -> Program:
     """A DSL feature's program, or :class:`FeatureFileError` naming the feature (and ``where``,
     its file) with a hint: an unknown value most often means a library of another task."""
     try:
-        return _parse(feature.source, game.tokens)
+        return _parse(feature.source, game.tokens, game.symmetry_group)
     except FeatureFileError as exc:
         at = f"{where}: " if where else ""
         raise FeatureFileError(

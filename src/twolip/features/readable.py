@@ -18,10 +18,14 @@ from twolip.features.dsl.parser import parse_program
 from twolip.features.dsl.syntax import (
     AnyMirror,
     AnyRotation,
+    AnySymmetry,
     AtActionCell,
     Both,
     CellIsValue,
+    CountAround,
+    EvenCount,
     LocalProgram,
+    NearestOf,
     Plain,
     Root,
     Shifted,
@@ -49,6 +53,12 @@ def _offset(dr: int, dc: int) -> str:
 def _local(node: LocalProgram, subject: str) -> str:
     if isinstance(node, CellIsValue):
         return f"{subject} = {_value(node.value)}"
+    if isinstance(node, CountAround):
+        return f"{node.count} {_value(node.value)} around {subject}"
+    if isinstance(node, NearestOf):
+        return f"{subject} = the {node.value} nearest the {node.anchor}"
+    if isinstance(node, EvenCount):
+        return f"an even number of {node.value}"
     if isinstance(node, Shifted):
         return _local(node.condition, f"{_offset(*node.direction)}({subject})")
     found = _condition_text(node.true_condition)
@@ -72,6 +82,8 @@ def _plain_name(tree: Plain) -> str:
 
 def program_name(tree: Root) -> str:
     """The readable form of a DSL program's syntax tree."""
+    if isinstance(tree, AnySymmetry):
+        return f"any symmetry of ({_plain_name(tree.program)})"
     if isinstance(tree, AnyRotation | AnyMirror):
         kind = "any rotation of" if isinstance(tree, AnyRotation) else "either mirror of"
         return f"{kind} ({_plain_name(tree.program)})"

@@ -29,7 +29,7 @@ from twolip.games.grids import MAX_SIDE, Action, CodeGrid, TokenGrid, as_cell
 from twolip.games.render import render_codes
 from twolip.games.rollout import DEFAULT_HORIZON, rollout_codes
 from twolip.games.sprites import CELL, Image, Sprite, default_sprites, draw_sprite
-from twolip.games.symmetry import Symmetry
+from twolip.games.symmetry import GroupElement, Symmetry, symmetry_group
 from twolip.settings_checks import check_integer
 
 
@@ -111,6 +111,16 @@ class Game(ABC):
         """Whether a left-right mirror is among :attr:`symmetries`."""
         return self.symmetry("flip_lr") is not None
 
+    _symmetry_group: tuple[GroupElement, ...] | None
+
+    @property
+    def symmetry_group(self) -> tuple[GroupElement, ...]:
+        """Every composition of the declared :attr:`symmetries` (the identity first), as the
+        program grammar's ``any_symmetry`` reads it."""
+        if self._symmetry_group is None:
+            self._symmetry_group = symmetry_group(self.symmetries, self.tokens)
+        return self._symmetry_group
+
     def symmetry(self, transform: str) -> Symmetry | None:
         """The declared symmetry of ``transform`` (e.g. ``"flip_lr"``), or None."""
         return next((s for s in self.symmetries if s.transform == transform), None)
@@ -131,6 +141,7 @@ class Game(ABC):
         )
         """Each code's sprite: :attr:`styles`, or the default for a token it leaves out."""
         self._canonical: tuple[CodeGrid, ...] | None = None
+        self._symmetry_group = None
 
     # ----------------------------------------------------------------- hot path (codes)
     @abstractmethod

@@ -149,3 +149,68 @@ def mirror_lr(rename: Mapping[str, str] | None = None) -> Symmetry:
     pairs = dict(rename or {})
     both = {**{v: k for k, v in pairs.items()}, **pairs}
     return Symmetry("flip_lr", both)
+
+
+MATRICES: dict[str, tuple[int, int, int, int]] = {
+    "flip_lr": (1, 0, 0, -1),
+    "flip_ud": (-1, 0, 0, 1),
+    "rot90": (0, -1, 1, 0),
+    "rot180": (-1, 0, 0, -1),
+    "rot270": (0, 1, -1, 0),
+    "transpose": (0, 1, 1, 0),
+    "anti_transpose": (0, -1, -1, 0),
+}
+"""How each transform moves a step ``(dr, dc)``: to ``(a*dr + b*dc, c*dr + d*dc)`` for the
+matrix ``(a, b, c, d)`` (``rot90``: a step right becomes a step up)."""
+
+IDENTITY = (1, 0, 0, 1)
+
+GroupElement = tuple[tuple[int, int, int, int], tuple[tuple[str, str], ...]]
+"""A step matrix and the tokens it renames, as ``(token, image)`` pairs of changed tokens only:
+one element of a game's symmetry group, in the plain form the program grammar reads."""
+
+
+def _compose(a: GroupElement, b: GroupElement, tokens: Sequence[str]) -> GroupElement:
+    """``a`` after ``b``: steps through ``b``'s matrix then ``a``'s, tokens likewise."""
+    (a0, a1, a2, a3), ra = a
+    (b0, b1, b2, b3), rb = b
+    matrix = (a0 * b0 + a1 * b2, a0 * b1 + a1 * b3, a2 * b0 + a3 * b2, a2 * b1 + a3 * b3)
+    first, then = dict(rb), dict(ra)
+    rename = []
+    for t in tokens:
+        image = first.get(t, t)
+        image = then.get(image, image)
+        if image != t:
+            rename.append((t, image))
+    return matrix, tuple(rename)
+
+
+def element_symmetry(element: GroupElement) -> Symmetry | None:
+    """The :class:`Symmetry` one group element is (None for the identity)."""
+    matrix, rename = element
+    if matrix == IDENTITY:
+        return None
+    transform = next(t for t, m in MATRICES.items() if m == matrix)
+    return Symmetry(transform, dict(rename))  # type: ignore[arg-type]
+
+
+def symmetry_group(
+    symmetries: Sequence[Symmetry], tokens: Sequence[str]
+) -> tuple[GroupElement, ...]:
+    """The group the declared ``symmetries`` generate (every composition of them), the identity
+    first, then in the order compositions are found; each element once."""
+    identity: GroupElement = (IDENTITY, ())
+    generators = [(MATRICES[s.transform], tuple(sorted(s.rename.items()))) for s in symmetries]
+    generators = [(m, tuple((k, v) for k, v in r if k != v)) for m, r in generators]
+    group = [identity]
+    frontier = [identity]
+    while frontier:
+        grown = []
+        for element in frontier:
+            for g in generators:
+                product = _compose(g, element, tokens)
+                if product not in group:
+                    group.append(product)
+                    grown.append(product)
+        frontier = grown
+    return tuple(group)

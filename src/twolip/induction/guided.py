@@ -42,6 +42,7 @@ from twolip.features.dsl.syntax import (
     AtActionCell,
     AtCellWithValue,
     CellIsValue,
+    GroupElement,
     LocalProgram,
     Program,
     Scanning,
@@ -108,26 +109,30 @@ class ProgramPool:
         """Which programs are coordinate anchors (:func:`is_position_anchor`)."""
         self.index: dict[str, int] = {}
         """Position of each program's text."""
-        self._tokens: tuple[str, ...] | None = None
+        self._tokens: tuple[tuple[str, ...], tuple[GroupElement, ...]] | None = None
         self._evaluator: ProgramEvaluator | None = None
         self._data: ContrastiveDataset | None = None
         self._packed: npt.NDArray[np.uint8] | None = None
 
     def prepare(self, game: Game, data: ContrastiveDataset) -> None:
         """Enumerate for ``game`` (once) and bind to ``data`` (dropping values of other data)."""
-        if self._tokens != tuple(game.tokens):
+        if self._tokens != (tuple(game.tokens), game.symmetry_group):
             self.programs = enumerate_programs(game.tokens, self.size)
             self.family_of = [None] * len(self.programs)
             known = {p.text for p in self.programs}
             for name in self.families:
-                extra = [p for p in family_programs([name], game.tokens) if p.text not in known]
+                extra = [
+                    p
+                    for p in family_programs([name], game.tokens, game.symmetry_group)
+                    if p.text not in known
+                ]
                 known |= {p.text for p in extra}
                 self.programs += extra
                 self.family_of += [name] * len(extra)
             self.anchored = np.array([is_position_anchor(p) for p in self.programs], dtype=bool)
             self.index = {p.text: i for i, p in enumerate(self.programs)}
             self._evaluator = ProgramEvaluator(self.programs, game.tokens)
-            self._tokens = tuple(game.tokens)
+            self._tokens = (tuple(game.tokens), game.symmetry_group)
             self._data = None
         if self._data is not data:
             self._data = data  # held, so the values can never belong to another dataset

@@ -124,7 +124,8 @@ def _check_features(features: list[Any], task: str, bad: Any, where: str) -> Non
     from twolip.features.library import inferred_kind
     from twolip.features.source_check import check_source
 
-    tokens = get_game(task).tokens
+    game = get_game(task)
+    tokens = game.tokens
     for k, item in enumerate(features):
         if not isinstance(item, dict):
             raise bad(f"features[{k}]", "an object with 'id', 'name' and 'source'", item)
@@ -139,7 +140,7 @@ def _check_features(features: list[Any], task: str, bad: Any, where: str) -> Non
             kind = inferred_kind(source)
         if kind == "dsl":
             try:
-                parse_program(source, tokens)
+                parse_program(source, tokens, game.symmetry_group)
             except TwolipError as exc:
                 raise ModelFileError(
                     f"{where}: field features[{k}].source: expected a DSL program of {task}: {exc}"

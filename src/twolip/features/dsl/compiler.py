@@ -15,8 +15,11 @@ import numpy.typing as npt
 from twolip.errors import FeatureFileError
 from twolip.features.dsl.kernel import (
     CellGroup,
+    CountGroup,
     Group,
     MaskPlan,
+    NearestGroup,
+    ParityGroup,
     ScanGroup,
     ShiftGroup,
 )
@@ -25,7 +28,10 @@ from twolip.features.dsl.syntax import (
     AtCellWithValue,
     BaseRoot,
     CellIsValue,
+    CountAround,
+    EvenCount,
     LocalProgram,
+    NearestOf,
     Program,
     Scanning,
     Shifted,
@@ -127,6 +133,9 @@ def _compile(programs: Sequence[BaseRoot], code: dict[Value, int], n_tokens: int
             return found
         if isinstance(node, CellIsValue):
             slot = _Slot(node, 0, (0, 0), node.value is None, ())
+        elif isinstance(node, CountAround | NearestOf | EvenCount):
+            need = (1, 1) if isinstance(node, CountAround) else (0, 0)
+            slot = _Slot(node, 0, need, False, ())
         else:
             dr, dc = abs(node.direction[0]), abs(node.direction[1])
             if isinstance(node, Shifted):
@@ -151,6 +160,9 @@ def _compile(programs: Sequence[BaseRoot], code: dict[Value, int], n_tokens: int
         node = slots[i].node
         if isinstance(node, CellIsValue):
             return (0, 0, (0, 0))
+        if isinstance(node, CountAround | NearestOf | EvenCount):
+            kind = 3 if isinstance(node, CountAround) else 4 if isinstance(node, NearestOf) else 5
+            return (0, kind, (0, 0))
         return (slots[i].level, 1 if isinstance(node, Shifted) else 2, node.direction)
 
     order = sorted(range(len(slots)), key=lambda i: (group_key(i), i))
@@ -169,6 +181,31 @@ def _compile(programs: Sequence[BaseRoot], code: dict[Value, int], n_tokens: int
         if isinstance(first, CellIsValue):
             codes = [code[m.node.value] for m in members if isinstance(m.node, CellIsValue)]
             groups.append(CellGroup(start, stop, np.array(codes, dtype=np.int16)))
+        elif isinstance(first, CountAround):
+            nodes = [m.node for m in members if isinstance(m.node, CountAround)]
+            groups.append(
+                CountGroup(
+                    start,
+                    stop,
+                    np.array([code[n.value] for n in nodes], dtype=np.int16),
+                    np.array([n.count for n in nodes], dtype=np.int16),
+                )
+            )
+        elif isinstance(first, NearestOf):
+            near = [m.node for m in members if isinstance(m.node, NearestOf)]
+            groups.append(
+                NearestGroup(
+                    start,
+                    stop,
+                    np.array([code[n.value] for n in near], dtype=np.int16),
+                    np.array([code[n.anchor] for n in near], dtype=np.int16),
+                )
+            )
+        elif isinstance(first, EvenCount):
+            even = [m.node for m in members if isinstance(m.node, EvenCount)]
+            groups.append(
+                ParityGroup(start, stop, np.array([code[n.value] for n in even], dtype=np.int16))
+            )
         elif isinstance(first, Shifted):
             kids = new_id[[m.children[0] for m in members]]
             groups.append(ShiftGroup(start, stop, first.direction, kids))

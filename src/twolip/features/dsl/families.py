@@ -38,15 +38,21 @@ from twolip.features.dsl.parser import program_from_tree
 from twolip.features.dsl.syntax import (
     AnyMirror,
     AnyRotation,
+    AnySymmetry,
     AtActionCell,
     AtCellWithValue,
     Both,
     CellIsValue,
+    CountAround,
     Direction,
+    EvenCount,
+    GroupElement,
+    NearestOf,
     Plain,
     Program,
     Scanning,
     Shifted,
+    symmetric_images,
     variants,
 )
 
@@ -110,7 +116,7 @@ def _symmetric_programs(
     seen: set[Plain] = set()
     for p in enumerate_programs(tokens, SYMMETRIC_PREFIX):
         tree = p.tree
-        if isinstance(tree, AnyRotation | AnyMirror) or tree in seen:  # (the first narrows)
+        if isinstance(tree, AnyRotation | AnyMirror | AnySymmetry) or tree in seen:
             continue
         node = kind(tree)
         images = variants(node)
@@ -144,11 +150,80 @@ def _corner_programs(tokens: tuple[str, ...]) -> tuple[Program, ...]:
     return tuple(out[i] for i in order)
 
 
-_BUILDERS: dict[str, Callable[[Sequence[str]], list[Program]]] = {
-    "rays": ray_programs,
-    "rotations": rotation_programs,
-    "mirrors": mirror_programs,
-    "corners": corner_programs,
+def symmetry_programs(tokens: Sequence[str], group: Sequence[GroupElement] = ()) -> list[Program]:
+    """The symmetry family over ``tokens``: ``any_symmetry(p)`` for each program ``p`` among the
+    grammar's first :data:`SYMMETRIC_PREFIX` that the game's symmetry ``group`` moves, one per
+    set of programs that are images of each other (the best-ranked one names it), in the
+    grammar's order. Empty for a game that declares no symmetry."""
+    return list(_symmetry_programs(tuple(tokens), tuple(group)))
+
+
+@cache
+def _symmetry_programs(
+    tokens: tuple[str, ...], group: tuple[GroupElement, ...]
+) -> tuple[Program, ...]:
+    if len(group) < 2:
+        return ()
+    out: list[Program] = []
+    seen: set[Plain] = set()
+    for p in enumerate_programs(tokens, SYMMETRIC_PREFIX):
+        tree = p.tree
+        if isinstance(tree, AnyRotation | AnyMirror | AnySymmetry) or tree in seen:
+            continue
+        images = symmetric_images(tree, group)
+        seen.update(images)
+        if len(images) > 1:
+            out.append(program_from_tree(AnySymmetry(tree, images), tokens))
+    return tuple(out)
+
+
+def count_programs(tokens: Sequence[str]) -> list[Program]:
+    """The count family over ``tokens``: does the clicked cell have exactly ``k`` (0-8) of its
+    eight neighbours holding ``v``, and does an even number of cells hold ``v``? In order of
+    prior, then of building."""
+    return list(_count_programs(tuple(tokens)))
+
+
+@cache
+def _count_programs(tokens: tuple[str, ...]) -> tuple[Program, ...]:
+    out = [
+        program_from_tree(AtActionCell(CountAround(v, k)), tokens) for v in tokens for k in range(9)
+    ]
+    out += [program_from_tree(AtActionCell(EvenCount(v)), tokens) for v in tokens]
+    order = sorted(range(len(out)), key=lambda i: (-out[i].log_prior, i))
+    return tuple(out[i] for i in order)
+
+
+def nearest_programs(tokens: Sequence[str]) -> list[Program]:
+    """The nearest family over ``tokens``: is the clicked cell the ``v`` nearest the first
+    ``a`` (Manhattan distance), for every two tokens? In order of building."""
+    return list(_nearest_programs(tuple(tokens)))
+
+
+@cache
+def _nearest_programs(tokens: tuple[str, ...]) -> tuple[Program, ...]:
+    return tuple(
+        program_from_tree(AtActionCell(NearestOf(v, a)), tokens)
+        for v in tokens
+        for a in tokens
+        if v != a
+    )
+
+
+def _tokens_only(
+    build: Callable[[Sequence[str]], list[Program]],
+) -> Callable[[Sequence[str], Sequence[GroupElement]], list[Program]]:
+    return lambda tokens, group: build(tokens)
+
+
+_BUILDERS: dict[str, Callable[[Sequence[str], Sequence[GroupElement]], list[Program]]] = {
+    "rays": _tokens_only(ray_programs),
+    "rotations": _tokens_only(rotation_programs),
+    "mirrors": _tokens_only(mirror_programs),
+    "corners": _tokens_only(corner_programs),
+    "symmetries": symmetry_programs,
+    "counts": _tokens_only(count_programs),
+    "nearest": _tokens_only(nearest_programs),
 }
 
 FAMILIES = tuple(_BUILDERS)
@@ -166,12 +241,15 @@ def check_families(names: Sequence[str]) -> tuple[str, ...]:
     return tuple(names)
 
 
-def family_programs(names: Sequence[str], tokens: Sequence[str]) -> list[Program]:
-    """The programs of the named families (:data:`FAMILIES`), each once, in the order named."""
+def family_programs(
+    names: Sequence[str], tokens: Sequence[str], group: Sequence[GroupElement] = ()
+) -> list[Program]:
+    """The programs of the named families (:data:`FAMILIES`), each once, in the order named;
+    ``group`` is the game's symmetry group, which the symmetry family closes programs under."""
     seen: set[str] = set()
     out: list[Program] = []
     for name in check_families(names):
-        for p in _BUILDERS[name](tokens):
+        for p in _BUILDERS[name](tokens, group):
             if p.text not in seen:
                 seen.add(p.text)
                 out.append(p)

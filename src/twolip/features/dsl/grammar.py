@@ -39,14 +39,18 @@ from twolip.errors import InvalidSettingsError
 from twolip.features.dsl.syntax import (
     AnyMirror,
     AnyRotation,
+    AnySymmetry,
     AtActionCell,
     AtCellWithValue,
     BaseRoot,
     Both,
     CellIsValue,
     Condition,
+    CountAround,
     Direction,
+    EvenCount,
     LocalProgram,
+    NearestOf,
     Program,
     Root,
     Scanning,
@@ -57,7 +61,10 @@ from twolip.features.dsl.syntax import (
 )
 
 # ---------------------------------------------------------------------------------- the grammar
-_START, _LP, _COND, _DIR, _POS, _NEG, _VALUE = range(7)
+_START, _LP, _COND, _DIR, _POS, _NEG, _VALUE, _KIND, _COUNTING, _COUNT = range(10)
+"""The LPP grammar's symbols, then three that only the counting conditions use (the
+enumeration never reaches them): a counting condition in place of ``cell_is_value`` (_KIND),
+which one (_COUNTING: around, nearest, even_count), and a count of 0-8 neighbours (_COUNT)."""
 
 _DIR_RHS: tuple[tuple[int, ...], ...] = (
     (_POS,),  # (P, 0)
@@ -91,6 +98,9 @@ def _rules(n_values: int) -> Rules:
         _POS: ([(), (_POS,)], [0.99, 0.01]),
         _NEG: ([(), (_NEG,)], [0.99, 0.01]),
         _VALUE: ([()] * n_values, [1.0 / n_values] * n_values),
+        _KIND: ([(), ()], [0.5, 0.5]),
+        _COUNTING: ([(), (), ()], [1.0 / 3] * 3),
+        _COUNT: ([()] * 9, [1.0 / 9] * 9),
     }
     rules: Rules = {}
     for sym, (rhs, probs) in table.items():
@@ -175,6 +185,16 @@ def _derivation(tree: BaseRoot, values: Sequence[Value]) -> Iterator[tuple[int, 
         if isinstance(node, CellIsValue):
             yield _COND, 0
             yield _VALUE, index[node.value]
+        elif isinstance(node, CountAround | NearestOf | EvenCount):
+            yield _COND, 0
+            yield _KIND, 1
+            kind = 0 if isinstance(node, CountAround) else 1 if isinstance(node, NearestOf) else 2
+            yield _COUNTING, kind
+            yield _VALUE, index[node.value]
+            if isinstance(node, CountAround):
+                yield _COUNT, node.count
+            elif isinstance(node, NearestOf):
+                yield _VALUE, index[node.anchor]
         else:
             yield _COND, 1
             yield from direction(node.direction)
@@ -210,7 +230,7 @@ def log_prior_of(tree: Root, values: Sequence[Value]) -> float:
     (plus :data:`SYMMETRY_LOG_PRIOR` for ``any_rotation`` and ``any_mirror``, and
     :data:`BOTH_LOG_PRIOR` and both programs' for ``both``, and :data:`NEGATION_LOG_PRIOR` for
     ``both(P, not Q)``)."""
-    if isinstance(tree, AnyRotation | AnyMirror):
+    if isinstance(tree, AnyRotation | AnyMirror | AnySymmetry):
         return log_prior_of(tree.program, values) + SYMMETRY_LOG_PRIOR
     if isinstance(tree, Both):
         first, second = log_prior_of(tree.first, values), log_prior_of(tree.second, values)

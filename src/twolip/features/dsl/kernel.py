@@ -63,7 +63,38 @@ class ScanGroup:
     false_children: IntArray
 
 
-Group = CellGroup | ShiftGroup | ScanGroup
+@dataclass(frozen=True)
+class CountGroup:
+    """Slots ``start:stop`` are ``around(codes[i], counts[i])``: exactly that many of the eight
+    neighbours hold the code (exact one cell inside the plane's edge, like a shift by one)."""
+
+    start: int
+    stop: int
+    codes: npt.NDArray[np.int16]
+    counts: npt.NDArray[np.int16]
+
+
+@dataclass(frozen=True)
+class NearestGroup:
+    """Slots ``start:stop`` are ``nearest(codes[i], anchors[i])``: the cells holding the code
+    at the least Manhattan distance from the first cell holding the anchor (none without it)."""
+
+    start: int
+    stop: int
+    codes: npt.NDArray[np.int16]
+    anchors: npt.NDArray[np.int16]
+
+
+@dataclass(frozen=True)
+class ParityGroup:
+    """Slots ``start:stop`` are ``even_count(codes[i])``, the same at every cell."""
+
+    start: int
+    stop: int
+    codes: npt.NDArray[np.int16]
+
+
+Group = CellGroup | ShiftGroup | ScanGroup | CountGroup | NearestGroup | ParityGroup
 
 
 @dataclass(frozen=True)
@@ -105,6 +136,16 @@ class MaskPlan:
         for g in self.groups:
             if isinstance(g, CellGroup):
                 vals[g.start : g.stop] = padded.reshape(1, -1) == g.codes[:, None]
+            elif isinstance(g, CountGroup):
+                around = _neighbour_counts(padded[None] == g.codes[:, None, None])
+                vals[g.start : g.stop] = (around == g.counts[:, None, None]).reshape(
+                    len(around), -1
+                )
+            elif isinstance(g, NearestGroup):
+                vals[g.start : g.stop] = _nearest(padded, inside, codes, g, (mr, mc))
+            elif isinstance(g, ParityGroup):
+                counts = (codes.reshape(1, -1) == g.codes[:, None]).sum(axis=1)
+                vals[g.start : g.stop] = (counts % 2 == 0)[:, None]
             elif isinstance(g, ShiftGroup):
                 offset = g.direction[0] * wp + g.direction[1]
                 _shift_into(vals[g.start : g.stop], vals, g.children, offset)
@@ -126,6 +167,42 @@ class MaskPlan:
             scal = np.where(present[self.cell_codes], at_cell, self.none_values[self.cell_slots])
             out[self.cell_programs] = scal[:, None, None]
         return out
+
+
+def _neighbour_counts(eq: BoolArray) -> npt.NDArray[np.int16]:
+    """How many of each cell's eight neighbours are set, per plane of ``eq`` (m, h, w); the
+    outermost ring counts only the neighbours inside the plane."""
+    m, h, w = eq.shape
+    ring = np.zeros((m, h + 2, w + 2), dtype=np.int16)
+    ring[:, 1:-1, 1:-1] = eq
+    total = np.zeros((m, h, w), dtype=np.int16)
+    for dr in (0, 1, 2):
+        for dc in (0, 1, 2):
+            if dr != 1 or dc != 1:
+                total += ring[:, dr : dr + h, dc : dc + w]
+    return total
+
+
+def _nearest(
+    padded: npt.NDArray[np.int16],
+    inside: BoolArray,
+    codes: npt.NDArray[np.integer],
+    group: NearestGroup,
+    margin: tuple[int, int],
+) -> BoolArray:
+    hp, wp = padded.shape
+    rows, cols = np.divmod(np.arange(hp * wp), wp)
+    out = np.zeros((group.stop - group.start, hp * wp), dtype=bool)
+    flat = padded.reshape(-1)
+    for k, (code, anchor) in enumerate(zip(group.codes, group.anchors, strict=True)):
+        at = np.flatnonzero(codes.reshape(-1) == anchor)
+        held = (flat == code) & inside.reshape(-1)
+        if not len(at) or not held.any():
+            continue
+        ar, ac = divmod(int(at[0]), codes.shape[1])
+        dist = np.abs(rows - (ar + margin[0])) + np.abs(cols - (ac + margin[1]))
+        out[k] = held & (dist == dist[held].min())
+    return out
 
 
 def _check_codes(codes: npt.NDArray[np.integer], n_tokens: int) -> npt.NDArray[np.integer]:

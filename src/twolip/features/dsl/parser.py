@@ -10,29 +10,38 @@ from twolip.features.dsl.grammar import log_prior_of
 from twolip.features.dsl.syntax import (
     AnyMirror,
     AnyRotation,
+    AnySymmetry,
     AtActionCell,
     AtCellWithValue,
     BaseRoot,
     Both,
     CellIsValue,
     Condition,
+    CountAround,
     Direction,
+    EvenCount,
+    GroupElement,
     LocalProgram,
+    NearestOf,
     Plain,
     Program,
     Root,
     Scanning,
     Shifted,
+    Symmetric,
     Value,
     format_tree,
     format_value,
     reach,
+    symmetric_images,
     symmetric_name,
     value_list,
     values_of,
     variants,
 )
 
+CONDITIONS = ("cell_is_value", "scanning", "around", "nearest", "even_count")
+"""What a local program may test at its cell."""
 MAX_STEP = 64
 """Largest direction component accepted by the parser (grids are at most 64 wide)."""
 MAX_REACH = 64
@@ -41,9 +50,12 @@ evaluator pads every plane by it, so 60 nested scans of 64 would ask for gigabyt
 
 
 class _Parser:
-    def __init__(self, text: str, values: tuple[Value, ...]) -> None:
+    def __init__(
+        self, text: str, values: tuple[Value, ...], group: Sequence[GroupElement] = ()
+    ) -> None:
         self.text = text
         self.values = values
+        self.group = tuple(group)
 
     def error(self, why: str) -> FeatureFileError:
         shown = repr(self.text)
@@ -64,9 +76,13 @@ class _Parser:
             "at_action_cell": 1,
             "any_rotation": 1,
             "any_mirror": 1,
+            "any_symmetry": 1,
             "both": 2,
             "shifted": 2,
             "cell_is_value": 1,
+            "around": 2,
+            "nearest": 2,
+            "even_count": 1,
         }
         want = arity.get(name, 3)
         if len(node.args) != want:
@@ -74,11 +90,24 @@ class _Parser:
         return name, list(node.args)
 
     def root(self, node: ast.expr) -> Root:
-        names = ("at_action_cell", "at_cell_with_value", "both", "any_rotation", "any_mirror")
+        names = (
+            "at_action_cell",
+            "at_cell_with_value",
+            "both",
+            "any_rotation",
+            "any_mirror",
+            "any_symmetry",
+        )
         name, args = self.call(node, names)
-        if name in ("any_rotation", "any_mirror"):
+        if name in ("any_rotation", "any_mirror", "any_symmetry"):
             inner = self.plain(args[0])
-            tree = AnyRotation(inner) if name == "any_rotation" else AnyMirror(inner)
+            tree: Symmetric
+            if name == "any_symmetry":
+                tree = AnySymmetry(inner, symmetric_images(inner, self.group))
+                if not self.group:  # read without its game (a name, a check): images unknown
+                    return tree
+            else:
+                tree = AnyRotation(inner) if name == "any_rotation" else AnyMirror(inner)
             why = _unchanged(tree)
             if why:
                 raise self.error(why)
@@ -101,16 +130,31 @@ class _Parser:
         return AtCellWithValue(self.value(args[0]), self.local(args[1]))
 
     def local(self, node: ast.expr) -> LocalProgram:
-        name, args = self.call(node, ("cell_is_value", "scanning", "shifted"))
+        name, args = self.call(node, ("shifted", *CONDITIONS))
         if name == "shifted":
             return Shifted(self.direction(args[0]), self.condition(args[1]))
         return self.condition(node)
 
     def condition(self, node: ast.expr) -> Condition:
-        name, args = self.call(node, ("cell_is_value", "scanning"))
+        name, args = self.call(node, CONDITIONS)
         if name == "cell_is_value":
             return CellIsValue(self.value(args[0]))
+        if name == "around":
+            count = self.integer(args[1])
+            if not 0 <= count <= 8:
+                raise self.error(f"around counts 0 to 8 of the eight neighbours, got {count}")
+            return CountAround(self.value(args[0]), count)
+        if name == "nearest":
+            return NearestOf(self.token(args[0]), self.token(args[1]))
+        if name == "even_count":
+            return EvenCount(self.token(args[0]))
         return Scanning(self.direction(args[0]), self.local(args[1]), self.local(args[2]))
+
+    def token(self, node: ast.expr) -> str:
+        value = self.value(node)
+        if value is None:
+            raise self.error("expected a token here, not None (off the grid)")
+        return value
 
     def value(self, node: ast.expr) -> Value:
         if (
@@ -146,10 +190,15 @@ class _Parser:
         return d
 
 
-def _unchanged(tree: AnyRotation | AnyMirror) -> str | None:
+def _unchanged(tree: Symmetric) -> str | None:
     """Why ``tree`` is refused (its program is its own turns or mirror image), or None."""
     if len(variants(tree)) > 1:
         return None
+    if isinstance(tree, AnySymmetry):
+        return (
+            f"any_symmetry needs a program that the game's declared symmetries move; "
+            f"{format_tree(tree.program)} is the same under all of them (or the game declares none)"
+        )
     kind = "direction to turn" if isinstance(tree, AnyRotation) else "left or right to mirror"
     return (
         f"{symmetric_name(tree)} needs a program with a {kind}; "
@@ -163,21 +212,24 @@ def program_from_tree(tree: Root, tokens: Sequence[str]) -> Program:
     bad = [v for v in values_of(tree) if v not in values]
     if bad:
         raise FeatureFileError(f"value {bad[0]!r} is not one of the tokens {', '.join(tokens)}")
-    why = _unchanged(tree) if isinstance(tree, AnyRotation | AnyMirror) else None
+    why = _unchanged(tree) if isinstance(tree, AnyRotation | AnyMirror | AnySymmetry) else None
     if why:
         raise FeatureFileError(f"{format_tree(tree)}: {why}")
     return Program(format_tree(tree), log_prior_of(tree, values), tree)
 
 
-def parse_program(text: str, tokens: Sequence[str]) -> Program:
+def parse_program(text: str, tokens: Sequence[str], group: Sequence[GroupElement] = ()) -> Program:
     """Parse canonical program text (the inverse of :attr:`Program.text`); never evaluates it.
+    ``group`` is the game's symmetry group (:attr:`twolip.games.Game.symmetry_group`), which
+    ``any_symmetry`` reads; without it (to name or check a program, not to evaluate it) that
+    node keeps only its own program.
 
     Raises :class:`FeatureFileError` on text outside the grammar or a value not in ``tokens``.
     """
     values = value_list(tokens)
     if not isinstance(text, str):
         raise FeatureFileError(f"bad DSL program {text!r}: expected a string")
-    parser = _Parser(text, values)
+    parser = _Parser(text, values, group)
     try:
         expr = ast.parse(text.strip(), mode="eval").body
     except (SyntaxError, ValueError, RecursionError, MemoryError) as exc:

@@ -15,7 +15,10 @@ from twolip.features.dsl.syntax import (
     AtActionCell,
     BaseRoot,
     CellIsValue,
+    CountAround,
+    EvenCount,
     LocalProgram,
+    NearestOf,
     Program,
     Shifted,
     disjunctive_form,
@@ -50,17 +53,34 @@ def _out_of_bounds(cell: tuple[int, int], shape: tuple[int, ...]) -> bool:
     return cell[0] < 0 or cell[1] < 0 or cell[0] >= shape[0] or cell[1] >= shape[1]
 
 
+def _value_at(cell: tuple[int, int], obs: npt.NDArray[Any]) -> Any:
+    return None if _out_of_bounds(cell, obs.shape) else obs[cell]
+
+
 def _ref_local(node: LocalProgram, cell: tuple[int, int] | None, obs: npt.NDArray[Any]) -> bool:
     if isinstance(node, CellIsValue):
-        focus = None if cell is None or _out_of_bounds(cell, obs.shape) else obs[cell]
+        focus = None if cell is None else _value_at(cell, obs)
         return bool(focus == node.value)
-    dr, dc = node.direction
     if isinstance(node, Shifted):
+        dr, dc = node.direction
         return _ref_local(
             node.condition, None if cell is None else (cell[0] + dr, cell[1] + dc), obs
         )
+    if isinstance(node, EvenCount):
+        return int((obs == node.value).sum()) % 2 == 0
     if cell is None:
         return False
+    if isinstance(node, CountAround):
+        near = [(cell[0] + r, cell[1] + c) for r in (-1, 0, 1) for c in (-1, 0, 1) if r or c]
+        return sum(_value_at(n, obs) == node.value for n in near) == node.count
+    if isinstance(node, NearestOf):
+        anchors = np.argwhere(obs == node.anchor)
+        if _value_at(cell, obs) != node.value or not len(anchors):
+            return False
+        ar, ac = (int(x) for x in anchors[0])
+        best = min(abs(int(r) - ar) + abs(int(c) - ac) for r, c in np.argwhere(obs == node.value))
+        return abs(cell[0] - ar) + abs(cell[1] - ac) == best
+    dr, dc = node.direction
     for _ in range(SCAN_TIMEOUT):
         cell = (cell[0] + dr, cell[1] + dc)
         if _ref_local(node.true_condition, cell, obs):

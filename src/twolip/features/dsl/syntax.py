@@ -43,8 +43,40 @@ class AtActionCell:
     local_program: LocalProgram
 
 
-Condition = CellIsValue | Scanning
-LocalProgram = CellIsValue | Scanning | Shifted
+@dataclass(frozen=True, slots=True)
+class CountAround:
+    """True at a cell with exactly ``count`` of its eight neighbours holding ``value`` (None:
+    off the grid): "an empty cell with three plants around it". Not in the LPP grammar; built
+    by the count family."""
+
+    value: Value
+    count: int
+
+
+@dataclass(frozen=True, slots=True)
+class NearestOf:
+    """True at a cell holding ``value`` that no other cell holding it beats in Manhattan
+    distance to the first cell holding ``anchor`` (ties: all the nearest): "the apple nearest
+    the agent", a relation between two objects on no shared line. Not in the LPP grammar;
+    built by the nearest family."""
+
+    value: str
+    anchor: str
+
+
+@dataclass(frozen=True, slots=True)
+class EvenCount:
+    """True everywhere in a state where an even number of cells (none included) hold
+    ``value``: a test of the whole board, "an even number of lamps is lit". Not in the LPP
+    grammar; built by the count family."""
+
+    value: str
+
+
+Counting = CountAround | NearestOf | EvenCount
+"""Conditions that count cells rather than walk to one (none has a direction)."""
+Condition = CellIsValue | Scanning | Counting
+LocalProgram = CellIsValue | Scanning | Shifted | Counting
 BaseRoot = AtCellWithValue | AtActionCell
 
 
@@ -86,7 +118,26 @@ class AnyMirror:
     program: Plain
 
 
-Symmetric = AnyRotation | AnyMirror
+GroupElement = tuple[tuple[int, int, int, int], tuple[tuple[str, str], ...]]
+"""A game's symmetry as the grammar reads it: a step matrix ``(a, b, c, d)`` moving ``(dr, dc)``
+to ``(a*dr + b*dc, c*dr + d*dc)``, and the tokens it renames as ``(token, image)`` pairs
+(:attr:`twolip.games.Game.symmetry_group`)."""
+
+
+@dataclass(frozen=True, slots=True)
+class AnySymmetry:
+    """True where ``program`` holds, or its image under any symmetry the game declares (every
+    direction moved, the tokens the symmetry renames renamed): one test for a pattern in every
+    orientation the game's rule allows, an up-arrow reading as a left-arrow under a quarter
+    turn. ``images`` are the distinct images, ``program`` first; they come from the game's
+    symmetry group (:func:`symmetric_images`), so the text ``any_symmetry(P)`` means what the
+    game's declarations say. Not in the LPP grammar; built by the symmetry family."""
+
+    program: Plain
+    images: tuple[Plain, ...]
+
+
+Symmetric = AnyRotation | AnyMirror | AnySymmetry
 Root = Plain | Symmetric
 
 
@@ -104,32 +155,66 @@ def mirror(direction: Direction) -> Direction:
     return (direction[0], -direction[1])
 
 
-def _map_condition(node: Condition, f: Callable[[Direction], Direction]) -> Condition:
+DirectionMap = Callable[[Direction], Direction]
+ValueMap = Callable[[Value], Value]
+
+
+def _same(value: Value) -> Value:
+    return value
+
+
+def _map_condition(node: Condition, f: DirectionMap, v: ValueMap) -> Condition:
     if isinstance(node, CellIsValue):
-        return node
+        return CellIsValue(v(node.value))
+    if isinstance(node, CountAround):
+        return CountAround(v(node.value), node.count)
+    if isinstance(node, NearestOf):
+        return NearestOf(str(v(node.value)), str(v(node.anchor)))
+    if isinstance(node, EvenCount):
+        return EvenCount(str(v(node.value)))
     return Scanning(
         f(node.direction),
-        _map_local(node.true_condition, f),
-        _map_local(node.false_condition, f),
+        _map_local(node.true_condition, f, v),
+        _map_local(node.false_condition, f, v),
     )
 
 
-def _map_local(node: LocalProgram, f: Callable[[Direction], Direction]) -> LocalProgram:
+def _map_local(node: LocalProgram, f: DirectionMap, v: ValueMap) -> LocalProgram:
     if isinstance(node, Shifted):
-        return Shifted(f(node.direction), _map_condition(node.condition, f))
-    return _map_condition(node, f)
+        return Shifted(f(node.direction), _map_condition(node.condition, f, v))
+    return _map_condition(node, f, v)
 
 
-def _map_base(tree: BaseRoot, f: Callable[[Direction], Direction]) -> BaseRoot:
+def _map_base(tree: BaseRoot, f: DirectionMap, v: ValueMap) -> BaseRoot:
     if isinstance(tree, AtActionCell):
-        return AtActionCell(_map_local(tree.local_program, f))
-    return AtCellWithValue(tree.value, _map_local(tree.local_program, f))
+        return AtActionCell(_map_local(tree.local_program, f, v))
+    return AtCellWithValue(v(tree.value), _map_local(tree.local_program, f, v))
 
 
-def _map_directions(tree: Plain, f: Callable[[Direction], Direction]) -> Plain:
+def _map_directions(tree: Plain, f: DirectionMap, v: ValueMap = _same) -> Plain:
     if isinstance(tree, Both):
-        return Both(_map_base(tree.first, f), _map_base(tree.second, f), tree.negated)
-    return _map_base(tree, f)
+        return Both(_map_base(tree.first, f, v), _map_base(tree.second, f, v), tree.negated)
+    return _map_base(tree, f, v)
+
+
+def moved(tree: Plain, element: GroupElement) -> Plain:
+    """``tree`` under one symmetry: every direction through its matrix, its tokens renamed."""
+    (a, b, c, d), pairs = element
+    rename = dict(pairs)
+
+    def step(direction: Direction) -> Direction:
+        dr, dc = direction
+        return (a * dr + b * dc, c * dr + d * dc)
+
+    def value(v: Value) -> Value:
+        return v if v is None else rename.get(v, v)
+
+    return _map_directions(tree, step, value)
+
+
+def symmetric_images(tree: Plain, group: Sequence[GroupElement]) -> tuple[Plain, ...]:
+    """The distinct images of ``tree`` under every element of ``group`` (``tree`` first)."""
+    return _distinct([tree, *(moved(tree, g) for g in group)])
 
 
 def turned(tree: Plain, quarters: int) -> Plain:
@@ -161,7 +246,10 @@ def mirrors(tree: Plain) -> tuple[Plain, ...]:
 
 
 def variants(node: Symmetric) -> tuple[Plain, ...]:
-    """The programs whose union ``node`` is: its program's rotations or mirror images."""
+    """The programs whose union ``node`` is: its program's rotations, mirror images, or images
+    under the game's symmetries."""
+    if isinstance(node, AnySymmetry):
+        return node.images
     return rotations(node.program) if isinstance(node, AnyRotation) else mirrors(node.program)
 
 
@@ -180,12 +268,14 @@ def conjuncts(tree: Plain) -> tuple[SignedBase, ...]:
 def disjunctive_form(tree: Root) -> tuple[tuple[SignedBase, ...], ...]:
     """``tree`` as a union of conjunctions of signed base programs: what the compiler and the
     reference interpreter evaluate."""
-    plains = variants(tree) if isinstance(tree, AnyRotation | AnyMirror) else (tree,)
+    plains = variants(tree) if isinstance(tree, AnyRotation | AnyMirror | AnySymmetry) else (tree,)
     return tuple(conjuncts(p) for p in plains)
 
 
 def symmetric_name(node: Symmetric) -> str:
-    """The node's name in program text: ``any_rotation`` or ``any_mirror``."""
+    """The node's name in program text: ``any_rotation``, ``any_mirror`` or ``any_symmetry``."""
+    if isinstance(node, AnySymmetry):
+        return "any_symmetry"
     return "any_rotation" if isinstance(node, AnyRotation) else "any_mirror"
 
 
@@ -214,13 +304,19 @@ def format_value(value: Value) -> str:
 
 
 def format_tree(node: Root | LocalProgram) -> str:
-    if isinstance(node, AnyRotation | AnyMirror):
+    if isinstance(node, AnyRotation | AnyMirror | AnySymmetry):
         return f"{symmetric_name(node)}({format_tree(node.program)})"
     if isinstance(node, Both):
         second = format_tree(node.second)
         return f"both({format_tree(node.first)}, {'not ' if node.negated else ''}{second})"
     if isinstance(node, CellIsValue):
         return f"cell_is_value({format_value(node.value)})"
+    if isinstance(node, CountAround):
+        return f"around({format_value(node.value)}, {node.count})"
+    if isinstance(node, NearestOf):
+        return f"nearest({format_value(node.value)}, {format_value(node.anchor)})"
+    if isinstance(node, EvenCount):
+        return f"even_count({format_value(node.value)})"
     if isinstance(node, Shifted):
         return f"shifted({node.direction}, {format_tree(node.condition)})"
     if isinstance(node, Scanning):
@@ -243,6 +339,8 @@ def reach(tree: Root | LocalProgram) -> int:
     """How far from its cell a program can look, in steps of the longer axis, summed along its
     deepest chain of shifts and scans (under any rotation or mirror): the margin the compiled
     evaluator pads every plane with."""
+    if isinstance(tree, AnySymmetry):
+        return max(reach(image) for image in tree.images)
     if isinstance(tree, AnyRotation | AnyMirror):
         return reach(tree.program)
     if isinstance(tree, Both):
@@ -254,10 +352,16 @@ def reach(tree: Root | LocalProgram) -> int:
     if isinstance(tree, Scanning):
         step = max(map(abs, tree.direction))
         return step + max(reach(tree.true_condition), reach(tree.false_condition))
+    if isinstance(tree, CountAround):
+        return 1
     return 0
 
 
 def values_of(tree: Root | LocalProgram) -> Iterator[Value]:
+    if isinstance(tree, AnySymmetry):
+        for image in tree.images:
+            yield from values_of(image)
+        return
     if isinstance(tree, AnyRotation | AnyMirror):
         yield from values_of(tree.program)
         return
@@ -265,8 +369,11 @@ def values_of(tree: Root | LocalProgram) -> Iterator[Value]:
         yield from values_of(tree.first)
         yield from values_of(tree.second)
         return
-    if isinstance(tree, CellIsValue | AtCellWithValue):
+    if isinstance(tree, CellIsValue | AtCellWithValue | CountAround | EvenCount):
         yield tree.value
+    if isinstance(tree, NearestOf):
+        yield tree.value
+        yield tree.anchor
     if isinstance(tree, AtCellWithValue | AtActionCell):
         yield from values_of(tree.local_program)
     elif isinstance(tree, Shifted):
