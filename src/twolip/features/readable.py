@@ -26,6 +26,7 @@ from twolip.features.dsl.syntax import (
     EvenCount,
     LocalProgram,
     NearestOf,
+    Pattern,
     Plain,
     Root,
     Shifted,
@@ -74,6 +75,8 @@ def _condition_text(node: LocalProgram) -> str:
 
 
 def _plain_name(tree: Plain) -> str:
+    if isinstance(tree, Pattern):
+        return " and ".join(program_name(p) for p in tree.parts)
     if isinstance(tree, Both):
         second = program_name(tree.second)
         return f"{program_name(tree.first)} and {'not ' if tree.negated else ''}{second}"
@@ -87,7 +90,7 @@ def program_name(tree: Root) -> str:
     if isinstance(tree, AnyRotation | AnyMirror):
         kind = "any rotation of" if isinstance(tree, AnyRotation) else "either mirror of"
         return f"{kind} ({_plain_name(tree.program)})"
-    if isinstance(tree, Both):  # in parentheses, so that "not (a and b)" reads as it means
+    if isinstance(tree, Both | Pattern):  # in parentheses: "not (a and b)" reads as it means
         return f"({_plain_name(tree)})"
     if isinstance(tree, AtActionCell):
         return _local(tree.local_program, "click")

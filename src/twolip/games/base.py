@@ -92,6 +92,10 @@ class Game(ABC):
     """How many canonical instances there are: 0-9 train the paper's policies, 10-19 test them."""
     canonical_seed: ClassVar[int] = 0
     """Seed of the default canonical instances (the game's own generator)."""
+    border_matters: ClassVar[bool] = False
+    """Whether being next to the board's edge is part of the rule (a pile stands on the bottom
+    row, a king in a corner is trapped). Without it the learner is not offered tests of the
+    cells just off the grid, which would read the demonstrations' board sizes as meaning."""
     versus_computer: ClassVar[bool] = False
     """True when a built-in opponent replies inside ``step`` (TwoPileNim, CheckmateTactic, Chase)."""
     required_pieces: ClassVar[dict[str, tuple[int, int | None]]] = {}

@@ -331,6 +331,7 @@ class Chase(Game):
         "up_arrow": sprites.ARROW_UP,
         "down_arrow": sprites.ARROW_DOWN,
     }
+    border_matters = True
     symmetries = (mirror_lr({"left_arrow": "right_arrow"}),)
     dsl_values: ClassVar[tuple[str, ...] | None] = (
         "empty",

@@ -329,6 +329,7 @@ class CheckmateTactic(Game):
         "highlighted_white_king": sprites.highlighted(sprites.WHITE_KING),
         "highlighted_black_king": sprites.highlighted(sprites.BLACK_KING),
     }
+    border_matters = True
     symmetries = (mirror_lr(),)
     dsl_values: ClassVar[tuple[str, ...] | None] = (
         "empty",

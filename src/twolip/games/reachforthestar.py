@@ -206,6 +206,7 @@ class ReachForTheStar(Game):
         "left_arrow": sprites.ARROW_LEFT,
         "right_arrow": sprites.ARROW_RIGHT,
     }
+    border_matters = True
     symmetries = (mirror_lr({"left_arrow": "right_arrow"}),)
     dsl_values: ClassVar[tuple[str, ...] | None] = (
         "empty",

@@ -252,6 +252,7 @@ class StopTheFall(Game):
         "advance_token": sprites.GO,
         "drawn_token": sprites.BLOCK,
     }
+    border_matters = True
     symmetries = (mirror_lr(),)
     rules = (
         "Clicking an empty cell places a block (drawn_token) that stays in the air for now. "

@@ -123,6 +123,7 @@ class TwoPileNim(Game):
     tokens: ClassVar[tuple[str, ...]] = ("empty", "token")
     symbols: ClassVar[dict[str, str]] = {"empty": ".", "token": "o"}
     styles: ClassVar[dict[str, sprites.Sprite]] = {"empty": sprites.EMPTY, "token": sprites.COIN}
+    border_matters = True
     symmetries = (mirror_lr(),)
     rules = (
         "Two piles of tokens stand in the two columns, stacked at the bottom. Clicking a token "

@@ -42,6 +42,7 @@ from twolip.features.dsl.syntax import (
     AtActionCell,
     AtCellWithValue,
     CellIsValue,
+    CountAround,
     GroupElement,
     LocalProgram,
     Program,
@@ -68,21 +69,26 @@ def is_token_program(program: Program) -> bool:
     return isinstance(inner, CellIsValue) and inner.value == tree.value
 
 
-def _anchored(node: LocalProgram) -> bool:
+def _anchored(node: LocalProgram, nearest: int) -> bool:
     if isinstance(node, Shifted):
-        far = max(abs(node.direction[0]), abs(node.direction[1])) >= 2
+        far = max(abs(node.direction[0]), abs(node.direction[1])) >= nearest
         cond = node.condition
         if far and isinstance(cond, CellIsValue) and cond.value is None:
             return True
-        return _anchored(cond)
+        return _anchored(cond, nearest)
     if isinstance(node, Scanning):
-        return _anchored(node.true_condition) or _anchored(node.false_condition)
-    return False
+        return _anchored(node.true_condition, nearest) or _anchored(node.false_condition, nearest)
+    return nearest == 1 and isinstance(node, CountAround) and node.value is None
 
 
-def is_position_anchor(program: Program) -> bool:
-    """True if the program tests a cell two or more steps away for being off the grid."""
-    return any(_anchored(t.local_program) for c in disjunctive_form(program.tree) for t, _ in c)
+def is_position_anchor(program: Program, border_matters: bool = True) -> bool:
+    """True if the program tests a cell two or more steps away for being off the grid, or
+    (where the game does not declare that its border matters) any cell off the grid, or
+    counts off-grid neighbours: tests that locate a click by its distance to the edge."""
+    nearest = 2 if border_matters else 1
+    return any(
+        _anchored(t.local_program, nearest) for c in disjunctive_form(program.tree) for t, _ in c
+    )
 
 
 class ProgramPool:
@@ -109,14 +115,16 @@ class ProgramPool:
         """Which programs are coordinate anchors (:func:`is_position_anchor`)."""
         self.index: dict[str, int] = {}
         """Position of each program's text."""
-        self._tokens: tuple[tuple[str, ...], tuple[GroupElement, ...]] | None = None
+        self._vocabulary: tuple[tuple[str, ...], tuple[GroupElement, ...], bool] | None = None
+        """What the programs were enumerated for: the game's tokens, symmetries and border."""
         self._evaluator: ProgramEvaluator | None = None
         self._data: ContrastiveDataset | None = None
         self._packed: npt.NDArray[np.uint8] | None = None
 
     def prepare(self, game: Game, data: ContrastiveDataset) -> None:
         """Enumerate for ``game`` (once) and bind to ``data`` (dropping values of other data)."""
-        if self._tokens != (tuple(game.tokens), game.symmetry_group):
+        vocabulary = (tuple(game.tokens), game.symmetry_group, game.border_matters)
+        if self._vocabulary != vocabulary:
             self.programs = enumerate_programs(game.tokens, self.size)
             self.family_of = [None] * len(self.programs)
             known = {p.text for p in self.programs}
@@ -129,10 +137,12 @@ class ProgramPool:
                 known |= {p.text for p in extra}
                 self.programs += extra
                 self.family_of += [name] * len(extra)
-            self.anchored = np.array([is_position_anchor(p) for p in self.programs], dtype=bool)
+            self.anchored = np.array(
+                [is_position_anchor(p, game.border_matters) for p in self.programs], dtype=bool
+            )
             self.index = {p.text: i for i, p in enumerate(self.programs)}
             self._evaluator = ProgramEvaluator(self.programs, game.tokens)
-            self._tokens = (tuple(game.tokens), game.symmetry_group)
+            self._vocabulary = vocabulary
             self._data = None
         if self._data is not data:
             self._data = data  # held, so the values can never belong to another dataset

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Sequence
 from functools import cache
+from itertools import combinations
 
 from twolip.errors import InvalidSettingsError
 from twolip.features.dsl.grammar import enumerate_programs
@@ -41,6 +42,7 @@ from twolip.features.dsl.syntax import (
     AnySymmetry,
     AtActionCell,
     AtCellWithValue,
+    BaseRoot,
     Both,
     CellIsValue,
     CountAround,
@@ -48,6 +50,7 @@ from twolip.features.dsl.syntax import (
     EvenCount,
     GroupElement,
     NearestOf,
+    Pattern,
     Plain,
     Program,
     Scanning,
@@ -210,6 +213,55 @@ def _nearest_programs(tokens: tuple[str, ...]) -> tuple[Program, ...]:
     )
 
 
+NEIGHBOURS: tuple[Direction, ...] = tuple(
+    (dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc
+)
+
+
+def pattern_programs(tokens: Sequence[str], group: Sequence[GroupElement] = ()) -> list[Program]:
+    """The pattern family over ``tokens``: ``any_symmetry(pattern(...))`` of two cells around
+    the clicked cell holding any two tokens, or three holding one token, one per set of
+    patterns that are images of each other under the game's symmetry ``group``, in order of
+    prior. A shape seen in one orientation in the demonstrations then holds in every
+    orientation the game declares. Empty for a game that declares no symmetry."""
+    return list(_pattern_programs(tuple(tokens), tuple(group)))
+
+
+@cache
+def _pattern_programs(
+    tokens: tuple[str, ...], group: tuple[GroupElement, ...]
+) -> tuple[Program, ...]:
+    if len(group) < 2:
+        return ()
+
+    def cell(d: Direction, v: str) -> AtActionCell:
+        return AtActionCell(Shifted(d, CellIsValue(v)))
+
+    shapes = [
+        Pattern((cell(d1, v1), cell(d2, v2)))
+        for d1, d2 in combinations(NEIGHBOURS, 2)
+        for v1 in tokens
+        for v2 in tokens
+    ]
+    shapes += [
+        Pattern((cell(d1, v), cell(d2, v), cell(d3, v)))
+        for d1, d2, d3 in combinations(NEIGHBOURS, 3)
+        for v in tokens
+    ]
+    out: list[Program] = []
+    seen: set[frozenset[frozenset[BaseRoot]]] = set()
+    for shape in shapes:
+        images = symmetric_images(shape, group)
+        orbit = frozenset(frozenset(i.parts) for i in images if isinstance(i, Pattern))
+        if orbit in seen:
+            continue
+        seen.add(orbit)
+        tree = AnySymmetry(shape, images) if len(images) > 1 else shape
+        out.append(program_from_tree(tree, tokens))
+    order = sorted(range(len(out)), key=lambda i: (-out[i].log_prior, i))
+    return tuple(out[i] for i in order)
+
+
 def _tokens_only(
     build: Callable[[Sequence[str]], list[Program]],
 ) -> Callable[[Sequence[str], Sequence[GroupElement]], list[Program]]:
@@ -222,6 +274,7 @@ _BUILDERS: dict[str, Callable[[Sequence[str], Sequence[GroupElement]], list[Prog
     "mirrors": _tokens_only(mirror_programs),
     "corners": _tokens_only(corner_programs),
     "symmetries": symmetry_programs,
+    "patterns": pattern_programs,
     "counts": _tokens_only(count_programs),
     "nearest": _tokens_only(nearest_programs),
 }

@@ -51,6 +51,7 @@ from twolip.features.dsl.syntax import (
     EvenCount,
     LocalProgram,
     NearestOf,
+    Pattern,
     Program,
     Root,
     Scanning,
@@ -225,6 +226,11 @@ NEGATION_LOG_PRIOR = float(np.log(0.5))
 or ``both(P, not Q)``)."""
 
 
+PATTERN_PART_LOG_PRIOR = float(np.log(0.5))
+"""What each part of a ``pattern`` beyond the first adds to the mean of its parts' log priors:
+a shape of two or three cells costs about what one of its tests costs, a little more per cell."""
+
+
 def log_prior_of(tree: Root, values: Sequence[Value]) -> float:
     """Sum of production costs in derivation order: the same float the enumerator computes
     (plus :data:`SYMMETRY_LOG_PRIOR` for ``any_rotation`` and ``any_mirror``, and
@@ -232,6 +238,9 @@ def log_prior_of(tree: Root, values: Sequence[Value]) -> float:
     ``both(P, not Q)``)."""
     if isinstance(tree, AnyRotation | AnyMirror | AnySymmetry):
         return log_prior_of(tree.program, values) + SYMMETRY_LOG_PRIOR
+    if isinstance(tree, Pattern):
+        parts = [log_prior_of(p, values) for p in tree.parts]
+        return sum(parts) / len(parts) + PATTERN_PART_LOG_PRIOR * (len(parts) - 1)
     if isinstance(tree, Both):
         first, second = log_prior_of(tree.first, values), log_prior_of(tree.second, values)
         return first + second + BOTH_LOG_PRIOR + (NEGATION_LOG_PRIOR if tree.negated else 0.0)

@@ -23,6 +23,7 @@ from twolip.features.dsl.syntax import (
     GroupElement,
     LocalProgram,
     NearestOf,
+    Pattern,
     Plain,
     Program,
     Root,
@@ -81,6 +82,7 @@ class _Parser:
             "shifted": 2,
             "cell_is_value": 1,
             "around": 2,
+            "pattern": len(node.args) if 2 <= len(node.args) <= 3 else 2,
             "nearest": 2,
             "even_count": 1,
         }
@@ -94,6 +96,7 @@ class _Parser:
             "at_action_cell",
             "at_cell_with_value",
             "both",
+            "pattern",
             "any_rotation",
             "any_mirror",
             "any_symmetry",
@@ -115,7 +118,9 @@ class _Parser:
         return self.plain(node)
 
     def plain(self, node: ast.expr) -> Plain:
-        name, args = self.call(node, ("at_action_cell", "at_cell_with_value", "both"))
+        name, args = self.call(node, ("at_action_cell", "at_cell_with_value", "both", "pattern"))
+        if name == "pattern":
+            return Pattern(tuple(self.base(a) for a in args))
         if name == "both":
             second, negated = args[1], False
             if isinstance(second, ast.UnaryOp) and isinstance(second.op, ast.Not):

@@ -94,7 +94,18 @@ class Both:
     negated: bool = False
 
 
-Plain = BaseRoot | Both
+@dataclass(frozen=True, slots=True)
+class Pattern:
+    """True where all of ``parts`` (two or three base programs) hold: a small shape of cells
+    around one place read as one test, "blocks right, below and below-right of the click"
+    (the click completes a square). Priced as one part plus a little per further part
+    (:data:`~twolip.features.dsl.grammar.PATTERN_PART_LOG_PRIOR`), as a person reads a shape,
+    not as the grammar would nest it. Not in the LPP grammar; built by the pattern family."""
+
+    parts: tuple[BaseRoot, ...]
+
+
+Plain = BaseRoot | Both | Pattern
 """A program without a symmetric union: what ``any_rotation`` and ``any_mirror`` wrap."""
 
 
@@ -194,6 +205,8 @@ def _map_base(tree: BaseRoot, f: DirectionMap, v: ValueMap) -> BaseRoot:
 def _map_directions(tree: Plain, f: DirectionMap, v: ValueMap = _same) -> Plain:
     if isinstance(tree, Both):
         return Both(_map_base(tree.first, f, v), _map_base(tree.second, f, v), tree.negated)
+    if isinstance(tree, Pattern):
+        return Pattern(tuple(_map_base(p, f, v) for p in tree.parts))
     return _map_base(tree, f, v)
 
 
@@ -213,8 +226,13 @@ def moved(tree: Plain, element: GroupElement) -> Plain:
 
 
 def symmetric_images(tree: Plain, group: Sequence[GroupElement]) -> tuple[Plain, ...]:
-    """The distinct images of ``tree`` under every element of ``group`` (``tree`` first)."""
-    return _distinct([tree, *(moved(tree, g) for g in group)])
+    """The distinct images of ``tree`` under every element of ``group`` (``tree`` first); two
+    patterns of the same parts in another order are one image."""
+    out: dict[object, Plain] = {}
+    for image in (tree, *(moved(tree, g) for g in group)):
+        key = frozenset(image.parts) if isinstance(image, Pattern) else image
+        out.setdefault(key, image)
+    return tuple(out.values())
 
 
 def turned(tree: Plain, quarters: int) -> Plain:
@@ -262,6 +280,8 @@ def conjuncts(tree: Plain) -> tuple[SignedBase, ...]:
     the program itself."""
     if isinstance(tree, Both):
         return (tree.first, True), (tree.second, not tree.negated)
+    if isinstance(tree, Pattern):
+        return tuple((p, True) for p in tree.parts)
     return ((tree, True),)
 
 
@@ -309,6 +329,8 @@ def format_tree(node: Root | LocalProgram) -> str:
     if isinstance(node, Both):
         second = format_tree(node.second)
         return f"both({format_tree(node.first)}, {'not ' if node.negated else ''}{second})"
+    if isinstance(node, Pattern):
+        return f"pattern({', '.join(format_tree(p) for p in node.parts)})"
     if isinstance(node, CellIsValue):
         return f"cell_is_value({format_value(node.value)})"
     if isinstance(node, CountAround):
@@ -345,6 +367,8 @@ def reach(tree: Root | LocalProgram) -> int:
         return reach(tree.program)
     if isinstance(tree, Both):
         return max(reach(tree.first), reach(tree.second))
+    if isinstance(tree, Pattern):
+        return max(reach(p) for p in tree.parts)
     if isinstance(tree, AtCellWithValue | AtActionCell):
         return reach(tree.local_program)
     if isinstance(tree, Shifted):
@@ -368,6 +392,10 @@ def values_of(tree: Root | LocalProgram) -> Iterator[Value]:
     if isinstance(tree, Both):
         yield from values_of(tree.first)
         yield from values_of(tree.second)
+        return
+    if isinstance(tree, Pattern):
+        for part in tree.parts:
+            yield from values_of(part)
         return
     if isinstance(tree, CellIsValue | AtCellWithValue | CountAround | EvenCount):
         yield tree.value
