@@ -89,7 +89,7 @@ def main() -> None:
             workers=1,
             learner=PolicyLearner(seed=seed),
             guided_strategies=(args.strategy,),
-            few_shot_mirror=args.mirror == "few-shot",
+            few_shot_symmetries=args.mirror == "few-shot",
         )
         policy = learn_policy(TASK, choose_demonstrations(args.demos, seed), settings).policy
         for i, codes in zip(test.ids, test.codes, strict=True):

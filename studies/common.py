@@ -24,32 +24,35 @@ from twolip.induction.strategies import STRATEGIES, Strategy  # noqa: E402
 from twolip.learner import PolicyLearner  # noqa: E402
 from twolip.pipeline import LearnSettings  # noqa: E402
 
-STUDY_STRATEGIES = (
+FAMILY_SETS: dict[str, tuple[str, ...]] = {
+    "rays-symmetries": ("rays", "symmetries"),
+    "rays-rotations-symmetries": ("rays", "rotations", "symmetries"),
+    "rays-rotations-symmetries-counts-nearest": (
+        "rays",
+        "rotations",
+        "symmetries",
+        "counts",
+        "nearest",
+    ),
+    "all": ("rays", "rotations", "symmetries", "patterns", "counts", "nearest"),
+    "all-but-rotations": ("rays", "symmetries", "patterns", "counts", "nearest"),
+    "all-but-rays": ("rotations", "symmetries", "patterns", "counts", "nearest"),
+    "all-but-patterns": ("rays", "rotations", "symmetries", "counts", "nearest"),
+    "all-but-symmetries": ("rays", "rotations", "patterns", "counts", "nearest"),
+    "all-but-nearest": ("rays", "rotations", "symmetries", "patterns", "counts"),
+    "sym-patterns-counts": ("symmetries", "patterns", "counts"),
+    "rays-sym-patterns-counts": ("rays", "symmetries", "patterns", "counts"),
+}
+STUDY_STRATEGIES = tuple(
     Strategy(
-        "screen-map-1000-rays-symmetries",
+        f"screen-map-1000-{name}",
         2,
         1,
-        "screen-map-1000-rays plus the symmetry family (a pattern in every orientation the "
-        "game declares, tokens renamed)",
+        f"screen-map from the grammar's first 1000 programs with the families {', '.join(fams)}",
         1000,
-        ("rays", "symmetries"),
-    ),
-    Strategy(
-        "screen-map-1000-rays-rotations-symmetries",
-        2,
-        1,
-        "screen-map-1000-rays-rotations plus the symmetry family",
-        1000,
-        ("rays", "rotations", "symmetries"),
-    ),
-    Strategy(
-        "screen-map-1000-rays-rotations-symmetries-counts-nearest",
-        2,
-        1,
-        "screen-map-1000-rays-rotations-symmetries plus the count and nearest families",
-        1000,
-        ("rays", "rotations", "symmetries", "counts", "nearest"),
-    ),
+        fams,
+    )
+    for name, fams in FAMILY_SETS.items()
 )
 """Strategies a study may name beside the product's own (added to its registry here)."""
 STRATEGIES.update((s.name, s) for s in STUDY_STRATEGIES)
@@ -79,6 +82,36 @@ def _tuples(value: Any) -> Any:
     return tuple(_tuples(v) for v in value) if isinstance(value, list) else value
 
 
+PRIOR_KEYS = {"prior.counting": "COUNTING_PROBABILITY", "prior.nearest": "NEAREST_SHARE"}
+"""Arm keys that set a constant of the program prior (twolip.features.dsl.grammar) for the
+runs of that arm: what a study compares, not a product option."""
+STRATEGY_KEYS = {
+    "strategies.one": "ONE_SHOT_STRATEGIES",
+    "strategies.few": "FEW_SHOT_STRATEGIES",
+    "strategies.many": "DEFAULT_STRATEGIES",
+}
+"""Arm keys that set the strategies the product runs by the number of demonstrations
+(twolip.induction.strategies), when an arm names none itself."""
+_DEFAULTS: dict[str, Any] = {}
+
+
+def apply_globals(arm: dict[str, Any]) -> None:
+    """Set the prior constants and regime strategies an arm names (the product's otherwise),
+    and forget every program built under other ones."""
+    from twolip.features import engine
+    from twolip.features.dsl import families, grammar
+    from twolip.induction import strategies
+
+    for key, name in PRIOR_KEYS.items():
+        _DEFAULTS.setdefault(name, getattr(grammar, name))
+        setattr(grammar, name, float(arm.get(key, _DEFAULTS[name])))
+    for key, name in STRATEGY_KEYS.items():
+        _DEFAULTS.setdefault(name, getattr(strategies, name))
+        setattr(strategies, name, tuple(arm.get(key, _DEFAULTS[name])))
+    for cached in (families._count_programs, families._nearest_programs, engine._parse):
+        cached.cache_clear()
+
+
 def arm_settings(arm: dict[str, Any], seed: int) -> LearnSettings:
     """The product's default settings with an arm's overrides: ``learner.X`` keys or learner
     field names set :class:`PolicyLearner` fields, ``dataset.X`` the dataset's, others
@@ -88,6 +121,8 @@ def arm_settings(arm: dict[str, Any], seed: int) -> LearnSettings:
     settings: dict[str, Any] = {}
     for key, value in arm.items():
         name = key.split(".", 1)[-1]
+        if key in PRIOR_KEYS or key in STRATEGY_KEYS:
+            continue
         if key.startswith("dataset.") and name in DATASET_FIELDS:
             dataset[name] = _tuples(value)
         elif (key.startswith("learner.") or key in LEARNER_FIELDS) and name in LEARNER_FIELDS:

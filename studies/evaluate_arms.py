@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from common import arm_settings, load_arms, read_rows, tasks_of
+from common import apply_globals, arm_settings, load_arms, read_rows, tasks_of
 from twolip.data import choose_demonstrations
 from twolip.evaluation import evaluate
 from twolip.games import get_game
@@ -50,6 +50,7 @@ def run_one(job: dict[str, Any]) -> dict[str, Any]:
     game = get_game(task)
     row: dict[str, Any] = {"task": task, "n": n, "seed": seed, "arm": name, "error": ""}
     try:
+        apply_globals(arm)
         t0 = time.perf_counter()
         policy = learn_policy(task, choose_demonstrations(n, seed), arm_settings(arm, seed)).policy
         row["seconds"] = round(time.perf_counter() - t0, 2)

@@ -74,17 +74,17 @@ def test_the_oracle_skips_re_induction_above_the_few_shot_count_only() -> None:
             LearnSettings(oracle_compress=bad)  # type: ignore[arg-type]
 
 
-def test_the_guided_proposer_learns_few_shot_from_mirror_images_too() -> None:
+def test_the_guided_proposer_learns_few_shot_from_the_declared_symmetries_too() -> None:
     guided = LearnSettings()
-    assert for_demonstrations(guided, 1).dataset.mirror
-    assert for_demonstrations(guided, 5).dataset.mirror
-    assert not for_demonstrations(guided, 6).dataset.mirror
-    assert not for_demonstrations(LearnSettings(proposer="dsl"), 3).dataset.mirror, "LPP's way"
-    assert not for_demonstrations(LearnSettings(few_shot_mirror=False), 3).dataset.mirror
-    assert guided.dataset.mirror is False, "the settings object itself is untouched"
+    assert for_demonstrations(guided, 1).dataset.symmetries
+    assert for_demonstrations(guided, 5).dataset.symmetries
+    assert not for_demonstrations(guided, 6).dataset.symmetries
+    assert not for_demonstrations(LearnSettings(proposer="dsl"), 3).dataset.symmetries, "LPP's"
+    assert not for_demonstrations(LearnSettings(few_shot_symmetries=False), 3).dataset.symmetries
+    assert guided.dataset.symmetries is False, "the settings object itself is untouched"
     result = learn_policy("TwoPileNim", [0, 1], guided)
-    assert result.policy.settings["mirror"] is True
-    assert result.policy.settings["learning"]["few_shot_mirror"] is True
+    assert result.policy.settings["symmetries"] is True
+    assert result.policy.settings["learning"]["few_shot_symmetries"] is True
     steps = sum(len(d.actions) for d in result.demos)
     assert result.policy.stats["states"] == 2 * steps, "every demonstrated state twice"
 

@@ -83,13 +83,11 @@ class LearnSettings:
     the learner is used as given, but for ``oracle_compress`` with the oracle DSL; set that to
     None too to use it exactly as given). Chosen on generated instances by
     ``scripts/study_fewshot.py``: the few-shot values win at 2-5 demonstrations and lose at 10."""
-    few_shot_mirror: bool = True
+    few_shot_symmetries: bool = True
     """With at most ``few_shot_max_demos`` demonstrations the guided proposer also learns from
-    every demonstration's mirror image (:attr:`DatasetSettings.mirror`; each game's expert is
-    left-right symmetric, arrows swapped). Chosen on generated instances by
-    ``scripts/study_fewshot.py`` (``results/study/README.md``, "Session 9"). The oracle DSL,
-    LPP reimplemented, and the LLM proposer, unmeasured here, learn from the demonstrations
-    alone."""
+    every demonstration under each symmetry the game declares (:attr:`DatasetSettings.symmetries`;
+    for the built-in games, the left-right mirror with the arrows swapped). The oracle DSL, LPP
+    reimplemented, and the LLM proposer learn from the demonstrations alone."""
     oracle_compress: int | None = 0
     """Clause re-induction for the oracle DSL with more than ``few_shot_max_demos``
     demonstrations, whatever ``learner`` says (None: the learner's own). 0, chosen on generated
@@ -160,7 +158,7 @@ class LearnSettings:
             "r_star_threshold": self.r_star_threshold,
             "repair": self.repair,
             "few_shot_max_demos": self.few_shot_max_demos,
-            "few_shot_mirror": self.few_shot_mirror,
+            "few_shot_symmetries": self.few_shot_symmetries,
             "oracle_compress": self.oracle_compress,
             "pair_features_above": self.pair_features_above,
             "pair_rounds": self.pair_rounds,
@@ -170,7 +168,7 @@ class LearnSettings:
 def for_demonstrations(settings: LearnSettings, num_demos: int) -> LearnSettings:
     """``settings`` as they apply to ``num_demos`` demonstrations: the few-shot learner fields
     (:data:`twolip.learner.FEW_SHOT`) and, for the guided proposer, the mirrored
-    demonstrations (``few_shot_mirror``) when there are at most ``few_shot_max_demos``, else
+    demonstrations' images (``few_shot_symmetries``) when there are at most ``few_shot_max_demos``, else
     the oracle's ``oracle_compress``, and the guided strategies for that many when none are
     named."""
     few = num_demos <= settings.few_shot_max_demos
@@ -182,8 +180,9 @@ def for_demonstrations(settings: LearnSettings, num_demos: int) -> LearnSettings
     if oracle_compress is not None and not few and learner.compress != oracle_compress:
         learner = replace(learner, compress=oracle_compress)
     dataset = settings.dataset
-    if few and settings.few_shot_mirror and settings.proposer == "guided" and not dataset.mirror:
-        dataset = replace(dataset, mirror=True)
+    moved = dataset.mirror or dataset.symmetries
+    if few and settings.few_shot_symmetries and settings.proposer == "guided" and not moved:
+        dataset = replace(dataset, symmetries=True)
     if (
         strategies == settings.guided_strategies
         and learner is settings.learner
@@ -238,6 +237,8 @@ def learn_policy(
     if settings.dataset.mirror and not game.mirror_symmetric:
         say(f"{task}: the game declares no left-right mirror; learning without mirror images")
         settings = replace(settings, dataset=replace(settings.dataset, mirror=False))
+    if settings.dataset.symmetries and len(game.symmetry_group) == 1:
+        settings = replace(settings, dataset=replace(settings.dataset, symmetries=False))
     demos = (
         list(demonstrations)
         if demonstrations is not None

@@ -252,14 +252,14 @@ def test_a_typed_error_is_one_line_and_exit_2(
 
 
 @pytest.mark.parametrize(("mode", "mirrored"), [("few-shot", True), ("never", False)])
-def test_learn_mirror_says_whether_the_mirror_images_are_learned_from(
+def test_learn_symmetries_says_whether_the_moved_images_are_learned_from(
     tmp_path: Path, mode: str, mirrored: bool
 ) -> None:
     out = tmp_path / f"nim-{mode}.json"
-    argv = ["learn", "TwoPileNim", "--demos", "0,1", "--rounds", "1", "--mirror", mode]
+    argv = ["learn", "TwoPileNim", "--demos", "0,1", "--rounds", "1", "--symmetries", mode]
     assert main([*argv, "--out", str(out), "--quiet"]) == 0
     model = json.loads(out.read_text())
-    assert model["settings"].get("mirror", False) is mirrored
+    assert model["settings"].get("symmetries", False) is mirrored
     steps = sum(len(d.actions) for d in collect_demonstrations(get_game("TwoPileNim"), [0, 1]))
     assert model["stats"]["states"] == (2 if mirrored else 1) * steps
 
@@ -282,7 +282,7 @@ def test_learn_the_lpp_baseline(tmp_path: Path, capsys: pytest.CaptureFixture[st
     [
         (["--negatives", "sampled"], "--negatives cannot change them"),
         (["--strategies", "split"], "--strategies cannot change them"),
-        (["--mirror", "always"], "drop --mirror always"),
+        (["--symmetries", "always"], "drop --symmetries always"),
         (["--features", "x.json"], "--proposer lpp enumerates the grammar"),
     ],
 )

@@ -100,12 +100,12 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
     p.add_argument("--num-negatives", type=positive, default=40, help="K for sampled negatives")
     p.add_argument("--weights", choices=["uniform", "state-balanced"], default="uniform")
     p.add_argument(
-        "--mirror",
+        "--symmetries",
         choices=["few-shot", "always", "never"],
         default="few-shot",
-        help="also learn from every demonstration's mirror image: with 1-5 demonstrations for "
-        "the guided proposer (few-shot, the default), with any number and proposer (always), or "
-        "never",
+        help="also learn from every demonstration under each symmetry the game declares (the "
+        "built-in games: its mirror image): with 1-5 demonstrations for the guided proposer "
+        "(few-shot, the default), with any number and proposer (always), or never",
     )
     p.add_argument("--workers", type=workers, default=2, help="sandbox worker processes (1-64)")
     add_llm_options(p, "LLM (any OpenAI-compatible endpoint)", budget=True)
@@ -175,9 +175,10 @@ def _check_lpp_options(args: argparse.Namespace) -> None:
                 f"--proposer lpp uses the LPP code's own choices; {flag} cannot change them "
                 f"(drop {flag}, or use --proposer dsl for twolip's learner on the same programs)"
             )
-    if args.mirror == "always":
+    if args.symmetries == "always":
         raise UsageError(
-            "--proposer lpp learns from the demonstrations alone, as LPP did; drop --mirror always"
+            "--proposer lpp learns from the demonstrations alone, as LPP did; drop --symmetries "
+            "always"
         )
 
 
@@ -255,7 +256,7 @@ def _setup_learning(
         negatives=args.negatives,
         num_negatives=args.num_negatives,
         weights=args.weights,
-        mirror=args.mirror == "always",
+        symmetries=args.symmetries == "always",
     )
     if choice.name == "lpp":
         from dataclasses import replace
@@ -284,7 +285,7 @@ def _setup_learning(
         dataset=dataset,
         workers=args.workers,
         learner=learner,
-        few_shot_mirror=args.mirror == "few-shot",
+        few_shot_symmetries=args.symmetries == "few-shot",
         **{name: getattr(args, name) for name, _ in PAIR_OPTIONS if name in args},
     )
     library = FeatureLibrary.load(args.features) if args.features is not None else None

@@ -115,15 +115,16 @@ class Game(ABC):
         """Whether a left-right mirror is among :attr:`symmetries`."""
         return self.symmetry("flip_lr") is not None
 
-    _symmetry_group: tuple[GroupElement, ...] | None
+    _symmetry_group: tuple[tuple[Symmetry, ...], tuple[GroupElement, ...]] | None
 
     @property
     def symmetry_group(self) -> tuple[GroupElement, ...]:
         """Every composition of the declared :attr:`symmetries` (the identity first), as the
         program grammar's ``any_symmetry`` reads it."""
-        if self._symmetry_group is None:
-            self._symmetry_group = symmetry_group(self.symmetries, self.tokens)
-        return self._symmetry_group
+        declared = tuple(self.symmetries)
+        if self._symmetry_group is None or self._symmetry_group[0] != declared:
+            self._symmetry_group = (declared, symmetry_group(declared, self.tokens))
+        return self._symmetry_group[1]
 
     def symmetry(self, transform: str) -> Symmetry | None:
         """The declared symmetry of ``transform`` (e.g. ``"flip_lr"``), or None."""

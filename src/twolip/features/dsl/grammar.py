@@ -84,8 +84,17 @@ _DIR_SHAPES: tuple[tuple[int, int], ...] = ((1, 0), (0, 1), (-1, 0), (0, -1))
 Rules = dict[int, tuple[tuple[tuple[int, ...], float], ...]]
 
 
+COUNTING_PROBABILITY = 0.5
+"""The prior's probability of a counting condition (around, nearest, even_count) where a
+plain ``cell_is_value`` could stand: how much more a test that summarizes many cells costs
+than one that looks at one."""
+NEAREST_SHARE = 1.0 / 3
+"""Of the counting conditions' prior, the share of ``nearest`` (``around`` and ``even_count``
+split the rest): a comparison of every cell of a kind costs more than a count of them."""
+
+
 @cache
-def _rules(n_values: int) -> Rules:
+def _rules(n_values: int, counting: float = 0.5, nearest: float = 1.0 / 3) -> Rules:
     """Per symbol: (right-hand-side nonterminals, -log prob) for each production, in order.
 
     Costs come from ``np.log`` of the probability list, as the original computes them, so that
@@ -99,8 +108,8 @@ def _rules(n_values: int) -> Rules:
         _POS: ([(), (_POS,)], [0.99, 0.01]),
         _NEG: ([(), (_NEG,)], [0.99, 0.01]),
         _VALUE: ([()] * n_values, [1.0 / n_values] * n_values),
-        _KIND: ([(), ()], [0.5, 0.5]),
-        _COUNTING: ([(), (), ()], [1.0 / 3] * 3),
+        _KIND: ([(), ()], [1.0 - counting, counting]),
+        _COUNTING: ([(), (), ()], [(1 - nearest) / 2, nearest, (1 - nearest) / 2]),
         _COUNT: ([()] * 9, [1.0 / 9] * 9),
     }
     rules: Rules = {}
@@ -244,7 +253,7 @@ def log_prior_of(tree: Root, values: Sequence[Value]) -> float:
     if isinstance(tree, Both):
         first, second = log_prior_of(tree.first, values), log_prior_of(tree.second, values)
         return first + second + BOTH_LOG_PRIOR + (NEGATION_LOG_PRIOR if tree.negated else 0.0)
-    rules = _rules(len(values))
+    rules = _rules(len(values), COUNTING_PROBABILITY, NEAREST_SHARE)
     total = 0.0
     for sym, i in _derivation(tree, values):
         total = total + rules[sym][i][1]
