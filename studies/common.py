@@ -34,7 +34,6 @@ FAMILY_SETS: dict[str, tuple[str, ...]] = {
         "counts",
         "nearest",
     ),
-    "all": ("rays", "rotations", "symmetries", "patterns", "counts", "nearest"),
     "all-but-rotations": ("rays", "symmetries", "patterns", "counts", "nearest"),
     "all-but-rays": ("rotations", "symmetries", "patterns", "counts", "nearest"),
     "all-but-patterns": ("rays", "rotations", "symmetries", "counts", "nearest"),
@@ -82,16 +81,18 @@ def _tuples(value: Any) -> Any:
     return tuple(_tuples(v) for v in value) if isinstance(value, list) else value
 
 
-PRIOR_KEYS = {"prior.counting": "COUNTING_PROBABILITY", "prior.nearest": "NEAREST_SHARE"}
+PRIOR_KEYS = {
+    "prior.counting": "COUNTING_PROBABILITY",
+    "prior.nearest": "NEAREST_SHARE",
+    "prior.pattern": "PATTERN_PART_LOG_PRIOR",
+}
 """Arm keys that set a constant of the program prior (twolip.features.dsl.grammar) for the
 runs of that arm: what a study compares, not a product option."""
-STRATEGY_KEYS = {
-    "strategies.one": "ONE_SHOT_STRATEGIES",
-    "strategies.few": "FEW_SHOT_STRATEGIES",
-    "strategies.many": "DEFAULT_STRATEGIES",
-}
-"""Arm keys that set the strategies the product runs by the number of demonstrations
-(twolip.induction.strategies), when an arm names none itself."""
+STRATEGY_KEYS = {"strategies.default": "DEFAULT_STRATEGIES"}
+"""Arm keys that set the strategies the product runs when an arm names none itself
+(twolip.induction.strategies). The arms of ``arms/regimes.json`` set the strategies of each
+number of demonstrations (``strategies.one``, ``.few``, ``.many``), which the product chose
+between by that number when they ran (the commit of ``results/regimes.csv``)."""
 _DEFAULTS: dict[str, Any] = {}
 
 
@@ -108,7 +109,13 @@ def apply_globals(arm: dict[str, Any]) -> None:
     for key, name in STRATEGY_KEYS.items():
         _DEFAULTS.setdefault(name, getattr(strategies, name))
         setattr(strategies, name, tuple(arm.get(key, _DEFAULTS[name])))
-    for cached in (families._count_programs, families._nearest_programs, engine._parse):
+    for cached in (
+        families._count_programs,
+        families._nearest_programs,
+        families._pattern_programs,
+        families._symmetry_programs,
+        engine._parse,
+    ):
         cached.cache_clear()
 
 

@@ -72,6 +72,53 @@ def run_one(job: dict[str, Any]) -> dict[str, Any]:
     return row
 
 
+def run_jobs(jobs: list[dict[str, Any]], out: Path, workers: int) -> None:
+    """Run ``jobs`` (skipping those ``out`` already holds) and append their rows to ``out``."""
+    done = {(r["task"], r["n"], r["seed"], r["arm"]) for r in read_rows(out)}
+    todo = [j for j in jobs if (j["task"], str(j["n"]), str(j["seed"]), j["arm"]) not in done]
+    new = not out.exists()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    with out.open("a", newline="") as sink, ProcessPoolExecutor(workers) as pool:
+        writer = csv.DictWriter(sink, fieldnames=COLUMNS)
+        if new:
+            writer.writeheader()
+        for row in pool.map(run_one, todo):
+            writer.writerow(row)
+            sink.flush()
+            shown = f"{row.get('gen_success', '-')}/{row.get('gen_total', '-')}"
+            print(
+                f"{row['task']:16} n={row['n']:<2} s={row['seed']} {row['arm']:18} {shown}"
+                f" {row.get('seconds', '')}s {row['error']}",
+                flush=True,
+            )
+    print(f"{len(todo)} runs written to {out}", file=sys.stderr)
+
+
+def jobs_of(
+    tasks: list[str],
+    arms: dict[str, dict[str, Any]],
+    demos: list[int],
+    seeds: list[int],
+    generated: int,
+    gen_seed: int,
+) -> list[dict[str, Any]]:
+    return [
+        {
+            "task": t,
+            "n": n,
+            "seed": s,
+            "arm": name,
+            "overrides": arm,
+            "generated": generated,
+            "gen_seed": gen_seed,
+        }
+        for t in tasks
+        for n in demos
+        for s in seeds
+        for name, arm in arms.items()
+    ]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--tasks", nargs="+", default=["paper", "suite"])
@@ -83,40 +130,15 @@ def main() -> None:
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", type=Path, required=True)
     args = ap.parse_args()
-    arms = load_arms(args.arms)
-    done = {(r["task"], r["n"], r["seed"], r["arm"]) for r in read_rows(args.out)}
-    jobs = [
-        {
-            "task": t,
-            "n": n,
-            "seed": s,
-            "arm": name,
-            "overrides": arm,
-            "generated": args.generated,
-            "gen_seed": args.gen_seed,
-        }
-        for t in tasks_of(args.tasks)
-        for n in args.demos
-        for s in args.seeds
-        for name, arm in arms.items()
-        if (t, str(n), str(s), name) not in done
-    ]
-    new = not args.out.exists()
-    args.out.parent.mkdir(parents=True, exist_ok=True)
-    with args.out.open("a", newline="") as sink, ProcessPoolExecutor(args.jobs) as pool:
-        writer = csv.DictWriter(sink, fieldnames=COLUMNS)
-        if new:
-            writer.writeheader()
-        for row in pool.map(run_one, jobs):
-            writer.writerow(row)
-            sink.flush()
-            shown = f"{row.get('gen_success', '-')}/{row.get('gen_total', '-')}"
-            print(
-                f"{row['task']:16} n={row['n']:<2} s={row['seed']} {row['arm']:18} {shown}"
-                f" {row.get('seconds', '')}s {row['error']}",
-                flush=True,
-            )
-    print(f"{len(jobs)} runs written to {args.out}", file=sys.stderr)
+    jobs = jobs_of(
+        tasks_of(args.tasks),
+        load_arms(args.arms),
+        args.demos,
+        args.seeds,
+        args.generated,
+        args.gen_seed,
+    )
+    run_jobs(jobs, args.out, args.jobs)
 
 
 if __name__ == "__main__":

@@ -12,12 +12,7 @@ from twolip.data import DatasetSettings, collect_demonstrations
 from twolip.errors import InvalidSettingsError, ModelFileError
 from twolip.evaluation import evaluate
 from twolip.games import get_game
-from twolip.induction.strategies import (
-    DEFAULT_STRATEGIES,
-    FEW_SHOT_STRATEGIES,
-    ONE_SHOT_STRATEGIES,
-    STRATEGIES,
-)
+from twolip.induction.strategies import DEFAULT_STRATEGIES, STRATEGIES
 from twolip.learner import FEW_SHOT, PolicyLearner
 from twolip.pipeline import LearnSettings, for_demonstrations, guided_strategies, learn_policy
 from twolip.policy.dnf import DNF, FALSE, TRUE
@@ -30,31 +25,23 @@ def test_few_shot_fields_apply_up_to_the_threshold_only() -> None:
     settings = LearnSettings()
     few = for_demonstrations(settings, settings.few_shot_max_demos)
     assert {k: getattr(few.learner, k) for k in FEW_SHOT} == FEW_SHOT
-    assert few.guided_strategies == FEW_SHOT_STRATEGIES
     many = for_demonstrations(settings, settings.few_shot_max_demos + 1)
     assert many.learner is settings.learner
-    assert many.guided_strategies == DEFAULT_STRATEGIES
-    assert for_demonstrations(settings, 1).guided_strategies == ONE_SHOT_STRATEGIES
+    for n in (1, 2, 5, 6, 10):  # one list of strategies at every number of demonstrations
+        assert for_demonstrations(settings, n).guided_strategies == DEFAULT_STRATEGIES
     never = LearnSettings(few_shot_max_demos=0, guided_strategies=DEFAULT_STRATEGIES)
     assert for_demonstrations(never, 1) is never
-    assert for_demonstrations(LearnSettings(few_shot_max_demos=0), 1).guided_strategies == (
-        DEFAULT_STRATEGIES
-    ), "with the few-shot settings off, one demonstration gets the many-demonstration list"
     assert settings.learner.likelihood == "example"  # the settings object itself is untouched
     assert settings.guided_strategies is None
 
 
-def test_the_few_shot_strategies_start_where_they_say() -> None:
-    assert [STRATEGIES[n].initial for n in ONE_SHOT_STRATEGIES] == [500]
-    assert [STRATEGIES[n].initial for n in FEW_SHOT_STRATEGIES] == [1000]
-    few = guided_strategies(for_demonstrations(LearnSettings(), 3))
-    assert [p.initial_programs for _, p in few] == [1000]  # type: ignore[attr-defined]
-    assert [p.families for _, p in few] == [("rays", "rotations")]  # type: ignore[attr-defined]
-    one = guided_strategies(for_demonstrations(LearnSettings(), 1))
-    assert [p.initial_programs for _, p in one] == [500]  # type: ignore[attr-defined]
-    assert [p.families for _, p in one] == [("rotations", "mirrors")]  # type: ignore[attr-defined]
-    ten = guided_strategies(for_demonstrations(LearnSettings(), 10))
-    assert all(p.families == () for _, p in ten), "no family above 5 demonstrations"  # type: ignore[attr-defined]
+def test_the_default_strategy_starts_where_it_says_with_every_family() -> None:
+    assert [STRATEGIES[n].initial for n in DEFAULT_STRATEGIES] == [1000]
+    every = ("rays", "rotations", "symmetries", "patterns", "counts", "nearest")
+    for n in (1, 3, 10):
+        found = guided_strategies(for_demonstrations(LearnSettings(), n))
+        assert [p.initial_programs for _, p in found] == [1000]  # type: ignore[attr-defined]
+        assert [p.families for _, p in found] == [every]  # type: ignore[attr-defined]
 
 
 def test_the_oracle_skips_re_induction_above_the_few_shot_count_only() -> None:
@@ -112,8 +99,8 @@ def test_a_few_shot_model_records_the_settings_it_was_learned_with() -> None:
     recorded = result.policy.settings
     assert {k: recorded[k] for k in FEW_SHOT} == FEW_SHOT
     assert recorded["learning"]["few_shot_max_demos"] == 5
-    assert recorded["learning"]["guided_strategies"] == list(FEW_SHOT_STRATEGIES)
-    assert [t["strategy"] for t in result.policy.stats["strategies"]] == list(FEW_SHOT_STRATEGIES)
+    assert recorded["learning"]["guided_strategies"] == list(DEFAULT_STRATEGIES)
+    assert [t["strategy"] for t in result.policy.stats["strategies"]] == list(DEFAULT_STRATEGIES)
 
 
 def test_backoff_keeps_the_main_posterior_in_charge() -> None:
@@ -223,6 +210,6 @@ def test_a_model_names_how_it_acts_and_a_bad_mode_is_refused_on_load(tmp_path: P
 
 def test_guided_proposers_come_from_resolved_settings_only() -> None:
     few = guided_strategies(for_demonstrations(LearnSettings(), 3))
-    assert [name for name, _ in few] == list(FEW_SHOT_STRATEGIES)
+    assert [name for name, _ in few] == list(DEFAULT_STRATEGIES)
     with pytest.raises(ValueError, match="for_demonstrations"):
         guided_strategies(LearnSettings())

@@ -138,42 +138,31 @@ STRATEGIES.update(
 "Session 12")."""
 
 
-DEFAULT_STRATEGIES = ("split", "screen-map", "screen-map-wide")
-"""With more than ``LearnSettings.few_shot_max_demos`` demonstrations: every one runs and the
-held-out check keeps the best library (10 demonstrations, 20 generated instances per task: 97
-of 100, against 81 for ``screen-map-wide`` alone; ``results/study/strategy_alone_ten.csv``)."""
+STRATEGIES["screen-map-1000-all"] = Strategy(
+    "screen-map-1000-all",
+    2,
+    1,
+    "screen-map from the grammar's first 1000 programs with every family: rays, rotations, "
+    "the game's symmetries, patterns, counts and the nearest of a kind",
+    1000,
+    ("rays", "rotations", "symmetries", "patterns", "counts", "nearest"),
+)
 
-FEW_SHOT_STRATEGIES = ("screen-map-1000-rays-rotations",)
-"""With 2-5 demonstrations (up to ``LearnSettings.few_shot_max_demos``):
-``screen-map-1000-rays-rotations`` alone. Holding out one of 2-5 demonstrations is too noisy a
-guide there: always taking ``screen-map-wide`` beat the held-out choice among the three
-(``results/study/strategy_alone1.csv``, ``strategy_alone_fresh.csv``); starting it from 1000
-programs instead of 500 beat that on three sets of generated instances (``strategy_start1.csv``,
-``strategy_start_fresh.csv``, ``strategy_start_third.csv``; StopTheFall gains most), adding
-the ray family to that start beat it on three more and tied on larger boards (``rays_*.csv``:
-4627 vs 4554 and 4384 vs 4202 of 7500, 900 vs 874 and 871 vs 869 of 1500; Chase with 5
-demonstrations and ReachForTheStar with 3 gain most), and adding the rotation family beat that
-(``rotations_*.csv``: 5062 vs 4627 and 4856 vs 4384 of 7500; CheckmateTactic gains most). The
-mirror family beside it trades tasks (``mirrors_*.csv``: +3, +141, -12 and +2; Chase with 5
-demonstrations gains, ReachForTheStar with 5 and CheckmateTactic with 2 lose), so it is left
-out here."""
-
-ONE_SHOT_STRATEGIES = ("screen-map-wide-rotations-mirrors",)
-"""With a single demonstration: ``screen-map-wide`` (500 programs) with the rotation and mirror
-families; the 1000-program start loses there, on CheckmateTactic most
-(``strategy_alone_one.csv``, ``strategy_start_one.csv``, ``strategy_start_one_third.csv``), and
-so does the ray family (``rays_one.csv``); the rotation family wins on two sets
-(``rotations_one.csv``, ``rotations_one_third.csv``: 865 vs 792 and 679 vs 672 of 2500;
-TwoPileNim gains most), and the mirror family beside it wins on the same two again
-(``mirrors_one.csv``, ``mirrors_one_third.csv``: 873 vs 865 and 723 vs 679)."""
+DEFAULT_STRATEGIES = ("screen-map-1000-all",)
+"""The strategies run when none are named, at every number of demonstrations: the guided
+search from the grammar's first 1000 programs with every program family. Chosen by
+leave-one-task-out over the paper's five tasks and the development suite, on generated
+layouts (``studies/loto.py``; ``studies/results/loto_regimes.md``): the one set of
+strategies for every number did better on the tasks left out than the choice by number of
+demonstrations it replaces (two strategies tuned on the paper's tasks for 1 and for 2-5
+demonstrations, and three with a held-out choice for more), and as well as a choice per
+number."""
 
 
 def default_strategies(num_demos: int, few_shot_max_demos: int) -> tuple[str, ...]:
-    """The strategies run when none are named: by the number of demonstrations, as chosen on
-    generated instances (see the three constants above)."""
-    if num_demos > few_shot_max_demos:
-        return DEFAULT_STRATEGIES
-    return ONE_SHOT_STRATEGIES if num_demos <= 1 else FEW_SHOT_STRATEGIES
+    """The strategies run when none are named (:data:`DEFAULT_STRATEGIES`, whatever the
+    number of demonstrations)."""
+    return DEFAULT_STRATEGIES
 
 
 def check_strategies(names: Sequence[str]) -> tuple[str, ...]:

@@ -220,7 +220,8 @@ NEIGHBOURS: tuple[Direction, ...] = tuple(
 
 def pattern_programs(tokens: Sequence[str], group: Sequence[GroupElement] = ()) -> list[Program]:
     """The pattern family over ``tokens``: ``any_symmetry(pattern(...))`` of two cells around
-    the clicked cell holding any two tokens, or three holding one token, one per set of
+    the clicked cell holding any two tokens but the background (code 0), or three holding one
+    such token, one per set of
     patterns that are images of each other under the game's symmetry ``group``, in order of
     prior. A shape seen in one orientation in the demonstrations then holds in every
     orientation the game declares. Empty for a game that declares no symmetry."""
@@ -237,16 +238,17 @@ def _pattern_programs(
     def cell(d: Direction, v: str) -> AtActionCell:
         return AtActionCell(Shifted(d, CellIsValue(v)))
 
+    things = tokens[1:]  # a shape is made of things: the background (code 0) is none
     shapes = [
         Pattern((cell(d1, v1), cell(d2, v2)))
         for d1, d2 in combinations(NEIGHBOURS, 2)
-        for v1 in tokens
-        for v2 in tokens
+        for v1 in things
+        for v2 in things
     ]
     shapes += [
         Pattern((cell(d1, v), cell(d2, v), cell(d3, v)))
         for d1, d2, d3 in combinations(NEIGHBOURS, 3)
-        for v in tokens
+        for v in things
     ]
     out: list[Program] = []
     seen: set[frozenset[frozenset[BaseRoot]]] = set()

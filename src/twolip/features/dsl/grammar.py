@@ -84,13 +84,15 @@ _DIR_SHAPES: tuple[tuple[int, int], ...] = ((1, 0), (0, 1), (-1, 0), (0, -1))
 Rules = dict[int, tuple[tuple[tuple[int, ...], float], ...]]
 
 
-COUNTING_PROBABILITY = 0.5
+COUNTING_PROBABILITY = 0.01
 """The prior's probability of a counting condition (around, nearest, even_count) where a
 plain ``cell_is_value`` could stand: how much more a test that summarizes many cells costs
-than one that looks at one."""
-NEAREST_SHARE = 1.0 / 3
+than one that looks at one (chosen with the default strategies, ``studies/``)."""
+NEAREST_SHARE = 0.002
 """Of the counting conditions' prior, the share of ``nearest`` (``around`` and ``even_count``
-split the rest): a comparison of every cell of a kind costs more than a count of them."""
+split the rest): a comparison of every cell of a kind costs more than a count of them, and
+more than a relation at a fixed offset, which it would otherwise stand in for where the
+demonstrations show only near pairs (the knight's coin is also the nearest)."""
 
 
 @cache
