@@ -12,7 +12,7 @@ from twolip.data import DatasetSettings, collect_demonstrations
 from twolip.errors import InvalidSettingsError, ModelFileError
 from twolip.evaluation import evaluate
 from twolip.games import get_game
-from twolip.induction.strategies import DEFAULT_STRATEGIES, STRATEGIES
+from twolip.induction.strategies import DEFAULT_STRATEGIES, MANY_DEMO_STRATEGIES, STRATEGIES
 from twolip.learner import FEW_SHOT, PolicyLearner
 from twolip.pipeline import LearnSettings, for_demonstrations, guided_strategies, learn_policy
 from twolip.policy.dnf import DNF, FALSE, TRUE
@@ -27,8 +27,11 @@ def test_few_shot_fields_apply_up_to_the_threshold_only() -> None:
     assert {k: getattr(few.learner, k) for k in FEW_SHOT} == FEW_SHOT
     many = for_demonstrations(settings, settings.few_shot_max_demos + 1)
     assert many.learner is settings.learner
-    for n in (1, 2, 5, 6, 10):  # one list of strategies at every number of demonstrations
+    for n in (1, 2, 5):
         assert for_demonstrations(settings, n).guided_strategies == DEFAULT_STRATEGIES
+    for n in (6, 10):  # the default first, the held-out demonstrations choosing
+        assert for_demonstrations(settings, n).guided_strategies == MANY_DEMO_STRATEGIES
+        assert MANY_DEMO_STRATEGIES[0] == DEFAULT_STRATEGIES[0]
     never = LearnSettings(few_shot_max_demos=0, guided_strategies=DEFAULT_STRATEGIES)
     assert for_demonstrations(never, 1) is never
     assert settings.learner.likelihood == "example"  # the settings object itself is untouched
@@ -39,7 +42,7 @@ def test_the_default_strategy_starts_where_it_says_with_every_family() -> None:
     assert [STRATEGIES[n].initial for n in DEFAULT_STRATEGIES] == [1000]
     every = ("rays", "rotations", "symmetries", "patterns", "counts", "nearest")
     for n in (1, 3, 10):
-        found = guided_strategies(for_demonstrations(LearnSettings(), n))
+        found = guided_strategies(for_demonstrations(LearnSettings(), n))[:1]
         assert [p.initial_programs for _, p in found] == [1000]  # type: ignore[attr-defined]
         assert [p.families for _, p in found] == [every]  # type: ignore[attr-defined]
 

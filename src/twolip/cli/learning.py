@@ -23,7 +23,7 @@ from twolip.cli.common import (
 )
 from twolip.cli.lists import add_ids_option, add_list_option
 from twolip.errors import TwolipError, UsageError
-from twolip.induction.strategies import DEFAULT_STRATEGIES, STRATEGIES
+from twolip.induction.strategies import DEFAULT_STRATEGIES, MANY_DEMO_STRATEGIES, STRATEGIES
 from twolip.llm.config import DEFAULT_MODEL
 from twolip.progress import log
 
@@ -67,7 +67,8 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
         check=check_strategies,
         metavar="NAME",
         help=f"guided search strategies to run ({', '.join(STRATEGIES)}; default: "
-        f"{','.join(DEFAULT_STRATEGIES)}); with several, the library that best predicts "
+        f"{','.join(DEFAULT_STRATEGIES)} with 1-5 demonstrations, else "
+        f"{','.join(MANY_DEMO_STRATEGIES)}); with several, the library that best predicts "
         "held-out demonstrations is kept",
     )
     p.add_argument(

@@ -149,20 +149,25 @@ STRATEGIES["screen-map-1000-all"] = Strategy(
 )
 
 DEFAULT_STRATEGIES = ("screen-map-1000-all",)
-"""The strategies run when none are named, at every number of demonstrations: the guided
-search from the grammar's first 1000 programs with every program family. Chosen by
-leave-one-task-out over the paper's five tasks and the development suite, on generated
-layouts (``studies/loto.py``; ``studies/results/loto_regimes.md``): the one set of
-strategies for every number did better on the tasks left out than the choice by number of
-demonstrations it replaces (two strategies tuned on the paper's tasks for 1 and for 2-5
-demonstrations, and three with a held-out choice for more), and as well as a choice per
-number."""
+"""The strategies run when none are named: the guided search from the grammar's first 1000
+programs with every program family. Chosen by leave-one-task-out over the paper's five tasks
+and the development suite, on generated layouts (``studies/loto.py``;
+``studies/results/loto_regimes.md``), over the choice by number of demonstrations it
+replaces (two strategies tuned on the paper's tasks for 1 and for 2-5 demonstrations)."""
+
+MANY_DEMO_STRATEGIES = ("screen-map-1000-all", "split", "screen-map", "screen-map-wide")
+"""With more than ``LearnSettings.few_shot_max_demos`` demonstrations, the default strategy
+and the three the paper's tasks were tuned with, the held-out demonstrations choosing among
+their libraries (ties: the default's). Alone at 10 demonstrations the default loses
+ReachForTheStar (0.90 to 0.52 of generated layouts, ``studies/results/regimes.csv``), which
+the held-out choice keeps (0.90, ``studies/results/port10.csv``) while the suite's tasks keep
+the default's library."""
 
 
 def default_strategies(num_demos: int, few_shot_max_demos: int) -> tuple[str, ...]:
-    """The strategies run when none are named (:data:`DEFAULT_STRATEGIES`, whatever the
-    number of demonstrations)."""
-    return DEFAULT_STRATEGIES
+    """The strategies run when none are named: :data:`DEFAULT_STRATEGIES`, or above
+    ``few_shot_max_demos`` demonstrations :data:`MANY_DEMO_STRATEGIES`."""
+    return MANY_DEMO_STRATEGIES if num_demos > few_shot_max_demos else DEFAULT_STRATEGIES
 
 
 def check_strategies(names: Sequence[str]) -> tuple[str, ...]:
