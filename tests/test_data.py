@@ -123,9 +123,9 @@ def test_the_mirror_swaps_the_tokens_the_game_declares_and_nothing_else() -> Non
 @pytest.mark.parametrize("task", [t for t in task_names() if get_game(t).mirror_symmetric])
 def test_the_expert_acts_on_a_mirrored_state_as_the_mirror_of_its_action(task: str) -> None:
     """What a game's declared mirror promises, and what makes a mirrored demonstration another
-    demonstration of the same expert: its click leads where the expert's own click on the
-    mirrored state leads (Chase's "wait" may be mirrored onto another wall cell, a click with
-    the same outcome)."""
+    demonstration of the same expert: its click leads where one of the expert's own right
+    clicks on the mirrored state leads (Chase's "wait" may be mirrored onto another wall cell,
+    a click with the same outcome; a game with several right clicks lists them)."""
     game = get_game(task)
     mirror = game.symmetry("flip_lr")
     assert mirror is not None
@@ -135,10 +135,13 @@ def test_the_expert_acts_on_a_mirrored_state_as_the_mirror_of_its_action(task: s
         assert seen.instance_id == demo.instance_id and len(seen.states) == len(demo.states)
         for original, state, action in zip(demo.states, seen.states, seen.actions, strict=True):
             assert (state == mirror.code_map(game.tokens)[original[:, ::-1]]).all()
-            expert = tuple(game.expert_codes(state))
-            assert game.step_codes(state, expert)[0].tolist() == (
-                game.step_codes(state, action)[0].tolist()
-            ), (task, expert, action)
+            options = [tuple(o) for o in game.expert_options_codes(state)]
+            outcome = game.step_codes(state, action)[0].tolist()
+            assert any(game.step_codes(state, o)[0].tolist() == outcome for o in options), (
+                task,
+                options,
+                action,
+            )
 
 
 @pytest.mark.parametrize("transform", TRANSFORMS)

@@ -51,21 +51,10 @@ def test_every_command_on_the_page_runs(workdir: tuple[Path, dict[str, str]]) ->
     bin_dir = Path(sys.executable).parent
     for command in commands:
         argv = shlex.split(command)
-        if argv[:2] == ["pip", "install"]:  # into a folder of its own, not this environment
-            target = Path(env["PYTHONPATH"].split(os.pathsep)[0])
-            argv = [
-                sys.executable,
-                "-m",
-                "pip",
-                "install",
-                "--quiet",
-                "--no-deps",
-                "--no-build-isolation",
-                "--target",
-                str(target),
-                str(REPO / argv[-1]),
-            ]
-        elif argv[0] == "twolip":
+        if argv[:2] == ["pip", "install"]:
+            assert argv[-1] == "examples/flagrun"  # installed by the flagrun_site fixture
+            continue
+        if argv[0] == "twolip":
             argv = [str(bin_dir / "twolip"), *argv[1:]]
         done = subprocess.run(
             argv, cwd=folder, env=env, capture_output=True, text=True, timeout=600

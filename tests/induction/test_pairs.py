@@ -74,12 +74,17 @@ def test_two_holding_literals_give_both_orders_once_and_features_number_after_th
     assert [f.id for f in pair_features(rule, library, TOKENS, taken)][:2] == ["p41", "p42"]
 
 
+PAIRED = ("split", "screen-map", "screen-map-wide")
+"""Strategies whose TwoPileNim rules at 10 demonstrations are made of base programs, which the
+pair refit pairs (the default's are shorter and use symmetric programs, which it does not)."""
+
+
 def _settings(**fields: Any) -> LearnSettings:
-    return LearnSettings(workers=1, few_shot_max_demos=0, **fields)
+    return LearnSettings(workers=1, few_shot_max_demos=0, guided_strategies=PAIRED, **fields)
 
 
 def test_a_rule_above_the_limit_is_refit_with_its_pairs_and_kept_when_shorter() -> None:
-    settings = LearnSettings(workers=1, pair_features_above=0)  # ten demonstrations: not few
+    settings = LearnSettings(workers=1, pair_features_above=0, guided_strategies=PAIRED)
     base = learn_policy("TwoPileNim", list(range(10)), replace(settings, pair_features_above=None))
     result = learn_policy("TwoPileNim", list(range(10)), settings)
     got = result.policy
@@ -111,7 +116,9 @@ def test_a_rule_above_the_limit_is_refit_with_its_pairs_and_kept_when_shorter() 
     ],
 )
 def test_no_refit_where_the_setting_does_not_apply(fields: dict[str, Any]) -> None:
-    settings = LearnSettings(workers=1, **{"few_shot_max_demos": 0, **fields})
+    settings = LearnSettings(
+        workers=1, guided_strategies=PAIRED, **{"few_shot_max_demos": 0, **fields}
+    )
     policy = learn_policy("TwoPileNim", [0, 1, 2], settings).policy
     assert "pairs" not in policy.stats
     policy.close()
@@ -157,7 +164,7 @@ def test_a_shorter_refit_that_predicts_held_out_demonstrations_worse_is_dropped(
         return score - 0.5 if X.shape[1] > first_width[0] else score
 
     monkeypatch.setattr(validation, "held_out_accuracy", worse_with_more_columns)
-    settings = LearnSettings(workers=1, pair_features_above=0)
+    settings = LearnSettings(workers=1, pair_features_above=0, guided_strategies=PAIRED)
     got = learn_policy("TwoPileNim", list(range(10)), settings).policy
     base = learn_policy("TwoPileNim", list(range(10)), replace(settings, pair_features_above=None))
     info = got.stats["pairs"]
