@@ -218,7 +218,7 @@ def _check_declarations(game: Game, ctx: CheckContext) -> None:
         )
     seen: set[str] = set()
     for sym in game.symmetries:
-        if not hasattr(sym, "transform") or not hasattr(sym, "problems"):
+        if not isinstance(sym, Symmetry):
             raise _fail(
                 game,
                 "symmetries",
