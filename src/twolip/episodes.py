@@ -25,7 +25,6 @@ from pathlib import Path
 from typing import Any, SupportsFloat
 
 import gymnasium
-import numpy as np
 
 from twolip import safe_io
 from twolip.data import Demonstration
@@ -79,7 +78,7 @@ def episode_record(
 def episodes_text(task: str, records: Sequence[dict[str, Any]]) -> str:
     """The file's text: one episode per line, so a file of many stays readable and diffable."""
     head = json.dumps({"format": FORMAT, "version": VERSION, "task": task})
-    lines = [json.dumps(r, allow_nan=False, default=_plain) for r in records]
+    lines = [json.dumps(r, allow_nan=False, default=safe_io.json_default) for r in records]
     body = ",\n  ".join(lines)
     return head[:-1] + ', "episodes": [\n  ' + body + "\n]}\n"
 
@@ -228,12 +227,6 @@ def _replay(
         won = won or float(reward) > 0
         state = nxt
     return Demonstration(ident, states, clicks, won), meta
-
-
-def _plain(value: Any) -> Any:
-    if isinstance(value, np.generic | np.ndarray):
-        return value.tolist()
-    raise TypeError(f"Object of type {type(value).__name__} is not JSON serializable")
 
 
 def expert_episodes(

@@ -173,6 +173,16 @@ def finite(value: Any) -> Any:
     return value
 
 
+def json_default(value: Any) -> Any:
+    """``json.dumps``' fallback for what a file's metadata may hold: a numpy scalar or array as
+    its Python value; anything else is refused as json refuses it."""
+    import numpy as np
+
+    if isinstance(value, np.generic | np.ndarray):
+        return value.tolist()
+    raise TypeError(f"Object of type {type(value).__name__} is not JSON serializable")
+
+
 def write_text(path: str | Path, text: str, what: str) -> None:
     """Write ``text`` to ``path`` (its folder created), or raise :class:`OutputError` saying why."""
     p = Path(path)

@@ -113,7 +113,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 
 def cmd_report(args: argparse.Namespace) -> int:
-    from twolip.experiments.main_job import format_table, report_saved_policy
+    from twolip.experiments.main_job import format_table, report_saved_policy, result_rows
     from twolip.policy.learned import LearnedPolicy
 
     say = Reporter(args.quiet)
@@ -124,11 +124,7 @@ def cmd_report(args: argparse.Namespace) -> int:
     evaluations = report_saved_policy(
         policy, out, generated=args.generated, gen_seed=args.gen_seed, scale=args.scale, bar=say.bar
     )
-    rows = [
-        {"split": e.split, "success": e.success, "total": e.total, "rate": round(e.rate, 3)}
-        for e in evaluations
-    ]
-    print(format_table(rows))
+    print(format_table(result_rows(evaluations)))
     print(f"report: {out}")
     return 0
 

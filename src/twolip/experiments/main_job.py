@@ -35,10 +35,16 @@ class MainJobResult:
     policy_path: Path
 
     def table(self) -> list[dict[str, Any]]:
-        return [
-            {"split": e.split, "success": e.success, "total": e.total, "rate": round(e.rate, 3)}
-            for e in self.evaluations
-        ]
+        return result_rows(self.evaluations)
+
+
+def result_rows(evaluations: Sequence[EvaluationReport]) -> list[dict[str, Any]]:
+    """One row per split (its label, successes, total and rate): the printed table's and the
+    report's."""
+    return [
+        {"split": e.split, "success": e.success, "total": e.total, "rate": round(e.rate, 3)}
+        for e in evaluations
+    ]
 
 
 def default_out_dir(task: str) -> Path:
@@ -185,10 +191,6 @@ def report_saved_policy(
         Verdict(str(r.get("feature_id")), False, str(r.get("reason", "")))
         for r in policy.stats.get("refused", [])
     ]
-    table = [
-        {"split": e.split, "success": e.success, "total": e.total, "rate": round(e.rate, 3)}
-        for e in evaluations
-    ]
     write_report(
         path,
         title=f"twolip: {policy.task} from {len(policy.demonstrations)} demonstrations",
@@ -205,7 +207,7 @@ def report_saved_policy(
             **policy.settings,
         },
         usage=policy.stats.get("llm_usage"),
-        results=table,
+        results=result_rows(evaluations),
     )
     return evaluations
 

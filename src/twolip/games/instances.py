@@ -13,8 +13,6 @@ from numbers import Integral
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from twolip import safe_io
 from twolip.errors import InstanceFileError, InvalidSettingsError, TwolipError
 from twolip.games.grids import CodeGrid, TokenGrid
@@ -111,7 +109,10 @@ def save_instances(
     head: dict[str, Any] = {"task": task, **({"about": about} if about else {})}
     try:  # strict JSON, as the loader reads it; a numpy number in about is written as one
         text = json.dumps(
-            {**head, "instances": records}, indent=None, allow_nan=False, default=_plain
+            {**head, "instances": records},
+            indent=None,
+            allow_nan=False,
+            default=safe_io.json_default,
         )
     except (TypeError, ValueError) as exc:
         raise InvalidSettingsError(
@@ -122,13 +123,6 @@ def save_instances(
     if len(text) > safe_io.MAX_FILE_BYTES:  # ASCII (json escapes the rest): chars are bytes
         raise InvalidSettingsError(_too_large(task, records, len(text)))
     safe_io.write_text(path, text, "instance file")
-
-
-def _plain(value: Any) -> Any:
-    """A numpy scalar or array of ``about`` as its Python value (json.dumps' fallback)."""
-    if isinstance(value, np.generic | np.ndarray):
-        return value.tolist()
-    raise TypeError(f"Object of type {type(value).__name__} is not JSON serializable")
 
 
 def _too_large(task: str, records: list[dict[str, Any]], size: int) -> str:
