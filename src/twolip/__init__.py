@@ -2,15 +2,62 @@
 
 Level 1 ("what to represent") builds a library of Boolean state-action features; level 2
 ("how to act") runs Bayesian inference over decision-tree policies built from them. Everything
-runs on the Generalization Grid Games in :mod:`twolip.games`.
+runs on the Generalization Grid Games in :mod:`twolip.games`, and on any game registered there.
+
+    >>> import twolip
+    >>> policy = twolip.learn("StopTheFall", demos=[0, 1, 2])
+    >>> print(policy.rule)
 
 Importing ``twolip`` registers every game with gymnasium, so ``import twolip`` then
-``gymnasium.make("twolip/StopTheFall-v0")`` works, as does
-``gymnasium.make("twolip.games:twolip/StopTheFall-v0")`` with no import at all.
+``gymnasium.make("twolip/StopTheFall-v0")`` works (as does ``twolip.make_env("StopTheFall")``),
+and ``gymnasium.make("twolip.games:twolip/StopTheFall-v0")`` with no import at all. The rest of
+the package is imported on first use.
 """
 
-__version__ = "0.1.0"
+from __future__ import annotations
+
+from importlib import import_module
+from typing import TYPE_CHECKING, Any
 
 import twolip.games  # noqa: F401  (registers the gymnasium environments)
 
-__all__ = ["__version__"]
+__version__ = "0.1.0"
+
+if TYPE_CHECKING:
+    from twolip.api import Policy, learn, make_env
+    from twolip.estimator import TwoLIPImitator
+    from twolip.games import Game, get_game, register, task_names
+
+_LAZY = {
+    "learn": "twolip.api",
+    "Policy": "twolip.api",
+    "make_env": "twolip.api",
+    "TwoLIPImitator": "twolip.estimator",
+    "Game": "twolip.games",
+    "get_game": "twolip.games",
+    "register": "twolip.games",
+    "task_names": "twolip.games",
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'twolip' has no attribute {name!r}")
+    value = getattr(import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+__all__ = [
+    "Game",
+    "Policy",
+    "TwoLIPImitator",
+    "__version__",
+    "games",
+    "get_game",
+    "learn",
+    "make_env",
+    "register",
+    "task_names",
+]

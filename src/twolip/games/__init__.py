@@ -9,10 +9,9 @@ task with gymnasium as ``twolip/<Task>-v0``.
 
 from __future__ import annotations
 
-from twolip.games.base import Game, parse_scale
-from twolip.games.checker import check_game, game_checks
-from twolip.games.grids import MAX_SIDE, Action, CodeGrid, TokenGrid
-from twolip.games.instances import InstanceSet, load_instances, save_instances
+from importlib import import_module
+from typing import TYPE_CHECKING, Any
+
 from twolip.games.registry import (
     BUILT_IN,
     ENTRY_POINT_GROUP,
@@ -25,9 +24,46 @@ from twolip.games.registry import (
     task_names,
     unregister,
 )
-from twolip.games.rollout import Rollout, rollout_codes
-from twolip.games.sprites import Sprite
-from twolip.games.symmetry import Symmetry, mirror_lr
+
+if TYPE_CHECKING:
+    from twolip.games.base import Game, parse_scale
+    from twolip.games.checker import check_game, game_checks
+    from twolip.games.grids import MAX_SIDE, Action, CodeGrid, TokenGrid
+    from twolip.games.instances import InstanceSet, load_instances, save_instances
+    from twolip.games.rollout import Rollout, rollout_codes
+    from twolip.games.sprites import Sprite
+    from twolip.games.symmetry import Symmetry, mirror_lr
+
+# The rest is imported on first use, so that importing the package (and with it every
+# ``twolip`` command, ``--help`` included) does not pay for the games' code.
+_LAZY = {
+    "Game": "base",
+    "parse_scale": "base",
+    "check_game": "checker",
+    "game_checks": "checker",
+    "MAX_SIDE": "grids",
+    "Action": "grids",
+    "CodeGrid": "grids",
+    "TokenGrid": "grids",
+    "InstanceSet": "instances",
+    "load_instances": "instances",
+    "save_instances": "instances",
+    "Rollout": "rollout",
+    "rollout_codes": "rollout",
+    "Sprite": "sprites",
+    "Symmetry": "symmetry",
+    "mirror_lr": "symmetry",
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'twolip.games' has no attribute {name!r}")
+    value = getattr(import_module(f"twolip.games.{module}"), name)
+    globals()[name] = value
+    return value
+
 
 register_envs()
 

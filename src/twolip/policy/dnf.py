@@ -145,8 +145,10 @@ class DNF:
             )
         return DNF(tuple(tuple((int(mapping[j]), p) for j, p in c) for c in self.clauses))
 
-    def to_str(self, names: Sequence[str]) -> str:
-        """Readable logic such as ``(f1 and not f2) or (f3)``; ``False``, ``True`` for constants."""
+    def to_str(self, names: Sequence[str], *, one_clause_per_line: bool = False) -> str:
+        """Readable logic such as ``(f1 and not f2) or (f3)``; ``False``, ``True`` for constants.
+        ``one_clause_per_line`` puts each clause on a line of its own, the later ones led by
+        ``or``."""
         if not self.clauses:
             return "False"
         if self.clauses == ((),):
@@ -156,7 +158,7 @@ class DNF:
         for clause in self.clauses:
             lits = [names[j] if p else f"not {names[j]}" for j, p in clause]
             parts.append("(" + (" and ".join(lits) if lits else "True") + ")")
-        return " or ".join(parts)
+        return ("\nor " if one_clause_per_line else " or ").join(parts)
 
     def to_json(self) -> list[list[list[Any]]]:
         """``[[[index, polarity], ...], ...]``: one list of literal pairs per clause."""
