@@ -8,7 +8,7 @@ DEV_STAMP := $(VENV)/.twolip-dev
 # `make run` needs only the core package (no PyTorch); `make test` adds the dev tools, the FCN
 # baseline's PyTorch and Dask (the cluster test), each stamp redone when pyproject.toml changes.
 
-.PHONY: test run lint typecheck unit slow bench clean browser
+.PHONY: test run lint typecheck docs unit slow bench clean browser
 
 $(BIN)/python:
 	$(PYTHON) -m venv $(VENV)
@@ -22,7 +22,7 @@ $(DEV_STAMP): pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e '.[dev,fcn,dask]'
 	touch $(DEV_STAMP) $(CORE_STAMP)
 
-test: $(DEV_STAMP) browser lint typecheck unit
+test: $(DEV_STAMP) browser lint typecheck docs unit
 
 # The report test loads the HTML report in headless Chromium (Debian's package).
 browser:
@@ -37,6 +37,12 @@ lint: $(DEV_STAMP)
 
 typecheck: $(DEV_STAMP)
 	$(BIN)/mypy
+
+# The docs site (mkdocs-material, API pages from the docstrings), built strictly: a broken link,
+# a missing page or a stale generated page fails the build.
+docs: $(DEV_STAMP)
+	$(BIN)/python scripts/make_docs_pages.py --check
+	NO_MKDOCS_2_WARNING=1 $(BIN)/mkdocs build --strict --quiet --site-dir build/site
 
 unit: $(DEV_STAMP)
 	$(BIN)/pytest -q -m "not slow"

@@ -146,7 +146,7 @@ def test_pair_features_above_takes_a_number_none_or_the_learners_default(
     # where the refit never runs, its options are refused, not ignored
     model = str(out)
     library = tmp_path / "lib.json"
-    assert main(["features", "export", model, "--output", str(library)]) == 0
+    assert main(["features", "export", model, "--out", str(library)]) == 0
     for extra, who in (
         (["--features", str(library)], "a library reused"),
         (["--offline"], "LLM proposer"),

@@ -244,8 +244,8 @@ def build_parser() -> argparse.ArgumentParser:
     c.set_defaults(func=cmd_features_check)
     e = fsub.add_parser("export", help="write a learned policy's feature library to a file")
     e.add_argument("model", type=Path)
-    e.add_argument("-o", "--output", type=out_path, required=True)
-    e.add_argument("--force", action="store_true", help="overwrite --output if it exists")
+    e.add_argument("-o", "--out", type=out_path, required=True, help="the library file (JSON)")
+    e.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     e.set_defaults(func=cmd_features_export)
     for command in _leaf_parsers(parser):
         add_verbosity_options(command)

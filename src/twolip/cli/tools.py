@@ -16,11 +16,11 @@ from twolip.errors import UnitError, UsageError
 def cmd_features_export(args: argparse.Namespace) -> int:
     from twolip.policy.learned import LearnedPolicy
 
-    if os.path.exists(args.output) and not args.force:  # e.g. -o the model itself
-        raise UsageError(f"{args.output} exists; pass --force to overwrite it")
+    if os.path.exists(args.out) and not args.force:  # e.g. -o the model itself
+        raise UsageError(f"{args.out} exists; pass --force to overwrite it")
     policy = LearnedPolicy.load(args.model)
-    policy.library.save(args.output)
-    print(f"wrote {len(policy.library)} features of {args.model} to {args.output}")
+    policy.library.save(args.out)
+    print(f"wrote {len(policy.library)} features of {args.model} to {args.out}")
     return 0
 
 

@@ -1,0 +1,30 @@
+"""mkdocs hook: serve the result figures, the study tables and the changelog, which live outside
+docs/ (the reproduce script and the study scripts write them where the code keeps its results),
+as ``figures/...``, ``studies/...`` and ``changelog.md`` of the site, so pages link to them like
+any other file."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+from mkdocs.structure.files import File, Files
+
+ROOT = Path(__file__).resolve().parents[2]
+MOUNTS = (
+    ("results", "figures", ("*.png", "*.svg")),
+    ("studies/results", "studies", ("*.md",)),
+)
+
+
+def on_files(files: Files, config: Any) -> Files:
+    for source, target, patterns in MOUNTS:
+        base = ROOT / source
+        for pattern in patterns:
+            for path in sorted(base.rglob(pattern)):
+                uri = f"{target}/{path.relative_to(base).as_posix()}"
+                files.append(File.generated(config, uri, abs_src_path=str(path)))
+    files.append(
+        File.generated(config, "changelog.md", abs_src_path=str(ROOT / "CHANGELOG.md"))
+    )
+    return files
