@@ -3,7 +3,7 @@
 Written by hand the way a capable model writes features from the rules in the prompt (scans
 that find the one agent, faller or king, rays, column walks, counts); the plumbing tests in
 ``test_llm_plumbing_e2e.py`` send each as the loopback server's reply. StopTheFall's library is
-issue 10's five features, taken from the shortcut corpus.
+the five features named in ``SCENARIO``, taken from the shortcut corpus.
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ SCENARIO = (
     "faller_lands_beside_fire",
     "click_empty",
 )
-"""Issue 10's StopTheFall library: click the advance token; the cell where the faller comes to
+"""The StopTheFall library: click the advance token; the cell where the faller comes to
 rest; fire beside the click; the faller would land beside fire; the click is empty."""
 
 LIBRARIES: dict[str, dict[str, str]] = {}

@@ -1,9 +1,9 @@
-"""Issue 11: generated malformed models, libraries, instance files, replies and arguments thrown at
+"""Generated malformed models, libraries, instance files, replies and arguments thrown at
 every loader and command. Each is either accepted or refused with a typed error; through the
 command line, a refusal is exit status 2 with one message and no traceback.
 
-Hypothesis examples are kept few (``FUZZ``) so the default suite stays fast; the named cases of
-the issue are pinned with ``@example`` and in ``test_hostile_files.py`` / ``test_sweep_faults.py``.
+Hypothesis examples are kept few (``FUZZ``) so the default suite stays fast; the named hostile
+cases are pinned with ``@example`` and in ``test_hostile_files.py`` / ``test_sweep_faults.py``.
 Heavy work (learning, sweeps, rollouts) is replaced by a stub that stops the command once its
 arguments were accepted, so every generated command line costs milliseconds.
 """

@@ -1,4 +1,4 @@
-"""Issue 11, bad files: every case the red-team pass found is one message and exit 2 (or, for a
+"""Bad files: every known hostile case is one message and exit 2 (or, for a
 bad feature source, one refused feature while the run goes on), never a traceback or a hang."""
 
 from __future__ import annotations

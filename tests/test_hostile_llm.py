@@ -1,4 +1,4 @@
-"""Issue 11, LLM replies and feature faults: unusable replies say so, fields from a reply are
+"""LLM replies and feature faults: unusable replies say so, fields from a reply are
 capped, parse bombs in a reply do not end `twolip learn`, feature failures while acting are
 counted per episode, and control characters never reach the terminal raw."""
 

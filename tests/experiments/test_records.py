@@ -106,7 +106,7 @@ def test_duplicates_and_foreign_records_are_refused_whole(
 def test_hostile_record_files_are_refused_with_their_line(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    """The import reads through issue 11's guarded loader: deep nesting, NaN and huge numbers
+    """The import reads through the guarded loader: deep nesting, NaN and huge numbers
     are one refused line each, a FIFO is refused without blocking, and nothing is written."""
     out, bad = tmp_path / "results", tmp_path / "bad.jsonl"
     good = {**UNITS[0].to_json(), "status": "ok", "settings_version": settings_version()}
@@ -167,7 +167,7 @@ def test_plugin_method_is_found_by_entry_point_in_a_fresh_process(tmp_path: Path
 
 
 def test_curves_accepts_a_plugin_method_and_still_refuses_unknown_ones(tmp_path: Path) -> None:
-    """The up-front method check (issue 11) knows plug-in methods (issue 12) by entry point."""
+    """The up-front method check knows plug-in methods by entry point."""
     env, out = _plugin_env(tmp_path), tmp_path / "sweep"
     argv = [sys.executable, "-m", "twolip", "curves", "--tasks", "TwoPileNim", "--demos", "1"]
     argv += ["--seeds", "1", "--generated", "0", "--jobs", "1", "--out", str(out), "-q"]

@@ -1,4 +1,4 @@
-"""Issue 11, sweeps: a killed worker is not a result, a damaged database is never overwritten,
+"""Sweeps: a killed worker is not a result, a damaged database is never overwritten,
 concurrent sweeps share the units, and impossible sweeps are refused before anything runs."""
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""Issue 11, the LLM client: a wall-clock deadline per attempt and per run that a server
+"""The LLM client: a wall-clock deadline per attempt and per run that a server
 trickling bytes cannot stretch, and usage counts that cannot overflow the cache."""
 
 from __future__ import annotations
