@@ -135,14 +135,14 @@ class PolicyLearner:
     on generated instances by ``scripts/study_fewshot.py`` (``results/study/``): with 10
     demonstrations 1 beats 0 (oracle 79 vs 71, guided 97 vs 96 of 100) with MAP rules of 6-48
     literals instead of 7-158. With the token-grown rule it no longer helps the oracle DSL's
-    2000 programs, which skip it above 5 demonstrations since session 7
+    2000 programs, which skip it above 5 demonstrations
     (:attr:`twolip.pipeline.LearnSettings.oracle_compress`)."""
     token_trees: bool = True
     """Also propose one rule grown per clicked token (:func:`twolip.policy.trees.partitioned_rule`
     over the library's "the clicked cell holds t" programs), in the final fit and the held-out
     checks (not in the guided proposer's screening posteriors). Chosen on generated instances
-    (``scripts/study_fewshot.py``, ``results/study/``): in the few-shot settings since session
-    5; with 10 demonstrations, together with ``backoff``, since session 7 (oracle 422 vs 398
+    (``scripts/study_fewshot.py``, ``results/study/``): in the few-shot settings, and with 10
+    demonstrations together with ``backoff`` (oracle 422 vs 398
     and 427 vs 398 of 500 on two sets of 100 fresh instances, the guided proposer tied; alone
     it trades ReachForTheStar for Chase)."""
     compress_split: int = 0

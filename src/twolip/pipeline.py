@@ -91,7 +91,7 @@ class LearnSettings:
     oracle_compress: int | None = 0
     """Clause re-induction for the oracle DSL with more than ``few_shot_max_demos``
     demonstrations, whatever ``learner`` says (None: the learner's own). 0, chosen on generated
-    instances (``results/study/README.md``, "Session 7"): re-induction picks each literal from
+    instances (``results/study/README.md``): re-induction picks each literal from
     the whole library, and among the oracle's 2000 programs it finds layout anchors again
     (oracle 440 vs 422 and 443 vs 427 of 500 at 10 demonstrations, Chase most; larger-board
     Chase 22 vs 14 of 30). The guided proposer's small libraries keep it (487 vs 484, 483 vs
@@ -100,15 +100,15 @@ class LearnSettings:
     """With the guided or the oracle DSL proposer repairing its library and more than
     ``few_shot_max_demos`` demonstrations, a MAP rule of more than this many literals is refit
     with its pair features (:func:`twolip.induction.pairs.refit_with_pairs`; None: never). 20,
-    issue 13's readability target, chosen on generated instances (``results/study/README.md``,
-    "Session 15"): of the guided 10-demonstration rules only Chase's is longer (39 -> 19
+    the readability target of 20 literals, chosen on generated instances
+    (``results/study/README.md``): of the guided 10-demonstration rules only Chase's is longer (39 -> 19
     literals at equal success); refitting the shorter ones too costs StopTheFall and
-    ReachForTheStar. The oracle DSL's rules too since session 16 ("Session 16" there: Chase
+    ReachForTheStar. The oracle DSL's rules too (Chase
     at the LPP budget of 1000 programs 51 -> 18 literals and 388 -> 441 of 600 generated
     wins; at 2000, 41 -> 18 and 440 -> 429). The LLM proposer, unmeasured, is not refit."""
     pair_rounds: int = 2
     """At most this many pair refits, each on the pairs of the last kept rule while it is
-    longer than ``pair_features_above``. 2 ("Session 16"): the oracle's 1000-program Chase rule
+    longer than ``pair_features_above``. 2: the oracle's 1000-program Chase rule
     needs two (51 -> 31 -> 18 literals); a third never ran."""
 
     def __post_init__(self) -> None:

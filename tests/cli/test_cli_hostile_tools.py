@@ -173,7 +173,7 @@ LIBRARY_COMMANDS = [
 @pytest.fixture(scope="module")
 def nim_library(nim_model_file: Path) -> Path:
     lib = nim_model_file.parent / "nim-lib.json"
-    if not lib.exists():  # the model is the session's: another module may have exported it
+    if not lib.exists():  # the model is the test run's: another module may have exported it
         assert main(["features", "export", str(nim_model_file), "-o", str(lib), "--quiet"]) == 0
     return lib
 

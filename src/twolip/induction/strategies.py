@@ -134,8 +134,7 @@ STRATEGIES.update(
         ),
     )
 )
-"""Offered for study, not run by default (``results/study/README.md``, "Session 11" and
-"Session 12")."""
+"""Offered for study, not run by default (the family studies in ``results/study/README.md``)."""
 
 
 STRATEGIES["screen-map-1000-all"] = Strategy(
