@@ -12,6 +12,7 @@ an LLM.
 from __future__ import annotations
 
 import json
+import logging
 from pathlib import Path
 
 import numpy as np
@@ -107,10 +108,14 @@ def test_plumbing_stopthefall_scenario_keeps_all_five_features(
 
 
 def test_plumbing_refusals_are_shown_everywhere(
-    silent_server: FakeOpenAIServer, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+    silent_server: FakeOpenAIServer,
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    caplog: pytest.LogCaptureFixture,
 ) -> None:
-    """Shortcuts and a duplicate in a reply: the progress line counts them, one line each says
-    why, and the saved model, `twolip show` and the HTML report list them."""
+    """Shortcuts and a duplicate in a reply: the progress line counts them by kind, one debug
+    line each (``-v``) says why, and the saved model, `twolip show` and the HTML report list
+    them."""
     from twolip.cli import main
     from twolip.experiments.report import render_report
     from twolip.policy.learned import LearnedPolicy
@@ -119,12 +124,14 @@ def test_plumbing_refusals_are_shown_everywhere(
     data = json.loads(library_reply("StopTheFall", names))
     data["features"].append({**data["features"][0], "id": "again", "name": "advance_again"})
     lines: list[str] = []
-    result = learn_with_reply(
-        silent_server, tmp_path, "StopTheFall", [0, 1, 2, 3, 4], json.dumps(data), lines
-    )
+    with caplog.at_level(logging.DEBUG, logger="twolip"):
+        result = learn_with_reply(
+            silent_server, tmp_path, "StopTheFall", [0, 1, 2, 3, 4], json.dumps(data), lines
+        )
     head = next(line for line in lines if line.startswith("initial library"))
-    assert head.startswith("initial library: 5 of 8 kept (3 refused: see below)"), head
-    shown = [line for line in lines if line.startswith("  refused ")]
+    assert head.startswith("initial library: 5 of 8 kept (3 refused: 2 shortcut, 1 duplicate)")
+    assert not [line for line in lines if line.startswith("  refused ")]  # details: -v only
+    shown = [r.getMessage() for r in caplog.records if r.getMessage().startswith("  refused ")]
     assert len(shown) == 3
     assert any("first_empty" in s and "[shortcut]" in s and "scan-order-anchor" in s for s in shown)
     assert any("row_seven" in s and "coordinate-constant" in s for s in shown)

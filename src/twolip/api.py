@@ -55,8 +55,7 @@ class Policy:
     @property
     def rule(self) -> str:
         """The maximum-a-posteriori rule, one clause per line."""
-        learned = self.learned
-        return learned.map_particle.to_str(learned.feature_names(), one_clause_per_line=True)
+        return self.learned.rule
 
     def __str__(self) -> str:
         return self.rule

@@ -232,7 +232,7 @@ class PolicyLearner:
         self.check_settings()  # refused before learning, not when the policy first acts
         order = np.argsort(-log_priors, kind="stable")
         Xa, ya, wa = aggregate_rows(X, y, w)
-        say(f"rows: {len(y)} examples, {len(ya)} distinct (feature vector, label) rows")
+        log.debug(f"rows: {len(y)} examples, {len(ya)} distinct (feature vector, label) rows")
         trees: dict[str, Any] = {
             "prefix_sizes": self.prefix_sizes,
             "prefix_step": self.prefix_step,
@@ -242,7 +242,7 @@ class PolicyLearner:
             "balance": self.balance,
         }
         candidates = propose_particles(Xa, ya, wa, order.tolist(), **trees)
-        say(f"particles: {len(candidates)} distinct candidate policies")
+        log.debug(f"particles: {len(candidates)} distinct candidate policies")
         settings = PosteriorSettings(
             eps_fn=self.eps_fn,
             eps_fp=self.eps_fp,
@@ -304,7 +304,7 @@ class PolicyLearner:
             grown = partitioned_rule(Xa, ya, wa, base.order, partitions, pick, **base.trees)
             if grown is not None:
                 candidates, posterior = self._with_extra(candidates, [grown], posterior, run)
-                say("token trees: one rule grown per clicked token offered")
+                log.debug("token trees: one rule grown per clicked token offered")
         if self.simplify > 0:
 
             def objective(rules: list[DNF]) -> npt.NDArray[np.float64]:
@@ -313,7 +313,7 @@ class PolicyLearner:
 
             shorter = simplify(posterior.particles[: self.simplify], objective)
             candidates, posterior = self._with_extra(candidates, shorter, posterior, run)
-            say("simplified: shorter rules offered")
+            log.debug("simplified: shorter rules offered")
         if self.compress > 0:
             shorter = compress(
                 posterior.particles[: self.compress],
@@ -328,7 +328,7 @@ class PolicyLearner:
                 keep=partitions if self.token_trees else (),
             )
             candidates, posterior = self._with_extra(candidates, shorter, posterior, run)
-            say("compressed: re-induced rules offered")
+            log.debug("compressed: re-induced rules offered")
         return posterior, len(candidates)
 
     @staticmethod
@@ -402,7 +402,7 @@ class PolicyLearner:
         say = progress or log.debug
         t0 = time.perf_counter()
         kept = featurized.library
-        say(
+        log.debug(
             f"features: {len(kept)} kept of {len(featurized.verdicts)}; "
             f"R* = {featurized.collisions.r_star:.4f}, {featurized.collisions.n_mixed} mixed buckets"
         )

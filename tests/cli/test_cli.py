@@ -98,6 +98,9 @@ def test_show_prints_the_rule(model: Path, capsys: pytest.CaptureFixture[str]) -
     data = json.loads(model.read_text())
     n = len(data["features"])
     assert f"library: {n} features ({n} dsl)" in text
+    assert not any(f"  {f['id']:<8} dsl" in text for f in data["features"])  # a summary
+    assert main(["show", str(model), "--all"]) == 0
+    text = capsys.readouterr().out
     for f in data["features"]:
         assert f"  {f['id']:<8} dsl" in text
 

@@ -231,7 +231,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("show", help="print a learned policy: the MAP rule, particles, features")
     p.add_argument("model", type=Path)
-    p.add_argument("--top", type=positive, default=5)
+    p.add_argument("--top", type=positive, default=5, help="particles to show (default 5)")
+    p.add_argument(
+        "--all",
+        action="store_true",
+        help="also list every feature of the library, every refusal and the run's statistics",
+    )
     p.set_defaults(func=cmd_show)
 
     p = sub.add_parser("features", help="feature library tools")

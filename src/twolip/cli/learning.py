@@ -357,7 +357,7 @@ def cmd_learn(args: argparse.Namespace) -> int:
     policy.stats["learned_by"] = learned_by
     policy.save(out)
     print(f"proposer: {setup.description}")
-    print(f"learned rule: {policy}")
+    print("learned rule:\n" + "\n".join(f"  {line}" for line in policy.rule.splitlines()))
     print(f"saved {out} ({len(policy.library)} features, {policy.stats['learn_seconds']} s)")
     return 0
 

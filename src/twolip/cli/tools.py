@@ -129,31 +129,43 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
+SHOWN_REFUSALS = 20
+"""Refused proposals ``twolip show`` lists without ``--all``."""
+
+
 def cmd_show(args: argparse.Namespace) -> int:
+    from collections import Counter
+
     from twolip.policy.learned import LearnedPolicy
 
     policy = LearnedPolicy.load(args.model)
     print(policy.explain(top=args.top))
-    origins: dict[str, int] = {}
-    for f in policy.library:
-        origins[f.origin] = origins.get(f.origin, 0) + 1
+    origins = Counter(f.origin for f in policy.library)
     summary = ", ".join(f"{n} {o}" for o, n in origins.items())
     print(f"library: {len(policy.library)} features ({summary})")
-    for f in policy.library:
-        print(f"  {f.id:<8} {f.origin:<12} {f.kind:<6} {f.name}")
+    if args.all:
+        for f in policy.library:
+            print(f"  {f.id:<8} {f.origin:<12} {f.kind:<6} {f.name}")
     if policy.settings:  # everything that shaped the model, so a reader can learn it again
         print("settings: " + json.dumps(policy.settings, sort_keys=True, default=str))
     stats = dict(policy.stats)
     refused = stats.pop("refused", None) or []
-    if stats:
+    if stats and args.all:
         print("stats: " + ", ".join(f"{k}={v}" for k, v in stats.items()))
     if refused:
-        print(f"refused proposals: {len(refused)}")
-        for r in refused:
+        kinds = Counter(str(r.get("kind", "?")) for r in refused).most_common()
+        by_kind = ", ".join(f"{n} {kind}" for kind, n in kinds)
+        print(f"refused proposals: {len(refused)} ({by_kind})")
+        shown = refused if args.all else refused[:SHOWN_REFUSALS]
+        for r in shown:
             print(
                 f"  {r.get('stage', '?'):<14} {r.get('feature_id', '?'):<8} "
                 f"{r.get('kind', '?'):<14} {r.get('name', '?')}: {r.get('reason', '')}"
             )
+        if len(shown) < len(refused):
+            print(f"  and {len(refused) - len(shown)} more (twolip show --all lists them)")
+    if not args.all:
+        print("(twolip show --all also lists the library, every refusal and the statistics)")
     return 0
 
 

@@ -189,18 +189,27 @@ def _filter_refusals(
     ]
 
 
-def _say_refusals(say: Callable[[str], None], refusals: Sequence[Refusal]) -> None:
+def _log_refusals(refusals: Sequence[Refusal]) -> None:
+    """One debug line per refused feature, shown by ``-v`` (the progress line counts them by
+    kind, and the model stores them all)."""
     for r in refusals[:MAX_REFUSALS_SHOWN]:
-        say(f"  refused {r.name} ({r.feature_id}) [{r.kind}]: {r.reason}")
+        log.debug(f"  refused {r.name} ({r.feature_id}) [{r.kind}]: {r.reason}")
     if len(refusals) > MAX_REFUSALS_SHOWN:
-        say(
+        log.debug(
             f"  and {len(refusals) - MAX_REFUSALS_SHOWN} more refused (all are stored with the model)"
         )
 
 
-def _kept_text(kept: int, offered: int, refused: int) -> str:
-    text = f"{kept} of {offered} kept"
-    return text + (f" ({refused} refused: see below)" if refused else "")
+def _refused_text(refusals: Sequence[Refusal]) -> str:
+    """`` (12 refused: 10 constant, 2 duplicate)``, most common kind first; empty for none."""
+    if not refusals:
+        return ""
+    kinds = Counter(r.kind for r in refusals).most_common()
+    return f" ({len(refusals)} refused: {', '.join(f'{n} {kind}' for kind, n in kinds)})"
+
+
+def _kept_text(kept: int, offered: int, refusals: Sequence[Refusal]) -> str:
+    return f"{kept} of {offered} kept{_refused_text(refusals)}"
 
 
 def select_features(
@@ -263,10 +272,10 @@ def induce_library(
     refused += _filter_refusals("initial", proposals, current.verdicts)
     report = current.collisions
     say(
-        f"initial library: {_kept_text(len(current.library), offered, len(refused))}, "
+        f"initial library: {_kept_text(len(current.library), offered, refused)}, "
         f"R* = {report.r_star:.4f}, {report.n_mixed} mixed buckets"
     )
-    _say_refusals(say, refused)
+    _log_refusals(refused)
     verdicts = list(current.verdicts)
     result = InducedLibrary(current.library, current.X, verdicts, report, refusals=refused)
     per_feature = bool(getattr(proposer, "judges_features", False))
@@ -335,13 +344,13 @@ def induce_library(
         record.seconds = round(time.perf_counter() - t0, 3)
         result.rounds.append(record)
         result.refusals.extend(round_refused)
-        refused_text = f" ({len(round_refused)} refused: see below)" if round_refused else ""
+        refused_text = _refused_text(round_refused)
         say(
             f"round {k}/{rounds}: {len(record.accepted)} of {offered_k} accepted{refused_text}, R* "
             f"{record.r_star_before:.4f} -> {record.r_star_after:.4f}, "
             f"{record.mixed_after} mixed buckets, {record.seconds:.1f} s"
         )
-        _say_refusals(say, round_refused)
+        _log_refusals(round_refused)
         misses = 0 if record.accepted else misses + 1
         if misses >= 2:
             result.stopped_because = "two rounds in a row added nothing"

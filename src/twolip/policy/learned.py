@@ -136,6 +136,12 @@ class LearnedPolicy:
     def __str__(self) -> str:
         return self.map_particle.to_str(self.feature_names())
 
+    @property
+    def rule(self) -> str:
+        """The MAP rule in readable names, one clause per line (what ``twolip learn`` prints
+        and the report shows)."""
+        return self.map_particle.to_str(self.feature_names(), one_clause_per_line=True)
+
     def explain(self, top: int = 5) -> str:
         """The MAP rule, the top particles with their weights, and the features they use."""
         names = self.feature_names()
