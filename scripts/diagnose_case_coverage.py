@@ -5,7 +5,7 @@ that show it: on CheckmateTactic the direction in which the white king stands fr
 king (the mating click is the cell between them, named by that direction); on Chase the
 rabbit's corner with what the expert does there (draw beside it, press an arrow) or the wait.
 A turned test (``any_rotation``, the guided proposer's rotation family) is not tied to one
-direction, and a demonstration's mirror image (its few-shot default since session 9) shows the
+direction, and a demonstration's mirror image (a few-shot default) shows the
 mirrored case, so the "other" column counts the episodes won beyond the cases shown.
 For each Figure-3 draw of N demonstrations (seeds 0-9) this prints the cases shown, how many
 held-out instances (10-19) need only shown cases (the expert's own rollout of each instance

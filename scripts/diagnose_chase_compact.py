@@ -1,5 +1,5 @@
 """Is there a Chase rule of about 20 literals in the guided proposer's feature space that plays as
-well as the learned one? Evidence for issue 13's 20-literal target, which Chase misses (39).
+well as the learned one? Evidence for the 20-literal readability target, which Chase misses (39).
 
 The expert has thirteen cases (four corners, each: draw beside the rabbit, else step sideways if
 free, else step up or down; and wait). Here hand-written rules over the DSL programs the guided

@@ -1,8 +1,8 @@
 """Why ReachForTheStar fails with 5 demonstrations, and what a staircase test would change.
 
 1. The guided policies (Figure-3 draws, seeds 0-9, learner seed = draw seed) under a given
-   few-shot strategy (default: session 7's ``screen-map-1000``; pass
-   ``screen-map-1000-rays-rotations`` for the current default) are played on the canonical held-out instances 10-19 (this
+   few-shot strategy (default ``screen-map-1000``; the library's default strategy is
+   ``screen-map-1000-all``) are played on the canonical held-out instances 10-19 (this
    script's own rollouts, random generator seeded by the instance) and each failed episode is
    classed by its first step where the policy clicks a different kind of cell than the expert
    (an arrow while the expert builds the stairs, the other arrow, ...).
@@ -11,7 +11,7 @@
 3. The oracle DSL (2000 programs, the few-shot settings) with and without those two programs
    appended: a diagnosis on the test split, never a choice of settings.
 
-``--mirror never`` learns from the demonstrations alone (as before session 9), ``--guided-only``
+``--mirror never`` learns from the demonstrations alone (no mirror images), ``--guided-only``
 prints part 1 alone.
 
 Run:  nice -n 10 python scripts/diagnose_reach_fewshot.py > results/offline/reach_fewshot.txt
@@ -73,7 +73,7 @@ def main() -> None:
         "--mirror",
         choices=["few-shot", "never"],
         default="few-shot",
-        help="learn from the demonstrations' mirror images too (the default since session 9)",
+        help="learn from the demonstrations' mirror images too (the default)",
     )
     ap.add_argument("--guided-only", action="store_true", help="print part 1 alone")
     args = ap.parse_args()

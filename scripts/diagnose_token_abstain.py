@@ -2,8 +2,8 @@
 does not: success and abstaining-state rate of the oracle-dsl policy on fresh instances.
 
 For each task: the oracle's first 2000 programs, demonstrations 0-9, learner seed 0, rolled
-out on 100 generated instances (seed 777), under three learners: no token rule and no backup
-(the class defaults before session 7), the token rule alone, and both (the class defaults).
+out on 100 generated instances (seed 777), under three learners: no token rule and no backup,
+the token rule alone, and both (the class defaults).
 Run:  python scripts/diagnose_token_abstain.py [TASK ...] > results/study/token_abstain.txt
 """
 

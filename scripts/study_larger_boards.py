@@ -1,11 +1,13 @@
-"""Generalization to larger boards (issue 13, item 6): learn, then roll out on bigger instances.
+"""Generalization to larger boards: learn, then roll out on bigger instances.
 
 Each case learns one policy per method (oracle-dsl, twolip-guided; learner seed 0, the library's
 default settings) from canonical demonstrations, and rolls it out on N instances generated with
 ``scale=(1, 2)`` (every board's longer side 1 to 2 times the largest canonical side; fixed gen
 seed), on the canonical test instances 10-19 and on as many instances of the generator's usual
-sizes (same seed) for reference, and on the larger instances again acting by the MAP rule alone. Cases: the issue's (CheckmateTactic, StopTheFall, ReachForTheStar
-and TwoPileNim from demonstrations 0-4, Chase from 0-9) and every task from demonstrations 0-9.
+sizes (same seed) for reference, and on the larger instances again acting by the MAP rule alone.
+Cases: the headline ones (CheckmateTactic, StopTheFall, ReachForTheStar and TwoPileNim from
+demonstrations 0-4, Chase from 0-9; ``--cases headline``) and every task from demonstrations 0-9
+(``--cases ten``).
 Oracle programs as in the LPP anchor: 31 for TwoPileNim, 1000 for Chase, 2000 otherwise.
 ``--methods lpp`` adds the LPP baseline (:mod:`twolip.baselines.lpp`) on the same boards.
 
@@ -38,8 +40,8 @@ from twolip.learner import PolicyLearner
 from twolip.pipeline import LearnSettings, ProposerName, learn_policy
 from twolip.splits import canonical_split
 
-ISSUE_DEMOS = {"Chase": tuple(range(10))}
-"""The issue's cases: demonstrations 0-4, except Chase from 0-9."""
+HEADLINE_DEMOS = {"Chase": tuple(range(10))}
+"""The headline cases: demonstrations 0-4, except Chase from 0-9."""
 METHODS: dict[str, ProposerName] = {"oracle-dsl": "dsl", "twolip-guided": "guided", "lpp": "dsl"}
 """``lpp`` is the LPP baseline (:mod:`twolip.baselines.lpp`): the oracle's programs through the
 original LPP code's learning and acting choices, which an arm's fields override."""
@@ -133,7 +135,7 @@ def main() -> None:
     ap.add_argument("--arm", default="{}", help="settings as JSON (default: the library's)")
     ap.add_argument("--arm-name", default="default", help="the arm's name in the CSV")
     ap.add_argument(
-        "--cases", choices=["all", "issue", "ten"], default="all", help="which demonstrations"
+        "--cases", choices=["all", "headline", "ten"], default="all", help="which demonstrations"
     )
     args = ap.parse_args()
     arm = {k: tuple(v) if isinstance(v, list) else v for k, v in json.loads(args.arm).items()}
@@ -142,8 +144,10 @@ def main() -> None:
         raise SystemExit(f"unknown setting(s) in --arm: {sorted(unknown)}")
     jobs = []
     for task in args.tasks:
-        cases = [ISSUE_DEMOS.get(task, tuple(range(5))), tuple(range(10))]
-        cases = cases[:1] if args.cases == "issue" else cases[1:] if args.cases == "ten" else cases
+        cases = [HEADLINE_DEMOS.get(task, tuple(range(5))), tuple(range(10))]
+        cases = (
+            cases[:1] if args.cases == "headline" else cases[1:] if args.cases == "ten" else cases
+        )
         for demos in dict.fromkeys(cases):
             for method in args.methods:
                 jobs.append(

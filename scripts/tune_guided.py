@@ -1,12 +1,12 @@
 """Choose the guided proposer's design on GENERATED instances (never the canonical test split).
 
 Each configuration learns each paper task from 3 and 10 demonstrations (seeds 0-1) and counts
-successes on 20 freshly generated instances (seed 12345, not the README's 2026). Prints one
+successes on 20 freshly generated instances (seed 12345, not the 2026 of docs/results.md). Prints one
 line per (configuration, task) with the successes of each run and the strategy chosen, then
 the total per configuration.
 
-The configurations are the previous default (the grammar's first 20 programs, coordinate
-anchors allowed, greedy splitting only), each change on its own, and the current default.
+The configurations are an earlier design (the grammar's first 20 programs, coordinate anchors
+allowed, greedy splitting only), each change on its own, and their combinations.
 Run: python scripts/tune_guided.py [--tasks ...] [--demos 3 10] [--rounds 8] [--only 4 5]
 """
 
@@ -33,7 +33,7 @@ class Config:
 
 
 CONFIGS = (
-    Config("previous: first-20, anchors, split", 20, True, ("split",)),
+    Config("first-20, anchors, split", 20, True, ("split",)),
     Config("token library, anchors, split", None, True, ("split",)),
     Config("token library, split", None, False, ("split",)),
     Config("token library, screen-map only", None, False, ("screen-map",)),
