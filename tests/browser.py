@@ -29,7 +29,9 @@ def find_chromium() -> str | None:
     return None
 
 
-def load_page(path: Path, *, timeout: float = 60.0) -> tuple[str, list[str]]:
+def load_page(
+    path: Path, *, timeout: float = 60.0, window: tuple[int, int] | None = None
+) -> tuple[str, list[str]]:
     """``(dom, console)``: the serialized DOM after load and every console message it printed.
 
     Chromium's stderr log prints ``console.log`` and uncaught errors at the same level, so all
@@ -53,6 +55,7 @@ def load_page(path: Path, *, timeout: float = 60.0) -> tuple[str, list[str]]:
                 f"--user-data-dir={profile}",
                 "--enable-logging=stderr",
                 "--v=0",
+                *([f"--window-size={window[0]},{window[1]}"] if window else []),
                 "--dump-dom",
                 Path(path).resolve().as_uri(),
             ],
@@ -70,3 +73,38 @@ def load_page(path: Path, *, timeout: float = 60.0) -> tuple[str, list[str]]:
         line for line in proc.stderr.splitlines() if "Uncaught" in line and ":CONSOLE" not in line
     ]
     return proc.stdout, console
+
+
+_MEASURE = (
+    "<script>window.addEventListener('load', function () {"
+    " var e = document.documentElement;"
+    " document.body.dataset.pageHeight = e.scrollHeight;"
+    " document.body.dataset.pageWidth = e.scrollWidth;"
+    " document.body.dataset.viewWidth = e.clientWidth; });</script>"
+)
+
+
+def page_size(path: Path, *, window: tuple[int, int] = (1280, 800)) -> dict[str, int]:
+    """The laid-out page's ``height`` and ``width`` (scroll sizes) and the viewport's
+    ``view_width``, in CSS pixels, in a window of ``window`` (details folded, as loaded).
+
+    Measured on a copy of the page with its Content-Security-Policy removed and one measuring
+    script added, so the page itself is unchanged."""
+    text = Path(path).read_text(encoding="utf-8")
+    text = re.sub(r'<meta http-equiv="Content-Security-Policy"[^>]*>', "", text, count=1)
+    text = text.replace("</body>", _MEASURE + "</body>", 1)
+    with tempfile.TemporaryDirectory(prefix="twolip-measure-") as folder:
+        copy = Path(folder) / "page.html"
+        copy.write_text(text, encoding="utf-8")
+        dom, _ = load_page(copy, window=window)
+    found = {
+        key: int(value)
+        for key, value in re.findall(r'data-(page-height|page-width|view-width)="(\d+)"', dom)
+    }
+    if len(found) != 3:
+        raise RuntimeError("the page did not report its size (its load event never ran)")
+    return {
+        "height": found["page-height"],
+        "width": found["page-width"],
+        "view_width": found["view-width"],
+    }

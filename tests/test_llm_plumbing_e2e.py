@@ -155,7 +155,7 @@ def test_plumbing_refusals_are_shown_everywhere(
         usage=None,
         results=[],
     )
-    assert "Refused proposals" in page and "3 proposals refused" in page
+    assert "Refused proposals" in page and "3 proposals did not enter the library" in page
     assert "first_empty" in page and "scan-order-anchor" in page
     result.policy.close()
 

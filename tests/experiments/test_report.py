@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from tests.browser import find_chromium, load_page
+from tests.browser import find_chromium, load_page, page_size
 from tests.conftest import fit_library
 from twolip.data import collect_demonstrations
 from twolip.evaluation import EvaluationReport, evaluate
@@ -231,6 +231,68 @@ def test_report_loads_cleanly_in_chromium(run: Run) -> None:
     assert re.search(r'<pre id="js-errors" hidden="">\s*</pre>', dom)
     assert html.escape(str(run.policy), quote=False) in dom
     assert html.escape(HOSTILE, quote=False) in dom
+
+
+def _heavy_report(run: Run, path: Path, refusals: int) -> Path:
+    """The fixture's run with as many refused proposals as a large guided library has."""
+    stats = dict(run.policy.stats)
+    stats["refused"] = [
+        {
+            "stage": "initial",
+            "feature_id": f"p{k}",
+            "name": f"at_cell_with_value('token_{k % 9}', cell_is_value('other'))",
+            "kind": "constant" if k % 5 else "duplicate",
+            "reason": f"constant: always False on the {k} examples",
+        }
+        for k in range(refusals)
+    ]
+    policy = LearnedPolicy(
+        task=run.policy.task,
+        library=run.policy.library,
+        particles=run.policy.particles,
+        weights=run.policy.weights,
+        demonstrations=run.policy.demonstrations,
+        seed=run.policy.seed,
+        settings=run.policy.settings,
+        stats=stats,
+    )
+    return write_report(
+        path,
+        title="TwoPileNim, many refusals",
+        game=run.game,
+        policy=policy,
+        demonstrations=run.demos,
+        evaluations=[run.evaluation],
+        rounds=[_round(1, 0.2, 0.1, ["f_evil"]), _round(2, 0.1, 0.1, [])],
+        verdicts=[Verdict(f.id, True, "fires") for f in policy.library],
+        settings={"task": "TwoPileNim"},
+        usage=None,
+        results=[{"split": "test", "success": 10, "total": 10, "rate": 1.0}],
+    )
+
+
+def test_refusals_are_counted_by_reason_and_the_rest_folded(run: Run, tmp_path: Path) -> None:
+    text = _heavy_report(run, tmp_path / "heavy.html", 3000).read_text(encoding="utf-8")
+    library = _section(text, "library")
+    assert "3000 proposals did not enter the library" in library
+    assert "<tr><td>constant</td><td>2400</td></tr>" in library
+    assert "<tr><td>duplicate</td><td>600</td></tr>" in library
+    shown, folded = library.split("<summary>the other 2980</summary>")
+    assert shown.count("<td>initial</td>") == 20
+    assert folded.count("<td>initial</td>") == 2980
+    assert '<details id="library-table">' in library  # the whole library, folded
+
+
+@pytest.mark.skipif(
+    find_chromium() is None,
+    reason="chromium not found (apt-get install -y chromium); the browser check needs it",
+)
+def test_the_report_is_a_few_screens_and_never_scrolls_sideways(run: Run, tmp_path: Path) -> None:
+    screens = 8
+    for path in (run.path, _heavy_report(run, tmp_path / "heavy.html", 4000)):
+        size = page_size(path, window=(1280, 800))
+        assert size["height"] <= screens * 800, (path.name, size)
+        assert size["width"] <= size["view_width"], (path.name, size)
 
 
 def _section(text: str, anchor: str) -> str:

@@ -32,6 +32,8 @@ from twolip.induction.loop import RoundRecord
 from twolip.policy.learned import LearnedPolicy
 
 TOP_PARTICLES = 10
+SHOWN_REFUSALS = 20
+"""Refused proposals listed open in the report; the rest are folded."""
 LEGEND_CELL = 24
 """Side in pixels of each token's picture in the legend."""
 
@@ -52,12 +54,39 @@ def _results(results: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     return {"columns": columns(results), "rows": cells(results)}
 
 
+def _summary(
+    game: Game, policy: LearnedPolicy, evaluations: Sequence[EvaluationReport]
+) -> dict[str, Any]:
+    """The facts of the run and one success bar per evaluated split."""
+    facts = {
+        "task": game.name,
+        "demonstrations": ", ".join(str(i) for i in policy.demonstrations),
+        "seed": policy.seed,
+        "features": len(policy.library),
+        "rule literals": policy.map_particle.num_literals,
+        "learning seconds": policy.stats.get("learn_seconds", "–"),
+    }
+    left, width = 260, 360
+    rows = [
+        {
+            "label": report.split,
+            "y": 8 + 26 * k,
+            "fill": width * report.rate,
+            "text": f"{report.success}/{report.total} ({report.rate:.0%})",
+        }
+        for k, report in enumerate(evaluations)
+    ]
+    bars = {"rows": rows, "left": left, "width": width, "w": left + width + 110}
+    bars["h"] = 16 + 26 * len(rows)
+    return {"facts": facts, "bars": bars}
+
+
 def _rule(policy: LearnedPolicy) -> dict[str, Any]:
     names = policy.feature_names()
     map_k = int(np.argmax(policy.weights))
     order = np.argsort(-policy.weights, kind="stable")[:TOP_PARTICLES]
     return {
-        "map": str(policy),
+        "map": policy.rule,
         "map_weight": float(policy.weights[map_k]),
         "particles": len(policy.particles),
         "features": [policy.library[i] for i in policy.map_particle.features],
@@ -97,15 +126,18 @@ def _library(policy: LearnedPolicy, verdicts: Sequence[Verdict]) -> dict[str, An
 
 
 def _refused(refused: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
-    """Every proposal that did not enter the library (stats.refused): stage, id, name, kind,
-    reason, and a count by kind."""
+    """Every proposal that did not enter the library (stats.refused): a count by kind, the
+    first :data:`SHOWN_REFUSALS` rows (stage, id, name, kind, reason) and the rest."""
     kinds = Counter(str(r.get("kind", "?")) for r in refused)
+    rows = [
+        tuple(str(r.get(k, "")) for k in ("stage", "feature_id", "name", "kind", "reason"))
+        for r in refused
+    ]
     return {
-        "summary": ", ".join(f"{n} {k}" for k, n in sorted(kinds.items())),
-        "rows": [
-            tuple(str(r.get(k, "")) for k in ("stage", "feature_id", "name", "kind", "reason"))
-            for r in refused
-        ],
+        "kinds": kinds.most_common(),
+        "rows": rows,
+        "first": rows[:SHOWN_REFUSALS],
+        "rest": rows[SHOWN_REFUSALS:],
     }
 
 
@@ -286,9 +318,9 @@ def _animation_note(animated: int, available: int, max_animations: int, max_step
 
 
 NAV = (
-    ("results", "results"),
+    ("summary", "summary"),
     ("episodes", "episodes"),
-    ("rule", "rule"),
+    ("rule", "rule's features"),
     ("library", "library"),
     ("collisions", "collisions"),
     ("settings", "settings"),
@@ -330,6 +362,7 @@ def render_report(
         subtitle=subtitle,
         nav=NAV,
         results=_results(results),
+        summary=_summary(game, policy, evaluations),
         animation_note=note,
         legend=_legend(game),
         demo_clips=demo_clips,
