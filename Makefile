@@ -18,8 +18,12 @@ $(CORE_STAMP): pyproject.toml | $(BIN)/python
 	$(BIN)/python -m pip install --quiet -e .
 	touch $(CORE_STAMP)
 
+# The tests pin PyTorch to the CPU build this machine class keeps on disk (the fcn extra itself
+# takes any torch >= 2.2).
+TORCH_PIN ?= torch==2.13.0
+
 $(DEV_STAMP): pyproject.toml | $(BIN)/python
-	$(BIN)/python -m pip install --quiet -e '.[dev,fcn,dask]'
+	$(BIN)/python -m pip install --quiet -e '.[dev,fcn,dask]' '$(TORCH_PIN)'
 	touch $(DEV_STAMP) $(CORE_STAMP)
 
 test: $(DEV_STAMP) browser lint typecheck docs unit
