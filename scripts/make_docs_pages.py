@@ -29,13 +29,11 @@ def game_page(task: str) -> str:
     canonical = game.canonical_codes()
     sides = sorted({c.shape for c in canonical})
     symmetries = ", ".join(
-        s.transform + (f" (renaming {', '.join(f'{a}->{b}' for a, b in s.rename.items())})"
-                       if s.rename else "")
+        s.transform
+        + (f" (renaming {', '.join(f'{a}->{b}' for a, b in s.rename.items())})" if s.rename else "")
         for s in game.symmetries
     )
-    rows = "\n".join(
-        f"| `{token}` | `{game.symbols.get(token, '?')}` |" for token in game.tokens
-    )
+    rows = "\n".join(f"| `{token}` | `{game.symbols.get(token, '?')}` |" for token in game.tokens)
     return "\n".join(
         [
             HEADER,

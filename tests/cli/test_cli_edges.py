@@ -3,6 +3,7 @@ command has, the model a learn run would overwrite, defaults shared between comm
 
 from __future__ import annotations
 
+import argparse
 import json
 import logging
 import os
@@ -83,9 +84,18 @@ def test_unit_error_names_the_fields_and_no_missing_option(
 def test_one_list_syntax_for_every_list_option(words: list[str], expected: list[int]) -> None:
     parser = build_parser()
     curves = parser.parse_args(
-        ["curves", "--out", "x", "--demos", *words, "--tasks", "Chase,TwoPileNim", "StopTheFall"]
+        [
+            "curves",
+            "--out",
+            "x",
+            "--num-demos",
+            *words,
+            "--tasks",
+            "Chase,TwoPileNim",
+            "StopTheFall",
+        ]
     )
-    assert curves.demos == expected
+    assert curves.num_demos == expected
     assert curves.tasks == ["Chase", "TwoPileNim", "StopTheFall"]
     methods = parser.parse_args(["curves", "--out", "x", "--methods", "fcn", "oracle-dsl,cap"])
     assert methods.methods == ["fcn", "oracle-dsl", "cap"]
@@ -97,10 +107,31 @@ def test_one_list_syntax_for_every_list_option(words: list[str], expected: list[
     assert check.demos == expected
 
 
+def test_a_sweep_reads_the_old_spelling_of_its_counts_with_a_warning(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
+    from twolip.cli.sweeps import _demo_counts
+
+    old = build_parser().parse_args(["curves", "--out", "x", "--demos", "1,3"])
+    with caplog.at_level("WARNING", logger="twolip"):
+        assert _demo_counts(old) == [1, 3]
+    assert "--num-demos" in caplog.text
+    new = build_parser().parse_args(["ablate", "--out", "x", "--num-demos", "2"])
+    assert _demo_counts(new) == [2]
+    assert "--demos" not in _help_of("curves")  # one meaning: --demos names instances
+
+
+def _help_of(command: str) -> str:
+    parser = build_parser()
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    return sub.choices[command].format_help()
+
+
 @pytest.mark.parametrize(
     "argv",
     [
         ["curves", "--out", "x", "--tasks", "Chase,Nope"],
+        ["curves", "--out", "x", "--num-demos", "1,x"],
         ["curves", "--out", "x", "--demos", "1,x"],
         ["learn", "Chase", "--strategies", "split,nope"],
         ["learn", "Chase", "--pair-features-above", "-1"],

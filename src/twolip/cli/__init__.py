@@ -12,6 +12,7 @@ from pathlib import Path
 from twolip import __version__, safe_io
 from twolip.cli.common import (
     SCALE_HELP,
+    DefaultsHelpFormatter,
     add_verbosity_options,
     bounded,
     out_path,
@@ -113,7 +114,12 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("ablate", help="MAP vs mixture (Figure 4b) and repair rounds (Figure A.3)")
     add_sweep_options(p, demos=(1, 2, 3, 5, 10), llm=False)
-    p.add_argument("--repair-task", type=task, default="ReachForTheStar")
+    p.add_argument(
+        "--repair-task",
+        type=task,
+        default="ReachForTheStar",
+        help="the task whose repair-round budgets are swept",
+    )
     p.add_argument(
         "--max-rounds",
         type=max_rounds,
@@ -126,7 +132,9 @@ def build_parser() -> argparse.ArgumentParser:
         "transfer", help="reuse a ReachForTheStar library on ReachTheCorner (Fig. 4a)"
     )
     add_sweep_options(p, demos=None, tasks=False, llm=False)
-    p.add_argument("--num-demos", type=positive, default=10)
+    p.add_argument(
+        "--num-demos", type=positive, default=10, help="demonstrations of ReachTheCorner"
+    )
     p.set_defaults(func=cmd_transfer)
 
     p = sub.add_parser("unit", help="run one sweep unit given as JSON (for other executors)")
@@ -145,7 +153,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("evaluate", help="roll a learned policy out on instances")
     p.add_argument("model", type=Path)
     where = p.add_mutually_exclusive_group()
-    where.add_argument("--split", choices=["test", "train"], default="test")
+    where.add_argument(
+        "--split",
+        choices=["test", "train"],
+        default="test",
+        help="canonical instances: test (10-19) or train (0-9)",
+    )
     where.add_argument("--instances", type=Path, help="an instance file (JSON)")
     where.add_argument(
         "--generated",
@@ -243,8 +256,10 @@ def build_parser() -> argparse.ArgumentParser:
     fsub = p.add_subparsers(dest="features_command", required=True)
     c = fsub.add_parser("check", help="filter a library on demonstrations and report collisions")
     c.add_argument("file", type=Path)
-    c.add_argument("--task", required=True, type=task)
-    add_ids_option(c, "--demos", default=[0, 1, 2], help="demonstrations, e.g. 0,1,2 or 0 1 2")
+    c.add_argument("--task", required=True, type=task, help="the task the library is for")
+    add_ids_option(
+        c, "--demos", default=[0, 1, 2], help="demonstrated training instances, e.g. 0,1,2 or 0 1 2"
+    )
     c.add_argument("--workers", type=workers, default=2, help="sandbox worker processes (1-64)")
     c.set_defaults(func=cmd_features_check)
     e = fsub.add_parser("export", help="write a learned policy's feature library to a file")
@@ -254,7 +269,19 @@ def build_parser() -> argparse.ArgumentParser:
     e.set_defaults(func=cmd_features_export)
     for command in _leaf_parsers(parser):
         add_verbosity_options(command)
+    for each in _all_parsers(parser):
+        each.formatter_class = DefaultsHelpFormatter
     return parser
+
+
+def _all_parsers(parser: argparse.ArgumentParser) -> list[argparse.ArgumentParser]:
+    """The parser and every (sub)command parser under it, once each."""
+    found = [parser]
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for child in dict.fromkeys(action.choices.values()):
+                found += _all_parsers(child)
+    return found
 
 
 def _leaf_parsers(parser: argparse.ArgumentParser) -> list[argparse.ArgumentParser]:

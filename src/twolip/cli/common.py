@@ -171,6 +171,31 @@ class Reporter:
         return Progress(total, desc, interval=interval, enabled=not self.quiet)
 
 
+class DefaultsHelpFormatter(argparse.HelpFormatter):
+    """Help that says each option's default, as argparse's ``ArgumentDefaultsHelpFormatter``
+    does, but not where the help already says it or where there is none to say (a flag, an
+    option that is off unless given)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str | None:
+        text = action.help or ""
+        default = action.default
+        if (
+            not action.option_strings
+            or "default" in text.lower()
+            or default is None
+            or default is False
+            or default is argparse.SUPPRESS
+        ):
+            return action.help
+        if isinstance(default, list | tuple):
+            shown = ",".join(str(v) for v in default)
+        elif isinstance(default, Path):
+            shown = str(default)
+        else:
+            shown = str(default)
+        return f"{text} (default: {shown.replace('%', '%%')})".lstrip()
+
+
 def add_verbosity_options(p: argparse.ArgumentParser) -> None:
     """``-q/--quiet`` (warnings only) and ``-v/--verbose`` (debug), on every command."""
     g = p.add_mutually_exclusive_group()

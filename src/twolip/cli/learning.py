@@ -93,7 +93,12 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
         "--negatives", choices=["all", "sampled"], default="all", help="negative examples"
     )
     p.add_argument("--num-negatives", type=positive, default=40, help="K for sampled negatives")
-    p.add_argument("--weights", choices=["uniform", "state-balanced"], default="uniform")
+    p.add_argument(
+        "--weights",
+        choices=["uniform", "state-balanced"],
+        default="uniform",
+        help="example weights: uniform, or state-balanced (in each state the clicks weigh 1 in all, and so do the other cells)",
+    )
     p.add_argument(
         "--symmetries",
         choices=["few-shot", "always", "never"],

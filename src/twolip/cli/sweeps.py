@@ -24,6 +24,7 @@ from twolip.cli.common import (
 from twolip.cli.lists import add_ids_option, add_list_option
 from twolip.experiments.method_options import MAX_ROUNDS
 from twolip.experiments.unit import MAX_GENERATED
+from twolip.progress import log
 
 generated_count = bounded(0, MAX_GENERATED, "a number of generated instances")
 """``--generated N``: 0..MAX_GENERATED generated held-out instances, as a unit takes."""
@@ -57,11 +58,14 @@ def add_sweep_options(
     if demos is not None:
         add_ids_option(
             p,
-            "--demos",
+            "--num-demos",
             default=list(demos),
             help=f"numbers of demonstrations (default {','.join(map(str, demos))})",
         )
-    p.add_argument("--seeds", type=positive, default=10)
+        # The spelling --demos is read too, with a warning: everywhere else --demos names
+        # instances, not counts.
+        add_ids_option(p, "--demos", dest="counts_as_demos", help=argparse.SUPPRESS)
+    p.add_argument("--seeds", type=positive, default=10, help="seeds per cell, 0..N-1")
     p.add_argument(
         "--generated",
         type=generated_count,
@@ -157,7 +161,7 @@ def cmd_curves(args: argparse.Namespace) -> int:
     units = definitions.curve_units(
         args.tasks,
         methods,
-        args.demos,
+        _demo_counts(args),
         args.seeds,
         generated=args.generated,
         llm=llm,
@@ -174,13 +178,21 @@ def cmd_curves(args: argparse.Namespace) -> int:
     return 1 if args.unfinished else 0
 
 
+def _demo_counts(args: argparse.Namespace) -> list[int]:
+    """``--num-demos``, or the counts given as ``--demos`` (deprecated spelling)."""
+    if args.counts_as_demos is None:
+        return list(args.num_demos)
+    log.warning("--demos of a sweep is spelt --num-demos (numbers of demonstrations)")
+    return list(args.counts_as_demos)
+
+
 def cmd_ablate(args: argparse.Namespace) -> int:
     from twolip.experiments import definitions
 
     say = Reporter(args.quiet)
     units = definitions.ablation_units(
         args.tasks,
-        args.demos,
+        _demo_counts(args),
         args.seeds,
         generated=args.generated,
         repair_task=args.repair_task,
