@@ -4,11 +4,14 @@ nothing to show (only error records, unreadable records) or cannot write their t
 
 from __future__ import annotations
 
+import csv
 import logging
+import math
 import warnings
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from tests.experiments.test_hostile_sweeps import _exit
@@ -171,3 +174,18 @@ def test_an_unwritable_summary_and_no_generated_instances(
     assert code == 2, err
     assert "cannot write the summary table" in err and "it is a directory" in err
     assert "internal error" not in err
+
+
+def test_summary_csv_numbers_are_rounded_to_three_places(tmp_path: Path) -> None:
+    row = dict.fromkeys(outputs.SUMMARY_FIELDS)
+    row.update(task="Chase", method="fcn", num_demos=1, seeds=10, errors=0)
+    row.update(test_mean=0.030000000000000006, test_se=0.01527525231651947, features_mean=math.nan)
+    row.update(learn_seconds_mean=np.float64(2.40449))
+    path = tmp_path / "summary.csv"
+    outputs.write_summary_csv([row], path)
+    (written,) = list(csv.DictReader(path.open()))
+    assert written["test_mean"] == "0.03"
+    assert written["test_se"] == "0.015"
+    assert written["learn_seconds_mean"] == "2.404"
+    assert written["features_mean"] == "nan"
+    assert written["num_demos"] == "1"

@@ -78,12 +78,23 @@ def method_label(record: dict[str, Any], method_key: str = "method") -> str:
     return label
 
 
+CSV_DIGITS = 3
+"""Decimal places of every number in a written table (success rates, errors, seconds)."""
+
+
+def csv_value(value: Any) -> Any:
+    """``value`` as a table cell: floats rounded to :data:`CSV_DIGITS` places (NaN kept)."""
+    if isinstance(value, float | np.floating) and math.isfinite(value):
+        return round(float(value), CSV_DIGITS)
+    return value
+
+
 def write_summary_csv(rows: Sequence[dict[str, Any]], path: Path) -> None:
     with safe_io.writing(path, "summary table"), path.open("w", newline="") as fh:
         writer = csv.DictWriter(fh, fieldnames=SUMMARY_FIELDS)
         writer.writeheader()
         for row in rows:
-            writer.writerow({k: row.get(k) for k in SUMMARY_FIELDS})
+            writer.writerow({k: csv_value(row.get(k)) for k in SUMMARY_FIELDS})
 
 
 def markdown_table(rows: Sequence[dict[str, Any]], split: str = "test") -> str:
