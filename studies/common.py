@@ -17,10 +17,11 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "suite" / "src"))
 
+import study_strategies  # noqa: E402, F401  (registers the studies' strategies)
 import twolip_suite  # noqa: E402  (registers the suite's tasks)
 from twolip.data import DatasetSettings  # noqa: E402
 from twolip.games import PAPER_TASKS  # noqa: E402
-from twolip.induction.strategies import STRATEGIES, Strategy  # noqa: E402
+from twolip.induction.strategies import Strategy, register_strategy  # noqa: E402
 from twolip.learner import PolicyLearner  # noqa: E402
 from twolip.pipeline import LearnSettings  # noqa: E402
 
@@ -54,7 +55,8 @@ STUDY_STRATEGIES = tuple(
     for name, fams in FAMILY_SETS.items()
 )
 """Strategies a study may name beside the product's own (added to its registry here)."""
-STRATEGIES.update((s.name, s) for s in STUDY_STRATEGIES)
+for _strategy in STUDY_STRATEGIES:
+    register_strategy(_strategy)
 
 GROUPS: dict[str, tuple[str, ...]] = {
     "paper": PAPER_TASKS,

@@ -59,7 +59,7 @@ FEW_SHOT: dict[str, Any] = {
     "compress": 1,
 }
 """Level-2 settings for few (2-5) demonstrations, chosen on generated instances by
-``scripts/study_fewshot.py`` (never on the canonical test split): the per-state policy
+``studies/study_fewshot.py`` (never on the canonical test split): the per-state policy
 likelihood with a near-hard eps, no structural prior beyond a tenth of the features' own,
 whole trees fit on plain weights, each particle's weight spread over the cells it allows, and a
 backup posterior of balanced, cut trees where the main one admits nothing, one more rule grown
@@ -97,7 +97,7 @@ class PolicyLearner:
     num_particles: int = 25
     eps_fn: float = 1e-4
     """Rejecting the expert's click is the costly mistake (A.2); chosen on generated
-    instances by scripts/tune_posterior.py, never on the canonical test split."""
+    instances by studies/tune_posterior.py, never on the canonical test split."""
     eps_fp: float = 0.01
     alpha: float = 1.0
     feature_prior_weight: float = 1.0
@@ -132,7 +132,7 @@ class PolicyLearner:
     compress: int = 1
     """Re-induce the clauses of the best ``compress`` particles (0: off), adding the shorter
     rules that fit at least as well as candidates; see :mod:`twolip.policy.compress`. Chosen
-    on generated instances by ``scripts/study_fewshot.py`` (``results/study/``): with 10
+    on generated instances by ``studies/study_fewshot.py`` (``results/study/``): with 10
     demonstrations 1 beats 0 (oracle 79 vs 71, guided 97 vs 96 of 100) with MAP rules of 6-48
     literals instead of 7-158. With the token-grown rule it no longer helps the oracle DSL's
     2000 programs, which skip it above 5 demonstrations
@@ -141,7 +141,7 @@ class PolicyLearner:
     """Also propose one rule grown per clicked token (:func:`twolip.policy.trees.partitioned_rule`
     over the library's "the clicked cell holds t" programs), in the final fit and the held-out
     checks (not in the guided proposer's screening posteriors). Chosen on generated instances
-    (``scripts/study_fewshot.py``, ``results/study/``): in the few-shot settings, and with 10
+    (``studies/study_fewshot.py``, ``results/study/``): in the few-shot settings, and with 10
     demonstrations together with ``backoff`` (oracle 422 vs 398
     and 427 vs 398 of 500 on two sets of 100 fresh instances, the guided proposer tied; alone
     it trades ReachForTheStar for Chase)."""

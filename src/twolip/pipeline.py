@@ -45,7 +45,7 @@ class LearnSettings:
     """Oracle DSL budget (``proposer="dsl"``)."""
     rounds: int = 8
     """Repair rounds R (guided: each adds a few programs; llm: one query each). 8, as in the
-    authors' code; on generated instances it beats 25 (``scripts/tune_guided.py --rounds 25``:
+    authors' code; on generated instances it beats 25 (``studies/tune_guided.py --rounds 25``:
     longer repair over-specializes ReachForTheStar's library)."""
     queries: int | None = None
     guided_initial: int | None = None
@@ -67,7 +67,7 @@ class LearnSettings:
     hold_out_states: bool = False
     """With a single demonstration, hold out its states for the strategy choice and the round
     check (False: nothing is held out; the first strategy runs unchecked). Chosen on generated
-    instances by ``scripts/study_fewshot.py`` (``results/study/``)."""
+    instances by ``studies/study_fewshot.py`` (``results/study/``)."""
     top_buckets: int = 3
     r_star_threshold: float = 0.0
     repair: bool = True
@@ -82,7 +82,7 @@ class LearnSettings:
     :data:`twolip.learner.FEW_SHOT` take those values, whatever ``learner`` says (0: never, so
     the learner is used as given, but for ``oracle_compress`` with the oracle DSL; set that to
     None too to use it exactly as given). Chosen on generated instances by
-    ``scripts/study_fewshot.py``: the few-shot values win at 2-5 demonstrations and lose at 10."""
+    ``studies/study_fewshot.py``: the few-shot values win at 2-5 demonstrations and lose at 10."""
     few_shot_symmetries: bool = True
     """With at most ``few_shot_max_demos`` demonstrations the guided proposer also learns from
     every demonstration under each symmetry the game declares (:attr:`DatasetSettings.symmetries`;

@@ -37,10 +37,10 @@ def _script(name: str) -> ModuleType:
         "diagnose_reach_backoff",
     ],
 )
-def test_a_script_prints_its_usage_on_help(name: str) -> None:
+def test_a_study_script_prints_its_usage_on_help(name: str) -> None:
     env = {**os.environ, "PYTHONPATH": str(ROOT / "src")}
     out = subprocess.run(
-        [sys.executable, str(ROOT / "scripts" / f"{name}.py"), "--help"],
+        [sys.executable, str(ROOT / "studies" / f"{name}.py"), "--help"],
         capture_output=True,
         text=True,
         env=env,

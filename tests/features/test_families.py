@@ -99,4 +99,4 @@ def test_a_family_reaches_only_the_proposers_that_name_it() -> None:
     assert set(extra) <= {p.text for p in ray_programs(game.tokens)}
     assert not set(extra) & set(grammar), "the family adds only programs the prefix lacks"
     assert not plain._usable()[300:].any(), "repair without the family never draws from it"
-    assert STRATEGIES["screen-map-1000-rays"].families == ("rays",)
+    assert "rays" in STRATEGIES["screen-map-1000-all"].families

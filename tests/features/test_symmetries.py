@@ -149,7 +149,7 @@ def test_the_family_has_one_program_per_set_of_turns_of_the_grammar_prefix() -> 
     for t in inner:  # each set is named by its best-ranked member
         assert t == min(rotations(t), key=lambda u: prefix.index(u) if u in prefix else 10**9)
     assert family_programs(["rotations"], TOKENS) == programs
-    assert STRATEGIES["screen-map-1000-rays-rotations"].families == ("rays", "rotations")
+    assert {"rays", "rotations"} <= set(STRATEGIES["screen-map-1000-all"].families)
 
 
 def test_the_mirror_family_has_one_program_per_mirror_pair_of_the_grammar_prefix() -> None:

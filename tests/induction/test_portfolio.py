@@ -107,7 +107,7 @@ def test_one_demonstration_holds_out_its_states_when_asked(
 
 
 def test_settings_name_known_strategies() -> None:
-    with pytest.raises(ValueError, match="split, screen-map, screen-top3"):
+    with pytest.raises(ValueError, match="screen-map-1000-all, split, screen-map, screen-map-wide"):
         LearnSettings(guided_strategies=("split", "nope"))
     with pytest.raises(ValueError, match="non-empty"):
         LearnSettings(guided_strategies=())

@@ -3,7 +3,7 @@
 ``oracle-dsl`` runs twolip's own learner on the LPP grammar's programs; this runs the same
 programs through the choices of the original LPP code instead, so that the LPP anchor
 (``../shared/anchors/lpp_fewshot.md``) can be checked seed by seed and LPP's algorithm measured
-on boards whose figures were never published (``scripts/study_larger_boards.py --methods
+on boards whose figures were never published (``studies/study_larger_boards.py --methods
 lpp``). What each setting stands for:
 
 - every non-expert cell of a state is a negative, clicks equivalent to the expert's included

@@ -4,7 +4,7 @@ library that best predicts held-out demonstrations (see :mod:`twolip.induction.p
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 
 from twolip.errors import InvalidSettingsError
 
@@ -27,125 +27,37 @@ class Strategy:
 STRATEGIES: dict[str, Strategy] = {
     s.name: s
     for s in (
+        Strategy(
+            "screen-map-1000-all",
+            2,
+            1,
+            "screen-map from the grammar's first 1000 programs with every family: rays, "
+            "rotations, the game's symmetries, patterns, counts and the nearest of a kind",
+            1000,
+            ("rays", "rotations", "symmetries", "patterns", "counts", "nearest"),
+        ),
         Strategy("split", 4, 0, "greedy bucket splitting alone"),
         Strategy("screen-map", 2, 1, "splitting plus the programs of the posterior's best rule"),
-        Strategy("screen-top3", 4, 3, "splitting plus the programs of the best three rules"),
-        Strategy("split-wide", 4, 0, "greedy splitting from the grammar's first 500 programs", 500),
-        Strategy(
-            "screen-map-wide",
-            2,
-            1,
-            "screen-map from the grammar's first 500 programs",
-            500,
-        ),
-        Strategy(
-            "screen-map-wide-rotations",
-            2,
-            1,
-            "screen-map-wide plus the rotation family (a pattern seen from any side)",
-            500,
-            ("rotations",),
-        ),
-        Strategy(
-            "screen-map-1000",
-            2,
-            1,
-            "screen-map from the grammar's first 1000 programs",
-            1000,
-        ),
-        Strategy(
-            "screen-map-1000-rays",
-            2,
-            1,
-            "screen-map-1000 plus the ray family (is a token anywhere along a line from one)",
-            1000,
-            ("rays",),
-        ),
-        Strategy(
-            "screen-map-1000-rays-rotations",
-            2,
-            1,
-            "screen-map-1000-rays plus the rotation family (a pattern seen from any side)",
-            1000,
-            ("rays", "rotations"),
-        ),
-        Strategy(
-            "screen-map-1000-rays-rotations-mirrors",
-            2,
-            1,
-            "screen-map-1000-rays-rotations plus the mirror family (a pattern seen from left or right)",
-            1000,
-            ("rays", "rotations", "mirrors"),
-        ),
-        Strategy(
-            "screen-map-1000-rays-mirrors",
-            2,
-            1,
-            "screen-map-1000-rays plus the mirror family (a pattern seen from left or right)",
-            1000,
-            ("rays", "mirrors"),
-        ),
-        Strategy(
-            "screen-map-wide-rotations-mirrors",
-            2,
-            1,
-            "screen-map-wide-rotations plus the mirror family (a pattern seen from left or right)",
-            500,
-            ("rotations", "mirrors"),
-        ),
-        Strategy(
-            "screen-map-2000",
-            2,
-            1,
-            "screen-map from the grammar's first 2000 programs (the oracle's library)",
-            2000,
-        ),
+        Strategy("screen-map-wide", 2, 1, "screen-map from the grammar's first 500 programs", 500),
     )
 }
+"""The strategies the product runs: the default, and the three it runs beside above 5
+demonstrations. Others (the arms of a study) are added with :func:`register_strategy`."""
 
 
-def _plus_families(base: Strategy, families: tuple[str, ...], about: str) -> Strategy:
-    """``base`` with ``families`` added to its own, named after them."""
-    name = "-".join((base.name, *families))
-    return replace(
-        base, name=name, about=f"{base.name} plus {about}", families=base.families + families
-    )
+def register_strategy(strategy: Strategy, *, replace: bool = False) -> Strategy:
+    """Add ``strategy`` to :data:`STRATEGIES` under its name, so settings and ``--strategies``
+    can name it (a study's arms, a plug-in's search); a name already taken is refused unless
+    ``replace``."""
+    if not isinstance(strategy, Strategy):
+        raise InvalidSettingsError(f"expected a Strategy, got {type(strategy).__name__}")
+    if strategy.name in STRATEGIES and not replace and STRATEGIES[strategy.name] != strategy:
+        raise InvalidSettingsError(
+            f"a strategy named {strategy.name!r} exists; pass replace=True to replace it"
+        )
+    STRATEGIES[strategy.name] = strategy
+    return strategy
 
-
-_CORNERS = "the corner family (a token on two adjacent sides of a cell)"
-_MIRRORS = "the mirror family (a pattern seen from left or right)"
-STRATEGIES.update(
-    (s.name, s)
-    for s in (
-        _plus_families(STRATEGIES["screen-map-1000-rays-rotations"], ("corners",), _CORNERS),
-        *(
-            _plus_families(STRATEGIES[b], ("corners",), _CORNERS)
-            for b in ("split", "screen-map", "screen-map-wide")
-        ),
-        *(
-            _plus_families(
-                STRATEGIES[b], ("corners", "mirrors"), f"{_CORNERS} and the mirror family"
-            )
-            for b in ("split", "screen-map", "screen-map-wide")
-        ),
-        *(
-            _plus_families(STRATEGIES[b], ("mirrors",), _MIRRORS)
-            for b in ("split", "screen-map", "screen-map-wide")
-        ),
-    )
-)
-"""Offered for study, not run by default (the family studies in ``results/study/README.md``)."""
-
-
-STRATEGIES["screen-map-1000-all"] = Strategy(
-    "screen-map-1000-all",
-    2,
-    1,
-    "screen-map from the grammar's first 1000 programs with every family: rays, rotations, "
-    "the game's symmetries, patterns, counts and the nearest of a kind",
-    1000,
-    ("rays", "rotations", "symmetries", "patterns", "counts", "nearest"),
-)
 
 DEFAULT_STRATEGIES = ("screen-map-1000-all",)
 """The strategies run when none are named: the guided search from the grammar's first 1000

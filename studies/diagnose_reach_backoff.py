@@ -9,7 +9,7 @@ layout needs that back-off: the stairs from the agent's column to the star's nee
 column per row of height, so a layout needs it when the agent stands fewer columns from the
 star than the star is rows above the floor the agent stands on, plus one.
 
-Run:  nice -n 10 python scripts/diagnose_reach_backoff.py > results/generated100/reach_backoff.txt
+Run:  nice -n 10 python studies/diagnose_reach_backoff.py > results/generated100/reach_backoff.txt
 """
 
 from __future__ import annotations

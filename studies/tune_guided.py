@@ -7,7 +7,7 @@ the total per configuration.
 
 The configurations are an earlier design (the grammar's first 20 programs, coordinate anchors
 allowed, greedy splitting only), each change on its own, and their combinations.
-Run: python scripts/tune_guided.py [--tasks ...] [--demos 3 10] [--rounds 8] [--only 4 5]
+Run: python studies/tune_guided.py [--tasks ...] [--demos 3 10] [--rounds 8] [--only 4 5]
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+import study_strategies  # noqa: F401  (registers the strategies the studies name)
 from twolip.data import choose_demonstrations
 from twolip.evaluation import evaluate
 from twolip.games import PAPER_TASKS, get_game

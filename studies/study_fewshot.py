@@ -7,7 +7,7 @@ draw of the Figure-3 protocol and is rolled out on the same generated instances.
 printed per run (task, n, seed, method, arm, successes, total, abstain rate, MAP literals,
 learn seconds), and a summary per arm at the end.
 
-Run:  python scripts/study_fewshot.py --methods oracle-dsl --arms ARMS.json [--jobs 2]
+Run:  python studies/study_fewshot.py --methods oracle-dsl --arms ARMS.json [--jobs 2]
       [--generated N --gen-seed S] [--scale 1 2]   (--scale: larger boards, as in results/larger)
       [--map]   (also roll out each arm's MAP rule alone: the map_success column)
 ARMS.json: {"name": {"likelihood": "state", "eps_fn": 1e-6, ...}, ...}

@@ -11,7 +11,7 @@ demonstrations 0-4, Chase from 0-9; ``--cases headline``) and every task from de
 Oracle programs as in the LPP anchor: 31 for TwoPileNim, 1000 for Chase, 2000 otherwise.
 ``--methods lpp`` adds the LPP baseline (:mod:`twolip.baselines.lpp`) on the same boards.
 
-Run:  nice -n 10 python scripts/study_larger_boards.py [--jobs 2] [--generated 30]
+Run:  nice -n 10 python studies/study_larger_boards.py [--jobs 2] [--generated 30]
 Writes results/larger/larger_boards.csv and prints a table. ``--arm JSON`` measures other
 settings (PolicyLearner and LearnSettings fields, e.g. ``'{"balance": "plain"}'``; at 5 or fewer
 demonstrations the few-shot values still apply unless it sets ``few_shot_max_demos``;

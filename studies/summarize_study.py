@@ -1,9 +1,9 @@
-"""Sum a few-shot study's CSV (scripts/study_fewshot.py --out) per arm, task and demonstrations.
+"""Sum a few-shot study's CSV (studies/study_fewshot.py --out) per arm, task and demonstrations.
 
 Prints one line per (method, arm): successes on the generated instances per (task, number of
 demonstrations) cell, their total, the mean share of visited states where the policy admitted
 no cell (abstain), and the mean number of literals of the MAP rule.
-Run: python scripts/summarize_study.py results/study/guided4.csv [...]
+Run: python studies/summarize_study.py results/study/guided4.csv [...]
 """
 
 from __future__ import annotations
@@ -48,6 +48,6 @@ if __name__ == "__main__":
     ap = argparse.ArgumentParser(
         description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter
     )
-    ap.add_argument("csv", nargs="+", help="a study's CSV (scripts/study_fewshot.py --out)")
+    ap.add_argument("csv", nargs="+", help="a study's CSV (studies/study_fewshot.py --out)")
     for p in ap.parse_args().csv:
         summarize(p)

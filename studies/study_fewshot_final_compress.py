@@ -1,4 +1,4 @@
-"""``scripts/study_fewshot.py`` with clause re-induction only in the final fit.
+"""``studies/study_fewshot.py`` with clause re-induction only in the final fit.
 
 The guided proposer's screening and validation posteriors come from
 ``PolicyLearner.single_seed()``; here that copy has ``compress=0``, so the libraries are the
@@ -6,7 +6,7 @@ ones learnt without re-induction and only the returned policy is re-induced. It 
 whether re-induction should also shape which features the guided proposer keeps
 (``results/study/compress_ten3.csv``, ``compress_ten4.csv``).
 
-Run:  python scripts/study_fewshot_final_compress.py [study_fewshot.py arguments]
+Run:  python studies/study_fewshot_final_compress.py [study_fewshot.py arguments]
 """
 
 from __future__ import annotations

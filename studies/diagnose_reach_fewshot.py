@@ -14,7 +14,7 @@
 ``--mirror never`` learns from the demonstrations alone (no mirror images), ``--guided-only``
 prints part 1 alone.
 
-Run:  nice -n 10 python scripts/diagnose_reach_fewshot.py > results/offline/reach_fewshot.txt
+Run:  nice -n 10 python studies/diagnose_reach_fewshot.py > results/offline/reach_fewshot.txt
 """
 
 from __future__ import annotations
@@ -26,6 +26,7 @@ from dataclasses import replace
 
 import numpy as np
 
+import study_strategies  # noqa: F401  (registers the strategies the studies name)
 from twolip.data import build_dataset, choose_demonstrations, collect_demonstrations
 from twolip.evaluation import evaluate
 from twolip.features.dsl.grammar import enumerate_programs

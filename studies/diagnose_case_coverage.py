@@ -11,8 +11,8 @@ For each Figure-3 draw of N demonstrations (seeds 0-9) this prints the cases sho
 held-out instances (10-19) need only shown cases (the expert's own rollout of each instance
 lists its cases), and each method's held-out successes, as the sweep learns and evaluates
 them (horizon 200, the unit's seed), on those instances and on the others.
-Run:  python scripts/diagnose_case_coverage.py CheckmateTactic 5 > results/offline/case_coverage_checkmate.txt
-      python scripts/diagnose_case_coverage.py Chase 5 > results/offline/case_coverage_chase.txt
+Run:  python studies/diagnose_case_coverage.py CheckmateTactic 5 > results/offline/case_coverage_checkmate.txt
+      python studies/diagnose_case_coverage.py Chase 5 > results/offline/case_coverage_chase.txt
 """
 
 from __future__ import annotations

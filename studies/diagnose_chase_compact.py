@@ -11,7 +11,7 @@ and on two sets of generated instances (seeds 777 and 4242, the study's; never t
 test split). The hand rules are a probe of the feature space, not a policy anybody ships: each
 one was written to mirror the expert's cases as compactly as the programs allow.
 
-Run:  python scripts/diagnose_chase_compact.py [--generated 100]
+Run:  python studies/diagnose_chase_compact.py [--generated 100]
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+import study_strategies  # noqa: F401  (registers the strategies the studies name)
 from twolip.data import DatasetSettings, collect_demonstrations
 from twolip.evaluation import evaluate
 from twolip.features.engine import FeatureEngine

@@ -11,7 +11,7 @@
    order up, down, left, right (as in most training layouts), and also without the blocks
    (``drawn``) the generator sometimes pre-places (no canonical layout starts with one).
 
-Run:  nice -n 10 python scripts/diagnose_chase_larger.py [--generated 30] [--gen-seed 2026]
+Run:  nice -n 10 python studies/diagnose_chase_larger.py [--generated 30] [--gen-seed 2026]
       [--method lpp]   (the LPP baseline, twolip.baselines.lpp, instead of oracle-dsl)
 """
 

@@ -6,7 +6,7 @@ policies' cell scores, ties broken uniformly. Rolled out on 20 generated instanc
 12345), never on the canonical test split; prints the successes per task and count and the
 total of 1500.
 
-Run:  python scripts/study_strategy_mix.py screen-map-wide screen-map-2000 [--jobs 2]
+Run:  python studies/study_strategy_mix.py screen-map-wide screen-map-2000 [--jobs 2]
 """
 
 from __future__ import annotations
@@ -18,6 +18,7 @@ from typing import Any
 
 import numpy as np
 
+import study_strategies  # noqa: F401  (registers the strategies the studies name)
 from twolip.data import choose_demonstrations
 from twolip.evaluation import evaluate
 from twolip.games import PAPER_TASKS, CodeGrid, get_game

@@ -8,7 +8,7 @@ None; learner seed 0) and rolls each out three ways on generated instances: as l
 roles), by the MAP rule alone (ties and abstentions uniform), and by the MAP rule with the
 backup only where the rule admits no cell (role 1 alone).
 
-Run:  python scripts/diagnose_backup_ties.py [--task Chase] [--programs 2000]
+Run:  python studies/diagnose_backup_ties.py [--task Chase] [--programs 2000]
       [--gen-seeds 777 4242 11 12 13 14] [--generated 100]
 """
 

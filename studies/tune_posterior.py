@@ -2,7 +2,7 @@
 
 For each setting, learn from 3 and 10 demonstrations of each paper task with the oracle DSL
 (2000 programs) and count successes on freshly generated instances. Prints one line per setting.
-Run: python scripts/tune_posterior.py [--tasks ...] [--generated 20]
+Run: python studies/tune_posterior.py [--tasks ...] [--generated 20]
 """
 
 from __future__ import annotations
