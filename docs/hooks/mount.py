@@ -1,10 +1,11 @@
-"""mkdocs hook: serve the result figures, the study tables and the changelog, which live outside
+"""mkdocs hooks: serve the result figures, the study tables and the changelog, which live outside
 docs/ (the reproduce script and the study scripts write them where the code keeps its results),
 as ``figures/...``, ``studies/...`` and ``changelog.md`` of the site, so pages link to them like
-any other file."""
+any other file; and drop reStructuredText role prefixes from the API pages."""
 
 from __future__ import annotations
 
+import re
 from pathlib import Path
 from typing import Any
 
@@ -15,6 +16,15 @@ MOUNTS = (
     ("results", "figures", ("*.png", "*.svg")),
     ("studies/results", "studies", ("*.md",)),
 )
+
+
+_ROLE = re.compile(r"~?:(?:py:)?(?:class|func|meth|attr|mod|data|exc|obj|const):(?=<code)")
+
+
+def on_page_content(html: str, **_: Any) -> str:
+    """Docstrings cross-reference in reStructuredText roles (``:class:`Policy```); the API
+    pages show the name alone."""
+    return _ROLE.sub("", html)
 
 
 def on_files(files: Files, config: Any) -> Files:
