@@ -159,6 +159,19 @@ def test_proposals_are_deterministic_and_fit_separable_data() -> None:
     assert np.array_equal(clean[0].evaluate(Xc), yc)
 
 
+def test_the_rules_do_not_depend_on_the_threads_that_grow_them() -> None:
+    rng = np.random.default_rng(11)
+    X = rng.random((500, 40)) < 0.3
+    y = (X[:, 3] & ~X[:, 17]) | (rng.random(500) < 0.05)  # noisy: deep, tie-prone trees
+    w = rng.uniform(0.5, 1.5, 500)
+    order = rng.permutation(40).tolist()
+    one = propose_particles(X, y, w, order, threads=1)
+    assert propose_particles(X, y, w, order, threads=3) == one  # same rules, same order
+    assert propose_particles(X, y, w, order, threads=8, balance="both") == propose_particles(
+        X, y, w, order, threads=1, balance="both"
+    )
+
+
 def test_merged_rows_give_the_same_rule_as_sklearn_on_all_rows() -> None:
     rng = np.random.default_rng(4)
     base = rng.random((40, 5)) < 0.5

@@ -14,7 +14,9 @@ negatives share one unit" instead of balancing twice.
 from __future__ import annotations
 
 import itertools
+import os
 from collections.abc import Callable, Sequence
+from concurrent.futures import ThreadPoolExecutor
 from typing import Any
 
 import numpy as np
@@ -199,6 +201,10 @@ def _useful_columns(
     return keep[varies], sub[:, varies]
 
 
+TREE_THREADS = min(4, os.cpu_count() or 1)
+"""Threads that grow a fit's trees when the caller names none: the machine's cores, at most 4."""
+
+
 def propose_particles(
     X: np.ndarray,
     y: np.ndarray,
@@ -212,6 +218,7 @@ def propose_particles(
     min_samples_leaf: int = 1,
     cut_depth: int = 8,
     balance: str = "balanced",
+    threads: int | None = None,
 ) -> list[DNF]:
     """Distinct tree rules (first-seen order) from every prefix of ``order`` and every seed.
 
@@ -230,6 +237,9 @@ def propose_particles(
     colliding example, so without the cuts no candidate may be the simple rule the prior is
     meant to prefer; the cuts need no extra fits, and deeper cuts would rarely beat the full
     tree.
+
+    ``threads`` grows the trees on that many threads (None: :data:`TREE_THREADS`); the rules
+    are the same for any count.
     """
     X, y, w, cols = _check_inputs(X, y, w, order)
     L = len(cols)
@@ -273,28 +283,42 @@ def propose_particles(
         ]
     Xf = np.asfortranarray(Xk, dtype=np.float32)  # column-major: several times faster to fit
 
+    widths: list[int] = []
+    for k in sizes:
+        width = int(np.searchsorted(keep, k))  # kept columns among the first k of order
+        if width != (widths[-1] if widths else 0):
+            widths.append(width)
+    fits = [
+        (width, sw, seed) for width in widths for sw, seed in itertools.product(weightings, seeds)
+    ]
+
+    def fit(job: tuple[int, FloatArray, int]) -> DecisionTreeClassifier:
+        width, sw, seed = job
+        tree = DecisionTreeClassifier(
+            splitter="best",
+            random_state=int(seed),
+            max_depth=max_depth,
+            min_samples_leaf=min_samples_leaf,
+        )
+        # Inputs and parameters are built here (float32, finite, 0/1): scikit-learn's checks of
+        # both (check_input, parameter validation) are a large share of a small tree's fit.
+        with config_context(skip_parameter_validation=True):
+            return tree.fit(Xf[:, :width], yk, sample_weight=sw, check_input=False)
+
+    # The trees are independent and scikit-learn grows each without the GIL, so they are
+    # grown on threads; their rules are collected in the fixed job order, whatever the count.
+    threads = TREE_THREADS if threads is None else threads
+    if threads > 1 and len(fits) > 1:
+        with ThreadPoolExecutor(max_workers=threads) as pool:
+            trees = list(pool.map(fit, fits))
+    else:
+        trees = [fit(job) for job in fits]
     particles: dict[DNF, None] = {}
-    done = 0
-    # Inputs and parameters are built here (float32, finite, 0/1): scikit-learn's checks of
-    # both (check_input, parameter validation) are a large share of a small tree's fit.
-    with config_context(skip_parameter_validation=True):
-        for k in sizes:
-            width = int(np.searchsorted(keep, k))  # kept columns among the first k of order
-            if width == done:
-                continue
-            done = width
-            columns = [int(c) for c in cols[keep[:width]]]
-            for sw, seed in itertools.product(weightings, seeds):
-                tree = DecisionTreeClassifier(
-                    splitter="best",
-                    random_state=int(seed),
-                    max_depth=max_depth,
-                    min_samples_leaf=min_samples_leaf,
-                )
-                tree.fit(Xf[:, :width], yk, sample_weight=sw, check_input=False)
-                cuts = range(1, min(cut_depth + 1, tree.get_depth()))
-                for rule in tree_to_dnfs(tree, columns, [None, *cuts]):
-                    particles.setdefault(rule, None)
+    for (width, _, _), tree in zip(fits, trees, strict=True):
+        columns = [int(c) for c in cols[keep[:width]]]
+        cuts = range(1, min(cut_depth + 1, tree.get_depth()))
+        for rule in tree_to_dnfs(tree, columns, [None, *cuts]):
+            particles.setdefault(rule, None)
     # No prefix reached a useful column (prefix sizes all below the first one): as above.
     return list(particles) or [FALSE, TRUE]
 
