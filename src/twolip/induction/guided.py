@@ -177,10 +177,13 @@ class ProgramPool:
         self, rows: npt.NDArray[np.int64], programs: npt.NDArray[np.int64] | None = None
     ) -> npt.NDArray[np.bool_]:
         """Values of ``programs`` (default: all) on the bound dataset's rows: (rows x programs)."""
+        packed = self._all_packed()
         if programs is None:
-            packed = self._all_packed()[rows]
-            return np.unpackbits(packed, axis=1, count=len(self.programs)).view(np.bool_)
-        picked = self._all_packed()[:, programs // 8][rows]  # few columns first, then rows
+            return np.unpackbits(packed[rows], axis=1, count=len(self.programs)).view(np.bool_)
+        if len(programs) >= packed.shape[1]:  # many programs: unpack the rows, then pick
+            every = np.unpackbits(packed[rows], axis=1, count=len(self.programs))
+            return every.view(np.bool_)[:, programs]
+        picked = packed[:, programs // 8][rows]  # few columns first, then rows
         return ((picked >> (7 - programs % 8).astype(np.uint8)) & 1).view(np.bool_)
 
 
