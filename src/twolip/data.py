@@ -17,6 +17,7 @@ from typing import Any, Literal, get_args
 import numpy as np
 import numpy.typing as npt
 
+from twolip.bounds import check as check_bound
 from twolip.errors import InvalidSettingsError
 from twolip.games import Action, CodeGrid, Game, Symmetry, rollout_codes
 from twolip.games.symmetry import element_symmetry
@@ -244,7 +245,7 @@ def build_dataset(
     check_choice("weights", weights, get_args(WeightMode))
     check_choice("equivalent", equivalent, get_args(EquivalentMode))
     if negatives == "sampled":
-        check_integer("num_negatives", num_negatives, 1, meaning=" (negatives per state)")
+        check_bound("num_negatives", num_negatives)
         if rng is None:
             raise InvalidSettingsError("sampled negatives need a seeded numpy Generator (rng=...)")
     states: list[CodeGrid] = []

@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from twolip.bounds import check as check_bound
 from twolip.errors import InvalidSettingsError, TwolipError
 from twolip.games import Action, CodeGrid, Game, Rollout
 from twolip.safe_io import terminal_safe
@@ -155,7 +156,7 @@ def evaluate(
     ``failures`` (e.g. :meth:`LearnedPolicy.feature_failures`) counts feature evaluations that
     failed; each episode records its share, and episodes with any are logged as a warning.
     """
-    check_integer("seed", seed, 0)
+    check_bound("seed", seed)
     horizon = game.horizon if horizon is None else horizon
     check_integer("horizon", horizon, 1, meaning=" (steps per episode)")
     if len(ids) != len(instances):

@@ -13,6 +13,8 @@ from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Any, Literal
 
+from twolip.bounds import check as check_bound
+from twolip.bounds import check_optional as check_optional_bound
 from twolip.data import ContrastiveDataset, DatasetSettings, Demonstration, collect_demonstrations
 from twolip.errors import InvalidSettingsError
 from twolip.features.featurize import Featurized, featurize
@@ -119,14 +121,14 @@ class LearnSettings:
                 f"unknown proposer {self.proposer!r}: expected one of {', '.join(PROPOSERS)}"
             )
         check_integer("cv_folds", self.cv_folds, 2)
-        check_integer("programs", self.programs, 1, meaning=" (the oracle DSL's budget)")
-        check_integer("rounds", self.rounds, 0, meaning=" (repair rounds; 0: none)")
-        check_optional_integer("queries", self.queries, 0)
+        check_bound("programs", self.programs)
+        check_bound("rounds", self.rounds)
+        check_optional_bound("queries", self.queries)
         check_optional_integer("guided_initial", self.guided_initial, 1)
         check_integer("guided_pool", self.guided_pool, 1)
         check_integer("top_buckets", self.top_buckets, 1)
         check_number("r_star_threshold", self.r_star_threshold, 0.0, 1.0, high_open=False)
-        check_integer("workers", self.workers, 1, maximum=64)
+        check_bound("workers", self.workers)
         check_integer("few_shot_max_demos", self.few_shot_max_demos, 0)
         self.learner.check_settings()
         check_optional_integer(
@@ -135,7 +137,7 @@ class LearnSettings:
         check_optional_integer(
             "pair_features_above", self.pair_features_above, 0, " (MAP rule literals)"
         )
-        check_integer("pair_rounds", self.pair_rounds, 1, meaning=" (pair refits)")
+        check_bound("pair_rounds", self.pair_rounds)
 
     def to_json(self) -> dict[str, Any]:
         return {

@@ -10,12 +10,12 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from twolip import __version__, safe_io
+from twolip.bounds import argparse_type
 from twolip.cli.common import (
     SCALE_HELP,
     add_verbosity_options,
-    bounded,
+    gen_seed,
     out_path,
-    positive,
     scale,
     seed,
     task,
@@ -84,7 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="generated held-out instances (0-100000)",
     )
     p.add_argument(
-        "--gen-seed", type=seed, default=GENERATED_SEED, help="seed of the generated instances"
+        "--gen-seed", type=gen_seed, default=GENERATED_SEED, help="seed of the generated instances"
     )
     p.add_argument(
         "--scale",
@@ -126,7 +126,7 @@ def build_parser() -> argparse.ArgumentParser:
         "transfer", help="reuse a ReachForTheStar library on ReachTheCorner (Fig. 4a)"
     )
     add_sweep_options(p, demos=None, tasks=False, llm=False)
-    p.add_argument("--num-demos", type=positive, default=10)
+    p.add_argument("--num-demos", type=argparse_type("num_demos"), default=10)
     p.set_defaults(func=cmd_transfer)
 
     p = sub.add_parser("unit", help="run one sweep unit given as JSON (for other executors)")
@@ -149,19 +149,19 @@ def build_parser() -> argparse.ArgumentParser:
     where.add_argument("--instances", type=Path, help="an instance file (JSON)")
     where.add_argument(
         "--generated",
-        type=bounded(1, MAX_GENERATED, "a number of instances"),
+        type=argparse_type("instances"),
         help=f"N freshly generated instances (at most {MAX_GENERATED})",
     )
     p.add_argument(
         "--gen-seed",
-        type=seed,
+        type=gen_seed,
         default=GENERATED_SEED,
         help=f"seed of the generated instances (default {GENERATED_SEED}, as in run)",
     )
     p.add_argument("--scale", type=scale, metavar="LO,HI", help=SCALE_HELP + "; with --generated")
     p.add_argument(
         "--horizon",
-        type=bounded(1, MAX_HORIZON, "a number of steps"),
+        type=argparse_type("horizon"),
         help=f"steps per episode (default: the game's horizon, 200 for the built-in games; at "
         f"most {MAX_HORIZON})",
     )
@@ -173,7 +173,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("task", type=task)
     p.add_argument(
         "n",
-        type=bounded(1, MAX_GENERATED, "a number of instances"),
+        type=argparse_type("instances"),
         help=f"how many instances (at most {MAX_GENERATED})",
     )
     p.add_argument("--seed", type=seed, default=GENERATED_SEED, help="generator seed")
@@ -193,7 +193,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="generated held-out instances (0-100000; default 100, as in run)",
     )
     p.add_argument(
-        "--gen-seed", type=seed, default=GENERATED_SEED, help="seed of the generated instances"
+        "--gen-seed", type=gen_seed, default=GENERATED_SEED, help="seed of the generated instances"
     )
     p.add_argument("--scale", type=scale, metavar="LO,HI", help=SCALE_HELP + "; with --generated")
     p.set_defaults(func=cmd_report)
@@ -204,7 +204,12 @@ def build_parser() -> argparse.ArgumentParser:
     g.set_defaults(func=cmd_games_list)
     g = gsub.add_parser("check", help="run the game contract's checks on a task")
     g.add_argument("task", type=task)
-    g.add_argument("--generated", type=positive, default=20, help="generated instances to play")
+    g.add_argument(
+        "--generated",
+        type=argparse_type("instances"),
+        default=20,
+        help="generated instances to play",
+    )
     g.add_argument("--seed", type=seed, default=0, help="seed of the generated instances")
     g.set_defaults(func=cmd_games_check)
 
@@ -231,7 +236,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("show", help="print a learned policy: the MAP rule, particles, features")
     p.add_argument("model", type=Path)
-    p.add_argument("--top", type=positive, default=5)
+    p.add_argument("--top", type=argparse_type("top"), default=5)
     p.set_defaults(func=cmd_show)
 
     p = sub.add_parser("features", help="feature library tools")

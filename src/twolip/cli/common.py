@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import argparse
-from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from twolip.bounds import argparse_type
 from twolip.llm.config import DEFAULT_MODEL, LLMConfig
 from twolip.progress import Progress, log
 
@@ -49,16 +49,6 @@ def distinct_tasks(names: list[str]) -> list[str]:
     return names
 
 
-def positive(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {n}")
-    return n
-
-
 def literal_limit(text: str) -> int | None:
     """``--pair-features-above``: a number of literals (0 or more), or ``none``."""
     if text.strip().lower() == "none":
@@ -74,42 +64,11 @@ def literal_limit(text: str) -> int | None:
     return n
 
 
-def bounded(low: int, high: int, what: str) -> Callable[[str], int]:
-    """An argparse type: an integer in ``low..high`` (the bounds a unit itself accepts)."""
-
-    def parse(text: str) -> int:
-        try:
-            n = int(text)
-        except ValueError:
-            n = low - 1
-        if not low <= n <= high:
-            raise argparse.ArgumentTypeError(
-                f"expected {what}, an integer {low}..{high}, got {text!r:.40}"
-            )
-        return n
-
-    parse.__name__ = what
-    return parse
-
-
-MAX_SEED = 2**32 - 1
-
-
-seed = bounded(0, MAX_SEED, "a seed")
-"""A seed numpy accepts: 0..MAX_SEED (every random stream is a numpy Generator)."""
-
-
-MAX_WORKERS = 64
-
-
-def workers(text: str) -> int:
-    """Sandbox worker processes: 1..MAX_WORKERS."""
-    n = positive(text)
-    if n > MAX_WORKERS:
-        raise argparse.ArgumentTypeError(
-            f"expected at most {MAX_WORKERS} sandbox worker processes, got {n}"
-        )
-    return n
+seed = argparse_type("seed")
+"""A seed numpy accepts (:data:`twolip.bounds.BOUNDS`, as every door takes it)."""
+gen_seed = argparse_type("gen_seed")
+workers = argparse_type("workers")
+"""Sandbox worker processes."""
 
 
 def scale(text: str) -> tuple[float, float]:
@@ -143,16 +102,6 @@ def seconds(text: str) -> float:
     if not 0 < value <= 10**7:
         raise argparse.ArgumentTypeError(f"expected seconds > 0, got {text!r}")
     return value
-
-
-def count(text: str) -> int:
-    try:
-        n = int(text)
-    except ValueError:
-        n = -1
-    if not 0 <= n <= 100:
-        raise argparse.ArgumentTypeError(f"expected an integer 0..100, got {text!r}")
-    return n
 
 
 class Reporter:
@@ -189,7 +138,9 @@ def add_llm_options(p: argparse.ArgumentParser, title: str, *, budget: bool) -> 
     llm.add_argument("--llm-cache", type=Path, help="SQLite response cache (default: user cache)")
     llm.add_argument("--offline", action="store_true", help="answer only from the LLM cache")
     if budget:
-        llm.add_argument("--max-requests", type=positive, help="budget of real LLM requests")
+        llm.add_argument(
+            "--max-requests", type=argparse_type("max_requests"), help="budget of real LLM requests"
+        )
     # learn/run fill in LLMConfig's defaults; a sweep passes only what was given (unit options)
     defaults = LLMConfig()
     llm.add_argument(
@@ -207,11 +158,13 @@ def add_llm_options(p: argparse.ArgumentParser, title: str, *, budget: bool) -> 
     )
     llm.add_argument(
         "--llm-retries",
-        type=count,
+        type=argparse_type("llm_retries"),
         default=defaults.max_retries if budget else None,
         help=f"retries of a failed request (default {defaults.max_retries})",
     )
-    llm.add_argument("--max-concurrent", type=positive, help=MAX_CONCURRENT_HELP)
+    llm.add_argument(
+        "--max-concurrent", type=argparse_type("max_concurrent"), help=MAX_CONCURRENT_HELP
+    )
 
 
 def llm_configured(args: argparse.Namespace) -> bool:

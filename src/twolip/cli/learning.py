@@ -11,13 +11,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
 from twolip import safe_io
+from twolip.bounds import argparse_type
 from twolip.cli.common import (
     Reporter,
     add_llm_options,
     check_strategies,
     literal_limit,
     llm_configured,
-    positive,
     seed,
     workers,
 )
@@ -37,7 +37,9 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
     """Options shared by ``learn`` and ``run``."""
     demo = p.add_mutually_exclusive_group()
     add_ids_option(demo, "--demos", help="training instances, e.g. 0,1,2 or 0 1 2")
-    demo.add_argument("--num-demos", type=positive, help="draw N of the training instances 0-9")
+    demo.add_argument(
+        "--num-demos", type=argparse_type("num_demos"), help="draw N of the training instances 0-9"
+    )
     demo.add_argument(
         "--demos-file",
         type=Path,
@@ -58,9 +60,11 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
     )
     src = p.add_mutually_exclusive_group()
     src.add_argument("--features", type=Path, help="start from a feature library JSON file")
-    src.add_argument("--programs", type=positive, help="the first N programs of the oracle DSL")
-    p.add_argument("--rounds", type=positive, default=8, help="repair rounds R")
-    p.add_argument("--queries", type=positive, help="repair query budget Q")
+    src.add_argument(
+        "--programs", type=argparse_type("programs"), help="the first N programs of the oracle DSL"
+    )
+    p.add_argument("--rounds", type=argparse_type("rounds"), default=8, help="repair rounds R")
+    p.add_argument("--queries", type=argparse_type("queries"), help="repair query budget Q")
     add_list_option(
         p,
         "--strategies",
@@ -82,17 +86,24 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--pair-rounds",
-        type=positive,
+        type=argparse_type("pair_rounds"),
         default=argparse.SUPPRESS,
         metavar="N",
         help="at most N pair refits, each on the last kept rule while it is longer than "
         "--pair-features-above (default: the learner's)",
     )
-    p.add_argument("--particles", type=positive, default=25, help="posterior particles K")
+    p.add_argument(
+        "--particles", type=argparse_type("particles"), default=25, help="posterior particles K"
+    )
     p.add_argument(
         "--negatives", choices=["all", "sampled"], default="all", help="negative examples"
     )
-    p.add_argument("--num-negatives", type=positive, default=40, help="K for sampled negatives")
+    p.add_argument(
+        "--num-negatives",
+        type=argparse_type("num_negatives"),
+        default=40,
+        help="K for sampled negatives",
+    )
     p.add_argument("--weights", choices=["uniform", "state-balanced"], default="uniform")
     p.add_argument(
         "--symmetries",

@@ -8,26 +8,23 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
+from twolip.bounds import BOUNDS, argparse_type
 from twolip.cli.common import (
     SCALE_HELP,
     Reporter,
     add_llm_options,
-    bounded,
     distinct_tasks,
     llm_options,
     out_path,
-    positive,
     scale,
     seconds,
     task_item,
 )
 from twolip.cli.lists import add_ids_option, add_list_option
-from twolip.experiments.method_options import MAX_ROUNDS
-from twolip.experiments.unit import MAX_GENERATED
 
-generated_count = bounded(0, MAX_GENERATED, "a number of generated instances")
+generated_count = argparse_type("generated")
 """``--generated N``: 0..MAX_GENERATED generated held-out instances, as a unit takes."""
-max_rounds = bounded(0, MAX_ROUNDS, "a number of repair rounds")
+max_rounds = argparse_type("rounds")
 """``--max-rounds R``: 0..MAX_ROUNDS repair rounds (R + 1 budgets are swept)."""
 
 
@@ -61,7 +58,7 @@ def add_sweep_options(
             default=list(demos),
             help=f"numbers of demonstrations (default {','.join(map(str, demos))})",
         )
-    p.add_argument("--seeds", type=positive, default=10)
+    p.add_argument("--seeds", type=argparse_type("seeds"), default=10)
     p.add_argument(
         "--generated",
         type=generated_count,
@@ -77,8 +74,8 @@ def add_sweep_options(
     )
     p.add_argument(
         "--jobs",
-        type=positive,
-        default=os.cpu_count() or 1,
+        type=argparse_type("jobs"),
+        default=min(os.cpu_count() or 1, BOUNDS["jobs"].high),
         help="local worker processes (local pool, or the local Dask cluster), at most the "
         "number of units to run and 256",
     )

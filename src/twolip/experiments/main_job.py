@@ -10,15 +10,14 @@ from pathlib import Path
 from typing import Any
 
 from twolip import safe_io
+from twolip.bounds import check as check_bound
 from twolip.data import Demonstration
 from twolip.evaluation import EvaluationReport, evaluate
-from twolip.experiments.unit import MAX_GENERATED
 from twolip.features.library import FeatureLibrary
 from twolip.games import Game, Rollout, get_game, rollout_codes
 from twolip.induction.loop import Proposer
 from twolip.pipeline import LearnResult, LearnSettings, learn_policy
 from twolip.policy.learned import LearnedPolicy
-from twolip.settings_checks import check_integer
 from twolip.splits import GENERATED_SEED, evaluation_splits
 
 log = logging.getLogger(__name__)
@@ -75,7 +74,7 @@ def run_main_job(
 
     say = progress or log.info
     game = get_game(task)
-    check_integer("generated", generated, 0, maximum=MAX_GENERATED, meaning=" (instances)")
+    check_bound("generated", generated)
     if scale is not None and generated > 0:
         game.side_range(scale)  # a size the task cannot draw: refused before learning
     safe_io.ensure_dir(out_dir, "run output")  # before learning: fail in a second, not later
@@ -173,7 +172,7 @@ def report_saved_policy(
     from twolip.induction.loop import RoundRecord
 
     game = get_game(policy.task)
-    check_integer("generated", generated, 0, maximum=MAX_GENERATED, meaning=" (instances)")
+    check_bound("generated", generated)
     if scale is not None and generated > 0:
         game.side_range(scale)
     evaluations = evaluate_splits(

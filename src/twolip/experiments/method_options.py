@@ -8,13 +8,15 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
+from twolip.bounds import BOUNDS
+from twolip.bounds import check as check_bound
 from twolip.errors import InvalidSettingsError
 from twolip.games import task_names
-from twolip.settings_checks import check_choice, check_flag, check_integer, check_number
+from twolip.settings_checks import check_choice, check_flag, check_number
 
-MAX_ROUNDS = 100
+MAX_ROUNDS = BOUNDS["rounds"].high
 """The most repair rounds a unit may ask for (the paper uses 8; each round is a learning pass)."""
-MAX_PROGRAMS = 100_000
+MAX_PROGRAMS = BOUNDS["programs"].high
 """The largest program budget of ``oracle-dsl:N`` / ``lpp:N``: the grammar's first 100000
 programs take seconds to enumerate and minutes to run on every example."""
 BUDGETED = ("oracle-dsl", "lpp")
@@ -44,7 +46,7 @@ def _seconds(name: str, value: Any) -> float:
 
 
 OPTION_CHECKS: dict[str, Callable[[str, Any], Any]] = {
-    "rounds": lambda n, v: check_integer(n, v, 0, maximum=MAX_ROUNDS, meaning=" (repair rounds)"),
+    "rounds": lambda n, v: check_bound("rounds", v, n),
     "use_map": check_flag,
     "source": lambda n, v: check_choice(n, v, task_names()),
     "llm_model": _text,
@@ -52,10 +54,10 @@ OPTION_CHECKS: dict[str, Callable[[str, Any], Any]] = {
     "llm_api_key_env": _text,
     "llm_cache": _text,
     "llm_offline": check_flag,
-    "llm_max_concurrent": lambda n, v: check_integer(n, v, 1),
+    "llm_max_concurrent": lambda n, v: check_bound("max_concurrent", v, n),
     "llm_timeout_s": _seconds,
     "llm_total_timeout_s": _seconds,
-    "llm_retries": lambda n, v: check_integer(n, v, 0, maximum=100),
+    "llm_retries": lambda n, v: check_bound("llm_retries", v, n),
 }
 """How each option of the built-in methods is checked: ``check(name, value)`` raises
 :class:`~twolip.errors.InvalidSettingsError`."""

@@ -293,12 +293,33 @@ LLM_METHODS = tuple(name for name, m in METHODS.items() if m.needs_llm)
 # never stick in a results folder; the sweep stops and a rerun, the problem fixed, runs those units.
 
 
+def known_method(name: str) -> Method:
+    """The method ``name`` (``oracle-dsl:N`` is ``oracle-dsl``) names, built in or an installed
+    plug-in (loaded here, so one that cannot be imported is refused too); an unknown or empty
+    name is an :class:`~twolip.errors.InvalidSettingsError` listing the known ones."""
+    base = name.partition(":")[0] if isinstance(name, str) else ""
+    found = METHODS.get(base)
+    if found is None and base:
+        try:
+            found = plugin_method(base)
+        except Exception as exc:  # a broken plug-in package: its import fails in any way
+            raise InvalidSettingsError(
+                f"the plug-in method {base!r} (entry point group twolip.methods) cannot be "
+                f"loaded: {type(exc).__name__}: {exc}; fix or reinstall the package that "
+                "declares it"
+            ) from None
+    if found is None:
+        known = ", ".join(sorted({*METHODS, *plugin_names()}))
+        raise InvalidSettingsError(f"unknown method {name!r:.80}; expected one of {known}")
+    return found
+
+
 def check_method(name: str, options: dict[str, Any]) -> None:
     """A unit's method budget and, for a built-in method, its options: known names of the right
     type (an unknown key would otherwise become part of the unit's key, silently)."""
+    found = known_method(name)
     check_budget(name)
-    found = METHODS.get(name.partition(":")[0])
-    if found is None or found.options is None:
+    if found.options is None:
         return
     unknown = sorted(set(options) - set(found.options))
     if unknown:

@@ -23,16 +23,12 @@ from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExe
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
+from twolip.bounds import BOUNDS
 from twolip.errors import ENVIRONMENT_ERRORS, InvalidSettingsError, SweepError, TwolipError
 from twolip.experiments.method_options import BUDGETED, check_budget
-from twolip.experiments.methods import (
-    METHODS,
-    plugin_method,
-    plugin_names,
-    run_unit_in_worker,
-)
+from twolip.experiments.methods import known_method, run_unit_in_worker
 from twolip.experiments.store import LEASE_SECONDS, ResultStore, ResultStoreError, new_owner
-from twolip.experiments.unit import MAX_GENERATED, Unit
+from twolip.experiments.unit import Unit
 from twolip.games.registry import (
     game_spec,
     register_targets,
@@ -58,7 +54,7 @@ __all__ = [
 
 INFRA_RETRIES = 2
 """How often a unit whose worker died is tried again in the same run (then left unfinished)."""
-MAX_JOBS = 256
+MAX_JOBS = BOUNDS["jobs"].high
 """Upper bound of local worker processes, whatever ``jobs`` asks for."""
 _RENEW_SECONDS = 60.0
 _POLL_SECONDS = 1.0
@@ -342,27 +338,14 @@ def check_methods(methods: Iterable[str]) -> list[str]:
     if not names:
         raise SweepError("expected at least one method")
     for name in names:
-        base = name.partition(":")[0]
-        if base not in METHODS and _plugin(base) is None:
-            known = ", ".join(sorted({*METHODS, *plugin_names()}))
-            raise SweepError(f"unknown method {name!r}; expected one of {known}")
         try:
+            known_method(name)
             check_budget(name)
         except InvalidSettingsError as exc:
             raise SweepError(str(exc)) from None
     if len(set(names)) != len(names):
         raise SweepError(f"a method is listed twice in {names}")
     return names
-
-
-def _plugin(name: str) -> object | None:
-    try:
-        return plugin_method(name)
-    except Exception as exc:  # a broken plug-in package: its import fails in any way
-        raise SweepError(
-            f"the plug-in method {name!r} (entry point group twolip.methods) cannot be loaded: "
-            f"{type(exc).__name__}: {exc}; fix or reinstall the package that declares it"
-        ) from None
 
 
 def check_demo_counts(demos: Iterable[int]) -> list[int]:
@@ -385,15 +368,11 @@ def check_demo_counts(demos: Iterable[int]) -> list[int]:
 
 
 def check_generated(generated: int, seeds: int) -> None:
-    """The generated instances per unit (0..MAX_GENERATED, as a unit's JSON takes) and the
-    seeds (>= 1) of a sweep; every sweep's units are checked by this before any runs."""
-    if seeds < 1:
-        raise SweepError(f"expected at least 1 seed, got {seeds}")
-    if not 0 <= generated <= MAX_GENERATED:
-        raise SweepError(
-            f"expected 0..{MAX_GENERATED} generated instances per unit, got {generated}; "
-            "give --generated N within that"
-        )
+    """The generated instances per unit and the seeds of a sweep (:data:`twolip.bounds.BOUNDS`,
+    as a unit's JSON takes them); every sweep's units are checked by this before any runs."""
+    for name, value in (("seeds", seeds), ("generated", generated)):
+        if not BOUNDS[name].accepts(value):
+            raise SweepError(BOUNDS[name].message(name, value))
 
 
 def check_scale(

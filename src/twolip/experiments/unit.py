@@ -15,15 +15,24 @@ from dataclasses import asdict, dataclass, fields
 from functools import cache
 from typing import Any
 
-from twolip.data import TRAIN_POOL
+from twolip.bounds import BOUNDS
+from twolip.bounds import check as check_bound
 from twolip.errors import InvalidSettingsError, UnitError
 from twolip.games import get_game
 from twolip.splits import GENERATED_SEED
 
-MAX_GENERATED = 100_000
+MAX_GENERATED = BOUNDS["generated"].high
 """The most generated held-out instances a unit (and a sweep's ``--generated``) may ask for."""
-MAX_HORIZON = 100_000
+MAX_HORIZON = BOUNDS["horizon"].high
 """The longest episode a unit may roll out."""
+_BOUNDED_FIELDS = {
+    "num_demos": "num_demos",
+    "seed": "seed",
+    "generated": "generated",
+    "gen_seed": "gen_seed",
+    "horizon": "horizon",
+}
+"""Each integer field of a unit and its entry in :data:`twolip.bounds.BOUNDS`."""
 
 RUN_OPTIONS = frozenset(
     {"llm_max_concurrent", "llm_timeout_s", "llm_total_timeout_s", "llm_retries"}
@@ -89,6 +98,10 @@ class Unit:
     made before it existed are unchanged."""
 
     def __post_init__(self) -> None:
+        for name, entry in _BOUNDED_FIELDS.items():
+            value = getattr(self, name)
+            if value is not None:
+                check_bound(entry, value, name)
         if self.horizon is None:
             object.__setattr__(self, "horizon", get_game(self.task).horizon)
         if isinstance(self.scale, (list, tuple)):  # (1, 2) and [1.0, 2.0] are one unit
@@ -127,16 +140,14 @@ class Unit:
         checks = {
             "task": lambda v: isinstance(v, str),
             "method": lambda v: isinstance(v, str),
-            "num_demos": lambda v: _int(v) and 1 <= v <= len(TRAIN_POOL),
-            "seed": lambda v: _int(v) and v >= 0,
-            "generated": lambda v: _int(v) and 0 <= v <= MAX_GENERATED,
-            "gen_seed": lambda v: _int(v) and v >= 0,
-            "horizon": lambda v: _int(v) and 1 <= v <= MAX_HORIZON,
             "options": lambda v: isinstance(v, dict),
         }
         for name, ok in checks.items():
             if name in data and not ok(data[name]):
                 raise UnitError(f"unit field {name!r}: bad value {data[name]!r:.80}")
+        for name, entry in _BOUNDED_FIELDS.items():
+            if name in data and not BOUNDS[entry].accepts(data[name]):
+                raise UnitError(BOUNDS[entry].message(f"unit field {name!r}", data[name]))
         game = get_game(data["task"])  # an unknown task is an UnknownTaskError
         from twolip.experiments.methods import check_method  # lazy: methods imports this module
 
@@ -182,10 +193,6 @@ _UNIT_FIELDS = (
 )
 _LATER_FIELDS = frozenset({"scale"})
 """Fields added after records were first stored: a record without one has the default."""
-
-
-def _int(value: Any) -> bool:
-    return isinstance(value, int) and not isinstance(value, bool)
 
 
 def _scale(value: Any) -> tuple[float, float]:

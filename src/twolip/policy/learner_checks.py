@@ -11,6 +11,8 @@ from typing import Any
 
 import numpy as np
 
+from twolip.bounds import MAX_SEED
+from twolip.bounds import check as check_bound
 from twolip.errors import InvalidSettingsError
 from twolip.policy.mixture import ACT_MODES, TIE_MODES
 from twolip.policy.posterior import LIKELIHOODS
@@ -24,13 +26,11 @@ from twolip.settings_checks import (
     check_optional_integer,
 )
 
-MAX_SEED = 2**32 - 1  # numpy's seed range, for the trees' random_state
-
 
 def check_learner_settings(learner: Any) -> None:
     """Raise :class:`twolip.errors.InvalidSettingsError` for the first field of ``learner``
     outside what it accepts; the message names the field, the accepted values and the value."""
-    check_integer("num_particles", learner.num_particles, 1, meaning=" (particles kept)")
+    check_bound("particles", learner.num_particles, "num_particles")
     for name in ("eps_fn", "eps_fp"):
         check_number(name, getattr(learner, name), 0.0, 0.5, low_open=True)
     for name in ("alpha", "feature_prior_weight", "beta"):
@@ -53,7 +53,7 @@ def check_learner_settings(learner: Any) -> None:
     check_number(
         "backoff", learner.backoff, 0.0, 1.0, meaning=" (the backup posterior's share; 0: none)"
     )
-    check_integer("seed", learner.seed, 0)
+    check_bound("seed", learner.seed)
 
 
 def check_fit_inputs(game: Any, demos: Any, data: Any, featurized: Any) -> None:
