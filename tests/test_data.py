@@ -184,8 +184,11 @@ def test_a_mirrored_dataset_adds_each_demonstration_seen_in_a_mirror() -> None:
         ({"negatives": "All"}, "negatives must be one of all, sampled, got 'All'"),
         ({"weights": "bogus"}, "weights must be one of uniform, state-balanced"),
         ({"equivalent": "bogus"}, "equivalent must be one of drop, positive, negative"),
-        ({"negatives": "sampled", "num_negatives": -5}, "num_negatives must be an integer >= 1"),
-        ({"negatives": "sampled", "num_negatives": 2.5}, "num_negatives must be an integer >= 1"),
+        (
+            {"negatives": "sampled", "num_negatives": -5},
+            "num_negatives must be an integer in 1..10000",
+        ),
+        ({"negatives": "sampled", "num_negatives": 2.5}, "num_negatives must be an integer in 1"),
     ],
 )
 def test_dataset_settings_outside_their_choices_are_refused(

@@ -48,7 +48,10 @@ def test_ids_and_seeds_that_cannot_seed_an_episode_are_refused_by_name() -> None
     act = lambda c, rng: game.expert_codes(c)  # noqa: E731
     with pytest.raises(InvalidSettingsError, match="instance id must be an integer >= 0, got -1"):
         evaluate(game, act, codes, [-1], split="x")
-    with pytest.raises(InvalidSettingsError, match="seed must be an integer >= 0, got -2"):
+    with pytest.raises(
+        InvalidSettingsError,
+        match=r"seed must be an integer in 0\.\.4294967295 \(a seed numpy accepts\), got -2",
+    ):
         evaluate(game, act, codes, [0], split="x", seed=-2)
     with pytest.raises(InvalidSettingsError, match="1 instances but 2 ids"):
         evaluate(game, act, codes, [0, 1], split="x")

@@ -214,12 +214,12 @@ def test_model_validation(
 
 def test_non_finite_statistics_save_as_null_and_load(model_file: Path, tmp_path: Path) -> None:
     policy = LearnedPolicy.load(model_file)
-    policy.stats["odd"] = float("nan")
-    policy.settings["far"] = [float("-inf"), 1.0]
+    policy.stats["r_star"] = float("nan")
+    policy.settings["backoff"] = float("-inf")
     path = tmp_path / "again.json"
     policy.save(path)
     again = LearnedPolicy.load(path)
-    assert again.stats["odd"] is None and again.settings["far"] == [None, 1.0]
+    assert again.stats["r_star"] is None and again.settings["backoff"] is None
 
 
 def test_good_model_still_loads(model_file: Path) -> None:

@@ -31,11 +31,10 @@ TASK, DEMOS = "TwoPileNim", [0, 1]
 
 
 def _model(policy: LearnedPolicy) -> dict[str, Any]:
-    data = json.loads(json.dumps(policy.to_json()))  # a copy: to_json shares the stats dict
-    data.pop("versions")
-    data["stats"].pop("learn_seconds")
-    for record in [*data["stats"].get("strategies", []), *data["stats"].get("rounds", [])]:
-        record.pop("seconds", None)
+    """The model as its file holds it: no field left out (a timing would make two runs
+    differ; the file keeps none)."""
+    data: dict[str, Any] = json.loads(json.dumps(policy.to_json()))
+    assert "learn_seconds" not in data["stats"]
     return data
 
 
@@ -102,15 +101,17 @@ def test_unknown_names_are_typed_errors() -> None:
 @pytest.mark.parametrize(
     ("fields", "match"),
     [
-        ({"rounds": -1}, "rounds must be an integer >= 0"),
-        ({"programs": 0}, "programs must be an integer >= 1"),
-        ({"queries": 2.5}, "queries must be None or an integer >= 0"),
+        ({"rounds": -1}, r"rounds must be an integer in 0\.\.100 \(repair rounds\)"),
+        ({"rounds": 101}, "rounds must be an integer in 0..100"),
+        ({"programs": 0}, "programs must be an integer in 1..100000"),
+        ({"programs": 10**8}, "programs must be an integer in 1..100000"),
+        ({"queries": 2.5}, "queries must be an integer in 0..100000"),
         ({"workers": 0}, "workers must be an integer in 1..64"),
         ({"r_star_threshold": 2.0}, r"r_star_threshold must be a finite number in \[0, 1\]"),
         ({"few_shot_max_demos": -1}, "few_shot_max_demos must be an integer >= 0"),
         ({"cv_folds": 1}, "cv_folds must be an integer >= 2"),
         ({"pair_features_above": -1}, "pair_features_above must be None or an integer >= 0"),
-        ({"pair_rounds": 0}, "pair_rounds must be an integer >= 1"),
+        ({"pair_rounds": 0}, "pair_rounds must be an integer in 1..100"),
     ],
 )
 def test_learn_settings_are_checked_when_made(fields: dict[str, Any], match: str) -> None:

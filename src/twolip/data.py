@@ -21,7 +21,7 @@ from twolip.bounds import check as check_bound
 from twolip.errors import InvalidSettingsError
 from twolip.games import Action, CodeGrid, Game, Symmetry, rollout_codes
 from twolip.games.symmetry import element_symmetry
-from twolip.settings_checks import check_choice, check_integer
+from twolip.settings_checks import check_choice, check_flag, check_integer
 from twolip.splits import TRAIN_POOL
 
 NegativeMode = Literal["all", "sampled"]
@@ -168,6 +168,17 @@ def _sample_negatives(
     return np.flatnonzero(chosen)
 
 
+def check_dataset_options(
+    negatives: Any, num_negatives: Any, weights: Any, equivalent: Any
+) -> None:
+    """The dataset's options, as :func:`build_dataset` and :class:`DatasetSettings` take them."""
+    check_choice("negatives", negatives, get_args(NegativeMode))
+    check_choice("weights", weights, get_args(WeightMode))
+    check_choice("equivalent", equivalent, get_args(EquivalentMode))
+    if negatives == "sampled":
+        check_bound("num_negatives", num_negatives)
+
+
 @dataclass(frozen=True)
 class DatasetSettings:
     """How demonstrations become the contrastive dataset (see :func:`build_dataset`)."""
@@ -184,6 +195,12 @@ class DatasetSettings:
     of :attr:`~twolip.games.Game.symmetry_group` but the identity; :func:`moved_demonstration`),
     numbered after the demonstrations themselves; it includes the mirror where one is declared,
     so ``mirror`` then adds nothing."""
+
+    def check(self) -> None:
+        """Raise :class:`~twolip.errors.InvalidSettingsError` for a field it cannot build with."""
+        check_dataset_options(self.negatives, self.num_negatives, self.weights, self.equivalent)
+        check_flag("mirror", self.mirror)
+        check_flag("symmetries", self.symmetries)
 
     def to_json(self) -> dict[str, Any]:
         """The fields; ``mirror`` only when on, so settings recorded before it existed (and
@@ -241,13 +258,9 @@ def build_dataset(
     ``"negative"`` keeps it as a negative as a naive reading of the protocol would.
     ``rng`` is needed only for sampled negatives.
     """
-    check_choice("negatives", negatives, get_args(NegativeMode))
-    check_choice("weights", weights, get_args(WeightMode))
-    check_choice("equivalent", equivalent, get_args(EquivalentMode))
-    if negatives == "sampled":
-        check_bound("num_negatives", num_negatives)
-        if rng is None:
-            raise InvalidSettingsError("sampled negatives need a seeded numpy Generator (rng=...)")
+    check_dataset_options(negatives, num_negatives, weights, equivalent)
+    if negatives == "sampled" and rng is None:
+        raise InvalidSettingsError("sampled negatives need a seeded numpy Generator (rng=...)")
     states: list[CodeGrid] = []
     state_demo: list[int] = []
     state_of: list[npt.NDArray[np.int64]] = []

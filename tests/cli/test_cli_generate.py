@@ -61,8 +61,11 @@ def test_evaluate_on_scaled_generated_instances(
         (["generate", "Chase", "3", "--scale", "2,1", "-o", "x.json"], "0 < LO <= HI"),
         (["generate", "Chase", "3", "--scale", "big", "-o", "x.json"], "two numbers"),
         (["generate", "StopTheFall", "3", "--scale", "1,3", "-o", "x.json"], "hi <= 2.13"),
-        (["generate", "Chase", "0", "-o", "x.json"], "an integer 1..100000"),
-        (["generate", "Chase", "1", "--seed", "-1", "-o", "x.json"], "a seed, an integer 0.."),
+        (["generate", "Chase", "0", "-o", "x.json"], "an integer in 1..100000"),
+        (
+            ["generate", "Chase", "1", "--seed", "-1", "-o", "x.json"],
+            "seed must be an integer in 0..",
+        ),
         (
             ["generate", "Chase", "1", "--seed", "0", "--scale", "0.19,0.2", "-o", "x.json"],
             "no layout with longer side 4..4 the expert solves in 1000 draws; ask for a larger",

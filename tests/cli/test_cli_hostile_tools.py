@@ -158,7 +158,7 @@ def test_counts_beyond_the_caps_are_refused(
     with pytest.raises(SystemExit) as info:  # refused by argparse, before any work
         main([a.format(tmp=tmp_path) for a in argv])
     assert info.value.code == 2
-    assert "an integer 1..100000" in capsys.readouterr().err
+    assert "an integer in 1..100000" in capsys.readouterr().err
     assert not (tmp_path / "x.json").exists()
 
 

@@ -520,3 +520,45 @@ def test_a_batch_of_looping_features_is_cut_by_the_call_budget(grid: np.ndarray)
         assert sum("budget" in str(o.error) for o in outcomes) >= 2
         again = sandbox.evaluate_grid([GOOD], grid)  # the next call has its own budget
         assert again[0].values is not None
+
+
+def _killing_spawns(monkeypatch: pytest.MonkeyPatch, how_many: int) -> list[int]:
+    """Make the first ``how_many`` workers the sandbox starts die at once (SIGKILL), before
+    they can report ready; the pids killed."""
+    from twolip.features.workers import WorkerPool
+
+    spawn = WorkerPool.spawn
+    killed: list[int] = []
+
+    def spawn_and_kill(self: WorkerPool) -> Any:
+        worker = spawn(self)
+        if len(killed) < how_many:
+            worker.proc.kill()
+            killed.append(worker.proc.pid)
+        return worker
+
+    monkeypatch.setattr(WorkerPool, "spawn", spawn_and_kill)
+    return killed
+
+
+def test_a_worker_killed_while_starting_is_replaced(
+    grid: np.ndarray, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    killed = _killing_spawns(monkeypatch, 2)
+    with FeatureSandbox(LIMITS, workers=1) as sandbox:
+        assert_good_still_works(sandbox, grid)
+        assert len(killed) == 2
+        assert not set(killed) & set(sandbox.worker_pids)
+
+
+def test_workers_that_never_start_still_stop_the_sandbox(
+    grid: np.ndarray, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from twolip.features.workers import START_RETRIES
+
+    killed = _killing_spawns(monkeypatch, 100)
+    with FeatureSandbox(LIMITS, workers=1) as sandbox, pytest.raises(SandboxError) as err:
+        sandbox.evaluate_grid([GOOD], grid)
+    assert "exited before it was ready" in str(err.value)
+    assert f"{START_RETRIES} replacements" in str(err.value)
+    assert len(killed) == START_RETRIES + 1

@@ -176,7 +176,7 @@ def _collisions(policy: LearnedPolicy, rounds: Sequence[RoundRecord]) -> dict[st
                 f"{r.mixed_before} → {r.mixed_after}",
                 f"{r.pairs_before} → {r.pairs_after}",
                 r.library_size,
-                f"{r.seconds:.1f}",
+                "" if r.seconds is None else f"{r.seconds:.1f}",
                 r.note,
             )
             for r in rounds

@@ -5,6 +5,7 @@ the workers, select on their pipes, watch each feature's wall clock, replace a w
 from __future__ import annotations
 
 import json
+import logging
 import os
 import pickle
 import selectors
@@ -19,6 +20,7 @@ import numpy.typing as npt
 from twolip.errors import SandboxError
 from twolip.features.batches import Batch, frame
 from twolip.features.workers import (
+    START_RETRIES,
     STARTUP_SECONDS,
     Worker,
     WorkerPool,
@@ -29,6 +31,8 @@ _DISPATCH_SECONDS = 1e-4
 """Rough fixed cost of one feature in a worker (define it, answer), for splitting work."""
 
 Result = tuple[npt.NDArray[np.bool_] | None, str | None]
+
+log = logging.getLogger(__name__)
 
 
 class Call:
@@ -183,7 +187,8 @@ class Dispatch:
             reason = self.death_reason(w)
             if not w.ready:
                 self.fail(w, f"a sandbox worker exited before it was ready: {reason}")
-            self.retire(w, reason)
+            else:
+                self.retire(w, reason)
             return
         w.buf += data
         limit = self.call.total if self.call is not None else 0
@@ -211,8 +216,10 @@ class Dispatch:
         kind = header.get("t")
         if kind == "fatal" and not w.ready:
             self.fail(w, f"a sandbox worker failed to start: {header.get('error')}")
+            return True
         if kind == "ready" and not w.ready:
             w.ready = True
+            self.pool.failed_starts = 0
             if self.call is not None:
                 self.begin(w)
             return True
@@ -249,18 +256,31 @@ class Dispatch:
             call.remaining -= 1
             call.pending.extendleft(reversed(w.inflight))
             w.inflight.clear()
-        if len(self.pool.procs) < self.workers:  # now, even if only the next call needs it
+        self.replace()
+
+    def replace(self) -> None:
+        """Start a worker in place of one that is gone, now, even if only the next call needs
+        it."""
+        if len(self.pool.procs) < self.workers:
             new = self.pool.spawn()
             self.active.append(new)
             self.sel.register(new.fd, selectors.EVENT_READ, new)
 
     def fail(self, w: Worker, message: str) -> None:
-        """A worker that cannot start: the sandbox cannot work at all."""
+        """A worker that died or gave up while starting: replaced, as a running one is, up to
+        :data:`START_RETRIES` times in a row (a worker killed from outside, or by a passing
+        memory squeeze); past that, the sandbox cannot start workers at all."""
         if w in self.active:
             self.active.remove(w)
             self.sel.unregister(w.fd)
         self.pool.discard(w)
-        raise SandboxError(message)
+        self.pool.failed_starts += 1
+        if self.pool.failed_starts > START_RETRIES:
+            raise SandboxError(
+                f"{message} (and {START_RETRIES} replacements before it did not start either)"
+            )
+        log.warning("%s; starting another", message)
+        self.replace()
 
     def death_reason(self, w: Worker) -> str:
         return death_reason(w, self.limits)

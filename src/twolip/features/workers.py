@@ -20,7 +20,10 @@ from twolip.errors import InvalidSettingsError, SandboxError
 from twolip.features.source_check import MAX_SOURCE_CHARS
 
 STARTUP_SECONDS = 60.0
-"""How long a new worker may take to import numpy and report ready before the sandbox gives up."""
+"""How long a new worker may take to import numpy and report ready before it is replaced."""
+START_RETRIES = 3
+"""How many workers in a row may fail to start (die, or not report ready in time) and be
+replaced before the sandbox gives up: more than that is no passing accident."""
 
 
 @dataclass(frozen=True)
@@ -102,6 +105,8 @@ class WorkerPool:
         self.limits = limits
         self.procs: list[Worker] = []
         self.tmpdir: str | None = None
+        self.failed_starts = 0
+        """Workers that failed to start since one last started (see ``START_RETRIES``)."""
 
     def spawn(self) -> Worker:
         if self.tmpdir is None:

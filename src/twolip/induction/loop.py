@@ -116,7 +116,9 @@ class RoundRecord:
     pairs_before: int
     pairs_after: int
     library_size: int
-    seconds: float
+    seconds: float | None = None
+    """Wall-clock time of the round (None: read back from a model file, which keeps no
+    timings)."""
     note: str = ""
 
     def to_json(self) -> dict[str, Any]:

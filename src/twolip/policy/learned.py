@@ -174,7 +174,7 @@ class LearnedPolicy:
             "demonstrations": list(self.demonstrations),
             "seed": self.seed,
             "settings": self.settings,
-            "stats": self.stats,
+            "stats": without_timings(self.stats),
             **({"use_map": True} if self.use_map else {}),  # absent: the whole mixture acts
             **({"episodes": self.episodes} if self.episodes is not None else {}),
             "versions": _versions(),
@@ -182,7 +182,8 @@ class LearnedPolicy:
 
     def save(self, path: str | Path) -> None:
         """Strict JSON: a non-finite number (a NaN statistic, a -inf prior) is written as null,
-        so every saved model loads again (the loader refuses NaN and Infinity)."""
+        so every saved model loads again (the loader refuses NaN and Infinity). Timings are left
+        out (:func:`without_timings`): one setting and seed, one file, byte for byte."""
         text = json.dumps(safe_io.finite(self.to_json()), indent=1, allow_nan=False)
         safe_io.write_text(path, text + "\n", "model")
 
@@ -222,6 +223,21 @@ class LearnedPolicy:
     def load(cls, path: str | Path) -> LearnedPolicy:
         data = safe_io.load(path, ModelFileError, "model file")
         return cls.from_json(data, str(path))
+
+
+TIMING_KEYS = frozenset({"learn_seconds", "seconds"})
+"""Wall-clock fields of a learning run's statistics (the run's, each round's, each strategy
+trial's): they stay in memory and in the log, never in the model file."""
+
+
+def without_timings(value: Any) -> Any:
+    """``value`` (a model's statistics) without its wall-clock fields, at any depth, so the
+    same settings and seed always write the same bytes (a model is known by its hash)."""
+    if isinstance(value, dict):
+        return {k: without_timings(v) for k, v in value.items() if k not in TIMING_KEYS}
+    if isinstance(value, list):
+        return [without_timings(v) for v in value]
+    return value
 
 
 def _versions() -> dict[str, str]:

@@ -8,13 +8,16 @@ is checked here, and the error names the file and the field (``weights[3]``, ``f
 from __future__ import annotations
 
 import math
-from typing import Any
+from typing import Annotated, Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from twolip import safe_io
+from twolip.bounds import BOUNDS
+from twolip.bounds import check as check_bound
 from twolip.errors import ModelFileError, TwolipError
 from twolip.games import get_game, task_names
 from twolip.policy.mixture import ACT_MODES, TIE_MODES
-from twolip.settings_checks import is_integer
 
 FORMAT = "twolip-policy"
 FORMAT_VERSION = 1
@@ -83,8 +86,9 @@ def check_model(data: Any, where: str) -> None:
                 raise bad(f"demonstrations[{k}]", f"a canonical instance number 0..{pool - 1}", i)
     if len(set(demos)) != len(demos):
         raise bad("demonstrations", "distinct instance numbers", demos)
-    if not is_integer(data.get("seed")) or data["seed"] < 0:  # evaluation seeds numpy with it
-        raise bad("seed", "an integer >= 0 (the seed the model was learned with)", data.get("seed"))
+    if not BOUNDS["seed"].accepts(data.get("seed")):  # evaluation seeds numpy with it
+        message = BOUNDS["seed"].message("seed", data.get("seed"))
+        raise ModelFileError(f"{where}: field seed: {message}")
     for name in ("settings", "stats"):
         if name in data and not isinstance(data[name], dict):
             raise bad(name, "a JSON object", data[name])
@@ -97,6 +101,7 @@ def check_model(data: Any, where: str) -> None:
     ties = data.get("settings", {}).get("ties", TIE_MODES[0])
     if ties not in TIE_MODES:
         raise bad("settings.ties", f"one of {', '.join(TIE_MODES)}", ties)
+    check_schema(data, where)
 
 
 def _check_episodes(value: Any, task: str, bad: Any, where: str) -> list[int]:
@@ -194,3 +199,173 @@ def _is_int(value: Any) -> bool:
 
 def _is_number(value: Any) -> bool:
     return isinstance(value, int | float) and not isinstance(value, bool)
+
+
+# ---------------------------------------------------------------------- the whole file's schema
+class _Strict(BaseModel):
+    """JSON as written: no coercion ("5" is not 5, true is not 1), no field beyond these."""
+
+    model_config = ConfigDict(strict=True, extra="forbid")
+
+
+class _Open(BaseModel):
+    """Records of a learning run's history (rounds, strategy trials): typed where read back,
+    open to the fields of the version that wrote them."""
+
+    model_config = ConfigDict(strict=True, extra="allow")
+
+
+Count = Annotated[int, Field(ge=0)]
+Share = Annotated[float, Field(ge=0.0, le=1.0)]
+Seconds = Annotated[float, Field(ge=0.0)]
+
+
+class _DatasetRecord(_Strict):
+    negatives: str
+    num_negatives: int | None = None
+    weights: str
+    equivalent: str | None = None
+
+
+class _Settings(_Strict):
+    """``settings``: the learner's fields (:meth:`PolicyLearner.settings`), the dataset's
+    (:class:`DatasetSettings`), the dataset built and the learning settings; every value is
+    checked by the checks those classes run themselves, so a file accepts what a run accepts."""
+
+    num_particles: int | None = None
+    eps_fn: float | None = None
+    eps_fp: float | None = None
+    alpha: float | None = None
+    feature_prior_weight: float | None = None
+    likelihood: str | None = None
+    beta: float | None = None
+    act: str | None = None
+    ties: str | None = None
+    require_consistent: bool | None = None
+    tree_seeds: list[int] | None = None
+    prefix_sizes: list[int] | None = None
+    prefix_step: int | None = None
+    max_depth: int | None = None
+    cut_depth: int | None = None
+    simplify: int | None = None
+    compress: int | None = None
+    token_trees: bool | None = None
+    compress_split: int | None = None
+    compress_tolerance: float | None = None
+    backoff: float | None = None
+    balance: str | None = None
+    seed: int | None = None
+    dataset: _DatasetRecord | None = None
+    negatives: str | None = None
+    num_negatives: int | None = None
+    weights: str | None = None
+    equivalent: str | None = None
+    mirror: bool | None = None
+    symmetries: bool | None = None
+    learning: dict[str, Any] | None = None
+
+    @model_validator(mode="after")
+    def _as_a_run_accepts(self) -> _Settings:
+        from dataclasses import fields, replace
+
+        from twolip.data import DatasetSettings
+        from twolip.learner import PolicyLearner
+        from twolip.pipeline import LearnSettings
+
+        given = self.model_dump(exclude_none=True)
+        learner_names = {f.name for f in fields(PolicyLearner) if f.init}
+        learner = {k: v for k, v in given.items() if k in learner_names}
+        for name in ("tree_seeds", "prefix_sizes"):
+            if name in learner:
+                learner[name] = tuple(learner[name])
+        PolicyLearner(**learner).check_settings()
+        dataset_names = {f.name for f in fields(DatasetSettings)}
+        dataset = DatasetSettings(**{k: v for k, v in given.items() if k in dataset_names})
+        dataset.check()
+        if self.learning is not None:
+            learn_names = {f.name for f in fields(LearnSettings) if f.init}
+            unknown = sorted(set(self.learning) - learn_names)
+            if unknown:
+                raise ValueError(f"unknown learning setting(s) {', '.join(unknown)}")
+            learning = {k: v for k, v in self.learning.items() if v is not None}
+            if "guided_strategies" in learning:
+                learning["guided_strategies"] = tuple(learning["guided_strategies"])
+            replace(LearnSettings(), **learning)  # its own checks, as a run's
+        return self
+
+
+class _Refusal(_Open):
+    stage: str | None = None
+    feature_id: str | None = None
+    name: str | None = None
+    kind: str | None = None
+    reason: str | None = None
+
+
+class _Stats(_Strict):
+    """``stats``: what the learning run measured (never a wall-clock time: those go to the log
+    and sweep records, so one seed and one set of settings give one file)."""
+
+    examples: Count | None = None
+    positives: Count | None = None
+    states: Count | None = None
+    equivalent_dropped: Count | None = None
+    features_offered: Count | None = None
+    features_kept: Count | None = None
+    r_star: Share | None = None
+    mixed_buckets: Count | None = None
+    collision_pairs: Count | None = None
+    candidates: Count | None = None
+    feature_source: str | None = None
+    repair_rounds: Count | None = None
+    rounds: list[_Open] | None = None
+    strategy: str | None = None
+    strategies: list[_Open] | None = None
+    held_out_rounds: list[_Open] | None = None
+    refused: list[_Refusal] | None = None
+    pairs: dict[str, Any] | None = None
+    learned_by: str | None = None
+    llm_usage: dict[str, Count] | None = None
+    learn_seconds: Seconds | None = None
+    """Written by versions before timings left the file; read, never written."""
+
+
+class _ModelFile(_Strict):
+    format: Literal["twolip-policy"]
+    format_version: Literal[1]
+    task: str
+    features: list[dict[str, Any]]
+    particles: list[list[list[list[Any]]]]
+    """Each literal an [index, true|false] pair, its index in the library (``_check_rule``)."""
+    weights: list[float]
+    demonstrations: list[int]
+    seed: int
+    settings: _Settings = Field(default_factory=_Settings)
+    stats: _Stats = Field(default_factory=_Stats)
+    use_map: bool = False
+    episodes: dict[str, Any] | None = None
+    versions: dict[str, str] | None = None
+
+    @model_validator(mode="after")
+    def _seed_in_bounds(self) -> _ModelFile:
+        check_bound("seed", self.seed)
+        return self
+
+
+def check_schema(data: dict[str, Any], where: str) -> None:
+    """Every field of a model file against :class:`_ModelFile`: its type, and every setting
+    and statistic in the range a run accepts; :class:`ModelFileError` names the first bad one."""
+    try:
+        _ModelFile.model_validate(data)
+    except ValidationError as exc:
+        first = exc.errors()[0]
+        at = ".".join(str(part) for part in first["loc"]) or "the document"
+        message = str(first["msg"]).removeprefix("Value error, ")
+        if first["type"] == "value_error":  # a run's own check: its message names the value
+            raise ModelFileError(f"{where}: field {at}: {message}") from None
+        shown = repr(first.get("input"))
+        if len(shown) > 60:
+            shown = shown[:57] + "..."
+        raise ModelFileError(f"{where}: field {at}: {message} (got {shown})") from None
+    except TwolipError as exc:  # a check a run applies, raised as itself
+        raise ModelFileError(f"{where}: {exc}") from None
