@@ -348,3 +348,46 @@ def test_two_sweep_processes_into_one_folder_share_the_units(tmp_path: Path) -> 
     seeds = sorted(int(line) for line in log.read_text().split())
     assert seeds == list(range(8)), "every unit ran exactly once across the two sweeps"
     assert len(ResultStore(out / "results.sqlite").records()) == 8
+
+
+_DRIVER = """
+import os, sys, time
+from twolip.experiments.sweep import _pool
+pool = _pool(2)
+for fut in [pool.submit(os.getpid) for _ in range(8)]:
+    fut.result()
+print(" ".join(map(str, sorted(pool._processes))), flush=True)
+time.sleep(600)
+"""
+
+
+def _gone(pid: int) -> bool:
+    """No such process, or only its zombie left (it has exited)."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0] == "Z"
+    except (FileNotFoundError, ProcessLookupError):
+        return True
+
+
+def test_pool_workers_exit_when_their_driver_is_killed() -> None:
+    """kill -9 of a sweep's driver: its idle pool workers, blocked reading the call queue,
+    notice the dead parent and exit instead of living on."""
+    import subprocess
+    import sys
+
+    driver = subprocess.Popen([sys.executable, "-c", _DRIVER], stdout=subprocess.PIPE, text=True)
+    try:
+        assert driver.stdout is not None
+        workers = [int(p) for p in driver.stdout.readline().split()]
+        assert workers and not any(_gone(p) for p in workers)
+        driver.kill()
+        driver.wait(timeout=10)
+        deadline = time.monotonic() + 15
+        while time.monotonic() < deadline and not all(_gone(p) for p in workers):
+            time.sleep(0.2)
+        left = [p for p in workers if not _gone(p)]
+    finally:
+        driver.kill()
+    for pid in left:  # clean up after a failure
+        os.kill(pid, signal.SIGKILL)
+    assert left == [], "pool workers outlived their killed driver"

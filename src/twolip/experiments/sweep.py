@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import logging
 import os
+import threading
 import time
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
@@ -78,10 +79,30 @@ class SweepRecords(list[dict[str, Any]]):
         self.unfinished: list[tuple[Unit, str]] = []
 
 
+PARENT_POLL_SECONDS = 1.0
+"""How often a pool worker checks that the sweep that started it is still alive."""
+
+
+def exit_with_parent(poll_s: float = PARENT_POLL_SECONDS) -> None:
+    """End this process soon after its parent dies. A pool worker waits for work on a pipe
+    whose other ends its siblings hold open too, so a driver killed with SIGKILL would leave
+    it blocked there for ever; a daemon thread notices the new parent (the orphan's reaper)
+    and exits."""
+    parent = os.getppid()
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(poll_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="twolip-parent-watch", daemon=True).start()
+
+
 def _init_worker(games: dict[str, str]) -> None:
     """One BLAS / torch thread per worker: the pool already uses every core. Workers log
     warnings only (a forked worker inherits the driver's handler; the driver reports units),
-    and know the tasks the driver registered (``games``)."""
+    know the tasks the driver registered (``games``), and exit when the driver dies."""
+    exit_with_parent()
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = "1"
     logging.getLogger("twolip").setLevel(logging.WARNING)
