@@ -15,10 +15,10 @@ import math
 import os
 import re
 import stat
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager, suppress
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, BinaryIO, TextIO
 
 from twolip.errors import OutputError, TwolipError
 
@@ -67,24 +67,52 @@ def read_text(
             raise error(
                 f"{p}: {info.st_size} bytes, more than the {max_bytes}-byte limit of the {what}"
             )
-        chunks: list[bytes] = []
-        total = 0
-        while True:  # the size may change while reading: count what actually comes
-            chunk = os.read(fd, 1 << 20)
-            if not chunk:
-                break
-            total += len(chunk)
-            if total > max_bytes:
-                raise error(f"{p}: more than the {max_bytes}-byte limit of the {what}")
-            chunks.append(chunk)
+        # the size may change while reading: count what actually comes
+        data = _read_capped(lambda n: os.read(fd, n), error, f"{p}: more", what, max_bytes)
     except OSError as exc:
         raise error(f"{p}: cannot read the {what} ({exc.strerror or exc})") from None
     finally:
         os.close(fd)
+    return _utf8(data, error, str(p))
+
+
+def read_stream(
+    stream: BinaryIO,
+    error: type[TwolipError],
+    what: str,
+    *,
+    where: str = "<stdin>",
+    max_bytes: int = MAX_FILE_BYTES,
+) -> str:
+    """The UTF-8 text of a binary ``stream`` (standard input) of at most ``max_bytes``, or
+    ``error``: a stream that never ends (``< /dev/zero``) stops at the cap, as a file does."""
     try:
-        return b"".join(chunks).decode("utf-8")
+        data = _read_capped(stream.read, error, f"{where}: more", what, max_bytes)
+    except OSError as exc:
+        raise error(f"{where}: cannot read the {what} ({exc.strerror or exc})") from None
+    return _utf8(data, error, where)
+
+
+def _read_capped(
+    read: Callable[[int], bytes], error: type[TwolipError], more: str, what: str, max_bytes: int
+) -> bytes:
+    chunks: list[bytes] = []
+    total = 0
+    while True:
+        chunk = read(1 << 20)
+        if not chunk:
+            return b"".join(chunks)
+        total += len(chunk)
+        if total > max_bytes:
+            raise error(f"{more} than the {max_bytes}-byte limit of the {what}")
+        chunks.append(chunk)
+
+
+def _utf8(data: bytes, error: type[TwolipError], where: str) -> str:
+    try:
+        return data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise error(f"{p}: not UTF-8 text (byte {exc.start}: {exc.reason})") from None
+        raise error(f"{where}: not UTF-8 text (byte {exc.start}: {exc.reason})") from None
 
 
 def _file_kind(mode: int) -> str:

@@ -17,10 +17,12 @@ import pytest
 
 import twolip
 from twolip import safe_io
+from twolip.bounds import BOUNDS
 from twolip.cli import main
 from twolip.errors import (
     LLMConnectionError,
     MissingAPIKeyError,
+    ResultStoreError,
     SweepError,
     TwolipError,
     UnitError,
@@ -422,3 +424,208 @@ def test_a_refused_connection_stops_the_sweep_and_the_rerun_retries(
     _refused(argv, capsys, "LLMConnectionError")
     assert ResultStore(out / "results.sqlite").records() == []
     assert not (out / "results.md").exists()
+
+
+# ------------------------------------------------- bounds, methods, stores and standard input
+_RECORD_BOUNDS = [("seed", 2**63), ("seed", 2**32), ("gen_seed", 2**63), ("num_demos", 11)]
+
+
+@pytest.mark.parametrize(("field", "value"), _RECORD_BOUNDS)
+def test_records_beyond_the_bounds_are_refused_not_a_crash(
+    field: str, value: int, record: dict[str, Any], tmp_path: Path, capsys: Any
+) -> None:
+    """A seed of 2**63 once reached SQLite (integer overflow: an internal error)."""
+    path = tmp_path / "r.jsonl"
+    path.write_text(json.dumps({**record, field: value}) + "\n")
+    out = tmp_path / "res"
+    err = _refused(["records", "import", str(path), "--out", str(out)], capsys, f"{path}:1:")
+    assert BOUNDS[field].message(f"unit field {field!r}", value) in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(("field", "value"), [*_RECORD_BOUNDS, ("horizon", 0)])
+def test_twolip_unit_refuses_fields_beyond_the_bounds(
+    field: str, value: int, capsys: pytest.CaptureFixture[str]
+) -> None:
+    unit = {"task": "TwoPileNim", "method": "oracle-dsl:10", "num_demos": 1, "seed": 0}
+    err = _refused(["unit", json.dumps({**unit, field: value})], capsys, "must be an integer in")
+    assert BOUNDS[field].message(f"unit field {field!r}", value) in err
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["learn", "Chase", "--programs", "100000000"],
+        ["learn", "Chase", "--rounds", "101"],
+        ["learn", "Chase", "--particles", "1000000"],
+        ["learn", "Chase", "--num-negatives", "1000000"],
+        ["learn", "Chase", "--queries", "1000000"],
+        ["learn", "Chase", "--num-demos", "11"],
+        ["learn", "Chase", "--seed", str(2**32)],
+        ["learn", "Chase", "--pair-rounds", "1000"],
+        ["learn", "Chase", "--max-requests", "0"],
+        ["run", "Chase", "--gen-seed", str(2**63)],
+        ["curves", "--seeds", "99999999999", "--out", "x"],
+        ["curves", "--jobs", "100000", "--out", "x"],
+        ["curves", "--max-concurrent", "100000", "--out", "x"],
+        ["transfer", "--num-demos", "11", "--out", "x"],
+        ["show", "m.json", "--top", "1000000000"],
+        ["games", "check", "Chase", "--generated", "1000000000"],
+        ["evaluate", "m.json", "--generated", "0"],
+    ],
+)
+def test_every_count_option_has_an_upper_bound(
+    argv: list[str], capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Refused by argparse, with the bounds table's message: counts that once exhausted memory
+    with no output (``curves --seeds`` of eleven digits, ``learn --programs 10**8``)."""
+    from twolip.cli import build_parser
+
+    with pytest.raises(SystemExit) as info:
+        build_parser().parse_args(argv)
+    assert info.value.code == 2
+    assert "must be an integer in" in capsys.readouterr().err
+
+
+def test_one_message_for_a_seed_from_every_door(
+    nim_model_file: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The command line, a unit's JSON, a model file and the Python API refuse a seed past
+    numpy's range with the bounds table's words."""
+    from twolip.errors import InvalidSettingsError, ModelFileError
+    from twolip.learner import PolicyLearner
+    from twolip.policy.model_schema import check_model
+
+    value = 2**32
+    said = BOUNDS["seed"].message("seed", value)
+    _refused(["learn", "TwoPileNim", "--seed", str(value)], capsys, said)
+    unit = {"task": "TwoPileNim", "method": "oracle-dsl:10", "num_demos": 1, "seed": value}
+    with pytest.raises(UnitError) as in_unit:
+        Unit.from_json(unit)
+    with pytest.raises(InvalidSettingsError) as in_python:
+        PolicyLearner(seed=value).check_settings()
+    model = {**json.loads(nim_model_file.read_text()), "seed": value}
+    with pytest.raises(ModelFileError) as in_file:
+        check_model(model, "m.json")
+    for error in (in_unit.value, in_python.value, in_file.value):
+        assert said.removeprefix("seed ") in str(error)
+
+
+@pytest.mark.parametrize("method", ["", "bogus", " twolip-guided"])
+def test_twolip_unit_refuses_a_method_that_does_not_exist(
+    method: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    unit = {"task": "TwoPileNim", "method": method, "num_demos": 1, "seed": 0}
+    _refused(["unit", json.dumps(unit)], capsys, "unknown method")
+
+
+def test_records_of_a_method_that_does_not_exist_are_refused(
+    record: dict[str, Any], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = tmp_path / "r.jsonl"
+    path.write_text(json.dumps({**record, "method": "telepathy"}) + "\n")
+    out = tmp_path / "res"
+    _refused(["records", "import", str(path), "--out", str(out)], capsys, "unknown method")
+    assert not out.exists()
+
+
+class _EndlessStdin:
+    """Standard input that never ends (``< /dev/zero``), as text and as bytes."""
+
+    class _Bytes:
+        def read(self, n: int = -1) -> bytes:
+            return b"\n" * (n if n > 0 else safe_io.MAX_FILE_BYTES + 1)
+
+    buffer = _Bytes()
+
+    def read(self, n: int = -1) -> str:
+        return "\n" * (n if n > 0 else safe_io.MAX_FILE_BYTES + 1)
+
+
+def test_records_from_standard_input_stop_at_the_file_cap(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    monkeypatch.setattr("sys.stdin", _EndlessStdin())
+    out = tmp_path / "res"
+    _refused(["records", "import", "-", "--out", str(out)], capsys, "byte limit")
+    assert not out.exists()
+
+
+def test_a_refused_import_creates_no_folder_and_no_database(
+    record: dict[str, Any], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    path = tmp_path / "r.jsonl"
+    path.write_text(json.dumps({**record, "test_rate": 2.0}) + "\n")
+    out = tmp_path / "new" / "results"
+    _refused(["records", "import", str(path), "--out", str(out)], capsys, "test_rate")
+    assert not (tmp_path / "new").exists()
+
+
+def _other_tables(path: Path) -> None:
+    import sqlite3
+
+    con = sqlite3.connect(path)
+    con.execute("CREATE TABLE notes (text TEXT)")
+    con.execute("INSERT INTO notes VALUES ('mine')")
+    con.commit()
+    con.close()
+
+
+def _results_of_other_columns(path: Path) -> None:
+    import sqlite3
+
+    con = sqlite3.connect(path)
+    con.execute("CREATE TABLE results (key TEXT PRIMARY KEY, payload BLOB)")
+    con.commit()
+    con.close()
+
+
+@pytest.mark.parametrize("make", [_other_tables, _results_of_other_columns])
+def test_a_database_of_another_schema_is_refused_and_left_byte_for_byte(
+    make: Any, record: dict[str, Any], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "res"
+    out.mkdir()
+    db = out / "results.sqlite"
+    make(db)
+    before = db.read_bytes()
+    path = tmp_path / "r.jsonl"
+    path.write_text(json.dumps(record) + "\n")
+    _refused(["records", "import", str(path), "--out", str(out)], capsys, "left untouched")
+    assert db.read_bytes() == before
+    assert sorted(p.name for p in out.iterdir()) == ["results.sqlite"]  # no -wal, no -shm
+
+
+def test_an_empty_database_file_is_refused_with_the_recovery_advice(
+    record: dict[str, Any], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    out = tmp_path / "res"
+    out.mkdir()
+    (out / "results.sqlite").touch()
+    path = tmp_path / "r.jsonl"
+    path.write_text(json.dumps(record) + "\n")
+    argv = ["records", "import", str(path), "--out", str(out)]
+    err = _refused(argv, capsys, "an empty file (0 bytes)")
+    assert "results.sqlite.damaged" in err and "rerun the same command" in err
+    assert (out / "results.sqlite").stat().st_size == 0
+
+
+def test_a_row_whose_key_is_not_its_records_unit_is_refused_before_any_unit_runs(
+    record: dict[str, Any], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """Otherwise the row's key counts as finished and the record's own unit runs again: the
+    same unit twice in summary.csv."""
+    import sqlite3
+
+    store = ResultStore(tmp_path / "results.sqlite")
+    unit = Unit.of_record(record)
+    store.put(unit, record)
+    other = Unit("TwoPileNim", "oracle-dsl:50", 1, 1, generated=2)
+    con = sqlite3.connect(store.path)
+    con.execute("UPDATE results SET key = ?", (other.key,))
+    con.commit()
+    con.close()
+    with pytest.raises(ResultStoreError, match="the record of another unit") as err:
+        store.done()
+    assert "DELETE FROM results" in str(err.value)
+    assert _exit(["records", "import", "-", "--out", str(tmp_path)], capsys)[0] == 2

@@ -119,9 +119,10 @@ def test_an_environment_error_an_earlier_version_recorded_is_not_a_finished_unit
 ) -> None:
     store = ResultStore(tmp_path / "results.sqlite")
     stale, failed = _units("test-counted", 2)
-    error = {"task": stale.task, "method": stale.method, "status": "error"}
-    store.put(stale, {**error, "error": "MissingAPIKeyError: no API key: expected ..."})
-    store.put(failed, {**error, "error": "RuntimeError: the method's own failure"})
+    stale_error = {**stale.to_json(), "status": "error"}
+    store.put(stale, {**stale_error, "error": "MissingAPIKeyError: no API key: expected ..."})
+    failed_error = {**failed.to_json(), "status": "error"}
+    store.put(failed, {**failed_error, "error": "RuntimeError: the method's own failure"})
     assert store.done() == {failed.key}
     assert not store.claim(failed.key, "someone")  # (a claim on the stale one would hold it)
     pool = ThreadPoolExecutor(1)

@@ -162,7 +162,7 @@ def cmd_curves(args: argparse.Namespace) -> int:
     )
     t0 = time.perf_counter()
     records = definitions.records_of(units, _sweep(args, units, say))
-    definitions.check_readable(units, args.out)
+    definitions.check_readable(args.out)
     definitions.check_finished(units, records, args.out)
     print(definitions.write_curves(records, args.out))
     print(
@@ -185,7 +185,7 @@ def cmd_ablate(args: argparse.Namespace) -> int:
         scale=args.scale,
     )
     records = definitions.records_of(units, _sweep(args, units, say))
-    definitions.check_readable(units, args.out)
+    definitions.check_readable(args.out)
     definitions.check_finished(units, records, args.out)
     print(definitions.write_ablation(records, args.out))
     return 1 if args.unfinished else 0
@@ -207,7 +207,7 @@ def cmd_transfer(args: argparse.Namespace) -> int:
         args.num_demos, args.seeds, generated=args.generated, scale=args.scale
     )
     records = definitions.records_of(units, _sweep(args, units, say))
-    definitions.check_readable(units, args.out)
+    definitions.check_readable(args.out)
     definitions.check_finished(units, records, args.out)
     print(definitions.write_transfer(records, args.out, args.num_demos))
     return 1 if args.unfinished else 0

@@ -12,7 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from twolip import safe_io
-from twolip.errors import ResultStoreError, TwolipError
+from twolip.errors import TwolipError
 from twolip.experiments import outputs
 from twolip.experiments.method_options import MAX_ROUNDS
 from twolip.experiments.methods import LLM_METHODS
@@ -216,36 +216,13 @@ def write_transfer(records: list[dict[str, Any]], out: Path, num_demos: int) -> 
     return table
 
 
-def check_readable(units: Sequence[Unit], out: Path) -> None:
-    """Refuse a sweep some of whose units have a stored record that is not a unit's (a JSON
-    object without its fields, or of another unit): the store counts the unit finished, so a
-    rerun would never run it, and no table would ever show it. The rows are named, to delete."""
+def check_readable(out: Path) -> None:
+    """Refuse a sweep whose folder holds a stored record that is not its row's unit's (a JSON
+    object without its fields, or of another unit): see
+    :meth:`~twolip.experiments.store.ResultStore.check_rows`, which names the rows to delete."""
     from twolip.experiments.store import ResultStore
 
-    path = out / "results.sqlite"
-    if not path.exists():
-        return
-    keys = {u.key for u in units}
-    bad = []
-    for key, record in ResultStore(path).keyed_records():
-        if key not in keys or _key_of(record) == key:
-            continue
-        try:
-            Unit.of_record(record)
-            why = "it is the record of another unit"
-        except KeyError as exc:
-            why = f"it has no field {exc}"
-        except TwolipError as exc:
-            why = str(exc)
-        bad.append(f"{key[:200]} ({why})")
-    if bad:
-        raise ResultStoreError(
-            f"{path}: {len(bad)} stored record(s) cannot be read as the record of their unit, "
-            f"so those units count as finished but show in no table: {'; '.join(bad[:3])}"
-            f"{'; ...' if len(bad) > 3 else ''}; expected records written by twolip; delete "
-            f"those rows (sqlite3 {path} \"DELETE FROM results WHERE key = '...'\") and rerun "
-            "the same command to run them again"
-        )
+    ResultStore(out / "results.sqlite").check_rows()
 
 
 def records_of(units: Sequence[Unit], records: list[dict[str, Any]]) -> list[dict[str, Any]]:

@@ -48,8 +48,8 @@ def _read(path: Path) -> list[tuple[str, Any]]:
     """(where, parsed JSON) per non-blank line; ``-`` reads standard input."""
     where = "<stdin>" if str(path) == "-" else str(path)
     try:
-        if where == "<stdin>":
-            text = sys.stdin.read()
+        if where == "<stdin>":  # capped as a file is: standard input may never end
+            text = safe_io.read_stream(sys.stdin.buffer, RecordImportError, "file of records")
         else:  # capped, and refuses a FIFO or a device instead of blocking on it
             text = safe_io.read_text(path, RecordImportError, "file of records")
     except (OSError, RecordImportError) as exc:
@@ -120,7 +120,7 @@ def import_records(paths: list[Path], out_dir: Path) -> ImportResult:
     """Add every record of ``paths`` to ``out_dir``'s store, or none (see the module doc)."""
     version = settings_version()
     store = ResultStore(out_dir / "results.sqlite")
-    done = store.done()
+    done = store.done()  # creates nothing: a refused import leaves no folder or file behind
     seen: dict[str, str] = {}
     accepted: list[tuple[Unit, dict[str, Any]]] = []
     problems: list[str] = []
@@ -154,6 +154,6 @@ def import_records(paths: list[Path], out_dir: Path) -> ImportResult:
         raise RecordImportError(
             f"nothing imported into {out_dir}: {len(problems)} record(s) refused: {shown}{more}"
         )
-    for unit, record in accepted:
-        store.put(unit, record)
+    for unit, record in accepted:  # the unit's fields as the unit has them ([1, 2] is 1.0, 2.0)
+        store.put(unit, {**record, **unit.to_json()})
     return ImportResult(added=len(accepted), files=len(paths))

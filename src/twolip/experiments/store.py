@@ -16,7 +16,7 @@ import sqlite3
 import time
 import uuid
 from collections.abc import Iterable, Iterator
-from contextlib import contextmanager
+from contextlib import contextmanager, suppress
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -44,6 +44,11 @@ LEASE_SECONDS = 900.0
 LOCK_WAIT_SECONDS = 60.0
 """How long a call waits for another sweep's write to the file before it gives up."""
 _MAGIC = b"SQLite format 3\x00"
+COLUMNS = {
+    "results": ("key", "task", "method", "num_demos", "seed", "record", "finished_at"),
+    "claims": ("key", "owner", "expires"),
+}
+"""The tables of a results database and their columns, in order (:data:`SCHEMA`)."""
 
 
 def new_owner() -> str:
@@ -78,6 +83,7 @@ class ResultStore:
         self.path = Path(path)
         self._checked = False
         self._prepared = False
+        self._rows_checked: set[tuple[str, int]] = set()
 
     # ------------------------------------------------------------------ opening
     def _damaged(self, what: str) -> ResultStoreError:
@@ -96,20 +102,79 @@ class ResultStore:
             raise ResultStoreError(f"{self.path}: not a regular file; expected a results database")
         with self.path.open("rb") as fh:
             head = fh.read(len(_MAGIC))
-        if head and head != _MAGIC:
+        if not head:  # twolip creates its database whole: an empty file is not one of its own
+            raise self._damaged("an empty file (0 bytes), not a results database")
+        if head != _MAGIC:
             raise self._damaged("not an SQLite database (its first bytes are not an SQLite header)")
-        if head:
+        try:
+            con = sqlite3.connect(f"{self.path.resolve().as_uri()}?mode=ro", uri=True)
             try:
-                con = sqlite3.connect(f"{self.path.resolve().as_uri()}?mode=ro", uri=True)
-                try:
-                    verdict = con.execute("PRAGMA quick_check").fetchone()[0]
-                finally:
-                    con.close()
-            except sqlite3.DatabaseError as exc:
-                raise self._damaged(f"a damaged SQLite database ({exc})") from None
-            if verdict != "ok":
-                raise self._damaged(f"a damaged SQLite database (integrity check: {verdict})")
+                verdict = con.execute("PRAGMA quick_check").fetchone()[0]
+                tables = {
+                    name: tuple(col[1] for col in con.execute(f"PRAGMA table_info('{name}')"))
+                    for (name,) in con.execute(
+                        "SELECT name FROM sqlite_master WHERE type = 'table' "
+                        "AND name NOT LIKE 'sqlite_%'"
+                    )
+                }
+            finally:
+                con.close()
+        except sqlite3.DatabaseError as exc:
+            raise self._damaged(f"a damaged SQLite database ({exc})") from None
+        if verdict != "ok":
+            raise self._damaged(f"a damaged SQLite database (integrity check: {verdict})")
+        self._check_schema(tables)
         self._checked = True
+
+    def _check_schema(self, tables: dict[str, tuple[str, ...]]) -> None:
+        """An SQLite file of other tables, or whose tables lack columns, is another program's
+        (or a damaged) database: refused before anything (tables, journal mode) is changed."""
+        if not tables:
+            return  # a database with nothing in it yet: made a results database
+        other = sorted(set(tables) - set(COLUMNS))
+        if other or "results" not in tables:
+            found = ", ".join(sorted(tables))
+            raise self._damaged(
+                f"an SQLite database of other tables ({found}), not a results database (tables "
+                f"{' and '.join(COLUMNS)})"
+            )
+        for name, columns in tables.items():
+            if columns != COLUMNS[name]:
+                raise self._damaged(
+                    f"a results database whose table {name} has the columns "
+                    f"({', '.join(columns)}), expected ({', '.join(COLUMNS[name])})"
+                )
+
+    def _create(self) -> None:
+        """A new database, set up in a temporary file beside it and linked into place whole,
+        so no one ever sees it empty (and refuses it) or half made; another sweep creating it
+        at the same moment wins, and its file is used."""
+        import tempfile
+
+        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", dir=self.path.parent)
+        os.close(fd)
+        try:
+            con = sqlite3.connect(tmp)
+            try:
+                con.execute("PRAGMA journal_mode=WAL")
+                con.executescript(SCHEMA)
+                con.commit()
+            finally:
+                con.close()
+            try:
+                os.link(tmp, self.path)
+            except FileExistsError:
+                pass
+            except OSError:  # a file system without hard links
+                if not self.path.exists():
+                    os.replace(tmp, self.path)
+        except sqlite3.Error as exc:
+            raise ResultStoreError(
+                f"{self.path}: cannot create the results database ({exc})"
+            ) from None
+        finally:
+            with suppress(OSError):
+                os.unlink(tmp)
 
     def _open(self) -> sqlite3.Connection:
         try:
@@ -156,6 +221,8 @@ class ResultStore:
     @contextmanager
     def _connect(self) -> Iterator[sqlite3.Connection]:
         safe_io.ensure_dir(self.path.parent, "results")
+        if not self.path.exists():
+            self._create()
         self._check_existing()
         if not self.path.exists():  # moved aside since: set the new file up again
             self._prepared = False
@@ -174,11 +241,52 @@ class ResultStore:
     # ------------------------------------------------------------------ results
     def done(self, *, retry_errors: bool = False) -> set[str]:
         """Keys of finished units; with ``retry_errors``, units whose method failed are not
-        counted as finished (so a rerun tries them again)."""
-        query = "SELECT key, record FROM results"
+        counted as finished (so a rerun tries them again). A store with no file yet has none
+        (and reading it creates nothing); every row's key is checked against its record."""
+        rows = self._rows("SELECT key, record FROM results")
+        return {key for key, text in rows if self._finished(key, text, retry_errors)}
+
+    def _rows(self, query: str) -> list[tuple[str, Any]]:
+        """The (key, record text) rows of ``query``, each checked (:meth:`check_rows`)."""
+        if not self.path.exists():
+            return []
         with self._connect() as con:
             rows = list(con.execute(query))
-        return {key for key, text in rows if self._finished(key, text, retry_errors)}
+        self._check_rows(rows)
+        return rows
+
+    def check_rows(self) -> None:
+        """Refuse a store with a row whose key is not the key of the unit its record was made
+        by: that unit would count as finished without its record showing in any table, and
+        the record's own unit would be run and counted again."""
+        self._rows("SELECT key, record FROM results")
+
+    def _check_rows(self, rows: list[tuple[str, Any]]) -> None:
+        from twolip.experiments.unit import stored_key
+
+        bad = []
+        for key, text in rows:
+            seen = (str(key), hash(text))
+            if seen in self._rows_checked:
+                continue
+            record = self._record(key, text)
+            try:
+                theirs = stored_key(record)
+                why = f"it is the record of another unit, {theirs[:200]}"
+            except KeyError as exc:
+                theirs, why = "", f"it has no field {exc}"
+            if theirs == key:
+                self._rows_checked.add(seen)
+            else:
+                bad.append(f"{str(key)[:200]} ({why})")
+        if bad:
+            raise ResultStoreError(
+                f"{self.path}: {len(bad)} stored record(s) cannot be read as the record of "
+                f"their unit, so those units would count as finished but show in no table: "
+                f"{'; '.join(bad[:3])}{'; ...' if len(bad) > 3 else ''}; expected records "
+                f'written by twolip; delete those rows (sqlite3 {self.path} "DELETE FROM '
+                "results WHERE key = '...'\") and rerun the same command to run them again"
+            )
 
     def put(self, unit: Unit, record: dict[str, Any]) -> None:
         with self._connect() as con:
@@ -200,12 +308,7 @@ class ResultStore:
 
     def keyed_records(self) -> list[tuple[str, dict[str, Any]]]:
         """Every stored record with the key of the unit it was stored for."""
-        with self._connect() as con:
-            rows = list(
-                con.execute(
-                    "SELECT key, record FROM results ORDER BY task, method, num_demos, seed"
-                )
-            )
+        rows = self._rows("SELECT key, record FROM results ORDER BY task, method, num_demos, seed")
         return [(key, self._record(key, text)) for key, text in rows]
 
     def _finished(self, key: str, text: Any, retry_errors: bool) -> bool:
@@ -269,6 +372,8 @@ class ResultStore:
     def holders(self, keys: Iterable[str]) -> dict[str, tuple[str, float]]:
         """The live claims on ``keys``: key -> (owner, expiry time)."""
         wanted = set(keys)
+        if not self.path.exists():
+            return {}
         with self._connect() as con:
             rows = list(con.execute("SELECT key, owner, expires FROM claims"))
         now = time.time()

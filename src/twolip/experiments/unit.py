@@ -17,7 +17,7 @@ from typing import Any
 
 from twolip.bounds import BOUNDS
 from twolip.bounds import check as check_bound
-from twolip.errors import InvalidSettingsError, UnitError
+from twolip.errors import InvalidSettingsError, TwolipError, UnitError
 from twolip.games import get_game
 from twolip.splits import GENERATED_SEED
 
@@ -110,9 +110,7 @@ class Unit:
     @property
     def key(self) -> str:
         """The unit's identity: everything that shapes its record (not how it is run)."""
-        data = self.to_json()
-        data["options"] = {k: v for k, v in data["options"].items() if k not in RUN_OPTIONS}
-        return json.dumps(data, sort_keys=True)
+        return _key_json(self.to_json())
 
     def to_json(self) -> dict[str, Any]:
         data = asdict(self)
@@ -178,6 +176,28 @@ class Unit:
 
     def option(self, name: str, default: Any) -> Any:
         return dict(self.options).get(name, default)
+
+
+def _key_json(data: dict[str, Any]) -> str:
+    data = dict(data)
+    options = data.get("options")
+    if isinstance(options, dict):
+        data["options"] = {k: v for k, v in options.items() if k not in RUN_OPTIONS}
+    return json.dumps(data, sort_keys=True, default=str)
+
+
+def stored_key(record: dict[str, Any]) -> str:
+    """The key of the unit a stored ``record`` says it was made by: its unit's, or, for a
+    record whose unit this twolip can no longer build (a plug-in method since removed), the
+    key its unit fields spell. KeyError names a unit field the record lacks."""
+    try:
+        return Unit.of_record(record).key
+    except TwolipError:
+        pass
+    data = {name: record[name] for name in _UNIT_FIELDS if name not in _LATER_FIELDS}
+    if record.get("scale") is not None:
+        data["scale"] = record["scale"]
+    return _key_json(data)
 
 
 _UNIT_FIELDS = (
