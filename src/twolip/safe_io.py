@@ -244,6 +244,47 @@ def replace_text(path: str | Path, text: str, what: str) -> None:
 
 
 @contextmanager
+def staged_outputs(folder: Path, names: tuple[str, ...], what: str) -> Iterator[Path]:
+    """A temporary folder inside ``folder`` to write the files ``names`` into; when the block
+    ends without an error they are renamed into ``folder`` together, Ctrl-C held off until the
+    last is in place, so the files appear all or none (an interrupted run leaves no model
+    without its report). The temporary folder is removed either way."""
+    import shutil
+    import tempfile
+
+    ensure_dir(folder, what)
+    with writing(folder, what):
+        staging = Path(tempfile.mkdtemp(prefix=".partial-", dir=folder))
+    try:
+        yield staging
+        with _sigint_held(), writing(folder, what):
+            for name in names:
+                os.replace(staging / name, folder / name)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+@contextmanager
+def _sigint_held() -> Iterator[None]:
+    """Within the block Ctrl-C is noted, not raised; raised once the block is done (in the
+    main thread, where Python handles signals; elsewhere the block runs as it is)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if caught:
+        raise KeyboardInterrupt
+
+
+@contextmanager
 def writing(path: Path, what: str) -> Iterator[None]:
     """Turn an error while writing ``path`` (a directory in its place, no permission, a full
     disk) into an :class:`OutputError` saying what and how to fix it; for writers other than

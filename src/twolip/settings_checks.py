@@ -71,6 +71,18 @@ def check_choice(name: str, value: Any, choices: Iterable[str]) -> str:
     return value
 
 
+def check_distinct(what: str, names: Iterable[Any]) -> list[Any]:
+    """``names`` as a list if none is listed twice (a task or strategy run twice would count
+    twice in every table); else :class:`~twolip.errors.InvalidSettingsError` naming it."""
+    items = list(names)
+    twice = [n for i, n in enumerate(items) if n in items[:i]]
+    if twice:
+        raise InvalidSettingsError(
+            f"{what} {twice[0]} is listed twice in {','.join(map(str, items))}; list each once"
+        )
+    return items
+
+
 def check_flag(name: str, value: Any) -> bool:
     if not isinstance(value, bool):
         raise _refuse(name, "True or False", value)

@@ -221,3 +221,100 @@ def test_evaluate_acts_by_the_map_of_a_model_saved_acting_by_its_map(
     by_file = json.loads(capsys.readouterr().out)
     assert main(["evaluate", str(model), "--map", "--json"]) == 0
     assert by_file == json.loads(capsys.readouterr().out)
+
+
+# --- an interrupted run, the model file's schema, fresh malformed settings -------------------
+def test_ctrl_c_while_the_report_is_written_leaves_no_half_run(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: Capsys
+) -> None:
+    """The model and its report appear together or not at all, so the same command, rerun,
+    is not refused as "already holds a run"."""
+    import twolip.experiments.report as report
+
+    def interrupted(*args: Any, **kwargs: Any) -> None:
+        raise KeyboardInterrupt
+
+    out = tmp_path / "run"
+    argv = ["run", "TwoPileNim", "--demos", "0", "--generated", "0", "--out", str(out), "-q"]
+    with monkeypatch.context() as patch:
+        patch.setattr(report, "write_report", interrupted)
+        assert main(argv) == 130
+    assert not (out / "policy.json").exists() and not (out / "report.html").exists()
+    assert list(out.iterdir()) == []  # no staging folder left either
+    capsys.readouterr()
+    assert main(argv) == 0
+    assert (out / "policy.json").exists() and (out / "report.html").exists()
+    assert [p.name for p in out.iterdir() if p.name.startswith(".")] == []
+
+
+@pytest.mark.parametrize(
+    ("where", "name", "value", "said"),
+    [
+        ("settings", "eps_fn", 5.0, "eps_fn must be a finite number in (0, 0.5)"),
+        ("settings", "num_particles", -3, "num_particles must be an integer in 1..10000"),
+        ("settings", "likelihood", "psychic", "likelihood must be one of"),
+        ("settings", "tree_seeds", [-1], "tree_seeds must be"),
+        ("settings", "num_negatives", "40", "field settings.num_negatives"),
+        ("settings", "unknown_knob", 1, "field settings.unknown_knob"),
+        ("stats", "r_star", 2.5, "field stats.r_star"),
+        ("stats", "examples", -1, "field stats.examples"),
+        ("stats", "llm_usage", {"requests": "many"}, "field stats.llm_usage.requests"),
+        ("stats", "learned_by", 7, "field stats.learned_by"),
+        ("versions", "numpy", 2, "field versions.numpy"),
+    ],
+)
+def test_every_setting_and_statistic_is_checked_on_load(
+    where: str, name: str, value: Any, said: str, model: Path, tmp_path: Path, capsys: Capsys
+) -> None:
+    path = _mutated(model, tmp_path, lambda d: d[where].__setitem__(name, value))
+    capsys.readouterr()
+    assert main(["show", str(path)]) == 2
+    err = _one_error(capsys)
+    assert str(path) in err and said in err
+
+
+@pytest.mark.parametrize("field", ["extra_field", "timings"])
+def test_a_model_file_field_no_twolip_writes_is_refused(
+    field: str, model: Path, tmp_path: Path, capsys: Capsys
+) -> None:
+    path = _mutated(model, tmp_path, lambda d: d.__setitem__(field, {}))
+    capsys.readouterr()
+    assert main(["evaluate", str(path)]) == 2
+    assert f"field {field}" in _one_error(capsys)
+
+
+def test_learning_settings_in_a_model_are_checked_as_a_run_checks_them(
+    model: Path, tmp_path: Path, capsys: Capsys
+) -> None:
+    path = _mutated(model, tmp_path, lambda d: d["settings"]["learning"].__setitem__("rounds", -4))
+    capsys.readouterr()
+    assert main(["show", str(path)]) == 2
+    assert "rounds must be an integer in 0..100" in _one_error(capsys)
+
+
+@pytest.mark.parametrize(
+    ("argv", "said"),
+    [
+        (["--strategies", "split,split"], "listed twice"),
+        (["--strategies", "split", "screen-map", "split"], "listed twice"),
+    ],
+)
+def test_a_strategy_listed_twice_is_refused(
+    argv: list[str], said: str, tmp_path: Path, capsys: Capsys
+) -> None:
+    with pytest.raises(SystemExit) as info:
+        main(["learn", "TwoPileNim", *argv, "--out", str(tmp_path / "m.json")])
+    assert info.value.code == 2
+    assert said in capsys.readouterr().err
+    assert not (tmp_path / "m.json").exists()
+
+
+def test_a_task_or_strategy_listed_twice_is_refused_from_python_too() -> None:
+    from twolip.errors import InvalidSettingsError
+    from twolip.experiments import definitions
+    from twolip.pipeline import LearnSettings
+
+    with pytest.raises(InvalidSettingsError, match="task Chase is listed twice"):
+        definitions.curve_units(["Chase", "Chase"], ["fcn"], [1], 1, generated=0, llm={})
+    with pytest.raises(InvalidSettingsError, match="guided strategy split is listed twice"):
+        LearnSettings(guided_strategies=("split", "split"))

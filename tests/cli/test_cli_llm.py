@@ -99,3 +99,22 @@ def test_missing_key_is_a_clear_error(
     err = capsys.readouterr().err
     assert "OPENAI_API_KEY" in err
     assert "Traceback" not in err
+
+
+def test_an_offline_miss_in_a_later_round_is_an_error_naming_the_key(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """The cache holds the initial reply only: the first repair round misses. Offline, that is
+    exit 2 naming the request's key, not a model learned from the initial library alone."""
+    monkeypatch.setenv("OPENAI_API_KEY", "test")
+    one_feature = json.dumps({"features": FEATURES["features"][:1]})
+    with FakeOpenAIServer(default={"content": one_feature}) as server:
+        assert _learn(server, tmp_path, "--rounds", "0") == 0  # fills the cache: initial only
+        asked = len(server.requests)
+        (tmp_path / "m.json").unlink()
+        capsys.readouterr()
+        assert _learn(server, tmp_path, "--rounds", "1", "--offline") == 2
+        assert len(server.requests) == asked
+    err = capsys.readouterr().err
+    assert "offline mode and no cached reply" in err and "key " in err
+    assert not (tmp_path / "m.json").exists()

@@ -43,10 +43,9 @@ def task_item(text: str) -> str:
 
 
 def distinct_tasks(names: list[str]) -> list[str]:
-    twice = sorted({n for n in names if names.count(n) > 1})
-    if twice:
-        raise ValueError(f"task {twice[0]} is listed twice in {','.join(names)}")
-    return names
+    from twolip.settings_checks import check_distinct
+
+    return check_distinct("task", names)
 
 
 def literal_limit(text: str) -> int | None:

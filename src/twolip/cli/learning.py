@@ -421,13 +421,11 @@ def _refuse_overwrite(
         )
 
 
-RUN_FILES = ("policy.json", "report.html")
-"""What ``twolip run`` writes into its folder (besides LLM transcripts)."""
-
-
 def _refuse_run_overwrite(out_dir: Path) -> None:
     """Raise if ``out_dir`` already holds a run's model or report: an earlier run (perhaps of
     another task) is never replaced silently."""
+    from twolip.experiments.main_job import RUN_FILES
+
     found = [name for name in RUN_FILES if os.path.exists(out_dir / name)]  # never raises
     if found:
         raise UsageError(

@@ -93,30 +93,36 @@ def run_main_job(
     evaluations = evaluate_splits(
         game, policy, seed=seed, generated=generated, gen_seed=gen_seed, scale=scale, bar=bar
     )
-    policy_path = out_dir / "policy.json"
-    policy.save(policy_path)
     demos = demonstration_rollouts(game, policy)
-    result = MainJobResult(learned, evaluations, out_dir, out_dir / "report.html", policy_path)
-    write_report(
-        result.report_path,
-        title=f"twolip: {task} from {len(learned.demos)} demonstrations",
-        game=game,
-        policy=policy,
-        demonstrations=demos,
-        evaluations=evaluations,
-        rounds=learned.induced.rounds if learned.induced else [],
-        verdicts=learned.verdicts,
-        settings={
-            "task": task,
-            "demonstrations": list(policy.demonstrations),
-            "seed": seed,
-            **settings.to_json(),
-            **policy.settings,
-        },
-        usage=policy.stats.get("llm_usage"),
-        results=result.table(),
+    result = MainJobResult(
+        learned, evaluations, out_dir, out_dir / RUN_FILES[1], out_dir / RUN_FILES[0]
     )
+    with safe_io.staged_outputs(out_dir, RUN_FILES, "run output") as staging:
+        policy.save(staging / RUN_FILES[0])
+        write_report(
+            staging / RUN_FILES[1],
+            title=f"twolip: {task} from {len(learned.demos)} demonstrations",
+            game=game,
+            policy=policy,
+            demonstrations=demos,
+            evaluations=evaluations,
+            rounds=learned.induced.rounds if learned.induced else [],
+            verdicts=learned.verdicts,
+            settings={
+                "task": task,
+                "demonstrations": list(policy.demonstrations),
+                "seed": seed,
+                **settings.to_json(),
+                **policy.settings,
+            },
+            usage=policy.stats.get("llm_usage"),
+            results=result.table(),
+        )
     return result
+
+
+RUN_FILES = ("policy.json", "report.html")
+"""What a run writes into its folder (besides LLM transcripts): both, or neither."""
 
 
 def evaluate_splits(

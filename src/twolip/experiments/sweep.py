@@ -36,6 +36,7 @@ from twolip.games.registry import (
     registered_targets,
     unimportable_tasks,
 )
+from twolip.settings_checks import check_distinct
 
 __all__ = [
     "BUDGETED",
@@ -428,7 +429,7 @@ def grid_units(
     """The full product, ordered so the slowest tasks start early; bad methods, counts or
     scales are refused here, before any unit runs. ``scale`` sizes the generated instances
     (None: the generator's own sizes)."""
-    tasks = list(tasks)
+    tasks = check_distinct("task", tasks)
     methods = list(methods)
     if methods:
         check_methods(methods)

@@ -22,7 +22,7 @@ import numpy as np
 import numpy.typing as npt
 
 from twolip.data import ContrastiveDataset
-from twolip.errors import TwolipError
+from twolip.errors import OfflineCacheMissError, TwolipError
 from twolip.features.collisions import CollisionReport, find_collisions
 from twolip.features.featurize import Featurized, extend, featurize
 from twolip.features.filtering import Verdict
@@ -253,7 +253,9 @@ def induce_library(
     ``initial`` skips the proposer's initial library (reusing a library on another task).
     Stops when no collision remains, R* falls to ``r_star_threshold`` or below, the rounds or
     the ``max_queries`` repair requests are used up, or a round's proposal is not accepted
-    twice in a row. A proposer error ends the loop cleanly with what was accepted so far.
+    twice in a row. A proposer error ends the loop cleanly with what was accepted so far, but
+    for a reply missing from the cache of an offline run: that is raised, so an offline run
+    learns the model its cache holds or none.
     """
     say = progress or log.info
     proposals = list(initial) if initial is not None else proposer.initial(game, data)
@@ -289,6 +291,8 @@ def induce_library(
         stage = f"round {k}"
         try:
             new = _unique_ids(proposer.repair(request), current.library, f"repair-{k}")
+        except OfflineCacheMissError:  # offline means offline: no other model than the cache's
+            raise
         except TwolipError as exc:
             result.stopped_because = f"proposer failed in round {k}: {exc}"
             result.stopped_by = exc

@@ -7,6 +7,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass, replace
 
 from twolip.errors import InvalidSettingsError
+from twolip.settings_checks import check_distinct
 
 
 @dataclass(frozen=True)
@@ -179,4 +180,4 @@ def check_strategies(names: Sequence[str]) -> tuple[str, ...]:
             f"guided strategies must be a non-empty list of {', '.join(STRATEGIES)}; "
             f"got {', '.join(names) or 'none'}"
         )
-    return tuple(names)
+    return tuple(check_distinct("guided strategy", names))
