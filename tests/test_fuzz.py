@@ -333,3 +333,47 @@ def test_fuzz_command_lines(command: list[str], rest: list[str], tmp_path: Path)
     if command[0] in ("curves", "ablate", "transfer") and "--out" not in rest:
         argv += ["--out", str(tmp_path / "sweep")]
     _assert_clean(*_run(argv))
+
+
+_UNIT_BOUNDS = ("seed", "gen_seed", "num_demos", "generated", "horizon")
+
+
+@FUZZ
+@given(
+    name=st.sampled_from(_UNIT_BOUNDS),
+    value=st.one_of(
+        st.integers(min_value=-(2**70), max_value=2**70),
+        st.sampled_from([0, 1, 10, 11, 2**32 - 1, 2**32, 2**63, 100_000, 100_001]),
+    ),
+)
+def test_fuzz_every_door_takes_the_same_counts(name: str, value: int) -> None:
+    """The bounds table decides, whichever door a count comes in by: an argparse type, a
+    unit's JSON, a record, the Python dataclass; each refusal is worded by the table."""
+    import argparse
+
+    from twolip.bounds import BOUNDS, argparse_type
+    from twolip.errors import InvalidSettingsError, UnitError
+    from twolip.experiments.unit import Unit
+
+    bound = BOUNDS[name]
+    unit = {"task": "TwoPileNim", "method": "fcn", "num_demos": 1, "seed": 0, name: value}
+    said = {
+        "cli": _refusal(lambda: argparse_type(name)(str(value)), argparse.ArgumentTypeError),
+        "json": _refusal(lambda: Unit.from_json(unit), UnitError),
+        "python": _refusal(lambda: Unit(**unit), InvalidSettingsError),
+    }
+    if bound.accepts(value):
+        assert said == {"cli": None, "json": None, "python": None}
+    else:
+        assert said["cli"] == bound.message(name, value)
+        assert bound.message(f"unit field {name!r}", value) in str(said["json"])
+        assert bound.message(name, value) in str(said["python"])
+
+
+def _refusal(call: Any, error: type[Exception]) -> str | None:
+    """The message ``call`` is refused with (an ``error``), or None when it is accepted."""
+    try:
+        call()
+    except error as exc:
+        return str(exc)
+    return None
