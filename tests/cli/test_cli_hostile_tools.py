@@ -318,3 +318,26 @@ def test_a_task_or_strategy_listed_twice_is_refused_from_python_too() -> None:
         definitions.curve_units(["Chase", "Chase"], ["fcn"], [1], 1, generated=0, llm={})
     with pytest.raises(InvalidSettingsError, match="guided strategy split is listed twice"):
         LearnSettings(guided_strategies=("split", "split"))
+
+
+class _OneEndlessLine:
+    """Standard input holding one line that does not end (``< /dev/zero``), then nothing."""
+
+    def __init__(self) -> None:
+        self.given = False
+
+    def readline(self, limit: int = -1) -> str:
+        if self.given:
+            return ""
+        self.given = True
+        return "0" * (limit if limit > 0 else safe_io.MAX_FILE_BYTES + 1)
+
+
+def test_typed_clicks_are_read_with_a_cap(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: Capsys
+) -> None:
+    monkeypatch.setattr("sys.stdin", _OneEndlessLine())
+    out = tmp_path / "e.json"
+    assert main(["record", "TwoPileNim", "--instance", "0", "-o", str(out)]) == 2
+    assert "a line of more than" in capsys.readouterr().err
+    assert not out.exists()

@@ -146,11 +146,32 @@ def _parse_clicks(text: str) -> list[str]:
     return [item for item in items if item]
 
 
+MAX_TYPED_LINE = 200
+"""The longest line a typed click may take (``row col`` is a few characters)."""
+
+
 def _typed(stream: TextIO, out: TextIO) -> Any:
+    """The clicks typed on ``stream``, one a line, read as any input is: capped (a line of
+    :data:`MAX_TYPED_LINE` characters, all lines together the file cap), so ``< /dev/zero``
+    is one message, never a line growing until memory runs out."""
+    from twolip import safe_io
+
+    taken = 0
     while True:
         out.write("click (row col, or q to stop): ")
         out.flush()
-        line = stream.readline()
+        line = stream.readline(MAX_TYPED_LINE + 1)
+        taken += len(line)
+        if len(line) > MAX_TYPED_LINE:
+            raise UsageError(
+                f"standard input: a line of more than {MAX_TYPED_LINE} characters; expected a "
+                "click as 'row col' per line (or q to stop)"
+            )
+        if taken > safe_io.MAX_FILE_BYTES:
+            raise UsageError(
+                f"standard input: more than the {safe_io.MAX_FILE_BYTES}-byte limit of typed "
+                "clicks; expected a click as 'row col' per line (or q to stop)"
+            )
         if not line:
             out.write("\n")
             return

@@ -69,7 +69,11 @@ def check_budget(name: str) -> None:
     if not colon:
         return
     digits = budget.isascii() and budget.isdigit() and len(budget) <= 7
-    if base not in BUDGETED or not digits or not 1 <= int(budget) <= MAX_PROGRAMS:
+    if base in BUDGETED and digits and not BOUNDS["programs"].accepts(int(budget)):
+        raise InvalidSettingsError(
+            f"bad method {name!r:.80}: " + BOUNDS["programs"].message("N", int(budget))
+        )
+    if base not in BUDGETED or not digits:
         raise InvalidSettingsError(
             f"bad method {name!r:.80}: only {' and '.join(BUDGETED)} take a budget, as "
             f"{base if base in BUDGETED else 'oracle-dsl'}:N with N in 1..{MAX_PROGRAMS} "
