@@ -47,6 +47,9 @@ def test_the_same_learn_command_twice_writes_the_same_bytes(
         digests.append(hashlib.sha256((tmp_path / name).read_bytes()).hexdigest())
     assert digests[0] == digests[1]
     assert " s)" in capsys.readouterr().out  # the time is still told, on the terminal
+    loaded = LearnedPolicy.load(tmp_path / "a.json")
+    assert loaded.fingerprint() == digests[0]  # the file's hash, from the model loaded back
+    loaded.close()
     model = json.loads((tmp_path / "a.json").read_text())
     assert _timing_fields(model) == []
     assert model["stats"]["strategies"]  # the trials are kept, without their seconds

@@ -180,12 +180,23 @@ class LearnedPolicy:
             "versions": _versions(),
         }
 
+    def to_text(self) -> str:
+        """The model file's text. Strict JSON: a non-finite number (a NaN statistic, a -inf
+        prior) is written as null, so every saved model loads again (the loader refuses NaN and
+        Infinity). Timings are left out (:func:`without_timings`): one setting and seed, one
+        text, byte for byte."""
+        return json.dumps(safe_io.finite(self.to_json()), indent=1, allow_nan=False) + "\n"
+
+    def fingerprint(self) -> str:
+        """The SHA-256 of the model file's bytes: the same for every model learned with the
+        same settings and seed (and for the file loaded back)."""
+        import hashlib
+
+        return hashlib.sha256(self.to_text().encode("utf-8")).hexdigest()
+
     def save(self, path: str | Path) -> None:
-        """Strict JSON: a non-finite number (a NaN statistic, a -inf prior) is written as null,
-        so every saved model loads again (the loader refuses NaN and Infinity). Timings are left
-        out (:func:`without_timings`): one setting and seed, one file, byte for byte."""
-        text = json.dumps(safe_io.finite(self.to_json()), indent=1, allow_nan=False)
-        safe_io.write_text(path, text + "\n", "model")
+        """Write :meth:`to_text` to ``path``."""
+        safe_io.write_text(path, self.to_text(), "model")
 
     @classmethod
     def from_json(cls, data: Any, where: str = "model") -> LearnedPolicy:

@@ -294,6 +294,57 @@ class _Settings(_Strict):
         return self
 
 
+class _Round(_Open):
+    """One repair round (:class:`twolip.induction.loop.RoundRecord`)."""
+
+    round: Count
+    proposed: list[str]
+    accepted: list[str]
+    rejected: dict[str, str]
+    r_star_before: Share | None
+    r_star_after: Share | None
+    mixed_before: Count
+    mixed_after: Count
+    pairs_before: Count
+    pairs_after: Count
+    library_size: Count
+    note: str = ""
+
+
+class _Trial(_Open):
+    """One guided strategy tried (:class:`twolip.induction.portfolio.StrategyTrial`), or one
+    not run (``not_run`` says why)."""
+
+    strategy: str
+    features: Count | None = None
+    r_star: Share | None = None
+    rounds: Count | None = None
+    held_out_accuracy: Share | None = None
+    held_out_success: Share | None = None
+    not_run: str | None = None
+
+
+class _HeldOutRound(_Open):
+    """The library after one round scored held out (:class:`twolip.induction.portfolio.RoundCheck`)."""
+
+    after_round: Count
+    features: Count
+    held_out_accuracy: Share | None
+
+
+class _Pairs(_Open):
+    """The pair refit (:func:`twolip.induction.pairs.refit_with_pairs`)."""
+
+    offered: Count
+    added: Count
+    literals_before: Count
+    literals_after: Count
+    kept: bool
+    held_out_before: Share | None = None
+    held_out_after: Share | None = None
+    rounds: list[dict[str, Any]]
+
+
 class _Refusal(_Open):
     stage: str | None = None
     feature_id: str | None = None
@@ -318,12 +369,12 @@ class _Stats(_Strict):
     candidates: Count | None = None
     feature_source: str | None = None
     repair_rounds: Count | None = None
-    rounds: list[_Open] | None = None
+    rounds: list[_Round] | None = None
     strategy: str | None = None
-    strategies: list[_Open] | None = None
-    held_out_rounds: list[_Open] | None = None
+    strategies: list[_Trial] | None = None
+    held_out_rounds: list[_HeldOutRound] | None = None
     refused: list[_Refusal] | None = None
-    pairs: dict[str, Any] | None = None
+    pairs: _Pairs | None = None
     learned_by: str | None = None
     llm_usage: dict[str, Count] | None = None
     learn_seconds: Seconds | None = None
