@@ -1,7 +1,7 @@
 """Reading and writing files that may be hostile: one capped reader, one guarded JSON loader.
 
-Every file twolip loads (models, libraries, instance files, sweep records) and every JSON text
-it parses (LLM replies) goes through here, so a huge file (``/dev/zero``), one that never ends (a
+Every file twolip loads (models, libraries, instance files, sweep records), standard input
+(:func:`read_stream`) and every JSON text it parses (LLM replies) goes through here, so a huge file (``/dev/zero``), one that never ends (a
 FIFO), JSON nested 100,000 deep or a number too large for a float is one typed error naming the
 file, never a hang or a traceback. Outputs go through :func:`write_text`, so an unwritable
 ``--out`` is one message too.

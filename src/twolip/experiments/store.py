@@ -3,8 +3,11 @@
 Several sweeps (or machines sharing a folder) may write one ``results.sqlite``: before running a
 unit a sweep *claims* it (a row in ``claims`` with an expiry, renewed while the unit runs), so
 concurrent runs split the units instead of each running all of them; a claim whose owner died
-expires and the unit is taken over. A damaged file is never written to: it is checked read-only
-first, and the error says what is wrong and how to recover.
+expires and the unit is taken over. A file it refuses is never written to: it is checked
+read-only first (its header, its integrity, its tables and their columns; an empty file is
+refused too), and the error says what is wrong and how to recover. A new database is created
+whole, and reading a store that has no file yet creates nothing. Every row's key is checked
+against the unit its record names, so no unit counts as finished by another's record.
 """
 
 from __future__ import annotations
