@@ -341,3 +341,15 @@ def test_typed_clicks_are_read_with_a_cap(
     assert main(["record", "TwoPileNim", "--instance", "0", "-o", str(out)]) == 2
     assert "a line of more than" in capsys.readouterr().err
     assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("name", "value"), [("description", 5), ("origin", ["initial"]), ("colour", "red")]
+)
+def test_each_feature_field_is_checked_on_load(
+    name: str, value: Any, model: Path, tmp_path: Path, capsys: Capsys
+) -> None:
+    path = _mutated(model, tmp_path, lambda d: d["features"][0].__setitem__(name, value))
+    capsys.readouterr()
+    assert main(["show", str(path)]) == 2
+    assert f"field features.0.{name}" in _one_error(capsys)

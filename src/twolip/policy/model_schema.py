@@ -381,11 +381,24 @@ class _Stats(_Strict):
     """Written by versions before timings left the file; read, never written."""
 
 
+class _Feature(_Strict):
+    """A library feature (:class:`twolip.features.library.Feature`); its source is parsed or
+    statically checked by ``_check_features``."""
+
+    id: str
+    name: str | None = None
+    kind: Literal["dsl", "source"] | None = None
+    source: str
+    description: str = ""
+    origin: str = "initial"
+    log_prior: float | None = None
+
+
 class _ModelFile(_Strict):
     format: Literal["twolip-policy"]
     format_version: Literal[1]
     task: str
-    features: list[dict[str, Any]]
+    features: list[_Feature]
     particles: list[list[list[list[Any]]]]
     """Each literal an [index, true|false] pair, its index in the library (``_check_rule``)."""
     weights: list[float]
