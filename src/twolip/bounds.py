@@ -64,10 +64,6 @@ BOUNDS: dict[str, Bound] = {
 range; the upper ends stop requests whose work would not fit in memory or in a day."""
 
 
-def bound(name: str) -> Bound:
-    return BOUNDS[name]
-
-
 def check(name: str, value: Any, label: str | None = None) -> int:
     """``value`` as an int when the ``name`` bound accepts it, else
     :class:`~twolip.errors.InvalidSettingsError` with the table's message (``label``: how the
