@@ -71,7 +71,7 @@ def check_budget(name: str) -> None:
     digits = budget.isascii() and budget.isdigit() and len(budget) <= 7
     if base in BUDGETED and digits and not BOUNDS["programs"].accepts(int(budget)):
         raise InvalidSettingsError(
-            f"bad method {name!r:.80}: " + BOUNDS["programs"].message("N", int(budget))
+            f"bad method {name!r:.80}: " + BOUNDS["programs"].message(f"N of {base}:N", int(budget))
         )
     if base not in BUDGETED or not digits:
         raise InvalidSettingsError(
