@@ -1,6 +1,6 @@
 """Play a learned policy in the game's gymnasium environment, step by step.
 
-    python examples/environment.py
+python examples/environment.py
 """
 
 import twolip

@@ -1,6 +1,6 @@
 """The learner as a scikit-learn estimator: clone it, set a parameter, fit, score.
 
-    python examples/estimator.py
+python examples/estimator.py
 """
 
 from sklearn.base import clone

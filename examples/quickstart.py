@@ -1,6 +1,6 @@
 """Learn CheckmateTactic from two demonstrations, read the rule, evaluate it, save it.
 
-    python examples/quickstart.py [OUT_DIR]
+python examples/quickstart.py [OUT_DIR]
 """
 
 import sys

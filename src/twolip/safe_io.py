@@ -1,7 +1,7 @@
 """Reading and writing files that may be hostile: one capped reader, one guarded JSON loader.
 
-Every file twolip loads (models, libraries, instance files, sweep records) and every JSON text
-it parses (LLM replies) goes through here, so a huge file (``/dev/zero``), one that never ends (a
+Every file twolip loads (models, libraries, instance files, sweep records), standard input
+(:func:`read_stream`) and every JSON text it parses (LLM replies) goes through here, so a huge file (``/dev/zero``), one that never ends (a
 FIFO), JSON nested 100,000 deep or a number too large for a float is one typed error naming the
 file, never a hang or a traceback. Outputs go through :func:`write_text`, so an unwritable
 ``--out`` is one message too.
@@ -15,10 +15,10 @@ import math
 import os
 import re
 import stat
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager, suppress
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any, BinaryIO, TextIO
 
 from twolip.errors import OutputError, TwolipError
 
@@ -67,24 +67,52 @@ def read_text(
             raise error(
                 f"{p}: {info.st_size} bytes, more than the {max_bytes}-byte limit of the {what}"
             )
-        chunks: list[bytes] = []
-        total = 0
-        while True:  # the size may change while reading: count what actually comes
-            chunk = os.read(fd, 1 << 20)
-            if not chunk:
-                break
-            total += len(chunk)
-            if total > max_bytes:
-                raise error(f"{p}: more than the {max_bytes}-byte limit of the {what}")
-            chunks.append(chunk)
+        # the size may change while reading: count what actually comes
+        data = _read_capped(lambda n: os.read(fd, n), error, f"{p}: more", what, max_bytes)
     except OSError as exc:
         raise error(f"{p}: cannot read the {what} ({exc.strerror or exc})") from None
     finally:
         os.close(fd)
+    return _utf8(data, error, str(p))
+
+
+def read_stream(
+    stream: BinaryIO,
+    error: type[TwolipError],
+    what: str,
+    *,
+    where: str = "<stdin>",
+    max_bytes: int = MAX_FILE_BYTES,
+) -> str:
+    """The UTF-8 text of a binary ``stream`` (standard input) of at most ``max_bytes``, or
+    ``error``: a stream that never ends (``< /dev/zero``) stops at the cap, as a file does."""
     try:
-        return b"".join(chunks).decode("utf-8")
+        data = _read_capped(stream.read, error, f"{where}: more", what, max_bytes)
+    except OSError as exc:
+        raise error(f"{where}: cannot read the {what} ({exc.strerror or exc})") from None
+    return _utf8(data, error, where)
+
+
+def _read_capped(
+    read: Callable[[int], bytes], error: type[TwolipError], more: str, what: str, max_bytes: int
+) -> bytes:
+    chunks: list[bytes] = []
+    total = 0
+    while True:
+        chunk = read(1 << 20)
+        if not chunk:
+            return b"".join(chunks)
+        total += len(chunk)
+        if total > max_bytes:
+            raise error(f"{more} than the {max_bytes}-byte limit of the {what}")
+        chunks.append(chunk)
+
+
+def _utf8(data: bytes, error: type[TwolipError], where: str) -> str:
+    try:
+        return data.decode("utf-8")
     except UnicodeDecodeError as exc:
-        raise error(f"{p}: not UTF-8 text (byte {exc.start}: {exc.reason})") from None
+        raise error(f"{where}: not UTF-8 text (byte {exc.start}: {exc.reason})") from None
 
 
 def _file_kind(mode: int) -> str:
@@ -213,6 +241,47 @@ def replace_text(path: str | Path, text: str, what: str) -> None:
             with suppress(OSError):
                 os.unlink(tmp)
             raise
+
+
+@contextmanager
+def staged_outputs(folder: Path, names: tuple[str, ...], what: str) -> Iterator[Path]:
+    """A temporary folder inside ``folder`` to write the files ``names`` into; when the block
+    ends without an error they are renamed into ``folder`` together, Ctrl-C held off until the
+    last is in place, so the files appear all or none (an interrupted run leaves no model
+    without its report). The temporary folder is removed either way."""
+    import shutil
+    import tempfile
+
+    ensure_dir(folder, what)
+    with writing(folder, what):
+        staging = Path(tempfile.mkdtemp(prefix=".partial-", dir=folder))
+    try:
+        yield staging
+        with _sigint_held(), writing(folder, what):
+            for name in names:
+                os.replace(staging / name, folder / name)
+    finally:
+        shutil.rmtree(staging, ignore_errors=True)
+
+
+@contextmanager
+def _sigint_held() -> Iterator[None]:
+    """Within the block Ctrl-C is noted, not raised; raised once the block is done (in the
+    main thread, where Python handles signals; elsewhere the block runs as it is)."""
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    caught: list[int] = []
+    previous = signal.signal(signal.SIGINT, lambda signum, frame: caught.append(signum))
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    if caught:
+        raise KeyboardInterrupt
 
 
 @contextmanager

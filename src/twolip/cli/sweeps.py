@@ -8,27 +8,24 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
+from twolip.bounds import BOUNDS, argparse_type
 from twolip.cli.common import (
     SCALE_HELP,
     Reporter,
     add_llm_options,
-    bounded,
     distinct_tasks,
     llm_options,
     out_path,
-    positive,
     scale,
     seconds,
     task_item,
 )
 from twolip.cli.lists import add_ids_option, add_list_option
-from twolip.experiments.method_options import MAX_ROUNDS
-from twolip.experiments.unit import MAX_GENERATED
 from twolip.progress import log
 
-generated_count = bounded(0, MAX_GENERATED, "a number of generated instances")
+generated_count = argparse_type("generated")
 """``--generated N``: 0..MAX_GENERATED generated held-out instances, as a unit takes."""
-max_rounds = bounded(0, MAX_ROUNDS, "a number of repair rounds")
+max_rounds = argparse_type("rounds")
 """``--max-rounds R``: 0..MAX_ROUNDS repair rounds (R + 1 budgets are swept)."""
 
 
@@ -65,7 +62,9 @@ def add_sweep_options(
         # The spelling --demos is read too, with a warning: everywhere else --demos names
         # instances, not counts.
         add_ids_option(p, "--demos", dest="counts_as_demos", help=argparse.SUPPRESS)
-    p.add_argument("--seeds", type=positive, default=10, help="seeds per cell, 0..N-1")
+    p.add_argument(
+        "--seeds", type=argparse_type("seeds"), default=10, help="seeds per cell, 0..N-1"
+    )
     p.add_argument(
         "--generated",
         type=generated_count,
@@ -81,8 +80,8 @@ def add_sweep_options(
     )
     p.add_argument(
         "--jobs",
-        type=positive,
-        default=os.cpu_count() or 1,
+        type=argparse_type("jobs"),
+        default=min(os.cpu_count() or 1, BOUNDS["jobs"].high),
         help="local worker processes (local pool, or the local Dask cluster), at most the "
         "number of units to run and 256",
     )
@@ -169,7 +168,7 @@ def cmd_curves(args: argparse.Namespace) -> int:
     )
     t0 = time.perf_counter()
     records = definitions.records_of(units, _sweep(args, units, say))
-    definitions.check_readable(units, args.out)
+    definitions.check_readable(args.out)
     definitions.check_finished(units, records, args.out)
     print(definitions.write_curves(records, args.out))
     print(
@@ -200,7 +199,7 @@ def cmd_ablate(args: argparse.Namespace) -> int:
         scale=args.scale,
     )
     records = definitions.records_of(units, _sweep(args, units, say))
-    definitions.check_readable(units, args.out)
+    definitions.check_readable(args.out)
     definitions.check_finished(units, records, args.out)
     print(definitions.write_ablation(records, args.out))
     return 1 if args.unfinished else 0
@@ -222,7 +221,7 @@ def cmd_transfer(args: argparse.Namespace) -> int:
         args.num_demos, args.seeds, generated=args.generated, scale=args.scale
     )
     records = definitions.records_of(units, _sweep(args, units, say))
-    definitions.check_readable(units, args.out)
+    definitions.check_readable(args.out)
     definitions.check_finished(units, records, args.out)
     print(definitions.write_transfer(records, args.out, args.num_demos))
     return 1 if args.unfinished else 0

@@ -10,15 +10,14 @@ from pathlib import Path
 from typing import Any
 
 from twolip import safe_io
+from twolip.bounds import check as check_bound
 from twolip.data import Demonstration
 from twolip.evaluation import EvaluationReport, evaluate
-from twolip.experiments.unit import MAX_GENERATED
 from twolip.features.library import FeatureLibrary
 from twolip.games import Game, Rollout, get_game, rollout_codes
 from twolip.induction.loop import Proposer
 from twolip.pipeline import LearnResult, LearnSettings, learn_policy
 from twolip.policy.learned import LearnedPolicy
-from twolip.settings_checks import check_integer
 from twolip.splits import GENERATED_SEED, evaluation_splits
 
 log = logging.getLogger(__name__)
@@ -75,7 +74,7 @@ def run_main_job(
 
     say = progress or log.info
     game = get_game(task)
-    check_integer("generated", generated, 0, maximum=MAX_GENERATED, meaning=" (instances)")
+    check_bound("generated", generated)
     if scale is not None and generated > 0:
         game.side_range(scale)  # a size the task cannot draw: refused before learning
     safe_io.ensure_dir(out_dir, "run output")  # before learning: fail in a second, not later
@@ -94,30 +93,36 @@ def run_main_job(
     evaluations = evaluate_splits(
         game, policy, seed=seed, generated=generated, gen_seed=gen_seed, scale=scale, bar=bar
     )
-    policy_path = out_dir / "policy.json"
-    policy.save(policy_path)
     demos = demonstration_rollouts(game, policy)
-    result = MainJobResult(learned, evaluations, out_dir, out_dir / "report.html", policy_path)
-    write_report(
-        result.report_path,
-        title=f"twolip: {task} from {len(learned.demos)} demonstrations",
-        game=game,
-        policy=policy,
-        demonstrations=demos,
-        evaluations=evaluations,
-        rounds=learned.induced.rounds if learned.induced else [],
-        verdicts=learned.verdicts,
-        settings={
-            "task": task,
-            "demonstrations": list(policy.demonstrations),
-            "seed": seed,
-            **settings.to_json(),
-            **policy.settings,
-        },
-        usage=policy.stats.get("llm_usage"),
-        results=result.table(),
+    result = MainJobResult(
+        learned, evaluations, out_dir, out_dir / RUN_FILES[1], out_dir / RUN_FILES[0]
     )
+    with safe_io.staged_outputs(out_dir, RUN_FILES, "run output") as staging:
+        policy.save(staging / RUN_FILES[0])
+        write_report(
+            staging / RUN_FILES[1],
+            title=f"twolip: {task} from {len(learned.demos)} demonstrations",
+            game=game,
+            policy=policy,
+            demonstrations=demos,
+            evaluations=evaluations,
+            rounds=learned.induced.rounds if learned.induced else [],
+            verdicts=learned.verdicts,
+            settings={
+                "task": task,
+                "demonstrations": list(policy.demonstrations),
+                "seed": seed,
+                **settings.to_json(),
+                **policy.settings,
+            },
+            usage=policy.stats.get("llm_usage"),
+            results=result.table(),
+        )
     return result
+
+
+RUN_FILES = ("policy.json", "report.html")
+"""What a run writes into its folder (besides LLM transcripts): both, or neither."""
 
 
 def evaluate_splits(
@@ -173,7 +178,7 @@ def report_saved_policy(
     from twolip.induction.loop import RoundRecord
 
     game = get_game(policy.task)
-    check_integer("generated", generated, 0, maximum=MAX_GENERATED, meaning=" (instances)")
+    check_bound("generated", generated)
     if scale is not None and generated > 0:
         game.side_range(scale)
     evaluations = evaluate_splits(

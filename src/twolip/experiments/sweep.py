@@ -17,28 +17,26 @@ from __future__ import annotations
 
 import logging
 import os
+import threading
 import time
 from collections.abc import Callable, Iterable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from typing import Any
 
+from twolip.bounds import BOUNDS
 from twolip.errors import ENVIRONMENT_ERRORS, InvalidSettingsError, SweepError, TwolipError
 from twolip.experiments.method_options import BUDGETED, check_budget
-from twolip.experiments.methods import (
-    METHODS,
-    plugin_method,
-    plugin_names,
-    run_unit_in_worker,
-)
+from twolip.experiments.methods import known_method, run_unit_in_worker
 from twolip.experiments.store import LEASE_SECONDS, ResultStore, ResultStoreError, new_owner
-from twolip.experiments.unit import MAX_GENERATED, Unit
+from twolip.experiments.unit import Unit
 from twolip.games.registry import (
     game_spec,
     register_targets,
     registered_targets,
     unimportable_tasks,
 )
+from twolip.settings_checks import check_distinct
 
 __all__ = [
     "BUDGETED",
@@ -58,7 +56,7 @@ __all__ = [
 
 INFRA_RETRIES = 2
 """How often a unit whose worker died is tried again in the same run (then left unfinished)."""
-MAX_JOBS = 256
+MAX_JOBS = BOUNDS["jobs"].high
 """Upper bound of local worker processes, whatever ``jobs`` asks for."""
 _RENEW_SECONDS = 60.0
 _POLL_SECONDS = 1.0
@@ -82,10 +80,30 @@ class SweepRecords(list[dict[str, Any]]):
         self.unfinished: list[tuple[Unit, str]] = []
 
 
+PARENT_POLL_SECONDS = 1.0
+"""How often a pool worker checks that the sweep that started it is still alive."""
+
+
+def exit_with_parent(poll_s: float = PARENT_POLL_SECONDS) -> None:
+    """End this process soon after its parent dies. A pool worker waits for work on a pipe
+    whose other ends its siblings hold open too, so a driver killed with SIGKILL would leave
+    it blocked there for ever; a daemon thread notices the new parent (the orphan's reaper)
+    and exits."""
+    parent = os.getppid()
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(poll_s)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="twolip-parent-watch", daemon=True).start()
+
+
 def _init_worker(games: dict[str, str]) -> None:
     """One BLAS / torch thread per worker: the pool already uses every core. Workers log
     warnings only (a forked worker inherits the driver's handler; the driver reports units),
-    and know the tasks the driver registered (``games``)."""
+    know the tasks the driver registered (``games``), and exit when the driver dies."""
+    exit_with_parent()
     for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
         os.environ[var] = "1"
     logging.getLogger("twolip").setLevel(logging.WARNING)
@@ -342,27 +360,14 @@ def check_methods(methods: Iterable[str]) -> list[str]:
     if not names:
         raise SweepError("expected at least one method")
     for name in names:
-        base = name.partition(":")[0]
-        if base not in METHODS and _plugin(base) is None:
-            known = ", ".join(sorted({*METHODS, *plugin_names()}))
-            raise SweepError(f"unknown method {name!r}; expected one of {known}")
         try:
+            known_method(name)
             check_budget(name)
         except InvalidSettingsError as exc:
             raise SweepError(str(exc)) from None
     if len(set(names)) != len(names):
         raise SweepError(f"a method is listed twice in {names}")
     return names
-
-
-def _plugin(name: str) -> object | None:
-    try:
-        return plugin_method(name)
-    except Exception as exc:  # a broken plug-in package: its import fails in any way
-        raise SweepError(
-            f"the plug-in method {name!r} (entry point group twolip.methods) cannot be loaded: "
-            f"{type(exc).__name__}: {exc}; fix or reinstall the package that declares it"
-        ) from None
 
 
 def check_demo_counts(demos: Iterable[int]) -> list[int]:
@@ -385,15 +390,11 @@ def check_demo_counts(demos: Iterable[int]) -> list[int]:
 
 
 def check_generated(generated: int, seeds: int) -> None:
-    """The generated instances per unit (0..MAX_GENERATED, as a unit's JSON takes) and the
-    seeds (>= 1) of a sweep; every sweep's units are checked by this before any runs."""
-    if seeds < 1:
-        raise SweepError(f"expected at least 1 seed, got {seeds}")
-    if not 0 <= generated <= MAX_GENERATED:
-        raise SweepError(
-            f"expected 0..{MAX_GENERATED} generated instances per unit, got {generated}; "
-            "give --generated N within that"
-        )
+    """The generated instances per unit and the seeds of a sweep (:data:`twolip.bounds.BOUNDS`,
+    as a unit's JSON takes them); every sweep's units are checked by this before any runs."""
+    for name, value in (("seeds", seeds), ("generated", generated)):
+        if not BOUNDS[name].accepts(value):
+            raise SweepError(BOUNDS[name].message(name, value))
 
 
 def check_scale(
@@ -428,7 +429,7 @@ def grid_units(
     """The full product, ordered so the slowest tasks start early; bad methods, counts or
     scales are refused here, before any unit runs. ``scale`` sizes the generated instances
     (None: the generator's own sizes)."""
-    tasks = list(tasks)
+    tasks = check_distinct("task", tasks)
     methods = list(methods)
     if methods:
         check_methods(methods)
