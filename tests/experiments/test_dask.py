@@ -175,6 +175,23 @@ def test_no_scheduler_at_the_address_is_one_clear_error() -> None:
         pass
 
 
+def test_a_scheduler_that_does_not_answer_leaves_no_results_folder(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from twolip.experiments import dask_executor
+
+    fast = dask_executor.check_scheduler_answers
+    monkeypatch.setattr(
+        "twolip.experiments.drive.check_scheduler_answers",
+        lambda address: fast(address, connect_timeout="1s"),
+    )
+    out = tmp_path / "sweep"
+    argv = [*SWEEP, "--out", str(out), "--executor", "dask", "--scheduler", "tcp://127.0.0.1:9"]
+    assert main(argv) == 2
+    assert "no Dask scheduler answered at tcp://127.0.0.1:9" in capsys.readouterr().err
+    assert not out.exists(), "refused before the results folder is created"
+
+
 def test_scheduler_without_dask_executor_is_refused(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

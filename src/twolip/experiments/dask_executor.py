@@ -81,6 +81,32 @@ def _check_address(scheduler: str) -> None:
         raise _bad_address(scheduler, exc) from None
 
 
+def check_scheduler_answers(scheduler: str, connect_timeout: str = "20s") -> None:
+    """Connect to the Dask scheduler at ``scheduler`` and leave again: a sweep asks this before
+    it creates its results folder, so a wrong address leaves nothing behind."""
+    check_executor("dask", scheduler)
+    _client(_distributed(), scheduler, scheduler, connect_timeout).close()
+
+
+def _client(distributed: Any, address: Any, scheduler: str | None, connect_timeout: str) -> Any:
+    """A ``distributed.Client`` of ``address``; the user's ``scheduler`` address refused with a
+    message when it is malformed or nothing answers there."""
+    try:
+        return distributed.Client(address, timeout=connect_timeout)
+    except ValueError as exc:  # one the address check let through (inproc://...)
+        if scheduler is None:  # a local cluster's own address: not the user's input
+            raise
+        raise _bad_address(str(scheduler), exc) from None
+    except (OSError, TimeoutError) as exc:
+        if scheduler is None:
+            raise
+        raise SchedulerError(
+            f"no Dask scheduler answered at {scheduler}: {exc}; expected the address of a "
+            "running scheduler such as tcp://host:8786 (start one with `dask scheduler` and "
+            "workers with `dask worker ADDRESS`), or leave out --scheduler for a local cluster"
+        ) from None
+
+
 @contextmanager
 def open_executor(
     kind: str,
@@ -121,20 +147,11 @@ def open_executor(
         else:
             address = scheduler
         try:
-            client = distributed.Client(address, timeout=connect_timeout)
-        except ValueError as exc:  # one the check above let through (inproc://...)
-            if cluster is not None:  # a local cluster's own address: not the user's input
-                cluster.close()
-                raise
-            raise _bad_address(str(scheduler), exc) from None
-        except (OSError, TimeoutError) as exc:
+            client = _client(distributed, address, scheduler, connect_timeout)
+        except BaseException:
             if cluster is not None:
                 cluster.close()
-            raise SchedulerError(
-                f"no Dask scheduler answered at {scheduler}: {exc}; expected the address of a "
-                "running scheduler such as tcp://host:8786 (start one with `dask scheduler` and "
-                "workers with `dask worker ADDRESS`), or leave out --scheduler for a local cluster"
-            ) from None
+            raise
     if cluster is not None:
         log.info("Dask dashboard: %s", cluster.dashboard_link)
     try:

@@ -15,7 +15,12 @@ from pathlib import Path
 from typing import Any
 
 from twolip import safe_io
-from twolip.experiments.dask_executor import check_executor, describe, open_executor
+from twolip.experiments.dask_executor import (
+    check_executor,
+    check_scheduler_answers,
+    describe,
+    open_executor,
+)
 from twolip.experiments.methods import LLM_METHODS
 from twolip.experiments.sweep import MAX_JOBS, ResultStore, check_workers_know, run_sweep
 from twolip.experiments.unit import Unit
@@ -71,6 +76,8 @@ def drive_sweep(
     once, as many as its workers take."""
     check_executor(executor, scheduler)  # before the results folder is created
     check_workers_know((u.task for u in units), own_pool=executor == "local")
+    if executor == "dask" and scheduler is not None:
+        check_scheduler_answers(scheduler)  # a wrong address leaves no folder behind
     safe_io.ensure_dir(out_dir, "results")  # an unwritable --out: refused before any unit
     store = ResultStore(out_dir / "results.sqlite")
     done = store.done(retry_errors=retry_errors)
