@@ -132,6 +132,9 @@ def _help_of(command: str) -> str:
     [
         ["curves", "--out", "x", "--tasks", "Chase,Nope"],
         ["curves", "--out", "x", "--num-demos", "1,x"],
+        ["curves", "--out", "x", "--tasks", "Chase", "--tasks", "Chase"],
+        ["curves", "--out", "x", "--num-demos", "1", "--num-demos", "2"],
+        ["learn", "Chase", "--demos", "0", "--demos", "1"],
         ["curves", "--out", "x", "--demos", "1,x"],
         ["learn", "Chase", "--strategies", "split,nope"],
         ["learn", "Chase", "--pair-features-above", "-1"],

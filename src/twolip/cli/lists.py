@@ -3,8 +3,8 @@
 ``add_list_option`` declares an option with ``nargs="+"`` whose words are split on commas and
 flattened, so ``--demos 1,2 3`` is ``[1, 2, 3]``; choices are checked per item (argparse's own
 check would see whole words such as ``"a,b"``). An empty item (``0,,1``, a trailing comma) is
-refused rather than dropped, and a number listed twice in an id list (``0,0``) too: silently
-changing what was asked for hides a typo.
+refused rather than dropped, a number listed twice in an id list (``0,0``) too, and the option
+given twice (``--tasks A --tasks B``): silently changing what was asked for hides a typo.
 """
 
 from __future__ import annotations
@@ -58,6 +58,12 @@ class _ListAction(argparse.Action):
         values: str | Sequence[Any] | None,
         option_string: str | None = None,
     ) -> None:
+        given = f"_{self.dest}_given"
+        if getattr(namespace, given, False):  # --tasks A --tasks B: which one was meant?
+            raise argparse.ArgumentError(
+                self, "given twice; give one list (comma- or space-separated) instead"
+            )
+        setattr(namespace, given, True)
         try:
             items = split_words([] if values is None else values)
             if not items:
