@@ -84,9 +84,15 @@ def test_bad_grids_and_actions_are_refused(task: str) -> None:
             game.validate(empty)
 
 
-@pytest.mark.parametrize(("n", "seed"), [(1, -1), (1.5, 0), (1, "a"), (-1, 0), (True, 0)])
+@pytest.mark.parametrize(
+    ("n", "seed"),
+    [(1, -1), (1.5, 0), (1, "a"), (-1, 0), (True, 0), (1, 2**32), (10**9, 0)],
+)
 def test_generate_refuses_a_bad_count_or_seed_with_the_typed_error(n: object, seed: object) -> None:
-    with pytest.raises(InvalidSettingsError, match=r"^(n|seed) must be an integer >= 0"):
+    """The seed as the bounds table says it (every door's message), the count bounded too."""
+    with pytest.raises(
+        InvalidSettingsError, match=r"^(n must be an integer|seed must be an integer in 0\.\.)"
+    ):
         get_game("TwoPileNim").generate(n, seed)  # type: ignore[arg-type]
 
 

@@ -17,6 +17,8 @@ from typing import Any, ClassVar
 import numpy as np
 import numpy.typing as npt
 
+from twolip.bounds import BOUNDS
+from twolip.bounds import check as check_bound
 from twolip.errors import (
     ExpertError,
     GenerationError,
@@ -386,8 +388,8 @@ class Game(ABC):
     ) -> list[TokenGrid]:
         """``n`` fresh instances, deterministic per ``seed``, each solvable by the expert;
         ``scale`` as in :meth:`generate_codes`."""
-        check_integer("n", n, 0, meaning=" (how many instances)")
-        rng = np.random.default_rng(check_integer("seed", seed, 0))
+        check_integer("n", n, 0, maximum=BOUNDS["generated"].high, meaning=" (how many instances)")
+        rng = np.random.default_rng(check_bound("seed", seed))
         return [self.decode(c) for c in self.generate_codes(n, rng, scale)]
 
     def to_text(self, grid: Any) -> str:
