@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
+import sys
 import threading
 import time
 from collections.abc import Iterator
@@ -562,3 +564,42 @@ def test_workers_that_never_start_still_stop_the_sandbox(
     assert "exited before it was ready" in str(err.value)
     assert f"{START_RETRIES} replacements" in str(err.value)
     assert len(killed) == START_RETRIES + 1
+
+
+def test_sandbox_workers_exit_when_their_parent_is_killed(tmp_path: Path) -> None:
+    """kill -9 of the process that owns a sandbox leaves no worker behind: each worker reads
+    its requests from a pipe whose writing end dies with the parent."""
+    script = tmp_path / "owner.py"
+    script.write_text(
+        "import sys, time\n"
+        "from twolip.features.sandbox import FeatureSandbox\n"
+        "box = FeatureSandbox(workers=2)\n"
+        "box.start()\n"
+        "print(' '.join(map(str, box.worker_pids)), flush=True)\n"
+        "time.sleep(600)\n"
+    )
+    owner = subprocess.Popen(
+        [sys.executable, str(script)], stdout=subprocess.PIPE, text=True, cwd=tmp_path
+    )
+    try:
+        assert owner.stdout is not None
+        pids = [int(p) for p in owner.stdout.readline().split()]
+        assert len(pids) == 2 and all(_alive(p) for p in pids)
+        owner.kill()  # SIGKILL: no cleanup code of the owner runs
+        owner.wait(timeout=30)
+        deadline = time.monotonic() + 20
+        while any(_alive(p) for p in pids) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        assert not [p for p in pids if _alive(p)], "sandbox workers outlived their owner"
+    finally:
+        if owner.poll() is None:
+            owner.kill()
+
+
+def _alive(pid: int) -> bool:
+    """Whether ``pid`` is a live process (not a zombie waiting to be reaped)."""
+    try:
+        state = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]
+    except (FileNotFoundError, ProcessLookupError, IndexError):
+        return False
+    return state != "Z"
