@@ -320,10 +320,10 @@ COMMANDS = [
     rest=st.lists(st.sampled_from(FLAGS) | st.sampled_from(VALUES), max_size=6),
 )
 @example(command=["curves"], rest=["--methods", "no-such-method", "--out", "x"])
-@example(command=["curves"], rest=["--demos", "0", "--out", "x"])
-@example(command=["curves"], rest=["--demos", "11", "--out", "x"])
-@example(command=["curves"], rest=["--demos", "0,0", "--out", "x"])
-@example(command=["curves"], rest=["--demos", "0,,1", "--out", "x"])
+@example(command=["curves"], rest=["--num-demos", "0", "--out", "x"])
+@example(command=["curves"], rest=["--num-demos", "11", "--out", "x"])
+@example(command=["curves"], rest=["--num-demos", "0,0", "--out", "x"])
+@example(command=["curves"], rest=["--num-demos", "0,,1", "--out", "x"])
 @example(command=["unit"], rest=["[" * 100_000])
 @example(
     command=["unit"], rest=['{"task": "TwoPileNim", "method": "fcn", "num_demos": 0, "seed": 0}']

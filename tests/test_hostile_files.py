@@ -249,8 +249,8 @@ def test_output_error_is_a_twolip_error(tmp_path: Path) -> None:
 @pytest.mark.parametrize(
     "argv",
     [
-        ["curves", "--tasks", "TwoPileNim", "--methods", "fcn", "--demos", "1", "--seeds", "1"],
-        ["ablate", "--tasks", "TwoPileNim", "--demos", "1", "--seeds", "1"],
+        ["curves", "--tasks", "TwoPileNim", "--methods", "fcn", "--num-demos", "1", "--seeds", "1"],
+        ["ablate", "--tasks", "TwoPileNim", "--num-demos", "1", "--seeds", "1"],
         ["run", "TwoPileNim", "--demos", "0", "--programs", "20", "--quiet"],
     ],
     ids=["curves", "ablate", "run"],

@@ -34,7 +34,7 @@ from twolip.experiments.methods import METHODS, Method, MethodOutput, run_unit
 from twolip.experiments.sweep import ResultStore, SweepStoppedError, check_methods, run_sweep
 from twolip.experiments.unit import Unit
 
-NIM = ["--tasks", "TwoPileNim", "--demos", "1", "--seeds", "1"]
+NIM = ["--tasks", "TwoPileNim", "--num-demos", "1", "--seeds", "1"]
 
 
 def _exit(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
@@ -403,7 +403,7 @@ def test_an_llm_sweep_without_a_key_warns_then_stops_at_its_first_request(
     monkeypatch.delenv("OPENAI_API_KEY", raising=False)
     out = tmp_path / "k"
     argv = ["curves", "--tasks", "StopTheFall", "--methods", "twolip-llm,oracle-dsl:20"]
-    argv += ["--demos", "1,2", "--seeds", "2", "--base-url", "http://127.0.0.1:1/v1"]
+    argv += ["--num-demos", "1,2", "--seeds", "2", "--base-url", "http://127.0.0.1:1/v1"]
     argv += ["--llm-cache", str(tmp_path / "cache.sqlite"), "--jobs", "1"]
     argv += ["--model", "m", "--out", str(out)]
     assert main(argv) == 2

@@ -48,7 +48,7 @@ def test_imported_records_count_as_finished_units(
     lines = [json.loads(line) for line in printed.read_text().splitlines()]
     assert store.records() == sorted(lines, key=lambda r: r["seed"])
     # a sweep over that folder runs only the third seed
-    argv = ["curves", "--tasks", "TwoPileNim", "--methods", "oracle-dsl:50", "--demos", "1"]
+    argv = ["curves", "--tasks", "TwoPileNim", "--methods", "oracle-dsl:50", "--num-demos", "1"]
     argv += ["--seeds", "3", "--generated", "0", "--jobs", "1", "--out", str(out)]
     assert main(argv) == 0
     assert "3 units, 2 already finished, 1 to run" in capsys.readouterr().err
@@ -169,7 +169,7 @@ def test_plugin_method_is_found_by_entry_point_in_a_fresh_process(tmp_path: Path
 def test_curves_accepts_a_plugin_method_and_still_refuses_unknown_ones(tmp_path: Path) -> None:
     """The up-front method check knows plug-in methods by entry point."""
     env, out = _plugin_env(tmp_path), tmp_path / "sweep"
-    argv = [sys.executable, "-m", "twolip", "curves", "--tasks", "TwoPileNim", "--demos", "1"]
+    argv = [sys.executable, "-m", "twolip", "curves", "--tasks", "TwoPileNim", "--num-demos", "1"]
     argv += ["--seeds", "1", "--generated", "0", "--jobs", "1", "--out", str(out), "-q"]
 
     def curves(method: str) -> subprocess.CompletedProcess[str]:

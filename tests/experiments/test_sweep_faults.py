@@ -214,7 +214,7 @@ def _digest(path: Path) -> str:
     return hashlib.sha256(path.read_bytes()).hexdigest()
 
 
-CURVES = ["curves", "--tasks", "TwoPileNim", "--methods", "test-counted", "--demos", "1"]
+CURVES = ["curves", "--tasks", "TwoPileNim", "--methods", "test-counted", "--num-demos", "1"]
 
 
 @pytest.mark.parametrize("damage", ["random-bytes", "truncated", "garbled-pages"])
@@ -263,8 +263,8 @@ def test_bad_record_names_the_file(record: str, expected: str, tmp_path: Path) -
         (["--methods", "oracle-dsl:0"], "oracle-dsl:N"),
         (["--methods", "lpp:x"], "lpp:N"),
         (["--methods", "fcn:3"], "only oracle-dsl and lpp take a budget"),
-        (["--demos", "0"], "cannot learn from 0"),
-        (["--demos", "11"], "cannot learn from 11"),
+        (["--num-demos", "0"], "cannot learn from 0"),
+        (["--num-demos", "11"], "cannot learn from 11"),
     ],
 )
 def test_impossible_sweeps_are_refused_up_front(
@@ -281,7 +281,7 @@ def test_impossible_sweeps_are_refused_up_front(
 @pytest.mark.parametrize("demos", ["0,0", "0,,1", "1,1"])
 def test_bad_demo_lists_exit_2(demos: str, tmp_path: Path) -> None:
     with pytest.raises(SystemExit) as info:
-        main(["curves", "--demos", demos, "--out", str(tmp_path)])
+        main(["curves", "--num-demos", demos, "--out", str(tmp_path)])
     assert info.value.code == 2
     with pytest.raises(SystemExit) as info:
         main(["learn", "TwoPileNim", "--demos", demos])
@@ -324,7 +324,7 @@ def logged(unit, demo_ids):
     return MethodOutput(act=lambda codes, rng: (0, 0))
 
 METHODS["test-logged"] = Method("test-logged", logged)
-sys.exit(main(["curves", "--tasks", "TwoPileNim", "--methods", "test-logged", "--demos", "1",
+sys.exit(main(["curves", "--tasks", "TwoPileNim", "--methods", "test-logged", "--num-demos", "1",
                "--seeds", "8", "--generated", "0", "--jobs", "1", "--quiet", "--out", sys.argv[2]]))
 """
 

@@ -21,7 +21,7 @@ from twolip.experiments.report import merge_settings
 from twolip.experiments.sweep import ResultStore
 from twolip.experiments.unit import RUN_OPTIONS, Unit, settings_version
 
-NIM = ["--tasks", "TwoPileNim", "--methods", "oracle-dsl:100", "--demos", "1"]
+NIM = ["--tasks", "TwoPileNim", "--methods", "oracle-dsl:100", "--num-demos", "1"]
 
 
 def _ok(unit: Unit, **extra: Any) -> dict[str, Any]:
@@ -124,7 +124,7 @@ def test_a_sweep_of_only_error_records_exits_2_and_writes_nothing(
         store.put(u, {**u.to_json(), "status": "error", "error": "ValueError: boom"})
     argv = {
         "curves": ["curves", *NIM, "--seeds", "2"],
-        "ablate": ["ablate", "--tasks", "TwoPileNim", "--demos", "1", "--seeds", "1"],
+        "ablate": ["ablate", "--tasks", "TwoPileNim", "--num-demos", "1", "--seeds", "1"],
         "transfer": ["transfer", "--num-demos", "1", "--seeds", "1"],
     }[command]
     if command == "ablate":

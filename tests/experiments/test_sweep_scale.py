@@ -127,7 +127,7 @@ def test_curves_with_scale_records_the_scale(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "big"
-    argv = ["curves", "--tasks", "TwoPileNim", "--methods", "oracle-dsl:50", "--demos", "1"]
+    argv = ["curves", "--tasks", "TwoPileNim", "--methods", "oracle-dsl:50", "--num-demos", "1"]
     argv += ["--seeds", "1", "--generated", "2", "--jobs", "1", "--out", str(out), "--quiet"]
     assert main([*argv, "--scale", "1.5,2"]) == 0
     [record] = ResultStore(out / "results.sqlite").records()
