@@ -85,7 +85,7 @@ time { .venv/bin/python studies/diagnose_reach_fewshot.py --mirror never
   .venv/bin/python studies/diagnose_reach_fewshot.py --strategy screen-map-1000-rays-rotations \
     --guided-only; } > results/offline/reach_fewshot.txt
 
-# Why the token-grown rule needs the backup posterior at 10 demonstrations (results/study/).
-time .venv/bin/python studies/diagnose_token_abstain.py > results/study/token_abstain.txt
-# Which role of the backup posterior helps or costs the oracle's Chase rule (results/study/README.md).
-time .venv/bin/python studies/diagnose_backup_ties.py > results/study/backup_ties.txt
+# Why the token-grown rule needs the backup posterior at 10 demonstrations (studies/results/fewshot/).
+time .venv/bin/python studies/diagnose_token_abstain.py > studies/results/fewshot/token_abstain.txt
+# Which role of the backup posterior helps or costs the oracle's Chase rule (studies/results/fewshot/README.md).
+time .venv/bin/python studies/diagnose_backup_ties.py > studies/results/fewshot/backup_ties.txt

@@ -4,7 +4,7 @@ does not: success and abstaining-state rate of the oracle-dsl policy on fresh in
 For each task: the oracle's first 2000 programs, demonstrations 0-9, learner seed 0, rolled
 out on 100 generated instances (seed 777), under three learners: no token rule and no backup,
 the token rule alone, and both (the class defaults).
-Run:  python studies/diagnose_token_abstain.py [TASK ...] > results/study/token_abstain.txt
+Run:  python studies/diagnose_token_abstain.py [TASK ...] > studies/results/fewshot/token_abstain.txt
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ The guided proposer's screening and validation posteriors come from
 ``PolicyLearner.single_seed()``; here that copy has ``compress=0``, so the libraries are the
 ones learnt without re-induction and only the returned policy is re-induced. It measures
 whether re-induction should also shape which features the guided proposer keeps
-(``results/study/compress_ten3.csv``, ``compress_ten4.csv``).
+(``studies/results/fewshot/compress_ten3.csv``, ``compress_ten4.csv``).
 
 Run:  python studies/study_fewshot_final_compress.py [study_fewshot.py arguments]
 """

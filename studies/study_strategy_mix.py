@@ -1,6 +1,6 @@
 """Acting by the mean of several guided strategies' policies, at 2, 3 and 5 demonstrations.
 
-A check for the few-shot study (``results/study/README.md``): each strategy named
+A check for the few-shot study (``studies/results/fewshot/README.md``): each strategy named
 runs alone (the few-shot learner settings apply), and the episode acts by the mean of the
 policies' cell scores, ties broken uniformly. Rolled out on 20 generated instances (seed
 12345), never on the canonical test split; prints the successes per task and count and the

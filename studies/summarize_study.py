@@ -3,7 +3,7 @@
 Prints one line per (method, arm): successes on the generated instances per (task, number of
 demonstrations) cell, their total, the mean share of visited states where the policy admitted
 no cell (abstain), and the mean number of literals of the MAP rule.
-Run: python studies/summarize_study.py results/study/guided4.csv [...]
+Run: python studies/summarize_study.py studies/results/fewshot/guided4.csv [...]
 """
 
 from __future__ import annotations

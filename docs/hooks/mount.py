@@ -13,9 +13,11 @@ from mkdocs.structure.files import File, Files
 
 ROOT = Path(__file__).resolve().parents[2]
 MOUNTS = (
-    ("results", "figures", ("*.png", "*.svg")),
+    ("results", "figures", ("**/*.png", "**/*.svg")),
     ("studies/results", "studies", ("*.md",)),
 )
+"""(folder, where the site serves it, which files): the study tables at the folder's top only
+(a study's own notes below it link into the repository, not the site)."""
 
 
 _ROLE = re.compile(r"~?:(?:py:)?(?:class|func|meth|attr|mod|data|exc|obj|const):(?=<code)")
@@ -31,7 +33,7 @@ def on_files(files: Files, config: Any) -> Files:
     for source, target, patterns in MOUNTS:
         base = ROOT / source
         for pattern in patterns:
-            for path in sorted(base.rglob(pattern)):
+            for path in sorted(base.glob(pattern)):
                 uri = f"{target}/{path.relative_to(base).as_posix()}"
                 files.append(File.generated(config, uri, abs_src_path=str(path)))
     files.append(

@@ -132,7 +132,7 @@ class PolicyLearner:
     compress: int = 1
     """Re-induce the clauses of the best ``compress`` particles (0: off), adding the shorter
     rules that fit at least as well as candidates; see :mod:`twolip.policy.compress`. Chosen
-    on generated instances by ``studies/study_fewshot.py`` (``results/study/``): with 10
+    on generated instances by ``studies/study_fewshot.py`` (``studies/results/fewshot/``): with 10
     demonstrations 1 beats 0 (oracle 79 vs 71, guided 97 vs 96 of 100) with MAP rules of 6-48
     literals instead of 7-158. With the token-grown rule it no longer helps the oracle DSL's
     2000 programs, which skip it above 5 demonstrations
@@ -141,7 +141,7 @@ class PolicyLearner:
     """Also propose one rule grown per clicked token (:func:`twolip.policy.trees.partitioned_rule`
     over the library's "the clicked cell holds t" programs), in the final fit and the held-out
     checks (not in the guided proposer's screening posteriors). Chosen on generated instances
-    (``studies/study_fewshot.py``, ``results/study/``): in the few-shot settings, and with 10
+    (``studies/study_fewshot.py``, ``studies/results/fewshot/``): in the few-shot settings, and with 10
     demonstrations together with ``backoff`` (oracle 422 vs 398
     and 427 vs 398 of 500 on two sets of 100 fresh instances, the guided proposer tied; alone
     it trades ReachForTheStar for Chase)."""

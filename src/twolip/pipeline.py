@@ -69,7 +69,7 @@ class LearnSettings:
     hold_out_states: bool = False
     """With a single demonstration, hold out its states for the strategy choice and the round
     check (False: nothing is held out; the first strategy runs unchecked). Chosen on generated
-    instances by ``studies/study_fewshot.py`` (``results/study/``)."""
+    instances by ``studies/study_fewshot.py`` (``studies/results/fewshot/``)."""
     top_buckets: int = 3
     r_star_threshold: float = 0.0
     repair: bool = True
@@ -93,7 +93,7 @@ class LearnSettings:
     oracle_compress: int | None = 0
     """Clause re-induction for the oracle DSL with more than ``few_shot_max_demos``
     demonstrations, whatever ``learner`` says (None: the learner's own). 0, chosen on generated
-    instances (``results/study/README.md``): re-induction picks each literal from
+    instances (``studies/results/fewshot/README.md``): re-induction picks each literal from
     the whole library, and among the oracle's 2000 programs it finds layout anchors again
     (oracle 440 vs 422 and 443 vs 427 of 500 at 10 demonstrations, Chase most; larger-board
     Chase 22 vs 14 of 30). The guided proposer's small libraries keep it (487 vs 484, 483 vs
@@ -103,7 +103,7 @@ class LearnSettings:
     ``few_shot_max_demos`` demonstrations, a MAP rule of more than this many literals is refit
     with its pair features (:func:`twolip.induction.pairs.refit_with_pairs`; None: never). 20,
     the readability target of 20 literals, chosen on generated instances
-    (``results/study/README.md``): of the guided 10-demonstration rules only Chase's is longer (39 -> 19
+    (``studies/results/fewshot/README.md``): of the guided 10-demonstration rules only Chase's is longer (39 -> 19
     literals at equal success); refitting the shorter ones too costs StopTheFall and
     ReachForTheStar. The oracle DSL's rules too (Chase
     at the LPP budget of 1000 programs 51 -> 18 literals and 388 -> 441 of 600 generated

@@ -286,7 +286,7 @@ def compress(
     ``keep`` names part columns (such as "the clicked cell holds token t"): a rewritten clause
     that holds one keeps it, and clauses of different parts are never merged; a merged or split
     clause is re-induced from its positives alone and may drop it (keeping it there was measured
-    and lost: ``results/study/compress_part_*``).
+    and lost: ``studies/results/fewshot/compress_part_*``).
     """
     if isinstance(split, bool) or not isinstance(split, int) or split < 0:
         raise InvalidSettingsError(f"compress_split must be an integer >= 0, got {split!r}")
