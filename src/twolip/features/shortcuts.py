@@ -28,6 +28,8 @@ from twolip.features.source_facts import (
     SourceFacts,
     const_ints,
     int_const,
+    number_const,
+    number_consts,
     parse_feature,
     str_literals,
 )
@@ -105,6 +107,16 @@ def _static_flags(facts: SourceFacts) -> list[ShortcutFlag]:
             _compare(facts, node, flag)
         elif isinstance(node, ast.Subscript):
             _subscript(facts, node, flag)
+            if not facts.is_grid(node.value) and facts.is_shape(node.slice):
+                flag("board-size-constant", node)  # table[s.shape]: a table of the boards
+        elif (
+            isinstance(node, ast.Call)
+            and isinstance(node.func, ast.Attribute)
+            and node.func.attr == "get"
+            and node.args
+            and (facts.is_shape(node.args[0]) or facts.is_size(node.args[0]))
+        ):
+            flag("board-size-constant", node)  # table.get(s.shape)
     seen: set[tuple[str, int]] = set()
     unique = []
     for f in out:  # the outermost offending node of a line comes first (breadth first)
@@ -128,23 +140,35 @@ def _compare(facts: SourceFacts, node: ast.Compare, flag: Flag) -> None:
     for op, x, y in zip(node.ops, operands, operands[1:], strict=False):
         if isinstance(op, ast.In | ast.NotIn):
             consts = const_ints(y)
-            if (facts.is_coord(x) or facts.is_coord_pair(x)) and any(abs(v) > 1 for v in consts):
+            coordinate = facts.is_coord(x) or facts.is_coord_pair(x)
+            if (coordinate or facts.is_click_arithmetic(x)) and any(abs(v) > 1 for v in consts):
                 flag("coordinate-constant", node)
+            numbers = number_consts(y)
+            sized = facts.is_size(x) or facts.is_area(x) or facts.is_shape(x)
+            if sized and any(v not in (0, 1) for v in numbers):
+                flag("board-size-constant", node)
+            if facts.is_count(x) and any(v not in (0, 1) for v in numbers):
+                flag("count-threshold", node)
             if facts.is_board(x) and str_literals(y) >= 2 and isinstance(y, ast.List | ast.Set):
                 flag("memorized-board", node)
             continue
         if isinstance(op, ast.Is | ast.IsNot):
             continue
         for a, b, left in ((x, y, True), (y, x, False)):
-            value = int_const(b)
-            if value is not None and facts.is_coord(a) and abs(value) > 1:
+            number = number_const(b)
+            coordinate = facts.is_coord(a) or facts.is_click_arithmetic(a)
+            if number is not None and coordinate and abs(number) > 1:
                 flag("coordinate-constant", node)
             pair = facts.is_coord_pair(a) and isinstance(b, ast.Tuple | ast.List)
             if pair and any(abs(v) > 1 for v in const_ints(b)):
                 flag("coordinate-constant", node)
-            if value is not None and facts.is_size(a) and value not in (0, 1):
+            sized = facts.is_size(a) or facts.is_area(a)
+            if number is not None and sized and number not in (0, 1):
                 flag("board-size-constant", node)
-            if value is not None and facts.is_count(a) and not _count_ok(value, op, left):
+            shape = facts.is_shape(a) and isinstance(b, ast.Tuple | ast.List)
+            if shape and any(v not in (0, 1) for v in number_consts(b)):
+                flag("board-size-constant", node)
+            if number is not None and facts.is_count(a) and not _count_ok(number, op, left):
                 flag("count-threshold", node)
             literal_board = str_literals(b) >= 2 or (
                 isinstance(b, ast.Constant) and isinstance(b.value, str) and len(b.value) > 40

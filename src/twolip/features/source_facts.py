@@ -38,6 +38,57 @@ def int_const(node: ast.AST) -> int | None:
     return None
 
 
+def number_const(node: ast.AST) -> int | None:
+    """A number written as a literal of any kind: ``9``, ``9.0``, ``'9'``, ``-2`` (a whole number
+    only, else None), so that a count or size compared as a float or a string is still seen."""
+    value = int_const(node)
+    if value is not None:
+        return value
+    if isinstance(node, ast.Constant) and type(node.value) is float:
+        return int(node.value) if node.value.is_integer() else None
+    if isinstance(node, ast.Constant) and isinstance(node.value, str):
+        text = node.value.strip()
+        if text.lstrip("-").isdigit() and len(text) <= 12:
+            return int(text)
+    return None
+
+
+def number_consts(node: ast.AST) -> list[int]:
+    """Numbers (see :func:`number_const`) in a literal container, or :func:`const_ints`'s."""
+    value = number_const(node)
+    if value is not None:
+        return [value]
+    if isinstance(node, ast.Tuple | ast.List | ast.Set):
+        elements = [number_consts(e) for e in node.elts]
+        if any(not e for e in elements):
+            return []
+        return [v for e in elements for v in e]
+    return const_ints(node)
+
+
+CONVERSIONS = ("int", "float", "str", "round", "abs")
+"""Calls that turn a number into another spelling of itself (what a fingerprint hides behind)."""
+
+
+def unwrap_conversions(node: ast.AST) -> ast.AST:
+    """``node`` without the conversions wrapped around it: ``str(int(n))`` is ``n``."""
+    while (
+        isinstance(node, ast.Call)
+        and call_name(node) in CONVERSIONS
+        and len(node.args) == 1
+        and not node.keywords
+    ):
+        node = node.args[0]
+    if (  # n.item(), n.tolist() on a numpy number
+        isinstance(node, ast.Call)
+        and isinstance(node.func, ast.Attribute)
+        and node.func.attr in ("item", "tolist")
+        and not node.args
+    ):
+        return unwrap_conversions(node.func.value)
+    return node
+
+
 def const_ints(node: ast.AST) -> list[int]:
     """Integer literals in a literal container (nested tuples/lists/sets) or range(...) call."""
     value = int_const(node)
@@ -93,6 +144,10 @@ class SourceFacts:
         self.sizes: set[str] = set()
         self.rows: set[str] = set()
         self.counts: set[str] = set()
+        self.clicked: set[str] = set()
+        """Names holding one of the click's own coordinates (``r, c = a``, ``r = a[0]``)."""
+        self.shapes: set[str] = set()
+        """Names holding the board's shape as a pair (``shape = s.shape``)."""
         self.nodes = list(ast.walk(tree))
         self.parent: dict[ast.AST, ast.AST] = {}
         for node in self.nodes:
@@ -105,7 +160,18 @@ class SourceFacts:
                 break
 
     def _sizes(self) -> tuple[int, ...]:
-        return tuple(len(x) for x in (self.coords, self.sizes, self.rows, self.grid, self.counts))
+        return tuple(
+            len(x)
+            for x in (
+                self.coords,
+                self.sizes,
+                self.rows,
+                self.grid,
+                self.counts,
+                self.clicked,
+                self.shapes,
+            )
+        )
 
     # -------------------------------------------------------------- what expressions are
     def is_grid(self, node: ast.AST) -> bool:
@@ -135,6 +201,64 @@ class SourceFacts:
             return (self.is_coord(node.left) and int_const(node.right) is not None) or (
                 int_const(node.left) is not None and self.is_coord(node.right)
             )
+        return False
+
+    def is_click_coord(self, node: ast.AST) -> bool:
+        """One of the click's own coordinates: ``a[0]``, ``a[1]``, a name unpacked from ``a``."""
+        node = unwrap_conversions(node)
+        if isinstance(node, ast.Name):
+            return node.id in self.clicked
+        return (
+            isinstance(node, ast.Subscript)
+            and isinstance(node.value, ast.Name)
+            and node.value.id in self.action
+            and int_const(node.slice) in (0, 1)
+        )
+
+    def is_click_arithmetic(self, node: ast.AST) -> bool:
+        """Arithmetic on the click's coordinates with nothing but board sizes and constants
+        (``r * len(s[0]) + c``, ``r - c``, ``min(r, c, h - 1 - r)``, ``r % 3``): a number that
+        names the clicked cell's place on the board, not a relation to another cell."""
+        if not isinstance(node, ast.BinOp | ast.UnaryOp | ast.Call):
+            return False
+        leaves: list[ast.AST] = []
+        if not self._arithmetic_leaves(node, leaves):
+            return False
+        return any(self.is_click_coord(leaf) for leaf in leaves)
+
+    def _arithmetic_leaves(self, node: ast.AST, leaves: list[ast.AST]) -> bool:
+        if isinstance(node, ast.BinOp):
+            return self._arithmetic_leaves(node.left, leaves) and self._arithmetic_leaves(
+                node.right, leaves
+            )
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub | ast.UAdd):
+            return self._arithmetic_leaves(node.operand, leaves)
+        if (
+            isinstance(node, ast.Call)
+            and call_name(node) in ("abs", "min", "max", "int", "round", "float")
+            and node.args
+            and not node.keywords
+            and not (call_name(node) in ("min", "max") and len(node.args) == 1)
+        ):
+            return all(self._arithmetic_leaves(arg, leaves) for arg in node.args)
+        if self.is_click_coord(node) or self.is_size(node) or self.is_area(node):
+            leaves.append(node)
+            return True
+        return int_const(node) is not None or (
+            isinstance(node, ast.Constant) and type(node.value) is float
+        )
+
+    def is_shape(self, node: ast.AST) -> bool:
+        """The board's shape as a pair: ``s.shape``, ``tuple(s.shape)``, ``(len(s), len(s[0]))``,
+        a name holding one."""
+        if isinstance(node, ast.Name):
+            return node.id in self.shapes
+        if isinstance(node, ast.Attribute):
+            return node.attr == "shape" and self.is_grid(node.value)
+        if isinstance(node, ast.Call) and call_name(node) in ("tuple", "list") and node.args:
+            return self.is_shape(node.args[0])
+        if isinstance(node, ast.Tuple | ast.List) and len(node.elts) == 2:
+            return all(self.is_size(e) for e in node.elts)
         return False
 
     def is_coord_pair(self, node: ast.AST) -> bool:
@@ -216,7 +340,9 @@ class SourceFacts:
         return None
 
     def is_count(self, node: ast.AST) -> bool:
-        """A number of cells over the whole grid: sum/len of a scan, a counter, (s == t).sum()."""
+        """A number of cells over the whole grid: sum/len of a scan, a counter, (s == t).sum(),
+        any of them wrapped in conversions (``str(n)``, ``float(n)``, ``n.item()``)."""
+        node = unwrap_conversions(node)
         if isinstance(node, ast.Name):
             return node.id in self.counts
         if isinstance(node, ast.Call) and call_name(node) in ("sum", "len") and node.args:
@@ -272,6 +398,10 @@ class SourceFacts:
     # -------------------------------------------------------------- learning names
     def _bind(self, target: ast.AST, value: ast.AST) -> None:
         if isinstance(target, ast.Name):
+            if self.is_click_coord(value):
+                self.clicked.add(target.id)
+            if self.is_shape(value):
+                self.shapes.add(target.id)
             if self.is_coord(value):
                 self.coords.add(target.id)
             elif self.is_size(value):
@@ -293,7 +423,17 @@ class SourceFacts:
                 and len(value.args) == 2
                 and self.is_coord_pair(value.args[1])
             ):
-                self.coords.update(e.id for e in elts if isinstance(e, ast.Name))
+                names = [e.id for e in elts if isinstance(e, ast.Name)]
+                self.coords.update(names)
+                pair = (
+                    value.args[1]
+                    if isinstance(value, ast.Call) and call_name(value) == "map"
+                    else value
+                )
+                while isinstance(pair, ast.Call) and pair.args:
+                    pair = pair.args[0]
+                if isinstance(pair, ast.Name) and pair.id in self.action:
+                    self.clicked.update(names)
             elif (
                 isinstance(value, ast.Attribute)
                 and value.attr == "shape"

@@ -96,6 +96,13 @@ class Game(ABC):
     """Whether being next to the board's edge is part of the rule (a pile stands on the bottom
     row, a king in a corner is trapped). Without it the learner is not offered tests of the
     cells just off the grid, which would read the demonstrations' board sizes as meaning."""
+    padding_keeps_rule: ClassVar[bool | None] = None
+    """Whether a board placed inside a larger one, the new cells holding the background token
+    (code 0), is the same task: the expert clicks the moved cell of its own click
+    (:class:`~twolip.games.padding.Padding`). None (the default) reads it from
+    :attr:`border_matters`: padding keeps the rule exactly when the border does not matter.
+    :func:`~twolip.games.check_game` tests it on the expert's rollouts, and the feature checks
+    refuse a feature whose verdicts change when a demonstration's board is padded."""
     versus_computer: ClassVar[bool] = False
     """True when a built-in opponent replies inside ``step`` (TwoPileNim, CheckmateTactic, Chase)."""
     required_pieces: ClassVar[dict[str, tuple[int, int | None]]] = {}
@@ -109,6 +116,12 @@ class Game(ABC):
     def dsl_tokens(self) -> tuple[str, ...]:
         """The tokens in the order the oracle DSL enumerates them (see :attr:`dsl_values`)."""
         return self.dsl_values if self.dsl_values is not None else self.tokens
+
+    @property
+    def keeps_rule_when_padded(self) -> bool:
+        """:attr:`padding_keeps_rule` as declared, else ``not border_matters``."""
+        declared = self.padding_keeps_rule
+        return not self.border_matters if declared is None else bool(declared)
 
     @property
     def mirror_symmetric(self) -> bool:

@@ -5,7 +5,7 @@ Each check tests one property that the rest of twolip relies on and raises
 declarations (tokens, symbols, styles, symmetries, horizon), canonical instances, the generator,
 ``step`` (pure, deterministic, well typed), the expert (deterministic, winning within the
 horizon on canonical and generated instances), the declared symmetries (the expert's click maps
-under each), and the gymnasium environment checker. Advisory findings are warnings
+under each), padding where it keeps the rule (likewise), and the gymnasium environment checker. Advisory findings are warnings
 (:class:`GameContractWarning`). The project runs the same checks on every registered game.
 """
 
@@ -19,11 +19,11 @@ from functools import partial
 from typing import Any
 
 import numpy as np
-import numpy.typing as npt
 
 from twolip.errors import GameContractError, GenerationError, TwolipError
 from twolip.games.base import Game
 from twolip.games.grids import MAX_SIDE, CodeGrid
+from twolip.games.padding import PADDINGS
 from twolip.games.rollout import Rollout, rollout_codes
 from twolip.games.sprites import Sprite
 from twolip.games.symmetry import Symmetry
@@ -401,43 +401,80 @@ def _check_symmetries(game: Game, ctx: CheckContext) -> None:
     error; on generated ones only a warning, naming the first state it breaks on."""
     for sym in game.symmetries:
         code_map = sym.code_map(game.tokens)
-        for where, ro in ctx.rollouts():
-            broken = _first_break(game, sym, code_map, where, ro)
-            if broken is None:
-                continue
-            if where.startswith("canonical"):
-                raise _fail(game, "symmetries", broken)
-            warnings.warn(
-                f"check_game({game.name}): symmetries: {broken} (it holds on every canonical "
-                "instance)",
-                GameContractWarning,
-                stacklevel=3,
-            )
-            break
+        fix = f"drop {sym.transform} from symmetries, or correct its token renaming"
+        move = _BoardMove(
+            f"{sym.transform} is not a symmetry of the expert",
+            str(sym),
+            partial(sym.grid, code_map=code_map),
+            sym.cell,
+            fix,
+        )
+        _check_move(game, ctx, "symmetries", move)
 
 
-def _first_break(
-    game: Game, sym: Symmetry, code_map: npt.NDArray[np.int64], where: str, ro: Rollout
-) -> str | None:
-    """Why ``sym`` fails on the expert's rollout ``ro``, or None where it holds throughout."""
+def _check_padding(game: Game, ctx: CheckContext) -> None:
+    """Where padding keeps the rule (declared, or the border does not matter), the expert clicks
+    the moved cell of its own click on every padded state; canonical breaks are errors."""
+    if not game.keeps_rule_when_padded:
+        return
+    declared = "padding_keeps_rule = True" if game.padding_keeps_rule else "border_matters = False"
+    fix = (
+        "set padding_keeps_rule = False (or border_matters = True) if the border or the board's "
+        f"size is part of the rule; the game declares {declared}"
+    )
+    for pad in PADDINGS:
+        move = _BoardMove("padding does not keep the rule", str(pad), pad.grid, pad.cell, fix)
+        _check_move(game, ctx, "padding", move)
+
+
+@dataclass(frozen=True)
+class _BoardMove:
+    """A declared way of moving a state, as :func:`_first_break` tests it."""
+
+    broken: str
+    """What a break means, to open the message."""
+    name: str
+    grid: Callable[[CodeGrid], CodeGrid]
+    cell: Callable[[tuple[int, int], tuple[int, ...]], tuple[int, int]]
+    fix: str
+
+
+def _check_move(game: Game, ctx: CheckContext, check: str, move: _BoardMove) -> None:
+    for where, ro in ctx.rollouts():
+        broken = _first_break(game, move, where, ro)
+        if broken is None:
+            continue
+        if where.startswith("canonical"):
+            raise _fail(game, check, broken)
+        warnings.warn(
+            f"check_game({game.name}): {check}: {broken} (it holds on every canonical instance)",
+            GameContractWarning,
+            stacklevel=4,
+        )
+        break
+
+
+def _first_break(game: Game, move: _BoardMove, where: str, ro: Rollout) -> str | None:
+    """Why ``move`` fails on the expert's rollout ``ro``, or None where it holds throughout."""
     for t, (state, action) in enumerate(zip(ro.states, ro.actions, strict=False)):
-        moved = sym.grid(state, code_map)
+        moved = move.grid(state)
+        if max(moved.shape) > MAX_SIDE:
+            continue
         problems = game.check_pieces(moved)
         if problems:
-            return f"{sym} of step {t} of {where} is not a valid state: {'; '.join(problems)}"
-        mapped = sym.cell(action, state.shape)
+            return f"{move.name} of step {t} of {where} is not a valid state: {'; '.join(problems)}"
+        mapped = move.cell((int(action[0]), int(action[1])), state.shape)
         try:
             options = [(int(r), int(c)) for r, c in game.expert_options_codes(moved)]
         except TwolipError as exc:
-            return f"the expert cannot act on {sym} of step {t} of {where}: {exc}"
+            return f"the expert cannot act on {move.name} of step {t} of {where}: {exc}"
         if mapped in options or any(_same_outcome(game, moved, o, mapped) for o in options):
             continue
         shown = options[0] if len(options) == 1 else f"one of {options[:6]}"
         return (
-            f"{sym.transform} is not a symmetry of the expert: at step {t} of {where} it clicks "
-            f"{tuple(action)}, but on {sym} of that state it clicks {shown}, not {mapped} (or a "
-            f"click of the same outcome); drop {sym.transform} from symmetries, or correct its "
-            "token renaming"
+            f"{move.broken}: at step {t} of {where} it clicks {tuple(action)}, but on "
+            f"{move.name} of that state it clicks {shown}, not {mapped} (or a click of the "
+            f"same outcome); {move.fix}"
         )
     return None
 
@@ -481,6 +518,7 @@ _CHECKS = (
     GameCheck("step", _check_step),
     GameCheck("expert", _check_expert),
     GameCheck("symmetries", _check_symmetries),
+    GameCheck("padding", _check_padding),
     GameCheck("gymnasium", _check_gymnasium),
 )
 

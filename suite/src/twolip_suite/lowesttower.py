@@ -36,6 +36,7 @@ class LowestTower(SuiteGame):
     tokens = ("empty", "block")
     required_pieces: ClassVar[dict[str, tuple[int, int | None]]] = {"block": (1, None)}
     symmetries: ClassVar[tuple[Symmetry, ...]] = (Symmetry("flip_lr"),)
+    padding_keeps_rule: ClassVar[bool] = False  # towers stand on the bottom row
     styles: ClassVar[dict[str, Sprite]] = {
         "block": Sprite.of("square", "#b5651d", background="#ffffff", edge="#6b3a0f"),
     }
