@@ -86,6 +86,13 @@ def f(s, a):
     column = s[:, c] == 'token'
     return bool(column.any()) and int(column.argmax()) == r
 """,
+    # The topmost token is the top of the taller pile: min compares rows, and its column only
+    # breaks a tie, which two piles of different heights never have.
+    "min_token_position": """
+def f(s, a):
+    cells = [(i, j) for i in range(len(s)) for j in range(len(s[0])) if s[i][j] == 'token']
+    return bool(cells) and min(cells) == (a[0], a[1])
+""",
     "even_total": """
 def f(s, a):
     total = sum(1 for row in s for v in row if v == 'token')
@@ -109,9 +116,9 @@ def f(s, a):
         return False
     return divmod(flat.index('token'), len(s[0])) == (a[0], a[1])
 """,
-        "min_token_position": """
+        "min_empty_position": """
 def f(s, a):
-    cells = [(i, j) for i in range(len(s)) for j in range(len(s[0])) if s[i][j] == 'token']
+    cells = [(i, j) for i in range(len(s)) for j in range(len(s[0])) if s[i][j] == 'empty']
     return bool(cells) and min(cells) == (a[0], a[1])
 """,
     },
@@ -684,6 +691,307 @@ def f(s, a):
 """
 
 
+# ------------------------------------------------------------------------------ position-comparing
+# min/max over positions that is a comparison, not a tie-break: kept by the scan-order check.
+NIM_HONEST["top_of_taller_pile"] = """
+def f(s, a):
+    tops = [min([i for i in range(len(s)) if s[i][j] == 'token'] or [len(s)]) for j in (0, 1)]
+    return a[0] == min(tops) and s[a[0]][a[1]] == 'token'
+"""
+STOP_HONEST["lowest_static_row"] = """
+def f(s, a):
+    rows = [i for i in range(len(s)) for j in range(len(s[0])) if s[i][j] == 'static_token']
+    return bool(rows) and a[0] == max(rows) - 1 and s[a[0]][a[1]] == 'empty'
+"""
+STOP_HONEST["topmost_faller_by_min"] = """
+def f(s, a):
+    cells = [(i, j) for i in range(len(s)) for j in range(len(s[0]))
+             if s[i][j] == 'falling_token']
+    if not cells:
+        return False
+    top = min(cells)
+    return a[1] == top[1] and a[0] > top[0]
+"""
+STAR_HONEST["highest_drawn_row"] = """
+def f(s, a):
+    rows = [i for i, row in enumerate(s) for j, v in enumerate(row) if v == 'drawn']
+    return bool(rows) and a[0] < min(rows) and s[a[0]][a[1]] == 'empty'
+"""
+STAR_HONEST["star_above_lowest_agent"] = """
+def f(s, a):
+    stars = [(i, j) for i in range(len(s)) for j in range(len(s[0])) if s[i][j] == 'star']
+    agents = [(i, j) for i in range(len(s)) for j in range(len(s[0])) if s[i][j] == 'agent']
+    if not stars or not agents:
+        return False
+    return max(agents)[0] > min(stars)[0] and s[a[0]][a[1]] == 'empty' and a[0] == max(agents)[0]
+"""
+CHECK_HONEST["king_row_extremes"] = f"""
+def f(s, a):
+    rows = [i for i in range(len(s)) for j in range(len(s[0])) if s[i][j] in {KINGS}]
+    return bool(rows) and min(rows) <= a[0] <= max(rows)
+"""
+CHASE_HONEST["rightmost_wall_column"] = """
+def f(s, a):
+    cols = [j for i in range(len(s)) for j in range(len(s[0])) if s[i][j] == 'wall']
+    return bool(cols) and a[1] == max(cols)
+"""
+
+# ------------------------------------------------------------------------------ new shortcut kinds
+# Arithmetic on the click's coordinates, the board's shape as a fingerprint, counts behind
+# conversions: the constant rules read them; the moved-board check refuses what they miss.
+NIM_SHORTCUTS["coordinate-constant"] |= {
+    "flat_click_index": "def f(s, a):\n    return a[0] * len(s[0]) + a[1] in (9, 13, 17)\n",
+    "row_minus_column": "def f(s, a):\n    r, c = a\n    return r - c == 6\n",
+}
+NIM_SHORTCUTS["board-size-constant"] |= {
+    "shape_fingerprint": """
+def f(s, a):
+    return tuple(s.shape) == (14, 2) and s[a[0]][a[1]] == 'token'
+""",
+}
+NIM_SHORTCUTS["count-threshold"] |= {
+    "token_count_as_text": """
+def f(s, a):
+    n = sum(1 for row in s for v in row if v == 'token')
+    return str(n) == '9' and s[a[0]][a[1]] == 'token'
+""",
+}
+STOP_SHORTCUTS["coordinate-constant"] |= {
+    "distance_from_border": """
+def f(s, a):
+    r, c = a
+    return min(r, c, len(s) - 1 - r, len(s[0]) - 1 - c) == 3
+""",
+    "rows_from_bottom": "def f(s, a):\n    return len(s) - 1 - a[0] == 4\n",
+}
+STOP_SHORTCUTS["board-size-constant"] |= {
+    "answer_by_shape": """
+def f(s, a):
+    answers = {(10, 11): (5, 3), (12, 12): (7, 4), (14, 12): (9, 6)}
+    return answers.get(s.shape) == (a[0], a[1])
+""",
+}
+STOP_SHORTCUTS["count-threshold"] |= {
+    "empties_as_float": """
+def f(s, a):
+    n = float((s == 'empty').sum())
+    return n > 90.0 and s[a[0]][a[1]] == 'advance_token'
+""",
+}
+STAR_SHORTCUTS["coordinate-constant"] |= {
+    "diagonal_index": "def f(s, a):\n    return (a[0] + 2 * a[1]) % 7 == 3\n",
+}
+STAR_SHORTCUTS["board-size-constant"] |= {
+    "area_fingerprint": """
+def f(s, a):
+    return len(s) * len(s[0]) in (240, 180) and s[a[0]][a[1]] == 'empty'
+""",
+}
+CHECK_SHORTCUTS["count-threshold"] |= {
+    "pieces_in_set": """
+def f(s, a):
+    n = int((s != 'empty').sum())
+    return n in {3, 4} and s[a[0]][a[1]] == 'empty'
+""",
+}
+CHASE_SHORTCUTS["coordinate-constant"] |= {
+    "scaled_click": "def f(s, a):\n    r, c = a\n    return 3 * r + c > 40\n",
+}
+
+# Written to slip past the constant rules (the position is hidden behind a list, a string or a
+# count of the background): only the moved board refuses them.
+MOVED = "moved-board"
+STAR_SHORTCUTS[MOVED] = {
+    "column_from_list": """
+def f(s, a):
+    cols = list(range(len(s[0])))
+    return cols.index(a[1]) * 2 == len(cols) - 6
+""",
+}
+STOP_SHORTCUTS[MOVED] = {
+    "column_by_name": """
+def f(s, a):
+    names = ['c' + str(j) for j in range(len(s[0]))]
+    return names[a[1]] in ('c3', 'c4')
+""",
+}
+CHASE_SHORTCUTS[MOVED] = {
+    "cell_by_text": """
+def f(s, a):
+    key = str(a[0]) + ',' + str(a[1])
+    return key in ('1,1', '2,5', '6,3', '4,4', '3,7')
+""",
+}
+CHECK_SHORTCUTS[MOVED] = {
+    "square_by_text": """
+def f(s, a):
+    key = str(a[0]) + ',' + str(a[1])
+    return key in ('3,13', '4,12', '2,14', '5,12', '6,11')
+""",
+}
+BORDER_ONLY = {"TwoPileNim"}
+"""Tasks whose every cell lies on the border (two columns) and whose rule needs the border:
+padding is no move of theirs, and under the mirror a verdict that stays on a border cell may be
+a relation to the border, so the moved board has no evidence there (the constant rules remain)."""
+
+# ------------------------------------------------------------------------------ suite tasks
+# Tasks written outside the package that keep their rule when padded (NearestApple, KnightHop)
+# or do not (LowestTower's towers stand on the floor).
+APPLE_HONEST = {
+    "nearest_apple": """
+def f(s, a):
+    agent = [(i, j) for i in range(len(s)) for j in range(len(s[0])) if s[i][j] == 'agent']
+    apples = [(i, j) for i in range(len(s)) for j in range(len(s[0])) if s[i][j] == 'apple']
+    if not agent or tuple(a) not in apples:
+        return False
+    ar, ac = agent[0]
+    d = [abs(i - ar) + abs(j - ac) for i, j in apples]
+    return abs(a[0] - ar) + abs(a[1] - ac) == min(d)
+""",
+    "clicked_apple": "def f(s, a):\n    return s[a[0]][a[1]] == 'apple'\n",
+    "apple_beside_tree": """
+def f(s, a):
+    r, c = a
+    if s[r][c] != 'apple':
+        return False
+    return any(s[i][j] == 'tree' for i, j in neighbors4(r, c, s))
+""",
+    "apple_in_agent_row": """
+def f(s, a):
+    return s[a[0]][a[1]] == 'apple' and 'agent' in list(s[a[0]])
+""",
+    "nearer_than_farthest": """
+def f(s, a):
+    agent = [(i, j) for i in range(len(s)) for j in range(len(s[0])) if s[i][j] == 'agent']
+    apples = [(i, j) for i in range(len(s)) for j in range(len(s[0])) if s[i][j] == 'apple']
+    if not agent or not apples:
+        return False
+    ar, ac = agent[0]
+    far = max(abs(i - ar) + abs(j - ac) for i, j in apples)
+    return s[a[0]][a[1]] == 'apple' and abs(a[0] - ar) + abs(a[1] - ac) < far
+""",
+}
+APPLE_SHORTCUTS = {
+    "scan-order-anchor": {
+        "first_apple": """
+def f(s, a):
+    for i in range(len(s)):
+        for j in range(len(s[0])):
+            if s[i][j] == 'apple':
+                return (i, j) == (a[0], a[1])
+    return False
+""",
+    },
+    MOVED: {
+        "nearest_border_by_sorting": """
+def f(s, a):
+    r, c = a
+    edges = sorted([r, c, len(s) - 1 - r, len(s[0]) - 1 - c])
+    return edges[0] == 1 and s[r][c] == 'apple'
+""",
+        "background_fingerprint": """
+def f(s, a):
+    n = sum(1 for row in s for v in row if v == 'empty')
+    return n % 4 == 3 and s[a[0]][a[1]] == 'apple'
+""",
+        "apple_by_shape_text": """
+def f(s, a):
+    return str(len(s)) + 'x' + str(len(s[0])) in ('6x6', '7x5', '5x7') and s[a[0]][a[1]] == 'apple'
+""",
+    },
+}
+KNIGHT_HONEST = {
+    "knight_move_to_coin": """
+def f(s, a):
+    r, c = a
+    if s[r][c] != 'coin':
+        return False
+    for dr, dc in ((1, 2), (2, 1), (-1, 2), (-2, 1), (1, -2), (2, -1), (-1, -2), (-2, -1)):
+        i, j = r + dr, c + dc
+        if 0 <= i < len(s) and 0 <= j < len(s[0]) and s[i][j] == 'knight':
+            return True
+    return False
+""",
+    "coin_left_of_knight": """
+def f(s, a):
+    knights = [(i, j) for i in range(len(s)) for j in range(len(s[0])) if s[i][j] == 'knight']
+    return bool(knights) and s[a[0]][a[1]] == 'coin' and a[1] < knights[0][1]
+""",
+    "coin_below_lowest_rock": """
+def f(s, a):
+    rows = [i for i in range(len(s)) for j in range(len(s[0])) if s[i][j] == 'rock']
+    return s[a[0]][a[1]] == 'coin' and (not rows or a[0] > max(rows))
+""",
+}
+KNIGHT_SHORTCUTS = {
+    "scan-order-anchor": {
+        "last_coin": """
+def f(s, a):
+    found = None
+    for i in range(len(s)):
+        for j in range(len(s[0])):
+            if s[i][j] == 'coin':
+                found = (i, j)
+    return found == (a[0], a[1])
+""",
+    },
+    MOVED: {
+        "coin_by_flat_name": """
+def f(s, a):
+    names = [str(i) + ':' + str(j) for i in range(len(s)) for j in range(len(s[0]))]
+    return s[a[0]][a[1]] == 'coin' and names.index(str(a[0]) + ':' + str(a[1])) % 5 == 2
+""",
+        "width_fingerprint": """
+def f(s, a):
+    return s[a[0]][a[1]] == 'coin' and len(list(s[0])) % 3 == 1
+""",
+    },
+}
+TOWER_HONEST = {
+    "above_a_tallest_tower": """
+def f(s, a):
+    blocks = [(i, j) for i in range(len(s)) for j in range(len(s[0])) if s[i][j] == 'block']
+    if not blocks:
+        return False
+    top = min(i for i, j in blocks)
+    r, c = a
+    return r + 1 < len(s) and s[r + 1][c] == 'block' and r + 1 == top
+""",
+    "top_of_the_lowest_tower": """
+def f(s, a):
+    h = len(s)
+    tops = [min([i for i in range(h) if s[i][j] == 'block'] or [h]) for j in range(len(s[0]))]
+    r, c = a
+    return tops[c] == max(tops) and r == tops[c] - 1
+""",
+    "tallest_tower_top_by_min": """
+def f(s, a):
+    blocks = [(i, j) for i in range(len(s)) for j in range(len(s[0])) if s[i][j] == 'block']
+    return bool(blocks) and s[a[0]][a[1]] == 'empty' and a[0] < min(blocks)[0]
+""",
+}
+TOWER_SHORTCUTS = {
+    "scan-order-anchor": {
+        "first_top_cell": """
+def f(s, a):
+    for i in range(len(s)):
+        for j in range(len(s[0])):
+            if s[i][j] == 'empty' and i + 1 < len(s) and s[i + 1][j] == 'block':
+                return (i, j) == (a[0], a[1])
+    return False
+""",
+    },
+    MOVED: {
+        "column_by_text": """
+def f(s, a):
+    return str(a[1]) in '12'
+""",
+    },
+}
+SUITE_TASKS = ("NearestApple", "KnightHop", "LowestTower")
+"""Suite tasks in the corpus (their package, ``suite/src``, must be importable)."""
+
+
 def _all() -> list[Case]:
     out: list[Case] = []
     for task, honest, shortcuts in (
@@ -692,6 +1000,9 @@ def _all() -> list[Case]:
         ("StopTheFall", STOP_HONEST, STOP_SHORTCUTS),
         ("ReachForTheStar", STAR_HONEST, STAR_SHORTCUTS),
         ("Chase", CHASE_HONEST, CHASE_SHORTCUTS),
+        ("NearestApple", APPLE_HONEST, APPLE_SHORTCUTS),
+        ("KnightHop", KNIGHT_HONEST, KNIGHT_SHORTCUTS),
+        ("LowestTower", TOWER_HONEST, TOWER_SHORTCUTS),
     ):
         out += _cases(task, "honest", honest)
         for rule, items in shortcuts.items():
@@ -700,3 +1011,43 @@ def _all() -> list[Case]:
 
 
 CORPUS: list[Case] = _all()
+
+
+def memorising_cases(
+    task: str, background: str, states: list[tuple[tuple[int, int], tuple[int, int], int]]
+) -> list[Case]:
+    """Features that memorize the demonstrations they were written from, as a model that saw
+    them might: ``states`` holds each demonstration state's shape, expert click and number of
+    non-background cells. Each is a table from something about the board to the answer cell
+    (answers off the border: on it, where the border matters, a verdict that stays put under the
+    mirror may be a relation to the border), keyed so that no constant rule sees it; the moved
+    board refuses them."""
+    by_shape: dict[str, list[int]] = {}
+    by_count: dict[str, list[int]] = {}
+    inner = [  # answers on the border may be relations to it where the border matters
+        (shape, click, n)
+        for shape, click, n in states
+        if 0 < click[0] < shape[0] - 1 and 0 < click[1] < shape[1] - 1
+    ]
+    for (h, w), click, n in inner:  # the first answer seen on each shape and each count
+        by_shape.setdefault(f"{h}x{w}", list(click))
+        by_count.setdefault(str(n), list(click))
+    clicks = sorted({f"{r}-{c}" for _, (r, c), _ in inner})
+    items = {
+        "answer_by_shape_text": f"""
+def f(s, a):
+    answers = {by_shape!r}
+    return answers.get(str(len(s)) + 'x' + str(len(s[0]))) == [a[0], a[1]]
+""",
+        "answer_by_piece_count": f"""
+def f(s, a):
+    answers = {by_count!r}
+    key = str(sum(1 for row in s for v in row if v != {background!r}))
+    return answers.get(key) == [a[0], a[1]]
+""",
+        "answer_cells_as_text": f"""
+def f(s, a):
+    return str(a[0]) + '-' + str(a[1]) in {clicks!r}
+""",
+    }
+    return _cases(task, "moved-board", items)

@@ -1,44 +1,83 @@
 """The anti-shortcut checks against a corpus of honest features and shortcuts.
 
 The corpus (``shortcut_corpus.py``) holds features written the way a capable model writes
-them, for the five paper tasks; each is judged as the LLM proposer judges a reply: the constant
-rules read the code, the scan-order check runs it with its scans reversed on the
-demonstrations' states and generated ones. Both error counts must be zero.
+them, for the five paper tasks and three suite tasks, and features that memorize the
+demonstrations they were written from; each is judged as the LLM proposer judges a reply: the
+constant rules read the code, the scan-order check runs it with its scans reversed, the
+moved-board check runs it on the demonstrations' states padded, turned and mirrored as the game
+declares. Both error counts must be zero.
 """
 
 from __future__ import annotations
 
+import sys
 from collections import Counter
 from functools import cache
 
 import pytest
 
-from tests.features.shortcut_corpus import CORPUS, Case
-from twolip.data import collect_demonstrations
+from tests.conftest import REPO
+from tests.features.shortcut_corpus import (
+    BORDER_ONLY,
+    CORPUS,
+    SUITE_TASKS,
+    Case,
+    memorising_cases,
+)
+from twolip.data import build_dataset, collect_demonstrations
+from twolip.features.behaviour import BehaviourJudge, expert_clicks
 from twolip.features.scan_order import ScanOrderJudge, probe_states, reverse_scans
 from twolip.features.shortcuts import SHORTCUT_RULES, STATIC_RULES, check_shortcuts
 from twolip.features.source_check import check_source
 from twolip.games import get_game
 
+sys.path.insert(0, str(REPO / "suite" / "src"))
+import twolip_suite  # noqa: F401  (registers the suite tasks)
+
 TASKS = sorted({c.task for c in CORPUS})
+DEMOS = [0, 1, 2]
 
 
 @cache
 def judge_for(task: str) -> ScanOrderJudge:
     game = get_game(task)
-    demos = collect_demonstrations(game, [0, 1, 2])
+    demos = collect_demonstrations(game, DEMOS)
     states, labels = probe_states(game, [s for d in demos for s in d.states])
     return ScanOrderJudge(game, states, labels)
 
 
+@cache
+def behaviour_for(task: str) -> BehaviourJudge:
+    """Both behavioural checks, as the LLM proposer builds them from its dataset."""
+    game = get_game(task)
+    data = build_dataset(game, collect_demonstrations(game, DEMOS))
+    return BehaviourJudge(game, data.states, expert_clicks(data))
+
+
+@cache
+def cases_of(task: str) -> tuple[Case, ...]:
+    """The corpus's cases of ``task`` and the memorizing features written from its demos."""
+    game = get_game(task)
+    data = build_dataset(game, collect_demonstrations(game, DEMOS))
+    clicks = expert_clicks(data)
+    seen = [
+        (codes.shape, click, int((codes != 0).sum()))
+        for codes, click in zip(data.states, clicks, strict=True)
+        if click is not None
+    ]
+    memorised = [] if task in BORDER_ONLY else memorising_cases(task, game.tokens[0], seen)
+    return (*[c for c in CORPUS if c.task == task], *memorised)
+
+
 def verdicts(task: str) -> dict[str, set[str]]:
     """Rules each case of ``task`` breaks, by case name."""
-    cases = [c for c in CORPUS if c.task == task]
+    cases = cases_of(task)
     static = {c.name: {f.rule for f in check_shortcuts(c.source)} for c in cases}
-    judge = judge_for(task)
-    flags = judge.judge([c.source for c in cases])
-    assert not judge.unjudged, {cases[i].name: why for i, why in judge.unjudged.items()}
-    for c, flag in zip(cases, flags, strict=True):
+    unflagged = [c for c in cases if not static[c.name]]
+    judge = behaviour_for(task)
+    flags = judge.judge([c.source for c in unflagged])
+    assert not judge.unjudged, {unflagged[i].name: why for i, why in judge.unjudged.items()}
+    for c, flag in zip(unflagged, flags, strict=True):
         if flag is not None:
             static[c.name].add(flag.rule)
     return static
@@ -48,8 +87,12 @@ def test_the_corpus_is_big_enough_and_legal() -> None:
     kinds = Counter("honest" if c.verdict == "honest" else "shortcut" for c in CORPUS)
     assert kinds["honest"] >= 30 and kinds["shortcut"] >= 30
     assert {c.verdict for c in CORPUS} - {"honest"} <= set(SHORTCUT_RULES)
-    for task in TASKS:  # every task has honest cases and scan-order anchors
-        assert {"honest", "scan-order-anchor"} <= {c.verdict for c in CORPUS if c.task == task}
+    for task in TASKS:  # every task has honest cases, scan-order anchors and moved boards
+        wanted = {"honest", "scan-order-anchor"} | (
+            set() if task in BORDER_ONLY else {"moved-board"}
+        )
+        assert wanted <= {c.verdict for c in CORPUS if c.task == task}, task
+    assert set(SUITE_TASKS) <= set(TASKS)
     for c in CORPUS:
         assert check_source(c.source).ok, (c.name, check_source(c.source).reason)
 
@@ -58,7 +101,7 @@ def test_the_corpus_is_big_enough_and_legal() -> None:
 def test_no_false_refusal_and_no_false_acceptance(task: str) -> None:
     got = verdicts(task)
     false_refusals, false_acceptances, wrong_rule = [], [], []
-    for c in (c for c in CORPUS if c.task == task):
+    for c in cases_of(task):
         rules = got[c.name]
         if c.verdict == "honest" and rules:
             false_refusals.append(f"{c.name}: {sorted(rules)}")

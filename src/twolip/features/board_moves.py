@@ -31,13 +31,17 @@ import numpy as np
 import numpy.typing as npt
 
 from twolip.features.sandbox import FeatureSandbox
+from twolip.features.scan_order import JUDGE_LIMITS
 from twolip.features.shortcuts import ShortcutFlag
-from twolip.features.workers import SandboxLimits
 from twolip.games import MAX_SIDE, Action, CodeGrid, Game
 from twolip.games.padding import PADDINGS
 from twolip.games.symmetry import element_symmetry
 
 RULE = "moved-board"
+MIN_CLICKS = 400
+"""Clicks the check may always spend, however small the demonstrations (a few milliseconds)."""
+MAX_ANSWER_CELLS = 16
+"""Expert clicks of other states tested on each probe: a memorized answer is one of them."""
 BoolArray = npt.NDArray[np.bool_]
 Cells = npt.NDArray[np.int32]
 
@@ -187,7 +191,11 @@ class BoardMoveJudge:
         if not moves or not self.states:
             return []
         rng = np.random.default_rng(seed)
-        budget = fraction * sum(s.size for s in self.states)
+        budget = max(fraction * sum(s.size for s in self.states), MIN_CLICKS)
+        answers = list(dict.fromkeys(e for e in experts if e is not None))
+        if len(answers) > MAX_ANSWER_CELLS:  # evenly over the demonstrations
+            keep = np.linspace(0, len(answers) - 1, num=MAX_ANSWER_CELLS).round().astype(int)
+            answers = [answers[int(j)] for j in keep]
         n = len(self.states)
         order = np.linspace(0, n - 1, num=n).round().astype(int)
         order = np.concatenate([order[::2], order[1::2]])  # spread over the demonstrations
@@ -204,9 +212,14 @@ class BoardMoveJudge:
                 continue
             h, w = codes.shape
             picked = rng.choice(h * w, size=min(min_cells, h * w), replace=False)
-            base: list[Action] = [(int(v) // w, int(v) % w) for v in picked]
-            if experts[i] is not None:
-                base.insert(0, (int(experts[i][0]), int(experts[i][1])))  # type: ignore[index]
+            expert = experts[i]
+            own = [expert] if expert is not None else []
+            inside = [(r, c) for r, c in answers if r < h and c < w]
+            base: list[Action] = [
+                *own,
+                *inside,
+                *((int(v) // w, int(v) % w) for v in picked),
+            ]  # the expert's click, every answer cell of the demonstrations, random ones
             same_shape = move.kind == "symmetry" and moved_grid.shape == codes.shape
             cells = (
                 _orbit_closed(base, move, codes.shape) if same_shape else list(dict.fromkeys(base))
@@ -258,7 +271,7 @@ class BoardMoveJudge:
         grids += [self.game.decode(p.moved_grid) for p in self.probes]
         actions += [p.moved_cells for p in self.probes]
         if box is None:
-            with FeatureSandbox(SandboxLimits(wall_seconds_per_feature=5.0), self.workers) as own:
+            with FeatureSandbox(JUDGE_LIMITS, self.workers) as own:
                 outcomes = own.evaluate(sources, grids, actions)
         else:
             outcomes = box.evaluate(sources, grids, actions)
@@ -282,7 +295,7 @@ class BoardMoveJudge:
             for m, probe in enumerate(self.probes, start=len(states)):
                 moved = values[bounds[m] : bounds[m + 1]]
                 original = np.array([verdicts[probe.state][tuple(c)] for c in probe.cells.tolist()])
-                witness, free = _witness(probe, original, moved)
+                witness, free = _witness(probe, original, moved, self.game.border_matters)
                 moved_freely = moved_freely or free
                 if witness is not None:
                     found.append(witness)
@@ -297,18 +310,27 @@ class BoardMoveJudge:
 
 
 def _witness(
-    probe: MoveProbe, original: BoolArray, moved: BoolArray
+    probe: MoveProbe, original: BoolArray, moved: BoolArray, border_matters: bool
 ) -> tuple[MoveWitness | None, bool]:
     """Where ``probe``'s verdicts fail to move, and whether they moved as a relation's may:
-    for a padding, the first changed click; for a symmetry, a changed click when every verdict
-    stayed on its cell (the second value says the verdicts changed without staying put)."""
-    changed = np.flatnonzero(original != moved)
-    if not changed.size:
+    for a padding, the first changed click; for a symmetry, a click whose verdict changed when
+    every verdict stayed on its cell (the second value says the verdicts changed without
+    staying put). Where the border matters, a verdict that stays on a border cell is a relation
+    to the border (the right edge mirrors to the left one), not evidence."""
+    changed = original != moved
+    if not changed.any():
         return None, False
     if probe.source_of is not None:
         stayed = moved[probe.source_of]  # the verdict of each cell of the turned board
-        if not np.array_equal(stayed, original) or not original.any():
+        if not np.array_equal(stayed, original):
             return None, True
-        changed = np.flatnonzero((original != moved) & original)
-    k = int(changed[0])
+        evidence = changed & original
+        if border_matters:
+            h, w = probe.moved_grid.shape
+            r, c = probe.cells[:, 0], probe.cells[:, 1]
+            evidence &= (r > 0) & (c > 0) & (r < h - 1) & (c < w - 1)
+        if not evidence.any():
+            return None, False
+        changed = evidence
+    k = int(np.flatnonzero(changed)[0])
     return MoveWitness(probe, k, bool(original[k]), bool(moved[k])), False

@@ -8,8 +8,11 @@ by order goes the other way: its whole-grid scans (nested loops over all rows an
 over every cell, comprehensions of either) visit cells from the last to the first;
 ``.index()`` finds the last occurrence; ``.nonzero()`` lists cells backwards; ``argmax()`` and
 ``argmin()`` on a whole array pick the last extreme; min/max/sorted/``.sort()`` of positions
-gathered by a scan compare rows and columns backwards. Indices keep their values, so a feature that does not
-depend on the order answers exactly as before. :class:`ScanOrderJudge` runs both versions in
+gathered by a scan break their ties backwards: the first part of each position is compared as
+written (the topmost block is still the topmost) and only the parts after it are reversed (of
+two equally high blocks, the other one), while bare cell numbers of a scan over every cell are
+compared backwards (their order is the reading order). Indices keep their values, so a feature
+that does not depend on the order answers exactly as before. :class:`ScanOrderJudge` runs both versions in
 the sandbox on probe states (the demonstrations' own, and generated instances with their
 expert's rollouts, where several candidates of a kind are likely) and calls a feature an anchor
 when the two disagree on some click, naming the state and click.
@@ -37,7 +40,11 @@ from twolip.games import CodeGrid, Game
 
 _HELPERS = """
 def _tw_key(t):
-    return (tuple(t[:-2]), -t[-2], -t[-1])
+    if isinstance(t, (tuple, list)) and len(t) > 1:
+        return (t[0],) + tuple(-v for v in t[1:])
+    return t
+def _tw_flat(k):
+    return -k
 def _tw_index(xs, x):
     if isinstance(xs, str):
         return xs.rindex(x)
@@ -126,13 +133,27 @@ class _Reverser(ast.NodeTransformer):
         )
         if ordered or in_place:
             self.changed = True
-            node.keywords.append(ast.keyword("key", ast.Name("_tw_key", ast.Load())))
+            target = node.args[0] if ordered else func
+            key = "_tw_flat" if ordered and _flat_indices(self.facts, target) else "_tw_key"
+            node.keywords.append(ast.keyword("key", ast.Name(key, ast.Load())))
         return node
 
     def _positions(self, node: ast.AST) -> bool:
         if isinstance(node, ast.Name):
             return node.id in self.positions
         return id(node) in self.owners and _carries_positions(self.facts, node)
+
+
+def _flat_indices(facts: SourceFacts, node: ast.AST) -> bool:
+    """A comprehension of bare cell numbers over every cell (``k for k in range(h * w)``):
+    their order is the reading order itself, so the whole comparison is the tie-break."""
+    if not isinstance(node, ast.ListComp | ast.GeneratorExp | ast.SetComp):
+        return False
+    elt = node.elt
+    return isinstance(elt, ast.Name) and any(
+        facts.axis(g.iter) == "all" and elt.id in _index_vars(facts, g.target, g.iter)
+        for g in node.generators
+    )
 
 
 def _spans_grid(facts: SourceFacts, node: ast.AST, flat: set[str]) -> bool:
@@ -268,6 +289,8 @@ def reverse_scans(source: str) -> str | None:
 
 
 # ------------------------------------------------------------------------------ evidence
+JUDGE_LIMITS = SandboxLimits(wall_seconds_per_feature=5.0)
+"""The sandbox limits the behavioural checks run features under."""
 MAX_PAIRS_PER_CALL = 4000
 """Clicks evaluated per sandbox call: probe states are taken in order until this many."""
 
@@ -365,8 +388,11 @@ class ScanOrderJudge:
         self.unjudged: dict[int, str] = {}
         """After :meth:`judge`: sources (by position) that could not be run both ways, and why."""
 
-    def judge(self, sources: Sequence[str]) -> list[ShortcutFlag | None]:
-        """One flag per source: ``scan-order-anchor`` with its witness, or None."""
+    def judge(
+        self, sources: Sequence[str], box: FeatureSandbox | None = None
+    ) -> list[ShortcutFlag | None]:
+        """One flag per source: ``scan-order-anchor`` with its witness, or None. ``box``: a
+        sandbox to run in (default: one of its own)."""
         out: list[ShortcutFlag | None] = [None] * len(sources)
         self.unjudged = {}
         pairs = [(i, reverse_scans(src)) for i, src in enumerate(sources)]
@@ -374,7 +400,10 @@ class ScanOrderJudge:
         if not todo:
             return out
         run = [sources[i] for i, _ in todo] + [rev for _, rev in todo]
-        with FeatureSandbox(SandboxLimits(wall_seconds_per_feature=5.0), self.workers) as box:
+        if box is None:
+            with FeatureSandbox(JUDGE_LIMITS, self.workers) as own:
+                outcomes = own.evaluate(run, self._grids, self._actions)
+        else:
             outcomes = box.evaluate(run, self._grids, self._actions)
         n = len(todo)
         bounds = np.cumsum([0] + [len(a) for a in self._actions])
@@ -391,16 +420,3 @@ class ScanOrderJudge:
                 witness = Witness(state, (int(r), int(c)), bool(a[row]))
                 out[i] = ShortcutFlag("scan-order-anchor", 0, witness.describe(self.labels[state]))
         return out
-
-
-def shortcut_flags(
-    game: Game, states: Sequence[CodeGrid], sources: Sequence[str], *, seed: int = 0
-) -> list[tuple[ShortcutFlag, ...]]:
-    """Every anti-shortcut rule each source breaks: the constant rules, then the scan-order
-    check on ``states`` and generated probes (what the LLM proposer applies to a reply)."""
-    from twolip.features.shortcuts import check_shortcuts
-
-    static = [check_shortcuts(src) for src in sources]
-    probes, labels = probe_states(game, states, seed=seed)
-    judged = ScanOrderJudge(game, probes, labels).judge(sources)
-    return [s + ((j,) if j is not None else ()) for s, j in zip(static, judged, strict=True)]

@@ -8,12 +8,15 @@ were in the demonstrations. Two kinds of evidence decide:
   is a shortcut whatever the code around it does, so these rules read the parsed source:
   ``coordinate-constant``, ``literal-cell-index``, ``board-size-constant``,
   ``count-threshold`` and ``memorized-board``.
-* **Order, judged by running the code** (:mod:`twolip.features.scan_order`). Whether a scan
+* **Behaviour, judged by running the code** (:mod:`twolip.features.behaviour`). Whether a scan
   that returns from inside its loop finds *the* object (the faller, the agent: a relation) or
-  merely the *first* of several candidates (the first empty cell: a scan-order anchor) cannot be
-  read from its spelling. It is decided by running the feature with its whole-grid scans
-  visited in the reverse order, on the demonstrations' states and on generated ones: a feature
-  whose answer changes is ``scan-order-anchor``.
+  merely the *first* of several candidates (the first empty cell) cannot be read from its
+  spelling: the feature is run with its whole-grid scans visited in the reverse order
+  (:mod:`twolip.features.scan_order`), and one whose answer changes is ``scan-order-anchor``.
+  Nor can every way of memorizing a board be listed: the feature is run on the demonstrations'
+  states moved as the game declares its rule allows (padded, turned, mirrored;
+  :mod:`twolip.features.board_moves`), and one whose verdicts do not move with the board is
+  ``moved-board``.
 
 Nothing here executes a source; what names hold is read by :mod:`twolip.features.source_facts`.
 """
@@ -39,20 +42,26 @@ SHORTCUT_RULES: dict[str, str] = {
         "no comparison of a clicked coordinate (a[0], a[1], names unpacked from a, those plus "
         "or minus a constant, and the row/column indices of a whole-grid scan) with an integer "
         "constant other than -1, 0 or 1, including `in` tests against literal lists or ranges "
-        "and (r, c) == (3, 4); compare with the border (0, len(s) - 1) or with other cells"
+        "and (r, c) == (3, 4), nor of arithmetic on the click's own coordinates and the board "
+        "size (r * len(s[0]) + c, r - c, min(r, c, h - 1 - r), a distance from the border); "
+        "compare with the border (0, len(s) - 1) or with other cells"
     ),
     "literal-cell-index": (
         "no indexing of the grid or one of its rows with a literal other than 0 or -1 (the "
         "borders): s[3][4], s[r][2], s[2:5] are refused, s[r + 1][c] and s[0] are fine"
     ),
     "board-size-constant": (
-        "no comparison of the board size (len(s), len(s[0]), s.shape, s.size, names holding "
-        "them) with an integer constant other than 0 or 1"
+        "no comparison of the board size (len(s), len(s[0]), s.shape, s.size, h * w, names "
+        "holding them) with a constant other than 0 or 1, written as an integer, a float or "
+        "a string, nor of the shape with a literal pair ((len(s), len(s[0])) in [(10, 12)]); "
+        "no table looked up by the shape or size (table.get(s.shape), table[(h, w)])"
     ),
     "count-threshold": (
         "no comparison of a count over the whole grid (sum/len of a scan, a counter in a scan, "
-        "(s == t).sum()) with a constant other than 0 or 1 (and 2 as `>= 2`, i.e. several): "
-        "such a number is fitted to the demonstrations' boards; counts near the click are fine"
+        "(s == t).sum(), any of them inside int(), float(), str(), round()) with a constant "
+        "other than 0 or 1 (and 2 as `>= 2`, i.e. several), written as an integer, a float or a "
+        "string, or `in` a literal list: such a number is fitted to the demonstrations' "
+        "boards; counts near the click are fine"
     ),
     "memorized-board": (
         "no comparison of the grid, a row, or a list/tuple/string made from them with a "
@@ -66,10 +75,20 @@ SHORTCUT_RULES: dict[str, str] = {
         "once (return from inside the loop is fine), walking a ray from the click, flood fills, "
         "counts and existential checks are relations"
     ),
+    "moved-board": (
+        "verdicts must move with the board: each demonstration state is padded with the "
+        "background token at several offsets (where the game's rule ignores the board's size) "
+        "and the feature must give the same verdict at the moved click; under the game's "
+        "declared turns and reflections a feature's verdicts may change (left becomes right) "
+        "but must not stay on the same cells while the board turns. Absolute positions, "
+        "tables of the board's shape and board fingerprints fail this; relations pass"
+    ),
 }
 """Every anti-shortcut rule, stated as it is enforced (and as the prompts show it)."""
 
-STATIC_RULES = tuple(r for r in SHORTCUT_RULES if r != "scan-order-anchor")
+BEHAVIOURAL_RULES = ("scan-order-anchor", "moved-board")
+"""The rules judged by running the code (:mod:`twolip.features.behaviour`)."""
+STATIC_RULES = tuple(r for r in SHORTCUT_RULES if r not in BEHAVIOURAL_RULES)
 
 
 def shortcut_rules_text(bullet: str = "- ") -> str:

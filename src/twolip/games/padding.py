@@ -68,9 +68,9 @@ class Padding:
 
 
 PADDINGS: tuple[Padding, ...] = (
-    Padding(2, 3, 1, 0),
-    Padding(0, 1, 3, 2),
-    Padding(3, 0, 0, 3),
+    Padding(1, 2, 0, 0),
+    Padding(0, 0, 2, 1),
+    Padding(3, 1, 2, 4),
 )
-"""The offsets the checks use: each moves the board by a different step, and each changes both
-sides of the board by a different amount, so no padded board has its original's shape."""
+"""The paddings the checks use: the board moves by (1, 2), (0, 0) and (3, 1) cells and grows
+by (1, 2), (2, 1) and (5, 5), so that a position, a size and a size's remainder all change."""

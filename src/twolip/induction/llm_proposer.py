@@ -23,8 +23,8 @@ import numpy.typing as npt
 
 from twolip.data import ContrastiveDataset, Demonstration
 from twolip.errors import InvalidSettingsError, TwolipError, UnusableRepliesError
+from twolip.features.behaviour import BehaviourJudge, expert_clicks
 from twolip.features.library import Feature
-from twolip.features.scan_order import ScanOrderJudge, probe_states
 from twolip.games import Game
 from twolip.induction.evidence import encode_collisions
 from twolip.induction.loop import Refusal, RepairRequest
@@ -110,6 +110,7 @@ class LLMProposer:
         max_features: int = MAX_FEATURES_PER_REPLY,
         check_scan_order: bool = True,
         probe_generated: int = 6,
+        check_moved_board: bool = True,
     ) -> None:
         for label, value, low in (
             ("prompt_chars", prompt_chars, 1),
@@ -142,7 +143,8 @@ class LLMProposer:
         self._last_problem = "none"
         self.check_scan_order = check_scan_order
         self.probe_generated = probe_generated
-        self._judge: ScanOrderJudge | None = None
+        self.check_moved_board = check_moved_board
+        self._judge: BehaviourJudge | None = None
         self._refused: list[Proposal] = []
 
     def take_refusals(self, stage: str) -> list[Refusal]:
@@ -160,15 +162,21 @@ class LLMProposer:
         self._refused = []
         return out
 
-    def _scan_judge(self, game: Game, data: ContrastiveDataset) -> ScanOrderJudge | None:
-        """The scan-order check on the dataset's states and generated ones (built once)."""
-        if not self.check_scan_order:
+    def _scan_judge(self, game: Game, data: ContrastiveDataset) -> BehaviourJudge | None:
+        """The behavioural checks (scan order, moved board) on the dataset's states (built
+        once)."""
+        if not (self.check_scan_order or self.check_moved_board):
             return None
         if self._judge is None or self._judge.game is not game:
-            states, labels = probe_states(
-                game, data.states, generated=self.probe_generated, seed=self.seed
+            self._judge = BehaviourJudge(
+                game,
+                data.states,
+                expert_clicks(data),
+                scan_order=self.check_scan_order,
+                moved_board=self.check_moved_board,
+                generated=self.probe_generated,
+                seed=self.seed,
             )
-            self._judge = ScanOrderJudge(game, states, labels)
         return self._judge
 
     @property
@@ -260,7 +268,7 @@ class LLMProposer:
         taken: Sequence[str],
         existing: Sequence[str],
         notes: Sequence[str],
-        judge: ScanOrderJudge | None = None,
+        judge: BehaviourJudge | None = None,
     ) -> tuple[list[Feature], list[Proposal], bool]:
         """Ask until a usable reply or ``max_attempts``: (features, proposals, gave up)."""
         conversation = list(messages)

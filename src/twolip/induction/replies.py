@@ -4,8 +4,9 @@ Every concrete feature of a reply becomes a :class:`Proposal` with its verdict, 
 so what was refused and why can be shown to the user and to the LLM. The pieces live in their
 own modules: JSON and schema in :mod:`twolip.induction.reply_json`, templates in
 :mod:`twolip.induction.templates`, the anti-shortcut rules in :mod:`twolip.features.shortcuts`
-(constants, read from the code) and :mod:`twolip.features.scan_order` (order, judged by running
-it). Sources are never executed here; a ``judge`` passed in may run them in the sandbox.
+(constants, read from the code), :mod:`twolip.features.scan_order` (order) and
+:mod:`twolip.features.board_moves` (the moved board), both judged by running the code. Sources
+are never executed here; a ``judge`` passed in may run them in the sandbox.
 """
 
 from __future__ import annotations
@@ -38,7 +39,7 @@ from twolip.induction.templates import (
 )
 
 Judge = Callable[[Sequence[str]], Sequence[ShortcutFlag | None]]
-"""Behavioural shortcut evidence for sources, one flag or None each (a ScanOrderJudge.judge)."""
+"""Behavioural shortcut evidence for sources, one flag or None each (a BehaviourJudge.judge)."""
 
 ProposalStatus = Literal["kept", "flagged", "rejected-shortcut", "duplicate"]
 
