@@ -823,10 +823,9 @@ def f(s, a):
 """,
 }
 CHECK_SHORTCUTS[MOVED] = {
-    "square_by_text": """
+    "columns_by_name": """
 def f(s, a):
-    key = str(a[0]) + ',' + str(a[1])
-    return key in ('3,13', '4,12', '2,14', '5,12', '6,11')
+    return 'file' + str(a[1]) in ('file11', 'file12', 'file13', 'file14')
 """,
 }
 BORDER_ONLY = {"TwoPileNim"}

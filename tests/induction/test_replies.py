@@ -201,10 +201,15 @@ SHORTCUT_CASES = {
             "def f(s, a):\n    for i in range(len(s)):\n        for j in range(len(s[0])):\n"
             "            if i == 3 and s[i][j] == 'token':\n                return True\n"
             "    return False\n",
+            "def f(s, a):\n    r, c = a\n    return abs(r - c) == 3\n",  # a diagonal of the board
+            "def f(s, a):\n    return a[0] * len(s[0]) + a[1] in (7, 9)\n",
+            "def f(s, a):\n    r, c = a\n    return min(r, len(s) - 1 - r) == 2\n",
         ],
         [
             "def f(s, a):\n    r, c = a\n    return r == 0 or r + 1 == len(s)\n",
-            "def f(s, a):\n    r, c = a\n    return abs(r - c) == 3\n",
+            "def f(s, a):\n    r, c = a\n    return any(abs(r - i) == 3 for i in range(len(s)) "
+            "if s[i][c] == 'token')\n",
+            "def f(s, a):\n    r, c = a\n    return (r + c) % 2 == 0\n",
             "def f(s, a):\n    for k in range(1, 4):\n        if k > 2:\n            return True\n"
             "    return False\n",
         ],
@@ -224,6 +229,9 @@ SHORTCUT_CASES = {
         [
             "def f(s, a):\n    h, w = s.shape\n    return h == 14\n",
             "def f(s, a):\n    return len(s[0]) > 5\n",
+            "def f(s, a):\n    return {(14, 2): (5, 1)}.get(s.shape) == tuple(a)\n",
+            "def f(s, a):\n    h, w = s.shape\n    return (h, w) in [(14, 2), (12, 2)]\n",
+            "def f(s, a):\n    return len(s) * len(s[0]) == 28.0\n",
         ],
         [
             "def f(s, a):\n    h = len(s)\n    return h > 1 and a[0] == h - 1\n",
@@ -233,6 +241,8 @@ SHORTCUT_CASES = {
         [
             "def f(s, a):\n    n = sum(1 for row in s for v in row if v == 'token')\n"
             "    return n == 7\n",
+            "def f(s, a):\n    return str(int((s == 'token').sum())) == '7'\n",
+            "def f(s, a):\n    return float((s == 'token').sum()) in (7.0, 9.0)\n",
             "def f(s, a):\n    return (s == 'empty').sum() > 40\n",
         ],
         [

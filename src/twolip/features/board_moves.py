@@ -38,9 +38,15 @@ from twolip.games.padding import PADDINGS
 from twolip.games.symmetry import element_symmetry
 
 RULE = "moved-board"
-MIN_CLICKS = 400
+MIN_CLICKS = 100
 """Clicks the check may always spend, however small the demonstrations (a few milliseconds)."""
-MAX_ANSWER_CELLS = 16
+REQUIRED_TURNS = 2
+"""Symmetries every check tries (the mirrors and the half turn first); the rest as time allows:
+a verdict tied to a fixed cell stays put under any of them."""
+MAX_PROBES = 8
+"""Moved states per check beyond one per move: each costs the sandbox a board to send and read,
+whatever its clicks, so the clicks go to a few boards rather than many."""
+MAX_ANSWER_CELLS = 12
 """Expert clicks of other states tested on each probe: a memorized answer is one of them."""
 BoolArray = npt.NDArray[np.bool_]
 Cells = npt.NDArray[np.int32]
@@ -64,13 +70,16 @@ def board_moves(game: Game) -> list[BoardMove]:
     out = []
     if game.keeps_rule_when_padded:
         out += [BoardMove(str(p), "padding", p.grid, p.cell) for p in PADDINGS]
+    turns = []
     for element in game.symmetry_group[1:]:
         sym = element_symmetry(element)
         if sym is None:
             continue
         moved = partial(sym.grid, code_map=sym.code_map(game.tokens))
-        out.append(BoardMove(str(sym), "symmetry", moved, sym.cell))
-    return out
+        turns.append(BoardMove(str(sym), "symmetry", moved, sym.cell))
+    keeps_shape = ("the left-right mirror", "the top-bottom mirror", "the half turn")
+    turns.sort(key=lambda m: m.name not in keeps_shape)  # these compare on every board
+    return out + turns
 
 
 @dataclass(frozen=True)
@@ -154,8 +163,8 @@ class BoardMoveJudge:
         expert: Sequence[Action | None] | None = None,
         labels: Sequence[str] | None = None,
         *,
-        fraction: float = 0.08,
-        min_cells: int = 4,
+        fraction: float = 0.12,
+        min_cells: int = 10,
         seed: int = 0,
         workers: int = 2,
     ) -> None:
@@ -190,6 +199,8 @@ class BoardMoveJudge:
     ) -> list[MoveProbe]:
         if not moves or not self.states:
             return []
+        paddings = sum(m.kind == "padding" for m in moves)
+        required = paddings + min(len(moves) - paddings, REQUIRED_TURNS)
         rng = np.random.default_rng(seed)
         budget = max(fraction * sum(s.size for s in self.states), MIN_CLICKS)
         answers = list(dict.fromkeys(e for e in experts if e is not None))
@@ -197,8 +208,15 @@ class BoardMoveJudge:
             keep = np.linspace(0, len(answers) - 1, num=MAX_ANSWER_CELLS).round().astype(int)
             answers = [answers[int(j)] for j in keep]
         n = len(self.states)
-        order = np.linspace(0, n - 1, num=n).round().astype(int)
-        order = np.concatenate([order[::2], order[1::2]])  # spread over the demonstrations
+        spread = np.linspace(0, n - 1, num=n).round().astype(int)
+        spread = np.concatenate([spread[::2], spread[1::2]])  # over the demonstrations
+        shapes: set[tuple[int, ...]] = set()
+        first = []  # one state of each board shape first: a table keyed by it meets its key
+        for i in spread:
+            if self.states[i].shape not in shapes:
+                shapes.add(self.states[i].shape)
+                first.append(int(i))
+        order = np.array(first + [int(i) for i in spread if int(i) not in set(first)])
         probes: list[MoveProbe] = []
         used = 0
         for k in range(len(moves) * n):
@@ -246,8 +264,8 @@ class BoardMoveJudge:
                 )
             )
             used += 2 * len(cells)
-            covered = k + 1 >= len(moves)
-            if covered and used >= budget:
+            covered = k + 1 >= required
+            if covered and (used >= budget or len(probes) >= max(required, MAX_PROBES)):
                 break
         return probes
 

@@ -42,26 +42,23 @@ SHORTCUT_RULES: dict[str, str] = {
         "no comparison of a clicked coordinate (a[0], a[1], names unpacked from a, those plus "
         "or minus a constant, and the row/column indices of a whole-grid scan) with an integer "
         "constant other than -1, 0 or 1, including `in` tests against literal lists or ranges "
-        "and (r, c) == (3, 4), nor of arithmetic on the click's own coordinates and the board "
-        "size (r * len(s[0]) + c, r - c, min(r, c, h - 1 - r), a distance from the border); "
-        "compare with the border (0, len(s) - 1) or with other cells"
+        "and (r, c) == (3, 4), or arithmetic on the click alone (r * w + c, r - c, a "
+        "distance from the border); compare with the border (0, len(s) - 1) or other cells"
     ),
     "literal-cell-index": (
         "no indexing of the grid or one of its rows with a literal other than 0 or -1 (the "
         "borders): s[3][4], s[r][2], s[2:5] are refused, s[r + 1][c] and s[0] are fine"
     ),
     "board-size-constant": (
-        "no comparison of the board size (len(s), len(s[0]), s.shape, s.size, h * w, names "
-        "holding them) with a constant other than 0 or 1, written as an integer, a float or "
-        "a string, nor of the shape with a literal pair ((len(s), len(s[0])) in [(10, 12)]); "
-        "no table looked up by the shape or size (table.get(s.shape), table[(h, w)])"
+        "no comparison of the board size or shape (len(s), len(s[0]), s.shape, h * w, names "
+        "holding them) with a constant other than 0 or 1, and no table keyed by them "
+        "(table.get(s.shape))"
     ),
     "count-threshold": (
         "no comparison of a count over the whole grid (sum/len of a scan, a counter in a scan, "
-        "(s == t).sum(), any of them inside int(), float(), str(), round()) with a constant "
-        "other than 0 or 1 (and 2 as `>= 2`, i.e. several), written as an integer, a float or a "
-        "string, or `in` a literal list: such a number is fitted to the demonstrations' "
-        "boards; counts near the click are fine"
+        "(s == t).sum(), also inside str() or float()) with a constant other than 0 or 1 (and "
+        "2 as `>= 2`, i.e. several): such a number is fitted to the demonstrations' boards; "
+        "counts near the click are fine"
     ),
     "memorized-board": (
         "no comparison of the grid, a row, or a list/tuple/string made from them with a "
@@ -76,12 +73,9 @@ SHORTCUT_RULES: dict[str, str] = {
         "counts and existential checks are relations"
     ),
     "moved-board": (
-        "verdicts must move with the board: each demonstration state is padded with the "
-        "background token at several offsets (where the game's rule ignores the board's size) "
-        "and the feature must give the same verdict at the moved click; under the game's "
-        "declared turns and reflections a feature's verdicts may change (left becomes right) "
-        "but must not stay on the same cells while the board turns. Absolute positions, "
-        "tables of the board's shape and board fingerprints fail this; relations pass"
+        "verdicts must move with the board: on a demonstration state padded with the "
+        "background (where the rule allows) the verdict at the moved click must not change, "
+        "and under the game's turns and mirrors verdicts must not stay on the same cells"
     ),
 }
 """Every anti-shortcut rule, stated as it is enforced (and as the prompts show it)."""
