@@ -29,7 +29,7 @@ from tests.features.shortcut_corpus import CORPUS  # noqa: E402
 
 import twolip_suite  # noqa: E402, F401  (registers the suite tasks)
 from twolip.data import ContrastiveDataset, build_dataset, collect_demonstrations  # noqa: E402
-from twolip.features.behaviour import BehaviourJudge, expert_clicks  # noqa: E402
+from twolip.features.behaviour import BehaviourJudge  # noqa: E402
 from twolip.features.featurize import featurize  # noqa: E402
 from twolip.features.library import Feature  # noqa: E402
 from twolip.features.sandbox import FeatureSandbox  # noqa: E402
@@ -66,7 +66,7 @@ def bench_task(task: str, demos: int, repeats: int) -> tuple[str, float]:
         Feature(id=f"h{i}", name=f"h{i}", kind="source", source=src)
         for i, src in enumerate(sources)
     ]
-    judge = BehaviourJudge(game, data.states, expert_clicks(data))
+    judge = BehaviourJudge(game, data.states)
     scan, moves = judge.scan, judge.moves
     if scan is None or moves is None:
         raise SystemExit("both checks are on by default")

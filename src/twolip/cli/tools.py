@@ -172,14 +172,10 @@ def cmd_features_check(args: argparse.Namespace) -> int:
     result = featurize(game, data, library, workers=args.workers)
     for v in result.verdicts:
         print(v)
-    from twolip.features.behaviour import expert_clicks, shortcut_flags
+    from twolip.features.behaviour import shortcut_flags
 
     sources = [f for f in library if f.kind == "source"]
-    flags = (
-        shortcut_flags(game, data.states, [f.source for f in sources], expert=expert_clicks(data))
-        if sources
-        else []
-    )
+    flags = shortcut_flags(game, data.states, [f.source for f in sources]) if sources else []
     for f, found in zip(sources, flags, strict=True):
         for flag in found:
             print(f"{f.id}\tshortcut\t{flag}")

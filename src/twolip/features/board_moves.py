@@ -14,11 +14,14 @@ state is moved the ways its game declares that its rule survives (:func:`board_m
   of" becomes "right of"), so here the evidence is the other way round: verdicts that *stay on
   the same cells* while the board turns under them, where they do not move with it, are tied to
   fixed positions (a table from the board's shape to the answer, arithmetic on the clicked
-  coordinates). States the symmetry leaves unchanged are skipped: on them nothing can move.
+  coordinates). Only clicks whose surroundings the turn changed count (a relation reading a
+  symmetric floor stays put there as well), and where padding breaks the rule, not the border
+  (a relation to the right edge stays on it); states the symmetry leaves unchanged are skipped.
 
-:class:`BoardMoveJudge` runs both in the sandbox on a sample of each state's clicks (the
-expert's click always among them), sized to a fraction of the featurizing work, and refuses a
-feature as ``moved-board`` with the transformation, the state, the click and the two values.
+:class:`BoardMoveJudge` runs both in the sandbox on a few states, sized to a fraction of the
+featurizing work, and refuses a feature as ``moved-board`` with the transformation, the state,
+the click and the two values. :meth:`BoardMoveJudge.judge_masks` runs the same check on features
+evaluated in-process (the DSL's programs).
 """
 
 from __future__ import annotations
@@ -40,6 +43,9 @@ from twolip.games.symmetry import element_symmetry
 RULE = "moved-board"
 MIN_CLICKS = 100
 """Clicks the check may always spend, however small the demonstrations (a few milliseconds)."""
+NEAR = 2
+"""How far (in steps) a relation is assumed to look around a click when a turn is judged: a
+turned click whose surroundings this far did not change tells nothing."""
 REQUIRED_TURNS = 2
 """Symmetries every check tries (the mirrors and the half turn first); the rest as time allows:
 a verdict tied to a fixed cell stays put under any of them."""
@@ -89,12 +95,16 @@ class MoveProbe:
     state: int
     move: BoardMove
     cells: Cells
-    """Clicks on the original state (for a symmetry: closed under it, so that the cell a click
-    came from is among them)."""
+    """Clicks on the original state: all of them for a symmetry (so the cell each click came
+    from is among them), the inner ones for a padding."""
     moved_grid: CodeGrid
     moved_cells: Cells
     source_of: npt.NDArray[np.int64] | None
     """For a symmetry: index ``j`` with ``cells[j]`` moved onto ``cells[k]``, for each ``k``."""
+    informative: BoolArray
+    """For a symmetry: the clicks whose surroundings the move changed (within
+    :data:`NEAR` cells, on the border only where padding breaks the rule): a relation that
+    reads only what is near a click it cannot tell there, so only these count as evidence."""
 
 
 @dataclass(frozen=True)
@@ -131,41 +141,37 @@ class MoveWitness:
         )
 
 
-def _orbit_closed(cells: list[Action], move: BoardMove, shape: tuple[int, ...]) -> list[Action]:
-    """``cells`` and their images under repeated ``move`` (a same-shape symmetry), each once."""
-    out = list(dict.fromkeys(cells))
-    seen = set(out)
-    frontier = list(out)
-    while frontier:
-        grown = []
-        for c in frontier:
-            image = move.cell(c, shape)
-            if image not in seen:
-                seen.add(image)
-                grown.append(image)
-        out += grown
-        frontier = grown
-    return out
+def _near_change(codes: CodeGrid, moved: CodeGrid) -> BoolArray:
+    """Cells within :data:`NEAR` steps (any direction) of a cell the move changed."""
+    near = codes != moved
+    for _ in range(NEAR):
+        grown = near.copy()
+        grown[1:] |= near[:-1]
+        grown[:-1] |= near[1:]
+        grown[:, 1:] |= near[:, :-1]
+        grown[:, :-1] |= near[:, 1:]
+        near = grown
+    return near
 
 
 class BoardMoveJudge:
     """Judges sources by running them on moved copies of demonstration states.
 
-    ``states`` are the demonstrations' code grids and ``expert`` their expert's click each (None
-    where unknown). The clicks tested number about ``fraction`` of the states' cells (at least
-    one probe per move, each with the expert's click and ``min_cells`` others).
+    ``states`` are the demonstrations' code grids. Each probe is one state under one move, every
+    click of the state tested (for a padding, every click off the old border, where a test of the
+    next cell cannot tell off the grid from the background). One
+    state of each board shape comes first (a table keyed by the shape meets its key), every
+    padding and :data:`REQUIRED_TURNS` symmetries are tried at least once, and probes are added
+    until their clicks reach ``fraction`` of the states' cells (at least :data:`MIN_CLICKS`).
     """
 
     def __init__(
         self,
         game: Game,
         states: Sequence[CodeGrid],
-        expert: Sequence[Action | None] | None = None,
         labels: Sequence[str] | None = None,
         *,
-        fraction: float = 0.12,
-        min_cells: int = 10,
-        seed: int = 0,
+        fraction: float = 0.15,
         workers: int = 2,
     ) -> None:
         self.game = game
@@ -179,162 +185,178 @@ class BoardMoveJudge:
         self.evidence: dict[int, tuple[list[MoveWitness], bool]] = {}
         """After :meth:`judge`: per source, the probes its verdicts failed to move on, and
         whether under some symmetry they changed without staying put."""
-        experts: list[Action | None] = (
-            list(expert) if expert is not None else [None] * len(self.states)
-        )
-        self.probes = self._plan(board_moves(game), experts, fraction, min_cells, seed)
+        self.probes = self._plan(board_moves(game), fraction)
 
     @property
     def clicks(self) -> int:
         """Clicks each source is run on (original and moved)."""
         return sum(2 * len(p.cells) for p in self.probes)
 
-    def _plan(
-        self,
-        moves: list[BoardMove],
-        experts: list[Action | None],
-        fraction: float,
-        min_cells: int,
-        seed: int,
-    ) -> list[MoveProbe]:
+    def _order(self) -> list[int]:
+        """States spread over the demonstrations, one of each board shape first."""
+        n = len(self.states)
+        evenly = np.linspace(0, n - 1, num=n).round().astype(int)
+        spread = [int(i) for i in np.concatenate([evenly[::2], evenly[1::2]])]
+        shapes: set[tuple[int, ...]] = set()
+        first = []
+        for i in spread:
+            if self.states[i].shape not in shapes:
+                shapes.add(self.states[i].shape)
+                first.append(i)
+        return first + [i for i in spread if i not in set(first)]
+
+    def _plan(self, moves: list[BoardMove], fraction: float) -> list[MoveProbe]:
         if not moves or not self.states:
             return []
         paddings = sum(m.kind == "padding" for m in moves)
         required = paddings + min(len(moves) - paddings, REQUIRED_TURNS)
-        rng = np.random.default_rng(seed)
         budget = max(fraction * sum(s.size for s in self.states), MIN_CLICKS)
-        answers = list(dict.fromkeys(e for e in experts if e is not None))
-        if len(answers) > MAX_ANSWER_CELLS:  # evenly over the demonstrations
-            keep = np.linspace(0, len(answers) - 1, num=MAX_ANSWER_CELLS).round().astype(int)
-            answers = [answers[int(j)] for j in keep]
-        n = len(self.states)
-        spread = np.linspace(0, n - 1, num=n).round().astype(int)
-        spread = np.concatenate([spread[::2], spread[1::2]])  # over the demonstrations
-        shapes: set[tuple[int, ...]] = set()
-        first = []  # one state of each board shape first: a table keyed by it meets its key
-        for i in spread:
-            if self.states[i].shape not in shapes:
-                shapes.add(self.states[i].shape)
-                first.append(int(i))
-        order = np.array(first + [int(i) for i in spread if int(i) not in set(first)])
+        order = self._order()
+        n = len(order)
         probes: list[MoveProbe] = []
         used = 0
         for k in range(len(moves) * n):
             move = moves[k % len(moves)]
-            i = int(order[(k // len(moves) + k) % n])
-            codes = self.states[i]
-            moved_grid = move.grid(codes)
-            if max(moved_grid.shape) > MAX_SIDE or (
-                move.kind == "symmetry" and np.array_equal(moved_grid, codes)
-            ):
+            probe = self._probe(order[(k // len(moves) + k) % n], move)
+            if probe is None:
                 continue
-            h, w = codes.shape
-            picked = rng.choice(h * w, size=min(min_cells, h * w), replace=False)
-            expert = experts[i]
-            own = [expert] if expert is not None else []
-            inside = [(r, c) for r, c in answers if r < h and c < w]
-            base: list[Action] = [
-                *own,
-                *inside,
-                *((int(v) // w, int(v) % w) for v in picked),
-            ]  # the expert's click, every answer cell of the demonstrations, random ones
-            same_shape = move.kind == "symmetry" and moved_grid.shape == codes.shape
-            cells = (
-                _orbit_closed(base, move, codes.shape) if same_shape else list(dict.fromkeys(base))
-            )
-            source_of = None
-            if same_shape:
-                where = {c: j for j, c in enumerate(cells)}
-                source_of = np.array([where[move.cell(c, codes.shape)] for c in cells])
-                # cells[k] moves onto cells[source_of[k]]; invert: which cell moves onto k
-                inverse = np.empty_like(source_of)
-                inverse[source_of] = np.arange(len(cells))
-                source_of = inverse
-            elif move.kind == "symmetry":
-                continue  # a turn that changes the board's shape: no cell stays put to compare
-            moved_cells = [move.cell(c, codes.shape) for c in cells]
-            probes.append(
-                MoveProbe(
-                    i,
-                    move,
-                    np.array(cells, dtype=np.int32),
-                    moved_grid,
-                    np.array(moved_cells, dtype=np.int32),
-                    source_of,
-                )
-            )
-            used += 2 * len(cells)
-            covered = k + 1 >= required
-            if covered and (used >= budget or len(probes) >= max(required, MAX_PROBES)):
+            probes.append(probe)
+            used += 2 * len(probe.cells)
+            if k + 1 >= required and (used >= budget or len(probes) >= MAX_PROBES):
                 break
         return probes
+
+    def _probe(self, i: int, move: BoardMove) -> MoveProbe | None:
+        """State ``i`` under ``move``, or None where it tells nothing (the move leaves the
+        board as it was, or turns it into another shape, or the padded board is too large)."""
+        codes = self.states[i]
+        moved_grid = move.grid(codes)
+        h, w = codes.shape
+        if max(moved_grid.shape) > MAX_SIDE:
+            return None
+        if move.kind == "symmetry" and (
+            moved_grid.shape != codes.shape or np.array_equal(moved_grid, codes)
+        ):
+            return None  # no cell stays put to compare, or nothing moved
+        rows, cols = np.indices((h, w)).reshape(2, -1)
+        if move.kind == "padding":
+            inner = (rows > 0) & (rows < h - 1) & (cols > 0) & (cols < w - 1)
+            rows, cols = rows[inner], cols[inner]
+            if not rows.size:
+                return None
+        cells = np.stack([rows, cols], axis=1).astype(np.int32)
+        moved_cells = np.array(
+            [move.cell((int(r), int(c)), codes.shape) for r, c in cells], dtype=np.int32
+        ).reshape(-1, 2)
+        source_of = None
+        informative = np.ones(len(cells), dtype=bool)
+        if move.kind == "symmetry":
+            # every cell is tested, so the cell that moves onto cell k is the one at its place
+            source_of = (moved_cells[:, 0] * w + moved_cells[:, 1]).argsort()
+            near = _near_change(codes, moved_grid)
+            if not self.game.keeps_rule_when_padded:  # the border is part of the rule
+                near[[0, -1], :] = False
+                near[:, [0, -1]] = False
+            informative = near[cells[:, 0], cells[:, 1]]
+        return MoveProbe(i, move, cells, moved_grid, moved_cells, source_of, informative)
+
+    def _batch(self) -> tuple[list[int], dict[int, Cells], list[CodeGrid], list[Cells]]:
+        """What to run: the probed states, their clicks, and every board with its clicks
+        (originals first, then each probe's moved board)."""
+        states = sorted({p.state for p in self.probes})
+        originals = {
+            i: np.unique(np.concatenate([p.cells for p in self.probes if p.state == i]), axis=0)
+            for i in states
+        }
+        grids = [self.states[i] for i in states] + [p.moved_grid for p in self.probes]
+        actions = [originals[i] for i in states] + [p.moved_cells for p in self.probes]
+        return states, originals, grids, actions
 
     def judge(
         self, sources: Sequence[str], box: FeatureSandbox | None = None
     ) -> list[ShortcutFlag | None]:
         """One flag per source: ``moved-board`` with its witness, or None. ``box``: a sandbox
         to run in (default: one of its own)."""
-        out: list[ShortcutFlag | None] = [None] * len(sources)
         self.unjudged = {}
         self.evidence = {}
         if not self.probes or not sources:
-            return out
-        states = sorted({p.state for p in self.probes})
-        originals = {
-            i: np.unique(np.concatenate([p.cells for p in self.probes if p.state == i]), axis=0)
-            for i in states
-        }
-        grids = [self.game.decode(self.states[i]) for i in states]
-        actions = [originals[i] for i in states]
-        grids += [self.game.decode(p.moved_grid) for p in self.probes]
-        actions += [p.moved_cells for p in self.probes]
+            return [None] * len(sources)
+        batch = self._batch()
+        grids = [self.game.decode(codes) for codes in batch[2]]
         if box is None:
             with FeatureSandbox(JUDGE_LIMITS, self.workers) as own:
-                outcomes = own.evaluate(sources, grids, actions)
+                outcomes = own.evaluate(sources, grids, batch[3])
         else:
-            outcomes = box.evaluate(sources, grids, actions)
-        bounds = np.cumsum([0] + [len(a) for a in actions])
+            outcomes = box.evaluate(sources, grids, batch[3])
+        out: list[ShortcutFlag | None] = [None] * len(sources)
         for k, outcome in enumerate(outcomes):
-            values = outcome.values
-            if values is None:
+            if outcome.values is None:
                 self.unjudged[k] = str(outcome.error)
-                continue
-            verdicts = {
-                i: {
-                    tuple(c): bool(v)
-                    for c, v in zip(
-                        originals[i].tolist(), values[bounds[j] : bounds[j + 1]], strict=True
-                    )
-                }
-                for j, i in enumerate(states)
-            }
-            found: list[MoveWitness] = []
-            moved_freely = False
-            for m, probe in enumerate(self.probes, start=len(states)):
-                moved = values[bounds[m] : bounds[m + 1]]
-                original = np.array([verdicts[probe.state][tuple(c)] for c in probe.cells.tolist()])
-                witness, free = _witness(probe, original, moved, self.game.border_matters)
-                moved_freely = moved_freely or free
-                if witness is not None:
-                    found.append(witness)
-            self.evidence[k] = (found, moved_freely)
-            padded = [w for w in found if w.probe.move.kind == "padding"]
-            witness = padded[0] if padded else (found[0] if found and not moved_freely else None)
-            if witness is not None:
-                label = self.labels[witness.probe.state]
-                text = witness.describe(label, self.states[witness.probe.state].shape)
-                out[k] = ShortcutFlag(RULE, 0, text)
+            else:
+                out[k] = self._flag(k, outcome.values, batch)
         return out
+
+    def judge_masks(
+        self, masks: Callable[[CodeGrid], BoolArray], count: int
+    ) -> list[ShortcutFlag | None]:
+        """The same check for ``count`` features evaluated in-process: ``masks(codes)`` gives
+        their (features x H x W) values on a board (a DSL program evaluator's masks)."""
+        self.unjudged = {}
+        self.evidence = {}
+        if not self.probes or not count:
+            return [None] * count
+        batch = self._batch()
+        boards = zip(batch[2], batch[3], strict=True)
+        columns = [masks(codes)[:, cells[:, 0], cells[:, 1]] for codes, cells in boards]
+        values = np.concatenate(columns, axis=1)
+        return [self._flag(k, values[k], batch) for k in range(count)]
+
+    def _flag(
+        self,
+        k: int,
+        values: BoolArray,
+        batch: tuple[list[int], dict[int, Cells], list[CodeGrid], list[Cells]],
+    ) -> ShortcutFlag | None:
+        """Feature ``k``'s flag from its values over the batch (see :meth:`_batch`)."""
+        states, originals, _, actions = batch
+        bounds = np.cumsum([0] + [len(a) for a in actions])
+        verdicts = {
+            i: dict(
+                zip(
+                    map(tuple, originals[i].tolist()),
+                    values[bounds[j] : bounds[j + 1]].tolist(),
+                    strict=True,
+                )
+            )
+            for j, i in enumerate(states)
+        }
+        found: list[MoveWitness] = []
+        moved_freely = False
+        for m, probe in enumerate(self.probes, start=len(states)):
+            moved = np.asarray(values[bounds[m] : bounds[m + 1]], dtype=bool)
+            original = np.array([verdicts[probe.state][tuple(c)] for c in probe.cells.tolist()])
+            witness, free = _witness(probe, original, moved)
+            moved_freely = moved_freely or free
+            if witness is not None:
+                found.append(witness)
+        self.evidence[k] = (found, moved_freely)
+        padded = [w for w in found if w.probe.move.kind == "padding"]
+        witness = padded[0] if padded else (found[0] if found and not moved_freely else None)
+        if witness is None:
+            return None
+        label = self.labels[witness.probe.state]
+        return ShortcutFlag(
+            RULE, 0, witness.describe(label, self.states[witness.probe.state].shape)
+        )
 
 
 def _witness(
-    probe: MoveProbe, original: BoolArray, moved: BoolArray, border_matters: bool
+    probe: MoveProbe, original: BoolArray, moved: BoolArray
 ) -> tuple[MoveWitness | None, bool]:
     """Where ``probe``'s verdicts fail to move, and whether they moved as a relation's may:
-    for a padding, the first changed click; for a symmetry, a click whose verdict changed when
-    every verdict stayed on its cell (the second value says the verdicts changed without
-    staying put). Where the border matters, a verdict that stays on a border cell is a relation
-    to the border (the right edge mirrors to the left one), not evidence."""
+    for a padding, the first changed click; for a symmetry, an informative click (see
+    :attr:`MoveProbe.informative`) whose verdict changed when every verdict stayed on its cell
+    (the second value says the verdicts changed without staying put)."""
     changed = original != moved
     if not changed.any():
         return None, False
@@ -342,11 +364,7 @@ def _witness(
         stayed = moved[probe.source_of]  # the verdict of each cell of the turned board
         if not np.array_equal(stayed, original):
             return None, True
-        evidence = changed & original
-        if border_matters:
-            h, w = probe.moved_grid.shape
-            r, c = probe.cells[:, 0], probe.cells[:, 1]
-            evidence &= (r > 0) & (c > 0) & (r < h - 1) & (c < w - 1)
+        evidence = changed & original & probe.informative
         if not evidence.any():
             return None, False
         changed = evidence
