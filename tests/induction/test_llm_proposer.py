@@ -290,6 +290,23 @@ def test_repair_prompt_shows_examples_library_and_memory(
     assert (tmp_path / "tr" / "round-01-attempt-1.txt").exists()
 
 
+def test_next_repair_prompt_says_why_a_shortcut_was_refused(
+    server: FakeOpenAIServer, tmp_path: Path, demos: list[Demonstration], data: ContrastiveDataset
+) -> None:
+    """The round memory carries the refused feature's rule and evidence (for the moved-board
+    check: the move, the state, the click and both verdicts), so the model can act on it."""
+    bad = "def f(s, a):\n    r, c = a\n    return r * len(s[0]) + c == 11\n"
+    first = reply(("other_empty", "", OTHER_EMPTY), ("flat_eleven", "", bad))
+    server.script([{"content": first}, {"content": reply(("level", "", LEVEL))}])
+    with make_client(server, tmp_path) as client:
+        proposer = LLMProposer(client, demos)
+        proposer.repair(nim_request(NIM, data, 1))
+        proposer.repair(nim_request(NIM, data, 2))
+    memory = user_text(server.requests[1])
+    assert "rejected by the anti-shortcut rules: flat_eleven" in memory
+    assert "(flat_eleven: coordinate-constant at line 3: `r * len(s[0]) + c == 11`)" in memory
+
+
 def test_collision_evidence_respects_its_budget(
     demos: list[Demonstration], data: ContrastiveDataset
 ) -> None:

@@ -56,12 +56,22 @@ from twolip.llm.transcripts import TranscriptWriter
 LIBRARY_SHARE = 0.3
 """Largest part of the repair prompt's free budget the current-library listing may take."""
 MEMORY_CHARS = 2000
+MAX_REASON_CHARS = 500
+"""Of one refusal's reason in the round memory: the rule, the move or state, the two values."""
 TRANSCRIPT_FILE = "transcript.jsonl"
 
 
 MAX_ECHO_CHARS = 30_000
 """How much of an unusable reply goes back to the LLM with the re-prompt (a 5 MB reply would
 otherwise be resent with every later attempt)."""
+
+
+def _first_refusal(proposals: Sequence[Proposal]) -> str:
+    """``name: reason`` of the first proposal refused as a shortcut, or ""."""
+    return next(
+        (f"{p.feature.name}: {p.reason}" for p in proposals if p.status == "rejected-shortcut"),
+        "",
+    )
 
 
 def _echo(text: str) -> str:
@@ -77,6 +87,8 @@ class _RoundMemory:
     r_star_before: float | None
     shortcut_rejected: list[str] = field(default_factory=list)
     gave_up: bool = False
+    shortcut_reason: str = ""
+    """Why the first rejected feature was refused (the rule and its evidence), to act on."""
     r_star_after: float | None = None
     kept: int | None = None
 
@@ -215,6 +227,7 @@ class LLMProposer:
                 None,
                 [p.feature.name for p in proposals if p.status == "rejected-shortcut"],
                 gave_up,
+                shortcut_reason=_first_refusal(proposals),
             )
         )
         return features
@@ -245,6 +258,7 @@ class LLMProposer:
                 request.collisions.r_star,
                 [p.feature.name for p in proposals if p.status == "rejected-shortcut"],
                 gave_up,
+                shortcut_reason=_first_refusal(proposals),
             )
         )
         return features
@@ -378,6 +392,8 @@ class LLMProposer:
                 line += (
                     f"; rejected by the anti-shortcut rules: {names_text(m.shortcut_rejected, 200)}"
                 )
+                if m.shortcut_reason:
+                    line += f" ({clip(m.shortcut_reason, MAX_REASON_CHARS)})"
             label = "Initial library" if m.round == 0 else f"Round {m.round}"
             lines.append(f"- {label}: {line}.")
         text = "\n".join(lines) if lines else "This is the first repair round."
