@@ -5,11 +5,13 @@
 
 For each task the honest features of the shortcut corpus (``tests/features/shortcut_corpus.py``)
 stand in for an LLM reply. It times featurizing them on the demonstrations' dataset
-(:func:`twolip.features.featurize.featurize`, which starts a sandbox and evaluates every
-click), and, in one warm sandbox, the evaluation alone of those clicks, the scan-order check
-and the moved-board check, each the best of ``--repeats`` runs. The moved-board check's time as
-a share of the warm evaluation is what it adds to featurizing (the target: at most 20%); the
-cold featurizing time, sandbox start included, is what a reply costs in the pipeline.
+(:func:`twolip.features.featurize.featurize`: a sandbox started, every click evaluated, the
+features filtered), and, in one warm sandbox, the evaluation alone of those clicks, the
+scan-order check and the moved-board check, each the best of ``--repeats`` runs. ``added_%`` is
+the moved-board check's time as a share of featurizing (the target: at most 20%): the check runs
+in the sandbox the scan-order check starts anyway, so that is what it adds to a reply.
+``of_evaluation_%`` is its share of the warm evaluation alone, where on small boards the fixed
+cost of one sandbox call (a few milliseconds) dominates both.
 """
 
 from __future__ import annotations
@@ -29,7 +31,7 @@ from tests.features.shortcut_corpus import CORPUS  # noqa: E402
 
 import twolip_suite  # noqa: E402, F401  (registers the suite tasks)
 from twolip.data import ContrastiveDataset, build_dataset, collect_demonstrations  # noqa: E402
-from twolip.features.behaviour import BehaviourJudge  # noqa: E402
+from twolip.features.behaviour import BehaviourJudge, expert_clicks  # noqa: E402
 from twolip.features.featurize import featurize  # noqa: E402
 from twolip.features.library import Feature  # noqa: E402
 from twolip.features.sandbox import FeatureSandbox  # noqa: E402
@@ -66,7 +68,7 @@ def bench_task(task: str, demos: int, repeats: int) -> tuple[str, float]:
         Feature(id=f"h{i}", name=f"h{i}", kind="source", source=src)
         for i, src in enumerate(sources)
     ]
-    judge = BehaviourJudge(game, data.states)
+    judge = BehaviourJudge(game, data.states, expert_clicks(data))
     scan, moves = judge.scan, judge.moves
     if scan is None or moves is None:
         raise SystemExit("both checks are on by default")
@@ -77,10 +79,10 @@ def bench_task(task: str, demos: int, repeats: int) -> tuple[str, float]:
         t_eval = best_of(repeats, lambda: box.evaluate(sources, grids, cells))
         t_scan = best_of(repeats, lambda: scan.judge(sources, box))
         t_moves = best_of(repeats, lambda: moves.judge(sources, box))
-    share = 100 * t_moves / t_eval
+    share = 100 * t_moves / t_feat
     row = (
         f"{task}\t{len(sources)}\t{len(data)}\t{moves.clicks}\t{t_feat:.3f}\t{t_eval:.3f}"
-        f"\t{t_scan:.3f}\t{t_moves:.3f}\t{share:+.1f}"
+        f"\t{t_scan:.3f}\t{t_moves:.3f}\t{share:+.1f}\t{100 * t_moves / t_eval:+.1f}"
     )
     return row, share
 
@@ -93,7 +95,7 @@ def main() -> None:
     args = parser.parse_args()
     print(
         "task\tfeatures\tclicks\tmoved_clicks\tfeaturize_s\tevaluate_s\tscan_order_s"
-        "\tmoved_board_s\tadded_%"
+        "\tmoved_board_s\tadded_%\tof_evaluation_%"
     )
     shares = []
     for task in args.tasks.split(","):

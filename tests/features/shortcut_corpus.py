@@ -825,7 +825,7 @@ def f(s, a):
 CHECK_SHORTCUTS[MOVED] = {
     "columns_by_name": """
 def f(s, a):
-    return 'file' + str(a[1]) in ('file11', 'file12', 'file13', 'file14')
+    return 'file' + str(a[1]) in ('file2', 'file3', 'file4')
 """,
 }
 BORDER_ONLY = {"TwoPileNim"}

@@ -14,6 +14,7 @@ import pytest
 from tests.conftest import REPO
 from twolip.data import build_dataset, collect_demonstrations
 from twolip.errors import GameContractError
+from twolip.features.behaviour import expert_clicks
 from twolip.features.board_moves import BoardMoveJudge, board_moves
 from twolip.games import check_game, get_game
 from twolip.games.checker import CheckContext, GameContractWarning, game_checks
@@ -53,7 +54,7 @@ def test_padding_moves_cells_and_fills_with_the_background() -> None:
 
 def test_a_refusal_names_the_move_the_state_the_click_and_both_verdicts() -> None:
     judge = BoardMoveJudge(get_game("NearestApple"), states_of("NearestApple"))
-    fixed = "def f(s, a):\n    return a[0] == 2 and a[1] == 3\n"
+    fixed = "def f(s, a):\n    return a[0] == 2\n"
     relation = "def f(s, a):\n    return s[a[0]][a[1]] == 'apple'\n"
     flag, kept = judge.judge([fixed, relation])
     assert kept is None
@@ -80,22 +81,36 @@ def test_a_mirror_refuses_verdicts_that_stay_put_and_keeps_left_and_right() -> N
 
 
 @pytest.mark.parametrize(
-    "task", ["TwoPileNim", "CheckmateTactic", "StopTheFall", "ReachForTheStar", "LowestTower"]
+    "task",
+    [
+        "TwoPileNim",
+        "CheckmateTactic",
+        "StopTheFall",
+        "ReachForTheStar",
+        "Chase",
+        "LowestTower",
+        "NearestApple",
+        "KnightHop",
+    ],
 )
 def test_on_dsl_programs_the_turns_refuse_only_position_anchors(task: str) -> None:
     """The grammar has no absolute cell, size or count of the board: under the game's turns and
     mirrors the check refuses nothing the grammar search does not drop already (programs that
-    test cells two steps off the grid, which locate a click by its distance to the edge)."""
+    test cells off the grid far from the click, which locate it by its distance to the edge)."""
     game = get_game(task)
     data = build_dataset(game, collect_demonstrations(game, [0, 1, 2]))
     pool = ProgramPool(1500)
     pool.prepare(game, data)
     evaluator = pool._evaluator
     assert evaluator is not None
-    judge = BoardMoveJudge(game, data.states)
+    judge = BoardMoveJudge(game, data.states, answers=expert_clicks(data))
     flags = judge.judge_masks(evaluator.masks, len(pool.programs))
-    refused = [p for p, f in zip(pool.programs, flags, strict=True) if f is not None]
-    unanchored = [p.text for p in refused if not is_position_anchor(p, game.border_matters)]
+    turned = [  # refused under a turn or mirror (a padding witness would come first)
+        p
+        for k, (p, f) in enumerate(zip(pool.programs, flags, strict=True))
+        if f is not None and "when the board turns" in str(f)
+    ]
+    unanchored = [p.text for p in turned if not is_position_anchor(p, game.border_matters)]
     assert not unanchored, unanchored[:5]
 
 

@@ -14,7 +14,6 @@ import sys
 from collections import Counter
 from functools import cache
 
-import numpy as np
 import pytest
 
 from tests.conftest import REPO
@@ -25,12 +24,12 @@ from tests.features.shortcut_corpus import (
     Case,
     memorising_cases,
 )
-from twolip.data import ContrastiveDataset, build_dataset, collect_demonstrations
-from twolip.features.behaviour import BehaviourJudge
+from twolip.data import build_dataset, collect_demonstrations
+from twolip.features.behaviour import BehaviourJudge, expert_clicks
 from twolip.features.scan_order import ScanOrderJudge, probe_states, reverse_scans
 from twolip.features.shortcuts import SHORTCUT_RULES, STATIC_RULES, check_shortcuts
 from twolip.features.source_check import check_source
-from twolip.games import Action, get_game
+from twolip.games import get_game
 
 sys.path.insert(0, str(REPO / "suite" / "src"))
 import twolip_suite  # noqa: F401  (registers the suite tasks)
@@ -47,20 +46,12 @@ def judge_for(task: str) -> ScanOrderJudge:
     return ScanOrderJudge(game, states, labels)
 
 
-def expert_clicks(data: ContrastiveDataset) -> list[Action | None]:
-    """The expert's click on each of ``data``'s states (its first positive row)."""
-    out: list[Action | None] = [None] * len(data.states)
-    for row in np.flatnonzero(data.y)[::-1]:  # backwards, so the first positive wins
-        out[int(data.state_of[row])] = (int(data.cells[row][0]), int(data.cells[row][1]))
-    return out
-
-
 @cache
 def behaviour_for(task: str) -> BehaviourJudge:
     """Both behavioural checks, as the LLM proposer builds them from its dataset."""
     game = get_game(task)
     data = build_dataset(game, collect_demonstrations(game, DEMOS))
-    return BehaviourJudge(game, data.states)
+    return BehaviourJudge(game, data.states, expert_clicks(data))
 
 
 @cache

@@ -172,11 +172,13 @@ def cmd_features_check(args: argparse.Namespace) -> int:
     result = featurize(game, data, library, workers=args.workers)
     for v in result.verdicts:
         print(v)
-    from twolip.features.behaviour import shortcut_flags
+    from twolip.features.behaviour import expert_clicks, shortcut_flags
 
-    sources = [f for f in library if f.kind == "source"]
-    flags = shortcut_flags(game, data.states, [f.source for f in sources]) if sources else []
-    for f, found in zip(sources, flags, strict=True):
+    features = [f for f in library if f.kind == "source"]
+    sources = [f.source for f in features]
+    expert = expert_clicks(data)
+    flags = shortcut_flags(game, data.states, sources, expert=expert) if sources else []
+    for f, found in zip(features, flags, strict=True):
         for flag in found:
             print(f"{f.id}\tshortcut\t{flag}")
     c = result.collisions

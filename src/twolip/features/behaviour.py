@@ -11,24 +11,38 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+import numpy as np
+
+from twolip.data import ContrastiveDataset
 from twolip.features.board_moves import BoardMoveJudge
 from twolip.features.sandbox import FeatureSandbox
 from twolip.features.scan_order import JUDGE_LIMITS, ScanOrderJudge, probe_states
 from twolip.features.shortcuts import ShortcutFlag, check_shortcuts
-from twolip.games import CodeGrid, Game
+from twolip.games import Action, CodeGrid, Game
+
+
+def expert_clicks(data: ContrastiveDataset) -> list[Action | None]:
+    """The expert's click on each of ``data``'s states (its first positive row), None where a
+    state has none."""
+    out: list[Action | None] = [None] * len(data.states)
+    for row in np.flatnonzero(data.y)[::-1]:  # backwards, so the first positive wins
+        out[int(data.state_of[row])] = (int(data.cells[row][0]), int(data.cells[row][1]))
+    return out
 
 
 class BehaviourJudge:
     """The scan-order and moved-board checks on one game's demonstration states.
 
-    ``states`` are the demonstrations' code grids; the scan-order check adds ``generated`` fresh
-    instances to them. Each check can be switched off; with both off no source is judged.
+    ``states`` are the demonstrations' code grids and ``expert`` their expert's clicks (see
+    :func:`expert_clicks`); the scan-order check adds ``generated`` fresh instances to them.
+    Each check can be switched off; with both off no source is judged.
     """
 
     def __init__(
         self,
         game: Game,
         states: Sequence[CodeGrid],
+        expert: Sequence[Action | None] = (),
         *,
         scan_order: bool = True,
         moved_board: bool = True,
@@ -45,7 +59,9 @@ class BehaviourJudge:
             self.scan = ScanOrderJudge(game, probes, labels, workers=workers)
         if moved_board:
             labels = [f"demonstration state {i}" for i in range(len(states))]
-            self.moves = BoardMoveJudge(game, states, labels, workers=workers)
+            self.moves = BoardMoveJudge(
+                game, states, labels, answers=expert, seed=seed, workers=workers
+            )
         self.unjudged: dict[int, str] = {}
         """After :meth:`judge`: sources (by position) that could not be run, and why."""
 
@@ -74,10 +90,11 @@ def shortcut_flags(
     states: Sequence[CodeGrid],
     sources: Sequence[str],
     *,
+    expert: Sequence[Action | None] = (),
     seed: int = 0,
 ) -> list[tuple[ShortcutFlag, ...]]:
     """Every anti-shortcut rule each source breaks: the constant rules, then the behavioural
     checks on ``states`` (what the LLM proposer applies to a reply)."""
     static = [check_shortcuts(src) for src in sources]
-    judged = BehaviourJudge(game, states, seed=seed).judge(sources)
+    judged = BehaviourJudge(game, states, expert, seed=seed).judge(sources)
     return [s + ((j,) if j is not None else ()) for s, j in zip(static, judged, strict=True)]

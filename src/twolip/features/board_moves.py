@@ -43,12 +43,19 @@ from twolip.games.symmetry import element_symmetry
 RULE = "moved-board"
 MIN_CLICKS = 100
 """Clicks the check may always spend, however small the demonstrations (a few milliseconds)."""
+SHARE = 0.3
+"""Of a state's clicks a probe tests (besides the expert's clicks and, under a symmetry, the
+cells they move to: about half the board under a mirror)."""
 NEAR = 2
 """How far (in steps) a relation is assumed to look around a click when a turn is judged: a
 turned click whose surroundings this far did not change tells nothing."""
 REQUIRED_TURNS = 2
 """Symmetries every check tries (the mirrors and the half turn first); the rest as time allows:
 a verdict tied to a fixed cell stays put under any of them."""
+ANSWER_PROBES = 6
+"""States beyond the probed ones tested on the answer cells and a few others (cheap: a table
+from the board's shape or a count to the answer gives itself away on the state it recalls, and
+a relation shows on more boards that it moves)."""
 MAX_PROBES = 8
 """Moved states per check beyond one per move: each costs the sandbox a board to send and read,
 whatever its clicks, so the clicks go to a few boards rather than many."""
@@ -95,8 +102,8 @@ class MoveProbe:
     state: int
     move: BoardMove
     cells: Cells
-    """Clicks on the original state: all of them for a symmetry (so the cell each click came
-    from is among them), the inner ones for a padding."""
+    """Clicks on the original state; for a symmetry, closed under it (so the cell each click
+    came from is among them)."""
     moved_grid: CodeGrid
     moved_cells: Cells
     source_of: npt.NDArray[np.int64] | None
@@ -141,6 +148,23 @@ class MoveWitness:
         )
 
 
+def _orbit_closed(cells: list[Action], move: BoardMove, shape: tuple[int, ...]) -> list[Action]:
+    """``cells`` and their images under repeated ``move`` (a same-shape symmetry), each once."""
+    out = list(dict.fromkeys(cells))
+    seen = set(out)
+    frontier = list(out)
+    while frontier:
+        grown = []
+        for c in frontier:
+            image = move.cell(c, shape)
+            if image not in seen:
+                seen.add(image)
+                grown.append(image)
+        out += grown
+        frontier = grown
+    return out
+
+
 def _near_change(codes: CodeGrid, moved: CodeGrid) -> BoolArray:
     """Cells within :data:`NEAR` steps (any direction) of a cell the move changed."""
     near = codes != moved
@@ -157,12 +181,16 @@ def _near_change(codes: CodeGrid, moved: CodeGrid) -> BoolArray:
 class BoardMoveJudge:
     """Judges sources by running them on moved copies of demonstration states.
 
-    ``states`` are the demonstrations' code grids. Each probe is one state under one move, every
-    click of the state tested (for a padding, every click off the old border, where a test of the
-    next cell cannot tell off the grid from the background). One
+    ``states`` are the demonstrations' code grids and ``answers`` their expert's clicks. Each
+    probe is one state under one move, on :data:`SHARE` of its clicks drawn from ``seed`` and
+    every answer cell: under a padding only clicks off the old border (where a test of the next
+    cell cannot tell off the grid from the background), under a symmetry with the cells they
+    move to. One
     state of each board shape comes first (a table keyed by the shape meets its key), every
     padding and :data:`REQUIRED_TURNS` symmetries are tried at least once, and probes are added
-    until their clicks reach ``fraction`` of the states' cells (at least :data:`MIN_CLICKS`).
+    while their clicks stay within ``fraction`` of the states' cells (at least
+    :data:`MIN_CLICKS`); then up to :data:`ANSWER_PROBES` more states, mostly on the answer
+    cells.
     """
 
     def __init__(
@@ -171,11 +199,17 @@ class BoardMoveJudge:
         states: Sequence[CodeGrid],
         labels: Sequence[str] | None = None,
         *,
-        fraction: float = 0.15,
+        answers: Sequence[Action | None] = (),
+        fraction: float = 0.12,
+        seed: int = 0,
         workers: int = 2,
     ) -> None:
         self.game = game
         self.states = [np.asarray(s) for s in states]
+        self._answer_of = list(answers) + [None] * (len(self.states) - len(answers))
+        self.answers = list(dict.fromkeys(a for a in answers if a is not None))
+        """The expert's clicks: a memorized answer is one of them, so each probe tests them."""
+        self._rng = np.random.default_rng(seed)
         self.labels = (
             list(labels) if labels is not None else [f"state {i}" for i in range(len(states))]
         )
@@ -193,10 +227,13 @@ class BoardMoveJudge:
         return sum(2 * len(p.cells) for p in self.probes)
 
     def _order(self) -> list[int]:
-        """States spread over the demonstrations, one of each board shape first."""
+        """States spread over the demonstrations, those whose answer lies off the border
+        before the others (a memorized answer on the border may be a relation to it), and one
+        of each board shape first."""
         n = len(self.states)
         evenly = np.linspace(0, n - 1, num=n).round().astype(int)
         spread = [int(i) for i in np.concatenate([evenly[::2], evenly[1::2]])]
+        spread.sort(key=lambda i: not self._inner_answer(i))
         shapes: set[tuple[int, ...]] = set()
         first = []
         for i in spread:
@@ -205,11 +242,22 @@ class BoardMoveJudge:
                 first.append(i)
         return first + [i for i in spread if i not in set(first)]
 
+    def _at_answer(self, witness: MoveWitness) -> bool:
+        """Whether the witness's click is one of the demonstrations' answers."""
+        r, c = (int(v) for v in witness.probe.cells[witness.index])
+        return (r, c) in set(self.answers)
+
+    def _inner_answer(self, i: int) -> bool:
+        answer = self._answer_of[i]
+        h, w = self.states[i].shape
+        return answer is not None and 0 < answer[0] < h - 1 and 0 < answer[1] < w - 1
+
     def _plan(self, moves: list[BoardMove], fraction: float) -> list[MoveProbe]:
         if not moves or not self.states:
             return []
         paddings = sum(m.kind == "padding" for m in moves)
-        required = paddings + min(len(moves) - paddings, REQUIRED_TURNS)
+        shapes = len({s.shape for s in self.states})
+        required = max(paddings + min(len(moves) - paddings, REQUIRED_TURNS), min(shapes, 2))
         budget = max(fraction * sum(s.size for s in self.states), MIN_CLICKS)
         order = self._order()
         n = len(order)
@@ -220,15 +268,23 @@ class BoardMoveJudge:
             probe = self._probe(order[(k // len(moves) + k) % n], move)
             if probe is None:
                 continue
+            cost = 2 * len(probe.cells)
+            if k >= required and (used + cost > budget or len(probes) >= MAX_PROBES):
+                break  # every required move has had its chance; the next would overspend
             probes.append(probe)
-            used += 2 * len(probe.cells)
-            if k + 1 >= required and (used >= budget or len(probes) >= MAX_PROBES):
-                break
+            used += cost
+        probed = {p.state for p in probes}
+        rest = [i for i in order if i not in probed][:ANSWER_PROBES]
+        for k, i in enumerate(rest):  # the answers on more states: what a table recalls
+            probe = self._probe(i, moves[k % len(moves)], answers_only=True)
+            if probe is not None:
+                probes.append(probe)
         return probes
 
-    def _probe(self, i: int, move: BoardMove) -> MoveProbe | None:
+    def _probe(self, i: int, move: BoardMove, answers_only: bool = False) -> MoveProbe | None:
         """State ``i`` under ``move``, or None where it tells nothing (the move leaves the
-        board as it was, or turns it into another shape, or the padded board is too large)."""
+        board as it was, or turns it into another shape, or the padded board is too large);
+        ``answers_only``: on the demonstrations' answer cells and a third as many other clicks."""
         codes = self.states[i]
         moved_grid = move.grid(codes)
         h, w = codes.shape
@@ -239,20 +295,32 @@ class BoardMoveJudge:
         ):
             return None  # no cell stays put to compare, or nothing moved
         rows, cols = np.indices((h, w)).reshape(2, -1)
-        if move.kind == "padding":
-            inner = (rows > 0) & (rows < h - 1) & (cols > 0) & (cols < w - 1)
-            rows, cols = rows[inner], cols[inner]
-            if not rows.size:
-                return None
-        cells = np.stack([rows, cols], axis=1).astype(np.int32)
-        moved_cells = np.array(
-            [move.cell((int(r), int(c)), codes.shape) for r, c in cells], dtype=np.int32
-        ).reshape(-1, 2)
+        chosen = self._rng.random(h * w) < (SHARE / 3 if answers_only else SHARE)
+        chosen[[r * w + c for r, c in self.answers if r < h and c < w]] = True
+        if move.kind == "padding":  # off the old border: a next-cell test cannot tell there
+            chosen &= (rows > 0) & (rows < h - 1) & (cols > 0) & (cols < w - 1)
+            picked: list[Action] = [
+                (int(r), int(c)) for r, c in zip(rows[chosen], cols[chosen], strict=True)
+            ]
+        else:  # with the cells the chosen ones move to, so each click's source is tested
+            picked = _orbit_closed(
+                [(int(r), int(c)) for r, c in zip(rows[chosen], cols[chosen], strict=True)],
+                move,
+                codes.shape,
+            )
+        if not picked:
+            return None
+        cells = np.array(picked, dtype=np.int32)
+        moved_cells = np.array([move.cell(c, codes.shape) for c in picked], dtype=np.int32).reshape(
+            -1, 2
+        )
         source_of = None
         informative = np.ones(len(cells), dtype=bool)
         if move.kind == "symmetry":
-            # every cell is tested, so the cell that moves onto cell k is the one at its place
-            source_of = (moved_cells[:, 0] * w + moved_cells[:, 1]).argsort()
+            where = {c: j for j, c in enumerate(picked)}
+            source_of = np.empty(len(picked), dtype=np.int64)
+            for j, c in enumerate(moved_cells.tolist()):
+                source_of[where[(c[0], c[1])]] = j  # cell j moves onto that one
             near = _near_change(codes, moved_grid)
             if not self.game.keeps_rule_when_padded:  # the border is part of the rule
                 near[[0, -1], :] = False
@@ -341,7 +409,13 @@ class BoardMoveJudge:
                 found.append(witness)
         self.evidence[k] = (found, moved_freely)
         padded = [w for w in found if w.probe.move.kind == "padding"]
-        witness = padded[0] if padded else (found[0] if found and not moved_freely else None)
+        witness = padded[0] if padded else None
+        if witness is None and found and not moved_freely:
+            # a relation may stay put on one nearly symmetric board: fixed cells stay put on
+            # every board, and a recalled answer stays on its answer cell
+            at_answers = [w for w in found if self._at_answer(w)]
+            if at_answers or len({w.probe.state for w in found}) >= 2:
+                witness = (at_answers or found)[0]
         if witness is None:
             return None
         label = self.labels[witness.probe.state]
@@ -364,6 +438,8 @@ def _witness(
         stayed = moved[probe.source_of]  # the verdict of each cell of the turned board
         if not np.array_equal(stayed, original):
             return None, True
+        if original.mean() > 0.5:  # true almost everywhere: the board's frame, not a position
+            return None, False
         evidence = changed & original & probe.informative
         if not evidence.any():
             return None, False

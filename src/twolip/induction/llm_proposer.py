@@ -23,7 +23,7 @@ import numpy.typing as npt
 
 from twolip.data import ContrastiveDataset, Demonstration
 from twolip.errors import InvalidSettingsError, TwolipError, UnusableRepliesError
-from twolip.features.behaviour import BehaviourJudge
+from twolip.features.behaviour import BehaviourJudge, expert_clicks
 from twolip.features.library import Feature
 from twolip.games import Game
 from twolip.induction.evidence import encode_collisions
@@ -183,6 +183,7 @@ class LLMProposer:
             self._judge = BehaviourJudge(
                 game,
                 data.states,
+                expert_clicks(data),
                 scan_order=self.check_scan_order,
                 moved_board=self.check_moved_board,
                 generated=self.probe_generated,
