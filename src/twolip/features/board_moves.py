@@ -52,7 +52,9 @@ turned click whose surroundings this far did not change tells nothing."""
 REQUIRED_TURNS = 2
 """Symmetries every check tries (the mirrors and the half turn first); the rest as time allows:
 a verdict tied to a fixed cell stays put under any of them."""
-ANSWER_PROBES = 6
+MAX_ANSWER_CELLS = 12
+"""The expert's clicks each probe tests, evenly over the demonstrations."""
+ANSWER_PROBES = 4
 """States beyond the probed ones tested on the answer cells and a few others (cheap: a table
 from the board's shape or a count to the answer gives itself away on the state it recalls, and
 a relation shows on more boards that it moves)."""
@@ -207,8 +209,10 @@ class BoardMoveJudge:
         self.game = game
         self.states = [np.asarray(s) for s in states]
         self._answer_of = list(answers) + [None] * (len(self.states) - len(answers))
-        self.answers = list(dict.fromkeys(a for a in answers if a is not None))
-        """The expert's clicks: a memorized answer is one of them, so each probe tests them."""
+        distinct = list(dict.fromkeys(a for a in answers if a is not None))
+        keep = np.linspace(0, len(distinct) - 1, num=min(len(distinct), MAX_ANSWER_CELLS))
+        self.answers = [distinct[int(j)] for j in keep.round()]
+        """Expert's clicks each probe tests (a memorized answer is one of them)."""
         self._rng = np.random.default_rng(seed)
         self.labels = (
             list(labels) if labels is not None else [f"state {i}" for i in range(len(states))]
@@ -256,8 +260,7 @@ class BoardMoveJudge:
         if not moves or not self.states:
             return []
         paddings = sum(m.kind == "padding" for m in moves)
-        shapes = len({s.shape for s in self.states})
-        required = max(paddings + min(len(moves) - paddings, REQUIRED_TURNS), min(shapes, 2))
+        required = paddings + min(len(moves) - paddings, REQUIRED_TURNS)
         budget = max(fraction * sum(s.size for s in self.states), MIN_CLICKS)
         order = self._order()
         n = len(order)
@@ -284,7 +287,7 @@ class BoardMoveJudge:
     def _probe(self, i: int, move: BoardMove, answers_only: bool = False) -> MoveProbe | None:
         """State ``i`` under ``move``, or None where it tells nothing (the move leaves the
         board as it was, or turns it into another shape, or the padded board is too large);
-        ``answers_only``: on the demonstrations' answer cells and a third as many other clicks."""
+        ``answers_only``: on the demonstrations' answer cells and a sixth as many other clicks."""
         codes = self.states[i]
         moved_grid = move.grid(codes)
         h, w = codes.shape
@@ -295,7 +298,7 @@ class BoardMoveJudge:
         ):
             return None  # no cell stays put to compare, or nothing moved
         rows, cols = np.indices((h, w)).reshape(2, -1)
-        chosen = self._rng.random(h * w) < (SHARE / 3 if answers_only else SHARE)
+        chosen = self._rng.random(h * w) < (SHARE / 6 if answers_only else SHARE)
         chosen[[r * w + c for r, c in self.answers if r < h and c < w]] = True
         if move.kind == "padding":  # off the old border: a next-cell test cannot tell there
             chosen &= (rows > 0) & (rows < h - 1) & (cols > 0) & (cols < w - 1)
