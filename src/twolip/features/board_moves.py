@@ -14,9 +14,12 @@ state is moved the ways its game declares that its rule survives (:func:`board_m
   of" becomes "right of"), so here the evidence is the other way round: verdicts that *stay on
   the same cells* while the board turns under them, where they do not move with it, are tied to
   fixed positions (a table from the board's shape to the answer, arithmetic on the clicked
-  coordinates). Only clicks whose surroundings the turn changed count (a relation reading a
-  symmetric floor stays put there as well), and where padding breaks the rule, not the border
-  (a relation to the right edge stays on it); states the symmetry leaves unchanged are skipped.
+  coordinates). A relation can stay put by coincidence on one nearly symmetric board, so the
+  evidence must come from two states or from an answer cell of the demonstrations, and counts
+  only at clicks whose surroundings the turn changed (a relation reading a symmetric floor
+  stays put there as well), not on the border where padding breaks the rule (a relation to the
+  right edge stays on it), not for a feature true on most of the board, and not on states the
+  symmetry leaves unchanged; one state where the verdicts move as a relation's do clears it.
 
 :class:`BoardMoveJudge` runs both in the sandbox on a few states, sized to a fraction of the
 featurizing work, and refuses a feature as ``moved-board`` with the transformation, the state,
@@ -61,8 +64,6 @@ a relation shows on more boards that it moves)."""
 MAX_PROBES = 8
 """Moved states per check beyond one per move: each costs the sandbox a board to send and read,
 whatever its clicks, so the clicks go to a few boards rather than many."""
-MAX_ANSWER_CELLS = 12
-"""Expert clicks of other states tested on each probe: a memorized answer is one of them."""
 BoolArray = npt.NDArray[np.bool_]
 Cells = npt.NDArray[np.int32]
 
@@ -111,9 +112,9 @@ class MoveProbe:
     source_of: npt.NDArray[np.int64] | None
     """For a symmetry: index ``j`` with ``cells[j]`` moved onto ``cells[k]``, for each ``k``."""
     informative: BoolArray
-    """For a symmetry: the clicks whose surroundings the move changed (within
-    :data:`NEAR` cells, on the border only where padding breaks the rule): a relation that
-    reads only what is near a click it cannot tell there, so only these count as evidence."""
+    """For a symmetry: the clicks whose surroundings the move changed (within :data:`NEAR`
+    cells; none on the border where padding breaks the rule): a relation that reads only what
+    is near a click cannot tell elsewhere, so only these count as evidence."""
 
 
 @dataclass(frozen=True)
@@ -187,12 +188,11 @@ class BoardMoveJudge:
     probe is one state under one move, on :data:`SHARE` of its clicks drawn from ``seed`` and
     every answer cell: under a padding only clicks off the old border (where a test of the next
     cell cannot tell off the grid from the background), under a symmetry with the cells they
-    move to. One
-    state of each board shape comes first (a table keyed by the shape meets its key), every
-    padding and :data:`REQUIRED_TURNS` symmetries are tried at least once, and probes are added
-    while their clicks stay within ``fraction`` of the states' cells (at least
-    :data:`MIN_CLICKS`); then up to :data:`ANSWER_PROBES` more states, mostly on the answer
-    cells.
+    move to. States whose answer lies off the border and one of each board shape come first (a
+    table keyed by the shape meets its key), every padding and :data:`REQUIRED_TURNS`
+    symmetries are tried at least once, and probes are added while their clicks stay within
+    ``fraction`` of the states' cells (at least :data:`MIN_CLICKS`); then up to
+    :data:`ANSWER_PROBES` more states, mostly on the answer cells.
     """
 
     def __init__(
