@@ -59,8 +59,9 @@ class Game(ABC):
     A new game needs its :attr:`tokens`, :meth:`step_codes`, :meth:`expert_codes` and a layout
     generator (:meth:`draw_codes`); everything else has a working default that a game may
     declare instead: its :attr:`rules` (default: the class docstring), :attr:`symbols` and
-    :attr:`styles` (how tokens print and draw), :attr:`symmetries`, :attr:`horizon` and its
-    canonical instances (default: :attr:`num_canonical` layouts of its own generator).
+    :attr:`styles` (how tokens print and draw), :attr:`symmetries`, :attr:`padding_keeps_rule`,
+    :attr:`horizon` and its canonical instances (default: :attr:`num_canonical` layouts of its
+    own generator).
 
     Games hold no state: every method is a pure function of its arguments, and ``step`` never
     mutates its input. Get the shared instance of a task with :func:`twolip.games.get_game`.
