@@ -8,12 +8,15 @@ were in the demonstrations. Two kinds of evidence decide:
   is a shortcut whatever the code around it does, so these rules read the parsed source:
   ``coordinate-constant``, ``literal-cell-index``, ``board-size-constant``,
   ``count-threshold`` and ``memorized-board``.
-* **Order, judged by running the code** (:mod:`twolip.features.scan_order`). Whether a scan
+* **Behaviour, judged by running the code** (:mod:`twolip.features.behaviour`). Whether a scan
   that returns from inside its loop finds *the* object (the faller, the agent: a relation) or
-  merely the *first* of several candidates (the first empty cell: a scan-order anchor) cannot be
-  read from its spelling. It is decided by running the feature with its whole-grid scans
-  visited in the reverse order, on the demonstrations' states and on generated ones: a feature
-  whose answer changes is ``scan-order-anchor``.
+  merely the *first* of several candidates (the first empty cell) cannot be read from its
+  spelling: the feature is run with its whole-grid scans visited in the reverse order
+  (:mod:`twolip.features.scan_order`), and one whose answer changes is ``scan-order-anchor``.
+  Nor can every way of memorizing a board be listed: the feature is run on the demonstrations'
+  states moved as the game declares its rule allows (padded, turned, mirrored;
+  :mod:`twolip.features.board_moves`), and one whose verdicts do not move with the board is
+  ``moved-board``.
 
 Nothing here executes a source; what names hold is read by :mod:`twolip.features.source_facts`.
 """
@@ -28,6 +31,8 @@ from twolip.features.source_facts import (
     SourceFacts,
     const_ints,
     int_const,
+    number_const,
+    number_consts,
     parse_feature,
     str_literals,
 )
@@ -37,20 +42,23 @@ SHORTCUT_RULES: dict[str, str] = {
         "no comparison of a clicked coordinate (a[0], a[1], names unpacked from a, those plus "
         "or minus a constant, and the row/column indices of a whole-grid scan) with an integer "
         "constant other than -1, 0 or 1, including `in` tests against literal lists or ranges "
-        "and (r, c) == (3, 4); compare with the border (0, len(s) - 1) or with other cells"
+        "and (r, c) == (3, 4), or arithmetic on the click alone (r * w + c, r - c, a "
+        "distance from the border); compare with the border (0, len(s) - 1) or other cells"
     ),
     "literal-cell-index": (
         "no indexing of the grid or one of its rows with a literal other than 0 or -1 (the "
         "borders): s[3][4], s[r][2], s[2:5] are refused, s[r + 1][c] and s[0] are fine"
     ),
     "board-size-constant": (
-        "no comparison of the board size (len(s), len(s[0]), s.shape, s.size, names holding "
-        "them) with an integer constant other than 0 or 1"
+        "no comparison of the board size or shape (len(s), len(s[0]), s.shape, h * w, names "
+        "holding them) with a constant other than 0 or 1, and no table keyed by them "
+        "(table.get(s.shape))"
     ),
     "count-threshold": (
         "no comparison of a count over the whole grid (sum/len of a scan, a counter in a scan, "
-        "(s == t).sum()) with a constant other than 0 or 1 (and 2 as `>= 2`, i.e. several): "
-        "such a number is fitted to the demonstrations' boards; counts near the click are fine"
+        "(s == t).sum(), also inside str() or float()) with a constant other than 0 or 1 (and "
+        "2 as `>= 2`, i.e. several): such a number is fitted to the demonstrations' boards; "
+        "counts near the click are fine"
     ),
     "memorized-board": (
         "no comparison of the grid, a row, or a list/tuple/string made from them with a "
@@ -64,10 +72,17 @@ SHORTCUT_RULES: dict[str, str] = {
         "once (return from inside the loop is fine), walking a ray from the click, flood fills, "
         "counts and existential checks are relations"
     ),
+    "moved-board": (
+        "verdicts must move with the board: on a demonstration state padded with the "
+        "background (where the rule allows) the verdict at the moved click must not change, "
+        "and under the game's turns and mirrors verdicts must not stay on the same cells"
+    ),
 }
 """Every anti-shortcut rule, stated as it is enforced (and as the prompts show it)."""
 
-STATIC_RULES = tuple(r for r in SHORTCUT_RULES if r != "scan-order-anchor")
+BEHAVIOURAL_RULES = ("scan-order-anchor", "moved-board")
+"""The rules judged by running the code (:mod:`twolip.features.behaviour`)."""
+STATIC_RULES = tuple(r for r in SHORTCUT_RULES if r not in BEHAVIOURAL_RULES)
 
 
 def shortcut_rules_text(bullet: str = "- ") -> str:
@@ -105,6 +120,16 @@ def _static_flags(facts: SourceFacts) -> list[ShortcutFlag]:
             _compare(facts, node, flag)
         elif isinstance(node, ast.Subscript):
             _subscript(facts, node, flag)
+            if not facts.is_grid(node.value) and facts.is_shape(node.slice):
+                flag("board-size-constant", node)  # table[s.shape]: a table of the boards
+        elif (
+            isinstance(node, ast.Call)
+            and isinstance(node.func, ast.Attribute)
+            and node.func.attr == "get"
+            and node.args
+            and (facts.is_shape(node.args[0]) or facts.is_size(node.args[0]))
+        ):
+            flag("board-size-constant", node)  # table.get(s.shape)
     seen: set[tuple[str, int]] = set()
     unique = []
     for f in out:  # the outermost offending node of a line comes first (breadth first)
@@ -128,23 +153,35 @@ def _compare(facts: SourceFacts, node: ast.Compare, flag: Flag) -> None:
     for op, x, y in zip(node.ops, operands, operands[1:], strict=False):
         if isinstance(op, ast.In | ast.NotIn):
             consts = const_ints(y)
-            if (facts.is_coord(x) or facts.is_coord_pair(x)) and any(abs(v) > 1 for v in consts):
+            coordinate = facts.is_coord(x) or facts.is_coord_pair(x)
+            if (coordinate or facts.is_click_arithmetic(x)) and any(abs(v) > 1 for v in consts):
                 flag("coordinate-constant", node)
+            numbers = number_consts(y)
+            sized = facts.is_size(x) or facts.is_area(x) or facts.is_shape(x)
+            if sized and any(v not in (0, 1) for v in numbers):
+                flag("board-size-constant", node)
+            if facts.is_count(x) and any(v not in (0, 1) for v in numbers):
+                flag("count-threshold", node)
             if facts.is_board(x) and str_literals(y) >= 2 and isinstance(y, ast.List | ast.Set):
                 flag("memorized-board", node)
             continue
         if isinstance(op, ast.Is | ast.IsNot):
             continue
         for a, b, left in ((x, y, True), (y, x, False)):
-            value = int_const(b)
-            if value is not None and facts.is_coord(a) and abs(value) > 1:
+            number = number_const(b)
+            coordinate = facts.is_coord(a) or facts.is_click_arithmetic(a)
+            if number is not None and coordinate and abs(number) > 1:
                 flag("coordinate-constant", node)
             pair = facts.is_coord_pair(a) and isinstance(b, ast.Tuple | ast.List)
             if pair and any(abs(v) > 1 for v in const_ints(b)):
                 flag("coordinate-constant", node)
-            if value is not None and facts.is_size(a) and value not in (0, 1):
+            sized = facts.is_size(a) or facts.is_area(a)
+            if number is not None and sized and number not in (0, 1):
                 flag("board-size-constant", node)
-            if value is not None and facts.is_count(a) and not _count_ok(value, op, left):
+            shape = facts.is_shape(a) and isinstance(b, ast.Tuple | ast.List)
+            if shape and any(v not in (0, 1) for v in number_consts(b)):
+                flag("board-size-constant", node)
+            if number is not None and facts.is_count(a) and not _count_ok(number, op, left):
                 flag("count-threshold", node)
             literal_board = str_literals(b) >= 2 or (
                 isinstance(b, ast.Constant) and isinstance(b.value, str) and len(b.value) > 40

@@ -23,8 +23,8 @@ import numpy.typing as npt
 
 from twolip.data import ContrastiveDataset, Demonstration
 from twolip.errors import InvalidSettingsError, TwolipError, UnusableRepliesError
+from twolip.features.behaviour import BehaviourJudge, expert_clicks
 from twolip.features.library import Feature
-from twolip.features.scan_order import ScanOrderJudge, probe_states
 from twolip.games import Game
 from twolip.induction.evidence import encode_collisions
 from twolip.induction.loop import Refusal, RepairRequest
@@ -56,12 +56,22 @@ from twolip.llm.transcripts import TranscriptWriter
 LIBRARY_SHARE = 0.3
 """Largest part of the repair prompt's free budget the current-library listing may take."""
 MEMORY_CHARS = 2000
+MAX_REASON_CHARS = 500
+"""Of one refusal's reason in the round memory: the rule, the move or state, the two values."""
 TRANSCRIPT_FILE = "transcript.jsonl"
 
 
 MAX_ECHO_CHARS = 30_000
 """How much of an unusable reply goes back to the LLM with the re-prompt (a 5 MB reply would
 otherwise be resent with every later attempt)."""
+
+
+def _first_refusal(proposals: Sequence[Proposal]) -> str:
+    """``name: reason`` of the first proposal refused as a shortcut, or ""."""
+    return next(
+        (f"{p.feature.name}: {p.reason}" for p in proposals if p.status == "rejected-shortcut"),
+        "",
+    )
 
 
 def _echo(text: str) -> str:
@@ -77,6 +87,8 @@ class _RoundMemory:
     r_star_before: float | None
     shortcut_rejected: list[str] = field(default_factory=list)
     gave_up: bool = False
+    shortcut_reason: str = ""
+    """Why the first rejected feature was refused (the rule and its evidence), to act on."""
     r_star_after: float | None = None
     kept: int | None = None
 
@@ -110,6 +122,7 @@ class LLMProposer:
         max_features: int = MAX_FEATURES_PER_REPLY,
         check_scan_order: bool = True,
         probe_generated: int = 6,
+        check_moved_board: bool = True,
     ) -> None:
         for label, value, low in (
             ("prompt_chars", prompt_chars, 1),
@@ -142,7 +155,8 @@ class LLMProposer:
         self._last_problem = "none"
         self.check_scan_order = check_scan_order
         self.probe_generated = probe_generated
-        self._judge: ScanOrderJudge | None = None
+        self.check_moved_board = check_moved_board
+        self._judge: BehaviourJudge | None = None
         self._refused: list[Proposal] = []
 
     def take_refusals(self, stage: str) -> list[Refusal]:
@@ -160,15 +174,21 @@ class LLMProposer:
         self._refused = []
         return out
 
-    def _scan_judge(self, game: Game, data: ContrastiveDataset) -> ScanOrderJudge | None:
-        """The scan-order check on the dataset's states and generated ones (built once)."""
-        if not self.check_scan_order:
+    def _scan_judge(self, game: Game, data: ContrastiveDataset) -> BehaviourJudge | None:
+        """The behavioural checks (scan order, moved board) on the dataset's states (built
+        once)."""
+        if not (self.check_scan_order or self.check_moved_board):
             return None
         if self._judge is None or self._judge.game is not game:
-            states, labels = probe_states(
-                game, data.states, generated=self.probe_generated, seed=self.seed
+            self._judge = BehaviourJudge(
+                game,
+                data.states,
+                expert_clicks(data),
+                scan_order=self.check_scan_order,
+                moved_board=self.check_moved_board,
+                generated=self.probe_generated,
+                seed=self.seed,
             )
-            self._judge = ScanOrderJudge(game, states, labels)
         return self._judge
 
     @property
@@ -208,6 +228,7 @@ class LLMProposer:
                 None,
                 [p.feature.name for p in proposals if p.status == "rejected-shortcut"],
                 gave_up,
+                shortcut_reason=_first_refusal(proposals),
             )
         )
         return features
@@ -238,6 +259,7 @@ class LLMProposer:
                 request.collisions.r_star,
                 [p.feature.name for p in proposals if p.status == "rejected-shortcut"],
                 gave_up,
+                shortcut_reason=_first_refusal(proposals),
             )
         )
         return features
@@ -260,7 +282,7 @@ class LLMProposer:
         taken: Sequence[str],
         existing: Sequence[str],
         notes: Sequence[str],
-        judge: ScanOrderJudge | None = None,
+        judge: BehaviourJudge | None = None,
     ) -> tuple[list[Feature], list[Proposal], bool]:
         """Ask until a usable reply or ``max_attempts``: (features, proposals, gave up)."""
         conversation = list(messages)
@@ -371,6 +393,8 @@ class LLMProposer:
                 line += (
                     f"; rejected by the anti-shortcut rules: {names_text(m.shortcut_rejected, 200)}"
                 )
+                if m.shortcut_reason:
+                    line += f" ({clip(m.shortcut_reason, MAX_REASON_CHARS)})"
             label = "Initial library" if m.round == 0 else f"Round {m.round}"
             lines.append(f"- {label}: {line}.")
         text = "\n".join(lines) if lines else "This is the first repair round."
