@@ -31,7 +31,7 @@ from __future__ import annotations
 
 import heapq
 from collections.abc import Iterator, Sequence
-from functools import cache
+from functools import cache, lru_cache
 
 import numpy as np
 
@@ -246,7 +246,22 @@ def log_prior_of(tree: Root, values: Sequence[Value]) -> float:
     """Sum of production costs in derivation order: the same float the enumerator computes
     (plus :data:`SYMMETRY_LOG_PRIOR` for ``any_rotation`` and ``any_mirror``, and
     :data:`BOTH_LOG_PRIOR` and both programs' for ``both``, and :data:`NEGATION_LOG_PRIOR` for
-    ``both(P, not Q)``)."""
+    ``both(P, not Q)``). Remembered per tree and prices (a study may set the module's prices):
+    the program families build thousands of programs from the same few hundred parts."""
+    prices = (
+        COUNTING_PROBABILITY,
+        NEAREST_SHARE,
+        SYMMETRY_LOG_PRIOR,
+        PATTERN_PART_LOG_PRIOR,
+        BOTH_LOG_PRIOR,
+        NEGATION_LOG_PRIOR,
+    )
+    return _log_prior(tree, tuple(values), prices)
+
+
+@lru_cache(maxsize=1 << 16)
+def _log_prior(tree: Root, values: tuple[Value, ...], prices: tuple[float, ...]) -> float:
+    del prices  # part of the cache's key only: the module-level prices are read below
     if isinstance(tree, AnyRotation | AnyMirror | AnySymmetry):
         return log_prior_of(tree.program, values) + SYMMETRY_LOG_PRIOR
     if isinstance(tree, Pattern):
