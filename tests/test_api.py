@@ -12,6 +12,7 @@ from twolip.data import choose_demonstrations
 from twolip.episodes import expert_episodes, save_episodes
 from twolip.errors import InvalidSettingsError, UnknownTaskError
 from twolip.games import get_game
+from twolip.pipeline import LearnSettings
 
 TASK = "CheckmateTactic"
 
@@ -119,3 +120,41 @@ def test_the_estimator_is_cloneable_and_fits() -> None:
     assert str(copy) == copy.policy_.rule
     with pytest.raises(InvalidSettingsError):
         twolip.TwoLIPImitator(task=TASK, num_particles=-1).fit([0])
+
+
+def test_the_front_door_learns_the_model_twolip_learn_writes(
+    policy: twolip.Policy, tmp_path
+) -> None:
+    """Same task, demonstrations, method and seed: the same model file, byte for byte, but
+    for the command's own record of how it was called."""
+    import json
+
+    from twolip.cli import main
+
+    out = tmp_path / "cli.json"
+    assert main(["learn", TASK, "--demos", "0,1", "--out", str(out), "-q"]) == 0
+    cli = json.loads(out.read_text())
+    cli["stats"].pop("learned_by")
+    assert cli == json.loads(policy.learned.to_text())
+
+
+def test_the_llm_method_asks_the_configured_endpoint(tmp_path, monkeypatch) -> None:
+    from tests.llm_server import FakeOpenAIServer
+    from tests.test_llm_plumbing_e2e import library_reply
+    from twolip.llm.config import LLMConfig
+
+    monkeypatch.setenv("OPENAI_API_KEY", "local")
+    with FakeOpenAIServer(default=None) as server:
+        server.script([{"content": library_reply("TwoPileNim")}])
+        config = LLMConfig(
+            base_url=server.base_url, cache_path=tmp_path / "cache.sqlite", max_retries=0
+        )
+        learned = twolip.learn(
+            "TwoPileNim",
+            demos=[0, 1],
+            method="llm",
+            llm=config,
+            settings=LearnSettings(proposer="llm", rounds=0),
+        )
+    assert learned.learned.stats["llm_usage"]["requests"] >= 1
+    assert learned.learned.stats["feature_source"].startswith("llm")

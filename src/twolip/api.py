@@ -29,6 +29,7 @@ if TYPE_CHECKING:
     from twolip.evaluation import EvaluationReport
     from twolip.features.library import FeatureLibrary
     from twolip.games import Action
+    from twolip.llm.client import LLMClient
     from twolip.llm.config import LLMConfig
     from twolip.pipeline import LearnSettings
     from twolip.policy.learned import LearnedPolicy
@@ -164,20 +165,31 @@ def learn(
     game_name = resolve_task(task)
     settings = _settings(method, game_name, seed, settings)
     demo_ids, given = _demonstrations(game_name, demos, seed)
-    proposer = _llm_proposer(llm, game_name, demo_ids, given, seed) if method == "llm" else None
-    if method == "llm" and proposer is None:
+    if method == "llm" and llm is None:
         raise InvalidSettingsError(
             "method 'llm' needs an endpoint: pass llm=twolip.llm.config.LLMConfig(model=..., "
             "base_url=...)"
         )
-    result = learn_policy(
-        game_name,
-        demo_ids if given is None else None,
-        settings,
-        demonstrations=given,
-        library=features,
-        proposer=proposer,
-    )
+    client = None
+    if method == "llm" and llm is not None:
+        from twolip.llm.client import LLMClient
+
+        client = LLMClient(llm)
+    try:
+        proposer = _llm_proposer(client, game_name, demo_ids, given, seed) if client else None
+        result = learn_policy(
+            game_name,
+            demo_ids if given is None else None,
+            settings,
+            demonstrations=given,
+            library=features,
+            proposer=proposer,
+        )
+    finally:
+        if client is not None:
+            client.close()
+    if client is not None:
+        result.policy.stats["llm_usage"] = client.usage.to_json()
     return Policy(result.policy)
 
 
@@ -241,18 +253,15 @@ def _demonstrations(
 
 
 def _llm_proposer(
-    llm: LLMConfig | None,
+    client: LLMClient,
     task: str,
     demo_ids: list[int],
     given: list[Demonstration] | None,
     seed: int,
 ) -> Any:
-    if llm is None:
-        return None
     from twolip.data import collect_demonstrations
     from twolip.games import get_game
     from twolip.induction.llm_proposer import LLMProposer
-    from twolip.llm.client import LLMClient
 
     demos = given or collect_demonstrations(get_game(task), demo_ids)
-    return LLMProposer(LLMClient(llm), demos, transcript_dir=None, seed=seed)
+    return LLMProposer(client, demos, transcript_dir=None, seed=seed)
