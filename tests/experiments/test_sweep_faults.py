@@ -392,3 +392,15 @@ def test_pool_workers_exit_when_their_driver_is_killed() -> None:
     for pid in left:  # clean up after a failure
         os.kill(pid, signal.SIGKILL)
     assert left == [], "pool workers outlived their killed driver"
+
+
+def test_an_impossible_budget_is_refused_even_where_its_method_would_be_skipped(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Without PyTorch ``fcn`` is skipped, but ``fcn:3`` is no method on any installation."""
+    from twolip.experiments import drive
+
+    monkeypatch.setattr(drive, "torch_available", lambda: False)
+    argv = ["curves", "--tasks", "TwoPileNim", "--methods", "fcn:3", "--out", str(tmp_path / "s")]
+    assert main(argv) == 2
+    assert "only oracle-dsl and lpp take a budget" in capsys.readouterr().err

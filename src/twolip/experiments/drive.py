@@ -21,6 +21,7 @@ from twolip.experiments.dask_executor import (
     describe,
     open_executor,
 )
+from twolip.experiments.method_options import check_budget
 from twolip.experiments.methods import LLM_METHODS
 from twolip.experiments.sweep import MAX_JOBS, ResultStore, check_workers_know, run_sweep
 from twolip.experiments.unit import Unit
@@ -35,7 +36,11 @@ def torch_available() -> bool:
 
 
 def skip_unavailable(methods: Sequence[str]) -> list[str]:
-    """``methods`` without those whose optional dependency is missing, each skip logged."""
+    """``methods`` without those whose optional dependency is missing, each skip logged; a
+    name that no installation could run (an impossible budget such as ``fcn:3``) is refused
+    first, whatever is installed."""
+    for name in methods:
+        check_budget(name)
     if torch_available():
         return list(methods)
     skipped = [m for m in methods if m.partition(":")[0] in TORCH_METHODS]
