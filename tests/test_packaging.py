@@ -75,7 +75,10 @@ def test_the_sdist_tests_pass_against_the_installed_wheel(
     venv = tmp_path / "venv"
     subprocess.run([sys.executable, "-m", "venv", venv], check=True)
     pip = [str(venv / "bin" / "python"), "-m", "pip", "install", "--quiet"]
-    subprocess.run([*pip, f"{wheel}[dev,dask]"], check=True, timeout=1800)
+    # The extras make test installs, PyTorch pinned to the CPU build it pins (the Makefile's
+    # TORCH_PIN): the suite's own environment, built from the wheel instead of the checkout.
+    torch_pin = os.environ.get("TORCH_PIN", "torch==2.13.0")
+    subprocess.run([*pip, f"{wheel}[dev,dask,fcn]", torch_pin], check=True, timeout=1800)
     env = {**os.environ, "TWOLIP_GGG_DATA": str(ggg_dir())}
     env.pop("PYTHONPATH", None)
     done = subprocess.run(
