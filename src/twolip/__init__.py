@@ -16,10 +16,10 @@ the package is imported on first use.
 
 from __future__ import annotations
 
-from importlib import import_module
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 import twolip.games  # noqa: F401  (registers the gymnasium environments)
+from twolip.lazy import lazy_attributes
 
 __version__ = "0.1.0"
 
@@ -40,14 +40,7 @@ _LAZY = {
 }
 
 
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'twolip' has no attribute {name!r}")
-    value = getattr(import_module(module), name)
-    globals()[name] = value
-    return value
-
+__getattr__ = lazy_attributes("twolip", _LAZY, globals())
 
 __all__ = [
     "Game",

@@ -9,8 +9,7 @@ task with gymnasium as ``twolip/<Task>-v0``.
 
 from __future__ import annotations
 
-from importlib import import_module
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING
 
 from twolip.games.registry import (
     BUILT_IN,
@@ -24,6 +23,7 @@ from twolip.games.registry import (
     task_names,
     unregister,
 )
+from twolip.lazy import lazy_attributes
 
 if TYPE_CHECKING:
     from twolip.games.base import Game, parse_scale
@@ -37,33 +37,26 @@ if TYPE_CHECKING:
 # The rest is imported on first use, so that importing the package (and with it every
 # ``twolip`` command, ``--help`` included) does not pay for the games' code.
 _LAZY = {
-    "Game": "base",
-    "parse_scale": "base",
-    "check_game": "checker",
-    "game_checks": "checker",
-    "MAX_SIDE": "grids",
-    "Action": "grids",
-    "CodeGrid": "grids",
-    "TokenGrid": "grids",
-    "InstanceSet": "instances",
-    "load_instances": "instances",
-    "save_instances": "instances",
-    "Rollout": "rollout",
-    "rollout_codes": "rollout",
-    "Sprite": "sprites",
-    "Symmetry": "symmetry",
-    "mirror_lr": "symmetry",
+    "Game": "twolip.games.base",
+    "parse_scale": "twolip.games.base",
+    "check_game": "twolip.games.checker",
+    "game_checks": "twolip.games.checker",
+    "MAX_SIDE": "twolip.games.grids",
+    "Action": "twolip.games.grids",
+    "CodeGrid": "twolip.games.grids",
+    "TokenGrid": "twolip.games.grids",
+    "InstanceSet": "twolip.games.instances",
+    "load_instances": "twolip.games.instances",
+    "save_instances": "twolip.games.instances",
+    "Rollout": "twolip.games.rollout",
+    "rollout_codes": "twolip.games.rollout",
+    "Sprite": "twolip.games.sprites",
+    "Symmetry": "twolip.games.symmetry",
+    "mirror_lr": "twolip.games.symmetry",
 }
 
 
-def __getattr__(name: str) -> Any:
-    module = _LAZY.get(name)
-    if module is None:
-        raise AttributeError(f"module 'twolip.games' has no attribute {name!r}")
-    value = getattr(import_module(f"twolip.games.{module}"), name)
-    globals()[name] = value
-    return value
-
+__getattr__ = lazy_attributes("twolip.games", _LAZY, globals())
 
 register_envs()
 
