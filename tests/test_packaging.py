@@ -5,9 +5,11 @@ environment and runs the sdist's own tests there."""
 from __future__ import annotations
 
 import os
+import shutil
 import subprocess
 import sys
 import tarfile
+import tempfile
 import zipfile
 from pathlib import Path
 
@@ -65,41 +67,46 @@ def test_the_wheel_carries_the_package_data(dists: tuple[Path, Path]) -> None:
 
 
 @pytest.mark.slow
-def test_the_sdist_tests_pass_against_the_installed_wheel(
-    dists: tuple[Path, Path], tmp_path: Path
-) -> None:
+def test_the_sdist_tests_pass_against_the_installed_wheel(dists: tuple[Path, Path]) -> None:
     sdist, wheel = dists
-    with tarfile.open(sdist) as archive:
-        archive.extractall(tmp_path, filter="data")
-    (source,) = tmp_path.glob("twolip-*/")
-    venv = tmp_path / "venv"
-    subprocess.run([sys.executable, "-m", "venv", venv], check=True)
-    pip = [str(venv / "bin" / "python"), "-m", "pip", "install", "--quiet"]
-    # The extras make test installs, PyTorch pinned to the CPU build it pins (the Makefile's
-    # TORCH_PIN): the suite's own environment, built from the wheel instead of the checkout.
-    torch_pin = os.environ.get("TORCH_PIN", "torch==2.13.0")
-    subprocess.run([*pip, f"{wheel}[dev,dask,fcn]", torch_pin], check=True, timeout=1800)
-    env = {**os.environ, "TWOLIP_GGG_DATA": str(ggg_dir())}
-    env.pop("PYTHONPATH", None)
-    done = subprocess.run(
-        [
-            str(venv / "bin" / "python"),
-            "-m",
-            "pytest",
-            "-q",
-            "-x",
-            "-m",
-            "not slow",
-            "-p",
-            "no:cacheprovider",
-            "--deselect",
-            "tests/test_packaging.py",
-        ],
-        cwd=source,
-        env=env,
-        capture_output=True,
-        text=True,
-        timeout=3600,
-        check=False,
-    )
-    assert done.returncode == 0, done.stdout[-4000:]
+    # A folder others may read: some tests run a child as another user (the read-only cache),
+    # which must reach the virtual environment, and pytest's own temporary folders are private.
+    root = Path(tempfile.mkdtemp(prefix="twolip-sdist-"))
+    try:
+        root.chmod(0o755)
+        with tarfile.open(sdist) as archive:
+            archive.extractall(root, filter="data")
+        (source,) = root.glob("twolip-*/")
+        venv = root / "venv"
+        subprocess.run([sys.executable, "-m", "venv", venv], check=True)
+        pip = [str(venv / "bin" / "python"), "-m", "pip", "install", "--quiet"]
+        # The extras make test installs, PyTorch pinned to the CPU build it pins (the
+        # Makefile's TORCH_PIN): the suite's own environment, built from the wheel.
+        torch_pin = os.environ.get("TORCH_PIN", "torch==2.13.0")
+        subprocess.run([*pip, f"{wheel}[dev,dask,fcn]", torch_pin], check=True, timeout=1800)
+        env = {**os.environ, "TWOLIP_GGG_DATA": str(ggg_dir())}
+        env.pop("PYTHONPATH", None)
+        done = subprocess.run(
+            [
+                str(venv / "bin" / "python"),
+                "-m",
+                "pytest",
+                "-q",
+                "-x",
+                "-m",
+                "not slow",
+                "-p",
+                "no:cacheprovider",
+                "--deselect",
+                "tests/test_packaging.py",
+            ],
+            cwd=source,
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=3600,
+            check=False,
+        )
+        assert done.returncode == 0, done.stdout[-4000:]
+    finally:
+        shutil.rmtree(root, ignore_errors=True)
