@@ -15,7 +15,7 @@ import sys
 from contextlib import redirect_stdout
 from pathlib import Path
 
-from twolip.cli import build_parser
+from twolip.cli import build_parser, parsers_under
 from twolip.games import BUILT_IN, env_id, get_game
 
 DOCS = Path(__file__).resolve().parents[1] / "docs"
@@ -83,22 +83,9 @@ def cli_reference() -> str:
         "[command-line guide](cli.md) says how the commands fit together.",
         "",
     ]
-    for name, command in _commands(parser, "twolip"):
-        parts += [f"## `{name}`", "", "```text", _help(command).rstrip(), "```", ""]
+    for command in parsers_under(parser):
+        parts += [f"## `{command.prog}`", "", "```text", _help(command).rstrip(), "```", ""]
     return "\n".join(parts)
-
-
-def _commands(
-    parser: argparse.ArgumentParser, name: str
-) -> list[tuple[str, argparse.ArgumentParser]]:
-    found = [(name, parser)]
-    for action in parser._actions:
-        if isinstance(action, argparse._SubParsersAction):
-            for sub, child in dict.fromkeys(action.choices.items()):
-                if child in [c for _, c in found]:
-                    continue
-                found += _commands(child, f"{name} {sub}")
-    return found
 
 
 def _help(parser: argparse.ArgumentParser) -> str:

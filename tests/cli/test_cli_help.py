@@ -6,18 +6,14 @@ import argparse
 
 import pytest
 
-from twolip.cli import _all_parsers, build_parser
+from twolip.cli import build_parser, leaf_parsers
 
 QUIET = {"-h", "--help", "--version", "-q", "--quiet", "-v", "--verbose"}
 
 
 def commands() -> list[tuple[str, argparse.ArgumentParser]]:
     """(name, parser) of every subcommand that runs something."""
-    found = []
-    for parser in _all_parsers(build_parser()):
-        if not any(isinstance(a, argparse._SubParsersAction) for a in parser._actions):
-            found.append((parser.prog, parser))
-    return found
+    return [(parser.prog, parser) for parser in leaf_parsers(build_parser())]
 
 
 COMMANDS = commands()

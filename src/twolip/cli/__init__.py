@@ -277,32 +277,31 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("-o", "--out", type=out_path, required=True, help="the library file (JSON)")
     e.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     e.set_defaults(func=cmd_features_export)
-    for command in _leaf_parsers(parser):
+    for command in leaf_parsers(parser):
         add_verbosity_options(command)
-    for each in _all_parsers(parser):
+    for each in parsers_under(parser):
         each.formatter_class = DefaultsHelpFormatter
     return parser
 
 
-def _all_parsers(parser: argparse.ArgumentParser) -> list[argparse.ArgumentParser]:
-    """The parser and every (sub)command parser under it, once each."""
+def parsers_under(parser: argparse.ArgumentParser) -> list[argparse.ArgumentParser]:
+    """The parser and every (sub)command parser under it, once each, parents first (each
+    one's ``prog`` is its command line, e.g. ``twolip features export``)."""
     found = [parser]
     for action in parser._actions:
         if isinstance(action, argparse._SubParsersAction):
             for child in dict.fromkeys(action.choices.values()):
-                found += _all_parsers(child)
+                found += parsers_under(child)
     return found
 
 
-def _leaf_parsers(parser: argparse.ArgumentParser) -> list[argparse.ArgumentParser]:
-    """Every (sub)command parser that runs something."""
-    subs = [a for a in parser._actions if isinstance(a, argparse._SubParsersAction)]
-    if not subs:
-        return [parser]
-    leaves: list[argparse.ArgumentParser] = []
-    for child in dict.fromkeys(subs[0].choices.values()):
-        leaves += _leaf_parsers(child)
-    return leaves
+def leaf_parsers(parser: argparse.ArgumentParser) -> list[argparse.ArgumentParser]:
+    """Every (sub)command parser that runs something: those with no subcommands."""
+    return [
+        p
+        for p in parsers_under(parser)
+        if not any(isinstance(a, argparse._SubParsersAction) for a in p._actions)
+    ]
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -137,8 +137,6 @@ class DefaultsHelpFormatter(argparse.HelpFormatter):
             return action.help
         if isinstance(default, list | tuple):
             shown = ",".join(str(v) for v in default)
-        elif isinstance(default, Path):
-            shown = str(default)
         else:
             shown = str(default)
         return f"{text} (default: {shown.replace('%', '%%')})".lstrip()
