@@ -69,12 +69,7 @@ class Policy:
 
     def act(self, grid: Any, seed: int = 0) -> Action:
         """The cell to click in ``grid`` (tokens or codes); ties broken by ``seed``."""
-        from twolip.games import get_game
-
-        game = get_game(self.task)
-        array = np.asarray(grid)
-        codes = array if array.dtype.kind in "iu" else game.encode(array)
-        return self.learned.act(codes, np.random.default_rng(seed))
+        return self.learned.act(self._codes(grid), np.random.default_rng(seed))
 
     def evaluate(
         self,
@@ -85,29 +80,52 @@ class Policy:
     ) -> EvaluationReport:
         """Success on the canonical ``"train"`` (0-9) or ``"test"`` (10-19) instances, or on
         that many freshly generated ones (the same layouts ``twolip run`` draws)."""
-        from twolip.evaluation import evaluate
         from twolip.games import get_game
         from twolip.splits import canonical_split, generated_split
 
         game = get_game(self.task)
-        if isinstance(split, bool) or not isinstance(split, int | str):
-            raise InvalidSettingsError(
-                f"split must be 'train', 'test' or a number of generated instances, got {split!r}"
-            )
-        chosen = canonical_split(game, split) if isinstance(split, str) else None
-        if chosen is None:
-            if not isinstance(split, int) or split < 1:
-                raise InvalidSettingsError(
-                    f"expected a positive number of generated instances, got {split!r}"
-                )
+        if isinstance(split, str):
+            chosen = canonical_split(game, split)
+        elif isinstance(split, int) and not isinstance(split, bool) and split >= 1:
             chosen = generated_split(game, split)
+        else:
+            raise InvalidSettingsError(
+                f"split must be 'train', 'test' or a positive number of generated instances, "
+                f"got {split!r}"
+            )
+        return self._evaluate(chosen.codes, chosen.ids, chosen.label, seed, horizon)
+
+    def evaluate_on(
+        self, grids: Sequence[Any], *, seed: int | None = None, horizon: int | None = None
+    ) -> EvaluationReport:
+        """Success on instances of your own (grids of tokens or codes), numbered 0..n-1."""
+        codes = [self._codes(grid) for grid in grids]
+        return self._evaluate(codes, list(range(len(codes))), "given", seed, horizon)
+
+    def _codes(self, grid: Any) -> Any:
+        from twolip.games import get_game
+
+        array = np.asarray(grid)
+        return array if array.dtype.kind in "iu" else get_game(self.task).encode(array)
+
+    def _evaluate(
+        self,
+        codes: Sequence[Any],
+        ids: Sequence[int],
+        label: str,
+        seed: int | None,
+        horizon: int | None,
+    ) -> EvaluationReport:
+        from twolip.evaluation import evaluate
+        from twolip.games import get_game
+
         try:
             return evaluate(
-                game,
+                get_game(self.task),
                 self.learned.act,
-                chosen.codes,
-                chosen.ids,
-                split=chosen.label,
+                codes,
+                ids,
+                split=label,
                 seed=self.learned.seed if seed is None else seed,
                 horizon=horizon,
                 abstains=self.learned.abstains,

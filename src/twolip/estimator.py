@@ -8,7 +8,6 @@ takes demonstrations and sets ``policy_``; ``str()`` of a fitted estimator is it
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -50,17 +49,11 @@ class TwoLIPImitator(BaseEstimator):
         from twolip.pipeline import LearnSettings
 
         settings = None
-        if self.method != "lpp":
-            base = LearnSettings(
-                proposer=self.method,
-                rounds=self.rounds,
-                programs=self.programs,
-                learner=PolicyLearner(seed=self.seed),
+        if self.method != "lpp":  # the LPP baseline fixes its own settings
+            learner = PolicyLearner(num_particles=self.num_particles, seed=self.seed)
+            settings = LearnSettings(
+                proposer=self.method, rounds=self.rounds, programs=self.programs, learner=learner
             )
-            settings = replace(
-                base, learner=replace(base.learner, num_particles=self.num_particles)
-            )
-            settings.learner.check_settings()
         self.policy_ = learn(self.task, X, method=self.method, seed=self.seed, settings=settings)
         return self
 
@@ -83,23 +76,7 @@ class TwoLIPImitator(BaseEstimator):
         policy = self._fitted()
         if X is None:
             return policy.evaluate("test").rate
-        from twolip.evaluation import evaluate
-        from twolip.games import get_game
-
-        game = get_game(policy.task)
-        codes = [np.asarray(g) if np.asarray(g).dtype.kind in "iu" else game.encode(g) for g in X]
-        try:
-            report = evaluate(
-                game,
-                policy.learned.act,
-                codes,
-                list(range(len(codes))),
-                split="given",
-                seed=self.seed,
-            )
-        finally:
-            policy.learned.close()
-        return report.rate
+        return policy.evaluate_on(X, seed=self.seed).rate
 
     def __str__(self) -> str:
         policy: Policy | None = getattr(self, "policy_", None)
