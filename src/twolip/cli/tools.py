@@ -129,13 +129,10 @@ def cmd_report(args: argparse.Namespace) -> int:
     return 0
 
 
-SHOWN_REFUSALS = 20
-"""Refused proposals ``twolip show`` lists without ``--all``."""
-
-
 def cmd_show(args: argparse.Namespace) -> int:
     from collections import Counter
 
+    from twolip.induction.loop import MAX_REFUSALS_SHOWN, kinds_text
     from twolip.policy.learned import LearnedPolicy
 
     policy = LearnedPolicy.load(args.model)
@@ -153,10 +150,9 @@ def cmd_show(args: argparse.Namespace) -> int:
     if stats and args.all:
         print("stats: " + ", ".join(f"{k}={v}" for k, v in stats.items()))
     if refused:
-        kinds = Counter(str(r.get("kind", "?")) for r in refused).most_common()
-        by_kind = ", ".join(f"{n} {kind}" for kind, n in kinds)
+        by_kind = kinds_text(str(r.get("kind", "?")) for r in refused)
         print(f"refused proposals: {len(refused)} ({by_kind})")
-        shown = refused if args.all else refused[:SHOWN_REFUSALS]
+        shown = refused if args.all else refused[:MAX_REFUSALS_SHOWN]
         for r in shown:
             print(
                 f"  {r.get('stage', '?'):<14} {r.get('feature_id', '?'):<8} "

@@ -28,12 +28,10 @@ from twolip.experiments.clips import MAX_STEPS, clips
 from twolip.experiments.html import cells, columns, format_value, is_rows, render_page
 from twolip.features.filtering import Verdict
 from twolip.games import Game, Rollout
-from twolip.induction.loop import RoundRecord
+from twolip.induction.loop import MAX_REFUSALS_SHOWN, RoundRecord
 from twolip.policy.learned import LearnedPolicy
 
 TOP_PARTICLES = 10
-SHOWN_REFUSALS = 20
-"""Refused proposals listed open in the report; the rest are folded."""
 LEGEND_CELL = 24
 """Side in pixels of each token's picture in the legend."""
 
@@ -127,7 +125,7 @@ def _library(policy: LearnedPolicy, verdicts: Sequence[Verdict]) -> dict[str, An
 
 def _refused(refused: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     """Every proposal that did not enter the library (stats.refused): a count by kind, the
-    first :data:`SHOWN_REFUSALS` rows (stage, id, name, kind, reason) and the rest."""
+    first :data:`~twolip.induction.loop.MAX_REFUSALS_SHOWN` rows (stage, id, name, kind, reason) and the rest."""
     kinds = Counter(str(r.get("kind", "?")) for r in refused)
     rows = [
         tuple(str(r.get(k, "")) for k in ("stage", "feature_id", "name", "kind", "reason"))
@@ -136,8 +134,8 @@ def _refused(refused: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     return {
         "kinds": kinds.most_common(),
         "rows": rows,
-        "first": rows[:SHOWN_REFUSALS],
-        "rest": rows[SHOWN_REFUSALS:],
+        "first": rows[:MAX_REFUSALS_SHOWN],
+        "rest": rows[MAX_REFUSALS_SHOWN:],
     }
 
 

@@ -14,7 +14,7 @@ from __future__ import annotations
 import logging
 import time
 from collections import Counter
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import asdict, dataclass, field, fields, replace
 from typing import Any, Protocol
 
@@ -34,6 +34,8 @@ log = logging.getLogger(__name__)
 MAX_ACCEPTED_PER_TEMPLATE = 3
 """Features of one template family (``name[...]``) a repair round may accept."""
 MAX_REFUSALS_SHOWN = 20
+"""Refusals listed one by one (under ``-v``, by ``twolip show``, open in the report); the rest
+are counted and stored."""
 """Refusals listed per stage in the progress output (all are stored)."""
 
 RefusalKind = str
@@ -202,12 +204,16 @@ def _log_refusals(refusals: Sequence[Refusal]) -> None:
         )
 
 
+def kinds_text(kinds: Iterable[str]) -> str:
+    """``10 constant, 2 duplicate``: how many of each refusal kind, most common first."""
+    return ", ".join(f"{n} {kind}" for kind, n in Counter(kinds).most_common())
+
+
 def _refused_text(refusals: Sequence[Refusal]) -> str:
-    """`` (12 refused: 10 constant, 2 duplicate)``, most common kind first; empty for none."""
+    """`` (12 refused: 10 constant, 2 duplicate)``; empty for none."""
     if not refusals:
         return ""
-    kinds = Counter(r.kind for r in refusals).most_common()
-    return f" ({len(refusals)} refused: {', '.join(f'{n} {kind}' for kind, n in kinds)})"
+    return f" ({len(refusals)} refused: {kinds_text(r.kind for r in refusals)})"
 
 
 def _kept_text(kept: int, offered: int, refusals: Sequence[Refusal]) -> str:
