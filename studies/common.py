@@ -162,3 +162,10 @@ def read_rows(path: Path) -> list[dict[str, Any]]:
         return []
     with path.open(newline="") as f:
         return list(csv.DictReader(f))
+
+
+def emit(text: str, out: Path | None) -> None:
+    """Print a study's table and, when ``out`` is given, write it there too."""
+    if out is not None:
+        out.write_text(text)
+    print(text)

@@ -13,7 +13,7 @@ from collections import defaultdict
 from pathlib import Path
 from statistics import mean
 
-from common import GROUPS, ROOT, read_rows
+from common import GROUPS, ROOT, emit, read_rows
 from twolip.experiments.store import ResultStore
 
 PER_TASK = Path(__file__).parent / "results" / "per_task.csv"
@@ -53,9 +53,7 @@ def main() -> None:
         new = mean(seeds[s] for s in shared)
         lines.append(f"| {task} | {n} | {','.join(map(str, shared))} | {old:.2f} | {new:.2f} |")
     text = "\n".join(lines) + "\n"
-    if args.out:
-        args.out.write_text(text)
-    print(text)
+    emit(text, args.out)
 
 
 if __name__ == "__main__":

@@ -15,7 +15,7 @@ from collections import defaultdict
 from pathlib import Path
 from statistics import mean
 
-from common import read_rows
+from common import emit, read_rows
 
 Score = dict[tuple[str, str, int], float]
 
@@ -92,9 +92,7 @@ def main() -> None:
         )
         lines += ["", f"Chosen on all tasks: **{best}**; {verdict}."]
     text = "\n".join(lines) + "\n"
-    if args.out:
-        args.out.write_text(text)
-    print(text)
+    emit(text, args.out)
 
 
 if __name__ == "__main__":
