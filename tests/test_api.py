@@ -158,3 +158,12 @@ def test_the_llm_method_asks_the_configured_endpoint(tmp_path, monkeypatch) -> N
         )
     assert learned.learned.stats["llm_usage"]["requests"] >= 1
     assert learned.learned.stats["feature_source"].startswith("llm")
+
+
+def test_evaluate_on_grids_of_your_own(policy: twolip.Policy) -> None:
+    game = get_game(TASK)
+    grids = game.canonical_instances()[10:20]
+    own = policy.evaluate_on(grids)
+    assert (own.total, own.split) == (10, "given")
+    assert own.success == policy.evaluate("test").success
+    assert policy.evaluate_on([game.encode(g) for g in grids]).success == own.success
