@@ -9,7 +9,8 @@ stand in for an LLM reply. It times featurizing them on the demonstrations' data
 features filtered), and, in one warm sandbox, the evaluation alone of those clicks, the
 scan-order check and the moved-board check, each the best of ``--repeats`` runs. ``added_%`` is
 the moved-board check's time as a share of featurizing (the target: at most 20%): the check runs
-in the sandbox the scan-order check starts anyway, so that is what it adds to a reply.
+in the sandbox the scan-order check starts anyway, on the moved boards only where the scan-order
+check has already run a feature on the original states, so that is what it adds to a reply.
 ``of_evaluation_%`` is its share of the warm evaluation alone, where on small boards the fixed
 cost of one sandbox call (a few milliseconds) dominates both.
 """
@@ -78,7 +79,8 @@ def bench_task(task: str, demos: int, repeats: int) -> tuple[str, float]:
         box.start()
         t_eval = best_of(repeats, lambda: box.evaluate(sources, grids, cells))
         t_scan = best_of(repeats, lambda: scan.judge(sources, box))
-        t_moves = best_of(repeats, lambda: moves.judge(sources, box))
+        known = [judge.known_verdicts(k) for k in range(len(sources))]
+        t_moves = best_of(repeats, lambda: moves.judge(sources, box, known))
     share = 100 * t_moves / t_feat
     row = (
         f"{task}\t{len(sources)}\t{len(data)}\t{moves.clicks}\t{t_feat:.3f}\t{t_eval:.3f}"

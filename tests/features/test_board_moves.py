@@ -14,8 +14,10 @@ import pytest
 from tests.conftest import REPO
 from twolip.data import build_dataset, collect_demonstrations
 from twolip.errors import GameContractError
-from twolip.features.behaviour import expert_clicks
+from twolip.features.behaviour import BehaviourJudge, expert_clicks
 from twolip.features.board_moves import BoardMoveJudge, board_moves
+from twolip.features.sandbox import FeatureSandbox
+from twolip.features.scan_order import JUDGE_LIMITS
 from twolip.games import check_game, get_game
 from twolip.games.checker import CheckContext, GameContractWarning, game_checks
 from twolip.games.padding import PADDINGS, Padding
@@ -78,6 +80,39 @@ def test_a_mirror_refuses_verdicts_that_stay_put_and_keeps_left_and_right() -> N
     assert kept is None, kept  # "left of" is no fixed position: the mirror makes it "right of"
     assert flag is not None and "the left-right mirror" in str(flag)
     assert "still gives True" in str(flag)
+
+
+def test_verdicts_known_from_the_scan_order_check_are_not_run_again() -> None:
+    """The moved-board check reuses the verdicts the scan-order check computed on the original
+    states: the same flags, with those originals left out of the sandbox's batches (the clicks
+    run, counted once per source)."""
+    from tests.features.shortcut_corpus import CORPUS
+
+    game = get_game("StopTheFall")
+    data = build_dataset(game, collect_demonstrations(game, [0, 1, 2]))
+    sources = [c.source for c in CORPUS if c.task == "StopTheFall"]
+    both = BehaviourJudge(game, data.states, expert_clicks(data))
+    assert both.scan is not None and both.moves is not None
+    with FeatureSandbox(JUDGE_LIMITS) as box:
+        scanned = both.scan.judge(sources, box)
+        rest = [i for i, flag in enumerate(scanned) if flag is None]
+        known = [both.known_verdicts(i) for i in rest]
+        assert any(known), "the scan-order check ran the sources that scan the grid"
+        calls: list[int] = []
+        evaluate = box.evaluate
+
+        def counted(srcs: list[str], grids: list[np.ndarray], cells: list[np.ndarray]):  # type: ignore[no-untyped-def]
+            calls.append(len(srcs) * sum(len(c) for c in cells))
+            return evaluate(srcs, grids, cells)
+
+        box.evaluate = counted  # type: ignore[method-assign]
+        reused = both.moves.judge([sources[i] for i in rest], box, known)
+        box.evaluate = evaluate  # type: ignore[method-assign]
+        fresh = both.moves.judge([sources[i] for i in rest], box)
+    assert [str(f) for f in reused] == [str(f) for f in fresh]
+    assert any(f is not None for f in fresh) and any(f is None for f in fresh)
+    moved_only = sum(len(p.moved_cells) for p in both.moves.probes)
+    assert len(rest) * moved_only <= sum(calls) < len(rest) * both.moves.clicks
 
 
 @pytest.mark.parametrize(

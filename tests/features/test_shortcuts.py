@@ -42,7 +42,7 @@ DEMOS = [0, 1, 2]
 def judge_for(task: str) -> ScanOrderJudge:
     game = get_game(task)
     demos = collect_demonstrations(game, DEMOS)
-    states, labels = probe_states(game, [s for d in demos for s in d.states])
+    states, labels, _ = probe_states(game, [s for d in demos for s in d.states])
     return ScanOrderJudge(game, states, labels)
 
 

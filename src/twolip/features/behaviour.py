@@ -16,7 +16,7 @@ import numpy as np
 from twolip.data import ContrastiveDataset
 from twolip.features.board_moves import BoardMoveJudge
 from twolip.features.sandbox import FeatureSandbox
-from twolip.features.scan_order import JUDGE_LIMITS, ScanOrderJudge, probe_states
+from twolip.features.scan_order import JUDGE_LIMITS, BoolArray, ScanOrderJudge, probe_states
 from twolip.features.shortcuts import ShortcutFlag, check_shortcuts
 from twolip.games import Action, CodeGrid, Game
 
@@ -54,8 +54,11 @@ class BehaviourJudge:
         self.workers = workers
         self.scan: ScanOrderJudge | None = None
         self.moves: BoardMoveJudge | None = None
+        self._origins: list[int | None] = []
         if scan_order:
-            probes, labels = probe_states(game, states, generated=generated, seed=seed)
+            probes, labels, self._origins = probe_states(
+                game, states, generated=generated, seed=seed
+            )
             self.scan = ScanOrderJudge(game, probes, labels, workers=workers)
         if moved_board:
             labels = [f"demonstration state {i}" for i in range(len(states))]
@@ -77,12 +80,25 @@ class BehaviourJudge:
                 self.unjudged.update(self.scan.unjudged)
             rest = [i for i, flag in enumerate(out) if flag is None]
             if self.moves is not None and rest:
-                moved = self.moves.judge([sources[i] for i in rest], box)
+                known = [self.known_verdicts(i) for i in rest]
+                moved = self.moves.judge([sources[i] for i in rest], box, known)
                 for k, i in enumerate(rest):
                     out[i] = moved[k]
                 for k, why in self.moves.unjudged.items():
                     self.unjudged.setdefault(rest[k], why)
         return out
+
+    def known_verdicts(self, k: int) -> dict[int, BoolArray] | None:
+        """Source ``k``'s verdicts on the demonstration states the scan-order check ran it on
+        (by state index), which the moved-board check need not compute again."""
+        if self.scan is None or k not in self.scan.verdicts:
+            return None
+        known = {}
+        for p, values in zip(self.scan.kept, self.scan.verdicts[k], strict=True):
+            origin = self._origins[p]
+            if origin is not None:
+                known[origin] = values
+        return known
 
 
 def shortcut_flags(

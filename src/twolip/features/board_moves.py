@@ -29,14 +29,15 @@ evaluated in-process (the DSL's programs).
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
+from contextlib import ExitStack
 from dataclasses import dataclass
 from functools import partial
 
 import numpy as np
 import numpy.typing as npt
 
-from twolip.features.sandbox import FeatureSandbox
+from twolip.features.sandbox import FeatureOutcome, FeatureSandbox
 from twolip.features.scan_order import JUDGE_LIMITS
 from twolip.features.shortcuts import ShortcutFlag
 from twolip.games import MAX_SIDE, Action, CodeGrid, Game
@@ -344,28 +345,63 @@ class BoardMoveJudge:
         return states, originals, grids, actions
 
     def judge(
-        self, sources: Sequence[str], box: FeatureSandbox | None = None
+        self,
+        sources: Sequence[str],
+        box: FeatureSandbox | None = None,
+        known: Sequence[Mapping[int, BoolArray] | None] = (),
     ) -> list[ShortcutFlag | None]:
         """One flag per source: ``moved-board`` with its witness, or None. ``box``: a sandbox
-        to run in (default: one of its own)."""
+        to run in (default: one of its own). ``known``: per source, its verdicts already
+        computed on every cell of some of the states (by state index, one grid each), which
+        are not computed again."""
         self.unjudged = {}
         self.evidence = {}
         if not self.probes or not sources:
             return [None] * len(sources)
         batch = self._batch()
-        grids = [self.game.decode(codes) for codes in batch[2]]
-        if box is None:
-            with FeatureSandbox(JUDGE_LIMITS, self.workers) as own:
-                outcomes = own.evaluate(sources, grids, batch[3])
-        else:
-            outcomes = box.evaluate(sources, grids, batch[3])
+        states, originals, codes, actions = batch
+        grids = [self.game.decode(c) for c in codes]
+        given: list[Mapping[int, BoolArray]] = [g or {} for g in known]
+        given += [{}] * (len(sources) - len(given))
+        groups: dict[tuple[int, ...], list[int]] = {}  # by the probed states to run on
+        for k, held in enumerate(given):
+            groups.setdefault(tuple(j for j, i in enumerate(states) if i not in held), []).append(k)
+        first = len(states)
+        outcomes: dict[int, FeatureOutcome] = {}
+        with ExitStack() as stack:
+            if box is None:
+                box = stack.enter_context(FeatureSandbox(JUDGE_LIMITS, self.workers))
+            for missing, members in groups.items():
+                run = list(missing) + list(range(first, len(grids)))
+                ran = box.evaluate(
+                    [sources[k] for k in members],
+                    [grids[j] for j in run],
+                    [actions[j] for j in run],
+                )
+                outcomes.update(zip(members, ran, strict=True))
         out: list[ShortcutFlag | None] = [None] * len(sources)
-        for k, outcome in enumerate(outcomes):
+        for k, held in enumerate(given):
+            outcome = outcomes[k]
             if outcome.values is None:
                 self.unjudged[k] = str(outcome.error)
-            else:
-                out[k] = self._flag(k, outcome.values, batch)
+                continue
+            out[k] = self._flag(k, self._assemble(outcome.values, held, originals), batch)
         return out
+
+    def _assemble(
+        self, ran: BoolArray, held: Mapping[int, BoolArray], originals: dict[int, Cells]
+    ) -> BoolArray:
+        """A source's values over the whole batch (see :meth:`_batch`) from those it was run on
+        (the probed states not in ``held``, then the moved boards) and those ``held``."""
+        parts = []
+        at = 0
+        for i, cells in originals.items():  # the probed states, in the batch's order
+            if i in held:
+                parts.append(held[i][cells[:, 0], cells[:, 1]])
+            else:
+                parts.append(ran[at : at + len(cells)])
+                at += len(cells)
+        return np.concatenate([*parts, ran[at:]])
 
     def judge_masks(
         self, masks: Callable[[CodeGrid], BoolArray], count: int

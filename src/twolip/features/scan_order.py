@@ -289,6 +289,7 @@ def reverse_scans(source: str) -> str | None:
 
 
 # ------------------------------------------------------------------------------ evidence
+BoolArray = npt.NDArray[np.bool_]
 JUDGE_LIMITS = SandboxLimits(wall_seconds_per_feature=5.0)
 """The sandbox limits the behavioural checks run features under."""
 MAX_PAIRS_PER_CALL = 4000
@@ -319,10 +320,11 @@ def probe_states(
     steps: int = 3,
     seed: int = 0,
     max_pairs: int = MAX_PAIRS_PER_CALL,
-) -> tuple[list[CodeGrid], list[str]]:
-    """Probe states with a label each: the demonstrations' states (evenly spaced, within half of
-    ``max_pairs`` clicks), then ``generated`` fresh instances and the first ``steps`` states of
-    their expert's rollouts, where several candidates of a kind are likely."""
+) -> tuple[list[CodeGrid], list[str], list[int | None]]:
+    """Probe states with a label each and the index in ``states`` each came from (None for a
+    generated one): the demonstrations' states (evenly spaced, within half of ``max_pairs``
+    clicks), then ``generated`` fresh instances and the first ``steps`` states of their
+    expert's rollouts, where several candidates of a kind are likely."""
     demo = [np.asarray(s) for s in states]
     order = np.arange(len(demo))
     if sum(s.size for s in demo) > max_pairs // 2:
@@ -330,18 +332,21 @@ def probe_states(
         order = np.concatenate([spread[::2], spread[1::2]])  # every other state first
     out: list[CodeGrid] = []
     labels: list[str] = []
+    origins: list[int | None] = []
     used = 0
     for i in order:
         if out and used + demo[i].size > max_pairs // 2:
             continue
         out.append(demo[i])
         labels.append(f"demonstration state {i}")
+        origins.append(int(i))
         used += demo[i].size
     for k, codes in enumerate(game.generate_codes(generated, np.random.default_rng(seed))):
         current = codes
         for t in range(steps + 1):
             out.append(current)
             labels.append(f"generated instance {k}, step {t}")
+            origins.append(None)
             if t == steps:
                 break
             try:
@@ -350,7 +355,7 @@ def probe_states(
                 break
             if done:
                 break
-    return out, labels
+    return out, labels, origins
 
 
 class ScanOrderJudge:
@@ -376,17 +381,24 @@ class ScanOrderJudge:
         )
         self._grids: list[npt.NDArray[np.object_]] = []
         self._actions: list[npt.NDArray[np.int32]] = []
+        self.kept: list[int] = []
+        """Positions in ``states`` of the states judged on (within ``max_pairs`` clicks)."""
         total = 0
-        for codes in states:
+        for p, codes in enumerate(states):
             h, w = codes.shape
             if self._grids and total + h * w > max_pairs:
                 continue
             self._grids.append(game.decode(codes))
             self._actions.append(np.indices((h, w), dtype=np.int32).reshape(2, -1).T)
+            self.kept.append(p)
             total += h * w
         self.workers = workers
         self.unjudged: dict[int, str] = {}
         """After :meth:`judge`: sources (by position) that could not be run both ways, and why."""
+        self.verdicts: dict[int, list[BoolArray]] = {}
+        """After :meth:`judge`: for each source run both ways and not flagged (by position), its
+        verdicts as written on every cell of each kept state (one grid each, in the order of
+        :attr:`kept`), which the moved-board check reuses instead of running them again."""
 
     def judge(
         self, sources: Sequence[str], box: FeatureSandbox | None = None
@@ -395,6 +407,7 @@ class ScanOrderJudge:
         sandbox to run in (default: one of its own)."""
         out: list[ShortcutFlag | None] = [None] * len(sources)
         self.unjudged = {}
+        self.verdicts = {}
         pairs = [(i, reverse_scans(src)) for i, src in enumerate(sources)]
         todo = [(i, rev) for i, rev in pairs if rev is not None]
         if not todo:
@@ -419,4 +432,8 @@ class ScanOrderJudge:
                 r, c = self._actions[state][row - bounds[state]]
                 witness = Witness(state, (int(r), int(c)), bool(a[row]))
                 out[i] = ShortcutFlag("scan-order-anchor", 0, witness.describe(self.labels[state]))
+            else:
+                self.verdicts[i] = [
+                    a[bounds[j] : bounds[j + 1]].reshape(g.shape) for j, g in enumerate(self._grids)
+                ]
         return out
