@@ -8,8 +8,9 @@ key, so set e.g. ``OPENAI_API_KEY=local`` for them.
 Every reply is stored in a :class:`~twolip.llm.cache.ResponseCache` under a key that
 covers everything that shapes it (model, messages, sampling settings), so a rerun of an
 experiment makes no request and ``offline=True`` reproduces it with no network or key at all.
-The SDK's own retries are switched off: retries happen here so they are counted in
-:class:`Usage` and their backoff is reproducible (jitter from a seeded numpy Generator).
+The SDK's own retries are switched off: retries happen here (with tenacity) so they are
+counted in :class:`Usage`, bounded by the run's time budget, and their backoff is reproducible
+(jitter from a seeded numpy Generator).
 """
 
 from __future__ import annotations
@@ -45,6 +46,7 @@ from twolip.llm.messages import cache_key, check_messages, describe_messages
 
 if TYPE_CHECKING:
     import openai
+    import tenacity
 
 __all__ = ["LLMClient"]
 
@@ -56,6 +58,14 @@ MODEL_LIST_TIMEOUT_S = 10.0  # the model list only decorates an unknown-model me
 
 
 # --- client -----------------------------------------------------------------------------------
+
+
+class _RetryableError(Exception):
+    """A failed attempt worth another (raised inside the retry loop only)."""
+
+    def __init__(self, failure: Attempt) -> None:
+        super().__init__(str(failure.error))
+        self.failure = failure
 
 
 @dataclass
@@ -202,61 +212,89 @@ class LLMClient:
             self._state.sent += 1
 
     def _send(self, sdk: openai.OpenAI, request: dict[str, Any]) -> tuple[str, int, int]:
-        """One request, retried; returns (text, prompt tokens, completion tokens)."""
-        import openai
+        """One request, retried (tenacity); returns (text, prompt tokens, completion tokens)."""
+        import tenacity
 
         attempts = self.config.max_retries + 1
-        for attempt in range(attempts):
-            budget = self._attempt_budget()
-            try:
-                response = self._create_within(sdk, request, budget)
-            except DeadlineError:
-                failure = Attempt(timeout_error(self.config, budget), retryable=True)
-                sdk = self._sdk()  # the stuck one was closed; later attempts use a fresh one
-            except (openai.APIError, ResponseRefusedError) as exc:  # the SDK may wrap ours
-                failure = classify(exc, self.config, self._served_models)
-            except (ValueError, RecursionError) as exc:  # a 200 that is no chat.completion JSON
-                with self._state.lock:
-                    self.usage.failures += 1
-                raise LLMResponseError(
-                    f"malformed reply from {self.config.resolved_base_url()}: {exc}; expected "
-                    "chat.completion JSON; check that base_url points at an OpenAI-compatible "
-                    "chat endpoint"
-                ) from exc
-            else:
-                try:
-                    text, prompt_tokens, completion_tokens = self._parse(response)
-                except LLMResponseError:
-                    with self._state.lock:
-                        self.usage.failures += 1
-                    raise
-                with self._state.lock:
-                    self.usage.requests += 1
-                    self.usage.prompt_tokens += prompt_tokens
-                    self.usage.completion_tokens += completion_tokens
-                return text, prompt_tokens, completion_tokens
+        retrying = tenacity.Retrying(
+            stop=tenacity.stop_after_attempt(attempts),
+            wait=self._wait,
+            retry=tenacity.retry_if_exception_type(_RetryableError),
+            before_sleep=self._log_retry,
+            sleep=self._sleep,
+        )
+        sdks = [sdk]
+        try:
+            return retrying(self._attempt, sdks, request)
+        except tenacity.RetryError as exc:
+            error = exc.last_attempt.exception()
+            if not isinstance(error, _RetryableError):  # pragma: no cover (only these are retried)
+                raise
+            failure = error.failure
+            raise type(failure.error)(
+                f"{failure.error} (gave up after {attempts} attempt(s); raise "
+                "--llm-retries (LLMConfig.max_retries) to keep trying longer)"
+            ) from failure.error.__cause__
+
+    def _attempt(self, sdks: list[openai.OpenAI], request: dict[str, Any]) -> tuple[str, int, int]:
+        """One HTTP attempt on ``sdks[-1]``, counted in :attr:`usage`; a failure worth another
+        attempt is raised as :class:`_RetryableError`, any other as its typed error."""
+        import openai
+
+        budget = self._attempt_budget()
+        try:
+            response = self._create_within(sdks[-1], request, budget)
+        except DeadlineError:
+            failure = Attempt(timeout_error(self.config, budget), retryable=True)
+            sdks.append(self._sdk())  # the stuck one was closed; later attempts use a fresh one
+        except (openai.APIError, ResponseRefusedError) as exc:  # the SDK may wrap ours
+            failure = classify(exc, self.config, self._served_models)
+        except (ValueError, RecursionError) as exc:  # a 200 that is no chat.completion JSON
             with self._state.lock:
                 self.usage.failures += 1
-            if not failure.retryable:
-                raise failure.error
-            if attempt + 1 == attempts:
-                raise type(failure.error)(
-                    f"{failure.error} (gave up after {attempts} attempt(s); raise "
-                    "--llm-retries (LLMConfig.max_retries) to keep trying longer)"
-                ) from failure.error.__cause__
-            delay = self._delay(attempt, failure.retry_after)
-            deadline = self._state.deadline
-            if deadline is not None:
-                delay = max(0.0, min(delay, deadline - time.monotonic()))
-            log.warning(
-                "LLM request failed (%s); retry %d/%d in %.2f s",
-                failure.error,
-                attempt + 1,
-                attempts - 1,
-                delay,
-            )
-            self._sleep(delay)
-        raise AssertionError("unreachable")  # pragma: no cover
+            raise LLMResponseError(
+                f"malformed reply from {self.config.resolved_base_url()}: {exc}; expected "
+                "chat.completion JSON; check that base_url points at an OpenAI-compatible "
+                "chat endpoint"
+            ) from exc
+        else:
+            try:
+                text, prompt_tokens, completion_tokens = self._parse(response)
+            except LLMResponseError:
+                with self._state.lock:
+                    self.usage.failures += 1
+                raise
+            with self._state.lock:
+                self.usage.requests += 1
+                self.usage.prompt_tokens += prompt_tokens
+                self.usage.completion_tokens += completion_tokens
+            return text, prompt_tokens, completion_tokens
+        with self._state.lock:
+            self.usage.failures += 1
+        if not failure.retryable:
+            raise failure.error
+        raise _RetryableError(failure)
+
+    def _wait(self, retry_state: tenacity.RetryCallState) -> float:
+        """Seconds before the next attempt: a short Retry-After, else exponential backoff with
+        seeded jitter, cut to what is left of the run's time budget."""
+        error = retry_state.outcome.exception() if retry_state.outcome else None
+        retry_after = error.failure.retry_after if isinstance(error, _RetryableError) else None
+        delay = self._delay(retry_state.attempt_number - 1, retry_after)
+        deadline = self._state.deadline
+        if deadline is not None:
+            delay = max(0.0, min(delay, deadline - time.monotonic()))
+        return delay
+
+    def _log_retry(self, retry_state: tenacity.RetryCallState) -> None:
+        error = retry_state.outcome.exception() if retry_state.outcome else None
+        log.warning(
+            "LLM request failed (%s); retry %d/%d in %.2f s",
+            error.failure.error if isinstance(error, _RetryableError) else error,
+            retry_state.attempt_number,
+            self.config.max_retries,
+            retry_state.upcoming_sleep,
+        )
 
     def _attempt_budget(self) -> float:
         """Seconds the next attempt may take: ``timeout_s``, cut to what is left of the run's

@@ -36,9 +36,11 @@ def url_problem(url: Any) -> str | None:
 
 
 def default_cache_path() -> Path:
-    """``$XDG_CACHE_HOME/twolip/llm-cache.sqlite``, else ``~/.cache/twolip/llm-cache.sqlite``."""
-    root = os.environ.get("XDG_CACHE_HOME") or str(Path.home() / ".cache")
-    return Path(root) / "twolip" / "llm-cache.sqlite"
+    """``llm-cache.sqlite`` in the user's cache folder for twolip (platformdirs: on Linux
+    ``$XDG_CACHE_HOME/twolip``, else ``~/.cache/twolip``; ``~/Library/Caches/twolip`` on macOS)."""
+    import platformdirs
+
+    return platformdirs.user_cache_path("twolip") / "llm-cache.sqlite"
 
 
 @dataclass(frozen=True)
