@@ -2,7 +2,9 @@
 whole ``twolip learn`` process against the same learning timed inside one process.
 
 Targets: ``twolip --help`` at most 0.3 s; a ``twolip learn`` process at most 0.5 s more than
-its learning. Each figure is the median of ``--repeats`` fresh processes.
+its learning. Each figure is the median of ``--repeats`` fresh processes. The last line is the
+import of scikit-learn's trees alone (which import scipy.stats), a floor of every learning
+process.
 
 Run: python benchmarks/bench_startup.py [--task CheckmateTactic] [--demos 0 1] [--repeats 5]
 """
@@ -39,6 +41,15 @@ def inner_learning(task: str, demos: list[int]) -> float:
     return float(out.stdout.strip().splitlines()[-1])
 
 
+def import_seconds(module: str) -> float:
+    """Seconds to import ``module`` in a fresh process (the interpreter's start not counted)."""
+    code = (
+        f"import time\nt0 = time.perf_counter()\nimport {module}\nprint(time.perf_counter() - t0)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
+    return float(out.stdout.strip().splitlines()[-1])
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--task", default="CheckmateTactic")
@@ -56,12 +67,14 @@ def main() -> None:
         learn = [twolip, "learn", args.task, "--demos", demos, "--out", model, "--force", "-q"]
         process_s = statistics.median(wall(learn) for _ in runs)
     inner_s = statistics.median(inner_learning(args.task, args.demos) for _ in runs)
+    sklearn_s = statistics.median(import_seconds("sklearn.tree") for _ in runs)
     print(f"python -c pass:        {bare_s:.3f} s")
     print(f"python -c import twolip: {import_s:.3f} s")
     print(f"twolip --help:         {help_s:.3f} s  (target 0.3 s)")
     print(f"twolip learn {args.task} --demos {demos}: {process_s:.3f} s as a process")
     print(f"  learning alone:      {inner_s:.3f} s")
     print(f"  the process adds:    {process_s - inner_s:.3f} s  (target 0.5 s)")
+    print(f"  of which importing scikit-learn's trees: {sklearn_s:.3f} s")
 
 
 if __name__ == "__main__":

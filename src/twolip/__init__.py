@@ -8,10 +8,11 @@ runs on the Generalization Grid Games in :mod:`twolip.games`, and on any game re
     >>> policy = twolip.learn("StopTheFall", demos=[0, 1, 2])
     >>> print(policy.rule)
 
-Importing ``twolip`` registers every game with gymnasium, so ``import twolip`` then
-``gymnasium.make("twolip/StopTheFall-v0")`` works (as does ``twolip.make_env("StopTheFall")``),
-and ``gymnasium.make("twolip.games:twolip/StopTheFall-v0")`` with no import at all. The rest of
-the package is imported on first use.
+Importing ``twolip`` registers every game with gymnasium (at once if gymnasium is imported,
+else as soon as it is, so that commands that do not use it do not pay for its import), so
+``import twolip`` then ``gymnasium.make("twolip/StopTheFall-v0")`` works (as does
+``twolip.make_env("StopTheFall")``), and ``gymnasium.make("twolip.games:twolip/StopTheFall-v0")``
+with no import at all. The rest of the package is imported on first use.
 """
 
 from __future__ import annotations

@@ -188,6 +188,34 @@ def test_import_twolip_registers_the_envs_for_gymnasium_make() -> None:
     assert out.stdout.splitlines()[1] == str(get_game("Chase").canonical_instances()[0].shape)
 
 
+@pytest.mark.parametrize(
+    "code",
+    [
+        "import twolip, sys\nassert 'gymnasium' not in sys.modules\nimport gymnasium\n",
+        "import twolip.games.env, gymnasium\n",
+        "import gymnasium, twolip\n",
+    ],
+    ids=["twolip-first", "env-module-first", "gymnasium-first"],
+)
+def test_the_envs_are_registered_in_either_import_order(code: str) -> None:
+    """Importing twolip does not import gymnasium (every command would pay for it); the tasks,
+    one registered with ``register`` included, are registered when gymnasium is imported."""
+    import subprocess
+    import sys
+
+    code = (
+        "import twolip.games\n"
+        "base = type(twolip.games.get_game('StopTheFall'))\n"
+        "twolip.games.register('GymOrderCopy', type('GymOrderCopy', (base,), {}))\n"
+        + code
+        + "env = gymnasium.make('twolip/GymOrderCopy-v0')\n"
+        "print(env.reset(seed=0)[0].shape, gymnasium.make('twolip/Chase-v0').reset()[0].shape)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.strip()
+
+
 def test_grid_keyword_takes_any_valid_layout() -> None:
     game = get_game("Chase")
     grid = game.generate(1, seed=5)[0]

@@ -4,7 +4,7 @@ of your own.
 :func:`task_names` lists every task; :func:`get_game` returns the shared, stateless game object
 of one; :func:`register` (or an entry point of the group ``twolip.games``) adds a game, and
 :func:`check_game` tests one against the game contract. Importing this package registers every
-task with gymnasium as ``twolip/<Task>-v0``.
+task with gymnasium as ``twolip/<Task>-v0`` (when gymnasium is imported, if it is not yet).
 """
 
 from __future__ import annotations

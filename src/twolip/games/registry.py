@@ -17,9 +17,15 @@ Every task is also a gymnasium environment, ``twolip/<Name>-v0``.
 from __future__ import annotations
 
 import importlib
+import importlib.abc
+import importlib.machinery
+import importlib.util
 import logging
 import re
+import sys
 import threading
+import types
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any
 
@@ -217,9 +223,9 @@ def unregister(name: str) -> None:
             raise RegistrationError(f"task {name} was not registered with register()")
         del _REGISTRY.specs[name]
         _REGISTRY.games.pop(name, None)
-        import gymnasium
-
-        gymnasium.registry.pop(env_id(name), None)
+        gymnasium = _loaded_gymnasium()
+        if gymnasium is not None:
+            gymnasium.registry.pop(env_id(name), None)
 
 
 def get_game(name: str) -> Game:
@@ -287,9 +293,18 @@ def env_id(name: str) -> str:
     return f"twolip/{name}-v0"
 
 
-def _register_env(name: str) -> None:
-    import gymnasium
+def _loaded_gymnasium() -> Any:
+    """The gymnasium module if it has been imported (and finished importing), else None."""
+    module = sys.modules.get("gymnasium")
+    return module if module is not None and hasattr(module, "register") else None
 
+
+def _register_env(name: str) -> None:
+    """Task ``name`` as a gymnasium id, now if gymnasium is imported; else when it is (see
+    :func:`register_envs`)."""
+    gymnasium = _loaded_gymnasium()
+    if gymnasium is None:
+        return
     eid = env_id(name)
     if eid not in gymnasium.registry:
         gymnasium.register(
@@ -302,6 +317,40 @@ def _register_env(name: str) -> None:
 
 def register_envs() -> None:
     """Register every known task with gymnasium (built-in and installed ones; ``register``
-    adds its own)."""
+    adds its own): now if gymnasium is imported, else right after it is, so that importing
+    twolip (and every ``twolip`` command) does not pay for gymnasium's import."""
+    if _loaded_gymnasium() is None:
+        if not any(isinstance(f, _RegisterWhenImported) for f in sys.meta_path):
+            sys.meta_path.insert(0, _RegisterWhenImported())
+        return
     for name in task_names():
         _register_env(name)
+
+
+class _RegisterWhenImported(importlib.abc.MetaPathFinder):
+    """An import hook that registers the tasks once gymnasium's own import has run, then
+    steps aside: it finds gymnasium as the other finders do and runs :func:`register_envs`
+    after the module's code."""
+
+    def find_spec(
+        self, fullname: str, path: Sequence[str] | None, target: types.ModuleType | None = None
+    ) -> importlib.machinery.ModuleSpec | None:
+        if fullname != "gymnasium":
+            return None
+        if self in sys.meta_path:
+            sys.meta_path.remove(self)
+        spec = importlib.util.find_spec(fullname)
+        loader = spec.loader if spec is not None else None
+        run = getattr(loader, "exec_module", None)
+        if run is None:
+            return spec
+
+        def exec_then_register(module: types.ModuleType) -> None:
+            run(module)
+            try:
+                register_envs()
+            except Exception as exc:  # never break the user's import of gymnasium
+                log.warning("the twolip tasks could not be registered with gymnasium: %s", exc)
+
+        loader.exec_module = exec_then_register  # type: ignore[union-attr,method-assign]
+        return spec
