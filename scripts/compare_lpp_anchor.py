@@ -24,7 +24,7 @@ from twolip.errors import TwolipError
 from twolip.experiments.outputs import method_label
 
 ANCHOR = Path(__file__).resolve().parents[1].parent / "shared" / "anchors" / "lpp_fewshot.md"
-ORDER = ("oracle-dsl", "twolip-guided", "lpp")
+ORDER = ("dsl", "guided", "lpp")
 """Columns in this order; any other method in the records after them."""
 
 
@@ -41,7 +41,7 @@ def records(path: str) -> dict[tuple[str, str, int, int], int]:
     """(task, method label, demonstrations, seed) -> held-out successes of the sweep's records.
 
     The method label is the tables' (``twolip.experiments.outputs.method_label``: the method
-    with its budget and options), so ``twolip-guided[use_map=False]`` and ``[use_map=True]``
+    with its budget and options), so ``guided[use_map=False]`` and ``[use_map=True]``
     are columns of their own. Two records of one label, task, count and seed with different
     successes (units that differ by scale, generated instances or horizon) are refused."""
     p = Path(path)
@@ -87,7 +87,7 @@ def _unit_text(rec: dict[str, Any]) -> str:
 
 
 def _base(label: str) -> str:
-    """The method of a label, less its budget and options (``oracle-dsl:100[...]``)."""
+    """The method of a label, less its budget and options (``dsl:100[...]``)."""
     return label.partition("[")[0].partition(":")[0]
 
 

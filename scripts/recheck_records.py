@@ -4,8 +4,8 @@ A change meant to be output-neutral must give every rerun unit the record it sto
 versions, worker ids and LLM usage aside). Picks the stored units of the given tasks and
 methods (about ``--limit`` of them, spread evenly over each task and method), runs each with ``run_unit`` and prints
 one line per unit, then the number that differ; exits 1 when any does.
-Run: python scripts/recheck_records.py results/offline/results.sqlite --methods twolip-guided
-     oracle-dsl lpp --demos 1 2 3 --seeds 0 --limit 30
+Run: python scripts/recheck_records.py results/offline/results.sqlite --methods guided
+     dsl lpp --demos 1 2 3 --seeds 0 --limit 30
 """
 
 from __future__ import annotations

@@ -8,13 +8,13 @@ TWOLIP=${TWOLIP:-.venv/bin/twolip}
 TASKS="TwoPileNim CheckmateTactic StopTheFall ReachForTheStar Chase"
 
 # Figure 3 / A.2 and the main table: the offline methods, 1-10 demonstrations, 10 seeds.
-time $TWOLIP curves --tasks $TASKS --methods twolip-guided oracle-dsl lpp fcn \
+time $TWOLIP curves --tasks $TASKS --methods guided dsl lpp fcn \
   --num-demos 1,2,3,4,5,10 --seeds 10 --generated 10 --jobs 2 --out results/offline --quiet
 # The LPP baseline against the LPP anchor, seed by seed (docs/results.md, "Against the LPP anchor").
 .venv/bin/python scripts/compare_lpp_anchor.py offline=results/offline/results.sqlite
 
 # The oracle DSL and the guided proposer with 10 demonstrations on 100 generated instances.
-time $TWOLIP curves --tasks $TASKS --methods oracle-dsl twolip-guided \
+time $TWOLIP curves --tasks $TASKS --methods dsl guided \
   --num-demos 10 --seeds 5 --generated 100 --jobs 2 --out results/generated100 --quiet
 
 # Which generated ReachForTheStar layouts the 10-demonstration policies fail (docs/results.md, "100 generated").
@@ -23,8 +23,8 @@ time .venv/bin/python studies/diagnose_reach_backoff.py > results/generated100/r
 time .venv/bin/python studies/diagnose_chase_compact.py > results/generated100/chase_compact.txt
 
 # Figure 2: held-out success against the number of features (oracle DSL program budgets).
-time $TWOLIP curves --tasks $TASKS --methods twolip-guided oracle-dsl:100 oracle-dsl:500 \
-  oracle-dsl:1000 oracle-dsl:2000 oracle-dsl:5000 --num-demos 10 --seeds 5 --generated 10 \
+time $TWOLIP curves --tasks $TASKS --methods guided dsl:100 dsl:500 \
+  dsl:1000 dsl:2000 dsl:5000 --num-demos 10 --seeds 5 --generated 10 \
   --jobs 2 --out results/features --quiet
 
 # Figure 4b (MAP vs mixture) and Figure A.3 (repair-round budget on ReachForTheStar, 10 demos).
@@ -40,7 +40,7 @@ time .venv/bin/python studies/diagnose_chase_larger.py > results/larger/chase_di
 # The headline cases on four more sets of larger boards (results/larger/board_seeds.csv).
 for s in 2027 2028 2029 2030; do
   .venv/bin/python studies/study_larger_boards.py --tasks CheckmateTactic StopTheFall \
-    --methods oracle-dsl --cases headline --gen-seed $s --arm-name seed$s --out /tmp/board_cs_$s.csv
+    --methods dsl --cases headline --gen-seed $s --arm-name seed$s --out /tmp/board_cs_$s.csv
   .venv/bin/python studies/study_larger_boards.py --tasks Chase --cases ten --gen-seed $s \
     --arm-name seed$s --out /tmp/board_chase_$s.csv
 done
@@ -52,7 +52,7 @@ for s in 2027 2028 2029 2030; do
 done > results/larger/chase_diagnosis_seeds.txt
 # The LPP baseline beside the oracle on the five board sets (results/larger/README.md, "The LPP baseline on larger boards").
 for s in 2026 2027 2028 2029 2030; do
-  .venv/bin/python studies/study_larger_boards.py --methods oracle-dsl lpp --cases headline \
+  .venv/bin/python studies/study_larger_boards.py --methods dsl lpp --cases headline \
     --gen-seed $s --arm-name seed$s --out /tmp/lpp_boards_$s.csv
 done
 { head -1 /tmp/lpp_boards_2026.csv
@@ -62,14 +62,14 @@ for s in 2026 2027 2028 2029 2030; do
   .venv/bin/python studies/diagnose_chase_larger.py --method lpp --gen-seed $s; echo
 done > results/larger/chase_diagnosis_lpp.txt
 for s in $(seq 2031 2040); do
-  .venv/bin/python studies/study_larger_boards.py --tasks Chase --methods oracle-dsl lpp \
+  .venv/bin/python studies/study_larger_boards.py --tasks Chase --methods dsl lpp \
     --cases headline --gen-seed $s --arm-name seed$s --out /tmp/lpp_chase_$s.csv
 done
 { head -1 /tmp/lpp_chase_2031.csv
   for s in $(seq 2031 2040); do tail -n +2 /tmp/lpp_chase_$s.csv; done
 } > results/larger/lpp_chase_more.csv
 # The oracle's Chase with the demonstrations' mirror images (not adopted: 20 vs 22 of 30).
-time .venv/bin/python studies/study_larger_boards.py --tasks Chase --methods oracle-dsl --cases ten \
+time .venv/bin/python studies/study_larger_boards.py --tasks Chase --methods dsl --cases ten \
   --jobs 1 --arm '{"dataset": {"mirror": true}}' --arm-name oracle-mirror \
   --out results/larger/oracle_mirror_chase.csv
 

@@ -1,6 +1,6 @@
 """The default learner against the one before it on the paper's five tasks, draw by draw: the
 canonical test split's success of ``studies/results/per_task.csv`` (today's defaults) beside the
-``twolip-guided`` records of the Figure-3 sweep in ``results/offline`` (the defaults they were
+``guided`` records of the Figure-3 sweep in ``results/offline`` (the defaults they were
 made with), on the same demonstration draws (the seeds per_task ran).
 
 Run: python studies/compare_paper.py [--out studies/results/paper_vs_before.md]
@@ -32,7 +32,7 @@ def main() -> None:
             )
     before: dict[tuple[str, int], dict[int, float]] = defaultdict(dict)
     for record in ResultStore(FIGURE3).records():
-        if record.get("method") == "twolip-guided" and record.get("status") == "ok":
+        if record.get("method") == "guided" and record.get("status") == "ok":
             key = (record["task"], int(record["num_demos"]))
             before[key][int(record["seed"])] = record["test_success"] / record["test_total"]
     lines = [

@@ -31,7 +31,7 @@ from twolip.learner import PolicyLearner
 from twolip.pipeline import LearnSettings, learn_policy
 
 STEPS = {(-1, 0): "up", (1, 0): "down", (0, -1): "left", (0, 1): "right"}
-METHODS = {"oracle-dsl": {"proposer": "dsl", "programs": 2000}, "twolip-guided": {}}
+METHODS = {"dsl": {"proposer": "dsl", "programs": 2000}, "guided": {}}
 HORIZON = 200
 
 

@@ -1,4 +1,4 @@
-"""Why the oracle-dsl Chase policy fails on generated (larger) boards: evidence, three ways.
+"""Why the dsl Chase policy fails on generated (larger) boards: evidence, three ways.
 
 1. The MAP rule, clause by clause, with how each clause picks the cell it clicks: by the cell's
    own token (``click = left_arrow``) or only through anchors (``down-left(click) = off-grid``:
@@ -12,7 +12,7 @@
    (``drawn``) the generator sometimes pre-places (no canonical layout starts with one).
 
 Run:  nice -n 10 python studies/diagnose_chase_larger.py [--generated 30] [--gen-seed 2026]
-      [--method lpp]   (the LPP baseline, twolip.baselines.lpp, instead of oracle-dsl)
+      [--method lpp]   (the LPP baseline, twolip.baselines.lpp, instead of dsl)
 """
 
 from __future__ import annotations
@@ -162,7 +162,7 @@ def main() -> None:
     ap.add_argument("--generated", type=int, default=30)
     ap.add_argument("--gen-seed", type=int, default=2026)
     ap.add_argument("--programs", type=int, default=1000)
-    ap.add_argument("--method", choices=["oracle-dsl", "lpp"], default="oracle-dsl")
+    ap.add_argument("--method", choices=["dsl", "lpp"], default="dsl")
     args = ap.parse_args()
     game = get_game("Chase")
     if args.method == "lpp":

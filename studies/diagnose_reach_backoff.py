@@ -43,7 +43,7 @@ def main() -> None:
     kinds = np.array([needs_back_off(game, c) for c in split.codes])
     print(f"generated layouts (100, seed 2026) that need a back-off: {int(kinds.sum())}")
     print("method          all     original recipe   needs back-off")
-    for method, proposer in (("twolip-guided", "guided"), ("oracle-dsl", "dsl")):
+    for method, proposer in (("guided", "guided"), ("dsl", "dsl")):
         settings = LearnSettings(proposer=proposer, workers=1)
         policy = learn_policy(game.name, list(TRAIN_POOL), settings).policy
         report = evaluate(game, policy.act, split.codes, split.ids, split="generated")

@@ -1,5 +1,5 @@
 """Why the token-grown rule alone trades tasks at 10 demonstrations, and the backup posterior
-does not: success and abstaining-state rate of the oracle-dsl policy on fresh instances.
+does not: success and abstaining-state rate of the dsl policy on fresh instances.
 
 For each task: the oracle's first 2000 programs, demonstrations 0-9, learner seed 0, rolled
 out on 100 generated instances (seed 777), under three learners: no token rule and no backup,

@@ -7,7 +7,7 @@ draw of the Figure-3 protocol and is rolled out on the same generated instances.
 printed per run (task, n, seed, method, arm, successes, total, abstain rate, MAP literals,
 learn seconds), and a summary per arm at the end.
 
-Run:  python studies/study_fewshot.py --methods oracle-dsl --arms ARMS.json [--jobs 2]
+Run:  python studies/study_fewshot.py --methods dsl --arms ARMS.json [--jobs 2]
       [--generated N --gen-seed S] [--scale 1 2]   (--scale: larger boards, as in results/larger)
       [--map]   (also roll out each arm's MAP rule alone: the map_success column)
 ARMS.json: {"name": {"likelihood": "state", "eps_fn": 1e-6, ...}, ...}
@@ -68,7 +68,7 @@ def run_job(job: dict[str, Any]) -> list[dict[str, Any]]:
     for name, arm in job["arms"].items():
         learner_kw, settings_kw = _split(arm)
         t0 = time.perf_counter()
-        if method == "oracle-dsl" and not settings_kw:
+        if method == "dsl" and not settings_kw:
             from twolip.induction.oracle import oracle_library
 
             base = PolicyLearner(seed=seed, **learner_kw)
@@ -85,7 +85,7 @@ def run_job(job: dict[str, Any]) -> list[dict[str, Any]]:
                 priors = np.array([f.log_prior for f in shared[1].library], dtype=np.float64)
                 cv = held_out_accuracy(base.single_seed(), shared[0], shared[1].X, priors)
         else:
-            proposer = "dsl" if method == "oracle-dsl" else "guided"
+            proposer = "dsl" if method == "dsl" else "guided"
             settings_kw.setdefault("programs", job["programs"])
             settings_kw.setdefault("few_shot_max_demos", 0)  # the arm's learner, as given
             settings = LearnSettings(proposer=proposer, workers=1, **settings_kw)
@@ -126,7 +126,7 @@ def run_job(job: dict[str, Any]) -> list[dict[str, Any]]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--tasks", nargs="+", default=list(PAPER_TASKS))
-    ap.add_argument("--methods", nargs="+", default=["oracle-dsl"])
+    ap.add_argument("--methods", nargs="+", default=["dsl"])
     ap.add_argument("--demos", type=int, nargs="+", default=[2, 3, 5])
     ap.add_argument("--seeds", type=int, nargs="+", default=[0, 1, 2, 3, 4])
     ap.add_argument("--arms", required=True, help="JSON file or inline JSON of named arms")

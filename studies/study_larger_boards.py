@@ -1,6 +1,6 @@
 """Generalization to larger boards: learn, then roll out on bigger instances.
 
-Each case learns one policy per method (oracle-dsl, twolip-guided; learner seed 0, the library's
+Each case learns one policy per method (dsl, guided; learner seed 0, the library's
 default settings) from canonical demonstrations, and rolls it out on N instances generated with
 ``scale=(1, 2)`` (every board's longer side 1 to 2 times the largest canonical side; fixed gen
 seed), on the canonical test instances 10-19 and on as many instances of the generator's usual
@@ -42,7 +42,7 @@ from twolip.splits import canonical_split
 
 HEADLINE_DEMOS = {"Chase": tuple(range(10))}
 """The headline cases: demonstrations 0-4, except Chase from 0-9."""
-METHODS: dict[str, ProposerName] = {"oracle-dsl": "dsl", "twolip-guided": "guided", "lpp": "dsl"}
+METHODS: dict[str, ProposerName] = {"dsl": "dsl", "guided": "guided", "lpp": "dsl"}
 """``lpp`` is the LPP baseline (:mod:`twolip.baselines.lpp`): the oracle's programs through the
 original LPP code's learning and acting choices, which an arm's fields override."""
 LEARNER_FIELDS = {f.name for f in fields(PolicyLearner) if f.init} - {"seed"}
@@ -123,7 +123,7 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--tasks", nargs="+", default=list(PAPER_TASKS))
     ap.add_argument(
-        "--methods", nargs="+", default=["oracle-dsl", "twolip-guided"], choices=list(METHODS)
+        "--methods", nargs="+", default=["dsl", "guided"], choices=list(METHODS)
     )
     ap.add_argument("--generated", type=int, default=30, help="larger instances per task")
     ap.add_argument("--gen-seed", type=int, default=2026)

@@ -305,7 +305,7 @@ FLAGS = [
 ]  # fmt: skip
 VALUES = [
     "0", "1", "-1", "11", "0,0", "0,,1", "10**30", "99999999999", "nan", "inf", "", "x",
-    "TwoPileNim", "no-such-method", "oracle-dsl:0", "fcn", "/dev/zero", "/proc/x", ".",
+    "TwoPileNim", "no-such-method", "dsl:0", "fcn", "/dev/zero", "/proc/x", ".",
     "guided", "llm", "dsl", "split,nope", "\x1b[2J", "1e400",
 ]  # fmt: skip
 COMMANDS = [

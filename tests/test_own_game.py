@@ -23,8 +23,8 @@ from twolip.experiments.sweep import ResultStore
 from twolip.games import Game, check_game, get_game, register, task_names, unregister
 
 EXAMPLE = REPO / "examples" / "flagrun"
-SWEEP = ["--methods", "oracle-dsl:100", "--num-demos", "2", "--seeds", "2", "--generated", "5"]
-UNIT = {"method": "oracle-dsl:100", "num_demos": 2, "seed": 1, "generated": 5}
+SWEEP = ["--methods", "dsl:100", "--num-demos", "2", "--seeds", "2", "--generated", "5"]
+UNIT = {"method": "dsl:100", "num_demos": 2, "seed": 1, "generated": 5}
 
 
 def _outcomes(folder: Path) -> dict[str, tuple[Any, ...]]:

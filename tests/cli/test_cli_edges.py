@@ -97,8 +97,8 @@ def test_one_list_syntax_for_every_list_option(words: list[str], expected: list[
     )
     assert curves.num_demos == expected
     assert curves.tasks == ["Chase", "TwoPileNim", "StopTheFall"]
-    methods = parser.parse_args(["curves", "--out", "x", "--methods", "fcn", "oracle-dsl,cap"])
-    assert methods.methods == ["fcn", "oracle-dsl", "cap"]
+    methods = parser.parse_args(["curves", "--out", "x", "--methods", "fcn", "dsl,cap"])
+    assert methods.methods == ["fcn", "dsl", "cap"]
     learn = parser.parse_args(["learn", "TwoPileNim", "--demos", *words])
     assert learn.demos == expected
     strategies = parser.parse_args(["learn", "Chase", "--strategies", "split", "screen-map"])
@@ -246,8 +246,8 @@ def test_fcn_is_skipped_with_a_message_without_torch(
 ) -> None:
     monkeypatch.setattr(drive, "torch_available", lambda: False)
     with caplog.at_level(logging.WARNING, logger="twolip"):
-        kept = drive.skip_unavailable(["twolip-guided", "fcn", "oracle-dsl:100"])
-    assert kept == ["twolip-guided", "oracle-dsl:100"]
+        kept = drive.skip_unavailable(["guided", "fcn", "dsl:100"])
+    assert kept == ["guided", "dsl:100"]
     assert "twolip[fcn]" in caplog.text
     monkeypatch.setattr(drive, "torch_available", lambda: True)
     assert drive.skip_unavailable(["fcn"]) == ["fcn"]

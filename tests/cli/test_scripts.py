@@ -68,9 +68,9 @@ def test_compare_lpp_anchor_keeps_units_of_other_options_apart(tmp_path: Path) -
     _store(path, units, [3, 6, 9])
     got = _script("compare_lpp_anchor").records(str(path))
     assert got == {
-        ("TwoPileNim", "twolip-guided[use_map=False]", 2, 0): 3,
-        ("TwoPileNim", "twolip-guided[use_map=True]", 2, 0): 6,
-        ("TwoPileNim", "twolip-guided[rounds=0]", 10, 0): 9,
+        ("TwoPileNim", "guided[use_map=False]", 2, 0): 3,
+        ("TwoPileNim", "guided[use_map=True]", 2, 0): 6,
+        ("TwoPileNim", "guided[rounds=0]", 10, 0): 9,
     }
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a#b"], "no stray file"
 

@@ -29,7 +29,7 @@ SWEEP = [
     "--tasks",
     "TwoPileNim",
     "--methods",
-    "oracle-dsl:50",
+    "dsl:50",
     "--num-demos",
     "1,2",
     "--seeds",
@@ -158,7 +158,7 @@ def test_a_killed_dask_sweep_resumes(tmp_path: Path, cluster: Any) -> None:
 def test_run_sweep_on_a_dask_executor_in_process(tmp_path: Path) -> None:
     """``open_executor`` with no address starts (and closes) a local cluster of its own."""
     store = ResultStore(tmp_path / "results.sqlite")
-    units = grid_units(["TwoPileNim"], ["oracle-dsl:50"], [1], 2, generated=0)
+    units = grid_units(["TwoPileNim"], ["dsl:50"], [1], 2, generated=0)
     with open_executor("dask", jobs=1, processes=False, dashboard_address=":0") as pool:
         assert pool is not None
         fresh = run_sweep(units, store, executor=pool)

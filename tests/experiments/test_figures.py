@@ -19,7 +19,7 @@ def _rows() -> list[dict[str, object]]:
             rows.append(
                 {
                     "task": task,
-                    "method": "twolip-guided",
+                    "method": "guided",
                     "num_demos": n,
                     "seeds": 2,
                     "test_mean": rate,

@@ -60,7 +60,7 @@ def test_curves_with_every_method_skipped_says_so_and_writes_nothing(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "x1"
-    argv = ["curves", *NIM, "--methods", "twolip-llm", "--out", str(out), "--quiet"]
+    argv = ["curves", *NIM, "--methods", "llm", "--out", str(out), "--quiet"]
     err = _refused(argv, capsys, "no finished record to show")
     assert "skipped" in err
     assert not list(out.glob("*.png")) and not (out / "summary.csv").exists()
@@ -70,7 +70,7 @@ def test_curves_whose_units_all_time_out_says_so(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "x2"
-    argv = ["curves", *NIM, "--methods", "twolip-guided", "--jobs", "1", "--generated", "2"]
+    argv = ["curves", *NIM, "--methods", "guided", "--jobs", "1", "--generated", "2"]
     argv += ["--unit-timeout", "0.01", "--out", str(out), "--quiet"]
     _refused(argv, capsys, "none of its 1 unit(s) finished")
     assert not list(out.glob("*.png")) and not (out / "results.md").exists()
@@ -81,7 +81,7 @@ def test_an_ablation_with_only_repair_records_writes_what_it_has(tmp_path: Path)
     rounds = [
         {
             "task": "ReachForTheStar",
-            "method": "twolip-guided",
+            "method": "guided",
             "num_demos": 10,
             "seed": 0,
             "status": "ok",
@@ -168,7 +168,7 @@ def test_a_malformed_scheduler_address_is_a_usage_error(
 @pytest.fixture(scope="module")
 def record() -> dict[str, Any]:
     """A real record, as `twolip unit` prints it (strict JSON)."""
-    rec = safe_io.finite(run_unit(Unit("TwoPileNim", "oracle-dsl:50", 1, 0, generated=2)))
+    rec = safe_io.finite(run_unit(Unit("TwoPileNim", "dsl:50", 1, 0, generated=2)))
     assert rec["status"] == "ok"
     return dict(rec)
 
@@ -229,9 +229,9 @@ def test_an_ok_record_without_its_rates_is_refused_and_a_real_one_imports(
         (["run", "--generated", "-5"], "0..100000"),
         (["ablate", "--max-rounds", "-1"], "0..100"),
         (["ablate", "--max-rounds", "101"], "0..100"),
-        (["curves", *NIM, "--methods", "oracle-dsl:99999999999999999999999"], "1..100000"),
+        (["curves", *NIM, "--methods", "dsl:99999999999999999999999"], "1..100000"),
         (["curves", *NIM, "--methods", f"lpp:{MAX_PROGRAMS + 1}"], "1..100000"),
-        (["curves", *NIM, "--methods", "oracle-dsl:\u00b2"], "oracle-dsl:N"),
+        (["curves", *NIM, "--methods", "dsl:\u00b2"], "dsl:N"),
     ],
 )
 def test_out_of_range_sizes_are_refused(
@@ -251,11 +251,11 @@ def test_every_sweep_checks_its_generated_count() -> None:
         definitions.transfer_units(1, 1, generated=-2)
     with pytest.raises(SweepError, match="generated"):
         definitions.curve_units(["TwoPileNim"], ["fcn"], [1], 1, generated=10**6, llm={})
-    assert check_methods([f"oracle-dsl:{MAX_PROGRAMS}"]) == [f"oracle-dsl:{MAX_PROGRAMS}"]
+    assert check_methods([f"dsl:{MAX_PROGRAMS}"]) == [f"dsl:{MAX_PROGRAMS}"]
 
 
 # ------------------------------------------------------------------ 7: unit options
-UNIT = {"task": "TwoPileNim", "method": "twolip-guided", "num_demos": 1, "seed": 0}
+UNIT = {"task": "TwoPileNim", "method": "guided", "num_demos": 1, "seed": 0}
 
 
 @pytest.mark.parametrize(
@@ -280,10 +280,10 @@ def test_bad_unit_options_are_refused_when_the_unit_is_parsed(
     ("method", "options", "expected"),
     [
         ("fcn", {"rounds": 2}, "expected no options"),
-        ("twolip-transfer", {"source": "Nope"}, "'source' must be one of"),
+        ("transfer", {"source": "Nope"}, "'source' must be one of"),
         ("cap", {"llm_timeout_s": 0}, "'llm_timeout_s'"),
         ("cap", {"llm_offline": 1}, "'llm_offline'"),
-        ("oracle-dsl:0", {}, "1..100000"),
+        ("dsl:0", {}, "1..100000"),
     ],
 )
 def test_options_and_budgets_are_checked_per_method(
@@ -312,7 +312,7 @@ def test_the_units_of_every_sweep_parse_back(tmp_path: Path) -> None:
         ),
         *definitions.transfer_units(1, 1, generated=2),
         *definitions.curve_units(
-            ["TwoPileNim"], ["twolip-llm", "cap", "vlm", "oracle-dsl:50"], [1], 1, generated=2,
+            ["TwoPileNim"], ["llm", "cap", "vlm", "dsl:50"], [1], 1, generated=2,
             llm=llm,
         ),
     ]  # fmt: skip
@@ -402,7 +402,7 @@ def test_an_llm_sweep_without_a_key_warns_then_stops_at_its_first_request(
     first request the cache cannot answer stops the sweep without recording the unit."""
     monkeypatch.delenv("OPENAI_API_KEY", raising=False)
     out = tmp_path / "k"
-    argv = ["curves", "--tasks", "StopTheFall", "--methods", "twolip-llm,oracle-dsl:20"]
+    argv = ["curves", "--tasks", "StopTheFall", "--methods", "llm,dsl:20"]
     argv += ["--num-demos", "1,2", "--seeds", "2", "--base-url", "http://127.0.0.1:1/v1"]
     argv += ["--llm-cache", str(tmp_path / "cache.sqlite"), "--jobs", "1"]
     argv += ["--model", "m", "--out", str(out)]
@@ -410,7 +410,7 @@ def test_an_llm_sweep_without_a_key_warns_then_stops_at_its_first_request(
     err = capsys.readouterr().err
     assert "no API key in OPENAI_API_KEY" in err and "MissingAPIKeyError" in err
     methods = {r["method"] for r in ResultStore(out / "results.sqlite").records()}
-    assert "twolip-llm" not in methods, "the key's absence is never a result"
+    assert "llm" not in methods, "the key's absence is never a result"
 
 
 def test_a_refused_connection_stops_the_sweep_and_the_rerun_retries(
@@ -418,7 +418,7 @@ def test_a_refused_connection_stops_the_sweep_and_the_rerun_retries(
 ) -> None:
     monkeypatch.setenv("OPENAI_API_KEY", "test")
     out = tmp_path / "c"
-    argv = ["curves", *NIM, "--methods", "twolip-llm", "--generated", "0", "--jobs", "1"]
+    argv = ["curves", *NIM, "--methods", "llm", "--generated", "0", "--jobs", "1"]
     argv += ["--base-url", "http://127.0.0.1:1/v1", "--model", "m", "--llm-retries", "0"]
     argv += ["--llm-cache", str(tmp_path / "cache.sqlite"), "--out", str(out), "--quiet"]
     _refused(argv, capsys, "LLMConnectionError")
@@ -447,7 +447,7 @@ def test_records_beyond_the_bounds_are_refused_not_a_crash(
 def test_twolip_unit_refuses_fields_beyond_the_bounds(
     field: str, value: int, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    unit = {"task": "TwoPileNim", "method": "oracle-dsl:10", "num_demos": 1, "seed": 0}
+    unit = {"task": "TwoPileNim", "method": "dsl:10", "num_demos": 1, "seed": 0}
     err = _refused(["unit", json.dumps({**unit, field: value})], capsys, "must be an integer in")
     assert BOUNDS[field].message(f"unit field {field!r}", value) in err
 
@@ -499,7 +499,7 @@ def test_one_message_for_a_seed_from_every_door(
     value = 2**32
     said = BOUNDS["seed"].message("seed", value)
     _refused(["learn", "TwoPileNim", "--seed", str(value)], capsys, said)
-    unit = {"task": "TwoPileNim", "method": "oracle-dsl:10", "num_demos": 1, "seed": value}
+    unit = {"task": "TwoPileNim", "method": "dsl:10", "num_demos": 1, "seed": value}
     with pytest.raises(UnitError) as in_unit:
         Unit.from_json(unit)
     with pytest.raises(InvalidSettingsError) as in_python:
@@ -511,7 +511,7 @@ def test_one_message_for_a_seed_from_every_door(
         assert said.removeprefix("seed ") in str(error)
 
 
-@pytest.mark.parametrize("method", ["", "bogus", " twolip-guided"])
+@pytest.mark.parametrize("method", ["", "bogus", " guided"])
 def test_twolip_unit_refuses_a_method_that_does_not_exist(
     method: str, capsys: pytest.CaptureFixture[str]
 ) -> None:
@@ -620,7 +620,7 @@ def test_a_row_whose_key_is_not_its_records_unit_is_refused_before_any_unit_runs
     store = ResultStore(tmp_path / "results.sqlite")
     unit = Unit.of_record(record)
     store.put(unit, record)
-    other = Unit("TwoPileNim", "oracle-dsl:50", 1, 1, generated=2)
+    other = Unit("TwoPileNim", "dsl:50", 1, 1, generated=2)
     con = sqlite3.connect(store.path)
     con.execute("UPDATE results SET key = ?", (other.key,))
     con.commit()

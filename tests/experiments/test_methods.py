@@ -16,17 +16,17 @@ from tests.llm_server import FakeOpenAIServer
 from twolip.experiments.methods import METHODS, run_unit
 from twolip.experiments.unit import Unit
 
-LLM_REPLIES = {"twolip-llm": FEATURES, "cap": NIM_POLICY, "vlm": '{"row": 0, "col": 0}'}
+LLM_REPLIES = {"llm": FEATURES, "cap": NIM_POLICY, "vlm": '{"row": 0, "col": 0}'}
 """A scripted reply for every LLM method; a new one must add its own here."""
-TASK_OF = {"twolip-transfer": "ReachTheCorner"}
-RULE_METHODS = ("twolip-guided", "oracle-dsl", "lpp", "twolip-transfer", "twolip-llm")
+TASK_OF = {"transfer": "ReachTheCorner"}
+RULE_METHODS = ("guided", "dsl", "lpp", "transfer", "llm")
 """Methods that act by a learned rule, which can abstain: their records say how often."""
 VOLATILE = ("learn_seconds", "eval_seconds", "llm_usage")
 """Timings, the process, and the LLM's bill (the second run is answered from the cache)."""
 
 
 def _unit(method: str, options: dict[str, Any]) -> Unit:
-    name = "oracle-dsl:200" if method == "oracle-dsl" else method
+    name = "dsl:200" if method == "dsl" else method
     return Unit(
         TASK_OF.get(method, "TwoPileNim"),
         name,

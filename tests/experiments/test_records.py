@@ -18,7 +18,7 @@ from twolip.experiments.sweep import ResultStore
 from twolip.experiments.unit import Unit, settings_version
 
 ROOT = Path(__file__).resolve().parents[2]
-UNITS = [Unit("TwoPileNim", "oracle-dsl:50", 1, s, generated=0) for s in (0, 1)]
+UNITS = [Unit("TwoPileNim", "dsl:50", 1, s, generated=0) for s in (0, 1)]
 
 
 def _unit_output(unit: Unit, capsys: pytest.CaptureFixture[str]) -> str:
@@ -48,7 +48,7 @@ def test_imported_records_count_as_finished_units(
     lines = [json.loads(line) for line in printed.read_text().splitlines()]
     assert store.records() == sorted(lines, key=lambda r: r["seed"])
     # a sweep over that folder runs only the third seed
-    argv = ["curves", "--tasks", "TwoPileNim", "--methods", "oracle-dsl:50", "--num-demos", "1"]
+    argv = ["curves", "--tasks", "TwoPileNim", "--methods", "dsl:50", "--num-demos", "1"]
     argv += ["--seeds", "3", "--generated", "0", "--jobs", "1", "--out", str(out)]
     assert main(argv) == 0
     assert "3 units, 2 already finished, 1 to run" in capsys.readouterr().err

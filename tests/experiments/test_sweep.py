@@ -29,13 +29,13 @@ class InlineExecutor(Executor):
 
 
 def test_unit_json_round_trip() -> None:
-    u = Unit("TwoPileNim", "oracle-dsl:50", 2, 1, generated=3, options=(("rounds", 2),))
+    u = Unit("TwoPileNim", "dsl:50", 2, 1, generated=3, options=(("rounds", 2),))
     assert Unit.from_json(u.to_json()) == u
     assert Unit.from_json(u.to_json()).key == u.key
 
 
 def test_run_unit_is_deterministic() -> None:
-    u = Unit("TwoPileNim", "oracle-dsl:100", 2, 0, generated=3)
+    u = Unit("TwoPileNim", "dsl:100", 2, 0, generated=3)
     a, b = run_unit(u), run_unit(u)
     for key in ("test_success", "train_success", "generated_success", "features", "rule"):
         assert a[key] == b[key]
@@ -49,7 +49,7 @@ def test_unknown_method_is_a_failed_record_not_a_crash() -> None:
 
 def test_sweep_resumes(tmp_path: Path) -> None:
     store = ResultStore(tmp_path / "results.sqlite")
-    units = grid_units(["TwoPileNim"], ["oracle-dsl:50"], [1, 2], 2, generated=2)
+    units = grid_units(["TwoPileNim"], ["dsl:50"], [1, 2], 2, generated=2)
     ex = InlineExecutor()
     first = run_sweep(units[:2], store, executor=ex)
     assert len(first) == 2 and ex.calls == 2
@@ -71,8 +71,8 @@ def test_curves_command_writes_outputs(tmp_path: Path, cmd: str) -> None:
         "--tasks",
         "TwoPileNim",
         "--methods",
-        "oracle-dsl:50",
-        "twolip-guided",
+        "dsl:50",
+        "guided",
         "--num-demos",
         "1,2",
         "--seeds",
@@ -123,4 +123,30 @@ def test_ablate_and_transfer_commands_write_figures(tmp_path: Path) -> None:
     assert main(["transfer", "--num-demos", "1", "--out", str(out), *common]) == 0
     assert (out / "fig4a_transfer.png").exists()
     text = (out / "transfer.md").read_text()
-    assert "twolip-transfer" in text and "twolip-guided" in text
+    assert "transfer" in text and "guided" in text
+
+
+def test_methods_have_one_name_and_the_earlier_names_are_read(tmp_path: Path) -> None:
+    from twolip.errors import SweepError
+    from twolip.experiments.sweep import check_methods
+
+    assert check_methods(["twolip-guided", "oracle-dsl:50", "twolip-llm", "lpp"]) == [
+        "guided",
+        "dsl:50",
+        "llm",
+        "lpp",
+    ]
+    with pytest.raises(SweepError, match="twice"):
+        check_methods(["guided", "twolip-guided"])
+    old = Unit.from_json(
+        {"task": "TwoPileNim", "method": "oracle-dsl:50", "num_demos": 1, "seed": 0}
+    )
+    new = Unit("TwoPileNim", "dsl:50", 1, 0)
+    assert old == new and old.to_json()["method"] == "dsl:50"
+    # a record stored under the earlier name is found under the unit's key and read by name
+    store = ResultStore(tmp_path / "results.sqlite")
+    record = {**new.to_json(), "method": "oracle-dsl:50", "status": "ok"}
+    store.put(new, record)
+    store.check_rows()
+    assert new.key in store.done()
+    assert [r["method"] for r in store.records()] == ["dsl:50"]

@@ -260,9 +260,9 @@ def test_bad_record_names_the_file(record: str, expected: str, tmp_path: Path) -
     ("extra", "expected"),
     [
         (["--methods", "no-such-method"], "unknown method"),
-        (["--methods", "oracle-dsl:0"], "oracle-dsl:N"),
+        (["--methods", "dsl:0"], "dsl:N"),
         (["--methods", "lpp:x"], "lpp:N"),
-        (["--methods", "fcn:3"], "only oracle-dsl and lpp take a budget"),
+        (["--methods", "fcn:3"], "only dsl and lpp take a budget"),
         (["--num-demos", "0"], "cannot learn from 0"),
         (["--num-demos", "11"], "cannot learn from 11"),
     ],
@@ -403,4 +403,4 @@ def test_an_impossible_budget_is_refused_even_where_its_method_would_be_skipped(
     monkeypatch.setattr(drive, "torch_available", lambda: False)
     argv = ["curves", "--tasks", "TwoPileNim", "--methods", "fcn:3", "--out", str(tmp_path / "s")]
     assert main(argv) == 2
-    assert "only oracle-dsl and lpp take a budget" in capsys.readouterr().err
+    assert "only dsl and lpp take a budget" in capsys.readouterr().err

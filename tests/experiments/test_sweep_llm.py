@@ -1,4 +1,4 @@
-"""The LLM methods of the sweeps (twolip-llm, cap, vlm) run as units against a loopback server.
+"""The LLM methods of the sweeps (llm, cap, vlm) run as units against a loopback server.
 
 Replies are scripted: this checks that the units wire the client, cache and usage through,
 never what a model would achieve.
@@ -66,7 +66,7 @@ def _with_options(unit: Unit, **changes: Any) -> Unit:
 
 @pytest.mark.parametrize(
     ("method", "reply"),
-    [("cap", NIM_POLICY), ("twolip-llm", FEATURES), ("vlm", '{"row": 0, "col": 0}')],
+    [("cap", NIM_POLICY), ("llm", FEATURES), ("vlm", '{"row": 0, "col": 0}')],
 )
 def test_llm_method_units(method: str, reply: str, tmp_path: Path) -> None:
     with FakeOpenAIServer(default={"content": reply}) as server:
@@ -131,7 +131,7 @@ def test_a_server_lost_in_a_later_repair_round_is_not_recorded_as_a_result(
     refused = {"status": 401, "error": {"message": "Incorrect API key provided."}}
     with FakeOpenAIServer(default=refused) as server:
         server.script([{"content": FEATURES}])
-        base = _unit("twolip-llm", server, tmp_path)
+        base = _unit("llm", server, tmp_path)
         unit = _with_options(base, rounds=3)
         with pytest.raises(LLMAuthenticationError):
             run_unit(unit)

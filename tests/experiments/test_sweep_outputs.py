@@ -21,7 +21,7 @@ from twolip.experiments.report import merge_settings
 from twolip.experiments.sweep import ResultStore
 from twolip.experiments.unit import RUN_OPTIONS, Unit, settings_version
 
-NIM = ["--tasks", "TwoPileNim", "--methods", "oracle-dsl:100", "--num-demos", "1"]
+NIM = ["--tasks", "TwoPileNim", "--methods", "dsl:100", "--num-demos", "1"]
 
 
 def _ok(unit: Unit, **extra: Any) -> dict[str, Any]:
@@ -39,13 +39,13 @@ def _ok(unit: Unit, **extra: Any) -> dict[str, Any]:
 
 # ------------------------------------------------------------------ labels and tables
 def test_run_only_options_do_not_split_a_method_into_rows() -> None:
-    base = {"task": "TwoPileNim", "method": "twolip-llm", "num_demos": 1, "status": "ok"}
+    base = {"task": "TwoPileNim", "method": "llm", "num_demos": 1, "status": "ok"}
     base |= {"test_rate": 1.0, "train_rate": 1.0, "learn_seconds": 1.0}
     first = {**base, "seed": 0, "options": {"llm_model": "m"}}
     resumed = {**base, "seed": 1, "options": {"llm_model": "m", "llm_timeout_s": 60.0}}
     resumed["options"] |= dict.fromkeys(RUN_OPTIONS - {"llm_timeout_s"}, 3)
     rows = outputs.summarize([first, resumed])
-    assert [(r["method"], r["seeds"]) for r in rows] == [("twolip-llm[llm_model=m]", 2)]
+    assert [(r["method"], r["seeds"]) for r in rows] == [("llm[llm_model=m]", 2)]
     # an option that shapes the unit still gives a row of its own
     other = {**base, "seed": 0, "options": {"llm_model": "n"}}
     assert len(outputs.summarize([first, other])) == 2
@@ -112,7 +112,7 @@ def test_a_sweep_of_only_error_records_exits_2_and_writes_nothing(
 ) -> None:
     units = {
         "curves": lambda: definitions.curve_units(
-            ["TwoPileNim"], ["oracle-dsl:100"], [1], 2, generated=0, llm={}
+            ["TwoPileNim"], ["dsl:100"], [1], 2, generated=0, llm={}
         ),
         "ablate": lambda: definitions.ablation_units(
             ["TwoPileNim"], [1], 1, generated=0, repair_task="TwoPileNim", max_rounds=0
@@ -145,7 +145,7 @@ def test_a_record_that_is_no_unit_is_named_to_delete(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     (unit,) = definitions.curve_units(
-        ["TwoPileNim"], ["oracle-dsl:100"], [1], 1, generated=0, llm={}
+        ["TwoPileNim"], ["dsl:100"], [1], 1, generated=0, llm={}
     )
     ResultStore(tmp_path / "results.sqlite").put(unit, {"status": "ok", "task": "TwoPileNim"})
     argv = ["curves", *NIM, "--seeds", "1", "--generated", "0", "--jobs", "1", "--quiet"]
@@ -159,7 +159,7 @@ def test_a_record_that_is_no_unit_is_named_to_delete(
 def test_an_unwritable_summary_and_no_generated_instances(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    units = definitions.curve_units(["TwoPileNim"], ["oracle-dsl:100"], [1], 2, generated=0, llm={})
+    units = definitions.curve_units(["TwoPileNim"], ["dsl:100"], [1], 2, generated=0, llm={})
     store = ResultStore(tmp_path / "results.sqlite")
     for u in units:
         store.put(u, _ok(u))
@@ -167,7 +167,7 @@ def test_an_unwritable_summary_and_no_generated_instances(
     code, err = _exit([*argv, "--out", str(tmp_path)], capsys)
     assert code == 0, err
     generated = (tmp_path / "results.md").read_text().split("## Generated instances")[1]
-    assert "nan" not in generated and "| TwoPileNim | oracle-dsl:100 | – | 10 |" in generated
+    assert "nan" not in generated and "| TwoPileNim | dsl:100 | – | 10 |" in generated
     (tmp_path / "summary.csv").unlink()
     (tmp_path / "summary.csv").mkdir()
     code, err = _exit([*argv, "--out", str(tmp_path)], capsys)

@@ -24,17 +24,18 @@ OLD_KEY = (
     '{"gen_seed": 2026, "generated": 100, "horizon": 200, "method": "oracle-dsl", '
     '"num_demos": 10, "options": {}, "seed": 0, "task": "Chase"}'
 )
-"""A key of results/generated100/results.sqlite, as committed."""
+"""A key of results/generated100/results.sqlite, as committed: keys spell the method as the
+records stored under its earlier name have it."""
 BIG = (1.5, 2.0)
 """TwoPileNim's largest canonical side is 19: longer sides 29..38, above every canonical board."""
 
 
 def test_a_unit_without_scale_keeps_its_key_and_json() -> None:
-    u = Unit("Chase", "oracle-dsl", 10, 0, generated=100)
+    u = Unit("Chase", "dsl", 10, 0, generated=100)
     assert u.key == OLD_KEY
     assert u.to_json() == {
         "task": "Chase",
-        "method": "oracle-dsl",
+        "method": "dsl",
         "num_demos": 10,
         "seed": 0,
         "generated": 100,
@@ -43,12 +44,13 @@ def test_a_unit_without_scale_keeps_its_key_and_json() -> None:
         "options": {},
     }
     assert Unit.from_json(json.loads(OLD_KEY)) == u
+    assert Unit("Chase", "oracle-dsl", 10, 0, generated=100) == u  # the earlier name is read
     assert Unit.from_json({**json.loads(OLD_KEY), "scale": None}).key == OLD_KEY
 
 
 def test_a_unit_with_scale_round_trips_and_is_a_unit_of_its_own() -> None:
-    plain = Unit("TwoPileNim", "oracle-dsl:50", 2, 1, generated=3)
-    u = Unit("TwoPileNim", "oracle-dsl:50", 2, 1, generated=3, scale=(1, 2))
+    plain = Unit("TwoPileNim", "dsl:50", 2, 1, generated=3)
+    u = Unit("TwoPileNim", "dsl:50", 2, 1, generated=3, scale=(1, 2))
     assert u.scale == (1.0, 2.0) and u.to_json()["scale"] == [1.0, 2.0]
     back = Unit.from_json(json.loads(json.dumps(u.to_json())))
     assert back == u and back.key == u.key
@@ -114,7 +116,7 @@ def test_run_unit_evaluates_on_boards_of_the_scale(monkeypatch: pytest.MonkeyPat
 
     real = methods.evaluate
     monkeypatch.setattr(methods, "evaluate", spy)
-    [unit] = grid_units(["TwoPileNim"], ["oracle-dsl:50"], [1], 1, generated=3, scale=BIG)
+    [unit] = grid_units(["TwoPileNim"], ["dsl:50"], [1], 1, generated=3, scale=BIG)
     record = run_unit(unit)
     assert record["status"] == "ok" and record["generated_total"] == 3
     assert record["scale"] == list(BIG)
@@ -127,7 +129,7 @@ def test_curves_with_scale_records_the_scale(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
     out = tmp_path / "big"
-    argv = ["curves", "--tasks", "TwoPileNim", "--methods", "oracle-dsl:50", "--num-demos", "1"]
+    argv = ["curves", "--tasks", "TwoPileNim", "--methods", "dsl:50", "--num-demos", "1"]
     argv += ["--seeds", "1", "--generated", "2", "--jobs", "1", "--out", str(out), "--quiet"]
     assert main([*argv, "--scale", "1.5,2"]) == 0
     [record] = ResultStore(out / "results.sqlite").records()
@@ -207,7 +209,7 @@ def test_malformed_scale_is_one_message_not_a_traceback(tmp_path: Path) -> None:
 def test_a_scaled_unit_runs_elsewhere_and_imports(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    unit = Unit("TwoPileNim", "oracle-dsl:50", 1, 0, generated=1, scale=BIG)
+    unit = Unit("TwoPileNim", "dsl:50", 1, 0, generated=1, scale=BIG)
     capsys.readouterr()
     assert main(["unit", json.dumps(unit.to_json())]) == 0
     line = capsys.readouterr().out

@@ -1,6 +1,6 @@
 """LPP (Silver et al. 2020) as a baseline: its learning and acting choices on the oracle DSL.
 
-``oracle-dsl`` runs twolip's own learner on the LPP grammar's programs; this runs the same
+``dsl`` runs twolip's own learner on the LPP grammar's programs; this runs the same
 programs through the choices of the original LPP code instead, so that the LPP anchor
 (``../shared/anchors/lpp_fewshot.md``) can be checked seed by seed and LPP's algorithm measured
 on boards whose figures were never published (``studies/study_larger_boards.py --methods

@@ -105,9 +105,9 @@ def build_parser() -> argparse.ArgumentParser:
     add_list_option(
         p,
         "--methods",
-        default=["twolip-guided", "oracle-dsl", "lpp", "fcn"],
+        default=["guided", "dsl", "lpp", "fcn"],
         metavar="METHOD",
-        help="methods, comma- or space-separated (oracle-dsl:N and lpp:N set the program "
+        help="methods, comma- or space-separated (dsl:N and lpp:N set the program "
         "budget; lpp is the original LPP code's choices on the oracle DSL)",
     )
     p.set_defaults(func=cmd_curves)

@@ -114,7 +114,7 @@ def add_sweep_options(
         "cluster of --jobs workers)",
     )
     if llm:
-        add_llm_options(p, "LLM methods (twolip-llm, cap, vlm)", budget=False)
+        add_llm_options(p, "LLM methods (llm, cap, vlm)", budget=False)
 
 
 def _sweep(args: argparse.Namespace, units: list[Any], say: Reporter) -> list[dict[str, Any]]:

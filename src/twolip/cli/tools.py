@@ -207,7 +207,7 @@ def cmd_unit(args: argparse.Namespace) -> int:
         raise UsageError(
             f"{exc}; expected a unit as a JSON object with task, method, num_demos and seed "
             "(and optionally generated, gen_seed, horizon, options, scale), e.g. "
-            '\'{"task": "TwoPileNim", "method": "twolip-guided", "num_demos": 2, "seed": 0}\''
+            '\'{"task": "TwoPileNim", "method": "guided", "num_demos": 2, "seed": 0}\''
         ) from None
     record = safe_io.finite(run_unit(unit))  # strict JSON, as in results.sqlite
     print(json.dumps(record, default=str, allow_nan=False))

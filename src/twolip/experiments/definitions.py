@@ -132,7 +132,7 @@ def ablation_units(
     units = [
         Unit(
             task,
-            "twolip-guided",
+            "guided",
             n,
             s,
             generated=generated,
@@ -147,7 +147,7 @@ def ablation_units(
     units += [
         Unit(
             repair_task,
-            "twolip-guided",
+            "guided",
             10,
             s,
             generated=generated,
@@ -191,10 +191,10 @@ def transfer_units(
             num_demos,
             s,
             generated=generated,
-            options=(("source", TRANSFER_SOURCE),) if m == "twolip-transfer" else (),
+            options=(("source", TRANSFER_SOURCE),) if m == "transfer" else (),
             scale=scale,
         )
-        for m in ("twolip-transfer", "twolip-guided")
+        for m in ("transfer", "guided")
         for s in range(seeds)
     ]
 

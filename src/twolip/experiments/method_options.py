@@ -1,5 +1,5 @@
 """What a sweep unit may ask of a built-in method: its options, checked by name and type, and
-the program budgets of ``oracle-dsl:N`` / ``lpp:N``. An option a method does not read would
+the program budgets of ``dsl:N`` / ``lpp:N``. An option a method does not read would
 otherwise become part of the unit's key silently, and ``bool("false")`` would ask for MAP mode.
 """
 
@@ -11,15 +11,16 @@ from typing import Any
 from twolip.bounds import BOUNDS
 from twolip.bounds import check as check_bound
 from twolip.errors import InvalidSettingsError
+from twolip.experiments.method_names import canonical_method
 from twolip.games import task_names
 from twolip.settings_checks import check_choice, check_flag, check_number
 
 MAX_ROUNDS = BOUNDS["rounds"].high
 """The most repair rounds a unit may ask for (the paper uses 8; each round is a learning pass)."""
 MAX_PROGRAMS = BOUNDS["programs"].high
-"""The largest program budget of ``oracle-dsl:N`` / ``lpp:N``: the grammar's first 100000
+"""The largest program budget of ``dsl:N`` / ``lpp:N``: the grammar's first 100000
 programs take seconds to enumerate and minutes to run on every example."""
-BUDGETED = ("oracle-dsl", "lpp")
+BUDGETED = ("dsl", "lpp")
 """Methods that take a program budget as ``NAME:N``."""
 LLM_OPTIONS = (
     "llm_model",
@@ -64,8 +65,8 @@ OPTION_CHECKS: dict[str, Callable[[str, Any], Any]] = {
 
 
 def check_budget(name: str) -> None:
-    """``oracle-dsl:N`` and ``lpp:N`` take N in 1..MAX_PROGRAMS; no other method a budget."""
-    base, colon, budget = name.partition(":")
+    """``dsl:N`` and ``lpp:N`` take N in 1..MAX_PROGRAMS; no other method a budget."""
+    base, colon, budget = canonical_method(name).partition(":")
     if not colon:
         return
     digits = budget.isascii() and budget.isdigit() and len(budget) <= 7
@@ -76,6 +77,6 @@ def check_budget(name: str) -> None:
     if base not in BUDGETED or not digits:
         raise InvalidSettingsError(
             f"bad method {name!r:.80}: only {' and '.join(BUDGETED)} take a budget, as "
-            f"{base if base in BUDGETED else 'oracle-dsl'}:N with N in 1..{MAX_PROGRAMS} "
+            f"{base if base in BUDGETED else 'dsl'}:N with N in 1..{MAX_PROGRAMS} "
             "(the grammar's first N programs)"
         )

@@ -23,7 +23,7 @@ from twolip.experiments.method_options import (
     OPTION_CHECKS,
     check_budget,
 )
-from twolip.experiments.unit import Unit, settings_version
+from twolip.experiments.unit import Unit, canonical_method, settings_version
 from twolip.games import get_game
 from twolip.settings_checks import check_flag
 from twolip.splits import evaluation_splits
@@ -62,7 +62,7 @@ def _twolip(unit: Unit, demo_ids: list[int]) -> MethodOutput:
     from twolip.pipeline import learn_policy
 
     method, _, budget = unit.method.partition(":")
-    if method == "oracle-dsl":
+    if method == "dsl":
         settings = _settings(unit, proposer="dsl", programs=int(budget or 2000))
     else:
         settings = _settings(unit, proposer="guided", rounds=unit.option("rounds", 8))
@@ -274,18 +274,18 @@ class Method:
 METHODS: dict[str, Method] = {
     m.name: m
     for m in (
-        # oracle-dsl shares the runner: it takes (and ignores) rounds, as stored units have it
-        Method("twolip-guided", _twolip, options=("rounds", "use_map")),
-        Method("oracle-dsl", _twolip, options=("rounds", "use_map")),
+        # dsl shares the runner: it takes (and ignores) rounds, as stored units have it
+        Method("guided", _twolip, options=("rounds", "use_map")),
+        Method("dsl", _twolip, options=("rounds", "use_map")),
         Method("lpp", _lpp, options=()),
         Method("fcn", _fcn, options=()),
-        Method("twolip-transfer", _transfer, options=("source",)),
-        Method("twolip-llm", _twolip_llm, needs_llm=True, options=("rounds", *LLM_OPTIONS)),
+        Method("transfer", _transfer, options=("source",)),
+        Method("llm", _twolip_llm, needs_llm=True, options=("rounds", *LLM_OPTIONS)),
         Method("cap", _cap, needs_llm=True, options=LLM_OPTIONS),
         Method("vlm", _vlm, needs_llm=True, options=LLM_OPTIONS),
     )
 }
-"""Every method a unit may name; ``oracle-dsl:N`` selects a program budget (default 2000), and
+"""Every method a unit may name; ``dsl:N`` selects a program budget (default 2000), and
 ``lpp:N`` too (default: the LPP anchor's budget for the task)."""
 LLM_METHODS = tuple(name for name, m in METHODS.items() if m.needs_llm)
 
@@ -294,10 +294,10 @@ LLM_METHODS = tuple(name for name, m in METHODS.items() if m.needs_llm)
 
 
 def known_method(name: str) -> Method:
-    """The method ``name`` (``oracle-dsl:N`` is ``oracle-dsl``) names, built in or an installed
+    """The method ``name`` (``dsl:N`` is ``dsl``) names, built in or an installed
     plug-in (loaded here, so one that cannot be imported is refused too); an unknown or empty
     name is an :class:`~twolip.errors.InvalidSettingsError` listing the known ones."""
-    base = name.partition(":")[0] if isinstance(name, str) else ""
+    base = canonical_method(name).partition(":")[0] if isinstance(name, str) else ""
     found = METHODS.get(base)
     if found is None and base:
         try:

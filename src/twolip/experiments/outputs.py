@@ -67,6 +67,11 @@ def summarize(
     return rows
 
 
+LEARNED_LIBRARIES = ("guided", "llm", "transfer")
+"""Methods whose features are a library twolip learned (points beside the oracle's budgets in
+Figure 2)."""
+
+
 def method_label(record: dict[str, Any], method_key: str = "method") -> str:
     """The method with its options, as in the tables: one label per unit key, so the options
     that only say how a unit runs (:data:`~twolip.experiments.unit.RUN_OPTIONS`, e.g. an LLM
@@ -192,13 +197,14 @@ def plot_features(rows: Sequence[dict[str, Any]], path: Path, split: str = "test
             (r["features_mean"], r[f"{split}_mean"])
             for r in rows
             if r["task"] == task
-            and r["method"].startswith("oracle-dsl")
+            and r["method"].partition(":")[0].partition("[")[0] == "dsl"
             and r["seeds"]
             and not math.isnan(r["features_mean"])
         )
         if oracle:
             ax.plot(*zip(*oracle, strict=True), marker="s", label="oracle DSL (kept programs)")
-        for method in sorted({r["method"] for r in rows if r["method"].startswith("twolip")}):
+        learned = {r["method"] for r in rows if r["method"].partition("[")[0] in LEARNED_LIBRARIES}
+        for method in sorted(learned):
             pts = [
                 (r["features_mean"], r[f"{split}_mean"])
                 for r in rows

@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING, Any
 
 from twolip import safe_io
 from twolip.errors import ENVIRONMENT_ERRORS, ResultStoreError
+from twolip.experiments.method_names import canonical_method
 
 if TYPE_CHECKING:
     from twolip.experiments.unit import Unit
@@ -335,6 +336,8 @@ class ResultStore:
                 f"{where} is a JSON {type(data).__name__}, expected an object; delete that row "
                 f"(sqlite3 {self.path} \"DELETE FROM results WHERE key = '...'\") to rerun it"
             )
+        if isinstance(data.get("method"), str):  # a record stored under an earlier name
+            data["method"] = canonical_method(data["method"])
         return data
 
     # ------------------------------------------------------------------ claims

@@ -29,7 +29,7 @@ from twolip.errors import ENVIRONMENT_ERRORS, InvalidSettingsError, SweepError, 
 from twolip.experiments.method_options import BUDGETED, check_budget
 from twolip.experiments.methods import known_method, run_unit_in_worker
 from twolip.experiments.store import LEASE_SECONDS, ResultStore, ResultStoreError, new_owner
-from twolip.experiments.unit import Unit
+from twolip.experiments.unit import Unit, canonical_method
 from twolip.games.registry import (
     game_spec,
     register_targets,
@@ -353,10 +353,11 @@ def check_workers_know(tasks: Iterable[str], own_pool: bool) -> None:
 
 
 def check_methods(methods: Iterable[str]) -> list[str]:
-    """The method names, refused up front when one is unknown (``oracle-dsl:N``, ``lpp:N``:
+    """The method names (earlier names replaced, :data:`~twolip.experiments.unit.METHOD_ALIASES`),
+    refused up front when one is unknown (``dsl:N``, ``lpp:N``:
     N in 1..MAX_PROGRAMS). A plug-in method (entry point group ``twolip.methods``) is known: it is loaded here, so one
     that cannot be imported is refused too."""
-    names = list(methods)
+    names = [canonical_method(m) if isinstance(m, str) else m for m in methods]
     if not names:
         raise SweepError("expected at least one method")
     for name in names:

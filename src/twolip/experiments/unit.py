@@ -18,6 +18,7 @@ from typing import Any
 from twolip.bounds import BOUNDS
 from twolip.bounds import check as check_bound
 from twolip.errors import InvalidSettingsError, TwolipError, UnitError
+from twolip.experiments.method_names import KEY_SPELLING, canonical_method
 from twolip.games import get_game
 from twolip.splits import GENERATED_SEED
 
@@ -98,6 +99,8 @@ class Unit:
     made before it existed are unchanged."""
 
     def __post_init__(self) -> None:
+        if isinstance(self.method, str):
+            object.__setattr__(self, "method", canonical_method(self.method))
         for name, entry in _BOUNDED_FIELDS.items():
             value = getattr(self, name)
             if value is not None:
@@ -110,7 +113,10 @@ class Unit:
     @property
     def key(self) -> str:
         """The unit's identity: everything that shapes its record (not how it is run)."""
-        return _key_json(self.to_json())
+        data = self.to_json()
+        base, colon, budget = self.method.partition(":")
+        data["method"] = KEY_SPELLING.get(base, base) + colon + budget
+        return _key_json(data)
 
     def to_json(self) -> dict[str, Any]:
         data = asdict(self)
@@ -150,6 +156,7 @@ class Unit:
         from twolip.experiments.methods import check_method  # lazy: methods imports this module
 
         d = dict(data)
+        d["method"] = canonical_method(d["method"])
         d["options"] = tuple(sorted(dict(d.get("options", {})).items()))
         try:  # a budget or an option the method cannot take fails here, not in a worker
             check_method(d["method"], dict(d["options"]))
