@@ -122,9 +122,7 @@ def run_case(job: dict[str, Any]) -> dict[str, Any]:
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--tasks", nargs="+", default=list(PAPER_TASKS))
-    ap.add_argument(
-        "--methods", nargs="+", default=["dsl", "guided"], choices=list(METHODS)
-    )
+    ap.add_argument("--methods", nargs="+", default=["dsl", "guided"], choices=list(METHODS))
     ap.add_argument("--generated", type=int, default=30, help="larger instances per task")
     ap.add_argument("--gen-seed", type=int, default=2026)
     ap.add_argument("--lo", type=float, default=1.0, help="scale: smallest longer side")

@@ -144,9 +144,7 @@ def test_a_sweep_of_only_error_records_exits_2_and_writes_nothing(
 def test_a_record_that_is_no_unit_is_named_to_delete(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    (unit,) = definitions.curve_units(
-        ["TwoPileNim"], ["dsl:100"], [1], 1, generated=0, llm={}
-    )
+    (unit,) = definitions.curve_units(["TwoPileNim"], ["dsl:100"], [1], 1, generated=0, llm={})
     ResultStore(tmp_path / "results.sqlite").put(unit, {"status": "ok", "task": "TwoPileNim"})
     argv = ["curves", *NIM, "--seeds", "1", "--generated", "0", "--jobs", "1", "--quiet"]
     code, err = _exit([*argv, "--out", str(tmp_path)], capsys)
