@@ -15,6 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from twolip.bitpack import pack_rows
 from twolip.errors import InvalidSettingsError
 from twolip.features.library import FeatureLibrary
 
@@ -46,11 +47,11 @@ def filter_features(
         raise InvalidSettingsError(
             f"library has {len(library)} features, X has {m} columns, {len(errors)} errors"
         )
-    packed = np.packbits(X, axis=0).T  # one row of bytes per feature column
-    ones_per_col = X.sum(axis=0)
+    packed = pack_rows(X).T  # one row of bytes per feature column
+    ones_per_col = np.count_nonzero(X, axis=0)
     seen: dict[bytes, str] = {}
     if existing is not None:
-        for j, col in enumerate(np.packbits(existing, axis=0).T):
+        for j, col in enumerate(pack_rows(existing).T):
             seen.setdefault(col.tobytes(), f"existing column {j}")
     kept: list[int] = []
     verdicts: list[Verdict] = []

@@ -24,6 +24,7 @@ import numpy.typing as npt
 from sklearn import config_context
 from sklearn.tree import DecisionTreeClassifier
 
+from twolip.bitpack import pack_rows
 from twolip.errors import InvalidSettingsError
 from twolip.features.collisions import bucket_ids
 from twolip.policy.dnf import DNF, FALSE, TRUE, Clause, Literal
@@ -192,7 +193,7 @@ def _useful_columns(
     if len(cols) == 0 or X.shape[0] == 0:
         return np.zeros(0, dtype=np.int64), np.zeros((X.shape[0], 0), dtype=np.bool_)
     # Pack down the rows (cheap on a row-major X), then compare the packed columns as keys.
-    packed = np.ascontiguousarray(np.packbits(X, axis=0)[:, cols].T)
+    packed = np.ascontiguousarray(pack_rows(X)[:, cols].T)
     keys = packed.view(np.dtype((np.void, packed.shape[1]))).ravel()
     _, first = np.unique(keys, return_index=True)
     keep = np.sort(first).astype(np.int64)
