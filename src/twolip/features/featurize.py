@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from twolip.bitpack import PackedColumns
 from twolip.data import ContrastiveDataset
 from twolip.features.collisions import CollisionReport, find_collisions
 from twolip.features.engine import FeatureEngine, with_prior
@@ -21,6 +22,8 @@ from twolip.features.library import Feature, FeatureLibrary
 from twolip.games import Game
 
 BoolMatrix = npt.NDArray[np.bool_]
+Values = BoolMatrix | PackedColumns
+"""Features' values on a dataset (examples x features): a matrix, or packed by column."""
 
 
 @dataclass
@@ -54,8 +57,8 @@ def evaluate_features(
     features: Sequence[Feature],
     *,
     workers: int = 2,
-    values: BoolMatrix | None = None,
-) -> tuple[FeatureLibrary, BoolMatrix, list[str | None]]:
+    values: Values | None = None,
+) -> tuple[FeatureLibrary, Values, list[str | None]]:
     """The features (priors filled in), their values on ``data`` and, per feature, why it could
     not be evaluated. ``values`` are the features' columns when the caller already computed
     them (the guided search evaluates its whole program pool once)."""
@@ -73,13 +76,22 @@ def featurize(
     features: Sequence[Feature],
     *,
     workers: int = 2,
-    values: BoolMatrix | None = None,
+    values: Values | None = None,
 ) -> Featurized:
     """Evaluate ``features`` on ``data``, drop the rejected ones, and measure collisions."""
-    library, X, errors = evaluate_features(game, data, features, workers=workers, values=values)
-    kept, verdicts = filter_features(library, X, errors)
-    X = X[:, kept]
+    library, evaluated, errors = evaluate_features(
+        game, data, features, workers=workers, values=values
+    )
+    kept, verdicts = filter_features(library, evaluated, errors)
+    X = _kept_columns(evaluated, kept)
     return Featurized(library.subset(kept), X, verdicts, find_collisions(X, data.y))
+
+
+def _kept_columns(values: Values, kept: list[int]) -> BoolMatrix:
+    """Columns ``kept`` of ``values`` as a row-major matrix."""
+    if isinstance(values, PackedColumns):
+        return values.columns(kept)
+    return values[:, kept]
 
 
 def extend(
@@ -89,7 +101,7 @@ def extend(
     features: Sequence[Feature],
     *,
     workers: int = 2,
-    values: BoolMatrix | None = None,
+    values: Values | None = None,
 ) -> Extension:
     """Offer ``features`` to ``current``: they are filtered against its columns too (a new
     feature that duplicates a kept one is rejected), and the survivors appended."""
@@ -97,7 +109,7 @@ def extend(
     kept, verdicts = filter_features(library, X_new, errors, existing=current.X)
     if not kept:
         return Extension(verdicts, [], None)
-    X = np.concatenate([current.X, X_new[:, kept]], axis=1)
+    X = np.concatenate([current.X, _kept_columns(X_new, kept)], axis=1)
     survivors = library.subset(kept)
     extended = Featurized(
         FeatureLibrary([*current.library, *survivors]),

@@ -15,7 +15,7 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
-from twolip.bitpack import pack_rows
+from twolip.bitpack import PackedColumns, pack_rows
 from twolip.errors import InvalidSettingsError
 from twolip.features.library import FeatureLibrary
 
@@ -32,13 +32,14 @@ class Verdict:
 
 def filter_features(
     library: FeatureLibrary,
-    X: npt.NDArray[np.bool_],
+    X: npt.NDArray[np.bool_] | PackedColumns,
     errors: Sequence[str | None],
     *,
     existing: npt.NDArray[np.bool_] | None = None,
 ) -> tuple[list[int], list[Verdict]]:
     """Indices of the kept features (in library order) and one verdict per feature.
 
+    ``X`` holds the features' values (examples x features), as a matrix or packed by column.
     ``existing`` holds columns of an already-accepted library that new features must not
     duplicate (the repair loop uses it).
     """
@@ -47,8 +48,11 @@ def filter_features(
         raise InvalidSettingsError(
             f"library has {len(library)} features, X has {m} columns, {len(errors)} errors"
         )
-    packed = pack_rows(X).T  # one row of bytes per feature column
-    ones_per_col = np.count_nonzero(X, axis=0)
+    if isinstance(X, PackedColumns):
+        packed, ones_per_col = X.packed, X.ones()
+    else:
+        packed = pack_rows(X).T  # one row of bytes per feature column
+        ones_per_col = np.count_nonzero(X, axis=0)
     seen: dict[bytes, str] = {}
     if existing is not None:
         for j, col in enumerate(pack_rows(existing).T):

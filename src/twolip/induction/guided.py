@@ -32,6 +32,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.sparse import csr_matrix
 
+from twolip.bitpack import PackedColumns, pack_rows
 from twolip.data import ContrastiveDataset
 from twolip.errors import InvalidSettingsError
 from twolip.features.collisions import bucket_ids
@@ -92,7 +93,8 @@ def is_position_anchor(program: Program, border_matters: bool = True) -> bool:
 
 
 UNPACK_ROWS = 1024
-"""Rows unpacked at a time when many programs' values are read (a few MB per block)."""
+"""Rows unpacked at a time when many programs' values are read (a few MB per block; a
+multiple of 8)."""
 
 
 class ProgramPool:
@@ -124,6 +126,7 @@ class ProgramPool:
         self._evaluator: ProgramEvaluator | None = None
         self._data: ContrastiveDataset | None = None
         self._packed: npt.NDArray[np.uint8] | None = None
+        self._by_program: npt.NDArray[np.uint8] | None = None
 
     def prepare(self, game: Game, data: ContrastiveDataset) -> None:
         """Enumerate for ``game`` (once) and bind to ``data`` (dropping values of other data)."""
@@ -151,6 +154,7 @@ class ProgramPool:
         if self._data is not data:
             self._data = data  # held, so the values can never belong to another dataset
             self._packed = None
+            self._by_program = None
 
     def _all_packed(self) -> npt.NDArray[np.uint8]:
         """(examples x ceil(programs / 8)): every program on every example, bit-packed."""
@@ -166,6 +170,20 @@ class ProgramPool:
                 packed[rows] = np.packbits(masks[:, flat].T, axis=1)
             self._packed = packed
         return self._packed
+
+    def packed_columns(self, programs: npt.NDArray[np.int64]) -> PackedColumns:
+        """Values of ``programs`` on every row of the bound dataset, packed by program."""
+        if self._by_program is None:
+            packed = self._all_packed()
+            n, count = packed.shape[0], len(self.programs)
+            out = np.empty((count, (n + 7) // 8), dtype=np.uint8)
+            for start in range(0, n, UNPACK_ROWS):  # a multiple of 8: whole bytes per block
+                block = np.unpackbits(packed[start : start + UNPACK_ROWS], axis=1, count=count)
+                out[:, start // 8 : (start + len(block) + 7) // 8] = pack_rows(
+                    block.view(np.bool_)
+                ).T
+            self._by_program = out
+        return PackedColumns(self._by_program[programs], self._all_packed().shape[0])
 
     def packed_rows(self, rows: npt.NDArray[np.int64]) -> npt.NDArray[np.uint8]:
         """All programs' values on the given rows, bit-packed along the programs."""
@@ -273,19 +291,17 @@ class GuidedProposer:
         assert self.pool is not None
         return self.pool.columns(rows, programs)
 
-    def values_of(
-        self, features: list[Feature], data: ContrastiveDataset
-    ) -> npt.NDArray[np.bool_] | None:
-        """The values of our own programs on ``data`` (examples x features), read from the pool
-        instead of evaluated again; None for anything else (the loop then evaluates)."""
+    def values_of(self, features: list[Feature], data: ContrastiveDataset) -> PackedColumns | None:
+        """The values of our own programs on ``data`` (examples x features, packed by feature),
+        read from the pool instead of evaluated again; None for anything else (the loop then
+        evaluates)."""
         if self.pool is None or self._data is not data:
             return None
         index = self.pool.index
         rows = [index.get(f.source, -1) if f.kind == "dsl" else -1 for f in features]
         if not features or min(rows) < 0:
             return None
-        every = np.arange(len(data), dtype=np.int64)
-        return self._columns(every, np.asarray(rows, dtype=np.int64))
+        return self.pool.packed_columns(np.asarray(rows, dtype=np.int64))
 
     def _usable(self) -> npt.NDArray[np.bool_]:
         assert self.pool is not None

@@ -24,7 +24,7 @@ import numpy.typing as npt
 from twolip.data import ContrastiveDataset
 from twolip.errors import OfflineCacheMissError, TwolipError
 from twolip.features.collisions import CollisionReport, find_collisions
-from twolip.features.featurize import Featurized, extend, featurize
+from twolip.features.featurize import Featurized, Values, extend, featurize
 from twolip.features.filtering import Verdict
 from twolip.features.library import Feature, FeatureLibrary
 from twolip.games import Game
@@ -95,11 +95,10 @@ class Proposer(Protocol):
 
     def repair(self, request: RepairRequest) -> list[Feature]: ...
 
-    def values_of(
-        self, features: list[Feature], data: ContrastiveDataset
-    ) -> npt.NDArray[np.bool_] | None:
+    def values_of(self, features: list[Feature], data: ContrastiveDataset) -> Values | None:
         """The features' values on ``data`` when the proposer already computed them (the
-        guided search evaluates its whole program pool), else None: the loop evaluates."""
+        guided search evaluates its whole program pool), as a matrix or packed by column,
+        else None: the loop evaluates."""
         ...
 
 
