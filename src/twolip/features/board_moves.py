@@ -361,6 +361,8 @@ class BoardMoveJudge:
         batch = self._batch()
         states, originals, codes, actions = batch
         grids = [self.game.decode(c) for c in codes]
+        if len(known) > len(sources):
+            raise ValueError(f"known verdicts for {len(known)} sources, got {len(sources)}")
         given: list[Mapping[int, BoolArray]] = [g or {} for g in known]
         given += [{}] * (len(sources) - len(given))
         groups: dict[tuple[int, ...], list[int]] = {}  # by the probed states to run on
