@@ -21,6 +21,7 @@ from typing import Any
 
 from twolip.baselines.lpp import read_anchor
 from twolip.errors import TwolipError
+from twolip.experiments.method_names import canonical_method
 from twolip.experiments.outputs import method_label
 
 ANCHOR = Path(__file__).resolve().parents[1].parent / "shared" / "anchors" / "lpp_fewshot.md"
@@ -65,6 +66,8 @@ def records(path: str) -> dict[tuple[str, str, int, int], int]:
         ) from None
     for (text,) in rows:
         rec = json.loads(text)
+        if isinstance(rec.get("method"), str):  # an alias reads as its method
+            rec["method"] = canonical_method(rec["method"])
         if rec.get("status") == "ok" and "test_success" in rec:
             key = (rec["task"], method_label(rec), rec["num_demos"], rec["seed"])
             unit = _unit_text(rec)

@@ -15,6 +15,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
+from twolip.experiments.method_names import canonical_method
 from twolip.experiments.methods import run_unit
 from twolip.experiments.store import ResultStore
 from twolip.experiments.unit import Unit
@@ -40,6 +41,8 @@ def main() -> int:
     ap.add_argument("--seeds", nargs="+", type=int)
     ap.add_argument("--limit", type=int, default=20)
     args = ap.parse_args()
+    if args.methods:  # an alias reads as its method
+        args.methods = [canonical_method(m) for m in args.methods]
     chosen = []
     for _, record in sorted(ResultStore(args.store).keyed_records(), key=lambda kr: kr[0]):
         if record.get("status") != "ok":

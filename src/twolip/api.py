@@ -216,8 +216,9 @@ def make_env(task: str, **kwargs: Any) -> gymnasium.Env[Any, Any]:
     same as ``gymnasium.make("twolip/<Task>-v0", ...)`` for a registered game."""
     import gymnasium
 
-    from twolip.games import env_id, resolve_task
+    from twolip.games import env_id, register_envs, resolve_task
 
+    register_envs()  # registered already when gymnasium's import ran the hook; cheap again
     return gymnasium.make(env_id(resolve_task(task)), **kwargs)
 
 

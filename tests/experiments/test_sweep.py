@@ -150,3 +150,12 @@ def test_methods_have_one_name_and_the_earlier_names_are_read(tmp_path: Path) ->
     store.check_rows()
     assert new.key in store.done()
     assert [r["method"] for r in store.records()] == ["dsl:50"]
+
+
+def test_an_alias_of_an_llm_method_keeps_its_llm_options() -> None:
+    from twolip.experiments.definitions import curve_units
+
+    llm = {"llm_model": "local-model"}
+    (alias,) = curve_units(["TwoPileNim"], ["twolip-llm"], [1], 1, generated=0, llm=llm)
+    (named,) = curve_units(["TwoPileNim"], ["llm"], [1], 1, generated=0, llm=llm)
+    assert alias == named and dict(alias.options)["llm_model"] == "local-model"

@@ -194,8 +194,14 @@ def test_import_twolip_registers_the_envs_for_gymnasium_make() -> None:
         "import twolip, sys\nassert 'gymnasium' not in sys.modules\nimport gymnasium\n",
         "import twolip.games.env, gymnasium\n",
         "import gymnasium, twolip\n",
+        "import twolip, importlib.util\nassert importlib.util.find_spec('gymnasium')\n"
+        "import gymnasium\n",
+        "import twolip, threading, importlib.util\n"
+        "ts = [threading.Thread(target=importlib.util.find_spec, args=('gymnasium',))"
+        " for _ in range(8)]\n"
+        "[t.start() for t in ts]; [t.join() for t in ts]\nimport gymnasium\n",
     ],
-    ids=["twolip-first", "env-module-first", "gymnasium-first"],
+    ids=["twolip-first", "env-module-first", "gymnasium-first", "searched-first", "threads"],
 )
 def test_the_envs_are_registered_in_either_import_order(code: str) -> None:
     """Importing twolip does not import gymnasium (every command would pay for it); the tasks,

@@ -100,6 +100,23 @@ def test_default_cache_path(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> 
     assert LLMConfig().resolved_cache_path() == default_cache_path()
 
 
+def test_a_cache_in_the_plain_folder_is_kept_where_the_platform_has_another(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
+    import platformdirs
+
+    monkeypatch.setattr(platformdirs, "user_cache_path", lambda app: tmp_path / "Caches" / app)
+    platform = tmp_path / "Caches" / "twolip" / "llm-cache.sqlite"
+    assert default_cache_path() == platform  # nothing cached yet: the platform's folder
+    plain = tmp_path / "xdg" / "twolip" / "llm-cache.sqlite"
+    plain.parent.mkdir(parents=True)
+    plain.write_bytes(b"")
+    assert default_cache_path() == plain
+    platform.parent.mkdir(parents=True)
+    platform.write_bytes(b"")
+    assert default_cache_path() == platform
+
+
 @pytest.mark.parametrize(
     "first",
     [

@@ -154,9 +154,11 @@ def cmd_curves(args: argparse.Namespace) -> int:
 
     say = Reporter(args.quiet)
     from twolip.experiments.drive import skip_unavailable
+    from twolip.experiments.method_names import canonical_method
 
     llm = llm_options(args)
-    methods = skip_unavailable(_skip_llm_methods(args.methods, llm, say))
+    methods = [canonical_method(m) for m in args.methods]  # an alias reads as its method
+    methods = skip_unavailable(_skip_llm_methods(methods, llm, say))
     units = definitions.curve_units(
         args.tasks,
         methods,

@@ -74,7 +74,7 @@ def curve_units(
     ``scale`` sizes the generated instances. Unknown methods, impossible demonstration counts
     and scales a task cannot draw are refused here, before any run."""
     if methods:  # none is fine: e.g. LLM methods skipped for want of an LLM
-        check_methods(methods)
+        methods = check_methods(methods)
     check_demo_counts(demos)
     check_scale(tasks, scale, generated)
     offline = [m for m in methods if m not in LLM_METHODS]

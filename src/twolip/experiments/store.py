@@ -336,7 +336,7 @@ class ResultStore:
                 f"{where} is a JSON {type(data).__name__}, expected an object; delete that row "
                 f"(sqlite3 {self.path} \"DELETE FROM results WHERE key = '...'\") to rerun it"
             )
-        if isinstance(data.get("method"), str):  # a record stored under an earlier name
+        if isinstance(data.get("method"), str):  # a record that names its method by an alias
             data["method"] = canonical_method(data["method"])
         return data
 

@@ -353,7 +353,7 @@ def check_workers_know(tasks: Iterable[str], own_pool: bool) -> None:
 
 
 def check_methods(methods: Iterable[str]) -> list[str]:
-    """The method names (earlier names replaced, :data:`~twolip.experiments.unit.METHOD_ALIASES`),
+    """The method names (aliases read as their methods, :data:`~twolip.experiments.method_names.METHOD_ALIASES`),
     refused up front when one is unknown (``dsl:N``, ``lpp:N``:
     N in 1..MAX_PROGRAMS). A plug-in method (entry point group ``twolip.methods``) is known: it is loaded here, so one
     that cannot be imported is refused too."""

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import overload
 
 import numpy as np
 import numpy.typing as npt
@@ -49,6 +50,28 @@ class Extension:
     """Ids of the new features that survived filtering."""
     extended: Featurized | None
     """The library with the survivors appended and its collisions; None when none survived."""
+
+
+@overload
+def evaluate_features(
+    game: Game,
+    data: ContrastiveDataset,
+    features: Sequence[Feature],
+    *,
+    workers: int = 2,
+    values: None = None,
+) -> tuple[FeatureLibrary, BoolMatrix, list[str | None]]: ...
+
+
+@overload
+def evaluate_features(
+    game: Game,
+    data: ContrastiveDataset,
+    features: Sequence[Feature],
+    *,
+    workers: int = 2,
+    values: Values | None = None,
+) -> tuple[FeatureLibrary, Values, list[str | None]]: ...
 
 
 def evaluate_features(

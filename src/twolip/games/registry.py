@@ -16,6 +16,7 @@ Every task is also a gymnasium environment, ``twolip/<Name>-v0``.
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import importlib.abc
 import importlib.machinery
@@ -329,17 +330,23 @@ def register_envs() -> None:
 
 class _RegisterWhenImported(importlib.abc.MetaPathFinder):
     """An import hook that registers the tasks once gymnasium's own import has run, then
-    steps aside: it finds gymnasium as the other finders do and runs :func:`register_envs`
-    after the module's code."""
+    steps aside: it finds gymnasium as the finders after it do, and runs :func:`register_envs`
+    after the module's code. A search alone (``importlib.util.find_spec("gymnasium")``, an
+    import that fails) leaves it in place for the import that follows."""
 
     def find_spec(
         self, fullname: str, path: Sequence[str] | None, target: types.ModuleType | None = None
     ) -> importlib.machinery.ModuleSpec | None:
         if fullname != "gymnasium":
             return None
-        if self in sys.meta_path:
-            sys.meta_path.remove(self)
-        spec = importlib.util.find_spec(fullname)
+        spec = None
+        for finder in list(sys.meta_path):
+            find = getattr(finder, "find_spec", None)
+            if finder is self or find is None:
+                continue
+            spec = find(fullname, path, target)
+            if spec is not None:
+                break
         loader = spec.loader if spec is not None else None
         run = getattr(loader, "exec_module", None)
         if run is None:
@@ -347,10 +354,12 @@ class _RegisterWhenImported(importlib.abc.MetaPathFinder):
 
         def exec_then_register(module: types.ModuleType) -> None:
             run(module)
+            with contextlib.suppress(ValueError):  # another thread stepped it aside first
+                sys.meta_path.remove(self)
             try:
                 register_envs()
             except Exception as exc:  # never break the user's import of gymnasium
                 log.warning("the twolip tasks could not be registered with gymnasium: %s", exc)
 
-        loader.exec_module = exec_then_register  # type: ignore[union-attr,method-assign]
+        loader.exec_module = exec_then_register  # type: ignore[union-attr]
         return spec

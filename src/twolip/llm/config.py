@@ -37,10 +37,15 @@ def url_problem(url: Any) -> str | None:
 
 def default_cache_path() -> Path:
     """``llm-cache.sqlite`` in the user's cache folder for twolip (platformdirs: on Linux
-    ``$XDG_CACHE_HOME/twolip``, else ``~/.cache/twolip``; ``~/Library/Caches/twolip`` on macOS)."""
+    ``$XDG_CACHE_HOME/twolip``, else ``~/.cache/twolip``; ``~/Library/Caches/twolip`` on macOS),
+    or a cache already in ``~/.cache/twolip`` (``$XDG_CACHE_HOME/twolip``) where that folder is
+    not the platform's, so that no cached reply is lost."""
     import platformdirs
 
-    return platformdirs.user_cache_path("twolip") / "llm-cache.sqlite"
+    path = platformdirs.user_cache_path("twolip") / "llm-cache.sqlite"
+    xdg = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache")
+    plain = xdg / "twolip" / "llm-cache.sqlite"
+    return plain if plain != path and plain.exists() and not path.exists() else path
 
 
 @dataclass(frozen=True)
