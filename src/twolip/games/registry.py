@@ -18,9 +18,6 @@ from __future__ import annotations
 
 import contextlib
 import importlib
-import importlib.abc
-import importlib.machinery
-import importlib.util
 import logging
 import re
 import sys
@@ -33,6 +30,8 @@ from typing import TYPE_CHECKING, Any
 from twolip.errors import RegistrationError, UnknownTaskError
 
 if TYPE_CHECKING:
+    from importlib.machinery import ModuleSpec
+
     from twolip.games.base import Game
 
 log = logging.getLogger(__name__)
@@ -328,7 +327,7 @@ def register_envs() -> None:
         _register_env(name)
 
 
-class _RegisterWhenImported(importlib.abc.MetaPathFinder):
+class _RegisterWhenImported:
     """An import hook that registers the tasks once gymnasium's own import has run, then
     steps aside: it finds gymnasium as the finders after it do, and runs :func:`register_envs`
     after the module's code. A search alone (``importlib.util.find_spec("gymnasium")``, an
@@ -336,7 +335,7 @@ class _RegisterWhenImported(importlib.abc.MetaPathFinder):
 
     def find_spec(
         self, fullname: str, path: Sequence[str] | None, target: types.ModuleType | None = None
-    ) -> importlib.machinery.ModuleSpec | None:
+    ) -> ModuleSpec | None:
         if fullname != "gymnasium":
             return None
         spec = None
