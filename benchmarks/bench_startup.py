@@ -28,26 +28,26 @@ def wall(argv: list[str]) -> float:
     return time.perf_counter() - t0
 
 
-def inner_learning(task: str, demos: list[int]) -> float:
-    """Seconds of ``learn_policy`` alone, in a fresh process (imports not counted)."""
+def timed_in_child(setup: str, work: str) -> float:
+    """Seconds of the statement ``work`` in a fresh process, after ``setup`` (not counted)."""
     code = (
-        "import time\n"
-        "from twolip.pipeline import LearnSettings, learn_policy\n"
-        "t0 = time.perf_counter()\n"
-        f"learn_policy({task!r}, {demos!r}, LearnSettings()).policy.close()\n"
-        "print(time.perf_counter() - t0)\n"
+        f"import time\n{setup}\nt0 = time.perf_counter()\n{work}\nprint(time.perf_counter() - t0)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
     return float(out.stdout.strip().splitlines()[-1])
+
+
+def inner_learning(task: str, demos: list[int]) -> float:
+    """Seconds of ``learn_policy`` alone, in a fresh process (imports not counted)."""
+    return timed_in_child(
+        "from twolip.pipeline import LearnSettings, learn_policy",
+        f"learn_policy({task!r}, {demos!r}, LearnSettings()).policy.close()",
+    )
 
 
 def import_seconds(module: str) -> float:
     """Seconds to import ``module`` in a fresh process (the interpreter's start not counted)."""
-    code = (
-        f"import time\nt0 = time.perf_counter()\nimport {module}\nprint(time.perf_counter() - t0)\n"
-    )
-    out = subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
-    return float(out.stdout.strip().splitlines()[-1])
+    return timed_in_child("", f"import {module}")
 
 
 def main() -> None:

@@ -156,7 +156,6 @@ class Unit:
         from twolip.experiments.methods import check_method  # lazy: methods imports this module
 
         d = dict(data)
-        d["method"] = canonical_method(d["method"])
         d["options"] = tuple(sorted(dict(d.get("options", {})).items()))
         try:  # a budget or an option the method cannot take fails here, not in a worker
             check_method(d["method"], dict(d["options"]))

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import overload
 
 import numpy as np
 import numpy.typing as npt
@@ -52,45 +51,33 @@ class Extension:
     """The library with the survivors appended and its collisions; None when none survived."""
 
 
-@overload
 def evaluate_features(
     game: Game,
     data: ContrastiveDataset,
     features: Sequence[Feature],
     *,
     workers: int = 2,
-    values: None = None,
-) -> tuple[FeatureLibrary, BoolMatrix, list[str | None]]: ...
-
-
-@overload
-def evaluate_features(
-    game: Game,
-    data: ContrastiveDataset,
-    features: Sequence[Feature],
-    *,
-    workers: int = 2,
-    values: Values | None = None,
-) -> tuple[FeatureLibrary, Values, list[str | None]]: ...
-
-
-def evaluate_features(
-    game: Game,
-    data: ContrastiveDataset,
-    features: Sequence[Feature],
-    *,
-    workers: int = 2,
-    values: Values | None = None,
-) -> tuple[FeatureLibrary, Values, list[str | None]]:
+) -> tuple[FeatureLibrary, BoolMatrix, list[str | None]]:
     """The features (priors filled in), their values on ``data`` and, per feature, why it could
-    not be evaluated. ``values`` are the features' columns when the caller already computed
-    them (the guided search evaluates its whole program pool once)."""
-    if values is not None:
-        library = FeatureLibrary([with_prior(f, game) for f in features])
-        return library, values, [None] * len(features)
+    not be evaluated."""
     with FeatureEngine(game, FeatureLibrary(features), workers=workers) as engine:
         X, errors = engine.matrix(data)
         return engine.library, X, errors
+
+
+def _values(
+    game: Game,
+    data: ContrastiveDataset,
+    features: Sequence[Feature],
+    workers: int,
+    values: Values | None,
+) -> tuple[FeatureLibrary, Values, list[str | None]]:
+    """As :func:`evaluate_features`, unless the caller already computed the values (the guided
+    search evaluates its whole program pool once): then only the priors are filled in."""
+    if values is None:
+        return evaluate_features(game, data, features, workers=workers)
+    library = FeatureLibrary([with_prior(f, game) for f in features])
+    return library, values, [None] * len(features)
 
 
 def featurize(
@@ -102,9 +89,7 @@ def featurize(
     values: Values | None = None,
 ) -> Featurized:
     """Evaluate ``features`` on ``data``, drop the rejected ones, and measure collisions."""
-    library, evaluated, errors = evaluate_features(
-        game, data, features, workers=workers, values=values
-    )
+    library, evaluated, errors = _values(game, data, features, workers, values)
     kept, verdicts = filter_features(library, evaluated, errors)
     X = _kept_columns(evaluated, kept)
     return Featurized(library.subset(kept), X, verdicts, find_collisions(X, data.y))
@@ -128,7 +113,7 @@ def extend(
 ) -> Extension:
     """Offer ``features`` to ``current``: they are filtered against its columns too (a new
     feature that duplicates a kept one is rejected), and the survivors appended."""
-    library, X_new, errors = evaluate_features(game, data, features, workers=workers, values=values)
+    library, X_new, errors = _values(game, data, features, workers, values)
     kept, verdicts = filter_features(library, X_new, errors, existing=current.X)
     if not kept:
         return Extension(verdicts, [], None)

@@ -130,14 +130,3 @@ class GridGameEnv(gymnasium.Env[Observation, npt.NDArray[np.int64]]):
         if self.render_mode != "rgb_array":
             return None
         return self.game.render(self._codes, self._last_action)
-
-
-def _register() -> None:
-    """Every task as a gymnasium id, now that gymnasium is imported here (the import hook of
-    :func:`~twolip.games.registry.register_envs` does it too; registering twice is a no-op)."""
-    from twolip.games.registry import register_envs
-
-    register_envs()
-
-
-_register()

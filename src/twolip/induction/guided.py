@@ -93,8 +93,8 @@ def is_position_anchor(program: Program, border_matters: bool = True) -> bool:
 
 
 UNPACK_ROWS = 1024
-"""Rows unpacked at a time when many programs' values are read (a few MB per block; a
-multiple of 8)."""
+"""Rows unpacked at a time when the pool's values are packed by program (a few MB per block;
+a multiple of 8)."""
 
 
 class ProgramPool:
@@ -203,12 +203,8 @@ class ProgramPool:
         if programs is None:
             return np.unpackbits(packed[rows], axis=1, count=len(self.programs)).view(np.bool_)
         if len(programs) >= packed.shape[1]:  # many programs: unpack the rows, then pick
-            out = np.empty((len(rows), len(programs)), dtype=np.bool_)
-            for start in range(0, len(rows), UNPACK_ROWS):  # a block at a time stays in cache
-                block = rows[start : start + UNPACK_ROWS]
-                every = np.unpackbits(packed[block], axis=1, count=len(self.programs))
-                out[start : start + len(block)] = every.view(np.bool_)[:, programs]
-            return out
+            every = np.unpackbits(packed[rows], axis=1, count=len(self.programs))
+            return every.view(np.bool_)[:, programs]
         picked = packed[:, programs // 8][rows]  # few columns first, then rows
         return ((picked >> (7 - programs % 8).astype(np.uint8)) & 1).view(np.bool_)
 

@@ -68,6 +68,12 @@ class _RetryableError(Exception):
         self.failure = failure
 
 
+def _failure_of(outcome: tenacity.Future | None) -> Attempt | None:
+    """The failure a retried attempt's ``outcome`` holds, or None."""
+    error = outcome.exception() if outcome is not None else None
+    return error.failure if isinstance(error, _RetryableError) else None
+
+
 @dataclass
 class _State:
     sdk: openai.OpenAI | None = None
@@ -227,10 +233,9 @@ class LLMClient:
         try:
             return retrying(self._attempt, sdks, request)
         except tenacity.RetryError as exc:
-            error = exc.last_attempt.exception()
-            if not isinstance(error, _RetryableError):  # pragma: no cover (only these are retried)
+            failure = _failure_of(exc.last_attempt)
+            if failure is None:  # pragma: no cover (only these are retried)
                 raise
-            failure = error.failure
             raise type(failure.error)(
                 f"{failure.error} (gave up after {attempts} attempt(s); raise "
                 "--llm-retries (LLMConfig.max_retries) to keep trying longer)"
@@ -278,8 +283,8 @@ class LLMClient:
     def _wait(self, retry_state: tenacity.RetryCallState) -> float:
         """Seconds before the next attempt: a short Retry-After, else exponential backoff with
         seeded jitter, cut to what is left of the run's time budget."""
-        error = retry_state.outcome.exception() if retry_state.outcome else None
-        retry_after = error.failure.retry_after if isinstance(error, _RetryableError) else None
+        failure = _failure_of(retry_state.outcome)
+        retry_after = failure.retry_after if failure is not None else None
         delay = self._delay(retry_state.attempt_number - 1, retry_after)
         deadline = self._state.deadline
         if deadline is not None:
@@ -287,10 +292,10 @@ class LLMClient:
         return delay
 
     def _log_retry(self, retry_state: tenacity.RetryCallState) -> None:
-        error = retry_state.outcome.exception() if retry_state.outcome else None
+        failure = _failure_of(retry_state.outcome)
         log.warning(
             "LLM request failed (%s); retry %d/%d in %.2f s",
-            error.failure.error if isinstance(error, _RetryableError) else error,
+            failure.error if failure is not None else "unknown",
             retry_state.attempt_number,
             self.config.max_retries,
             retry_state.upcoming_sleep,
