@@ -7,6 +7,7 @@ import itertools
 import numpy as np
 import pytest
 
+from twolip.bitpack import pack_rows
 from twolip.data import ContrastiveDataset, build_dataset, collect_demonstrations
 from twolip.features.collisions import find_collisions
 from twolip.features.dsl.compiler import ProgramEvaluator
@@ -128,6 +129,13 @@ def test_program_pool_packed_rows_and_columns_agree() -> None:
     assert np.array_equal(unpacked, full)
     subset = np.array([5, 0, 299], dtype=np.int64)
     assert np.array_equal(pool.columns(rows, subset), full[:, subset])
+    # Packed by program, in any order and over several calls (each column transposed once).
+    every = pool.columns(np.arange(len(data), dtype=np.int64))
+    for asked in ([299, 5, 5], [0, 5, 17, 299], list(range(300))):
+        picked = np.asarray(asked, dtype=np.int64)
+        by_program = pool.packed_columns(picked)
+        assert by_program.shape == (len(data), len(asked))
+        assert np.array_equal(by_program.packed, pack_rows(every[:, picked]).T)
     # Bound to another dataset, the pool answers for that dataset.
     _, other = _data("TwoPileNim", [3])
     pool.prepare(game, other)

@@ -127,6 +127,8 @@ class ProgramPool:
         self._data: ContrastiveDataset | None = None
         self._packed: npt.NDArray[np.uint8] | None = None
         self._by_program: npt.NDArray[np.uint8] | None = None
+        self._transposed = np.zeros(0, dtype=np.bool_)
+        """Which rows of ``_by_program`` hold their program's values."""
 
     def prepare(self, game: Game, data: ContrastiveDataset) -> None:
         """Enumerate for ``game`` (once) and bind to ``data`` (dropping values of other data)."""
@@ -155,6 +157,7 @@ class ProgramPool:
             self._data = data  # held, so the values can never belong to another dataset
             self._packed = None
             self._by_program = None
+            self._transposed = np.zeros(0, dtype=np.bool_)
 
     def _all_packed(self) -> npt.NDArray[np.uint8]:
         """(examples x ceil(programs / 8)): every program on every example, bit-packed."""
@@ -172,18 +175,23 @@ class ProgramPool:
         return self._packed
 
     def packed_columns(self, programs: npt.NDArray[np.int64]) -> PackedColumns:
-        """Values of ``programs`` on every row of the bound dataset, packed by program."""
+        """Values of ``programs`` on every row of the bound dataset, packed by program (each
+        program's column is transposed once, when first asked for)."""
+        packed = self._all_packed()
+        n = packed.shape[0]
         if self._by_program is None:
-            packed = self._all_packed()
-            n, count = packed.shape[0], len(self.programs)
-            out = np.empty((count, (n + 7) // 8), dtype=np.uint8)
+            self._by_program = np.zeros((len(self.programs), (n + 7) // 8), dtype=np.uint8)
+            self._transposed = np.zeros(len(self.programs), dtype=np.bool_)
+        need = np.unique(programs[~self._transposed[programs]])
+        if len(need):
+            shifts = (7 - need % 8).astype(np.uint8)
             for start in range(0, n, UNPACK_ROWS):  # a multiple of 8: whole bytes per block
-                block = np.unpackbits(packed[start : start + UNPACK_ROWS], axis=1, count=count)
-                out[:, start // 8 : (start + len(block) + 7) // 8] = pack_rows(
-                    block.view(np.bool_)
+                bits = (packed[start : start + UNPACK_ROWS][:, need // 8] >> shifts) & 1
+                self._by_program[need, start // 8 : (start + len(bits) + 7) // 8] = pack_rows(
+                    bits.view(np.bool_)
                 ).T
-            self._by_program = out
-        return PackedColumns(self._by_program[programs], self._all_packed().shape[0])
+            self._transposed[need] = True
+        return PackedColumns(self._by_program[programs], n)
 
     def packed_rows(self, rows: npt.NDArray[np.int64]) -> npt.NDArray[np.uint8]:
         """All programs' values on the given rows, bit-packed along the programs."""

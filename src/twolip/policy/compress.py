@@ -97,6 +97,15 @@ class _Rows:
         return mask
 
 
+def _sums(
+    X: BoolArray, w: FloatArray, rows: npt.NDArray[np.int64], columns: npt.NDArray[np.int64]
+) -> tuple[FloatArray, FloatArray]:
+    """The weight and the number of ``rows`` on which each of ``columns`` holds. One product
+    over whole rows, then the columns picked: gathering the rows is cheap, the columns not."""
+    sums = np.column_stack([w[rows], np.ones(len(rows))]).T @ X[rows]
+    return sums[0, columns], sums[1, columns]
+
+
 def induce_clause(
     rows: _Rows,
     positives: BoolArray,
@@ -131,13 +140,10 @@ def induce_clause(
         total_w, total_n = float(rows.w[idx].sum()), float(len(idx))
         if not lits:  # all negatives but the allowed ones: from the totals
             inside = np.flatnonzero(allowed & ~rows.y)
-            sub = X[np.ix_(inside, cand_j)]
-            true_w = rows.neg_w[cand_j] - rows.w[inside] @ sub
-            true_n = rows.neg_n[cand_j] - sub.sum(axis=0)
+            true_w, true_n = _sums(X, rows.w, inside, cand_j)
+            true_w, true_n = rows.neg_w[cand_j] - true_w, rows.neg_n[cand_j] - true_n
         else:
-            sub = X[np.ix_(idx, cand_j)]
-            true_w = rows.w[idx] @ sub
-            true_n = sub.sum(axis=0).astype(np.float64)
+            true_w, true_n = _sums(X, rows.w, idx, cand_j)
         kept_w = np.where(cand_p, true_w, total_w - true_w)
         gain_n = total_n - np.where(cand_p, true_n, total_n - true_n)
         if gain_n.max() < 0.5:
