@@ -7,7 +7,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
-from twolip.bitpack import pack_rows
+from twolip.bitpack import pack_rows, transpose_packed
 
 
 @given(
@@ -50,3 +50,15 @@ def test_filtering_packed_columns_gives_the_matrix_verdicts() -> None:
     assert len(kept) == 6  # two twins and two constants dropped
     assert np.array_equal(packed.columns(kept), X[:, kept])
     assert packed.columns(kept).flags.c_contiguous
+
+
+@given(
+    arrays(
+        np.bool_,
+        st.tuples(st.integers(0, 40), st.integers(0, 30)),
+    )
+)
+def test_transpose_packed_repacks_along_the_other_axis(B: np.ndarray) -> None:
+    out = transpose_packed(np.packbits(B, axis=1), B.shape[1])
+    assert out.dtype == np.uint8
+    assert np.array_equal(out, np.packbits(B.T, axis=1))

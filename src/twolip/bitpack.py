@@ -1,6 +1,7 @@
-"""Bit-packing a Boolean matrix down its rows, as ``np.packbits(X, axis=0)`` does, several
+"""Bit-packed Boolean matrices: packing down the rows, as ``np.packbits(X, axis=0)`` does, several
 times faster on the row-major matrices of examples x features the learner hashes columns of
-(numpy's packbits walks the column strides; here eight rows are or-ed at a time)."""
+(numpy's packbits walks the column strides; here eight rows are or-ed at a time); turning a
+matrix packed along its rows into one packed along its columns; and columns held packed."""
 
 from __future__ import annotations
 
@@ -24,6 +25,48 @@ def pack_rows(X: npt.NDArray[np.bool_]) -> npt.NDArray[np.uint8]:
     for i in range(1, 8):
         out |= eights[:, i] << np.uint8(7 - i)
     return out
+
+
+_REVERSED = np.array([int(f"{b:08b}"[::-1], 2) for b in range(256)], dtype=np.uint8)
+"""Each byte with its bits in reverse order."""
+_TRANSPOSE_STEPS = ((7, 0x00AA00AA00AA00AA), (14, 0x0000CCCC0000CCCC), (28, 0x00000000F0F0F0F0))
+"""Delta swaps that transpose the 8x8 bit matrix of a 64-bit word (bit ``8 i + j`` is entry
+``(i, j)``), as in Hacker's Delight."""
+
+
+def transpose_packed(packed: npt.NDArray[np.uint8], columns: int) -> npt.NDArray[np.uint8]:
+    """``np.packbits(B.T, axis=1)`` from ``packed = np.packbits(B, axis=1)``, where ``B`` has
+    ``columns`` columns: a matrix packed along its rows turned into one packed along its columns,
+    without unpacking it (each 8x8 bit block is one 64-bit word, transposed in place), a few
+    thousand rows at a time so that the work stays in cache."""
+    packed = np.asarray(packed, dtype=np.uint8)
+    n, width = packed.shape
+    groups = (n + 7) // 8
+    out = np.empty((8 * width, groups), dtype=np.uint8)
+    for first in range(0, groups if width else 0, TRANSPOSE_GROUPS):
+        rows = packed[8 * first : 8 * (first + TRANSPOSE_GROUPS)]
+        if len(rows) % 8:
+            rows = np.concatenate([rows, np.zeros((-len(rows) % 8, width), dtype=np.uint8)])
+        # Word (g, k) holds bytes k of rows 8 g .. 8 g + 7, row 8 g + i in bits 8 i .. 8 i + 7.
+        x = np.ascontiguousarray(rows.reshape(-1, 8, width).transpose(0, 2, 1)).view("<u8")
+        t = np.empty_like(x)
+        for shift, mask in _TRANSPOSE_STEPS:
+            np.right_shift(x, np.uint64(shift), out=t)
+            np.bitwise_xor(t, x, out=t)
+            np.bitwise_and(t, np.uint64(mask), out=t)
+            np.bitwise_xor(x, t, out=x)
+            np.left_shift(t, np.uint64(shift), out=t)
+            np.bitwise_xor(x, t, out=x)
+        # Byte j of a word now holds column 8 k + 7 - j, row 8 g + i in bit i: reverse both.
+        flipped = _REVERSED[x.view(np.uint8).reshape(len(x), width, 8)[:, :, ::-1]]
+        out[:, first : first + len(x)] = flipped.reshape(len(x), 8 * width).T
+    result: npt.NDArray[np.uint8] = out[:columns]
+    return result
+
+
+TRANSPOSE_GROUPS = 256
+"""Eight-row groups :func:`transpose_packed` turns at a time (a few MB for thousands of
+columns)."""
 
 
 @dataclass(frozen=True)

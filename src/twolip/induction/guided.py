@@ -32,7 +32,7 @@ import numpy as np
 import numpy.typing as npt
 from scipy.sparse import csr_matrix
 
-from twolip.bitpack import PackedColumns, pack_rows
+from twolip.bitpack import PackedColumns, transpose_packed
 from twolip.data import ContrastiveDataset
 from twolip.errors import InvalidSettingsError
 from twolip.features.collisions import bucket_ids
@@ -92,11 +92,6 @@ def is_position_anchor(program: Program, border_matters: bool = True) -> bool:
     )
 
 
-UNPACK_ROWS = 1024
-"""Rows unpacked at a time when the pool's values are packed by program (a few MB per block;
-a multiple of 8)."""
-
-
 class ProgramPool:
     """The grammar's first ``size`` programs, then those of the named program ``families``
     (:mod:`twolip.features.dsl.families`) not among them, and their values on one dataset's
@@ -127,8 +122,6 @@ class ProgramPool:
         self._data: ContrastiveDataset | None = None
         self._packed: npt.NDArray[np.uint8] | None = None
         self._by_program: npt.NDArray[np.uint8] | None = None
-        self._transposed = np.zeros(0, dtype=np.bool_)
-        """Which rows of ``_by_program`` hold their program's values."""
 
     def prepare(self, game: Game, data: ContrastiveDataset) -> None:
         """Enumerate for ``game`` (once) and bind to ``data`` (dropping values of other data)."""
@@ -157,7 +150,6 @@ class ProgramPool:
             self._data = data  # held, so the values can never belong to another dataset
             self._packed = None
             self._by_program = None
-            self._transposed = np.zeros(0, dtype=np.bool_)
 
     def _all_packed(self) -> npt.NDArray[np.uint8]:
         """(examples x ceil(programs / 8)): every program on every example, bit-packed."""
@@ -175,23 +167,11 @@ class ProgramPool:
         return self._packed
 
     def packed_columns(self, programs: npt.NDArray[np.int64]) -> PackedColumns:
-        """Values of ``programs`` on every row of the bound dataset, packed by program (each
-        program's column is transposed once, when first asked for)."""
+        """Values of ``programs`` on every row of the bound dataset, packed by program."""
         packed = self._all_packed()
-        n = packed.shape[0]
         if self._by_program is None:
-            self._by_program = np.zeros((len(self.programs), (n + 7) // 8), dtype=np.uint8)
-            self._transposed = np.zeros(len(self.programs), dtype=np.bool_)
-        need = np.unique(programs[~self._transposed[programs]])
-        if len(need):
-            shifts = (7 - need % 8).astype(np.uint8)
-            for start in range(0, n, UNPACK_ROWS):  # a multiple of 8: whole bytes per block
-                bits = (packed[start : start + UNPACK_ROWS][:, need // 8] >> shifts) & 1
-                self._by_program[need, start // 8 : (start + len(bits) + 7) // 8] = pack_rows(
-                    bits.view(np.bool_)
-                ).T
-            self._transposed[need] = True
-        return PackedColumns(self._by_program[programs], n)
+            self._by_program = transpose_packed(packed, len(self.programs))
+        return PackedColumns(self._by_program[programs], packed.shape[0])
 
     def packed_rows(self, rows: npt.NDArray[np.int64]) -> npt.NDArray[np.uint8]:
         """All programs' values on the given rows, bit-packed along the programs."""
