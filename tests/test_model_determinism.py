@@ -83,3 +83,25 @@ def test_a_copy_of_a_builtin_game_learns_a_byte_identical_model(
     assert copy.replace(name.encode(), task.encode()) == original
     again = LearnedPolicy.load(tmp_path / "copy.json")
     assert again.task == name and again.stats.get("learn_seconds") is None
+
+
+def test_learning_and_saving_a_model_imports_neither_pydantic_nor_gymnasium(tmp_path: Path) -> None:
+    """A `twolip learn` process pays for neither: the schema is read only to load a model, and
+    the versions a model records come from the installed packages' metadata."""
+    import subprocess
+    import sys
+
+    code = (
+        "import sys\n"
+        "from twolip.pipeline import LearnSettings, learn_policy\n"
+        "from twolip.policy.learned import LearnedPolicy\n"
+        "policy = learn_policy('TwoPileNim', [0], LearnSettings(workers=1)).policy\n"
+        f"policy.save({str(tmp_path / 'm.json')!r})\n"
+        "assert 'pydantic' not in sys.modules and 'gymnasium' not in sys.modules\n"
+        f"again = LearnedPolicy.load({str(tmp_path / 'm.json')!r})\n"
+        "assert 'pydantic' in sys.modules and again.fingerprint() == policy.fingerprint()\n"
+        "print(again.to_json()['versions'])\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=False)
+    assert done.returncode == 0, done.stderr
+    assert "'scikit-learn': '" in done.stdout and "'gymnasium': '" in done.stdout

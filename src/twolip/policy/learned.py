@@ -24,8 +24,10 @@ from twolip.features.readable import readable_names
 from twolip.games import Action, CodeGrid, get_game
 from twolip.policy.dnf import DNF
 from twolip.policy.mixture import MixturePolicy
-from twolip.policy.model_schema import FORMAT_VERSION, check_model
 
+FORMAT = "twolip-policy"
+FORMAT_VERSION = 1
+"""The model file's format and version (checked on load by :mod:`twolip.policy.model_schema`)."""
 SCORE_CACHE_SIZE = 4096
 
 
@@ -171,7 +173,7 @@ class LearnedPolicy:
     # ------------------------------------------------------------------ persistence
     def to_json(self) -> dict[str, Any]:
         return {
-            "format": "twolip-policy",
+            "format": FORMAT,
             "format_version": FORMAT_VERSION,
             "task": self.task,
             "features": self.library.to_json()["features"],
@@ -206,6 +208,8 @@ class LearnedPolicy:
 
     @classmethod
     def from_json(cls, data: Any, where: str = "model") -> LearnedPolicy:
+        from twolip.policy.model_schema import check_model  # pydantic: only to read a model
+
         check_model(data, where)  # every field, so nothing below meets a surprise
         try:
             task = data["task"]
@@ -258,13 +262,12 @@ def without_timings(value: Any) -> Any:
 
 
 def _versions() -> dict[str, str]:
-    import gymnasium
-    import sklearn
+    from importlib.metadata import version  # the installed versions, without importing them
 
     return {
         "twolip": __version__,
         "python": platform.python_version(),
         "numpy": np.__version__,
-        "scikit-learn": sklearn.__version__,
-        "gymnasium": gymnasium.__version__,
+        "scikit-learn": version("scikit-learn"),
+        "gymnasium": version("gymnasium"),
     }

@@ -17,10 +17,8 @@ from twolip.bounds import BOUNDS
 from twolip.bounds import check as check_bound
 from twolip.errors import ModelFileError, TwolipError
 from twolip.games import get_game, task_names
+from twolip.policy.learned import FORMAT, FORMAT_VERSION
 from twolip.policy.mixture import ACT_MODES, TIE_MODES
-
-FORMAT = "twolip-policy"
-FORMAT_VERSION = 1
 
 
 def check_model(data: Any, where: str) -> None:
