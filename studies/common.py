@@ -17,6 +17,7 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "suite" / "src"))
 
+import reordered_clicks  # noqa: E402
 import study_strategies  # noqa: E402, F401  (registers the studies' strategies)
 import twolip_suite  # noqa: E402  (registers the suite's tasks)
 from twolip.data import DatasetSettings  # noqa: E402
@@ -95,6 +96,8 @@ STRATEGY_KEYS = {"strategies.default": "DEFAULT_STRATEGIES"}
 (twolip.induction.strategies). The arms of ``arms/regimes.json`` set the strategies of each
 number of demonstrations (``strategies.one``, ``.few``, ``.many``), which the product chose
 between by that number when they ran (the commit of ``results/regimes.csv``)."""
+STUDY_KEYS = {"negatives.reordered"}
+"""Arm keys a study module carries out (``reordered_clicks.py``), not the product's settings."""
 _DEFAULTS: dict[str, Any] = {}
 
 
@@ -111,6 +114,7 @@ def apply_globals(arm: dict[str, Any]) -> None:
     for key, name in STRATEGY_KEYS.items():
         _DEFAULTS.setdefault(name, getattr(strategies, name))
         setattr(strategies, name, tuple(arm.get(key, _DEFAULTS[name])))
+    reordered_clicks.install(arm.get("negatives.reordered"))
     for cached in (
         families._count_programs,
         families._nearest_programs,
@@ -130,7 +134,7 @@ def arm_settings(arm: dict[str, Any], seed: int) -> LearnSettings:
     settings: dict[str, Any] = {}
     for key, value in arm.items():
         name = key.split(".", 1)[-1]
-        if key in PRIOR_KEYS or key in STRATEGY_KEYS:
+        if key in PRIOR_KEYS or key in STRATEGY_KEYS or key in STUDY_KEYS:
             continue
         if key.startswith("dataset.") and name in DATASET_FIELDS:
             dataset[name] = _tuples(value)

@@ -52,14 +52,22 @@ def main() -> None:
         f"Success on generated layouts, mean over seeds; {len(rows)} runs from "
         + ", ".join(f"`{p.name}`" for p in args.csv)
         + ". Arms missing a cell are left out of the choice: "
-        + (", ".join(sorted(set(arms) - set(complete))) or "none")
+        + (
+            ", ".join(sorted(set(arms) - set(complete)))
+            + " (their cells: means over the numbers of demonstrations they ran)"
+            if set(arms) - set(complete)
+            else "none"
+        )
         + ".",
         "",
         "| arm | " + " | ".join(tasks) + " | mean |",
         "|---|" + "---|" * (len(tasks) + 1),
     ]
     for a in arms:
-        cells = [mean(score.get((a, t, n), 0.0) for n in counts) for t in tasks]
+        # An incomplete arm's cells are its means over the counts it ran (it is not chosen).
+        cells = [
+            mean([score[(a, t, n)] for n in counts if (a, t, n) in score] or [0.0]) for t in tasks
+        ]
         lines.append(
             f"| {a} | " + " | ".join(f"{c:.2f}" for c in cells) + f" | {mean(cells):.3f} |"
         )

@@ -27,6 +27,7 @@ from twolip.splits import TRAIN_POOL
 NegativeMode = Literal["all", "sampled"]
 WeightMode = Literal["uniform", "state-balanced"]
 EquivalentMode = Literal["drop", "positive", "negative"]
+ReorderedMode = Literal["drop", "negative"]
 
 
 @dataclass
@@ -117,6 +118,8 @@ class ContrastiveDataset:
     y: npt.NDArray[np.bool_]
     w: npt.NDArray[np.float64]
     equivalent_dropped: int = 0
+    reordered_dropped: int = 0
+    """Negatives left out as ties the expert took later (``reordered="drop"``)."""
     settings: dict[str, object] = field(default_factory=dict)
     demo_origin: npt.NDArray[np.int64] | None = None
     """For each demonstration (a ``state_demo`` index), the demonstration it was made from: a
@@ -169,12 +172,13 @@ def _sample_negatives(
 
 
 def check_dataset_options(
-    negatives: Any, num_negatives: Any, weights: Any, equivalent: Any
+    negatives: Any, num_negatives: Any, weights: Any, equivalent: Any, reordered: Any = "drop"
 ) -> None:
     """The dataset's options, as :func:`build_dataset` and :class:`DatasetSettings` take them."""
     check_choice("negatives", negatives, get_args(NegativeMode))
     check_choice("weights", weights, get_args(WeightMode))
     check_choice("equivalent", equivalent, get_args(EquivalentMode))
+    check_choice("reordered", reordered, get_args(ReorderedMode))
     if negatives == "sampled":
         check_bound("num_negatives", num_negatives)
 
@@ -187,6 +191,10 @@ class DatasetSettings:
     num_negatives: int = 40
     weights: WeightMode = "uniform"
     equivalent: EquivalentMode = "drop"
+    reordered: ReorderedMode = "drop"
+    """``"drop"``: the expert's later clicks that are ties of its click (:func:`tied_later_clicks`)
+    are not negatives; ``"negative"``: every cell but the expert's and its equivalents is one.
+    Chosen across tasks by ``studies/reordered_clicks.py`` (``studies/results/reordered.md``)."""
     mirror: bool = False
     """Also learn from every demonstration's mirror image (:func:`mirrored_demonstration`),
     numbered after the demonstrations themselves."""
@@ -198,7 +206,9 @@ class DatasetSettings:
 
     def check(self) -> None:
         """Raise :class:`~twolip.errors.InvalidSettingsError` for a field it cannot build with."""
-        check_dataset_options(self.negatives, self.num_negatives, self.weights, self.equivalent)
+        check_dataset_options(
+            self.negatives, self.num_negatives, self.weights, self.equivalent, self.reordered
+        )
         check_flag("mirror", self.mirror)
         check_flag("symmetries", self.symmetries)
 
@@ -234,6 +244,7 @@ class DatasetSettings:
             num_negatives=self.num_negatives,
             weights=self.weights,
             equivalent=self.equivalent,
+            reordered=self.reordered,
             rng=np.random.default_rng(seed),
         )
         if len(demos) > originals:
@@ -249,6 +260,7 @@ def build_dataset(
     num_negatives: int = 40,
     weights: WeightMode = "uniform",
     equivalent: EquivalentMode = "drop",
+    reordered: ReorderedMode = "drop",
     rng: np.random.Generator | None = None,
 ) -> ContrastiveDataset:
     """The contrastive dataset D_sa of the demonstrations.
@@ -256,9 +268,11 @@ def build_dataset(
     ``equivalent`` says how a click with the same next state as the expert's is labelled:
     ``"drop"`` (default) leaves it out, ``"positive"`` counts it as another expert action,
     ``"negative"`` keeps it as a negative as a naive reading of the protocol would.
+    ``reordered="drop"`` leaves out of a step's negatives the expert's later clicks that were ties
+    of its click there (:func:`tied_later_clicks`); ``"negative"`` keeps them.
     ``rng`` is needed only for sampled negatives.
     """
-    check_dataset_options(negatives, num_negatives, weights, equivalent)
+    check_dataset_options(negatives, num_negatives, weights, equivalent, reordered)
     if negatives == "sampled" and rng is None:
         raise InvalidSettingsError("sampled negatives need a seeded numpy Generator (rng=...)")
     states: list[CodeGrid] = []
@@ -267,9 +281,10 @@ def build_dataset(
     cells: list[npt.NDArray[np.int64]] = []
     labels: list[npt.NDArray[np.bool_]] = []
     example_w: list[npt.NDArray[np.float64]] = []
-    dropped = 0
+    dropped = reordered_dropped = 0
     for d, demo in enumerate(demos):
-        for codes, expert in zip(demo.states, demo.actions, strict=True):
+        ties = tied_later_clicks(game, demo) if reordered == "drop" else [set()] * len(demo.states)
+        for codes, expert, tied in zip(demo.states, demo.actions, ties, strict=True):
             h, w = codes.shape
             expert_flat = expert[0] * w + expert[1]
             if negatives == "all":
@@ -284,6 +299,10 @@ def build_dataset(
                 if equivalent == "positive":
                     extra_pos = cand[same]
                 cand = cand[~same]
+            if tied:
+                keep = ~np.isin(cand, sorted(tied))
+                reordered_dropped += int((~keep).sum())
+                cand = cand[keep]
             pos = np.concatenate([[expert_flat], extra_pos]).astype(np.int64)
             flat = np.concatenate([pos, cand])
             y = np.zeros(len(flat), dtype=bool)
@@ -309,11 +328,13 @@ def build_dataset(
         y=np.concatenate(labels),
         w=np.concatenate(example_w),
         equivalent_dropped=dropped,
+        reordered_dropped=reordered_dropped,
         settings={
             "negatives": negatives,
             "num_negatives": num_negatives if negatives == "sampled" else None,
             "weights": weights,
             "equivalent": equivalent,
+            "reordered": reordered,
         },
     )
 
@@ -329,3 +350,62 @@ def _same_outcome(
         nxt, reward, done = game.step_codes(codes, (int(flat // w), int(flat % w)))
         out[i] = reward == t_reward and done == t_done and np.array_equal(nxt, target)
     return out
+
+
+def tied_later_clicks(game: Game, demo: Demonstration) -> list[set[int]]:
+    """For each step of ``demo``, the flat cells of the expert's later clicks that were ties of its
+    click there: on the same token, with nothing in their 3x3 surroundings changed by the clicks
+    in between, and such that made first, with the expert's clicks in between after it, they
+    reach the very state the expert reached, with the same rewards and the episode going on as
+    long. The expert's order among such clicks (the leftmost of several lowest towers first) is
+    its own tie-break, not the rule; the surroundings condition keeps a click that the clicks
+    before it made right (a block stacked on the one drawn below it) a negative."""
+    states, actions = demo.states, demo.actions
+    outcomes = [game.step_codes(codes, a) for codes, a in zip(states, actions, strict=True)]
+    out: list[set[int]] = [set() for _ in states]
+    for t, codes in enumerate(states):
+        here = (int(actions[t][0]), int(actions[t][1]))
+        seen = {here}
+        for k in range(t + 1, len(states)):
+            x = (int(actions[k][0]), int(actions[k][1]))
+            if x in seen:
+                continue
+            seen.add(x)
+            if (
+                codes[x] == codes[here]
+                and _untouched(states[t : k + 1], x)
+                and _reorders(game, codes, x, actions[t:k], outcomes[t : k + 1])
+            ):
+                out[t].add(x[0] * codes.shape[1] + x[1])
+    return out
+
+
+def _untouched(states: Sequence[CodeGrid], cell: tuple[int, int]) -> bool:
+    """Whether the 3x3 window around ``cell`` is the same in every one of ``states``."""
+    r, c = cell
+    window = (slice(max(r - 1, 0), r + 2), slice(max(c - 1, 0), c + 2))
+    return all(np.array_equal(s[window], states[0][window]) for s in states[1:])
+
+
+def _reorders(
+    game: Game,
+    codes: CodeGrid,
+    first: Action,
+    between: Sequence[Action],
+    outcomes: Sequence[tuple[CodeGrid, float, bool]],
+) -> bool:
+    """Whether ``first`` and then ``between`` from ``codes`` ends where the expert's ``between``
+    and then ``first`` did (``outcomes``: the expert's steps), with the same total reward and
+    the episode going on until the last step, as the expert's did."""
+    grid, total, done = codes, 0.0, False
+    for action in (first, *between):
+        if done:
+            return False
+        grid, reward, done = game.step_codes(grid, action)
+        total += reward
+    target, _, target_done = outcomes[-1]
+    return (
+        done == target_done
+        and total == sum(r for _, r, _ in outcomes)
+        and np.array_equal(grid, target)
+    )

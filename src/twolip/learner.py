@@ -426,6 +426,7 @@ class PolicyLearner:
             "positives": data.num_positive,
             "states": len(data.states),
             "equivalent_dropped": data.equivalent_dropped,
+            "reordered_dropped": data.reordered_dropped,
             "features_offered": len(featurized.verdicts),
             "features_kept": len(kept),
             "r_star": featurized.collisions.r_star,

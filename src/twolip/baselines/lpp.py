@@ -6,8 +6,8 @@ programs through the choices of the original LPP code instead, so that the LPP a
 on boards whose figures were never published (``studies/study_larger_boards.py --methods
 lpp``). What each setting stands for:
 
-- every non-expert cell of a state is a negative, clicks equivalent to the expert's included
-  (``DatasetSettings(equivalent="negative")``);
+- every non-expert cell of a state is a negative, clicks equivalent to the expert's and ties it
+  took later included (``DatasetSettings(equivalent="negative", reordered="negative")``);
 - trees on plain weights fit on every 10th prefix of the programs in prior order, five tree
   seeds, whole trees only, no clause re-induction, no per-token rule, no backup posterior;
 - a rule's log likelihood is, per state, ``-log`` of the number of cells it allows when it
@@ -87,9 +87,13 @@ def _say_no_anchor(task: str) -> None:
     )
 
 
-LPP_DATASET: dict[str, Any] = {"negatives": "all", "equivalent": "negative"}
+LPP_DATASET: dict[str, Any] = {
+    "negatives": "all",
+    "equivalent": "negative",
+    "reordered": "negative",
+}
 """:class:`~twolip.data.DatasetSettings` fields: every non-expert cell a negative, clicks
-equivalent to the expert's included."""
+equivalent to the expert's and ties it took later included."""
 
 
 @dataclass(frozen=True)

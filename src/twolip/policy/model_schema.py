@@ -223,6 +223,7 @@ class _DatasetRecord(_Strict):
     num_negatives: int | None = None
     weights: str
     equivalent: str | None = None
+    reordered: str | None = None
 
 
 class _Settings(_Strict):
@@ -260,6 +261,7 @@ class _Settings(_Strict):
     equivalent: str | None = None
     mirror: bool | None = None
     symmetries: bool | None = None
+    reordered: str | None = None
     learning: dict[str, Any] | None = None
 
     @model_validator(mode="after")
@@ -359,6 +361,7 @@ class _Stats(_Strict):
     positives: Count | None = None
     states: Count | None = None
     equivalent_dropped: Count | None = None
+    reordered_dropped: Count | None = None
     features_offered: Count | None = None
     features_kept: Count | None = None
     r_star: Share | None = None
