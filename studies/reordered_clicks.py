@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 
 import twolip.data
-from twolip.data import ContrastiveDataset, Demonstration, _reorders
-from twolip.games import Game
+from twolip.data import ContrastiveDataset, Demonstration, later_clicks_that
+from twolip.games import CodeGrid, Game
 
 MODES = ("any", "same-token")
 _PLAIN = twolip.data.build_dataset
@@ -31,22 +31,12 @@ _PLAIN = twolip.data.build_dataset
 def reorderable_clicks(game: Game, demo: Demonstration, mode: str) -> list[set[int]]:
     """For each step of ``demo``, the flat cells of the expert's later clicks that could have been
     made at that step instead (with ``"same-token"``, only on the token the expert clicked)."""
-    states, actions = demo.states, demo.actions
-    outcomes = [game.step_codes(codes, a) for codes, a in zip(states, actions, strict=True)]
-    out: list[set[int]] = [set() for _ in states]
-    for t, codes in enumerate(states):
-        here = (int(actions[t][0]), int(actions[t][1]))
-        seen = {here}
-        for k in range(t + 1, len(states)):
-            x = (int(actions[k][0]), int(actions[k][1]))
-            if x in seen:
-                continue
-            seen.add(x)
-            if mode == "same-token" and codes[x] != codes[here]:
-                continue
-            if _reorders(game, codes, x, actions[t:k], outcomes[t : k + 1]):
-                out[t].add(x[0] * codes.shape[1] + x[1])
-    return out
+    here = demo.actions
+
+    def also(states: Sequence[CodeGrid], t: int, x: tuple[int, int]) -> bool:
+        return mode != "same-token" or states[t][x] == states[t][tuple(here[t])]
+
+    return later_clicks_that(game, demo, also)
 
 
 def install(mode: str | None) -> None:

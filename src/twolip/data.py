@@ -10,7 +10,7 @@ is dropped: it is neither a positive nor a negative.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import asdict, dataclass, field
 from typing import Any, Literal, get_args
 
@@ -360,21 +360,36 @@ def tied_later_clicks(game: Game, demo: Demonstration) -> list[set[int]]:
     long. The expert's order among such clicks (the leftmost of several lowest towers first) is
     its own tie-break, not the rule; the surroundings condition keeps a click that the clicks
     before it made right (a block stacked on the one drawn below it) a negative."""
+    return later_clicks_that(
+        game,
+        demo,
+        lambda states, t, x: (
+            states[t][x] == states[t][tuple(demo.actions[t])] and _untouched(states[t:], x)
+        ),
+    )
+
+
+def later_clicks_that(
+    game: Game,
+    demo: Demonstration,
+    also: Callable[[Sequence[CodeGrid], int, tuple[int, int]], bool],
+) -> list[set[int]]:
+    """For each step ``t`` of ``demo``, the flat cells ``x`` of the expert's later clicks (each
+    at its first click after ``t``, at step ``k``) for which ``also(states[: k + 1], t, x)`` holds
+    and that made first at ``t``, with the expert's clicks in between after it, reach the state
+    the expert reached after step ``k`` with the same rewards, the episode going on as long."""
     states, actions = demo.states, demo.actions
     outcomes = [game.step_codes(codes, a) for codes, a in zip(states, actions, strict=True)]
     out: list[set[int]] = [set() for _ in states]
     for t, codes in enumerate(states):
-        here = (int(actions[t][0]), int(actions[t][1]))
-        seen = {here}
+        seen = {(int(actions[t][0]), int(actions[t][1]))}
         for k in range(t + 1, len(states)):
             x = (int(actions[k][0]), int(actions[k][1]))
             if x in seen:
                 continue
             seen.add(x)
-            if (
-                codes[x] == codes[here]
-                and _untouched(states[t : k + 1], x)
-                and _reorders(game, codes, x, actions[t:k], outcomes[t : k + 1])
+            if also(states[: k + 1], t, x) and _reorders(
+                game, codes, x, actions[t:k], outcomes[t : k + 1]
             ):
                 out[t].add(x[0] * codes.shape[1] + x[1])
     return out

@@ -40,8 +40,8 @@ def _learn(task: str, seed: int, strategy: str) -> tuple[float, str]:
     ("family", "task", "seed", "rule"),
     [
         ("nearest", "NearestApple", 0, "nearest"),
-        ("patterns", "SquareCompletion", 3, "pattern"),
-        ("symmetries", "ArrowTargets", 1, "any_symmetry"),
+        ("patterns", "SquareCompletion", 1, "pattern"),
+        ("symmetries", "ArrowTargets", 0, "any_symmetry"),
         ("counts", "SproutThree", 3, "around"),
     ],
 )
