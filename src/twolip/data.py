@@ -5,7 +5,9 @@ one positive (the expert's click) and negatives drawn from the other cells: ever
 default, or K sampled cells mixing nearby cells, cells holding the expert cell's token, and random
 cells. A click whose next state equals the expert's next state is the same move as the expert's
 (every wall click in Chase is the same "wait" as the expert's click on (0, 0)), so by default it
-is dropped: it is neither a positive nor a negative.
+is dropped: it is neither a positive nor a negative. So is a click the expert makes later that was
+a tie of its click (:func:`tied_later_clicks`): the expert's order among equally right clicks is
+its own tie-break, not the rule.
 """
 
 from __future__ import annotations
