@@ -174,7 +174,7 @@ def _sample_negatives(
 
 
 def check_dataset_options(
-    negatives: Any, num_negatives: Any, weights: Any, equivalent: Any, reordered: Any = "drop"
+    negatives: Any, num_negatives: Any, weights: Any, equivalent: Any, reordered: Any
 ) -> None:
     """The dataset's options, as :func:`build_dataset` and :class:`DatasetSettings` take them."""
     check_choice("negatives", negatives, get_args(NegativeMode))
