@@ -1,7 +1,5 @@
 """``python -m twolip``: the same command line as ``twolip``."""
 
-import sys
+from twolip.cli import run
 
-from twolip.cli import main
-
-sys.exit(main())
+run()

@@ -156,6 +156,11 @@ class PolicyLearner:
     balance: str = "balanced"
     """Class weighting of the trees: ``"balanced"``, ``"plain"`` or ``"both"``
     (:data:`twolip.policy.trees.BALANCE_MODES`)."""
+    tree_learner: str = "cart"
+    """What grows the trees (:data:`twolip.policy.trees.TREE_LEARNERS`): ``"cart"``, all of a
+    fit's trees at once (:mod:`twolip.policy.cart`), or ``"sklearn"``, scikit-learn's, one by
+    one, as the original LPP code. Recorded in a model's settings only when not ``"sklearn"``,
+    which models made before the choice existed used."""
     seed: int = 0
 
     policy_: LearnedPolicy | None = field(default=None, init=False, repr=False)
@@ -186,6 +191,7 @@ class PolicyLearner:
             "compress_tolerance": self.compress_tolerance,
             "backoff": self.backoff,
             "balance": self.balance,
+            **({} if self.tree_learner == "sklearn" else {"tree_learner": self.tree_learner}),
             "seed": self.seed,
         }
 
@@ -240,6 +246,7 @@ class PolicyLearner:
             "max_depth": self.max_depth,
             "cut_depth": self.cut_depth,
             "balance": self.balance,
+            "learner": self.tree_learner,
         }
         candidates = propose_particles(Xa, ya, wa, order.tolist(), **trees)
         log.debug(f"particles: {len(candidates)} distinct candidate policies")

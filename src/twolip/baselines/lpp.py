@@ -54,6 +54,7 @@ LPP_LEARNER: dict[str, Any] = {
     "prefix_step": 10,
     "cut_depth": 0,
     "balance": "plain",
+    "tree_learner": "sklearn",
     "compress": 0,
     "token_trees": False,
     "backoff": 0.0,

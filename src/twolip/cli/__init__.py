@@ -4,8 +4,10 @@ anything else is a bug and says so (see :func:`main`)."""
 from __future__ import annotations
 
 import argparse
+import atexit
 import os
 import sys
+import threading
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -302,6 +304,23 @@ def leaf_parsers(parser: argparse.ArgumentParser) -> list[argparse.ArgumentParse
         for p in parsers_under(parser)
         if not any(isinstance(a, argparse._SubParsersAction) for a in p._actions)
     ]
+
+
+def run() -> None:
+    """The ``twolip`` command: :func:`main`, then the exit handlers and flushed output, and an
+    exit without the interpreter's own teardown when no other thread is left. A learning
+    process holds millions of small objects (program pools, enumerated grammars) whose freeing
+    one by one adds about 0.3 s to every call and saves nothing."""
+    code = main()
+    if threading.active_count() > 1:  # someone else's thread: let the interpreter join it
+        sys.exit(code)
+    atexit._run_exitfuncs()
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            stream.flush()
+        except (OSError, ValueError):  # closed, or a pipe the reader left
+            code = code or 1
+    os._exit(code)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

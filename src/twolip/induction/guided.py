@@ -30,7 +30,6 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
-from scipy.sparse import csr_matrix
 
 from twolip.bitpack import PackedColumns, transpose_packed
 from twolip.data import ContrastiveDataset
@@ -56,6 +55,7 @@ from twolip.features.library import Feature, dsl_feature
 from twolip.games import Game
 from twolip.induction.loop import RepairRequest
 from twolip.learner import PolicyLearner
+from twolip.policy.rows import group_sums
 
 
 def is_token_program(program: Program) -> bool:
@@ -455,16 +455,13 @@ def _split_gain(
 ) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.float64]]:
     """For each candidate column: errors of R*'s numerator removed, and Gini impurity removed.
 
-    Rows are weighted by ``counts``; group sums are one sparse-dense product, one pass over the
-    rows whatever the number of groups (exact in float32 for the counts of any dataset twolip
-    builds, well below 2**24).
+    Rows are weighted by ``counts``; group sums are one pass over the rows whatever the number
+    of groups (exact in float32 for the counts of any dataset twolip builds, well below 2**24).
     """
     _, b = np.unique(bucket_of, return_inverse=True)
     nb = int(b.max()) + 1
     group = b * 2 + y
-    n = len(y)
-    G = csr_matrix((counts.astype(np.float32), (group, np.arange(n))), shape=(2 * nb, n))
-    ones = np.rint(np.asarray(G @ Cf)).astype(np.int64)
+    ones = np.rint(group_sums(Cf, group, 2 * nb, counts)).astype(np.int64)
     sizes = np.bincount(group, weights=counts, minlength=2 * nb).astype(np.int64)
     n1, p1 = ones[0::2], ones[1::2]
     n_tot, p_tot = sizes[0::2], sizes[1::2]

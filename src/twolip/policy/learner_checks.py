@@ -16,7 +16,7 @@ from twolip.bounds import check as check_bound
 from twolip.errors import InvalidSettingsError
 from twolip.policy.mixture import ACT_MODES, TIE_MODES
 from twolip.policy.posterior import LIKELIHOODS
-from twolip.policy.trees import BALANCE_MODES
+from twolip.policy.trees import BALANCE_MODES, TREE_LEARNERS
 from twolip.settings_checks import (
     check_choice,
     check_flag,
@@ -39,6 +39,7 @@ def check_learner_settings(learner: Any) -> None:
     check_choice("act", learner.act, ACT_MODES)
     check_choice("ties", learner.ties, TIE_MODES)
     check_choice("balance", learner.balance, BALANCE_MODES)
+    check_choice("tree_learner", learner.tree_learner, TREE_LEARNERS)
     check_flag("require_consistent", learner.require_consistent)
     check_flag("token_trees", learner.token_trees)
     check_integers("tree_seeds", learner.tree_seeds, 0, maximum=MAX_SEED)

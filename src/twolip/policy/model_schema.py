@@ -253,6 +253,7 @@ class _Settings(_Strict):
     compress_tolerance: float | None = None
     backoff: float | None = None
     balance: str | None = None
+    tree_learner: str | None = None
     seed: int | None = None
     dataset: _DatasetRecord | None = None
     negatives: str | None = None

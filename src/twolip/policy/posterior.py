@@ -28,11 +28,11 @@ from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
-from scipy import sparse
 
 from twolip.errors import InvalidSettingsError
 from twolip.features.collisions import bucket_ids
 from twolip.policy.dnf import DNF, FALSE, RuleSet
+from twolip.policy.rows import group_sums
 from twolip.settings_checks import check_choice, check_integer, check_number
 
 FloatArray = npt.NDArray[np.float64]
@@ -140,29 +140,53 @@ def log_likelihood(
     return out
 
 
+@dataclass(frozen=True)
+class _StateTable:
+    """The cells of each (state, bucket of identical rows) pair, one entry per pair present:
+    its state and bucket, how many of its cells are positive and how many there are."""
+
+    state: npt.NDArray[np.int64]
+    bucket: npt.NDArray[np.int64]
+    pos: FloatArray
+    every: FloatArray
+    n_states: int
+
+    def per_state(self, cells: FloatArray, H: FloatArray) -> FloatArray:
+        """``(states, K)``: per state, ``cells`` (pos or every) summed over the pairs whose
+        bucket each rule of ``H`` (buckets x K, 0/1) allows."""
+        return group_sums(H, self.state, self.n_states, cells, rows=self.bucket)
+
+
 def _state_tables(
     Xu: npt.NDArray[np.bool_],
     y: npt.NDArray[np.bool_],
     w: FloatArray,
     groups: np.ndarray,
     counts: np.ndarray | None,
-) -> tuple[sparse.csr_matrix, sparse.csr_matrix, npt.NDArray[np.intp], FloatArray]:
-    """Per (state, bucket of identical rows of ``Xu``): positive cells and all cells, as
-    ``(states, buckets)`` sparse count matrices; each bucket's first row; and each state's
-    weight (the summed weight of its positive examples)."""
+) -> tuple[_StateTable, npt.NDArray[np.intp], FloatArray]:
+    """The (state, bucket of identical rows of ``Xu``) table; each bucket's first row; and each
+    state's weight (the summed weight of its positive examples)."""
     g = np.asarray(groups)
     if g.shape != y.shape:
         raise ValueError(f"groups must give one state per example, shape {y.shape}, got {g.shape}")
     _, g = np.unique(g, return_inverse=True)
+    g = g.ravel().astype(np.int64)
     c = np.ones(len(y)) if counts is None else np.asarray(counts, dtype=np.float64)
     if c.shape != y.shape or not np.all(np.isfinite(c)) or np.any(c <= 0):
         raise ValueError("counts must be one finite positive number per example")
     ids, first = bucket_ids(Xu)
-    shape = (int(g.max()) + 1 if len(g) else 0, len(first))
-    pos = sparse.csr_matrix((c * y, (g, ids)), shape=shape)
-    every = sparse.csr_matrix((c, (g, ids)), shape=shape)
-    state_w = np.bincount(g, weights=w * y, minlength=shape[0]).astype(np.float64)
-    return pos, every, first, state_w
+    n_states, n_buckets = (int(g.max()) + 1 if len(g) else 0), len(first)
+    pairs, entry = np.unique(g * n_buckets + ids.astype(np.int64), return_inverse=True)
+    entry = entry.ravel()
+    table = _StateTable(
+        pairs // max(n_buckets, 1),
+        pairs % max(n_buckets, 1),
+        np.bincount(entry, weights=c * y, minlength=len(pairs)).astype(np.float64),
+        np.bincount(entry, weights=c, minlength=len(pairs)).astype(np.float64),
+        n_states,
+    )
+    state_w = np.bincount(g, weights=w * y, minlength=n_states).astype(np.float64)
+    return table, first, state_w
 
 
 def state_log_likelihood(
@@ -187,11 +211,11 @@ def state_log_likelihood(
         raise InvalidSettingsError(f"eps must be in (0, 1), got {eps}")
     used = _used_columns(particles, X)
     Xu = X[:, used]
-    pos, every, first, state_w = _state_tables(Xu, y, w, groups, counts)
+    table, first, state_w = _state_tables(Xu, y, w, groups, counts)
     H = RuleSet(particles).evaluate(Xu[first], features=used).astype(np.float64)
-    tp = np.asarray(pos @ H)  # (states, K)
-    na = np.asarray(every @ H)
-    n = np.asarray(every.sum(axis=1)).reshape(-1, 1)
+    tp = table.per_state(table.pos, H)  # (states, K)
+    na = table.per_state(table.every, H)
+    n = np.bincount(table.state, weights=table.every, minlength=table.n_states).reshape(-1, 1)
     allowed = tp > 0
     ll = np.where(
         allowed,
@@ -218,15 +242,14 @@ def state_likelihood_bound(
     ``beta < 1`` it is at most ``(1 - beta) log tp``. A rejection scores at most ``log eps``.
     """
     X, y, w = _check_data(X, y, w)
-    pos, every, _, state_w = _state_tables(X, y, w, groups, counts)
-    ratio = pos.multiply(every.power(-1.0)).tocsr()
-    best = np.asarray(ratio.max(axis=1).todense()).ravel()
+    table, _, state_w = _state_tables(X, y, w, groups, counts)
+    best = np.zeros(table.n_states)
+    np.maximum.at(best, table.state, table.pos / table.every)
     if beta >= 1.0:
         allow = math.log1p(-eps) + np.log(np.maximum(best, 1e-300))
     else:
-        allow = math.log1p(-eps) + (1.0 - beta) * np.log(
-            np.maximum(np.asarray(pos.sum(axis=1)).ravel(), 1.0)
-        )
+        positives = np.bincount(table.state, weights=table.pos, minlength=table.n_states)
+        allow = math.log1p(-eps) + (1.0 - beta) * np.log(np.maximum(positives, 1.0))
     bound = np.where(best > 0, np.maximum(allow, math.log(eps)), math.log(eps))
     return float(state_w @ bound)
 

@@ -44,3 +44,35 @@ def aggregate_state_rows(
     weights = np.bincount(inverse, weights=w).astype(np.float64)
     counts = np.bincount(inverse).astype(np.float64)
     return X[first], y[first], weights, groups[first], counts
+
+
+def group_sums(
+    values: np.ndarray,
+    groups: npt.NDArray[np.int64],
+    n_groups: int,
+    weights: np.ndarray,
+    rows: npt.NDArray[np.int64] | None = None,
+) -> np.ndarray:
+    """``(n_groups, columns)``: per group ``g``, the sum of ``weights[i] * values[rows[i]]``
+    over the items ``i`` with ``groups[i] == g`` (``rows`` default: item ``i`` is row ``i``),
+    in ``values``' dtype; zero for a group without items.
+
+    Items are summed in their order within each group; on integer data below the dtype's exact
+    range (counts, 0/1 columns) any order gives the same sums. Columns go a slice at a time,
+    so the weighted copy stays small whatever the width.
+    """
+    values = np.asarray(values)
+    width = values.shape[1]
+    n = len(groups)
+    out = np.zeros((n_groups, width), dtype=values.dtype)
+    if n == 0 or width == 0:
+        return out
+    order = np.argsort(groups, kind="stable")
+    present, starts = np.unique(groups[order], return_index=True)
+    picked = order if rows is None else np.asarray(rows)[order]
+    w = np.asarray(weights)[order, None].astype(values.dtype)
+    step = max(1, (1 << 22) // n)
+    for lo in range(0, width, step):
+        part = values[picked, lo : lo + step] * w
+        out[present, lo : lo + step] = np.add.reduceat(part, starts, axis=0)
+    return out

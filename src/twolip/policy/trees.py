@@ -17,35 +17,35 @@ import itertools
 import os
 from collections.abc import Callable, Sequence
 from concurrent.futures import ThreadPoolExecutor
-from typing import Any
+from typing import TYPE_CHECKING, Any, TypeAlias
 
 import numpy as np
 import numpy.typing as npt
-from sklearn import config_context
-from sklearn.tree import DecisionTreeClassifier
 
 from twolip.bitpack import pack_rows
 from twolip.errors import InvalidSettingsError
 from twolip.features.collisions import bucket_ids
+from twolip.policy.cart import BooleanTree, grow_trees
 from twolip.policy.dnf import DNF, FALSE, TRUE, Clause, Literal
 
+if TYPE_CHECKING:
+    from sklearn.tree import DecisionTreeClassifier
+
 FloatArray = npt.NDArray[np.float64]
+Tree: TypeAlias = "BooleanTree | DecisionTreeClassifier"
 BALANCE_MODES = ("balanced", "plain", "both")
 """How trees weigh the classes: both classes half the weight (``class_weight="balanced"`` on
 weights), the plain example weights (the reference code), or one tree of each per fit."""
 
 
-def tree_to_dnf(
-    tree: DecisionTreeClassifier, columns: Sequence[int], *, depth: int | None = None
-) -> DNF:
+def tree_to_dnf(tree: Tree, columns: Sequence[int], *, depth: int | None = None) -> DNF:
     """The positive region of a fitted Boolean-feature tree as a DNF over ``columns``.
 
-    Tree feature ``i`` becomes literal index ``columns[i]``; a split sends ``feature <= 0.5``
-    (False) left. A node is *positive* when its positive-class value strictly exceeds its
-    negative-class value. ``tree_.value`` holds the class totals weighted by ``class_weight``
-    and ``sample_weight`` (as fractions in recent scikit-learn), which is what ``predict`` takes
-    the argmax of, and argmax resolves an exact tie to ``classes_[0]`` (False); so the DNF
-    equals ``predict`` on every Boolean input, tied leaves included.
+    Tree feature ``i`` becomes literal index ``columns[i]``; a split sends False left. A node
+    is *positive* when its positive-class weight strictly exceeds its negative-class weight,
+    which is what the tree predicts at a leaf (for scikit-learn's trees, ``tree_.value`` holds
+    the weighted class totals and argmax resolves an exact tie to ``classes_[0]``, False); so
+    the DNF equals the tree's prediction on every Boolean input, tied leaves included.
 
     One clause per root path to a positive leaf, except that a subtree whose leaves are all
     positive gives one clause for its root (same function, fewer literals). With ``depth``, the
@@ -57,28 +57,46 @@ def tree_to_dnf(
     return tree_to_dnfs(tree, columns, [depth])[0]
 
 
-def tree_to_dnfs(
-    tree: DecisionTreeClassifier, columns: Sequence[int], depths: Sequence[int | None]
-) -> list[DNF]:
-    """:func:`tree_to_dnf` at each of ``depths`` (None: the whole tree), reading the tree once."""
+def _structure(tree: Tree) -> BooleanTree | DNF:
+    """A scikit-learn tree fit on Boolean labels and features as a :class:`BooleanTree` (or
+    the constant rule of a tree that saw one class); a :class:`BooleanTree` as it is."""
+    if isinstance(tree, BooleanTree):
+        return tree
     classes = [bool(c) for c in tree.classes_]
     if any(c not in (0, 1) for c in tree.classes_) or len(set(classes)) != len(classes):
         raise ValueError(f"tree must be fit on Boolean labels, got classes {tree.classes_!r}")
     if len(classes) == 1:
-        return [TRUE if classes[0] else FALSE for _ in depths]
-    if any(d is not None and d < 0 for d in depths):
-        raise InvalidSettingsError(f"depths must be >= 0, got {list(depths)}")
+        return TRUE if classes[0] else FALSE
     pos, neg = classes.index(True), classes.index(False)
     t = tree.tree_
-    if t.n_features > len(columns):
-        raise ValueError(f"tree reads {t.n_features} features but {len(columns)} columns given")
-    left, right = t.children_left, t.children_right
-    internal = np.flatnonzero(left != -1)
-    thresholds = t.threshold[internal]
-    if len(internal) and not np.all((thresholds >= 0.0) & (thresholds < 1.0)):
+    left = np.asarray(t.children_left, dtype=np.intp)
+    thresholds = t.threshold[left != -1]
+    if len(thresholds) and not np.all((thresholds >= 0.0) & (thresholds < 1.0)):
         raise ValueError(
             "a split threshold is not between False and True: the tree was not fit on Boolean "
             "features"
+        )
+    return BooleanTree(
+        left,
+        np.asarray(t.children_right, dtype=np.intp),
+        np.asarray(t.feature, dtype=np.intp),
+        t.value[:, 0, pos] > t.value[:, 0, neg],
+    )
+
+
+def tree_to_dnfs(tree: Tree, columns: Sequence[int], depths: Sequence[int | None]) -> list[DNF]:
+    """:func:`tree_to_dnf` at each of ``depths`` (None: the whole tree), reading the tree once."""
+    t = _structure(tree)
+    if isinstance(t, DNF):
+        return [t for _ in depths]
+    if any(d is not None and d < 0 for d in depths):
+        raise InvalidSettingsError(f"depths must be >= 0, got {list(depths)}")
+    left, right = t.children_left, t.children_right
+    internal = np.flatnonzero(left != -1)
+    if len(internal) and int(t.feature[internal].max()) >= len(columns):
+        raise ValueError(
+            f"tree reads {int(t.feature[internal].max()) + 1} features but {len(columns)} "
+            "columns given"
         )
     parent = np.full(t.node_count, -1, dtype=np.intp)
     parent[left[internal]] = parent[right[internal]] = internal
@@ -91,7 +109,7 @@ def tree_to_dnfs(
         frontier, lv = np.concatenate([left[inner], right[inner]]), lv + 1
     top = int(level.max())
     by_level = [np.flatnonzero(level == lv) for lv in range(top + 1)]
-    positive = t.value[:, 0, pos] > t.value[:, 0, neg]
+    positive = t.positive
     feature_col = np.asarray(columns, dtype=np.int64)[np.maximum(t.feature, 0)].tolist()
     parent_of, right_of = parent.tolist(), right.tolist()  # lists: fast scalar access
     out = []
@@ -203,7 +221,46 @@ def _useful_columns(
 
 
 TREE_THREADS = min(4, os.cpu_count() or 1)
-"""Threads that grow a fit's trees when the caller names none: the machine's cores, at most 4."""
+"""Threads that grow scikit-learn's trees when the caller names none: the machine's cores, at
+most 4."""
+TREE_LEARNERS = ("cart", "sklearn")
+"""What grows the trees: :mod:`twolip.policy.cart`, or scikit-learn (the original LPP code's)."""
+
+
+def _sklearn_trees(
+    X: npt.NDArray[np.bool_],
+    y: npt.NDArray[np.bool_],
+    fits: Sequence[tuple[int, FloatArray, int]],
+    max_depth: int | None,
+    min_samples_leaf: int,
+    threads: int | None,
+) -> list[Tree]:
+    """One scikit-learn tree per (width, weights, seed) of ``fits``, in that order."""
+    from sklearn import config_context
+    from sklearn.tree import DecisionTreeClassifier
+
+    Xf = np.asfortranarray(X, dtype=np.float32)  # column-major: several times faster to fit
+
+    def fit(job: tuple[int, FloatArray, int]) -> Tree:
+        width, sw, seed = job
+        tree = DecisionTreeClassifier(
+            splitter="best",
+            random_state=int(seed),
+            max_depth=max_depth,
+            min_samples_leaf=min_samples_leaf,
+        )
+        # Inputs and parameters are built here (float32, finite, 0/1): scikit-learn's checks of
+        # both (check_input, parameter validation) are a large share of a small tree's fit.
+        with config_context(skip_parameter_validation=True):
+            return tree.fit(Xf[:, :width], y, sample_weight=sw, check_input=False)
+
+    # The trees are independent and scikit-learn grows each without the GIL, so they are
+    # grown on threads; they are returned in the fixed job order, whatever the count.
+    threads = TREE_THREADS if threads is None else threads
+    if threads > 1 and len(fits) > 1:
+        with ThreadPoolExecutor(max_workers=threads) as pool:
+            return list(pool.map(fit, fits))
+    return [fit(job) for job in fits]
 
 
 def propose_particles(
@@ -219,6 +276,7 @@ def propose_particles(
     min_samples_leaf: int = 1,
     cut_depth: int = 8,
     balance: str = "balanced",
+    learner: str = "cart",
     threads: int | None = None,
 ) -> list[DNF]:
     """Distinct tree rules (first-seen order) from every prefix of ``order`` and every seed.
@@ -239,8 +297,11 @@ def propose_particles(
     meant to prefer; the cuts need no extra fits, and deeper cuts would rarely beat the full
     tree.
 
-    ``threads`` grows the trees on that many threads (None: :data:`TREE_THREADS`); the rules
-    are the same for any count.
+    ``learner`` is what grows the trees (:data:`TREE_LEARNERS`): ``"cart"``, all of them at
+    once by :func:`twolip.policy.cart.grow_trees`, or ``"sklearn"``, one by one by
+    scikit-learn's ``DecisionTreeClassifier`` as the original LPP code did, on ``threads``
+    threads (None: :data:`TREE_THREADS`; the rules are the same for any count). The two choose
+    the same splits but break ties between equally good ones differently.
     """
     X, y, w, cols = _check_inputs(X, y, w, order)
     L = len(cols)
@@ -260,6 +321,10 @@ def propose_particles(
         raise InvalidSettingsError(f"cut_depth must be >= 0, got {cut_depth}")
     if min_samples_leaf < 1:
         raise InvalidSettingsError(f"min_samples_leaf must be >= 1, got {min_samples_leaf}")
+    if learner not in TREE_LEARNERS:
+        raise InvalidSettingsError(
+            f"learner must be one of {', '.join(TREE_LEARNERS)}, got {learner!r}"
+        )
 
     keep, Xk = _useful_columns(X, cols)
     if len(keep) == 0:
@@ -282,8 +347,6 @@ def propose_particles(
         weightings = [
             np.bincount(ids, weights=sw, minlength=n_rows).astype(np.float64) for sw in weightings
         ]
-    Xf = np.asfortranarray(Xk, dtype=np.float32)  # column-major: several times faster to fit
-
     widths: list[int] = []
     for k in sizes:
         width = int(np.searchsorted(keep, k))  # kept columns among the first k of order
@@ -292,28 +355,22 @@ def propose_particles(
     fits = [
         (width, sw, seed) for width in widths for sw, seed in itertools.product(weightings, seeds)
     ]
-
-    def fit(job: tuple[int, FloatArray, int]) -> DecisionTreeClassifier:
-        width, sw, seed = job
-        tree = DecisionTreeClassifier(
-            splitter="best",
-            random_state=int(seed),
-            max_depth=max_depth,
-            min_samples_leaf=min_samples_leaf,
-        )
-        # Inputs and parameters are built here (float32, finite, 0/1): scikit-learn's checks of
-        # both (check_input, parameter validation) are a large share of a small tree's fit.
-        with config_context(skip_parameter_validation=True):
-            return tree.fit(Xf[:, :width], yk, sample_weight=sw, check_input=False)
-
-    # The trees are independent and scikit-learn grows each without the GIL, so they are
-    # grown on threads; their rules are collected in the fixed job order, whatever the count.
-    threads = TREE_THREADS if threads is None else threads
-    if threads > 1 and len(fits) > 1:
-        with ThreadPoolExecutor(max_workers=threads) as pool:
-            trees = list(pool.map(fit, fits))
+    if learner == "cart":
+        grown = [
+            grow_trees(
+                Xk, yk, sw, widths, seeds, max_depth=max_depth, min_samples_leaf=min_samples_leaf
+            )
+            for sw in weightings
+        ]
+        per = len(seeds)  # back into the (width, weighting, seed) order of ``fits``
+        trees: list[Tree] = [
+            grown[k][i * per + j]
+            for i in range(len(widths))
+            for k in range(len(weightings))
+            for j in range(per)
+        ]
     else:
-        trees = [fit(job) for job in fits]
+        trees = _sklearn_trees(Xk, yk, fits, max_depth, min_samples_leaf, threads)
     particles: dict[DNF, None] = {}
     for (width, _, _), tree in zip(fits, trees, strict=True):
         columns = [int(c) for c in cols[keep[:width]]]
