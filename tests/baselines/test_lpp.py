@@ -31,6 +31,9 @@ def test_its_learner_fields_are_used_even_with_few_demonstrations(nim_lpp: Learn
     got = nim_lpp.settings
     for name, value in LPP_LEARNER.items():
         want = list(value) if isinstance(value, tuple) else value
+        if name == "tree_learner":  # scikit-learn's trees, which a model records by omission
+            assert value == "sklearn" and name not in got
+            continue
         assert got[name] == want, name
     assert got["dataset"]["equivalent"] == "negative"
     assert got["learning"]["proposer"] == "dsl" and got["learning"]["programs"] == 31

@@ -21,8 +21,8 @@ lpp``). What each setting stands for:
 
 Known differences left: the every-10th prefixes run over the programs that survive filtering
 (constant and duplicate columns dropped) and also offer the whole library, where LPP never
-offers its last up to 9 programs; ties between equally good tree splits follow scikit-learn's
-seeds as in LPP, but on merged rows. :func:`lpp_settings` puts these together for
+offers its last up to 9 programs; the trees are scikit-learn's (``tree_learner="sklearn"``), so
+ties between equally good tree splits follow its seeds as in LPP, but on merged rows. :func:`lpp_settings` puts these together for
 :func:`~twolip.pipeline.learn_policy`.
 """
 
