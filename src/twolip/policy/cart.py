@@ -4,16 +4,18 @@ The learner fits dozens of trees on the same rows: nested prefixes of one column
 with several tie-break seeds. Grown one by one, each tree repeats the others' work. Here the
 trees of one weighting grow together, level by level. What a node needs (for every column, the
 examples, weight and positive weight where the column is True) depends only on the node's
-rows, so a node that several trees reach is counted once, for the widest of them, and a node's
-larger child is counted as its parent less its smaller child.
+rows, so rows that several trees reach, by the same splits or by columns that part them alike
+(the usual tie), are counted once, for the widest of those trees; and a node's larger child is
+counted as its parent less its smaller child.
 
 A split is chosen as a best-split CART chooses it on 0/1 features (scikit-learn's
 ``DecisionTreeClassifier(splitter="best")``): the Gini criterion, False to the left, at least
 ``min_samples_leaf`` examples on each side, and a node is split while it is impure and has a
 split, even one that gains nothing (so an unpruned tree separates every example it can). Where
 no two splits tie, the tree is the one scikit-learn grows. Splits whose scores lie within
-:data:`TIE_TOLERANCE` of the best are ties, broken by a hash of the seed, the node's path and
-the column, where scikit-learn breaks them by its shuffled order of visiting features.
+:data:`TIE_TOLERANCE` of the best are ties, broken by a hash of the seed, the node's examples
+and the column, where scikit-learn breaks them by its shuffled order of visiting features; so a
+tree does not depend on the order of the examples.
 
 Weights are rounded to integer multiples of :data:`WEIGHT_RESOLUTION` of their total first, so
 every count is an exact integer in float64 whatever order it is summed in: the same rows give
@@ -39,9 +41,6 @@ WEIGHT_RESOLUTION = 2.0**-40
 such totals stay exact in float64's 53 bits."""
 TIE_TOLERANCE = 1e-10
 """Split scores within this fraction of the node's weight of the best one are ties."""
-
-_MASK = (1 << 64) - 1
-_ROOT_KEY = 0x9E3779B97F4A7C15
 
 
 @dataclass(frozen=True)
@@ -141,11 +140,6 @@ def _mix(x: np.ndarray) -> np.ndarray:
     return x ^ (x >> np.uint64(31))
 
 
-def _child_key(key: int, column: int, side: bool) -> int:
-    x = (key * 0x100000001B3 + 2 * column + int(side) + 1) & _MASK
-    return int(_mix(np.array([x], dtype=np.uint64))[0])
-
-
 def _scores(node: _Node, min_samples_leaf: int) -> FloatArray:
     """The Gini split score of every counted column (larger is better; -inf: no split)."""
     assert node.counts is not None
@@ -164,24 +158,43 @@ def _scores(node: _Node, min_samples_leaf: int) -> FloatArray:
 
 
 def _count(nodes: Sequence[_Node], X: BoolArray, V: FloatArray) -> None:
-    """Fill ``counts`` of every node: the smaller of two siblings directly, the other as their
-    parent's counts less it."""
-    done: set[int] = set()
-    for node in nodes:
-        if id(node) in done:
+    """Fill ``counts`` of every node (its first ``need`` columns), the larger of two siblings
+    as their parent's counts less the smaller's where the parent's are wide enough."""
+
+    def direct(node: _Node, width: int) -> None:
+        node.counts = V[:, node.rows] @ X[node.rows, :width].astype(np.float64)
+
+    for node in sorted(nodes, key=lambda n: -len(n.rows)):
+        if node.counts is not None:
             continue
-        sib = node.sibling
-        first, second = node, sib
-        if sib is not None and sib.need and len(sib.rows) < len(node.rows):
-            first, second = sib, node
-        width = max(first.need, second.need if second is not None else 0)
-        rows = first.rows
-        first.counts = V[:, rows] @ X[rows, :width]
-        done.add(id(first))
-        if second is not None and second.need:
-            assert first.parent is not None and first.parent.counts is not None
-            second.counts = first.parent.counts[:, :width] - first.counts
-            done.add(id(second))
+        parent, sib = node.parent, node.sibling
+        if (
+            parent is not None
+            and sib is not None
+            and parent.counts is not None
+            and parent.counts.shape[1] >= node.need
+            and len(sib.rows) < len(node.rows)
+        ):
+            if sib.counts is None:
+                direct(sib, max(node.need, sib.need))
+            assert sib.counts is not None
+            if sib.counts.shape[1] >= node.need:
+                node.counts = parent.counts[:, : node.need] - sib.counts[:, : node.need]
+                continue
+        direct(node, node.need)
+
+
+def _row_hashes(X: BoolArray, y: BoolArray, wi: FloatArray) -> npt.NDArray[np.uint64]:
+    """A 64-bit hash of each example's content (its row, label and weight), so that a node's
+    identity for breaking ties, the sum of its examples' hashes, does not depend on the order
+    the examples come in."""
+    packed = np.packbits(X, axis=1)
+    words = np.zeros((len(X), -(-packed.shape[1] // 8) * 8), dtype=np.uint8)
+    words[:, : packed.shape[1]] = packed
+    h = _mix(wi.astype(np.uint64) ^ (y.astype(np.uint64) << np.uint64(63)))
+    for word in words.view(np.uint64).T:
+        h = _mix(h ^ word)
+    return h
 
 
 def grow_trees(
@@ -215,7 +228,8 @@ def grow_trees(
     builders = [_Builder() for _ in jobs]
     seed_hash = _mix(np.array([s for _, s in jobs], dtype=np.uint64) + np.uint64(1))
 
-    root = _Node(_ROOT_KEY, np.arange(n, dtype=np.intp), V.sum(axis=1))
+    row_hash = _row_hashes(X, y, wi)
+    root = _Node(_node_key(row_hash), np.arange(n, dtype=np.intp), V.sum(axis=1))
     for job, builder in enumerate(builders):
         root.users.append((job, builder.add(bool(root.totals[2] > root.totals[1] / 2))))
     level, depth = [root], 0
@@ -235,7 +249,7 @@ def grow_trees(
         _count(splitting, X, V)
         for node in level:  # the parents' counts are no longer needed
             node.parent = None
-        following: list[_Node] = []
+        following: dict[bytes, _Node] = {}  # by rows: splits that part the rows alike share
         for node in splitting:
             scores = _scores(node, min_samples_leaf)
             best_so_far = np.maximum.accumulate(scores)
@@ -260,9 +274,7 @@ def grow_trees(
                     column = int(tied[0])
                 pair = node.splits.get(column)
                 if pair is None:
-                    pair = _split(node, column, X)
-                    node.splits[column] = pair
-                    following.extend(pair)
+                    pair = node.splits[column] = _split(node, column, X, row_hash, following)
                 builder = builders[job]
                 false_child, true_child = pair
                 builder.feature[at] = column
@@ -274,18 +286,36 @@ def grow_trees(
                         builder.right[at] = index
                     else:
                         builder.left[at] = index
-        level, depth = following, depth + 1
+        level, depth = list(following.values()), depth + 1
     return [builder.build() for builder in builders]
 
 
-def _split(node: _Node, column: int, X: BoolArray) -> tuple[_Node, _Node]:
-    """The two children of ``node`` on ``column`` (False side first), with their totals."""
+def _node_key(hashes: npt.NDArray[np.uint64]) -> int:
+    """A node's identity for breaking ties: its examples' hashes summed (mod 2^64), mixed."""
+    return int(_mix(np.array([hashes.sum(dtype=np.uint64)], dtype=np.uint64))[0])
+
+
+def _split(
+    node: _Node,
+    column: int,
+    X: BoolArray,
+    row_hash: npt.NDArray[np.uint64],
+    known: dict[bytes, _Node],
+) -> tuple[_Node, _Node]:
+    """The two children of ``node`` on ``column`` (False side first), with their totals: the
+    nodes of ``known`` where other splits gave the same rows, else new ones added to it."""
     assert node.counts is not None
     on = X[node.rows, column]
     true_totals = node.counts[:, column].copy()
-    false_child = _Node(
-        _child_key(node.key, column, False), node.rows[~on], node.totals - true_totals, parent=node
-    )
-    true_child = _Node(_child_key(node.key, column, True), node.rows[on], true_totals, parent=node)
-    false_child.sibling, true_child.sibling = true_child, false_child
+    children = []
+    for rows, totals in ((node.rows[~on], node.totals - true_totals), (node.rows[on], true_totals)):
+        key = rows.astype(np.int64).tobytes()
+        child = known.get(key)
+        if child is None:
+            child = known[key] = _Node(_node_key(row_hash[rows]), rows, totals)
+        children.append(child)
+    false_child, true_child = children
+    for child, other in ((false_child, true_child), (true_child, false_child)):
+        if child.parent is None:  # the first split that made it: its parent and sibling
+            child.parent, child.sibling = node, other
     return false_child, true_child
