@@ -193,7 +193,11 @@ class LearnedPolicy:
         prior) is written as null, so every saved model loads again (the loader refuses NaN and
         Infinity). Timings are left out (:func:`without_timings`): one setting and seed, one
         text, byte for byte."""
-        return json.dumps(safe_io.finite(self.to_json()), indent=1, allow_nan=False) + "\n"
+        data = self.to_json()
+        try:
+            return _one_key_per_line(data)
+        except ValueError:  # a non-finite number: the walk that nulls them is needed after all
+            return _one_key_per_line(safe_io.finite(data))
 
     def fingerprint(self) -> str:
         """The SHA-256 of the model file's bytes: the same for every model learned with the
@@ -259,6 +263,13 @@ def without_timings(value: Any) -> Any:
     if isinstance(value, list):
         return [without_timings(v) for v in value]
     return value
+
+
+def _one_key_per_line(data: dict[str, Any]) -> str:
+    """JSON with one top-level key per line, each value compact: written by json's C encoder
+    (an indented dump takes its pure-Python path, several times slower on a large model)."""
+    lines = (f" {json.dumps(k)}: {json.dumps(v, allow_nan=False)}" for k, v in data.items())
+    return "{\n" + ",\n".join(lines) + "\n}\n"
 
 
 def _versions() -> dict[str, str]:
