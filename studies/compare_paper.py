@@ -1,9 +1,10 @@
 """The default learner against the one before it on the paper's five tasks, draw by draw: the
-canonical test split's success of ``studies/results/per_task.csv`` (today's defaults) beside the
+canonical test split's success of ``studies/results/per_task.csv`` (today's defaults, seeds
+0-4), or with ``--now`` of another Figure-3 sweep's records (all ten seeds), beside the
 ``guided`` records of the Figure-3 sweep in ``results/offline`` (the defaults they were
-made with), on the same demonstration draws (the seeds per_task ran).
+made with), on the same demonstration draws.
 
-Run: python studies/compare_paper.py [--out studies/results/paper_vs_before.md]
+Run: python studies/compare_paper.py [--now RESULTS.sqlite] [--out studies/results/X.md]
 """
 
 from __future__ import annotations
@@ -20,27 +21,37 @@ PER_TASK = Path(__file__).parent / "results" / "per_task.csv"
 FIGURE3 = ROOT / "results" / "offline" / "results.sqlite"
 
 
+def guided_success(path: Path) -> dict[tuple[str, int], dict[int, float]]:
+    """Test-split success of a sweep's guided records, by (task, demonstrations) and seed."""
+    out: dict[tuple[str, int], dict[int, float]] = defaultdict(dict)
+    for record in ResultStore(path).records():
+        if record.get("method") == "guided" and record.get("status") == "ok":
+            key = (record["task"], int(record["num_demos"]))
+            out[key][int(record["seed"])] = record["test_success"] / record["test_total"]
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", type=Path)
+    ap.add_argument("--now", type=Path, help="a Figure-3 sweep's results.sqlite to compare")
     args = ap.parse_args()
     now: dict[tuple[str, int], dict[int, float]] = defaultdict(dict)
-    for r in read_rows(PER_TASK):
-        if r["task"] in GROUPS["paper"] and not r["error"]:
-            now[(r["task"], int(r["n"]))][int(r["seed"])] = int(r["test_success"]) / int(
-                r["test_total"]
-            )
-    before: dict[tuple[str, int], dict[int, float]] = defaultdict(dict)
-    for record in ResultStore(FIGURE3).records():
-        if record.get("method") == "guided" and record.get("status") == "ok":
-            key = (record["task"], int(record["num_demos"]))
-            before[key][int(record["seed"])] = record["test_success"] / record["test_total"]
+    if args.now is not None:
+        now = guided_success(args.now)
+    else:
+        for r in read_rows(PER_TASK):
+            if r["task"] in GROUPS["paper"] and not r["error"]:
+                now[(r["task"], int(r["n"]))][int(r["seed"])] = int(r["test_success"]) / int(
+                    r["test_total"]
+                )
+    before = guided_success(FIGURE3)
     lines = [
         "# The paper's tasks: today's defaults against the Figure-3 records",
         "",
         "Canonical test split (instances 10-19), mean over the demonstration draws both ran "
-        "(seeds); `results/offline` holds the records the Figure-3 sweep made with the defaults "
-        "before this learner's.",
+        f"(seeds); now: {args.now or PER_TASK.relative_to(ROOT)}; before: `results/offline`, "
+        "the records the Figure-3 sweep made with the defaults before this learner's.",
         "",
         "| task | demonstrations | seeds | before | now |",
         "|---|---|---|---|---|",

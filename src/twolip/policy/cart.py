@@ -53,18 +53,16 @@ class BooleanTree:
     children_right: IntArray
     feature: IntArray
     positive: BoolArray
+    depth: int = 0
+    """The longest root-to-leaf path, in splits."""
 
     @property
     def node_count(self) -> int:
         return len(self.feature)
 
     def get_depth(self) -> int:
-        """The longest root-to-leaf path, in splits."""
-        depth = np.zeros(self.node_count, dtype=np.intp)
-        for node in range(self.node_count):  # children are always numbered after parents
-            if self.children_left[node] != -1:
-                depth[self.children_left[node]] = depth[self.children_right[node]] = depth[node] + 1
-        return int(depth.max())
+        """:attr:`depth`, named as scikit-learn's trees name it."""
+        return self.depth
 
     def predict(self, X: np.ndarray) -> BoolArray:
         """The leaf value of each row of Boolean ``X``."""
@@ -88,12 +86,14 @@ class _Builder:
     right: list[int] = field(default_factory=list)
     feature: list[int] = field(default_factory=list)
     positive: list[bool] = field(default_factory=list)
+    depth: int = 0
 
-    def add(self, positive: bool) -> int:
+    def add(self, positive: bool, depth: int) -> int:
         self.left.append(-1)
         self.right.append(-1)
         self.feature.append(-1)
         self.positive.append(positive)
+        self.depth = max(self.depth, depth)
         return len(self.feature) - 1
 
     def build(self) -> BooleanTree:
@@ -102,6 +102,7 @@ class _Builder:
             np.asarray(self.right, dtype=np.intp),
             np.asarray(self.feature, dtype=np.intp),
             np.asarray(self.positive, dtype=np.bool_),
+            self.depth,
         )
 
 
@@ -231,7 +232,7 @@ def grow_trees(
     row_hash = _row_hashes(X, y, wi)
     root = _Node(_node_key(row_hash), np.arange(n, dtype=np.intp), V.sum(axis=1))
     for job, builder in enumerate(builders):
-        root.users.append((job, builder.add(bool(root.totals[2] > root.totals[1] / 2))))
+        root.users.append((job, builder.add(bool(root.totals[2] > root.totals[1] / 2), 0)))
     level, depth = [root], 0
     while level:
         splitting = []
@@ -280,7 +281,7 @@ def grow_trees(
                 builder.feature[at] = column
                 for child, side in ((false_child, False), (true_child, True)):
                     _, weight, pos = child.totals
-                    index = builder.add(bool(pos > weight - pos))
+                    index = builder.add(bool(pos > weight - pos), depth + 1)
                     child.users.append((job, index))
                     if side:
                         builder.right[at] = index

@@ -81,6 +81,7 @@ def _structure(tree: Tree) -> BooleanTree | DNF:
         np.asarray(t.children_right, dtype=np.intp),
         np.asarray(t.feature, dtype=np.intp),
         t.value[:, 0, pos] > t.value[:, 0, neg],
+        int(tree.get_depth()),
     )
 
 
