@@ -5,7 +5,8 @@
 X is sparse-ish Boolean; y = (f0 and not f3) or (f7 and f11) with ``--noise`` of the labels
 flipped, and every ``--dup``-th row a copy of an earlier row with the opposite label (feature
 collisions, as real contrastive data has). It times :func:`find_collisions`,
-:func:`propose_particles` (columns ordered by a random prior) and :func:`infer_posterior`, and
+:func:`propose_particles` (columns ordered by a random prior; twolip's trees, then scikit-learn's
+on the same data) and :func:`infer_posterior`, and
 checks the MAP against the planted rule on fresh rows. ``--wide-rows/--wide-features`` also
 time ``find_collisions`` alone on a large library (default 100k x 3000).
 """
@@ -84,6 +85,17 @@ def main() -> None:
     label = f"propose_particles ({len(sizes)} prefixes x {len(seeds)})"
     candidates = timed(label, propose_particles, X, y, w, order, seeds=seeds)
     print(f"  {len(candidates)} distinct candidates")
+    theirs = timed(
+        "  the same with scikit-learn's trees",
+        propose_particles,
+        X,
+        y,
+        w,
+        order,
+        seeds=seeds,
+        learner="sklearn",
+    )
+    print(f"  {len(theirs)} distinct candidates, {len(set(theirs) & set(candidates))} shared")
     settings = PosteriorSettings()
     post = timed("infer_posterior", infer_posterior, candidates, X, y, w, log_priors, settings)
     names = [f"f{j}" for j in range(m)]

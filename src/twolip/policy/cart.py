@@ -42,6 +42,8 @@ such totals stay exact in float64's 53 bits."""
 TIE_TOLERANCE = 1e-10
 """Split scores within this fraction of the node's weight of the best one are ties."""
 
+_MASK = (1 << 64) - 1
+
 
 @dataclass(frozen=True)
 class BooleanTree:
@@ -93,7 +95,8 @@ class _Builder:
         self.right.append(-1)
         self.feature.append(-1)
         self.positive.append(positive)
-        self.depth = max(self.depth, depth)
+        if depth > self.depth:
+            self.depth = depth
         return len(self.feature) - 1
 
     def build(self) -> BooleanTree:
@@ -227,7 +230,9 @@ def grow_trees(
     if not jobs:
         return []
     builders = [_Builder() for _ in jobs]
+    widths_of = [width for width, _ in jobs]
     seed_hash = _mix(np.array([s for _, s in jobs], dtype=np.uint64) + np.uint64(1))
+    column_hash = _mix(np.arange(m, dtype=np.uint64))
 
     row_hash = _row_hashes(X, y, wi)
     root = _Node(_node_key(row_hash), np.arange(n, dtype=np.intp), V.sum(axis=1))
@@ -245,7 +250,7 @@ def grow_trees(
                 or (max_depth is not None and depth >= max_depth)
             ):
                 continue
-            node.need = max(jobs[job][0] for job, _ in node.users)
+            node.need = max([widths_of[job] for job, _ in node.users])
             splitting.append(node)
         _count(splitting, X, V)
         for node in level:  # the parents' counts are no longer needed
@@ -255,45 +260,48 @@ def grow_trees(
             scores = _scores(node, min_samples_leaf)
             best_so_far = np.maximum.accumulate(scores)
             tolerance = TIE_TOLERANCE * node.totals[1]
-            ties: dict[int, IntArray] = {}  # by width
+            by_width: dict[int, list[tuple[int, int]]] = {}
             for job, at in node.users:
-                width = jobs[job][0]
-                tied = ties.get(width)
-                if tied is None:
-                    best = best_so_far[width - 1]
-                    tied = ties[width] = (
-                        np.zeros(0, dtype=np.intp)
-                        if best == -np.inf
-                        else np.flatnonzero(scores[:width] >= best - tolerance)
-                    )
-                if len(tied) == 0:
+                by_width.setdefault(widths_of[job], []).append((job, at))
+            for width, users in by_width.items():
+                best = best_so_far[width - 1]
+                if best == -np.inf:
                     continue
-                if len(tied) > 1:
-                    keys = _mix(seed_hash[job] ^ np.uint64(node.key) ^ _mix(tied.astype(np.uint64)))
-                    column = int(tied[np.argmin(keys)])
+                tied = np.flatnonzero(scores[:width] >= best - tolerance)
+                if len(tied) > 1:  # each seed's hash of the node and the column: the least
+                    salt = seed_hash[[job for job, _ in users]] ^ np.uint64(node.key)
+                    keys = _mix(salt[:, None] ^ column_hash[tied][None, :])
+                    columns = tied[np.argmin(keys, axis=1)].tolist()
                 else:
-                    column = int(tied[0])
-                pair = node.splits.get(column)
-                if pair is None:
-                    pair = node.splits[column] = _split(node, column, X, row_hash, following)
-                builder = builders[job]
-                false_child, true_child = pair
-                builder.feature[at] = column
-                for child, side in ((false_child, False), (true_child, True)):
-                    _, weight, pos = child.totals
-                    index = builder.add(bool(pos > weight - pos), depth + 1)
-                    child.users.append((job, index))
-                    if side:
-                        builder.right[at] = index
-                    else:
-                        builder.left[at] = index
+                    columns = [int(tied[0])] * len(users)
+                for (job, at), column in zip(users, columns, strict=True):
+                    pair = node.splits.get(column)
+                    if pair is None:
+                        pair = node.splits[column] = _split(node, column, X, row_hash, following)
+                    builder = builders[job]
+                    false_child, true_child = pair
+                    builder.feature[at] = column
+                    for child, side in ((false_child, False), (true_child, True)):
+                        _, weight, pos = child.totals
+                        index = builder.add(bool(pos > weight - pos), depth + 1)
+                        child.users.append((job, index))
+                        if side:
+                            builder.right[at] = index
+                        else:
+                            builder.left[at] = index
         level, depth = list(following.values()), depth + 1
     return [builder.build() for builder in builders]
 
 
 def _node_key(hashes: npt.NDArray[np.uint64]) -> int:
-    """A node's identity for breaking ties: its examples' hashes summed (mod 2^64), mixed."""
-    return int(_mix(np.array([hashes.sum(dtype=np.uint64)], dtype=np.uint64))[0])
+    """A node's identity for breaking ties: its examples' hashes summed (mod 2^64), mixed as
+    :func:`_mix` mixes (in Python integers: one number is cheaper so)."""
+    x = int(hashes.sum(dtype=np.uint64))
+    x ^= x >> 30
+    x = (x * 0xBF58476D1CE4E5B9) & _MASK
+    x ^= x >> 27
+    x = (x * 0x94D049BB133111EB) & _MASK
+    return x ^ (x >> 31)
 
 
 def _split(
@@ -310,7 +318,7 @@ def _split(
     true_totals = node.counts[:, column].copy()
     children = []
     for rows, totals in ((node.rows[~on], node.totals - true_totals), (node.rows[on], true_totals)):
-        key = rows.astype(np.int64).tobytes()
+        key = rows.tobytes()
         child = known.get(key)
         if child is None:
             child = known[key] = _Node(_node_key(row_hash[rows]), rows, totals)
