@@ -231,7 +231,7 @@ def grow_trees(
         return []
     builders = [_Builder() for _ in jobs]
     widths_of = [width for width, _ in jobs]
-    seed_hash = _mix(np.array([s for _, s in jobs], dtype=np.uint64) + np.uint64(1))
+    seed_hash = {s: _mix(np.array([s + 1], dtype=np.uint64))[0] for s in seeds}
     column_hash = _mix(np.arange(m, dtype=np.uint64))
 
     row_hash = _row_hashes(X, y, wi)
@@ -268,10 +268,9 @@ def grow_trees(
                 if best == -np.inf:
                     continue
                 tied = np.flatnonzero(scores[:width] >= best - tolerance)
-                if len(tied) > 1:  # each seed's hash of the node and the column: the least
-                    salt = seed_hash[[job for job, _ in users]] ^ np.uint64(node.key)
-                    keys = _mix(salt[:, None] ^ column_hash[tied][None, :])
-                    columns = tied[np.argmin(keys, axis=1)].tolist()
+                if len(tied) > 1:
+                    seeds_here = [jobs[job][1] for job, _ in users]
+                    columns = break_ties(seeds_here, node.key, tied, seed_hash, column_hash)
                 else:
                     columns = [int(tied[0])] * len(users)
                 for (job, at), column in zip(users, columns, strict=True):
@@ -291,6 +290,20 @@ def grow_trees(
                             builder.left[at] = index
         level, depth = list(following.values()), depth + 1
     return [builder.build() for builder in builders]
+
+
+def break_ties(
+    seeds: Sequence[int],
+    node_key: int,
+    tied: IntArray,
+    seed_hash: dict[int, np.uint64],
+    column_hash: npt.NDArray[np.uint64],
+) -> list[int]:
+    """For each seed, the column among the equally good ``tied`` ones its tree splits on: the
+    least hash of the seed, the node and the column."""
+    salt = np.array([seed_hash[s] for s in seeds], dtype=np.uint64) ^ np.uint64(node_key)
+    keys = _mix(salt[:, None] ^ column_hash[tied][None, :])
+    return [int(c) for c in tied[np.argmin(keys, axis=1)]]
 
 
 def _node_key(hashes: npt.NDArray[np.uint64]) -> int:
