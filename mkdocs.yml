@@ -70,6 +70,8 @@ nav:
       - Studies:
           - Per task: studies/per_task.md
           - Paper tasks against the records: studies/paper_vs_before.md
+          - The same on ten seeds: studies/paper_vs_before10.md
+          - Breaking tree ties: studies/tree_ties.md
           - Leave one task out: studies/loto_regimes.md
   - Reference:
       - Python API: reference/api.md
