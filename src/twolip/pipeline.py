@@ -107,11 +107,13 @@ class LearnSettings:
     literals at equal success); refitting the shorter ones too costs StopTheFall and
     ReachForTheStar. The oracle DSL's rules too (Chase
     at the LPP budget of 1000 programs 51 -> 18 literals and 388 -> 441 of 600 generated
-    wins; at 2000, 41 -> 18 and 440 -> 429). The LLM proposer, unmeasured, is not refit."""
+    wins; at 2000, 41 -> 18 and 440 -> 429; measured with scikit-learn's trees). The LLM proposer, unmeasured, is not refit."""
     pair_rounds: int = 2
     """At most this many pair refits, each on the pairs of the last kept rule while it is
-    longer than ``pair_features_above``. 2: the oracle's 1000-program Chase rule
-    needs two (51 -> 31 -> 18 literals); a third never ran."""
+    longer than ``pair_features_above``. 2: with scikit-learn's trees the oracle's 1000-program
+    Chase rule needed two (51 -> 31 -> 18 literals); with twolip's one does (51 -> 18), as for
+    the oracle's 2000- and 500-program Chase rules and its ReachForTheStar rule, so a second
+    round runs only where a refit rule stays longer."""
 
     def __post_init__(self) -> None:
         if self.guided_strategies is not None:

@@ -7,12 +7,12 @@ and freshly generated ones (from a fixed seed, so every run faces the same) meas
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
-import numpy as np
-
-from twolip.games import CodeGrid, Game
 from twolip.settings_checks import check_choice
+
+if TYPE_CHECKING:  # the command line's parser reads this module's seed without numpy
+    from twolip.games import CodeGrid, Game
 
 TRAIN_POOL: tuple[int, ...] = tuple(range(10))
 """Canonical instances demonstrations are drawn from (the paper's protocol)."""
@@ -47,6 +47,8 @@ def generated_split(
 ) -> Split:
     """``n`` freshly generated instances, numbered 0..n-1; ``scale`` as in
     :meth:`~twolip.games.Game.generate_codes` (None: the generator's own sizes)."""
+    import numpy as np  # here, not above: see the imports
+
     codes = game.generate_codes(n, np.random.default_rng(seed), scale)
     label = f"generated ({n}, seed {seed})"
     if scale is not None:

@@ -229,28 +229,42 @@ def test_the_oracle_dsl_is_refit_and_a_kept_rule_above_the_limit_again() -> None
         p.close()
 
 
-def test_the_default_refits_the_oracles_long_chase_rule_twice_within_the_limit() -> None:
-    """The case ``pair_rounds`` (2) was chosen for: the oracle's Chase rule from demonstrations
-    0-9 on LPP's 1000 programs (51 literals) needs two kept refits to come within 20. The
-    second round works on the first's library: its pair features are numbered after every
-    id the first offered, kept or refused, and the verdicts list what both offered."""
+def test_the_default_refits_the_oracles_long_chase_rule_within_the_limit() -> None:
+    """The oracle's Chase rule from demonstrations 0-9 on LPP's 1000 programs (51 literals)
+    comes within 20 by one kept refit; its pair features are listed among the verdicts, once
+    each, and the kept ones are in the library and the rule."""
     settings = LearnSettings(workers=1, proposer="dsl", programs=1000)
     result = learn_policy("Chase", list(range(10)), settings)
     policy = result.policy
     info = policy.stats["pairs"]
-    first, second = info["rounds"]
-    assert first["kept"] and second["kept"]
-    assert second["literals_before"] == first["literals_after"] > 20 >= second["literals_after"]
-    assert info["literals_after"] == policy.map_particle.num_literals == second["literals_after"]
-    assert info["held_out_after"] == second["held_out_after"] >= first["held_out_after"]
-    assert info["offered"] == first["offered"] + second["offered"]
-    assert info["added"] == first["added"] + second["added"]
+    (first,) = info["rounds"]
+    assert first["kept"]
+    assert first["literals_before"] > 20 >= first["literals_after"]
+    assert info["literals_after"] == policy.map_particle.num_literals == first["literals_after"]
+    assert info["held_out_after"] == first["held_out_after"]
+    assert info["offered"] == first["offered"] and info["added"] == first["added"]
     ids = [v.feature_id for v in result.verdicts]
     assert len(ids) == len(set(ids)) == info["offered"]  # no id given twice
     kept = {f.id for f in policy.library if f.origin == "pairs"}
     assert kept == {v.feature_id for v in result.verdicts if v.kept} and len(kept) == info["added"]
     assert any(policy.library[j].origin == "pairs" for j in policy.map_particle.features)
     policy.close()
+
+
+def test_a_second_round_works_on_the_first_refits_library() -> None:
+    """Below a stricter limit the refit rule (18 literals) is refit again, from the first
+    round's rule; the second's pairs predict no better, so it is dropped and its features are
+    not listed, but both rounds are recorded with what they offered."""
+    settings = LearnSettings(workers=1, proposer="dsl", programs=1000, pair_features_above=10)
+    result = learn_policy("Chase", list(range(10)), settings)
+    info = result.policy.stats["pairs"]
+    first, second = info["rounds"]
+    assert first["kept"] and second["literals_before"] == first["literals_after"] > 10
+    assert not second["kept"] and second["offered"] > 0
+    assert info["offered"] == first["offered"] + second["offered"]
+    ids = [v.feature_id for v in result.verdicts]
+    assert len(ids) == len(set(ids)) == first["offered"]
+    result.policy.close()
 
 
 def test_a_rejected_second_round_leaves_the_first_refit(monkeypatch: pytest.MonkeyPatch) -> None:
@@ -273,13 +287,12 @@ def test_a_rejected_second_round_leaves_the_first_refit(monkeypatch: pytest.Monk
         )
 
     monkeypatch.setattr(pairs, "library_accuracy", worse_after_the_first_refit)
-    settings = LearnSettings(workers=1, proposer="dsl", programs=1000)
+    settings = LearnSettings(workers=1, proposer="dsl", programs=1000, pair_features_above=10)
     result = learn_policy("Chase", list(range(10)), settings)
     policy = result.policy
     info = policy.stats["pairs"]
     first, second = info["rounds"]
     assert first["kept"] and not second["kept"]
-    assert second["literals_after"] < second["literals_before"]  # shorter, yet dropped
     assert policy.map_particle.num_literals == first["literals_after"] == info["literals_after"]
     assert info["held_out_after"] == first["held_out_after"]
     kept = {f.id for f in policy.library if f.origin == "pairs"}

@@ -12,7 +12,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from twolip import __version__, safe_io
-from twolip.bounds import argparse_type
+from twolip.bounds import BOUNDS, argparse_type
 from twolip.cli.common import (
     SCALE_HELP,
     DefaultsHelpFormatter,
@@ -52,9 +52,12 @@ from twolip.cli.tools import (
     cmd_unit,
 )
 from twolip.errors import TwolipError
-from twolip.experiments.unit import MAX_GENERATED, MAX_HORIZON  # a sweep unit's caps too
 from twolip.progress import NORMAL, QUIET, VERBOSE, configure_logging
 from twolip.splits import GENERATED_SEED
+
+MAX_GENERATED = BOUNDS["generated"].high
+MAX_HORIZON = BOUNDS["horizon"].high
+"""The caps of a sweep unit too (:mod:`twolip.experiments.unit`)."""
 
 
 def build_parser() -> argparse.ArgumentParser:
