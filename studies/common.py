@@ -18,8 +18,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "suite" / "src"))
 
 import reordered_clicks  # noqa: E402
-import tree_ties  # noqa: E402
 import study_strategies  # noqa: E402, F401  (registers the studies' strategies)
+import tree_ties  # noqa: E402
 import twolip_suite  # noqa: E402  (registers the suite's tasks)
 from twolip.data import DatasetSettings  # noqa: E402
 from twolip.games import PAPER_TASKS  # noqa: E402
