@@ -136,6 +136,8 @@ def test_bad_settings_are_refused() -> None:
     with pytest.raises(InvalidSettingsError):
         grow_trees(X, y, np.ones(4), [4], [0], max_depth=0)
     with pytest.raises(InvalidSettingsError):
+        grow_trees(X, y, np.ones(4), [4], [-1])
+    with pytest.raises(InvalidSettingsError):
         propose_particles(X, y, np.ones(4), [0, 1], learner="xgboost")
 
 

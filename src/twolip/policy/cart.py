@@ -224,6 +224,8 @@ def grow_trees(
         raise InvalidSettingsError(f"min_samples_leaf must be >= 1, got {min_samples_leaf}")
     if max_depth is not None and max_depth < 1:
         raise InvalidSettingsError(f"max_depth must be >= 1 or None, got {max_depth}")
+    if any(int(s) < 0 for s in seeds):
+        raise InvalidSettingsError(f"seeds must be >= 0, got {list(seeds)}")
     wi = integer_weights(w)
     V = np.stack([np.ones(n), wi, wi * y])  # examples, weight, positive weight
     jobs = [(int(width), int(seed)) for width in widths for seed in seeds]
