@@ -56,8 +56,9 @@ from twolip.progress import NORMAL, QUIET, VERBOSE, configure_logging
 from twolip.splits import GENERATED_SEED
 
 MAX_GENERATED = BOUNDS["generated"].high
+"""The most generated held-out instances a command (and a sweep unit) may ask for."""
 MAX_HORIZON = BOUNDS["horizon"].high
-"""The caps of a sweep unit too (:mod:`twolip.experiments.unit`)."""
+"""The longest episode a command (and a sweep unit) may roll out."""
 
 
 def build_parser() -> argparse.ArgumentParser:

@@ -22,10 +22,6 @@ from twolip.experiments.method_names import KEY_SPELLING, canonical_method
 from twolip.games import get_game
 from twolip.splits import GENERATED_SEED
 
-MAX_GENERATED = BOUNDS["generated"].high
-"""The most generated held-out instances a unit (and a sweep's ``--generated``) may ask for."""
-MAX_HORIZON = BOUNDS["horizon"].high
-"""The longest episode a unit may roll out."""
 _BOUNDED_FIELDS = {
     "num_demos": "num_demos",
     "seed": "seed",
