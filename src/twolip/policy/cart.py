@@ -144,6 +144,13 @@ def _mix(x: np.ndarray) -> np.ndarray:
     return x ^ (x >> np.uint64(31))
 
 
+def _predicts_positive(totals: FloatArray) -> bool:
+    """Whether a node of these totals (examples, weight, positive weight) predicts True: its
+    positive weight exceeds its negative weight."""
+    _, weight, pos = totals
+    return bool(pos > weight - pos)
+
+
 def _scores(node: _Node, min_samples_leaf: int) -> FloatArray:
     """The Gini split score of every counted column (larger is better; -inf: no split)."""
     assert node.counts is not None
@@ -239,7 +246,7 @@ def grow_trees(
     row_hash = _row_hashes(X, y, wi)
     root = _Node(_node_key(row_hash), np.arange(n, dtype=np.intp), V.sum(axis=1))
     for job, builder in enumerate(builders):
-        root.users.append((job, builder.add(bool(root.totals[2] > root.totals[1] / 2), 0)))
+        root.users.append((job, builder.add(_predicts_positive(root.totals), 0)))
     level, depth = [root], 0
     while level:
         splitting = []
@@ -283,8 +290,7 @@ def grow_trees(
                     false_child, true_child = pair
                     builder.feature[at] = column
                     for child, side in ((false_child, False), (true_child, True)):
-                        _, weight, pos = child.totals
-                        index = builder.add(bool(pos > weight - pos), depth + 1)
+                        index = builder.add(_predicts_positive(child.totals), depth + 1)
                         child.users.append((job, index))
                         if side:
                             builder.right[at] = index
