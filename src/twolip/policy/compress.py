@@ -28,7 +28,7 @@ them with the trees' rules, and the better wins.
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import numpy.typing as npt
@@ -53,6 +53,9 @@ class _Rows:
     literal_cost: FloatArray  # alpha - feature_prior_weight * log prior, per feature
     alpha: float
     keep: frozenset[int] = frozenset()  # part columns: no move drops or mixes them
+    sums_of: dict[bytes, FloatArray] = field(default_factory=dict)
+    """Each row set's weight and count per column: the clauses of a posterior's rules are
+    re-induced from the same few row sets again and again."""
 
     @classmethod
     def of(
@@ -96,14 +99,18 @@ class _Rows:
             mask &= self.X[:, j] if p else ~self.X[:, j]
         return mask
 
-
-def _sums(
-    X: BoolArray, w: FloatArray, rows: npt.NDArray[np.int64], columns: npt.NDArray[np.int64]
-) -> tuple[FloatArray, FloatArray]:
-    """The weight and the number of ``rows`` on which each of ``columns`` holds. One product
-    over whole rows, then the columns picked: gathering the rows is cheap, the columns not."""
-    sums = np.column_stack([w[rows], np.ones(len(rows))]).T @ X[rows]
-    return sums[0, columns], sums[1, columns]
+    def sums(
+        self, rows: npt.NDArray[np.int64], columns: npt.NDArray[np.int64]
+    ) -> tuple[FloatArray, FloatArray]:
+        """The weight and the number of ``rows`` on which each of ``columns`` holds. One
+        product over whole rows, then the columns picked: gathering the rows is cheap, the
+        columns not."""
+        key = rows.tobytes()
+        sums = self.sums_of.get(key)
+        if sums is None:
+            sums = np.column_stack([self.w[rows], np.ones(len(rows))]).T @ self.X[rows]
+            self.sums_of[key] = sums
+        return sums[0, columns], sums[1, columns]
 
 
 def induce_clause(
@@ -140,10 +147,10 @@ def induce_clause(
         total_w, total_n = float(rows.w[idx].sum()), float(len(idx))
         if not lits:  # all negatives but the allowed ones: from the totals
             inside = np.flatnonzero(allowed & ~rows.y)
-            true_w, true_n = _sums(X, rows.w, inside, cand_j)
+            true_w, true_n = rows.sums(inside, cand_j)
             true_w, true_n = rows.neg_w[cand_j] - true_w, rows.neg_n[cand_j] - true_n
         else:
-            true_w, true_n = _sums(X, rows.w, idx, cand_j)
+            true_w, true_n = rows.sums(idx, cand_j)
         kept_w = np.where(cand_p, true_w, total_w - true_w)
         gain_n = total_n - np.where(cand_p, true_n, total_n - true_n)
         if gain_n.max() < 0.5:
