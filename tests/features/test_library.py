@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import asdict
 from pathlib import Path
 
 import numpy as np
@@ -11,6 +12,7 @@ import pytest
 from twolip.errors import FeatureFileError
 from twolip.features.filtering import filter_features
 from twolip.features.library import Feature, FeatureLibrary, source_log_prior
+from twolip.induction.loop import Refusal
 
 GOOD = "def f(s, a):\n    r, c = int(a[0]), int(a[1])\n    return s[r][c] == 'empty'\n"
 
@@ -32,6 +34,15 @@ def test_round_trip(tmp_path: Path) -> None:
     lib.save(path)
     back = FeatureLibrary.load(path)
     assert list(back) == list(lib)
+
+
+def test_a_feature_and_a_refusal_write_every_field() -> None:
+    feature = Feature("f1", "n", "source", GOOD, "d", origin="user", log_prior=-2.0)
+    refusal = Refusal("initial", "f1", "n", "constant", "constant on every example")
+    assert feature.to_json() == asdict(feature)
+    assert list(feature.to_json()) == list(asdict(feature))
+    assert refusal.to_json() == asdict(refusal)
+    assert list(refusal.to_json()) == list(asdict(refusal))
 
 
 def test_loading_never_executes_code(tmp_path: Path) -> None:

@@ -13,7 +13,7 @@ import json
 import math
 import unicodedata
 from collections.abc import Iterator, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
@@ -47,7 +47,15 @@ class Feature:
     program's from the grammar, a source feature's from its size). 0.0 is a prior like any other."""
 
     def to_json(self) -> dict[str, Any]:
-        return asdict(self)
+        return {
+            "id": self.id,
+            "name": self.name,
+            "kind": self.kind,
+            "source": self.source,
+            "description": self.description,
+            "origin": self.origin,
+            "log_prior": self.log_prior,
+        }
 
 
 def source_log_prior(source: str) -> float:

@@ -25,8 +25,10 @@ board's edge, a coordinate anchor that fits the demonstrations' board sizes and 
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from functools import lru_cache
+from types import MappingProxyType
 
 import numpy as np
 import numpy.typing as npt
@@ -92,6 +94,40 @@ def is_position_anchor(program: Program, border_matters: bool = True) -> bool:
     )
 
 
+@dataclass(frozen=True)
+class _PoolPrograms:
+    programs: tuple[Program, ...]
+    family_of: tuple[str | None, ...]
+    anchored: npt.NDArray[np.bool_]
+    index: Mapping[str, int]
+    evaluator: ProgramEvaluator
+
+
+@lru_cache(maxsize=4)
+def _pool_programs(
+    size: int,
+    families: tuple[str, ...],
+    tokens: tuple[str, ...],
+    group: tuple[GroupElement, ...],
+    border_matters: bool,
+) -> _PoolPrograms:
+    """A pool's programs for one vocabulary, compiled: the same for every run of a process
+    on that game (a sweep learns hundreds), so made once; shared read-only."""
+    programs = enumerate_programs(tokens, size)
+    family_of: list[str | None] = [None] * len(programs)
+    known = {p.text for p in programs}
+    for name in families:
+        extra = [p for p in family_programs([name], tokens, group) if p.text not in known]
+        known |= {p.text for p in extra}
+        programs += extra
+        family_of += [name] * len(extra)
+    anchored = np.array([is_position_anchor(p, border_matters) for p in programs], dtype=bool)
+    anchored.setflags(write=False)
+    index = MappingProxyType({p.text: i for i, p in enumerate(programs)})
+    evaluator = ProgramEvaluator(programs, tokens)
+    return _PoolPrograms(tuple(programs), tuple(family_of), anchored, index, evaluator)
+
+
 class ProgramPool:
     """The grammar's first ``size`` programs, then those of the named program ``families``
     (:mod:`twolip.features.dsl.families`) not among them, and their values on one dataset's
@@ -114,7 +150,7 @@ class ProgramPool:
         """The family each program came from (None: the grammar's prefix)."""
         self.anchored = np.zeros(0, dtype=bool)
         """Which programs are coordinate anchors (:func:`is_position_anchor`)."""
-        self.index: dict[str, int] = {}
+        self.index: Mapping[str, int] = {}
         """Position of each program's text."""
         self._vocabulary: tuple[tuple[str, ...], tuple[GroupElement, ...], bool] | None = None
         """What the programs were enumerated for: the game's tokens, symmetries and border."""
@@ -127,23 +163,10 @@ class ProgramPool:
         """Enumerate for ``game`` (once) and bind to ``data`` (dropping values of other data)."""
         vocabulary = (tuple(game.tokens), game.symmetry_group, game.border_matters)
         if self._vocabulary != vocabulary:
-            self.programs = enumerate_programs(game.tokens, self.size)
-            self.family_of = [None] * len(self.programs)
-            known = {p.text for p in self.programs}
-            for name in self.families:
-                extra = [
-                    p
-                    for p in family_programs([name], game.tokens, game.symmetry_group)
-                    if p.text not in known
-                ]
-                known |= {p.text for p in extra}
-                self.programs += extra
-                self.family_of += [name] * len(extra)
-            self.anchored = np.array(
-                [is_position_anchor(p, game.border_matters) for p in self.programs], dtype=bool
-            )
-            self.index = {p.text: i for i, p in enumerate(self.programs)}
-            self._evaluator = ProgramEvaluator(self.programs, game.tokens)
+            made = _pool_programs(self.size, self.families, *vocabulary)
+            self.programs, self.family_of = list(made.programs), list(made.family_of)
+            self.anchored, self.index = made.anchored, made.index
+            self._evaluator = made.evaluator
             self._vocabulary = vocabulary
             self._data = None
         if self._data is not data:

@@ -56,7 +56,13 @@ class Refusal:
         return f"{self.stage}: {self.name} ({self.feature_id}) refused [{self.kind}]: {self.reason}"
 
     def to_json(self) -> dict[str, str]:
-        return asdict(self)
+        return {
+            "stage": self.stage,
+            "feature_id": self.feature_id,
+            "name": self.name,
+            "kind": self.kind,
+            "reason": self.reason,
+        }
 
 
 def verdict_kind(reason: str) -> RefusalKind:
