@@ -108,7 +108,7 @@ def apply_globals(arm: dict[str, Any]) -> None:
     and forget every program built under other ones."""
     from twolip.features import engine
     from twolip.features.dsl import families, grammar
-    from twolip.induction import strategies
+    from twolip.induction import guided, strategies
 
     for key, name in PRIOR_KEYS.items():
         _DEFAULTS.setdefault(name, getattr(grammar, name))
@@ -124,6 +124,7 @@ def apply_globals(arm: dict[str, Any]) -> None:
         families._pattern_programs,
         families._symmetry_programs,
         engine._parse,
+        guided._pool_programs,
     ):
         cached.cache_clear()
 

@@ -10,7 +10,7 @@ from typing import Any, ClassVar
 import numpy as np
 import pytest
 
-from twolip.errors import GameContractError
+from twolip.errors import GameContractError, InvalidGridError
 from twolip.games import Symmetry, check_game, mirror_lr
 from twolip.games.checker import GameContractWarning
 from twolip.games.grids import Action, CodeGrid
@@ -93,9 +93,36 @@ class QuarterTurn(FlagRun):
     symmetries = (mirror_lr({"left_arrow": "right_arrow"}), Symmetry("rot90"))
 
 
+class StuckWhenMoved(NoRenaming):
+    """Declares the mirror without the renaming, and its expert refuses a board whose left
+    arrow is not in the bottom-left corner (as an expert written for valid states may)."""
+
+    def expert_codes(self, codes: CodeGrid) -> Action:
+        if codes[-1, 0] != self.tokens.index("left_arrow"):
+            raise InvalidGridError("the left arrow is not in the bottom-left corner")
+        return super().expert_codes(codes)
+
+
 def test_a_false_symmetry_declaration_is_refused() -> None:
-    _broken("symmetries", NoRenaming, "flip_lr is not a symmetry of the expert", "canonical")
+    _broken(
+        "symmetries",
+        NoRenaming,
+        "flip_lr is not a symmetry of the expert",
+        "canonical",
+        "correct its token renaming",
+        "expert_options_codes",
+    )
     _broken("symmetries", QuarterTurn, "rot90")
+
+
+def test_an_expert_that_cannot_act_on_a_moved_board_names_the_symmetry_and_the_fix() -> None:
+    _broken(
+        "symmetries",
+        StuckWhenMoved,
+        "flip_lr is not a symmetry of the expert: the expert cannot act on",
+        "the left arrow is not in the bottom-left corner",
+        "correct its token renaming",
+    )
 
 
 class BadSymbols(FlagRun):

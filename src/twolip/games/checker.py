@@ -401,7 +401,11 @@ def _check_symmetries(game: Game, ctx: CheckContext) -> None:
     error; on generated ones only a warning, naming the first state it breaks on."""
     for sym in game.symmetries:
         code_map = sym.code_map(game.tokens)
-        fix = f"drop {sym.transform} from symmetries, or correct its token renaming"
+        fix = (
+            f"drop {sym.transform} from symmetries, or correct its token renaming; if the "
+            "expert picks one of several equally good clicks, list them all in "
+            "expert_options_codes"
+        )
         move = _BoardMove(
             f"{sym.transform} is not a symmetry of the expert",
             str(sym),
@@ -467,7 +471,10 @@ def _first_break(game: Game, move: _BoardMove, where: str, ro: Rollout) -> str |
         try:
             options = [(int(r), int(c)) for r, c in game.expert_options_codes(moved)]
         except TwolipError as exc:
-            return f"the expert cannot act on {move.name} of step {t} of {where}: {exc}"
+            return (
+                f"{move.broken}: the expert cannot act on {move.name} of step {t} of {where} "
+                f"({exc}); {move.fix}"
+            )
         if mapped in options or any(_same_outcome(game, moved, o, mapped) for o in options):
             continue
         shown = options[0] if len(options) == 1 else f"one of {options[:6]}"
