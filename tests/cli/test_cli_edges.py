@@ -251,3 +251,56 @@ def test_fcn_is_skipped_with_a_message_without_torch(
     assert "twolip[fcn]" in caplog.text
     monkeypatch.setattr(drive, "torch_available", lambda: True)
     assert drive.skip_unavailable(["fcn"]) == ["fcn"]
+
+
+def test_games_imports_a_module_whose_games_every_command_then_knows(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    games = tmp_path / "my_cli_games.py"
+    games.write_text(
+        "from twolip.games import register\n"
+        "from twolip_flagrun import FlagRun\n\n\n"
+        "class FlagRunViaOption(FlagRun):\n"
+        '    """FlagRun under another name."""\n\n\n'
+        'register("FlagRunViaOption", FlagRunViaOption)\n'
+    )
+    from twolip.games import unregister
+
+    try:
+        assert main(["--games", str(games), "games", "list"]) == 0
+        assert "FlagRunViaOption" in capsys.readouterr().out
+        model = tmp_path / "m.json"
+        argv = ["learn", "flagrunviaoption", "--demos", "0", "--out", str(model)]
+        assert main(["--games", "my_cli_games", *argv]) == 0
+        assert json.loads(model.read_text())["task"] == "FlagRunViaOption"
+    finally:
+        unregister("FlagRunViaOption")
+        sys.modules.pop("my_cli_games", None)
+
+
+@pytest.mark.parametrize(
+    ("module", "message"),
+    [
+        ("no_such_module_here", "--games: cannot import 'no_such_module_here'"),
+        ("missing_file.py", "--games: no file missing_file.py"),
+    ],
+)
+def test_games_that_cannot_be_imported_exit_2(
+    module: str, message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit) as exit_:
+        main(["--games", module, "games", "list"])
+    assert exit_.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_a_games_module_that_fails_is_named_with_its_error(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    broken = tmp_path / "broken_cli_games.py"
+    broken.write_text("raise RuntimeError('half-written game')\n")
+    with pytest.raises(SystemExit) as exit_:
+        main(["--games", str(broken), "games", "list"])
+    assert exit_.value.code == 2
+    err = capsys.readouterr().err
+    assert "importing 'broken_cli_games' failed: RuntimeError: half-written game" in err

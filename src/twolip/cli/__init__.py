@@ -61,11 +61,55 @@ MAX_HORIZON = BOUNDS["horizon"].high
 """The longest episode a command (and a sweep unit) may roll out."""
 
 
+class _ImportGames(argparse.Action):
+    """Imports the module as soon as the option is read, so that the command's task names,
+    read after it, know the games it registers."""
+
+    def __call__(
+        self,
+        parser: argparse.ArgumentParser,
+        namespace: argparse.Namespace,
+        values: object,
+        option_string: str | None = None,
+    ) -> None:
+        import importlib
+
+        name = str(values)
+        path = Path(name)
+        if path.suffix == ".py":
+            if not path.is_file():
+                parser.error(f"--games: no file {name}")
+            folder = str(path.resolve().parent)
+            if folder not in sys.path:
+                sys.path.insert(0, folder)  # forked sweep workers import it by name too
+            name = path.stem
+        try:
+            importlib.import_module(name)
+        except ImportError as exc:
+            parser.error(
+                f"--games: cannot import {name!r} ({exc}); give a module on the Python path "
+                "(PYTHONPATH) or the path of a .py file"
+            )
+        except Exception as exc:  # the module's own code failed: say so, not "a twolip bug"
+            if os.environ.get("TWOLIP_DEBUG"):
+                raise
+            parser.error(f"--games: importing {name!r} failed: {type(exc).__name__}: {exc}")
+        imported = getattr(namespace, self.dest, None) or []
+        setattr(namespace, self.dest, [*imported, name])
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="twolip", description="Few-shot imitation by programmatic feature induction (TwoLIP)."
     )
     parser.add_argument("--version", action="version", version=f"twolip {__version__}")
+    parser.add_argument(
+        "--games",
+        action=_ImportGames,
+        metavar="MODULE",
+        help="import MODULE (a module name, or a .py file) before the command, for the games "
+        "it registers with twolip.games.register; repeatable; give it before the command",
+    )
     sub = parser.add_subparsers(dest="command", required=True)
 
     p = sub.add_parser("learn", help="learn a policy from expert demonstrations")

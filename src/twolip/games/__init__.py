@@ -32,7 +32,7 @@ if TYPE_CHECKING:
     from twolip.games.instances import InstanceSet, load_instances, save_instances
     from twolip.games.rollout import Rollout, rollout_codes
     from twolip.games.sprites import Sprite
-    from twolip.games.symmetry import Symmetry, mirror_lr
+    from twolip.games.symmetry import TRANSFORMS, Symmetry, mirror_lr, square_symmetries
 
 # The rest is imported on first use, so that importing the package (and with it every
 # ``twolip`` command, ``--help`` included) does not pay for the games' code.
@@ -53,6 +53,8 @@ _LAZY = {
     "Sprite": "twolip.games.sprites",
     "Symmetry": "twolip.games.symmetry",
     "mirror_lr": "twolip.games.symmetry",
+    "square_symmetries": "twolip.games.symmetry",
+    "TRANSFORMS": "twolip.games.symmetry",
 }
 
 
@@ -65,6 +67,7 @@ __all__ = [
     "ENTRY_POINT_GROUP",
     "MAX_SIDE",
     "PAPER_TASKS",
+    "TRANSFORMS",
     "Action",
     "CodeGrid",
     "Game",
@@ -84,6 +87,7 @@ __all__ = [
     "resolve_task",
     "rollout_codes",
     "save_instances",
+    "square_symmetries",
     "task_names",
     "unregister",
 ]

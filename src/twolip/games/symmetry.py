@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import Literal, cast
 
 import numpy as np
 import numpy.typing as npt
@@ -149,6 +149,63 @@ def mirror_lr(rename: Mapping[str, str] | None = None) -> Symmetry:
     pairs = dict(rename or {})
     both = {**{v: k for k, v in pairs.items()}, **pairs}
     return Symmetry("flip_lr", both)
+
+
+DIRECTIONS: dict[str, tuple[int, int]] = {
+    "up": (-1, 0),
+    "down": (1, 0),
+    "left": (0, -1),
+    "right": (0, 1),
+    "up_left": (-1, -1),
+    "up_right": (-1, 1),
+    "down_left": (1, -1),
+    "down_right": (1, 1),
+}
+"""The directions a token may point in (:func:`square_symmetries`), as (row, column) steps."""
+
+
+def square_symmetries(
+    pointing: Mapping[str, str] | None = None, transforms: Sequence[str] = TRANSFORMS
+) -> tuple[Symmetry, ...]:
+    """The turns and mirrors of the square (``transforms``, default all seven), each renaming
+    the tokens that point somewhere: ``pointing`` maps such a token to its direction, one of
+    :data:`DIRECTIONS` (``{"up_arrow": "up", "down_arrow": "down", "left_arrow": "left",
+    "right_arrow": "right"}``), and under a transform a token becomes the token that points
+    where it points once moved (under ``rot90`` a right arrow becomes the up arrow). Every
+    direction a transform reaches must have its token."""
+    named = dict(pointing or {})
+    for token, direction in named.items():
+        if direction not in DIRECTIONS:
+            raise InvalidSettingsError(
+                f"token {token!r} points {direction!r}; expected one of {', '.join(DIRECTIONS)}"
+            )
+    by_step = {DIRECTIONS[d]: t for t, d in named.items()}
+    if len(by_step) != len(named):
+        raise InvalidSettingsError(f"two tokens point the same way in {named!r}")
+    out = []
+    for transform in transforms:
+        if transform not in MATRICES:
+            raise InvalidSettingsError(
+                f"unknown symmetry {transform!r}; expected one of {', '.join(TRANSFORMS)}"
+            )
+        a, b, c, d = MATRICES[transform]
+        rename = {}
+        for token, direction in named.items():
+            dr, dc = DIRECTIONS[direction]
+            step = (a * dr + b * dc, c * dr + d * dc)
+            if step not in by_step:
+                raise InvalidSettingsError(
+                    f"under {transform} the token {token!r} points {_name_of(step)}, and no "
+                    "token points that way: name it in pointing, or leave out that transform"
+                )
+            if by_step[step] != token:
+                rename[token] = by_step[step]
+        out.append(Symmetry(cast(Transform, transform), rename))
+    return tuple(out)
+
+
+def _name_of(step: tuple[int, int]) -> str:
+    return next(name for name, s in DIRECTIONS.items() if s == step)
 
 
 MATRICES: dict[str, tuple[int, int, int, int]] = {
