@@ -72,8 +72,8 @@ def main() -> None:
     ap.add_argument("--demos", type=int, default=5)
     ap.add_argument(
         "--mirror",
-        choices=["few-shot", "never"],
-        default="few-shot",
+        choices=["guided", "never"],
+        default="guided",
         help="learn from the demonstrations' mirror images too (the default)",
     )
     ap.add_argument("--guided-only", action="store_true", help="print part 1 alone")
@@ -81,7 +81,7 @@ def main() -> None:
     game = get_game(TASK)
     test = canonical_split(game, "test")
 
-    mirrored = ", with mirror images" if args.mirror == "few-shot" else ""
+    mirrored = ", with mirror images" if args.mirror == "guided" else ""
     print(f"1. guided ({args.strategy}{mirrored}), {args.demos} demonstrations, canonical 10-19")
     kinds: Counter[tuple[str, ...]] = Counter()
     won = 0
@@ -90,7 +90,7 @@ def main() -> None:
             workers=1,
             learner=PolicyLearner(seed=seed),
             guided_strategies=(args.strategy,),
-            few_shot_symmetries=args.mirror == "few-shot",
+            guided_symmetries=args.mirror == "guided",
         )
         policy = learn_policy(TASK, choose_demonstrations(args.demos, seed), settings).policy
         for i, codes in zip(test.ids, test.codes, strict=True):

@@ -32,7 +32,9 @@ def test_few_shot_fields_apply_up_to_the_threshold_only() -> None:
     for n in (6, 10):  # the default first, the held-out demonstrations choosing
         assert for_demonstrations(settings, n).guided_strategies == MANY_DEMO_STRATEGIES
         assert MANY_DEMO_STRATEGIES[0] == DEFAULT_STRATEGIES[0]
-    never = LearnSettings(few_shot_max_demos=0, guided_strategies=DEFAULT_STRATEGIES)
+    never = LearnSettings(
+        few_shot_max_demos=0, guided_symmetries=False, guided_strategies=DEFAULT_STRATEGIES
+    )
     assert for_demonstrations(never, 1) is never
     assert settings.learner.likelihood == "example"  # the settings object itself is untouched
     assert settings.guided_strategies is None
@@ -64,17 +66,16 @@ def test_the_oracle_skips_re_induction_above_the_few_shot_count_only() -> None:
             LearnSettings(oracle_compress=bad)  # type: ignore[arg-type]
 
 
-def test_the_guided_proposer_learns_few_shot_from_the_declared_symmetries_too() -> None:
+def test_the_guided_proposer_learns_from_the_declared_symmetries_too() -> None:
     guided = LearnSettings()
-    assert for_demonstrations(guided, 1).dataset.symmetries
-    assert for_demonstrations(guided, 5).dataset.symmetries
-    assert not for_demonstrations(guided, 6).dataset.symmetries
+    for n in (1, 5, 6, 10):
+        assert for_demonstrations(guided, n).dataset.symmetries, n
     assert not for_demonstrations(LearnSettings(proposer="dsl"), 3).dataset.symmetries, "LPP's"
-    assert not for_demonstrations(LearnSettings(few_shot_symmetries=False), 3).dataset.symmetries
+    assert not for_demonstrations(LearnSettings(guided_symmetries=False), 3).dataset.symmetries
     assert guided.dataset.symmetries is False, "the settings object itself is untouched"
     result = learn_policy("TwoPileNim", [0, 1], guided)
     assert result.policy.settings["symmetries"] is True
-    assert result.policy.settings["learning"]["few_shot_symmetries"] is True
+    assert result.policy.settings["learning"]["guided_symmetries"] is True
     steps = sum(len(d.actions) for d in result.demos)
     assert result.policy.stats["states"] == 2 * steps, "every demonstrated state twice"
 

@@ -85,10 +85,12 @@ class LearnSettings:
     the learner is used as given, but for ``oracle_compress`` with the oracle DSL; set that to
     None too to use it exactly as given). Chosen on generated instances by
     ``studies/study_fewshot.py``: the few-shot values win at 2-5 demonstrations and lose at 10."""
-    few_shot_symmetries: bool = True
-    """With at most ``few_shot_max_demos`` demonstrations the guided proposer also learns from
-    every demonstration under each symmetry the game declares (:attr:`DatasetSettings.symmetries`;
-    for the built-in games, the left-right mirror with the arrows swapped). The oracle DSL, LPP
+    guided_symmetries: bool = True
+    """The guided proposer also learns from every demonstration under each symmetry the game
+    declares (:attr:`DatasetSettings.symmetries`; for the built-in games, the left-right mirror
+    with the arrows swapped), whatever the number of demonstrations: chosen by leave-one-task-out
+    at 10 demonstrations (``studies/results/symmetries10.md``: 0.987 against 0.969 on the tasks
+    left out, with only 1-5 demonstrations; Chase 0.77 -> 0.99). The oracle DSL, LPP
     reimplemented, and the LLM proposer learn from the demonstrations alone."""
     oracle_compress: int | None = 0
     """Clause re-induction for the oracle DSL with more than ``few_shot_max_demos``
@@ -162,7 +164,7 @@ class LearnSettings:
             "r_star_threshold": self.r_star_threshold,
             "repair": self.repair,
             "few_shot_max_demos": self.few_shot_max_demos,
-            "few_shot_symmetries": self.few_shot_symmetries,
+            "guided_symmetries": self.guided_symmetries,
             "oracle_compress": self.oracle_compress,
             "pair_features_above": self.pair_features_above,
             "pair_rounds": self.pair_rounds,
@@ -171,10 +173,10 @@ class LearnSettings:
 
 def for_demonstrations(settings: LearnSettings, num_demos: int) -> LearnSettings:
     """``settings`` as they apply to ``num_demos`` demonstrations: the few-shot learner fields
-    (:data:`twolip.learner.FEW_SHOT`) and, for the guided proposer, the mirrored
-    demonstrations' images (``few_shot_symmetries``) when there are at most ``few_shot_max_demos``, else
-    the oracle's ``oracle_compress``, and the guided strategies for that many when none are
-    named."""
+    (:data:`twolip.learner.FEW_SHOT`) when there are at most ``few_shot_max_demos``, else the
+    oracle's ``oracle_compress``; for the guided proposer, the demonstrations' images under the
+    game's symmetries (``guided_symmetries``); and the guided strategies for that many when
+    none are named."""
     few = num_demos <= settings.few_shot_max_demos
     strategies = settings.guided_strategies
     if strategies is None:
@@ -185,7 +187,7 @@ def for_demonstrations(settings: LearnSettings, num_demos: int) -> LearnSettings
         learner = replace(learner, compress=oracle_compress)
     dataset = settings.dataset
     moved = dataset.mirror or dataset.symmetries
-    if few and settings.few_shot_symmetries and settings.proposer == "guided" and not moved:
+    if settings.guided_symmetries and settings.proposer == "guided" and not moved:
         dataset = replace(dataset, symmetries=True)
     if (
         strategies == settings.guided_strategies

@@ -254,7 +254,7 @@ def test_a_typed_error_is_one_line_and_exit_2(
     )
 
 
-@pytest.mark.parametrize(("mode", "mirrored"), [("few-shot", True), ("never", False)])
+@pytest.mark.parametrize(("mode", "mirrored"), [("guided", True), ("never", False)])
 def test_learn_symmetries_says_whether_the_moved_images_are_learned_from(
     tmp_path: Path, mode: str, mirrored: bool
 ) -> None:

@@ -112,11 +112,11 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--symmetries",
-        choices=["few-shot", "always", "never"],
-        default="few-shot",
+        choices=["guided", "always", "never"],
+        default="guided",
         help="also learn from every demonstration under each symmetry the game declares (the "
-        "built-in games: its mirror image): with 1-5 demonstrations for the guided proposer "
-        "(few-shot, the default), with any number and proposer (always), or never",
+        "built-in games: its mirror image): for the guided proposer (guided, the default), "
+        "for any proposer but lpp (always), or never",
     )
     p.add_argument("--workers", type=workers, default=2, help="sandbox worker processes (1-64)")
     add_llm_options(p, "LLM (any OpenAI-compatible endpoint)", budget=True)
@@ -296,7 +296,7 @@ def _setup_learning(
         dataset=dataset,
         workers=args.workers,
         learner=learner,
-        few_shot_symmetries=args.symmetries == "few-shot",
+        guided_symmetries=args.symmetries == "guided",
         **{name: getattr(args, name) for name, _ in PAIR_OPTIONS if name in args},
     )
     library = FeatureLibrary.load(args.features) if args.features is not None else None
