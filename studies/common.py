@@ -17,6 +17,7 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "suite" / "src"))
 
+import click_patterns  # noqa: E402
 import reordered_clicks  # noqa: E402
 import study_strategies  # noqa: E402, F401  (registers the studies' strategies)
 import tree_ties  # noqa: E402
@@ -97,8 +98,9 @@ STRATEGY_KEYS = {"strategies.default": "DEFAULT_STRATEGIES"}
 (twolip.induction.strategies). The arms of ``arms/regimes.json`` set the strategies of each
 number of demonstrations (``strategies.one``, ``.few``, ``.many``), which the product chose
 between by that number when they ran (the commit of ``results/regimes.csv``)."""
-STUDY_KEYS = {"negatives.reordered", "trees.ties"}
-"""Arm keys a study module carries out (``reordered_clicks.py``, ``tree_ties.py``), not the
+STUDY_KEYS = {"negatives.reordered", "trees.ties", "patterns.click"}
+"""Arm keys a study module carries out (``reordered_clicks.py``, ``tree_ties.py``,
+``click_patterns.py``), not the
 product's settings."""
 _DEFAULTS: dict[str, Any] = {}
 
@@ -118,6 +120,7 @@ def apply_globals(arm: dict[str, Any]) -> None:
         setattr(strategies, name, tuple(arm.get(key, _DEFAULTS[name])))
     reordered_clicks.install(arm.get("negatives.reordered"))
     tree_ties.install(arm.get("trees.ties"))
+    click_patterns.install(arm.get("patterns.click"))
     for cached in (
         families._count_programs,
         families._nearest_programs,

@@ -219,27 +219,31 @@ NEIGHBOURS: tuple[Direction, ...] = tuple(
 
 
 def pattern_programs(tokens: Sequence[str], group: Sequence[GroupElement] = ()) -> list[Program]:
-    """The pattern family over ``tokens``: ``any_symmetry(pattern(...))`` of two cells around
-    the clicked cell holding any two tokens but the background (code 0), or three holding one
-    such token, one per set of
+    """The pattern family over ``tokens``: ``any_symmetry(pattern(...))`` of the clicked cell
+    and a neighbour, or of two cells around the clicked cell, holding any two tokens but the
+    background (code 0), or three cells holding one such token (:func:`pattern_shapes`), one
+    per set of
     patterns that are images of each other under the game's symmetry ``group``, in order of
     prior. A shape seen in one orientation in the demonstrations then holds in every
     orientation the game declares. Empty for a game that declares no symmetry."""
     return list(_pattern_programs(tuple(tokens), tuple(group)))
 
 
-@cache
-def _pattern_programs(
-    tokens: tuple[str, ...], group: tuple[GroupElement, ...]
-) -> tuple[Program, ...]:
-    if len(group) < 2:
-        return ()
+def pattern_shapes(things: Sequence[str]) -> list[Pattern]:
+    """The pattern family's shapes, of ``things`` (tokens but the background): the clicked
+    cell holding one thing with a neighbour holding another ("an up arrow with a gem above
+    it"), two neighbours holding any two, and three holding one."""
 
     def cell(d: Direction, v: str) -> AtActionCell:
         return AtActionCell(Shifted(d, CellIsValue(v)))
 
-    things = tokens[1:]  # a shape is made of things: the background (code 0) is none
     shapes = [
+        Pattern((AtActionCell(CellIsValue(v1)), cell(d, v2)))
+        for d in NEIGHBOURS
+        for v1 in things
+        for v2 in things
+    ]
+    shapes += [
         Pattern((cell(d1, v1), cell(d2, v2)))
         for d1, d2 in combinations(NEIGHBOURS, 2)
         for v1 in things
@@ -250,9 +254,19 @@ def _pattern_programs(
         for d1, d2, d3 in combinations(NEIGHBOURS, 3)
         for v in things
     ]
+    return shapes
+
+
+@cache
+def _pattern_programs(
+    tokens: tuple[str, ...], group: tuple[GroupElement, ...]
+) -> tuple[Program, ...]:
+    if len(group) < 2:
+        return ()
+
     out: list[Program] = []
     seen: set[frozenset[frozenset[BaseRoot]]] = set()
-    for shape in shapes:
+    for shape in pattern_shapes(tokens[1:]):
         images = symmetric_images(shape, group)
         orbit = frozenset(frozenset(i.parts) for i in images if isinstance(i, Pattern))
         if orbit in seen:
