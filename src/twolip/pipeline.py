@@ -89,8 +89,8 @@ class LearnSettings:
     """The guided proposer also learns from every demonstration under each symmetry the game
     declares (:attr:`DatasetSettings.symmetries`; for the built-in games, the left-right mirror
     with the arrows swapped), whatever the number of demonstrations: chosen by leave-one-task-out
-    at 10 demonstrations (``studies/results/symmetries10.md``: 0.987 against 0.969 on the tasks
-    left out, with only 1-5 demonstrations; Chase 0.77 -> 0.99). The oracle DSL, LPP
+    at 10 demonstrations (``studies/results/symmetries10.md``: 0.987 on the tasks left out,
+    against 0.969 with the images at 1-5 demonstrations only; Chase 0.77 -> 0.99). The oracle DSL, LPP
     reimplemented, and the LLM proposer learn from the demonstrations alone."""
     oracle_compress: int | None = 0
     """Clause re-induction for the oracle DSL with more than ``few_shot_max_demos``
