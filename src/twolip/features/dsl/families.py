@@ -263,7 +263,6 @@ def _pattern_programs(
 ) -> tuple[Program, ...]:
     if len(group) < 2:
         return ()
-
     out: list[Program] = []
     seen: set[frozenset[frozenset[BaseRoot]]] = set()
     for shape in pattern_shapes(tokens[1:]):
