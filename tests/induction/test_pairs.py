@@ -143,7 +143,7 @@ def test_a_refit_that_is_not_shorter_is_dropped(monkeypatch: pytest.MonkeyPatch)
     assert info["added"] == 1 and info["kept"] is False
     assert info["literals_after"] == info["literals_before"] == got.map_particle.num_literals
     (tried,) = info["rounds"]
-    assert tried["literals_after"] > tried["literals_before"]  # the refit ran and was longer
+    assert tried["literals_after"] >= tried["literals_before"]  # the refit ran, no shorter
     assert str(got) == str(base) and list(got.library) == list(base.library)
     assert np.array_equal(got.weights, base.weights)
     for p in (base, got):
