@@ -100,8 +100,7 @@ number of demonstrations (``strategies.one``, ``.few``, ``.many``), which the pr
 between by that number when they ran (the commit of ``results/regimes.csv``)."""
 STUDY_KEYS = {"negatives.reordered", "trees.ties", "patterns.click"}
 """Arm keys a study module carries out (``reordered_clicks.py``, ``tree_ties.py``,
-``click_patterns.py``), not the
-product's settings."""
+``click_patterns.py``), not the product's settings."""
 _DEFAULTS: dict[str, Any] = {}
 
 
