@@ -18,6 +18,7 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "suite" / "src"))
 
 import click_patterns  # noqa: E402
+import line_counts  # noqa: E402
 import reordered_clicks  # noqa: E402
 import study_strategies  # noqa: E402, F401  (registers the studies' strategies)
 import tree_ties  # noqa: E402
@@ -98,9 +99,15 @@ STRATEGY_KEYS = {"strategies.default": "DEFAULT_STRATEGIES"}
 (twolip.induction.strategies). The arms of ``arms/regimes.json`` set the strategies of each
 number of demonstrations (``strategies.one``, ``.few``, ``.many``), which the product chose
 between by that number when they ran (the commit of ``results/regimes.csv``)."""
-STUDY_KEYS = {"negatives.reordered", "trees.ties", "patterns.click"}
+STUDY_KEYS = {
+    "negatives.reordered",
+    "trees.ties",
+    "patterns.click",
+    "families.lines",
+    "compress.beam",
+}
 """Arm keys a study module carries out (``reordered_clicks.py``, ``tree_ties.py``,
-``click_patterns.py``), not the product's settings."""
+``click_patterns.py``, ``line_counts.py``), not the product's settings."""
 _DEFAULTS: dict[str, Any] = {}
 
 
@@ -120,8 +127,10 @@ def apply_globals(arm: dict[str, Any]) -> None:
     reordered_clicks.install(arm.get("negatives.reordered"))
     tree_ties.install(arm.get("trees.ties"))
     click_patterns.install(arm.get("patterns.click"))
+    line_counts.install(arm.get("families.lines"), arm.get("compress.beam"))
     for cached in (
         families._count_programs,
+        families._line_programs,
         families._nearest_programs,
         families._pattern_programs,
         families._symmetry_programs,

@@ -22,6 +22,7 @@ from twolip.features.dsl.syntax import (
     AtActionCell,
     Both,
     CellIsValue,
+    CountAlong,
     CountAround,
     EvenCount,
     LocalProgram,
@@ -60,6 +61,9 @@ def _local(node: LocalProgram, subject: str) -> str:
         return f"{subject} = the {node.value} nearest the {node.anchor}"
     if isinstance(node, EvenCount):
         return f"an even number of {node.value}"
+    if isinstance(node, CountAlong):
+        many = "an even number of" if node.count is None else str(node.count)
+        return f"{many} {node.value} {_offset(*node.direction)} from {subject}"
     if isinstance(node, Shifted):
         return _local(node.condition, f"{_offset(*node.direction)}({subject})")
     found = _condition_text(node.true_condition)

@@ -17,6 +17,7 @@ from twolip.features.dsl.kernel import (
     CellGroup,
     CountGroup,
     Group,
+    LineGroup,
     MaskPlan,
     NearestGroup,
     ParityGroup,
@@ -28,6 +29,7 @@ from twolip.features.dsl.syntax import (
     AtCellWithValue,
     BaseRoot,
     CellIsValue,
+    CountAlong,
     CountAround,
     EvenCount,
     LocalProgram,
@@ -133,7 +135,7 @@ def _compile(programs: Sequence[BaseRoot], code: dict[Value, int], n_tokens: int
             return found
         if isinstance(node, CellIsValue):
             slot = _Slot(node, 0, (0, 0), node.value is None, ())
-        elif isinstance(node, CountAround | NearestOf | EvenCount):
+        elif isinstance(node, CountAround | NearestOf | EvenCount | CountAlong):
             need = (1, 1) if isinstance(node, CountAround) else (0, 0)
             slot = _Slot(node, 0, need, False, ())
         else:
@@ -160,6 +162,8 @@ def _compile(programs: Sequence[BaseRoot], code: dict[Value, int], n_tokens: int
         node = slots[i].node
         if isinstance(node, CellIsValue):
             return (0, 0, (0, 0))
+        if isinstance(node, CountAlong):
+            return (0, 6, node.direction)
         if isinstance(node, CountAround | NearestOf | EvenCount):
             kind = 3 if isinstance(node, CountAround) else 4 if isinstance(node, NearestOf) else 5
             return (0, kind, (0, 0))
@@ -199,6 +203,17 @@ def _compile(programs: Sequence[BaseRoot], code: dict[Value, int], n_tokens: int
                     stop,
                     np.array([code[n.value] for n in near], dtype=np.int16),
                     np.array([code[n.anchor] for n in near], dtype=np.int16),
+                )
+            )
+        elif isinstance(first, CountAlong):
+            lines = [m.node for m in members if isinstance(m.node, CountAlong)]
+            groups.append(
+                LineGroup(
+                    start,
+                    stop,
+                    first.direction,
+                    np.array([code[n.value] for n in lines], dtype=np.int16),
+                    np.array([-1 if n.count is None else n.count for n in lines], dtype=np.int16),
                 )
             )
         elif isinstance(first, EvenCount):

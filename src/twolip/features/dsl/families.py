@@ -25,6 +25,8 @@ The corner family asks whether a token lies on two adjacent sides of the clicked
 first cell holding a token: ``any_rotation(both(at_cell_with_value('target', shifted((-1, 0),
 cell_is_value('wall'))), at_cell_with_value('target', shifted((0, 1), cell_is_value('wall')))))``
 is "the rabbit is in a corner" (Chase), a test no union of single programs can make.
+
+The count, nearest, pattern and line families are described where they are built.
 """
 
 from __future__ import annotations
@@ -45,6 +47,7 @@ from twolip.features.dsl.syntax import (
     BaseRoot,
     Both,
     CellIsValue,
+    CountAlong,
     CountAround,
     Direction,
     EvenCount,
@@ -213,6 +216,32 @@ def _nearest_programs(tokens: tuple[str, ...]) -> tuple[Program, ...]:
     )
 
 
+LINE_COUNTS = (0, 1, 2, 3, 4)
+"""The exact counts the line family offers (beside an even count)."""
+
+
+def line_programs(tokens: Sequence[str]) -> list[Program]:
+    """The line family over ``tokens``: from the clicked cell along each unit direction, up to
+    the grid's edge, do exactly ``k`` (:data:`LINE_COUNTS`), or an even number of, the cells
+    hold ``v``, a token but the background (code 0)? "An even number of blocks below" (the
+    top of a tower of odd height). Background cells are left out: how many lie between a cell
+    and the edge says where the cell is, not what is around it. In order of prior, then of
+    building."""
+    return list(_line_programs(tuple(tokens)))
+
+
+@cache
+def _line_programs(tokens: tuple[str, ...]) -> tuple[Program, ...]:
+    out = [
+        program_from_tree(AtActionCell(CountAlong(d, v, k)), tokens)
+        for d in UNIT_DIRECTIONS
+        for v in tokens[1:]
+        for k in (None, *LINE_COUNTS)
+    ]
+    order = sorted(range(len(out)), key=lambda i: (-out[i].log_prior, i))
+    return tuple(out[i] for i in order)
+
+
 NEIGHBOURS: tuple[Direction, ...] = tuple(
     (dr, dc) for dr in (-1, 0, 1) for dc in (-1, 0, 1) if dr or dc
 )
@@ -292,6 +321,7 @@ _BUILDERS: dict[str, Callable[[Sequence[str], Sequence[GroupElement]], list[Prog
     "patterns": pattern_programs,
     "counts": _tokens_only(count_programs),
     "nearest": _tokens_only(nearest_programs),
+    "lines": _tokens_only(line_programs),
 }
 
 FAMILIES = tuple(_BUILDERS)

@@ -46,6 +46,7 @@ from twolip.features.dsl.syntax import (
     Both,
     CellIsValue,
     Condition,
+    CountAlong,
     CountAround,
     Direction,
     EvenCount,
@@ -62,10 +63,12 @@ from twolip.features.dsl.syntax import (
 )
 
 # ---------------------------------------------------------------------------------- the grammar
-_START, _LP, _COND, _DIR, _POS, _NEG, _VALUE, _KIND, _COUNTING, _COUNT = range(10)
-"""The LPP grammar's symbols, then three that only the counting conditions use (the
-enumeration never reaches them): a counting condition in place of ``cell_is_value`` (_KIND),
-which one (_COUNTING: around, nearest, even_count), and a count of 0-8 neighbours (_COUNT)."""
+_START, _LP, _COND, _DIR, _POS, _NEG, _VALUE, _KIND, _COUNTING, _COUNT, _ALONG = range(11)
+"""The LPP grammar's symbols, then four that only the counting conditions use (the
+enumeration never reaches them): a count in place of ``cell_is_value`` (_KIND: a count
+around the cell or of the board, or a count along a line), which one (_COUNTING: around,
+nearest, even_count), a count of 0-8 cells (_COUNT), and along a line, an exact count or
+an even one (_ALONG)."""
 
 _DIR_RHS: tuple[tuple[int, ...], ...] = (
     (_POS,),  # (P, 0)
@@ -85,9 +88,10 @@ Rules = dict[int, tuple[tuple[tuple[int, ...], float], ...]]
 
 
 COUNTING_PROBABILITY = 0.01
-"""The prior's probability of a counting condition (around, nearest, even_count) where a
-plain ``cell_is_value`` could stand: how much more a test that summarizes many cells costs
-than one that looks at one (chosen with the default strategies, ``studies/``)."""
+"""The prior's probability of a counting condition (around, nearest, even_count), and
+apart from it of a count along a line (along, even_along), where a plain ``cell_is_value``
+could stand: how much more a test that summarizes many cells costs than one that looks at
+one (chosen with the default strategies, ``studies/``)."""
 NEAREST_SHARE = 0.002
 """Of the counting conditions' prior, the share of ``nearest`` (``around`` and ``even_count``
 split the rest): a comparison of every cell of a kind costs more than a count of them, and
@@ -110,9 +114,10 @@ def _rules(n_values: int, counting: float = 0.5, nearest: float = 1.0 / 3) -> Ru
         _POS: ([(), (_POS,)], [0.99, 0.01]),
         _NEG: ([(), (_NEG,)], [0.99, 0.01]),
         _VALUE: ([()] * n_values, [1.0 / n_values] * n_values),
-        _KIND: ([(), ()], [1.0 - counting, counting]),
+        _KIND: ([(), (), ()], [1.0 - counting, counting, counting]),
         _COUNTING: ([(), (), ()], [(1 - nearest) / 2, nearest, (1 - nearest) / 2]),
         _COUNT: ([()] * 9, [1.0 / 9] * 9),
+        _ALONG: ([(), ()], [0.5, 0.5]),
     }
     rules: Rules = {}
     for sym, (rhs, probs) in table.items():
@@ -207,6 +212,14 @@ def _derivation(tree: BaseRoot, values: Sequence[Value]) -> Iterator[tuple[int, 
                 yield _COUNT, node.count
             elif isinstance(node, NearestOf):
                 yield _VALUE, index[node.anchor]
+        elif isinstance(node, CountAlong):
+            yield _COND, 0
+            yield _KIND, 2
+            yield _ALONG, 0 if node.count is None else 1
+            yield from direction(node.direction)
+            yield _VALUE, index[node.value]
+            if node.count is not None:
+                yield _COUNT, node.count
         else:
             yield _COND, 1
             yield from direction(node.direction)

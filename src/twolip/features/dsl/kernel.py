@@ -94,7 +94,20 @@ class ParityGroup:
     codes: npt.NDArray[np.int16]
 
 
-Group = CellGroup | ShiftGroup | ScanGroup | CountGroup | NearestGroup | ParityGroup
+@dataclass(frozen=True)
+class LineGroup:
+    """Slots ``start:stop`` are ``along(direction, codes[i], counts[i])``: exactly that many
+    cells further along the direction hold the code (``counts[i]`` -1: an even number). Exact
+    on the whole padded plane, since no cell beyond it holds a token."""
+
+    start: int
+    stop: int
+    direction: tuple[int, int]
+    codes: npt.NDArray[np.int16]
+    counts: npt.NDArray[np.int16]
+
+
+Group = CellGroup | ShiftGroup | ScanGroup | CountGroup | NearestGroup | ParityGroup | LineGroup
 
 
 @dataclass(frozen=True)
@@ -146,6 +159,11 @@ class MaskPlan:
             elif isinstance(g, ParityGroup):
                 counts = (codes.reshape(1, -1) == g.codes[:, None]).sum(axis=1)
                 vals[g.start : g.stop] = (counts % 2 == 0)[:, None]
+            elif isinstance(g, LineGroup):
+                beyond = _counts_along(padded[None] == g.codes[:, None, None], g.direction)
+                even = g.counts[:, None, None] < 0
+                hits = np.where(even, beyond % 2 == 0, beyond == g.counts[:, None, None])
+                vals[g.start : g.stop] = hits.reshape(len(hits), -1)
             elif isinstance(g, ShiftGroup):
                 offset = g.direction[0] * wp + g.direction[1]
                 _shift_into(vals[g.start : g.stop], vals, g.children, offset)
@@ -181,6 +199,34 @@ def _neighbour_counts(eq: BoolArray) -> npt.NDArray[np.int16]:
             if dr != 1 or dc != 1:
                 total += ring[:, dr : dr + h, dc : dc + w]
     return total
+
+
+def _counts_along(eq: BoolArray, direction: tuple[int, int]) -> npt.NDArray[np.int16]:
+    """Per plane of ``eq`` (m, h, w) and cell ``x``: how many of ``x + k * direction`` (k >= 1)
+    are set, by doubling: the first ``2n`` cells are the first ``n`` from ``x`` and from
+    ``x + n * direction``."""
+    m, h, w = eq.shape
+    total = np.zeros((m, h, w), dtype=np.int16)
+    _add_shifted(total, eq, direction)  # the first cell along
+    span = 1
+    while span * max(abs(direction[0]), abs(direction[1])) < max(h, w):
+        far = (direction[0] * span, direction[1] * span)
+        _add_shifted(total, total.copy(), far)
+        span *= 2
+    return total
+
+
+def _add_shifted(
+    dst: npt.NDArray[np.int16], src: npt.NDArray[np.int16] | BoolArray, by: tuple[int, int]
+) -> None:
+    """``dst[:, r, c] += src[:, r + dr, c + dc]`` where that cell exists (nothing beyond)."""
+    dr, dc = by
+    h, w = dst.shape[1:]
+    if abs(dr) >= h or abs(dc) >= w:
+        return
+    rows_to, rows_from = slice(max(0, -dr), h - max(0, dr)), slice(max(0, dr), h - max(0, -dr))
+    cols_to, cols_from = slice(max(0, -dc), w - max(0, dc)), slice(max(0, dc), w - max(0, -dc))
+    dst[:, rows_to, cols_to] += src[:, rows_from, cols_from]
 
 
 def _nearest(

@@ -17,6 +17,7 @@ from twolip.features.dsl.syntax import (
     Both,
     CellIsValue,
     Condition,
+    CountAlong,
     CountAround,
     Direction,
     EvenCount,
@@ -41,7 +42,15 @@ from twolip.features.dsl.syntax import (
     variants,
 )
 
-CONDITIONS = ("cell_is_value", "scanning", "around", "nearest", "even_count")
+CONDITIONS = (
+    "cell_is_value",
+    "scanning",
+    "around",
+    "nearest",
+    "even_count",
+    "along",
+    "even_along",
+)
 """What a local program may test at its cell."""
 MAX_STEP = 64
 """Largest direction component accepted by the parser (grids are at most 64 wide)."""
@@ -85,6 +94,7 @@ class _Parser:
             "pattern": len(node.args) if 2 <= len(node.args) <= 3 else 2,
             "nearest": 2,
             "even_count": 1,
+            "even_along": 2,
         }
         want = arity.get(name, 3)
         if len(node.args) != want:
@@ -153,6 +163,13 @@ class _Parser:
             return NearestOf(self.token(args[0]), self.token(args[1]))
         if name == "even_count":
             return EvenCount(self.token(args[0]))
+        if name == "along":
+            count = self.integer(args[2])
+            if not 0 <= count <= 8:
+                raise self.error(f"along counts 0 to 8 cells of a line, got {count}")
+            return CountAlong(self.direction(args[0]), self.token(args[1]), count)
+        if name == "even_along":
+            return CountAlong(self.direction(args[0]), self.token(args[1]), None)
         return Scanning(self.direction(args[0]), self.local(args[1]), self.local(args[2]))
 
     def token(self, node: ast.expr) -> str:
@@ -184,7 +201,9 @@ class _Parser:
             and not isinstance(node.value, bool)
         ):
             return sign * node.value
-        raise self.error(f"expected an integer direction component, got {ast.unparse(node)}")
+        raise self.error(
+            f"expected an integer (a count or a direction component), got {ast.unparse(node)}"
+        )
 
     def direction(self, node: ast.expr) -> Direction:
         if not (isinstance(node, ast.Tuple) and len(node.elts) == 2):

@@ -15,6 +15,7 @@ from twolip.features.dsl.syntax import (
     AtActionCell,
     BaseRoot,
     CellIsValue,
+    CountAlong,
     CountAround,
     EvenCount,
     LocalProgram,
@@ -73,6 +74,12 @@ def _ref_local(node: LocalProgram, cell: tuple[int, int] | None, obs: npt.NDArra
     if isinstance(node, CountAround):
         near = [(cell[0] + r, cell[1] + c) for r in (-1, 0, 1) for c in (-1, 0, 1) if r or c]
         return sum(_value_at(n, obs) == node.value for n in near) == node.count
+    if isinstance(node, CountAlong):
+        dr, dc = node.direction
+        far = 2 * (sum(obs.shape) + abs(cell[0]) + abs(cell[1]))  # past it the line is off the grid
+        beyond = [(cell[0] + k * dr, cell[1] + k * dc) for k in range(1, far)]
+        count = sum(_value_at(b, obs) == node.value for b in beyond)
+        return count % 2 == 0 if node.count is None else count == node.count
     if isinstance(node, NearestOf):
         anchors = np.argwhere(obs == node.anchor)
         if _value_at(cell, obs) != node.value or not len(anchors):

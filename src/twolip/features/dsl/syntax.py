@@ -73,8 +73,20 @@ class EvenCount:
     value: str
 
 
-Counting = CountAround | NearestOf | EvenCount
-"""Conditions that count cells rather than walk to one (none has a direction)."""
+@dataclass(frozen=True, slots=True)
+class CountAlong:
+    """True at a cell from which exactly ``count`` cells further along ``direction``, up to
+    the grid's edge, hold ``value`` (``count`` None: an even number of them, none included):
+    "two blocks below", "an even number of blocks below this one" (the top of a tower of odd
+    height). Not in the LPP grammar; built by the line family."""
+
+    direction: Direction
+    value: str
+    count: int | None
+
+
+Counting = CountAround | NearestOf | EvenCount | CountAlong
+"""Conditions that count cells rather than walk to one."""
 Condition = CellIsValue | Scanning | Counting
 LocalProgram = CellIsValue | Scanning | Shifted | Counting
 BaseRoot = AtCellWithValue | AtActionCell
@@ -183,6 +195,8 @@ def _map_condition(node: Condition, f: DirectionMap, v: ValueMap) -> Condition:
         return NearestOf(str(v(node.value)), str(v(node.anchor)))
     if isinstance(node, EvenCount):
         return EvenCount(str(v(node.value)))
+    if isinstance(node, CountAlong):
+        return CountAlong(f(node.direction), str(v(node.value)), node.count)
     return Scanning(
         f(node.direction),
         _map_local(node.true_condition, f, v),
@@ -339,6 +353,10 @@ def format_tree(node: Root | LocalProgram) -> str:
         return f"nearest({format_value(node.value)}, {format_value(node.anchor)})"
     if isinstance(node, EvenCount):
         return f"even_count({format_value(node.value)})"
+    if isinstance(node, CountAlong):
+        if node.count is None:
+            return f"even_along({node.direction}, {format_value(node.value)})"
+        return f"along({node.direction}, {format_value(node.value)}, {node.count})"
     if isinstance(node, Shifted):
         return f"shifted({node.direction}, {format_tree(node.condition)})"
     if isinstance(node, Scanning):
@@ -378,7 +396,7 @@ def reach(tree: Root | LocalProgram) -> int:
         return step + max(reach(tree.true_condition), reach(tree.false_condition))
     if isinstance(tree, CountAround):
         return 1
-    return 0
+    return 0  # along counts to the grid's edge from any cell, padded or not: no margin
 
 
 def values_of(tree: Root | LocalProgram) -> Iterator[Value]:
@@ -397,7 +415,7 @@ def values_of(tree: Root | LocalProgram) -> Iterator[Value]:
         for part in tree.parts:
             yield from values_of(part)
         return
-    if isinstance(tree, CellIsValue | AtCellWithValue | CountAround | EvenCount):
+    if isinstance(tree, CellIsValue | AtCellWithValue | CountAround | EvenCount | CountAlong):
         yield tree.value
     if isinstance(tree, NearestOf):
         yield tree.value
