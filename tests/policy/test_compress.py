@@ -134,7 +134,7 @@ def test_compress_checks_its_inputs() -> None:
 def test_learner_adds_compressed_rules_and_records_the_setting() -> None:
     X, y, w = _random_problem(3)
     lp = -np.linspace(1.0, 3.0, 12)
-    plain = PolicyLearner(cut_depth=0, balance="plain", compress=0)
+    plain = PolicyLearner(cut_depth=0, balance="plain")
     base, n_base = plain.infer(X, y, w, lp)
     learner = PolicyLearner(cut_depth=0, balance="plain", compress=5, compress_split=3)
     post, n = learner.infer(X, y, w, lp)

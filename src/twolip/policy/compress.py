@@ -113,13 +113,6 @@ class _Rows:
         return sums[0, columns], sums[1, columns]
 
 
-CLAUSE_BEAM = 16
-"""How many partial clauses each step of a re-induction keeps (1: the greedy search). A
-literal that excludes less weight first can finish a shorter clause: "not empty, empty above,
-an even number of blocks below" is missed by a search that first takes whatever excludes the
-most (chosen across tasks, ``studies/clause_beam.py``)."""
-
-
 def induce_clause(
     rows: _Rows,
     positives: BoolArray,
@@ -127,17 +120,13 @@ def induce_clause(
     max_len: int,
     tolerance: float = 0.0,
 ) -> Clause | None:
-    """The best-prior conjunction found true on every row of ``positives`` and false on every
-    negative outside ``allowed``, or None when the search needs more than ``max_len`` literals
-    (or no literal true on all the positives separates what is left).
+    """A short conjunction true on every row of ``positives`` and false on every negative outside
+    ``allowed``, or None when the greedy search needs more than ``max_len`` literals (or no
+    literal true on all the positives separates what is left).
 
-    A beam search of :data:`CLAUSE_BEAM` partial clauses: each step extends every partial clause
-    by each literal that excludes some remaining negative, and keeps those that exclude the
-    most remaining negative weight; among literals within ``tolerance`` (relative) of a
-    partial clause's best, the better prior comes first, then the one that excludes more
-    rows. The greedy search's own path is always kept. A clause that excludes every negative
-    is a candidate, and the cheapest candidate (:meth:`_Rows.cost`) wins, so it is never
-    costlier than the greedy search's; with a beam of one it is the greedy search.
+    Each step adds the literal that excludes the most remaining negative weight; among the
+    literals within ``tolerance`` (relative) of the best, the best prior wins, then the one
+    that excludes more rows.
     """
     X = rows.X
     if positives.any():
@@ -147,86 +136,38 @@ def induce_clause(
         always = never = np.ones(X.shape[1], dtype=np.bool_)
     cand_j = np.concatenate([np.flatnonzero(always), np.flatnonzero(never)])
     cand_p = np.concatenate([np.ones(always.sum(), bool), np.zeros(never.sum(), bool)])
-    start = ~rows.y & ~allowed  # negatives the clause must exclude
-    if not start.any():
+    left = ~rows.y & ~allowed  # negatives the clause must still exclude
+    if not left.any():
         return ()
-    best: Clause | None = None
-    best_cost: tuple[float, int] | None = None
-    beam: list[tuple[Clause, BoolArray]] = [((), start)]
-    seen: set[Clause] = set()
-    for depth in range(max_len):
-        # The greedy search's own step (the first extension of the first partial clause) stays
-        # first, so the search never ends with a costlier clause than the greedy one.
-        grown: list[tuple[tuple[bool, float, int, int], Clause, bool]] = []
-        for b, (lits, left) in enumerate(beam):
-            extensions = _extensions(rows, lits, left, allowed, cand_j, cand_p, tolerance)
-            for place, (kept, literal, done) in enumerate(extensions):
-                clause = tuple(sorted((*lits, literal)))
-                if clause in seen:
-                    continue
-                seen.add(clause)
-                if best_cost is not None and rows.cost(clause) >= best_cost:
-                    continue  # no literal has a positive log prior: it cannot get cheaper
-                grown.append(((b + place > 0, kept, place, b), clause, done))
-        grown.sort(key=lambda item: item[0])
-        beam = []
-        for _, clause, done in grown[:CLAUSE_BEAM]:
-            if done:
-                cost = rows.cost(clause)
-                if best_cost is None or cost < best_cost:
-                    best, best_cost = clause, cost
-            elif depth + 1 < max_len:
-                beam.append((clause, start & rows.clause_mask(clause)))
-        if not beam:
-            break
-    return best
-
-
-def _extensions(
-    rows: _Rows,
-    lits: Clause,
-    left: BoolArray,
-    allowed: BoolArray,
-    cand_j: npt.NDArray[np.int64],
-    cand_p: npt.NDArray[np.bool_],
-    tolerance: float,
-) -> list[tuple[float, Literal, bool]]:
-    """At most :data:`CLAUSE_BEAM` literals to add to ``lits``, among those that exclude some
-    of the ``left`` negatives, best first: the near-best by exclusion (better prior first, then
-    more rows excluded), then the rest by the weight they exclude. Each comes with the negative
-    weight it leaves (the near-best: the best's) and whether it finishes the clause."""
-    used = {j for j, _ in lits}
-    fresh = np.array([int(j) not in used for j in cand_j], dtype=np.bool_)
-    cand_j, cand_p = cand_j[fresh], cand_p[fresh]
-    if len(cand_j) == 0:
-        return []
-    idx = np.flatnonzero(left)
-    total_w, total_n = float(rows.w[idx].sum()), float(len(idx))
-    if not lits:  # all negatives but the allowed ones: from the totals
-        inside = np.flatnonzero(allowed & ~rows.y)
-        true_w, true_n = rows.sums(inside, cand_j)
-        true_w, true_n = rows.neg_w[cand_j] - true_w, rows.neg_n[cand_j] - true_n
-    else:
-        true_w, true_n = rows.sums(idx, cand_j)
-    kept_w = np.where(cand_p, true_w, total_w - true_w)
-    gain_n = total_n - np.where(cand_p, true_n, total_n - true_n)
-    useful = gain_n > 0.5
-    if not useful.any():
-        return []
-    score = total_w - kept_w
-    top = float(score[useful].max())
-    near = (score >= top - tolerance * abs(top) - 1e-12 * (1.0 + abs(top))) & useful
-    score = np.where(near, top, score)
-    order = np.lexsort((-gain_n, rows.rank[cand_j], -score, ~useful))
-    order = order[: min(CLAUSE_BEAM, int(useful.sum()))]
-    return [
-        (
-            total_w - float(score[k]),
-            (int(cand_j[k]), bool(cand_p[k])),
-            bool(gain_n[k] >= total_n - 0.5),
-        )
-        for k in order
-    ]
+    lits: list[Literal] = []
+    while True:
+        if len(cand_j) == 0 or len(lits) >= max_len:
+            return None
+        idx = np.flatnonzero(left)
+        total_w, total_n = float(rows.w[idx].sum()), float(len(idx))
+        if not lits:  # all negatives but the allowed ones: from the totals
+            inside = np.flatnonzero(allowed & ~rows.y)
+            true_w, true_n = rows.sums(inside, cand_j)
+            true_w, true_n = rows.neg_w[cand_j] - true_w, rows.neg_n[cand_j] - true_n
+        else:
+            true_w, true_n = rows.sums(idx, cand_j)
+        kept_w = np.where(cand_p, true_w, total_w - true_w)
+        gain_n = total_n - np.where(cand_p, true_n, total_n - true_n)
+        if gain_n.max() < 0.5:
+            return None
+        score = total_w - kept_w
+        top = float(score[gain_n > 0].max())
+        near = (score >= top - tolerance * abs(top) - 1e-12 * (1.0 + abs(top))) & (gain_n > 0)
+        pick = np.flatnonzero(near)
+        best = int(pick[np.lexsort((-gain_n[pick], rows.rank[cand_j[pick]]))[0]])
+        j, p = int(cand_j[best]), bool(cand_p[best])
+        lits.append((j, p))
+        left &= X[:, j] if p else ~X[:, j]
+        if not left.any():
+            return tuple(sorted(lits))
+        keep = np.ones(len(cand_j), dtype=np.bool_)
+        keep[best] = False
+        cand_j, cand_p = cand_j[keep], cand_p[keep]
 
 
 def _drop_covered(rows: _Rows, clauses: list[Clause], masks: list[BoolArray]) -> None:

@@ -16,6 +16,7 @@ TASKS: dict[str, str] = {
     "ArrowTargets": "twolip_suite.arrowtargets:ArrowTargets",
     "LowestTower": "twolip_suite.lowesttower:LowestTower",
     "CleanPath": "twolip_suite.cleanpath:CleanPath",
+    "RowParity": "twolip_suite.rowparity:RowParity",
 }
 """Task name -> ``"module:Class"``; the package's entry points list the same."""
 
