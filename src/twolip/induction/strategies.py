@@ -33,9 +33,10 @@ STRATEGIES: dict[str, Strategy] = {
             2,
             1,
             "screen-map from the grammar's first 1000 programs with every family: rays, "
-            "rotations, the game's symmetries, patterns, counts and the nearest of a kind",
+            "rotations, the game's symmetries, patterns, counts, the nearest of a kind and "
+            "counts along a line",
             1000,
-            ("rays", "rotations", "symmetries", "patterns", "counts", "nearest"),
+            ("rays", "rotations", "symmetries", "patterns", "counts", "nearest", "lines"),
         ),
         Strategy("split", 4, 0, "greedy bucket splitting alone"),
         Strategy("screen-map", 2, 1, "splitting plus the programs of the posterior's best rule"),
@@ -65,7 +66,8 @@ DEFAULT_STRATEGIES = ("screen-map-1000-all",)
 programs with every program family. Chosen by leave-one-task-out over the paper's five tasks
 and the development suite, on generated layouts (``studies/loto.py``;
 ``studies/results/loto_regimes.md``), over the choice by number of demonstrations it
-replaces (two strategies tuned on the paper's tasks for 1 and for 2-5 demonstrations)."""
+replaces (two strategies tuned on the paper's tasks for 1 and for 2-5 demonstrations); its
+line family likewise (``studies/results/line_counts.md``)."""
 
 MANY_DEMO_STRATEGIES = ("screen-map-1000-all", "split", "screen-map", "screen-map-wide")
 """With more than ``LearnSettings.few_shot_max_demos`` demonstrations, the default strategy

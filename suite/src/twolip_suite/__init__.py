@@ -17,6 +17,7 @@ TASKS: dict[str, str] = {
     "LowestTower": "twolip_suite.lowesttower:LowestTower",
     "CleanPath": "twolip_suite.cleanpath:CleanPath",
     "RowParity": "twolip_suite.rowparity:RowParity",
+    "StackOfThree": "twolip_suite.stackofthree:StackOfThree",
 }
 """Task name -> ``"module:Class"``; the package's entry points list the same."""
 
