@@ -72,6 +72,8 @@ nav:
           - Paper tasks against the records: studies/paper_vs_before.md
           - The same on ten seeds: studies/paper_vs_before10.md
           - Breaking tree ties: studies/tree_ties.md
+          - Counts along a line: studies/line_counts.md
+          - The same at 10 demonstrations: studies/line_counts10.md
           - Leave one task out: studies/loto_regimes.md
   - Reference:
       - Python API: reference/api.md

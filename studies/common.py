@@ -91,6 +91,7 @@ PRIOR_KEYS = {
     "prior.counting": "COUNTING_PROBABILITY",
     "prior.nearest": "NEAREST_SHARE",
     "prior.pattern": "PATTERN_PART_LOG_PRIOR",
+    "prior.line": "LINE_PROBABILITY",
 }
 """Arm keys that set a constant of the program prior (twolip.features.dsl.grammar) for the
 runs of that arm: what a study compares, not a product option."""

@@ -88,6 +88,7 @@ def test_lines_parse_back_with_their_prior_read_as_said_and_refuse_bad_text() ->
         ("at_action_cell(along((1, 0), None, 1))", "expected a token here"),
         ("at_action_cell(even_along((0, 0), 'gem'))", "must be nonzero"),
         ("at_action_cell(even_along((1, 0), 'gem', 2))", "takes 2 argument"),
+        ("at_action_cell(along((1, 0), 'gem', 'two'))", "expected an integer"),
     ]:
         with pytest.raises(FeatureFileError, match=why):
             parse_program(bad, TOKENS)

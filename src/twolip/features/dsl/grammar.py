@@ -88,10 +88,13 @@ Rules = dict[int, tuple[tuple[tuple[int, ...], float], ...]]
 
 
 COUNTING_PROBABILITY = 0.01
-"""The prior's probability of a counting condition (around, nearest, even_count), and
-apart from it of a count along a line (along, even_along), where a plain ``cell_is_value``
-could stand: how much more a test that summarizes many cells costs than one that looks at
-one (chosen with the default strategies, ``studies/``)."""
+"""The prior's probability of a counting condition (around, nearest, even_count) where a
+plain ``cell_is_value`` could stand: how much more a test that summarizes many cells costs
+than one that looks at one (chosen with the default strategies, ``studies/``)."""
+LINE_PROBABILITY = 0.01
+"""The prior's probability of a count along a line (along, even_along) where a plain
+``cell_is_value`` could stand, apart from the other counting conditions'
+(``studies/results/line_counts.md``)."""
 NEAREST_SHARE = 0.002
 """Of the counting conditions' prior, the share of ``nearest`` (``around`` and ``even_count``
 split the rest): a comparison of every cell of a kind costs more than a count of them, and
@@ -100,7 +103,9 @@ demonstrations show only near pairs (the knight's coin is also the nearest)."""
 
 
 @cache
-def _rules(n_values: int, counting: float = 0.5, nearest: float = 1.0 / 3) -> Rules:
+def _rules(
+    n_values: int, counting: float = 0.5, nearest: float = 1.0 / 3, line: float = 0.5
+) -> Rules:
     """Per symbol: (right-hand-side nonterminals, -log prob) for each production, in order.
 
     Costs come from ``np.log`` of the probability list, as the original computes them, so that
@@ -114,7 +119,7 @@ def _rules(n_values: int, counting: float = 0.5, nearest: float = 1.0 / 3) -> Ru
         _POS: ([(), (_POS,)], [0.99, 0.01]),
         _NEG: ([(), (_NEG,)], [0.99, 0.01]),
         _VALUE: ([()] * n_values, [1.0 / n_values] * n_values),
-        _KIND: ([(), (), ()], [1.0 - counting, counting, counting]),
+        _KIND: ([(), (), ()], [1.0 - counting, counting, line]),
         _COUNTING: ([(), (), ()], [(1 - nearest) / 2, nearest, (1 - nearest) / 2]),
         _COUNT: ([()] * 9, [1.0 / 9] * 9),
         _ALONG: ([(), ()], [0.5, 0.5]),
@@ -264,6 +269,7 @@ def log_prior_of(tree: Root, values: Sequence[Value]) -> float:
     prices = (
         COUNTING_PROBABILITY,
         NEAREST_SHARE,
+        LINE_PROBABILITY,
         SYMMETRY_LOG_PRIOR,
         PATTERN_PART_LOG_PRIOR,
         BOTH_LOG_PRIOR,
@@ -283,7 +289,7 @@ def _log_prior(tree: Root, values: tuple[Value, ...], prices: tuple[float, ...])
     if isinstance(tree, Both):
         first, second = log_prior_of(tree.first, values), log_prior_of(tree.second, values)
         return first + second + BOTH_LOG_PRIOR + (NEGATION_LOG_PRIOR if tree.negated else 0.0)
-    rules = _rules(len(values), COUNTING_PROBABILITY, NEAREST_SHARE)
+    rules = _rules(len(values), COUNTING_PROBABILITY, NEAREST_SHARE, LINE_PROBABILITY)
     total = 0.0
     for sym, i in _derivation(tree, values):
         total = total + rules[sym][i][1]
