@@ -58,6 +58,17 @@ def table(rows: list[dict[str, str]], commit: str) -> str:
             ten = cells.get((task, 10))
             longest = f"{max(ten['literals']):.0f}" if ten and ten["literals"] else "-"
             lines.append(f"| {group} | {task} | " + " | ".join(parts) + f" | {longest} |")
+    lines += ["", "| runs | test split | generated layouts |", "|---|---|---|"]
+    for label, keep in (
+        ("all", lambda task, n: True),
+        *((f"{n} demo{'s' if n > 1 else ''}", lambda task, n, m=n: n == m) for n in DEMOS),
+        *((f"{g}, all demos", lambda task, n, ts=ts: task in ts) for g, ts in GROUPS.items()),
+    ):
+        kept = [c for (task, n), c in cells.items() if keep(task, n)]
+        test = [x for c in kept for x in c["test"]]
+        gen = [x for c in kept for x in c["gen"]]
+        if test:
+            lines.append(f"| {label} ({len(test)}) | {mean(test):.3f} | {mean(gen):.3f} |")
     for n in DEMOS:
         seconds = [s for (t, m), c in cells.items() if m == n for s in c["seconds"]]
         if seconds:
