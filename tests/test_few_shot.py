@@ -42,7 +42,7 @@ def test_few_shot_fields_apply_up_to_the_threshold_only() -> None:
 
 def test_the_default_strategy_starts_where_it_says_with_every_family() -> None:
     assert [STRATEGIES[n].initial for n in DEFAULT_STRATEGIES] == [1000]
-    every = ("rays", "rotations", "symmetries", "patterns", "counts", "nearest")
+    every = ("rays", "rotations", "symmetries", "patterns", "counts", "nearest", "lines")
     for n in (1, 3, 10):
         found = guided_strategies(for_demonstrations(LearnSettings(), n))[:1]
         assert [p.initial_programs for _, p in found] == [1000]  # type: ignore[attr-defined]
