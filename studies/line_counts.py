@@ -65,14 +65,7 @@ def beam_clause(
     greedy order: the near-best by exclusion, better prior first) and keeps the ``width`` that
     leave the least negative weight; the greedy search's own path is always kept, so the
     result is never costlier than the greedy clause."""
-    X = rows.X
-    if positives.any():
-        XP = X[positives]
-        always, never = XP.all(axis=0), ~XP.any(axis=0)
-    else:
-        always = never = np.ones(X.shape[1], dtype=np.bool_)
-    cand_j = np.concatenate([np.flatnonzero(always), np.flatnonzero(never)])
-    cand_p = np.concatenate([np.ones(always.sum(), bool), np.zeros(never.sum(), bool)])
+    cand_j, cand_p = compress.clause_literals(rows.X, positives)
     start = ~rows.y & ~allowed
     if not start.any():
         return ()

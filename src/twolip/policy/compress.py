@@ -113,6 +113,21 @@ class _Rows:
         return sums[0, columns], sums[1, columns]
 
 
+def clause_literals(
+    X: BoolArray, positives: BoolArray
+) -> tuple[npt.NDArray[np.int64], npt.NDArray[np.bool_]]:
+    """The literals a clause true on every row of ``positives`` may hold, as columns and
+    signs: each feature true on all those rows (sign True), then each false on all (False)."""
+    if positives.any():
+        XP = X[positives]
+        always, never = XP.all(axis=0), ~XP.any(axis=0)
+    else:
+        always = never = np.ones(X.shape[1], dtype=np.bool_)
+    columns = np.concatenate([np.flatnonzero(always), np.flatnonzero(never)])
+    signs = np.concatenate([np.ones(always.sum(), bool), np.zeros(never.sum(), bool)])
+    return columns, signs
+
+
 def induce_clause(
     rows: _Rows,
     positives: BoolArray,
@@ -129,13 +144,7 @@ def induce_clause(
     that excludes more rows.
     """
     X = rows.X
-    if positives.any():
-        XP = X[positives]
-        always, never = XP.all(axis=0), ~XP.any(axis=0)
-    else:
-        always = never = np.ones(X.shape[1], dtype=np.bool_)
-    cand_j = np.concatenate([np.flatnonzero(always), np.flatnonzero(never)])
-    cand_p = np.concatenate([np.ones(always.sum(), bool), np.zeros(never.sum(), bool)])
+    cand_j, cand_p = clause_literals(X, positives)
     left = ~rows.y & ~allowed  # negatives the clause must still exclude
     if not left.any():
         return ()
