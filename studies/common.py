@@ -95,7 +95,10 @@ PRIOR_KEYS = {
 }
 """Arm keys that set a constant of the program prior (twolip.features.dsl.grammar) for the
 runs of that arm: what a study compares, not a product option."""
-STRATEGY_KEYS = {"strategies.default": "DEFAULT_STRATEGIES"}
+STRATEGY_KEYS = {
+    "strategies.default": "DEFAULT_STRATEGIES",
+    "strategies.many": "MANY_DEMO_STRATEGIES",
+}
 """Arm keys that set the strategies the product runs when an arm names none itself
 (twolip.induction.strategies). The arms of ``arms/regimes.json`` set the strategies of each
 number of demonstrations (``strategies.one``, ``.few``, ``.many``), which the product chose
