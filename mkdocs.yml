@@ -74,6 +74,7 @@ nav:
           - Breaking tree ties: studies/tree_ties.md
           - Counts along a line: studies/line_counts.md
           - The same at 10 demonstrations: studies/line_counts10.md
+          - One strategy at 10 demonstrations: studies/many10.md
           - Leave one task out: studies/loto_regimes.md
   - Reference:
       - Python API: reference/api.md

@@ -100,7 +100,8 @@ STRATEGY_KEYS = {
     "strategies.many": "MANY_DEMO_STRATEGIES",
 }
 """Arm keys that set the strategies the product runs when an arm names none itself
-(twolip.induction.strategies). The arms of ``arms/regimes.json`` set the strategies of each
+(twolip.induction.strategies): ``strategies.default`` at 1-5 demonstrations,
+``strategies.many`` above. The arms of ``arms/regimes.json`` set the strategies of each
 number of demonstrations (``strategies.one``, ``.few``, ``.many``), which the product chose
 between by that number when they ran (the commit of ``results/regimes.csv``)."""
 STUDY_KEYS = {
