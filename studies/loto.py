@@ -71,6 +71,17 @@ def main() -> None:
         lines.append(
             f"| {a} | " + " | ".join(f"{c:.2f}" for c in cells) + f" | {mean(cells):.3f} |"
         )
+    seconds: dict[str, list[float]] = defaultdict(list)
+    for r in rows:
+        if r.get("seconds"):
+            seconds[r["arm"]].append(float(r["seconds"]))
+    if seconds:
+        lines += [
+            "",
+            "Learning time per run, mean: "
+            + ", ".join(f"{a} {mean(seconds[a]):.2f} s" for a in arms if seconds[a])
+            + ".",
+        ]
     if complete:
         lines += ["", "## One arm for every number of demonstrations", ""]
         lines += ["| left out | chosen on the others | its score there |", "|---|---|---|"]
