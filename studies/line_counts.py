@@ -114,16 +114,9 @@ def _extensions(
     cand_j, cand_p = cand_j[fresh], cand_p[fresh]
     if len(cand_j) == 0:
         return []
-    idx = np.flatnonzero(left)
-    total_w, total_n = float(rows.w[idx].sum()), float(len(idx))
-    if not lits:
-        inside = np.flatnonzero(allowed & ~rows.y)
-        true_w, true_n = rows.sums(inside, cand_j)
-        true_w, true_n = rows.neg_w[cand_j] - true_w, rows.neg_n[cand_j] - true_n
-    else:
-        true_w, true_n = rows.sums(idx, cand_j)
-    kept_w = np.where(cand_p, true_w, total_w - true_w)
-    gain_n = total_n - np.where(cand_p, true_n, total_n - true_n)
+    total_w, total_n, kept_w, gain_n = compress.literal_exclusions(
+        rows, not lits, left, allowed, cand_j, cand_p
+    )
     useful = gain_n > 0.5
     if not useful.any():
         return []

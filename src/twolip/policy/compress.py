@@ -128,6 +128,30 @@ def clause_literals(
     return columns, signs
 
 
+def literal_exclusions(
+    rows: _Rows,
+    first: bool,
+    left: BoolArray,
+    allowed: BoolArray,
+    columns: npt.NDArray[np.int64],
+    signs: npt.NDArray[np.bool_],
+) -> tuple[float, float, FloatArray, FloatArray]:
+    """The weight and number of the ``left`` negatives, and for each literal (``columns``,
+    ``signs``) the negative weight it would keep and how many it would exclude. For a clause's
+    ``first`` literal ``left`` is every negative outside ``allowed``, read from the totals."""
+    idx = np.flatnonzero(left)
+    total_w, total_n = float(rows.w[idx].sum()), float(len(idx))
+    if first:
+        inside = np.flatnonzero(allowed & ~rows.y)
+        true_w, true_n = rows.sums(inside, columns)
+        true_w, true_n = rows.neg_w[columns] - true_w, rows.neg_n[columns] - true_n
+    else:
+        true_w, true_n = rows.sums(idx, columns)
+    kept_w = np.where(signs, true_w, total_w - true_w)
+    gain_n = total_n - np.where(signs, true_n, total_n - true_n)
+    return total_w, total_n, kept_w, gain_n
+
+
 def induce_clause(
     rows: _Rows,
     positives: BoolArray,
@@ -152,16 +176,9 @@ def induce_clause(
     while True:
         if len(cand_j) == 0 or len(lits) >= max_len:
             return None
-        idx = np.flatnonzero(left)
-        total_w, total_n = float(rows.w[idx].sum()), float(len(idx))
-        if not lits:  # all negatives but the allowed ones: from the totals
-            inside = np.flatnonzero(allowed & ~rows.y)
-            true_w, true_n = rows.sums(inside, cand_j)
-            true_w, true_n = rows.neg_w[cand_j] - true_w, rows.neg_n[cand_j] - true_n
-        else:
-            true_w, true_n = rows.sums(idx, cand_j)
-        kept_w = np.where(cand_p, true_w, total_w - true_w)
-        gain_n = total_n - np.where(cand_p, true_n, total_n - true_n)
+        total_w, _, kept_w, gain_n = literal_exclusions(
+            rows, not lits, left, allowed, cand_j, cand_p
+        )
         if gain_n.max() < 0.5:
             return None
         score = total_w - kept_w
