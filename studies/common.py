@@ -17,6 +17,7 @@ from typing import Any
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "suite" / "src"))
 
+import clause_pruning  # noqa: E402
 import click_patterns  # noqa: E402
 import line_counts  # noqa: E402
 import reordered_clicks  # noqa: E402
@@ -110,9 +111,10 @@ STUDY_KEYS = {
     "patterns.click",
     "families.lines",
     "compress.beam",
+    "compress.prune",
 }
 """Arm keys a study module carries out (``reordered_clicks.py``, ``tree_ties.py``,
-``click_patterns.py``, ``line_counts.py``), not the product's settings."""
+``click_patterns.py``, ``line_counts.py``, ``clause_pruning.py``), not the product's settings."""
 _DEFAULTS: dict[str, Any] = {}
 
 
@@ -133,6 +135,7 @@ def apply_globals(arm: dict[str, Any]) -> None:
     tree_ties.install(arm.get("trees.ties"))
     click_patterns.install(arm.get("patterns.click"))
     line_counts.install(arm.get("families.lines"), arm.get("compress.beam"))
+    clause_pruning.install(arm.get("compress.prune"))
     for cached in (
         families._count_programs,
         families._line_programs,

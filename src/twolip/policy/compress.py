@@ -190,10 +190,22 @@ def induce_clause(
         lits.append((j, p))
         left &= X[:, j] if p else ~X[:, j]
         if not left.any():
-            return tuple(sorted(lits))
+            return _without_redundant(rows, lits, ~rows.y & ~allowed)
         keep = np.ones(len(cand_j), dtype=np.bool_)
         keep[best] = False
         cand_j, cand_p = cand_j[keep], cand_p[keep]
+
+
+def _without_redundant(rows: _Rows, lits: list[Literal], must: BoolArray) -> Clause:
+    """``lits`` less each literal the others make redundant (they exclude every negative in
+    ``must`` without it), the costliest tried first: a greedy step can be made redundant by
+    the steps after it."""
+    kept = list(lits)
+    for lit in sorted(lits, key=lambda l: (-float(rows.literal_cost[l[0]]), l)):
+        rest = [m for m in kept if m != lit]
+        if rest and not (must & rows.clause_mask(tuple(rest))).any():
+            kept = rest
+    return tuple(sorted(kept))
 
 
 def _drop_covered(rows: _Rows, clauses: list[Clause], masks: list[BoolArray]) -> None:
