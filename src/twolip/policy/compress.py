@@ -53,6 +53,7 @@ class _Rows:
     literal_cost: FloatArray  # alpha - feature_prior_weight * log prior, per feature
     alpha: float
     keep: frozenset[int] = frozenset()  # part columns: no move drops or mixes them
+    classes: _WeightClasses | None = None
     sums_of: dict[bytes, FloatArray] = field(default_factory=dict)
     """Each row set's weight and count per column: the clauses of a posterior's rules are
     re-induced from the same few row sets again and again."""
@@ -78,11 +79,15 @@ class _Rows:
             raise ValueError(f"one log-prior per feature expected ({X.shape[1]}), got {lp.shape}")
         rank = np.empty(len(lp), dtype=np.int64)
         rank[np.argsort(-lp, kind="stable")] = np.arange(len(lp))
-        Xneg = X[~y]
         cost = alpha - feature_prior_weight * lp
-        neg_n = Xneg.sum(axis=0).astype(np.float64)
         parts = frozenset(int(j) for j in keep)
-        return cls(X, y, w, rank, w[~y] @ Xneg, neg_n, cost, float(alpha), parts)
+        classes = _WeightClasses.of(w)
+        if classes is None:
+            Xneg = X[~y]
+            neg_w, neg_n = w[~y] @ Xneg, Xneg.sum(axis=0).astype(np.float64)
+        else:
+            neg_w, neg_n = column_sums(X, w, np.flatnonzero(~y), classes)
+        return cls(X, y, w, rank, neg_w, neg_n, cost, float(alpha), parts, classes)
 
     def part(self, clause: Clause) -> frozenset[Literal]:
         """The clause's literals that name its part (see :func:`compress`, ``keep``)."""
@@ -108,9 +113,44 @@ class _Rows:
         key = rows.tobytes()
         sums = self.sums_of.get(key)
         if sums is None:
-            sums = np.column_stack([self.w[rows], np.ones(len(rows))]).T @ self.X[rows]
+            sums = np.vstack(column_sums(self.X, self.w, rows, self.classes))
             self.sums_of[key] = sums
         return sums[0, columns], sums[1, columns]
+
+
+@dataclass(frozen=True)
+class _WeightClasses:
+    """Row weights that are a few whole numbers (the learner's rows weigh how many examples
+    each stands for), as the distinct values and each row's place among them: sums over rows
+    are then counted in integers, exactly as the float product would give them, and faster."""
+
+    values: FloatArray
+    class_of: npt.NDArray[np.intp]
+
+    @classmethod
+    def of(cls, w: FloatArray, most: int = 64) -> _WeightClasses | None:
+        values = np.unique(w)
+        whole = len(values) <= most and bool(np.all((values >= 0) & (values == np.rint(values))))
+        if not whole or float(w.sum()) >= 2.0**52:
+            return None
+        return cls(values, np.searchsorted(values, w))
+
+
+def column_sums(
+    X: BoolArray, w: FloatArray, rows: npt.NDArray[np.int64], classes: _WeightClasses | None
+) -> tuple[FloatArray, FloatArray]:
+    """The weight and the number of ``rows`` on which each column of ``X`` holds."""
+    if classes is None or len(rows) < 64:
+        sums = np.column_stack([w[rows], np.ones(len(rows))]).T @ X[rows]
+        return sums[0], sums[1]
+    of_row = classes.class_of[rows]
+    order = np.argsort(of_row, kind="stable")
+    grouped = X[rows[order]].view(np.uint8)
+    bounds = np.searchsorted(of_row[order], np.arange(len(classes.values) + 1))
+    per = np.zeros((len(classes.values), X.shape[1]), dtype=np.int64)
+    for k in np.flatnonzero(np.diff(bounds)):
+        per[k] = grouped[bounds[k] : bounds[k + 1]].sum(axis=0, dtype=np.int32)
+    return classes.values @ per, per.sum(axis=0).astype(np.float64)
 
 
 def clause_literals(
