@@ -21,6 +21,7 @@ import clause_pruning  # noqa: E402
 import click_patterns  # noqa: E402
 import line_counts  # noqa: E402
 import reordered_clicks  # noqa: E402
+import start_anchors  # noqa: E402
 import study_strategies  # noqa: E402, F401  (registers the studies' strategies)
 import tree_ties  # noqa: E402
 import twolip_suite  # noqa: E402  (registers the suite's tasks)
@@ -112,9 +113,11 @@ STUDY_KEYS = {
     "families.lines",
     "compress.beam",
     "compress.prune",
+    "start.anchors",
 }
 """Arm keys a study module carries out (``reordered_clicks.py``, ``tree_ties.py``,
-``click_patterns.py``, ``line_counts.py``, ``clause_pruning.py``), not the product's settings."""
+``click_patterns.py``, ``line_counts.py``, ``clause_pruning.py``,
+``start_anchors.py``), not the product's settings."""
 _DEFAULTS: dict[str, Any] = {}
 
 
@@ -136,6 +139,7 @@ def apply_globals(arm: dict[str, Any]) -> None:
     click_patterns.install(arm.get("patterns.click"))
     line_counts.install(arm.get("families.lines"), arm.get("compress.beam"))
     clause_pruning.install(arm.get("compress.prune"))
+    start_anchors.install(arm.get("start.anchors"))
     for cached in (
         families._count_programs,
         families._line_programs,

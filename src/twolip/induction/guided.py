@@ -275,14 +275,17 @@ class GuidedProposer:
 
     def initial(self, game: Game, data: ContrastiveDataset) -> list[Feature]:
         self._prepare(game, data)
+        assert self.pool is not None
+        offered = self._offered_at_start()
         if self.initial_programs is None:
             start = [p for p in self._pool if is_token_program(p)]
         else:
-            start = self._pool[: self.initial_programs]
-        assert self.pool is not None
+            start = [p for p, ok in zip(self._pool[: self.initial_programs], offered) if ok]
         families = set(self.families)
         whole = [
-            (p, f) for p, f in zip(self._pool, self.pool.family_of, strict=True) if f in families
+            (p, f)
+            for p, f, ok in zip(self._pool, self.pool.family_of, offered, strict=True)
+            if f in families and ok
         ]
         feats = [
             dsl_feature(p.text, p.log_prior, i, origin=origin or "initial")
@@ -291,6 +294,13 @@ class GuidedProposer:
         self._used = {f.source for f in feats}
         self._next_id = len(feats) + 1
         return feats
+
+    def _offered_at_start(self) -> npt.NDArray[np.bool_]:
+        """Which pool programs the start library may hold: all of them, the few coordinate
+        anchors among the grammar's first programs and the families too, which repair never
+        proposes. Leaving them out of the start as well was measured and lost on the tasks
+        left out (``studies/results/start_anchors.md``)."""
+        return np.ones(len(self._pool), dtype=bool)
 
     def _columns(
         self, rows: npt.NDArray[np.int64], programs: npt.NDArray[np.int64] | None = None
