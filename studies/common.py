@@ -20,6 +20,7 @@ sys.path.insert(0, str(ROOT / "suite" / "src"))
 import clause_pruning  # noqa: E402
 import click_patterns  # noqa: E402
 import line_counts  # noqa: E402
+import neighbour_counts  # noqa: E402
 import reordered_clicks  # noqa: E402
 import start_anchors  # noqa: E402
 import study_strategies  # noqa: E402, F401  (registers the studies' strategies)
@@ -114,10 +115,11 @@ STUDY_KEYS = {
     "compress.beam",
     "compress.prune",
     "start.anchors",
+    "families.beside",
 }
 """Arm keys a study module carries out (``reordered_clicks.py``, ``tree_ties.py``,
 ``click_patterns.py``, ``line_counts.py``, ``clause_pruning.py``,
-``start_anchors.py``), not the product's settings."""
+``start_anchors.py``, ``neighbour_counts.py``), not the product's settings."""
 _DEFAULTS: dict[str, Any] = {}
 
 
@@ -140,6 +142,7 @@ def apply_globals(arm: dict[str, Any]) -> None:
     line_counts.install(arm.get("families.lines"), arm.get("compress.beam"))
     clause_pruning.install(arm.get("compress.prune"))
     start_anchors.install(arm.get("start.anchors"))
+    neighbour_counts.install(arm.get("families.beside"))
     for cached in (
         families._count_programs,
         families._line_programs,

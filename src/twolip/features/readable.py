@@ -56,7 +56,8 @@ def _local(node: LocalProgram, subject: str) -> str:
     if isinstance(node, CellIsValue):
         return f"{subject} = {_value(node.value)}"
     if isinstance(node, CountAround):
-        return f"{node.count} {_value(node.value)} around {subject}"
+        where = "beside" if node.beside else "around"
+        return f"{node.count} {_value(node.value)} {where} {subject}"
     if isinstance(node, NearestOf):
         return f"{subject} = the {node.value} nearest the {node.anchor}"
     if isinstance(node, EvenCount):

@@ -280,7 +280,8 @@ class GuidedProposer:
         if self.initial_programs is None:
             start = [p for p in self._pool if is_token_program(p)]
         else:
-            start = [p for p, ok in zip(self._pool[: self.initial_programs], offered) if ok]
+            first = self._pool[: self.initial_programs]
+            start = [p for p, ok in zip(first, offered[: len(first)], strict=True) if ok]
         families = set(self.families)
         whole = [
             (p, f)

@@ -241,7 +241,7 @@ def _without_redundant(rows: _Rows, lits: list[Literal], must: BoolArray) -> Cla
     ``must`` without it), the costliest tried first: a greedy step can be made redundant by
     the steps after it."""
     kept = list(lits)
-    for lit in sorted(lits, key=lambda l: (-float(rows.literal_cost[l[0]]), l)):
+    for lit in sorted(lits, key=lambda one: (-float(rows.literal_cost[one[0]]), one)):
         rest = [m for m in kept if m != lit]
         if rest and not (must & rows.clause_mask(tuple(rest))).any():
             kept = rest

@@ -164,9 +164,10 @@ def _compile(programs: Sequence[BaseRoot], code: dict[Value, int], n_tokens: int
             return (0, 0, (0, 0))
         if isinstance(node, CountAlong):
             return (0, 6, node.direction)
-        if isinstance(node, CountAround | NearestOf | EvenCount):
-            kind = 3 if isinstance(node, CountAround) else 4 if isinstance(node, NearestOf) else 5
-            return (0, kind, (0, 0))
+        if isinstance(node, CountAround):
+            return (0, 7 if node.beside else 3, (0, 0))
+        if isinstance(node, NearestOf | EvenCount):
+            return (0, 4 if isinstance(node, NearestOf) else 5, (0, 0))
         return (slots[i].level, 1 if isinstance(node, Shifted) else 2, node.direction)
 
     order = sorted(range(len(slots)), key=lambda i: (group_key(i), i))
@@ -193,6 +194,7 @@ def _compile(programs: Sequence[BaseRoot], code: dict[Value, int], n_tokens: int
                     stop,
                     np.array([code[n.value] for n in nodes], dtype=np.int16),
                     np.array([n.count for n in nodes], dtype=np.int16),
+                    first.beside,
                 )
             )
         elif isinstance(first, NearestOf):

@@ -67,7 +67,7 @@ _START, _LP, _COND, _DIR, _POS, _NEG, _VALUE, _KIND, _COUNTING, _COUNT, _ALONG =
 """The LPP grammar's symbols, then four that only the counting conditions use (the
 enumeration never reaches them): a count in place of ``cell_is_value`` (_KIND: a count
 around the cell or of the board, or a count along a line), which one (_COUNTING: around,
-nearest, even_count), a count of 0-8 cells (_COUNT), and along a line, an exact count or
+nearest, even_count, beside), a count of 0-8 cells (_COUNT), and along a line, an exact count or
 an even one (_ALONG)."""
 
 _DIR_RHS: tuple[tuple[int, ...], ...] = (
@@ -88,7 +88,7 @@ Rules = dict[int, tuple[tuple[tuple[int, ...], float], ...]]
 
 
 COUNTING_PROBABILITY = 0.01
-"""The prior's probability of a counting condition (around, nearest, even_count) where a
+"""The prior's probability of a counting condition (around, beside, nearest, even_count) where a
 plain ``cell_is_value`` could stand: how much more a test that summarizes many cells costs
 than one that looks at one (chosen with the default strategies, ``studies/``)."""
 LINE_PROBABILITY = 0.01
@@ -120,7 +120,10 @@ def _rules(
         _NEG: ([(), (_NEG,)], [0.99, 0.01]),
         _VALUE: ([()] * n_values, [1.0 / n_values] * n_values),
         _KIND: ([(), (), ()], [1.0 - counting, counting, line]),
-        _COUNTING: ([(), (), ()], [(1 - nearest) / 2, nearest, (1 - nearest) / 2]),
+        _COUNTING: (
+            [(), (), (), ()],
+            [(1 - nearest) / 2, nearest, (1 - nearest) / 2, (1 - nearest) / 2],
+        ),
         _COUNT: ([()] * 9, [1.0 / 9] * 9),
         _ALONG: ([(), ()], [0.5, 0.5]),
     }
@@ -210,7 +213,10 @@ def _derivation(tree: BaseRoot, values: Sequence[Value]) -> Iterator[tuple[int, 
         elif isinstance(node, CountAround | NearestOf | EvenCount):
             yield _COND, 0
             yield _KIND, 1
-            kind = 0 if isinstance(node, CountAround) else 1 if isinstance(node, NearestOf) else 2
+            if isinstance(node, CountAround):
+                kind = 3 if node.beside else 0
+            else:
+                kind = 1 if isinstance(node, NearestOf) else 2
             yield _COUNTING, kind
             yield _VALUE, index[node.value]
             if isinstance(node, CountAround):

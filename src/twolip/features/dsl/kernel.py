@@ -66,12 +66,14 @@ class ScanGroup:
 @dataclass(frozen=True)
 class CountGroup:
     """Slots ``start:stop`` are ``around(codes[i], counts[i])``: exactly that many of the eight
-    neighbours hold the code (exact one cell inside the plane's edge, like a shift by one)."""
+    neighbours hold the code (``beside``: of the four that share a side); exact one cell inside
+    the plane's edge, like a shift by one."""
 
     start: int
     stop: int
     codes: npt.NDArray[np.int16]
     counts: npt.NDArray[np.int16]
+    beside: bool = False
 
 
 @dataclass(frozen=True)
@@ -150,7 +152,7 @@ class MaskPlan:
             if isinstance(g, CellGroup):
                 vals[g.start : g.stop] = padded.reshape(1, -1) == g.codes[:, None]
             elif isinstance(g, CountGroup):
-                around = _neighbour_counts(padded[None] == g.codes[:, None, None])
+                around = _neighbour_counts(padded[None] == g.codes[:, None, None], g.beside)
                 vals[g.start : g.stop] = (around == g.counts[:, None, None]).reshape(
                     len(around), -1
                 )
@@ -187,16 +189,16 @@ class MaskPlan:
         return out
 
 
-def _neighbour_counts(eq: BoolArray) -> npt.NDArray[np.int16]:
-    """How many of each cell's eight neighbours are set, per plane of ``eq`` (m, h, w); the
-    outermost ring counts only the neighbours inside the plane."""
+def _neighbour_counts(eq: BoolArray, beside: bool = False) -> npt.NDArray[np.int16]:
+    """How many of each cell's eight neighbours (``beside``: four side neighbours) are set, per
+    plane of ``eq`` (m, h, w); the outermost ring counts only the neighbours inside the plane."""
     m, h, w = eq.shape
     ring = np.zeros((m, h + 2, w + 2), dtype=np.int16)
     ring[:, 1:-1, 1:-1] = eq
     total = np.zeros((m, h, w), dtype=np.int16)
     for dr in (0, 1, 2):
         for dc in (0, 1, 2):
-            if dr != 1 or dc != 1:
+            if (dr != 1 or dc != 1) and not (beside and dr != 1 and dc != 1):
                 total += ring[:, dr : dr + h, dc : dc + w]
     return total
 

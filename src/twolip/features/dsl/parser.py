@@ -46,6 +46,7 @@ CONDITIONS = (
     "cell_is_value",
     "scanning",
     "around",
+    "beside",
     "nearest",
     "even_count",
     "along",
@@ -91,6 +92,7 @@ class _Parser:
             "shifted": 2,
             "cell_is_value": 1,
             "around": 2,
+            "beside": 2,
             "pattern": len(node.args) if 2 <= len(node.args) <= 3 else 2,
             "nearest": 2,
             "even_count": 1,
@@ -159,6 +161,11 @@ class _Parser:
             if not 0 <= count <= 8:
                 raise self.error(f"around counts 0 to 8 of the eight neighbours, got {count}")
             return CountAround(self.value(args[0]), count)
+        if name == "beside":
+            count = self.integer(args[1])
+            if not 0 <= count <= 4:
+                raise self.error(f"beside counts 0 to 4 of the four side neighbours, got {count}")
+            return CountAround(self.value(args[0]), count, beside=True)
         if name == "nearest":
             return NearestOf(self.token(args[0]), self.token(args[1]))
         if name == "even_count":

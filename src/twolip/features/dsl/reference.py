@@ -72,7 +72,10 @@ def _ref_local(node: LocalProgram, cell: tuple[int, int] | None, obs: npt.NDArra
     if cell is None:
         return False
     if isinstance(node, CountAround):
-        near = [(cell[0] + r, cell[1] + c) for r in (-1, 0, 1) for c in (-1, 0, 1) if r or c]
+        offsets = [(r, c) for r in (-1, 0, 1) for c in (-1, 0, 1) if r or c]
+        if node.beside:
+            offsets = [(r, c) for r, c in offsets if not (r and c)]
+        near = [(cell[0] + r, cell[1] + c) for r, c in offsets]
         return sum(_value_at(n, obs) == node.value for n in near) == node.count
     if isinstance(node, CountAlong):
         dr, dc = node.direction

@@ -46,11 +46,13 @@ class AtActionCell:
 @dataclass(frozen=True, slots=True)
 class CountAround:
     """True at a cell with exactly ``count`` of its eight neighbours holding ``value`` (None:
-    off the grid): "an empty cell with three plants around it". Not in the LPP grammar; built
-    by the count family."""
+    off the grid): "an empty cell with three plants around it"; with ``beside``, of its four
+    neighbours that share a side: "a crate with one crate beside it". Not in the LPP grammar;
+    built by the count family."""
 
     value: Value
     count: int
+    beside: bool = False
 
 
 @dataclass(frozen=True, slots=True)
@@ -190,7 +192,7 @@ def _map_condition(node: Condition, f: DirectionMap, v: ValueMap) -> Condition:
     if isinstance(node, CellIsValue):
         return CellIsValue(v(node.value))
     if isinstance(node, CountAround):
-        return CountAround(v(node.value), node.count)
+        return CountAround(v(node.value), node.count, node.beside)
     if isinstance(node, NearestOf):
         return NearestOf(str(v(node.value)), str(v(node.anchor)))
     if isinstance(node, EvenCount):
@@ -348,7 +350,8 @@ def format_tree(node: Root | LocalProgram) -> str:
     if isinstance(node, CellIsValue):
         return f"cell_is_value({format_value(node.value)})"
     if isinstance(node, CountAround):
-        return f"around({format_value(node.value)}, {node.count})"
+        name = "beside" if node.beside else "around"
+        return f"{name}({format_value(node.value)}, {node.count})"
     if isinstance(node, NearestOf):
         return f"nearest({format_value(node.value)}, {format_value(node.anchor)})"
     if isinstance(node, EvenCount):
