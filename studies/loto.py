@@ -82,6 +82,17 @@ def main() -> None:
             + ", ".join(f"{a} {mean(seconds[a]):.2f} s" for a in arms if seconds[a])
             + ".",
         ]
+    literals: dict[str, list[float]] = defaultdict(list)
+    for r in rows:
+        if r.get("map_literals") and not r["error"]:
+            literals[r["arm"]].append(float(r["map_literals"]))
+    if literals:
+        lines += [
+            "",
+            "MAP rule literals per run, mean: "
+            + ", ".join(f"{a} {mean(literals[a]):.2f}" for a in arms if literals[a])
+            + ".",
+        ]
     if complete:
         lines += ["", "## One arm for every number of demonstrations", ""]
         lines += ["| left out | chosen on the others | its score there |", "|---|---|---|"]
