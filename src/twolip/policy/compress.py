@@ -35,6 +35,7 @@ import numpy.typing as npt
 
 from twolip.errors import InvalidSettingsError
 from twolip.policy.dnf import DNF, Clause, Literal
+from twolip.policy.weighted_sums import SMALL, WeightClasses, class_column_sums
 
 BoolArray = npt.NDArray[np.bool_]
 FloatArray = npt.NDArray[np.float64]
@@ -53,7 +54,7 @@ class _Rows:
     literal_cost: FloatArray  # alpha - feature_prior_weight * log prior, per feature
     alpha: float
     keep: frozenset[int] = frozenset()  # part columns: no move drops or mixes them
-    classes: _WeightClasses | None = None
+    classes: WeightClasses | None = None
     sums_of: dict[bytes, FloatArray] = field(default_factory=dict)
     """Each row set's weight and count per column: the clauses of a posterior's rules are
     re-induced from the same few row sets again and again."""
@@ -81,7 +82,7 @@ class _Rows:
         rank[np.argsort(-lp, kind="stable")] = np.arange(len(lp))
         cost = alpha - feature_prior_weight * lp
         parts = frozenset(int(j) for j in keep)
-        classes = _WeightClasses.of(w)
+        classes = WeightClasses.of(np.stack([w, np.ones(len(w))]))
         if classes is None:
             Xneg = X[~y]
             neg_w, neg_n = w[~y] @ Xneg, Xneg.sum(axis=0).astype(np.float64)
@@ -118,39 +119,15 @@ class _Rows:
         return sums[0, columns], sums[1, columns]
 
 
-@dataclass(frozen=True)
-class _WeightClasses:
-    """Row weights that are a few whole numbers (the learner's rows weigh how many examples
-    each stands for), as the distinct values and each row's place among them: sums over rows
-    are then counted in integers, exactly as the float product would give them, and faster."""
-
-    values: FloatArray
-    class_of: npt.NDArray[np.intp]
-
-    @classmethod
-    def of(cls, w: FloatArray, most: int = 64) -> _WeightClasses | None:
-        values = np.unique(w)
-        whole = len(values) <= most and bool(np.all((values >= 0) & (values == np.rint(values))))
-        if not whole or float(w.sum()) >= 2.0**52:
-            return None
-        return cls(values, np.searchsorted(values, w))
-
-
 def column_sums(
-    X: BoolArray, w: FloatArray, rows: npt.NDArray[np.int64], classes: _WeightClasses | None
+    X: BoolArray, w: FloatArray, rows: npt.NDArray[np.int64], classes: WeightClasses | None
 ) -> tuple[FloatArray, FloatArray]:
     """The weight and the number of ``rows`` on which each column of ``X`` holds."""
-    if classes is None or len(rows) < 64:
+    if classes is None or len(rows) < SMALL:
         sums = np.column_stack([w[rows], np.ones(len(rows))]).T @ X[rows]
-        return sums[0], sums[1]
-    of_row = classes.class_of[rows]
-    order = np.argsort(of_row, kind="stable")
-    grouped = X[rows[order]].view(np.uint8)
-    bounds = np.searchsorted(of_row[order], np.arange(len(classes.values) + 1))
-    per = np.zeros((len(classes.values), X.shape[1]), dtype=np.int64)
-    for k in np.flatnonzero(np.diff(bounds)):
-        per[k] = grouped[bounds[k] : bounds[k + 1]].sum(axis=0, dtype=np.int32)
-    return classes.values @ per, per.sum(axis=0).astype(np.float64)
+    else:
+        sums = class_column_sums(X, rows, classes)
+    return sums[0], sums[1]
 
 
 def clause_literals(
