@@ -30,6 +30,15 @@ def scores(rows: list[dict[str, str]]) -> Score:
     return {k: mean(v) for k, v in runs.items()}
 
 
+def arm_means(rows: list[dict[str, str]], column: str) -> dict[str, float]:
+    """Each arm's mean of a numeric column over its runs that recorded it without an error."""
+    values: dict[str, list[float]] = defaultdict(list)
+    for r in rows:
+        if r.get(column) and not r["error"]:
+            values[r["arm"]].append(float(r[column]))
+    return {arm: mean(v) for arm, v in values.items()}
+
+
 def choose(score: Score, arms: list[str], tasks: list[str], counts: list[int]) -> str:
     """The arm with the best mean over ``tasks`` and ``counts`` (ties: the first listed)."""
     return max(arms, key=lambda a: mean(score.get((a, t, n), 0.0) for t in tasks for n in counts))
@@ -71,28 +80,14 @@ def main() -> None:
         lines.append(
             f"| {a} | " + " | ".join(f"{c:.2f}" for c in cells) + f" | {mean(cells):.3f} |"
         )
-    seconds: dict[str, list[float]] = defaultdict(list)
-    for r in rows:
-        if r.get("seconds"):
-            seconds[r["arm"]].append(float(r["seconds"]))
-    if seconds:
-        lines += [
-            "",
-            "Learning time per run, mean: "
-            + ", ".join(f"{a} {mean(seconds[a]):.2f} s" for a in arms if seconds[a])
-            + ".",
-        ]
-    literals: dict[str, list[float]] = defaultdict(list)
-    for r in rows:
-        if r.get("map_literals") and not r["error"]:
-            literals[r["arm"]].append(float(r["map_literals"]))
-    if literals:
-        lines += [
-            "",
-            "MAP rule literals per run, mean: "
-            + ", ".join(f"{a} {mean(literals[a]):.2f}" for a in arms if literals[a])
-            + ".",
-        ]
+    for column, label, unit in (
+        ("seconds", "Learning time", " s"),
+        ("map_literals", "MAP rule literals", ""),
+    ):
+        means = arm_means(rows, column)
+        if means:
+            shown = ", ".join(f"{a} {means[a]:.2f}{unit}" for a in arms if a in means)
+            lines += ["", f"{label} per run, mean: {shown}."]
     if complete:
         lines += ["", "## One arm for every number of demonstrations", ""]
         lines += ["| left out | chosen on the others | its score there |", "|---|---|---|"]

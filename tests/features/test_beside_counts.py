@@ -9,10 +9,10 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from tests.features.reference_check import assert_agrees_with_reference
 from twolip.errors import FeatureFileError
 from twolip.features.dsl.compiler import ProgramEvaluator
 from twolip.features.dsl.parser import parse_program
-from twolip.features.dsl.reference import evaluate_reference
 from twolip.features.dsl.syntax import AtActionCell, CountAround, moved
 from twolip.features.readable import program_name
 
@@ -71,15 +71,7 @@ def test_side_counts_from_shifted_scanned_and_anchored_cells_agree_with_the_refe
         "at_action_cell(scanning((0, 1), beside('crate', 2), cell_is_value('gem')))",
         "both(at_action_cell(cell_is_value('crate')), not at_action_cell(beside('crate', 1)))",
     ]
-    programs = [parse_program(t, TOKENS) for t in texts]
-    evaluator = ProgramEvaluator(programs, TOKENS)
-    names = np.array(TOKENS, dtype=object)
-    for codes in _grids(2, 25):
-        masks = evaluator.masks(codes)
-        for i, p in enumerate(programs):
-            for r in range(codes.shape[0]):
-                for c in range(codes.shape[1]):
-                    assert bool(masks[i, r, c]) == evaluate_reference(p, names[codes], (r, c))
+    assert_agrees_with_reference(texts, TOKENS, _grids(2, 25))
 
 
 def test_side_counts_parse_back_with_their_prior_read_as_said_and_refuse_bad_text() -> None:

@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from tests.features.reference_check import assert_agrees_with_reference
 from twolip.errors import FeatureFileError
 from twolip.features.dsl.compiler import ProgramEvaluator
 from twolip.features.dsl.families import (
@@ -86,15 +87,7 @@ def test_counting_conditions_compose_like_any_condition() -> None:
         "at_cell_with_value('plant', shifted((0, -1), even_count('rock')))",
         "both(at_action_cell(nearest('plant', 'rock')), not at_action_cell(around('rock', 0)))",
     ]
-    programs = [parse_program(t, TOKENS) for t in texts]
-    evaluator = ProgramEvaluator(programs, TOKENS)
-    names = np.array(TOKENS, dtype=object)
-    for codes in _grids(np.random.default_rng(11), 12):
-        masks = evaluator.masks(codes)
-        for i, p in enumerate(programs):
-            for r in range(codes.shape[0]):
-                for c in range(codes.shape[1]):
-                    assert bool(masks[i, r, c]) == evaluate_reference(p, names[codes], (r, c))
+    assert_agrees_with_reference(texts, TOKENS, _grids(np.random.default_rng(11), 12))
 
 
 def test_counting_programs_parse_back_with_their_prior_and_read_as_said() -> None:
