@@ -1,11 +1,12 @@
 """Weighted column sums over a subset of rows, ``V[:, rows] @ X[rows]`` for a Boolean ``X``,
 counted in integers where the weights are a few whole numbers.
 
-The learner's rows weigh how many examples each stands for, so the trees' counts (examples,
-weight, positive weight) and clause re-induction's (weight, examples) are sums of small whole
+The learner's rows weigh how many examples each stands for, so clause re-induction's sums
+(:mod:`twolip.policy.compress`: weight and examples per column) are sums of small whole
 numbers. Grouping the rows by their weights and counting each group's Boolean columns gives
 the float product's sums exactly (integers below 2**53 add exactly in any order) without
-widening ``X`` to floats, which is most of that product's time.
+widening ``X`` to floats, which is most of that product's time. (The trees' counts,
+:mod:`twolip.policy.cart`, were measured no faster this way and keep the product.)
 """
 
 from __future__ import annotations
