@@ -75,6 +75,7 @@ nav:
           - Counts along a line: studies/line_counts.md
           - The same at 10 demonstrations: studies/line_counts10.md
           - One strategy at 10 demonstrations: studies/many10.md
+          - Families in every strategy at 10: studies/many_families10.md
           - Pruning re-induced clauses: studies/clause_pruning.md
           - Off-grid tests at the start: studies/start_anchors.md
           - Counts of side neighbours: studies/neighbour_counts.md

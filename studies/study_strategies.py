@@ -102,3 +102,14 @@ _WITH_FAMILIES = (
 )
 for _strategy in _WITH_FAMILIES:
     register_strategy(_strategy)
+
+_DEFAULT_FAMILIES = STRATEGIES["screen-map-1000-all"].families
+for _base in ("split", "screen-map", "screen-map-wide"):
+    register_strategy(
+        replace(
+            STRATEGIES[_base],
+            name=f"{_base}-all",
+            about=f"{_base} with every family the default strategy holds",
+            families=_DEFAULT_FAMILIES,
+        )
+    )
