@@ -31,6 +31,7 @@ from twolip.data import DatasetSettings, choose_demonstrations, collect_demonstr
 from twolip.evaluation import evaluate
 from twolip.features.featurize import featurize
 from twolip.games import PAPER_TASKS, get_game
+from twolip.induction import pairs
 from twolip.learner import PolicyLearner
 from twolip.pipeline import LearnSettings, learn_policy
 
@@ -43,12 +44,15 @@ def _tuples(value: Any) -> Any:
     return tuple(_tuples(v) for v in value) if isinstance(value, list) else value
 
 
+_PAIR_ROUNDS = pairs.PAIR_ROUNDS
+
+
 def _split(arm: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any]]:
     learner = {k: _tuples(v) for k, v in arm.items() if k in LEARNER_FIELDS}
     settings = {k: _tuples(v) for k, v in arm.items() if k in SETTINGS_FIELDS}
     if isinstance(settings.get("dataset"), dict):  # {"negatives": "sampled", ...}
         settings["dataset"] = DatasetSettings(**settings["dataset"])
-    unknown = set(arm) - LEARNER_FIELDS - SETTINGS_FIELDS
+    unknown = set(arm) - LEARNER_FIELDS - SETTINGS_FIELDS - {"pair_rounds"}
     if unknown:
         raise SystemExit(f"unknown setting(s) {sorted(unknown)}")
     return learner, settings
@@ -67,6 +71,8 @@ def run_job(job: dict[str, Any]) -> list[dict[str, Any]]:
     shared: Any = None
     for name, arm in job["arms"].items():
         learner_kw, settings_kw = _split(arm)
+        # the pair refit's round limit was a setting when these arms ran; now a constant
+        pairs.PAIR_ROUNDS = int(arm.get("pair_rounds", _PAIR_ROUNDS))
         t0 = time.perf_counter()
         if method == "dsl" and not settings_kw:
             from twolip.induction.oracle import oracle_library

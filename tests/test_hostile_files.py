@@ -228,6 +228,26 @@ def test_good_model_still_loads(model_file: Path) -> None:
     assert again.to_json()["particles"] == policy.to_json()["particles"]
 
 
+def test_a_model_recording_a_retired_setting_loads_and_an_unknown_one_does_not(
+    model_file: Path, tmp_path: Path
+) -> None:
+    """Older models record ``pair_rounds``, now a constant of the pair refit: read and
+    ignored; a setting no version had is still refused."""
+    data = json.loads(model_file.read_text())
+    data["settings"]["learning"]["pair_rounds"] = 2
+    old = tmp_path / "old.json"
+    old.write_text(json.dumps(data))
+    assert (
+        LearnedPolicy.load(old).to_json()["particles"]
+        == json.loads(model_file.read_text())["particles"]
+    )
+    data["settings"]["learning"]["pair_turns"] = 2
+    bad = tmp_path / "bad.json"
+    bad.write_text(json.dumps(data))
+    with pytest.raises(ModelFileError, match="unknown learning setting"):
+        LearnedPolicy.load(bad)
+
+
 # ------------------------------------------------------------------------------ outputs
 @pytest.mark.parametrize("out", ["/proc/x/model.json", "{dir}"])
 def test_unwritable_out_for_learn_and_export(

@@ -111,7 +111,6 @@ def test_unknown_names_are_typed_errors() -> None:
         ({"few_shot_max_demos": -1}, "few_shot_max_demos must be an integer >= 0"),
         ({"cv_folds": 1}, "cv_folds must be an integer >= 2"),
         ({"pair_features_above": -1}, "pair_features_above must be None or an integer >= 0"),
-        ({"pair_rounds": 0}, "pair_rounds must be an integer in 1..100"),
     ],
 )
 def test_learn_settings_are_checked_when_made(fields: dict[str, Any], match: str) -> None:

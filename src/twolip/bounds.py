@@ -57,7 +57,6 @@ BOUNDS: dict[str, Bound] = {
     "max_requests": Bound(1, 1_000_000, "real LLM requests"),
     "max_concurrent": Bound(1, 1024, "LLM requests in flight"),
     "llm_retries": Bound(0, 100, "retries of a failed LLM request"),
-    "pair_rounds": Bound(1, 100, "pair refits"),
     "top": Bound(1, 10_000, "particles shown"),
 }
 """Every count and seed twolip takes, by name. Twolip's own defaults sit well inside each

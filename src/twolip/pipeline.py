@@ -21,8 +21,8 @@ from twolip.features.featurize import Featurized, featurize
 from twolip.features.filtering import Verdict
 from twolip.features.library import FeatureLibrary
 from twolip.games import Game, get_game
+from twolip.induction import pairs as pair_refit
 from twolip.induction.loop import InducedLibrary, Proposer, induce_library
-from twolip.induction.pairs import refit_with_pairs
 from twolip.induction.portfolio import check_rounds, induce_validated
 from twolip.induction.strategies import (
     STRATEGIES,
@@ -110,12 +110,6 @@ class LearnSettings:
     ReachForTheStar. The oracle DSL's rules too (Chase
     at the LPP budget of 1000 programs 51 -> 18 literals and 388 -> 441 of 600 generated
     wins; at 2000, 41 -> 18 and 440 -> 429; measured with scikit-learn's trees). The LLM proposer, unmeasured, is not refit."""
-    pair_rounds: int = 2
-    """At most this many pair refits, each on the pairs of the last kept rule while it is
-    longer than ``pair_features_above``. 2: with scikit-learn's trees the oracle's 1000-program
-    Chase rule needed two (51 -> 31 -> 18 literals); with twolip's one does (51 -> 18), as for
-    the oracle's 2000- and 500-program Chase rules and its ReachForTheStar rule, so a second
-    round runs only where a refit rule stays longer."""
 
     def __post_init__(self) -> None:
         if self.guided_strategies is not None:
@@ -141,7 +135,6 @@ class LearnSettings:
         check_optional_integer(
             "pair_features_above", self.pair_features_above, 0, " (MAP rule literals)"
         )
-        check_bound("pair_rounds", self.pair_rounds)
 
     def to_json(self) -> dict[str, Any]:
         return {
@@ -167,7 +160,6 @@ class LearnSettings:
             "guided_symmetries": self.guided_symmetries,
             "oracle_compress": self.oracle_compress,
             "pair_features_above": self.pair_features_above,
-            "pair_rounds": self.pair_rounds,
         }
 
 
@@ -278,13 +270,13 @@ def learn_policy(
     pair_verdicts: list[Verdict] = []
     assert learner.policy_ is not None
     if _pairs_apply(settings, len(demos), learner.policy_.map_particle.num_literals):
-        pairs, pair_verdicts = refit_with_pairs(
+        pairs, pair_verdicts = pair_refit.refit_with_pairs(
             game,
             demos,
             data,
             learner,
             got.featurized,
-            rounds=settings.pair_rounds,
+            rounds=pair_refit.PAIR_ROUNDS,
             limit=settings.pair_features_above or 0,
             taken=[r.feature_id for r in induced.refusals] if induced else [],
             folds=settings.cv_folds,

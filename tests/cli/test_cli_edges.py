@@ -139,7 +139,7 @@ def _help_of(command: str) -> str:
         ["learn", "Chase", "--strategies", "split,nope"],
         ["learn", "Chase", "--pair-features-above", "-1"],
         ["learn", "Chase", "--pair-features-above", "many"],
-        ["learn", "Chase", "--pair-rounds", "0"],
+        ["learn", "Chase", "--pair-rounds", "2"],  # a constant of the refit, not an option
         # options a command would ignore are not offered at all
         ["transfer", "--out", "x", "--tasks", "Chase"],
         ["transfer", "--out", "x", "--demos", "3"],
@@ -174,9 +174,6 @@ def test_pair_features_above_takes_a_number_none_or_the_learners_default(
     assert json.loads(out.read_text())["settings"]["learning"]["pair_features_above"] == 20
     # the LPP baseline keeps its own rules: the option is refused, not ignored
     assert main([*argv, "--force", "--proposer", "lpp", "--pair-features-above", "5"]) == 2
-    assert main([*argv, "--force", "--proposer", "lpp", "--pair-rounds", "2"]) == 2
-    assert main([*argv, "--force", "--pair-rounds", "3"]) == 0
-    assert json.loads(out.read_text())["settings"]["learning"]["pair_rounds"] == 3
     # where the refit never runs, its options are refused, not ignored
     model = str(out)
     library = tmp_path / "lib.json"
@@ -186,12 +183,11 @@ def test_pair_features_above_takes_a_number_none_or_the_learners_default(
         (["--offline"], "LLM proposer"),
     ):
         capsys.readouterr()
-        assert main([*argv, "--force", *extra, "--pair-rounds", "2"]) == 2
+        assert main([*argv, "--force", *extra, "--pair-features-above", "2"]) == 2
         err = capsys.readouterr().err
         assert who in err and "never refit with pair features" in err
-    assert (
-        main([*argv, "--force", "--proposer", "dsl", "--programs", "40", "--pair-rounds", "2"]) == 0
-    )
+    dsl = ["--proposer", "dsl", "--programs", "40", "--pair-features-above", "2"]
+    assert main([*argv, "--force", *dsl]) == 0
 
 
 def test_evaluate_and_run_share_the_generated_seed() -> None:

@@ -462,7 +462,6 @@ def test_twolip_unit_refuses_fields_beyond_the_bounds(
         ["learn", "Chase", "--queries", "1000000"],
         ["learn", "Chase", "--num-demos", "11"],
         ["learn", "Chase", "--seed", str(2**32)],
-        ["learn", "Chase", "--pair-rounds", "1000"],
         ["learn", "Chase", "--max-requests", "0"],
         ["run", "Chase", "--gen-seed", str(2**63)],
         ["curves", "--seeds", "99999999999", "--out", "x"],

@@ -18,6 +18,7 @@ from twolip.features.dsl.parser import parse_program
 from twolip.features.dsl.syntax import AnyMirror, AnyRotation, Both
 from twolip.features.library import Feature, dsl_feature
 from twolip.games import get_game
+from twolip.induction import pairs
 from twolip.induction.pairs import pair_features, pair_programs
 from twolip.pipeline import LearnSettings, learn_policy
 from twolip.policy.dnf import DNF
@@ -198,20 +199,24 @@ def test_the_lpp_baseline_is_never_refit() -> None:
     policy.close()
 
 
-def test_the_oracle_dsl_is_refit_and_a_kept_rule_above_the_limit_again() -> None:
+def test_the_oracle_dsl_is_refit_and_a_kept_rule_above_the_limit_again(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
     """The oracle DSL's rule is refit as the guided one is; a kept refit still longer than the
     limit is refit on the pairs of its own rule, each round from where the last one left, until
-    a refit is not kept, the rule is within the limit or ``pair_rounds`` ran."""
+    a refit is not kept, the rule is within the limit or ``PAIR_ROUNDS`` ran."""
     oracle = LearnSettings(workers=1, proposer="dsl", programs=60, pair_features_above=0)
     base = learn_policy("TwoPileNim", list(range(10)), replace(oracle, pair_features_above=None))
     first = base.policy.map_particle.num_literals
-    one = learn_policy("TwoPileNim", list(range(10)), replace(oracle, pair_rounds=1))
+    monkeypatch.setattr(pairs, "PAIR_ROUNDS", 1)
+    one = learn_policy("TwoPileNim", list(range(10)), oracle)
     info = one.policy.stats["pairs"]
     (only,) = info["rounds"]
     assert only["kept"] is True and only["literals_before"] == first > only["literals_after"]
     assert info["literals_after"] == one.policy.map_particle.num_literals == only["literals_after"]
 
-    many = learn_policy("TwoPileNim", list(range(10)), replace(oracle, pair_rounds=4))
+    monkeypatch.setattr(pairs, "PAIR_ROUNDS", 4)
+    many = learn_policy("TwoPileNim", list(range(10)), oracle)
     rounds = many.policy.stats["pairs"]["rounds"]
     assert rounds[0] == only and 2 <= len(rounds) <= 4
     for last, this in pairwise(rounds):
@@ -222,7 +227,7 @@ def test_the_oracle_dsl_is_refit_and_a_kept_rule_above_the_limit_again() -> None
     assert summary["held_out_after"] == kept[-1]["held_out_after"]  # the library kept
     assert summary["literals_after"] == kept[-1]["literals_after"]
 
-    stop = replace(oracle, pair_rounds=4, pair_features_above=only["literals_after"])
+    stop = replace(oracle, pair_features_above=only["literals_after"])
     within = learn_policy("TwoPileNim", list(range(10)), stop).policy
     assert within.stats["pairs"]["rounds"] == [only]  # within the limit after one refit
     for p in (base.policy, one.policy, many.policy, within):

@@ -85,14 +85,6 @@ def add_learning_options(p: argparse.ArgumentParser) -> None:
         "predicts held-out demonstrations as well (default: 20; none: never)",
     )
     p.add_argument(
-        "--pair-rounds",
-        type=argparse_type("pair_rounds"),
-        default=argparse.SUPPRESS,
-        metavar="N",
-        help="at most N pair refits, each on the last kept rule while it is longer than "
-        "--pair-features-above (default: the learner's)",
-    )
-    p.add_argument(
         "--particles", type=argparse_type("particles"), default=25, help="posterior particles K"
     )
     p.add_argument(
@@ -155,7 +147,7 @@ LPP_FIXED = {
 """Options the LPP baseline fixes (its own choices), with the value that leaves them alone."""
 
 
-PAIR_OPTIONS = (("pair_features_above", "--pair-features-above"), ("pair_rounds", "--pair-rounds"))
+PAIR_OPTIONS = (("pair_features_above", "--pair-features-above"),)
 
 
 def _check_pair_options(args: argparse.Namespace, choice: ProposerChoice) -> None:

@@ -75,6 +75,13 @@ def pair_programs(rule: DNF, library: Sequence[Feature], tokens: Sequence[str]) 
     return [programs[i] for i in order]
 
 
+PAIR_ROUNDS = 2
+"""At most this many pair refits, each on the pairs of the last kept rule while it is longer
+than the limit. With scikit-learn's trees the oracle's 1000-program Chase rule needed two (51
+-> 31 -> 18 literals); with twolip's one does (51 -> 18), as for the oracle's 2000- and
+500-program Chase rules and its ReachForTheStar rule, so a second round runs only where a
+refit rule stays longer."""
+
 _NUMBERED = re.compile(r"p([0-9]{1,9})")
 
 

@@ -226,6 +226,11 @@ class _DatasetRecord(_Strict):
     reordered: str | None = None
 
 
+RETIRED_LEARNING = frozenset({"pair_rounds"})
+"""Learning settings older models record that are no longer settings (the pair refit's round
+limit is :data:`twolip.induction.pairs.PAIR_ROUNDS`): read and ignored."""
+
+
 class _Settings(_Strict):
     """``settings``: the learner's fields (:meth:`PolicyLearner.settings`), the dataset's
     (:class:`DatasetSettings`), the dataset built and the learning settings; every value is
@@ -285,10 +290,14 @@ class _Settings(_Strict):
         dataset.check()
         if self.learning is not None:
             learn_names = {f.name for f in fields(LearnSettings) if f.init}
-            unknown = sorted(set(self.learning) - learn_names)
+            unknown = sorted(set(self.learning) - learn_names - RETIRED_LEARNING)
             if unknown:
                 raise ValueError(f"unknown learning setting(s) {', '.join(unknown)}")
-            learning = {k: v for k, v in self.learning.items() if v is not None}
+            learning = {
+                k: v
+                for k, v in self.learning.items()
+                if v is not None and k not in RETIRED_LEARNING
+            }
             if "guided_strategies" in learning:
                 learning["guided_strategies"] = tuple(learning["guided_strategies"])
             replace(LearnSettings(), **learning)  # its own checks, as a run's
