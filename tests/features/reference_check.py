@@ -1,5 +1,5 @@
-"""A check the DSL's condition tests share: compiled programs agree with the reference
-interpreter at every cell of every grid."""
+"""What the DSL's condition tests share: random grids of three tokens, and the check that
+compiled programs agree with the reference interpreter at every cell of every grid."""
 
 from __future__ import annotations
 
@@ -10,6 +10,15 @@ import numpy as np
 from twolip.features.dsl.compiler import ProgramEvaluator
 from twolip.features.dsl.parser import parse_program
 from twolip.features.dsl.reference import evaluate_reference
+
+
+def random_grids(seed: int, n: int) -> list[np.ndarray]:
+    """``n`` grids of 1-8 by 1-8 cells, each cell one of codes 0-2 at random."""
+    rng = np.random.default_rng(seed)
+    return [
+        rng.choice(3, size=(int(rng.integers(1, 9)), int(rng.integers(1, 9)))).astype(np.int8)
+        for _ in range(n)
+    ]
 
 
 def assert_agrees_with_reference(

@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tests.features.reference_check import assert_agrees_with_reference
+from tests.features.reference_check import assert_agrees_with_reference, random_grids
 from twolip.errors import FeatureFileError
 from twolip.features.dsl.compiler import ProgramEvaluator
 from twolip.features.dsl.parser import parse_program
@@ -19,14 +19,6 @@ from twolip.features.readable import program_name
 TOKENS = ("empty", "crate", "gem")
 SIDES = ((1, 0), (-1, 0), (0, 1), (0, -1))
 CORNERS = ((1, 1), (1, -1), (-1, 1), (-1, -1))
-
-
-def _grids(seed: int, n: int) -> list[np.ndarray]:
-    rng = np.random.default_rng(seed)
-    return [
-        rng.choice(3, size=(int(rng.integers(1, 9)), int(rng.integers(1, 9)))).astype(np.int8)
-        for _ in range(n)
-    ]
 
 
 def _neighbours(
@@ -48,7 +40,7 @@ def test_side_counts_count_the_four_neighbours_that_share_a_side() -> None:
         for k in range(most + 1)
     ]
     evaluator = ProgramEvaluator(programs, TOKENS)
-    for codes in _grids(1, 20):
+    for codes in random_grids(1, 20):
         masks = evaluator.masks(codes)
         for i, p in enumerate(programs):
             assert isinstance(p.tree, AtActionCell)
@@ -71,7 +63,7 @@ def test_side_counts_from_shifted_scanned_and_anchored_cells_agree_with_the_refe
         "at_action_cell(scanning((0, 1), beside('crate', 2), cell_is_value('gem')))",
         "both(at_action_cell(cell_is_value('crate')), not at_action_cell(beside('crate', 1)))",
     ]
-    assert_agrees_with_reference(texts, TOKENS, _grids(2, 25))
+    assert_agrees_with_reference(texts, TOKENS, random_grids(2, 25))
 
 
 def test_side_counts_parse_back_with_their_prior_read_as_said_and_refuse_bad_text() -> None:

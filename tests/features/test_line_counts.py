@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from tests.features.reference_check import assert_agrees_with_reference
+from tests.features.reference_check import assert_agrees_with_reference, random_grids
 from twolip.errors import FeatureFileError
 from twolip.features.dsl.compiler import ProgramEvaluator
 from twolip.features.dsl.families import LINE_COUNTS, UNIT_DIRECTIONS, line_programs
@@ -17,14 +17,6 @@ from twolip.features.dsl.syntax import AtActionCell, CountAlong, moved
 from twolip.features.readable import program_name
 
 TOKENS = ("empty", "block", "gem")
-
-
-def _grids(seed: int, n: int) -> list[np.ndarray]:
-    rng = np.random.default_rng(seed)
-    return [
-        rng.choice(3, size=(int(rng.integers(1, 9)), int(rng.integers(1, 9)))).astype(np.int8)
-        for _ in range(n)
-    ]
 
 
 def _beyond(codes: np.ndarray, r: int, c: int, d: tuple[int, int], v: int) -> int:
@@ -40,7 +32,7 @@ def test_the_line_family_counts_things_along_every_unit_direction() -> None:
     programs = line_programs(TOKENS)
     assert len(programs) == len(UNIT_DIRECTIONS) * 2 * (1 + len(LINE_COUNTS))  # no background
     evaluator = ProgramEvaluator(programs, TOKENS)
-    for codes in _grids(1, 20):
+    for codes in random_grids(1, 20):
         masks = evaluator.masks(codes)
         for i, p in enumerate(programs):
             assert isinstance(p.tree, AtActionCell) and isinstance(p.tree.local_program, CountAlong)
@@ -62,7 +54,7 @@ def test_lines_read_from_shifted_scanned_and_anchored_cells_agree_with_the_refer
         "at_action_cell(scanning((0, 1), even_along((1, 0), 'gem'), cell_is_value('block')))",
         "both(at_action_cell(cell_is_value('block')), not at_action_cell(along((-1, 0), 'block', 0)))",
     ]
-    assert_agrees_with_reference(texts, TOKENS, _grids(2, 25))
+    assert_agrees_with_reference(texts, TOKENS, random_grids(2, 25))
 
 
 def test_lines_parse_back_with_their_prior_read_as_said_and_refuse_bad_text() -> None:
